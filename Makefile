@@ -1,0 +1,36 @@
+# make demo: create .venv, install ldmsim, run the main job and write its report.
+# make test: create .venv if needed, install, lint, type-check and run the tests.
+VENV   ?= .venv
+PYTHON ?= python3
+BIN     = $(VENV)/bin
+STAMP   = $(VENV)/.ldmsim-installed
+OUT    ?= results
+
+.PHONY: demo test lint bench maps clean
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/ldmsim map show maps/m62/m62.net.xml -o $(OUT)/m62_map.png
+	@echo "report: $(OUT)/m62_map.png"
+
+lint: $(STAMP)
+	$(BIN)/ruff check sim planner controllers tests bench
+	$(BIN)/mypy
+
+test: lint
+	$(BIN)/pytest -q sim planner controllers tests
+
+bench: $(STAMP)
+	$(BIN)/python bench/road.py -o $(OUT)/bench_road.json
+
+maps: $(STAMP)
+	$(BIN)/ldmsim map design maps/m62 && $(BIN)/ldmsim map build maps/m62
+	$(BIN)/ldmsim map design maps/s_curve && $(BIN)/ldmsim map build maps/s_curve
+
+clean:
+	rm -rf $(VENV) $(OUT) .mypy_cache .pytest_cache .ruff_cache

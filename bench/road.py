@@ -1,0 +1,69 @@
+"""Benchmark: building the Road of the 40 km Main Road 62 net, uncached and cached.
+
+Writes JSON (``-o``). Not a test: nothing here asserts a time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from sim.road import Road
+
+NET = Path(__file__).resolve().parents[1] / "maps" / "m62" / "m62.net.xml"
+
+
+def _times(fn: Callable[[], object], repeat: int) -> list[float]:
+    out = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        out.append(time.perf_counter() - t0)
+    return out
+
+
+def main() -> None:
+    """Run the benchmark and write its JSON."""
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("-o", "--output", default="results/bench_road.json")
+    parser.add_argument("--repeat", type=int, default=5)
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as cache:
+        os.environ["LDMSIM_CACHE"] = cache
+        Road.from_net(NET, cache=False)  # warm-up: imports, pyproj, sumolib
+        uncached = _times(lambda: Road.from_net(NET, cache=False), args.repeat)
+        Road.from_net(NET)  # fills the cache
+        cached = _times(lambda: Road.from_net(NET), args.repeat)
+        road = Road.from_net(NET)
+        rng = np.random.default_rng(0)
+        s = rng.uniform(0.0, road.length, 100_000)
+        d = rng.uniform(-3.0, 3.0, s.size)
+        x, y = road.to_xy(s, d)
+        frenet = _times(lambda: road.to_frenet(x, y), args.repeat)
+    result = {
+        "benchmark": "road_build",
+        "net": str(NET.relative_to(NET.parents[2])),
+        "route_length_m": road.length,
+        "machine": {"python": platform.python_version(), "cpu_count": os.cpu_count()},
+        "road_build_uncached_s": {"median": statistics.median(uncached), "min": min(uncached)},
+        "road_build_cached_s": {"median": statistics.median(cached), "min": min(cached)},
+        "to_frenet_100k_points_s": {"median": statistics.median(frenet), "min": min(frenet)},
+        "target_road_build_s": 0.5,
+    }
+    out = Path(args.output)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(result, indent=2) + "\n")
+    print(json.dumps(result, indent=2))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,1 @@
+"""Lateral controllers that steer a bicycle model along a planned path."""

@@ -1,0 +1,1 @@
+"""The simulated world: road geometry, maps, sensors, vehicles and the loop."""

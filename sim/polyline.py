@@ -1,0 +1,131 @@
+"""A uniformly resampled polyline with a continuous Frenet frame.
+
+The curve is stored at stations ``s_k = k * ds``. Between two stations the point moves
+linearly and the normal is the normalised linear blend of the two station normals, so
+``to_xy(s, d) = p(s) + d * n(s)`` is continuous in ``s`` and ``to_frenet`` inverts it
+exactly (a quadratic per segment). Normals point left of the direction of travel.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.spatial import cKDTree
+
+FloatArray = NDArray[np.float64]
+
+
+def resample(x: ArrayLike, y: ArrayLike, spacing: float) -> tuple[FloatArray, FloatArray, float]:
+    """Resample a polyline at equal arc-length spacing (about ``spacing``, ends kept).
+
+    Returns the new ``x``, ``y`` and the exact spacing used.
+    """
+    xa, ya = np.asarray(x, float), np.asarray(y, float)
+    seg = np.hypot(np.diff(xa), np.diff(ya))
+    keep = np.concatenate(([True], seg > 1e-9))
+    xa, ya = xa[keep], ya[keep]
+    s = np.concatenate(([0.0], np.cumsum(np.hypot(np.diff(xa), np.diff(ya)))))
+    n = max(1, round(float(s[-1]) / spacing))
+    grid = np.linspace(0.0, s[-1], n + 1)
+    return np.interp(grid, s, xa), np.interp(grid, s, ya), float(s[-1] / n)
+
+
+@dataclass(frozen=True)
+class Polyline:
+    """Centre line at uniform stations with interpolated unit normals."""
+
+    x: FloatArray  # [m]
+    y: FloatArray  # [m]
+    ds: float  # [m] station spacing
+    nx: FloatArray = field(init=False, repr=False)
+    ny: FloatArray = field(init=False, repr=False)
+    _tree: cKDTree = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        # Station tangents: the bisector of the two adjoining segments.
+        seg_x, seg_y = np.diff(self.x), np.diff(self.y)
+        seg_n = np.hypot(seg_x, seg_y)
+        ux, uy = seg_x / seg_n, seg_y / seg_n
+        tx = np.concatenate(([ux[0]], ux[:-1] + ux[1:], [ux[-1]]))
+        ty = np.concatenate(([uy[0]], uy[:-1] + uy[1:], [uy[-1]]))
+        norm = np.hypot(tx, ty)
+        object.__setattr__(self, "nx", -ty / norm)
+        object.__setattr__(self, "ny", tx / norm)
+        object.__setattr__(self, "_tree", cKDTree(np.column_stack([self.x, self.y])))
+
+    @property
+    def length(self) -> float:
+        """Arc length of the polyline [m]."""
+        return self.ds * (self.x.size - 1)
+
+    @property
+    def s(self) -> FloatArray:
+        """Stations of the vertices [m]."""
+        return np.arange(self.x.size, dtype=float) * self.ds
+
+    def _segment(self, s: FloatArray) -> tuple[NDArray[np.intp], FloatArray]:
+        u = np.clip(s / self.ds, 0.0, self.x.size - 1)
+        i = np.minimum(u.astype(np.intp), self.x.size - 2)
+        return i, u - i
+
+    def to_xy(self, s: ArrayLike, d: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """World position of the Frenet point ``(s, d)``; ``s`` is clipped to the line."""
+        s_a, d_a = np.broadcast_arrays(np.asarray(s, float), np.asarray(d, float))
+        i, t = self._segment(s_a)
+        nx = self.nx[i] + t * (self.nx[i + 1] - self.nx[i])
+        ny = self.ny[i] + t * (self.ny[i + 1] - self.ny[i])
+        nn = np.hypot(nx, ny)
+        px = self.x[i] + t * (self.x[i + 1] - self.x[i])
+        py = self.y[i] + t * (self.y[i + 1] - self.y[i])
+        return px + d_a * nx / nn, py + d_a * ny / nn
+
+    def to_frenet(self, x: ArrayLike, y: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """Station and signed lateral offset (left positive) of world points."""
+        xa, ya = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
+        shape = xa.shape
+        xa, ya = xa.ravel(), ya.ravel()
+        _, j = self._tree.query(np.column_stack([xa, ya]))
+        j = np.asarray(j, dtype=np.intp)
+        best_s = np.full(xa.shape, np.nan)
+        best_d = np.full(xa.shape, np.inf)
+        last = self.x.size - 2
+        for i in (np.clip(j - 1, 0, last), np.clip(j, 0, last)):
+            t, d = self._solve_segment(i, xa, ya)
+            inside = (t >= -1e-9) & (t <= 1.0 + 1e-9)
+            # Past either end of the line: extend the end segment.
+            at_end = ((i == 0) & (t < 0.0)) | ((i == last) & (t > 1.0))
+            ok = (inside | at_end) & (np.abs(d) < np.abs(best_d))
+            best_s = np.where(ok, (i + t) * self.ds, best_s)
+            best_d = np.where(ok, d, best_d)
+        return best_s.reshape(shape), best_d.reshape(shape)
+
+    def _solve_segment(
+        self, i: NDArray[np.intp], x: FloatArray, y: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        # (p - P_i - t e) x (n_i + t m) = 0, a quadratic in t.
+        ex, ey = self.x[i + 1] - self.x[i], self.y[i + 1] - self.y[i]
+        n0x, n0y = self.nx[i], self.ny[i]
+        mx, my = self.nx[i + 1] - n0x, self.ny[i + 1] - n0y
+        qx, qy = x - self.x[i], y - self.y[i]
+        a = -(ex * my - ey * mx)
+        b = (qx * my - qy * mx) - (ex * n0y - ey * n0x)
+        c = qx * n0y - qy * n0x
+        lin = -c / np.where(b == 0.0, 1e-300, b)
+        disc = np.sqrt(np.maximum(b * b - 4.0 * a * c, 0.0))
+        # The numerically stable root nearest the linear solution.
+        q = -0.5 * (b + np.copysign(disc, b))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r1 = np.where(np.abs(a) > 1e-14 * np.abs(b), q / a, lin)
+            r2 = np.where(q != 0.0, c / q, lin)
+        t = np.where(np.abs(r1 - lin) < np.abs(r2 - lin), r1, r2)
+        nx = n0x + t * mx
+        ny = n0y + t * my
+        nn = np.hypot(nx, ny)
+        d = ((qx - t * ex) * nx + (qy - t * ey) * ny) / nn
+        return t, d
+
+    def heading(self) -> FloatArray:
+        """Unwrapped heading of the normals' tangent at each vertex [rad]."""
+        return np.unwrap(np.arctan2(-self.nx, self.ny))

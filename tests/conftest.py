@@ -1,0 +1,44 @@
+"""Shared fixtures: the repository's maps and small maps built on the fly."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import pytest
+
+from sim import alignment as alignment_io
+from sim.alignment import ElementKind, chain
+from sim.geo import tmerc
+from sim.mapbuild import build
+
+ROOT = Path(__file__).resolve().parents[1]
+M62_NET = ROOT / "maps" / "m62" / "m62.net.xml"
+S_CURVE_NET = ROOT / "maps" / "s_curve" / "s_curve.net.xml"
+
+Pieces = Sequence[tuple[ElementKind, float, float, float]]
+
+
+@pytest.fixture(autouse=True)
+def _private_cache(
+    tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("LDMSIM_CACHE", str(tmp_path_factory.getbasetemp() / "road-cache"))
+
+
+@pytest.fixture
+def make_map(tmp_path: Path) -> Callable[..., Path]:
+    """Build a map folder from alignment pieces; returns the net path."""
+
+    def _make(pieces: Pieces, name: str = "tiny", lane_width: float = 3.7) -> Path:
+        folder = tmp_path / name
+        folder.mkdir()
+        (folder / "map.toml").write_text(
+            f'[map]\nname = "{name}"\nlane_width = {lane_width}\nedge_length = 500.0\n'
+        )
+        a = chain(name, tmerc(47.07, 18.7), (0.0, 0.0, math.radians(30.0)), pieces)
+        (folder / "alignment.toml").write_text(alignment_io.dumps(a))
+        return build(folder)
+
+    return _make
