@@ -8,6 +8,7 @@ exactly (a quadratic per segment). Normals point left of the direction of travel
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -125,6 +126,44 @@ class Polyline:
         nn = np.hypot(nx, ny)
         d = ((qx - t * ex) * nx + (qy - t * ey) * ny) / nn
         return t, d
+
+    def locate_near(self, x: float, y: float, s_hint: float) -> tuple[float, float]:
+        """``to_frenet`` of one point whose station is near ``s_hint`` (scalar, fast).
+
+        Walks the segments from the hint's; for a point within a few metres of its hint
+        this is exact and several times faster than the tree search.
+        """
+        last = self.x.size - 2
+        i = min(max(int(s_hint / self.ds), 0), last)
+        for _ in range(16):
+            t, d = self._solve_one(i, x, y)
+            if t > 1.0 and i < last:
+                i = min(i + int(t), last)  # t counts segments: jump most of the way
+            elif t < 0.0 and i > 0:
+                i = max(i + int(math.floor(t)), 0)
+            else:
+                return (i + t) * self.ds, d
+        s, d = self.to_frenet(x, y)  # far from the hint
+        return float(s), float(d)
+
+    def _solve_one(self, i: int, x: float, y: float) -> tuple[float, float]:
+        # the scalar twin of _solve_segment, in plain floats
+        x0, y0 = float(self.x[i]), float(self.y[i])
+        ex, ey = float(self.x[i + 1]) - x0, float(self.y[i + 1]) - y0
+        n0x, n0y = float(self.nx[i]), float(self.ny[i])
+        mx, my = float(self.nx[i + 1]) - n0x, float(self.ny[i + 1]) - n0y
+        qx, qy = x - x0, y - y0
+        a = -(ex * my - ey * mx)
+        b = (qx * my - qy * mx) - (ex * n0y - ey * n0x)
+        c = qx * n0y - qy * n0x
+        t = -c / b if b != 0.0 else 0.0
+        if abs(a) > 1e-14 * abs(b):
+            disc = math.sqrt(max(b * b - 4.0 * a * c, 0.0))
+            q = -0.5 * (b + math.copysign(disc, b))
+            roots = [q / a] + ([c / q] if q != 0.0 else [])
+            t = min(roots, key=lambda r: abs(r - t))
+        nx, ny = n0x + t * mx, n0y + t * my
+        return t, ((qx - t * ex) * nx + (qy - t * ey) * ny) / math.hypot(nx, ny)
 
     def heading(self) -> FloatArray:
         """Unwrapped heading of the normals' tangent at each vertex [rad]."""

@@ -1,0 +1,57 @@
+"""The mid-lane baseline: follow the camera's mid-lane polynomial."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.types import (
+    LaneModel,
+    PlannedPath,
+    PlanStep,
+    VehicleState,
+    lane_to_world,
+    poly_curvature,
+)
+
+
+@dataclass(frozen=True)
+class MidlaneParams:
+    """Parameters of the mid-lane planner."""
+
+    period: int = 1  # [cycles] between replans
+    spacing: float = 1.0  # [m] path sample spacing along x
+
+
+class MidlanePlanner:
+    """Plans the mid-lane of the latest lane measurement, every ``period`` cycles."""
+
+    def __init__(self, params: MidlaneParams | None = None) -> None:
+        self.params = params or MidlaneParams()
+        self._path: PlannedPath | None = None
+        self.replans = 0
+
+    def reset(self) -> None:
+        """Forget the current path."""
+        self._path = None
+        self.replans = 0
+
+    def plan(self, k: int, state: VehicleState, measure: Callable[[], LaneModel]) -> PlanStep:
+        """Replan on the cycle, else keep following the previous path in the world frame."""
+        if self._path is not None and k % self.params.period != 0:
+            return PlanStep(self._path, False)
+        self._path = midlane_path(measure(), state, self.params.spacing)
+        self.replans += 1
+        return PlanStep(self._path, True)
+
+
+def midlane_path(lane: LaneModel, state: VehicleState, spacing: float) -> PlannedPath:
+    """The mid-lane polynomial of ``lane`` as a world-frame path from the rear axle."""
+    xv = np.arange(0.0, lane.view_range + 0.5 * spacing, spacing)
+    c = lane.mid
+    yv = c[0] + xv * (c[1] + xv * (c[2] + xv * c[3]))
+    slope = c[1] + xv * (2.0 * c[2] + 3.0 * c[3] * xv)
+    x, y = lane_to_world(state, xv, yv)
+    return PlannedPath.from_points(x, y, state.yaw + np.arctan(slope), poly_curvature(c, xv))

@@ -1,0 +1,185 @@
+"""The types the planners share with the world: lane model, vehicle state, planned path.
+
+Frames and signs, once for the whole project:
+
+- **Vehicle frame**: origin at the centre of the rear axle, x forward, y left.
+- **World frame**: the map's plane; heading counter-clockwise from +x.
+- Curvature is positive in left curves; lateral offsets are positive to the left.
+
+Lane polynomials. Each lane line seen by the camera is ``y(x) = c0 + c1*x + c2*x**2 +
+c3*x**3`` in the vehicle frame, coefficients stored **lowest order first**
+``(c0, c1, c2, c3)``. ``c0`` is the lateral offset of the line at the rear axle, ``c1``
+the tangent of its heading relative to the car, ``2*c2`` its curvature at ``x = 0`` and
+``6*c3`` the rate of that curvature. (The paper's Eq. 2 prints ``c0 + c1 x + 2 c2 x +
+6 c3 x``, a typo of this: ``2 c2`` and ``6 c3`` are the curvature and its rate, the
+derivatives, not the polynomial's terms.)
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+def poly_eval(c: FloatArray, x: ArrayLike) -> FloatArray:
+    """``c0 + c1 x + c2 x^2 + c3 x^3`` for coefficients ``c`` lowest order first."""
+    xa = np.asarray(x, dtype=float)
+    return np.asarray(c[0] + xa * (c[1] + xa * (c[2] + xa * c[3])), dtype=float)
+
+
+def poly_curvature(c: FloatArray, x: ArrayLike) -> FloatArray:
+    """Curvature of the graph ``y(x)`` of the cubic at ``x`` [1/m]: ``y'' / (1 + y'^2)^1.5``."""
+    xa = np.asarray(x, dtype=float)
+    d1 = c[1] + xa * (2.0 * c[2] + 3.0 * c[3] * xa)
+    d2 = 2.0 * c[2] + 6.0 * c[3] * xa
+    return np.asarray(d2 / (1.0 + d1 * d1) ** 1.5, dtype=float)
+
+
+@dataclass(frozen=True)
+class LaneModel:
+    """One lane measurement: three cubic lines in the vehicle frame at step ``k``."""
+
+    mid: FloatArray  # (4,) mid-lane c0..c3
+    left: FloatArray  # (4,) left border c0..c3
+    right: FloatArray  # (4,) right border c0..c3
+    view_range: float  # [m] longest x the fit is valid for
+    residual: FloatArray  # (3,) [m] RMS fit residual of mid, left, right
+    k: int  # step of the measurement
+    held: bool = False  # a dropout: the previous measurement repeated
+
+    @property
+    def width(self) -> float:
+        """Lane width at the rear axle [m]."""
+        return float(self.left[0] - self.right[0])
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleState:
+    """Pose and motion of the car; position is the centre of the rear axle."""
+
+    x: float  # [m]
+    y: float  # [m]
+    yaw: float  # [rad]
+    v: float  # [m/s] longitudinal speed
+    steer: float  # [rad] road-wheel angle
+    vy: float = 0.0  # [m/s] lateral speed at the rear axle (dynamic model)
+    yaw_rate: float = 0.0  # [rad/s]
+
+
+@dataclass(frozen=True)
+class PlannedPath:
+    """A path in the world frame, sampled along its arc length."""
+
+    s: FloatArray  # [m] from the path start
+    x: FloatArray  # [m]
+    y: FloatArray  # [m]
+    heading: FloatArray  # [rad]
+    curvature: FloatArray  # [1/m]
+    _xl: list[float] = field(init=False, repr=False, compare=False)
+    _yl: list[float] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        # Python lists: the per-step look-ups below are scalar and run every cycle.
+        object.__setattr__(self, "_xl", self.x.tolist())
+        object.__setattr__(self, "_yl", self.y.tolist())
+
+    @classmethod
+    def from_points(cls, x: FloatArray, y: FloatArray, heading: FloatArray,
+                    curvature: FloatArray) -> PlannedPath:
+        """A path through points, arc length from the chords."""
+        s = np.concatenate(([0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))))
+        return cls(s, x, y, heading, curvature)
+
+    @property
+    def length(self) -> float:
+        """Arc length [m]."""
+        return float(self.s[-1])
+
+    def locate(self, px: float, py: float, hint: int = 0) -> tuple[int, float, float]:
+        """Nearest point of the path to ``(px, py)``, searched from segment ``hint``.
+
+        Returns the segment index ``i``, the fraction ``t`` in ``[0, 1]`` along it and the
+        signed lateral offset of the point from the path (left positive).
+        """
+        xl, yl = self._xl, self._yl
+        last = len(xl) - 2
+        i = min(max(hint, 0), last)
+        step = 0
+        while True:
+            x0, y0 = xl[i], yl[i]
+            ex, ey = xl[i + 1] - x0, yl[i + 1] - y0
+            qx, qy = px - x0, py - y0
+            ee = ex * ex + ey * ey
+            t = (qx * ex + qy * ey) / ee
+            if t > 1.0 and i < last and step >= 0:
+                i += 1
+                step = 1
+            elif t < 0.0 and i > 0 and step <= 0:
+                i -= 1
+                step = -1
+            else:
+                break
+        d = (ex * qy - ey * qx) / math.sqrt(ee)
+        return i, (0.0 if t < 0.0 else 1.0 if t > 1.0 else t), d
+
+    def point_at_distance(
+        self, px: float, py: float, start: int, distance: float
+    ) -> tuple[float, float]:
+        """First point of the path, from segment ``start`` on, ``distance`` from ``(px, py)``.
+
+        Past the end of the path the line is extended along its last segment.
+        """
+        xl, yl = self._xl, self._yl
+        n = len(xl) - 1
+        r2 = distance * distance
+        j = max(start, 0) + 1
+        while j < n and (xl[j] - px) ** 2 + (yl[j] - py) ** 2 < r2:
+            j += 1
+        # intersect segment (j-1, j) with the circle around (px, py)
+        ax, ay = xl[j - 1] - px, yl[j - 1] - py
+        ex, ey = xl[j] - xl[j - 1], yl[j] - yl[j - 1]
+        a = ex * ex + ey * ey
+        b = 2.0 * (ax * ex + ay * ey)
+        c = ax * ax + ay * ay - r2
+        disc = b * b - 4.0 * a * c
+        t = (-b + math.sqrt(disc)) / (2.0 * a) if disc > 0.0 and a > 0.0 else 1.0
+        return xl[j - 1] + t * ex, yl[j - 1] + t * ey
+
+
+@dataclass(frozen=True, slots=True)
+class PlanStep:
+    """What a planner returns each step: the path to follow and whether it is new."""
+
+    path: PlannedPath
+    replanned: bool
+
+
+class Planner(Protocol):
+    """A local path planner.
+
+    ``plan`` is called every step. It calls ``measure()`` only when it needs a lane
+    measurement (on a replan, or to test an event trigger), so the sensor runs when the
+    planner needs it and not otherwise.
+    """
+
+    def reset(self) -> None:
+        """Forget the current path and counters before a new run."""
+
+    def plan(self, k: int, state: VehicleState, measure: Callable[[], LaneModel]) -> PlanStep:
+        """The path to follow at step ``k``."""
+        ...
+
+
+def lane_to_world(
+    state: VehicleState, xv: FloatArray, yv: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Vehicle-frame points to the world frame."""
+    c, s = math.cos(state.yaw), math.sin(state.yaw)
+    return state.x + c * xv - s * yv, state.y + s * xv + c * yv

@@ -1,0 +1,197 @@
+"""The closed loop: sensor, planner, controller and vehicle on an integer step clock.
+
+Step ``k`` is at ``t = k * dt``. Each step the planner is asked for the path (it calls
+the sensor only when it needs a measurement), the controller computes the steering
+command from the state and that path, and the vehicle model integrates one step (RK4)
+with the command held. Speed follows a constant set-point or a profile over the station
+with a proportional longitudinal controller.
+
+Everything recorded per step is a plain float; the Frenet coordinates of the car and of
+the planned path are computed for all steps at once after the run, so the per-step loop
+does no search over the road.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from controllers.base import Controller
+from planner.types import LaneModel, Planner, VehicleState
+from sim.road import Road
+from sim.sensor import LaneSensor
+from sim.vehicle import VehicleModel, VehicleParams
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+FloatArray = NDArray[np.float64]
+_STOP_CHECK_EVERY = 20  # [steps] between checks of the station against the stop
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    """Clock, route and speed of a run."""
+
+    dt: float = 0.05  # [s]
+    start: float = 0.0  # [m] station of the rear axle at k = 0
+    stop: float | None = None  # [m] station to stop at; None: view range short of the end
+    duration: float | None = None  # [s] at most this long
+    speed: float = 25.0  # [m/s] set-point when there is no profile
+    speed_profile: tuple[tuple[float, float], ...] = ()  # ((s [m], v [m/s]), ...)
+    speed_gain: float = 0.5  # [1/s] longitudinal P gain
+    max_accel: float = 2.0  # [m/s^2]
+
+
+@dataclass(frozen=True)
+class SimResult:
+    """Aligned per-step arrays of one run, and its counters."""
+
+    t: FloatArray  # [s]
+    x: FloatArray  # [m] rear-axle centre
+    y: FloatArray  # [m]
+    yaw: FloatArray  # [rad]
+    v: FloatArray  # [m/s]
+    steer: FloatArray  # [rad] road-wheel angle
+    yaw_rate: FloatArray  # [rad/s]
+    s: FloatArray  # [m] station of the rear axle on the road
+    d: FloatArray  # [m] lateral offset of the rear axle from the lane centre, left +
+    path_d: FloatArray  # [m] the planned path's offset from the lane centre at the car
+    tracking_error: FloatArray  # [m] car's offset from the planned path, left +
+    replanned: NDArray[np.bool_]
+    dt: float
+    vehicle: VehicleParams
+    counters: dict[str, int] = field(default_factory=dict)
+
+    def to_frame(self) -> pd.DataFrame:
+        """The per-step arrays as a pandas DataFrame (one row per step)."""
+        import pandas as pd
+
+        return pd.DataFrame({name: getattr(self, name) for name in SERIES})
+
+
+SERIES = ("t", "x", "y", "yaw", "v", "steer", "yaw_rate", "s", "d", "path_d",
+          "tracking_error", "replanned")
+
+
+def _speed_target(config: LoopConfig) -> Callable[[float], float]:
+    if not config.speed_profile:
+        v = config.speed
+        return lambda s: v
+    sp = np.array([p[0] for p in config.speed_profile], dtype=float)
+    vp = np.array([p[1] for p in config.speed_profile], dtype=float)
+    return lambda s: float(np.interp(s, sp, vp))
+
+
+def run(
+    road: Road,
+    planner: Planner,
+    controller: Controller,
+    model: VehicleModel,
+    vehicle: VehicleParams,
+    sensor: LaneSensor,
+    config: LoopConfig,
+) -> SimResult:
+    """Drive one run and return its time series."""
+    dt = config.dt
+    stop = config.stop if config.stop is not None else road.length - sensor.params.view_range
+    stop = min(stop, road.length)
+    if not 0.0 <= config.start < stop:
+        raise ValueError(f"start {config.start} m must be in [0, {stop:.1f}) m")
+    max_steps = (
+        int(round(config.duration / dt)) + 1
+        if config.duration is not None
+        else int(2.0 * (stop - config.start) / max(min(config.speed, 1.0), 0.5) / dt) + 1
+    )
+    if config.duration is None and config.speed_profile:
+        v_min = max(min(p[1] for p in config.speed_profile), 0.5)
+        max_steps = int(2.0 * (stop - config.start) / v_min / dt) + 1
+    elif config.duration is None:
+        max_steps = int(2.0 * (stop - config.start) / max(config.speed, 0.5) / dt) + 1
+
+    x0, y0 = road.to_xy(config.start, 0.0)
+    yaw0 = float(road.heading_at(config.start))
+    steer0 = math.atan(vehicle.wheelbase * float(road.curvature_at(config.start)))
+    target_speed = _speed_target(config)
+    state = model.initial_state(float(x0), float(y0), yaw0, target_speed(config.start), steer0)
+    planner.reset()
+    controller.reset()
+    sensor.reset(config.start)
+
+    states: list[tuple[float, ...]] = []
+    errs: list[float] = []
+    pxs: list[float] = []
+    pys: list[float] = []
+    replans: list[bool] = []
+    current = [0]
+
+    def state_at(j: int) -> VehicleState:
+        x = states[j]
+        return VehicleState(x[0], x[1], x[2], x[3], x[-1])
+
+    def measure() -> LaneModel:
+        return sensor.measure(current[0], state_at)
+
+    advance = model.stepper(vehicle)
+    hint = 0
+    s_est = config.start
+    path: Any = None
+    for k in range(max_steps):
+        current[0] = k
+        states.append(state)
+        px, py, v = state[0], state[1], state[3]
+        vs = VehicleState(px, py, state[2], v, state[-1])
+        step = planner.plan(k, vs, measure)
+        if step.path is not path:
+            path, hint = step.path, 0
+        hint, frac, err = path.locate(px, py, hint)
+        errs.append(err)
+        xl, yl = path._xl, path._yl
+        pxs.append(xl[hint] + frac * (xl[hint + 1] - xl[hint]))
+        pys.append(yl[hint] + frac * (yl[hint + 1] - yl[hint]))
+        replans.append(step.replanned)
+        command = controller.steer(vs, path, step.replanned)
+        accel = config.speed_gain * (target_speed(s_est) - v)
+        accel = min(max(accel, -config.max_accel), config.max_accel)
+        state = advance(state, (command, accel), dt)
+        if k % _STOP_CHECK_EVERY == 0:
+            s_est, _ = road.centre.locate_near(state[0], state[1], s_est)
+            if s_est >= stop:
+                break
+
+    arr = np.array(states)
+    xs, ys, yaws, vs_, steers = arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3], arr[:, -1]
+    rs = arr[:, 5] if model.name == "dynamic" else vs_ * np.tan(steers) / vehicle.wheelbase
+    x, y = np.array(xs), np.array(ys)
+    s, d = road.to_frenet(x, y)
+    _, path_d = road.to_frenet(np.array(pxs), np.array(pys))
+    n = int(np.argmax(s >= stop)) if np.any(s >= stop) else s.size
+    n = max(n, 1)
+    counters = {"steps": n, "replans": int(np.sum(replans[:n]))}
+    for name in ("measurements", "dropouts"):
+        counters[f"sensor_{name}"] = int(getattr(sensor, name))
+    for name in ("fallbacks",):
+        if hasattr(planner, name):
+            counters[f"planner_{name}"] = int(getattr(planner, name))
+    return SimResult(
+        t=np.arange(n) * dt,
+        x=x[:n],
+        y=y[:n],
+        yaw=yaws[:n],
+        v=vs_[:n],
+        steer=steers[:n],
+        yaw_rate=rs[:n],
+        s=s[:n],
+        d=d[:n],
+        path_d=path_d[:n],
+        tracking_error=np.array(errs[:n]),
+        replanned=np.array(replans[:n], dtype=bool),
+        dt=dt,
+        vehicle=vehicle,
+        counters=counters,
+    )
