@@ -26,23 +26,38 @@ class MidlaneParams:
 
 
 class MidlanePlanner:
-    """Plans the mid-lane of the latest lane measurement, every ``period`` cycles."""
+    """Plans the mid-lane of the latest lane measurement, every ``period`` cycles.
+
+    A held (stale) measurement does not replan: the previous path is kept and the
+    planner asks again every cycle until a fresh measurement arrives.
+    """
 
     def __init__(self, params: MidlaneParams | None = None) -> None:
         self.params = params or MidlaneParams()
         self._path: PlannedPath | None = None
+        self._due = True
         self.replans = 0
+        self.stale_skips = 0
 
     def reset(self) -> None:
         """Forget the current path."""
         self._path = None
+        self._due = True
         self.replans = 0
+        self.stale_skips = 0
 
     def plan(self, k: int, state: VehicleState, measure: Callable[[], LaneModel]) -> PlanStep:
         """Replan on the cycle, else keep following the previous path in the world frame."""
-        if self._path is not None and k % self.params.period != 0:
+        if k % self.params.period == 0:
+            self._due = True
+        if self._path is not None and not self._due:
             return PlanStep(self._path, False)
-        self._path = midlane_path(measure(), state, self.params.spacing)
+        lane = measure()
+        if lane.held and self._path is not None:
+            self.stale_skips += 1
+            return PlanStep(self._path, False)
+        self._path = midlane_path(lane, state, self.params.spacing)
+        self._due = False
         self.replans += 1
         return PlanStep(self._path, True)
 

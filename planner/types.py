@@ -91,8 +91,9 @@ class PlannedPath:
         object.__setattr__(self, "_yl", self.y.tolist())
 
     @classmethod
-    def from_points(cls, x: FloatArray, y: FloatArray, heading: FloatArray,
-                    curvature: FloatArray) -> PlannedPath:
+    def from_points(
+        cls, x: FloatArray, y: FloatArray, heading: FloatArray, curvature: FloatArray
+    ) -> PlannedPath:
         """A path through points, arc length from the chords."""
         s = np.concatenate(([0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))))
         return cls(s, x, y, heading, curvature)

@@ -11,8 +11,9 @@ from sim.alignment import AlignmentError
 from sim.design import DesignError
 from sim.mapbuild import MapError
 from sim.road import RoadError
+from sim.scenario import ScenarioError
 
-USER_ERRORS = (AlignmentError, DesignError, MapError, RoadError)
+USER_ERRORS = (AlignmentError, DesignError, MapError, RoadError, ScenarioError)
 
 
 def _map_design(args: argparse.Namespace) -> int:
@@ -41,6 +42,29 @@ def _map_show(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run(args: argparse.Namespace) -> int:
+    from sim import scenario as scenario_io
+    from sim.runner import run_scenario, summary_table, write_outputs
+
+    sc = scenario_io.load(args.scenario)
+    result, metrics, _ = run_scenario(sc)
+    out = Path(args.output)
+    write_outputs(out, sc, result, metrics)
+    print(f"{sc.name}: {result.t[-1]:.1f} s simulated, {result.s[-1] - result.s[0]:.0f} m")
+    print(summary_table(metrics))
+    print(f"wrote {out / 'metrics.json'}, {out / 'timeseries.parquet'}")
+    return 0
+
+
+def _plot(args: argparse.Namespace) -> int:
+    from sim.plots import run_figures
+
+    out = Path(args.output) if args.output else None
+    for path in run_figures(Path(args.run_dir), args.curve, out):
+        print(f"wrote {path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``ldmsim``."""
     parser = argparse.ArgumentParser(
@@ -64,6 +88,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", default="map.png", help="PNG to write (default map.png)")
     p.add_argument("--direction", default="forward", choices=["forward", "backward"])
     p.set_defaults(func=_map_show)
+
+    p = sub.add_parser("run", help="run one scenario and write its metrics and time series")
+    p.add_argument("scenario", help="a scenario .toml")
+    p.add_argument("-o", "--output", required=True, help="output folder")
+    p.set_defaults(func=_run)
+
+    p = sub.add_parser("plot", help="figures of a run folder (offsets, curvature)")
+    p.add_argument("run_dir", help="a folder written by `ldmsim run`")
+    p.add_argument("--curve", type=int, default=None, help="also draw this evaluation curve")
+    p.add_argument("-o", "--output", default=None, help="folder for the PNGs (default run_dir)")
+    p.set_defaults(func=_plot)
     return parser
 
 

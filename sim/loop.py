@@ -32,6 +32,7 @@ if TYPE_CHECKING:
 
 FloatArray = NDArray[np.float64]
 _STOP_CHECK_EVERY = 20  # [steps] between checks of the station against the stop
+_OFF_ROAD = 3.0  # [lane widths] from the lane centre: the car has left the road, stop
 
 
 @dataclass(frozen=True)
@@ -75,8 +76,20 @@ class SimResult:
         return pd.DataFrame({name: getattr(self, name) for name in SERIES})
 
 
-SERIES = ("t", "x", "y", "yaw", "v", "steer", "yaw_rate", "s", "d", "path_d",
-          "tracking_error", "replanned")
+SERIES = (
+    "t",
+    "x",
+    "y",
+    "yaw",
+    "v",
+    "steer",
+    "yaw_rate",
+    "s",
+    "d",
+    "path_d",
+    "tracking_error",
+    "replanned",
+)
 
 
 def _speed_target(config: LoopConfig) -> Callable[[float], float]:
@@ -104,7 +117,7 @@ def run(
     if not 0.0 <= config.start < stop:
         raise ValueError(f"start {config.start} m must be in [0, {stop:.1f}) m")
     max_steps = (
-        int(round(config.duration / dt)) + 1
+        round(config.duration / dt) + 1
         if config.duration is not None
         else int(2.0 * (stop - config.start) / max(min(config.speed, 1.0), 0.5) / dt) + 1
     )
@@ -138,14 +151,20 @@ def run(
         return sensor.measure(current[0], state_at)
 
     advance = model.stepper(vehicle)
+    dynamic = model.name == "dynamic"
+    lr, inv_l = vehicle.lr, 1.0 / vehicle.wheelbase
     hint = 0
     s_est = config.start
     path: Any = None
+    left_road = False
     for k in range(max_steps):
         current[0] = k
         states.append(state)
         px, py, v = state[0], state[1], state[3]
-        vs = VehicleState(px, py, state[2], v, state[-1])
+        if dynamic:
+            vs = VehicleState(px, py, state[2], v, state[-1], state[4] - lr * state[5], state[5])
+        else:
+            vs = VehicleState(px, py, state[2], v, state[-1], 0.0, v * math.tan(state[-1]) * inv_l)
         step = planner.plan(k, vs, measure)
         if step.path is not path:
             path, hint = step.path, 0
@@ -160,8 +179,11 @@ def run(
         accel = min(max(accel, -config.max_accel), config.max_accel)
         state = advance(state, (command, accel), dt)
         if k % _STOP_CHECK_EVERY == 0:
-            s_est, _ = road.centre.locate_near(state[0], state[1], s_est)
+            s_est, d_est = road.centre.locate_near(state[0], state[1], s_est)
             if s_est >= stop:
+                break
+            if abs(d_est) > _OFF_ROAD * road.lane_width:
+                left_road = True
                 break
 
     arr = np.array(states)
@@ -172,14 +194,14 @@ def run(
     _, path_d = road.to_frenet(np.array(pxs), np.array(pys))
     n = int(np.argmax(s >= stop)) if np.any(s >= stop) else s.size
     n = max(n, 1)
-    counters = {"steps": n, "replans": int(np.sum(replans[:n]))}
+    counters = {"steps": n, "replans": int(np.sum(replans[:n])), "left_road": int(left_road)}
     for name in ("measurements", "dropouts"):
         counters[f"sensor_{name}"] = int(getattr(sensor, name))
-    for name in ("fallbacks",):
+    for name in ("fallbacks", "stale_skips"):
         if hasattr(planner, name):
             counters[f"planner_{name}"] = int(getattr(planner, name))
     return SimResult(
-        t=np.arange(n) * dt,
+        t=np.arange(n, dtype=float) * dt,
         x=x[:n],
         y=y[:n],
         yaw=yaws[:n],

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -104,3 +105,100 @@ def map_figure(road: Road, out: str | Path, title: str | None = None) -> Path:
     fig.savefig(out_path, dpi=110)
     plt.close(fig)
     return out_path
+
+
+def _load_run(run_dir: Path) -> tuple[Any, Road, dict[str, Any]]:
+    import json
+
+    import pandas as pd
+
+    from sim.road import RoadError
+
+    try:
+        frame = pd.read_parquet(run_dir / "timeseries.parquet")
+        scenario = json.loads((run_dir / "scenario.json").read_text())
+    except FileNotFoundError as exc:
+        raise RoadError(f"{run_dir}: not a run folder ({exc.filename} missing)") from None
+    road = Road.from_net(scenario["map"], scenario["route"]["direction"])
+    return frame, road, scenario
+
+
+def run_figures(run_dir: Path, curve: int | None = None, out: Path | None = None) -> list[Path]:
+    """Offset (Fig. 8 style) and curvature (Fig. 9 style) figures of a run folder.
+
+    One figure for the whole run and, with ``curve``, one zoomed on that evaluation curve.
+    """
+    frame, road, scenario = _load_run(run_dir)
+    out_dir = out or run_dir
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = [_offset_curvature_figure(frame, road, scenario, None, out_dir / "run.png")]
+    if curve is not None:
+        c = road.curve(curve)
+        paths.append(
+            _offset_curvature_figure(
+                frame, road, scenario, (c.s_start, c.s_end, c.number), out_dir / f"curve{curve}.png"
+            )
+        )
+    return paths
+
+
+def _offset_curvature_figure(
+    frame: Any,
+    road: Road,
+    scenario: dict[str, Any],
+    window: tuple[float, float, int] | None,
+    path: Path,
+) -> Path:
+    s = frame["s"].to_numpy()
+    sel = np.ones(s.size, dtype=bool)
+    if window is not None:
+        margin = 150.0
+        sel = (s >= window[0] - margin) & (s <= window[1] + margin)
+    s = s[sel]
+    scale, unit = (1.0, "m") if window is not None else (1e-3, "km")
+    half = 0.5 * road.lane_width
+    body = half - 0.5 * float(scenario["vehicle"]["width"])
+    kappa_road = road.curvature_at(s)
+    v = np.maximum(frame["v"].to_numpy()[sel], 0.1)
+    kappa_driven = frame["yaw_rate"].to_numpy()[sel] / v
+    fig, axes = plt.subplots(
+        3, 1, figsize=(11, 9), sharex=True, gridspec_kw={"height_ratios": [2, 2, 1]}
+    )
+    ax = axes[0]
+    ax.plot(s * scale, frame["path_d"].to_numpy()[sel], color="C0", lw=1.2, label="planned (traj)")
+    ax.plot(s * scale, frame["d"].to_numpy()[sel], color="C1", lw=1.0, label="driven")
+    for sign in (1.0, -1.0):
+        ax.axhline(sign * half, color="k", lw=1.4)
+        ax.axhline(sign * body, color="k", lw=0.8, ls="--")
+    ax.axhline(0.0, color="0.6", lw=0.6)
+    ax.text(s[0] * scale, half + 0.05, "centre line (cor)", fontsize=8, va="bottom")
+    ax.text(s[0] * scale, -half - 0.05, "road edge (cor)", fontsize=8, va="top")
+    ax.set_ylim(-half - 0.4, half + 0.4)
+    ax.set_ylabel("offset from mid-lane [m]\n(+ left)")
+    ax.legend(loc="upper right", fontsize=8, ncols=3)
+    ax.set_title(
+        f"{scenario['name']}"
+        + (f": curve {window[2]}" if window else "")
+        + "  (dashed: where the body's edge reaches the border)"
+    )
+    ax = axes[1]
+    ax.plot(s * scale, kappa_road, color="k", lw=1.4, label="road (cor)")
+    ax.plot(s * scale, kappa_driven, color="C1", lw=1.0, label="driven")
+    ax.set_ylabel("curvature [1/m]")
+    ax.legend(loc="upper right", fontsize=8)
+    ax = axes[2]
+    ax.plot(s * scale, kappa_driven - kappa_road, color="C3", lw=1.0)
+    ax.axhline(0.0, color="0.6", lw=0.6)
+    ax.set_ylabel("driven - road\n[1/m]")
+    ax.set_xlabel(f"station s [{unit}]")
+    for a in axes:
+        a.grid(alpha=0.3)
+        if window is None:
+            for c in road.curves:
+                a.axvspan(c.s_start * scale, c.s_end * scale, color="0.85", lw=0, zorder=0)
+        else:
+            a.axvspan(window[0] * scale, window[1] * scale, color="0.9", lw=0, zorder=0)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

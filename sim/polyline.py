@@ -140,11 +140,11 @@ class Polyline:
             if t > 1.0 and i < last:
                 i = min(i + int(t), last)  # t counts segments: jump most of the way
             elif t < 0.0 and i > 0:
-                i = max(i + int(math.floor(t)), 0)
+                i = max(i + math.floor(t), 0)
             else:
                 return (i + t) * self.ds, d
-        s, d = self.to_frenet(x, y)  # far from the hint
-        return float(s), float(d)
+        s_far, d_far = self.to_frenet(x, y)  # far from the hint
+        return float(s_far), float(d_far)
 
     def _solve_one(self, i: int, x: float, y: float) -> tuple[float, float]:
         # the scalar twin of _solve_segment, in plain floats

@@ -52,7 +52,7 @@ class LaneSensor:
         self.rng = rng
         # Points sit on the road's own stations (every `_stride` vertices): no
         # interpolation in the per-measurement work.
-        self._stride = max(1, int(round(params.spacing / road.centre.ds)))
+        self._stride = max(1, round(params.spacing / road.centre.ds))
         self._count = int(params.view_range / (self._stride * road.centre.ds)) + 1
         ahead = np.arange(self._count) * self._stride * road.centre.ds
         half = 0.5 * road.lane_width
@@ -81,8 +81,9 @@ class LaneSensor:
         ):
             self.dropouts += 1
             last = self._last
-            return LaneModel(last.mid, last.left, last.right, last.view_range, last.residual,
-                             last.k, held=True)
+            return LaneModel(
+                last.mid, last.left, last.right, last.view_range, last.residual, last.k, held=True
+            )
         seen = state_at(max(k - p.latency_steps, 0))
         model = self.fit(seen, k)
         self._last = model
@@ -95,7 +96,7 @@ class LaneSensor:
         s0, _ = self.road.centre.locate_near(state.x, state.y, self._s_hint)
         self._s_hint = s0
         line = self.road.centre
-        i0 = min(int(math.ceil(s0 / line.ds)), line.x.size - 4 * self._stride)
+        i0 = min(math.ceil(s0 / line.ds), line.x.size - 4 * self._stride)
         sl = slice(i0, i0 + self._count * self._stride, self._stride)
         d = self._offsets
         wx = line.x[sl] + d * line.nx[sl]  # (3, n): mid, left, right

@@ -1,0 +1,243 @@
+"""Scenario files (TOML) with a strict schema.
+
+A scenario names everything a run depends on; unknown keys and out-of-range values are
+rejected with the file, the key and the allowed range. Example
+(``scenarios/m62_midlane_pure_pursuit.toml``)::
+
+    name = "m62_midlane_pure_pursuit"
+    seed = 0
+
+    [route]
+    map = "../maps/m62/m62.net.xml"   # relative to this file
+    direction = "forward"
+    start = 0.0                        # [m] station
+    # stop = 36500.0                   # [m]; default: the sensor's view range short of the end
+    # duration = 120.0                 # [s]
+
+    [speed]
+    value = 25.0                       # [m/s]; or profile = [[s, v], ...]
+
+    [planner]
+    kind = "midlane"
+    period = 30                        # [cycles]
+
+    [controller]
+    kind = "pure_pursuit"
+
+    [vehicle]
+    model = "kinematic"                # or "dynamic"
+
+    [sensor]
+    view_range = 150.0
+"""
+
+from __future__ import annotations
+
+import tomllib
+import typing
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic.fields import FieldInfo
+
+
+class ScenarioError(ValueError):
+    """A scenario file that cannot be run; the message names the file and the key."""
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class RouteConfig(_Strict):
+    """Where to drive."""
+
+    map: str
+    direction: Literal["forward", "backward"] = "forward"
+    start: float = Field(0.0, ge=0.0, le=1e6)  # [m]
+    stop: float | None = Field(None, gt=0.0, le=1e6)  # [m]
+    duration: float | None = Field(None, gt=0.0, le=86400.0)  # [s]
+
+
+class SpeedConfig(_Strict):
+    """Speed set-point or profile over the station."""
+
+    value: float = Field(25.0, gt=0.0, le=60.0)  # [m/s]
+    profile: list[tuple[float, Annotated[float, Field(gt=0.0, le=60.0)]]] = []
+    gain: float = Field(0.5, gt=0.0, le=10.0)  # [1/s]
+    max_accel: float = Field(2.0, gt=0.0, le=10.0)  # [m/s^2]
+
+
+class MidlaneConfig(_Strict):
+    """The mid-lane baseline planner."""
+
+    kind: Literal["midlane"]
+    period: int = Field(30, ge=1, le=100000)  # [cycles]
+    spacing: float = Field(1.0, ge=0.1, le=10.0)  # [m]
+
+
+class PurePursuitConfig(_Strict):
+    """Pure pursuit."""
+
+    kind: Literal["pure_pursuit"]
+    lookahead_gain: float = Field(0.34, gt=0.0, le=5.0)  # [s]
+    min_lookahead: float = Field(3.0, gt=0.0, le=100.0)  # [m]
+
+
+class StanleyConfig(_Strict):
+    """Stanley."""
+
+    kind: Literal["stanley"]
+    gain: float = Field(2.0, gt=0.0, le=50.0)  # [1/s]
+    softening: float = Field(1.0, ge=0.0, le=50.0)  # [m/s]
+
+
+class LQRConfig(_Strict):
+    """LQR (weights as inverse squares of acceptable values)."""
+
+    kind: Literal["lqr"]
+    max_lateral_error: float = Field(0.2, gt=0.0, le=10.0)  # [m]
+    max_heading_error: float = Field(0.05, gt=0.0, le=1.0)  # [rad]
+    max_steer: float = Field(0.02, gt=0.0, le=1.0)  # [rad]
+
+
+class VehicleConfig(_Strict):
+    """Vehicle model and parameter overrides (defaults: the Octavia, see sim.vehicle)."""
+
+    model: Literal["kinematic", "dynamic"] = "kinematic"
+    wheelbase: float = Field(2.686, gt=1.0, le=6.0)  # [m]
+    lf: float = Field(1.0, gt=0.1, le=5.0)  # [m]
+    mass: float = Field(1519.0, gt=100.0, le=40000.0)  # [kg]
+    yaw_inertia: float = Field(1818.0, gt=10.0, le=1e6)  # [kg m^2]
+    cornering_stiffness_front: float = Field(1.2e5, gt=1e3, le=1e7)  # [N/rad]
+    cornering_stiffness_rear: float = Field(1.2e5, gt=1e3, le=1e7)  # [N/rad]
+    max_steer: float = Field(0.5, gt=0.0, le=1.2)  # [rad]
+    max_steer_rate: float = Field(0.35, gt=0.0, le=10.0)  # [rad/s]
+    steer_time_constant: float = Field(0.05, gt=0.0, le=2.0)  # [s]
+    length: float = Field(4.659, gt=1.0, le=25.0)  # [m]
+    width: float = Field(1.814, gt=0.5, le=3.0)  # [m]
+    rear_overhang: float = Field(0.9865, ge=0.0, le=10.0)  # [m]
+
+
+class SensorConfig(_Strict):
+    """The lane camera (see sim.sensor); all options off by default."""
+
+    view_range: float = Field(150.0, ge=20.0, le=300.0)  # [m]
+    spacing: float = Field(2.0, ge=0.5, le=10.0)  # [m]
+    fit_weight_range: float = Field(50.0, gt=0.0, le=1000.0)  # [m]
+    noise_std: float = Field(0.0, ge=0.0, le=1.0)  # [m]
+    noise_growth: float = Field(0.0, ge=0.0, le=0.1)  # [m/m]
+    latency_steps: int = Field(0, ge=0, le=200)  # [steps]
+    dropout_probability: float = Field(0.0, ge=0.0, lt=1.0)  # [-]
+
+
+PlannerConfig = Annotated[MidlaneConfig, Field(discriminator="kind")]
+ControllerConfig = Annotated[
+    PurePursuitConfig | StanleyConfig | LQRConfig, Field(discriminator="kind")
+]
+
+
+class Scenario(_Strict):
+    """A whole scenario file."""
+
+    name: str = Field(min_length=1, max_length=200)
+    description: str = ""
+    seed: int = Field(0, ge=0, le=2**63 - 1)
+    dt: float = Field(0.05, gt=0.0, le=0.5)  # [s]
+    route: RouteConfig
+    speed: SpeedConfig = SpeedConfig()
+    planner: PlannerConfig
+    controller: ControllerConfig
+    vehicle: VehicleConfig = VehicleConfig()
+    sensor: SensorConfig = SensorConfig()
+    source: str = Field("", exclude=True)  # the file it came from
+
+    def map_path(self) -> Path:
+        """The map's net, resolved relative to the scenario file."""
+        p = Path(self.route.map)
+        return p if p.is_absolute() or not self.source else Path(self.source).parent / p
+
+
+def _members(annotation: Any) -> dict[str, type[BaseModel]]:
+    """Tag -> member model of a discriminated union annotation (or of one model)."""
+    out: dict[str, type[BaseModel]] = {}
+    for cls in typing.get_args(annotation) or (annotation,):
+        if isinstance(cls, type) and issubclass(cls, BaseModel) and "kind" in cls.model_fields:
+            for tag in typing.get_args(cls.model_fields["kind"].annotation):
+                out[str(tag)] = cls
+    return out
+
+
+def _walk(loc: tuple[Any, ...]) -> tuple[str, type[BaseModel] | None, FieldInfo | None]:
+    """The dotted key of an error location, its parent model and its field."""
+    model: type[BaseModel] | None = Scenario
+    parent: type[BaseModel] | None = None
+    info: FieldInfo | None = None
+    names: list[str] = []
+    pending_union: dict[str, type[BaseModel]] = {}
+    for part in loc:
+        if isinstance(part, str) and part in pending_union:
+            model, pending_union = pending_union[part], {}
+            continue
+        names.append(str(part))
+        if model is None or not isinstance(part, str) or part not in model.model_fields:
+            parent, model, info = model, None, None
+            continue
+        parent, info = model, model.model_fields[part]
+        ann = info.annotation
+        pending_union = _members(ann)
+        model = ann if isinstance(ann, type) and issubclass(ann, BaseModel) else None
+    return ".".join(names), parent, info
+
+
+def _allowed(info: FieldInfo | None) -> str:
+    if info is None:
+        return ""
+    lo = hi = None
+    lo_op, hi_op = "[", "]"
+    for m in info.metadata:
+        for attr, op in (("ge", "["), ("gt", "(")):
+            if getattr(m, attr, None) is not None:
+                lo, lo_op = getattr(m, attr), op
+        for attr, op in (("le", "]"), ("lt", ")")):
+            if getattr(m, attr, None) is not None:
+                hi, hi_op = getattr(m, attr), op
+    if lo is None and hi is None:
+        return ""
+    return f"; allowed range {lo_op}{lo}, {hi}{hi_op}"
+
+
+def _describe(err: Any, path: Path) -> str:
+    key, parent, info = _walk(tuple(err["loc"]))
+    kind = err["type"]
+    if kind == "extra_forbidden":
+        allowed = sorted(n for n in parent.model_fields if n != "source") if parent else []
+        return f"{path}: unknown key '{key}'" + (f"; allowed keys: {allowed}" if allowed else "")
+    if kind == "missing":
+        return f"{path}: missing key '{key}'"
+    return f"{path}: key '{key}' = {err.get('input')!r}: {err['msg']}{_allowed(info)}"
+
+
+def load(path: str | Path) -> Scenario:
+    """Read and validate a scenario file."""
+    p = Path(path)
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ScenarioError(f"{p}: scenario file not found") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"{p}: not a valid TOML file ({exc})") from None
+    return from_dict(data, p)
+
+
+def from_dict(data: dict[str, Any], path: str | Path = "<scenario>") -> Scenario:
+    """Validate a scenario given as a dict (as read from TOML)."""
+    p = Path(path)
+    if "source" in data:
+        raise ScenarioError(f"{p}: unknown key 'source'")
+    try:
+        return Scenario.model_validate({**data, "source": str(p)})
+    except ValidationError as exc:
+        lines = [_describe(e, p) for e in exc.errors()]
+        raise ScenarioError("\n".join(lines)) from None

@@ -1,0 +1,99 @@
+"""Each controller brings the car onto a straight from a 1 m offset; LQR design checks."""
+
+from __future__ import annotations
+
+import math
+
+import control
+import numpy as np
+import pytest
+
+from controllers.lqr import LQR, LQRParams, error_model, lqr_design
+from controllers.pure_pursuit import PurePursuit
+from controllers.stanley import Stanley
+from planner.types import PlannedPath, VehicleState
+from sim.vehicle import DYNAMIC, KINEMATIC, VehicleParams
+
+P = VehicleParams()
+DT = 0.05
+
+
+def _straight() -> PlannedPath:
+    x = np.arange(0.0, 2000.0, 1.0)
+    z = np.zeros_like(x)
+    return PlannedPath.from_points(x, z, z, z)
+
+
+def _circle(radius: float) -> PlannedPath:
+    th = np.arange(0.0, 2.0 * math.pi, 1.0 / radius)
+    x, y = radius * np.sin(th), radius * (1.0 - np.cos(th))
+    return PlannedPath.from_points(x, y, th, np.full_like(th, 1.0 / radius))
+
+
+def _follow(controller, path, model, state, seconds, ahead=0.0):  # type: ignore[no-untyped-def]
+    """Offsets from the path of the point ``ahead`` metres in front of the rear axle."""
+    step = model.stepper(P)
+    controller.reset()
+    offsets = []
+    for k in range(int(seconds / DT)):
+        dyn = model.name == "dynamic"
+        vs = VehicleState(
+            state[0],
+            state[1],
+            state[2],
+            state[3],
+            state[-1],
+            state[4] - P.lr * state[5] if dyn else 0.0,
+            state[5] if dyn else state[3] * math.tan(state[-1]) / P.wheelbase,
+        )
+        _, _, d = path.locate(vs.x + ahead * math.cos(vs.yaw), vs.y + ahead * math.sin(vs.yaw), 0)
+        offsets.append(d)
+        state = step(state, (controller.steer(vs, path, k == 0), 0.0), DT)
+    return np.array(offsets)
+
+
+CONTROLLERS: dict[str, object] = {
+    "pure_pursuit": lambda: PurePursuit(),
+    "stanley": lambda: Stanley(),
+    "lqr": lambda: LQR(LQRParams(), 25.0, DT),
+}
+
+
+@pytest.mark.parametrize("name", sorted(CONTROLLERS))
+def test_converges_from_a_1m_offset_on_a_straight(name: str) -> None:
+    d = _follow(CONTROLLERS[name](), _straight(), KINEMATIC, (0.0, -1.0, 0.0, 25.0, 0.0), 20.0)
+    assert d[0] == pytest.approx(-1.0)
+    assert abs(d[-1]) < 0.01  # on the path after 20 s (500 m)
+    assert np.abs(d[len(d) // 2 :]).max() < 0.02
+    assert d.max() < 0.25  # overshoot past the path stays small
+
+
+def test_lqr_dynamic_converges_and_closed_loop_is_stable() -> None:
+    params = LQRParams(model="dynamic")
+    lqr = LQR(params, 25.0, DT)
+    state = (0.0, -1.0, 0.0, 25.0, 0.0, 0.0, 0.0)
+    d = _follow(lqr, _straight(), DYNAMIC, state, 20.0)
+    assert abs(d[-1]) < 0.01
+    for p in (LQRParams(), params):
+        A, B, _ = error_model(p, 25.0)
+        K, _ = lqr_design(p, 25.0, DT)
+        sys_d = control.sample_system(control.ss(A, B, np.eye(len(A)), 0), DT)
+        assert np.abs(np.linalg.eigvals(sys_d.A - sys_d.B @ K)).max() < 1.0
+
+
+@pytest.mark.parametrize("model_name", ["kinematic", "dynamic"])
+def test_lqr_feed_forward_leaves_no_steady_error_on_a_circle(model_name: str) -> None:
+    radius = 300.0
+    model = KINEMATIC if model_name == "kinematic" else DYNAMIC
+    steer0 = math.atan(P.wheelbase / radius)
+    state = (
+        (0.0, 0.0, 0.0, 25.0, steer0)
+        if model is KINEMATIC
+        else (0.0, 0.0, 0.0, 25.0, 0.0, 25.0 / radius, steer0)
+    )
+    lqr = LQR(LQRParams(model=model_name), 25.0, DT)
+    # each error model regulates its own point: the rear axle or the centre of gravity
+    # (on a circle of 300 m the two are 1.2 cm apart, from the car's sideslip)
+    ahead = 0.0 if model is KINEMATIC else P.lr
+    d = _follow(lqr, _circle(radius), model, state, 30.0, ahead)
+    assert np.abs(d[-100:]).max() < 1e-3  # 1 m chords of the path: 0.4 mm sagitta
