@@ -26,7 +26,9 @@ test: lint
 	$(BIN)/pytest -q sim planner controllers tests
 
 bench: $(STAMP)
+	$(BIN)/python -m pip install --quiet -e '.[dev,bench]'
 	$(BIN)/python bench/road.py -o $(OUT)/bench_road.json
+	$(BIN)/python bench/closed_loop.py -o $(OUT)/bench_closed_loop.json
 
 maps: $(STAMP)
 	$(BIN)/ldmsim map design maps/m62 && $(BIN)/ldmsim map build maps/m62

@@ -35,6 +35,7 @@ class MidlanePlanner:
     def __init__(self, params: MidlaneParams | None = None) -> None:
         self.params = params or MidlaneParams()
         self._path: PlannedPath | None = None
+        self._hold: PlanStep | None = None  # the answer while following the current path
         self._due = True
         self.replans = 0
         self.stale_skips = 0
@@ -42,6 +43,7 @@ class MidlanePlanner:
     def reset(self) -> None:
         """Forget the current path."""
         self._path = None
+        self._hold = None
         self._due = True
         self.replans = 0
         self.stale_skips = 0
@@ -50,13 +52,14 @@ class MidlanePlanner:
         """Replan on the cycle, else keep following the previous path in the world frame."""
         if k % self.params.period == 0:
             self._due = True
-        if self._path is not None and not self._due:
-            return PlanStep(self._path, False)
+        if self._hold is not None and not self._due:
+            return self._hold
         lane = measure()
-        if lane.held and self._path is not None:
+        if lane.held and self._hold is not None:
             self.stale_skips += 1
-            return PlanStep(self._path, False)
+            return self._hold
         self._path = midlane_path(lane, state, self.params.spacing)
+        self._hold = PlanStep(self._path, False)
         self._due = False
         self.replans += 1
         return PlanStep(self._path, True)

@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -60,9 +60,11 @@ class LaneModel:
         return float(self.left[0] - self.right[0])
 
 
-@dataclass(frozen=True, slots=True)
-class VehicleState:
-    """Pose and motion of the car; position is the centre of the rear axle."""
+class VehicleState(NamedTuple):
+    """Pose and motion of the car; position is the centre of the rear axle.
+
+    A named tuple: it is made every step, and this is the cheapest immutable record.
+    """
 
     x: float  # [m]
     y: float  # [m]
@@ -84,11 +86,16 @@ class PlannedPath:
     curvature: FloatArray  # [1/m]
     _xl: list[float] = field(init=False, repr=False, compare=False)
     _yl: list[float] = field(init=False, repr=False, compare=False)
+    _last: list[Any] = field(init=False, repr=False, compare=False)
+    _spacing: float = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         # Python lists: the per-step look-ups below are scalar and run every cycle.
         object.__setattr__(self, "_xl", self.x.tolist())
         object.__setattr__(self, "_yl", self.y.tolist())
+        # the last locate() query and answer: the loop and the controller ask the same
+        object.__setattr__(self, "_last", [None, None, None])
+        object.__setattr__(self, "_spacing", max(self.length / max(self.s.size - 1, 1), 1e-9))
 
     @classmethod
     def from_points(
@@ -109,6 +116,9 @@ class PlannedPath:
         Returns the segment index ``i``, the fraction ``t`` in ``[0, 1]`` along it and the
         signed lateral offset of the point from the path (left positive).
         """
+        memo = self._last
+        if memo[0] == px and memo[1] == py:
+            return memo[2]  # type: ignore[no-any-return]
         xl, yl = self._xl, self._yl
         last = len(xl) - 2
         i = min(max(hint, 0), last)
@@ -128,7 +138,9 @@ class PlannedPath:
             else:
                 break
         d = (ex * qy - ey * qx) / math.sqrt(ee)
-        return i, (0.0 if t < 0.0 else 1.0 if t > 1.0 else t), d
+        answer = (i, (0.0 if t < 0.0 else 1.0 if t > 1.0 else t), d)
+        memo[0], memo[1], memo[2] = px, py, answer
+        return answer
 
     def point_at_distance(
         self, px: float, py: float, start: int, distance: float
@@ -140,7 +152,10 @@ class PlannedPath:
         xl, yl = self._xl, self._yl
         n = len(xl) - 1
         r2 = distance * distance
-        j = max(start, 0) + 1
+        # jump close to the answer (points are about `_spacing` apart), then walk
+        j = min(max(start, 0) + max(int(distance / self._spacing) - 1, 1), n)
+        while j > start + 1 and (xl[j - 1] - px) ** 2 + (yl[j - 1] - py) ** 2 >= r2:
+            j -= 1
         while j < n and (xl[j] - px) ** 2 + (yl[j] - py) ** 2 < r2:
             j += 1
         # intersect segment (j-1, j) with the circle around (px, py)
@@ -154,8 +169,7 @@ class PlannedPath:
         return xl[j - 1] + t * ex, yl[j - 1] + t * ey
 
 
-@dataclass(frozen=True, slots=True)
-class PlanStep:
+class PlanStep(NamedTuple):
     """What a planner returns each step: the path to follow and whether it is new."""
 
     path: PlannedPath

@@ -13,6 +13,7 @@ does no search over the road.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -22,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from controllers.base import Controller
-from planner.types import LaneModel, Planner, VehicleState
+from planner.types import LaneModel, PlannedPath, Planner, VehicleState
 from sim.road import Road
 from sim.sensor import LaneSensor
 from sim.vehicle import VehicleModel, VehicleParams
@@ -101,6 +102,22 @@ def _speed_target(config: LoopConfig) -> Callable[[float], float]:
     return lambda s: float(np.interp(s, sp, vp))
 
 
+def _points_on_paths(
+    paths: list[PlannedPath], which: NDArray[np.intp], seg: NDArray[np.intp], frac: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """World points at (segment, fraction) of the recorded paths, for all steps at once."""
+    x = np.empty(which.size)
+    y = np.empty(which.size)
+    # steps follow one path after another: contiguous runs of `which`
+    cuts = np.concatenate(([0], np.flatnonzero(np.diff(which)) + 1, [which.size]))
+    for a, b in itertools.pairwise(cuts):
+        p = paths[which[a]]
+        i, t = seg[a:b], frac[a:b]
+        x[a:b] = p.x[i] + t * (p.x[i + 1] - p.x[i])
+        y[a:b] = p.y[i] + t * (p.y[i + 1] - p.y[i])
+    return x, y
+
+
 def run(
     road: Road,
     planner: Planner,
@@ -137,10 +154,8 @@ def run(
     sensor.reset(config.start)
 
     states: list[tuple[float, ...]] = []
-    errs: list[float] = []
-    pxs: list[float] = []
-    pys: list[float] = []
-    replans: list[bool] = []
+    on_path: list[tuple[int, int, float, float, bool]] = []  # path no., segment, t, err, new
+    paths: list[PlannedPath] = []
     current = [0]
 
     def state_at(j: int) -> VehicleState:
@@ -153,6 +168,9 @@ def run(
     advance = model.stepper(vehicle)
     dynamic = model.name == "dynamic"
     lr, inv_l = vehicle.lr, 1.0 / vehicle.wheelbase
+    tan = math.tan
+    gain, a_max = config.speed_gain, config.max_accel
+    constant_speed = None if config.speed_profile else config.speed
     hint = 0
     s_est = config.start
     path: Any = None
@@ -164,19 +182,17 @@ def run(
         if dynamic:
             vs = VehicleState(px, py, state[2], v, state[-1], state[4] - lr * state[5], state[5])
         else:
-            vs = VehicleState(px, py, state[2], v, state[-1], 0.0, v * math.tan(state[-1]) * inv_l)
+            vs = VehicleState(px, py, state[2], v, state[-1], 0.0, v * tan(state[-1]) * inv_l)
         step = planner.plan(k, vs, measure)
         if step.path is not path:
             path, hint = step.path, 0
+            paths.append(path)
         hint, frac, err = path.locate(px, py, hint)
-        errs.append(err)
-        xl, yl = path._xl, path._yl
-        pxs.append(xl[hint] + frac * (xl[hint + 1] - xl[hint]))
-        pys.append(yl[hint] + frac * (yl[hint + 1] - yl[hint]))
-        replans.append(step.replanned)
+        on_path.append((len(paths) - 1, hint, frac, err, step.replanned))
         command = controller.steer(vs, path, step.replanned)
-        accel = config.speed_gain * (target_speed(s_est) - v)
-        accel = min(max(accel, -config.max_accel), config.max_accel)
+        v_set = constant_speed if constant_speed is not None else target_speed(s_est)
+        accel = gain * (v_set - v)
+        accel = a_max if accel > a_max else -a_max if accel < -a_max else accel
         state = advance(state, (command, accel), dt)
         if k % _STOP_CHECK_EVERY == 0:
             s_est, d_est = road.centre.locate_near(state[0], state[1], s_est)
@@ -189,9 +205,15 @@ def run(
     arr = np.array(states)
     xs, ys, yaws, vs_, steers = arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3], arr[:, -1]
     rs = arr[:, 5] if model.name == "dynamic" else vs_ * np.tan(steers) / vehicle.wheelbase
-    x, y = np.array(xs), np.array(ys)
+    track = np.array([r[:4] for r in on_path])
+    replans = np.array([r[4] for r in on_path], dtype=bool)
+    pxs, pys = _points_on_paths(
+        paths, track[:, 0].astype(int), track[:, 1].astype(int), track[:, 2]
+    )
+    errs = track[:, 3]
+    x, y = xs, ys
     s, d = road.to_frenet(x, y)
-    _, path_d = road.to_frenet(np.array(pxs), np.array(pys))
+    _, path_d = road.to_frenet(pxs, pys)
     n = int(np.argmax(s >= stop)) if np.any(s >= stop) else s.size
     n = max(n, 1)
     counters = {"steps": n, "replans": int(np.sum(replans[:n])), "left_road": int(left_road)}
@@ -211,8 +233,8 @@ def run(
         s=s[:n],
         d=d[:n],
         path_d=path_d[:n],
-        tracking_error=np.array(errs[:n]),
-        replanned=np.array(replans[:n], dtype=bool),
+        tracking_error=errs[:n],
+        replanned=replans[:n],
         dt=dt,
         vehicle=vehicle,
         counters=counters,
