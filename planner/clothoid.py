@@ -17,6 +17,7 @@ longer intervals are split before integrating.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -120,3 +121,87 @@ def end_pose(
     """Pose ``(x, y, theta)`` at the end of a clothoid of the given length."""
     r = sample(x0, y0, theta0, kappa0, dkappa, [length])
     return float(r.x[0]), float(r.y[0]), float(r.theta[0])
+
+
+# -- G1 Hermite fits (pyclothoids) and chains of clothoids ---------------------------------
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One clothoid by its start pose, start curvature, curvature rate and length."""
+
+    x0: float  # [m]
+    y0: float  # [m]
+    theta0: float  # [rad]
+    kappa0: float  # [1/m]
+    dkappa: float  # [1/m^2]
+    length: float  # [m]
+
+    def end_pose(self) -> tuple[float, float, float]:
+        """``(x, y, theta)`` at the end, integrated with numpy (not the C++ library)."""
+        return end_pose(self.x0, self.y0, self.theta0, self.kappa0, self.dkappa, self.length)
+
+
+@dataclass(frozen=True)
+class FitFailure:
+    """A G1 fit that could not be made; ``reason`` says why."""
+
+    reason: str
+
+
+_G1_TOLERANCE = 1e-10
+
+
+class G1Fitter:
+    """G1 Hermite interpolation: the clothoid from one pose to another (pyclothoids).
+
+    The Clothoids C++ library solves the problem (``build_G1``); this class only guards it:
+    coincident points, and solutions that loop or turn too sharply for a road path
+    (length beyond ``max_stretch`` times the chord, or ``|curvature| > max_curvature``)
+    come back as a :class:`FitFailure`, never as an exception.
+    """
+
+    def __init__(self, max_curvature: float = 0.2, max_stretch: float = 1.5) -> None:
+        from pyclothoids._clothoids_cpp import ClothoidCurve
+
+        self._curve = ClothoidCurve()
+        self.max_curvature = max_curvature  # [1/m]
+        self.max_stretch = max_stretch  # [-]
+
+    def fit(
+        self, x0: float, y0: float, theta0: float, x1: float, y1: float, theta1: float
+    ) -> Segment | FitFailure:
+        """The clothoid from ``(x0, y0, theta0)`` to ``(x1, y1, theta1)``."""
+        chord = math.hypot(x1 - x0, y1 - y0)
+        if not chord > 1e-6:
+            return FitFailure(f"coincident points ({chord:.2e} m apart)")
+        c = self._curve
+        try:
+            c.build_G1(x0, y0, theta0, x1, y1, theta1, _G1_TOLERANCE)
+        except RuntimeError as exc:
+            return FitFailure(f"no G1 clothoid: {str(exc).splitlines()[-1].strip()}")
+        k0, dk, length = c.KappaStart(), c.dk(), c.length()
+        if not (math.isfinite(k0) and math.isfinite(dk) and length > 0.0):
+            return FitFailure("no finite G1 clothoid")
+        if length > self.max_stretch * chord:
+            return FitFailure(
+                f"headings impossible for a road path: clothoid {length:.1f} m for a "
+                f"{chord:.1f} m chord"
+            )
+        k_max = max(abs(k0), abs(k0 + dk * length))
+        if k_max > self.max_curvature:
+            return FitFailure(f"|curvature| {k_max:.3f} 1/m beyond {self.max_curvature} 1/m")
+        return Segment(x0, y0, c.ThetaStart(), k0, dk, length)
+
+
+def sample_chain(segments: list[Segment], spacing: float) -> ClothoidSamples:
+    """Sample consecutive clothoids at about ``spacing`` metres, joins included once.
+
+    Each segment is integrated from its own start point (compiled kernel
+    :func:`planner.kernels.sample_chain`), so a join is as exact as the fit that made it.
+    """
+    from planner.kernels import sample_chain as kernel
+
+    par = np.array([(g.x0, g.y0, g.theta0, g.kappa0, g.dkappa, g.length) for g in segments])
+    out = kernel(par, spacing)
+    return ClothoidSamples(s=out[0], x=out[1], y=out[2], theta=out[3], kappa=out[4])

@@ -70,7 +70,7 @@ class M62Design:
     extension: float = 50.0  # [m] straight kept inside each end of a segment
     min_radius: float = 200.0  # [m] |curvature| <= 0.005 1/m
     s_curve: tuple[int, int] = (2, 3)
-    s_curve_radius: float = 300.0  # [m]
+    s_curve_radius: float = 440.0  # [m]
     route_length: float = 40000.0  # [m]
     max_abs_curvature: float = 0.005  # [1/m]
 

@@ -44,7 +44,7 @@ FloatArray = NDArray[np.float64]
 DIRECTIONS = ("forward", "backward")
 STATION_SPACING = 1.0  # [m] resampling of the lane centre line
 _SAVGOL_WINDOW = 21  # [samples] of STATION_SPACING
-_CACHE_VERSION = "road-v1"
+_CACHE_VERSION = "road-v2"
 
 
 class RoadError(ValueError):
@@ -222,7 +222,7 @@ class Road:
                     )
                 width = lanes[0].getWidth()
                 for p in lanes[0].getShape():
-                    if not pts or np.hypot(p[0] - pts[-1][0], p[1] - pts[-1][1]) > 1e-6:
+                    if not pts or np.hypot(p[0] - pts[-1][0], p[1] - pts[-1][1]) > 1e-3:
                         pts.append((p[0], p[1]))
             arr = np.asarray(pts, dtype=float)
             return arr[:, 0], arr[:, 1], width

@@ -90,7 +90,8 @@ def test_consecutive_curves_share_their_joint() -> None:
     c2, c3 = road.curve(2), road.curve(3)
     k2 = road.curvature[(road.s > c2.s_start) & (road.s < c2.s_end)]
     k3 = road.curvature[(road.s > c3.s_start) & (road.s < c3.s_end)]
-    assert k2.max() > 0.003 and k3.min() < -0.001
+    assert k2.max() > 0.002
+    assert k3.min() < -0.001
 
 
 def test_rebuilding_gives_the_same_geometry(tmp_path: Path) -> None:

@@ -65,9 +65,9 @@ def test_border_distances_of_a_car_half_a_metre_left() -> None:
     road = Road.from_net(S_CURVE_NET)
     cor = corridor(_parked_along(road, 0.5), road)
     # 1.85 - (0.5 + 0.907) on the straights (most of the map); in the curves the corners of
-    # a straight body move across the curving lane by at most (3.67 m)^2 / (2 * 300 m)
+    # a straight body move across the curving lane by at most (3.67 m)^2 / (2 * 440 m)
     assert np.median(cor.left_margin) == pytest.approx(0.443, abs=1e-6)
-    assert np.abs(cor.left_margin - 0.443).max() < 3.7**2 / (2 * 300.0)
+    assert np.abs(cor.left_margin - 0.443).max() < 3.7**2 / (2 * 440.0)
     assert np.median(cor.right_margin) == pytest.approx(1.85 + 0.5 - 0.907, abs=1e-6)
 
 

@@ -78,7 +78,7 @@ def test_heading_is_the_alignment_heading_in_the_direction_of_travel() -> None:
         exact = np.array([align.pose_at(float(v))[2] for v in s_ref]) + turn
         err = np.angle(np.exp(1j * (road.heading_at(s) - exact)))
         # The net holds the lane as 2 m chords; a chord's direction is off the exact heading
-        # by up to kappa * 2 m / 2 = 3.4e-3 rad at its ends (R = 300 m). Resampled every
+        # by up to kappa * 2 m / 2 = 2.3e-3 rad at its ends (R = 440 m). Resampled every
         # metre, the stored heading stays well inside that bound.
         assert np.abs(err).max() < 1e-3
 

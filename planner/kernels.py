@@ -1,0 +1,137 @@
+"""Compiled (numba) kernels for the per-replan work of the planners.
+
+Each kernel has a plain-Python twin with the same arithmetic (``*_py``); the tests check
+the compiled kernels against them and against the numpy clothoid sampler. Kernels take
+and return float64 arrays only. ``cache=True`` keeps the compiled code in
+``__pycache__`` so only the first run on a machine pays the compilation.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any, cast
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+# three-point Gauss-Legendre on [0, 1]: exact to 1e-10 m per metre for |kappa| <= 0.2 1/m
+_U = np.array([0.5 - 0.5 * math.sqrt(0.6), 0.5, 0.5 + 0.5 * math.sqrt(0.6)])
+_W = np.array([5.0 / 18.0, 8.0 / 18.0, 5.0 / 18.0])
+
+
+def sample_chain_py(par: FloatArray, spacing: float) -> FloatArray:
+    """Sample clothoids ``par[j] = (x0, y0, theta0, kappa0, dkappa, length)`` end to end.
+
+    Returns an array ``(5, n)``: ``s``, ``x``, ``y``, ``theta``, ``kappa`` at about
+    ``spacing`` metres, each segment integrated from its own start point.
+    """
+    m = par.shape[0]
+    counts = np.empty(m, dtype=np.int64)
+    total = 1
+    for j in range(m):
+        c = math.ceil(par[j, 5] / spacing)
+        counts[j] = c if c > 0 else 1
+        total += counts[j]
+    out = np.empty((5, total))
+    out[0, 0] = 0.0
+    out[1, 0] = par[0, 0]
+    out[2, 0] = par[0, 1]
+    out[3, 0] = par[0, 2]
+    out[4, 0] = par[0, 3]
+    k = 1
+    s_base = 0.0
+    for j in range(m):
+        x, y = par[j, 0], par[j, 1]
+        th0, k0, dk, length = par[j, 2], par[j, 3], par[j, 4], par[j, 5]
+        n = counts[j]
+        h = length / n
+        for i in range(n):
+            a = i * h
+            sx = 0.0
+            sy = 0.0
+            for q in range(3):
+                t = a + h * _U[q]
+                th = th0 + t * (k0 + 0.5 * dk * t)
+                sx += _W[q] * math.cos(th)
+                sy += _W[q] * math.sin(th)
+            x += h * sx
+            y += h * sy
+            b = a + h
+            out[0, k] = s_base + b
+            out[1, k] = x
+            out[2, k] = y
+            out[3, k] = th0 + b * (k0 + 0.5 * dk * b)
+            out[4, k] = k0 + dk * b
+            k += 1
+        s_base += length
+    return out
+
+
+def lane_nodes_py(c: FloatArray, ox: float, oy: float, distances: FloatArray) -> FloatArray:
+    """Points on the cubic ``y = c0 + c1 x + c2 x^2 + c3 x^3`` at straight-line distances.
+
+    For each distance ``d`` the first ``x > ox`` with ``|(x, y(x)) - (ox, oy)| = d`` (Newton
+    from ``x = ox + d``). Returns ``(4, N)``: ``x``, ``y``, heading ``atan(y')`` and the arc
+    length of the cubic from ``x = ox`` (five-point Gauss-Legendre per subsection).
+    """
+    n = distances.shape[0]
+    out = np.empty((4, n))
+    x_prev = ox
+    arc = 0.0
+    g5u = np.array(
+        [0.04691007703066800, 0.23076534494715845, 0.5, 0.76923465505284155, 0.95308992296933200]
+    )
+    g5w = np.array(
+        [
+            0.11846344252809454,
+            0.23931433524968324,
+            0.28444444444444444,
+            0.23931433524968324,
+            0.11846344252809454,
+        ]
+    )
+    for i in range(n):
+        d = distances[i]
+        x = ox + d
+        for _ in range(30):
+            y = c[0] + x * (c[1] + x * (c[2] + x * c[3]))
+            dy = c[1] + x * (2.0 * c[2] + 3.0 * c[3] * x)
+            f = (x - ox) ** 2 + (y - oy) ** 2 - d * d
+            df = 2.0 * (x - ox) + 2.0 * (y - oy) * dy
+            step = f / df
+            x -= step
+            if abs(step) < 1e-10:
+                break
+        y = c[0] + x * (c[1] + x * (c[2] + x * c[3]))
+        dy = c[1] + x * (2.0 * c[2] + 3.0 * c[3] * x)
+        seg = 0.0
+        for q in range(5):
+            u = x_prev + (x - x_prev) * g5u[q]
+            du = c[1] + u * (2.0 * c[2] + 3.0 * c[3] * u)
+            seg += g5w[q] * math.sqrt(1.0 + du * du)
+        arc += seg * (x - x_prev)
+        out[0, i] = x
+        out[1, i] = y
+        out[2, i] = math.atan(dy)
+        out[3, i] = arc
+        x_prev = x
+    return out
+
+
+_jit: Callable[[Any], Any] = numba.njit(cache=True)
+_sample_chain = _jit(sample_chain_py)
+_lane_nodes = _jit(lane_nodes_py)
+
+
+def sample_chain(par: FloatArray, spacing: float) -> FloatArray:
+    """Compiled :func:`sample_chain_py`."""
+    return cast(FloatArray, _sample_chain(par, spacing))
+
+
+def lane_nodes(c: FloatArray, ox: float, oy: float, distances: FloatArray) -> FloatArray:
+    """Compiled :func:`lane_nodes_py`."""
+    return cast(FloatArray, _lane_nodes(c, float(ox), float(oy), distances))
