@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -126,8 +127,7 @@ def end_pose(
 # -- G1 Hermite fits (pyclothoids) and chains of clothoids ---------------------------------
 
 
-@dataclass(frozen=True)
-class Segment:
+class Segment(NamedTuple):
     """One clothoid by its start pose, start curvature, curvature rate and length."""
 
     x0: float  # [m]
@@ -181,7 +181,7 @@ class G1Fitter:
         except RuntimeError as exc:
             return FitFailure(f"no G1 clothoid: {str(exc).splitlines()[-1].strip()}")
         k0, dk, length = c.KappaStart(), c.dk(), c.length()
-        if not (math.isfinite(k0) and math.isfinite(dk) and length > 0.0):
+        if not (length > 0.0 and abs(k0) < math.inf and abs(dk) < math.inf):
             return FitFailure("no finite G1 clothoid")
         if length > self.max_stretch * chord:
             return FitFailure(
@@ -191,7 +191,7 @@ class G1Fitter:
         k_max = max(abs(k0), abs(k0 + dk * length))
         if k_max > self.max_curvature:
             return FitFailure(f"|curvature| {k_max:.3f} 1/m beyond {self.max_curvature} 1/m")
-        return Segment(x0, y0, c.ThetaStart(), k0, dk, length)
+        return Segment(x0, y0, theta0, k0, dk, length)
 
 
 def sample_chain(segments: list[Segment], spacing: float) -> ClothoidSamples:
@@ -202,6 +202,5 @@ def sample_chain(segments: list[Segment], spacing: float) -> ClothoidSamples:
     """
     from planner.kernels import sample_chain as kernel
 
-    par = np.array([(g.x0, g.y0, g.theta0, g.kappa0, g.dkappa, g.length) for g in segments])
-    out = kernel(par, spacing)
+    out = kernel(np.array(segments, dtype=float), spacing)
     return ClothoidSamples(s=out[0], x=out[1], y=out[2], theta=out[3], kappa=out[4])

@@ -75,13 +75,15 @@ def lane_nodes_py(c: FloatArray, ox: float, oy: float, distances: FloatArray) ->
     """Points on the cubic ``y = c0 + c1 x + c2 x^2 + c3 x^3`` at straight-line distances.
 
     For each distance ``d`` the first ``x > ox`` with ``|(x, y(x)) - (ox, oy)| = d`` (Newton
-    from ``x = ox + d``). Returns ``(4, N)``: ``x``, ``y``, heading ``atan(y')`` and the arc
-    length of the cubic from ``x = ox`` (five-point Gauss-Legendre per subsection).
+    from ``x = ox + d``). Returns ``(5, N)``: ``x``, ``y``, heading ``atan(y')``, the arc
+    length of the cubic from ``x = ox`` (five-point Gauss-Legendre per subsection) and the
+    mean curvature of each subsection (heading change over arc length).
     """
     n = distances.shape[0]
-    out = np.empty((4, n))
+    out = np.empty((5, n))
     x_prev = ox
     arc = 0.0
+    heading_prev = math.atan(c[1] + ox * (2.0 * c[2] + 3.0 * c[3] * ox))
     g5u = np.array(
         [0.04691007703066800, 0.23076534494715845, 0.5, 0.76923465505284155, 0.95308992296933200]
     )
@@ -113,12 +115,16 @@ def lane_nodes_py(c: FloatArray, ox: float, oy: float, distances: FloatArray) ->
             u = x_prev + (x - x_prev) * g5u[q]
             du = c[1] + u * (2.0 * c[2] + 3.0 * c[3] * u)
             seg += g5w[q] * math.sqrt(1.0 + du * du)
-        arc += seg * (x - x_prev)
+        seg *= x - x_prev
+        arc += seg
+        heading = math.atan(dy)
         out[0, i] = x
         out[1, i] = y
-        out[2, i] = math.atan(dy)
+        out[2, i] = heading
         out[3, i] = arc
+        out[4, i] = (heading - heading_prev) / seg
         x_prev = x
+        heading_prev = heading
     return out
 
 

@@ -99,8 +99,8 @@ def to_internal(matrix: Sequence[Sequence[float]] | FloatArray, unit: str) -> Fl
 class OffsetModel(Protocol):
     """Node offsets from the curvature inputs (and, for estimation, the node positions)."""
 
-    def offsets(self, kappa: FloatArray, nodes_world: FloatArray) -> FloatArray:
-        """Offsets [m, left +] at the nodes; ``nodes_world`` is ``(2, N)`` on the mid-lane."""
+    def offsets(self, kappa: FloatArray, x: FloatArray, y: FloatArray) -> FloatArray:
+        """Offsets [m, left +] at the nodes; ``x``, ``y``: the nodes on the mid-lane (world)."""
         ...
 
 
@@ -110,7 +110,7 @@ class LinearOffsets:
 
     P: FloatArray
 
-    def offsets(self, kappa: FloatArray, nodes_world: FloatArray) -> FloatArray:
+    def offsets(self, kappa: FloatArray, x: FloatArray, y: FloatArray) -> FloatArray:
         """``P @ kappa``."""
         return np.asarray(self.P @ kappa, dtype=float)
 
@@ -123,7 +123,7 @@ class ExtendedOffsets:
     P_right: FloatArray  # [m per 1/m]
     straight: FloatArray  # [m]
 
-    def offsets(self, kappa: FloatArray, nodes_world: FloatArray) -> FloatArray:
+    def offsets(self, kappa: FloatArray, x: FloatArray, y: FloatArray) -> FloatArray:
         """Left and right curvature through their own matrices, plus the constant."""
         return np.asarray(
             self.P_left @ np.maximum(kappa, 0.0)
@@ -143,9 +143,9 @@ class ReferenceOffsets:
 
     lookup: Callable[[FloatArray, FloatArray], FloatArray]
 
-    def offsets(self, kappa: FloatArray, nodes_world: FloatArray) -> FloatArray:
+    def offsets(self, kappa: FloatArray, x: FloatArray, y: FloatArray) -> FloatArray:
         """The reference's offsets at the nodes."""
-        return np.asarray(self.lookup(nodes_world[0], nodes_world[1]), dtype=float)
+        return np.asarray(self.lookup(x, y), dtype=float)
 
 
 # -- planner --------------------------------------------------------------------------------
@@ -207,13 +207,8 @@ def lane_geometry(lane: LaneModel, ox: float, oy: float, distances: FloatArray) 
 
     The first subsection starts on the mid-lane abreast of the origin (``x = ox``).
     """
-    c = lane.mid
-    g = lane_nodes(c, ox, oy, distances)
-    slope0 = c[1] + ox * (2.0 * c[2] + 3.0 * c[3] * ox)
-    heading = g[2]
-    turn = np.diff(np.concatenate(([math.atan(slope0)], heading)))
-    arc = np.diff(np.concatenate(([0.0], g[3])))
-    return LaneGeometry(g[0], g[1], heading, turn / arc)
+    g = lane_nodes(lane.mid, ox, oy, distances)
+    return LaneGeometry(g[0], g[1], g[2], g[4])
 
 
 class LDMPlanner:
@@ -323,25 +318,29 @@ class LDMPlanner:
         if zero_offsets:
             delta = np.zeros_like(geo.x)
         else:
-            raw = self.offset_model.offsets(geo.kappa, np.vstack((wx, wy)))
+            raw = self.offset_model.offsets(geo.kappa, wx, wy)
             delta = np.clip(raw, -self.params.offset_limit, self.params.offset_limit)
-        wh = state.yaw + geo.heading
-        nx = wx - np.sin(wh) * delta
-        ny = wy + np.cos(wh) * delta
-        # the chain of G1 clothoids, fitted directly in the world frame
+        # the chain of G1 clothoids, fitted directly in the world frame (plain floats: N
+        # is small and each numpy call would cost more than the arithmetic)
         x0 = state.x + c * ox - s * oy
         y0 = state.y + s * ox + c * oy
         th0 = state.yaw + oth
         segments: list[Segment] = []
-        for xi, yi, hi in zip(nx.tolist(), ny.tolist(), wh.tolist(), strict=True):
-            seg = self._fitter.fit(x0, y0, th0, xi, yi, hi)
+        nodes: list[tuple[float, float]] = []
+        fit = self._fitter.fit
+        for xi, yi, hi, di in zip(
+            wx.tolist(), wy.tolist(), geo.heading.tolist(), delta.tolist(), strict=True
+        ):
+            h = state.yaw + hi
+            xn, yn = xi - math.sin(h) * di, yi + math.cos(h) * di
+            seg = fit(x0, y0, th0, xn, yn, h)
             if isinstance(seg, FitFailure):
                 return None
             segments.append(seg)
-            x0, y0, th0 = xi, yi, hi
+            nodes.append((xn, yn))
+            x0, y0, th0 = xn, yn, h
         smp = sample_chain(segments, self.params.spacing)
         if self.params.record:
-            self._last_record = PlanRecord(k, geo.kappa, delta, np.vstack((nx, ny)))
-            self.log.append(self._last_record)
+            self.log.append(PlanRecord(k, geo.kappa, delta, np.array(nodes).T))
         self._last_kappa = geo.kappa
         return PlannedPath(smp.s, smp.x, smp.y, smp.theta, smp.kappa)

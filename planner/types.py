@@ -119,6 +119,8 @@ class PlannedPath:
         memo = self._last
         if memo[0] == px and memo[1] == py:
             return memo[2]  # type: ignore[no-any-return]
+        if hint <= 0 and memo[2] is not None:
+            hint = memo[2][0]  # the car moves on: start where the last query ended
         xl, yl = self._xl, self._yl
         last = len(xl) - 2
         i = min(max(hint, 0), last)

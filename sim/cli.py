@@ -7,13 +7,27 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from planner.calibration import CalibrationError
+from planner.ldm import PlannerConfigError
 from sim.alignment import AlignmentError
 from sim.design import DesignError
+from sim.drive import DriveError
 from sim.mapbuild import MapError
+from sim.params_io import ParamsError
 from sim.road import RoadError
 from sim.scenario import ScenarioError
 
-USER_ERRORS = (AlignmentError, DesignError, MapError, RoadError, ScenarioError)
+USER_ERRORS = (
+    AlignmentError,
+    DesignError,
+    MapError,
+    RoadError,
+    ScenarioError,
+    DriveError,
+    ParamsError,
+    CalibrationError,
+    PlannerConfigError,
+)
 
 
 def _map_design(args: argparse.Namespace) -> int:
@@ -65,6 +79,73 @@ def _plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def _drive_and_road(args: argparse.Namespace):  # type: ignore[no-untyped-def]
+    from sim import drive as drive_io
+    from sim.road import Road
+
+    drive = drive_io.load(args.drive)
+    net = args.map or drive.map
+    if net is None:
+        raise drive_io.DriveError(f"{args.drive}: the drive names no map; give --map NET")
+    return drive, Road.from_net(net, args.direction or drive.direction or "forward")
+
+
+def _calibrate(args: argparse.Namespace) -> int:
+    from planner.calibration import CalibrationError, fit_eldm, fit_ldm
+    from sim import params_io
+    from sim.calibrate import planning_samples
+
+    drive, road = _drive_and_road(args)
+    nodes = tuple(args.nodes)
+    samples = planning_samples(road, drive, nodes, args.period)
+    ldm = fit_ldm(samples.U, samples.D, curves_only=args.curves_only)
+    try:
+        eldm = fit_eldm(samples.U, samples.D)
+    except CalibrationError as exc:
+        print(f"ELDM not fitted: {exc}", file=sys.stderr)
+        eldm = None
+    out = Path(args.output)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    header = (
+        f"Driver-model parameters calibrated by `ldmsim calibrate` on {args.drive}\n"
+        f"({samples.U.shape[1]} planning cycles every {args.period} samples)."
+    )
+    out.write_text(params_io.dumps(nodes, ldm, eldm, header))
+    print(
+        f"LDM P [m per 1/m], {ldm.quality.samples} samples"
+        + (" (curves only)" if args.curves_only else "")
+        + f", input condition number {ldm.quality.condition:.0f}"
+    )
+    for row, r2, sd in zip(ldm.P, ldm.quality.r2, ldm.quality.residual_std, strict=True):
+        print("  " + " ".join(f"{v:10.2f}" for v in row) + f"   R2 {r2:.3f}  std {sd:.3f} m")
+    print(f"wrote {out}")
+    return 0
+
+
+def _optimize_nodes(args: argparse.Namespace) -> int:
+    from sim.calibrate import optimize_nodes
+
+    drive, road = _drive_and_road(args)
+    res = optimize_nodes(
+        road,
+        drive,
+        tuple(args.initial),
+        args.window,
+        args.step,
+        args.cost,
+        max_windows=args.max_windows,
+    )
+    print(
+        f"node distances over {res.windows} windows: "
+        + ", ".join(f"{d:.1f}" for d in res.node_distances)
+        + " m"
+    )
+    print(
+        f"mean cost {res.cost_initial:.4f} m at the initial distances -> {res.cost_optimal:.4f} m"
+    )
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``ldmsim``."""
     parser = argparse.ArgumentParser(
@@ -99,6 +180,32 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--curve", type=int, default=None, help="also draw this evaluation curve")
     p.add_argument("-o", "--output", default=None, help="folder for the PNGs (default run_dir)")
     p.set_defaults(func=_plot)
+
+    def drive_args(p: argparse.ArgumentParser) -> None:
+        p.add_argument("drive", help="a drive: Parquet/CSV with x, y, or a run folder")
+        p.add_argument("--map", default=None, help="the net (default: the one the drive names)")
+        p.add_argument("--direction", default=None, choices=["forward", "backward"])
+
+    p = sub.add_parser("calibrate", help="fit LDM and ELDM parameters on a drive")
+    drive_args(p)
+    p.add_argument("-o", "--output", required=True, help="params.toml to write")
+    p.add_argument("--nodes", type=float, nargs="+", default=[10.0, 39.0, 137.0])
+    p.add_argument("--period", type=int, default=30, help="samples between planning cycles")
+    p.add_argument(
+        "--curves-only",
+        action="store_true",
+        help="fit on curve samples only (|mean curvature| > 2.5e-4 1/m)",
+    )
+    p.set_defaults(func=_calibrate)
+
+    p = sub.add_parser("optimize-nodes", help="node distances that best fit a drive")
+    drive_args(p)
+    p.add_argument("--initial", type=float, nargs="+", default=[50.0, 100.0, 150.0])
+    p.add_argument("--window", type=int, default=400, help="samples per window (8 s)")
+    p.add_argument("--step", type=int, default=400, help="samples between windows")
+    p.add_argument("--cost", choices=["paper", "authors"], default="paper")
+    p.add_argument("--max-windows", type=int, default=None)
+    p.set_defaults(func=_optimize_nodes)
     return parser
 
 

@@ -219,7 +219,7 @@ def run(
     counters = {"steps": n, "replans": int(np.sum(replans[:n])), "left_road": int(left_road)}
     for name in ("measurements", "dropouts"):
         counters[f"sensor_{name}"] = int(getattr(sensor, name))
-    for name in ("fallbacks", "stale_skips"):
+    for name in ("fallbacks", "stale_skips", "event_replans"):
         if hasattr(planner, name):
             counters[f"planner_{name}"] = int(getattr(planner, name))
     return SimResult(

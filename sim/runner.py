@@ -14,8 +14,21 @@ from controllers.base import Controller
 from controllers.lqr import LQR, LQRParams
 from controllers.pure_pursuit import PurePursuit, PurePursuitParams
 from controllers.stanley import Stanley, StanleyParams
+from planner.ldm import (
+    ExtendedOffsets,
+    LDMParams,
+    LDMPlanner,
+    LinearOffsets,
+    OffsetModel,
+    ReferenceOffsets,
+    RetriggerParams,
+    to_internal,
+)
 from planner.midlane import MidlaneParams, MidlanePlanner
 from planner.types import Planner
+from sim import drive as drive_io
+from sim import params_io
+from sim.drive import offset_lookup
 from sim.loop import LoopConfig, SimResult, run
 from sim.metrics import evaluate
 from sim.road import Road
@@ -66,10 +79,42 @@ def make_controller(sc: Scenario, vehicle: VehicleParams, model: VehicleModel) -
     return LQR(params, sc.speed.value, sc.dt)
 
 
-def make_planner(sc: Scenario) -> Planner:
+def make_planner(sc: Scenario, road: Road) -> Planner:
     """The scenario's planner."""
     p = sc.planner
-    return MidlanePlanner(MidlaneParams(period=p.period, spacing=p.spacing))
+    if p.kind == "midlane":
+        return MidlanePlanner(MidlaneParams(period=p.period, spacing=p.spacing))
+    nodes: list[float] = list(p.node_distances)
+    unit: str = p.curvature_unit
+    values: dict[str, Any] = p.model_dump()
+    if p.params is not None:
+        table = params_io.load(sc.resolve(p.params), p.kind)
+        nodes = [float(v) for v in table["node_distances"]]
+        unit = str(table.get("curvature_unit", "1/m"))
+        values.update(table)
+    retrigger = RetriggerParams(
+        period=p.period,
+        max_deviation=p.max_deviation,
+        curvature_change=p.curvature_change,
+        curvature_check_period=p.curvature_check_period,
+        min_remaining=p.min_remaining,
+    )
+    params = LDMParams(tuple(nodes), p.offset_limit, p.spacing, retrigger)
+    offsets: OffsetModel
+    if p.mode == "estimation":
+        assert p.reference is not None
+        offsets = ReferenceOffsets(offset_lookup(road, drive_io.load(sc.resolve(p.reference))))
+    elif p.kind == "ldm":
+        offsets = LinearOffsets(to_internal(values["P"], unit))
+    else:
+        n = len(nodes)
+        straight = values.get("straight") or [0.0] * n
+        offsets = ExtendedOffsets(
+            to_internal(values["P_left"], unit),
+            to_internal(values["P_right"], unit),
+            np.asarray(straight, dtype=float),
+        )
+    return LDMPlanner(params, offsets, sc.sensor.view_range)
 
 
 def setup(sc: Scenario) -> Setup:
@@ -90,7 +135,13 @@ def setup(sc: Scenario) -> Setup:
         max_accel=sc.speed.max_accel,
     )
     return Setup(
-        road, make_planner(sc), make_controller(sc, vehicle, model), model, vehicle, sensor, loop
+        road,
+        make_planner(sc, road),
+        make_controller(sc, vehicle, model),
+        model,
+        vehicle,
+        sensor,
+        loop,
     )
 
 

@@ -33,6 +33,7 @@ rejected with the file, the key and the allowed range. Example
 
 from __future__ import annotations
 
+import itertools
 import tomllib
 import typing
 from pathlib import Path
@@ -132,7 +133,38 @@ class SensorConfig(_Strict):
     dropout_probability: float = Field(0.0, ge=0.0, lt=1.0)  # [-]
 
 
-PlannerConfig = Annotated[MidlaneConfig, Field(discriminator="kind")]
+class _LDMCommon(_Strict):
+    mode: Literal["validation", "estimation"] = "validation"
+    node_distances: list[Annotated[float, Field(gt=0.0, le=300.0)]] = [10.0, 39.0, 137.0]
+    curvature_unit: Literal["1/m", "1e-3/m"] = "1/m"
+    params: str | None = None  # a params.toml from `ldmsim calibrate`, relative to this file
+    reference: str | None = None  # estimation: a drive (x, y) whose offsets to copy
+    offset_limit: float = Field(1.25, gt=0.0, le=3.0)  # [m]
+    period: int = Field(30, ge=1, le=100000)  # [cycles]
+    max_deviation: float | None = Field(None, gt=0.0, le=10.0)  # [m]
+    curvature_change: float | None = Field(None, gt=0.0, le=0.1)  # [1/m]
+    curvature_check_period: int = Field(5, ge=1, le=1000)  # [cycles]
+    min_remaining: float | None = Field(None, gt=0.0, le=300.0)  # [m]
+    spacing: float = Field(1.0, ge=0.1, le=10.0)  # [m]
+
+
+class LDMConfig(_LDMCommon):
+    """The Linear Driver Model: ``delta = P kappa``."""
+
+    kind: Literal["ldm"]
+    P: list[list[float]] | None = None
+
+
+class ELDMConfig(_LDMCommon):
+    """The extended model: left/right matrices and a straight-road offset."""
+
+    kind: Literal["eldm"]
+    P_left: list[list[float]] | None = None
+    P_right: list[list[float]] | None = None
+    straight: list[float] | None = None
+
+
+PlannerConfig = Annotated[MidlaneConfig | LDMConfig | ELDMConfig, Field(discriminator="kind")]
 ControllerConfig = Annotated[
     PurePursuitConfig | StanleyConfig | LQRConfig, Field(discriminator="kind")
 ]
@@ -155,7 +187,11 @@ class Scenario(_Strict):
 
     def map_path(self) -> Path:
         """The map's net, resolved relative to the scenario file."""
-        p = Path(self.route.map)
+        return self.resolve(self.route.map)
+
+    def resolve(self, name: str) -> Path:
+        """A path named in the scenario, relative to the scenario file."""
+        p = Path(name)
         return p if p.is_absolute() or not self.source else Path(self.source).parent / p
 
 
@@ -163,6 +199,8 @@ def _members(annotation: Any) -> dict[str, type[BaseModel]]:
     """Tag -> member model of a discriminated union annotation (or of one model)."""
     out: dict[str, type[BaseModel]] = {}
     for cls in typing.get_args(annotation) or (annotation,):
+        if typing.get_origin(cls) is typing.Annotated:
+            cls = typing.get_args(cls)[0]
         if isinstance(cls, type) and issubclass(cls, BaseModel) and "kind" in cls.model_fields:
             for tag in typing.get_args(cls.model_fields["kind"].annotation):
                 out[str(tag)] = cls
@@ -237,7 +275,49 @@ def from_dict(data: dict[str, Any], path: str | Path = "<scenario>") -> Scenario
     if "source" in data:
         raise ScenarioError(f"{p}: unknown key 'source'")
     try:
-        return Scenario.model_validate({**data, "source": str(p)})
+        sc = Scenario.model_validate({**data, "source": str(p)})
     except ValidationError as exc:
         lines = [_describe(e, p) for e in exc.errors()]
         raise ScenarioError("\n".join(lines)) from None
+    _check_planner(sc, p)
+    return sc
+
+
+def _check_planner(sc: Scenario, path: Path) -> None:
+    """Checks across keys: node distances against the sensor, matrix shapes, mode inputs."""
+    pl = sc.planner
+    if pl.kind == "midlane":
+        return
+    d = pl.node_distances
+    view = sc.sensor.view_range
+    if not d:
+        raise ScenarioError(f"{path}: key 'planner.node_distances' needs at least one node")
+    if any(b <= a for a, b in itertools.pairwise(d)):
+        raise ScenarioError(
+            f"{path}: key 'planner.node_distances' = {d} must be strictly increasing"
+        )
+    if d[-1] > view:
+        raise ScenarioError(
+            f"{path}: key 'planner.node_distances' = {d}: the last node is beyond "
+            f"sensor.view_range = {view} m; allowed range (0, {view}]"
+        )
+    n = len(d)
+    if pl.mode == "estimation":
+        if pl.reference is None:
+            raise ScenarioError(f"{path}: key 'planner.reference' is needed in estimation mode")
+        return
+    if pl.params is not None:
+        return
+    matrices = {"P": pl.P} if pl.kind == "ldm" else {"P_left": pl.P_left, "P_right": pl.P_right}
+    for key, m in matrices.items():
+        if m is None:
+            raise ScenarioError(
+                f"{path}: key 'planner.{key}' is needed in validation mode (or 'planner.params')"
+            )
+        if len(m) != n or any(len(row) != n for row in m):
+            raise ScenarioError(
+                f"{path}: key 'planner.{key}' must be {n} x {n} (one row and column per node "
+                f"of node_distances), got {len(m)} x {[len(r) for r in m]}"
+            )
+    if pl.kind == "eldm" and pl.straight is not None and len(pl.straight) != n:
+        raise ScenarioError(f"{path}: key 'planner.straight' must have {n} values")

@@ -80,3 +80,22 @@ def test_start_outside_the_route_is_an_error() -> None:
     s = setup(scenario_io.load(SMOKE[0]))
     with pytest.raises(ValueError, match="start"):
         run(s.road, s.planner, s.controller, s.model, s.vehicle, s.sensor, LoopConfig(start=5000.0))
+
+
+@pytest.mark.parametrize(
+    "path",
+    [
+        ROOT / "scenarios" / "m62_ldm_pure_pursuit.toml",
+        ROOT / "scenarios" / "m62_eldm_pure_pursuit.toml",
+        ROOT / "scenarios" / "smoke" / "s_curve_ldm_pure_pursuit.toml",
+    ],
+    ids=lambda p: p.stem,
+)
+def test_ldm_scenarios_stay_in_the_lane_and_report_their_counters(path: Path) -> None:
+    _result, m, _ = run_scenario(scenario_io.load(path))
+    assert m["border_violation_ratio"] == 0.0
+    assert m["planner_fallbacks"] == 0
+    assert m["replans"] == (m["steps"] + 29) // 30
+    # the LDM leaves the mid-lane in curves: driver 8 cuts the S-curve by decimetres
+    s_curve = next(c for c in m["curves"] if c["number"] == 2)
+    assert s_curve["max_abs_planned_offset_m"] > 0.3

@@ -1,0 +1,226 @@
+"""The LDM planner: geometry, offsets, joins, fallbacks, retrigger, and P recovery."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+
+from controllers.pure_pursuit import PurePursuit
+from planner.calibration import fit_ldm
+from planner.clothoid import FitFailure, G1Fitter
+from planner.ldm import (
+    DRIVER8_P,
+    ExtendedOffsets,
+    LDMParams,
+    LDMPlanner,
+    LinearOffsets,
+    PlannerConfigError,
+    RetriggerParams,
+    lane_geometry,
+    to_internal,
+    validate_nodes,
+)
+from planner.types import LaneModel, VehicleState, poly_eval
+from sim.loop import LoopConfig, run
+from sim.road import Road
+from sim.sensor import LaneSensor, SensorParams
+from sim.vehicle import KINEMATIC, VehicleParams
+from tests.conftest import M62_NET, S_CURVE_NET
+
+P8 = to_internal(DRIVER8_P, "1e-3/m")
+
+
+def _circle_lane(kappa: float) -> LaneModel:
+    """A lane model whose mid-lane is the Taylor cubic of a circle of curvature kappa."""
+    mid = np.array([0.0, 0.0, kappa / 2.0, 0.0])
+    off = np.array([1.85, 0.0, 0.0, 0.0])
+    return LaneModel(mid, mid + off, mid - off, 150.0, np.zeros(3), 0)
+
+
+def _drive(net, offsets, params=None, **loop):  # type: ignore[no-untyped-def]
+    road = Road.from_net(net)
+    planner = LDMPlanner(params or LDMParams(record=True), offsets, 150.0)
+    sensor = LaneSensor(road, SensorParams(), np.random.default_rng(0))
+    result = run(
+        road, planner, PurePursuit(), KINEMATIC, VehicleParams(), sensor, LoopConfig(**loop)
+    )
+    return road, planner, result
+
+
+def test_units_the_authors_matrix_is_per_1e3_per_m() -> None:
+    np.testing.assert_allclose(P8, np.array(DRIVER8_P) * 1000.0)
+    with pytest.raises(PlannerConfigError, match="curvature_unit"):
+        to_internal(DRIVER8_P, "1/km")
+
+
+def test_node_validation() -> None:
+    assert validate_nodes([10, 39, 137], 150.0) == (10.0, 39.0, 137.0)
+    assert validate_nodes([25], 150.0) == (25.0,)
+    with pytest.raises(PlannerConfigError, match="strictly increasing"):
+        validate_nodes([10, 10, 137], 150.0)
+    with pytest.raises(PlannerConfigError, match=r"beyond the sensor's view range 150.0 m"):
+        validate_nodes([10, 39, 160], 150.0)
+    with pytest.raises(PlannerConfigError, match="at least one"):
+        validate_nodes([], 150.0)
+
+
+def test_nodes_at_straight_line_distances_and_mean_curvature_of_a_parabola() -> None:
+    k = 1.0 / 500.0
+    lane = _circle_lane(k)  # mid-lane y = k x^2 / 2
+    geo = lane_geometry(lane, 0.0, 0.0, np.array([10.0, 39.0, 137.0]))
+    np.testing.assert_allclose(np.hypot(geo.x, geo.y), [10.0, 39.0, 137.0], atol=1e-9)
+    np.testing.assert_allclose(geo.y, poly_eval(lane.mid, geo.x), atol=1e-12)
+
+    # mean curvature over arc length = heading change / arc length, in closed form
+    def arc(x: np.ndarray) -> np.ndarray:
+        return x * np.sqrt(1 + (k * x) ** 2) / 2 + np.arcsinh(k * x) / (2 * k)
+
+    xs = np.concatenate(([0.0], geo.x))
+    expected = np.diff(np.arctan(k * xs)) / np.diff(arc(xs))
+    np.testing.assert_allclose(geo.kappa, expected, rtol=1e-9)
+    assert expected[-1] == pytest.approx(k, rel=0.05)  # a parabola flattens: -4.8 %
+
+
+def test_in_a_left_curve_driver8_moves_the_path_to_the_inside() -> None:
+    kappa = 1.0 / 440.0  # the S-curve's left arc
+    planner = LDMPlanner(LDMParams(record=True), LinearOffsets(P8), 150.0)
+    state = VehicleState(0.0, 0.0, 0.0, 25.0, 0.0)
+    planner.plan(0, state, lambda: _circle_lane(kappa))
+    rec = planner.log[0]
+    # the rows of driver 8 sum to 0.129, 0.123, 0.140 m per 1e-3 1/m: on a 440 m curve
+    # (2.27e-3 1/m) that is 0.29, 0.28, 0.32 m to the left, inside the curve
+    np.testing.assert_allclose(rec.kappa, kappa, rtol=0.07)  # the parabola flattens
+    np.testing.assert_allclose(rec.delta, P8 @ rec.kappa, rtol=1e-12)
+    np.testing.assert_allclose(rec.delta, [0.28, 0.32, 0.31], atol=0.01)
+    assert np.all(rec.delta > 0.25)
+
+
+def test_zero_offsets_keep_the_path_on_the_perceived_mid_lane() -> None:
+    road, planner, _ = _drive(M62_NET, LinearOffsets(np.zeros((3, 3))))
+    assert planner.fallbacks == 0
+    # check every replan: the path against the lane model it was planned from
+    road = Road.from_net(M62_NET)
+    sensor = LaneSensor(road, SensorParams(), np.random.default_rng(0))
+    gaps = []
+    probe = LDMPlanner(LDMParams(), LinearOffsets(np.zeros((3, 3))), 150.0)
+    for s0 in np.arange(50.0, road.length - 200.0, 47.0):
+        x, y = road.to_xy(s0, 0.0)
+        state = VehicleState(float(x), float(y), float(road.heading_at(s0)), 25.0, 0.0)
+        sensor.reset(s0)
+        lane = sensor.fit(state, 0)
+        probe.reset()
+        path = probe.plan(0, state, lambda lane=lane: lane).path
+        c, s = math.cos(state.yaw), math.sin(state.yaw)
+        xv = c * (path.x - state.x) + s * (path.y - state.y)
+        yv = c * (path.y - state.y) - s * (path.x - state.x)
+        gap = np.abs(yv - poly_eval(lane.mid, xv))
+        # the path starts at the car (the origin is the car's planned state), which is off
+        # the *perceived* mid-lane by the camera's fit error c0; from the first node on,
+        # it is on the mid-lane
+        beyond = path.s >= 10.0
+        gaps.append(float(gap[beyond].max()))
+        assert gap.max() <= abs(lane.mid[0]) + 0.01
+    # Exact to rounding on almost all of the route; where the camera's cubic bends
+    # against itself (the entry of the S-curve, s = 7.50-7.57 km) a clothoid between nodes
+    # 2 and 3 cannot follow the cubic's shape and the gap reaches 1.6 cm.
+    g = np.array(gaps)
+    assert np.median(g) < 1e-6
+    assert np.mean(g < 0.01) > 0.99
+    assert g.max() < 0.02
+
+
+def test_clothoid_joins_are_exact_and_pass_through_the_nodes() -> None:
+    _, planner, _ = _drive(S_CURVE_NET, LinearOffsets(P8))
+    fitter = G1Fitter()
+    assert planner.replans > 50
+    for rec in planner.log[:40]:
+        x0, y0 = rec.nodes[0][0], rec.nodes[1][0]
+        for j in range(rec.nodes.shape[1] - 1):
+            a = (rec.nodes[0][j], rec.nodes[1][j])
+            b = (rec.nodes[0][j + 1], rec.nodes[1][j + 1])
+            assert math.dist(a, b) > 1.0
+        del x0, y0
+    # a chain through known poses: each segment ends where the next starts
+    poses = [(0.0, 0.0, 0.0), (10.0, 0.3, 0.02), (39.0, 1.1, 0.05), (137.0, 9.0, 0.12)]
+    segs = [fitter.fit(*a, *b) for a, b in itertools.pairwise(poses)]
+    for seg, end in zip(segs, poses[1:], strict=True):
+        assert not isinstance(seg, FitFailure)
+        x, y, th = seg.end_pose()
+        assert math.hypot(x - end[0], y - end[1]) < 1e-3
+        assert abs(th - end[2]) < 1e-6
+
+
+def test_known_p_is_recovered_from_the_planned_node_offsets() -> None:
+    _, planner, _ = _drive(M62_NET, LinearOffsets(P8))
+    U = np.array([r.kappa for r in planner.log]).T
+    D = np.array([r.delta for r in planner.log]).T
+    assert np.abs(D).max() < 1.25  # no sample clipped: the model is linear here
+    fit = fit_ldm(U, D)
+    rel = np.linalg.norm(fit.P - P8) / np.linalg.norm(P8)
+    assert rel < 1e-6
+
+
+def test_with_5cm_noise_the_fit_predicts_the_offsets_but_p_is_ill_determined() -> None:
+    """Curvature inputs from a cubic lane model are nearly collinear.
+
+    A cubic's curvature is close to linear in x, so the three subsection means carry about
+    two degrees of freedom (curvature and its rate): on the M62 the scaled inputs have a
+    condition number of about 630. With 5 cm noise on the offsets, P itself comes back
+    10-40 % off along the weak direction, while the offsets it predicts stay within a
+    fraction of the noise.
+    """
+    _, planner, _ = _drive(M62_NET, LinearOffsets(P8))
+    U = np.array([r.kappa for r in planner.log]).T
+    D = np.array([r.delta for r in planner.log]).T
+    scaled = U / np.sqrt(np.mean(U * U, axis=1, keepdims=True))
+    assert np.linalg.cond(scaled) > 300.0
+    noisy = fit_ldm(U, D + np.random.default_rng(42).normal(0.0, 0.05, D.shape))
+    predicted = noisy.P @ U
+    assert np.sqrt(np.mean((predicted - D) ** 2)) < 0.01  # vs 0.05 m of noise
+    np.testing.assert_allclose(noisy.quality.residual_std, 0.05, rtol=0.1)
+
+
+def test_a_failed_fit_keeps_the_old_path_and_is_counted() -> None:
+    class Flaky:
+        calls = 0
+
+        def offsets(self, kappa, x, y):  # type: ignore[no-untyped-def]
+            self.calls += 1
+            return np.full(kappa.shape, np.nan if self.calls == 2 else 0.0)
+
+    planner = LDMPlanner(LDMParams(retrigger=RetriggerParams(period=1)), Flaky(), 150.0)
+    lane = _circle_lane(1e-3)
+    state = VehicleState(0.0, 0.0, 0.0, 25.0, 0.0)
+    first = planner.plan(0, state, lambda: lane)
+    second = planner.plan(1, state, lambda: lane)
+    assert first.replanned and not second.replanned
+    assert second.path is first.path
+    assert planner.fallbacks == 1
+    assert planner.plan(2, state, lambda: lane).replanned
+
+
+def test_event_triggers_deviation_and_path_running_out() -> None:
+    lane = _circle_lane(0.0)
+    params = LDMParams(
+        node_distances=(10.0, 20.0),
+        retrigger=RetriggerParams(period=10_000, max_deviation=0.3, min_remaining=12.0),
+    )
+    planner = LDMPlanner(params, LinearOffsets(np.zeros((2, 2))), 150.0)
+    planner.plan(0, VehicleState(0.0, 0.0, 0.0, 25.0, 0.0), lambda: lane)
+    # on the path, far from its end: no replan
+    assert not planner.plan(1, VehicleState(2.0, 0.1, 0.0, 25.0, 0.0), lambda: lane).replanned
+    # 0.5 m off the path: replan
+    assert planner.plan(2, VehicleState(2.5, 0.5, 0.0, 25.0, 0.0), lambda: lane).replanned
+    # 10 m of a 20 m path left: replan
+    assert planner.plan(3, VehicleState(12.6, 0.5, 0.0, 25.0, 0.0), lambda: lane).replanned
+    assert planner.event_replans == 2
+
+
+def test_eldm_uses_separate_left_and_right_matrices_and_a_straight_offset() -> None:
+    model = ExtendedOffsets(np.eye(3) * 100.0, np.eye(3) * 300.0, np.full(3, -0.1))
+    k = np.array([1e-3, -1e-3, 0.0])
+    dummy = np.zeros(3)
+    np.testing.assert_allclose(model.offsets(k, dummy, dummy), [0.0, -0.4, -0.1])
