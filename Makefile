@@ -27,8 +27,9 @@ test: lint
 
 bench: $(STAMP)
 	$(BIN)/python -m pip install --quiet -e '.[dev,bench]'
-	$(BIN)/python bench/road.py -o $(OUT)/bench_road.json
-	$(BIN)/python bench/closed_loop.py -o $(OUT)/bench_closed_loop.json
+	$(BIN)/python -m bench.road -o $(OUT)/bench_road.json
+	$(BIN)/python -m bench.closed_loop -o $(OUT)/bench_closed_loop.json
+	$(BIN)/python -m bench.planner -o $(OUT)/bench_planner.json
 
 maps: $(STAMP)
 	$(BIN)/ldmsim map design maps/m62 && $(BIN)/ldmsim map build maps/m62

@@ -1,8 +1,9 @@
 """Benchmark: the full 40 km M62 closed loop (ego only, mid-lane planner) per controller,
 against highway-env's ``lane-keeping-v0`` stepped at 20 Hz for the same simulated time.
 
-Writes JSON (``-o``). Not a test: nothing here asserts a time. highway-env is an optional
-dependency (``pip install -e '.[bench]'``); without it that part is skipped.
+Run as ``python -m bench.closed_loop``; writes JSON (``-o``). Not a test: nothing here
+asserts a time. highway-env is an optional dependency (``pip install -e '.[bench]'``);
+without it that part is skipped.
 """
 
 from __future__ import annotations

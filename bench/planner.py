@@ -1,18 +1,12 @@
 """Benchmark: one LDM replan (curvature input, offsets, clothoids, sampling) and the full
 40 km LDM closed loop (driver-8 P, pure pursuit).
 
-Writes JSON (``-o``). Not a test: nothing here asserts a time. A replan is timed from the
+Run as ``python -m bench.planner`` (as a script its name would hide the ``planner``
+package). Writes JSON (``-o``). Not a test: nothing here asserts a time. A replan is timed from the
 lane measurement to the sampled world-frame path; the lane camera is not included.
 """
 
 from __future__ import annotations
-
-import sys
-from pathlib import Path
-
-# Run as a script, this file's folder comes first on sys.path and its name would hide the
-# `planner` package.
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).parent]
 
 import argparse
 import json
@@ -20,6 +14,7 @@ import os
 import platform
 import statistics
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np

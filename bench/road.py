@@ -1,6 +1,6 @@
 """Benchmark: building the Road of the 40 km Main Road 62 net, uncached and cached.
 
-Writes JSON (``-o``). Not a test: nothing here asserts a time.
+Run as ``python -m bench.road``; writes JSON (``-o``). Not a test: nothing here asserts a time.
 """
 
 from __future__ import annotations

@@ -218,6 +218,12 @@ class LDMPlanner:
         self.params = params
         self.offset_model = offsets
         self._distances = np.array(validate_nodes(params.node_distances, view_range))
+        r = params.retrigger
+        self._events = (
+            r.max_deviation is not None
+            or r.min_remaining is not None
+            or r.curvature_change is not None
+        )
         self._fitter = G1Fitter()
         self.log: list[PlanRecord] = []
         self.reset()
@@ -267,7 +273,7 @@ class LDMPlanner:
         if k % self.params.retrigger.period == 0:
             self._due = True
         if self._hold is not None and not self._due:
-            if not self._event(k, state, measure):
+            if not (self._events and self._event(k, state, measure)):
                 return self._hold
             self.event_replans += 1
         lane = measure()

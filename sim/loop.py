@@ -174,6 +174,7 @@ def run(
     hint = 0
     s_est = config.start
     path: Any = None
+    path_no = -1
     left_road = False
     for k in range(max_steps):
         current[0] = k
@@ -187,8 +188,9 @@ def run(
         if step.path is not path:
             path, hint = step.path, 0
             paths.append(path)
+            path_no += 1
         hint, frac, err = path.locate(px, py, hint)
-        on_path.append((len(paths) - 1, hint, frac, err, step.replanned))
+        on_path.append((path_no, hint, frac, err, step.replanned))
         command = controller.steer(vs, path, step.replanned)
         v_set = constant_speed if constant_speed is not None else target_speed(s_est)
         accel = gain * (v_set - v)
