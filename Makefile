@@ -16,7 +16,9 @@ $(STAMP): pyproject.toml
 
 demo: $(STAMP)
 	$(BIN)/ldmsim map show maps/m62/m62.net.xml -o $(OUT)/m62_map.png
-	@echo "report: $(OUT)/m62_map.png"
+	$(BIN)/ldmsim drivers generate --count 15 --seed 0 -o data/drivers/
+	$(BIN)/ldmsim evaluate --drivers data/drivers/ -o $(OUT)/paper/
+	@echo "report: $(OUT)/paper/report.html"
 
 lint: $(STAMP)
 	$(BIN)/ruff check sim planner controllers tests bench
@@ -36,4 +38,4 @@ maps: $(STAMP)
 	$(BIN)/ldmsim map design maps/s_curve && $(BIN)/ldmsim map build maps/s_curve
 
 clean:
-	rm -rf $(VENV) $(OUT) .mypy_cache .pytest_cache .ruff_cache
+	rm -rf $(VENV) $(OUT) data .mypy_cache .pytest_cache .ruff_cache

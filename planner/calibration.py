@@ -113,16 +113,28 @@ def _solve(X: FloatArray, D: FloatArray, what: str) -> tuple[FloatArray, FitQual
 
 
 def fit_ldm(
-    U: FloatArray, D: FloatArray, curves_only: bool = False, threshold: float = CURVE_THRESHOLD
+    U: FloatArray,
+    D: FloatArray,
+    curves_only: bool = False,
+    threshold: float = CURVE_THRESHOLD,
+    intercept: bool = False,
 ) -> LDMFit:
-    """Least-squares ``P`` of ``D = P U`` (Eq. 10), optionally on curve samples only."""
+    """Least-squares ``P`` of ``D = P U`` (Eq. 10), optionally on curve samples only.
+
+    With ``intercept`` the regression is ``D = P U + c`` and ``c`` is then dropped: the LDM
+    cannot express a constant side preference, and without the intercept a driver's
+    preference leaks into ``P`` (the paper's Fig. 10 finding) and distorts it in curves.
+    """
     U, D = np.asarray(U, float), np.asarray(D, float)
     _check(U, D)
     if curves_only:
         keep = curve_samples(U, threshold)
         U, D = U[:, keep], D[:, keep]
-    P, q = _solve(U, D, "LDM")
-    return LDMFit(P, q)
+    if not intercept:
+        P, q = _solve(U, D, "LDM")
+        return LDMFit(P, q)
+    W, q = _solve(np.vstack((U, np.ones((1, U.shape[1])))), D, "LDM")
+    return LDMFit(W[:, :-1], q)
 
 
 def eldm_inputs(U: FloatArray) -> FloatArray:

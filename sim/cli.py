@@ -98,7 +98,7 @@ def _calibrate(args: argparse.Namespace) -> int:
     drive, road = _drive_and_road(args)
     nodes = tuple(args.nodes)
     samples = planning_samples(road, drive, nodes, args.period)
-    ldm = fit_ldm(samples.U, samples.D, curves_only=args.curves_only)
+    ldm = fit_ldm(samples.U, samples.D, curves_only=args.curves_only, intercept=args.intercept)
     try:
         eldm = fit_eldm(samples.U, samples.D)
     except CalibrationError as exc:
@@ -143,6 +143,29 @@ def _optimize_nodes(args: argparse.Namespace) -> int:
     print(
         f"mean cost {res.cost_initial:.4f} m at the initial distances -> {res.cost_optimal:.4f} m"
     )
+    return 0
+
+
+def _drivers_generate(args: argparse.Namespace) -> int:
+    from sim.drivers import generate
+
+    files = generate(args.map, args.count, args.seed, args.output)
+    print(
+        f"wrote {len(files)} drives of {args.count} drivers and "
+        f"{Path(args.output) / 'drivers.toml'}"
+    )
+    return 0
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from sim.evaluate import evaluate_population
+
+    report = evaluate_population(args.drivers, args.output, args.workers)
+    out = Path(args.output)
+    for name in ("table1.csv", "table2.csv"):
+        print(f"--- {name}")
+        print((out / name).read_text().splitlines()[-1])
+    print(f"report: {report}")
     return 0
 
 
@@ -196,6 +219,11 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="fit on curve samples only (|mean curvature| > 2.5e-4 1/m)",
     )
+    p.add_argument(
+        "--intercept",
+        action="store_true",
+        help="fit the LDM with an intercept and drop it (keeps a side preference out of P)",
+    )
     p.set_defaults(func=_calibrate)
 
     p = sub.add_parser("optimize-nodes", help="node distances that best fit a drive")
@@ -206,6 +234,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cost", choices=["paper", "authors"], default="paper")
     p.add_argument("--max-windows", type=int, default=None)
     p.set_defaults(func=_optimize_nodes)
+
+    drivers = sub.add_parser("drivers", help="synthetic human drivers")
+    drivers_sub = drivers.add_subparsers(dest="drivers_command", required=True)
+    p = drivers_sub.add_parser("generate", help="a seeded population and its drives")
+    p.add_argument("--count", type=int, default=15)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--map", default="maps/m62/m62.net.xml")
+    p.add_argument("-o", "--output", required=True, help="folder for the drives")
+    p.set_defaults(func=_drivers_generate)
+
+    p = sub.add_parser("evaluate", help="the paper's evaluation on a population of drivers")
+    p.add_argument("--drivers", required=True, help="a folder from `ldmsim drivers generate`")
+    p.add_argument("-o", "--output", required=True, help="folder for tables, figures, report")
+    p.add_argument("--workers", type=int, default=None, help="processes (default: cores)")
+    p.set_defaults(func=_evaluate)
     return parser
 
 
