@@ -16,8 +16,10 @@ from sim.mapbuild import MapError
 from sim.params_io import ParamsError
 from sim.road import RoadError
 from sim.scenario import ScenarioError
+from sim.sweep import SweepError
 
 USER_ERRORS = (
+    SweepError,
     AlignmentError,
     DesignError,
     MapError,
@@ -169,6 +171,50 @@ def _evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sweep(args: argparse.Namespace) -> int:
+    from sim.sweep import expand, run_sweep
+
+    exp = expand(args.sweep)
+    print(f"{exp.name}: {len(exp.runs)} runs over {exp.axes}")
+    for values, reason in exp.invalid:
+        print(f"  invalid, skipped: {values}: {reason}")
+    counts = run_sweep(
+        exp,
+        args.output,
+        args.workers,
+        args.executor,
+        args.scheduler,
+        args.resume,
+        progress=not args.no_progress,
+    )
+    print(
+        f"ok {counts['ok']}, failed {counts['failed']}, already done {counts['skipped']}; "
+        f"rows in {Path(args.output) / 'runs'}"
+    )
+    return 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    from sim.sweep_report import sweep_report
+
+    page = sweep_report(Path(args.sweep_dir))
+    print(f"wrote {page}")
+    return 0
+
+
+def _check(args: argparse.Namespace) -> int:
+    from sim.check import check_folder
+
+    failures = check_folder(args.folder)
+    if failures:
+        print(f"{len(failures)} check(s) failed:", file=sys.stderr)
+        for f in failures:
+            print(f"  {f}", file=sys.stderr)
+        return 1
+    print("all checks passed")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``ldmsim``."""
     parser = argparse.ArgumentParser(
@@ -249,6 +295,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, help="folder for tables, figures, report")
     p.add_argument("--workers", type=int, default=None, help="processes (default: cores)")
     p.set_defaults(func=_evaluate)
+
+    p = sub.add_parser("sweep", help="run a sweep file (resumable, local or dask)")
+    p.add_argument("sweep", help="a sweep .toml")
+    p.add_argument("-o", "--output", required=True, help="sweep folder (rows in runs/)")
+    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--executor", choices=["local", "dask"], default="local")
+    p.add_argument("--scheduler", default=None, help="dask scheduler address (tcp://host:port)")
+    p.add_argument("--resume", action="store_true", help="skip runs that have a row")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_sweep)
+
+    p = sub.add_parser("report", help="tables, figures and an HTML page of a sweep folder")
+    p.add_argument("sweep_dir")
+    p.set_defaults(func=_report)
+
+    p = sub.add_parser("check", help="run scenarios against their [expect] bounds (CI gate)")
+    p.add_argument("folder", help="e.g. scenarios/smoke/")
+    p.set_defaults(func=_check)
     return parser
 
 

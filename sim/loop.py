@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -48,6 +49,11 @@ class LoopConfig:
     speed_profile: tuple[tuple[float, float], ...] = ()  # ((s [m], v [m/s]), ...)
     speed_gain: float = 0.5  # [1/s] longitudinal P gain
     max_accel: float = 2.0  # [m/s^2]
+    deadline: float | None = None  # time.monotonic() after which the run is abandoned
+
+
+class RunTimeoutError(RuntimeError):
+    """A run that went past its deadline."""
 
 
 @dataclass(frozen=True)
@@ -203,6 +209,8 @@ def run(
             if abs(d_est) > _OFF_ROAD * road.lane_width:
                 left_road = True
                 break
+            if config.deadline is not None and time.monotonic() > config.deadline:
+                raise RunTimeoutError(f"run abandoned at step {k} (t = {k * dt:.1f} s): timeout")
 
     arr = np.array(states)
     xs, ys, yaws, vs_, steers = arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3], arr[:, -1]

@@ -101,7 +101,9 @@ def make_planner(sc: Scenario, road: Road) -> Planner:
     )
     params = LDMParams(tuple(nodes), p.offset_limit, p.spacing, retrigger)
     offsets: OffsetModel
-    if p.mode == "estimation":
+    if p.zero_offsets:
+        offsets = LinearOffsets(np.zeros((len(nodes), len(nodes))))
+    elif p.mode == "estimation":
         assert p.reference is not None
         offsets = ReferenceOffsets(offset_lookup(road, drive_io.load(sc.resolve(p.reference))))
     elif p.kind == "ldm":

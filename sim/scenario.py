@@ -146,6 +146,7 @@ class _LDMCommon(_Strict):
     curvature_check_period: int = Field(5, ge=1, le=1000)  # [cycles]
     min_remaining: float | None = Field(None, gt=0.0, le=300.0)  # [m]
     spacing: float = Field(1.0, ge=0.1, le=10.0)  # [m]
+    zero_offsets: bool = False  # every node on the mid-lane (the paper's Fig. 5 study)
 
 
 class LDMConfig(_LDMCommon):
@@ -183,6 +184,7 @@ class Scenario(_Strict):
     controller: ControllerConfig
     vehicle: VehicleConfig = VehicleConfig()
     sensor: SensorConfig = SensorConfig()
+    expect: dict[str, float | str] = {}  # CI gates: metric = bound (see sim.check)
     source: str = Field("", exclude=True)  # the file it came from
 
     def map_path(self) -> Path:
@@ -280,6 +282,12 @@ def from_dict(data: dict[str, Any], path: str | Path = "<scenario>") -> Scenario
         lines = [_describe(e, p) for e in exc.errors()]
         raise ScenarioError("\n".join(lines)) from None
     _check_planner(sc, p)
+    from sim.check import parse_bounds
+
+    try:
+        parse_bounds(sc.expect)
+    except ValueError as exc:
+        raise ScenarioError(f"{p}: [expect] {exc}") from None
     return sc
 
 
@@ -306,7 +314,7 @@ def _check_planner(sc: Scenario, path: Path) -> None:
         if pl.reference is None:
             raise ScenarioError(f"{path}: key 'planner.reference' is needed in estimation mode")
         return
-    if pl.params is not None:
+    if pl.params is not None or pl.zero_offsets:
         return
     matrices = {"P": pl.P} if pl.kind == "ldm" else {"P_left": pl.P_left, "P_right": pl.P_right}
     for key, m in matrices.items():
