@@ -13,7 +13,7 @@ from sim.cli import main
 from sim.scenario import ScenarioError
 from tests.conftest import ROOT
 
-SHIPPED = sorted(ROOT.glob("scenarios/**/*.toml"))
+SHIPPED = sorted(p for p in ROOT.glob("scenarios/**/*.toml") if p.parent.name != "sweeps")
 GOOD = """
 name = "t"
 [route]

@@ -43,6 +43,13 @@ def test_expansion_is_a_product_and_lists_invalid_combinations(tmp_path: Path) -
     assert len({r.key for r in exp.runs}) == 3
 
 
+@pytest.mark.parametrize(("name", "runs"), [("retrigger", 12), ("node_distances", 16),
+                                           ("n_nodes", 10)])
+def test_shipped_sweeps_expand(name: str, runs: int) -> None:
+    exp = expand(ROOT / "scenarios" / "sweeps" / f"{name}.toml")
+    assert len(exp.runs) == runs and not exp.invalid
+
+
 def test_bad_sweep_files(tmp_path: Path) -> None:
     with pytest.raises(SweepError, match="zip' needs axes of one length"):
         expand(_sweep(tmp_path, 'seed = [1, 2]\n"planner.period" = [10]', 'mode = "zip"'))
