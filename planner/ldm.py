@@ -29,6 +29,10 @@ with that path's heading, so a replan continues the path the car is on without a
 The first plan starts at the car's pose. A fit that cannot be made (coincident nodes,
 impossible headings) keeps the previous path and is counted in ``fallbacks``.
 
+**Traffic.** With ``oncoming_factor < 1``, offsets toward the centre line are scaled by
+it while the lane model reports an oncoming vehicle near (the authors gate their
+offsets on oncoming traffic); the paper's planner is traffic-blind (factor 1).
+
 **Retrigger model.** Cyclic, every ``period`` cycles (default 30 = 1.5 s at 20 Hz); and,
 the paper's future work, optional events: the car deviating from the path by more than
 ``max_deviation``, the preview curvature changing by more than ``curvature_change`` since
@@ -168,6 +172,8 @@ class LDMParams:
 
     node_distances: tuple[float, ...] = DEFAULT_NODES  # [m]
     offset_limit: float = 1.25  # [m]
+    oncoming_factor: float = 1.0  # [-] scales offsets toward the centre line (left) when
+    # the lane model reports an oncoming vehicle near; 1 = traffic-blind (the paper)
     spacing: float = 1.0  # [m] path samples
     retrigger: RetriggerParams = field(default_factory=RetriggerParams)
     record: bool = False  # keep (k, kappa, delta) of every replan in `log`
@@ -326,6 +332,8 @@ class LDMPlanner:
         else:
             raw = self.offset_model.offsets(geo.kappa, wx, wy)
             delta = np.clip(raw, -self.params.offset_limit, self.params.offset_limit)
+            if lane.oncoming and self.params.oncoming_factor != 1.0:
+                delta = np.where(delta > 0.0, delta * self.params.oncoming_factor, delta)
         # the chain of G1 clothoids, fitted directly in the world frame (plain floats: N
         # is small and each numpy call would cost more than the arithmetic)
         x0 = state.x + c * ox - s * oy

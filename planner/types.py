@@ -53,6 +53,7 @@ class LaneModel:
     residual: FloatArray  # (3,) [m] RMS fit residual of mid, left, right
     k: int  # step of the measurement
     held: bool = False  # a dropout: the previous measurement repeated
+    oncoming: bool = False  # an oncoming vehicle is near (from the car's other sensors)
 
     @property
     def width(self) -> float:

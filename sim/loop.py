@@ -132,8 +132,14 @@ def run(
     vehicle: VehicleParams,
     sensor: LaneSensor,
     config: LoopConfig,
+    traffic: Any | None = None,
 ) -> SimResult:
-    """Drive one run and return its time series."""
+    """Drive one run and return its time series.
+
+    ``traffic`` (a :class:`sim.traffic.SumoTraffic`) is stepped with the car's pose every
+    step, before the planner; its oncoming-vehicle flag reaches the planner through the
+    lane sensor.
+    """
     dt = config.dt
     stop = config.stop if config.stop is not None else road.length - sensor.params.view_range
     stop = min(stop, road.length)
@@ -186,6 +192,8 @@ def run(
         current[0] = k
         states.append(state)
         px, py, v = state[0], state[1], state[3]
+        if traffic is not None:
+            traffic.step(k, px, py, state[2], v)
         if dynamic:
             vs = VehicleState(px, py, state[2], v, state[-1], state[4] - lr * state[5], state[5])
         else:

@@ -99,7 +99,7 @@ def make_planner(sc: Scenario, road: Road) -> Planner:
         curvature_check_period=p.curvature_check_period,
         min_remaining=p.min_remaining,
     )
-    params = LDMParams(tuple(nodes), p.offset_limit, p.spacing, retrigger)
+    params = LDMParams(tuple(nodes), p.offset_limit, p.oncoming_factor, p.spacing, retrigger)
     offsets: OffsetModel
     if p.zero_offsets:
         offsets = LinearOffsets(np.zeros((len(nodes), len(nodes))))
@@ -150,8 +150,55 @@ def setup(sc: Scenario) -> Setup:
 def run_scenario(sc: Scenario) -> tuple[SimResult, dict[str, Any], Road]:
     """Run a scenario; returns its time series, its metrics and its road."""
     s = setup(sc)
-    result = run(s.road, s.planner, s.controller, s.model, s.vehicle, s.sensor, s.loop)
-    metrics = evaluate(result, s.road)
+    if not sc.traffic.enabled:
+        result = run(s.road, s.planner, s.controller, s.model, s.vehicle, s.sensor, s.loop)
+        metrics = evaluate(result, s.road)
+    else:
+        from sim.traffic import SumoTraffic, TrafficParams, traffic_metrics
+
+        meta = json.loads(
+            sc.map_path().with_name(sc.map_path().name.replace(".net.xml", ".map.json")).read_text()
+        )
+        routes = meta["routes"]
+        if sc.route.direction == "backward":
+            routes = {"forward": routes["backward"], "backward": routes["forward"]}
+        t = sc.traffic
+        params = TrafficParams(
+            t.vehicles_per_hour,
+            t.initial_spacing,
+            t.speed,
+            t.sensing_range,
+            t.oncoming_time_gap,
+            t.seed,
+        )
+        duration = sc.route.duration or 2.0 * s.road.length / max(sc.speed.value, 1.0)
+        with SumoTraffic(
+            sc.map_path(),
+            routes,
+            {"forward": s.road.length, "backward": s.road.length},
+            params,
+            sc.dt,
+            duration,
+            sc.route.start,
+            s.vehicle.length,
+            s.vehicle.width,
+        ) as tr:
+            s.sensor.oncoming = lambda: tr.oncoming_near
+            result = run(
+                s.road, s.planner, s.controller, s.model, s.vehicle, s.sensor, s.loop, traffic=tr
+            )
+            log = tr.log
+        metrics = evaluate(result, s.road)
+        metrics.update(
+            traffic_metrics(
+                log,
+                result,
+                s.road,
+                s.vehicle,
+                time_gap=t.oncoming_time_gap,
+                every=params.step_every,
+            )
+        )
     metrics = {"scenario": sc.name, "seed": sc.seed, **metrics}
     return result, metrics, s.road
 

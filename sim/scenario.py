@@ -147,6 +147,7 @@ class _LDMCommon(_Strict):
     min_remaining: float | None = Field(None, gt=0.0, le=300.0)  # [m]
     spacing: float = Field(1.0, ge=0.1, le=10.0)  # [m]
     zero_offsets: bool = False  # every node on the mid-lane (the paper's Fig. 5 study)
+    oncoming_factor: float = Field(1.0, ge=0.0, le=1.0)  # traffic-aware offsets
 
 
 class LDMConfig(_LDMCommon):
@@ -163,6 +164,18 @@ class ELDMConfig(_LDMCommon):
     P_left: list[list[float]] | None = None
     P_right: list[list[float]] | None = None
     straight: list[float] | None = None
+
+
+class TrafficConfig(_Strict):
+    """SUMO background traffic (off: libsumo is not started)."""
+
+    enabled: bool = False
+    vehicles_per_hour: float = Field(65.0, ge=0.0, le=3000.0)  # per direction
+    initial_spacing: float = Field(1300.0, ge=20.0, le=100000.0)  # [m]
+    speed: float = Field(25.0, gt=0.0, le=50.0)  # [m/s]
+    sensing_range: float = Field(250.0, gt=10.0, le=2000.0)  # [m]
+    oncoming_time_gap: float = Field(4.0, gt=0.0, le=30.0)  # [s]
+    seed: int = Field(0, ge=0, le=2**31 - 1)
 
 
 PlannerConfig = Annotated[MidlaneConfig | LDMConfig | ELDMConfig, Field(discriminator="kind")]
@@ -184,6 +197,7 @@ class Scenario(_Strict):
     controller: ControllerConfig
     vehicle: VehicleConfig = VehicleConfig()
     sensor: SensorConfig = SensorConfig()
+    traffic: TrafficConfig = TrafficConfig()
     expect: dict[str, float | str] = {}  # CI gates: metric = bound (see sim.check)
     source: str = Field("", exclude=True)  # the file it came from
 

@@ -61,6 +61,7 @@ class LaneSensor:
         self._noisy = params.noise_std > 0.0 or params.noise_growth > 0.0
         self._last: LaneModel | None = None
         self._s_hint = 0.0
+        self.oncoming: Callable[[], bool] | None = None  # set by the traffic bridge
         self.measurements = 0
         self.dropouts = 0
 
@@ -86,6 +87,16 @@ class LaneSensor:
             )
         seen = state_at(max(k - p.latency_steps, 0))
         model = self.fit(seen, k)
+        if self.oncoming is not None and self.oncoming():
+            model = LaneModel(
+                model.mid,
+                model.left,
+                model.right,
+                model.view_range,
+                model.residual,
+                model.k,
+                oncoming=True,
+            )
         self._last = model
         self.measurements += 1
         return model

@@ -43,8 +43,9 @@ def test_expansion_is_a_product_and_lists_invalid_combinations(tmp_path: Path) -
     assert len({r.key for r in exp.runs}) == 3
 
 
-@pytest.mark.parametrize(("name", "runs"), [("retrigger", 12), ("node_distances", 16),
-                                           ("n_nodes", 10)])
+@pytest.mark.parametrize(
+    ("name", "runs"), [("retrigger", 12), ("node_distances", 16), ("n_nodes", 10)]
+)
 def test_shipped_sweeps_expand(name: str, runs: int) -> None:
     exp = expand(ROOT / "scenarios" / "sweeps" / f"{name}.toml")
     assert len(exp.runs) == runs and not exp.invalid
