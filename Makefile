@@ -29,10 +29,11 @@ test: lint
 	$(BIN)/ldmsim check scenarios/smoke/
 
 bench: $(STAMP)
-	$(BIN)/python -m pip install --quiet -e '.[dev,bench]'
 	$(BIN)/python -m bench.road -o $(OUT)/bench_road.json
 	$(BIN)/python -m bench.closed_loop -o $(OUT)/bench_closed_loop.json
 	$(BIN)/python -m bench.planner -o $(OUT)/bench_planner.json
+	$(BIN)/python -m bench.sweep -o $(OUT)/bench_sweep.json
+	$(BIN)/python -m bench.traffic -o $(OUT)/bench_traffic.json
 
 maps: $(STAMP)
 	$(BIN)/ldmsim map design maps/m62 && $(BIN)/ldmsim map build maps/m62

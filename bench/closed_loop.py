@@ -2,8 +2,7 @@
 against highway-env's ``lane-keeping-v0`` stepped at 20 Hz for the same simulated time.
 
 Run as ``python -m bench.closed_loop``; writes JSON (``-o``). Not a test: nothing here
-asserts a time. highway-env is an optional dependency (``pip install -e '.[bench]'``);
-without it that part is skipped.
+asserts a time.
 """
 
 from __future__ import annotations

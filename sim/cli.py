@@ -215,6 +215,13 @@ def _check(args: argparse.Namespace) -> int:
     return 0
 
 
+def _render(args: argparse.Namespace) -> int:
+    from sim.highway import render_run
+
+    print(f"wrote {render_run(args.run_dir, args.output, seconds=args.seconds)}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``ldmsim``."""
     parser = argparse.ArgumentParser(
@@ -309,6 +316,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("report", help="tables, figures and an HTML page of a sweep folder")
     p.add_argument("sweep_dir")
     p.set_defaults(func=_report)
+
+    p = sub.add_parser("render", help="a GIF of a run, drawn by highway-env (headless)")
+    p.add_argument("run_dir")
+    p.add_argument("-o", "--output", default="run.gif")
+    p.add_argument("--seconds", type=float, default=60.0, help="how much of the run to draw")
+    p.set_defaults(func=_render)
 
     p = sub.add_parser("check", help="run scenarios against their [expect] bounds (CI gate)")
     p.add_argument("folder", help="e.g. scenarios/smoke/")
