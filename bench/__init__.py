@@ -1,0 +1,22 @@
+"""Benchmarks (run as ``python -m bench.<name>``); each writes one JSON file."""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+from pathlib import Path
+from typing import Any
+
+
+def machine() -> dict[str, Any]:
+    """What ran the benchmark."""
+    return {"python": platform.python_version(), "cpu_count": os.cpu_count()}
+
+
+def write_json(path: str | Path, result: dict[str, Any]) -> None:
+    """Write a benchmark's result and print it."""
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    p.write_text(json.dumps(result, indent=2) + "\n")
+    print(json.dumps(result, indent=2))

@@ -8,14 +8,12 @@ asserts a time.
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import platform
 import statistics
 import time
 from pathlib import Path
 from typing import Any
 
+from bench import machine, write_json
 from sim import scenario as scenario_io
 from sim.loop import run
 from sim.runner import setup
@@ -86,7 +84,7 @@ def main() -> None:
     args = parser.parse_args()
     out: dict[str, Any] = {
         "benchmark": "closed_loop",
-        "machine": {"python": platform.python_version(), "cpu_count": os.cpu_count()},
+        "machine": machine(),
         "controllers": {c: time_controller(c, args.repeat) for c in CONTROLLERS},
     }
     simulated = out["controllers"]["pure_pursuit"]["simulated_s"]
@@ -96,10 +94,7 @@ def main() -> None:
         ours = max(c["per_simulated_second_ms"] for c in out["controllers"].values())
         out["speedup_vs_highway_env"] = hw["per_simulated_second_ms"] / ours
         out["target_speedup"] = 10.0
-    path = Path(args.output)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(out, indent=2) + "\n")
-    print(json.dumps(out, indent=2))
+    write_json(args.output, out)
 
 
 if __name__ == "__main__":

@@ -9,9 +9,6 @@ lane measurement to the sampled world-frame path; the lane camera is not include
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import platform
 import statistics
 import time
 from pathlib import Path
@@ -19,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from bench import machine, write_json
 from planner.ldm import LDMPlanner
 from planner.types import LaneModel, PlannedPath, VehicleState
 from sim import scenario as scenario_io
@@ -76,7 +74,7 @@ def main() -> None:
     us_replay = np.array(replay) * 1e6
     out: dict[str, Any] = {
         "benchmark": "planner",
-        "machine": {"python": platform.python_version(), "cpu_count": os.cpu_count()},
+        "machine": machine(),
         "replan_us": {
             "count": int(us.size),
             "p50": float(np.percentile(us, 50)),
@@ -95,10 +93,7 @@ def main() -> None:
         "simulated_s": float(result.t[-1] + result.dt),
         "target_closed_loop_s": 0.5,
     }
-    path = Path(args.output)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(out, indent=2) + "\n")
-    print(json.dumps(out, indent=2))
+    write_json(args.output, out)
 
 
 if __name__ == "__main__":

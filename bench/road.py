@@ -6,9 +6,7 @@ Run as ``python -m bench.road``; writes JSON (``-o``). Not a test: nothing here 
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import platform
 import statistics
 import tempfile
 import time
@@ -17,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bench import machine, write_json
 from sim.road import Road
 
 NET = Path(__file__).resolve().parents[1] / "maps" / "m62" / "m62.net.xml"
@@ -53,16 +52,13 @@ def main() -> None:
         "benchmark": "road_build",
         "net": str(NET.relative_to(NET.parents[2])),
         "route_length_m": road.length,
-        "machine": {"python": platform.python_version(), "cpu_count": os.cpu_count()},
+        "machine": machine(),
         "road_build_uncached_s": {"median": statistics.median(uncached), "min": min(uncached)},
         "road_build_cached_s": {"median": statistics.median(cached), "min": min(cached)},
         "to_frenet_100k_points_s": {"median": statistics.median(frenet), "min": min(frenet)},
         "target_road_build_s": 0.5,
     }
-    out = Path(args.output)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2) + "\n")
-    print(json.dumps(result, indent=2))
+    write_json(args.output, result)
 
 
 if __name__ == "__main__":

@@ -8,14 +8,12 @@ time.
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import platform
 import tempfile
 import time
 from pathlib import Path
 from typing import Any
 
+from bench import machine, write_json
 from sim.sweep import expand, run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -51,7 +49,7 @@ def main() -> None:
     args = parser.parse_args()
     out: dict[str, Any] = {
         "benchmark": "sweep",
-        "machine": {"python": platform.python_version(), "cpu_count": os.cpu_count()},
+        "machine": machine(),
     }
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
@@ -71,10 +69,7 @@ def main() -> None:
         f100 = _sweep_file(big, list(range(5, 105)))
         out["retrigger_100_runs_2_workers"] = _timed(f100, folder / "r100", 2, "local")
     out["targets"] = {"scaling_efficiency_2_cores": 0.85, "retrigger_100_runs_s": 120.0}
-    path = Path(args.output)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(out, indent=2) + "\n")
-    print(json.dumps(out, indent=2))
+    write_json(args.output, out)
 
 
 if __name__ == "__main__":

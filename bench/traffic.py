@@ -9,14 +9,12 @@ the cache, SUMO start, route file) and metrics included.
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import platform
 import statistics
 import time
 from pathlib import Path
 from typing import Any
 
+from bench import machine, write_json
 from sim import scenario as scenario_io
 from sim.runner import run_scenario
 
@@ -48,7 +46,7 @@ def main() -> None:
     t_ego, _ = _time(ego_only, args.repeat)
     out = {
         "benchmark": "traffic",
-        "machine": {"python": platform.python_version(), "cpu_count": os.cpu_count()},
+        "machine": machine(),
         "with_traffic_s": {"median": statistics.median(t_traffic), "min": min(t_traffic)},
         "ego_only_s": {"median": statistics.median(t_ego), "min": min(t_ego)},
         "vehicles_in_simulation_mean": m.get("traffic_vehicles_in_simulation_mean"),
@@ -56,10 +54,7 @@ def main() -> None:
         "collisions": m.get("collisions_sumo", 0) + m.get("collisions_footprint", 0),
         "target_with_traffic_s": 5.0,
     }
-    path = Path(args.output)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(out, indent=2) + "\n")
-    print(json.dumps(out, indent=2))
+    write_json(args.output, out)
 
 
 if __name__ == "__main__":

@@ -19,6 +19,33 @@ class Controller(Protocol):
         ...
 
 
+class PathTracker:
+    """Shared by the controllers: where the car is on the path, searched from the last time.
+
+    A new path (``replanned``) restarts the search at its start.
+    """
+
+    def __init__(self) -> None:
+        self._hint = 0
+
+    def reset(self) -> None:
+        """Forget the path search hint."""
+        self._hint = 0
+
+    def _locate(
+        self, path: PlannedPath, x: float, y: float, replanned: bool
+    ) -> tuple[int, float, float]:
+        i, t, d = path.locate(x, y, 0 if replanned else self._hint)
+        self._hint = i
+        return i, t, d
+
+
+def path_heading(path: PlannedPath, i: int, t: float) -> float:
+    """Heading of the path at fraction ``t`` of segment ``i`` [rad]."""
+    h0, h1 = float(path.heading[i]), float(path.heading[i + 1])
+    return h0 + t * wrap(h1 - h0)
+
+
 def wrap(angle: float) -> float:
     """An angle in ``[-pi, pi)``."""
     return (angle + math.pi) % (2.0 * math.pi) - math.pi

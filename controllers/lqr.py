@@ -26,7 +26,7 @@ from typing import Literal
 import control
 import numpy as np
 
-from controllers.base import wrap
+from controllers.base import PathTracker, path_heading, wrap
 from planner.types import PlannedPath, VehicleState
 
 
@@ -94,33 +94,25 @@ def lqr_design(p: LQRParams, speed: float, dt: float) -> tuple[np.ndarray, float
     return K, g_ff
 
 
-class LQR:
+class LQR(PathTracker):
     """LQR steering with feed-forward; gains computed once, at construction."""
 
     def __init__(self, params: LQRParams, speed: float, dt: float) -> None:
+        super().__init__()
         self.params = params
         K, self._g_ff = lqr_design(params, speed, dt)
         self._k = [float(v) for v in K[0]]
-        self._hint = 0
-
-    def reset(self) -> None:
-        """Forget the search hint."""
-        self._hint = 0
 
     def steer(self, state: VehicleState, path: PlannedPath, replanned: bool) -> float:
         """Steering command [rad]."""
         p = self.params
-        if replanned:
-            self._hint = 0
         c, s = math.cos(state.yaw), math.sin(state.yaw)
         lr = p.wheelbase - p.lf
         dynamic = p.model == "dynamic"
         # the error model's reference point: rear axle (kinematic) or centre of gravity
         rx, ry = (state.x + lr * c, state.y + lr * s) if dynamic else (state.x, state.y)
-        i, t, d = path.locate(rx, ry, self._hint)
-        self._hint = i
-        h0, h1 = float(path.heading[i]), float(path.heading[i + 1])
-        e_psi = wrap(state.yaw - (h0 + t * wrap(h1 - h0)))
+        i, t, d = self._locate(path, rx, ry, replanned)
+        e_psi = wrap(state.yaw - path_heading(path, i, t))
         kappa = float(path.curvature[i]) + t * float(path.curvature[i + 1] - path.curvature[i])
         k = self._k
         if dynamic:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from controllers.base import wrap
+from controllers.base import PathTracker, wrap
 from planner.types import PlannedPath, VehicleState
 
 
@@ -23,24 +23,17 @@ class PurePursuitParams:
     wheelbase: float = 2.686  # [m]
 
 
-class PurePursuit:
+class PurePursuit(PathTracker):
     """Pure-pursuit steering."""
 
     def __init__(self, params: PurePursuitParams | None = None) -> None:
+        super().__init__()
         self.params = params or PurePursuitParams()
-        self._hint = 0
-
-    def reset(self) -> None:
-        """Forget the path search hint."""
-        self._hint = 0
 
     def steer(self, state: VehicleState, path: PlannedPath, replanned: bool) -> float:
         """Steering command [rad]."""
         p = self.params
-        if replanned:
-            self._hint = 0
-        i, _, _ = path.locate(state.x, state.y, self._hint)
-        self._hint = i
+        i, _, _ = self._locate(path, state.x, state.y, replanned)
         ld = max(p.min_lookahead, p.lookahead_gain * state.v)
         tx, ty = path.point_at_distance(state.x, state.y, i, ld)
         alpha = wrap(math.atan2(ty - state.y, tx - state.x) - state.yaw)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from controllers.base import wrap
+from controllers.base import PathTracker, path_heading, wrap
 from planner.types import PlannedPath, VehicleState
 
 
@@ -23,26 +23,18 @@ class StanleyParams:
     wheelbase: float = 2.686  # [m]
 
 
-class Stanley:
+class Stanley(PathTracker):
     """Stanley steering at the front axle."""
 
     def __init__(self, params: StanleyParams | None = None) -> None:
+        super().__init__()
         self.params = params or StanleyParams()
-        self._hint = 0
-
-    def reset(self) -> None:
-        """Forget the path search hint."""
-        self._hint = 0
 
     def steer(self, state: VehicleState, path: PlannedPath, replanned: bool) -> float:
         """Steering command [rad]."""
         p = self.params
-        if replanned:
-            self._hint = 0
         fx = state.x + p.wheelbase * math.cos(state.yaw)
         fy = state.y + p.wheelbase * math.sin(state.yaw)
-        i, t, d = path.locate(fx, fy, self._hint)
-        self._hint = i
-        h0, h1 = float(path.heading[i]), float(path.heading[i + 1])
-        heading_error = wrap(h0 + t * wrap(h1 - h0) - state.yaw)
+        i, t, d = self._locate(path, fx, fy, replanned)
+        heading_error = wrap(path_heading(path, i, t) - state.yaw)
         return heading_error + math.atan2(-p.gain * d, p.softening + state.v)
