@@ -160,13 +160,30 @@ def _drivers_generate(args: argparse.Namespace) -> int:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
+    import csv
+
     from sim.evaluate import evaluate_population
 
     report = evaluate_population(args.drivers, args.output, args.workers)
     out = Path(args.output)
+    rows = {}
     for name in ("table1.csv", "table2.csv"):
-        print(f"--- {name}")
-        print((out / name).read_text().splitlines()[-1])
+        with (out / name).open() as f:
+            rows.update(list(csv.DictReader(f))[-1])  # the population mean
+    print(
+        f"{'population mean':>16} {'viol. %':>8} {'min border m':>13} {'avg dist m':>11} "
+        f"{'side corr. %':>13}"
+    )
+    for model in ("ldm", "eldm", "midlane", "paper"):
+        if f"{model}_avg_distance_m" not in rows:
+            continue
+        label = model + (" (real drivers)" if model == "paper" else "")
+        print(
+            f"{label:>16} {float(rows[f'{model}_border_violation_pct']):8.3f} "
+            f"{float(rows[f'{model}_min_border_distance_m']):13.3f} "
+            f"{float(rows[f'{model}_avg_distance_m']):11.4f} "
+            f"{float(rows[f'{model}_side_correctness_pct']):13.1f}"
+        )
     print(f"report: {report}")
     return 0
 

@@ -30,6 +30,9 @@ from numpy.typing import NDArray
 FloatArray = NDArray[np.float64]
 
 
+PASSING_WINDOW = 12.0  # [m] half-length of the window in which two cars are passing
+
+
 class TrafficError(RuntimeError):
     """SUMO could not be started or stepped; the message says what it said."""
 
@@ -44,7 +47,7 @@ class TrafficParams:
     sensing_range: float = 250.0  # [m] around the ego
     oncoming_time_gap: float = 4.0  # [s] an oncoming vehicle is "near" when this close
     seed: int = 0
-    step_every: int = 2  # SUMO steps once per this many loop steps (10 Hz at dt = 0.05 s)
+    step_every: int = 4  # SUMO steps once per this many loop steps (5 Hz at dt = 0.05 s)
 
 
 @dataclass
@@ -278,7 +281,7 @@ def traffic_metrics(
     other_length: float = 4.6,
     other_width: float = 1.8,
     time_gap: float = 4.0,
-    every: int = 2,
+    every: int = 4,
 ) -> dict[str, Any]:
     """Gap, crossing and collision metrics of a run with traffic (vectorised after it)."""
     from sim.metrics import corridor
@@ -320,12 +323,15 @@ def traffic_metrics(
         front = vehicle.length - vehicle.rear_overhang
         # longitudinal overlap of the two bodies (the other car centred on its position)
         overlap = (ds + other_length / 2 > -vehicle.rear_overhang) & (ds - other_length / 2 < front)
+        # passing: within a window wide enough that a 5-10 Hz record always holds a sample
+        # of it (closing at 50 m/s the cars move 10 m between samples at 5 Hz)
+        passing = np.abs(ds - 0.5 * (front - vehicle.rear_overhang)) < PASSING_WINDOW
         ego_left = result.d[steps] + 0.5 * vehicle.width  # approximately, heading small
         lat_gap = (d_o - other_width / 2) - ego_left
-        if np.any(onc & overlap):
-            out["min_lateral_gap_oncoming_m"] = float(lat_gap[onc & overlap].min())
-            out["mean_lateral_gap_oncoming_m"] = float(lat_gap[onc & overlap].mean())
-            out["oncoming_passings"] = int(np.unique(np.array(log.vid)[keep][onc & overlap]).size)
+        if np.any(onc & passing):
+            out["min_lateral_gap_oncoming_m"] = float(lat_gap[onc & passing].min())
+            out["mean_lateral_gap_oncoming_m"] = float(lat_gap[onc & passing].mean())
+            out["oncoming_passings"] = int(np.unique(np.array(log.vid)[keep][onc & passing]).size)
         cross = crossing[steps] & onc & (ds > 0)
         if np.any(cross):
             out["min_longitudinal_gap_oncoming_m"] = float(
