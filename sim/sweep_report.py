@@ -102,8 +102,17 @@ def sweep_report(folder: Path) -> Path:
             for metric in ("rms_tracking_error_m", "min_border_distance_m"):
                 if metric not in ok.columns:
                     continue
-                fig, axs = plt.subplots(1, 3, figsize=(13, 3.8))
-                for ax, (i, j) in zip(axs, ((0, 1), (0, 2), (1, 2)), strict=True):
+                pairs = [
+                    (i, j)
+                    for i, j in ((0, 1), (0, 2), (1, 2))
+                    if np.unique(arr[:, i]).size > 1 and np.unique(arr[:, j]).size > 1
+                ]
+                if not pairs:
+                    continue
+                fig, axs_ = plt.subplots(
+                    1, len(pairs), figsize=(4.5 * len(pairs), 3.8), squeeze=False
+                )
+                for ax, (i, j) in zip(axs_[0], pairs, strict=True):
                     xi, xj = np.unique(arr[:, i]), np.unique(arr[:, j])
                     grid = np.full((xj.size, xi.size), np.nan)
                     for a, b in itertools_product(range(xi.size), range(xj.size)):
@@ -121,7 +130,7 @@ def sweep_report(folder: Path) -> Path:
                     ax.set_xlabel(f"node {i + 1} [m]")
                     ax.set_ylabel(f"node {j + 1} [m]")
                     fig.colorbar(im, ax=ax)
-                fig.suptitle(f"{metric} over pairs of node distances (mean over the third)")
+                fig.suptitle(f"{metric}\nover pairs of node distances", fontsize=9)
                 fig.tight_layout()
                 name = f"heatmap_{metric}.png"
                 fig.savefig(folder / name, dpi=90)
