@@ -145,16 +145,11 @@ def run(
     stop = min(stop, road.length)
     if not 0.0 <= config.start < stop:
         raise ValueError(f"start {config.start} m must be in [0, {stop:.1f}) m")
-    max_steps = (
-        round(config.duration / dt) + 1
-        if config.duration is not None
-        else int(2.0 * (stop - config.start) / max(min(config.speed, 1.0), 0.5) / dt) + 1
-    )
-    if config.duration is None and config.speed_profile:
-        v_min = max(min(p[1] for p in config.speed_profile), 0.5)
-        max_steps = int(2.0 * (stop - config.start) / v_min / dt) + 1
-    elif config.duration is None:
-        max_steps = int(2.0 * (stop - config.start) / max(config.speed, 0.5) / dt) + 1
+    if config.duration is not None:
+        max_steps = round(config.duration / dt) + 1
+    else:  # twice the time the slowest set-point needs to reach the stop
+        v_min = min(p[1] for p in config.speed_profile) if config.speed_profile else config.speed
+        max_steps = int(2.0 * (stop - config.start) / max(v_min, 0.5) / dt) + 1
 
     x0, y0 = road.to_xy(config.start, 0.0)
     yaw0 = float(road.heading_at(config.start))
@@ -221,15 +216,14 @@ def run(
                 raise RunTimeoutError(f"run abandoned at step {k} (t = {k * dt:.1f} s): timeout")
 
     arr = np.array(states)
-    xs, ys, yaws, vs_, steers = arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3], arr[:, -1]
-    rs = arr[:, 5] if model.name == "dynamic" else vs_ * np.tan(steers) / vehicle.wheelbase
+    x, y, yaws, vs_, steers = arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3], arr[:, -1]
+    rs = arr[:, 5] if dynamic else vs_ * np.tan(steers) * inv_l
     track = np.array([r[:4] for r in on_path])
     replans = np.array([r[4] for r in on_path], dtype=bool)
     pxs, pys = _points_on_paths(
         paths, track[:, 0].astype(int), track[:, 1].astype(int), track[:, 2]
     )
     errs = track[:, 3]
-    x, y = xs, ys
     s, d = road.to_frenet(x, y)
     _, path_d = road.to_frenet(pxs, pys)
     n = int(np.argmax(s >= stop)) if np.any(s >= stop) else s.size
