@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import tomllib
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -36,6 +35,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from planner import clothoid
+from sim.tomlio import read_toml
 
 FloatArray = NDArray[np.float64]
 ElementKind = Literal["line", "arc", "spiral"]
@@ -274,12 +274,7 @@ def _element_from_table(table: dict[str, Any], i: int, source: str) -> Element:
 def load(path: str | Path) -> Alignment:
     """Read and validate an alignment TOML file."""
     p = Path(path)
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise AlignmentError(f"{p}: alignment file not found") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise AlignmentError(f"{p}: not a valid TOML file ({exc})") from None
+    data = read_toml(p, AlignmentError, "alignment file not found")
     head = data.get("alignment")
     if not isinstance(head, dict) or "name" not in head or "projection" not in head:
         raise AlignmentError(f"{p}: needs an [alignment] table with 'name' and 'projection'")

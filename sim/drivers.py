@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import json
 import os
-import tomllib
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +34,7 @@ from sim import drive as drive_io
 from sim.geo import LocalFrame
 from sim.human import DriverTraits, human_path
 from sim.road import Road
+from sim.tomlio import read_toml
 
 DT = 0.05  # [s]
 DIRECTIONS = ("forward", "backward")
@@ -138,12 +138,7 @@ def generate(net: str | Path, count: int, seed: int, out_dir: str | Path) -> lis
 def read_population(folder: str | Path) -> tuple[Path, list[dict[str, Any]]]:
     """The net and the driver records of a ``drivers.toml``."""
     p = Path(folder) / "drivers.toml"
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise drive_io.DriveError(f"{p}: not found; run `ldmsim drivers generate` first") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise drive_io.DriveError(f"{p}: not a valid TOML file ({exc})") from None
+    data = read_toml(p, drive_io.DriveError, "not found; run `ldmsim drivers generate` first")
     drivers = data.get("driver", [])
     if not drivers:
         raise drive_io.DriveError(f"{p}: no [[driver]] entries")

@@ -21,11 +21,9 @@ evaluation curves as station ranges of the reference line).
 from __future__ import annotations
 
 import json
-import math
 import os
 import shutil
 import subprocess
-import tomllib
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
@@ -35,6 +33,7 @@ from sim.alignment import Alignment, AlignmentError
 from sim.geo import LocalFrame
 from sim.mapdesign import M62Design, design_m62, read_evaluation_curves
 from sim.polyline import Polyline, resample
+from sim.tomlio import read_toml
 from sim.xodr import road_id, split_stations, to_xodr
 
 FORWARD = "forward"  # increasing station: Dunaujvaros -> Szekesfehervar on the M62
@@ -65,12 +64,7 @@ _RANGES = {
 
 
 def _read_toml(path: Path) -> dict[str, Any]:
-    try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise MapError(f"{path}: file not found") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise MapError(f"{path}: not a valid TOML file ({exc})") from None
+    return read_toml(path, MapError)
 
 
 def _strict_fields(table: dict[str, Any], cls: type, path: Path, section: str) -> dict[str, Any]:
@@ -258,11 +252,6 @@ def build(folder: str | Path) -> Path:
     }
     (root / f"{config.name}.map.json").write_text(json.dumps(meta, indent=2) + "\n")
     return net
-
-
-def heading_deg_nav(hdg: float) -> float:
-    """Heading [rad, CCW from east] as SUMO's navigational angle [deg, CW from north]."""
-    return math.degrees(math.pi / 2.0 - hdg) % 360.0
 
 
 def reference_polyline(align: Alignment, spacing: float = 0.5) -> Polyline:

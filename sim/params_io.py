@@ -20,13 +20,13 @@
 
 from __future__ import annotations
 
-import tomllib
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from planner.calibration import ELDMFit, FitQuality, LDMFit
+from sim.tomlio import read_toml
 
 
 class ParamsError(ValueError):
@@ -80,12 +80,7 @@ def dumps(
 def load(path: str | Path, model: str) -> dict[str, Any]:
     """The ``[ldm]`` or ``[eldm]`` table of a parameter file."""
     p = Path(path)
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ParamsError(f"{p}: parameter file not found") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ParamsError(f"{p}: not a valid TOML file ({exc})") from None
+    data = read_toml(p, ParamsError, "parameter file not found")
     if model not in data:
         raise ParamsError(f"{p}: has no [{model}] table (it has {sorted(data)})")
     table = dict(data[model])

@@ -34,13 +34,14 @@ rejected with the file, the key and the allowed range. Example
 from __future__ import annotations
 
 import itertools
-import tomllib
 import typing
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from pydantic.fields import FieldInfo
+
+from sim.tomlio import read_toml
 
 
 class ScenarioError(ValueError):
@@ -276,13 +277,7 @@ def _describe(err: Any, path: Path) -> str:
 def load(path: str | Path) -> Scenario:
     """Read and validate a scenario file."""
     p = Path(path)
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ScenarioError(f"{p}: scenario file not found") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"{p}: not a valid TOML file ({exc})") from None
-    return from_dict(data, p)
+    return from_dict(read_toml(p, ScenarioError, "scenario file not found"), p)
 
 
 def from_dict(data: dict[str, Any], path: str | Path = "<scenario>") -> Scenario:

@@ -38,7 +38,6 @@ import itertools
 import json
 import os
 import time
-import tomllib
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
@@ -49,6 +48,7 @@ import numpy as np
 
 from sim import scenario as scenario_io
 from sim.scenario import ScenarioError
+from sim.tomlio import read_toml
 
 
 class SweepError(ValueError):
@@ -126,12 +126,7 @@ def run_key(resolved: dict[str, Any]) -> str:
 def expand(path: str | Path) -> Expansion:
     """Expand a sweep file into validated runs and rejected combinations."""
     p = Path(path)
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise SweepError(f"{p}: sweep file not found") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise SweepError(f"{p}: not a valid TOML file ({exc})") from None
+    data = read_toml(p, SweepError, "sweep file not found")
     unknown = set(data) - {"sweep", "axes"}
     if unknown:
         raise SweepError(f"{p}: unknown table(s) {sorted(unknown)}; allowed: sweep, axes")
@@ -150,10 +145,7 @@ def expand(path: str | Path) -> Expansion:
     if not 0.0 < timeout <= 86400.0:
         raise SweepError(f"{p}: [sweep] timeout = {timeout} is outside (0, 86400] s")
     base_path = (p.parent / head["base"]).resolve()
-    try:
-        base = tomllib.loads(base_path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise SweepError(f"{p}: base scenario {base_path} not found") from None
+    base = read_toml(base_path, SweepError, "base scenario not found")
     base = _absolutise(base, base_path.parent)
     axes = {k: _axis_values(p, k, v) for k, v in data.get("axes", {}).items()}
     names = list(axes)

@@ -14,6 +14,7 @@ from __future__ import annotations
 import base64
 import html
 import io
+import itertools
 import json
 from pathlib import Path
 from typing import Any
@@ -115,7 +116,7 @@ def sweep_report(folder: Path) -> Path:
                 for ax, (i, j) in zip(axs_[0], pairs, strict=True):
                     xi, xj = np.unique(arr[:, i]), np.unique(arr[:, j])
                     grid = np.full((xj.size, xi.size), np.nan)
-                    for a, b in itertools_product(range(xi.size), range(xj.size)):
+                    for a, b in itertools.product(range(xi.size), range(xj.size)):
                         sel = (arr[:, i] == xi[a]) & (arr[:, j] == xj[b])
                         if sel.any():
                             grid[b, a] = float(ok[metric].to_numpy()[sel].mean())
@@ -155,10 +156,3 @@ td,th{{border:1px solid #ccc;padding:2px 5px}}img{{max-width:100%}}</style></hea
 </body></html>
 """)
     return page
-
-
-def itertools_product(a: range, b: range) -> Any:
-    """``itertools.product`` (kept local to the heatmap loop)."""
-    import itertools
-
-    return itertools.product(a, b)

@@ -25,7 +25,7 @@ front-heavy family car. The overhangs are taken equal (0.9865 m).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
 
 State = tuple[float, ...]
@@ -167,11 +167,6 @@ class VehicleModel:
         if self.name == "kinematic":
             return (x, y, yaw, v, steer)
         return (x, y, yaw, v, 0.0, 0.0, steer)
-
-    @staticmethod
-    def pose(x: Sequence[float]) -> tuple[float, float, float, float, float]:
-        """``(x, y, yaw, v, steer)`` of a state of either model."""
-        return x[0], x[1], x[2], x[3], x[-1]
 
     def stepper(self, p: VehicleParams) -> Callable[[State, Input, float], State]:
         """``(x, u, dt) -> x_next``: one RK4 step of this model with ``u`` held.

@@ -153,3 +153,14 @@ def test_map_config_errors_name_the_file_and_key(tmp_path: Path) -> None:
     (folder / "map.toml").write_text('[map]\nname = "m"\n')
     with pytest.raises(MapError, match=r"alignment\.toml: alignment file not found"):
         build(folder)
+
+
+def test_authors_planar_formula_reproduces_the_csv_columns() -> None:
+    from sim.geo import authors_xy
+
+    rows = list(csv.DictReader((M62 / "evaluation_curves.csv").open()))
+    for r in rows:
+        x, y = authors_xy(float(r["start_lat"]), float(r["start_lon"]))
+        # the csv rounds to the metre
+        assert float(x) == pytest.approx(float(r["start_x_abs"]), abs=1.0)
+        assert float(y) == pytest.approx(float(r["start_y_abs"]), abs=1.0)
