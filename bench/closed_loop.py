@@ -14,9 +14,9 @@ from pathlib import Path
 from typing import Any
 
 from bench import machine, write_json
-from sim import scenario as scenario_io
-from sim.loop import run
-from sim.runner import setup
+from sim.config import scenario as scenario_io
+from sim.run.loop import run
+from sim.run.runner import setup
 
 ROOT = Path(__file__).resolve().parents[1]
 CONTROLLERS = ("pure_pursuit", "stanley", "lqr")

@@ -19,9 +19,9 @@ import numpy as np
 from bench import machine, write_json
 from planner.ldm import LDMPlanner
 from planner.types import LaneModel, PlannedPath, VehicleState
-from sim import scenario as scenario_io
-from sim.loop import run
-from sim.runner import setup
+from sim.config import scenario as scenario_io
+from sim.run.loop import run
+from sim.run.runner import setup
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "m62_ldm_pure_pursuit.toml"

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from bench import machine, write_json
-from sim.road import Road
+from sim.world.road import Road
 
 NET = Path(__file__).resolve().parents[1] / "maps" / "m62" / "m62.net.xml"
 

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from bench import machine, write_json
-from sim.sweep import expand, run_sweep
+from sim.batch.sweep import expand, run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 

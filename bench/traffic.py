@@ -15,8 +15,8 @@ from pathlib import Path
 from typing import Any
 
 from bench import machine, write_json
-from sim import scenario as scenario_io
-from sim.runner import run_scenario
+from sim.config import scenario as scenario_io
+from sim.run.runner import run_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 

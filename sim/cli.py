@@ -9,14 +9,14 @@ from pathlib import Path
 
 from planner.calibration import CalibrationError
 from planner.ldm import PlannerConfigError
-from sim.alignment import AlignmentError
-from sim.design import DesignError
-from sim.drive import DriveError
-from sim.mapbuild import MapError
-from sim.params_io import ParamsError
-from sim.road import RoadError
-from sim.scenario import ScenarioError
-from sim.sweep import SweepError
+from sim.batch.sweep import SweepError
+from sim.config.drive_file import DriveError
+from sim.config.params_file import ParamsError
+from sim.config.scenario import ScenarioError
+from sim.mapbuild.build import MapError
+from sim.mapbuild.design import DesignError
+from sim.world.alignment import AlignmentError
+from sim.world.road import RoadError
 
 USER_ERRORS = (
     SweepError,
@@ -33,7 +33,7 @@ USER_ERRORS = (
 
 
 def _map_design(args: argparse.Namespace) -> int:
-    from sim.mapbuild import design
+    from sim.mapbuild.build import design
 
     a = design(args.folder)
     print(f"{Path(args.folder) / 'alignment.toml'}: {len(a.elements)} elements, {a.length:.1f} m")
@@ -41,7 +41,7 @@ def _map_design(args: argparse.Namespace) -> int:
 
 
 def _map_build(args: argparse.Namespace) -> int:
-    from sim.mapbuild import build
+    from sim.mapbuild.build import build
 
     net = build(args.folder)
     print(f"wrote {net}")
@@ -49,8 +49,8 @@ def _map_build(args: argparse.Namespace) -> int:
 
 
 def _map_show(args: argparse.Namespace) -> int:
-    from sim.plots import map_figure
-    from sim.road import Road
+    from sim.report.plots import map_figure
+    from sim.world.road import Road
 
     road = Road.from_net(args.net, args.direction)
     out = map_figure(road, args.output)
@@ -59,8 +59,8 @@ def _map_show(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from sim import scenario as scenario_io
-    from sim.runner import run_scenario, summary_table, write_outputs
+    from sim.config import scenario as scenario_io
+    from sim.run.runner import run_scenario, summary_table, write_outputs
 
     sc = scenario_io.load(args.scenario)
     result, metrics, _ = run_scenario(sc)
@@ -73,7 +73,7 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _plot(args: argparse.Namespace) -> int:
-    from sim.plots import run_figures
+    from sim.report.plots import run_figures
 
     out = Path(args.output) if args.output else None
     for path in run_figures(Path(args.run_dir), args.curve, out):
@@ -82,8 +82,8 @@ def _plot(args: argparse.Namespace) -> int:
 
 
 def _drive_and_road(args: argparse.Namespace):  # type: ignore[no-untyped-def]
-    from sim import drive as drive_io
-    from sim.road import Road
+    from sim.config import drive_file as drive_io
+    from sim.world.road import Road
 
     drive = drive_io.load(args.drive)
     net = args.map or drive.map
@@ -94,8 +94,8 @@ def _drive_and_road(args: argparse.Namespace):  # type: ignore[no-untyped-def]
 
 def _calibrate(args: argparse.Namespace) -> int:
     from planner.calibration import CalibrationError, fit_eldm, fit_ldm
-    from sim import params_io
-    from sim.calibrate import planning_samples
+    from sim.config import params_file as params_io
+    from sim.study.calibrate import planning_samples
 
     drive, road = _drive_and_road(args)
     nodes = tuple(args.nodes)
@@ -125,7 +125,7 @@ def _calibrate(args: argparse.Namespace) -> int:
 
 
 def _optimize_nodes(args: argparse.Namespace) -> int:
-    from sim.calibrate import optimize_nodes
+    from sim.study.calibrate import optimize_nodes
 
     drive, road = _drive_and_road(args)
     res = optimize_nodes(
@@ -149,7 +149,7 @@ def _optimize_nodes(args: argparse.Namespace) -> int:
 
 
 def _drivers_generate(args: argparse.Namespace) -> int:
-    from sim.drivers import generate
+    from sim.study.drivers import generate
 
     files = generate(args.map, args.count, args.seed, args.output)
     print(
@@ -162,7 +162,7 @@ def _drivers_generate(args: argparse.Namespace) -> int:
 def _evaluate(args: argparse.Namespace) -> int:
     import csv
 
-    from sim.evaluate import evaluate_population
+    from sim.study.evaluate import evaluate_population
 
     report = evaluate_population(args.drivers, args.output, args.workers)
     out = Path(args.output)
@@ -189,7 +189,7 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from sim.sweep import expand, run_sweep
+    from sim.batch.sweep import expand, run_sweep
 
     exp = expand(args.sweep)
     print(f"{exp.name}: {len(exp.runs)} runs over {exp.axes}")
@@ -212,7 +212,7 @@ def _sweep(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
-    from sim.sweep_report import sweep_report
+    from sim.report.sweep import sweep_report
 
     page = sweep_report(Path(args.sweep_dir))
     print(f"wrote {page}")
@@ -220,7 +220,7 @@ def _report(args: argparse.Namespace) -> int:
 
 
 def _check(args: argparse.Namespace) -> int:
-    from sim.check import check_folder
+    from sim.batch.check import check_folder
 
     failures = check_folder(args.folder)
     if failures:
@@ -233,7 +233,7 @@ def _check(args: argparse.Namespace) -> int:
 
 
 def _render(args: argparse.Namespace) -> int:
-    from sim.highway import render_run
+    from sim.ecosystem.highway import render_run
 
     print(f"wrote {render_run(args.run_dir, args.output, seconds=args.seconds)}")
     return 0

@@ -8,10 +8,10 @@ from pathlib import Path
 
 import pytest
 
-from sim import alignment as alignment_io
-from sim.alignment import ElementKind, chain
-from sim.geo import tmerc
-from sim.mapbuild import build
+from sim.mapbuild.build import build
+from sim.world import alignment as alignment_io
+from sim.world.alignment import ElementKind, chain
+from sim.world.geo import tmerc
 
 ROOT = Path(__file__).resolve().parents[1]
 M62_NET = ROOT / "maps" / "m62" / "m62.net.xml"

@@ -12,7 +12,7 @@ from controllers.lqr import LQR, LQRParams, error_model, lqr_design
 from controllers.pure_pursuit import PurePursuit
 from controllers.stanley import Stanley
 from planner.types import PlannedPath, VehicleState
-from sim.vehicle import DYNAMIC, KINEMATIC, VehicleParams
+from sim.world.vehicle import DYNAMIC, KINEMATIC, VehicleParams
 
 P = VehicleParams()
 DT = 0.05

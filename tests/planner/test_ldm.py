@@ -24,10 +24,10 @@ from planner.ldm import (
     validate_nodes,
 )
 from planner.types import LaneModel, VehicleState, poly_eval
-from sim.loop import LoopConfig, run
-from sim.road import Road
-from sim.sensor import LaneSensor, SensorParams
-from sim.vehicle import KINEMATIC, VehicleParams
+from sim.run.loop import LoopConfig, run
+from sim.world.road import Road
+from sim.world.sensor import LaneSensor, SensorParams
+from sim.world.vehicle import KINEMATIC, VehicleParams
 from tests.conftest import M62_NET, S_CURVE_NET
 
 P8 = to_internal(DRIVER8_P, "1e-3/m")

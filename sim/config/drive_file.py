@@ -1,0 +1,224 @@
+"""Drives: a path driven on a map, the reference for estimation, calibration, evaluation.
+
+**Drive file format ``ldmsim-drive/1``** (Parquet, one row per sample, 20 Hz nominal),
+modelled on the signals of the authors' data set (vehicle CAN and a lane camera):
+
+=================  =======  ===========================================================
+column             unit     meaning
+=================  =======  ===========================================================
+``t``              s        time, strictly increasing
+``x``, ``y``       m        rear-axle position in the map's frame
+``lat``, ``lon``   deg      the same position in WGS84 (optional)
+``speed``          m/s      vehicle speed, 0..70
+``yaw_rate``       rad/s    |.| < 2, positive counter-clockwise
+``lane_left``      m        lateral position of the left lane edge, vehicle frame, > 0
+``lane_right``     m        lateral position of the right lane edge, < 0
+``lane_heading``   rad      lane orientation relative to the car, |.| < 0.5
+``lane_curvature`` 1/m      lane curvature at the car, |.| < 0.05, left +
+``oncoming``       bool     an oncoming vehicle is near (optional)
+=================  =======  ===========================================================
+
+Parquet key-value metadata: ``ldmsim.schema = "ldmsim-drive/1"``, ``ldmsim.map`` (the net),
+``ldmsim.direction``, ``ldmsim.driver``. :func:`load_checked` validates a file and names the
+column and the row of each problem (missing columns, units out of range, NaNs, time not
+increasing, gaps longer than three sample periods), so a real recorded drive can replace
+a synthetic one. :func:`load` also takes a plain table with ``x``, ``y`` or a run folder
+of ``ldmsim run`` (the car's path) for the planner's estimation mode.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from sim.world.road import Road
+
+FloatArray = NDArray[np.float64]
+OffsetLookup = Callable[[FloatArray, FloatArray], FloatArray]
+SCHEMA = "ldmsim-drive/1"
+COLUMNS: dict[str, tuple[float, float]] = {  # required columns and their allowed ranges
+    "t": (0.0, 1e6),
+    "x": (-1e7, 1e7),
+    "y": (-1e7, 1e7),
+    "speed": (0.0, 70.0),
+    "yaw_rate": (-2.0, 2.0),
+    "lane_left": (0.0, 10.0),
+    "lane_right": (-10.0, 0.0),
+    "lane_heading": (-0.5, 0.5),
+    "lane_curvature": (-0.05, 0.05),
+}
+OPTIONAL: dict[str, tuple[float, float]] = {"lat": (-90.0, 90.0), "lon": (-180.0, 180.0)}
+
+
+class DriveError(ValueError):
+    """A drive file that cannot be used; the message names the file and the column."""
+
+
+@dataclass(frozen=True)
+class Drive:
+    """Positions of a drive, in time order (and its other signals when the file has them)."""
+
+    x: FloatArray  # [m]
+    y: FloatArray  # [m]
+    source: str
+    map: str | None = None  # the net the drive was made on, when the file says
+    direction: str | None = None
+    driver: str | None = None
+    columns: dict[str, FloatArray] = field(default_factory=dict)
+
+    def heading(self) -> FloatArray:
+        """Heading of the path through the points [rad]."""
+        return np.unwrap(np.arctan2(np.gradient(self.y), np.gradient(self.x)))
+
+
+def write(path: str | Path, columns: dict[str, Any], meta: dict[str, str]) -> Path:
+    """Write a drive in the ``ldmsim-drive/1`` format (atomically)."""
+    import os
+
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    table = pa.table(columns)
+    kv = {b"ldmsim.schema": SCHEMA.encode()}
+    kv.update({f"ldmsim.{k}".encode(): str(v).encode() for k, v in meta.items()})
+    table = table.replace_schema_metadata({**(table.schema.metadata or {}), **kv})
+    tmp = p.with_name(f".{p.name}.{os.getpid()}.tmp")
+    pq.write_table(table, tmp)
+    os.replace(tmp, p)
+    return p
+
+
+def load_checked(path: str | Path) -> Drive:
+    """Read and validate an ``ldmsim-drive/1`` Parquet file."""
+    import pyarrow.parquet as pq
+
+    p = Path(path)
+    if not p.is_file():
+        raise DriveError(f"{p}: drive file not found")
+    try:
+        table = pq.read_table(p)
+    except Exception as exc:  # pyarrow raises several kinds for a bad file
+        raise DriveError(f"{p}: not a readable Parquet file ({type(exc).__name__})") from None
+    meta = {k.decode(): v.decode() for k, v in (table.schema.metadata or {}).items()}
+    schema = meta.get("ldmsim.schema")
+    if schema != SCHEMA:
+        raise DriveError(f"{p}: metadata ldmsim.schema is {schema!r}, expected {SCHEMA!r}")
+    names = set(table.column_names)
+    missing = [c for c in COLUMNS if c not in names]
+    if missing:
+        raise DriveError(f"{p}: missing column(s) {missing}; required: {list(COLUMNS)}")
+    cols: dict[str, FloatArray] = {}
+    for name in [*COLUMNS, *(c for c in OPTIONAL if c in names)]:
+        try:
+            v = table.column(name).to_numpy(zero_copy_only=False).astype(float)
+        except (TypeError, ValueError):
+            raise DriveError(f"{p}: column '{name}' is not numeric") from None
+        bad = np.flatnonzero(~np.isfinite(v))
+        if bad.size:
+            raise DriveError(
+                f"{p}: column '{name}' has a missing or non-finite value at row "
+                f"{bad[0]} ({bad.size} rows in all)"
+            )
+        lo, hi = COLUMNS.get(name) or OPTIONAL[name]
+        out = np.flatnonzero((v < lo) | (v > hi))
+        if out.size:
+            raise DriveError(
+                f"{p}: column '{name}' = {v[out[0]]:g} at row {out[0]} is outside "
+                f"[{lo:g}, {hi:g}] (check the unit)"
+            )
+        cols[name] = v
+    t = cols["t"]
+    if t.size < 2:
+        raise DriveError(f"{p}: a drive needs at least two rows")
+    step = np.diff(t)
+    back = np.flatnonzero(step <= 0.0)
+    if back.size:
+        raise DriveError(
+            f"{p}: column 't' does not increase at row {back[0] + 1} "
+            f"({t[back[0]]:g} s then {t[back[0] + 1]:g} s)"
+        )
+    period = float(np.median(step))
+    gap = np.flatnonzero(step > 3.0 * period)
+    if gap.size:
+        raise DriveError(
+            f"{p}: column 't' has a gap of {step[gap[0]]:g} s at row {gap[0] + 1} "
+            f"(sample period {period:g} s)"
+        )
+    return Drive(
+        cols["x"],
+        cols["y"],
+        str(p),
+        meta.get("ldmsim.map"),
+        meta.get("ldmsim.direction"),
+        meta.get("ldmsim.driver"),
+        cols,
+    )
+
+
+def load(path: str | Path) -> Drive:
+    """Read a drive: an ``ldmsim-drive/1`` file, a table with ``x``, ``y``, or a run folder."""
+    import pandas as pd
+
+    p = Path(path)
+    map_name = direction = None
+    if p.is_dir():
+        run = p
+        p = run / "timeseries.parquet"
+        if (run / "scenario.json").is_file():
+            sc = json.loads((run / "scenario.json").read_text())
+            map_name, direction = sc.get("map"), sc.get("route", {}).get("direction")
+    if not p.is_file():
+        raise DriveError(f"{p}: drive file not found")
+    if p.suffix.lower() == ".parquet":
+        import pyarrow.parquet as pq
+
+        try:
+            meta = pq.read_schema(p).metadata or {}
+        except Exception as exc:
+            raise DriveError(f"{p}: not a readable Parquet file ({type(exc).__name__})") from None
+        if meta.get(b"ldmsim.schema") is not None:
+            return load_checked(p)
+    try:
+        frame = pd.read_csv(p) if p.suffix.lower() == ".csv" else pd.read_parquet(p)
+    except Exception as exc:  # pandas/pyarrow raise many kinds
+        raise DriveError(f"{p}: not a readable drive ({type(exc).__name__}: {exc})") from None
+    for col in ("x", "y"):
+        if col not in frame.columns:
+            raise DriveError(f"{p}: no column '{col}' (columns: {list(frame.columns)})")
+        bad = np.flatnonzero(~np.isfinite(frame[col].to_numpy(dtype=float)))
+        if bad.size:
+            raise DriveError(f"{p}: column '{col}' has a non-finite value at row {bad[0]}")
+    if len(frame) < 2:
+        raise DriveError(f"{p}: a drive needs at least two rows")
+    return Drive(
+        frame["x"].to_numpy(dtype=float),
+        frame["y"].to_numpy(dtype=float),
+        str(p),
+        map_name,
+        direction,
+    )
+
+
+def offset_lookup(road: Road, drive: Drive) -> OffsetLookup:
+    """``lookup(x, y)``: the drive's lateral offset relative to world points on the road.
+
+    For each query point, the drive's Frenet offset at the point's station minus the point's
+    own offset: the signed distance, across the lane, from the point to the drive.
+    """
+    s_h, d_h = road.to_frenet(drive.x, drive.y)
+    order = np.argsort(s_h)
+    s_h, d_h = s_h[order], d_h[order]
+
+    def lookup(x: FloatArray, y: FloatArray) -> FloatArray:
+        s, d = road.to_frenet(x, y)
+        return np.asarray(np.interp(s, s_h, d_h) - d, dtype=float)
+
+    return lookup

@@ -1,0 +1,261 @@
+"""The map build chain: design -> alignment -> OpenDRIVE -> netconvert -> SUMO net.
+
+A map lives in a folder with a ``map.toml``::
+
+    [map]
+    name = "m62"
+    lane_width = 3.70        # [m]
+    edge_length = 1000.0     # [m] about this long per SUMO edge
+    curve_resolution = 2.0   # [m] netconvert --opendrive.curve-resolution
+
+    [design]                 # how `ldmsim map design` makes alignment.toml
+    method = "evaluation-curves"   # or "slice" (a piece of another map)
+    ...
+
+``ldmsim map design DIR`` writes ``DIR/alignment.toml`` (the source of truth) and
+``ldmsim map build DIR`` turns it into ``DIR/<name>.xodr``, ``DIR/<name>.net.xml`` and
+``DIR/<name>.map.json`` (metadata: the frame, the edge chains of both directions and the
+evaluation curves as station ranges of the reference line).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+from sim.config.tomlio import read_toml
+from sim.mapbuild.m62 import M62Design, design_m62, read_evaluation_curves
+from sim.mapbuild.xodr import road_id, split_stations, to_xodr
+from sim.world import alignment as alignment_io
+from sim.world.alignment import Alignment, AlignmentError
+from sim.world.geo import LocalFrame
+from sim.world.polyline import Polyline, resample
+
+FORWARD = "forward"  # increasing station: Dunaujvaros -> Szekesfehervar on the M62
+BACKWARD = "backward"
+
+
+class MapError(ValueError):
+    """A map folder, config or net that cannot be used; the message names the file."""
+
+
+@dataclass(frozen=True)
+class MapConfig:
+    """``[map]`` of a ``map.toml``."""
+
+    name: str
+    lane_width: float = 3.70  # [m]
+    edge_length: float = 1000.0  # [m]
+    curve_resolution: float = 2.0  # [m]
+    speed_limit: float = 90.0  # [km/h]
+
+
+_RANGES = {
+    "lane_width": (2.5, 5.0),
+    "edge_length": (100.0, 10000.0),
+    "curve_resolution": (0.1, 10.0),
+    "speed_limit": (10.0, 200.0),
+}
+
+
+def _read_toml(path: Path) -> dict[str, Any]:
+    return read_toml(path, MapError)
+
+
+def _strict_fields(table: dict[str, Any], cls: type, path: Path, section: str) -> dict[str, Any]:
+    names = {f.name for f in fields(cls)}
+    unknown = sorted(set(table) - names)
+    if unknown:
+        raise MapError(f"{path}: [{section}] unknown key(s) {unknown}; allowed: {sorted(names)}")
+    return table
+
+
+def read_config(folder: Path) -> tuple[MapConfig, dict[str, Any]]:
+    """The ``[map]`` config and the raw ``[design]`` table of a map folder."""
+    path = folder / "map.toml"
+    data = _read_toml(path)
+    unknown = sorted(set(data) - {"map", "design"})
+    if unknown:
+        raise MapError(f"{path}: unknown table(s) {unknown}; allowed: map, design")
+    table = _strict_fields(dict(data.get("map", {})), MapConfig, path, "map")
+    if "name" not in table:
+        raise MapError(f"{path}: [map] needs a 'name'")
+    for key, (lo, hi) in _RANGES.items():
+        if key in table:
+            v = table[key]
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not lo <= v <= hi:
+                raise MapError(f"{path}: [map] {key} = {v!r} is outside [{lo}, {hi}]")
+            table[key] = float(v)
+    return MapConfig(**table), dict(data.get("design", {}))
+
+
+# -- design ---------------------------------------------------------------------------
+
+
+def design(folder: str | Path) -> Alignment:
+    """Make ``alignment.toml`` of a map folder from its ``[design]`` table."""
+    root = Path(folder)
+    config, table = read_config(root)
+    path = root / "map.toml"
+    method = table.pop("method", None)
+    if method == "evaluation-curves":
+        curves_file = root / str(table.pop("curves", "evaluation_curves.csv"))
+        params = dict(_strict_fields(table, M62Design, path, "design"))
+        if "s_curve" in params:
+            params["s_curve"] = tuple(params["s_curve"])
+        result = design_m62(read_evaluation_curves(curves_file), M62Design(**params))
+        result = Alignment(
+            config.name, result.projection, result.elements, result.max_abs_curvature
+        )
+        note = (
+            f"Reference line of {config.name}, designed through the evaluation curves of\n"
+            f"{curves_file.name} by `ldmsim map design` (sim/mapdesign.py)."
+        )
+    elif method == "slice":
+        allowed = {"source", "start", "stop"}
+        if set(table) - allowed or not allowed <= set(table):
+            raise MapError(f"{path}: [design] method 'slice' takes exactly {sorted(allowed)}")
+        source = root / str(table["source"])
+        parent = alignment_io.load(source / "alignment.toml")
+        result = parent.slice(float(table["start"]), float(table["stop"]), config.name)
+        note = (
+            f"Reference line of {config.name}: stations {table['start']} to {table['stop']} m\n"
+            f"of {source.name}/alignment.toml, re-stationed from 0."
+        )
+    else:
+        raise MapError(
+            f"{path}: [design] method must be 'evaluation-curves' or 'slice', got {method!r}"
+        )
+    (root / "alignment.toml").write_text(
+        alignment_io.dumps(result, note + "\nGenerated file: edit map.toml, not this."),
+        encoding="utf-8",
+    )
+    return result
+
+
+# -- build ----------------------------------------------------------------------------
+
+
+def netconvert_binary() -> str:
+    """Path of netconvert: from the eclipse-sumo package, else SUMO_HOME, else PATH."""
+    try:
+        import sumo
+
+        candidate = Path(sumo.SUMO_HOME) / "bin" / "netconvert"
+        if candidate.exists():
+            return str(candidate)
+    except ImportError:
+        pass
+    home = os.environ.get("SUMO_HOME")
+    if home and (Path(home) / "bin" / "netconvert").exists():
+        return str(Path(home) / "bin" / "netconvert")
+    found = shutil.which("netconvert")
+    if not found:
+        raise MapError("netconvert not found: install eclipse-sumo (pip) or set SUMO_HOME")
+    return found
+
+
+def _curve_records(folder: Path, align: Alignment, frame: LocalFrame) -> list[dict[str, Any]]:
+    """Evaluation curves of the map as station ranges of the reference line."""
+    _, table = read_config(folder)
+    if table.get("method") == "slice":
+        parent_folder = folder / str(table["source"])
+        parent = json.loads(
+            (parent_folder / f"{read_config(parent_folder)[0].name}.map.json").read_text()
+        )
+        start, stop = float(table["start"]), float(table["stop"])
+        return [
+            {**c, "s_start": round(c["s_start"] - start, 3), "s_end": round(c["s_end"] - start, 3)}
+            for c in parent["curves"]
+            if c["s_start"] >= start and c["s_end"] <= stop
+        ]
+    curves_file = folder / str(table.get("curves", "evaluation_curves.csv"))
+    if not curves_file.exists():
+        return []
+    ref = reference_polyline(align)
+    out = []
+    for c in read_evaluation_curves(curves_file):
+        x, y = frame.to_xy(*zip(c.start_latlon, c.end_latlon, strict=True))
+        s, d = ref.to_frenet(x, y)
+        out.append(
+            {
+                "number": c.number,
+                "name": f"curve {c.number}",
+                "s_start": round(float(s[0]), 3),
+                "s_end": round(float(s[1]), 3),
+                "start_latlon": list(c.start_latlon),
+                "end_latlon": list(c.end_latlon),
+                "start_offset_m": round(float(d[0]), 3),
+                "end_offset_m": round(float(d[1]), 3),
+            }
+        )
+    return out
+
+
+def build(folder: str | Path) -> Path:
+    """Build the SUMO net of a map folder from its ``alignment.toml``; returns the net path."""
+    root = Path(folder)
+    config, _ = read_config(root)
+    try:
+        align = alignment_io.load(root / "alignment.toml")
+    except AlignmentError as exc:
+        raise MapError(str(exc)) from None
+    xodr = root / f"{config.name}.xodr"
+    net = root / f"{config.name}.net.xml"
+    xodr.write_text(
+        to_xodr(align, config.lane_width, config.edge_length, config.speed_limit), encoding="utf-8"
+    )
+    cmd = [
+        netconvert_binary(),
+        "--opendrive-files",
+        str(xodr),
+        "--output-file",
+        str(net),
+        "--opendrive.curve-resolution",
+        repr(config.curve_resolution),
+        "--offset.disable-normalization",
+        "true",
+        "--precision",
+        "6",
+        "--no-turnarounds",
+        "true",
+        "--output.street-names",
+        "true",
+        "--no-warnings",
+        "false",
+    ]
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    messages = (proc.stdout + proc.stderr).strip()
+    if proc.returncode != 0 or "Warning" in messages or "Error" in messages:
+        raise MapError(f"netconvert failed on {xodr}:\n{messages}")
+    n_roads = len(split_stations(align.length, config.edge_length)) - 1
+    frame = LocalFrame(align.projection)
+    meta = {
+        "format": "ldmsim-map/1",
+        "name": config.name,
+        "projection": align.projection,
+        "net_offset": [0.0, 0.0],
+        "lane_width_m": config.lane_width,
+        "length_m": round(align.length, 3),
+        "alignment": "alignment.toml",
+        "reference_line": "road centre line (between the two driving directions)",
+        "routes": {
+            FORWARD: [f"-{road_id(k)}" for k in range(n_roads)],
+            BACKWARD: [road_id(k) for k in reversed(range(n_roads))],
+        },
+        "curves": _curve_records(root, align, frame),
+    }
+    (root / f"{config.name}.map.json").write_text(json.dumps(meta, indent=2) + "\n")
+    return net
+
+
+def reference_polyline(align: Alignment, spacing: float = 0.5) -> Polyline:
+    """The alignment's reference line as a uniformly sampled polyline."""
+    smp = align.sample(spacing)
+    xs, ys, step = resample(smp.x, smp.y, spacing)
+    return Polyline(xs, ys, step)

@@ -1,0 +1,105 @@
+"""Writing an alignment as an OpenDRIVE 1.4 road network.
+
+The reference line becomes a chain of roads of about ``edge_length`` metres (netconvert
+turns each road into one edge per driving direction). Each road has one driving lane on
+each side of the reference line: lane -1 (right of the reference line, driven in the
+direction of increasing station, right-hand traffic) and lane 1 (left, driven the other
+way). The map's projection is written into ``<geoReference>`` so the net carries it.
+"""
+
+from __future__ import annotations
+
+from xml.sax.saxutils import escape
+
+from sim.world.alignment import Alignment, Element
+
+
+def road_id(k: int) -> str:
+    """OpenDRIVE id of the ``k``-th road (0-based) of a map."""
+    return f"r{k}"
+
+
+def split_stations(length: float, edge_length: float) -> list[float]:
+    """Stations of the road boundaries: equal roads of about ``edge_length`` metres."""
+    count = max(1, round(length / edge_length))
+    return [length * k / count for k in range(count + 1)]
+
+
+def _geometry(e: Element, s0: float) -> str:
+    head = (
+        f'<geometry s="{e.s - s0:.12g}" x="{e.x:.12g}" y="{e.y:.12g}" '
+        f'hdg="{e.hdg:.15g}" length="{e.length:.12g}">'
+    )
+    if e.kind == "line":
+        body = "<line/>"
+    elif e.kind == "arc":
+        body = f'<arc curvature="{e.curv_start:.15g}"/>'
+    else:
+        body = f'<spiral curvStart="{e.curv_start:.15g}" curvEnd="{e.curv_end:.15g}"/>'
+    return f"      {head}{body}</geometry>"
+
+
+def to_xodr(
+    alignment: Alignment, lane_width: float, edge_length: float, speed_limit: float = 90.0
+) -> str:
+    """The OpenDRIVE text of the alignment with one lane per direction."""
+    bounds = split_stations(alignment.length, edge_length)
+    n_roads = len(bounds) - 1
+    out = [
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        "<OpenDRIVE>",
+        f'  <header revMajor="1" revMinor="4" name="{escape(alignment.name)}" version="1">',
+        f"    <geoReference><![CDATA[{alignment.projection}]]></geoReference>",
+        "  </header>",
+    ]
+    for k in range(n_roads):
+        a, b = bounds[k], bounds[k + 1]
+        part = alignment.slice(a, b, alignment.name)
+        link = ["    <link>"]
+        if k > 0:
+            link.append(
+                f'      <predecessor elementType="road" elementId="{road_id(k - 1)}" '
+                'contactPoint="end"/>'
+            )
+        if k < n_roads - 1:
+            link.append(
+                f'      <successor elementType="road" elementId="{road_id(k + 1)}" '
+                'contactPoint="start"/>'
+            )
+        link.append("    </link>")
+
+        def lane(lane_id: int, first: bool = k == 0, last: bool = k == n_roads - 1) -> str:
+            pred = "" if first else f'<predecessor id="{lane_id}"/>'
+            succ = "" if last else f'<successor id="{lane_id}"/>'
+            return (
+                f'          <lane id="{lane_id}" type="driving" level="false">'
+                f"<link>{pred}{succ}</link>"
+                f'<width sOffset="0" a="{lane_width:.6g}" b="0" c="0" d="0"/>'
+                '<roadMark sOffset="0" type="solid" weight="standard" width="0.12"/>'
+                f'<speed sOffset="0" max="{speed_limit:.6g}" unit="km/h"/>'
+                "</lane>"
+            )
+
+        out += [
+            f'  <road name="{escape(alignment.name)}" length="{b - a:.12g}" '
+            f'id="{road_id(k)}" junction="-1">',
+            *link,
+            f'    <type s="0" type="rural"><speed max="{speed_limit:.6g}" unit="km/h"/></type>',
+            "    <planView>",
+            *(_geometry(e, 0.0) for e in part.elements),
+            "    </planView>",
+            "    <elevationProfile/>",
+            "    <lateralProfile/>",
+            "    <lanes>",
+            '      <laneSection s="0">',
+            f"        <left>\n{lane(1)}\n        </left>",
+            '        <center><lane id="0" type="none" level="false">'
+            '<roadMark sOffset="0" type="broken" weight="standard" width="0.12"/>'
+            "</lane></center>",
+            f"        <right>\n{lane(-1)}\n        </right>",
+            "      </laneSection>",
+            "    </lanes>",
+            "  </road>",
+        ]
+    out.append("</OpenDRIVE>")
+    return "\n".join(out) + "\n"

@@ -1,0 +1,158 @@
+"""The report of a sweep folder: tables, figures and one HTML page.
+
+- ``rows.csv``: every run, its axis values, status and scalar metrics;
+- ``best.csv``: the best configurations (smallest RMS tracking error among runs with no
+  body violation, then the largest minimum border distance);
+- one figure per metric against each numeric axis (``planner.period`` gives the paper's
+  retrigger study), a line per value of the other axes (e.g. per driver or seed);
+- heatmaps of metrics over pairs of node distances (from ``planner.node_distances``);
+- ``report.html`` with all of it inline.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import itertools
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sim.batch.sweep import load_rows
+
+METRICS = (
+    "border_violation_ratio",
+    "min_border_distance_m",
+    "rms_tracking_error_m",
+    "max_tracking_error_m",
+    "max_lateral_accel_mps2",
+    "replans",
+)
+
+
+def _png(fig: Any) -> str:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=90)
+    return base64.b64encode(buf.getvalue()).decode()
+
+
+def sweep_report(folder: Path) -> Path:
+    """Write the sweep report of ``folder``; returns the HTML page."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = load_rows(folder)
+    axes = [c for c in rows.columns if c.startswith("axis.")]
+    for a in axes:
+        rows[a[5:]] = rows[a].map(json.loads)
+    names = [a[5:] for a in axes]
+    ok = rows[rows["status"] == "ok"].copy()
+    cols = [
+        "key",
+        "status",
+        *names,
+        *[m for m in METRICS if m in rows.columns],
+        "elapsed_s",
+        "error",
+    ]
+    rows[cols].to_csv(folder / "rows.csv", index=False)
+    best = ok.copy()
+    if len(best):
+        best = best.sort_values(
+            ["border_violation_ratio", "rms_tracking_error_m", "min_border_distance_m"],
+            ascending=[True, True, False],
+        )
+    best_cols = [c for c in cols if c not in ("status", "error")]
+    best.head(10)[best_cols].to_csv(folder / "best.csv", index=False)
+    figs: list[tuple[str, str]] = []
+    numeric = [n for n in names if ok[n].map(lambda v: isinstance(v, (int, float))).all()]
+    for axis in numeric:
+        others = [n for n in names if n != axis]
+        fig, axs = plt.subplots(2, 3, figsize=(13, 6.5))
+        for ax, metric in zip(axs.ravel(), METRICS, strict=True):
+            if metric not in ok.columns:
+                ax.axis("off")
+                continue
+            groups = (
+                ok.groupby([ok[o].map(json.dumps) for o in others]) if others else [("all", ok)]
+            )
+            for label, g in groups:
+                g = g.sort_values(axis)
+                ax.plot(g[axis], g[metric], "o-", ms=3, label=str(label))
+            ax.set_xlabel(axis)
+            ax.set_title(metric, fontsize=9)
+            ax.grid(alpha=0.3)
+        if others and len(ok.groupby([ok[o].map(json.dumps) for o in others])) <= 12:
+            axs[0, 0].legend(fontsize=6)
+        fig.suptitle(f"{folder.name}: metrics vs {axis}")
+        fig.tight_layout()
+        name = f"vs_{axis.replace('.', '_')}.png"
+        fig.savefig(folder / name, dpi=90)
+        figs.append((name, _png(fig)))
+        plt.close(fig)
+    if "planner.node_distances" in names and len(ok):
+        nd = np.array(ok["planner.node_distances"].tolist(), dtype=object)
+        lengths = {len(v) for v in nd}
+        if lengths == {3}:
+            arr = np.array(nd.tolist(), dtype=float)
+            for metric in ("rms_tracking_error_m", "min_border_distance_m"):
+                if metric not in ok.columns:
+                    continue
+                pairs = [
+                    (i, j)
+                    for i, j in ((0, 1), (0, 2), (1, 2))
+                    if np.unique(arr[:, i]).size > 1 and np.unique(arr[:, j]).size > 1
+                ]
+                if not pairs:
+                    continue
+                fig, axs_ = plt.subplots(
+                    1, len(pairs), figsize=(4.5 * len(pairs), 3.8), squeeze=False
+                )
+                for ax, (i, j) in zip(axs_[0], pairs, strict=True):
+                    xi, xj = np.unique(arr[:, i]), np.unique(arr[:, j])
+                    grid = np.full((xj.size, xi.size), np.nan)
+                    for a, b in itertools.product(range(xi.size), range(xj.size)):
+                        sel = (arr[:, i] == xi[a]) & (arr[:, j] == xj[b])
+                        if sel.any():
+                            grid[b, a] = float(ok[metric].to_numpy()[sel].mean())
+                    im = ax.imshow(
+                        grid,
+                        origin="lower",
+                        aspect="auto",
+                        extent=(-0.5, xi.size - 0.5, -0.5, xj.size - 0.5),
+                    )
+                    ax.set_xticks(range(xi.size), [f"{v:g}" for v in xi])
+                    ax.set_yticks(range(xj.size), [f"{v:g}" for v in xj])
+                    ax.set_xlabel(f"node {i + 1} [m]")
+                    ax.set_ylabel(f"node {j + 1} [m]")
+                    fig.colorbar(im, ax=ax)
+                fig.suptitle(f"{metric}\nover pairs of node distances", fontsize=9)
+                fig.tight_layout()
+                name = f"heatmap_{metric}.png"
+                fig.savefig(folder / name, dpi=90)
+                figs.append((name, _png(fig)))
+                plt.close(fig)
+    failed = rows[rows["status"] != "ok"]
+    page = folder / "report.html"
+    table = best.head(10)[best_cols].to_html(index=False, float_format=lambda v: f"{v:.4g}")
+    fails = failed[["key", *names, "error"]].to_html(index=False) if len(failed) else "<p>none</p>"
+    imgs = "".join(
+        f'<figure><img src="data:image/png;base64,{b}" alt="{html.escape(n)}">'
+        f"<figcaption>{html.escape(n)}</figcaption></figure>"
+        for n, b in figs
+    )
+    page.write_text(f"""<!doctype html><html lang="en"><head><meta charset="utf-8">
+<title>ldmsim sweep {html.escape(folder.name)}</title><style>body{{font-family:sans-serif;
+max-width:1300px;margin:2em auto}}table{{border-collapse:collapse;font-size:12px}}
+td,th{{border:1px solid #ccc;padding:2px 5px}}img{{max-width:100%}}</style></head><body>
+<h1>Sweep {html.escape(folder.name)}</h1>
+<p>{len(rows)} runs: {len(ok)} ok, {len(failed)} failed. Axes: {html.escape(str(names))}.</p>
+<h2>Best configurations</h2>{table}<h2>Failed runs</h2>{fails}<h2>Figures</h2>{imgs}
+</body></html>
+""")
+    return page

@@ -1,0 +1,212 @@
+"""Calibration and node-distance optimisation on a drive (a human path on a road).
+
+**Planning cycles.** Every ``period`` samples of the drive (1.5 s at 20 Hz) the planner
+is placed where the human is (the rear axle at the drive's point, heading along the
+drive), the lane camera is read there (no noise), and the planner's own inputs are
+computed: the node points and subsection curvatures (:func:`planner.ldm.lane_geometry`).
+``U`` collects the curvatures, ``D`` the human's offsets at the nodes, measured across
+the lane from the (perceived) mid-lane node to the human path. Then
+:mod:`planner.calibration` fits the matrices.
+
+**Node distances** (the paper's ref. [25] procedure, Sec. 5.5). Windows of ``window``
+samples (400 = 8 s) every ``step`` samples along the drive; in each, nodes at trial
+distances take the human's offsets (model estimation), clothoids are fitted through them
+and the cost is the distance between the fitted path and the human points of the window
+that it covers: the mean (the paper) or mean + max / 1.85 (the authors' code). Each
+window's distances are optimised with scipy (Nelder-Mead, increasing distances inside the
+view range enforced by a penalty) and the optimal vectors are averaged.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import minimize
+
+from planner.clothoid import FitFailure, G1Fitter, Segment, sample_chain
+from planner.ldm import lane_geometry, validate_nodes
+from planner.types import PlannedPath, VehicleState
+from sim.config.drive_file import Drive, OffsetLookup, offset_lookup
+from sim.world.road import Road
+from sim.world.sensor import LaneSensor, SensorParams
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class PlanningSamples:
+    """Inputs and human offsets at the planning cycles of a drive."""
+
+    U: FloatArray  # (N, M) [1/m]
+    D: FloatArray  # (N, M) [m]
+    index: NDArray[np.intp]  # drive sample of each cycle
+
+
+def planning_samples(
+    road: Road,
+    drive: Drive,
+    node_distances: tuple[float, ...],
+    period: int = 30,
+    sensor: SensorParams | None = None,
+) -> PlanningSamples:
+    """``U`` and ``D`` of the drive's planning cycles (see the module docstring)."""
+    params = sensor or SensorParams()
+    nodes = np.array(validate_nodes(node_distances, params.view_range))
+    cam = LaneSensor(road, params, np.random.default_rng(0))
+    lookup = offset_lookup(road, drive)
+    heading = drive.heading()
+    s_drive, _ = road.to_frenet(drive.x, drive.y)
+    cam.reset(float(s_drive[0]))
+    u_cols, d_cols, used = [], [], []
+    for i in range(0, drive.x.size, period):
+        if s_drive[i] + params.view_range > road.length:
+            break
+        state = VehicleState(float(drive.x[i]), float(drive.y[i]), float(heading[i]), 25.0, 0.0)
+        cam.reset(float(s_drive[i]))
+        lane = cam.fit(state, i)
+        geo = lane_geometry(lane, 0.0, 0.0, nodes)
+        c, s = math.cos(state.yaw), math.sin(state.yaw)
+        wx = state.x + c * geo.x - s * geo.y
+        wy = state.y + s * geo.x + c * geo.y
+        u_cols.append(geo.kappa)
+        d_cols.append(lookup(wx, wy))
+        used.append(i)
+    if not used:
+        raise ValueError(f"{drive.source}: the drive has no planning cycle on the road")
+    return PlanningSamples(np.array(u_cols).T, np.array(d_cols).T, np.array(used))
+
+
+# -- node distances ------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class NodeOptimum:
+    """Result of the node-distance optimisation."""
+
+    node_distances: tuple[float, ...]  # [m] the average of the windows' optima
+    windows: int
+    cost_initial: float  # [m] mean cost over windows at the initial distances
+    cost_optimal: float  # [m] mean cost over windows at the averaged optimum
+    per_window: FloatArray  # (windows, N) optimal distances
+
+
+class _Window:
+    """One window of the drive: the human's pose, lane and points ahead."""
+
+    def __init__(
+        self,
+        road: Road,
+        drive: Drive,
+        cam: LaneSensor,
+        lookup: OffsetLookup,
+        i0: int,
+        window: int,
+        heading: FloatArray,
+        s_drive: FloatArray,
+    ) -> None:
+        self.state = VehicleState(
+            float(drive.x[i0]), float(drive.y[i0]), float(heading[i0]), 25.0, 0.0
+        )
+        cam.reset(float(s_drive[i0]))
+        self.lane = cam.fit(self.state, i0)
+        self.lookup = lookup
+        self.hx = drive.x[i0 : i0 + window]
+        self.hy = drive.y[i0 : i0 + window]
+        self.fitter = G1Fitter()
+
+    def cost(self, distances: FloatArray, kind: str) -> float:
+        st = self.state
+        geo = lane_geometry(self.lane, 0.0, 0.0, distances)
+        if not np.all(np.isfinite(geo.x)):
+            return math.inf
+        c, s = math.cos(st.yaw), math.sin(st.yaw)
+        wx = st.x + c * geo.x - s * geo.y
+        wy = st.y + s * geo.x + c * geo.y
+        delta = self.lookup(wx, wy)
+        wh = st.yaw + geo.heading
+        nx, ny = wx - np.sin(wh) * delta, wy + np.cos(wh) * delta
+        segs: list[Segment] = []
+        x0, y0, th0 = st.x, st.y, st.yaw
+        for xi, yi, hi in zip(nx.tolist(), ny.tolist(), wh.tolist(), strict=True):
+            seg = self.fitter.fit(x0, y0, th0, xi, yi, hi)
+            if isinstance(seg, FitFailure):
+                return math.inf
+            segs.append(seg)
+            x0, y0, th0 = xi, yi, hi
+        smp = sample_chain(segs, 1.0)
+        path = PlannedPath(smp.s, smp.x, smp.y, smp.theta, smp.kappa)
+        # the human points the path covers (ahead of the origin, before its end)
+        ex, ey = math.cos(wh[-1]), math.sin(wh[-1])
+        covered = ((self.hx - st.x) * c + (self.hy - st.y) * s >= 0.0) & (
+            (self.hx - nx[-1]) * ex + (self.hy - ny[-1]) * ey <= 0.0
+        )
+        if covered.sum() < 2:
+            return math.inf
+        hint = 0
+        dist = []
+        for px, py in zip(self.hx[covered].tolist(), self.hy[covered].tolist(), strict=True):
+            hint, _, d = path.locate(px, py, hint)
+            dist.append(abs(d))
+        e = np.array(dist)
+        return float(e.mean() + (e.max() / 1.85 if kind == "authors" else 0.0))
+
+
+def optimize_nodes(
+    road: Road,
+    drive: Drive,
+    initial: tuple[float, ...] = (50.0, 100.0, 150.0),
+    window: int = 400,
+    step: int = 400,
+    cost: Literal["paper", "authors"] = "paper",
+    sensor: SensorParams | None = None,
+    max_windows: int | None = None,
+) -> NodeOptimum:
+    """Node distances minimising the fitted-path-to-human distance (module docstring)."""
+    params = sensor or SensorParams()
+    x0 = np.array(validate_nodes(initial, params.view_range))
+    view = params.view_range
+    cam = LaneSensor(road, params, np.random.default_rng(0))
+    lookup = offset_lookup(road, drive)
+    heading = drive.heading()
+    s_drive, _ = road.to_frenet(drive.x, drive.y)
+    starts = [
+        i for i in range(0, drive.x.size - window, step) if s_drive[i] + view + 10.0 < road.length
+    ]
+    if max_windows is not None:
+        starts = starts[:max_windows]
+    if not starts:
+        raise ValueError(f"{drive.source}: the drive is shorter than one window")
+
+    def penalised(w: _Window, d: FloatArray) -> float:
+        gaps = np.diff(np.concatenate(([0.0], d)))
+        if np.any(gaps < 1.0) or d[-1] > view:
+            return 1e3 + float(np.sum(np.maximum(1.0 - gaps, 0.0)) + max(d[-1] - view, 0.0))
+        return w.cost(d, cost)
+
+    optima, before = [], []
+    windows = [_Window(road, drive, cam, lookup, i, window, heading, s_drive) for i in starts]
+    for w in windows:
+        before.append(w.cost(x0, cost))
+        res = minimize(
+            lambda d, w=w: penalised(w, d),
+            x0,
+            method="Nelder-Mead",
+            options={"xatol": 0.5, "fatol": 1e-4, "maxiter": 400},
+        )
+        optima.append(res.x)
+    per_window = np.array(optima)
+    best = per_window.mean(axis=0)
+    after = [w.cost(best, cost) for w in windows]
+    finite_b = [c for c in before if math.isfinite(c)]
+    finite_a = [c for c in after if math.isfinite(c)]
+    return NodeOptimum(
+        node_distances=tuple(float(v) for v in best),
+        windows=len(windows),
+        cost_initial=float(np.mean(finite_b)) if finite_b else math.inf,
+        cost_optimal=float(np.mean(finite_a)) if finite_a else math.inf,
+        per_window=per_window,
+    )

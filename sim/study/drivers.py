@@ -1,0 +1,151 @@
+"""A population of synthetic drivers and their drives on a map.
+
+``draw_population(count, seed)`` spans calm to sporty: driver ``i`` has the style
+``u = i / (count - 1)`` and, from one seeded generator, per-driver draws:
+
+==================  =========================================  ==========================
+trait               draw                                       unit
+==================  =========================================  ==========================
+cut (strength)      ``40 + 200 u``                             m per 1/m
+left/right ratio    ``r ~ U(0.6, 1.4)``; cut_left = cut * r,   -
+                    cut_right = cut / r
+smoothing_length    ``15 + 25 u``                              m
+anticipation        ``max(0, 5 + 25 u + N(0, 3))``             m
+side_bias           ``clip(N(-0.05, 0.10), -0.3, 0.3)``        m (left +)
+wander_sigma        ``0.02 + 0.05 u``                          m
+wander_tau          ``U(2, 8)``                                s
+==================  =========================================  ==========================
+
+Each driver drives the road in both directions at 25 m/s, 20 Hz: the *forward* drive
+(Dunaujvaros to Szekesfehervar) is the reference the models are validated against, the
+*backward* drive (the way back) is the training data they are calibrated on.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sim.config import drive_file as drive_io
+from sim.config.tomlio import read_toml
+from sim.study.human import DriverTraits, human_path
+from sim.world.geo import LocalFrame
+from sim.world.road import Road
+
+DT = 0.05  # [s]
+DIRECTIONS = ("forward", "backward")
+
+
+def draw_population(count: int, seed: int) -> list[DriverTraits]:
+    """``count`` drivers from calm to sporty (see the module docstring)."""
+    if count < 1:
+        raise ValueError("count must be at least 1")
+    rng = np.random.default_rng(seed)
+    out = []
+    for i in range(count):
+        u = i / (count - 1) if count > 1 else 0.5
+        cut = 40.0 + 200.0 * u
+        ratio = float(rng.uniform(0.6, 1.4))
+        out.append(
+            DriverTraits(
+                name=f"driver{i + 1:02d}",
+                cut_left=cut * ratio,
+                cut_right=cut / ratio,
+                smoothing_length=15.0 + 25.0 * u,
+                anticipation=max(0.0, 5.0 + 25.0 * u + float(rng.normal(0.0, 3.0))),
+                side_bias=float(np.clip(rng.normal(-0.05, 0.10), -0.3, 0.3)),
+                wander_sigma=0.02 + 0.05 * u,
+                wander_tau=float(rng.uniform(2.0, 8.0)),
+            )
+        )
+    return out
+
+
+def drive_columns(
+    road: Road,
+    traits: DriverTraits,
+    rng: np.random.Generator,
+    projection: str | None,
+    stop_margin: float = 160.0,
+) -> dict[str, Any]:
+    """The signals of one drive over the road (``ldmsim-drive/1`` columns)."""
+    hp = human_path(road, traits, rng)
+    n = int((road.length - stop_margin) / (traits.speed * DT))
+    t = np.arange(n) * DT
+    s = traits.speed * t
+    d = np.interp(s, hp.s, hp.d)
+    slope = np.interp(s, hp.s, np.gradient(hp.d, hp.s))
+    x, y = road.to_xy(s, d)
+    lane_heading_world = road.heading_at(s)
+    yaw = lane_heading_world + np.arctan(slope)
+    half = 0.5 * road.lane_width
+    cols: dict[str, Any] = {
+        "t": t,
+        "x": x,
+        "y": y,
+        "speed": np.full(n, traits.speed),
+        "yaw_rate": np.gradient(yaw, DT),
+        "lane_left": half - d,
+        "lane_right": -half - d,
+        "lane_heading": lane_heading_world - yaw,
+        "lane_curvature": road.curvature_at(s),
+    }
+    if projection:
+        lat, lon = LocalFrame(projection).to_latlon(x, y)
+        cols["lat"], cols["lon"] = lat, lon
+    return cols
+
+
+def generate(net: str | Path, count: int, seed: int, out_dir: str | Path) -> list[Path]:
+    """Draw the population and write each driver's drives and ``drivers.toml``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    net_path = Path(net).resolve()
+    meta_file = net_path.with_name(net_path.name.replace(".net.xml", ".map.json"))
+    projection = json.loads(meta_file.read_text())["projection"] if meta_file.is_file() else None
+    population = draw_population(count, seed)
+    children = np.random.default_rng(seed).spawn(count)
+    roads = {d: Road.from_net(net_path, d) for d in DIRECTIONS}
+    written = []
+    lines = [
+        "# Synthetic drivers made by `ldmsim drivers generate` (sim/drivers.py, sim/human.py).",
+        f"# count = {count}, seed = {seed}; not real drivers.",
+        f'net = "{os.path.relpath(net_path, out.resolve())}"  # relative to this file',
+        "",
+    ]
+    for traits, rng in zip(population, children, strict=True):
+        files = {}
+        for direction in DIRECTIONS:
+            cols = drive_columns(roads[direction], traits, rng, projection)
+            path = out / f"{traits.name}_{direction}.parquet"
+            drive_io.write(
+                path, cols, {"map": str(net_path), "direction": direction, "driver": traits.name}
+            )
+            files[direction] = path.name
+            written.append(path)
+        lines.append("[[driver]]")
+        for key, value in traits.as_dict().items():
+            lines.append(f'{key} = "{value}"' if isinstance(value, str) else f"{key} = {value!r}")
+        lines += [f'forward = "{files["forward"]}"', f'backward = "{files["backward"]}"', ""]
+    (out / "drivers.toml").write_text("\n".join(lines))
+    return written
+
+
+def read_population(folder: str | Path) -> tuple[Path, list[dict[str, Any]]]:
+    """The net and the driver records of a ``drivers.toml``."""
+    p = Path(folder) / "drivers.toml"
+    data = read_toml(p, drive_io.DriveError, "not found; run `ldmsim drivers generate` first")
+    drivers = data.get("driver", [])
+    if not drivers:
+        raise drive_io.DriveError(f"{p}: no [[driver]] entries")
+    return (p.parent / str(data["net"])).resolve(), drivers
+
+
+def traits_of(record: dict[str, Any]) -> DriverTraits:
+    """The traits in a ``drivers.toml`` record."""
+    fields = DriverTraits.__dataclass_fields__
+    return DriverTraits(**{k: v for k, v in record.items() if k in fields})

@@ -1,0 +1,146 @@
+"""A synthetic lane-detection camera.
+
+At the vehicle pose the sensor samples the mid-lane and both lane borders over the view
+range ahead (arc length along the lane, 150 m by default), expresses the points in the
+vehicle frame (origin at the rear-axle centre, x forward, y left; see
+:mod:`planner.types`) and fits ``y(x) = c0 + c1 x + c2 x^2 + c3 x^3`` to each line by
+weighted least squares. Points near the car weigh more, as a camera's accuracy falls
+with range: ``w = 1 / (1 + r / fit_weight_range)^2`` at range ``r`` along the lane.
+
+Options, all off in reference scenarios:
+
+- ``noise_std`` + ``noise_growth * x``: Gaussian lateral noise on every sampled point,
+  its standard deviation growing with range (from the injected generator);
+- ``view_range`` shorter than 150 m;
+- ``latency_steps``: the model describes the road as seen from the pose that many steps
+  ago (it is delivered late, in that old frame);
+- ``dropout_probability``: per measurement, the previous model is delivered again
+  (``held=True``), hold-last.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.types import LaneModel, VehicleState
+from sim.world.road import Road
+
+
+@dataclass(frozen=True)
+class SensorParams:
+    """Parameters of the lane camera."""
+
+    view_range: float = 150.0  # [m] along the lane
+    spacing: float = 2.0  # [m] between sampled points
+    fit_weight_range: float = 50.0  # [m] range where a point's weight has fallen to 1/4
+    noise_std: float = 0.0  # [m] lateral noise at x = 0
+    noise_growth: float = 0.0  # [m/m] added standard deviation per metre of range
+    latency_steps: int = 0  # [steps]
+    dropout_probability: float = 0.0  # [-] per measurement
+
+
+class LaneSensor:
+    """Measures :class:`planner.types.LaneModel` s on a :class:`sim.world.road.Road`."""
+
+    def __init__(self, road: Road, params: SensorParams, rng: np.random.Generator) -> None:
+        self.road = road
+        self.params = params
+        self.rng = rng
+        # Points sit on the road's own stations (every `_stride` vertices): no
+        # interpolation in the per-measurement work.
+        self._stride = max(1, round(params.spacing / road.centre.ds))
+        self._count = int(params.view_range / (self._stride * road.centre.ds)) + 1
+        ahead = np.arange(self._count) * self._stride * road.centre.ds
+        half = 0.5 * road.lane_width
+        self._offsets = np.array([[0.0], [half], [-half]])
+        self._weights = 1.0 / (1.0 + ahead / params.fit_weight_range) ** 2
+        self._noisy = params.noise_std > 0.0 or params.noise_growth > 0.0
+        self._last: LaneModel | None = None
+        self._s_hint = 0.0
+        self.oncoming: Callable[[], bool] | None = None  # set by the traffic bridge
+        self.measurements = 0
+        self.dropouts = 0
+
+    def reset(self, s_hint: float = 0.0) -> None:
+        """Forget the held model before a new run."""
+        self._last = None
+        self._s_hint = s_hint
+        self.measurements = 0
+        self.dropouts = 0
+
+    def measure(self, k: int, state_at: Callable[[int], VehicleState]) -> LaneModel:
+        """The lane model delivered at step ``k``; ``state_at(j)`` is the pose at step j."""
+        p = self.params
+        if (
+            p.dropout_probability > 0.0
+            and self._last is not None
+            and self.rng.random() < p.dropout_probability
+        ):
+            self.dropouts += 1
+            last = self._last
+            return LaneModel(
+                last.mid, last.left, last.right, last.view_range, last.residual, last.k, held=True
+            )
+        seen = state_at(max(k - p.latency_steps, 0))
+        model = self.fit(seen, k)
+        if self.oncoming is not None and self.oncoming():
+            model = LaneModel(
+                model.mid,
+                model.left,
+                model.right,
+                model.view_range,
+                model.residual,
+                model.k,
+                oncoming=True,
+            )
+        self._last = model
+        self.measurements += 1
+        return model
+
+    def fit(self, state: VehicleState, k: int) -> LaneModel:
+        """Fit the three lane lines seen from ``state`` (no latency, no dropout)."""
+        p = self.params
+        s0, _ = self.road.centre.locate_near(state.x, state.y, self._s_hint)
+        self._s_hint = s0
+        line = self.road.centre
+        i0 = min(math.ceil(s0 / line.ds), line.x.size - 4 * self._stride)
+        sl = slice(i0, i0 + self._count * self._stride, self._stride)
+        d = self._offsets
+        wx = line.x[sl] + d * line.nx[sl]  # (3, n): mid, left, right
+        wy = line.y[sl] + d * line.ny[sl]
+        c, s = math.cos(state.yaw), math.sin(state.yaw)
+        dx, dy = wx - state.x, wy - state.y
+        xv = c * dx + s * dy
+        yv = c * dy - s * dx
+        if self._noisy:
+            sigma = p.noise_std + p.noise_growth * np.maximum(xv, 0.0)
+            yv = yv + sigma * self.rng.standard_normal(yv.shape)
+        coef, rms = fit_cubics(xv, yv, self._weights[: xv.shape[1]], p.view_range)
+        return LaneModel(coef[0], coef[1], coef[2], p.view_range, rms, k)
+
+
+def fit_cubics(
+    x: np.ndarray, y: np.ndarray, weights: np.ndarray, scale: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Weighted least-squares cubics ``y = c0 + c1 x + c2 x^2 + c3 x^3``, one per row.
+
+    ``x`` and ``y`` are ``(m, n)``, ``weights`` ``(n,)`` or ``(m, n)``; returns the
+    coefficients ``(m, 4)`` lowest order first and the unweighted RMS residual of each
+    row. ``x`` is divided by ``scale`` inside, so the normal equations stay well
+    conditioned.
+    """
+    u = x * (1.0 / scale)
+    V = np.empty((*u.shape, 4))
+    V[..., 0] = 1.0
+    V[..., 1] = u
+    np.multiply(u, u, out=V[..., 2])
+    np.multiply(V[..., 2], u, out=V[..., 3])
+    Vt = (V * weights[..., None]).swapaxes(-1, -2)
+    a = np.linalg.solve(Vt @ V, Vt @ y[..., None])
+    resid = (V @ a)[..., 0] - y
+    rms = np.sqrt(np.mean(resid * resid, axis=-1))
+    return a[..., 0] / np.array([1.0, scale, scale**2, scale**3]), rms

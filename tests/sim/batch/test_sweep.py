@@ -1,0 +1,130 @@
+"""Sweeps: expansion, failures, resume after SIGKILL, dask, and the CI gate."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from sim.batch.sweep import SweepError, expand, load_rows, run_sweep
+from sim.cli import main
+from tests.conftest import ROOT
+
+BASE = ROOT / "scenarios" / "smoke" / "s_curve_ldm_pure_pursuit.toml"
+
+
+def _sweep(tmp_path: Path, axes: str, head: str = "") -> Path:
+    f = tmp_path / "sweep.toml"
+    f.write_text(f'[sweep]\nname = "t"\nbase = "{BASE}"\n{head}\n[axes]\n{axes}\n')
+    return f
+
+
+def _comparable(rows: pd.DataFrame) -> pd.DataFrame:
+    return rows.drop(columns=["elapsed_s"]).sort_values("key").reset_index(drop=True)
+
+
+def test_expansion_is_a_product_and_lists_invalid_combinations(tmp_path: Path) -> None:
+    f = _sweep(
+        tmp_path,
+        '"planner.period" = { range = [10, 30, 10] }\n'
+        '"planner.node_distances" = [[10, 39, 137], [39, 10, 137], [10, 39, 160]]',
+    )
+    exp = expand(f)
+    assert len(exp.runs) == 3  # 3 periods x 1 valid node set
+    assert len(exp.invalid) == 6
+    reasons = " ".join(r for _, r in exp.invalid)
+    assert "strictly increasing" in reasons and "beyond sensor.view_range" in reasons
+    assert len({r.key for r in exp.runs}) == 3
+
+
+@pytest.mark.parametrize(
+    ("name", "runs"), [("retrigger", 12), ("node_distances", 16), ("n_nodes", 10)]
+)
+def test_shipped_sweeps_expand(name: str, runs: int) -> None:
+    exp = expand(ROOT / "scenarios" / "sweeps" / f"{name}.toml")
+    assert len(exp.runs) == runs and not exp.invalid
+
+
+def test_bad_sweep_files(tmp_path: Path) -> None:
+    with pytest.raises(SweepError, match="zip' needs axes of one length"):
+        expand(_sweep(tmp_path, 'seed = [1, 2]\n"planner.period" = [10]', 'mode = "zip"'))
+    with pytest.raises(SweepError, match=r"unknown key\(s\) \['workers'\]"):
+        expand(_sweep(tmp_path, "seed = [1]", "workers = 3"))
+    with pytest.raises(SweepError, match="axis 'seed' must be a list"):
+        expand(_sweep(tmp_path, "seed = 3"))
+
+
+def test_failed_runs_are_rows_and_the_sweep_goes_on(tmp_path: Path) -> None:
+    f = _sweep(tmp_path, '"route.start" = [0.0, 2500.0]')
+    counts = run_sweep(expand(f), tmp_path / "out", progress=False)
+    assert counts == {"ok": 1, "failed": 1, "skipped": 0}
+    rows = load_rows(tmp_path / "out")
+    failed = rows[rows.status == "failed"].iloc[0]
+    assert "ValueError" in failed.error and "start" in failed.error
+    timed = _sweep(tmp_path, '"planner.period" = [10, 20]', "timeout = 0.001")
+    counts = run_sweep(expand(timed), tmp_path / "out2", progress=False)
+    assert counts["failed"] == 2
+    assert (load_rows(tmp_path / "out2").error.str.contains("timeout")).all()
+
+
+def test_sigkill_then_resume_gives_every_run_once_and_the_serial_numbers(tmp_path: Path) -> None:
+    f = _sweep(tmp_path, '"planner.period" = { range = [5, 60, 5] }')
+    serial = tmp_path / "serial"
+    run_sweep(expand(f), serial, progress=False)
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "sim.cli", "sweep", str(f), "-o", str(out), "--no-progress"]
+    proc = subprocess.Popen(
+        cmd, cwd=ROOT, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
+    deadline = time.monotonic() + 120.0
+    while time.monotonic() < deadline and len(list((out / "runs").glob("*.parquet"))) < 3:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    partial = len(list((out / "runs").glob("*.parquet")))
+    assert 3 <= partial < 12
+    assert main(["sweep", str(f), "-o", str(out), "--resume", "--no-progress"]) == 0
+    rows = load_rows(out)
+    assert len(rows) == 12 and rows.key.is_unique
+    pd.testing.assert_frame_equal(_comparable(rows), _comparable(load_rows(serial)))
+
+
+def test_dask_local_cluster_gives_the_serial_rows(tmp_path: Path) -> None:
+    f = _sweep(tmp_path, '"planner.period" = [10, 20, 30, 40]')
+    run_sweep(expand(f), tmp_path / "serial", progress=False)
+    run_sweep(expand(f), tmp_path / "dask", workers=2, executor="dask", progress=False)
+    pd.testing.assert_frame_equal(
+        _comparable(load_rows(tmp_path / "dask")), _comparable(load_rows(tmp_path / "serial"))
+    )
+
+
+def test_report_writes_a_page(tmp_path: Path) -> None:
+    f = _sweep(tmp_path, '"planner.period" = [10, 30]\nseed = [0, 1]')
+    run_sweep(expand(f), tmp_path / "out", workers=2, progress=False)
+    assert main(["report", str(tmp_path / "out")]) == 0
+    page = (tmp_path / "out" / "report.html").read_text()
+    assert "Best configurations" in page and "data:image/png;base64," in page
+    assert (tmp_path / "out" / "vs_planner_period.png").is_file()
+
+
+def test_check_fails_on_a_broken_bound_and_survives_a_raising_scenario(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    good = (ROOT / "scenarios" / "smoke" / "s_curve_midlane_lqr.toml").read_text()
+    good = good.replace('map = "../../maps', f'map = "{ROOT}/maps')
+    (tmp_path / "a_good.toml").write_text(good)
+    (tmp_path / "b_tight.toml").write_text(
+        good.replace('rms_tracking_error_m = "<= 0.05"', 'rms_tracking_error_m = "<= 1e-9"')
+    )
+    (tmp_path / "c_raises.toml").write_text(good.replace("[route]", "[route]\nstart = 2590.0"))
+    assert main(["check", str(tmp_path)]) == 1
+    out = capsys.readouterr()
+    assert "a_good.toml: border_violation_ratio = 0 == 0  ok" in out.out
+    assert "b_tight.toml: rms_tracking_error_m" in out.err and "breaks <= 1e-09" in out.err
+    assert "c_raises.toml: raised ValueError" in out.err

@@ -1,0 +1,116 @@
+"""The gymnasium environment and highway-env on our maps."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from sim.cli import main
+from sim.world.vehicle import DYNAMIC, VehicleParams
+from tests.conftest import ROOT, S_CURVE_NET
+
+
+@pytest.mark.parametrize("env_id", ["ldmsim/M62-v0", "ldmsim/SCurve-v0"])
+def test_check_env_passes_and_reset_is_reproducible(env_id: str) -> None:
+    env = gym.make(f"sim.ecosystem.gym_env:{env_id}")
+    check_env(env.unwrapped, skip_render_check=True)
+    a, _ = env.reset(seed=11)
+    b, _ = env.reset(seed=11)
+    np.testing.assert_array_equal(a, b)
+    c, _ = env.reset(seed=12)
+    assert not np.array_equal(a, c)
+    obs, reward, terminated, _, _ = env.step(np.zeros(3, dtype=np.float32))
+    assert env.observation_space.contains(obs)
+    assert -1.0 < reward <= 0.0 and not terminated
+
+
+def test_steering_mode_leaves_the_road_if_steered_off() -> None:
+    env = gym.make("sim.ecosystem.gym_env:ldmsim/SCurve-v0", action_mode="steering")
+    env.reset(seed=0)
+    done = False
+    for _ in range(400):
+        _, _, done, _, _ = env.step(np.array([0.2], dtype=np.float32))
+        if done:
+            break
+    assert done
+
+
+def test_highway_env_vehicles_drive_on_our_road() -> None:
+    from highway_env.vehicle.behavior import IDMVehicle
+
+    from sim.ecosystem.highway import highway_road
+
+    road = highway_road(S_CURVE_NET)
+    lane = road.network.get_lane(("start", "end", 0))
+    car = IDMVehicle(road, lane.position(10.0, 0.0), lane.heading_at(10.0), 25.0)
+    road.vehicles.append(car)
+    for _ in range(40 * 10):  # 40 s at 10 Hz: through the S-curve
+        road.act()
+        road.step(0.1)
+    s, d = lane.local_coordinates(car.position)
+    assert s > 800.0  # it drove on along the lane
+    assert abs(d) < 0.5  # and stayed in it, through the S-curve
+
+
+def test_render_writes_a_gif_of_the_run(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    scen = ROOT / "scenarios" / "smoke" / "s_curve_midlane_pure_pursuit.toml"
+    assert main(["run", str(scen), "-o", str(run)]) == 0
+    gif = tmp_path / "run.gif"
+    assert main(["render", str(run), "-o", str(gif), "--seconds", "10"]) == 0
+    from PIL import Image
+
+    im = Image.open(gif)
+    assert im.n_frames == 20
+    im.seek(10)
+    px = np.asarray(im.convert("RGB"))
+    # the road's grey, its white lines and the yellow car are in the picture
+    assert (px == [100, 100, 100]).all(axis=2).mean() > 0.5
+    assert ((px[..., 0] > 200) & (px[..., 1] > 200) & (px[..., 2] < 100)).any()
+
+
+def test_our_dynamic_bicycle_agrees_with_highway_envs() -> None:
+    """The same steering through highway-env's BicycleVehicle and ours, its parameters.
+
+    Both integrate with RK4 at 10 ms. They differ by our steering lag (10 ms: a yaw-rate
+    lag of about r * tau = 1 mrad, a few cm of position over the run) and highway-env's
+    atan2 slip angles (alpha^3 / 3, below 1e-4 relative here): 5 cm and 3 mrad.
+    """
+    from highway_env.road.lane import StraightLane
+    from highway_env.road.road import Road, RoadNetwork
+    from highway_env.vehicle.dynamics import BicycleVehicle as B
+
+    net = RoadNetwork()
+    net.add_lane("a", "b", StraightLane([0.0, 0.0], [1000.0, 0.0]))
+    hv = B(Road(net), [0.0, 0.0], 0.0, 15.0)
+    p = VehicleParams(
+        wheelbase=B.LENGTH_A + B.LENGTH_B,
+        lf=B.LENGTH_A,
+        mass=B.MASS,
+        yaw_inertia=B.INERTIA_Z,
+        cornering_stiffness_front=2 * B.FRICTION_FRONT,
+        cornering_stiffness_rear=2 * B.FRICTION_REAR,
+        max_steer=1.0,
+        max_steer_rate=100.0,
+        steer_time_constant=0.01,
+    )
+    step = DYNAMIC.stepper(p)
+    dt = 0.01
+    state = (-p.lr, 0.0, 0.0, 15.0, 0.0, 0.0, 0.0)  # rear axle behind the CG at the origin
+    worst_pos = worst_heading = 0.0
+    for k in range(1000):
+        delta = 0.05 * math.sin(2 * math.pi * 0.3 * k * dt)
+        hv.act({"steering": delta, "acceleration": 0.0})
+        hv.step(dt)
+        state = step(state, (delta, 0.0), dt)
+        cg = (state[0] + p.lr * math.cos(state[2]), state[1] + p.lr * math.sin(state[2]))
+        worst_pos = max(worst_pos, math.dist(cg, hv.position))
+        worst_heading = max(worst_heading, abs(state[2] - hv.heading))
+    assert abs(hv.position[1]) > 5.0  # the manoeuvre is not trivial: metres of lateral travel
+    assert worst_pos < 0.05
+    assert worst_heading < 3e-3

@@ -1,0 +1,166 @@
+"""The Main Road 62 reconstruction and the smoke map: what the issue asks of them."""
+
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+import sumolib
+
+from sim.mapbuild.build import MapError, build, design, netconvert_binary, read_config
+from sim.world import alignment as alignment_io
+from sim.world.geo import LocalFrame
+from sim.world.road import Road
+from tests.conftest import M62_NET, ROOT, S_CURVE_NET
+
+M62 = ROOT / "maps" / "m62"
+
+
+def _sumo_binary() -> str:
+    return str(Path(netconvert_binary()).with_name("sumo"))
+
+
+@pytest.mark.parametrize("net", [M62_NET, S_CURVE_NET], ids=["m62", "s_curve"])
+def test_sumo_loads_the_net_without_warnings(net: Path) -> None:
+    proc = subprocess.run(
+        [_sumo_binary(), "-n", str(net), "--begin", "0", "--end", "1", "--no-step-log"],
+        capture_output=True,
+        text=True,
+        check=False,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "Warning" not in proc.stdout + proc.stderr
+    assert "Error" not in proc.stdout + proc.stderr
+
+
+def test_route_length_is_about_40_km() -> None:
+    for direction in ("forward", "backward"):
+        road = Road.from_net(M62_NET, direction)
+        assert 38_000.0 <= road.length <= 44_000.0
+
+
+def _curve_points() -> list[tuple[int, str, float, float]]:
+    rows = list(csv.DictReader((M62 / "evaluation_curves.csv").open()))
+    return [
+        (int(r["curve"]), end, float(r[f"{end}_lat"]), float(r[f"{end}_lon"]))
+        for r in rows
+        for end in ("start", "end")
+    ]
+
+
+def test_the_twenty_curve_points_lie_within_10_m_of_the_centre_line() -> None:
+    road = Road.from_net(M62_NET)
+    frame = LocalFrame(json.loads((M62 / "m62.map.json").read_text())["projection"])
+    pts = _curve_points()
+    assert len(pts) == 20
+    x, y = frame.to_xy([p[2] for p in pts], [p[3] for p in pts])
+    s, d = road.to_frenet(x, y)
+    to_centre_line = np.abs(d - road.lane_width / 2.0)  # the forward lane's left border
+    assert to_centre_line.max() < 10.0
+    assert np.all((s > 0.0) & (s < road.length))
+    # in road order: curve 1 nearest Dunaujvaros (the start of the forward road)
+    starts = s[0::2]
+    assert np.all(np.diff(starts) > 0.0)
+
+
+def test_max_curvature_within_limit_and_in_the_s_curve() -> None:
+    for direction in ("forward", "backward"):
+        road = Road.from_net(M62_NET, direction)
+        i = int(np.argmax(np.abs(road.curvature)))
+        assert abs(road.curvature[i]) <= 0.005
+        s_curve = [road.curve(2), road.curve(3)]
+        lo = min(c.s_start for c in s_curve)
+        hi = max(c.s_end for c in s_curve)
+        assert lo <= road.s[i] <= hi
+    align = alignment_io.load(M62 / "alignment.toml")
+    assert max(max(abs(e.curv_start), abs(e.curv_end)) for e in align.elements) <= 0.005
+
+
+def test_consecutive_curves_share_their_joint() -> None:
+    road = Road.from_net(M62_NET)
+    for a, b in ((2, 3), (4, 5)):
+        assert abs(road.curve(a).s_end - road.curve(b).s_start) < 20.0
+    # the S-curve reverses: left (positive) then right (negative)
+    c2, c3 = road.curve(2), road.curve(3)
+    k2 = road.curvature[(road.s > c2.s_start) & (road.s < c2.s_end)]
+    k3 = road.curvature[(road.s > c3.s_start) & (road.s < c3.s_end)]
+    assert k2.max() > 0.002
+    assert k3.min() < -0.001
+
+
+def test_rebuilding_gives_the_same_geometry(tmp_path: Path) -> None:
+    copy = tmp_path / "m62"
+    shutil.copytree(M62, copy)
+    design(copy)
+    committed = alignment_io.load(M62 / "alignment.toml")
+    redesigned = alignment_io.load(copy / "alignment.toml")
+    assert len(committed.elements) == len(redesigned.elements)
+    for a, b in zip(committed.elements, redesigned.elements, strict=True):
+        assert a.kind == b.kind
+        assert (a.x, a.y, a.length) == pytest.approx((b.x, b.y, b.length), abs=1e-6)
+        assert (a.hdg, a.curv_start, a.curv_end) == pytest.approx(
+            (b.hdg, b.curv_start, b.curv_end), abs=1e-9
+        )
+    build(copy)
+    old = sumolib.net.readNet(str(M62_NET))
+    new = sumolib.net.readNet(str(copy / "m62.net.xml"))
+    assert sorted(e.getID() for e in old.getEdges()) == sorted(e.getID() for e in new.getEdges())
+    for e in old.getEdges():
+        a = np.asarray(e.getLanes()[0].getShape())
+        b = np.asarray(new.getEdge(e.getID()).getLanes()[0].getShape())
+        assert a.shape == b.shape
+        assert np.abs(a - b).max() < 1e-5
+    assert json.loads((copy / "m62.map.json").read_text()) == json.loads(
+        (M62 / "m62.map.json").read_text()
+    )
+
+
+def test_smoke_map_is_a_piece_of_the_m62_around_the_s_curve() -> None:
+    road = Road.from_net(S_CURVE_NET)
+    assert 2_000.0 <= road.length <= 3_000.0
+    assert [c.number for c in road.curves] == [2, 3]
+    full = Road.from_net(M62_NET)
+    # the same pavement: smoke-map points lie on the full road's lane centre
+    _, d = full.to_frenet(road.x, road.y)
+    assert np.abs(d).max() < 0.01
+    assert np.abs(road.curvature).max() == pytest.approx(np.abs(full.curvature).max(), rel=1e-3)
+
+
+def test_edges_are_about_1_km() -> None:
+    net = sumolib.net.readNet(str(M62_NET))
+    lengths = [e.getLength() for e in net.getEdges()]
+    assert min(lengths) >= 800.0
+    assert max(lengths) <= 1200.0
+
+
+def test_map_config_errors_name_the_file_and_key(tmp_path: Path) -> None:
+    folder = tmp_path / "m"
+    folder.mkdir()
+    (folder / "map.toml").write_text('[map]\nname = "m"\nlane_widht = 3.5\n')
+    with pytest.raises(MapError, match=r"map.toml: \[map\] unknown key\(s\) \['lane_widht'\]"):
+        read_config(folder)
+    (folder / "map.toml").write_text('[map]\nname = "m"\nlane_width = 30\n')
+    with pytest.raises(
+        MapError, match=r"map.toml: \[map\] lane_width = 30 is outside \[2.5, 5.0\]"
+    ):
+        read_config(folder)
+    (folder / "map.toml").write_text('[map]\nname = "m"\n')
+    with pytest.raises(MapError, match=r"alignment\.toml: alignment file not found"):
+        build(folder)
+
+
+def test_authors_planar_formula_reproduces_the_csv_columns() -> None:
+    from sim.world.geo import authors_xy
+
+    rows = list(csv.DictReader((M62 / "evaluation_curves.csv").open()))
+    for r in rows:
+        x, y = authors_xy(float(r["start_lat"]), float(r["start_lon"]))
+        # the csv rounds to the metre
+        assert float(x) == pytest.approx(float(r["start_x_abs"]), abs=1.0)
+        assert float(y) == pytest.approx(float(r["start_y_abs"]), abs=1.0)

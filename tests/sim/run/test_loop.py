@@ -1,0 +1,101 @@
+"""Closed-loop runs on the smoke map: determinism and a regression per controller."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sim.config import scenario as scenario_io
+from sim.run.loop import SERIES, LoopConfig, run
+from sim.run.runner import run_scenario, setup
+from tests.conftest import ROOT
+
+SMOKE = sorted((ROOT / "scenarios" / "smoke").glob("s_curve_midlane_*.toml"))
+
+
+def _noisy(seed: int) -> scenario_io.Scenario:
+    sc = scenario_io.load(ROOT / "scenarios" / "smoke" / "s_curve_midlane_lqr.toml")
+    sensor = sc.sensor.model_copy(
+        update={
+            "noise_std": 0.03,
+            "noise_growth": 0.001,
+            "dropout_probability": 0.1,
+            "latency_steps": 2,
+        }
+    )
+    vehicle = sc.vehicle.model_copy(update={"model": "dynamic"})
+    return sc.model_copy(update={"seed": seed, "sensor": sensor, "vehicle": vehicle})
+
+
+def test_same_seed_same_numbers_other_seed_other_numbers() -> None:
+    a, ma, _ = run_scenario(_noisy(5))
+    b, mb, _ = run_scenario(_noisy(5))
+    c, _, _ = run_scenario(_noisy(6))
+    for name in SERIES:
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    assert ma == mb
+    assert not np.array_equal(a.d, c.d)
+    assert ma["sensor_dropouts"] > 0
+
+
+@pytest.mark.parametrize("path", SMOKE, ids=[p.stem for p in SMOKE])
+def test_midlane_regression_per_controller(path: Path) -> None:
+    result, m, road = run_scenario(scenario_io.load(path))
+    assert result.s[-1] == pytest.approx(road.length - 150.0, abs=2.0)
+    assert m["border_violation_ratio"] == 0.0
+    assert m["rms_tracking_error_m"] <= 0.05
+    assert m["max_tracking_error_m"] <= 0.15
+    assert m["min_border_distance_m"] > 0.8  # the body stays near the lane centre
+    assert [c["number"] for c in m["curves"]] == [2, 3]
+    # a replan every 30 cycles, the first at k = 0
+    assert m["replans"] == (m["steps"] + 29) // 30
+
+
+def test_time_is_an_integer_clock_and_speed_holds() -> None:
+    s = setup(scenario_io.load(SMOKE[0]))
+    cfg = dataclasses.replace(s.loop, duration=10.0)
+    r = run(s.road, s.planner, s.controller, s.model, s.vehicle, s.sensor, cfg)
+    assert r.t.size == 201
+    np.testing.assert_array_equal(r.t, np.arange(201) * 0.05)
+    np.testing.assert_allclose(r.v, 25.0)
+    # 10 s at 25 m/s: 250 m along the lane
+    assert r.s[-1] - r.s[0] == pytest.approx(250.0, abs=0.5)
+    frame = r.to_frame()
+    assert list(frame.columns) == list(SERIES)
+    assert len(frame) == 201
+
+
+def test_speed_profile_is_followed() -> None:
+    s = setup(scenario_io.load(SMOKE[0]))
+    cfg = dataclasses.replace(s.loop, speed_profile=((0.0, 25.0), (1000.0, 15.0), (3000.0, 15.0)))
+    r = run(s.road, s.planner, s.controller, s.model, s.vehicle, s.sensor, cfg)
+    late = r.s > 1400.0
+    assert np.abs(r.v[late] - 15.0).max() < 0.3
+
+
+def test_start_outside_the_route_is_an_error() -> None:
+    s = setup(scenario_io.load(SMOKE[0]))
+    with pytest.raises(ValueError, match="start"):
+        run(s.road, s.planner, s.controller, s.model, s.vehicle, s.sensor, LoopConfig(start=5000.0))
+
+
+@pytest.mark.parametrize(
+    "path",
+    [
+        ROOT / "scenarios" / "m62_ldm_pure_pursuit.toml",
+        ROOT / "scenarios" / "m62_eldm_pure_pursuit.toml",
+        ROOT / "scenarios" / "smoke" / "s_curve_ldm_pure_pursuit.toml",
+    ],
+    ids=lambda p: p.stem,
+)
+def test_ldm_scenarios_stay_in_the_lane_and_report_their_counters(path: Path) -> None:
+    _result, m, _ = run_scenario(scenario_io.load(path))
+    assert m["border_violation_ratio"] == 0.0
+    assert m["planner_fallbacks"] == 0
+    assert m["replans"] == (m["steps"] + 29) // 30
+    # the LDM leaves the mid-lane in curves: driver 8 cuts the S-curve by decimetres
+    s_curve = next(c for c in m["curves"] if c["number"] == 2)
+    assert s_curve["max_abs_planned_offset_m"] > 0.3

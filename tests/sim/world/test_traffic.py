@@ -1,0 +1,84 @@
+"""SUMO traffic in the loop through libsumo."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from sim.config import scenario as scenario_io
+from sim.run.runner import run_scenario
+from sim.world.traffic import SumoTraffic, TrafficError, TrafficParams
+from tests.conftest import ROOT
+
+SMOKE = ROOT / "scenarios" / "smoke" / "s_curve_ldm_traffic.toml"
+
+
+def _with(factor: float) -> scenario_io.Scenario:
+    sc = scenario_io.load(SMOKE)
+    return sc.model_copy(
+        update={"planner": sc.planner.model_copy(update={"oncoming_factor": factor})}
+    )
+
+
+def test_traffic_run_has_oncoming_vehicles_and_no_collisions() -> None:
+    _, m, _ = run_scenario(_with(0.0))
+    assert m["oncoming_passings"] >= 5
+    assert m["collisions_sumo"] == 0 and m["collisions_footprint"] == 0
+    # SUMO keeps the ego where we put it, lateral offset included
+    assert m["sumo_lateral_mismatch_max_m"] < 0.01
+    assert m["border_violation_ratio"] == 0.0
+
+
+def test_traffic_aware_offsets_widen_the_gap_to_oncoming_cars() -> None:
+    _, aware, _ = run_scenario(_with(0.0))
+    _, blind, _ = run_scenario(_with(1.0))
+    assert aware["min_lateral_gap_oncoming_m"] > blind["min_lateral_gap_oncoming_m"] + 0.05
+
+
+def test_same_seed_same_traffic() -> None:
+    _, ma, _ = run_scenario(_with(0.0))
+    _, mb, _ = run_scenario(_with(0.0))
+    assert ma == mb
+
+
+def test_without_traffic_libsumo_is_not_started() -> None:
+    code = (
+        "import sys\n"
+        "from sim.config import scenario as s\n"
+        "from sim.run.runner import run_scenario\n"
+        f"run_scenario(s.load({str(ROOT / 'scenarios/smoke/s_curve_ldm_pure_pursuit.toml')!r}))\n"
+        "print('libsumo' in sys.modules)\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=300,
+    )
+    assert out.stdout.strip().splitlines()[-1] == "False"
+
+
+def test_a_sumo_error_is_clear_and_the_simulation_is_closed(tmp_path: Path) -> None:
+    # (a net that exists but is empty crashes libsumo itself: the runner reads every net
+    # with sumolib first, which rejects it cleanly; see test_road)
+    bad = tmp_path / "none.net.xml"
+    with pytest.raises(TrafficError, match="SUMO failed to start"):
+        SumoTraffic(
+            bad,
+            {"forward": ["a"], "backward": ["b"]},
+            {"forward": 100.0, "backward": 100.0},
+            TrafficParams(),
+            0.05,
+            10.0,
+            0.0,
+            4.6,
+            1.8,
+        )
+    # closed: a new simulation starts in the same process
+    _, m, _ = run_scenario(_with(0.0))
+    assert m["oncoming_passings"] >= 5
