@@ -15,8 +15,7 @@ from typing import Any
 
 from bench import machine, write_json
 from sim.config import scenario as scenario_io
-from sim.run.loop import run
-from sim.run.runner import setup
+from sim.run.runner import run_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 CONTROLLERS = ("pure_pursuit", "stanley", "lqr")
@@ -25,12 +24,12 @@ CONTROLLERS = ("pure_pursuit", "stanley", "lqr")
 def time_controller(name: str, repeat: int) -> dict[str, Any]:
     """Median and min wall time of full-route runs, after one warm-up run."""
     sc = scenario_io.load(ROOT / "scenarios" / f"m62_midlane_{name}.toml")
-    s = setup(sc)
-    result = run(s.road, s.planner, s.controller, s.model, s.vehicle, s.sensor, s.loop)
+    first = run_scenario(sc, metrics=False)
+    result, road = first.result, first.road
     times = []
-    for _ in range(repeat):
+    for _ in range(repeat):  # the loop only: the road is loaded, no metrics
         t0 = time.perf_counter()
-        run(s.road, s.planner, s.controller, s.model, s.vehicle, s.sensor, s.loop)
+        run_scenario(sc, metrics=False, road=road)
         times.append(time.perf_counter() - t0)
     simulated = float(result.t[-1] + result.dt)
     return {

@@ -2,8 +2,9 @@
 40 km LDM closed loop (driver-8 P, pure pursuit).
 
 Run as ``python -m bench.planner`` (as a script its name would hide the ``planner``
-package). Writes JSON (``-o``). Not a test: nothing here asserts a time. A replan is timed from the
-lane measurement to the sampled world-frame path; the lane camera is not included.
+package). Writes JSON (``-o``). Not a test: nothing here asserts a time. A replan is timed
+by the planner's own log, from the lane measurement to the sampled world-frame path; the
+lane camera is not included.
 """
 
 from __future__ import annotations
@@ -11,20 +12,63 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from bench import machine, write_json
+from planner.clothoid import FitFailure
 from planner.ldm import LDMPlanner
-from planner.types import LaneModel, PlannedPath, VehicleState
+from planner.types import LaneModel, PlannedPath, PlanStep, VehicleState
 from sim.config import scenario as scenario_io
-from sim.run.loop import run
-from sim.run.runner import setup
+from sim.config.scenario import Scenario
+from sim.run.assemble import setup
+from sim.run.loop import Simulation
+from sim.run.runner import run_scenario
+from sim.world.road import Road
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "m62_ldm_pure_pursuit.toml"
+
+
+class _Recording:
+    """A planner that records the inputs of every replan of the planner it wraps."""
+
+    def __init__(self, inner: LDMPlanner) -> None:
+        self.inner = inner
+        self.inputs: list[tuple[int, VehicleState, LaneModel]] = []
+
+    def reset(self) -> None:
+        self.inner.reset()
+        self.inputs = []
+
+    def replan_now(self) -> None:
+        self.inner.replan_now()
+
+    def plan(self, k: int, state: VehicleState, measure: Callable[[], LaneModel]) -> PlanStep:
+        seen: list[LaneModel] = []
+
+        def remember() -> LaneModel:
+            seen.append(measure())
+            return seen[-1]
+
+        step = self.inner.plan(k, state, remember)
+        if step.replanned:
+            self.inputs.append((k, state, seen[-1]))
+        return step
+
+
+def _replan_inputs(sc: Scenario, road: Road) -> list[tuple[int, VehicleState, LaneModel]]:
+    s = setup(sc, road=road)
+    assert isinstance(s.planner, LDMPlanner)
+    rec = _Recording(s.planner)
+    Simulation(
+        s.road, rec, s.controller, s.model, s.vehicle, s.sensor,
+        dt=sc.dt, route=sc.route, speed=sc.speed,
+    ).run()  # fmt: skip
+    return rec.inputs
 
 
 def main() -> None:
@@ -33,43 +77,37 @@ def main() -> None:
     parser.add_argument("-o", "--output", default="results/bench_planner.json")
     parser.add_argument("--repeat", type=int, default=3)
     args = parser.parse_args()
-    s = setup(scenario_io.load(SCENARIO))
+    sc = scenario_io.load(SCENARIO)
+    road = run_scenario(sc, metrics=False).road  # warm-up: road, kernels
+    s = setup(sc, road=road)
     assert isinstance(s.planner, LDMPlanner)
     planner = s.planner
-    replans: list[float] = []
-    calls: list[tuple[int, VehicleState, LaneModel]] = []
-    inner = planner._replan
-
-    def timed(
-        k: int, state: VehicleState, lane: LaneModel, zero: bool = False
-    ) -> PlannedPath | None:
-        t0 = time.perf_counter()
-        out = inner(k, state, lane, zero)
-        replans.append(time.perf_counter() - t0)
-        calls.append((k, state, lane))
-        return out
-
-    run(s.road, planner, s.controller, s.model, s.vehicle, s.sensor, s.loop)  # warm-up
-    planner._replan = timed  # type: ignore[method-assign,assignment]
-    result = run(s.road, planner, s.controller, s.model, s.vehicle, s.sensor, s.loop)
-    planner._replan = inner  # type: ignore[method-assign]
+    planner.record = True  # the log keeps each replan's wall time and inputs
+    sim = Simulation(
+        s.road, planner, s.controller, s.model, s.vehicle, s.sensor,
+        dt=sc.dt, route=sc.route, speed=sc.speed,
+    )  # fmt: skip
+    result = sim.run()
+    replans = [r.elapsed_s for r in planner.log]
     loops = []
     for _ in range(args.repeat):
         t0 = time.perf_counter()
-        run(s.road, planner, s.controller, s.model, s.vehicle, s.sensor, s.loop)
+        run_scenario(sc, metrics=False, road=road)
         loops.append(time.perf_counter() - t0)
     # the same replans again, back to back: the planner's own cost without the loop's
     # cache traffic between them (the origin comes from the path each replan made)
+    inputs = _replan_inputs(sc, road)
     replay: list[float] = []
     for _ in range(5):
         planner.reset()
-        for k, state, lane in calls:
-            if planner._path is not None:  # the loop has located the car on it each step
-                planner._path.locate(state.x, state.y)
+        previous: PlannedPath | None = None
+        for k, state, lane in inputs:
+            if previous is not None:  # the loop has located the car on it each step
+                previous.locate(state.x, state.y)
             t0 = time.perf_counter()
-            planned = inner(k, state, lane, False)
+            planned = planner.plan_path(k, state, lane, previous)
             replay.append(time.perf_counter() - t0)
-            planner._path = planned
+            previous = None if isinstance(planned, FitFailure) else planned
     us = np.array(replans) * 1e6
     us_replay = np.array(replay) * 1e6
     out: dict[str, Any] = {

@@ -27,7 +27,7 @@ def _time(sc: scenario_io.Scenario, repeat: int) -> tuple[list[float], dict[str,
     metrics: dict[str, Any] = {}
     for _ in range(repeat):
         t0 = time.perf_counter()
-        _, metrics, _ = run_scenario(sc)
+        metrics = run_scenario(sc).metrics
         times.append(time.perf_counter() - t0)
     return times, metrics
 

@@ -20,44 +20,49 @@ lateral error's steady state zero on a circle (solved from the continuous closed
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, Protocol
 
-import control
 import numpy as np
 
 from controllers.base import PathTracker, path_heading, wrap
+from controllers.params import LQRParams
 from planner.types import PlannedPath, VehicleState
 
-
-@dataclass(frozen=True)
-class LQRParams:
-    """Weights (as inverse squares of acceptable values) and the car's model."""
-
-    max_lateral_error: float = 0.2  # [m]
-    max_heading_error: float = 0.05  # [rad]
-    max_steer: float = 0.02  # [rad]
-    model: Literal["kinematic", "dynamic"] = "kinematic"
-    wheelbase: float = 2.686  # [m]
-    lf: float = 1.0  # [m]
-    mass: float = 1519.0  # [kg]
-    yaw_inertia: float = 1818.0  # [kg m^2]
-    cornering_stiffness_front: float = 1.2e5  # [N/rad] per axle
-    cornering_stiffness_rear: float = 1.2e5  # [N/rad] per axle
-    steer_time_constant: float = 0.05  # [s]
+ErrorModel = Literal["kinematic", "dynamic"]
 
 
-def error_model(p: LQRParams, speed: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+class LateralVehicle(Protocol):
+    """What the error models need of the car (``sim.config.scenario.VehicleParams``)."""
+
+    @property
+    def wheelbase(self) -> float: ...  # [m]
+    @property
+    def lf(self) -> float: ...  # [m] centre of gravity to front axle
+    @property
+    def mass(self) -> float: ...  # [kg]
+    @property
+    def yaw_inertia(self) -> float: ...  # [kg m^2]
+    @property
+    def cornering_stiffness_front(self) -> float: ...  # [N/rad]
+    @property
+    def cornering_stiffness_rear(self) -> float: ...  # [N/rad]
+    @property
+    def steer_time_constant(self) -> float: ...  # [s]
+
+
+def error_model(
+    car: LateralVehicle, model: ErrorModel, speed: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(A, B, E)`` of ``x' = A x + B u + E kappa`` at ``speed``."""
-    v, tau = max(speed, 1.0), p.steer_time_constant
-    if p.model == "kinematic":
-        A = np.array([[0.0, v, 0.0], [0.0, 0.0, v / p.wheelbase], [0.0, 0.0, -1.0 / tau]])
+    v, tau = max(speed, 1.0), car.steer_time_constant
+    if model == "kinematic":
+        A = np.array([[0.0, v, 0.0], [0.0, 0.0, v / car.wheelbase], [0.0, 0.0, -1.0 / tau]])
         B = np.array([[0.0], [0.0], [1.0 / tau]])
         E = np.array([[0.0], [-v], [0.0]])
         return A, B, E
-    m, iz, lf = p.mass, p.yaw_inertia, p.lf
-    lr = p.wheelbase - lf
-    cf, cr = p.cornering_stiffness_front, p.cornering_stiffness_rear
+    m, iz, lf = car.mass, car.yaw_inertia, car.lf
+    lr = car.wheelbase - lf
+    cf, cr = car.cornering_stiffness_front, car.cornering_stiffness_rear
     A = np.zeros((5, 5))
     A[0, 1] = 1.0
     A[1, 1] = -(cf + cr) / (m * v)
@@ -78,15 +83,19 @@ def error_model(p: LQRParams, speed: float) -> tuple[np.ndarray, np.ndarray, np.
     return A, B, E
 
 
-def lqr_design(p: LQRParams, speed: float, dt: float) -> tuple[np.ndarray, float]:
+def lqr_design(
+    p: LQRParams, car: LateralVehicle, model: ErrorModel, speed: float, dt: float
+) -> tuple[np.ndarray, float]:
     """The gain ``K`` (1 x n) and the feed-forward gain ``g_ff`` [rad per 1/m]."""
-    A, B, E = error_model(p, speed)
+    import control  # python-control: heavy, imported only when an LQR is built
+
+    A, B, E = error_model(car, model, speed)
     n = A.shape[0]
     sys_d = control.sample_system(control.ss(A, B, np.eye(n), np.zeros((n, 1))), dt)
     q = np.zeros(n)
     q[0] = p.max_lateral_error**-2
-    q[1 if p.model == "kinematic" else 2] = p.max_heading_error**-2
-    K, _, _ = control.dlqr(sys_d.A, sys_d.B, np.diag(q), np.array([[p.max_steer**-2]]))
+    q[1 if model == "kinematic" else 2] = p.max_heading_error**-2
+    K, _, _ = control.dlqr(sys_d.A, sys_d.B, np.diag(q), np.array([[p.max_steer_effort**-2]]))
     K = np.asarray(K, dtype=float)
     # Steady state on a circle: 0 = (A - B K) x + B g kappa + E kappa, with x[0] = 0.
     closed = np.linalg.inv(A - B @ K)
@@ -97,18 +106,26 @@ def lqr_design(p: LQRParams, speed: float, dt: float) -> tuple[np.ndarray, float
 class LQR(PathTracker):
     """LQR steering with feed-forward; gains computed once, at construction."""
 
-    def __init__(self, params: LQRParams, speed: float, dt: float) -> None:
+    def __init__(
+        self,
+        params: LQRParams,
+        car: LateralVehicle,
+        model: ErrorModel,
+        speed: float,
+        dt: float,
+    ) -> None:
         super().__init__()
         self.params = params
-        K, self._g_ff = lqr_design(params, speed, dt)
+        self.model = model
+        self._lr = car.wheelbase - car.lf
+        K, self._g_ff = lqr_design(params, car, model, speed, dt)
         self._k = [float(v) for v in K[0]]
 
     def steer(self, state: VehicleState, path: PlannedPath, replanned: bool) -> float:
         """Steering command [rad]."""
-        p = self.params
         c, s = math.cos(state.yaw), math.sin(state.yaw)
-        lr = p.wheelbase - p.lf
-        dynamic = p.model == "dynamic"
+        lr = self._lr
+        dynamic = self.model == "dynamic"
         # the error model's reference point: rear axle (kinematic) or centre of gravity
         rx, ry = (state.x + lr * c, state.y + lr * s) if dynamic else (state.x, state.y)
         i, t, d = self._locate(path, rx, ry, replanned)

@@ -8,27 +8,19 @@ distance ``l_d = max(min_lookahead, lookahead_gain * v)`` from the rear axle
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 from controllers.base import PathTracker, wrap
+from controllers.params import PurePursuitParams
 from planner.types import PlannedPath, VehicleState
 
 
-@dataclass(frozen=True)
-class PurePursuitParams:
-    """Parameters of pure pursuit."""
-
-    lookahead_gain: float = 0.34  # [s]
-    min_lookahead: float = 3.0  # [m]
-    wheelbase: float = 2.686  # [m]
-
-
 class PurePursuit(PathTracker):
-    """Pure-pursuit steering."""
+    """Pure-pursuit steering of a car with the given wheelbase [m]."""
 
-    def __init__(self, params: PurePursuitParams | None = None) -> None:
+    def __init__(self, params: PurePursuitParams | None = None, *, wheelbase: float) -> None:
         super().__init__()
         self.params = params or PurePursuitParams()
+        self.wheelbase = wheelbase  # [m]
 
     def steer(self, state: VehicleState, path: PlannedPath, replanned: bool) -> float:
         """Steering command [rad]."""
@@ -37,4 +29,4 @@ class PurePursuit(PathTracker):
         ld = max(p.min_lookahead, p.lookahead_gain * state.v)
         tx, ty = path.point_at_distance(state.x, state.y, i, ld)
         alpha = wrap(math.atan2(ty - state.y, tx - state.x) - state.yaw)
-        return math.atan(2.0 * p.wheelbase * math.sin(alpha) / ld)
+        return math.atan(2.0 * self.wheelbase * math.sin(alpha) / ld)

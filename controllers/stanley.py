@@ -8,33 +8,25 @@ et al. (2007).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 from controllers.base import PathTracker, path_heading, wrap
+from controllers.params import StanleyParams
 from planner.types import PlannedPath, VehicleState
 
 
-@dataclass(frozen=True)
-class StanleyParams:
-    """Parameters of the Stanley controller."""
-
-    gain: float = 2.0  # [1/s]
-    softening: float = 1.0  # [m/s]
-    wheelbase: float = 2.686  # [m]
-
-
 class Stanley(PathTracker):
-    """Stanley steering at the front axle."""
+    """Stanley steering at the front axle of a car with the given wheelbase [m]."""
 
-    def __init__(self, params: StanleyParams | None = None) -> None:
+    def __init__(self, params: StanleyParams | None = None, *, wheelbase: float) -> None:
         super().__init__()
         self.params = params or StanleyParams()
+        self.wheelbase = wheelbase  # [m]
 
     def steer(self, state: VehicleState, path: PlannedPath, replanned: bool) -> float:
         """Steering command [rad]."""
         p = self.params
-        fx = state.x + p.wheelbase * math.cos(state.yaw)
-        fy = state.y + p.wheelbase * math.sin(state.yaw)
+        fx = state.x + self.wheelbase * math.cos(state.yaw)
+        fy = state.y + self.wheelbase * math.sin(state.yaw)
         i, t, d = self._locate(path, fx, fy, replanned)
         heading_error = wrap(path_heading(path, i, t) - state.yaw)
         return heading_error + math.atan2(-p.gain * d, p.softening + state.v)

@@ -29,13 +29,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from planner.errors import CalibrationError
+
 FloatArray = NDArray[np.float64]
 RANK_TOLERANCE = 1e-6  # smallest singular value of the inputs / largest
 CURVE_THRESHOLD = 2.5e-4  # [1/m] the authors' |mean curvature| for a "curve" sample
-
-
-class CalibrationError(ValueError):
-    """The data cannot determine the model; the message says why."""
 
 
 @dataclass(frozen=True)

@@ -18,6 +18,7 @@ longer intervals are split before integrating.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -192,6 +193,29 @@ class G1Fitter:
         if k_max > self.max_curvature:
             return FitFailure(f"|curvature| {k_max:.3f} 1/m beyond {self.max_curvature} 1/m")
         return Segment(x0, y0, theta0, k0, dk, length)
+
+    def fit_chain(
+        self,
+        x0: float,
+        y0: float,
+        theta0: float,
+        xs: Sequence[float],
+        ys: Sequence[float],
+        headings: Sequence[float],
+    ) -> list[Segment] | FitFailure:
+        """G1 clothoids from the start pose through the poses ``(xs[i], ys[i], headings[i])``.
+
+        The first segment that cannot be fitted ends the chain: its failure comes back,
+        naming the segment (1 = start to first pose).
+        """
+        segments: list[Segment] = []
+        for i, (x1, y1, h1) in enumerate(zip(xs, ys, headings, strict=True)):
+            seg = self.fit(x0, y0, theta0, x1, y1, h1)
+            if isinstance(seg, FitFailure):
+                return FitFailure(f"segment {i + 1}: {seg.reason}")
+            segments.append(seg)
+            x0, y0, theta0 = x1, y1, h1
+        return segments
 
 
 def sample_chain(segments: list[Segment], spacing: float) -> ClothoidSamples:

@@ -38,7 +38,12 @@ the paper's future work, optional events: the car deviating from the path by mor
 ``max_deviation``, the preview curvature changing by more than ``curvature_change`` since
 the last plan (checked every ``curvature_check_period`` cycles), or less than
 ``min_remaining`` metres of path left ahead. Between replans the previous path is
-followed in the world frame.
+followed in the world frame. :meth:`LDMPlanner.replan_now` asks for a replan at the next
+call (an agent choosing the offsets, a test).
+
+**Log.** Every fit that fails is kept with its reason in ``LDMPlanner.failures``; with
+``record`` set, every replan is kept in ``LDMPlanner.log`` (curvature inputs, offsets,
+nodes and the wall time of the replan).
 
 The paper's two simulation modes are offset models too: *validation* uses ``P``
 (:class:`LinearOffsets`, :class:`ExtendedOffsets`), *estimation* reads the node offsets
@@ -49,28 +54,26 @@ from __future__ import annotations
 
 import itertools
 import math
+import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Literal, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
-from planner.clothoid import FitFailure, G1Fitter, Segment, sample_chain
+from planner.clothoid import FitFailure, G1Fitter, sample_chain
+from planner.errors import PlannerConfigError
 from planner.kernels import lane_nodes
-from planner.types import LaneModel, PlannedPath, PlanStep, VehicleState
+from planner.params import LDMParams
+from planner.types import LaneModel, PlannedPath, PlanStep, VehicleState, to_frame, to_world
 
 FloatArray = NDArray[np.float64]
 CurvatureUnit = Literal["1/m", "1e-3/m"]
 CURVATURE_UNITS: dict[str, float] = {"1/m": 1.0, "1e-3/m": 1e-3}  # [1/m] per unit
-DEFAULT_NODES = (10.0, 39.0, 137.0)  # [m] Eq. 8
 #: The authors' published matrix of their driver 8 (rows near, mid, far node), for
 #: curvature in 1e-3 1/m (shared/reference).
 DRIVER8_P = ((2.751, -2.949, 0.327), (-0.040, 0.460, -0.297), (-1.177, 1.340, -0.023))
-
-
-class PlannerConfigError(ValueError):
-    """Parameters of a planner that cannot work; the message says which and why."""
 
 
 def validate_nodes(distances: Sequence[float], view_range: float) -> tuple[float, ...]:
@@ -156,30 +159,6 @@ class ReferenceOffsets:
 
 
 @dataclass(frozen=True)
-class RetriggerParams:
-    """When to replan (see the module docstring)."""
-
-    period: int = 30  # [cycles]
-    max_deviation: float | None = None  # [m]
-    curvature_change: float | None = None  # [1/m]
-    curvature_check_period: int = 5  # [cycles]
-    min_remaining: float | None = None  # [m]
-
-
-@dataclass(frozen=True)
-class LDMParams:
-    """Node points, offset limit, path sampling and retrigger of the planner."""
-
-    node_distances: tuple[float, ...] = DEFAULT_NODES  # [m]
-    offset_limit: float = 1.25  # [m]
-    oncoming_factor: float = 1.0  # [-] scales offsets toward the centre line (left) when
-    # the lane model reports an oncoming vehicle near; 1 = traffic-blind (the paper)
-    spacing: float = 1.0  # [m] path samples
-    retrigger: RetriggerParams = field(default_factory=RetriggerParams)
-    record: bool = False  # keep (k, kappa, delta) of every replan in `log`
-
-
-@dataclass(frozen=True)
 class PlanRecord:
     """What one replan saw and chose."""
 
@@ -187,15 +166,7 @@ class PlanRecord:
     kappa: FloatArray  # [1/m] subsection curvatures
     delta: FloatArray  # [m] node offsets after clipping
     nodes: FloatArray  # (2, N) world positions of the offset nodes
-
-
-@dataclass
-class _Plan:
-    geometry: LaneGeometry
-    kappa: FloatArray
-    delta: FloatArray
-    nodes: FloatArray
-    segments: list[Segment]
+    elapsed_s: float  # [s] wall time of the replan (inputs, offsets, fits, sampling)
 
 
 @dataclass(frozen=True)
@@ -220,22 +191,25 @@ def lane_geometry(lane: LaneModel, ox: float, oy: float, distances: FloatArray) 
 class LDMPlanner:
     """The paper's planner behind the :class:`planner.types.Planner` protocol."""
 
-    def __init__(self, params: LDMParams, offsets: OffsetModel, view_range: float) -> None:
+    def __init__(
+        self, params: LDMParams, offsets: OffsetModel, view_range: float, record: bool = False
+    ) -> None:
         self.params = params
         self.offset_model = offsets
+        self.record = record  # keep every replan in `log`
         self._distances = np.array(validate_nodes(params.node_distances, view_range))
-        r = params.retrigger
         self._events = (
-            r.max_deviation is not None
-            or r.min_remaining is not None
-            or r.curvature_change is not None
+            params.max_deviation is not None
+            or params.min_remaining is not None
+            or params.curvature_change is not None
         )
         self._fitter = G1Fitter()
         self.log: list[PlanRecord] = []
+        self.failures: list[tuple[int, str]] = []  # (step, reason) of every failed replan
         self.reset()
 
     def reset(self) -> None:
-        """Forget the current path and the counters."""
+        """Forget the current path, the counters and the log."""
         self._path: PlannedPath | None = None
         self._hold: PlanStep | None = None
         self._hint = 0
@@ -246,37 +220,47 @@ class LDMPlanner:
         self.stale_skips = 0
         self.event_replans = 0
         self.log = []
+        self.failures = []
+
+    def replan_now(self) -> None:
+        """Replan at the next call of :meth:`plan`, whatever the cycle."""
+        self._due = True
+
+    @property
+    def path(self) -> PlannedPath | None:
+        """The path being followed."""
+        return self._path
 
     # -- triggers --------------------------------------------------------------------
     def _event(self, k: int, state: VehicleState, measure: Callable[[], LaneModel]) -> bool:
-        r = self.params.retrigger
+        p = self.params
         path = self._path
         assert path is not None
-        if r.max_deviation is not None or r.min_remaining is not None:
+        if p.max_deviation is not None or p.min_remaining is not None:
             i, t, d = path.locate(state.x, state.y, self._hint)
             self._hint = i
-            if r.max_deviation is not None and abs(d) > r.max_deviation:
+            if p.max_deviation is not None and abs(d) > p.max_deviation:
                 return True
-            if r.min_remaining is not None:
+            if p.min_remaining is not None:
                 ahead = path.length - (float(path.s[i]) + t * float(path.s[i + 1] - path.s[i]))
-                if ahead < r.min_remaining:
+                if ahead < p.min_remaining:
                     return True
         if (
-            r.curvature_change is not None
+            p.curvature_change is not None
             and self._last_kappa is not None
-            and k % r.curvature_check_period == 0
+            and k % p.curvature_check_period == 0
         ):
             lane = measure()
             if not lane.held:
                 geo = lane_geometry(lane, 0.0, lane.mid[0], self._distances)
-                if np.abs(geo.kappa - self._last_kappa).max() > r.curvature_change:
+                if np.abs(geo.kappa - self._last_kappa).max() > p.curvature_change:
                     return True
         return False
 
     # -- planning --------------------------------------------------------------------
     def plan(self, k: int, state: VehicleState, measure: Callable[[], LaneModel]) -> PlanStep:
         """Follow the current path, or replan on the cycle or on an event."""
-        if k % self.params.retrigger.period == 0:
+        if k % self.params.period == 0:
             self._due = True
         if self._hold is not None and not self._due:
             if not (self._events and self._event(k, state, measure)):
@@ -286,15 +270,18 @@ class LDMPlanner:
         if lane.held and self._hold is not None:
             self.stale_skips += 1
             return self._hold
-        planned = self._replan(k, state, lane)
-        if planned is None:
+        planned = self.plan_path(k, state, lane, self._path)
+        if isinstance(planned, FitFailure):
+            self.failures.append((k, planned.reason))
             self.fallbacks += 1
             self._due = False
             if self._hold is not None:
                 return self._hold
-            planned = self._replan(k, state, lane, zero_offsets=True)
-            if planned is None:
-                raise RuntimeError(f"step {k}: no path can be planned even on the mid-lane")
+            planned = self.plan_path(k, state, lane, None, zero_offsets=True)
+            if isinstance(planned, FitFailure):
+                raise RuntimeError(
+                    f"step {k}: no path can be planned even on the mid-lane ({planned.reason})"
+                )
         self._path = planned
         self._hold = PlanStep(planned, False)
         self._hint = 0
@@ -302,31 +289,43 @@ class LDMPlanner:
         self.replans += 1
         return PlanStep(planned, True)
 
-    def _origin(self, state: VehicleState) -> tuple[float, float, float]:
-        """Origin pose in the vehicle frame: on the current path abreast the car."""
-        path = self._path
+    def _origin(self, state: VehicleState, path: PlannedPath | None) -> tuple[float, float, float]:
+        """Origin pose in the vehicle frame: on ``path`` abreast the car (or the car)."""
         if path is None:
             return 0.0, 0.0, 0.0
-        i, t, _ = path.locate(state.x, state.y, self._hint)
+        i, t, _ = path.locate(state.x, state.y, self._hint if path is self._path else 0)
         px = float(path.x[i]) + t * float(path.x[i + 1] - path.x[i])
         py = float(path.y[i]) + t * float(path.y[i + 1] - path.y[i])
         h0, h1 = float(path.heading[i]), float(path.heading[i + 1])
         heading = h0 + t * math.remainder(h1 - h0, 2.0 * math.pi)
-        c, s = math.cos(state.yaw), math.sin(state.yaw)
-        dx, dy = px - state.x, py - state.y
-        return c * dx + s * dy, c * dy - s * dx, math.remainder(heading - state.yaw, 2 * math.pi)
+        ox, oy = to_frame(state.x, state.y, state.yaw, px, py)
+        return ox, oy, math.remainder(heading - state.yaw, 2 * math.pi)
 
-    def _replan(
-        self, k: int, state: VehicleState, lane: LaneModel, zero_offsets: bool = False
-    ) -> PlannedPath | None:
-        ox, oy, oth = self._origin(state)
+    def plan_path(
+        self,
+        k: int,
+        state: VehicleState,
+        lane: LaneModel,
+        previous: PlannedPath | None,
+        zero_offsets: bool = False,
+    ) -> PlannedPath | FitFailure:
+        """One planning cycle: the path from the car's place on ``previous`` (or the car).
+
+        Node points and curvature inputs from ``lane``, offsets from the offset model
+        (or zero), a G1 clothoid chain through the offset nodes, sampled.
+        """
+        t0 = time.perf_counter()
+        ox, oy, oth = self._origin(state, previous)
         geo = lane_geometry(lane, ox, oy, self._distances)
-        if not (np.all(np.isfinite(geo.kappa)) and geo.x[-1] <= lane.view_range + 1.0):
-            return None
+        if not np.all(np.isfinite(geo.kappa)):
+            return FitFailure("the lane model gives no finite curvature at the nodes")
+        if not geo.x[-1] <= lane.view_range + 1.0:
+            return FitFailure(
+                f"the last node at x = {geo.x[-1]:.1f} m is beyond the lane model's "
+                f"{lane.view_range:.1f} m"
+            )
         # nodes in the world frame, on the mid-lane and offset
-        c, s = math.cos(state.yaw), math.sin(state.yaw)
-        wx = state.x + c * geo.x - s * geo.y
-        wy = state.y + s * geo.x + c * geo.y
+        wx, wy = to_world(state.x, state.y, state.yaw, geo.x, geo.y)
         if zero_offsets:
             delta = np.zeros_like(geo.x)
         else:
@@ -336,25 +335,18 @@ class LDMPlanner:
                 delta = np.where(delta > 0.0, delta * self.params.oncoming_factor, delta)
         # the chain of G1 clothoids, fitted directly in the world frame (plain floats: N
         # is small and each numpy call would cost more than the arithmetic)
-        x0 = state.x + c * ox - s * oy
-        y0 = state.y + s * ox + c * oy
-        th0 = state.yaw + oth
-        segments: list[Segment] = []
-        nodes: list[tuple[float, float]] = []
-        fit = self._fitter.fit
-        for xi, yi, hi, di in zip(
-            wx.tolist(), wy.tolist(), geo.heading.tolist(), delta.tolist(), strict=True
-        ):
-            h = state.yaw + hi
-            xn, yn = xi - math.sin(h) * di, yi + math.cos(h) * di
-            seg = fit(x0, y0, th0, xn, yn, h)
-            if isinstance(seg, FitFailure):
-                return None
-            segments.append(seg)
-            nodes.append((xn, yn))
-            x0, y0, th0 = xn, yn, h
+        x0, y0 = to_world(state.x, state.y, state.yaw, ox, oy)
+        headings = [state.yaw + h for h in geo.heading.tolist()]
+        xs, ys = [], []
+        for xi, yi, h, di in zip(wx.tolist(), wy.tolist(), headings, delta.tolist(), strict=True):
+            xs.append(xi - math.sin(h) * di)
+            ys.append(yi + math.cos(h) * di)
+        segments = self._fitter.fit_chain(x0, y0, state.yaw + oth, xs, ys, headings)
+        if isinstance(segments, FitFailure):
+            return segments
         smp = sample_chain(segments, self.params.spacing)
-        if self.params.record:
-            self.log.append(PlanRecord(k, geo.kappa, delta, np.array(nodes).T))
         self._last_kappa = geo.kappa
+        if self.record:
+            nodes = np.array([xs, ys])
+            self.log.append(PlanRecord(k, geo.kappa, delta, nodes, time.perf_counter() - t0))
         return PlannedPath(smp.s, smp.x, smp.y, smp.theta, smp.kappa)

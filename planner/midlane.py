@@ -3,26 +3,18 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 
+from planner.params import MidlaneParams
 from planner.types import (
     LaneModel,
     PlannedPath,
     PlanStep,
     VehicleState,
-    lane_to_world,
     poly_curvature,
+    to_world,
 )
-
-
-@dataclass(frozen=True)
-class MidlaneParams:
-    """Parameters of the mid-lane planner."""
-
-    period: int = 1  # [cycles] between replans
-    spacing: float = 1.0  # [m] path sample spacing along x
 
 
 class MidlanePlanner:
@@ -39,6 +31,10 @@ class MidlanePlanner:
         self._due = True
         self.replans = 0
         self.stale_skips = 0
+
+    def replan_now(self) -> None:
+        """Replan at the next call of :meth:`plan`, whatever the cycle."""
+        self._due = True
 
     def reset(self) -> None:
         """Forget the current path."""
@@ -71,5 +67,5 @@ def midlane_path(lane: LaneModel, state: VehicleState, spacing: float) -> Planne
     c = lane.mid
     yv = c[0] + xv * (c[1] + xv * (c[2] + xv * c[3]))
     slope = c[1] + xv * (2.0 * c[2] + 3.0 * c[3] * xv)
-    x, y = lane_to_world(state, xv, yv)
+    x, y = to_world(state.x, state.y, state.yaw, xv, yv)
     return PlannedPath.from_points(x, y, state.yaw + np.arctan(slope), poly_curvature(c, xv))

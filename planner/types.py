@@ -190,14 +190,29 @@ class Planner(Protocol):
     def reset(self) -> None:
         """Forget the current path and counters before a new run."""
 
+    def replan_now(self) -> None:
+        """Replan at the next call of ``plan``, whatever the cycle (an agent's choice)."""
+
     def plan(self, k: int, state: VehicleState, measure: Callable[[], LaneModel]) -> PlanStep:
         """The path to follow at step ``k``."""
         ...
 
 
-def lane_to_world(
-    state: VehicleState, xv: FloatArray, yv: FloatArray
-) -> tuple[FloatArray, FloatArray]:
-    """Vehicle-frame points to the world frame."""
-    c, s = math.cos(state.yaw), math.sin(state.yaw)
-    return state.x + c * xv - s * yv, state.y + s * xv + c * yv
+def to_world(x0: Any, y0: Any, yaw: float, xv: Any, yv: Any) -> tuple[Any, Any]:
+    """Points of a frame placed at ``(x0, y0)`` and turned by ``yaw`` in the world frame.
+
+    The frame is usually the vehicle frame (origin at the rear axle, x forward, y left);
+    scalars or arrays. The inverse is :func:`to_frame`.
+
+    >>> to_world(1.0, 2.0, math.pi / 2, 3.0, 0.0)
+    (1.0, 5.0)
+    """
+    c, s = math.cos(yaw), math.sin(yaw)
+    return x0 + c * xv - s * yv, y0 + s * xv + c * yv
+
+
+def to_frame(x0: Any, y0: Any, yaw: float, wx: Any, wy: Any) -> tuple[Any, Any]:
+    """World points in the frame placed at ``(x0, y0)`` and turned by ``yaw``."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    dx, dy = wx - x0, wy - y0
+    return c * dx + s * dy, c * dy - s * dx

@@ -7,29 +7,10 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from planner.calibration import CalibrationError
-from planner.ldm import PlannerConfigError
-from sim.batch.sweep import SweepError
-from sim.config.drive_file import DriveError
-from sim.config.params_file import ParamsError
-from sim.config.scenario import ScenarioError
-from sim.mapbuild.build import MapError
-from sim.mapbuild.design import DesignError
-from sim.world.alignment import AlignmentError
-from sim.world.road import RoadError
+from planner.errors import PlannerError
+from sim.config.errors import UserError
 
-USER_ERRORS = (
-    SweepError,
-    AlignmentError,
-    DesignError,
-    MapError,
-    RoadError,
-    ScenarioError,
-    DriveError,
-    ParamsError,
-    CalibrationError,
-    PlannerConfigError,
-)
+USER_ERRORS = (UserError, PlannerError)
 
 
 def _map_design(args: argparse.Namespace) -> int:
@@ -60,14 +41,14 @@ def _map_show(args: argparse.Namespace) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     from sim.config import scenario as scenario_io
-    from sim.run.runner import run_scenario, summary_table, write_outputs
+    from sim.run.runner import run_scenario, summary_table
 
     sc = scenario_io.load(args.scenario)
-    result, metrics, _ = run_scenario(sc)
     out = Path(args.output)
-    write_outputs(out, sc, result, metrics)
+    run = run_scenario(sc, output=out)
+    result = run.result
     print(f"{sc.name}: {result.t[-1]:.1f} s simulated, {result.s[-1] - result.s[0]:.0f} m")
-    print(summary_table(metrics))
+    print(summary_table(run.metrics))
     print(f"wrote {out / 'metrics.json'}, {out / 'timeseries.parquet'}")
     return 0
 
@@ -83,17 +64,19 @@ def _plot(args: argparse.Namespace) -> int:
 
 def _drive_and_road(args: argparse.Namespace):  # type: ignore[no-untyped-def]
     from sim.config import drive_file as drive_io
+    from sim.config.errors import DriveError
     from sim.world.road import Road
 
     drive = drive_io.load(args.drive)
     net = args.map or drive.map
     if net is None:
-        raise drive_io.DriveError(f"{args.drive}: the drive names no map; give --map NET")
+        raise DriveError(f"{args.drive}: the drive names no map; give --map NET")
     return drive, Road.from_net(net, args.direction or drive.direction or "forward")
 
 
 def _calibrate(args: argparse.Namespace) -> int:
-    from planner.calibration import CalibrationError, fit_eldm, fit_ldm
+    from planner.calibration import fit_eldm, fit_ldm
+    from planner.errors import CalibrationError
     from sim.config import params_file as params_io
     from sim.study.calibrate import planning_samples
 
@@ -162,9 +145,11 @@ def _drivers_generate(args: argparse.Namespace) -> int:
 def _evaluate(args: argparse.Namespace) -> int:
     import csv
 
+    from sim.report.study import write_report
     from sim.study.evaluate import evaluate_population
 
-    report = evaluate_population(args.drivers, args.output, args.workers)
+    evaluation = evaluate_population(args.drivers, args.output, args.workers)
+    report = write_report(evaluation, args.output)
     out = Path(args.output)
     rows = {}
     for name in ("table1.csv", "table2.csv"):

@@ -6,6 +6,7 @@ import math
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from sim.mapbuild.build import build
@@ -16,6 +17,24 @@ from sim.world.geo import tmerc
 ROOT = Path(__file__).resolve().parents[1]
 M62_NET = ROOT / "maps" / "m62" / "m62.net.xml"
 S_CURVE_NET = ROOT / "maps" / "s_curve" / "s_curve.net.xml"
+
+
+def drive(road, planner, controller=None, vehicle=None, speed=None, **route):  # type: ignore[no-untyped-def]
+    """Run ``planner`` (pure pursuit, kinematic bicycle, clean camera) on ``road``."""
+    from controllers.pure_pursuit import PurePursuit
+    from sim.config.world import RouteConfig, SensorParams, SpeedConfig, VehicleParams
+    from sim.run.loop import run
+    from sim.world.sensor import LaneSensor
+    from sim.world.vehicle import KINEMATIC
+
+    vehicle = vehicle or VehicleParams()
+    controller = controller or PurePursuit(wheelbase=vehicle.wheelbase)
+    sensor = LaneSensor(road, SensorParams(), np.random.default_rng(0))
+    return run(
+        road, planner, controller, KINEMATIC, vehicle, sensor, dt=0.05,
+        route=RouteConfig(map=road.source, **route), speed=speed or SpeedConfig(),
+    )  # fmt: skip
+
 
 Pieces = Sequence[tuple[ElementKind, float, float, float]]
 

@@ -14,68 +14,11 @@ reported and the others still run.
 
 from __future__ import annotations
 
-import operator
 import traceback
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
-OPS: dict[str, Callable[[float, float], bool]] = {
-    "<=": operator.le,
-    "<": operator.lt,
-    ">=": operator.ge,
-    ">": operator.gt,
-    "==": lambda a, b: abs(a - b) <= 1e-12,
-}
-
-
-@dataclass(frozen=True)
-class Bound:
-    """One metric bound."""
-
-    key: str
-    op: str
-    value: float
-
-    def holds(self, x: float) -> bool:
-        """Whether a metric value satisfies the bound."""
-        return OPS[self.op](x, self.value)
-
-
-def parse_bounds(expect: dict[str, float | str]) -> list[Bound]:
-    """Bounds from an ``[expect]`` table; a malformed bound raises ``ValueError``."""
-    out = []
-    for key, spec in expect.items():
-        if isinstance(spec, bool):
-            raise ValueError(f"'{key}' = {spec!r}: a bound is a number or an 'OP number' string")
-        if isinstance(spec, (int, float)):
-            out.append(Bound(key, "==", float(spec)))
-            continue
-        text = str(spec).strip()
-        for op in ("<=", ">=", "==", "<", ">"):
-            if text.startswith(op):
-                try:
-                    out.append(Bound(key, op, float(text[len(op) :])))
-                except ValueError:
-                    raise ValueError(f"'{key}' = {spec!r}: not a number after {op}") from None
-                break
-        else:
-            raise ValueError(f"'{key}' = {spec!r}: use one of {list(OPS)} and a number")
-    return out
-
-
-def metric_value(metrics: dict[str, Any], key: str) -> float:
-    """A metric by key; ``curves.N.name`` picks curve N's value."""
-    if key.startswith("curves."):
-        _, number, name = key.split(".", 2)
-        for c in metrics["curves"]:
-            if str(c["number"]) == number:
-                return float(c[name])
-        raise KeyError(f"the run has no curve {number}")
-    if key not in metrics:
-        raise KeyError(f"no metric '{key}'")
-    return float(metrics[key])
+from sim.config.bounds import metric_value, parse_bounds
 
 
 def check_folder(folder: str | Path, out: Callable[[str], None] = print) -> list[str]:
@@ -93,7 +36,7 @@ def check_folder(folder: str | Path, out: Callable[[str], None] = print) -> list
             bounds = parse_bounds(sc.expect)
             if not bounds:
                 out(f"{f.name}: no [expect] bounds; run only")
-            _, metrics, _ = run_scenario(sc)
+            metrics = run_scenario(sc).metrics
         except Exception as exc:  # a broken scenario is reported, the batch goes on
             msg = f"{f.name}: raised {type(exc).__name__}: {exc}"
             failures.append(msg)

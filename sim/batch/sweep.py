@@ -47,12 +47,8 @@ from typing import Any
 import numpy as np
 
 from sim.config import scenario as scenario_io
-from sim.config.scenario import ScenarioError
+from sim.config.errors import ScenarioError, SweepError
 from sim.config.tomlio import read_toml
-
-
-class SweepError(ValueError):
-    """A sweep file that cannot be expanded; the message names the file and the key."""
 
 
 @dataclass(frozen=True)
@@ -182,11 +178,7 @@ def expand(path: str | Path) -> Expansion:
 
 def execute(run: Run, timeout: float) -> dict[str, Any]:
     """Run one expanded run; always returns a row (failed runs carry their error)."""
-    import dataclasses
-
-    from sim.run.loop import run as loop_run
-    from sim.run.metrics import evaluate
-    from sim.run.runner import setup
+    from sim.run.runner import run_scenario
 
     t0 = time.monotonic()
     row: dict[str, Any] = {
@@ -195,10 +187,7 @@ def execute(run: Run, timeout: float) -> dict[str, Any]:
     }
     try:
         sc = scenario_io.from_dict(run.scenario, run.source)
-        s = setup(sc)
-        cfg = dataclasses.replace(s.loop, deadline=t0 + timeout)
-        result = loop_run(s.road, s.planner, s.controller, s.model, s.vehicle, s.sensor, cfg)
-        metrics = evaluate(result, s.road)
+        metrics = dict(run_scenario(sc, timeout=timeout).metrics)
         curves = metrics.pop("curves")
         row.update({k: v for k, v in metrics.items() if isinstance(v, (int, float))})
         row["curves"] = json.dumps(curves)

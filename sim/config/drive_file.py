@@ -29,7 +29,6 @@ of ``ldmsim run`` (the car's path) for the planner's estimation mode.
 from __future__ import annotations
 
 import json
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -37,10 +36,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from sim.world.road import Road
+from sim.config.errors import DriveError
 
 FloatArray = NDArray[np.float64]
-OffsetLookup = Callable[[FloatArray, FloatArray], FloatArray]
 SCHEMA = "ldmsim-drive/1"
 COLUMNS: dict[str, tuple[float, float]] = {  # required columns and their allowed ranges
     "t": (0.0, 1e6),
@@ -54,10 +52,6 @@ COLUMNS: dict[str, tuple[float, float]] = {  # required columns and their allowe
     "lane_curvature": (-0.05, 0.05),
 }
 OPTIONAL: dict[str, tuple[float, float]] = {"lat": (-90.0, 90.0), "lon": (-180.0, 180.0)}
-
-
-class DriveError(ValueError):
-    """A drive file that cannot be used; the message names the file and the column."""
 
 
 @dataclass(frozen=True)
@@ -205,20 +199,3 @@ def load(path: str | Path) -> Drive:
         map_name,
         direction,
     )
-
-
-def offset_lookup(road: Road, drive: Drive) -> OffsetLookup:
-    """``lookup(x, y)``: the drive's lateral offset relative to world points on the road.
-
-    For each query point, the drive's Frenet offset at the point's station minus the point's
-    own offset: the signed distance, across the lane, from the point to the drive.
-    """
-    s_h, d_h = road.to_frenet(drive.x, drive.y)
-    order = np.argsort(s_h)
-    s_h, d_h = s_h[order], d_h[order]
-
-    def lookup(x: FloatArray, y: FloatArray) -> FloatArray:
-        s, d = road.to_frenet(x, y)
-        return np.asarray(np.interp(s, s_h, d_h) - d, dtype=float)
-
-    return lookup

@@ -26,11 +26,8 @@ from typing import Any
 import numpy as np
 
 from planner.calibration import ELDMFit, FitQuality, LDMFit
+from sim.config.errors import ParamsError
 from sim.config.tomlio import read_toml
-
-
-class ParamsError(ValueError):
-    """A parameter file that cannot be used; the message names the file and the key."""
 
 
 def _rows(m: np.ndarray) -> str:

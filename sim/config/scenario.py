@@ -38,128 +38,48 @@ import typing
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, Field, ValidationError
 from pydantic.fields import FieldInfo
 
+from controllers.params import LQRParams, PurePursuitParams, StanleyParams
+from planner.params import LDMParams, MidlaneParams, Params
+from sim.config.bounds import parse_bounds
+from sim.config.errors import ScenarioError
 from sim.config.tomlio import read_toml
+from sim.config.world import (
+    RouteConfig,
+    SensorParams,
+    SpeedConfig,
+    TrafficConfig,
+    VehicleConfig,
+)
 
 
-class ScenarioError(ValueError):
-    """A scenario file that cannot be run; the message names the file and the key."""
-
-
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class RouteConfig(_Strict):
-    """Where to drive."""
-
-    map: str
-    direction: Literal["forward", "backward"] = "forward"
-    start: float = Field(0.0, ge=0.0, le=1e6)  # [m]
-    stop: float | None = Field(None, gt=0.0, le=1e6)  # [m]
-    duration: float | None = Field(None, gt=0.0, le=86400.0)  # [s]
-
-
-class SpeedConfig(_Strict):
-    """Speed set-point or profile over the station."""
-
-    value: float = Field(25.0, gt=0.0, le=60.0)  # [m/s]
-    profile: list[tuple[float, Annotated[float, Field(gt=0.0, le=60.0)]]] = []
-    gain: float = Field(0.5, gt=0.0, le=10.0)  # [1/s]
-    max_accel: float = Field(2.0, gt=0.0, le=10.0)  # [m/s^2]
-
-
-class MidlaneConfig(_Strict):
-    """The mid-lane baseline planner."""
+class MidlaneConfig(MidlaneParams):
+    """``[planner]`` of the mid-lane baseline."""
 
     kind: Literal["midlane"]
-    period: int = Field(30, ge=1, le=100000)  # [cycles]
-    spacing: float = Field(1.0, ge=0.1, le=10.0)  # [m]
 
 
-class PurePursuitConfig(_Strict):
-    """Pure pursuit."""
+class _LDMFile(Params):
+    """The keys of an LDM ``[planner]`` that say where the offsets come from."""
 
-    kind: Literal["pure_pursuit"]
-    lookahead_gain: float = Field(0.34, gt=0.0, le=5.0)  # [s]
-    min_lookahead: float = Field(3.0, gt=0.0, le=100.0)  # [m]
-
-
-class StanleyConfig(_Strict):
-    """Stanley."""
-
-    kind: Literal["stanley"]
-    gain: float = Field(2.0, gt=0.0, le=50.0)  # [1/s]
-    softening: float = Field(1.0, ge=0.0, le=50.0)  # [m/s]
-
-
-class LQRConfig(_Strict):
-    """LQR (weights as inverse squares of acceptable values)."""
-
-    kind: Literal["lqr"]
-    max_lateral_error: float = Field(0.2, gt=0.0, le=10.0)  # [m]
-    max_heading_error: float = Field(0.05, gt=0.0, le=1.0)  # [rad]
-    max_steer: float = Field(0.02, gt=0.0, le=1.0)  # [rad]
-
-
-class VehicleConfig(_Strict):
-    """Vehicle model and parameter overrides (defaults: the Octavia, see sim.world.vehicle)."""
-
-    model: Literal["kinematic", "dynamic"] = "kinematic"
-    wheelbase: float = Field(2.686, gt=1.0, le=6.0)  # [m]
-    lf: float = Field(1.0, gt=0.1, le=5.0)  # [m]
-    mass: float = Field(1519.0, gt=100.0, le=40000.0)  # [kg]
-    yaw_inertia: float = Field(1818.0, gt=10.0, le=1e6)  # [kg m^2]
-    cornering_stiffness_front: float = Field(1.2e5, gt=1e3, le=1e7)  # [N/rad]
-    cornering_stiffness_rear: float = Field(1.2e5, gt=1e3, le=1e7)  # [N/rad]
-    max_steer: float = Field(0.5, gt=0.0, le=1.2)  # [rad]
-    max_steer_rate: float = Field(0.35, gt=0.0, le=10.0)  # [rad/s]
-    steer_time_constant: float = Field(0.05, gt=0.0, le=2.0)  # [s]
-    length: float = Field(4.659, gt=1.0, le=25.0)  # [m]
-    width: float = Field(1.814, gt=0.5, le=3.0)  # [m]
-    rear_overhang: float = Field(0.9865, ge=0.0, le=10.0)  # [m]
-
-
-class SensorConfig(_Strict):
-    """The lane camera (see sim.world.sensor); all options off by default."""
-
-    view_range: float = Field(150.0, ge=20.0, le=300.0)  # [m]
-    spacing: float = Field(2.0, ge=0.5, le=10.0)  # [m]
-    fit_weight_range: float = Field(50.0, gt=0.0, le=1000.0)  # [m]
-    noise_std: float = Field(0.0, ge=0.0, le=1.0)  # [m]
-    noise_growth: float = Field(0.0, ge=0.0, le=0.1)  # [m/m]
-    latency_steps: int = Field(0, ge=0, le=200)  # [steps]
-    dropout_probability: float = Field(0.0, ge=0.0, lt=1.0)  # [-]
-
-
-class _LDMCommon(_Strict):
     mode: Literal["validation", "estimation"] = "validation"
-    node_distances: list[Annotated[float, Field(gt=0.0, le=300.0)]] = [10.0, 39.0, 137.0]
     curvature_unit: Literal["1/m", "1e-3/m"] = "1/m"
     params: str | None = None  # a params.toml from `ldmsim calibrate`, relative to this file
     reference: str | None = None  # estimation: a drive (x, y) whose offsets to copy
-    offset_limit: float = Field(1.25, gt=0.0, le=3.0)  # [m]
-    period: int = Field(30, ge=1, le=100000)  # [cycles]
-    max_deviation: float | None = Field(None, gt=0.0, le=10.0)  # [m]
-    curvature_change: float | None = Field(None, gt=0.0, le=0.1)  # [1/m]
-    curvature_check_period: int = Field(5, ge=1, le=1000)  # [cycles]
-    min_remaining: float | None = Field(None, gt=0.0, le=300.0)  # [m]
-    spacing: float = Field(1.0, ge=0.1, le=10.0)  # [m]
     zero_offsets: bool = False  # every node on the mid-lane (the paper's Fig. 5 study)
-    oncoming_factor: float = Field(1.0, ge=0.0, le=1.0)  # traffic-aware offsets
 
 
-class LDMConfig(_LDMCommon):
-    """The Linear Driver Model: ``delta = P kappa``."""
+class LDMConfig(LDMParams, _LDMFile):
+    """``[planner]`` of the Linear Driver Model: ``delta = P kappa``."""
 
     kind: Literal["ldm"]
     P: list[list[float]] | None = None
 
 
-class ELDMConfig(_LDMCommon):
-    """The extended model: left/right matrices and a straight-road offset."""
+class ELDMConfig(LDMParams, _LDMFile):
+    """``[planner]`` of the extended model: left/right matrices, a straight-road offset."""
 
     kind: Literal["eldm"]
     P_left: list[list[float]] | None = None
@@ -167,16 +87,22 @@ class ELDMConfig(_LDMCommon):
     straight: list[float] | None = None
 
 
-class TrafficConfig(_Strict):
-    """SUMO background traffic (off: libsumo is not started)."""
+class PurePursuitConfig(PurePursuitParams):
+    """``[controller]``: pure pursuit."""
 
-    enabled: bool = False
-    vehicles_per_hour: float = Field(65.0, ge=0.0, le=3000.0)  # per direction
-    initial_spacing: float = Field(1300.0, ge=20.0, le=100000.0)  # [m]
-    speed: float = Field(25.0, gt=0.0, le=50.0)  # [m/s]
-    sensing_range: float = Field(250.0, gt=10.0, le=2000.0)  # [m]
-    oncoming_time_gap: float = Field(4.0, gt=0.0, le=30.0)  # [s]
-    seed: int = Field(0, ge=0, le=2**31 - 1)
+    kind: Literal["pure_pursuit"]
+
+
+class StanleyConfig(StanleyParams):
+    """``[controller]``: Stanley."""
+
+    kind: Literal["stanley"]
+
+
+class LQRConfig(LQRParams):
+    """``[controller]``: LQR."""
+
+    kind: Literal["lqr"]
 
 
 PlannerConfig = Annotated[MidlaneConfig | LDMConfig | ELDMConfig, Field(discriminator="kind")]
@@ -185,7 +111,7 @@ ControllerConfig = Annotated[
 ]
 
 
-class Scenario(_Strict):
+class Scenario(Params):
     """A whole scenario file."""
 
     name: str = Field(min_length=1, max_length=200)
@@ -197,9 +123,10 @@ class Scenario(_Strict):
     planner: PlannerConfig
     controller: ControllerConfig
     vehicle: VehicleConfig = VehicleConfig()
-    sensor: SensorConfig = SensorConfig()
+    sensor: SensorParams = SensorParams()
     traffic: TrafficConfig = TrafficConfig()
-    expect: dict[str, float | str] = {}  # CI gates: metric = bound (see sim.batch.check)
+    # CI gates: metric = bound (see sim.config.bounds)
+    expect: dict[str, float | str] = Field(default_factory=dict)
     source: str = Field("", exclude=True)  # the file it came from
 
     def map_path(self) -> Path:
@@ -291,8 +218,6 @@ def from_dict(data: dict[str, Any], path: str | Path = "<scenario>") -> Scenario
         lines = [_describe(e, p) for e in exc.errors()]
         raise ScenarioError("\n".join(lines)) from None
     _check_planner(sc, p)
-    from sim.batch.check import parse_bounds
-
     try:
         parse_bounds(sc.expect)
     except ValueError as exc:

@@ -7,10 +7,15 @@ so name the module in the id::
 
     env = gymnasium.make("sim.ecosystem.gym_env:ldmsim/SCurve-v0")
 
+The environment steps the same closed loop as ``ldmsim run`` (:class:`sim.run.loop.
+Simulation`, parts from :func:`sim.run.assemble.setup`): an LDM planner whose offset model
+is the agent, pure pursuit, the kinematic bicycle, a clean lane camera.
+
 **Actions** (``action_mode``): ``"offsets"`` (default), the three node offsets [m] of one
 LDM planning cycle, in ``[-1.25, 1.25]``: the agent replaces the offset model, and one
 ``step`` is one planning cycle (30 loop steps, 1.5 s); or ``"steering"``, the road-wheel
-angle command [rad] of one 0.05 s loop step (the agent replaces planner and controller).
+angle command [rad] of one 0.05 s loop step (the agent replaces planner and controller;
+the mid-lane planner only records where the lane is).
 
 **Observation** (float32, 18 values): the lane model's mid, left and right cubic
 coefficients (12, lowest order first), the three subsection curvatures [1/m] of the node
@@ -19,16 +24,15 @@ centre [m].
 
 **Reward**: closeness to a human reference path, ``-|d - d_human|`` averaged over the
 steps of the action [m], minus 1 per step whose body is over a lane border. The human is
-a synthetic driver of :mod:`sim.study.human` (seeded, fixed per environment). **Termination**:
-the car leaves the road (lateral offset beyond one lane width); truncation at the end of
-the route. ``reset(seed=...)`` draws the start station from the environment's generator,
-so the same seed gives the same episode.
+a synthetic driver of :mod:`sim.study.human` (seeded, fixed per environment).
+**Termination**: the car leaves the road (lateral offset beyond one lane width);
+truncation at the end of the route. ``reset(seed=...)`` draws the start station from the
+environment's generator, so the same seed gives the same episode. ``info`` carries the
+station.
 """
 
 from __future__ import annotations
 
-import math
-from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -36,21 +40,19 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
-from controllers.pure_pursuit import PurePursuit
-from planner.ldm import DEFAULT_NODES, LDMParams, LDMPlanner, lane_geometry
-from planner.types import LaneModel, PlannedPath, VehicleState
+from planner.ldm import lane_geometry
+from planner.params import DEFAULT_NODES
+from planner.types import PlannedPath, VehicleState
+from sim.config import scenario as scenario_io
+from sim.config.data import shipped_map
+from sim.config.world import RouteConfig
+from sim.run.assemble import setup
+from sim.run.loop import Simulation
 from sim.study.human import DriverTraits, human_path
-from sim.world.road import Road
-from sim.world.sensor import LaneSensor, SensorParams
-from sim.world.vehicle import KINEMATIC, VehicleParams
 
-ROOT = Path(__file__).resolve().parents[2]
-MAPS = {
-    "M62": ROOT / "maps" / "m62" / "m62.net.xml",
-    "SCurve": ROOT / "maps" / "s_curve" / "s_curve.net.xml",
-}
-DT = 0.05
-PERIOD = 30
+MAPS = {"M62": "m62", "SCurve": "s_curve"}
+PERIOD = 30  # [cycles] of one offsets action
+OFFSET_LIMIT = 1.25  # [m]
 
 
 class _ActionOffsets:
@@ -63,6 +65,19 @@ class _ActionOffsets:
         self, kappa: NDArray[np.float64], x: NDArray[np.float64], y: NDArray[np.float64]
     ) -> NDArray[np.float64]:
         return self.delta
+
+
+class _ActionSteering:
+    """The controller the agent drives: the last action."""
+
+    def __init__(self) -> None:
+        self.command = 0.0
+
+    def reset(self) -> None:
+        self.command = 0.0
+
+    def steer(self, state: VehicleState, path: PlannedPath, replanned: bool) -> float:
+        return self.command
 
 
 class LDMEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
@@ -81,61 +96,71 @@ class LDMEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             raise ValueError(f"map_name {map_name!r} is not one of {list(MAPS)}")
         if action_mode not in ("offsets", "steering"):
             raise ValueError(f"action_mode {action_mode!r} is not 'offsets' or 'steering'")
-        self.road = Road.from_net(MAPS[map_name])
         self.action_mode = action_mode
-        self.speed = speed
-        self.vehicle = VehicleParams()
-        self._advance = KINEMATIC.stepper(self.vehicle)
+        planner: dict[str, Any] = {"kind": "midlane", "period": 1}
+        if action_mode == "offsets":
+            planner = {
+                "kind": "ldm",
+                "zero_offsets": True,  # replaced by the agent's offsets
+                "offset_limit": OFFSET_LIMIT,
+                "period": PERIOD,
+            }
+        self.scenario = scenario_io.from_dict(
+            {
+                "name": f"gym_{map_name}_{action_mode}",
+                "route": {"map": str(shipped_map(MAPS[map_name]))},
+                "speed": {"value": speed},
+                "planner": planner,
+                "controller": {"kind": "pure_pursuit"},
+            }
+        )
+        self._offsets = _ActionOffsets()
+        self._steering = _ActionSteering()
+        self.parts = setup(
+            self.scenario,
+            offsets=self._offsets,
+            controller=self._steering if action_mode == "steering" else None,
+        )
+        self.road = self.parts.road
         human = human_path(
             self.road,
             DriverTraits("reference", cut_left=150.0, cut_right=120.0, side_bias=-0.05),
             np.random.default_rng(driver_seed),
         )
         self._human_s, self._human_d = human.s, human.d
-        self._stop = self.road.length - 155.0
+        self._stop = self.road.length - self.scenario.sensor.view_range
         if action_mode == "offsets":
-            self.action_space = spaces.Box(-1.25, 1.25, shape=(3,), dtype=np.float32)
+            self.action_space = spaces.Box(
+                -OFFSET_LIMIT, OFFSET_LIMIT, shape=(3,), dtype=np.float32
+            )
         else:
             self.action_space = spaces.Box(-0.5, 0.5, shape=(1,), dtype=np.float32)
         high = np.full(18, np.finfo(np.float32).max, dtype=np.float32)
         self.observation_space = spaces.Box(-high, high, dtype=np.float32)
-        self._offsets = _ActionOffsets()
-        self._planner = LDMPlanner(LDMParams(offset_limit=1.25), self._offsets, 150.0)
-        self._controller = PurePursuit()
-        self._sensor = LaneSensor(self.road, SensorParams(), np.random.default_rng(0))
-        self._state: tuple[float, ...] = ()
-        self._k = 0
+        self.sim: Simulation | None = None
         self._s = 0.0
-        self._lane: LaneModel | None = None
 
     # -- helpers -------------------------------------------------------------------
-    def _vs(self) -> VehicleState:
-        x = self._state
-        return VehicleState(
-            x[0], x[1], x[2], x[3], x[4], 0.0, x[3] * math.tan(x[4]) / self.vehicle.wheelbase
-        )
-
     def _observe(self) -> NDArray[np.float32]:
-        vs = self._vs()
-        lane = self._sensor.fit(vs, self._k)
-        self._lane = lane
+        assert self.sim is not None
+        vs = self.sim.vehicle_state()
+        lane = self.parts.sensor.fit(vs, self.sim.k)
         geo = lane_geometry(lane, 0.0, 0.0, np.array(DEFAULT_NODES))
         s, d = self.road.centre.locate_near(vs.x, vs.y, self._s)
         self._s = s
         obs = np.concatenate((lane.mid, lane.left, lane.right, geo.kappa, [vs.v, vs.steer, d]))
         return obs.astype(np.float32)
 
-    def _one_step(self, steer: float) -> tuple[float, bool]:
-        self._state = self._advance(self._state, (steer, 0.0), DT)
-        self._k += 1
-        vs = self._vs()
-        s, d = self.road.centre.locate_near(vs.x, vs.y, self._s)
-        self._s = s
-        human = float(np.interp(s, self._human_s, self._human_d))
-        half = 0.5 * self.road.lane_width
-        body = 0.5 * self.vehicle.width
-        over = abs(d) + body > half
-        return -abs(d - human) - (1.0 if over else 0.0), abs(d) > self.road.lane_width
+    def _rewards(self, k0: int) -> tuple[list[float], bool]:
+        """Per-step rewards of the steps after ``k0``, and whether the car left the road."""
+        assert self.sim is not None
+        x, y = self.sim.positions(k0 + 1)
+        s, d = self.road.to_frenet(x, y)
+        human = np.interp(s, self._human_s, self._human_d)
+        half, body = 0.5 * self.road.lane_width, 0.5 * self.parts.vehicle.width
+        over = np.abs(d) + body > half
+        rewards = (-np.abs(d - human) - over.astype(float)).tolist()
+        return rewards, bool(np.any(np.abs(d) > self.road.lane_width))
 
     # -- gymnasium API ---------------------------------------------------------------
     def reset(
@@ -144,42 +169,35 @@ class LDMEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         """Start at a random station of the first half of the route, on the lane centre."""
         super().reset(seed=seed)
         s0 = float(self.np_random.uniform(0.0, 0.5 * self._stop))
-        x, y = self.road.to_xy(s0, 0.0)
-        yaw = float(self.road.heading_at(s0))
-        steer = math.atan(self.vehicle.wheelbase * float(self.road.curvature_at(s0)))
-        self._state = (float(x), float(y), yaw, self.speed, steer)
-        self._k = 0
+        p, sc = self.parts, self.scenario
+        route = RouteConfig(map=sc.route.map, start=s0)
+        self.sim = Simulation(
+            p.road, p.planner, p.controller, p.model, p.vehicle, p.sensor,
+            dt=sc.dt, route=route, speed=sc.speed,
+        )  # fmt: skip
         self._s = s0
-        self._planner.reset()
-        self._controller.reset()
-        self._sensor.reset(s0)
+        self._steering.reset()
         return self._observe(), {"station": s0}
 
     def step(
         self, action: NDArray[np.float32]
     ) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
         """One planning cycle (offsets) or one loop step (steering)."""
+        assert self.sim is not None, "call reset() first"
         a = np.asarray(action, dtype=float)
-        rewards: list[float] = []
-        terminated = False
+        k0 = self.sim.k
         if self.action_mode == "steering":
-            r, terminated = self._one_step(float(np.clip(a[0], -0.5, 0.5)))
-            rewards.append(r)
+            self._steering.command = float(np.clip(a[0], -0.5, 0.5))
+            self.sim.advance(1)
         else:
-            self._offsets.delta = np.clip(a, -1.25, 1.25)
-            lane = self._lane
-            assert lane is not None
-            self._planner._due = True  # the agent's offsets: plan now
-            path: PlannedPath = self._planner.plan(self._k, self._vs(), lambda: lane).path
-            for _ in range(PERIOD):
-                steer = self._controller.steer(self._vs(), path, False)
-                r, terminated = self._one_step(steer)
-                rewards.append(r)
-                if terminated or self._s >= self._stop:
-                    break
-        truncated = (not terminated) and self._s >= self._stop
+            self._offsets.delta = np.clip(a, -OFFSET_LIMIT, OFFSET_LIMIT)
+            self.parts.planner.replan_now()
+            self.sim.advance(PERIOD)
+        rewards, terminated = self._rewards(k0)
         obs = self._observe()
-        return obs, float(np.mean(rewards)), terminated, truncated, {"station": self._s}
+        truncated = (not terminated) and (self.sim.done or self._s >= self._stop)
+        info = {"station": self._s}
+        return obs, float(np.mean(rewards)), terminated, truncated, info
 
 
 def register_envs() -> None:

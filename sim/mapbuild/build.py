@@ -28,20 +28,16 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
+from sim.config.errors import AlignmentError, MapError
 from sim.config.tomlio import read_toml
 from sim.mapbuild.m62 import M62Design, design_m62, read_evaluation_curves
 from sim.mapbuild.xodr import road_id, split_stations, to_xodr
 from sim.world import alignment as alignment_io
-from sim.world.alignment import Alignment, AlignmentError
+from sim.world.alignment import Alignment, reference_polyline
 from sim.world.geo import LocalFrame
-from sim.world.polyline import Polyline, resample
 
 FORWARD = "forward"  # increasing station: Dunaujvaros -> Szekesfehervar on the M62
 BACKWARD = "backward"
-
-
-class MapError(ValueError):
-    """A map folder, config or net that cannot be used; the message names the file."""
 
 
 @dataclass(frozen=True)
@@ -252,10 +248,3 @@ def build(folder: str | Path) -> Path:
     }
     (root / f"{config.name}.map.json").write_text(json.dumps(meta, indent=2) + "\n")
     return net
-
-
-def reference_polyline(align: Alignment, spacing: float = 0.5) -> Polyline:
-    """The alignment's reference line as a uniformly sampled polyline."""
-    smp = align.sample(spacing)
-    xs, ys, step = resample(smp.x, smp.y, spacing)
-    return Polyline(xs, ys, step)

@@ -26,15 +26,12 @@ import numpy as np
 from scipy.optimize import brentq
 
 from planner import clothoid
+from sim.config.errors import DesignError
 from sim.world.alignment import Alignment, ElementKind, chain
 
 Point = tuple[float, float]
 
 MIN_ARC_LENGTH = 50.0  # [m] RAL 2012: arcs at least 50 m
-
-
-class DesignError(ValueError):
-    """The PIs and radii cannot form a valid alignment; the message says which curve."""
 
 
 def heading_of(a: Point, b: Point) -> float:

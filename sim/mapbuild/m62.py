@@ -35,9 +35,9 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from sim.config.errors import DesignError
 from sim.mapbuild.design import (
     Curve,
-    DesignError,
     Point,
     build,
     deflection,

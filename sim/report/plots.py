@@ -112,7 +112,7 @@ def _load_run(run_dir: Path) -> tuple[Any, Road, dict[str, Any]]:
 
     import pandas as pd
 
-    from sim.world.road import RoadError
+    from sim.config.errors import RoadError
 
     try:
         frame = pd.read_parquet(run_dir / "timeseries.parquet")

@@ -14,21 +14,29 @@ authors' half-width of 0.85 m: no body, no heading.
 Quality. Tracking error is the car's (rear-axle) lateral offset from the planned path;
 lateral acceleration is ``v * yaw_rate``, its jerk and the steering rate are finite
 differences over the step.
+
+Traffic (:func:`traffic_metrics`): gaps to oncoming vehicles while passing, centre-line
+crossings with an oncoming vehicle near, collisions (SUMO's and a footprint overlap), from
+the traffic bridge's log.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from sim.run.loop import SimResult
+from sim.config.world import VehicleParams
+from sim.run.result import SimResult
 from sim.world.road import Road
+from sim.world.traffic import TrafficLog
 
 FloatArray = NDArray[np.float64]
 AUTHORS_HALF_WIDTH = 0.85  # [m] the authors' evaluation code
+PASSING_WINDOW = 12.0  # [m] half-length of the window in which two cars are passing
 
 
 @dataclass(frozen=True)
@@ -123,4 +131,77 @@ def evaluate(result: SimResult, road: Road) -> dict[str, Any]:
             worst = (summary["min_border_distance_m"], c.number)
     out["curves"] = curves
     out["worst_curve"] = worst[1] if worst else None
+    return out
+
+
+def traffic_metrics(
+    log: TrafficLog,
+    result: SimResult,
+    road: Road,
+    vehicle: VehicleParams,
+    other_length: float = 4.6,
+    other_width: float = 1.8,
+    time_gap: float = 4.0,
+    every: int = 4,
+) -> dict[str, Any]:
+    """Gap, crossing and collision metrics of a run with traffic (vectorised after it)."""
+    n = result.t.size
+    out: dict[str, Any] = {
+        "traffic_vehicles_seen": len(set(log.vid)),
+        "traffic_vehicles_in_simulation_mean": float(np.mean(log.vehicles_in_sim))
+        if log.vehicles_in_sim
+        else 0.0,
+    }
+    lat_sumo = np.array(log.ego_lateral_sumo)
+    sumo_steps = np.arange(lat_sumo.size) * every
+    ok = sumo_steps < n
+    out["sumo_lateral_mismatch_max_m"] = (
+        float(np.abs(lat_sumo[ok] - result.d[sumo_steps[ok]]).max()) if ok.any() else 0.0
+    )
+    steps = np.array(log.step, dtype=int)
+    keep = steps < n
+    steps = steps[keep]
+    onc = np.array(log.oncoming, dtype=bool)[keep]
+    ox, oy = np.array(log.x)[keep], np.array(log.y)[keep]
+    ov = np.array(log.speed)[keep]
+    cor = corridor(result, road)
+    crossing = cor.left_margin < 0.0
+    out.update(
+        {
+            "min_lateral_gap_oncoming_m": math.inf,
+            "min_longitudinal_gap_oncoming_m": math.inf,
+            "centre_line_crossings_with_oncoming": 0,
+            "collisions_sumo": len(log.collisions),
+            "collisions_footprint": 0,
+        }
+    )
+    if steps.size:
+        s_o, d_o = road.to_frenet(ox, oy)
+        s_e, d_e = result.s[steps], result.d[steps]
+        ds = s_o - s_e  # ahead of the ego's rear axle
+        front = vehicle.length - vehicle.rear_overhang
+        # longitudinal overlap of the two bodies (the other car centred on its position)
+        overlap = (ds + other_length / 2 > -vehicle.rear_overhang) & (ds - other_length / 2 < front)
+        # passing: within a window wide enough that a 5-10 Hz record always holds a sample
+        # of it (closing at 50 m/s the cars move 10 m between samples at 5 Hz)
+        passing = np.abs(ds - 0.5 * (front - vehicle.rear_overhang)) < PASSING_WINDOW
+        ego_left = result.d[steps] + 0.5 * vehicle.width  # approximately, heading small
+        lat_gap = (d_o - other_width / 2) - ego_left
+        if np.any(onc & passing):
+            out["min_lateral_gap_oncoming_m"] = float(lat_gap[onc & passing].min())
+            out["mean_lateral_gap_oncoming_m"] = float(lat_gap[onc & passing].mean())
+            out["oncoming_passings"] = int(np.unique(np.array(log.vid)[keep][onc & passing]).size)
+        cross = crossing[steps] & onc & (ds > 0)
+        if np.any(cross):
+            out["min_longitudinal_gap_oncoming_m"] = float(
+                (ds[cross] - other_length / 2 - front).min()
+            )
+        closing = result.v[steps] + ov
+        soon = onc & (ds > 0) & (ds < time_gap * np.maximum(closing, 1.0))
+        out["centre_line_crossings_with_oncoming"] = int(
+            np.unique(steps[soon & crossing[steps]]).size
+        )
+        # footprint overlap: same Frenet box test, any direction
+        same_place = overlap & (np.abs(d_o - d_e) < 0.5 * (vehicle.width + other_width))
+        out["collisions_footprint"] = int(np.unique(steps[same_place]).size)
     return out

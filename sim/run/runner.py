@@ -1,206 +1,145 @@
-"""Scenario -> components -> closed-loop run -> metrics and files."""
+"""The one run path: scenario -> parts -> closed loop (with traffic) -> metrics -> files.
+
+:func:`run_scenario` is used by every command that simulates (``run``, ``check``,
+``sweep`` locally and on dask, ``evaluate``, the benchmarks); the gymnasium environment
+steps the same :class:`sim.run.loop.Simulation` built by the same :func:`setup`.
+"""
 
 from __future__ import annotations
 
 import json
+import math
 import os
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from controllers.base import Controller
-from controllers.lqr import LQR, LQRParams
-from controllers.pure_pursuit import PurePursuit, PurePursuitParams
-from controllers.stanley import Stanley, StanleyParams
-from planner.ldm import (
-    ExtendedOffsets,
-    LDMParams,
-    LDMPlanner,
-    LinearOffsets,
-    OffsetModel,
-    ReferenceOffsets,
-    RetriggerParams,
-    to_internal,
-)
-from planner.midlane import MidlaneParams, MidlanePlanner
 from planner.types import Planner
-from sim.config import drive_file as drive_io
-from sim.config import params_file as params_io
-from sim.config.drive_file import offset_lookup
 from sim.config.scenario import Scenario
-from sim.run.loop import LoopConfig, SimResult, run
-from sim.run.metrics import evaluate
+from sim.run.assemble import Setup, setup
+from sim.run.loop import Simulation
+from sim.run.metrics import evaluate, traffic_metrics
+from sim.run.result import SimResult
 from sim.world.road import Road
-from sim.world.sensor import LaneSensor, SensorParams
-from sim.world.vehicle import MODELS, VehicleModel, VehicleParams
 
 
 @dataclass(frozen=True)
-class Setup:
-    """Everything a run needs, built from a scenario."""
+class RunOutput:
+    """What a run gives: its record, its metrics, its road and its planner (with its log)."""
 
+    result: SimResult
+    metrics: dict[str, Any]
     road: Road
     planner: Planner
-    controller: Controller
-    model: VehicleModel
-    vehicle: VehicleParams
-    sensor: LaneSensor
-    loop: LoopConfig
 
 
-def vehicle_params(sc: Scenario) -> VehicleParams:
-    """The scenario's vehicle parameters."""
-    fields = sc.vehicle.model_dump(exclude={"model"})
-    return VehicleParams(**fields)
+def traffic_horizon(sc: Scenario, road: Road) -> float:
+    """How long [s] SUMO's arrivals are drawn for: the route's duration, else twice the
+    time the slowest set-point needs for the whole road (at least the run's longest)."""
+    if sc.route.duration is not None:
+        return sc.route.duration
+    v_min = min(v for _, v in sc.speed.profile) if sc.speed.profile else sc.speed.value
+    return 2.0 * road.length / max(v_min, 1.0)
 
 
-def make_controller(sc: Scenario, vehicle: VehicleParams, model: VehicleModel) -> Controller:
-    """The scenario's controller, tuned to its car."""
-    c = sc.controller
-    if c.kind == "pure_pursuit":
-        return PurePursuit(PurePursuitParams(c.lookahead_gain, c.min_lookahead, vehicle.wheelbase))
-    if c.kind == "stanley":
-        return Stanley(StanleyParams(c.gain, c.softening, vehicle.wheelbase))
-    params = LQRParams(
-        max_lateral_error=c.max_lateral_error,
-        max_heading_error=c.max_heading_error,
-        max_steer=c.max_steer,
-        model="dynamic" if model.name == "dynamic" else "kinematic",
-        wheelbase=vehicle.wheelbase,
-        lf=vehicle.lf,
-        mass=vehicle.mass,
-        yaw_inertia=vehicle.yaw_inertia,
-        cornering_stiffness_front=vehicle.cornering_stiffness_front,
-        cornering_stiffness_rear=vehicle.cornering_stiffness_rear,
-        steer_time_constant=vehicle.steer_time_constant,
-    )
-    return LQR(params, sc.speed.value, sc.dt)
+def run_scenario(
+    sc: Scenario,
+    *,
+    timeout: float | None = None,
+    output: str | Path | None = None,
+    metrics: bool = True,
+    road: Road | None = None,
+) -> RunOutput:
+    """Run a scenario: build its parts, drive it (among SUMO traffic if enabled), score it.
 
-
-def make_planner(sc: Scenario, road: Road) -> Planner:
-    """The scenario's planner."""
-    p = sc.planner
-    if p.kind == "midlane":
-        return MidlanePlanner(MidlaneParams(period=p.period, spacing=p.spacing))
-    nodes: list[float] = list(p.node_distances)
-    unit: str = p.curvature_unit
-    values: dict[str, Any] = p.model_dump()
-    if p.params is not None:
-        table = params_io.load(sc.resolve(p.params), p.kind)
-        nodes = [float(v) for v in table["node_distances"]]
-        unit = str(table.get("curvature_unit", "1/m"))
-        values.update(table)
-    retrigger = RetriggerParams(
-        period=p.period,
-        max_deviation=p.max_deviation,
-        curvature_change=p.curvature_change,
-        curvature_check_period=p.curvature_check_period,
-        min_remaining=p.min_remaining,
-    )
-    params = LDMParams(tuple(nodes), p.offset_limit, p.oncoming_factor, p.spacing, retrigger)
-    offsets: OffsetModel
-    if p.zero_offsets:
-        offsets = LinearOffsets(np.zeros((len(nodes), len(nodes))))
-    elif p.mode == "estimation":
-        assert p.reference is not None
-        offsets = ReferenceOffsets(offset_lookup(road, drive_io.load(sc.resolve(p.reference))))
-    elif p.kind == "ldm":
-        offsets = LinearOffsets(to_internal(values["P"], unit))
-    else:
-        n = len(nodes)
-        straight = values.get("straight") or [0.0] * n
-        offsets = ExtendedOffsets(
-            to_internal(values["P_left"], unit),
-            to_internal(values["P_right"], unit),
-            np.asarray(straight, dtype=float),
-        )
-    return LDMPlanner(params, offsets, sc.sensor.view_range)
-
-
-def setup(sc: Scenario) -> Setup:
-    """Build the road, sensor, planner, controller and vehicle of a scenario."""
-    road = Road.from_net(sc.map_path(), sc.route.direction)
-    model = MODELS[sc.vehicle.model]
-    vehicle = vehicle_params(sc)
-    rng = np.random.default_rng(sc.seed)
-    sensor = LaneSensor(road, SensorParams(**sc.sensor.model_dump()), rng)
-    loop = LoopConfig(
-        dt=sc.dt,
-        start=sc.route.start,
-        stop=sc.route.stop,
-        duration=sc.route.duration,
-        speed=sc.speed.value,
-        speed_profile=tuple((float(a), float(b)) for a, b in sc.speed.profile),
-        speed_gain=sc.speed.gain,
-        max_accel=sc.speed.max_accel,
-    )
-    return Setup(
-        road,
-        make_planner(sc, road),
-        make_controller(sc, vehicle, model),
-        model,
-        vehicle,
-        sensor,
-        loop,
-    )
-
-
-def run_scenario(sc: Scenario) -> tuple[SimResult, dict[str, Any], Road]:
-    """Run a scenario; returns its time series, its metrics and its road."""
-    s = setup(sc)
+    Parameters
+    ----------
+    sc : Scenario
+        A validated scenario.
+    timeout : float, optional
+        Wall-clock seconds after which the run is abandoned (``RunTimeoutError``).
+    output : path, optional
+        A folder to write ``metrics.json``, ``timeseries.parquet`` and ``scenario.json``.
+    metrics : bool
+        Compute the metrics (a caller that scores the record itself may skip them).
+    road : Road, optional
+        The scenario's road, already loaded.
+    """
+    deadline = None if timeout is None else time.monotonic() + timeout
     if not sc.traffic.enabled:
-        result = run(s.road, s.planner, s.controller, s.model, s.vehicle, s.sensor, s.loop)
-        metrics = evaluate(result, s.road)
+        s = setup(sc, road=road)
+        result = _simulate(s, deadline)
+        out = evaluate(result, s.road) if metrics else {}
     else:
-        from sim.world.traffic import SumoTraffic, TrafficParams, traffic_metrics
+        from sim.world.traffic import SumoTraffic
 
-        meta = json.loads(
-            sc.map_path().with_name(sc.map_path().name.replace(".net.xml", ".map.json")).read_text()
-        )
-        routes = meta["routes"]
-        if sc.route.direction == "backward":
-            routes = {"forward": routes["backward"], "backward": routes["forward"]}
-        t = sc.traffic
-        params = TrafficParams(
-            t.vehicles_per_hour,
-            t.initial_spacing,
-            t.speed,
-            t.sensing_range,
-            t.oncoming_time_gap,
-            t.seed,
-        )
-        duration = sc.route.duration or 2.0 * s.road.length / max(sc.speed.value, 1.0)
+        road = road or Road.from_net(sc.map_path(), sc.route.direction)
+        vehicle = sc.vehicle
         with SumoTraffic(
             sc.map_path(),
-            routes,
-            {"forward": s.road.length, "backward": s.road.length},
-            params,
+            {"forward": list(road.edges), "backward": list(road.opposite_edges)},
+            {"forward": road.length, "backward": road.length},
+            sc.traffic,
             sc.dt,
-            duration,
+            traffic_horizon(sc, road),
             sc.route.start,
-            s.vehicle.length,
-            s.vehicle.width,
+            vehicle.length,
+            vehicle.width,
         ) as tr:
-            s.sensor.oncoming = lambda: tr.oncoming_near
-            result = run(
-                s.road, s.planner, s.controller, s.model, s.vehicle, s.sensor, s.loop, traffic=tr
-            )
+            s = setup(sc, oncoming=lambda: tr.oncoming_near, road=road)
+            result = _simulate(s, deadline, traffic=tr)
             log = tr.log
-        metrics = evaluate(result, s.road)
-        metrics.update(
-            traffic_metrics(
-                log,
-                result,
-                s.road,
-                s.vehicle,
-                time_gap=t.oncoming_time_gap,
-                every=params.step_every,
+        out = evaluate(result, s.road) if metrics else {}
+        if metrics:
+            out.update(
+                traffic_metrics(
+                    log,
+                    result,
+                    s.road,
+                    s.vehicle,
+                    time_gap=sc.traffic.oncoming_time_gap,
+                    every=sc.traffic.step_every,
+                )
             )
-        )
-    metrics = {"scenario": sc.name, "seed": sc.seed, **metrics}
-    return result, metrics, s.road
+    out = {"scenario": sc.name, "seed": sc.seed, **out}
+    run = RunOutput(result, out, s.road, s.planner)
+    if output is not None:
+        write_outputs(Path(output), sc, run)
+    return run
+
+
+def _simulate(s: Setup, deadline: float | None, traffic: Any | None = None) -> SimResult:
+    sc = s.scenario
+    sim = Simulation(
+        s.road,
+        s.planner,
+        s.controller,
+        s.model,
+        s.vehicle,
+        s.sensor,
+        dt=sc.dt,
+        route=sc.route,
+        speed=sc.speed,
+        traffic=traffic,
+        deadline=deadline,
+    )
+    return sim.run()
+
+
+def strict_json(value: Any) -> Any:
+    """``value`` with every non-finite float replaced by ``None`` (strict JSON).
+
+    ``null`` in a metrics file means "not measured": e.g. the smallest gap to an
+    oncoming car on a run that met none.
+    """
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: strict_json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [strict_json(v) for v in value]
+    return value
 
 
 def _atomic_write(path: Path, text: str) -> None:
@@ -209,17 +148,19 @@ def _atomic_write(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def write_outputs(out: Path, sc: Scenario, result: SimResult, metrics: dict[str, Any]) -> None:
+def write_outputs(out: Path, sc: Scenario, run: RunOutput) -> None:
     """``metrics.json``, ``timeseries.parquet`` and the resolved ``scenario.json``."""
+    import pyarrow.parquet as pq
+
     out.mkdir(parents=True, exist_ok=True)
-    frame = result.to_frame()
     tmp = out / f".timeseries.{os.getpid()}.tmp.parquet"
-    frame.to_parquet(tmp, index=False)
+    pq.write_table(run.result.to_table(), tmp)
     os.replace(tmp, out / "timeseries.parquet")
     scenario = sc.model_dump(mode="json")
     scenario["map"] = str(sc.map_path())
     _atomic_write(out / "scenario.json", json.dumps(scenario, indent=2) + "\n")
-    _atomic_write(out / "metrics.json", json.dumps(metrics, indent=2) + "\n")
+    text = json.dumps(strict_json(run.metrics), indent=2, allow_nan=False)
+    _atomic_write(out / "metrics.json", text + "\n")
 
 
 SUMMARY_KEYS = (
@@ -230,7 +171,7 @@ SUMMARY_KEYS = (
     ("min_border_distance_m", "min border [m]", "{:.3f}"),
     ("rms_tracking_error_m", "rms track [m]", "{:.4f}"),
     ("max_tracking_error_m", "max track [m]", "{:.4f}"),
-    ("max_lateral_accel_mps2", "max a_y", "{:.2f}"),
+    ("max_lateral_accel_mps2", "max a_y [m/s²]", "{:.2f}"),
 )
 
 

@@ -27,12 +27,13 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import minimize
 
-from planner.clothoid import FitFailure, G1Fitter, Segment, sample_chain
+from planner.clothoid import FitFailure, G1Fitter, sample_chain
 from planner.ldm import lane_geometry, validate_nodes
-from planner.types import PlannedPath, VehicleState
-from sim.config.drive_file import Drive, OffsetLookup, offset_lookup
-from sim.world.road import Road
-from sim.world.sensor import LaneSensor, SensorParams
+from planner.types import PlannedPath, VehicleState, to_world
+from sim.config.drive_file import Drive
+from sim.config.world import SensorParams
+from sim.world.road import OffsetLookup, Road, offset_lookup
+from sim.world.sensor import LaneSensor
 
 FloatArray = NDArray[np.float64]
 
@@ -69,9 +70,7 @@ def planning_samples(
         cam.reset(float(s_drive[i]))
         lane = cam.fit(state, i)
         geo = lane_geometry(lane, 0.0, 0.0, nodes)
-        c, s = math.cos(state.yaw), math.sin(state.yaw)
-        wx = state.x + c * geo.x - s * geo.y
-        wy = state.y + s * geo.x + c * geo.y
+        wx, wy = to_world(state.x, state.y, state.yaw, geo.x, geo.y)
         u_cols.append(geo.kappa)
         d_cols.append(lookup(wx, wy))
         used.append(i)
@@ -123,20 +122,14 @@ class _Window:
         geo = lane_geometry(self.lane, 0.0, 0.0, distances)
         if not np.all(np.isfinite(geo.x)):
             return math.inf
-        c, s = math.cos(st.yaw), math.sin(st.yaw)
-        wx = st.x + c * geo.x - s * geo.y
-        wy = st.y + s * geo.x + c * geo.y
+        wx, wy = to_world(st.x, st.y, st.yaw, geo.x, geo.y)
         delta = self.lookup(wx, wy)
         wh = st.yaw + geo.heading
         nx, ny = wx - np.sin(wh) * delta, wy + np.cos(wh) * delta
-        segs: list[Segment] = []
-        x0, y0, th0 = st.x, st.y, st.yaw
-        for xi, yi, hi in zip(nx.tolist(), ny.tolist(), wh.tolist(), strict=True):
-            seg = self.fitter.fit(x0, y0, th0, xi, yi, hi)
-            if isinstance(seg, FitFailure):
-                return math.inf
-            segs.append(seg)
-            x0, y0, th0 = xi, yi, hi
+        segs = self.fitter.fit_chain(st.x, st.y, st.yaw, nx.tolist(), ny.tolist(), wh.tolist())
+        if isinstance(segs, FitFailure):
+            return math.inf
+        c, s = math.cos(st.yaw), math.sin(st.yaw)
         smp = sample_chain(segs, 1.0)
         path = PlannedPath(smp.s, smp.x, smp.y, smp.theta, smp.kappa)
         # the human points the path covers (ahead of the origin, before its end)

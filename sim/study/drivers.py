@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from sim.config import drive_file as drive_io
+from sim.config.errors import DriveError
 from sim.config.tomlio import read_toml
 from sim.study.human import DriverTraits, human_path
 from sim.world.geo import LocalFrame
@@ -138,10 +139,10 @@ def generate(net: str | Path, count: int, seed: int, out_dir: str | Path) -> lis
 def read_population(folder: str | Path) -> tuple[Path, list[dict[str, Any]]]:
     """The net and the driver records of a ``drivers.toml``."""
     p = Path(folder) / "drivers.toml"
-    data = read_toml(p, drive_io.DriveError, "not found; run `ldmsim drivers generate` first")
+    data = read_toml(p, DriveError, "not found; run `ldmsim drivers generate` first")
     drivers = data.get("driver", [])
     if not drivers:
-        raise drive_io.DriveError(f"{p}: no [[driver]] entries")
+        raise DriveError(f"{p}: no [[driver]] entries")
     return (p.parent / str(data["net"])).resolve(), drivers
 
 

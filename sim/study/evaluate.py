@@ -19,42 +19,35 @@ The paper's own Table 1 and 2, measured on real drivers, are reproduced beside o
 
 from __future__ import annotations
 
-import base64
 import csv
-import html
-import io
 import json
 import math
 import os
 import time
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from controllers.pure_pursuit import PurePursuit
-from planner.calibration import CalibrationError, fit_eldm, fit_ldm
-from planner.clothoid import G1Fitter, sample_chain
-from planner.ldm import (
-    DEFAULT_NODES,
-    ExtendedOffsets,
-    LDMParams,
-    LDMPlanner,
-    LinearOffsets,
-    lane_geometry,
-)
-from planner.midlane import MidlanePlanner
-from planner.types import Planner, VehicleState, poly_eval
+from planner.calibration import fit_eldm, fit_ldm
+from planner.clothoid import FitFailure, G1Fitter, sample_chain
+from planner.errors import CalibrationError
+from planner.ldm import lane_geometry
+from planner.params import DEFAULT_NODES
+from planner.types import VehicleState, poly_eval
 from sim.config import drive_file as drive_io
-from sim.run.loop import LoopConfig, run
+from sim.config import scenario as scenario_io
+from sim.config.scenario import Scenario
+from sim.config.world import SensorParams
 from sim.run.metrics import corridor
+from sim.run.runner import run_scenario
 from sim.study.calibrate import planning_samples
 from sim.study.drivers import read_population
 from sim.world.road import Road
-from sim.world.sensor import LaneSensor, SensorParams
-from sim.world.vehicle import KINEMATIC, VehicleParams
+from sim.world.sensor import LaneSensor
 
 FloatArray = NDArray[np.float64]
 MODELS = ("ldm", "eldm", "midlane")
@@ -96,13 +89,27 @@ def _curve_mask(road: Road, s: FloatArray) -> NDArray[np.bool_]:
     return sel
 
 
-def _planner(model: str, ldm: Any, eldm: Any) -> Planner:
-    if model == "midlane":
-        return MidlanePlanner()
-    params = LDMParams()
+def model_scenario(net: str, model: str, ldm: Any, eldm: Any) -> Scenario:
+    """The closed-loop scenario of one model on the forward drive: pure pursuit, kinematic
+    bicycle, a clean camera (every other key at the scenario defaults)."""
+    planner: dict[str, Any] = {"kind": model}
     if model == "ldm":
-        return LDMPlanner(params, LinearOffsets(ldm.P), 150.0)
-    return LDMPlanner(params, ExtendedOffsets(eldm.P_left, eldm.P_right, eldm.straight), 150.0)
+        planner.update(P=ldm.P.tolist(), curvature_unit="1/m")
+    elif model == "eldm":
+        planner.update(
+            P_left=eldm.P_left.tolist(),
+            P_right=eldm.P_right.tolist(),
+            straight=eldm.straight.tolist(),
+            curvature_unit="1/m",
+        )
+    return scenario_io.from_dict(
+        {
+            "name": f"evaluate_{model}",
+            "route": {"map": net, "direction": "forward"},
+            "planner": planner,
+            "controller": {"kind": "pure_pursuit"},
+        }
+    )
 
 
 def evaluate_driver(net: str, folder: str, record: dict[str, Any]) -> dict[str, Any]:
@@ -134,9 +141,8 @@ def evaluate_driver(net: str, folder: str, record: dict[str, Any]) -> dict[str, 
     for model in MODELS:
         if model == "eldm" and eldm is None:
             continue
-        planner = _planner(model, ldm, eldm)
-        sensor = LaneSensor(road, SensorParams(), np.random.default_rng(0))
-        result = run(road, planner, PurePursuit(), KINEMATIC, VehicleParams(), sensor, LoopConfig())
+        run = run_scenario(model_scenario(net, model, ldm, eldm), metrics=False, road=road)
+        result, planner = run.result, run.planner
         cor = corridor(result, road)
         d_ref = np.interp(result.s, s_h, d_h)
         sel = _curve_mask(road, result.s)
@@ -196,15 +202,13 @@ def node_tradeoff(net: str, max_nodes: int = 10, stations: int = 120) -> dict[st
         for lane in lanes:
             t0 = time.perf_counter()
             geo = lane_geometry(lane, 0.0, 0.0, dist)
-            segs = []
             x0, y0, th0 = 0.0, float(lane.mid[0]), math.atan(float(lane.mid[1]))
-            for xi, yi, hi in zip(
-                geo.x.tolist(), geo.y.tolist(), geo.heading.tolist(), strict=True
-            ):
-                seg = fitter.fit(x0, y0, th0, xi, yi, hi)
-                segs.append(seg)
-                x0, y0, th0 = xi, yi, hi
-            smp = sample_chain(segs, 1.0)  # type: ignore[arg-type]
+            segs = fitter.fit_chain(
+                x0, y0, th0, geo.x.tolist(), geo.y.tolist(), geo.heading.tolist()
+            )
+            if isinstance(segs, FitFailure):
+                raise RuntimeError(f"Fig. 5: {n} nodes on the mid-lane: {segs.reason}")
+            smp = sample_chain(segs, 1.0)
             t_all.append(time.perf_counter() - t0)
             e.append(float(np.mean(np.abs(smp.y - poly_eval(lane.mid, smp.x)))))
         err.append(float(np.mean(e)))
@@ -281,132 +285,25 @@ def _tables(results: list[dict[str, Any]], out: Path) -> dict[str, Any]:
     return {"table1": (h1, rows1), "table2": (h2, rows2)}
 
 
-def _png(fig: Any) -> str:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=100)
-    return base64.b64encode(buf.getvalue()).decode()
+@dataclass(frozen=True)
+class Evaluation:
+    """The study's results: per driver, the Fig. 5 trade-off, the tables, the run time."""
 
-
-def _figures(
-    results: list[dict[str, Any]], tradeoff: dict[str, list[float]], out: Path, case: int
-) -> dict[str, str]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    figs: dict[str, str] = {}
-    r = results[case]
-    ldm = r["models"]["ldm"]["scurve"]
-    s = np.array(ldm["s"])
-    fig, ax = plt.subplots(figsize=(10, 4.2))
-    ax.plot(s, ldm["reference"], color="k", lw=1.6, label="ref (human)")
-    ax.plot(s, ldm["planned"], color="C0", lw=1.2, label="traj (LDM, planned)")
-    if "eldm" in r["models"]:
-        eldm = r["models"]["eldm"]["scurve"]
-        ax.plot(eldm["s"], eldm["planned"], color="C2", lw=1.0, label="traj (ELDM, planned)")
-    for sign in (1.0, -1.0):
-        ax.axhline(sign * 1.85, color="0.3", lw=1.2)
-        ax.axhline(sign * (1.85 - 0.907), color="0.3", lw=0.8, ls="--")
-    ax.axhline(0.0, color="0.7", lw=0.6)
-    ax.set_ylim(-2.1, 2.1)
-    ax.set_xlabel("station s [m]")
-    ax.set_ylabel("offset from mid-lane [m] (+ left)")
-    ax.set_title(
-        f"Fig. 8: S-curve case study, {r['driver']} (synthetic): lateral offsets; "
-        "cor = lane borders, dashed = body limit"
-    )
-    ax.legend(fontsize=8, ncols=3, loc="lower left")
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    figs["fig8_scurve_offsets.png"] = _png(fig)
-    fig.savefig(out / "fig8_scurve_offsets.png", dpi=100)
-    plt.close(fig)
-
-    fig, (a1, a2) = plt.subplots(
-        2, 1, figsize=(10, 6), sharex=True, gridspec_kw={"height_ratios": [2, 1]}
-    )
-    kr = np.array(ldm["kappa_road"])
-    a1.plot(s, kr, color="0.6", lw=2.4, label="cor (road)")
-    a1.plot(s, ldm["kappa_reference"], color="k", lw=1.0, label="ref (human)")
-    a1.plot(s, ldm["kappa_driven"], color="C0", lw=1.0, label="traj (LDM, driven)")
-    a1.set_ylabel("curvature [1/m]")
-    a1.legend(fontsize=8)
-    a1.grid(alpha=0.3)
-    a2.plot(s, np.array(ldm["kappa_reference"]) - kr, color="k", lw=1.0, label="ref - cor")
-    a2.plot(s, np.array(ldm["kappa_driven"]) - kr, color="C0", lw=1.0, label="traj - cor")
-    a2.axhline(0.0, color="0.7", lw=0.6)
-    a2.set_ylabel("difference [1/m]")
-    a2.set_xlabel("station s [m]")
-    a2.legend(fontsize=8)
-    a2.grid(alpha=0.3)
-    a1.set_title(f"Fig. 9: S-curve case study, {r['driver']} (synthetic): curvature")
-    fig.tight_layout()
-    figs["fig9_scurve_curvature.png"] = _png(fig)
-    fig.savefig(out / "fig9_scurve_curvature.png", dpi=100)
-    plt.close(fig)
-
-    n = len(results)
-    cols = 5
-    rows = math.ceil(n / cols)
-    fig, axes = plt.subplots(
-        rows, cols, figsize=(3.0 * cols, 2.5 * rows), sharex=True, sharey=True, squeeze=False
-    )
-    for ax, rr in zip(axes.ravel(), results, strict=False):
-        k = np.array(rr["fig10"]["kappa_on"]) * 1e3
-        d = np.array(rr["fig10"]["delta_near"])
-        ax.scatter(k, d, s=2, color="0.5")
-        for side, colour in ((k > 0.05, "C3"), (k < -0.05, "C0")):
-            if side.sum() > 5:
-                a, b = np.polyfit(k[side], d[side], 1)
-                xs = np.linspace(k[side].min(), k[side].max(), 2)
-                ax.plot(xs, a * xs + b, color=colour, lw=1.5)
-        ax.axhline(0.0, color="0.7", lw=0.5)
-        ax.axvline(0.0, color="0.7", lw=0.5)
-        ax.set_title(rr["driver"], fontsize=9)
-    for ax in axes.ravel()[n:]:
-        ax.axis("off")
-    fig.supxlabel("κ_on [1e-3 1/m] (+ left)")
-    fig.supylabel("near-node offset Δy_n [m]")
-    fig.suptitle(
-        "Fig. 10: near-node offset vs. origin-near curvature, per planning cycle of "
-        "the training drive; lines: regression over left (red) and right (blue) curves"
-    )
-    fig.tight_layout()
-    figs["fig10_offset_curvature.png"] = _png(fig)
-    fig.savefig(out / "fig10_offset_curvature.png", dpi=100)
-    plt.close(fig)
-
-    fig, ax = plt.subplots(figsize=(6.5, 4))
-    e = np.array(tradeoff["error_m"])
-    t = np.array(tradeoff["time_s"])
-    ax.plot(tradeoff["nodes"], e / e.max(), "o-", label="mean error distance (normalised)")
-    ax.plot(tradeoff["nodes"], t / t.max(), "s-", label="planning time (normalised)")
-    ax.set_xlabel("number of node points")
-    ax.set_ylabel("normalised by maximum")
-    ax.set_title("Fig. 5: loss vs. calculation time")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    figs["fig5_nodes_tradeoff.png"] = _png(fig)
-    fig.savefig(out / "fig5_nodes_tradeoff.png", dpi=100)
-    plt.close(fig)
-    return figs
-
-
-def _html_table(header: list[str], rows: list[list[Any]]) -> str:
-    def cell(v: Any) -> str:
-        return f"{v:.4g}" if isinstance(v, float) else html.escape(str(v))
-
-    head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
-    body = "".join("<tr>" + "".join(f"<td>{cell(v)}</td>" for v in r) + "</tr>" for r in rows)
-    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+    results: list[dict[str, Any]]
+    tradeoff: dict[str, list[float]]
+    tables: dict[str, Any]
+    elapsed_s: float
+    case: int  # the driver of the case study (median LDM average distance)
 
 
 def evaluate_population(
     drivers_dir: str | Path, out_dir: str | Path, workers: int | None = None
-) -> Path:
-    """Run the whole evaluation; returns the path of ``report.html``."""
+) -> Evaluation:
+    """Run the whole evaluation; writes the tables and JSON files, returns the results.
+
+    The figures and ``report.html`` are drawn from the result by
+    :func:`sim.report.study.write_report`.
+    """
     net, records = read_population(drivers_dir)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -459,52 +356,4 @@ def evaluate_population(
     (out / "fig5_nodes_tradeoff.json").write_text(json.dumps(tradeoff, indent=2) + "\n")
     cut_rank = np.argsort([r["models"]["ldm"]["avg_distance_m"] for r in results])
     case = int(cut_rank[len(cut_rank) // 2])
-    figs = _figures(results, tradeoff, out, case)
-    elapsed = time.perf_counter() - t0
-    report = out / "report.html"
-    report.write_text(_report_html(results, tables, figs, elapsed))
-    return report
-
-
-def _report_html(
-    results: list[dict[str, Any]], tables: dict[str, Any], figs: dict[str, str], elapsed: float
-) -> str:
-    mean1 = dict(zip(tables["table1"][0], tables["table1"][1][-1], strict=True))
-    mean2 = dict(zip(tables["table2"][0], tables["table2"][1][-1], strict=True))
-    lines = []
-    for m in ("ldm", "eldm", "midlane"):
-        if f"{m}_avg_distance_m" in mean2:
-            lines.append(
-                f"<li><b>{m.upper()}</b>: average distance planned-human "
-                f"{mean2[f'{m}_avg_distance_m']:.3f} m, side correctness "
-                f"{mean2[f'{m}_side_correctness_pct']:.1f} %, border violation "
-                f"{mean1[f'{m}_border_violation_pct']:.3f} %, minimum border distance "
-                f"{mean1[f'{m}_min_border_distance_m']:.3f} m (population means)</li>"
-            )
-    imgs = "".join(
-        f'<figure><img src="data:image/png;base64,{b64}" alt="{html.escape(name)}">'
-        f"<figcaption>{html.escape(name)}</figcaption></figure>"
-        for name, b64 in figs.items()
-    )
-    return f"""<!doctype html>
-<html lang="en"><head><meta charset="utf-8"><title>ldmsim: the paper's evaluation</title>
-<style>body{{font-family:sans-serif;max-width:1200px;margin:2em auto;padding:0 1em}}
-table{{border-collapse:collapse;font-size:12px;margin:1em 0}}td,th{{border:1px solid #ccc;
-padding:2px 5px;text-align:right}}th{{background:#eee}}img{{max-width:100%}}
-.warn{{background:#fff3cd;padding:.8em;border:1px solid #e0c36b}}</style></head><body>
-<h1>Curve Trajectory Model: the paper's evaluation, reproduced in ldmsim</h1>
-<p class="warn"><b>The drivers here are synthetic.</b> The paper's 15 drives are not
-public; these {len(results)} drivers come from ldmsim's optimal-control human model
-(sim/human.py) with seeded traits, on a reconstruction of Main Road 62 whose curves
-between the ten evaluation curves are synthetic (maps/m62/README.md). The columns marked
-<i>paper</i> are the paper's Tables 1 and 2, <b>measured on real drivers</b>, shown for
-reference only: they are not the same drivers.</p>
-<p>Per driver: LDM (curve samples only) and ELDM calibrated on the way back (training
-drive), validated in closed loop (pure pursuit, kinematic bicycle) on the way out, scored
-on the ten evaluation curves against the driver's own path. Run time {elapsed:.0f} s.</p>
-<ul>{"".join(lines)}</ul>
-<h2>Table 1: safety</h2>{_html_table(*tables["table1"])}
-<h2>Table 2: human-likeness</h2>{_html_table(*tables["table2"])}
-<h2>Figures</h2>{imgs}
-</body></html>
-"""
+    return Evaluation(results, tradeoff, tables, time.perf_counter() - t0, case)

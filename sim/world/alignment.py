@@ -35,7 +35,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from planner import clothoid
+from sim.config.errors import AlignmentError
 from sim.config.tomlio import read_toml
+from sim.world.polyline import Polyline, resample
 
 FloatArray = NDArray[np.float64]
 ElementKind = Literal["line", "arc", "spiral"]
@@ -43,10 +45,6 @@ ElementKind = Literal["line", "arc", "spiral"]
 JOIN_POSITION_TOLERANCE = 1e-3  # [m]
 JOIN_HEADING_TOLERANCE = 1e-6  # [rad]
 DEFAULT_MAX_ABS_CURVATURE = 0.005  # [1/m]
-
-
-class AlignmentError(ValueError):
-    """An alignment file or element that cannot be used; the message says where."""
 
 
 @dataclass(frozen=True)
@@ -303,3 +301,10 @@ def dumps(alignment: Alignment, header: str = "") -> str:
         elif e.kind == "spiral":
             lines += [f"curv_start = {e.curv_start!r}", f"curv_end = {e.curv_end!r}"]
     return "\n".join(lines) + "\n"
+
+
+def reference_polyline(align: Alignment, spacing: float = 0.5) -> Polyline:
+    """The alignment's reference line as a uniformly sampled polyline."""
+    smp = align.sample(spacing)
+    xs, ys, step = resample(smp.x, smp.y, spacing)
+    return Polyline(xs, ys, step)

@@ -28,27 +28,24 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.signal import savgol_filter
 
+from sim.config.drive_file import Drive
+from sim.config.errors import AlignmentError, RoadError
 from sim.world import alignment as alignment_io
-from sim.world.alignment import AlignmentError
 from sim.world.polyline import Polyline, resample
 
 FloatArray = NDArray[np.float64]
 DIRECTIONS = ("forward", "backward")
 STATION_SPACING = 1.0  # [m] resampling of the lane centre line
 _SAVGOL_WINDOW = 21  # [samples] of STATION_SPACING
-_CACHE_VERSION = "road-v2"
-
-
-class RoadError(ValueError):
-    """A net or map that cannot give a road; the message names the file."""
+_CACHE_VERSION = "road-v3"
 
 
 @dataclass(frozen=True)
@@ -84,6 +81,8 @@ class Road:
     curves: tuple[CurveRange, ...]
     curvature_source: str  # "alignment" or "vertices"
     source: str
+    edges: tuple[str, ...] = ()  # SUMO edge ids of this direction, in driving order
+    opposite_edges: tuple[str, ...] = ()  # ... of the other direction, in its driving order
 
     # -- arrays ------------------------------------------------------------------------
     @property
@@ -233,6 +232,8 @@ class Road:
         centre = Polyline(x, y, ds)
         heading = centre.heading()
         source = "vertices"
+        from scipy.signal import savgol_filter  # heavy: only when a road is built
+
         curvature = savgol_filter(heading, _SAVGOL_WINDOW, 2, deriv=1, delta=ds, mode="interp")
         curves: tuple[CurveRange, ...] = ()
         if align_path is not None:
@@ -240,9 +241,7 @@ class Road:
                 align = alignment_io.load(align_path)
             except AlignmentError as exc:
                 raise RoadError(str(exc)) from None
-            from sim.mapbuild.build import reference_polyline
-
-            ref = reference_polyline(align)
+            ref = alignment_io.reference_polyline(align)
             s_ref, d_ref = ref.to_frenet(x, y)
             k_ref = align.curvature_at(s_ref)
             same_way = np.cos(heading - np.interp(s_ref, ref.s, ref.heading())) > 0.0
@@ -262,6 +261,8 @@ class Road:
             curves,
             source,
             str(path),
+            tuple(ego_ids),
+            tuple(other_ids),
         )
 
     def _save_npz(self, file: Path) -> None:
@@ -279,6 +280,7 @@ class Road:
             lane_width=self.lane_width,
             curvature_source=self.curvature_source,
             curves=json.dumps([c.__dict__ for c in self.curves]),
+            edges=json.dumps([list(self.edges), list(self.opposite_edges)]),
         )
         os.replace(tmp, file)
 
@@ -286,6 +288,7 @@ class Road:
     def _from_npz(cls, file: Path, direction: str, source: str) -> Road:
         with np.load(file) as z:
             curves = tuple(CurveRange(**c) for c in json.loads(str(z["curves"])))
+            edges, opposite = json.loads(str(z["edges"]))
             return cls(
                 direction,
                 float(z["lane_width"]),
@@ -297,6 +300,8 @@ class Road:
                 curves,
                 str(z["curvature_source"]),
                 source,
+                tuple(edges),
+                tuple(opposite),
             )
 
 
@@ -346,3 +351,23 @@ def _curve_ranges(meta: dict[str, Any], ref: Polyline, centre: Polyline) -> tupl
         a, b = sorted((float(s[0]), float(s[1])))
         out.append(CurveRange(int(c["number"]), str(c.get("name", c["number"])), a, b))
     return tuple(sorted(out, key=lambda c: c.s_start))
+
+
+OffsetLookup = Callable[[FloatArray, FloatArray], FloatArray]
+
+
+def offset_lookup(road: Road, drive: Drive) -> OffsetLookup:
+    """``lookup(x, y)``: the drive's lateral offset relative to world points on the road.
+
+    For each query point, the drive's Frenet offset at the point's station minus the point's
+    own offset: the signed distance, across the lane, from the point to the drive.
+    """
+    s_h, d_h = road.to_frenet(drive.x, drive.y)
+    order = np.argsort(s_h)
+    s_h, d_h = s_h[order], d_h[order]
+
+    def lookup(x: FloatArray, y: FloatArray) -> FloatArray:
+        s, d = road.to_frenet(x, y)
+        return np.asarray(np.interp(s, s_h, d_h) - d, dtype=float)
+
+    return lookup

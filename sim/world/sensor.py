@@ -22,31 +22,25 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 
-from planner.types import LaneModel, VehicleState
+from planner.types import LaneModel, VehicleState, to_frame
+from sim.config.world import SensorParams
 from sim.world.road import Road
-
-
-@dataclass(frozen=True)
-class SensorParams:
-    """Parameters of the lane camera."""
-
-    view_range: float = 150.0  # [m] along the lane
-    spacing: float = 2.0  # [m] between sampled points
-    fit_weight_range: float = 50.0  # [m] range where a point's weight has fallen to 1/4
-    noise_std: float = 0.0  # [m] lateral noise at x = 0
-    noise_growth: float = 0.0  # [m/m] added standard deviation per metre of range
-    latency_steps: int = 0  # [steps]
-    dropout_probability: float = 0.0  # [-] per measurement
 
 
 class LaneSensor:
     """Measures :class:`planner.types.LaneModel` s on a :class:`sim.world.road.Road`."""
 
-    def __init__(self, road: Road, params: SensorParams, rng: np.random.Generator) -> None:
+    def __init__(
+        self,
+        road: Road,
+        params: SensorParams,
+        rng: np.random.Generator,
+        oncoming: Callable[[], bool] | None = None,
+    ) -> None:
+        """``oncoming()``: whether an oncoming vehicle is near (the traffic bridge's)."""
         self.road = road
         self.params = params
         self.rng = rng
@@ -61,7 +55,7 @@ class LaneSensor:
         self._noisy = params.noise_std > 0.0 or params.noise_growth > 0.0
         self._last: LaneModel | None = None
         self._s_hint = 0.0
-        self.oncoming: Callable[[], bool] | None = None  # set by the traffic bridge
+        self.oncoming = oncoming
         self.measurements = 0
         self.dropouts = 0
 
@@ -112,10 +106,7 @@ class LaneSensor:
         d = self._offsets
         wx = line.x[sl] + d * line.nx[sl]  # (3, n): mid, left, right
         wy = line.y[sl] + d * line.ny[sl]
-        c, s = math.cos(state.yaw), math.sin(state.yaw)
-        dx, dy = wx - state.x, wy - state.y
-        xv = c * dx + s * dy
-        yv = c * dy - s * dx
+        xv, yv = to_frame(state.x, state.y, state.yaw, wx, wy)
         if self._noisy:
             sigma = p.noise_std + p.noise_growth * np.maximum(xv, 0.0)
             yv = yv + sigma * self.rng.standard_normal(yv.shape)

@@ -27,27 +27,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from sim.config.errors import TrafficError
+from sim.config.world import TrafficParams
+
 FloatArray = NDArray[np.float64]
-
-
-PASSING_WINDOW = 12.0  # [m] half-length of the window in which two cars are passing
-
-
-class TrafficError(RuntimeError):
-    """SUMO could not be started or stepped; the message says what it said."""
-
-
-@dataclass(frozen=True)
-class TrafficParams:
-    """Background demand and sensing."""
-
-    vehicles_per_hour: float = 65.0  # per direction
-    initial_spacing: float = 1300.0  # [m] between vehicles placed on the road at the start
-    speed: float = 25.0  # [m/s] their desired speed (SUMO's speedFactor spread 0.1)
-    sensing_range: float = 250.0  # [m] around the ego
-    oncoming_time_gap: float = 4.0  # [s] an oncoming vehicle is "near" when this close
-    seed: int = 0
-    step_every: int = 4  # SUMO steps once per this many loop steps (5 Hz at dt = 0.05 s)
 
 
 @dataclass
@@ -271,78 +254,3 @@ class SumoTraffic:
 
     def __exit__(self, *exc: Any) -> None:
         self.close()
-
-
-def traffic_metrics(
-    log: TrafficLog,
-    result: Any,
-    road: Any,
-    vehicle: Any,
-    other_length: float = 4.6,
-    other_width: float = 1.8,
-    time_gap: float = 4.0,
-    every: int = 4,
-) -> dict[str, Any]:
-    """Gap, crossing and collision metrics of a run with traffic (vectorised after it)."""
-    from sim.run.metrics import corridor
-
-    n = result.t.size
-    out: dict[str, Any] = {
-        "traffic_vehicles_seen": len(set(log.vid)),
-        "traffic_vehicles_in_simulation_mean": float(np.mean(log.vehicles_in_sim))
-        if log.vehicles_in_sim
-        else 0.0,
-    }
-    lat_sumo = np.array(log.ego_lateral_sumo)
-    sumo_steps = np.arange(lat_sumo.size) * every
-    ok = sumo_steps < n
-    out["sumo_lateral_mismatch_max_m"] = (
-        float(np.abs(lat_sumo[ok] - result.d[sumo_steps[ok]]).max()) if ok.any() else 0.0
-    )
-    steps = np.array(log.step, dtype=int)
-    keep = steps < n
-    steps = steps[keep]
-    onc = np.array(log.oncoming, dtype=bool)[keep]
-    ox, oy = np.array(log.x)[keep], np.array(log.y)[keep]
-    ov = np.array(log.speed)[keep]
-    cor = corridor(result, road)
-    crossing = cor.left_margin < 0.0
-    out.update(
-        {
-            "min_lateral_gap_oncoming_m": math.inf,
-            "min_longitudinal_gap_oncoming_m": math.inf,
-            "centre_line_crossings_with_oncoming": 0,
-            "collisions_sumo": len(log.collisions),
-            "collisions_footprint": 0,
-        }
-    )
-    if steps.size:
-        s_o, d_o = road.to_frenet(ox, oy)
-        s_e, d_e = result.s[steps], result.d[steps]
-        ds = s_o - s_e  # ahead of the ego's rear axle
-        front = vehicle.length - vehicle.rear_overhang
-        # longitudinal overlap of the two bodies (the other car centred on its position)
-        overlap = (ds + other_length / 2 > -vehicle.rear_overhang) & (ds - other_length / 2 < front)
-        # passing: within a window wide enough that a 5-10 Hz record always holds a sample
-        # of it (closing at 50 m/s the cars move 10 m between samples at 5 Hz)
-        passing = np.abs(ds - 0.5 * (front - vehicle.rear_overhang)) < PASSING_WINDOW
-        ego_left = result.d[steps] + 0.5 * vehicle.width  # approximately, heading small
-        lat_gap = (d_o - other_width / 2) - ego_left
-        if np.any(onc & passing):
-            out["min_lateral_gap_oncoming_m"] = float(lat_gap[onc & passing].min())
-            out["mean_lateral_gap_oncoming_m"] = float(lat_gap[onc & passing].mean())
-            out["oncoming_passings"] = int(np.unique(np.array(log.vid)[keep][onc & passing]).size)
-        cross = crossing[steps] & onc & (ds > 0)
-        if np.any(cross):
-            out["min_longitudinal_gap_oncoming_m"] = float(
-                (ds[cross] - other_length / 2 - front).min()
-            )
-        closing = result.v[steps] + ov
-        soon = onc & (ds > 0) & (ds < time_gap * np.maximum(closing, 1.0))
-        out["centre_line_crossings_with_oncoming"] = int(
-            np.unique(steps[soon & crossing[steps]]).size
-        )
-        # footprint overlap: same Frenet box test, any direction
-        same_place = overlap & (np.abs(d_o - d_e) < 0.5 * (vehicle.width + other_width))
-        out["collisions_footprint"] = int(np.unique(steps[same_place]).size)
-    return out

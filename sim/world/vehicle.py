@@ -28,41 +28,15 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numpy as np
+from numpy.typing import NDArray
+
+from planner.types import VehicleState
+from sim.config.world import VehicleParams
+
 State = tuple[float, ...]
 Input = tuple[float, float]
 Derivative = Callable[[float, State, Input, "VehicleParams"], State]
-
-
-@dataclass(frozen=True)
-class VehicleParams:
-    """Geometry, mass and actuator limits of the car."""
-
-    wheelbase: float = 2.686  # [m]
-    lf: float = 1.0  # [m] centre of gravity to front axle
-    mass: float = 1519.0  # [kg]
-    yaw_inertia: float = 1818.0  # [kg m^2]
-    cornering_stiffness_front: float = 1.2e5  # [N/rad] per axle
-    cornering_stiffness_rear: float = 1.2e5  # [N/rad] per axle
-    max_steer: float = 0.5  # [rad] road-wheel angle
-    max_steer_rate: float = 0.35  # [rad/s] road-wheel angle rate
-    steer_time_constant: float = 0.05  # [s]
-    length: float = 4.659  # [m]
-    width: float = 1.814  # [m]
-    rear_overhang: float = 0.9865  # [m] rear axle to rear bumper
-
-    @property
-    def lr(self) -> float:
-        """Centre of gravity to rear axle [m]."""
-        return self.wheelbase - self.lf
-
-    @property
-    def understeer_gradient(self) -> float:
-        """``m (lr / Cf - lf / Cr) / L`` [rad per m/s^2] of the linear dynamic model."""
-        return (
-            self.mass
-            * (self.lr / self.cornering_stiffness_front - self.lf / self.cornering_stiffness_rear)
-            / self.wheelbase
-        )
 
 
 def _steer_rate(steer: float, command: float, p: VehicleParams) -> float:
@@ -157,10 +131,17 @@ def _kinematic_rk4(p: VehicleParams) -> Callable[[State, Input, float], State]:
 
 @dataclass(frozen=True)
 class VehicleModel:
-    """A model: its derivative, and how its state maps to and from the common pose."""
+    """A model: its derivative, its state layout, and how the state maps to the common pose.
+
+    ``fields`` names the entries of the state tuple. Every model starts with
+    ``x, y, yaw`` and ends with ``steer``; the rest is its own. The loop never reads the
+    state itself: :meth:`reader` gives the :class:`planner.types.VehicleState` of a
+    state, :meth:`series` the recorded signals of a run.
+    """
 
     name: str
     derivative: Derivative
+    fields: tuple[str, ...]
 
     def initial_state(self, x: float, y: float, yaw: float, v: float, steer: float) -> State:
         """State at a pose, driving straight at speed ``v`` with the given steer."""
@@ -179,7 +160,41 @@ class VehicleModel:
         f = self.derivative
         return lambda x, u, dt: rk4_step(f, 0.0, x, u, p, dt)
 
+    def reader(self, p: VehicleParams) -> Callable[[State], VehicleState]:
+        """``state -> VehicleState``: pose, speed, steer, lateral speed and yaw rate."""
+        if self.name == "kinematic":
+            inv_l, tan = 1.0 / p.wheelbase, math.tan
+            return lambda x: VehicleState(
+                x[0], x[1], x[2], x[3], x[4], 0.0, x[3] * tan(x[4]) * inv_l
+            )
+        lr = p.lr
+        return lambda x: VehicleState(x[0], x[1], x[2], x[3], x[6], x[4] - lr * x[5], x[5])
 
-KINEMATIC = VehicleModel("kinematic", kinematic_derivative)
-DYNAMIC = VehicleModel("dynamic", dynamic_derivative)
+    def series(
+        self, states: NDArray[np.float64], p: VehicleParams
+    ) -> dict[str, NDArray[np.float64]]:
+        """The recorded signals of a run's states ``(n, len(fields))``.
+
+        ``x``, ``y`` [m] (rear axle), ``yaw`` [rad], ``v`` [m/s], ``steer`` [rad] and
+        ``yaw_rate`` [rad/s].
+        """
+        v, steer = states[:, 3], states[:, -1]
+        if self.name == "kinematic":
+            yaw_rate = v * np.tan(steer) * (1.0 / p.wheelbase)
+        else:
+            yaw_rate = states[:, 5]
+        return {
+            "x": states[:, 0],
+            "y": states[:, 1],
+            "yaw": states[:, 2],
+            "v": v,
+            "steer": steer,
+            "yaw_rate": yaw_rate,
+        }
+
+
+KINEMATIC = VehicleModel("kinematic", kinematic_derivative, ("x", "y", "yaw", "v", "steer"))
+DYNAMIC = VehicleModel(
+    "dynamic", dynamic_derivative, ("x", "y", "yaw", "vx", "vy", "yaw_rate", "steer")
+)
 MODELS = {"kinematic": KINEMATIC, "dynamic": DYNAMIC}

@@ -11,8 +11,9 @@ import pytest
 from controllers.lqr import LQR, LQRParams, error_model, lqr_design
 from controllers.pure_pursuit import PurePursuit
 from controllers.stanley import Stanley
-from planner.types import PlannedPath, VehicleState
-from sim.world.vehicle import DYNAMIC, KINEMATIC, VehicleParams
+from planner.types import PlannedPath
+from sim.config.world import VehicleParams
+from sim.world.vehicle import DYNAMIC, KINEMATIC
 
 P = VehicleParams()
 DT = 0.05
@@ -32,20 +33,11 @@ def _circle(radius: float) -> PlannedPath:
 
 def _follow(controller, path, model, state, seconds, ahead=0.0):  # type: ignore[no-untyped-def]
     """Offsets from the path of the point ``ahead`` metres in front of the rear axle."""
-    step = model.stepper(P)
+    step, read = model.stepper(P), model.reader(P)
     controller.reset()
     offsets = []
     for k in range(int(seconds / DT)):
-        dyn = model.name == "dynamic"
-        vs = VehicleState(
-            state[0],
-            state[1],
-            state[2],
-            state[3],
-            state[-1],
-            state[4] - P.lr * state[5] if dyn else 0.0,
-            state[5] if dyn else state[3] * math.tan(state[-1]) / P.wheelbase,
-        )
+        vs = read(state)
         _, _, d = path.locate(vs.x + ahead * math.cos(vs.yaw), vs.y + ahead * math.sin(vs.yaw), 0)
         offsets.append(d)
         state = step(state, (controller.steer(vs, path, k == 0), 0.0), DT)
@@ -53,9 +45,9 @@ def _follow(controller, path, model, state, seconds, ahead=0.0):  # type: ignore
 
 
 CONTROLLERS: dict[str, object] = {
-    "pure_pursuit": lambda: PurePursuit(),
-    "stanley": lambda: Stanley(),
-    "lqr": lambda: LQR(LQRParams(), 25.0, DT),
+    "pure_pursuit": lambda: PurePursuit(wheelbase=P.wheelbase),
+    "stanley": lambda: Stanley(wheelbase=P.wheelbase),
+    "lqr": lambda: LQR(LQRParams(), P, "kinematic", 25.0, DT),
 }
 
 
@@ -69,14 +61,13 @@ def test_converges_from_a_1m_offset_on_a_straight(name: str) -> None:
 
 
 def test_lqr_dynamic_converges_and_closed_loop_is_stable() -> None:
-    params = LQRParams(model="dynamic")
-    lqr = LQR(params, 25.0, DT)
+    lqr = LQR(LQRParams(), P, "dynamic", 25.0, DT)
     state = (0.0, -1.0, 0.0, 25.0, 0.0, 0.0, 0.0)
     d = _follow(lqr, _straight(), DYNAMIC, state, 20.0)
     assert abs(d[-1]) < 0.01
-    for p in (LQRParams(), params):
-        A, B, _ = error_model(p, 25.0)
-        K, _ = lqr_design(p, 25.0, DT)
+    for name in ("kinematic", "dynamic"):
+        A, B, _ = error_model(P, name, 25.0)
+        K, _ = lqr_design(LQRParams(), P, name, 25.0, DT)
         sys_d = control.sample_system(control.ss(A, B, np.eye(len(A)), 0), DT)
         assert np.abs(np.linalg.eigvals(sys_d.A - sys_d.B @ K)).max() < 1.0
 
@@ -91,7 +82,7 @@ def test_lqr_feed_forward_leaves_no_steady_error_on_a_circle(model_name: str) ->
         if model is KINEMATIC
         else (0.0, 0.0, 0.0, 25.0, 0.0, 25.0 / radius, steer0)
     )
-    lqr = LQR(LQRParams(model=model_name), 25.0, DT)
+    lqr = LQR(LQRParams(), P, model_name, 25.0, DT)
     # each error model regulates its own point: the rear axle or the centre of gravity
     # (on a circle of 300 m the two are 1.2 cm apart, from the car's sideslip)
     ahead = 0.0 if model is KINEMATIC else P.lr

@@ -8,7 +8,6 @@ import math
 import numpy as np
 import pytest
 
-from controllers.pure_pursuit import PurePursuit
 from planner.calibration import fit_ldm
 from planner.clothoid import FitFailure, G1Fitter
 from planner.ldm import (
@@ -18,17 +17,15 @@ from planner.ldm import (
     LDMPlanner,
     LinearOffsets,
     PlannerConfigError,
-    RetriggerParams,
     lane_geometry,
     to_internal,
     validate_nodes,
 )
 from planner.types import LaneModel, VehicleState, poly_eval
-from sim.run.loop import LoopConfig, run
+from sim.config.world import SensorParams
 from sim.world.road import Road
-from sim.world.sensor import LaneSensor, SensorParams
-from sim.world.vehicle import KINEMATIC, VehicleParams
-from tests.conftest import M62_NET, S_CURVE_NET
+from sim.world.sensor import LaneSensor
+from tests.conftest import M62_NET, S_CURVE_NET, drive
 
 P8 = to_internal(DRIVER8_P, "1e-3/m")
 
@@ -42,12 +39,8 @@ def _circle_lane(kappa: float) -> LaneModel:
 
 def _drive(net, offsets, params=None, **loop):  # type: ignore[no-untyped-def]
     road = Road.from_net(net)
-    planner = LDMPlanner(params or LDMParams(record=True), offsets, 150.0)
-    sensor = LaneSensor(road, SensorParams(), np.random.default_rng(0))
-    result = run(
-        road, planner, PurePursuit(), KINEMATIC, VehicleParams(), sensor, LoopConfig(**loop)
-    )
-    return road, planner, result
+    planner = LDMPlanner(params or LDMParams(), offsets, 150.0, record=True)
+    return road, planner, drive(road, planner, **loop)
 
 
 def test_units_the_authors_matrix_is_per_1e3_per_m() -> None:
@@ -86,7 +79,7 @@ def test_nodes_at_straight_line_distances_and_mean_curvature_of_a_parabola() -> 
 
 def test_in_a_left_curve_driver8_moves_the_path_to_the_inside() -> None:
     kappa = 1.0 / 440.0  # the S-curve's left arc
-    planner = LDMPlanner(LDMParams(record=True), LinearOffsets(P8), 150.0)
+    planner = LDMPlanner(LDMParams(), LinearOffsets(P8), 150.0, record=True)
     state = VehicleState(0.0, 0.0, 0.0, 25.0, 0.0)
     planner.plan(0, state, lambda: _circle_lane(kappa))
     rec = planner.log[0]
@@ -191,7 +184,7 @@ def test_a_failed_fit_keeps_the_old_path_and_is_counted() -> None:
             self.calls += 1
             return np.full(kappa.shape, np.nan if self.calls == 2 else 0.0)
 
-    planner = LDMPlanner(LDMParams(retrigger=RetriggerParams(period=1)), Flaky(), 150.0)
+    planner = LDMPlanner(LDMParams(period=1), Flaky(), 150.0)
     lane = _circle_lane(1e-3)
     state = VehicleState(0.0, 0.0, 0.0, 25.0, 0.0)
     first = planner.plan(0, state, lambda: lane)
@@ -206,7 +199,9 @@ def test_event_triggers_deviation_and_path_running_out() -> None:
     lane = _circle_lane(0.0)
     params = LDMParams(
         node_distances=(10.0, 20.0),
-        retrigger=RetriggerParams(period=10_000, max_deviation=0.3, min_remaining=12.0),
+        period=10_000,
+        max_deviation=0.3,
+        min_remaining=12.0,
     )
     planner = LDMPlanner(params, LinearOffsets(np.zeros((2, 2))), 150.0)
     planner.plan(0, VehicleState(0.0, 0.0, 0.0, 25.0, 0.0), lambda: lane)

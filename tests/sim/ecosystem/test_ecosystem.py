@@ -11,7 +11,8 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from sim.cli import main
-from sim.world.vehicle import DYNAMIC, VehicleParams
+from sim.config.world import VehicleParams
+from sim.world.vehicle import DYNAMIC
 from tests.conftest import ROOT, S_CURVE_NET
 
 
@@ -88,7 +89,8 @@ def test_our_dynamic_bicycle_agrees_with_highway_envs() -> None:
     net = RoadNetwork()
     net.add_lane("a", "b", StraightLane([0.0, 0.0], [1000.0, 0.0]))
     hv = B(Road(net), [0.0, 0.0], 0.0, 15.0)
-    p = VehicleParams(
+    # highway-env's toy car (1 kg) is outside the ranges a scenario file accepts
+    p = VehicleParams.model_construct(
         wheelbase=B.LENGTH_A + B.LENGTH_B,
         lf=B.LENGTH_A,
         mass=B.MASS,

@@ -2,15 +2,16 @@
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from sim.config import scenario as scenario_io
-from sim.run.loop import SERIES, LoopConfig, run
-from sim.run.runner import run_scenario, setup
+from sim.run.assemble import setup
+from sim.run.loop import run
+from sim.run.result import SERIES
+from sim.run.runner import run_scenario
 from tests.conftest import ROOT
 
 SMOKE = sorted((ROOT / "scenarios" / "smoke").glob("s_curve_midlane_*.toml"))
@@ -30,10 +31,21 @@ def _noisy(seed: int) -> scenario_io.Scenario:
     return sc.model_copy(update={"seed": seed, "sensor": sensor, "vehicle": vehicle})
 
 
+def _run(path: Path, **changes: dict[str, object]):  # type: ignore[no-untyped-def]
+    """Run a scenario file with some of its tables changed."""
+    sc = scenario_io.load(path)
+    sc = sc.model_copy(update={k: getattr(sc, k).model_copy(update=v) for k, v in changes.items()})
+    s = setup(sc)
+    return run(
+        s.road, s.planner, s.controller, s.model, s.vehicle, s.sensor,
+        dt=sc.dt, route=sc.route, speed=sc.speed,
+    )  # fmt: skip
+
+
 def test_same_seed_same_numbers_other_seed_other_numbers() -> None:
-    a, ma, _ = run_scenario(_noisy(5))
-    b, mb, _ = run_scenario(_noisy(5))
-    c, _, _ = run_scenario(_noisy(6))
+    a, ma = (r := run_scenario(_noisy(5))).result, r.metrics
+    b, mb = (r := run_scenario(_noisy(5))).result, r.metrics
+    c = run_scenario(_noisy(6)).result
     for name in SERIES:
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
     assert ma == mb
@@ -43,7 +55,8 @@ def test_same_seed_same_numbers_other_seed_other_numbers() -> None:
 
 @pytest.mark.parametrize("path", SMOKE, ids=[p.stem for p in SMOKE])
 def test_midlane_regression_per_controller(path: Path) -> None:
-    result, m, road = run_scenario(scenario_io.load(path))
+    r = run_scenario(scenario_io.load(path))
+    result, m, road = r.result, r.metrics, r.road
     assert result.s[-1] == pytest.approx(road.length - 150.0, abs=2.0)
     assert m["border_violation_ratio"] == 0.0
     assert m["rms_tracking_error_m"] <= 0.05
@@ -55,9 +68,7 @@ def test_midlane_regression_per_controller(path: Path) -> None:
 
 
 def test_time_is_an_integer_clock_and_speed_holds() -> None:
-    s = setup(scenario_io.load(SMOKE[0]))
-    cfg = dataclasses.replace(s.loop, duration=10.0)
-    r = run(s.road, s.planner, s.controller, s.model, s.vehicle, s.sensor, cfg)
+    r = _run(SMOKE[0], route={"duration": 10.0})
     assert r.t.size == 201
     np.testing.assert_array_equal(r.t, np.arange(201) * 0.05)
     np.testing.assert_allclose(r.v, 25.0)
@@ -69,17 +80,14 @@ def test_time_is_an_integer_clock_and_speed_holds() -> None:
 
 
 def test_speed_profile_is_followed() -> None:
-    s = setup(scenario_io.load(SMOKE[0]))
-    cfg = dataclasses.replace(s.loop, speed_profile=((0.0, 25.0), (1000.0, 15.0), (3000.0, 15.0)))
-    r = run(s.road, s.planner, s.controller, s.model, s.vehicle, s.sensor, cfg)
+    r = _run(SMOKE[0], speed={"profile": [(0.0, 25.0), (1000.0, 15.0), (3000.0, 15.0)]})
     late = r.s > 1400.0
     assert np.abs(r.v[late] - 15.0).max() < 0.3
 
 
 def test_start_outside_the_route_is_an_error() -> None:
-    s = setup(scenario_io.load(SMOKE[0]))
     with pytest.raises(ValueError, match="start"):
-        run(s.road, s.planner, s.controller, s.model, s.vehicle, s.sensor, LoopConfig(start=5000.0))
+        _run(SMOKE[0], route={"start": 5000.0})
 
 
 @pytest.mark.parametrize(
@@ -92,7 +100,7 @@ def test_start_outside_the_route_is_an_error() -> None:
     ids=lambda p: p.stem,
 )
 def test_ldm_scenarios_stay_in_the_lane_and_report_their_counters(path: Path) -> None:
-    _result, m, _ = run_scenario(scenario_io.load(path))
+    m = run_scenario(scenario_io.load(path)).metrics
     assert m["border_violation_ratio"] == 0.0
     assert m["planner_fallbacks"] == 0
     assert m["replans"] == (m["steps"] + 29) // 30

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sim.run.loop import SimResult
+from sim.config.world import VehicleParams
 from sim.run.metrics import corridor, evaluate, footprint_corners
+from sim.run.result import SimResult
 from sim.world.road import Road
-from sim.world.vehicle import VehicleParams
 from tests.conftest import S_CURVE_NET
 
 P = VehicleParams()

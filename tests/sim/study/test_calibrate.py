@@ -14,7 +14,7 @@ from planner.ldm import DRIVER8_P, to_internal
 from sim.cli import main
 from sim.config import scenario as scenario_io
 from sim.config.drive_file import Drive, DriveError, load
-from sim.run.runner import run_scenario, write_outputs
+from sim.run.runner import run_scenario
 from sim.study.calibrate import optimize_nodes, planning_samples
 from sim.world.road import Road
 from tests.conftest import ROOT, S_CURVE_NET
@@ -27,8 +27,7 @@ def ldm_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A run folder of the LDM (driver 8) on the smoke map: the 'human' drive."""
     out = tmp_path_factory.mktemp("ldm_run")
     sc = scenario_io.load(SMOKE / "s_curve_ldm_pure_pursuit.toml")
-    result, metrics, _ = run_scenario(sc)
-    write_outputs(out, sc, result, metrics)
+    run_scenario(sc, output=out)
     return out
 
 
@@ -67,7 +66,7 @@ def test_calibrate_cli_writes_parameters_a_scenario_can_load(
         head + f'[planner]\nkind = "ldm"\nparams = "{params}"\n'
         '[controller]\nkind = "pure_pursuit"\n'
     )
-    _, m, _ = run_scenario(scenario_io.load(scen))
+    m = run_scenario(scenario_io.load(scen)).metrics
     assert m["border_violation_ratio"] == 0.0
     assert m["planner_fallbacks"] == 0
 
@@ -86,7 +85,7 @@ def test_estimation_mode_copies_the_reference_offsets(ldm_run: Path, tmp_path: P
         head + f'[planner]\nkind = "ldm"\nmode = "estimation"\nreference = "{ref}"\n'
         '[controller]\nkind = "pure_pursuit"\n'
     )
-    result, _m, _ = run_scenario(scenario_io.load(scen))
+    result = run_scenario(scenario_io.load(scen)).result
     # the planned path settles 0.4 m right of the lane centre, like the reference
     late = result.s > 100.0
     assert np.abs(result.path_d[late] + 0.4).max() < 0.08

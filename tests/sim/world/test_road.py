@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sim.mapbuild.build import reference_polyline
 from sim.world import alignment as alignment_io
+from sim.world.alignment import reference_polyline
 from sim.world.road import Road, RoadError
 from tests.conftest import M62_NET, S_CURVE_NET
 

@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 from planner.types import VehicleState, poly_eval
+from sim.config.world import SensorParams
 from sim.world.road import Road
-from sim.world.sensor import LaneSensor, SensorParams, fit_cubics
+from sim.world.sensor import LaneSensor, fit_cubics
 from tests.conftest import S_CURVE_NET
 
 

@@ -9,8 +9,10 @@ from pathlib import Path
 import pytest
 
 from sim.config import scenario as scenario_io
+from sim.config.errors import TrafficError
+from sim.config.world import TrafficParams
 from sim.run.runner import run_scenario
-from sim.world.traffic import SumoTraffic, TrafficError, TrafficParams
+from sim.world.traffic import SumoTraffic
 from tests.conftest import ROOT
 
 SMOKE = ROOT / "scenarios" / "smoke" / "s_curve_ldm_traffic.toml"
@@ -24,7 +26,7 @@ def _with(factor: float) -> scenario_io.Scenario:
 
 
 def test_traffic_run_has_oncoming_vehicles_and_no_collisions() -> None:
-    _, m, _ = run_scenario(_with(0.0))
+    m = run_scenario(_with(0.0)).metrics
     assert m["oncoming_passings"] >= 5
     assert m["collisions_sumo"] == 0 and m["collisions_footprint"] == 0
     # SUMO keeps the ego where we put it, lateral offset included
@@ -33,14 +35,14 @@ def test_traffic_run_has_oncoming_vehicles_and_no_collisions() -> None:
 
 
 def test_traffic_aware_offsets_widen_the_gap_to_oncoming_cars() -> None:
-    _, aware, _ = run_scenario(_with(0.0))
-    _, blind, _ = run_scenario(_with(1.0))
+    aware = run_scenario(_with(0.0)).metrics
+    blind = run_scenario(_with(1.0)).metrics
     assert aware["min_lateral_gap_oncoming_m"] > blind["min_lateral_gap_oncoming_m"] + 0.05
 
 
 def test_same_seed_same_traffic() -> None:
-    _, ma, _ = run_scenario(_with(0.0))
-    _, mb, _ = run_scenario(_with(0.0))
+    ma = run_scenario(_with(0.0)).metrics
+    mb = run_scenario(_with(0.0)).metrics
     assert ma == mb
 
 
@@ -80,5 +82,5 @@ def test_a_sumo_error_is_clear_and_the_simulation_is_closed(tmp_path: Path) -> N
             1.8,
         )
     # closed: a new simulation starts in the same process
-    _, m, _ = run_scenario(_with(0.0))
+    m = run_scenario(_with(0.0)).metrics
     assert m["oncoming_passings"] >= 5

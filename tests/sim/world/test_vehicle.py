@@ -7,13 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from sim.world.vehicle import (
-    DYNAMIC,
-    KINEMATIC,
-    VehicleParams,
-    kinematic_derivative,
-    rk4_step,
-)
+from sim.config.world import VehicleParams
+from sim.world.vehicle import DYNAMIC, KINEMATIC, kinematic_derivative, rk4_step
 
 P = VehicleParams()
 

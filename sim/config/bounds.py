@@ -1,0 +1,72 @@
+"""Metric bounds of a scenario's ``[expect]`` table (the CI gates of :mod:`sim.batch.check`).
+
+::
+
+    [expect]
+    border_violation_ratio = 0          # a number: equal (to 1e-12)
+    rms_tracking_error_m = "<= 0.05"    # a string: <=, <, >=, >, == and a number
+    "curves.2.min_border_distance_m" = ">= 0.5"   # a curve's metric, by curve number
+"""
+
+from __future__ import annotations
+
+import operator
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+OPS: dict[str, Callable[[float, float], bool]] = {
+    "<=": operator.le,
+    "<": operator.lt,
+    ">=": operator.ge,
+    ">": operator.gt,
+    "==": lambda a, b: abs(a - b) <= 1e-12,
+}
+
+
+@dataclass(frozen=True)
+class Bound:
+    """One metric bound."""
+
+    key: str
+    op: str
+    value: float
+
+    def holds(self, x: float) -> bool:
+        """Whether a metric value satisfies the bound."""
+        return OPS[self.op](x, self.value)
+
+
+def parse_bounds(expect: dict[str, float | str]) -> list[Bound]:
+    """Bounds from an ``[expect]`` table; a malformed bound raises ``ValueError``."""
+    out = []
+    for key, spec in expect.items():
+        if isinstance(spec, bool):
+            raise ValueError(f"'{key}' = {spec!r}: a bound is a number or an 'OP number' string")
+        if isinstance(spec, (int, float)):
+            out.append(Bound(key, "==", float(spec)))
+            continue
+        text = str(spec).strip()
+        for op in ("<=", ">=", "==", "<", ">"):
+            if text.startswith(op):
+                try:
+                    out.append(Bound(key, op, float(text[len(op) :])))
+                except ValueError:
+                    raise ValueError(f"'{key}' = {spec!r}: not a number after {op}") from None
+                break
+        else:
+            raise ValueError(f"'{key}' = {spec!r}: use one of {list(OPS)} and a number")
+    return out
+
+
+def metric_value(metrics: dict[str, Any], key: str) -> float:
+    """A metric by key; ``curves.N.name`` picks curve N's value."""
+    if key.startswith("curves."):
+        _, number, name = key.split(".", 2)
+        for c in metrics["curves"]:
+            if str(c["number"]) == number:
+                return float(c[name])
+        raise KeyError(f"the run has no curve {number}")
+    if key not in metrics:
+        raise KeyError(f"no metric '{key}'")
+    return float(metrics[key])

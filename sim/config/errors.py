@@ -1,0 +1,52 @@
+"""The errors a user's input can cause, in one light module.
+
+Each names the file (and the key, column or row) and what is allowed. The command line
+catches :class:`UserError` (and :class:`planner.errors.PlannerError`) and prints the
+message on one line; anything else is an internal error.
+"""
+
+from __future__ import annotations
+
+
+class UserError(ValueError):
+    """Input that cannot be used; the message names the file and what is wrong."""
+
+
+class ScenarioError(UserError):
+    """A scenario file that cannot be run; the message names the file and the key."""
+
+
+class SweepError(UserError):
+    """A sweep file that cannot be expanded; the message names the file and the key."""
+
+
+class ParamsError(UserError):
+    """A parameter file that cannot be used; the message names the file and the key."""
+
+
+class DriveError(UserError):
+    """A drive file that cannot be used; the message names the file and the column."""
+
+
+class AlignmentError(UserError):
+    """An alignment file or chain that is invalid; the message names the file and element."""
+
+
+class DesignError(UserError):
+    """The PIs and radii cannot form a valid alignment; the message says which curve."""
+
+
+class MapError(UserError):
+    """A map folder, config or net that cannot be used; the message names the file."""
+
+
+class RoadError(UserError):
+    """A net or map that cannot give a road; the message names the file."""
+
+
+class TrafficError(RuntimeError):
+    """SUMO could not be started or stepped; the message says what it said."""
+
+
+class RunTimeoutError(RuntimeError):
+    """A run that went past its deadline."""

@@ -1,0 +1,105 @@
+"""Parameter sets of the world: the car, the lane camera, the traffic, the route, speed.
+
+Each is defined once, here; the scenario schema (:mod:`sim.config.scenario`) and the
+runtime (:mod:`sim.world`, :mod:`sim.run`) use the same classes. Units in the trailing
+comments; ranges are checked when a file is read.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import Field
+
+from planner.params import Params
+
+
+class VehicleParams(Params):
+    """Geometry, mass and actuator limits of the car (defaults: the Octavia Mk3).
+
+    See :mod:`sim.world.vehicle` for where each value comes from.
+    """
+
+    wheelbase: float = Field(2.686, gt=1.0, le=6.0)  # [m]
+    lf: float = Field(1.0, gt=0.1, le=5.0)  # [m] centre of gravity to front axle
+    mass: float = Field(1519.0, gt=100.0, le=40000.0)  # [kg]
+    yaw_inertia: float = Field(1818.0, gt=10.0, le=1e6)  # [kg m^2]
+    cornering_stiffness_front: float = Field(1.2e5, gt=1e3, le=1e7)  # [N/rad] per axle
+    cornering_stiffness_rear: float = Field(1.2e5, gt=1e3, le=1e7)  # [N/rad] per axle
+    max_steer: float = Field(0.5, gt=0.0, le=1.2)  # [rad] road-wheel angle limit
+    max_steer_rate: float = Field(0.35, gt=0.0, le=10.0)  # [rad/s] road-wheel angle rate
+    steer_time_constant: float = Field(0.05, gt=0.0, le=2.0)  # [s]
+    length: float = Field(4.659, gt=1.0, le=25.0)  # [m]
+    width: float = Field(1.814, gt=0.5, le=3.0)  # [m]
+    rear_overhang: float = Field(0.9865, ge=0.0, le=10.0)  # [m] rear axle to rear bumper
+
+    @property
+    def lr(self) -> float:
+        """Centre of gravity to rear axle [m]."""
+        return self.wheelbase - self.lf
+
+    @property
+    def understeer_gradient(self) -> float:
+        """``m (lr / Cf - lf / Cr) / L`` [rad per m/s^2] of the linear dynamic model."""
+        return (
+            self.mass
+            * (self.lr / self.cornering_stiffness_front - self.lf / self.cornering_stiffness_rear)
+            / self.wheelbase
+        )
+
+
+class VehicleConfig(VehicleParams):
+    """``[vehicle]``: the model and its parameters."""
+
+    model: Literal["kinematic", "dynamic"] = "kinematic"
+
+
+class SensorParams(Params):
+    """The lane camera (see :mod:`sim.world.sensor`); all options off by default."""
+
+    view_range: float = Field(150.0, ge=20.0, le=300.0)  # [m] along the lane
+    spacing: float = Field(2.0, ge=0.5, le=10.0)  # [m] between sampled points
+    fit_weight_range: float = Field(50.0, gt=0.0, le=1000.0)  # [m] weight 1/4 at this range
+    noise_std: float = Field(0.0, ge=0.0, le=1.0)  # [m] lateral noise at x = 0
+    noise_growth: float = Field(0.0, ge=0.0, le=0.1)  # [m/m] added std per metre of range
+    latency_steps: int = Field(0, ge=0, le=200)  # [steps]
+    dropout_probability: float = Field(0.0, ge=0.0, lt=1.0)  # [-] per measurement
+
+
+class TrafficParams(Params):
+    """SUMO background demand and sensing (see :mod:`sim.world.traffic`)."""
+
+    vehicles_per_hour: float = Field(65.0, ge=0.0, le=3000.0)  # per direction
+    initial_spacing: float = Field(1300.0, ge=20.0, le=100000.0)  # [m] at the start
+    speed: float = Field(25.0, gt=0.0, le=50.0)  # [m/s] their desired speed
+    sensing_range: float = Field(250.0, gt=10.0, le=2000.0)  # [m] around the ego
+    oncoming_time_gap: float = Field(4.0, gt=0.0, le=30.0)  # [s] an oncoming car is "near"
+    seed: int = Field(0, ge=0, le=2**31 - 1)
+    step_every: int = Field(4, ge=1, le=20)  # SUMO steps once per this many loop steps
+
+
+class TrafficConfig(TrafficParams):
+    """``[traffic]`` (off: libsumo is not started)."""
+
+    enabled: bool = False
+
+
+class RouteConfig(Params):
+    """``[route]``: where to drive."""
+
+    map: str
+    direction: Literal["forward", "backward"] = "forward"
+    start: float = Field(0.0, ge=0.0, le=1e6)  # [m] station of the rear axle at k = 0
+    stop: float | None = Field(None, gt=0.0, le=1e6)  # [m]; None: view range short of the end
+    duration: float | None = Field(None, gt=0.0, le=86400.0)  # [s] at most this long
+
+
+class SpeedConfig(Params):
+    """``[speed]``: a set-point or a profile over the station, a P controller to follow it."""
+
+    value: float = Field(25.0, gt=0.0, le=60.0)  # [m/s]
+    profile: list[tuple[float, Annotated[float, Field(gt=0.0, le=60.0)]]] = Field(
+        default_factory=list
+    )  # [(s [m], v [m/s]), ...]
+    gain: float = Field(0.5, gt=0.0, le=10.0)  # [1/s]
+    max_accel: float = Field(2.0, gt=0.0, le=10.0)  # [m/s^2]

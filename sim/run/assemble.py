@@ -1,0 +1,142 @@
+"""A scenario's parts: road, lane camera, planner, controller and vehicle model.
+
+:func:`setup` is the only place that turns a :class:`sim.config.scenario.Scenario` into
+running objects. Agents and tests that bring their own offset model or controller pass
+it here (``offsets=``, ``controller=``); everything else comes from the scenario.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from pydantic import ValidationError
+
+from controllers.base import Controller
+from planner.params import LDMParams
+from planner.types import Planner
+from sim.config import drive_file, params_file
+from sim.config.errors import ParamsError
+from sim.config.scenario import Scenario
+from sim.config.world import VehicleParams
+from sim.world.road import Road, offset_lookup
+from sim.world.sensor import LaneSensor
+from sim.world.vehicle import MODELS, VehicleModel
+
+
+@dataclass(frozen=True)
+class Setup:
+    """Everything a run needs, built from a scenario."""
+
+    scenario: Scenario
+    road: Road
+    planner: Planner
+    controller: Controller
+    model: VehicleModel
+    vehicle: VehicleParams
+    sensor: LaneSensor
+
+
+def vehicle_params(sc: Scenario) -> VehicleParams:
+    """The scenario's vehicle parameters (without the model choice)."""
+    return VehicleParams(**sc.vehicle.model_dump(exclude={"model"}))
+
+
+def make_controller(sc: Scenario, vehicle: VehicleParams) -> Controller:
+    """The scenario's controller, on the scenario's car."""
+    c = sc.controller
+    if c.kind == "pure_pursuit":
+        from controllers.pure_pursuit import PurePursuit
+
+        return PurePursuit(c, wheelbase=vehicle.wheelbase)
+    if c.kind == "stanley":
+        from controllers.stanley import Stanley
+
+        return Stanley(c, wheelbase=vehicle.wheelbase)
+    from controllers.lqr import LQR
+
+    return LQR(c, vehicle, sc.vehicle.model, sc.speed.value, sc.dt)
+
+
+def make_planner(sc: Scenario, road: Road, offsets: Any | None = None) -> Planner:
+    """The scenario's planner; ``offsets`` replaces an LDM's offset model (an agent's)."""
+    p = sc.planner
+    if p.kind == "midlane":
+        from planner.midlane import MidlanePlanner
+
+        return MidlanePlanner(p)
+    from planner.ldm import (
+        ExtendedOffsets,
+        LDMPlanner,
+        LinearOffsets,
+        OffsetModel,
+        ReferenceOffsets,
+        to_internal,
+    )
+
+    nodes: list[float] = list(p.node_distances)
+    unit: str = p.curvature_unit
+    values: dict[str, Any] = p.model_dump()
+    if p.params is not None:
+        table = params_file.load(sc.resolve(p.params), p.kind)
+        nodes = [float(v) for v in table["node_distances"]]
+        unit = str(table.get("curvature_unit", "1/m"))
+        values.update(table)
+    common = {k: getattr(p, k) for k in LDMParams.model_fields if k != "node_distances"}
+    try:
+        params = LDMParams(**common, node_distances=tuple(nodes))
+    except ValidationError as exc:
+        raise ParamsError(
+            f"{sc.resolve(p.params or '')}: node_distances = {nodes}: {exc.errors()[0]['msg']}"
+        ) from None
+    model: OffsetModel
+    if offsets is not None:
+        model = offsets
+    elif p.zero_offsets:
+        model = LinearOffsets(np.zeros((len(nodes), len(nodes))))
+    elif p.mode == "estimation":
+        assert p.reference is not None
+        reference = drive_file.load(sc.resolve(p.reference))
+        model = ReferenceOffsets(offset_lookup(road, reference))
+    elif p.kind == "ldm":
+        model = LinearOffsets(to_internal(values["P"], unit))
+    else:
+        n = len(nodes)
+        straight = values.get("straight") or [0.0] * n
+        model = ExtendedOffsets(
+            to_internal(values["P_left"], unit),
+            to_internal(values["P_right"], unit),
+            np.asarray(straight, dtype=float),
+        )
+    return LDMPlanner(params, model, sc.sensor.view_range)
+
+
+def setup(
+    sc: Scenario,
+    *,
+    oncoming: Callable[[], bool] | None = None,
+    offsets: Any | None = None,
+    controller: Controller | None = None,
+    road: Road | None = None,
+) -> Setup:
+    """Build the parts of a scenario.
+
+    ``oncoming`` is the traffic bridge's flag for the lane camera; ``offsets`` an offset
+    model for an LDM planner and ``controller`` a controller in place of the scenario's
+    (agents); ``road`` an already loaded road of the scenario's map and direction.
+    """
+    road = road or Road.from_net(sc.map_path(), sc.route.direction)
+    vehicle = vehicle_params(sc)
+    rng = np.random.default_rng(sc.seed)
+    sensor = LaneSensor(road, sc.sensor, rng, oncoming=oncoming)
+    return Setup(
+        scenario=sc,
+        road=road,
+        planner=make_planner(sc, road, offsets),
+        controller=controller or make_controller(sc, vehicle),
+        model=MODELS[sc.vehicle.model],
+        vehicle=vehicle,
+        sensor=sensor,
+    )

@@ -1,0 +1,67 @@
+"""The record of one run: aligned per-step arrays and counters."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from sim.config.world import VehicleParams
+
+if TYPE_CHECKING:
+    import pyarrow as pa
+
+FloatArray = NDArray[np.float64]
+
+SERIES = (
+    "t",
+    "x",
+    "y",
+    "yaw",
+    "v",
+    "steer",
+    "yaw_rate",
+    "s",
+    "d",
+    "path_d",
+    "tracking_error",
+    "replanned",
+)
+
+
+@dataclass(frozen=True)
+class SimResult:
+    """Aligned per-step arrays of one run, and its counters.
+
+    Step ``k`` is at ``t = k * dt``; positions are the rear-axle centre in the world frame,
+    ``s``/``d`` its Frenet coordinates on the road.
+    """
+
+    t: FloatArray  # [s]
+    x: FloatArray  # [m] rear-axle centre
+    y: FloatArray  # [m]
+    yaw: FloatArray  # [rad]
+    v: FloatArray  # [m/s]
+    steer: FloatArray  # [rad] road-wheel angle
+    yaw_rate: FloatArray  # [rad/s]
+    s: FloatArray  # [m] station of the rear axle on the road
+    d: FloatArray  # [m] lateral offset of the rear axle from the lane centre, left +
+    path_d: FloatArray  # [m] the planned path's offset from the lane centre at the car
+    tracking_error: FloatArray  # [m] car's offset from the planned path, left +
+    replanned: NDArray[np.bool_]
+    dt: float
+    vehicle: VehicleParams
+    counters: dict[str, int] = field(default_factory=dict)
+    end: str = ""  # why the run ended: stop, left_road, duration, max_steps
+
+    def to_table(self) -> pa.Table:
+        """The per-step arrays as a pyarrow Table (one row per step)."""
+        import pyarrow as pa
+
+        return pa.table({name: getattr(self, name) for name in SERIES})
+
+    def to_frame(self):  # type: ignore[no-untyped-def]
+        """The per-step arrays as a pandas DataFrame (one row per step)."""
+        return self.to_table().to_pandas()
