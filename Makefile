@@ -6,27 +6,36 @@ BIN     = $(VENV)/bin
 STAMP   = $(VENV)/.ldmsim-installed
 OUT    ?= results
 
-.PHONY: demo test lint bench maps clean
+.PHONY: demo test test-fast lint bench maps clean
 
 $(STAMP): pyproject.toml
+	@echo "== installing ldmsim and its dependencies into $(VENV) (a minute or two the first time)"
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
 	touch $(STAMP)
 
 demo: $(STAMP)
+	@echo "== the map, 15 synthetic drivers, the paper's evaluation"
 	$(BIN)/ldmsim map show maps/m62/m62.net.xml -o $(OUT)/m62_map.png
 	$(BIN)/ldmsim drivers generate --count 15 --seed 0 -o data/drivers/
 	$(BIN)/ldmsim evaluate --drivers data/drivers/ -o $(OUT)/paper/
 	@echo "report: $(OUT)/paper/report.html"
 
 lint: $(STAMP)
+	@echo "== ruff"
 	$(BIN)/ruff check sim planner controllers tests bench
+	@echo "== mypy (strict)"
 	$(BIN)/mypy
 
 test: lint
+	@echo "== tests (all, slow end-to-end ones included)"
 	$(BIN)/pytest -q sim planner controllers tests
+	@echo "== CI gates: scenarios/smoke/"
 	$(BIN)/ldmsim check scenarios/smoke/
+
+test-fast: $(STAMP)
+	$(BIN)/pytest -q -m "not slow" sim planner controllers tests
 
 bench: $(STAMP)
 	$(BIN)/python -m bench.road -o $(OUT)/bench_road.json

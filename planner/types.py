@@ -204,7 +204,10 @@ def to_world(x0: Any, y0: Any, yaw: float, xv: Any, yv: Any) -> tuple[Any, Any]:
     The frame is usually the vehicle frame (origin at the rear axle, x forward, y left);
     scalars or arrays. The inverse is :func:`to_frame`.
 
-    >>> to_world(1.0, 2.0, math.pi / 2, 3.0, 0.0)
+    A point 3 m ahead of a car at (1, 2) heading north is at (1, 5):
+
+    >>> x, y = to_world(1.0, 2.0, math.pi / 2, 3.0, 0.0)
+    >>> round(x, 12), round(y, 12)
     (1.0, 5.0)
     """
     c, s = math.cos(yaw), math.sin(yaw)

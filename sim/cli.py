@@ -132,9 +132,10 @@ def _optimize_nodes(args: argparse.Namespace) -> int:
 
 
 def _drivers_generate(args: argparse.Namespace) -> int:
+    from sim.config.data import shipped_map
     from sim.study.drivers import generate
 
-    files = generate(args.map, args.count, args.seed, args.output)
+    files = generate(args.map or shipped_map("m62"), args.count, args.seed, args.output)
     print(
         f"wrote {len(files)} drives of {args.count} drivers and "
         f"{Path(args.output) / 'drivers.toml'}"
@@ -295,7 +296,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = drivers_sub.add_parser("generate", help="a seeded population and its drives")
     p.add_argument("--count", type=int, default=15)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--map", default="maps/m62/m62.net.xml")
+    p.add_argument(
+        "--map", default=None, help="the net to drive (default: the shipped Main Road 62)"
+    )
     p.add_argument("-o", "--output", required=True, help="folder for the drives")
     p.set_defaults(func=_drivers_generate)
 

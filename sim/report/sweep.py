@@ -39,6 +39,23 @@ def _png(fig: Any) -> str:
     return base64.b64encode(buf.getvalue()).decode()
 
 
+def node_pair_grid(
+    nodes: np.ndarray, values: np.ndarray, i: int, j: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Distinct distances of nodes ``i`` and ``j`` and the mean of ``values`` per pair.
+
+    ``nodes`` is ``(runs, N)``; the grid is ``(len(xj), len(xi))``, NaN where no run has
+    the pair.
+    """
+    xi, xj = np.unique(nodes[:, i]), np.unique(nodes[:, j])
+    grid = np.full((xj.size, xi.size), np.nan)
+    for a, b in itertools.product(range(xi.size), range(xj.size)):
+        sel = (nodes[:, i] == xi[a]) & (nodes[:, j] == xj[b])
+        if sel.any():
+            grid[b, a] = float(values[sel].mean())
+    return xi, xj, grid
+
+
 def sweep_report(folder: Path) -> Path:
     """Write the sweep report of ``folder``; returns the HTML page."""
     import matplotlib
@@ -114,12 +131,7 @@ def sweep_report(folder: Path) -> Path:
                     1, len(pairs), figsize=(4.5 * len(pairs), 3.8), squeeze=False
                 )
                 for ax, (i, j) in zip(axs_[0], pairs, strict=True):
-                    xi, xj = np.unique(arr[:, i]), np.unique(arr[:, j])
-                    grid = np.full((xj.size, xi.size), np.nan)
-                    for a, b in itertools.product(range(xi.size), range(xj.size)):
-                        sel = (arr[:, i] == xi[a]) & (arr[:, j] == xj[b])
-                        if sel.any():
-                            grid[b, a] = float(ok[metric].to_numpy()[sel].mean())
+                    xi, xj, grid = node_pair_grid(arr, ok[metric].to_numpy(), i, j)
                     im = ax.imshow(
                         grid,
                         origin="lower",

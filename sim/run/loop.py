@@ -175,7 +175,7 @@ class Simulation:
         last = self.max_steps if steps is None else min(self.max_steps, self.k + steps)
         end = ""
         k = self.k - 1
-        for k in range(self.k, last):  # noqa: B007  (k is read after the loop)
+        for k in range(self.k, last):  # k is read after the loop
             current[0] = k
             states.append(state)
             vs = read(state)

@@ -60,8 +60,19 @@ class SimResult:
         """The per-step arrays as a pyarrow Table (one row per step)."""
         import pyarrow as pa
 
-        return pa.table({name: getattr(self, name) for name in SERIES})
+        return pa.Table.from_arrays([_column(getattr(self, n)) for n in SERIES], names=list(SERIES))
 
     def to_frame(self):  # type: ignore[no-untyped-def]
         """The per-step arrays as a pandas DataFrame (one row per step)."""
         return self.to_table().to_pandas()
+
+
+def _column(a: NDArray[np.generic]) -> pa.Array:
+    """A numpy column as an Arrow array from its buffer (``pa.array`` would import pandas)."""
+    import pyarrow as pa
+
+    if a.dtype == np.bool_:
+        bits = np.packbits(np.asarray(a, dtype=np.bool_), bitorder="little")
+        return pa.Array.from_buffers(pa.bool_(), a.size, [None, pa.py_buffer(bits)])
+    data = np.ascontiguousarray(a, dtype=np.float64)
+    return pa.Array.from_buffers(pa.float64(), a.size, [None, pa.py_buffer(data)])

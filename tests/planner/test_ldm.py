@@ -219,3 +219,41 @@ def test_eldm_uses_separate_left_and_right_matrices_and_a_straight_offset() -> N
     k = np.array([1e-3, -1e-3, 0.0])
     dummy = np.zeros(3)
     np.testing.assert_allclose(model.offsets(k, dummy, dummy), [0.0, -0.4, -0.1])
+
+
+def test_curvature_change_event_replans_when_the_preview_bends() -> None:
+    params = LDMParams(period=10_000, curvature_change=2e-4, curvature_check_period=5)
+    planner = LDMPlanner(params, LinearOffsets(np.zeros((3, 3))), 150.0)
+    straight, bend = _circle_lane(0.0), _circle_lane(1e-3)
+    state = VehicleState(0.0, 0.0, 0.0, 25.0, 0.0)
+    assert planner.plan(0, state, lambda: straight).replanned
+    # the bend is seen at k = 3, but the preview is checked only every 5 cycles
+    assert not planner.plan(3, state, lambda: bend).replanned
+    assert planner.plan(5, state, lambda: bend).replanned
+    assert planner.event_replans == 1
+    # the new plan saw the bend: the same preview is no change
+    assert not planner.plan(10, state, lambda: bend).replanned
+    # a change below the threshold is no event either
+    assert not planner.plan(15, state, lambda: _circle_lane(1.1e-3)).replanned
+
+
+def test_replan_now_and_the_failure_log() -> None:
+    class Flaky:
+        calls = 0
+
+        def offsets(self, kappa, x, y):  # type: ignore[no-untyped-def]
+            self.calls += 1
+            return np.full(kappa.shape, np.nan if self.calls == 2 else 0.0)
+
+    planner = LDMPlanner(LDMParams(period=10_000), Flaky(), 150.0)
+    lane = _circle_lane(1e-3)
+    state = VehicleState(0.0, 0.0, 0.0, 25.0, 0.0)
+    assert planner.plan(0, state, lambda: lane).replanned
+    assert not planner.plan(1, state, lambda: lane).replanned
+    planner.replan_now()
+    assert not planner.plan(2, state, lambda: lane).replanned  # its fit failed: old path
+    # NaN offsets put the first node nowhere: the reason names the segment and why
+    assert planner.failures == [(2, "segment 1: coincident points (nan m apart)")]
+    assert planner.fallbacks == 1
+    planner.replan_now()
+    assert planner.plan(3, state, lambda: lane).replanned

@@ -9,11 +9,13 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
 from sim.batch.sweep import SweepError, expand, load_rows, run_sweep
 from sim.cli import main
+from sim.report.sweep import node_pair_grid
 from tests.conftest import ROOT
 
 BASE = ROOT / "scenarios" / "smoke" / "s_curve_ldm_pure_pursuit.toml"
@@ -73,6 +75,7 @@ def test_failed_runs_are_rows_and_the_sweep_goes_on(tmp_path: Path) -> None:
     assert (load_rows(tmp_path / "out2").error.str.contains("timeout")).all()
 
 
+@pytest.mark.slow
 def test_sigkill_then_resume_gives_every_run_once_and_the_serial_numbers(tmp_path: Path) -> None:
     f = _sweep(tmp_path, '"planner.period" = { range = [5, 60, 5] }')
     serial = tmp_path / "serial"
@@ -95,6 +98,7 @@ def test_sigkill_then_resume_gives_every_run_once_and_the_serial_numbers(tmp_pat
     pd.testing.assert_frame_equal(_comparable(rows), _comparable(load_rows(serial)))
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_gives_the_serial_rows(tmp_path: Path) -> None:
     f = _sweep(tmp_path, '"planner.period" = [10, 20, 30, 40]')
     run_sweep(expand(f), tmp_path / "serial", progress=False)
@@ -128,3 +132,49 @@ def test_check_fails_on_a_broken_bound_and_survives_a_raising_scenario(
     assert "a_good.toml: border_violation_ratio = 0 == 0  ok" in out.out
     assert "b_tight.toml: rms_tracking_error_m" in out.err and "breaks <= 1e-09" in out.err
     assert "c_raises.toml: raised ValueError" in out.err
+
+
+@pytest.mark.slow
+def test_a_sweep_of_a_traffic_scenario_records_the_traffic_metrics(tmp_path: Path) -> None:
+    base = ROOT / "scenarios" / "smoke" / "s_curve_ldm_traffic.toml"
+    f = tmp_path / "sweep.toml"
+    f.write_text(f'[sweep]\nbase = "{base}"\n[axes]\n"route.duration" = [20.0, 30.0]\n')
+    counts = run_sweep(expand(f), tmp_path / "out", progress=False)
+    assert counts["ok"] == 2
+    rows = load_rows(tmp_path / "out")
+    for col in ("collisions_sumo", "collisions_footprint", "sumo_lateral_mismatch_max_m"):
+        assert col in rows.columns and rows[col].notna().all()
+    assert (rows.traffic_vehicles_seen > 0).all()
+
+
+def test_report_draws_heatmaps_over_the_node_pairs_that_vary(tmp_path: Path) -> None:
+    """Rows made by hand: the heatmap cell is the mean of its runs' metric."""
+    runs = tmp_path / "out" / "runs"
+    runs.mkdir(parents=True)
+    rms = {(20, 39): 0.01, (20, 60): 0.02, (30, 39): 0.03, (30, 60): 0.04}
+    for i, ((near, mid), value) in enumerate(rms.items()):
+        row = {
+            "key": f"k{i}",
+            "axis.planner.node_distances": f"[{near}, {mid}, 137]",
+            "status": "ok",
+            "error": "",
+            "border_violation_ratio": 0.0,
+            "min_border_distance_m": 0.5 - value,
+            "rms_tracking_error_m": value,
+            "max_tracking_error_m": 2 * value,
+            "max_lateral_accel_mps2": 1.0,
+            "replans": 10,
+            "elapsed_s": 0.1,
+        }
+        pd.DataFrame([row]).to_parquet(runs / f"k{i}.parquet", index=False)
+    assert main(["report", str(tmp_path / "out")]) == 0
+    out = tmp_path / "out"
+    assert (out / "heatmap_rms_tracking_error_m.png").is_file()
+    assert (out / "heatmap_min_border_distance_m.png").is_file()
+    best = pd.read_csv(out / "best.csv")
+    assert best.iloc[0]["rms_tracking_error_m"] == pytest.approx(0.01)
+    nodes = np.array([[20, 39, 137], [20, 39, 137], [30, 60, 137]], float)
+    xi, xj, grid = node_pair_grid(nodes, np.array([1.0, 3.0, 5.0]), 0, 1)
+    np.testing.assert_array_equal(xi, [20, 30])
+    np.testing.assert_array_equal(xj, [39, 60])
+    np.testing.assert_array_equal(grid, [[2.0, np.nan], [np.nan, 5.0]])

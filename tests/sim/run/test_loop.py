@@ -107,3 +107,29 @@ def test_ldm_scenarios_stay_in_the_lane_and_report_their_counters(path: Path) ->
     # the LDM leaves the mid-lane in curves: driver 8 cuts the S-curve by decimetres
     s_curve = next(c for c in m["curves"] if c["number"] == 2)
     assert s_curve["max_abs_planned_offset_m"] > 0.3
+
+
+def test_a_car_that_steers_off_stops_the_run_and_says_so() -> None:
+    class HardLeft:
+        def reset(self) -> None:
+            pass
+
+        def steer(self, state, path, replanned):  # type: ignore[no-untyped-def]
+            return 0.3
+
+    sc = scenario_io.load(SMOKE[0])
+    s = setup(sc, controller=HardLeft())
+    r = run(
+        s.road, s.planner, s.controller, s.model, s.vehicle, s.sensor,
+        dt=sc.dt, route=sc.route, speed=sc.speed,
+    )  # fmt: skip
+    assert r.end == "left_road"
+    assert r.counters["left_road"] == 1
+    # checked every 20 steps: stopped within 20 steps of passing 3 lane widths
+    assert 3.0 * s.road.lane_width < abs(r.d[-1]) + 20 * 0.05 * 25.0
+    assert r.t[-1] < 10.0
+
+
+def test_the_end_of_a_run_is_named() -> None:
+    assert _run(SMOKE[0], route={"duration": 2.0}).end == "duration"
+    assert _run(SMOKE[0]).end == "stop"

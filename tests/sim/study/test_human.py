@@ -161,6 +161,7 @@ def test_the_importer_rejects_bad_drives(road: Road, tmp_path: Path, edit, messa
         drive_io.load_checked(bad)
 
 
+@pytest.mark.slow
 def test_generate_and_evaluate_end_to_end(tmp_path: Path) -> None:
     drivers = tmp_path / "drivers"
     assert (

@@ -112,3 +112,28 @@ def test_net_without_the_expected_edges(tmp_path: Path) -> None:
     meta_file.write_text(json.dumps(meta))
     with pytest.raises(RoadError, match=r"has no edge '-r99' \(expected by s_curve.map.json"):
         Road.from_net(folder / "s_curve.net.xml", cache=False)
+
+
+def test_edge_chains_without_metadata_are_found_from_the_connections(
+    make_map: Callable[..., Path],
+) -> None:
+    radius = 300.0
+    net = make_map(
+        [("line", 600.0, 0, 0), ("arc", 500.0, 1 / radius, 1 / radius), ("line", 600.0, 0, 0)]
+    )
+    with_meta = {d: Road.from_net(net, d, cache=False) for d in ("forward", "backward")}
+    net.with_name(net.name.replace(".net.xml", ".map.json")).unlink()
+    bare = {d: Road.from_net(net, d, cache=False) for d in ("forward", "backward")}
+    for d in ("forward", "backward"):
+        assert bare[d].edges == with_meta[d].edges
+        assert bare[d].opposite_edges == with_meta[d].opposite_edges
+        assert bare[d].length == pytest.approx(with_meta[d].length, abs=1e-6)
+        assert bare[d].curvature_source == "vertices"
+    # forward and backward are the two directions of one road
+    assert bare["forward"].edges == bare["backward"].opposite_edges
+    fx, fy = bare["forward"].x, bare["forward"].y
+    bx, by = bare["backward"].x, bare["backward"].y
+    assert np.hypot(fx[0] - bx[-1], fy[0] - by[-1]) == pytest.approx(3.7, abs=0.05)
+    # in the arc, the vertex estimate of the forward (left-curve, outer) lane's curvature
+    mid = bare["forward"].curvature_at(0.5 * bare["forward"].length)
+    assert float(mid) == pytest.approx(1.0 / (radius + HALF), rel=0.01)

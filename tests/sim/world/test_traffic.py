@@ -25,6 +25,7 @@ def _with(factor: float) -> scenario_io.Scenario:
     )
 
 
+@pytest.mark.slow
 def test_traffic_run_has_oncoming_vehicles_and_no_collisions() -> None:
     m = run_scenario(_with(0.0)).metrics
     assert m["oncoming_passings"] >= 5
@@ -34,12 +35,14 @@ def test_traffic_run_has_oncoming_vehicles_and_no_collisions() -> None:
     assert m["border_violation_ratio"] == 0.0
 
 
+@pytest.mark.slow
 def test_traffic_aware_offsets_widen_the_gap_to_oncoming_cars() -> None:
     aware = run_scenario(_with(0.0)).metrics
     blind = run_scenario(_with(1.0)).metrics
     assert aware["min_lateral_gap_oncoming_m"] > blind["min_lateral_gap_oncoming_m"] + 0.05
 
 
+@pytest.mark.slow
 def test_same_seed_same_traffic() -> None:
     ma = run_scenario(_with(0.0)).metrics
     mb = run_scenario(_with(0.0)).metrics

@@ -1,0 +1,141 @@
+"""The house's arrows: layers import downwards only, no cycles (lazy imports included)."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = ("sim", "planner", "controllers")
+#: the layer of each package; a module imports its own package or lower layers only
+LAYERS = {
+    "planner": 0,
+    "controllers": 0.5,  # may use planner's types; planner never imports controllers
+    "sim.config": 1,
+    "sim.world": 2,
+    "sim.mapbuild": 3,
+    "sim.run": 3,
+    "sim.batch": 4,
+    "sim.study": 4,
+    "sim.report": 5,
+    "sim.ecosystem": 6,
+    "sim.cli": 7,
+    "sim": 7,
+}
+
+
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def _package(module: str) -> str:
+    best = max((p for p in LAYERS if module == p or module.startswith(p + ".")), key=len)
+    return best
+
+
+def _imports(path: Path) -> list[tuple[str, int, bool]]:
+    """(imported module, line, at module level) of every import of ours in a file."""
+    tree = ast.parse(path.read_text())
+    top = {id(n) for n in tree.body}
+    found = []
+    for node in ast.walk(tree):
+        names: list[str] = []
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names = [node.module]
+            names += [f"{node.module}.{a.name}" for a in node.names]
+        for name in names:
+            if name.split(".")[0] in PACKAGES:
+                found.append((name, node.lineno, id(node) in top))
+    return found
+
+
+MODULES = {_module_name(p): p for pkg in PACKAGES for p in sorted((ROOT / pkg).rglob("*.py"))}
+
+
+def _resolve(name: str) -> str | None:
+    """The module of ours an imported name refers to (``from a import b``: a.b or a)."""
+    while name and name not in MODULES:
+        name = name.rpartition(".")[0]
+    return name or None
+
+
+GRAPH = {
+    m: {r for name, _, _ in _imports(p) if (r := _resolve(name)) and r != m}
+    for m, p in MODULES.items()
+}
+
+
+@pytest.mark.parametrize("module", sorted(MODULES))
+def test_imports_run_downwards(module: str) -> None:
+    here = _package(module)
+    for name, line, _ in _imports(MODULES[module]):
+        target = _resolve(name)
+        if target is None:
+            continue
+        there = _package(target)
+        if there == here:
+            continue
+        assert LAYERS[there] < LAYERS[here], (
+            f"{MODULES[module].relative_to(ROOT)}:{line} imports {target} "
+            f"(layer {there} is not below {here})"
+        )
+
+
+def test_planner_and_controllers_never_import_sim() -> None:
+    for module, deps in GRAPH.items():
+        if module.split(".")[0] in ("planner", "controllers"):
+            assert not [d for d in deps if d.split(".")[0] == "sim"], module
+
+
+def test_no_import_cycles() -> None:
+    state: dict[str, int] = {}
+
+    def visit(m: str, stack: list[str]) -> None:
+        state[m] = 1
+        for d in sorted(GRAPH[m]):
+            if state.get(d) == 1:
+                cycle = [*stack[stack.index(d) :], d] if d in stack else [m, d]
+                raise AssertionError("import cycle: " + " -> ".join(cycle))
+            if d not in state:
+                visit(d, [*stack, d])
+        state[m] = 2
+
+    for m in sorted(GRAPH):
+        if m not in state:
+            visit(m, [m])
+
+
+def test_metrics_are_pure_functions_of_a_result_and_a_road() -> None:
+    assert "sim.run.loop" not in GRAPH["sim.run.metrics"]
+    assert "sim.run.runner" not in GRAPH["sim.run.metrics"]
+
+
+def test_the_command_line_imports_nothing_heavy_at_start() -> None:
+    top = {n for n, _, at_top in _imports(MODULES["sim.cli"]) if at_top}
+    assert {_resolve(n) for n in top} <= {"planner.errors", "sim.config.errors"}
+
+
+def test_every_sub_package_says_what_it_may_import() -> None:
+    for pkg in (p for p in LAYERS if p.startswith("sim.") and p != "sim.cli"):
+        doc = ast.get_docstring(ast.parse(MODULES[pkg].read_text())) or ""
+        assert "May import" in doc, pkg
+
+
+def test_matplotlib_and_libsumo_stay_in_their_modules() -> None:
+    for module, path in MODULES.items():
+        text = path.read_text()
+        for lib, allowed in (("matplotlib", "sim.report"), ("libsumo", "sim.world.traffic")):
+            if f"import {lib}" in text:
+                assert module.startswith(allowed), f"{module} imports {lib}"
+
+
+def test_layers_cover_every_package() -> None:
+    packages = {_module_name(p.parent) for p in (ROOT / "sim").rglob("__init__.py")}
+    assert packages <= set(LAYERS)
