@@ -38,6 +38,7 @@ test-fast: $(STAMP)
 	$(BIN)/pytest -q -m "not slow" sim planner controllers tests
 
 bench: $(STAMP)
+	$(BIN)/python -m bench.startup -o $(OUT)/bench_startup.json
 	$(BIN)/python -m bench.road -o $(OUT)/bench_road.json
 	$(BIN)/python -m bench.closed_loop -o $(OUT)/bench_closed_loop.json
 	$(BIN)/python -m bench.planner -o $(OUT)/bench_planner.json
