@@ -14,6 +14,13 @@ by the subsection's arc length (Gauss-Legendre). Curvature is in 1/m inside, so 
 in metres per (1/m). The authors publish ``P`` for curvature in units of 1e-3 1/m
 (``U = kappa / 1e-3``): give such a matrix with ``curvature_unit = "1e-3/m"``.
 
+**Valid range.** The lane model says how far its cubics describe the lane
+(``LaneModel.view_range``: the camera shortens it in sharp curves). Nodes beyond it are
+not extrapolated: they are pulled in, spread evenly between the last node inside the range
+and its end (:func:`pulled_in`), and the replan is counted in ``short_preview``. The
+offset model then sees subsections shorter than it was calibrated on; that is the
+planner's best information, and the count says how often it happened.
+
 **Offset model (Eq. 7).** LDM: ``delta = P kappa`` (``P`` is ``N x N``). ELDM (the
 authors' later model): ``delta = P_left max(kappa, 0) + P_right min(kappa, 0) +
 straight``, separate left- and right-curve matrices and a constant straight-road offset.
@@ -56,17 +63,27 @@ import itertools
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Literal, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
+from planner import quintic
 from planner.clothoid import FitFailure, G1Fitter, sample_chain
 from planner.errors import PlannerConfigError
 from planner.kernels import lane_nodes
 from planner.params import LDMParams
-from planner.types import LaneModel, PlannedPath, PlanStep, VehicleState, to_frame, to_world
+from planner.types import (
+    LaneModel,
+    PlannedPath,
+    PlanStep,
+    VehicleState,
+    poly_curvature,
+    poly_eval,
+    to_frame,
+    to_world,
+)
 
 FloatArray = NDArray[np.float64]
 CurvatureUnit = Literal["1/m", "1e-3/m"]
@@ -91,6 +108,24 @@ def validate_nodes(distances: Sequence[float], view_range: float) -> tuple[float
             f"{view_range} m (allowed (0, {view_range}])"
         )
     return d
+
+
+def pulled_in(distances: FloatArray, view_range: float, gap: float = 1.0) -> FloatArray:
+    """Node distances inside a lane model's valid range: the nodes beyond it are spread
+    evenly between the last node inside and the range's end (``gap`` short of it).
+
+    >>> pulled_in(np.array([10.0, 39.0, 137.0]), 61.0).tolist()
+    [10.0, 39.0, 60.0]
+    >>> pulled_in(np.array([10.0, 39.0, 137.0]), 31.0).tolist()
+    [10.0, 20.0, 30.0]
+    """
+    end = view_range - gap
+    if distances[-1] <= end:
+        return distances
+    keep = distances[distances < end - gap]
+    start = float(keep[-1]) if keep.size else 0.0
+    rest = np.linspace(start, end, distances.size - keep.size + 1)[1:]
+    return np.concatenate((keep, rest))
 
 
 def to_internal(matrix: Sequence[Sequence[float]] | FloatArray, unit: str) -> FloatArray:
@@ -192,9 +227,20 @@ class LDMPlanner:
     """The paper's planner behind the :class:`planner.types.Planner` protocol."""
 
     def __init__(
-        self, params: LDMParams, offsets: OffsetModel, view_range: float, record: bool = False
+        self,
+        params: LDMParams,
+        offsets: OffsetModel,
+        view_range: float,
+        record: bool = False,
+        *,
+        dt: float = 0.05,
+        body_width: float = 1.814,
     ) -> None:
+        """``dt`` [s] is the loop's step (for the g2 transition), ``body_width`` [m] the
+        car's (for the lane bound)."""
         self.params = params
+        self.dt = dt
+        self.body_width = body_width
         self.offset_model = offsets
         self.record = record  # keep every replan in `log`
         self._distances = np.array(validate_nodes(params.node_distances, view_range))
@@ -219,6 +265,9 @@ class LDMPlanner:
         self.fallbacks = 0
         self.stale_skips = 0
         self.event_replans = 0
+        self.accel_limited = 0  # replans whose offsets were scaled back for the limit
+        self.accel_unmet = 0  # ... that could not meet it even on the current path
+        self.short_preview = 0  # replans with the nodes pulled into a shorter lane model
         self.log = []
         self.failures = []
 
@@ -252,7 +301,8 @@ class LDMPlanner:
         ):
             lane = measure()
             if not lane.held:
-                geo = lane_geometry(lane, 0.0, lane.mid[0], self._distances)
+                distances = pulled_in(self._distances, lane.view_range)
+                geo = lane_geometry(lane, 0.0, lane.mid[0], distances)
                 if np.abs(geo.kappa - self._last_kappa).max() > p.curvature_change:
                     return True
         return False
@@ -289,17 +339,36 @@ class LDMPlanner:
         self.replans += 1
         return PlanStep(planned, True)
 
-    def _origin(self, state: VehicleState, path: PlannedPath | None) -> tuple[float, float, float]:
-        """Origin pose in the vehicle frame: on ``path`` abreast the car (or the car)."""
+    def _origin(
+        self, state: VehicleState, path: PlannedPath | None
+    ) -> tuple[float, float, float, float]:
+        """Origin pose in the vehicle frame and its curvature [1/m]: on ``path`` abreast the
+        car, or the car itself (curvature from its yaw rate) when there is no path."""
         if path is None:
-            return 0.0, 0.0, 0.0
+            return 0.0, 0.0, 0.0, state.yaw_rate / max(state.v, 0.1)
         i, t, _ = path.locate(state.x, state.y, self._hint if path is self._path else 0)
         px = float(path.x[i]) + t * float(path.x[i + 1] - path.x[i])
         py = float(path.y[i]) + t * float(path.y[i + 1] - path.y[i])
         h0, h1 = float(path.heading[i]), float(path.heading[i + 1])
         heading = h0 + t * math.remainder(h1 - h0, 2.0 * math.pi)
+        kappa = float(path.curvature[i]) + t * float(path.curvature[i + 1] - path.curvature[i])
         ox, oy = to_frame(state.x, state.y, state.yaw, px, py)
-        return ox, oy, math.remainder(heading - state.yaw, 2 * math.pi)
+        return ox, oy, math.remainder(heading - state.yaw, 2 * math.pi), kappa
+
+    def _bounded(self, raw: FloatArray, lane: LaneModel, geo: LaneGeometry) -> FloatArray:
+        """Offsets within the bound (fixed or the camera's lane), traffic-aware."""
+        p = self.params
+        if p.offset_bound == "fixed":
+            delta = np.clip(raw, -p.offset_limit, p.offset_limit)
+        else:  # the body inside the lane the camera sees, `margin` from its borders
+            cos = np.cos(geo.heading)
+            room = self.body_width / 2.0 + p.margin
+            left = (poly_eval(lane.left, geo.x) - geo.y) * cos - room
+            right = (geo.y - poly_eval(lane.right, geo.x)) * cos - room
+            delta = np.minimum(np.maximum(raw, -np.maximum(right, 0.0)), np.maximum(left, 0.0))
+        if lane.oncoming and p.oncoming_factor != 1.0:
+            delta = np.where(delta > 0.0, delta * p.oncoming_factor, delta)
+        return np.asarray(delta, dtype=float)
 
     def plan_path(
         self,
@@ -312,11 +381,16 @@ class LDMPlanner:
         """One planning cycle: the path from the car's place on ``previous`` (or the car).
 
         Node points and curvature inputs from ``lane``, offsets from the offset model
-        (or zero), a G1 clothoid chain through the offset nodes, sampled.
+        (or zero) within their bound, the path through the offset nodes (``g1`` or
+        ``g2``), and, with ``max_lateral_accel``, the offsets' change scaled back.
         """
         t0 = time.perf_counter()
-        ox, oy, oth = self._origin(state, previous)
-        geo = lane_geometry(lane, ox, oy, self._distances)
+        origin = self._origin(state, previous)
+        distances = self._distances
+        if distances[-1] > lane.view_range - 1.0:  # the camera sees less: pull the nodes in
+            distances = pulled_in(distances, lane.view_range)
+            self.short_preview += 1
+        geo = lane_geometry(lane, origin[0], origin[1], distances)
         if not np.all(np.isfinite(geo.kappa)):
             return FitFailure("the lane model gives no finite curvature at the nodes")
         if not geo.x[-1] <= lane.view_range + 1.0:
@@ -324,17 +398,91 @@ class LDMPlanner:
                 f"the last node at x = {geo.x[-1]:.1f} m is beyond the lane model's "
                 f"{lane.view_range:.1f} m"
             )
-        # nodes in the world frame, on the mid-lane and offset
+        # nodes in the world frame, on the mid-lane
         wx, wy = to_world(state.x, state.y, state.yaw, geo.x, geo.y)
         if zero_offsets:
             delta = np.zeros_like(geo.x)
         else:
-            raw = self.offset_model.offsets(geo.kappa, wx, wy)
-            delta = np.clip(raw, -self.params.offset_limit, self.params.offset_limit)
-            if lane.oncoming and self.params.oncoming_factor != 1.0:
-                delta = np.where(delta > 0.0, delta * self.params.oncoming_factor, delta)
-        # the chain of G1 clothoids, fitted directly in the world frame (plain floats: N
-        # is small and each numpy call would cost more than the arithmetic)
+            delta = self._bounded(self.offset_model.offsets(geo.kappa, wx, wy), lane, geo)
+        build = self._g2 if self.params.path == "g2" else self._g1
+        planned = build(state, lane, geo, origin, delta)
+        limit = self.params.max_lateral_accel
+        if limit is not None and not isinstance(planned, FitFailure):
+            v2 = state.v * state.v
+            if v2 * float(np.abs(planned.curvature).max()) > limit:
+                planned, delta = self._limited(state, lane, geo, origin, delta, limit)
+        if isinstance(planned, FitFailure):
+            return planned
+        self._last_kappa = geo.kappa
+        if self.record:
+            h = state.yaw + geo.heading
+            nodes = np.array([wx - np.sin(h) * delta, wy + np.cos(h) * delta])
+            self.log.append(PlanRecord(k, geo.kappa, delta, nodes, time.perf_counter() - t0))
+        return planned
+
+    def _limited(
+        self,
+        state: VehicleState,
+        lane: LaneModel,
+        geo: LaneGeometry,
+        origin: tuple[float, float, float, float],
+        delta: FloatArray,
+        limit: float,
+    ) -> tuple[PlannedPath | FitFailure, FloatArray]:
+        """The offsets scaled back toward the car's present offset until the path asks at
+        most ``limit`` of lateral acceleration (bisection on the scale, 8 steps)."""
+        reference = self._current_offsets(origin, lane, geo)
+        build = self._g2 if self.params.path == "g2" else self._g1
+        v2 = state.v * state.v
+
+        def attempt(alpha: float) -> tuple[PlannedPath | FitFailure, FloatArray, float]:
+            d = reference + alpha * (delta - reference)
+            path = build(state, lane, geo, origin, d)
+            if isinstance(path, FitFailure):
+                return path, d, math.inf
+            return path, d, v2 * float(np.abs(path.curvature).max())
+
+        best = attempt(0.0)
+        self.accel_limited += 1
+        if best[2] > limit:  # the road (or the car's own motion) asks more than the limit
+            self.accel_unmet += 1
+            return best[0], best[1]
+        lo, hi = 0.0, 1.0
+        for _ in range(8):
+            mid = 0.5 * (lo + hi)
+            trial = attempt(mid)
+            if trial[2] <= limit:
+                lo, best = mid, trial
+            else:
+                hi = mid
+        return best[0], best[1]
+
+    def _current_offsets(
+        self, origin: tuple[float, float, float, float], lane: LaneModel, geo: LaneGeometry
+    ) -> FloatArray:
+        """Every node at the origin's offset from the mid-lane (within the bound): the plan
+        that holds the lateral position the car has now."""
+        ox, oy = origin[0], origin[1]
+        held = (oy - float(poly_eval(lane.mid, ox))) * math.cos(math.atan(lane.mid[1]))
+        fixed = self.params.offset_bound == "fixed"
+        raw = np.full(geo.x.size, held)
+        if fixed:
+            return np.asarray(np.clip(raw, -self.params.offset_limit, self.params.offset_limit))
+        return self._bounded(raw, replace(lane, oncoming=False), geo)
+
+    def _g1(
+        self,
+        state: VehicleState,
+        lane: LaneModel,
+        geo: LaneGeometry,
+        origin: tuple[float, float, float, float],
+        delta: FloatArray,
+    ) -> PlannedPath | FitFailure:
+        """The paper's path: a chain of G1 clothoids through the offset nodes."""
+        ox, oy, oth, _ = origin
+        wx, wy = to_world(state.x, state.y, state.yaw, geo.x, geo.y)
+        # fitted directly in the world frame (plain floats: N is small and each numpy call
+        # would cost more than the arithmetic)
         x0, y0 = to_world(state.x, state.y, state.yaw, ox, oy)
         headings = [state.yaw + h for h in geo.heading.tolist()]
         xs, ys = [], []
@@ -345,8 +493,43 @@ class LDMPlanner:
         if isinstance(segments, FitFailure):
             return segments
         smp = sample_chain(segments, self.params.spacing)
-        self._last_kappa = geo.kappa
-        if self.record:
-            nodes = np.array([xs, ys])
-            self.log.append(PlanRecord(k, geo.kappa, delta, nodes, time.perf_counter() - t0))
         return PlannedPath(smp.s, smp.x, smp.y, smp.theta, smp.kappa)
+
+    def _g2(
+        self,
+        state: VehicleState,
+        lane: LaneModel,
+        geo: LaneGeometry,
+        origin: tuple[float, float, float, float],
+        delta: FloatArray,
+    ) -> PlannedPath | FitFailure:
+        """A curvature-continuous path (see the module docstring)."""
+        ox, oy, oth, okappa = origin
+        sin, cos = np.sin(geo.heading), np.cos(geo.heading)
+        nx, ny = geo.x - sin * delta, geo.y + cos * delta
+        if np.any(np.diff(np.concatenate(([ox], nx))) <= 0.5):
+            return FitFailure("g2: offset nodes do not advance along the lane")
+        k_mid = poly_curvature(lane.mid, geo.x)
+        k_node = k_mid / np.maximum(1.0 - k_mid * delta, 0.1)  # the offset curve's
+        nodes = [
+            quintic.knot(float(x), float(y), float(h), float(c))
+            for x, y, h, c in zip(nx, ny, geo.heading, k_node, strict=True)
+        ]
+        start = quintic.knot(ox, oy, oth, okappa)
+        period = self.params.transition or self.params.period * self.dt
+        reach = ox + state.v * period
+        knots = [start]
+        if len(nodes) == 1 or reach <= nodes[0].x:
+            knots += nodes  # the transition ends at the near node: through every node
+        else:
+            j = next((i for i in range(1, len(nodes)) if reach < nodes[i].x - 1.0), None)
+            if j is None:  # the transition would pass the last node: end on it
+                knots.append(nodes[-1])
+            else:  # join the new plan inside its piece from node j - 1 to node j
+                knots.append(quintic.at(nodes[j - 1], nodes[j], reach))
+                knots += nodes[j:]
+        xv, yv, hv, kv = quintic.sample(knots, self.params.spacing)
+        if not (np.all(np.isfinite(yv)) and np.abs(kv).max() < 0.5):
+            return FitFailure("g2: no finite path of curvature below 0.5 1/m")
+        x, y = to_world(state.x, state.y, state.yaw, xv, yv)
+        return PlannedPath.from_points(x, y, state.yaw + hv, kv)

@@ -9,7 +9,7 @@ Construction is by keyword only; unknown keys are an error.
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -43,3 +43,15 @@ class LDMParams(Params):
     curvature_change: float | None = Field(None, gt=0.0, le=0.1)  # [1/m] event: preview
     curvature_check_period: int = Field(5, ge=1, le=1000)  # [cycles]
     min_remaining: float | None = Field(None, gt=0.0, le=300.0)  # [m] event: path ahead
+    # the path through the nodes: "g1" the paper's G1 Euler curves, "g2" curvature-
+    # continuous quintics that move from the current path onto the new plan over
+    # `transition` (see planner.ldm)
+    path: Literal["g1", "g2"] = "g1"
+    transition: float | None = Field(None, gt=0.0, le=10.0)  # [s] g2; None: one period
+    # "fixed": offsets within +-offset_limit (the paper); "lane": within the lane the
+    # camera sees, less half the body's width and `margin`
+    offset_bound: Literal["fixed", "lane"] = "fixed"
+    margin: float = Field(0.1, ge=0.0, le=2.0)  # [m] body to lane border, offset_bound "lane"
+    # where the planned path would ask more lateral acceleration at the current speed,
+    # the offsets' change from the current path is scaled back (None: no limit)
+    max_lateral_accel: float | None = Field(None, gt=0.0, le=15.0)  # [m/s^2]

@@ -64,6 +64,9 @@ class SensorParams(Params):
     noise_growth: float = Field(0.0, ge=0.0, le=0.1)  # [m/m] added std per metre of range
     latency_steps: int = Field(0, ge=0, le=200)  # [steps]
     dropout_probability: float = Field(0.0, ge=0.0, lt=1.0)  # [-] per measurement
+    # the lane model is fitted over the longest range (up to view_range) in which its
+    # cubics stay within this of the lane; None: always the whole view range
+    max_fit_error: float | None = Field(0.2, gt=0.0, le=5.0)  # [m]
 
 
 class TrafficParams(Params):
@@ -103,3 +106,7 @@ class SpeedConfig(Params):
     )  # [(s [m], v [m/s]), ...]
     gain: float = Field(0.5, gt=0.0, le=10.0)  # [1/s]
     max_accel: float = Field(2.0, gt=0.0, le=10.0)  # [m/s^2]
+    # human-like speed: the set-point is capped at sqrt(A / |kappa|) of the road ahead,
+    # braking for it at no more than max_decel (None: off, the set-point as it is)
+    curve_lateral_accel: float | None = Field(None, gt=0.0, le=10.0)  # [m/s^2]
+    max_decel: float = Field(1.5, gt=0.0, le=10.0)  # [m/s^2] anticipation of a curve

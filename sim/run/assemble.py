@@ -110,7 +110,7 @@ def make_planner(sc: Scenario, road: Road, offsets: Any | None = None) -> Planne
             to_internal(values["P_right"], unit),
             np.asarray(straight, dtype=float),
         )
-    return LDMPlanner(params, model, sc.sensor.view_range)
+    return LDMPlanner(params, model, sc.sensor.view_range, dt=sc.dt, body_width=sc.vehicle.width)
 
 
 def setup(

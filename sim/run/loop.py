@@ -41,21 +41,41 @@ STOP_CHECK_EVERY = 20  # [steps] between checks of the station against the stop
 OFF_ROAD = 3.0  # [lane widths] from the lane centre: the car has left the road, stop
 
 
-def _speed_target(speed: SpeedConfig) -> Callable[[float], float]:
-    if not speed.profile:
+def speed_envelope(road: Road, speed: SpeedConfig) -> FloatArray:
+    """The speed set-point [m/s] at the road's stations, curves anticipated.
+
+    The set-point (or profile), capped at ``sqrt(curve_lateral_accel / |kappa|)`` where the
+    lane curves, and lowered before each cap so that it is reached braking at
+    ``max_decel``: ``v(s)^2 = min over s' >= s of (v_cap(s')^2 + 2 b (s' - s))``.
+    """
+    s = road.s
+    if speed.profile:
+        sp = np.array([p[0] for p in speed.profile], dtype=float)
+        vp = np.array([p[1] for p in speed.profile], dtype=float)
+        v = np.interp(s, sp, vp)
+    else:
+        v = np.full(s.size, speed.value)
+    if speed.curve_lateral_accel is not None:
+        cap = np.sqrt(speed.curve_lateral_accel / np.maximum(np.abs(road.curvature), 1e-9))
+        v = np.minimum(v, cap)
+        b2s = v * v + 2.0 * speed.max_decel * s
+        v = np.sqrt(np.minimum.accumulate(b2s[::-1])[::-1] - 2.0 * speed.max_decel * s)
+    return np.asarray(v, dtype=float)
+
+
+def _speed_target(speed: SpeedConfig, road: Road) -> Callable[[float], float]:
+    if not speed.profile and speed.curve_lateral_accel is None:
         v = speed.value
         return lambda s: v
-    sp = np.array([p[0] for p in speed.profile], dtype=float)
-    vp = np.array([p[1] for p in speed.profile], dtype=float)
-    return lambda s: float(np.interp(s, sp, vp))
+    s_grid, v_grid = road.s, speed_envelope(road, speed)
+    return lambda s: float(np.interp(s, s_grid, v_grid))
 
 
 def _points_on_paths(
     paths: list[PlannedPath], which: NDArray[np.intp], seg: NDArray[np.intp], frac: FloatArray
-) -> tuple[FloatArray, FloatArray]:
-    """World points at (segment, fraction) of the recorded paths, for all steps at once."""
-    x = np.empty(which.size)
-    y = np.empty(which.size)
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Position, heading and curvature at (segment, fraction) of the recorded paths."""
+    x, y, h, k = (np.empty(which.size) for _ in range(4))
     # steps follow one path after another: contiguous runs of `which`
     cuts = np.concatenate(([0], np.flatnonzero(np.diff(which)) + 1, [which.size]))
     for a, b in itertools.pairwise(cuts):
@@ -63,7 +83,10 @@ def _points_on_paths(
         i, t = seg[a:b], frac[a:b]
         x[a:b] = p.x[i] + t * (p.x[i + 1] - p.x[i])
         y[a:b] = p.y[i] + t * (p.y[i + 1] - p.y[i])
-    return x, y
+        turn = np.remainder(p.heading[i + 1] - p.heading[i] + np.pi, 2.0 * np.pi) - np.pi
+        h[a:b] = p.heading[i] + t * turn
+        k[a:b] = p.curvature[i] + t * (p.curvature[i + 1] - p.curvature[i])
+    return x, y, h, k
 
 
 def stop_station(road: Road, route: RouteConfig, view_range: float) -> float:
@@ -115,7 +138,7 @@ class Simulation:
         x0, y0 = road.to_xy(start, 0.0)
         yaw0 = float(road.heading_at(start))
         steer0 = math.atan(vehicle.wheelbase * float(road.curvature_at(start)))
-        self._target_speed = _speed_target(speed)
+        self._target_speed = _speed_target(speed, road)
         self.state: State = model.initial_state(
             float(x0), float(y0), yaw0, self._target_speed(start), steer0
         )
@@ -167,7 +190,8 @@ class Simulation:
         states, on_path, paths, current = self._states, self._on_path, self._paths, self._current
         dt, stop, deadline = self.dt, self.stop, self.deadline
         gain, a_max = self.speed.gain, self.speed.max_accel
-        constant_speed = None if self.speed.profile else self.speed.value
+        varying = bool(self.speed.profile) or self.speed.curve_lateral_accel is not None
+        constant_speed = None if varying else self.speed.value
         target_speed = self._target_speed
         off_road = OFF_ROAD * road.lane_width
         state, path, hint, s_est = self.state, self._path, self._hint, self._s_est
@@ -194,6 +218,7 @@ class Simulation:
             accel = gain * (v_set - v)
             accel = a_max if accel > a_max else -a_max if accel < -a_max else accel
             state = advance(state, (command, accel), dt)
+            s_est += v * dt  # dead reckoning between the checks against the road
             if k % STOP_CHECK_EVERY == 0:
                 s_est, d_est = road.centre.locate_near(state[0], state[1], s_est)
                 if s_est >= stop:
@@ -226,7 +251,7 @@ class Simulation:
         sig = self.model.series(np.array(self._states), self.vehicle)
         track = np.array([r[:4] for r in self._on_path])
         replans = np.array([r[4] for r in self._on_path], dtype=bool)
-        pxs, pys = _points_on_paths(
+        pxs, pys, pheading, pkappa = _points_on_paths(
             self._paths, track[:, 0].astype(int), track[:, 1].astype(int), track[:, 2]
         )
         s, d = self.road.to_frenet(sig["x"], sig["y"])
@@ -238,9 +263,16 @@ class Simulation:
             "replans": int(np.sum(replans[:n])),
             "left_road": int(self.end == "left_road"),
         }
-        for name in ("measurements", "dropouts"):
+        for name in ("measurements", "dropouts", "short_fits"):
             counters[f"sensor_{name}"] = int(getattr(sensor, name))
-        for name in ("fallbacks", "stale_skips", "event_replans"):
+        for name in (
+            "fallbacks",
+            "stale_skips",
+            "event_replans",
+            "accel_limited",
+            "accel_unmet",
+            "short_preview",
+        ):
             if hasattr(planner, name):
                 counters[f"planner_{name}"] = int(getattr(planner, name))
         return SimResult(
@@ -254,6 +286,10 @@ class Simulation:
             s=s[:n],
             d=d[:n],
             path_d=path_d[:n],
+            path_x=pxs[:n],
+            path_y=pys[:n],
+            path_heading=pheading[:n],
+            path_curvature=pkappa[:n],
             tracking_error=track[:n, 3],
             replanned=replans[:n],
             dt=self.dt,

@@ -11,9 +11,21 @@ Corridor (lateral only, the authors' variant for the paper's Table 1). The *plan
 path's* offset from the lane centre against ``lane_width / 2 - half_width`` with the
 authors' half-width of 0.85 m: no body, no heading.
 
+Corridor (planned, the paper's definition). The same body placed on the *planned* path
+abreast the car (at the path point nearest the rear axle, with the path's heading):
+``planned_border_violation_ratio``, ``planned_min_border_distance_m``. It says whether the
+plan is safe, apart from how well it is tracked.
+
 Quality. Tracking error is the car's (rear-axle) lateral offset from the planned path;
 lateral acceleration is ``v * yaw_rate``, its jerk and the steering rate are finite
 differences over the step.
+
+Comfort. ``max_lateral_jerk_0p5s_mps3`` is the largest 0.5 s moving average of the lateral
+jerk, ``(a_y(t) - a_y(t - 0.5 s)) / 0.5 s`` (the moving average of the step differences);
+``comfort_violation_ratio`` the share of steps with ``|a_y| > 3 m/s^2`` or that averaged
+jerk beyond 5 m/s^3, the limits of UN Regulation 79 for lane keeping;
+``planned_max_lateral_accel_mps2`` the largest ``v^2 kappa`` of the planned path where
+the car is (what the plan asks of the car, tracked perfectly).
 
 Traffic (:func:`traffic_metrics`): gaps to oncoming vehicles while passing, centre-line
 crossings with an oncoming vehicle near, collisions (SUMO's and a footprint overlap), from
@@ -37,6 +49,9 @@ from sim.world.traffic import TrafficLog
 FloatArray = NDArray[np.float64]
 AUTHORS_HALF_WIDTH = 0.85  # [m] the authors' evaluation code
 PASSING_WINDOW = 12.0  # [m] half-length of the window in which two cars are passing
+COMFORT_LATERAL_ACCEL = 3.0  # [m/s^2] UN R79 lane keeping
+COMFORT_LATERAL_JERK = 5.0  # [m/s^3] UN R79, over a 0.5 s moving average
+JERK_WINDOW = 0.5  # [s]
 
 
 @dataclass(frozen=True)
@@ -46,6 +61,7 @@ class Corridor:
     left_margin: FloatArray  # [m] centre line minus the leftmost corner (negative: over it)
     right_margin: FloatArray  # [m] rightmost corner minus the road edge
     lateral_only_margin: FloatArray  # [m] authors' variant on the planned path
+    planned_margin: FloatArray  # [m] the body on the planned path: nearer border
 
     @property
     def border_distance(self) -> FloatArray:
@@ -53,32 +69,59 @@ class Corridor:
         return np.minimum(self.left_margin, self.right_margin)
 
 
-def footprint_corners(result: SimResult) -> tuple[FloatArray, FloatArray]:
-    """World coordinates of the four body corners, shape ``(n, 4)``.
+def footprint_corners(
+    x: FloatArray, y: FloatArray, yaw: FloatArray, p: VehicleParams
+) -> tuple[FloatArray, FloatArray]:
+    """World coordinates of the four body corners of rear-axle poses, shape ``(n, 4)``.
 
     Order: front-left, front-right, rear-right, rear-left.
     """
-    p = result.vehicle
     front = p.length - p.rear_overhang
     back = -p.rear_overhang
     half = 0.5 * p.width
     lon = np.array([front, front, back, back])
     lat = np.array([half, -half, -half, half])
-    c, s = np.cos(result.yaw)[:, None], np.sin(result.yaw)[:, None]
-    return result.x[:, None] + c * lon - s * lat, result.y[:, None] + s * lon + c * lat
+    c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
+    return x[:, None] + c * lon - s * lat, y[:, None] + s * lon + c * lat
 
 
-def corridor(result: SimResult, road: Road, half_width: float = AUTHORS_HALF_WIDTH) -> Corridor:
-    """Corner-based and lateral-only corridor margins at every step."""
-    cx, cy = footprint_corners(result)
+def _margins(
+    x: FloatArray, y: FloatArray, yaw: FloatArray, p: VehicleParams, road: Road
+) -> tuple[FloatArray, FloatArray]:
+    """Left and right margins [m] of the body at rear-axle poses (negative: over)."""
+    cx, cy = footprint_corners(x, y, yaw, p)
     _, d = road.to_frenet(cx.ravel(), cy.ravel())
     d = d.reshape(cx.shape)
     half_lane = 0.5 * road.lane_width
-    return Corridor(
-        left_margin=half_lane - d.max(axis=1),
-        right_margin=d.min(axis=1) + half_lane,
-        lateral_only_margin=(half_lane - half_width) - np.abs(result.path_d),
+    return half_lane - d.max(axis=1), d.min(axis=1) + half_lane
+
+
+def corridor(result: SimResult, road: Road, half_width: float = AUTHORS_HALF_WIDTH) -> Corridor:
+    """Corner-based (driven and planned) and lateral-only corridor margins at every step."""
+    left, right = _margins(result.x, result.y, result.yaw, result.vehicle, road)
+    p_left, p_right = _margins(
+        result.path_x, result.path_y, result.path_heading, result.vehicle, road
     )
+    half_lane = 0.5 * road.lane_width
+    return Corridor(
+        left_margin=left,
+        right_margin=right,
+        lateral_only_margin=(half_lane - half_width) - np.abs(result.path_d),
+        planned_margin=np.minimum(p_left, p_right),
+    )
+
+
+def averaged_jerk(a_lat: FloatArray, dt: float, window: float = JERK_WINDOW) -> FloatArray:
+    """The moving average of lateral jerk over ``window`` [m/s^3]; NaN in the first window.
+
+    >>> averaged_jerk(np.arange(12) * 0.1, 0.05)[10:]  # 2 m/s^3 throughout
+    array([2., 2.])
+    """
+    n = max(1, round(window / dt))
+    out = np.full(a_lat.size, np.nan)
+    if a_lat.size > n:
+        out[n:] = (a_lat[n:] - a_lat[:-n]) / (n * dt)
+    return out
 
 
 def _summary(result: SimResult, cor: Corridor, sel: NDArray[np.bool_]) -> dict[str, Any]:
@@ -90,6 +133,12 @@ def _summary(result: SimResult, cor: Corridor, sel: NDArray[np.bool_]) -> dict[s
     jerk = np.gradient(a_lat, dt) if a_lat.size > 1 else np.zeros_like(a_lat)
     steer_rate = np.gradient(result.steer, dt) if a_lat.size > 1 else np.zeros_like(a_lat)
     e = result.tracking_error[sel]
+    jerk_avg = np.abs(averaged_jerk(a_lat, dt))
+    valid = sel & np.isfinite(jerk_avg)
+    uncomfortable = (np.abs(a_lat) > COMFORT_LATERAL_ACCEL) | (
+        np.nan_to_num(jerk_avg) > COMFORT_LATERAL_JERK
+    )
+    planned_accel = result.v * result.v * np.abs(result.path_curvature)
     return {
         "steps": n,
         "border_violation_ratio": float(np.mean(cor.border_distance[sel] < 0.0)),
@@ -104,6 +153,11 @@ def _summary(result: SimResult, cor: Corridor, sel: NDArray[np.bool_]) -> dict[s
         "max_tracking_error_m": float(np.abs(e).max()),
         "max_lateral_accel_mps2": float(np.abs(a_lat[sel]).max()),
         "max_lateral_jerk_mps3": float(np.abs(jerk[sel]).max()),
+        "max_lateral_jerk_0p5s_mps3": float(jerk_avg[valid].max()) if valid.any() else 0.0,
+        "comfort_violation_ratio": float(np.mean(uncomfortable[sel])),
+        "planned_max_lateral_accel_mps2": float(planned_accel[sel].max()),
+        "planned_border_violation_ratio": float(np.mean(cor.planned_margin[sel] < 0.0)),
+        "planned_min_border_distance_m": float(cor.planned_margin[sel].min()),
         "max_steer_rate_radps": float(np.abs(steer_rate[sel]).max()),
         "max_abs_offset_m": float(np.abs(result.d[sel]).max()),
         "max_abs_planned_offset_m": float(np.abs(result.path_d[sel]).max()),

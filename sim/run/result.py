@@ -26,6 +26,10 @@ SERIES = (
     "s",
     "d",
     "path_d",
+    "path_x",
+    "path_y",
+    "path_heading",
+    "path_curvature",
     "tracking_error",
     "replanned",
 )
@@ -49,6 +53,10 @@ class SimResult:
     s: FloatArray  # [m] station of the rear axle on the road
     d: FloatArray  # [m] lateral offset of the rear axle from the lane centre, left +
     path_d: FloatArray  # [m] the planned path's offset from the lane centre at the car
+    path_x: FloatArray  # [m] the planned path's point abreast the car (nearest the rear axle)
+    path_y: FloatArray  # [m]
+    path_heading: FloatArray  # [rad] the planned path's heading there
+    path_curvature: FloatArray  # [1/m] the planned path's curvature there
     tracking_error: FloatArray  # [m] car's offset from the planned path, left +
     replanned: NDArray[np.bool_]
     dt: float

@@ -29,6 +29,8 @@ from planner.types import LaneModel, VehicleState, to_frame
 from sim.config.world import SensorParams
 from sim.world.road import Road
 
+MIN_FIT_RANGE = 20.0  # [m] the shortest range a lane model is fitted over
+
 
 class LaneSensor:
     """Measures :class:`planner.types.LaneModel` s on a :class:`sim.world.road.Road`."""
@@ -58,6 +60,7 @@ class LaneSensor:
         self.oncoming = oncoming
         self.measurements = 0
         self.dropouts = 0
+        self.short_fits = 0
 
     def reset(self, s_hint: float = 0.0) -> None:
         """Forget the held model before a new run."""
@@ -65,6 +68,7 @@ class LaneSensor:
         self._s_hint = s_hint
         self.measurements = 0
         self.dropouts = 0
+        self.short_fits = 0
 
     def measure(self, k: int, state_at: Callable[[int], VehicleState]) -> LaneModel:
         """The lane model delivered at step ``k``; ``state_at(j)`` is the pose at step j."""
@@ -107,22 +111,59 @@ class LaneSensor:
         wx = line.x[sl] + d * line.nx[sl]  # (3, n): mid, left, right
         wy = line.y[sl] + d * line.ny[sl]
         xv, yv = to_frame(state.x, state.y, state.yaw, wx, wy)
-        if self._noisy:
+        weights = self._weights[: xv.shape[1]]
+        n, view = xv.shape[1], p.view_range
+        coef, rms, worst = fit_cubics(xv, yv, weights, view)
+        if p.max_fit_error is not None and worst > p.max_fit_error:
+            n, view, coef, rms = self._shortened(xv, yv, weights)
+            self.short_fits += 1
+        if self._noisy:  # the same draws whatever the range: runs stay comparable
             sigma = p.noise_std + p.noise_growth * np.maximum(xv, 0.0)
             yv = yv + sigma * self.rng.standard_normal(yv.shape)
-        coef, rms = fit_cubics(xv, yv, self._weights[: xv.shape[1]], p.view_range)
-        return LaneModel(coef[0], coef[1], coef[2], p.view_range, rms, k)
+            coef, rms, _ = fit_cubics(xv[:, :n], yv[:, :n], weights[:n], view)
+        return LaneModel(coef[0], coef[1], coef[2], view, rms, k)
+
+    def _shortened(
+        self, xv: np.ndarray, yv: np.ndarray, weights: np.ndarray
+    ) -> tuple[int, float, np.ndarray, np.ndarray]:
+        """The longest range (points, metres) whose cubics fit within ``max_fit_error``.
+
+        Bisection on the number of points between ``MIN_FIT_RANGE`` and the full view; the
+        fit error is judged on the lane's true shape (the camera's model against the road,
+        not its noise). Below ``MIN_FIT_RANGE`` the shortest fit is delivered as it is.
+        """
+        limit = self.params.max_fit_error
+        assert limit is not None
+        step = self._stride * self.road.centre.ds
+        lo, hi = min(int(MIN_FIT_RANGE / step) + 1, xv.shape[1] - 1), xv.shape[1]
+
+        def attempt(n: int) -> tuple[tuple[int, float, np.ndarray, np.ndarray], float]:
+            view = (n - 1) * step
+            coef, rms, worst = fit_cubics(xv[:, :n], yv[:, :n], weights[:n], view)
+            return (n, view, coef, rms), worst
+
+        best, worst = attempt(lo)
+        if worst > limit:
+            return best  # even the shortest range misfits
+        while hi - lo > 1:  # lo fits, hi does not
+            mid = (lo + hi) // 2
+            trial, worst = attempt(mid)
+            if worst <= limit:
+                lo, best = mid, trial
+            else:
+                hi = mid
+        return best
 
 
 def fit_cubics(
     x: np.ndarray, y: np.ndarray, weights: np.ndarray, scale: float
-) -> tuple[np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, float]:
     """Weighted least-squares cubics ``y = c0 + c1 x + c2 x^2 + c3 x^3``, one per row.
 
     ``x`` and ``y`` are ``(m, n)``, ``weights`` ``(n,)`` or ``(m, n)``; returns the
-    coefficients ``(m, 4)`` lowest order first and the unweighted RMS residual of each
-    row. ``x`` is divided by ``scale`` inside, so the normal equations stay well
-    conditioned.
+    coefficients ``(m, 4)`` lowest order first, the unweighted RMS residual of each row
+    and the largest absolute residual of all. ``x`` is divided by ``scale`` inside, so
+    the normal equations stay well conditioned.
     """
     u = x * (1.0 / scale)
     V = np.empty((*u.shape, 4))
@@ -134,4 +175,5 @@ def fit_cubics(
     a = np.linalg.solve(Vt @ V, Vt @ y[..., None])
     resid = (V @ a)[..., 0] - y
     rms = np.sqrt(np.mean(resid * resid, axis=-1))
-    return a[..., 0] / np.array([1.0, scale, scale**2, scale**3]), rms
+    worst = float(np.abs(resid).max())
+    return a[..., 0] / np.array([1.0, scale, scale**2, scale**3]), rms, worst

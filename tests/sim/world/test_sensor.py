@@ -20,7 +20,7 @@ def test_fit_on_an_exact_cubic_returns_its_coefficients() -> None:
     x = np.tile(np.linspace(0.0, 150.0, 76), (2, 1)) + np.array([[0.0], [0.4]])
     y = np.stack([poly_eval(ci, xi) for ci, xi in zip(c, x, strict=True)])
     w = 1.0 / (1.0 + x / 50.0) ** 2
-    coef, rms = fit_cubics(x, y, w, 150.0)
+    coef, rms, _ = fit_cubics(x, y, w, 150.0)
     np.testing.assert_allclose(coef, c, rtol=0, atol=1e-9)
     assert rms.max() < 1e-9
 
