@@ -404,7 +404,10 @@ class LDMPlanner:
             delta = np.zeros_like(geo.x)
         else:
             delta = self._bounded(self.offset_model.offsets(geo.kappa, wx, wy), lane, geo)
-        build = self._g2 if self.params.path == "g2" else self._g1
+        # the first plan of a run has no path to continue: it continues the car's motion
+        # (its curvature) and reaches the offsets over the transition, as g2 does
+        first = previous is None and not zero_offsets
+        build = self._g2 if self.params.path == "g2" or first else self._g1
         planned = build(state, lane, geo, origin, delta)
         limit = self.params.max_lateral_accel
         if limit is not None and not isinstance(planned, FitFailure):
@@ -432,7 +435,7 @@ class LDMPlanner:
         """The offsets scaled back toward the car's present offset until the path asks at
         most ``limit`` of lateral acceleration (bisection on the scale, 8 steps)."""
         reference = self._current_offsets(origin, lane, geo)
-        build = self._g2 if self.params.path == "g2" else self._g1
+        build = self._g2 if self.params.path == "g2" or self._path is None else self._g1
         v2 = state.v * state.v
 
         def attempt(alpha: float) -> tuple[PlannedPath | FitFailure, FloatArray, float]:

@@ -153,22 +153,28 @@ def _evaluate(args: argparse.Namespace) -> int:
     report = write_report(evaluation, args.output)
     out = Path(args.output)
     rows = {}
-    for name in ("table1.csv", "table2.csv"):
+    for name in ("table1.csv", "table2.csv", "table3.csv"):
         with (out / name).open() as f:
             rows.update(list(csv.DictReader(f))[-1])  # the population mean
     print(
-        f"{'population mean':>16} {'viol. %':>8} {'min border m':>13} {'avg dist m':>11} "
-        f"{'side corr. %':>13}"
+        f"{'population mean':>20} {'viol. %':>8} {'min border m':>13} {'avg dist m':>11} "
+        f"{'side corr. %':>13} {'max a_y m/s²':>13} {'R79 viol. %':>12}"
     )
-    for model in ("ldm", "eldm", "midlane", "paper"):
+    for model in ("ldm", "ldm_smooth", "eldm", "midlane", "paper"):
         if f"{model}_avg_distance_m" not in rows:
             continue
         label = model + (" (real drivers)" if model == "paper" else "")
+        comfort = (
+            f" {float(rows[f'{model}_max_lateral_accel_mps2']):13.2f}"
+            f" {float(rows[f'{model}_comfort_violation_pct']):12.2f}"
+            if f"{model}_max_lateral_accel_mps2" in rows
+            else ""
+        )
         print(
-            f"{label:>16} {float(rows[f'{model}_border_violation_pct']):8.3f} "
+            f"{label:>20} {float(rows[f'{model}_border_violation_pct']):8.3f} "
             f"{float(rows[f'{model}_min_border_distance_m']):13.3f} "
             f"{float(rows[f'{model}_avg_distance_m']):11.4f} "
-            f"{float(rows[f'{model}_side_correctness_pct']):13.1f}"
+            f"{float(rows[f'{model}_side_correctness_pct']):13.1f}" + comfort
         )
     print(f"report: {report}")
     return 0

@@ -50,14 +50,30 @@ def _private_cache(
 def make_map(tmp_path: Path) -> Callable[..., Path]:
     """Build a map folder from alignment pieces; returns the net path."""
 
-    def _make(pieces: Pieces, name: str = "tiny", lane_width: float = 3.7) -> Path:
+    def _make(
+        pieces: Pieces, name: str = "tiny", lane_width: float = 3.7, max_curvature: float = 0.005
+    ) -> Path:
         folder = tmp_path / name
         folder.mkdir()
         (folder / "map.toml").write_text(
             f'[map]\nname = "{name}"\nlane_width = {lane_width}\nedge_length = 500.0\n'
         )
-        a = chain(name, tmerc(47.07, 18.7), (0.0, 0.0, math.radians(30.0)), pieces)
+        start = (0.0, 0.0, math.radians(30.0))
+        a = chain(name, tmerc(47.07, 18.7), start, pieces, max_abs_curvature=max_curvature)
         (folder / "alignment.toml").write_text(alignment_io.dumps(a))
         return build(folder)
 
     return _make
+
+
+def winding_pieces(
+    radius: float, curves: int = 4, arc: float = 120.0
+) -> list[tuple[str, float, float, float]]:
+    """Reverse curves of one radius, spirals R/3 long (RAL), 80 m straights between."""
+    k, spiral = 1.0 / radius, radius / 3.0
+    pieces: list[tuple[str, float, float, float]] = [("line", 300.0, 0.0, 0.0)]
+    for i in range(curves):
+        sign = 1.0 if i % 2 == 0 else -1.0
+        pieces += [("spiral", spiral, 0.0, sign * k), ("arc", arc, sign * k, sign * k)]
+        pieces += [("spiral", spiral, sign * k, 0.0), ("line", 80.0, 0.0, 0.0)]
+    return [*pieces, ("line", 400.0, 0.0, 0.0)]

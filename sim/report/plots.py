@@ -183,6 +183,14 @@ def _offset_curvature_figure(
     )
     ax = axes[1]
     ax.plot(s * scale, kappa_road, color="k", lw=1.4, label="road (cor)")
+    if "path_curvature" in frame:
+        ax.plot(
+            s * scale,
+            frame["path_curvature"].to_numpy()[sel],
+            color="C0",
+            lw=1.0,
+            label="planned (traj), at the car",
+        )
     ax.plot(s * scale, kappa_driven, color="C1", lw=1.0, label="driven")
     ax.set_ylabel("curvature [1/m]")
     ax.legend(loc="upper right", fontsize=8)

@@ -151,14 +151,21 @@ def _report_html(
     mean1 = dict(zip(tables["table1"][0], tables["table1"][1][-1], strict=True))
     mean2 = dict(zip(tables["table2"][0], tables["table2"][1][-1], strict=True))
     lines = []
-    for m in ("ldm", "eldm", "midlane"):
+    mean3 = dict(zip(tables["table3"][0], tables["table3"][1][-1], strict=True))
+    names = {"ldm": "LDM (paper: G1)", "ldm_smooth": "LDM smooth (g2, lane)"}
+    for m in ("ldm", "ldm_smooth", "eldm", "midlane"):
         if f"{m}_avg_distance_m" in mean2:
             lines.append(
-                f"<li><b>{m.upper()}</b>: average distance planned-human "
+                f"<li><b>{names.get(m, m.upper())}</b>: average distance planned-human "
                 f"{mean2[f'{m}_avg_distance_m']:.3f} m, side correctness "
                 f"{mean2[f'{m}_side_correctness_pct']:.1f} %, border violation "
                 f"{mean1[f'{m}_border_violation_pct']:.3f} %, minimum border distance "
-                f"{mean1[f'{m}_min_border_distance_m']:.3f} m (population means)</li>"
+                f"{mean1[f'{m}_min_border_distance_m']:.3f} m (planned: "
+                f"{mean3[f'{m}_planned_min_border_distance_m']:.3f} m); max a_y "
+                f"{mean3[f'{m}_max_lateral_accel_mps2']:.2f} m/s², 0.5 s jerk "
+                f"{mean3[f'{m}_max_lateral_jerk_0p5s_mps3']:.2f} m/s³, beyond UN R79 "
+                f"{mean3[f'{m}_comfort_violation_pct']:.2f} % of the time "
+                "(population means)</li>"
             )
     imgs = "".join(
         f'<figure><img src="data:image/png;base64,{b64}" alt="{html.escape(name)}">'
@@ -184,6 +191,11 @@ on the ten evaluation curves against the driver's own path. Run time {elapsed:.0
 <ul>{"".join(lines)}</ul>
 <h2>Table 1: safety</h2>{_html_table(*tables["table1"])}
 <h2>Table 2: human-likeness</h2>{_html_table(*tables["table2"])}
+<h2>Table 3: comfort and the planned path's safety</h2>
+<p>On the evaluation curves: the body placed on the planned path (the paper's definition
+of border violation), the largest lateral acceleration and 0.5 s moving average of lateral
+jerk, the share of time beyond UN Regulation 79's lane-keeping limits (3 m/s², 5 m/s³).</p>
+{_html_table(*tables["table3"])}
 <h2>Figures</h2>{imgs}
 </body></html>
 """

@@ -26,10 +26,13 @@ from sim.batch.sweep import load_rows
 METRICS = (
     "border_violation_ratio",
     "min_border_distance_m",
+    "planned_min_border_distance_m",
     "rms_tracking_error_m",
     "max_tracking_error_m",
-    "max_lateral_accel_mps2",
     "replans",
+    "max_lateral_accel_mps2",
+    "max_lateral_jerk_0p5s_mps3",
+    "comfort_violation_ratio",
 )
 
 
@@ -90,7 +93,7 @@ def sweep_report(folder: Path) -> Path:
     numeric = [n for n in names if ok[n].map(lambda v: isinstance(v, (int, float))).all()]
     for axis in numeric:
         others = [n for n in names if n != axis]
-        fig, axs = plt.subplots(2, 3, figsize=(13, 6.5))
+        fig, axs = plt.subplots(3, 3, figsize=(13, 9.5))
         for ax, metric in zip(axs.ravel(), METRICS, strict=True):
             if metric not in ok.columns:
                 ax.axis("off")

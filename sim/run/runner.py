@@ -164,28 +164,46 @@ def write_outputs(out: Path, sc: Scenario, run: RunOutput) -> None:
 
 
 SUMMARY_KEYS = (
-    ("border_violation_ratio", "border viol.", "{:.2%}"),
-    ("centre_line_violation_ratio", "centre line", "{:.2%}"),
-    ("road_edge_violation_ratio", "road edge", "{:.2%}"),
-    ("lateral_only_violation_ratio", "lat. only", "{:.2%}"),
-    ("min_border_distance_m", "min border [m]", "{:.3f}"),
+    ("border_violation_ratio", "viol. [%]", "{:.2%}"),
+    ("planned_border_violation_ratio", "plan viol.[%]", "{:.2%}"),
+    ("min_border_distance_m", "border [m]", "{:.3f}"),
+    ("planned_min_border_distance_m", "plan bord.[m]", "{:.3f}"),
     ("rms_tracking_error_m", "rms track [m]", "{:.4f}"),
-    ("max_tracking_error_m", "max track [m]", "{:.4f}"),
-    ("max_lateral_accel_mps2", "max a_y [m/s²]", "{:.2f}"),
+    ("max_lateral_accel_mps2", "a_y [m/s²]", "{:.2f}"),
+    ("planned_max_lateral_accel_mps2", "plan a_y[m/s²]", "{:.2f}"),
+    ("max_lateral_jerk_0p5s_mps3", "jerk .5s[m/s³]", "{:.2f}"),
+    ("comfort_violation_ratio", "R79 viol. [%]", "{:.2%}"),
+)
+TRAFFIC_KEYS = (
+    ("collisions_sumo", "collisions (SUMO)", "{}"),
+    ("collisions_footprint", "collisions (bodies)", "{}"),
+    ("min_lateral_gap_oncoming_m", "min gap to oncoming [m]", "{:.2f}"),
+    ("centre_line_crossings_with_oncoming", "centre-line crossings, oncoming near", "{}"),
 )
 
 
 def summary_table(metrics: dict[str, Any]) -> str:
-    """A plain-text table: the whole route, then each evaluation curve."""
-    head = f"{'':>10} " + " ".join(f"{label:>14}" for _, label, _ in SUMMARY_KEYS)
+    """A plain-text table: the whole route, then each evaluation curve; counters, traffic.
+
+    Border distances are the body's (driven) and the body placed on the planned path
+    ("plan"); R79: the share of steps beyond 3 m/s^2 or 5 m/s^3 (0.5 s average).
+    """
+    head = f"{'':>9} " + " ".join(f"{label:>14}" for _, label, _ in SUMMARY_KEYS)
     rows = [head]
 
     def row(name: str, rec: dict[str, Any]) -> str:
-        return f"{name:>10} " + " ".join(f"{fmt.format(rec[k]):>14}" for k, _, fmt in SUMMARY_KEYS)
+        return f"{name:>9} " + " ".join(f"{fmt.format(rec[k]):>14}" for k, _, fmt in SUMMARY_KEYS)
 
     rows.append(row("route", metrics))
     rows += [row(f"curve {c['number']}", c) for c in metrics["curves"]]
-    extra = ", ".join(
-        f"{k} {metrics[k]}" for k in ("steps", "replans", "planner_fallbacks") if k in metrics
-    )
-    return "\n".join(rows) + f"\n{extra}"
+    counters: tuple[str, ...] = ("steps", "replans", "planner_fallbacks")
+    counters += ("planner_accel_limited", "planner_short_preview", "sensor_short_fits")
+    rows.append(", ".join(f"{k} {metrics[k]}" for k in counters if metrics.get(k) is not None))
+    traffic = [
+        f"{label} {fmt.format(metrics[k]) if metrics[k] is not None else 'n/a'}"
+        for k, label, fmt in TRAFFIC_KEYS
+        if k in metrics
+    ]
+    if traffic:
+        rows.append("traffic: " + ", ".join(traffic))
+    return "\n".join(rows)

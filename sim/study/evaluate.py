@@ -42,7 +42,12 @@ from sim.config import drive_file as drive_io
 from sim.config import scenario as scenario_io
 from sim.config.scenario import Scenario
 from sim.config.world import SensorParams
-from sim.run.metrics import corridor
+from sim.run.metrics import (
+    COMFORT_LATERAL_ACCEL,
+    COMFORT_LATERAL_JERK,
+    averaged_jerk,
+    corridor,
+)
 from sim.run.runner import run_scenario
 from sim.study.calibrate import planning_samples
 from sim.study.drivers import read_population
@@ -50,7 +55,9 @@ from sim.world.road import Road
 from sim.world.sensor import LaneSensor
 
 FloatArray = NDArray[np.float64]
-MODELS = ("ldm", "eldm", "midlane")
+MODELS = ("ldm", "ldm_smooth", "eldm", "midlane")
+#: the smooth LDM beside the paper's: g2 path, lane-bounded offsets (scenarios/m62_ldm_smooth_*)
+SMOOTH = {"path": "g2", "offset_bound": "lane"}
 DEAD_ZONE = 0.05  # [m] side correctness
 S_CURVE = (2, 3)
 
@@ -92,9 +99,11 @@ def _curve_mask(road: Road, s: FloatArray) -> NDArray[np.bool_]:
 def model_scenario(net: str, model: str, ldm: Any, eldm: Any) -> Scenario:
     """The closed-loop scenario of one model on the forward drive: pure pursuit, kinematic
     bicycle, a clean camera (every other key at the scenario defaults)."""
-    planner: dict[str, Any] = {"kind": model}
-    if model == "ldm":
+    planner: dict[str, Any] = {"kind": "ldm" if model == "ldm_smooth" else model}
+    if model in ("ldm", "ldm_smooth"):
         planner.update(P=ldm.P.tolist(), curvature_unit="1/m")
+        if model == "ldm_smooth":
+            planner.update(SMOOTH)
     elif model == "eldm":
         planner.update(
             P_left=eldm.P_left.tolist(),
@@ -150,6 +159,12 @@ def evaluate_driver(net: str, folder: str, record: dict[str, Any]) -> dict[str, 
         driven = np.abs(result.d - d_ref)[sel]
         body = cor.border_distance[sel]
         lat = cor.lateral_only_margin[sel]
+        plan_body = cor.planned_margin[sel]
+        a_lat = result.v * result.yaw_rate
+        jerk = np.abs(averaged_jerk(a_lat, result.dt))
+        uncomfortable = (np.abs(a_lat) > COMFORT_LATERAL_ACCEL) | (
+            np.nan_to_num(jerk) > COMFORT_LATERAL_JERK
+        )
         rec: dict[str, Any] = {
             "avg_distance_m": float(planned.mean()),
             "max_distance_m": float(planned.max()),
@@ -160,6 +175,11 @@ def evaluate_driver(net: str, folder: str, record: dict[str, Any]) -> dict[str, 
             "min_border_distance_m": float(body.min()),
             "lateral_only_violation_ratio": float(np.mean(lat < 0.0)),
             "lateral_only_min_border_distance_m": float(lat.min()),
+            "planned_border_violation_ratio": float(np.mean(plan_body < 0.0)),
+            "planned_min_border_distance_m": float(plan_body.min()),
+            "max_lateral_accel_mps2": float(np.abs(a_lat[sel]).max()),
+            "max_lateral_jerk_0p5s_mps3": float(np.nanmax(jerk[sel])),
+            "comfort_violation_ratio": float(np.mean(uncomfortable[sel])),
             "replans": int(getattr(planner, "replans", 0)),
             "planner_fallbacks": int(getattr(planner, "fallbacks", 0)),
         }
@@ -244,14 +264,31 @@ def _tables(results: list[dict[str, Any]], out: Path) -> dict[str, Any]:
             f"{m}_max_driven_distance_m",
             f"{m}_side_correctness_pct",
         ]
+    h3 = ["driver"]
+    for m in models:
+        h3 += [
+            f"{m}_planned_border_violation_pct",
+            f"{m}_planned_min_border_distance_m",
+            f"{m}_max_lateral_accel_mps2",
+            f"{m}_max_lateral_jerk_0p5s_mps3",
+            f"{m}_comfort_violation_pct",
+        ]
     h1 += ["paper_border_violation_pct", "paper_min_border_distance_m"]
     h2 += ["paper_avg_distance_m", "paper_side_correctness_pct"]
-    rows1, rows2 = [], []
+    rows1, rows2, rows3 = [], [], []
     for i, r in enumerate(results, start=1):
         row1: list[Any] = [r["driver"]]
         row2: list[Any] = [r["driver"]]
+        row3: list[Any] = [r["driver"]]
         for m in models:
             x = r["models"][m]
+            row3 += [
+                100 * x["planned_border_violation_ratio"],
+                x["planned_min_border_distance_m"],
+                x["max_lateral_accel_mps2"],
+                x["max_lateral_jerk_0p5s_mps3"],
+                100 * x["comfort_violation_ratio"],
+            ]
             row1 += [
                 100 * x["border_violation_ratio"],
                 x["min_border_distance_m"],
@@ -270,6 +307,7 @@ def _tables(results: list[dict[str, Any]], out: Path) -> dict[str, Any]:
         row2 += [paper[2], paper[3]] if paper else ["", ""]
         rows1.append(row1)
         rows2.append(row2)
+        rows3.append(row3)
 
     def mean_row(rows: list[list[Any]]) -> list[Any]:
         cols = list(zip(*rows, strict=True))[1:]
@@ -280,9 +318,11 @@ def _tables(results: list[dict[str, Any]], out: Path) -> dict[str, Any]:
 
     rows1.append(mean_row(rows1))
     rows2.append(mean_row(rows2))
+    rows3.append(mean_row(rows3))
     _write_csv(out / "table1.csv", h1, rows1)
     _write_csv(out / "table2.csv", h2, rows2)
-    return {"table1": (h1, rows1), "table2": (h2, rows2)}
+    _write_csv(out / "table3.csv", h3, rows3)
+    return {"table1": (h1, rows1), "table2": (h2, rows2), "table3": (h3, rows3)}
 
 
 @dataclass(frozen=True)
@@ -331,6 +371,11 @@ def evaluate_population(
                     "side_correctness",
                     "border_violation_ratio",
                     "min_border_distance_m",
+                    "planned_border_violation_ratio",
+                    "planned_min_border_distance_m",
+                    "max_lateral_accel_mps2",
+                    "max_lateral_jerk_0p5s_mps3",
+                    "comfort_violation_ratio",
                 )
             }
             for m in r["models"]

@@ -101,7 +101,12 @@ def test_zero_offsets_keep_the_path_on_the_perceived_mid_lane() -> None:
     probe = LDMPlanner(LDMParams(), LinearOffsets(np.zeros((3, 3))), 150.0)
     for s0 in np.arange(50.0, road.length - 200.0, 47.0):
         x, y = road.to_xy(s0, 0.0)
-        state = VehicleState(float(x), float(y), float(road.heading_at(s0)), 25.0, 0.0)
+        # a car driving along the lane (its yaw rate the lane's): the first plan of a run
+        # continues the car's curvature
+        yaw_rate = 25.0 * float(road.curvature_at(s0))
+        state = VehicleState(
+            float(x), float(y), float(road.heading_at(s0)), 25.0, 0.0, 0.0, yaw_rate
+        )
         sensor.reset(s0)
         lane = sensor.fit(state, 0)
         probe.reset()
@@ -257,3 +262,78 @@ def test_replan_now_and_the_failure_log() -> None:
     assert planner.fallbacks == 1
     planner.replan_now()
     assert planner.plan(3, state, lambda: lane).replanned
+
+
+def _g2(**kw: object) -> LDMPlanner:
+    return LDMPlanner(LDMParams(path="g2", **kw), LinearOffsets(P8), 150.0, record=True)  # type: ignore[arg-type]
+
+
+def test_g2_continues_the_path_it_replaces_and_passes_its_far_nodes() -> None:
+    planner = _g2(period=30)
+    lane = _circle_lane(2e-3)
+    start = VehicleState(0.0, 0.0, 0.0, 25.0, 0.0)
+    first = planner.plan(0, start, lambda: lane).path
+    # half-way along the first path, a new lane model (a sharper curve): a replan
+    i = 20
+    state = VehicleState(float(first.x[i]), float(first.y[i]), float(first.heading[i]), 25.0, 0.0)
+    second = planner.plan(30, state, lambda: _circle_lane(3e-3)).path
+    assert second.x[0] == pytest.approx(first.x[i], abs=1e-9)
+    assert second.y[0] == pytest.approx(first.y[i], abs=1e-9)
+    assert second.heading[0] == pytest.approx(first.heading[i], abs=1e-9)
+    assert second.curvature[0] == pytest.approx(first.curvature[i], abs=1e-9)
+    # beyond the transition (1.5 s at 25 m/s = 37.5 m) the path passes through the nodes
+    nodes = planner.log[-1].nodes
+    for n in (1, 2):
+        gap = np.hypot(second.x - nodes[0, n], second.y - nodes[1, n]).min()
+        assert gap < 1e-9
+    # and its curvature has no step anywhere (1 m samples)
+    assert np.abs(np.diff(second.curvature)).max() < 1e-3
+
+
+def test_the_first_plan_continues_the_cars_curvature() -> None:
+    kappa = 2e-3
+    for path in ("g1", "g2"):
+        planner = LDMPlanner(LDMParams(path=path), LinearOffsets(P8), 150.0)
+        state = VehicleState(0.0, 0.0, 0.0, 25.0, 0.0, 0.0, 25.0 * kappa)
+        first = planner.plan(0, state, lambda: _circle_lane(kappa)).path
+        assert first.curvature[0] == pytest.approx(kappa, abs=1e-12), path
+
+
+def test_lane_bound_keeps_the_body_in_the_lane_the_camera_sees() -> None:
+    class Wide:
+        def offsets(self, kappa, x, y):  # type: ignore[no-untyped-def]
+            return np.array([1.2, -1.2, 1.2])
+
+    mid = np.zeros(4)
+    half = np.array([1.5, 0.0, 0.0, 0.0])  # a 3.0 m lane
+    lane = LaneModel(mid, mid + half, mid - half, 150.0, np.zeros(3), 0)
+    for bound, expected in (("fixed", 1.2), ("lane", 1.5 - 1.814 / 2 - 0.1)):
+        planner = LDMPlanner(LDMParams(offset_bound=bound, path="g2"), Wide(), 150.0, record=True)
+        planner.plan(0, VehicleState(0.0, 0.0, 0.0, 25.0, 0.0), lambda: lane)
+        np.testing.assert_allclose(planner.log[0].delta, [expected, -expected, expected])
+
+
+def test_max_lateral_accel_scales_the_offsets_back() -> None:
+    class Jumpy:
+        def offsets(self, kappa, x, y):  # type: ignore[no-untyped-def]
+            return np.array([0.9, -0.9, 0.9])
+
+    lane = _circle_lane(0.0)
+    state = VehicleState(0.0, 0.0, 0.0, 25.0, 0.0)
+    free = LDMPlanner(LDMParams(path="g2"), Jumpy(), 150.0)
+    asked = 625.0 * np.abs(free.plan(0, state, lambda: lane).path.curvature).max()
+    limited = LDMPlanner(LDMParams(path="g2", max_lateral_accel=1.0), Jumpy(), 150.0)
+    path = limited.plan(0, state, lambda: lane).path
+    assert asked > 1.0
+    assert 625.0 * np.abs(path.curvature).max() <= 1.0 + 1e-9
+    assert limited.accel_limited == 1 and limited.accel_unmet == 0
+
+
+def test_nodes_are_pulled_into_a_short_lane_model() -> None:
+    planner = LDMPlanner(LDMParams(), LinearOffsets(P8), 150.0, record=True)
+    mid = np.array([0.0, 0.0, 1e-3, 0.0])
+    off = np.array([1.85, 0.0, 0.0, 0.0])
+    short = LaneModel(mid, mid + off, mid - off, 61.0, np.zeros(3), 0)
+    path = planner.plan(0, VehicleState(0.0, 0.0, 0.0, 25.0, 0.0), lambda: short).path
+    assert planner.short_preview == 1
+    assert path.x.max() <= 61.0

@@ -82,7 +82,7 @@ def test_ldmsim_run_writes_metrics_and_time_series(
     scen = ROOT / "scenarios" / "smoke" / "s_curve_midlane_pure_pursuit.toml"
     assert main(["run", str(scen), "-o", str(out)]) == 0
     printed = capsys.readouterr().out
-    assert "curve 2" in printed and "border viol." in printed
+    assert "curve 2" in printed and "viol. [%]" in printed and "a_y [m/s²]" in printed
     m = json.loads((out / "metrics.json").read_text())
     for key in (
         "border_violation_ratio",

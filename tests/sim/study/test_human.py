@@ -190,13 +190,18 @@ def test_generate_and_evaluate_end_to_end(tmp_path: Path) -> None:
     out = tmp_path / "paper"
     assert main(["evaluate", "--drivers", str(drivers), "-o", str(out), "--workers", "1"]) == 0
     summary = json.loads((out / "summary.json").read_text())
-    for model in ("ldm", "eldm", "midlane"):
+    for model in ("ldm", "ldm_smooth", "eldm", "midlane"):
         assert set(summary["driver01"][model]) == {
             "avg_distance_m",
             "max_distance_m",
             "side_correctness",
             "border_violation_ratio",
             "min_border_distance_m",
+            "planned_border_violation_ratio",
+            "planned_min_border_distance_m",
+            "max_lateral_accel_mps2",
+            "max_lateral_jerk_0p5s_mps3",
+            "comfort_violation_ratio",
         }
     # the calibrated models are closer to the human than the mid-lane
     for d in summary.values():
