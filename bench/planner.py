@@ -1,5 +1,5 @@
-"""Benchmark: one LDM replan (curvature input, offsets, clothoids, sampling) and the full
-40 km LDM closed loop (driver-8 P, pure pursuit).
+"""Benchmark: one LDM replan (curvature input, offsets, path, sampling) and the full 40 km
+LDM closed loop (driver-8 P, pure pursuit), for the paper's G1 path and the smooth g2 one.
 
 Run as ``python -m bench.planner`` (as a script its name would hide the ``planner``
 package). Writes JSON (``-o``). Not a test: nothing here asserts a time. A replan is timed
@@ -30,7 +30,8 @@ from sim.run.runner import run_scenario
 from sim.world.road import Road
 
 ROOT = Path(__file__).resolve().parents[1]
-SCENARIO = ROOT / "scenarios" / "m62_ldm_pure_pursuit.toml"
+SCENARIO = ROOT / "scenarios" / "m62_ldm_pure_pursuit.toml"  # the paper's: g1
+SMOOTH = ROOT / "scenarios" / "m62_ldm_smooth_pure_pursuit.toml"  # g2, lane bound
 
 
 class _Recording:
@@ -71,13 +72,9 @@ def _replan_inputs(sc: Scenario, road: Road) -> list[tuple[int, VehicleState, La
     return rec.inputs
 
 
-def main() -> None:
-    """Run the benchmark and write its JSON."""
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("-o", "--output", default="results/bench_planner.json")
-    parser.add_argument("--repeat", type=int, default=3)
-    args = parser.parse_args()
-    sc = scenario_io.load(SCENARIO)
+def _preset(path: Path, repeat: int) -> dict[str, Any]:
+    """Replan times (in the loop and replayed) and the loop time of one LDM scenario."""
+    sc = scenario_io.load(path)
     road = run_scenario(sc, metrics=False).road  # warm-up: road, kernels
     s = setup(sc, road=road)
     assert isinstance(s.planner, LDMPlanner)
@@ -90,7 +87,7 @@ def main() -> None:
     result = sim.run()
     replans = [r.elapsed_s for r in planner.log]
     loops = []
-    for _ in range(args.repeat):
+    for _ in range(repeat):
         t0 = time.perf_counter()
         run_scenario(sc, metrics=False, road=road)
         loops.append(time.perf_counter() - t0)
@@ -110,9 +107,8 @@ def main() -> None:
             previous = None if isinstance(planned, FitFailure) else planned
     us = np.array(replans) * 1e6
     us_replay = np.array(replay) * 1e6
-    out: dict[str, Any] = {
-        "benchmark": "planner",
-        "machine": machine(),
+    return {
+        "scenario": path.name,
         "replan_us": {
             "count": int(us.size),
             "p50": float(np.percentile(us, 50)),
@@ -126,10 +122,27 @@ def main() -> None:
             "p99": float(np.percentile(us_replay, 99)),
             "measured": "the run's replans repeated back to back (5 times)",
         },
-        "target_replan_us": {"p50": 50.0, "p99": 200.0},
         "closed_loop_s": {"median": statistics.median(loops), "min": min(loops)},
         "simulated_s": float(result.t[-1] + result.dt),
-        "target_closed_loop_s": 0.5,
+    }
+
+
+def main() -> None:
+    """Run the benchmark and write its JSON."""
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("-o", "--output", default="results/bench_planner.json")
+    parser.add_argument("--repeat", type=int, default=3)
+    args = parser.parse_args()
+    g1 = _preset(SCENARIO, args.repeat)
+    g2 = _preset(SMOOTH, args.repeat)
+    out: dict[str, Any] = {
+        "benchmark": "planner",
+        "machine": machine(),
+        "g1": g1,
+        "g2": g2,
+        "g2_loop_over_g1": g2["closed_loop_s"]["median"] / g1["closed_loop_s"]["median"],
+        "target_replan_us": {"g1_p50": 50.0, "g1_p99": 200.0, "g2_p99": 200.0},
+        "target_g2_loop_over_g1": 1.5,
     }
     write_json(args.output, out)
 
