@@ -29,6 +29,42 @@ def _map_build(args: argparse.Namespace) -> int:
     return 0
 
 
+def _map_import(args: argparse.Namespace) -> int:
+    from sim.mapbuild.build import import_net
+    from sim.world.road import Road
+
+    net = import_net(args.file, args.output)
+    forward = Road.from_net(net, cache=False)
+    print(
+        f"wrote {net}: route {len(forward.edges)} edge(s), {forward.length:.0f} m, lane "
+        f"{forward.lane_width:.2f} m, left of it: {forward.left_kind}"
+    )
+    return 0
+
+
+def _map_generate(args: argparse.Namespace) -> int:
+    from sim.mapbuild.build import generate
+    from sim.mapbuild.generate import Recipe, read_suite
+
+    if args.suite:
+        for name, recipe in read_suite(args.suite):
+            net = generate(Path(args.output) / name, recipe, name)
+            print(f"wrote {net}")
+        return 0
+    recipe = Recipe(
+        seed=args.seed,
+        length=args.length,
+        radius_min=args.radius_min,
+        radius_max=args.radius_max,
+        lane_width_min=args.lane_width_min,
+        lane_width_max=args.lane_width_max,
+        lanes_per_direction=args.lanes,
+        reverse_probability=args.reverse_probability,
+    )
+    print(f"wrote {generate(args.output, recipe)}")
+    return 0
+
+
 def _map_show(args: argparse.Namespace) -> int:
     from sim.report.plots import map_figure
     from sim.world.road import Road
@@ -248,6 +284,29 @@ def build_parser() -> argparse.ArgumentParser:
     p = map_sub.add_parser("build", help="alignment -> OpenDRIVE -> netconvert -> SUMO net")
     p.add_argument("folder", help="map folder, e.g. maps/m62/")
     p.set_defaults(func=_map_build)
+
+    p = map_sub.add_parser("import", help="an OpenDRIVE (.xodr) or OSM (.osm) file -> SUMO net")
+    p.add_argument("file", help="a .xodr or .osm file")
+    p.add_argument("-o", "--output", required=True, help="folder for the net")
+    p.set_defaults(func=_map_import)
+
+    p = map_sub.add_parser("generate", help="a random rural road (or a suite of them)")
+    p.add_argument("--seed", type=int, default=0, help="the road's seed (default 0)")
+    p.add_argument("--length", type=float, default=3000.0, help="[m] about (default 3000)")
+    p.add_argument("--radius-min", type=float, default=150.0, help="[m] (default 150)")
+    p.add_argument("--radius-max", type=float, default=1000.0, help="[m] (default 1000)")
+    p.add_argument("--lane-width-min", type=float, default=3.0, help="[m] (default 3.0)")
+    p.add_argument("--lane-width-max", type=float, default=3.75, help="[m] (default 3.75)")
+    p.add_argument("--lanes", type=int, default=1, help="lanes per direction (default 1)")
+    p.add_argument(
+        "--reverse-probability",
+        type=float,
+        default=0.3,
+        help="share of curves followed at once by one of the other hand (default 0.3)",
+    )
+    p.add_argument("--suite", default=None, help="a suite.toml: build each of its [[road]]s")
+    p.add_argument("-o", "--output", required=True, help="map folder (with --suite: its parent)")
+    p.set_defaults(func=_map_generate)
 
     p = map_sub.add_parser("show", help="draw the route, its evaluation curves and curvature")
     p.add_argument("net", help="a .net.xml, e.g. maps/m62/m62.net.xml")

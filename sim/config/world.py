@@ -88,13 +88,22 @@ class TrafficConfig(TrafficParams):
 
 
 class RouteConfig(Params):
-    """``[route]``: where to drive."""
+    """``[route]``: where to drive (see :mod:`sim.world.netroute` for how a route is found)."""
 
     map: str
     direction: Literal["forward", "backward"] = "forward"
+    edges: list[str] | None = Field(None, min_length=1)  # SUMO edge ids, in driving order
+    from_edge: str | None = None  # with to_edge: the net's shortest path between them
+    to_edge: str | None = None
+    lane: int | None = Field(None, ge=0, le=15)  # SUMO lane index (0 rightmost); None: rightmost
     start: float = Field(0.0, ge=0.0, le=1e6)  # [m] station of the rear axle at k = 0
     stop: float | None = Field(None, gt=0.0, le=1e6)  # [m]; None: view range short of the end
     duration: float | None = Field(None, gt=0.0, le=86400.0)  # [s] at most this long
+
+    def spec(self) -> tuple[str, tuple[str, ...] | None, str | None, str | None, int | None]:
+        """``(direction, edges, from_edge, to_edge, lane)`` for the road's route."""
+        edges = tuple(self.edges) if self.edges is not None else None
+        return self.direction, edges, self.from_edge, self.to_edge, self.lane
 
 
 class SpeedConfig(Params):

@@ -30,6 +30,7 @@ from typing import Any
 
 from sim.config.errors import AlignmentError, MapError
 from sim.config.tomlio import read_toml
+from sim.mapbuild.generate import Recipe, map_toml, random_alignment
 from sim.mapbuild.m62 import M62Design, design_m62, read_evaluation_curves
 from sim.mapbuild.xodr import road_id, split_stations, to_xodr
 from sim.world import alignment as alignment_io
@@ -49,6 +50,7 @@ class MapConfig:
     edge_length: float = 1000.0  # [m]
     curve_resolution: float = 2.0  # [m]
     speed_limit: float = 90.0  # [km/h]
+    lanes_per_direction: int = 1
 
 
 _RANGES = {
@@ -56,6 +58,7 @@ _RANGES = {
     "edge_length": (100.0, 10000.0),
     "curve_resolution": (0.1, 10.0),
     "speed_limit": (10.0, 200.0),
+    "lanes_per_direction": (1, 4),
 }
 
 
@@ -86,7 +89,7 @@ def read_config(folder: Path) -> tuple[MapConfig, dict[str, Any]]:
             v = table[key]
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not lo <= v <= hi:
                 raise MapError(f"{path}: [map] {key} = {v!r} is outside [{lo}, {hi}]")
-            table[key] = float(v)
+            table[key] = int(v) if key == "lanes_per_direction" else float(v)
     return MapConfig(**table), dict(data.get("design", {}))
 
 
@@ -112,6 +115,13 @@ def design(folder: str | Path) -> Alignment:
             f"Reference line of {config.name}, designed through the evaluation curves of\n"
             f"{curves_file.name} by `ldmsim map design` (sim/mapdesign.py)."
         )
+    elif method == "random":
+        recipe = Recipe.from_table(table, f"{path} [design]")
+        result, _ = random_alignment(recipe, config.name)
+        note = (
+            f"Reference line of {config.name}: a random rural road, seed {recipe.seed}\n"
+            "(sim/mapbuild/generate.py)."
+        )
     elif method == "slice":
         allowed = {"source", "start", "stop"}
         if set(table) - allowed or not allowed <= set(table):
@@ -125,7 +135,8 @@ def design(folder: str | Path) -> Alignment:
         )
     else:
         raise MapError(
-            f"{path}: [design] method must be 'evaluation-curves' or 'slice', got {method!r}"
+            f"{path}: [design] method must be 'evaluation-curves', 'slice' or 'random', "
+            f"got {method!r}"
         )
     (root / "alignment.toml").write_text(
         alignment_io.dumps(result, note + "\nGenerated file: edit map.toml, not this."),
@@ -204,7 +215,14 @@ def build(folder: str | Path) -> Path:
     xodr = root / f"{config.name}.xodr"
     net = root / f"{config.name}.net.xml"
     xodr.write_text(
-        to_xodr(align, config.lane_width, config.edge_length, config.speed_limit), encoding="utf-8"
+        to_xodr(
+            align,
+            config.lane_width,
+            config.edge_length,
+            config.speed_limit,
+            config.lanes_per_direction,
+        ),
+        encoding="utf-8",
     )
     cmd = [
         netconvert_binary(),
@@ -247,4 +265,62 @@ def build(folder: str | Path) -> Path:
         "curves": _curve_records(root, align, frame),
     }
     (root / f"{config.name}.map.json").write_text(json.dumps(meta, indent=2) + "\n")
+    return net
+
+
+def generate(folder: str | Path, recipe: Recipe, name: str | None = None) -> Path:
+    """Write the map folder of a random road (:mod:`sim.mapbuild.generate`) and build its
+    net; returns the net."""
+    root = Path(folder)
+    root.mkdir(parents=True, exist_ok=True)
+    name = name or root.name.replace("-", "_")
+    recipe.check(str(root))
+    _, width = random_alignment(recipe, name)
+    note = (
+        f"A random rural road made by `ldmsim map generate` (sim/mapbuild/generate.py),\n"
+        f"seed {recipe.seed}: `ldmsim map design` and `map build` make it again."
+    )
+    (root / "map.toml").write_text(map_toml(name, recipe, width, note), encoding="utf-8")
+    design(root)
+    return build(root)
+
+
+IMPORT_OPTIONS = {
+    # OpenDRIVE: the driving lanes, curves sampled every metre
+    ".xodr": ["--opendrive.curve-resolution", "1.0"],
+    # OpenStreetMap: roads for cars only, joined junctions, no U-turns
+    ".osm": [
+        "--keep-edges.by-vclass",
+        "passenger",
+        "--junctions.join",
+        "true",
+        "--geometry.remove",
+        "true",
+        "--roundabouts.guess",
+        "true",
+        "--ramps.guess",
+        "true",
+    ],
+}
+
+
+def import_net(source: str | Path, folder: str | Path) -> Path:
+    """Convert an OpenDRIVE (``.xodr``) or OpenStreetMap (``.osm``) file to a SUMO net in
+    ``folder`` with netconvert; returns the net. No metadata is needed to drive it."""
+    src = Path(source)
+    if not src.is_file():
+        raise MapError(f"{src}: file not found")
+    kind = src.suffix.lower()
+    if kind not in IMPORT_OPTIONS:
+        raise MapError(f"{src}: not an .xodr or .osm file (the suffix says {kind or 'nothing'})")
+    root = Path(folder)
+    root.mkdir(parents=True, exist_ok=True)
+    net = root / f"{src.stem}.net.xml"
+    flag = "--opendrive-files" if kind == ".xodr" else "--osm-files"
+    cmd = [netconvert_binary(), flag, str(src), "--output-file", str(net), *IMPORT_OPTIONS[kind]]
+    cmd += ["--no-turnarounds", "true", "--precision", "6"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    if proc.returncode != 0 or not net.is_file():
+        last = (proc.stdout + proc.stderr).strip().splitlines()
+        raise MapError(f"netconvert could not read {src}: {last[-1] if last else 'no output'}")
     return net

@@ -40,9 +40,13 @@ def _geometry(e: Element, s0: float) -> str:
 
 
 def to_xodr(
-    alignment: Alignment, lane_width: float, edge_length: float, speed_limit: float = 90.0
+    alignment: Alignment,
+    lane_width: float,
+    edge_length: float,
+    speed_limit: float = 90.0,
+    lanes: int = 1,
 ) -> str:
-    """The OpenDRIVE text of the alignment with one lane per direction."""
+    """The OpenDRIVE text of the alignment with ``lanes`` driving lanes per direction."""
     bounds = split_stations(alignment.length, edge_length)
     n_roads = len(bounds) - 1
     out = [
@@ -71,14 +75,18 @@ def to_xodr(
         def lane(lane_id: int, first: bool = k == 0, last: bool = k == n_roads - 1) -> str:
             pred = "" if first else f'<predecessor id="{lane_id}"/>'
             succ = "" if last else f'<successor id="{lane_id}"/>'
+            mark = "solid" if abs(lane_id) == lanes else "broken"  # outer edge: solid
             return (
                 f'          <lane id="{lane_id}" type="driving" level="false">'
                 f"<link>{pred}{succ}</link>"
                 f'<width sOffset="0" a="{lane_width:.6g}" b="0" c="0" d="0"/>'
-                '<roadMark sOffset="0" type="solid" weight="standard" width="0.12"/>'
+                f'<roadMark sOffset="0" type="{mark}" weight="standard" width="0.12"/>'
                 f'<speed sOffset="0" max="{speed_limit:.6g}" unit="km/h"/>'
                 "</lane>"
             )
+
+        left = "\n".join(lane(i) for i in range(lanes, 0, -1))
+        right = "\n".join(lane(-i) for i in range(1, lanes + 1))
 
         out += [
             f'  <road name="{escape(alignment.name)}" length="{b - a:.12g}" '
@@ -92,11 +100,11 @@ def to_xodr(
             "    <lateralProfile/>",
             "    <lanes>",
             '      <laneSection s="0">',
-            f"        <left>\n{lane(1)}\n        </left>",
+            f"        <left>\n{left}\n        </left>",
             '        <center><lane id="0" type="none" level="false">'
             '<roadMark sOffset="0" type="broken" weight="standard" width="0.12"/>'
             "</lane></center>",
-            f"        <right>\n{lane(-1)}\n        </right>",
+            f"        <right>\n{right}\n        </right>",
             "      </laneSection>",
             "    </lanes>",
             "  </road>",

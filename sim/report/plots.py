@@ -119,7 +119,11 @@ def _load_run(run_dir: Path) -> tuple[Any, Road, dict[str, Any]]:
         scenario = json.loads((run_dir / "scenario.json").read_text())
     except FileNotFoundError as exc:
         raise RoadError(f"{run_dir}: not a run folder ({exc.filename} missing)") from None
-    road = Road.from_net(scenario["map"], scenario["route"]["direction"])
+    from sim.config.world import RouteConfig
+    from sim.world.road import scenario_road
+
+    route = RouteConfig(**{**scenario["route"], "map": scenario["map"]})
+    road = scenario_road(scenario["map"], route)
     return frame, road, scenario
 
 

@@ -59,6 +59,44 @@ def node_pair_grid(
     return xi, xj, grid
 
 
+PER_VALUE = (
+    ("border_violation_ratio", "border viol. [-]"),
+    ("min_border_distance_m", "min border [m]"),
+    ("planned_min_border_distance_m", "planned min border [m]"),
+    ("max_lateral_accel_mps2", "max a_y [m/s²]"),
+    ("max_lateral_jerk_0p5s_mps3", "0.5 s jerk [m/s³]"),
+    ("comfort_violation_ratio", "beyond R79 [-]"),
+)
+
+
+def _label(value: Any) -> str:
+    """A short label of an axis value (a map path: its file name)."""
+    if isinstance(value, str) and value.endswith(".net.xml"):
+        return Path(value).name[: -len(".net.xml")]
+    return json.dumps(value)
+
+
+def _per_value_tables(ok: Any, axes: list[str], folder: Path) -> str:
+    """For each non-numeric axis (e.g. ``route.map``): violations and comfort per value
+    (mean over the other axes), as ``per_<axis>.csv`` and HTML."""
+    out = []
+    for axis in axes:
+        cols = [m for m, _ in PER_VALUE if m in ok.columns]
+        if not cols or not len(ok):
+            continue
+        table = ok.assign(value=ok[axis].map(_label)).groupby("value")[cols].mean()
+        table.to_csv(folder / f"per_{axis.replace('.', '_')}.csv")
+        labels = dict(PER_VALUE)
+        table = table.rename(columns=labels)
+        failing = int((ok.groupby(ok[axis].map(_label))["border_violation_ratio"].max() > 0).sum())
+        out.append(
+            f"<h2>Per {html.escape(axis)}</h2><p>{failing} of {len(table)} leave their lane "
+            "somewhere (border violation &gt; 0).</p>"
+            + table.to_html(float_format=lambda v: f"{v:.4g}")
+        )
+    return "".join(out)
+
+
 def sweep_report(folder: Path) -> Path:
     """Write the sweep report of ``folder``; returns the HTML page."""
     import matplotlib
@@ -153,6 +191,7 @@ def sweep_report(folder: Path) -> Path:
                 figs.append((name, _png(fig)))
                 plt.close(fig)
     failed = rows[rows["status"] != "ok"]
+    per_value = _per_value_tables(ok, [n for n in names if n not in numeric], folder)
     page = folder / "report.html"
     table = best.head(10)[best_cols].to_html(index=False, float_format=lambda v: f"{v:.4g}")
     fails = failed[["key", *names, "error"]].to_html(index=False) if len(failed) else "<p>none</p>"
@@ -167,7 +206,8 @@ max-width:1300px;margin:2em auto}}table{{border-collapse:collapse;font-size:12px
 td,th{{border:1px solid #ccc;padding:2px 5px}}img{{max-width:100%}}</style></head><body>
 <h1>Sweep {html.escape(folder.name)}</h1>
 <p>{len(rows)} runs: {len(ok)} ok, {len(failed)} failed. Axes: {html.escape(str(names))}.</p>
-<h2>Best configurations</h2>{table}<h2>Failed runs</h2>{fails}<h2>Figures</h2>{imgs}
+<h2>Best configurations</h2>{table}{per_value}<h2>Failed runs</h2>{fails}
+<h2>Figures</h2>{imgs}
 </body></html>
 """)
     return page

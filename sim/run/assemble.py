@@ -21,7 +21,7 @@ from sim.config import drive_file, params_file
 from sim.config.errors import ParamsError
 from sim.config.scenario import Scenario
 from sim.config.world import VehicleParams
-from sim.world.road import Road, offset_lookup
+from sim.world.road import Road, offset_lookup, scenario_road
 from sim.world.sensor import LaneSensor
 from sim.world.vehicle import MODELS, VehicleModel
 
@@ -127,7 +127,7 @@ def setup(
     model for an LDM planner and ``controller`` a controller in place of the scenario's
     (agents); ``road`` an already loaded road of the scenario's map and direction.
     """
-    road = road or Road.from_net(sc.map_path(), sc.route.direction)
+    road = road or scenario_road(sc.map_path(), sc.route)
     vehicle = vehicle_params(sc)
     rng = np.random.default_rng(sc.seed)
     sensor = LaneSensor(road, sc.sensor, rng, oncoming=oncoming)

@@ -90,10 +90,10 @@ def _margins(
 ) -> tuple[FloatArray, FloatArray]:
     """Left and right margins [m] of the body at rear-axle poses (negative: over)."""
     cx, cy = footprint_corners(x, y, yaw, p)
-    _, d = road.to_frenet(cx.ravel(), cy.ravel())
+    s, d = road.to_frenet(cx.ravel(), cy.ravel())
     d = d.reshape(cx.shape)
-    half_lane = 0.5 * road.lane_width
-    return half_lane - d.max(axis=1), d.min(axis=1) + half_lane
+    half = road.half_width_at(s).reshape(cx.shape)  # the lane's own width where each corner is
+    return (half - d).min(axis=1), (d + half).min(axis=1)
 
 
 def corridor(result: SimResult, road: Road, half_width: float = AUTHORS_HALF_WIDTH) -> Corridor:
@@ -102,7 +102,7 @@ def corridor(result: SimResult, road: Road, half_width: float = AUTHORS_HALF_WID
     p_left, p_right = _margins(
         result.path_x, result.path_y, result.path_heading, result.vehicle, road
     )
-    half_lane = 0.5 * road.lane_width
+    half_lane = road.half_width_at(result.s)
     return Corridor(
         left_margin=left,
         right_margin=right,

@@ -21,7 +21,7 @@ from sim.run.assemble import Setup, setup
 from sim.run.loop import Simulation
 from sim.run.metrics import evaluate, traffic_metrics
 from sim.run.result import SimResult
-from sim.world.road import Road
+from sim.world.road import Road, scenario_road
 
 
 @dataclass(frozen=True)
@@ -74,7 +74,7 @@ def run_scenario(
     else:
         from sim.world.traffic import SumoTraffic
 
-        road = road or Road.from_net(sc.map_path(), sc.route.direction)
+        road = road or scenario_road(sc.map_path(), sc.route)
         vehicle = sc.vehicle
         with SumoTraffic(
             sc.map_path(),

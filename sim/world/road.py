@@ -39,13 +39,13 @@ from numpy.typing import ArrayLike, NDArray
 from sim.config.drive_file import Drive
 from sim.config.errors import AlignmentError, RoadError
 from sim.world import alignment as alignment_io
+from sim.world.netroute import DIRECTIONS, RouteSpec, find_route, lane_shape
 from sim.world.polyline import Polyline, resample
 
 FloatArray = NDArray[np.float64]
-DIRECTIONS = ("forward", "backward")
 STATION_SPACING = 1.0  # [m] resampling of the lane centre line
 _SAVGOL_WINDOW = 21  # [samples] of STATION_SPACING
-_CACHE_VERSION = "road-v3"
+_CACHE_VERSION = "road-v4"
 
 
 @dataclass(frozen=True)
@@ -83,6 +83,24 @@ class Road:
     source: str
     edges: tuple[str, ...] = ()  # SUMO edge ids of this direction, in driving order
     opposite_edges: tuple[str, ...] = ()  # ... of the other direction, in its driving order
+    half_width: FloatArray | None = None  # [m] half the lane's width at each station
+    lanes: tuple[int, ...] = ()  # SUMO lane index of the ego lane on each edge
+    edge_lengths: tuple[float, ...] = ()  # [m]
+    left_kind: str = "oncoming"  # what the left border borders: oncoming, same_direction, none
+
+    def __post_init__(self) -> None:
+        if self.half_width is None:
+            object.__setattr__(self, "half_width", np.full(self.s.size, 0.5 * self.lane_width))
+
+    @property
+    def halves(self) -> FloatArray:
+        """Half the lane width at each station [m]."""
+        assert self.half_width is not None
+        return self.half_width
+
+    def half_width_at(self, s: ArrayLike) -> FloatArray:
+        """Half the lane width at stations ``s`` [m]."""
+        return np.asarray(np.interp(np.asarray(s, dtype=float), self.s, self.halves), float)
 
     # -- arrays ------------------------------------------------------------------------
     @property
@@ -107,11 +125,11 @@ class Road:
 
     def left_border(self) -> tuple[FloatArray, FloatArray]:
         """The left lane border (the road's centre line), sampled at ``s``."""
-        return self.centre.to_xy(self.s, 0.5 * self.lane_width)
+        return self.centre.to_xy(self.s, self.halves)
 
     def right_border(self) -> tuple[FloatArray, FloatArray]:
         """The right lane border (the road edge), sampled at ``s``."""
-        return self.centre.to_xy(self.s, -0.5 * self.lane_width)
+        return self.centre.to_xy(self.s, -self.halves)
 
     # -- Frenet ------------------------------------------------------------------------
     def to_frenet(self, x: ArrayLike, y: ArrayLike) -> tuple[FloatArray, FloatArray]:
@@ -139,20 +157,30 @@ class Road:
 
     # -- construction ------------------------------------------------------------------
     @classmethod
-    def from_net(cls, net: str | Path, direction: str = "forward", cache: bool = True) -> Road:
-        """Read the road of one direction from a SUMO net (with its map metadata if any).
+    def from_net(
+        cls,
+        net: str | Path,
+        direction: str = "forward",
+        cache: bool = True,
+        route: RouteSpec | None = None,
+    ) -> Road:
+        """Read the road of one route and lane from a SUMO net (and its metadata if any).
 
         Parameters
         ----------
         net : path
-            A ``.net.xml`` made by ``ldmsim map build`` or any net whose edges form one
-            chain per direction.
+            Any ``.net.xml``: made by ``ldmsim map build``, ``map import`` or plain
+            netconvert (see :mod:`sim.world.netroute` for how the route is found).
         direction : {"forward", "backward"}
             ``forward`` drives in the direction of increasing reference station (on the
             M62: Dunaujvaros to Szekesfehervar).
         cache : bool
             Use and fill the on-disk cache.
+        route : RouteSpec, optional
+            Edges, end edges or lane named by the scenario (overrides ``direction``'s).
         """
+        spec = route or RouteSpec(direction=direction)
+        direction = spec.direction
         path = Path(net)
         if direction not in DIRECTIONS:
             raise RoadError(f"direction {direction!r} is not one of {list(DIRECTIONS)}")
@@ -161,15 +189,17 @@ class Road:
         meta_path = path.with_name(f"{_net_stem(path)}.map.json")
         meta: dict[str, Any] | None = None
         align_path: Path | None = None
-        digest = hashlib.sha256(_CACHE_VERSION.encode() + direction.encode())
+        digest = hashlib.sha256(_CACHE_VERSION.encode() + spec.key().encode())
         digest.update(path.read_bytes())
         if meta_path.is_file():
             raw = meta_path.read_bytes()
             digest.update(raw)
             try:
                 meta = json.loads(raw)
-            except json.JSONDecodeError as exc:
+            except (json.JSONDecodeError, UnicodeDecodeError) as exc:
                 raise RoadError(f"{meta_path}: not valid JSON ({exc})") from None
+            if not isinstance(meta, dict):
+                raise RoadError(f"{meta_path}: the map metadata must be a JSON object")
             if meta.get("alignment"):
                 align_path = path.with_name(str(meta["alignment"]))
                 if align_path.is_file():
@@ -183,7 +213,7 @@ class Road:
                 return cls._from_npz(cache_file, direction, str(path))
             except (OSError, ValueError, KeyError):
                 pass  # a stale or broken cache entry is rebuilt
-        road = cls._build(path, direction, meta, meta_path, align_path)
+        road = cls._build(path, spec, meta, align_path)
         if cache:
             road._save_npz(cache_file)
         return road
@@ -192,49 +222,43 @@ class Road:
     def _build(
         cls,
         path: Path,
-        direction: str,
+        spec: RouteSpec,
         meta: dict[str, Any] | None,
-        meta_path: Path,
         align_path: Path | None,
     ) -> Road:
         import sumolib  # the only module of ldmsim that reads nets
 
         try:
-            net = sumolib.net.readNet(str(path), withInternal=False)
+            net = sumolib.net.readNet(str(path), withInternal=True)
         except Exception as exc:  # sumolib raises anything from xml.sax to KeyError
             raise RoadError(
                 f"{path}: not a readable SUMO net ({type(exc).__name__}: {exc})"
             ) from None
-        chains = _edge_chains(net, meta, path, meta_path)
-        ego_ids = chains[direction]
-        other_ids = chains["backward" if direction == "forward" else "forward"]
-
-        def shape(ids: list[str]) -> tuple[FloatArray, FloatArray, float]:
-            pts: list[tuple[float, float]] = []
-            width = 0.0
-            for eid in ids:
-                lanes = net.getEdge(eid).getLanes()
-                if len(lanes) != 1:
-                    raise RoadError(
-                        f"{path}: edge {eid!r} has {len(lanes)} lanes; ldmsim expects one "
-                        "lane per direction"
-                    )
-                width = lanes[0].getWidth()
-                for p in lanes[0].getShape():
-                    if not pts or np.hypot(p[0] - pts[-1][0], p[1] - pts[-1][1]) > 1e-3:
-                        pts.append((p[0], p[1]))
-            arr = np.asarray(pts, dtype=float)
-            return arr[:, 0], arr[:, 1], width
-
-        ex, ey, width = shape(ego_ids)
-        ox, oy, _ = shape(other_ids)
-        x, y, ds = resample(ex, ey, STATION_SPACING)
+        ego_ids, other_ids = find_route(net, spec, meta, path)
+        lane = lane_shape(net, ego_ids, other_ids, spec.lane, path)
+        bad = ~(np.isfinite(lane.x) & np.isfinite(lane.y))
+        if bad.any():
+            raise RoadError(f"{path}: the route's lane shape has non-finite points")
+        if not np.all(np.isfinite(lane.width)) or lane.width.min() <= 0.5:
+            raise RoadError(
+                f"{path}: the route's lane width {lane.width.min():g} m is not a lane "
+                "(allowed: more than 0.5 m)"
+            )
+        x, y, ds = resample(lane.x, lane.y, STATION_SPACING)
+        if x.size < 3:
+            raise RoadError(f"{path}: the route is {ds * (x.size - 1):.1f} m long: too short")
         centre = Polyline(x, y, ds)
+        half = 0.5 * _along(lane.x, lane.y, lane.width, x.size)
         heading = centre.heading()
         source = "vertices"
         from scipy.signal import savgol_filter  # heavy: only when a road is built
 
-        curvature = savgol_filter(heading, _SAVGOL_WINDOW, 2, deriv=1, delta=ds, mode="interp")
+        window = min(_SAVGOL_WINDOW, x.size - (1 - x.size % 2))
+        curvature = (
+            savgol_filter(heading, window, 2, deriv=1, delta=ds, mode="interp")
+            if window > 2
+            else np.gradient(heading, ds)
+        )
         curves: tuple[CurveRange, ...] = ()
         if align_path is not None:
             try:
@@ -251,18 +275,22 @@ class Road:
             if meta is not None:
                 curves = _curve_ranges(meta, ref, centre)
         return cls(
-            direction,
-            float(width),
+            spec.direction,
+            float(np.median(lane.width)),
             centre,
             heading,
             np.asarray(curvature, float),
-            ox[::-1].copy(),
-            oy[::-1].copy(),
+            lane.left_x,
+            lane.left_y,
             curves,
             source,
             str(path),
-            tuple(ego_ids),
-            tuple(other_ids),
+            lane.edges,
+            lane.opposite_edges,
+            half,
+            lane.lanes,
+            lane.edge_lengths,
+            lane.left_kind,
         )
 
     def _save_npz(self, file: Path) -> None:
@@ -281,6 +309,8 @@ class Road:
             curvature_source=self.curvature_source,
             curves=json.dumps([c.__dict__ for c in self.curves]),
             edges=json.dumps([list(self.edges), list(self.opposite_edges)]),
+            half_width=self.halves,
+            lanes=json.dumps([list(self.lanes), list(self.edge_lengths), self.left_kind]),
         )
         os.replace(tmp, file)
 
@@ -289,6 +319,7 @@ class Road:
         with np.load(file) as z:
             curves = tuple(CurveRange(**c) for c in json.loads(str(z["curves"])))
             edges, opposite = json.loads(str(z["edges"]))
+            lanes, lengths, left_kind = json.loads(str(z["lanes"]))
             return cls(
                 direction,
                 float(z["lane_width"]),
@@ -302,45 +333,21 @@ class Road:
                 source,
                 tuple(edges),
                 tuple(opposite),
+                np.asarray(z["half_width"], dtype=float),
+                tuple(lanes),
+                tuple(lengths),
+                str(left_kind),
             )
 
 
-def _edge_chains(
-    net: Any, meta: dict[str, Any] | None, path: Path, meta_path: Path
-) -> dict[str, list[str]]:
-    """Edge ids of both directions: from the map metadata, else from the connections."""
-    if meta is not None and "routes" in meta:
-        chains = {d: list(meta["routes"].get(d, [])) for d in DIRECTIONS}
-        for d, ids in chains.items():
-            if not ids:
-                raise RoadError(f"{meta_path}: routes.{d} is empty")
-            for eid in ids:
-                if not net.hasEdge(eid):
-                    raise RoadError(
-                        f"{path}: the net has no edge {eid!r} (expected by {meta_path.name} "
-                        f"routes.{d})"
-                    )
-        return chains
-    edges = [e for e in net.getEdges() if e.getFunction() == ""]
-    heads = [e for e in edges if not e.getIncoming()]
-    found: list[list[str]] = []
-    for head in sorted(heads, key=lambda e: e.getID()):
-        ids, e = [head.getID()], head
-        while True:
-            nxt = [o for o in e.getOutgoing() if o.getID() not in ids]
-            if len(nxt) != 1:
-                break
-            e = nxt[0]
-            ids.append(e.getID())
-        found.append(ids)
-    if len(found) != 2:
-        raise RoadError(
-            f"{path}: expected two chains of edges (one per direction), found {len(found)}; "
-            f"add a {meta_path.name} with 'routes'"
-        )
-    # OpenDRIVE imports name the edges of the right-hand lanes "-<road>".
-    found.sort(key=lambda ids: not ids[0].startswith("-"))
-    return {"forward": found[0], "backward": found[1]}
+def _along(x: FloatArray, y: FloatArray, values: FloatArray, n: int) -> FloatArray:
+    """``values`` at the points ``(x, y)`` at ``n`` stations equally spaced along them, as
+    :func:`sim.world.polyline.resample` spaces them."""
+    seg = np.hypot(np.diff(x), np.diff(y))
+    keep = np.concatenate(([True], seg > 1e-9))
+    xs, ys, vs = x[keep], y[keep], values[keep]
+    s = np.concatenate(([0.0], np.cumsum(np.hypot(np.diff(xs), np.diff(ys)))))
+    return np.asarray(np.interp(np.linspace(0.0, s[-1], n), s, vs), dtype=float)
 
 
 def _curve_ranges(meta: dict[str, Any], ref: Polyline, centre: Polyline) -> tuple[CurveRange, ...]:
@@ -371,3 +378,10 @@ def offset_lookup(road: Road, drive: Drive) -> OffsetLookup:
         return np.asarray(np.interp(s, s_h, d_h) - d, dtype=float)
 
     return lookup
+
+
+def scenario_road(net: str | Path, route: Any) -> Road:
+    """The road of a scenario's ``[route]`` (a :class:`sim.config.world.RouteConfig`)."""
+    direction, edges, from_edge, to_edge, lane = route.spec()
+    spec = RouteSpec(direction, edges, from_edge, to_edge, lane)
+    return Road.from_net(net, direction, route=spec)

@@ -51,8 +51,7 @@ class LaneSensor:
         self._stride = max(1, round(params.spacing / road.centre.ds))
         self._count = int(params.view_range / (self._stride * road.centre.ds)) + 1
         ahead = np.arange(self._count) * self._stride * road.centre.ds
-        half = 0.5 * road.lane_width
-        self._offsets = np.array([[0.0], [half], [-half]])
+        self._halves = road.halves
         self._weights = 1.0 / (1.0 + ahead / params.fit_weight_range) ** 2
         self._noisy = params.noise_std > 0.0 or params.noise_growth > 0.0
         self._last: LaneModel | None = None
@@ -107,8 +106,9 @@ class LaneSensor:
         line = self.road.centre
         i0 = min(math.ceil(s0 / line.ds), line.x.size - 4 * self._stride)
         sl = slice(i0, i0 + self._count * self._stride, self._stride)
-        d = self._offsets
-        wx = line.x[sl] + d * line.nx[sl]  # (3, n): mid, left, right
+        half = self._halves[sl]
+        d = np.stack((np.zeros_like(half), half, -half))  # mid, left, right
+        wx = line.x[sl] + d * line.nx[sl]  # (3, n)
         wy = line.y[sl] + d * line.ny[sl]
         xv, yv = to_frame(state.x, state.y, state.yaw, wx, wy)
         weights = self._weights[: xv.shape[1]]

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 import sumolib
 
+from sim.cli import main
 from sim.mapbuild.build import MapError, build, design, netconvert_binary, read_config
 from sim.world import alignment as alignment_io
 from sim.world.geo import LocalFrame
@@ -164,3 +165,43 @@ def test_authors_planar_formula_reproduces_the_csv_columns() -> None:
         # the csv rounds to the metre
         assert float(x) == pytest.approx(float(r["start_x_abs"]), abs=1.0)
         assert float(y) == pytest.approx(float(r["start_y_abs"]), abs=1.0)
+
+
+def test_generated_roads_are_designed_as_roads_and_reproducible(tmp_path: Path) -> None:
+    from sim.config.errors import MapError
+    from sim.mapbuild.generate import Recipe, random_alignment
+    from sim.world.road import Road
+
+    recipe = Recipe(seed=11, radius_min=150.0, radius_max=600.0, lane_width_min=2.75)
+    a, width = random_alignment(recipe, "g")
+    b, _ = random_alignment(recipe, "g")
+    assert a == b  # the seed is the road
+    assert 2.75 <= width <= 3.75 and abs(width * 20 - round(width * 20)) < 1e-9
+    arcs = [e for e in a.elements if e.kind == "arc"]
+    assert arcs and all(150.0 - 1e-9 <= 1 / abs(e.curv_start) <= 600.0 + 1e-9 for e in arcs)
+    assert all(e.length >= 50.0 - 1e-9 for e in arcs)  # RAL: arcs of 50 m or more
+    for e in (e for e in a.elements if e.kind == "spiral"):  # A = R / sqrt(3): length R / 3
+        k = max(abs(e.curv_start), abs(e.curv_end))
+        assert e.length == pytest.approx(1.0 / (3.0 * k))
+    assert main(["map", "generate", "--seed", "11", "--radius-min", "150", "--radius-max",
+                 "600", "--lane-width-min", "2.75", "-o", str(tmp_path / "g")]) == 0  # fmt: skip
+    road = Road.from_net(tmp_path / "g" / "g.net.xml", cache=False)
+    assert road.lane_width == pytest.approx(width)
+    assert road.length == pytest.approx(a.length, rel=0.01)
+    assert 1.0 / np.abs(road.curvature).max() >= 150.0 - width  # the inner lane edge of R
+    with pytest.raises(MapError, match=r"radius_min 700\.0 > radius_max 600\.0"):
+        Recipe(radius_min=700.0, radius_max=600.0).check("here")
+
+
+def test_the_shipped_suite_spans_what_it_says() -> None:
+    from sim.mapbuild.generate import read_suite
+
+    roads = read_suite(ROOT / "maps" / "suite" / "suite.toml")
+    assert len(roads) >= 20
+    for name, _ in roads:
+        assert (ROOT / "maps" / "suite" / name / f"{name}.net.xml").is_file()
+    recipes = [r for _, r in roads]
+    assert min(r.radius_min for r in recipes) <= 100 and max(r.radius_max for r in recipes) >= 2000
+    assert min(r.lane_width_min for r in recipes) <= 2.75
+    assert max(r.lane_width_max for r in recipes) >= 3.75
+    assert {r.lanes_per_direction for r in recipes} == {1, 2}

@@ -1,0 +1,177 @@
+"""Random rural roads, designed the way roads are: straights and clothoid-arc-clothoid
+curves, some of them reverse curves, written as OpenDRIVE and converted to a SUMO net.
+
+A road of about ``length`` metres (from one seeded generator):
+
+- it starts and ends with a straight (150-300 m) and alternates straights (80-400 m) and
+  curves; with ``reverse_probability`` a curve is followed at once by one of the other
+  hand (an S-curve with no straight between, the spirals meeting at zero curvature);
+- a curve has a radius drawn log-uniformly from ``[radius_min, radius_max]``, a
+  deflection of 20-90 degrees, spirals of ``A = R / sqrt(3)`` (length ``R / 3``, inside
+  the German RAL 2012 guidance ``R / 3 <= A <= R``) and an arc of at least 50 m (RAL); where
+  the heading has turned more than 60 degrees from the start, the next curve turns back,
+  so the road does not wind onto itself;
+- one lane width, drawn from ``[lane_width_min, lane_width_max]`` (5 cm steps), and
+  ``lanes_per_direction`` lanes each way.
+
+Elements join with continuous position, heading and curvature by construction (the
+alignment checks it on load). ``ldmsim map generate --seed N -o DIR`` writes ``DIR/map.toml``
+(with the recipe as its ``[design]``, so ``ldmsim map design DIR`` makes the same road
+again), ``alignment.toml``, the ``.xodr`` and the net.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sim.config.errors import MapError
+from sim.mapbuild.design import MIN_ARC_LENGTH
+from sim.world.alignment import Alignment, ElementKind, chain
+from sim.world.geo import tmerc
+
+Piece = tuple[ElementKind, float, float, float]
+
+
+@dataclass(frozen=True)
+class Recipe:
+    """What kind of road to draw (the ``[design]`` of a generated map, ``method = "random"``)."""
+
+    seed: int = 0
+    length: float = 3000.0  # [m] about
+    radius_min: float = 150.0  # [m]
+    radius_max: float = 1000.0  # [m]
+    lane_width_min: float = 3.0  # [m]
+    lane_width_max: float = 3.75  # [m]
+    lanes_per_direction: int = 1
+    reverse_probability: float = 0.3  # [-]
+    speed_limit: float = 90.0  # [km/h]
+
+    def check(self, where: str) -> None:
+        """Ranges, with errors that name ``where`` (the file or option)."""
+        rules: dict[str, tuple[float, float]] = {
+            "seed": (0, 2**31 - 1),
+            "length": (500.0, 100_000.0),
+            "radius_min": (30.0, 20_000.0),
+            "radius_max": (30.0, 20_000.0),
+            "lane_width_min": (2.5, 5.0),
+            "lane_width_max": (2.5, 5.0),
+            "lanes_per_direction": (1, 4),
+            "reverse_probability": (0.0, 1.0),
+            "speed_limit": (10.0, 200.0),
+        }
+        for f in fields(self):
+            v = getattr(self, f.name)
+            lo, hi = rules[f.name]
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not lo <= v <= hi:
+                raise MapError(f"{where}: {f.name} = {v!r} is outside [{lo:g}, {hi:g}]")
+        if self.radius_min > self.radius_max:
+            raise MapError(f"{where}: radius_min {self.radius_min} > radius_max {self.radius_max}")
+        if self.lane_width_min > self.lane_width_max:
+            raise MapError(
+                f"{where}: lane_width_min {self.lane_width_min} > lane_width_max "
+                f"{self.lane_width_max}"
+            )
+
+    @classmethod
+    def from_table(cls, table: dict[str, Any], where: str) -> Recipe:
+        """A recipe from a TOML table; unknown keys are an error naming ``where``."""
+        names = {f.name for f in fields(cls)}
+        unknown = sorted(set(table) - names)
+        if unknown:
+            raise MapError(f"{where}: unknown key(s) {unknown}; allowed: {sorted(names)}")
+        recipe = cls(**table)
+        recipe.check(where)
+        return recipe
+
+
+def _curve(radius: float, deflection: float, sign: float) -> list[Piece]:
+    """Clothoid-arc-clothoid of radius ``radius`` turning ``deflection`` [rad]."""
+    k = sign / radius
+    spiral = radius / 3.0
+    arc = max(radius * deflection - spiral, MIN_ARC_LENGTH)
+    return [("spiral", spiral, 0.0, k), ("arc", arc, k, k), ("spiral", spiral, k, 0.0)]
+
+
+def _turn(pieces: list[Piece]) -> float:
+    """Total heading change of pieces [rad]."""
+    return sum(0.5 * (k0 + k1) * length for _, length, k0, k1 in pieces)
+
+
+def random_pieces(recipe: Recipe, rng: np.random.Generator) -> tuple[list[Piece], float]:
+    """The road's planView pieces and its lane width (see the module docstring)."""
+    pieces: list[Piece] = [("line", float(rng.uniform(150.0, 300.0)), 0.0, 0.0)]
+    total = pieces[0][1]
+    heading = 0.0
+    log_r = (math.log(recipe.radius_min), math.log(recipe.radius_max))
+    while total < recipe.length - 300.0:
+        sign = float(rng.choice([-1.0, 1.0]))
+        if abs(heading) > math.radians(60.0):
+            sign = -math.copysign(1.0, heading)
+        group = _curve(
+            math.exp(float(rng.uniform(*log_r))), math.radians(float(rng.uniform(20.0, 90.0))), sign
+        )
+        if rng.random() < recipe.reverse_probability:  # an S-curve: the other hand at once
+            group += _curve(
+                math.exp(float(rng.uniform(*log_r))),
+                math.radians(float(rng.uniform(20.0, 90.0))),
+                -sign,
+            )
+        group.append(("line", float(rng.uniform(80.0, 400.0)), 0.0, 0.0))
+        pieces += group
+        heading += _turn(group)
+        total += sum(p[1] for p in group)
+    pieces.append(("line", max(150.0, recipe.length - total), 0.0, 0.0))
+    steps = round((recipe.lane_width_max - recipe.lane_width_min) / 0.05)
+    width = recipe.lane_width_min + 0.05 * int(rng.integers(0, steps + 1))
+    return pieces, round(width, 2)
+
+
+def random_alignment(recipe: Recipe, name: str) -> tuple[Alignment, float]:
+    """The alignment of a recipe's road (in a local frame near the M62's) and its width."""
+    rng = np.random.default_rng(recipe.seed)
+    pieces, width = random_pieces(recipe, rng)
+    start = (0.0, 0.0, float(rng.uniform(-math.pi, math.pi)))
+    limit = 1.0 / recipe.radius_min * 1.001
+    return chain(name, tmerc(47.07, 18.7), start, pieces, max_abs_curvature=limit), width
+
+
+def map_toml(name: str, recipe: Recipe, width: float, note: str = "") -> str:
+    """The ``map.toml`` of a generated road."""
+    lines = [f"# {ln}" for ln in note.splitlines()] if note else []
+    lines += [
+        "[map]",
+        f'name = "{name}"',
+        f"lane_width = {width}",
+        "edge_length = 500.0",
+        "curve_resolution = 2.0",
+        f"speed_limit = {recipe.speed_limit}",
+        f"lanes_per_direction = {recipe.lanes_per_direction}",
+        "",
+        "[design]",
+        'method = "random"',
+    ]
+    lines += [f"{k} = {v!r}" for k, v in asdict(recipe).items()]
+    return "\n".join(lines) + "\n"
+
+
+def read_suite(path: str | Path) -> list[tuple[str, Recipe]]:
+    """The ``[[road]]`` recipes of a suite file: ``name`` and the keys of :class:`Recipe`."""
+    from sim.config.tomlio import read_toml
+
+    p = Path(path)
+    data = read_toml(p, MapError, "suite file not found")
+    roads = data.get("road")
+    if not isinstance(roads, list) or not roads:
+        raise MapError(f"{p}: needs [[road]] tables")
+    out = []
+    for i, table in enumerate(roads):
+        if not isinstance(table, dict) or not isinstance(table.get("name"), str):
+            raise MapError(f"{p}: road {i + 1} needs a 'name'")
+        rest = {k: v for k, v in table.items() if k != "name"}
+        out.append((table["name"], Recipe.from_table(rest, f"{p}: road {table['name']!r}")))
+    return out

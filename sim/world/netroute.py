@@ -1,0 +1,308 @@
+"""Routes and lanes through a SUMO net (sumolib): which edges, which lane, what shape.
+
+A *route* is a chain of normal edges (no internal ones) driven in order. It comes from, in
+this order of precedence:
+
+1. the scenario: ``route.edges`` (checked to be connected), or ``route.from_edge`` and
+   ``route.to_edge`` joined by the net's shortest path;
+2. the map's metadata file (``<name>.map.json``, ``routes.forward`` / ``routes.backward``);
+3. the net itself, for a single road: the edges are joined into chains along their
+   connections, ignoring turnarounds (netconvert adds a U-turn connection at every dead
+   end by default) and junction-internal edges. One chain is a one-way road (``forward``
+   only); two chains whose ends meet are the two directions of a two-way road. ``forward``
+   is the chain whose first edge is named ``-<id>`` (netconvert's name for the lanes right
+   of an OpenDRIVE reference line, i.e. along it; for OSM ways, against the way's
+   direction), else the first in name order. Anything else is ambiguous and has to be named.
+
+The *lane*: ``route.lane`` is SUMO's lane index (0 = the rightmost); by default the
+rightmost lane that allows passenger cars, on each edge. The lane's shape is the chain of
+its lane shapes and of the junction-internal lanes that connect them (SUMO's ``via``
+lanes), with the lane width at every point, so the width may vary along the route.
+
+Beside the ego lane, the *left neighbour* is what its left border borders: the next lane of
+the same edge (a multi-lane road), else the innermost lane of the reverse edge (the
+oncoming lane of a two-way road), else nothing.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from sim.config.errors import RoadError
+
+FloatArray = NDArray[np.float64]
+DIRECTIONS = ("forward", "backward")
+
+
+@dataclass(frozen=True)
+class RouteSpec:
+    """How the scenario names its route (all None: found from metadata or the net)."""
+
+    direction: str = "forward"
+    edges: tuple[str, ...] | None = None
+    from_edge: str | None = None
+    to_edge: str | None = None
+    lane: int | None = None
+
+    def key(self) -> str:
+        """A stable text of the spec (for caches)."""
+        return repr((self.direction, self.edges, self.from_edge, self.to_edge, self.lane))
+
+
+@dataclass(frozen=True)
+class LaneShape:
+    """The ego lane of a route: points, widths, the edges and their lane indices."""
+
+    x: FloatArray  # [m]
+    y: FloatArray  # [m]
+    width: FloatArray  # [m] at each point
+    edges: tuple[str, ...]
+    lanes: tuple[int, ...]  # SUMO lane index on each edge
+    edge_lengths: tuple[float, ...]  # [m]
+    opposite_edges: tuple[str, ...]  # the other direction, in its driving order (or none)
+    left_x: FloatArray  # [m] the left neighbour's centre line (empty: none)
+    left_y: FloatArray
+    left_kind: str  # "same_direction", "oncoming" or "none"
+
+
+def _normal(net: Any) -> list[Any]:
+    return [e for e in net.getEdges() if e.getFunction() in ("", "normal")]
+
+
+def _is_turnaround(a: Any, b: Any) -> bool:
+    return bool(
+        a.getFromNode().getID() == b.getToNode().getID()
+        and a.getToNode().getID() == b.getFromNode().getID()
+    )
+
+
+def _successors(e: Any) -> list[Any]:
+    return [
+        o for o in e.getOutgoing() if o.getFunction() in ("", "normal") and not _is_turnaround(e, o)
+    ]
+
+
+def _predecessors(e: Any) -> list[Any]:
+    return [
+        i for i in e.getIncoming() if i.getFunction() in ("", "normal") and not _is_turnaround(i, e)
+    ]
+
+
+def _chains(net: Any) -> list[list[str]]:
+    """Maximal chains of edges joined by exactly one non-turnaround connection."""
+    found: list[list[str]] = []
+    used: set[str] = set()
+    edges = sorted(_normal(net), key=lambda e: e.getID())
+    heads = [e for e in edges if len(_predecessors(e)) != 1]
+    for head in heads + edges:  # then whatever is left (a loop)
+        if head.getID() in used:
+            continue
+        ids, e = [head.getID()], head
+        used.add(head.getID())
+        while True:
+            nxt = _successors(e)
+            if len(nxt) != 1 or nxt[0].getID() in used or len(_predecessors(nxt[0])) != 1:
+                break
+            e = nxt[0]
+            ids.append(e.getID())
+            used.add(e.getID())
+        found.append(ids)
+    return found
+
+
+def _reverse(net: Any, ids: list[str]) -> list[str] | None:
+    """The edges of the other direction, in their driving order, if every edge has one."""
+    out = []
+    for eid in reversed(ids):
+        e = net.getEdge(eid)
+        rev = [o for o in _normal(net) if _is_turnaround(e, o)]
+        if not rev:
+            return None
+        out.append(sorted(o.getID() for o in rev)[0])
+    return out
+
+
+def find_route(
+    net: Any, spec: RouteSpec, meta: dict[str, Any] | None, path: Path
+) -> tuple[list[str], list[str] | None]:
+    """The ego edges of the route and the opposite direction's (None: a one-way road)."""
+
+    def check(ids: list[str], what: str) -> list[str]:
+        if not ids:
+            raise RoadError(f"{path}: {what} is empty")
+        for eid in ids:
+            if not net.hasEdge(eid):
+                raise RoadError(f"{path}: the net has no edge {eid!r} ({what})")
+        for a, b in itertools.pairwise(ids):
+            if net.getEdge(b) not in net.getEdge(a).getOutgoing():
+                raise RoadError(
+                    f"{path}: edges {a!r} -> {b!r} of {what} are not connected; "
+                    "give route.from_edge and route.to_edge to find a path"
+                )
+        return ids
+
+    if spec.edges is not None:
+        ids = check(list(spec.edges), "route.edges")
+        return ids, _reverse(net, ids)
+    if spec.from_edge is not None or spec.to_edge is not None:
+        if spec.from_edge is None or spec.to_edge is None:
+            raise RoadError(f"{path}: give both route.from_edge and route.to_edge")
+        for eid in (spec.from_edge, spec.to_edge):
+            if not net.hasEdge(eid):
+                raise RoadError(f"{path}: the net has no edge {eid!r} (route.from_edge/to_edge)")
+        found, _ = net.getShortestPath(net.getEdge(spec.from_edge), net.getEdge(spec.to_edge))
+        if not found:
+            raise RoadError(f"{path}: no path from edge {spec.from_edge!r} to {spec.to_edge!r}")
+        ids = [e.getID() for e in found if e.getFunction() in ("", "normal")]
+        return ids, _reverse(net, ids)
+    if meta is not None and "routes" in meta:
+        routes = meta["routes"]
+        if not isinstance(routes, dict):
+            raise RoadError(f"{path}: the map metadata's 'routes' must be a table of edge lists")
+        other = "backward" if spec.direction == "forward" else "forward"
+        ego = routes.get(spec.direction)
+        if not isinstance(ego, list) or not all(isinstance(e, str) for e in ego):
+            raise RoadError(
+                f"{path}: the map metadata's routes.{spec.direction} must be a list of edge ids"
+            )
+        ids = check(list(ego), f"the map metadata's routes.{spec.direction}")
+        opp = routes.get(other)
+        return ids, (check(list(opp), f"routes.{other}") if isinstance(opp, list) and opp else None)
+    chains = _chains(net)
+    if not chains:
+        raise RoadError(f"{path}: the net has no drivable edge")
+    if len(chains) == 1:
+        if spec.direction == "backward":
+            raise RoadError(
+                f"{path}: a one-way road (one chain of edges): there is no backward direction"
+            )
+        return chains[0], None
+    if len(chains) == 2:
+        a, b = chains
+        if _reverse(net, a) == b or _ends_meet(net, a, b):
+            pair = sorted(chains, key=lambda ids: (not ids[0].startswith("-"), ids[0]))
+            ego, opp = (pair[0], pair[1]) if spec.direction == "forward" else (pair[1], pair[0])
+            return ego, opp
+    raise RoadError(
+        f"{path}: the net has {len(chains)} chains of edges, not one road; name the route "
+        "with route.edges = [...] or route.from_edge / route.to_edge"
+    )
+
+
+def _ends_meet(net: Any, a: list[str], b: list[str]) -> bool:
+    ea, eb = net.getEdge(a[0]), net.getEdge(b[-1])
+    fa, fb = net.getEdge(a[-1]), net.getEdge(b[0])
+    return bool(
+        ea.getFromNode().getID() == eb.getToNode().getID()
+        and fa.getToNode().getID() == fb.getFromNode().getID()
+    )
+
+
+def _rightmost_passenger(edge: Any) -> int:
+    for lane in edge.getLanes():
+        if lane.allows("passenger"):
+            return int(lane.getIndex())
+    raise RoadError(f"edge {edge.getID()!r} has no lane that allows passenger cars")
+
+
+def lane_shape(
+    net: Any, ids: list[str], opposite: list[str] | None, lane: int | None, path: Path
+) -> LaneShape:
+    """The ego lane's points and widths along the route, and its left neighbour."""
+    edges = [net.getEdge(e) for e in ids]
+    lanes = []
+    for e in edges:
+        n = len(e.getLanes())
+        if lane is None:
+            lanes.append(_rightmost_passenger(e))
+        elif not 0 <= lane < n:
+            raise RoadError(
+                f"{path}: route.lane = {lane}, but edge {e.getID()!r} has {n} lane(s) "
+                f"(indices 0..{n - 1}, 0 = rightmost)"
+            )
+        else:
+            lanes.append(lane)
+    pts: list[tuple[float, float]] = []
+    widths: list[float] = []
+
+    def add(shape: list[tuple[float, float]], width: float) -> None:
+        for p in shape:
+            if not pts or np.hypot(p[0] - pts[-1][0], p[1] - pts[-1][1]) > 1e-3:
+                pts.append((float(p[0]), float(p[1])))
+                widths.append(width)
+
+    for i, (e, li) in enumerate(zip(edges, lanes, strict=True)):
+        ln = e.getLanes()[li]
+        add(ln.getShape(), float(ln.getWidth()))
+        if i + 1 < len(edges):
+            via = _via(net, e, li, edges[i + 1], lanes[i + 1])
+            if via is not None:
+                add(via.getShape(), float(via.getWidth()))
+    left_x, left_y, kind = _left_neighbour(net, edges, lanes, opposite)
+    arr = np.asarray(pts, dtype=float)
+    if arr.shape[0] < 2:
+        raise RoadError(f"{path}: the route's lane has fewer than two points")
+    return LaneShape(
+        arr[:, 0],
+        arr[:, 1],
+        np.asarray(widths, dtype=float),
+        tuple(ids),
+        tuple(lanes),
+        tuple(float(e.getLength()) for e in edges),
+        tuple(opposite or ()),
+        left_x,
+        left_y,
+        kind,
+    )
+
+
+def _via(net: Any, a: Any, la: int, b: Any, lb: int) -> Any | None:
+    """The junction-internal lane from lane ``la`` of ``a`` to lane ``lb`` of ``b``."""
+    best = None
+    for c in a.getConnections(b):
+        if c.getFromLane().getIndex() != la:
+            continue
+        via = c.getViaLaneID()
+        try:
+            lane = net.getLane(via) if via else None
+        except KeyError:  # read without internal edges
+            lane = None
+        if c.getToLane().getIndex() == lb:
+            return lane
+        best = best or lane
+    return best
+
+
+def _left_neighbour(
+    net: Any, edges: list[Any], lanes: list[int], opposite: list[str] | None
+) -> tuple[FloatArray, FloatArray, str]:
+    pts: list[tuple[float, float]] = []
+    kinds = set()
+    rev = list(reversed(opposite)) if opposite else None
+    for i, (e, li) in enumerate(zip(edges, lanes, strict=True)):
+        if li + 1 < len(e.getLanes()):
+            pts += [tuple(p) for p in e.getLanes()[li + 1].getShape()]
+            kinds.add("same_direction")
+        elif rev is not None and i < len(rev):
+            o = net.getEdge(rev[i])
+            inner = o.getLanes()[-1]  # the opposite lane next to the centre line
+            pts += [tuple(p) for p in reversed(inner.getShape())]
+            kinds.add("oncoming")
+    if not pts:
+        return np.zeros(0), np.zeros(0), "none"
+    arr = np.asarray(pts, dtype=float)
+    step = np.hypot(np.diff(arr[:, 0]), np.diff(arr[:, 1]))
+    arr = arr[np.concatenate(([True], step > 1e-3))]  # the joins once
+    return (
+        arr[:, 0].copy(),
+        arr[:, 1].copy(),
+        "oncoming"
+        if kinds == {"oncoming"}
+        else ("same_direction" if kinds == {"same_direction"} else "mixed"),
+    )
