@@ -79,6 +79,9 @@ class TrafficParams(Params):
     oncoming_time_gap: float = Field(4.0, gt=0.0, le=30.0)  # [s] an oncoming car is "near"
     seed: int = Field(0, ge=0, le=2**31 - 1)
     step_every: int = Field(4, ge=1, le=20)  # SUMO steps once per this many loop steps
+    # the traffic ahead in the ego's direction drives 25 % faster than `speed` (away from
+    # the ego); False: at `speed` like the rest (slow traffic to follow)
+    faster_ahead: bool = True
 
 
 class TrafficConfig(TrafficParams):

@@ -6,6 +6,10 @@ command from the state and that path, and the vehicle model integrates one step 
 with the command held. Speed follows a constant set-point or a profile over the station
 with a proportional longitudinal controller.
 
+Among traffic, the car also follows the vehicle ahead in its lane with the Intelligent
+Driver Model (:func:`idm_accel`: the smaller of the two accelerations), so it never rams
+a slower car; without one ahead it cruises at the set-point.
+
 A :class:`Simulation` can be advanced a few steps at a time (the gymnasium environment
 does) or run to its end; :func:`run` does the latter. The run ends at the route's stop
 station, after its duration, when the car has left the road (``OFF_ROAD`` lane widths
@@ -87,6 +91,26 @@ def _points_on_paths(
         h[a:b] = p.heading[i] + t * turn
         k[a:b] = p.curvature[i] + t * (p.curvature[i + 1] - p.curvature[i])
     return x, y, h, k
+
+
+IDM_HEADWAY = 1.5  # [s] desired time gap to the vehicle ahead
+IDM_MIN_GAP = 2.0  # [m] standstill gap
+IDM_COMFORT_DECEL = 2.0  # [m/s^2] b
+MAX_BRAKE = 8.0  # [m/s^2] the tyres' limit on a dry road
+
+
+def idm_accel(v: float, v_set: float, gap: float, v_lead: float, a_max: float) -> float:
+    """The Intelligent Driver Model's acceleration behind a vehicle (Treiber et al. 2000).
+
+    ``a_max (1 - (v / v_set)^4 - (s* / gap)^2)`` with the desired gap
+    ``s* = s0 + v T + v (v - v_lead) / (2 sqrt(a_max b))``; braking limited to ``MAX_BRAKE``.
+    """
+    s_star = IDM_MIN_GAP + max(
+        0.0, v * IDM_HEADWAY + v * (v - v_lead) / (2.0 * math.sqrt(a_max * IDM_COMFORT_DECEL))
+    )
+    free = (v / max(v_set, 0.1)) ** 4
+    a = a_max * (1.0 - free - (s_star / max(gap, 0.1)) ** 2)
+    return max(a, -MAX_BRAKE)
 
 
 def stop_station(road: Road, route: RouteConfig, view_range: float) -> float:
@@ -217,6 +241,12 @@ class Simulation:
             v_set = constant_speed if constant_speed is not None else target_speed(s_est)
             accel = gain * (v_set - v)
             accel = a_max if accel > a_max else -a_max if accel < -a_max else accel
+            if traffic is not None:  # follow the vehicle ahead, never ram it
+                lead = traffic.leader_at(k, v, dt)
+                if lead is not None:
+                    accel = min(accel, idm_accel(v, v_set, lead[0], lead[1], a_max))
+                    if v + accel * dt < 0.0:  # stop, do not reverse
+                        accel = -v / dt
             state = advance(state, (command, accel), dt)
             s_est += v * dt  # dead reckoning between the checks against the road
             if k % STOP_CHECK_EVERY == 0:

@@ -28,8 +28,9 @@ jerk beyond 5 m/s^3, the limits of UN Regulation 79 for lane keeping;
 the car is (what the plan asks of the car, tracked perfectly).
 
 Traffic (:func:`traffic_metrics`): gaps to oncoming vehicles while passing, centre-line
-crossings with an oncoming vehicle near, collisions (SUMO's and a footprint overlap), from
-the traffic bridge's log.
+crossings with an oncoming vehicle near, collisions (SUMO's and a footprint overlap), the
+gap and time to collision to the vehicle ahead and ``near_misses`` (SUMO steps with a time
+to collision below 1.5 s or a gap below 2 m), from the traffic bridge's log.
 """
 
 from __future__ import annotations
@@ -52,6 +53,8 @@ PASSING_WINDOW = 12.0  # [m] half-length of the window in which two cars are pas
 COMFORT_LATERAL_ACCEL = 3.0  # [m/s^2] UN R79 lane keeping
 COMFORT_LATERAL_JERK = 5.0  # [m/s^3] UN R79, over a 0.5 s moving average
 JERK_WINDOW = 0.5  # [s]
+NEAR_MISS_TTC = 1.5  # [s] time to collision with the vehicle ahead
+NEAR_MISS_GAP = 2.0  # [m] bumper to bumper
 
 
 @dataclass(frozen=True)
@@ -209,6 +212,14 @@ def traffic_metrics(
     lat_sumo = np.array(log.ego_lateral_sumo)
     sumo_steps = np.arange(lat_sumo.size) * every
     ok = sumo_steps < n
+    near = [
+        (gap, gap / (v_ego - v_lead) if v_ego > v_lead else math.inf)
+        for k, gap, v_lead, v_ego in log.leader
+        if k < n
+    ]
+    out["min_gap_ahead_m"] = min((g for g, _ in near), default=None)
+    out["min_time_to_collision_s"] = min((c for _, c in near if math.isfinite(c)), default=None)
+    out["near_misses"] = sum(1 for g, c in near if c < NEAR_MISS_TTC or g < NEAR_MISS_GAP)
     out["sumo_lateral_mismatch_max_m"] = (
         float(np.abs(lat_sumo[ok] - result.d[sumo_steps[ok]]).max()) if ok.any() else 0.0
     )

@@ -79,13 +79,14 @@ def run_scenario(
         with SumoTraffic(
             sc.map_path(),
             {"forward": list(road.edges), "backward": list(road.opposite_edges)},
-            {"forward": road.length, "backward": road.length},
+            {"forward": list(road.edge_lengths), "backward": list(road.opposite_lengths)},
             sc.traffic,
             sc.dt,
             traffic_horizon(sc, road),
             sc.route.start,
             vehicle.length,
             vehicle.width,
+            road.lanes[0] if road.lanes else 0,
         ) as tr:
             s = setup(sc, oncoming=lambda: tr.oncoming_near, road=road)
             result = _simulate(s, deadline, traffic=tr)

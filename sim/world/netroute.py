@@ -66,6 +66,7 @@ class LaneShape:
     lanes: tuple[int, ...]  # SUMO lane index on each edge
     edge_lengths: tuple[float, ...]  # [m]
     opposite_edges: tuple[str, ...]  # the other direction, in its driving order (or none)
+    opposite_lengths: tuple[float, ...]  # [m]
     left_x: FloatArray  # [m] the left neighbour's centre line (empty: none)
     left_y: FloatArray
     left_kind: str  # "same_direction", "oncoming" or "none"
@@ -256,6 +257,7 @@ def lane_shape(
         tuple(lanes),
         tuple(float(e.getLength()) for e in edges),
         tuple(opposite or ()),
+        tuple(float(net.getEdge(e).getLength()) for e in opposite or ()),
         left_x,
         left_y,
         kind,

@@ -45,7 +45,7 @@ from sim.world.polyline import Polyline, resample
 FloatArray = NDArray[np.float64]
 STATION_SPACING = 1.0  # [m] resampling of the lane centre line
 _SAVGOL_WINDOW = 21  # [samples] of STATION_SPACING
-_CACHE_VERSION = "road-v4"
+_CACHE_VERSION = "road-v5"
 
 
 @dataclass(frozen=True)
@@ -87,6 +87,7 @@ class Road:
     lanes: tuple[int, ...] = ()  # SUMO lane index of the ego lane on each edge
     edge_lengths: tuple[float, ...] = ()  # [m]
     left_kind: str = "oncoming"  # what the left border borders: oncoming, same_direction, none
+    opposite_lengths: tuple[float, ...] = ()  # [m] of the opposite edges
 
     def __post_init__(self) -> None:
         if self.half_width is None:
@@ -291,6 +292,7 @@ class Road:
             lane.lanes,
             lane.edge_lengths,
             lane.left_kind,
+            lane.opposite_lengths,
         )
 
     def _save_npz(self, file: Path) -> None:
@@ -310,7 +312,14 @@ class Road:
             curves=json.dumps([c.__dict__ for c in self.curves]),
             edges=json.dumps([list(self.edges), list(self.opposite_edges)]),
             half_width=self.halves,
-            lanes=json.dumps([list(self.lanes), list(self.edge_lengths), self.left_kind]),
+            lanes=json.dumps(
+                [
+                    list(self.lanes),
+                    list(self.edge_lengths),
+                    self.left_kind,
+                    list(self.opposite_lengths),
+                ]
+            ),
         )
         os.replace(tmp, file)
 
@@ -319,7 +328,7 @@ class Road:
         with np.load(file) as z:
             curves = tuple(CurveRange(**c) for c in json.loads(str(z["curves"])))
             edges, opposite = json.loads(str(z["edges"]))
-            lanes, lengths, left_kind = json.loads(str(z["lanes"]))
+            lanes, lengths, left_kind, opposite_lengths = json.loads(str(z["lanes"]))
             return cls(
                 direction,
                 float(z["lane_width"]),
@@ -337,6 +346,7 @@ class Road:
                 tuple(lanes),
                 tuple(lengths),
                 str(left_kind),
+                tuple(opposite_lengths),
             )
 
 

@@ -46,6 +46,7 @@ class TrafficLog:
     oncoming: list[bool] = field(default_factory=list)
     ego_lateral_sumo: list[float] = field(default_factory=list)  # [m] SUMO's view of d
     collisions: list[tuple[int, str, str]] = field(default_factory=list)
+    leader: list[tuple[int, float, float, float]] = field(default_factory=list)  # k, gap, v, v_ego
     vehicles_in_sim: list[int] = field(default_factory=list)
 
 
@@ -66,18 +67,25 @@ class SumoTraffic:
         self,
         net: str | Path,
         routes: dict[str, list[str]],
-        lengths: dict[str, float],
+        lengths: dict[str, list[float]],
         params: TrafficParams,
         dt: float,
         duration: float,
         ego_start: float,
         ego_length: float,
         ego_width: float,
+        ego_lane: int = 0,
     ) -> None:
+        """``routes``: the ego's direction ("forward") and the other ("backward", empty on a
+        one-way road), edge ids in driving order; ``lengths`` the edges' lengths [m]."""
         self.params = params
         self.every = params.step_every
         self.log = TrafficLog()
         self.oncoming_near = False
+        self.leader: tuple[float, float] | None = None  # (gap [m], speed [m/s]) ahead
+        self._leader_k = 0
+        self._ego_lane = ego_lane
+        routes = {k: v for k, v in routes.items() if v}
         self._forward_edges = set(routes["forward"])
         self._tmp = tempfile.TemporaryDirectory(prefix="ldmsim-sumo-")
         rou = Path(self._tmp.name) / "traffic.rou.xml"
@@ -130,7 +138,7 @@ class SumoTraffic:
     def _routes_xml(
         self,
         routes: dict[str, list[str]],
-        lengths: dict[str, float],
+        lengths: dict[str, list[float]],
         duration: float,
         ego_start: float,
         ego_length: float,
@@ -150,27 +158,30 @@ class SumoTraffic:
             f'desiredMaxSpeed="{p.speed}" speedFactor="1.25" speedDev="0.02" '
             'sigma="0.3"/>',
             f'  <vType id="egotype" length="{ego_length}" width="{ego_width}" '
-            'maxSpeed="60" color="1,0,0"/>',
+            'maxSpeed="60" minGap="0" color="1,0,0"/>',
         ]
         for name, edges in routes.items():
             lines.append(f'  <route id="{name}" edges="{" ".join(edges)}"/>')
         lines.append(
             f'  <vehicle id="{self.EGO}" type="egotype" route="forward" depart="0" '
-            f'departPos="{max(ego_start, 0.1) + ego_length:.2f}" departSpeed="0"/>'
+            f'departPos="{max(ego_start, 0.1) + ego_length:.2f}" departSpeed="0" '
+            f'departLane="{self._ego_lane}"/>'
         )
         vehicles: list[tuple[float, str]] = []
         for name, edges in routes.items():
-            total = lengths[name]
-            edge_len = total / len(edges)  # the maps' edges are of equal length
+            ends = np.cumsum(lengths[name])
+            total = float(ends[-1])
             # spread over the road at the start (not on top of the ego): each starts on its
             # own edge, with the rest of the route ahead of it
             pos = float(rng.uniform(0.0, p.initial_spacing))
             k = 0
-            vtype = "car" if name == "backward" else "fast"
+            vtype = "car" if name == "backward" or not p.faster_ahead else "fast"
             while pos < total - 50.0:
                 if name == "backward" or pos > ego_start + 80.0:
-                    e = min(int(pos // edge_len), len(edges) - 1)
-                    local = min(max(pos - e * edge_len, 5.0), edge_len - 10.0)
+                    e = min(int(np.searchsorted(ends, pos, side="right")), len(edges) - 1)
+                    begin = float(ends[e - 1]) if e else 0.0
+                    edge_len = float(ends[e]) - begin
+                    local = min(max(pos - begin, 5.0), max(edge_len - 10.0, 5.0))
                     vehicles.append(
                         (
                             0.0,
@@ -215,6 +226,13 @@ class SumoTraffic:
             log.ego_lateral_sumo.append(ls.vehicle.getLateralLanePosition(self.EGO))
             for c in ls.simulation.getCollisions():
                 log.collisions.append((k, c.collider, c.victim))
+            lead = ls.vehicle.getLeader(self.EGO, self.params.sensing_range)
+            if lead and lead[0]:
+                self.leader = (float(lead[1]), float(ls.vehicle.getSpeed(lead[0])))
+                self._leader_k = k
+                log.leader.append((k, self.leader[0], self.leader[1], speed))
+            else:
+                self.leader = None
             if k % 200 == 0:
                 log.vehicles_in_sim.append(ls.vehicle.getIDCount())
         except Exception as exc:
@@ -240,6 +258,14 @@ class SumoTraffic:
                 if ahead > -5.0 and ahead < self.params.oncoming_time_gap * max(closing, 1.0):
                     flag = True
         self.oncoming_near = flag
+
+    def leader_at(self, k: int, speed: float, dt: float) -> tuple[float, float] | None:
+        """The vehicle ahead in the ego's lane at loop step ``k``: ``(gap [m], speed [m/s])``
+        (bumper to bumper), carried on from SUMO's last step at the two speeds; or None."""
+        if self.leader is None:
+            return None
+        gap, v_lead = self.leader
+        return gap - (speed - v_lead) * (k - self._leader_k) * dt, v_lead
 
     def close(self) -> None:
         """Close the simulation (idempotent)."""

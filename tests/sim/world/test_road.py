@@ -110,7 +110,8 @@ def test_net_without_the_expected_edges(tmp_path: Path) -> None:
     meta = json.loads(meta_file.read_text())
     meta["routes"]["forward"].append("-r99")
     meta_file.write_text(json.dumps(meta))
-    with pytest.raises(RoadError, match=r"has no edge '-r99' \(the map metadata's routes.forward\)"):
+    expected = r"has no edge '-r99' \(the map metadata's routes.forward\)"
+    with pytest.raises(RoadError, match=expected):
         Road.from_net(folder / "s_curve.net.xml", cache=False)
 
 

@@ -87,3 +87,37 @@ def test_a_sumo_error_is_clear_and_the_simulation_is_closed(tmp_path: Path) -> N
     # closed: a new simulation starts in the same process
     m = run_scenario(_with(0.0)).metrics
     assert m["oncoming_passings"] >= 5
+
+
+@pytest.mark.slow
+def test_on_a_generated_road_the_ego_follows_slow_traffic_and_never_rams_it(
+    tmp_path: Path,
+) -> None:
+    """No metadata file: the route, the lanes and SUMO's routes come from the net."""
+    from sim.config import scenario as scenario_io
+    from sim.mapbuild.build import generate
+    from sim.mapbuild.generate import Recipe
+
+    net = generate(tmp_path / "g", Recipe(seed=3, radius_min=500.0, length=2500.0))
+    net.with_name("g.map.json").unlink()
+
+    def run(traffic: dict[str, object]) -> tuple[dict[str, object], object]:
+        sc = scenario_io.from_dict(
+            {
+                "name": "slow",
+                "route": {"map": str(net)},
+                "planner": {"kind": "midlane"},
+                "controller": {"kind": "pure_pursuit"},
+                "traffic": {"enabled": True, "speed": 12.0, **traffic},
+            }
+        )
+        r = run_scenario(sc)
+        return r.metrics, r.result
+
+    m, result = run({"faster_ahead": False, "vehicles_per_hour": 300, "initial_spacing": 300})
+    assert m["collisions_sumo"] == 0 and m["collisions_footprint"] == 0
+    assert m["near_misses"] == 0
+    assert m["min_gap_ahead_m"] is not None and m["min_gap_ahead_m"] > 5.0
+    # it caught up with a car at about 12 m/s and stayed behind it
+    assert 10.0 < float(result.v[-200:].mean()) < 14.0
+    assert m["oncoming_passings"] > 0  # and met the other direction's traffic
