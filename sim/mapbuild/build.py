@@ -124,14 +124,26 @@ def design(folder: str | Path) -> Alignment:
         )
     elif method == "slice":
         allowed = {"source", "start", "stop"}
-        if set(table) - allowed or not allowed <= set(table):
-            raise MapError(f"{path}: [design] method 'slice' takes exactly {sorted(allowed)}")
+        keys = set(table) - {"s_curve_radius"}
+        if keys - allowed or not allowed <= keys:
+            raise MapError(
+                f"{path}: [design] method 'slice' takes {sorted(allowed)} and optionally "
+                "'s_curve_radius'"
+            )
         source = root / str(table["source"])
-        parent = alignment_io.load(source / "alignment.toml")
+        if "s_curve_radius" in table:  # the parent designed again with another S-curve
+            parent = _redesigned(source, float(table["s_curve_radius"]), path)
+        else:
+            parent = alignment_io.load(source / "alignment.toml")
         result = parent.slice(float(table["start"]), float(table["stop"]), config.name)
         note = (
             f"Reference line of {config.name}: stations {table['start']} to {table['stop']} m\n"
-            f"of {source.name}/alignment.toml, re-stationed from 0."
+            f"of {source.name}/alignment.toml, re-stationed from 0"
+            + (
+                f",\nwith the S-curve's radius {table['s_curve_radius']} m."
+                if "s_curve_radius" in table
+                else "."
+            )
         )
     else:
         raise MapError(
@@ -143,6 +155,22 @@ def design(folder: str | Path) -> Alignment:
         encoding="utf-8",
     )
     return result
+
+
+def _redesigned(source: Path, radius: float, where: Path) -> Alignment:
+    """The alignment of an evaluation-curves map designed with another S-curve radius."""
+    config, table = read_config(source)
+    if table.pop("method", None) != "evaluation-curves":
+        raise MapError(f"{where}: s_curve_radius needs a source designed by 'evaluation-curves'")
+    curves_file = source / str(table.pop("curves", "evaluation_curves.csv"))
+    params = dict(_strict_fields(table, M62Design, source / "map.toml", "design"))
+    if "s_curve" in params:
+        params["s_curve"] = tuple(params["s_curve"])
+    params["s_curve_radius"] = radius
+    params["min_radius"] = min(float(params.get("min_radius", 200.0)), radius)
+    params["max_abs_curvature"] = max(float(params.get("max_abs_curvature", 0.005)), 1.0 / radius)
+    result = design_m62(read_evaluation_curves(curves_file), M62Design(**params))
+    return Alignment(config.name, result.projection, result.elements, result.max_abs_curvature)
 
 
 # -- build ----------------------------------------------------------------------------
