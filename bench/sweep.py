@@ -68,7 +68,13 @@ def main() -> None:
         big.mkdir()
         f100 = _sweep_file(big, list(range(5, 105)))
         out["retrigger_100_runs_2_workers"] = _timed(f100, folder / "r100", 2, "local")
-    out["targets"] = {"scaling_efficiency_2_cores": 0.85, "retrigger_100_runs_s": 120.0}
+        suite = ROOT / "scenarios" / "sweeps" / "suite_midlane.toml"
+        out["suite_midlane_2_workers"] = _timed(suite, folder / "suite", 2, "local")
+    out["targets"] = {
+        "scaling_efficiency_2_cores": 0.85,
+        "retrigger_100_runs_s": 120.0,
+        "suite_midlane_s": 120.0,
+    }
     write_json(args.output, out)
 
 

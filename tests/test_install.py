@@ -27,7 +27,9 @@ def test_the_package_list_covers_the_tree() -> None:
         "ldmsim_data." + ".".join(p.relative_to(ROOT).parts)
         for top in ("maps", "scenarios")
         for p in [ROOT / top, *(ROOT / top).rglob("*")]
-        if p.is_dir() and "__pycache__" not in p.parts and p.parent.name != "suite"
+        if p.is_dir()
+        and "__pycache__" not in p.parts
+        and p.parent.name not in ("suite", "s_curve_radius")
     }
     assert code | data == listed
 

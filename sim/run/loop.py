@@ -33,7 +33,7 @@ from numpy.typing import NDArray
 
 from controllers.base import Controller
 from planner.types import LaneModel, PlannedPath, Planner, VehicleState
-from sim.config.errors import RunTimeoutError
+from sim.config.errors import RunTimeoutError, ScenarioError
 from sim.config.world import RouteConfig, SpeedConfig, VehicleParams
 from sim.run.result import SimResult
 from sim.world.road import Road
@@ -156,7 +156,11 @@ class Simulation:
         self.traffic, self.deadline = traffic, deadline
         self.stop = stop_station(road, route, sensor.params.view_range)
         if not 0.0 <= route.start < self.stop:
-            raise ValueError(f"start {route.start} m must be in [0, {self.stop:.1f}) m")
+            raise ScenarioError(
+                f"{road.source}: route.start = {route.start} m is outside [0, {self.stop:.1f}) "
+                f"m: the route is {road.length:.0f} m long and the run stops the camera's view "
+                f"range ({sensor.params.view_range:g} m) short of its end, or at route.stop"
+            )
         self.max_steps = max_steps(route, speed, dt, self.stop)
         start = route.start
         x0, y0 = road.to_xy(start, 0.0)

@@ -68,7 +68,7 @@ def test_failed_runs_are_rows_and_the_sweep_goes_on(tmp_path: Path) -> None:
     assert counts == {"ok": 1, "failed": 1, "skipped": 0}
     rows = load_rows(tmp_path / "out")
     failed = rows[rows.status == "failed"].iloc[0]
-    assert "ValueError" in failed.error and "start" in failed.error
+    assert "ScenarioError" in failed.error and "route.start = 2500.0 m" in failed.error
     timed = _sweep(tmp_path, '"planner.period" = [10, 20]', "timeout = 0.001")
     counts = run_sweep(expand(timed), tmp_path / "out2", progress=False)
     assert counts["failed"] == 2
@@ -131,7 +131,7 @@ def test_check_fails_on_a_broken_bound_and_survives_a_raising_scenario(
     out = capsys.readouterr()
     assert "a_good.toml: border_violation_ratio = 0 == 0  ok" in out.out
     assert "b_tight.toml: rms_tracking_error_m" in out.err and "breaks <= 1e-09" in out.err
-    assert "c_raises.toml: raised ValueError" in out.err
+    assert "c_raises.toml: raised ScenarioError" in out.err
 
 
 @pytest.mark.slow

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from sim.config import scenario as scenario_io
+from sim.config.errors import ScenarioError
 from sim.run.assemble import setup
 from sim.run.loop import run
 from sim.run.result import SERIES
@@ -86,7 +87,7 @@ def test_speed_profile_is_followed() -> None:
 
 
 def test_start_outside_the_route_is_an_error() -> None:
-    with pytest.raises(ValueError, match="start"):
+    with pytest.raises(ScenarioError, match=r"route.start = 5000.0 m is outside"):
         _run(SMOKE[0], route={"start": 5000.0})
 
 
