@@ -31,7 +31,7 @@ def _sweep_file(folder: Path, periods: list[int]) -> Path:
 def _timed(f: Path, out: Path, workers: int, executor: str) -> dict[str, Any]:
     exp = expand(f)
     t0 = time.perf_counter()
-    counts = run_sweep(exp, out, workers=workers, executor=executor, progress=False)
+    counts = run_sweep(exp, out, workers=workers, executor=executor)
     elapsed = time.perf_counter() - t0
     return {
         "runs": len(exp.runs),

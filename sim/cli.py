@@ -4,13 +4,61 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from planner.errors import PlannerError
 from sim.config.errors import UserError
 
 USER_ERRORS = (UserError, PlannerError)
+
+
+class Progress:
+    """Progress of long work: a bar on a terminal, a plain line every few seconds (and at
+    the end) otherwise, nothing with ``--quiet``. Called as ``progress(done, total, what)``."""
+
+    def __init__(self, quiet: bool, label: str, every: float = 5.0) -> None:
+        self.quiet, self.label, self.every = quiet, label, every
+        self.tty = sys.stderr.isatty()
+        self._bar: Any = None
+        self._last = 0.0
+
+    def __call__(self, done: int, total: int, what: str) -> None:
+        if self.quiet:
+            return
+        if self.tty:
+            if self._bar is None:
+                from tqdm import tqdm
+
+                self._bar = tqdm(total=total, desc=self.label, unit="", leave=True)
+            self._bar.set_postfix_str(what, refresh=False)
+            self._bar.update(done - self._bar.n)
+            if done >= total:
+                self._bar.close()
+            return
+        now = time.monotonic()
+        if done >= total or now - self._last >= self.every:
+            self._last = now
+            print(f"{self.label}: {done}/{total} ({what})", file=sys.stderr, flush=True)
+
+
+class _Version(argparse.Action):
+    """``--version``: the installed package's version (looked up only when asked)."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str, **kwargs: Any) -> None:
+        super().__init__(option_strings, dest, nargs=0, help="print the version and exit")
+
+    def __call__(self, parser: argparse.ArgumentParser, *args: Any, **kwargs: Any) -> None:
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            v = version("ldmsim")
+        except PackageNotFoundError:
+            v = "unknown (not installed)"
+        print(f"ldmsim {v}")
+        parser.exit()
 
 
 def _map_design(args: argparse.Namespace) -> int:
@@ -47,9 +95,12 @@ def _map_generate(args: argparse.Namespace) -> int:
     from sim.mapbuild.generate import Recipe, read_suite
 
     if args.suite:
-        for name, recipe in read_suite(args.suite):
-            net = generate(Path(args.output) / name, recipe, name)
-            print(f"wrote {net}")
+        roads = read_suite(args.suite)
+        progress = Progress(args.quiet, "map generate")
+        for i, (name, recipe) in enumerate(roads, start=1):
+            generate(Path(args.output) / name, recipe, name)
+            progress(i, len(roads), name)
+        print(f"wrote {len(roads)} roads in {args.output}")
         return 0
     recipe = Recipe(
         seed=args.seed,
@@ -171,7 +222,8 @@ def _drivers_generate(args: argparse.Namespace) -> int:
     from sim.config.data import shipped_map
     from sim.study.drivers import generate
 
-    files = generate(args.map or shipped_map("m62"), args.count, args.seed, args.output)
+    progress = Progress(args.quiet, "drivers generate")
+    files = generate(args.map or shipped_map("m62"), args.count, args.seed, args.output, progress)
     print(
         f"wrote {len(files)} drives of {args.count} drivers and "
         f"{Path(args.output) / 'drivers.toml'}"
@@ -185,7 +237,8 @@ def _evaluate(args: argparse.Namespace) -> int:
     from sim.report.study import write_report
     from sim.study.evaluate import evaluate_population
 
-    evaluation = evaluate_population(args.drivers, args.output, args.workers)
+    progress = Progress(args.quiet, "evaluate (driver, model)")
+    evaluation = evaluate_population(args.drivers, args.output, args.workers, progress)
     report = write_report(evaluation, args.output)
     out = Path(args.output)
     rows = {}
@@ -230,7 +283,7 @@ def _sweep(args: argparse.Namespace) -> int:
         args.executor,
         args.scheduler,
         args.resume,
-        progress=not args.no_progress,
+        progress=Progress(args.quiet or args.no_progress, exp.name),
     )
     print(
         f"ok {counts['ok']}, failed {counts['failed']}, already done {counts['skipped']}; "
@@ -248,92 +301,115 @@ def _report(args: argparse.Namespace) -> int:
 
 
 def _check(args: argparse.Namespace) -> int:
-    from sim.batch.check import check_folder
+    from sim.batch.check import check_paths, write_junit
 
-    failures = check_folder(args.folder)
+    report = check_paths(args.paths)
+    if args.junit:
+        print(f"wrote {write_junit(report, args.junit)}")
+    failures = report.failures()
     if failures:
         print(f"{len(failures)} check(s) failed:", file=sys.stderr)
         for f in failures:
             print(f"  {f}", file=sys.stderr)
         return 1
-    print("all checks passed")
+    print(f"all checks passed ({report.count()} bounds in {len(report.scenarios)} scenarios)")
     return 0
 
 
 def _render(args: argparse.Namespace) -> int:
     from sim.ecosystem.highway import render_run
 
-    print(f"wrote {render_run(args.run_dir, args.output, seconds=args.seconds)}")
+    out = render_run(
+        args.run_dir,
+        args.output,
+        every=args.every,
+        curve=args.curve,
+        start=args.start,
+        stop=args.stop,
+    )
+    print(f"wrote {out}")
     return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``ldmsim``."""
+    """The argument parser of ``ldmsim``: every option has a help line with its unit and
+    default."""
+    fmt = argparse.ArgumentDefaultsHelpFormatter
     parser = argparse.ArgumentParser(
         prog="ldmsim",
         description="Closed-loop testbed for human-like path planning (Linear Driver Model).",
+        formatter_class=fmt,
     )
-    sub = parser.add_subparsers(dest="command", required=True)
-    map_p = sub.add_parser("map", help="design, build and draw maps")
-    map_sub = map_p.add_subparsers(dest="map_command", required=True)
+    parser.add_argument("--version", action=_Version)
+    parser.add_argument("-q", "--quiet", action="store_true", help="no progress output")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    p = map_sub.add_parser("design", help="write DIR/alignment.toml from DIR/map.toml [design]")
+    def add(group: Any, name: str, text: str) -> argparse.ArgumentParser:
+        return group.add_parser(name, help=text, description=text, formatter_class=fmt)  # type: ignore[no-any-return]
+
+    direction = {"choices": ["forward", "backward"], "help": "driving direction of the map"}
+    map_p = add(sub, "map", "design, build, import, generate and draw maps")
+    map_sub = map_p.add_subparsers(dest="map_command", required=True, metavar="MAP_COMMAND")
+
+    p = add(map_sub, "design", "write DIR/alignment.toml from DIR/map.toml [design]")
     p.add_argument("folder", help="map folder, e.g. maps/m62/")
     p.set_defaults(func=_map_design)
 
-    p = map_sub.add_parser("build", help="alignment -> OpenDRIVE -> netconvert -> SUMO net")
+    p = add(map_sub, "build", "alignment -> OpenDRIVE -> netconvert -> SUMO net")
     p.add_argument("folder", help="map folder, e.g. maps/m62/")
     p.set_defaults(func=_map_build)
 
-    p = map_sub.add_parser("import", help="an OpenDRIVE (.xodr) or OSM (.osm) file -> SUMO net")
+    p = add(map_sub, "import", "an OpenDRIVE (.xodr) or OSM (.osm) file -> SUMO net")
     p.add_argument("file", help="a .xodr or .osm file")
     p.add_argument("-o", "--output", required=True, help="folder for the net")
     p.set_defaults(func=_map_import)
 
-    p = map_sub.add_parser("generate", help="a random rural road (or a suite of them)")
-    p.add_argument("--seed", type=int, default=0, help="the road's seed (default 0)")
-    p.add_argument("--length", type=float, default=3000.0, help="[m] about (default 3000)")
-    p.add_argument("--radius-min", type=float, default=150.0, help="[m] (default 150)")
-    p.add_argument("--radius-max", type=float, default=1000.0, help="[m] (default 1000)")
-    p.add_argument("--lane-width-min", type=float, default=3.0, help="[m] (default 3.0)")
-    p.add_argument("--lane-width-max", type=float, default=3.75, help="[m] (default 3.75)")
-    p.add_argument("--lanes", type=int, default=1, help="lanes per direction (default 1)")
+    p = add(map_sub, "generate", "a random rural road (or the roads of a suite file)")
+    p.add_argument("--seed", type=int, default=0, help="the road's seed")
+    p.add_argument("--length", type=float, default=3000.0, help="about this long [m]")
+    p.add_argument("--radius-min", type=float, default=150.0, help="smallest curve radius [m]")
+    p.add_argument("--radius-max", type=float, default=1000.0, help="largest curve radius [m]")
+    p.add_argument("--lane-width-min", type=float, default=3.0, help="narrowest lane [m]")
+    p.add_argument("--lane-width-max", type=float, default=3.75, help="widest lane [m]")
+    p.add_argument("--lanes", type=int, default=1, help="lanes per direction")
     p.add_argument(
         "--reverse-probability",
         type=float,
         default=0.3,
-        help="share of curves followed at once by one of the other hand (default 0.3)",
+        help="share of curves followed at once by one of the other hand [-]",
     )
     p.add_argument("--suite", default=None, help="a suite.toml: build each of its [[road]]s")
     p.add_argument("-o", "--output", required=True, help="map folder (with --suite: its parent)")
     p.set_defaults(func=_map_generate)
 
-    p = map_sub.add_parser("show", help="draw the route, its evaluation curves and curvature")
+    p = add(map_sub, "show", "draw the route, its evaluation curves and curvature")
     p.add_argument("net", help="a .net.xml, e.g. maps/m62/m62.net.xml")
-    p.add_argument("-o", "--output", default="map.png", help="PNG to write (default map.png)")
-    p.add_argument("--direction", default="forward", choices=["forward", "backward"])
+    p.add_argument("-o", "--output", default="map.png", help="PNG to write")
+    p.add_argument("--direction", default="forward", **direction)  # type: ignore[arg-type]
     p.set_defaults(func=_map_show)
 
-    p = sub.add_parser("run", help="run one scenario and write its metrics and time series")
+    p = add(sub, "run", "run one scenario and write its metrics and time series")
     p.add_argument("scenario", help="a scenario .toml")
     p.add_argument("-o", "--output", required=True, help="output folder")
     p.set_defaults(func=_run)
 
-    p = sub.add_parser("plot", help="figures of a run folder (offsets, curvature)")
+    p = add(sub, "plot", "figures of a run folder (offsets, curvature)")
     p.add_argument("run_dir", help="a folder written by `ldmsim run`")
     p.add_argument("--curve", type=int, default=None, help="also draw this evaluation curve")
-    p.add_argument("-o", "--output", default=None, help="folder for the PNGs (default run_dir)")
+    p.add_argument("-o", "--output", default=None, help="folder for the PNGs (None: run_dir)")
     p.set_defaults(func=_plot)
 
     def drive_args(p: argparse.ArgumentParser) -> None:
         p.add_argument("drive", help="a drive: Parquet/CSV with x, y, or a run folder")
-        p.add_argument("--map", default=None, help="the net (default: the one the drive names)")
-        p.add_argument("--direction", default=None, choices=["forward", "backward"])
+        p.add_argument("--map", default=None, help="the net (None: the one the drive names)")
+        p.add_argument("--direction", default=None, **direction)  # type: ignore[arg-type]
 
-    p = sub.add_parser("calibrate", help="fit LDM and ELDM parameters on a drive")
+    p = add(sub, "calibrate", "fit LDM and ELDM parameters on a drive")
     drive_args(p)
     p.add_argument("-o", "--output", required=True, help="params.toml to write")
-    p.add_argument("--nodes", type=float, nargs="+", default=[10.0, 39.0, 137.0])
+    p.add_argument(
+        "--nodes", type=float, nargs="+", default=[10.0, 39.0, 137.0], help="node distances [m]"
+    )
     p.add_argument("--period", type=int, default=30, help="samples between planning cycles")
     p.add_argument(
         "--curves-only",
@@ -347,54 +423,65 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.set_defaults(func=_calibrate)
 
-    p = sub.add_parser("optimize-nodes", help="node distances that best fit a drive")
+    p = add(sub, "optimize-nodes", "node distances that best fit a drive")
     drive_args(p)
-    p.add_argument("--initial", type=float, nargs="+", default=[50.0, 100.0, 150.0])
+    p.add_argument(
+        "--initial", type=float, nargs="+", default=[50.0, 100.0, 150.0], help="start [m]"
+    )
     p.add_argument("--window", type=int, default=400, help="samples per window (8 s)")
     p.add_argument("--step", type=int, default=400, help="samples between windows")
-    p.add_argument("--cost", choices=["paper", "authors"], default="paper")
-    p.add_argument("--max-windows", type=int, default=None)
+    p.add_argument(
+        "--cost",
+        choices=["paper", "authors"],
+        default="paper",
+        help="mean distance (paper) or mean + max / 1.85 (authors' code)",
+    )
+    p.add_argument("--max-windows", type=int, default=None, help="use at most this many")
     p.set_defaults(func=_optimize_nodes)
 
-    drivers = sub.add_parser("drivers", help="synthetic human drivers")
-    drivers_sub = drivers.add_subparsers(dest="drivers_command", required=True)
-    p = drivers_sub.add_parser("generate", help="a seeded population and its drives")
-    p.add_argument("--count", type=int, default=15)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument(
-        "--map", default=None, help="the net to drive (default: the shipped Main Road 62)"
-    )
+    drivers = add(sub, "drivers", "synthetic human drivers")
+    drivers_sub = drivers.add_subparsers(dest="drivers_command", required=True, metavar="CMD")
+    p = add(drivers_sub, "generate", "a seeded population and its drives")
+    p.add_argument("--count", type=int, default=15, help="drivers, calm to sporty")
+    p.add_argument("--seed", type=int, default=0, help="the population's seed")
+    p.add_argument("--map", default=None, help="the net to drive (None: Main Road 62)")
     p.add_argument("-o", "--output", required=True, help="folder for the drives")
     p.set_defaults(func=_drivers_generate)
 
-    p = sub.add_parser("evaluate", help="the paper's evaluation on a population of drivers")
+    p = add(sub, "evaluate", "the paper's evaluation on a population of drivers")
     p.add_argument("--drivers", required=True, help="a folder from `ldmsim drivers generate`")
     p.add_argument("-o", "--output", required=True, help="folder for tables, figures, report")
-    p.add_argument("--workers", type=int, default=None, help="processes (default: cores)")
+    p.add_argument("--workers", type=int, default=None, help="processes (None: the cores)")
     p.set_defaults(func=_evaluate)
 
-    p = sub.add_parser("sweep", help="run a sweep file (resumable, local or dask)")
+    p = add(sub, "sweep", "run a sweep file (resumable, local or dask)")
     p.add_argument("sweep", help="a sweep .toml")
     p.add_argument("-o", "--output", required=True, help="sweep folder (rows in runs/)")
-    p.add_argument("--workers", type=int, default=1)
-    p.add_argument("--executor", choices=["local", "dask"], default="local")
+    p.add_argument("--workers", type=int, default=1, help="processes (local) or dask workers")
+    p.add_argument("--executor", choices=["local", "dask"], default="local", help="where runs run")
     p.add_argument("--scheduler", default=None, help="dask scheduler address (tcp://host:port)")
     p.add_argument("--resume", action="store_true", help="skip runs that have a row")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-progress", action="store_true", help="no progress output (= -q)")
     p.set_defaults(func=_sweep)
 
-    p = sub.add_parser("report", help="tables, figures and an HTML page of a sweep folder")
-    p.add_argument("sweep_dir")
+    p = add(sub, "report", "tables, figures and an HTML page of a sweep folder")
+    p.add_argument("sweep_dir", help="a folder written by `ldmsim sweep`")
     p.set_defaults(func=_report)
 
-    p = sub.add_parser("render", help="a GIF of a run, drawn by highway-env (headless)")
-    p.add_argument("run_dir")
-    p.add_argument("-o", "--output", default="run.gif")
-    p.add_argument("--seconds", type=float, default=60.0, help="how much of the run to draw")
+    p = add(sub, "render", "a GIF of a run, drawn by highway-env (headless)")
+    p.add_argument("run_dir", help="a folder written by `ldmsim run`")
+    p.add_argument("-o", "--output", default="run.gif", help="GIF to write")
+    p.add_argument(
+        "--curve", type=int, default=None, help="draw this evaluation curve (None: the worst)"
+    )
+    p.add_argument("--from", dest="start", type=float, default=None, help="from station [m]")
+    p.add_argument("--to", dest="stop", type=float, default=None, help="to station [m]")
+    p.add_argument("--every", type=int, default=10, help="steps per frame")
     p.set_defaults(func=_render)
 
-    p = sub.add_parser("check", help="run scenarios against their [expect] bounds (CI gate)")
-    p.add_argument("folder", help="e.g. scenarios/smoke/")
+    p = add(sub, "check", "run scenarios against their [expect] bounds (CI gate)")
+    p.add_argument("paths", nargs="+", help="scenario files and folders, e.g. scenarios/smoke/")
+    p.add_argument("--junit", default=None, help="also write the results as JUnit XML here")
     p.set_defaults(func=_check)
     return parser
 

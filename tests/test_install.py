@@ -27,9 +27,7 @@ def test_the_package_list_covers_the_tree() -> None:
         "ldmsim_data." + ".".join(p.relative_to(ROOT).parts)
         for top in ("maps", "scenarios")
         for p in [ROOT / top, *(ROOT / top).rglob("*")]
-        if p.is_dir()
-        and "__pycache__" not in p.parts
-        and p.parent.name not in ("suite", "s_curve_radius")
+        if p.is_dir() and "__pycache__" not in p.parts
     }
     assert code | data == listed
 
@@ -37,11 +35,14 @@ def test_the_package_list_covers_the_tree() -> None:
 @pytest.mark.slow
 def test_pip_install_then_run_gym_and_demo_from_another_folder(tmp_path: Path) -> None:
     site = tmp_path / "site"
-    subprocess.run(
-        [sys.executable, "-m", "pip", "install", "--quiet", "--no-deps",
+    built = subprocess.run(
+        [sys.executable, "-m", "pip", "install", "--no-deps", "-v",
          "--no-build-isolation", "--target", str(site), str(ROOT)],
-        check=True, capture_output=True,
+        check=True, capture_output=True, text=True,
     )  # fmt: skip
+    # a clean install: the project's own metadata draws no warning from setuptools
+    for warning in ("SetuptoolsDeprecationWarning", "BuildBackendWarning", "License classifiers"):
+        assert warning not in built.stdout + built.stderr, warning
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
     env = {**os.environ, "PYTHONPATH": str(site), "MPLBACKEND": "Agg"}

@@ -7,51 +7,177 @@
     rms_tracking_error_m = "<= 0.05"    # a string: <=, <, >=, >, == and a number
     "curves.2.min_border_distance_m" = ">= 0.5"   # a curve's metric, by curve number
 
-``ldmsim check scenarios/smoke/`` runs every scenario of a folder, prints each metric
+``ldmsim check scenarios/smoke/ [more.toml ...] [--junit results.xml]`` runs every
+scenario of the folders and files given, prints each metric
 against its bound and exits non-zero naming what broke; a scenario that raises is
 reported and the others still run.
 """
 
 from __future__ import annotations
 
+import time
 import traceback
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from sim.config.bounds import metric_value, parse_bounds
+from sim.config.errors import ScenarioError
 
 
-def check_folder(folder: str | Path, out: Callable[[str], None] = print) -> list[str]:
-    """Run the scenarios of a folder against their bounds; returns the failures."""
+@dataclass(frozen=True)
+class BoundResult:
+    """One bound of one scenario: what was measured and whether it held."""
+
+    key: str
+    op: str
+    bound: float
+    value: float | None  # None: the metric is missing
+    ok: bool
+    message: str
+
+
+@dataclass
+class ScenarioResult:
+    """The bounds of one scenario file, or the error that stopped it."""
+
+    file: Path
+    name: str
+    bounds: list[BoundResult] = field(default_factory=list)
+    error: str = ""  # the scenario could not be run
+    seconds: float = 0.0
+
+
+@dataclass
+class CheckReport:
+    """What ``ldmsim check`` found."""
+
+    scenarios: list[ScenarioResult] = field(default_factory=list)
+
+    def failures(self) -> list[str]:
+        """One line per broken bound or broken scenario."""
+        out = []
+        for s in self.scenarios:
+            if s.error:
+                out.append(f"{s.file.name}: {s.error}")
+            out += [f"{s.file.name}: {b.message}" for b in s.bounds if not b.ok]
+        return out
+
+    def count(self) -> int:
+        """Bounds checked."""
+        return sum(len(s.bounds) for s in self.scenarios)
+
+
+def scenario_files(paths: Iterable[str | Path]) -> list[Path]:
+    """The scenario files of files and folders (a folder's ``*.toml``, sorted)."""
+    files: list[Path] = []
+    for p in map(Path, paths):
+        if p.is_dir():
+            found = sorted(p.glob("*.toml"))
+            if not found:
+                raise ScenarioError(f"{p}: no scenario files (*.toml) in this folder")
+            files += found
+        elif p.is_file():
+            files.append(p)
+        else:
+            raise ScenarioError(f"{p}: no such scenario file or folder")
+    return files
+
+
+def check_paths(paths: Iterable[str | Path], out: Callable[[str], None] = print) -> CheckReport:
+    """Run the scenarios of files and folders against their bounds (see the module doc)."""
     from sim.config import scenario as scenario_io
     from sim.run.runner import run_scenario
 
-    files = sorted(Path(folder).glob("*.toml"))
-    if not files:
-        return [f"{folder}: no scenario files"]
-    failures: list[str] = []
-    for f in files:
+    report = CheckReport()
+    for f in scenario_files(paths):
+        t0 = time.monotonic()
+        result = ScenarioResult(f, f.stem)
+        report.scenarios.append(result)
         try:
             sc = scenario_io.load(f)
+            result.name = sc.name
             bounds = parse_bounds(sc.expect)
             if not bounds:
                 out(f"{f.name}: no [expect] bounds; run only")
             metrics = run_scenario(sc).metrics
         except Exception as exc:  # a broken scenario is reported, the batch goes on
-            msg = f"{f.name}: raised {type(exc).__name__}: {exc}"
-            failures.append(msg)
-            out(msg)
+            result.error = f"raised {type(exc).__name__}: {exc}"
+            result.seconds = time.monotonic() - t0
+            out(f"{f.name}: {result.error}")
             out("".join(traceback.format_exception_only(exc)).rstrip())
             continue
+        result.seconds = time.monotonic() - t0
         for b in bounds:
             try:
-                v = metric_value(metrics, b.key)
+                v: float | None = metric_value(metrics, b.key)
             except KeyError as exc:
-                failures.append(f"{f.name}: {exc}")
+                v = None
+                r = BoundResult(b.key, b.op, b.value, None, False, f"{b.key}: {exc}")
                 out(f"{f.name}: {b.key}: {exc}  FAIL")
-                continue
-            ok = b.holds(v)
-            out(f"{f.name}: {b.key} = {v:.6g} {b.op} {b.value:g}  {'ok' if ok else 'FAIL'}")
-            if not ok:
-                failures.append(f"{f.name}: {b.key} = {v:.6g} breaks {b.op} {b.value:g}")
-    return failures
+            else:
+                assert v is not None
+                ok = b.holds(v)
+                message = f"{b.key} = {v:.6g} " + (
+                    f"{b.op} {b.value:g}" if ok else f"breaks {b.op} {b.value:g}"
+                )
+                r = BoundResult(b.key, b.op, b.value, v, ok, message)
+                out(f"{f.name}: {b.key} = {v:.6g} {b.op} {b.value:g}  {'ok' if ok else 'FAIL'}")
+            result.bounds.append(r)
+    return report
+
+
+def check_folder(folder: str | Path, out: Callable[[str], None] = print) -> list[str]:
+    """Run the scenarios of a folder against their bounds; returns the failures."""
+    return check_paths([folder], out).failures()
+
+
+def write_junit(report: CheckReport, path: str | Path) -> Path:
+    """The report as JUnit XML: a test suite per scenario, a test case per bound.
+
+    A broken bound is a ``<failure>`` with the measured value and the bound; a scenario
+    that could not run is one ``<error>`` test case. GitHub Actions, GitLab and Jenkins
+    read this format.
+    """
+    from xml.etree import ElementTree as ET
+
+    root = ET.Element("testsuites", name="ldmsim check")
+    totals = {"tests": 0, "failures": 0, "errors": 0}
+    for s in report.scenarios:
+        cases = len(s.bounds) or 1
+        failures = sum(not b.ok for b in s.bounds)
+        errors = 1 if s.error else 0
+        suite = ET.SubElement(
+            root,
+            "testsuite",
+            name=s.name,
+            file=str(s.file),
+            tests=str(cases),
+            failures=str(failures),
+            errors=str(errors),
+            time=f"{s.seconds:.3f}",
+        )
+        totals["tests"] += cases
+        totals["failures"] += failures
+        totals["errors"] += errors
+        if s.error:
+            case = ET.SubElement(suite, "testcase", classname=s.name, name="run", time="0")
+            ET.SubElement(case, "error", message=s.error, type="ScenarioError").text = s.error
+            continue
+        if not s.bounds:
+            ET.SubElement(suite, "testcase", classname=s.name, name="run", time=f"{s.seconds:.3f}")
+        for b in s.bounds:
+            case = ET.SubElement(
+                suite, "testcase", classname=s.name, name=f"{b.key} {b.op} {b.bound:g}", time="0"
+            )
+            if not b.ok:
+                measured = "missing" if b.value is None else f"{b.value:.6g}"
+                ET.SubElement(
+                    case, "failure", message=b.message, type="BoundBroken"
+                ).text = f"measured {measured}; bound {b.op} {b.bound:g}"
+    for k, v in totals.items():
+        root.set(k, str(v))
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    ET.ElementTree(root).write(out, encoding="utf-8", xml_declaration=True)
+    return out

@@ -224,12 +224,10 @@ def run_sweep(
     executor: str = "local",
     scheduler: str | None = None,
     resume: bool = False,
-    progress: bool = True,
+    progress: Callable[[int, int, str], None] | None = None,
     on_row: Callable[[dict[str, Any]], None] | None = None,
 ) -> dict[str, int]:
     """Run an expanded sweep into ``out``; returns counts of ok, failed and skipped runs."""
-    from tqdm import tqdm
-
     out_dir = Path(out)
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "sweep.json").write_text(
@@ -250,12 +248,14 @@ def run_sweep(
         raise SweepError(f"{out_dir} already holds {len(existing)} runs; use --resume")
     todo = [r for r in exp.runs if r.key not in existing]
     counts = {"ok": 0, "failed": 0, "skipped": len(exp.runs) - len(todo)}
-    bar = tqdm(total=len(todo), disable=not progress, unit="run", desc=exp.name)
+    finished = [0]
 
     def take(row: dict[str, Any]) -> None:
         _write_row(out_dir, row)
         counts[row["status"]] += 1
-        bar.update(1)
+        finished[0] += 1
+        if progress is not None:
+            progress(finished[0], len(todo), f"{row['key']} {row['status']}")
         if on_row is not None:
             on_row(row)
 
@@ -287,7 +287,6 @@ def run_sweep(
     else:
         for r in todo:
             take(execute(r, exp.timeout))
-    bar.close()
     return counts
 
 

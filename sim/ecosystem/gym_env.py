@@ -28,7 +28,8 @@ a synthetic driver of :mod:`sim.study.human` (seeded, fixed per environment).
 **Termination**: the car leaves the road (lateral offset beyond one lane width);
 truncation at the end of the route. ``reset(seed=...)`` draws the start station from the
 environment's generator, so the same seed gives the same episode. ``info`` carries the
-station.
+station and, at the end of an episode, ``reason`` (``off_road``, ``route_end`` or
+``time_limit``) and ``episode`` (the run metrics of the episode).
 """
 
 from __future__ import annotations
@@ -91,7 +92,9 @@ class LDMEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         action_mode: str = "offsets",
         driver_seed: int = 0,
         speed: float = 25.0,
+        max_steps: int | None = None,
     ) -> None:
+        """``max_steps``: actions per episode before it is truncated (``time_limit``)."""
         if map_name not in MAPS:
             raise ValueError(f"map_name {map_name!r} is not one of {list(MAPS)}")
         if action_mode not in ("offsets", "steering"):
@@ -139,6 +142,8 @@ class LDMEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.observation_space = spaces.Box(-high, high, dtype=np.float32)
         self.sim: Simulation | None = None
         self._s = 0.0
+        self.max_steps = max_steps
+        self._steps = 0
 
     # -- helpers -------------------------------------------------------------------
     def _observe(self) -> NDArray[np.float32]:
@@ -176,6 +181,7 @@ class LDMEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             dt=sc.dt, route=route, speed=sc.speed,
         )  # fmt: skip
         self._s = s0
+        self._steps = 0
         self._steering.reset()
         return self._observe(), {"station": s0}
 
@@ -195,9 +201,32 @@ class LDMEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             self.sim.advance(PERIOD)
         rewards, terminated = self._rewards(k0)
         obs = self._observe()
-        truncated = (not terminated) and (self.sim.done or self._s >= self._stop)
-        info = {"station": self._s}
+        self._steps += 1
+        at_end = self.sim.done or self._s >= self._stop
+        out_of_time = self.max_steps is not None and self._steps >= self.max_steps
+        truncated = (not terminated) and (at_end or out_of_time)
+        info: dict[str, Any] = {"station": self._s}
+        if terminated or truncated:
+            info["reason"] = "off_road" if terminated else "route_end" if at_end else "time_limit"
+            info["episode"] = self._episode_metrics()
         return obs, float(np.mean(rewards)), terminated, truncated, info
+
+    def _episode_metrics(self) -> dict[str, Any]:
+        """The run metrics of the episode so far (``sim.run.metrics.evaluate``)."""
+        from sim.run.metrics import evaluate
+
+        assert self.sim is not None
+        m = evaluate(self.sim.result(), self.road)
+        keys = (
+            "steps",
+            "border_violation_ratio",
+            "min_border_distance_m",
+            "rms_tracking_error_m",
+            "max_lateral_accel_mps2",
+            "max_lateral_jerk_0p5s_mps3",
+            "comfort_violation_ratio",
+        )
+        return {k: m[k] for k in keys}
 
 
 def register_envs() -> None:
@@ -208,7 +237,7 @@ def register_envs() -> None:
             gym.register(
                 id=env_id,
                 entry_point="sim.ecosystem.gym_env:LDMEnv",
-                kwargs={"map_name": name},
+                kwargs={"map_name": name, "max_steps": 2000 if name == "M62" else 200},
                 max_episode_steps=2000 if name == "M62" else 200,
             )
 

@@ -60,27 +60,71 @@ def highway_road(net: str | Path, spacing: float = 20.0) -> Any:
     return HRoad(network=network, np_random=np.random.default_rng(0), record_history=False)
 
 
+def render_window(
+    metrics: dict[str, Any],
+    s: Any,
+    curve: int | None = None,
+    start: float | None = None,
+    stop: float | None = None,
+    margin: float = 150.0,
+) -> tuple[float, float, str]:
+    """The stations ``(from, to)`` to draw and what they are: ``--from/--to``, else the
+    evaluation curve asked for, else the worst (smallest border distance) with ``margin``,
+    else the whole run."""
+    if start is not None or stop is not None:
+        a = float(s[0]) if start is None else start
+        b = float(s[-1]) if stop is None else stop
+        return a, b, f"stations {a:.0f}-{b:.0f} m"
+    curves = {c["number"]: c for c in metrics.get("curves", [])}
+    number = curve if curve is not None else metrics.get("worst_curve")
+    if curve is not None and curve not in curves:
+        from sim.config.errors import UserError
+
+        raise UserError(f"the run has no evaluation curve {curve}; it has {sorted(curves)}")
+    if number is None or number not in curves:
+        return float(s[0]), float(s[-1]), "the whole run"
+    c = curves[number]
+    label = "the worst curve" if curve is None else "curve"
+    return c["s_start"] - margin, c["s_end"] + margin, f"{label} {number}"
+
+
 def render_run(
     run_dir: str | Path,
     out: str | Path,
     every: int = 10,
-    seconds: float | None = 60.0,
-    size: tuple[int, int] = (600, 300),
-    scaling: float = 4.0,
+    curve: int | None = None,
+    start: float | None = None,
+    stop: float | None = None,
+    size: tuple[int, int] = (720, 360),
+    scaling: float = 8.0,
 ) -> Path:
-    """A GIF of a run: the car on the road, one frame every ``every`` steps."""
+    """A GIF of a run around its worst evaluation curve (or ``curve``, or ``start`` to
+    ``stop`` [m]): the ego lane's borders, the car's footprint (highway-env's vehicle
+    graphics on its off-screen surface) and the planned path ahead of it, one frame every
+    ``every`` steps."""
     os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
     os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
     import pandas as pd
     import pygame
-    from highway_env.road.graphics import RoadGraphics, WorldSurface
+    from highway_env.road.graphics import WorldSurface
     from highway_env.vehicle.graphics import VehicleGraphics
     from highway_env.vehicle.kinematics import Vehicle
     from PIL import Image
 
+    from sim.config.errors import UserError
+
     run = Path(run_dir)
-    frame = pd.read_parquet(run / "timeseries.parquet")
-    scenario = json.loads((run / "scenario.json").read_text())
+    try:
+        frame = pd.read_parquet(run / "timeseries.parquet")
+        scenario = json.loads((run / "scenario.json").read_text())
+        metrics = json.loads((run / "metrics.json").read_text())
+    except (FileNotFoundError, NotADirectoryError) as exc:
+        raise UserError(f"{run}: not a run folder of `ldmsim run` ({exc})") from None
+    s = frame["s"].to_numpy()
+    a, b, what = render_window(metrics, s, curve, start, stop)
+    steps = np.flatnonzero((s >= a) & (s <= b))
+    if steps.size == 0:
+        raise UserError(f"{run}: the run has no step between {a:.0f} and {b:.0f} m")
     hroad = highway_road(scenario["map"])
     vp = scenario["vehicle"]
     pygame.display.init()
@@ -88,12 +132,25 @@ def render_run(
     surface = WorldSurface(size, 0, pygame.Surface(size))
     surface.scaling = scaling
     surface.centering_position = [0.5, 0.5]
-    last = len(frame) if seconds is None else min(len(frame), int(seconds / 0.05))
+    font = pygame.font.Font(None, 20) if pygame.font.get_init() or _font_init() else None
     images = []
     ego = Vehicle(hroad, [0.0, 0.0], 0.0, 25.0)
     ego.LENGTH, ego.WIDTH = float(vp["length"]), float(vp["width"])
     front = float(vp["length"]) - float(vp["rear_overhang"])
-    for k in range(0, last, every):
+    px, py = to_highway(frame["path_x"].to_numpy(), frame["path_y"].to_numpy(), 0.0)[:2]
+    from sim.config.world import RouteConfig
+    from sim.world.road import scenario_road
+
+    road = scenario_road(
+        scenario["map"], RouteConfig(**{**scenario["route"], "map": scenario["map"]})
+    )
+    near = (road.s >= a - 100.0) & (road.s <= b + 100.0)
+    borders = []
+    for bx, by in (road.left_border(), road.right_border()):
+        hx_, hy_, _ = to_highway(bx[near], by[near], 0.0)
+        borders.append(list(zip(hx_.tolist(), hy_.tolist(), strict=True)))
+    ahead = int(3.0 / 0.05)  # the planned path's points abreast the car over the next 3 s
+    for k in steps[::every]:
         row = frame.iloc[k]
         # the body centre, from the rear axle
         cx = row.x + (front - 0.5 * float(vp["length"])) * np.cos(row.yaw)
@@ -103,8 +160,22 @@ def render_run(
         ego.heading = float(hh)
         surface.fill(surface.GREY)
         surface.move_display_window_to(ego.position)
-        RoadGraphics.display(hroad, surface)
+        for line in borders:  # the ego lane's own borders (its corridor)
+            pygame.draw.lines(
+                surface, (255, 255, 255), False, [surface.vec2pix(q) for q in line], 2
+            )
+        pts = [
+            surface.vec2pix((float(x), float(y)))
+            for x, y in zip(px[k : k + ahead], py[k : k + ahead], strict=True)
+        ]
+        if len(pts) > 1:
+            pygame.draw.lines(surface, (40, 120, 255), False, pts, 3)
         VehicleGraphics.display(ego, surface)
+        if font is not None:
+            text = f"{scenario['name']}: {what}, s = {row.s:.0f} m, d = {row.d:+.2f} m"
+            surface.blit(font.render(text, True, (255, 255, 255)), (8, 8))
+            legend = "white: the lane's borders; blue: planned path (next 3 s)"
+            surface.blit(font.render(legend, True, (120, 170, 255)), (8, size[1] - 22))
         raw = pygame.image.tobytes(surface, "RGB")
         images.append(Image.frombytes("RGB", size, raw))
     pygame.quit()
@@ -114,3 +185,13 @@ def render_run(
         out_path, save_all=True, append_images=images[1:], duration=int(every * 50), loop=0
     )
     return out_path
+
+
+def _font_init() -> bool:
+    import pygame
+
+    try:
+        pygame.font.init()
+    except Exception:  # no font support in this pygame build
+        return False
+    return bool(pygame.font.get_init())

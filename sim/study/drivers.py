@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -101,8 +102,15 @@ def drive_columns(
     return cols
 
 
-def generate(net: str | Path, count: int, seed: int, out_dir: str | Path) -> list[Path]:
-    """Draw the population and write each driver's drives and ``drivers.toml``."""
+def generate(
+    net: str | Path,
+    count: int,
+    seed: int,
+    out_dir: str | Path,
+    progress: Callable[[int, int, str], None] | None = None,
+) -> list[Path]:
+    """Draw the population and write each driver's drives and ``drivers.toml``;
+    ``progress(done, total, name)`` after each driver."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     net_path = Path(net).resolve()
@@ -132,6 +140,8 @@ def generate(net: str | Path, count: int, seed: int, out_dir: str | Path) -> lis
         for key, value in traits.as_dict().items():
             lines.append(f'{key} = "{value}"' if isinstance(value, str) else f"{key} = {value!r}")
         lines += [f'forward = "{files["forward"]}"', f'backward = "{files["backward"]}"', ""]
+        if progress is not None:
+            progress(len(written) // len(DIRECTIONS), count, traits.name)
     (out / "drivers.toml").write_text("\n".join(lines))
     return written
 

@@ -24,7 +24,8 @@ import json
 import math
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -121,8 +122,13 @@ def model_scenario(net: str, model: str, ldm: Any, eldm: Any) -> Scenario:
     )
 
 
-def evaluate_driver(net: str, folder: str, record: dict[str, Any]) -> dict[str, Any]:
-    """Calibrate, validate and score one driver (module docstring)."""
+Progress = Callable[[int, int, str], None]  # (done, total, what was done)
+
+
+def evaluate_driver(
+    net: str, folder: str, record: dict[str, Any], models: tuple[str, ...] = MODELS
+) -> dict[str, Any]:
+    """Calibrate, validate and score one driver (module docstring) with ``models``."""
     roads = {d: Road.from_net(net, d) for d in ("forward", "backward")}
     train = drive_io.load_checked(Path(folder) / record["backward"])
     ref = drive_io.load_checked(Path(folder) / record["forward"])
@@ -147,7 +153,7 @@ def evaluate_driver(net: str, folder: str, record: dict[str, Any]) -> dict[str, 
     }
     c_lo = min(road.curve(n).s_start for n in S_CURVE) - 150.0
     c_hi = max(road.curve(n).s_end for n in S_CURVE) + 150.0
-    for model in MODELS:
+    for model in models:
         if model == "eldm" and eldm is None:
             continue
         run = run_scenario(model_scenario(net, model, ldm, eldm), metrics=False, road=road)
@@ -337,7 +343,10 @@ class Evaluation:
 
 
 def evaluate_population(
-    drivers_dir: str | Path, out_dir: str | Path, workers: int | None = None
+    drivers_dir: str | Path,
+    out_dir: str | Path,
+    workers: int | None = None,
+    progress: Progress | None = None,
 ) -> Evaluation:
     """Run the whole evaluation; writes the tables and JSON files, returns the results.
 
@@ -350,15 +359,32 @@ def evaluate_population(
     folder = str(Path(drivers_dir).resolve())
     t0 = time.perf_counter()
     n_workers = workers or min(len(records), os.cpu_count() or 1)
+    tasks = [(i, m) for i in range(len(records)) for m in MODELS]  # a driver and a model
+    parts: dict[tuple[int, str], dict[str, Any]] = {}
+
+    def done(task: tuple[int, str], part: dict[str, Any]) -> None:
+        parts[task] = part
+        if progress is not None:
+            progress(len(parts), len(tasks), f"{records[task[0]]['name']} {task[1]}")
+
     if n_workers > 1:
         with ProcessPoolExecutor(max_workers=n_workers) as pool:
-            results = list(
-                pool.map(
-                    evaluate_driver, [str(net)] * len(records), [folder] * len(records), records
-                )
-            )
+            futures = {
+                pool.submit(evaluate_driver, str(net), folder, records[i], (m,)): (i, m)
+                for i, m in tasks
+            }
+            for fut in as_completed(futures):
+                done(futures[fut], fut.result())
     else:
-        results = [evaluate_driver(str(net), folder, r) for r in records]
+        for i, m in tasks:
+            done((i, m), evaluate_driver(str(net), folder, records[i], (m,)))
+    results = []
+    for i in range(len(records)):
+        merged = dict(parts[(i, MODELS[0])])
+        merged["models"] = {
+            m: parts[(i, m)]["models"][m] for m in MODELS if m in parts[(i, m)]["models"]
+        }
+        results.append(merged)
     tradeoff = node_tradeoff(str(net))
     tables = _tables(results, out)
     summary = {

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from sim.cli import main
-from tests.conftest import S_CURVE_NET
+from tests.conftest import ROOT, S_CURVE_NET
 
 
 def test_map_show_writes_a_png(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -33,3 +33,53 @@ def test_map_build_of_a_folder_without_map_toml(
 ) -> None:
     assert main(["map", "build", str(tmp_path)]) == 2
     assert "map.toml: file not found" in capsys.readouterr().err
+
+
+def test_version_and_a_help_line_for_every_option(capsys: pytest.CaptureFixture[str]) -> None:
+    import argparse
+    from importlib.metadata import version
+
+    with pytest.raises(SystemExit) as stop:
+        main(["--version"])
+    assert stop.value.code == 0
+    assert capsys.readouterr().out.strip() == f"ldmsim {version('ldmsim')}"
+    from sim.cli import build_parser
+
+    def walk(parser: argparse.ArgumentParser, where: str) -> None:
+        for action in parser._actions:  # argparse has no public walk
+            if isinstance(action, argparse._SubParsersAction):
+                for name, sub in action.choices.items():
+                    walk(sub, f"{where} {name}")
+            elif not isinstance(action, argparse._HelpAction):
+                assert action.help, f"{where}: {action.dest} has no help"
+
+    walk(build_parser(), "ldmsim")
+
+
+def test_check_takes_files_and_writes_junit_that_ci_tools_read(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from junitparser import Error, Failure, JUnitXml
+
+    good = (ROOT / "scenarios" / "smoke" / "s_curve_midlane_lqr.toml").read_text()
+    good = good.replace('map = "../../maps', f'map = "{ROOT}/maps')
+    (tmp_path / "a.toml").write_text(good)
+    (tmp_path / "b.toml").write_text(
+        good.replace('rms_tracking_error_m = "<= 0.05"', 'rms_tracking_error_m = "<= 1e-9"')
+    )
+    (tmp_path / "c.toml").write_text(good.replace("[route]", "[route]\nstart = 2590.0"))
+    junit = tmp_path / "out" / "check.xml"
+    files = [str(tmp_path / n) for n in ("a.toml", "b.toml", "c.toml")]
+    assert main(["check", *files, "--junit", str(junit)]) == 1
+    xml = JUnitXml.fromfile(str(junit))
+    assert len(list(xml)) == 3  # a suite per scenario file
+    assert all(s.name == "s_curve_midlane_lqr" for s in xml)
+    cases = [(s.name, c.name, c.result) for s in xml for c in s]
+    assert len(cases) == 4 + 4 + 1  # four bounds each, and the run that raised
+    broken = [(n, r[0]) for _, n, r in cases if r and isinstance(r[0], Failure)]
+    assert [n for n, _ in broken] == ["rms_tracking_error_m <= 1e-09"]
+    assert "breaks <= 1e-09" in broken[0][1].message
+    assert sum(1 for _, _, r in cases if r and isinstance(r[0], Error)) == 1
+    assert xml.tests == 9 and xml.failures == 1 and xml.errors == 1
+    assert main(["check", str(tmp_path / "nope.toml")]) == 2
+    assert "no such scenario file or folder" in capsys.readouterr().err

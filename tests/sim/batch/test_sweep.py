@@ -64,13 +64,13 @@ def test_bad_sweep_files(tmp_path: Path) -> None:
 
 def test_failed_runs_are_rows_and_the_sweep_goes_on(tmp_path: Path) -> None:
     f = _sweep(tmp_path, '"route.start" = [0.0, 2500.0]')
-    counts = run_sweep(expand(f), tmp_path / "out", progress=False)
+    counts = run_sweep(expand(f), tmp_path / "out")
     assert counts == {"ok": 1, "failed": 1, "skipped": 0}
     rows = load_rows(tmp_path / "out")
     failed = rows[rows.status == "failed"].iloc[0]
     assert "ScenarioError" in failed.error and "route.start = 2500.0 m" in failed.error
     timed = _sweep(tmp_path, '"planner.period" = [10, 20]', "timeout = 0.001")
-    counts = run_sweep(expand(timed), tmp_path / "out2", progress=False)
+    counts = run_sweep(expand(timed), tmp_path / "out2")
     assert counts["failed"] == 2
     assert (load_rows(tmp_path / "out2").error.str.contains("timeout")).all()
 
@@ -79,7 +79,7 @@ def test_failed_runs_are_rows_and_the_sweep_goes_on(tmp_path: Path) -> None:
 def test_sigkill_then_resume_gives_every_run_once_and_the_serial_numbers(tmp_path: Path) -> None:
     f = _sweep(tmp_path, '"planner.period" = { range = [5, 60, 5] }')
     serial = tmp_path / "serial"
-    run_sweep(expand(f), serial, progress=False)
+    run_sweep(expand(f), serial)
     out = tmp_path / "killed"
     cmd = [sys.executable, "-m", "sim.cli", "sweep", str(f), "-o", str(out), "--no-progress"]
     proc = subprocess.Popen(
@@ -101,8 +101,8 @@ def test_sigkill_then_resume_gives_every_run_once_and_the_serial_numbers(tmp_pat
 @pytest.mark.slow
 def test_dask_local_cluster_gives_the_serial_rows(tmp_path: Path) -> None:
     f = _sweep(tmp_path, '"planner.period" = [10, 20, 30, 40]')
-    run_sweep(expand(f), tmp_path / "serial", progress=False)
-    run_sweep(expand(f), tmp_path / "dask", workers=2, executor="dask", progress=False)
+    run_sweep(expand(f), tmp_path / "serial")
+    run_sweep(expand(f), tmp_path / "dask", workers=2, executor="dask")
     pd.testing.assert_frame_equal(
         _comparable(load_rows(tmp_path / "dask")), _comparable(load_rows(tmp_path / "serial"))
     )
@@ -110,7 +110,7 @@ def test_dask_local_cluster_gives_the_serial_rows(tmp_path: Path) -> None:
 
 def test_report_writes_a_page(tmp_path: Path) -> None:
     f = _sweep(tmp_path, '"planner.period" = [10, 30]\nseed = [0, 1]')
-    run_sweep(expand(f), tmp_path / "out", workers=2, progress=False)
+    run_sweep(expand(f), tmp_path / "out", workers=2)
     assert main(["report", str(tmp_path / "out")]) == 0
     page = (tmp_path / "out" / "report.html").read_text()
     assert "Best configurations" in page and "data:image/png;base64," in page
@@ -139,7 +139,7 @@ def test_a_sweep_of_a_traffic_scenario_records_the_traffic_metrics(tmp_path: Pat
     base = ROOT / "scenarios" / "smoke" / "s_curve_ldm_traffic.toml"
     f = tmp_path / "sweep.toml"
     f.write_text(f'[sweep]\nbase = "{base}"\n[axes]\n"route.duration" = [20.0, 30.0]\n')
-    counts = run_sweep(expand(f), tmp_path / "out", progress=False)
+    counts = run_sweep(expand(f), tmp_path / "out")
     assert counts["ok"] == 2
     rows = load_rows(tmp_path / "out")
     for col in ("collisions_sumo", "collisions_footprint", "sumo_lateral_mismatch_max_m"):

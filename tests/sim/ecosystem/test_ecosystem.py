@@ -35,10 +35,22 @@ def test_steering_mode_leaves_the_road_if_steered_off() -> None:
     env.reset(seed=0)
     done = False
     for _ in range(400):
-        _, _, done, _, _ = env.step(np.array([0.2], dtype=np.float32))
+        _, _, done, _, info = env.step(np.array([0.2], dtype=np.float32))
         if done:
             break
     assert done
+    assert info["reason"] == "off_road"
+    assert info["episode"]["border_violation_ratio"] > 0.0
+
+
+def test_an_episode_says_why_it_ended() -> None:
+    env = gym.make("sim.ecosystem.gym_env:ldmsim/SCurve-v0", max_steps=3)
+    env.reset(seed=0)
+    for _ in range(3):
+        _, _, terminated, truncated, info = env.step(np.zeros(3, dtype=np.float32))
+    assert truncated and not terminated
+    assert info["reason"] == "time_limit"
+    assert info["episode"]["steps"] == 3 * 30  # three planning cycles of 30 steps
 
 
 def test_highway_env_vehicles_drive_on_our_road() -> None:
@@ -58,21 +70,33 @@ def test_highway_env_vehicles_drive_on_our_road() -> None:
     assert abs(d) < 0.5  # and stayed in it, through the S-curve
 
 
-def test_render_writes_a_gif_of_the_run(tmp_path: Path) -> None:
-    run = tmp_path / "run"
-    scen = ROOT / "scenarios" / "smoke" / "s_curve_midlane_pure_pursuit.toml"
-    assert main(["run", str(scen), "-o", str(run)]) == 0
-    gif = tmp_path / "run.gif"
-    assert main(["render", str(run), "-o", str(gif), "--seconds", "10"]) == 0
+def test_render_draws_the_worst_curve_with_borders_path_and_car(tmp_path: Path) -> None:
+    import json
+
     from PIL import Image
 
+    from sim.ecosystem.highway import render_window
+
+    run = tmp_path / "run"
+    scen = ROOT / "scenarios" / "smoke" / "s_curve_ldm_pure_pursuit.toml"
+    assert main(["run", str(scen), "-o", str(run)]) == 0
+    metrics = json.loads((run / "metrics.json").read_text())
+    worst = next(c for c in metrics["curves"] if c["number"] == metrics["worst_curve"])
+    a, b, what = render_window(metrics, np.array([0.0, 2000.0]))
+    assert (a, b) == (worst["s_start"] - 150.0, worst["s_end"] + 150.0)
+    assert what == f"the worst curve {worst['number']}"
+    gif = tmp_path / "run.gif"
+    assert main(["render", str(run), "-o", str(gif), "--from", "900", "--to", "1000"]) == 0
     im = Image.open(gif)
-    assert im.n_frames == 20
-    im.seek(10)
-    px = np.asarray(im.convert("RGB"))
-    # the road's grey, its white lines and the yellow car are in the picture
+    assert im.n_frames == 8  # 100 m at 25 m/s, a frame every 10 steps
+    im.seek(4)
+    px = np.asarray(im.convert("RGB")).astype(int)
+    # the grey ground, the white borders, the yellow car and the blue planned path
     assert (px == [100, 100, 100]).all(axis=2).mean() > 0.5
+    assert ((px[..., 0] > 200) & (px[..., 1] > 200) & (px[..., 2] > 200)).sum() > 200
     assert ((px[..., 0] > 200) & (px[..., 1] > 200) & (px[..., 2] < 100)).any()
+    assert ((px[..., 2] > 200) & (px[..., 0] < 100)).sum() > 50
+    assert main(["render", str(run), "-o", str(gif), "--curve", "7"]) == 2  # no curve 7
 
 
 def test_our_dynamic_bicycle_agrees_with_highway_envs() -> None:
