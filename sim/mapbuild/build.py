@@ -113,7 +113,7 @@ def design(folder: str | Path) -> Alignment:
         )
         note = (
             f"Reference line of {config.name}, designed through the evaluation curves of\n"
-            f"{curves_file.name} by `ldmsim map design` (sim/mapdesign.py)."
+            f"{curves_file.name} by `ldmsim map design` (sim/mapbuild/m62.py)."
         )
     elif method == "random":
         recipe = Recipe.from_table(table, f"{path} [design]")

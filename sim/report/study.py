@@ -181,7 +181,7 @@ padding:2px 5px;text-align:right}}th{{background:#eee}}img{{max-width:100%}}
 <h1>Curve Trajectory Model: the paper's evaluation, reproduced in ldmsim</h1>
 <p class="warn"><b>The drivers here are synthetic.</b> The paper's 15 drives are not
 public; these {len(results)} drivers come from ldmsim's optimal-control human model
-(sim/human.py) with seeded traits, on a reconstruction of Main Road 62 whose curves
+(sim/study/human.py) with seeded traits, on a reconstruction of Main Road 62 whose curves
 between the ten evaluation curves are synthetic (maps/m62/README.md). The columns marked
 <i>paper</i> are the paper's Tables 1 and 2, <b>measured on real drivers</b>, shown for
 reference only: they are not the same drivers.</p>
