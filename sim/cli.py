@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -487,13 +488,42 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``ldmsim`` console script."""
+    """Entry point of the ``ldmsim`` console script.
+
+    Exit codes: 0 done, 1 a CI gate broke (``check``), 2 the input cannot be used (one line
+    naming the file), 3 an internal error (a bug: please report it), 130 interrupted.
+    """
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args))
     except USER_ERRORS as exc:
-        print(f"ldmsim: error: {exc}", file=sys.stderr)
+        print(f"ldmsim: error: {_one_line(exc)}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("ldmsim: interrupted", file=sys.stderr)
+        return 130
+    except OSError as exc:  # a file the user named cannot be read or written
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"ldmsim: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except Exception as exc:  # a bug of ours, not the user's input
+        print(
+            f"ldmsim: internal error: {type(exc).__name__}: {_one_line(exc)}\n"
+            "  this is a bug in ldmsim; please report it with the command and its input "
+            "(LDMSIM_DEBUG=1 shows the traceback)",
+            file=sys.stderr,
+        )
+        if os.environ.get("LDMSIM_DEBUG"):
+            raise
+        return 3
+
+
+def _one_line(exc: BaseException) -> str:
+    """The error's message on one line (a validation error may list several keys)."""
+    lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+    if len(lines) <= 1:
+        return lines[0] if lines else type(exc).__name__
+    return f"{lines[0]} (and {len(lines) - 1} more: {'; '.join(lines[1:3])})"
 
 
 if __name__ == "__main__":

@@ -121,7 +121,8 @@ def generate(
     roads = {d: Road.from_net(net_path, d) for d in DIRECTIONS}
     written = []
     lines = [
-        "# Synthetic drivers made by `ldmsim drivers generate` (sim/study/drivers.py, sim/study/human.py).",
+        "# Synthetic drivers made by `ldmsim drivers generate`",
+        "# (sim/study/drivers.py, sim/study/human.py).",
         f"# count = {count}, seed = {seed}; not real drivers.",
         f'net = "{os.path.relpath(net_path, out.resolve())}"  # relative to this file',
         "",
