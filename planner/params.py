@@ -17,9 +17,9 @@ DEFAULT_NODES = (10.0, 39.0, 137.0)  # [m] the paper's node distances, Eq. 8
 
 
 class Params(BaseModel):
-    """Frozen, keyword-only, unknown keys rejected."""
+    """Frozen, keyword-only, unknown keys rejected, no NaN or infinity anywhere."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class MidlaneParams(Params):

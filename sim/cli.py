@@ -14,6 +14,7 @@ from planner.errors import PlannerError
 from sim.config.errors import UserError
 
 USER_ERRORS = (UserError, PlannerError)
+DEFAULT_TIMEOUT = 3600.0  # [s] of wall time for one run (a 40 km run takes about one)
 
 
 class Progress:
@@ -133,7 +134,7 @@ def _run(args: argparse.Namespace) -> int:
 
     sc = scenario_io.load(args.scenario)
     out = Path(args.output)
-    run = run_scenario(sc, output=out)
+    run = run_scenario(sc, output=out, timeout=args.timeout, force=args.force)
     result = run.result
     print(f"{sc.name}: {result.t[-1]:.1f} s simulated, {result.s[-1] - result.s[0]:.0f} m")
     print(summary_table(run.metrics))
@@ -239,7 +240,9 @@ def _evaluate(args: argparse.Namespace) -> int:
     from sim.study.evaluate import evaluate_population
 
     progress = Progress(args.quiet, "evaluate (driver, model)")
-    evaluation = evaluate_population(args.drivers, args.output, args.workers, progress)
+    evaluation = evaluate_population(
+        args.drivers, args.output, args.workers, progress, timeout=args.timeout
+    )
     report = write_report(evaluation, args.output)
     out = Path(args.output)
     rows = {}
@@ -304,7 +307,7 @@ def _report(args: argparse.Namespace) -> int:
 def _check(args: argparse.Namespace) -> int:
     from sim.batch.check import check_paths, write_junit
 
-    report = check_paths(args.paths)
+    report = check_paths(args.paths, timeout=args.timeout)
     if args.junit:
         print(f"wrote {write_junit(report, args.junit)}")
     failures = report.failures()
@@ -391,7 +394,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = add(sub, "run", "run one scenario and write its metrics and time series")
     p.add_argument("scenario", help="a scenario .toml")
-    p.add_argument("-o", "--output", required=True, help="output folder")
+    p.add_argument("-o", "--output", required=True, help="output folder (a new run folder)")
+    p.add_argument("--force", action="store_true", help="replace an existing run folder whole")
+    p.add_argument(
+        "--timeout", type=float, default=DEFAULT_TIMEOUT, help="abandon the run after [s]"
+    )
     p.set_defaults(func=_run)
 
     p = add(sub, "plot", "figures of a run folder (offsets, curvature)")
@@ -453,6 +460,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--drivers", required=True, help="a folder from `ldmsim drivers generate`")
     p.add_argument("-o", "--output", required=True, help="folder for tables, figures, report")
     p.add_argument("--workers", type=int, default=None, help="processes (None: the cores)")
+    p.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT, help="abandon a run after [s]")
     p.set_defaults(func=_evaluate)
 
     p = add(sub, "sweep", "run a sweep file (resumable, local or dask)")
@@ -483,6 +491,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = add(sub, "check", "run scenarios against their [expect] bounds (CI gate)")
     p.add_argument("paths", nargs="+", help="scenario files and folders, e.g. scenarios/smoke/")
     p.add_argument("--junit", default=None, help="also write the results as JUnit XML here")
+    p.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT, help="abandon a run after [s]")
     p.set_defaults(func=_check)
     return parser
 

@@ -84,7 +84,11 @@ def scenario_files(paths: Iterable[str | Path]) -> list[Path]:
     return files
 
 
-def check_paths(paths: Iterable[str | Path], out: Callable[[str], None] = print) -> CheckReport:
+def check_paths(
+    paths: Iterable[str | Path],
+    out: Callable[[str], None] = print,
+    timeout: float | None = None,
+) -> CheckReport:
     """Run the scenarios of files and folders against their bounds (see the module doc)."""
     from sim.config import scenario as scenario_io
     from sim.run.runner import run_scenario
@@ -100,7 +104,7 @@ def check_paths(paths: Iterable[str | Path], out: Callable[[str], None] = print)
             bounds = parse_bounds(sc.expect)
             if not bounds:
                 out(f"{f.name}: no [expect] bounds; run only")
-            metrics = run_scenario(sc).metrics
+            metrics = run_scenario(sc, timeout=timeout).metrics
         except Exception as exc:  # a broken scenario is reported, the batch goes on
             result.error = f"raised {type(exc).__name__}: {exc}"
             result.seconds = time.monotonic() - t0

@@ -32,13 +32,16 @@ one started by ``dask-jobqueue``'s ``SLURMCluster``; see the README).
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import hashlib
 import itertools
 import json
+import math
 import os
+import socket
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -49,6 +52,7 @@ import numpy as np
 from sim.config import scenario as scenario_io
 from sim.config.errors import ScenarioError, SweepError
 from sim.config.tomlio import read_toml
+from sim.run.runner import strict_json
 
 
 @dataclass(frozen=True)
@@ -73,26 +77,90 @@ class Expansion:
     axes: list[str] = field(default_factory=list)
 
 
+MAX_RUNS = 100_000  # a sweep expands to at most this many runs
+
+
+def _finite_numbers(values: Any, n: int) -> bool:
+    return (
+        isinstance(values, list)
+        and len(values) == n
+        and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+        and all(math.isfinite(v) for v in values)
+    )
+
+
 def _axis_values(path: Path, key: str, spec: Any) -> list[Any]:
     if isinstance(spec, list):
         if not spec:
             raise SweepError(f"{path}: axis '{key}' is empty")
+        if len(spec) > MAX_RUNS:
+            raise SweepError(f"{path}: axis '{key}' has {len(spec)} values; at most {MAX_RUNS}")
         return spec
     if isinstance(spec, dict) and set(spec) == {"range"}:
         r = spec["range"]
-        if not (isinstance(r, list) and len(r) == 3 and r[2] != 0):
-            raise SweepError(f"{path}: axis '{key}': range = [start, stop, step], step != 0")
+        if not (_finite_numbers(r, 3) and r[2] != 0):
+            raise SweepError(
+                f"{path}: axis '{key}': range = [start, stop, step] of finite numbers, "
+                f"step != 0; got {r!r}"
+            )
         start, stop, step = r
-        n = int(np.floor((stop - start) / step + 1e-9)) + 1
-        vals = [start + i * step for i in range(max(n, 0))]
+        span = (stop - start) / step
+        if not math.isfinite(span) or span > MAX_RUNS:
+            raise SweepError(f"{path}: axis '{key}': range {r} holds more than {MAX_RUNS} values")
+        n = math.floor(span + 1e-9) + 1
+        if n < 1:
+            raise SweepError(f"{path}: axis '{key}': range {r} holds no value")
+        if n > MAX_RUNS:
+            raise SweepError(
+                f"{path}: axis '{key}': range {r} holds {n} values; at most {MAX_RUNS}"
+            )
+        vals = [start + i * step for i in range(n)]
         return [int(v) if all(isinstance(x, int) for x in r) else float(v) for v in vals]
     if isinstance(spec, dict) and set(spec) == {"linspace"}:
-        a, b, n = spec["linspace"]
-        return [float(v) for v in np.linspace(a, b, int(n))]
+        r = spec["linspace"]
+        if not (_finite_numbers(r, 3) and isinstance(r[2], int) and 1 <= r[2] <= MAX_RUNS):
+            raise SweepError(
+                f"{path}: axis '{key}': linspace = [a, b, n] with finite a, b and an integer "
+                f"n in [1, {MAX_RUNS}]; got {r!r}"
+            )
+        return [float(v) for v in np.linspace(r[0], r[1], r[2])]
     raise SweepError(
         f"{path}: axis '{key}' must be a list, {{range = [start, stop, step]}} or "
-        f"{{linspace = [a, b, n]}}, got {spec!r}"
+        f"{{linspace = [a, b, n]}}, got {spec!r}"[:400]
     )
+
+
+def _known_key(dotted: str) -> str | None:
+    """Why a dotted key names no scenario key (None: it does)."""
+    from pydantic import BaseModel
+
+    from sim.config.scenario import Scenario, _members
+
+    parts = dotted.split(".")
+    model: Any = Scenario
+    for i, part in enumerate(parts):
+        fields = model.model_fields
+        if part not in fields:
+            where = ".".join(parts[:i]) or "the scenario"
+            return f"'{part}' is not a key of {where}; allowed: {sorted(fields)}"
+        if i == len(parts) - 1:
+            return None
+        ann = fields[part].annotation
+        members = _members(ann)
+        if members:  # a planner or controller: any member's key
+            merged: dict[str, Any] = {}
+            for m in members.values():
+                merged.update(m.model_fields)
+
+            class _Any:
+                model_fields = merged
+
+            model = _Any
+        elif isinstance(ann, type) and issubclass(ann, BaseModel):
+            model = ann
+        else:
+            return None  # a table of free keys (expect)
+    return None
 
 
 def _set(d: dict[str, Any], dotted: str, value: Any) -> None:
@@ -127,24 +195,47 @@ def expand(path: str | Path) -> Expansion:
     if unknown:
         raise SweepError(f"{p}: unknown table(s) {sorted(unknown)}; allowed: sweep, axes")
     head = data.get("sweep", {})
+    if not isinstance(head, dict):
+        raise SweepError(f"{p}: [sweep] must be a table")
     bad = set(head) - {"name", "base", "mode", "timeout"}
     if bad:
         raise SweepError(
             f"{p}: [sweep] unknown key(s) {sorted(bad)}; allowed: name, base, mode, timeout"
         )
-    if "base" not in head:
-        raise SweepError(f"{p}: [sweep] needs 'base', the scenario to vary")
+    if not isinstance(head.get("base"), str) or not head["base"]:
+        raise SweepError(f"{p}: [sweep] needs 'base', the scenario file to vary (a path)")
+    if "name" in head and not isinstance(head["name"], str):
+        raise SweepError(f"{p}: [sweep] name must be a string, got {head['name']!r}")
     mode = head.get("mode", "product")
     if mode not in ("product", "zip"):
         raise SweepError(f"{p}: [sweep] mode must be 'product' or 'zip', got {mode!r}")
-    timeout = float(head.get("timeout", 600.0))
-    if not 0.0 < timeout <= 86400.0:
-        raise SweepError(f"{p}: [sweep] timeout = {timeout} is outside (0, 86400] s")
+    timeout = head.get("timeout", 600.0)
+    if (
+        isinstance(timeout, bool)
+        or not isinstance(timeout, (int, float))
+        or not 0.0 < timeout <= 86400.0
+    ):
+        raise SweepError(f"{p}: [sweep] timeout = {timeout!r}: allowed (0, 86400] s")
+    timeout = float(timeout)
+    raw_axes = data.get("axes", {})
+    if not isinstance(raw_axes, dict) or not raw_axes:
+        raise SweepError(f"{p}: [axes] must be a table of at least one axis")
+    for k in raw_axes:
+        why = _known_key(k)
+        if why is not None:
+            raise SweepError(f"{p}: axis '{k}': {why}"[:400])
     base_path = (p.parent / head["base"]).resolve()
     base = read_toml(base_path, SweepError, "base scenario not found")
     base = _absolutise(base, base_path.parent)
-    axes = {k: _axis_values(p, k, v) for k, v in data.get("axes", {}).items()}
+    axes = {k: _axis_values(p, k, v) for k, v in raw_axes.items()}
     names = list(axes)
+    total = (
+        math.prod(len(v) for v in axes.values())
+        if mode == "product"
+        else len(next(iter(axes.values())))
+    )
+    if total > MAX_RUNS:
+        raise SweepError(f"{p}: the axes make {total} runs; a sweep makes at most {MAX_RUNS}")
     if mode == "zip":
         lengths = {len(v) for v in axes.values()}
         if len(lengths) > 1:
@@ -229,17 +320,86 @@ def run_sweep(
 ) -> dict[str, int]:
     """Run an expanded sweep into ``out``; returns counts of ok, failed and skipped runs."""
     out_dir = Path(out)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise SweepError(f"{out_dir}: exists and is a file; -o names the sweep's folder")
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise SweepError(f"{out_dir}: cannot write here ({exc.strerror or exc})") from None
+    if not exp.runs:
+        raise SweepError(
+            f"{exp.path}: no valid run ({len(exp.invalid)} combinations rejected, listed above)"
+        )
+    with _lock(out_dir):
+        return _run_sweep(exp, out_dir, workers, executor, scheduler, resume, progress, on_row)
+
+
+@contextlib.contextmanager
+def _lock(out_dir: Path) -> Iterator[None]:
+    """``<out>/.sweep.lock`` while a sweep runs: a second sweep into the folder says who
+    holds it; a lock whose process is gone is taken over."""
+    lock = out_dir / ".sweep.lock"
+    me = {"pid": os.getpid(), "host": socket.gethostname(), "since": time.time()}
+    for _ in range(2):
+        try:
+            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        except FileExistsError:
+            try:
+                holder = json.loads(lock.read_text())
+            except (OSError, ValueError):
+                holder = {}
+            pid, host = holder.get("pid"), holder.get("host")
+            alive = host == me["host"] and isinstance(pid, int) and _alive(pid)
+            if alive or (host and host != me["host"]):
+                since = time.strftime("%H:%M:%S", time.localtime(holder.get("since", 0)))
+                raise SweepError(
+                    f"{out_dir}: another sweep (pid {pid} on {host}, since {since}) is writing "
+                    "here; wait for it or use another -o"
+                ) from None
+            lock.unlink(missing_ok=True)  # its process is gone
+            continue
+        with os.fdopen(fd, "w") as f:
+            json.dump(me, f)
+        break
+    try:
+        yield
+    finally:
+        lock.unlink(missing_ok=True)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _run_sweep(
+    exp: Expansion,
+    out_dir: Path,
+    workers: int,
+    executor: str,
+    scheduler: str | None,
+    resume: bool,
+    progress: Callable[[int, int, str], None] | None,
+    on_row: Callable[[dict[str, Any]], None] | None,
+) -> dict[str, int]:
     (out_dir / "sweep.json").write_text(
         json.dumps(
-            {
-                "name": exp.name,
-                "file": exp.path,
-                "axes": exp.axes,
-                "runs": len(exp.runs),
-                "invalid": [{"values": v, "reason": r} for v, r in exp.invalid],
-            },
+            strict_json(
+                {
+                    "name": exp.name,
+                    "file": exp.path,
+                    "axes": exp.axes,
+                    "runs": len(exp.runs),
+                    "invalid": [{"values": v, "reason": r} for v, r in exp.invalid],
+                }
+            ),
             indent=2,
+            allow_nan=False,
         )
         + "\n"
     )

@@ -44,9 +44,9 @@ class RoadError(UserError):
     """A net or map that cannot give a road; the message names the file."""
 
 
-class TrafficError(RuntimeError):
-    """SUMO could not be started or stepped; the message says what it said."""
+class TrafficError(UserError):
+    """SUMO could not be started or stepped on the net; the message says what it said."""
 
 
-class RunTimeoutError(RuntimeError):
-    """A run that went past its deadline."""
+class RunTimeoutError(UserError):
+    """A run that went past its deadline (``--timeout`` or a sweep's ``timeout``)."""

@@ -80,9 +80,52 @@ def load(path: str | Path, model: str) -> dict[str, Any]:
     data = read_toml(p, ParamsError, "parameter file not found")
     if model not in data:
         raise ParamsError(f"{p}: has no [{model}] table (it has {sorted(data)})")
+    if not isinstance(data[model], dict):
+        raise ParamsError(f"{p}: [{model}] must be a table")
     table = dict(data[model])
     need = {"ldm": ("node_distances", "P"), "eldm": ("node_distances", "P_left", "P_right")}
     for key in need[model]:
         if key not in table:
             raise ParamsError(f"{p}: [{model}] needs the key '{key}'")
+    nodes = _numbers(p, f"[{model}] node_distances", table["node_distances"], lo=0.0, hi=300.0)
+    if not nodes or any(b - a < 1.0 for a, b in zip([0.0, *nodes], nodes, strict=False)):
+        raise ParamsError(
+            f"{p}: [{model}] node_distances = {nodes}: at least one, increasing, at least 1 m "
+            "apart, in (0, 300] m"
+        )
+    unit = table.get("curvature_unit", "1/m")
+    if unit not in ("1/m", "1e-3/m"):
+        raise ParamsError(f"{p}: [{model}] curvature_unit = {unit!r}; allowed: '1/m', '1e-3/m'")
+    limit = 1e5 * (1e-3 if unit == "1e-3/m" else 1.0)
+    n = len(nodes)
+    for key in ("P", "P_left", "P_right"):
+        if key not in table:
+            continue
+        rows = table[key]
+        if (
+            not isinstance(rows, list)
+            or len(rows) != n
+            or any(not isinstance(r, list) or len(r) != n for r in rows)
+        ):
+            raise ParamsError(
+                f"{p}: [{model}] {key} must be {n} x {n} (a row and a column per node)"
+            )
+        for i, row in enumerate(rows):
+            _numbers(p, f"[{model}] {key} row {i + 1}", row, lo=-limit, hi=limit)
+    if "straight" in table:
+        s = _numbers(p, f"[{model}] straight", table["straight"], lo=-3.0, hi=3.0)
+        if len(s) != n:
+            raise ParamsError(f"{p}: [{model}] straight must have {n} values")
     return table
+
+
+def _numbers(p: Path, key: str, values: Any, lo: float, hi: float) -> list[float]:
+    """A list of finite numbers in ``[lo, hi]``, or an error naming the file and key."""
+    if not isinstance(values, list) or not all(
+        isinstance(v, (int, float)) and not isinstance(v, bool) for v in values
+    ):
+        raise ParamsError(f"{p}: {key} must be a list of numbers, got {values!r}"[:300])
+    bad = [v for v in values if not (lo <= v <= hi)]  # NaN fails both comparisons
+    if bad:
+        raise ParamsError(f"{p}: {key} has {bad[0]!r}; allowed range [{lo:g}, {hi:g}]")
+    return [float(v) for v in values]

@@ -117,7 +117,7 @@ class Scenario(Params):
     name: str = Field(min_length=1, max_length=200)
     description: str = ""
     seed: int = Field(0, ge=0, le=2**63 - 1)
-    dt: float = Field(0.05, gt=0.0, le=0.5)  # [s]
+    dt: float = Field(0.05, ge=0.001, le=0.5)  # [s] the loop's step
     route: RouteConfig
     speed: SpeedConfig = SpeedConfig()
     planner: PlannerConfig
@@ -225,8 +225,38 @@ def from_dict(data: dict[str, Any], path: str | Path = "<scenario>") -> Scenario
     return sc
 
 
+MIN_STEPS = 20  # a run has at least this many steps (1 s at 20 Hz)
+MIN_NODE_GAP = 1.0  # [m] between node points (and from the car to the first)
+MAX_GAIN = 1e5  # [m per 1/m] |P| entries: a 1e-3 1/m curvature moves a node at most 100 m
+
+
+def _check_route(sc: Scenario, path: Path) -> None:
+    """Checks across the route, speed and clock keys."""
+    r = sc.route
+    if r.stop is not None and r.stop <= r.start:
+        raise ScenarioError(
+            f"{path}: key 'route.stop' = {r.stop} must be beyond route.start = {r.start} m"
+        )
+    if r.duration is not None and r.duration / sc.dt < MIN_STEPS:
+        raise ScenarioError(
+            f"{path}: key 'route.duration' = {r.duration} s is fewer than {MIN_STEPS} steps of "
+            f"dt = {sc.dt} s; allowed range [{MIN_STEPS * sc.dt:g}, 86400] s"
+        )
+    if r.stop is not None and r.stop - r.start < MIN_STEPS * sc.dt * sc.speed.value:
+        raise ScenarioError(
+            f"{path}: route.start = {r.start} m to route.stop = {r.stop} m is fewer than "
+            f"{MIN_STEPS} steps at {sc.speed.value} m/s"
+        )
+    stations = [s for s, _ in sc.speed.profile]
+    if any(b < a for a, b in itertools.pairwise(stations)):
+        raise ScenarioError(f"{path}: key 'speed.profile' stations must not decrease: {stations}")
+    if r.edges is not None and (r.from_edge is not None or r.to_edge is not None):
+        raise ScenarioError(f"{path}: give route.edges or route.from_edge/to_edge, not both")
+
+
 def _check_planner(sc: Scenario, path: Path) -> None:
     """Checks across keys: node distances against the sensor, matrix shapes, mode inputs."""
+    _check_route(sc, path)
     pl = sc.planner
     if pl.kind == "midlane":
         return
@@ -236,7 +266,12 @@ def _check_planner(sc: Scenario, path: Path) -> None:
         raise ScenarioError(f"{path}: key 'planner.node_distances' needs at least one node")
     if any(b <= a for a, b in itertools.pairwise(d)):
         raise ScenarioError(
-            f"{path}: key 'planner.node_distances' = {d} must be strictly increasing"
+            f"{path}: key 'planner.node_distances' = {list(d)} must be strictly increasing"
+        )
+    if any(b - a < MIN_NODE_GAP for a, b in itertools.pairwise((0.0, *d))):
+        raise ScenarioError(
+            f"{path}: key 'planner.node_distances' = {list(d)}: nodes must be at least "
+            f"{MIN_NODE_GAP} m apart (and from the car)"
         )
     if d[-1] > view:
         raise ScenarioError(
@@ -261,5 +296,18 @@ def _check_planner(sc: Scenario, path: Path) -> None:
                 f"{path}: key 'planner.{key}' must be {n} x {n} (one row and column per node "
                 f"of node_distances), got {len(m)} x {[len(r) for r in m]}"
             )
-    if pl.kind == "eldm" and pl.straight is not None and len(pl.straight) != n:
-        raise ScenarioError(f"{path}: key 'planner.straight' must have {n} values")
+        scale = 1e-3 if pl.curvature_unit == "1e-3/m" else 1.0
+        big = max(abs(v) for row in m for v in row) / scale
+        if big > MAX_GAIN:
+            raise ScenarioError(
+                f"{path}: key 'planner.{key}' has an entry of {big * scale:.3g} m per "
+                f"{pl.curvature_unit}; allowed |P| <= {MAX_GAIN * scale:g} (a curvature of "
+                "1e-3 1/m would move a node by more than 100 m)"
+            )
+    if pl.kind == "eldm" and pl.straight is not None:
+        if len(pl.straight) != n:
+            raise ScenarioError(f"{path}: key 'planner.straight' must have {n} values")
+        if max(abs(v) for v in pl.straight) > 3.0:
+            raise ScenarioError(
+                f"{path}: key 'planner.straight' = {pl.straight}: allowed range [-3, 3] m"
+            )

@@ -6,15 +6,27 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
+MAX_BYTES = 10_000_000  # a scenario, sweep or params file is kilobytes
+
 
 def read_toml(
     path: str | Path, error: type[Exception], missing: str = "file not found"
 ) -> dict[str, Any]:
     """The parsed file; a missing or malformed file raises ``error`` naming it."""
     p = Path(path)
+    if p.is_dir():
+        raise error(f"{p}: is a folder; a TOML file is expected here")
     try:
-        return tomllib.loads(p.read_text(encoding="utf-8"))
+        text = p.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise error(f"{p}: {missing}") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+    except (UnicodeDecodeError, OSError) as exc:
+        raise error(f"{p}: cannot be read as UTF-8 text ({type(exc).__name__})") from None
+    if len(text) > MAX_BYTES:
+        raise error(f"{p}: {len(text)} characters; a TOML file here is at most {MAX_BYTES}")
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
         raise error(f"{p}: not a valid TOML file ({exc})") from None
+    except RecursionError:
+        raise error(f"{p}: not a valid TOML file (nested too deep)") from None

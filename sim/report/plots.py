@@ -89,7 +89,7 @@ def map_figure(road: Road, out: str | Path, title: str | None = None) -> Path:
     ax_k.axhline(0.0, color="0.5", lw=0.6)
     ax_k.plot(s_max * km, road.curvature_at(s_max), "v", color="C3")
     ax_k.annotate(
-        f"max |κ| = {k_max:.5f} 1/m (R = {1 / k_max:.0f} m)",
+        f"max |κ| = {k_max:.5f} 1/m" + (f" (R = {1 / k_max:.0f} m)" if k_max > 1e-9 else ""),
         (s_max * km, float(road.curvature_at(s_max))),
         xytext=(8, -4),
         textcoords="offset points",

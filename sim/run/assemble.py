@@ -21,7 +21,7 @@ from sim.config import drive_file, params_file
 from sim.config.errors import ParamsError
 from sim.config.scenario import Scenario
 from sim.config.world import VehicleParams
-from sim.world.road import Road, offset_lookup, scenario_road
+from sim.world.road import Road, check_on_road, offset_lookup, scenario_road
 from sim.world.sensor import LaneSensor
 from sim.world.vehicle import MODELS, VehicleModel
 
@@ -99,6 +99,7 @@ def make_planner(sc: Scenario, road: Road, offsets: Any | None = None) -> Planne
     elif p.mode == "estimation":
         assert p.reference is not None
         reference = drive_file.load(sc.resolve(p.reference))
+        check_on_road(road, reference)
         model = ReferenceOffsets(offset_lookup(road, reference))
     elif p.kind == "ldm":
         model = LinearOffsets(to_internal(values["P"], unit))

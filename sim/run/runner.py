@@ -10,12 +10,15 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from planner.types import Planner
+from sim.config.errors import ScenarioError
 from sim.config.scenario import Scenario
 from sim.run.assemble import Setup, setup
 from sim.run.loop import Simulation
@@ -50,6 +53,7 @@ def run_scenario(
     output: str | Path | None = None,
     metrics: bool = True,
     road: Road | None = None,
+    force: bool = False,
 ) -> RunOutput:
     """Run a scenario: build its parts, drive it (among SUMO traffic if enabled), score it.
 
@@ -65,8 +69,56 @@ def run_scenario(
         Compute the metrics (a caller that scores the record itself may skip them).
     road : Road, optional
         The scenario's road, already loaded.
+    force : bool
+        Replace an existing run folder at ``output`` (it is refused otherwise).
     """
     deadline = None if timeout is None else time.monotonic() + timeout
+    staging = _staging(Path(output), force) if output is not None else None
+    try:
+        run = _run(sc, deadline, metrics, road)
+        if staging is not None:
+            write_outputs(staging, sc, run)
+            _replace(staging, Path(output))  # type: ignore[arg-type]
+    finally:
+        if staging is not None and staging.exists():
+            shutil.rmtree(staging, ignore_errors=True)
+    return run
+
+
+RUN_FILES = ("metrics.json", "timeseries.parquet", "scenario.json")
+
+
+def _staging(out: Path, force: bool) -> Path:
+    """A fresh folder beside ``out`` to write the run into (checked before any work)."""
+    if out.exists() and not out.is_dir():
+        raise ScenarioError(f"{out}: exists and is a file; -o names the folder of a run")
+    if out.is_dir() and any(out.iterdir()):
+        if not any((out / f).exists() for f in RUN_FILES):
+            raise ScenarioError(
+                f"{out}: a folder that is not a run folder and not empty; choose another -o"
+            )
+        if not force:
+            raise ScenarioError(f"{out}: holds a run already; use --force to replace it")
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    except OSError as exc:
+        raise ScenarioError(f"{out}: cannot write here ({exc.strerror or exc})") from None
+    return staging
+
+
+def _replace(staging: Path, out: Path) -> None:
+    """Put the new run in place of ``out`` whole: never a mix of old and new files."""
+    old = None
+    if out.exists():
+        old = out.with_name(f".{out.name}.old-{os.getpid()}")
+        os.replace(out, old)
+    os.replace(staging, out)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def _run(sc: Scenario, deadline: float | None, metrics: bool, road: Road | None) -> RunOutput:
     if not sc.traffic.enabled:
         s = setup(sc, road=road)
         result = _simulate(s, deadline)
@@ -104,10 +156,7 @@ def run_scenario(
                 )
             )
     out = {"scenario": sc.name, "seed": sc.seed, **out}
-    run = RunOutput(result, out, s.road, s.planner)
-    if output is not None:
-        write_outputs(Path(output), sc, run)
-    return run
+    return RunOutput(result, out, s.road, s.planner)
 
 
 def _simulate(s: Setup, deadline: float | None, traffic: Any | None = None) -> SimResult:

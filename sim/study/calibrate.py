@@ -1,6 +1,7 @@
 """Calibration and node-distance optimisation on a drive (a human path on a road).
 
-**Planning cycles.** Every ``period`` samples of the drive (1.5 s at 20 Hz) the planner
+**Planning cycles.** Every ``period`` planner cycles (1.5 s at 20 Hz; converted to the
+drive's own sample rate from its time column) the planner
 is placed where the human is (the rear axle at the drive's point, heading along the
 drive), the lane camera is read there (no noise), and the planner's own inputs are
 computed: the node points and subsection curvatures (:func:`planner.ldm.lane_geometry`).
@@ -31,8 +32,9 @@ from planner.clothoid import FitFailure, G1Fitter, sample_chain
 from planner.ldm import lane_geometry, validate_nodes
 from planner.types import PlannedPath, VehicleState, to_world
 from sim.config.drive_file import Drive
+from sim.config.errors import DriveError
 from sim.config.world import SensorParams
-from sim.world.road import OffsetLookup, Road, offset_lookup
+from sim.world.road import OffsetLookup, Road, check_on_road, offset_lookup
 from sim.world.sensor import LaneSensor
 
 FloatArray = NDArray[np.float64]
@@ -47,6 +49,18 @@ class PlanningSamples:
     index: NDArray[np.intp]  # drive sample of each cycle
 
 
+PLANNER_DT = 0.05  # [s] the planner's cycle: `period` counts these
+
+
+def _samples_per_cycle(drive: Drive, period: int) -> int:
+    """Drive samples per ``period`` planner cycles, from the drive's own sample time."""
+    t = drive.columns.get("t")
+    if t is None or t.size < 2:
+        return period  # a plain x, y table: its samples are taken as the planner's cycles
+    dt = float(np.median(np.diff(t)))
+    return max(1, round(period * PLANNER_DT / dt))
+
+
 def planning_samples(
     road: Road,
     drive: Drive,
@@ -57,13 +71,15 @@ def planning_samples(
     """``U`` and ``D`` of the drive's planning cycles (see the module docstring)."""
     params = sensor or SensorParams()
     nodes = np.array(validate_nodes(node_distances, params.view_range))
+    check_on_road(road, drive)
+    step = _samples_per_cycle(drive, period)
     cam = LaneSensor(road, params, np.random.default_rng(0))
     lookup = offset_lookup(road, drive)
     heading = drive.heading()
     s_drive, _ = road.to_frenet(drive.x, drive.y)
     cam.reset(float(s_drive[0]))
     u_cols, d_cols, used = [], [], []
-    for i in range(0, drive.x.size, period):
+    for i in range(0, drive.x.size, step):
         if s_drive[i] + params.view_range > road.length:
             break
         state = VehicleState(float(drive.x[i]), float(drive.y[i]), float(heading[i]), 25.0, 0.0)
@@ -75,7 +91,10 @@ def planning_samples(
         d_cols.append(lookup(wx, wy))
         used.append(i)
     if not used:
-        raise ValueError(f"{drive.source}: the drive has no planning cycle on the road")
+        raise DriveError(
+            f"{drive.source}: the drive has no planning cycle with {params.view_range:g} m of "
+            "road ahead of it"
+        )
     return PlanningSamples(np.array(u_cols).T, np.array(d_cols).T, np.array(used))
 
 
@@ -161,6 +180,7 @@ def optimize_nodes(
     """Node distances minimising the fitted-path-to-human distance (module docstring)."""
     params = sensor or SensorParams()
     x0 = np.array(validate_nodes(initial, params.view_range))
+    check_on_road(road, drive)
     view = params.view_range
     cam = LaneSensor(road, params, np.random.default_rng(0))
     lookup = offset_lookup(road, drive)

@@ -49,7 +49,7 @@ from sim.run.metrics import (
     averaged_jerk,
     corridor,
 )
-from sim.run.runner import run_scenario
+from sim.run.runner import run_scenario, strict_json
 from sim.study.calibrate import planning_samples
 from sim.study.drivers import read_population
 from sim.world.road import Road
@@ -126,7 +126,11 @@ Progress = Callable[[int, int, str], None]  # (done, total, what was done)
 
 
 def evaluate_driver(
-    net: str, folder: str, record: dict[str, Any], models: tuple[str, ...] = MODELS
+    net: str,
+    folder: str,
+    record: dict[str, Any],
+    models: tuple[str, ...] = MODELS,
+    timeout: float | None = None,
 ) -> dict[str, Any]:
     """Calibrate, validate and score one driver (module docstring) with ``models``."""
     roads = {d: Road.from_net(net, d) for d in ("forward", "backward")}
@@ -156,7 +160,8 @@ def evaluate_driver(
     for model in models:
         if model == "eldm" and eldm is None:
             continue
-        run = run_scenario(model_scenario(net, model, ldm, eldm), metrics=False, road=road)
+        sc = model_scenario(net, model, ldm, eldm)
+        run = run_scenario(sc, metrics=False, road=road, timeout=timeout)
         result, planner = run.result, run.planner
         cor = corridor(result, road)
         d_ref = np.interp(result.s, s_h, d_h)
@@ -331,6 +336,11 @@ def _tables(results: list[dict[str, Any]], out: Path) -> dict[str, Any]:
     return {"table1": (h1, rows1), "table2": (h2, rows2), "table3": (h3, rows3)}
 
 
+def _json(value: Any) -> str:
+    """Strict JSON (a non-finite number is ``null``: not measured)."""
+    return json.dumps(strict_json(value), indent=2, allow_nan=False) + "\n"
+
+
 @dataclass(frozen=True)
 class Evaluation:
     """The study's results: per driver, the Fig. 5 trade-off, the tables, the run time."""
@@ -347,6 +357,7 @@ def evaluate_population(
     out_dir: str | Path,
     workers: int | None = None,
     progress: Progress | None = None,
+    timeout: float | None = None,
 ) -> Evaluation:
     """Run the whole evaluation; writes the tables and JSON files, returns the results.
 
@@ -370,14 +381,14 @@ def evaluate_population(
     if n_workers > 1:
         with ProcessPoolExecutor(max_workers=n_workers) as pool:
             futures = {
-                pool.submit(evaluate_driver, str(net), folder, records[i], (m,)): (i, m)
+                pool.submit(evaluate_driver, str(net), folder, records[i], (m,), timeout): (i, m)
                 for i, m in tasks
             }
             for fut in as_completed(futures):
                 done(futures[fut], fut.result())
     else:
         for i, m in tasks:
-            done((i, m), evaluate_driver(str(net), folder, records[i], (m,)))
+            done((i, m), evaluate_driver(str(net), folder, records[i], (m,), timeout))
     results = []
     for i in range(len(records)):
         merged = dict(parts[(i, MODELS[0])])
@@ -408,9 +419,9 @@ def evaluate_population(
         }
         for r in results
     }
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    (out / "summary.json").write_text(_json(summary))
     (out / "calibration.json").write_text(
-        json.dumps(
+        _json(
             [
                 {
                     "driver": r["driver"],
@@ -419,12 +430,10 @@ def evaluate_population(
                     "input_condition": r["condition"],
                 }
                 for r in results
-            ],
-            indent=2,
+            ]
         )
-        + "\n"
     )
-    (out / "fig5_nodes_tradeoff.json").write_text(json.dumps(tradeoff, indent=2) + "\n")
+    (out / "fig5_nodes_tradeoff.json").write_text(_json(tradeoff))
     cut_rank = np.argsort([r["models"]["ldm"]["avg_distance_m"] for r in results])
     case = int(cut_rank[len(cut_rank) // 2])
     return Evaluation(results, tradeoff, tables, time.perf_counter() - t0, case)

@@ -37,7 +37,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from sim.config.drive_file import Drive
-from sim.config.errors import AlignmentError, RoadError
+from sim.config.errors import AlignmentError, DriveError, RoadError
 from sim.world import alignment as alignment_io
 from sim.world.netroute import DIRECTIONS, RouteSpec, find_route, lane_shape
 from sim.world.polyline import Polyline, resample
@@ -251,6 +251,12 @@ class Road:
         centre = Polyline(x, y, ds)
         half = 0.5 * _along(lane.x, lane.y, lane.width, x.size)
         heading = centre.heading()
+        turn = np.abs(np.diff(heading))
+        if turn.size and turn.max() > 1.0:  # [rad] per metre: the shape doubles back
+            at = float(centre.s[int(np.argmax(turn))])
+            raise RoadError(
+                f"{path}: the route's lane shape turns back on itself at station {at:.0f} m"
+            )
         source = "vertices"
         from scipy.signal import savgol_filter  # heavy: only when a road is built
 
@@ -371,6 +377,35 @@ def _curve_ranges(meta: dict[str, Any], ref: Polyline, centre: Polyline) -> tupl
 
 
 OffsetLookup = Callable[[FloatArray, FloatArray], FloatArray]
+
+
+MAX_DRIVE_OFFSET = 20.0  # [m] a drive's positions are at most this far from its road
+
+
+def check_on_road(road: Road, drive: Drive, max_offset: float = MAX_DRIVE_OFFSET) -> None:
+    """A drive's positions are on the road (within ``max_offset`` of the lane centre);
+    otherwise a :class:`DriveError` naming the drive file, the row and what it looks like."""
+    if (
+        np.abs(drive.x).max() <= 180.0
+        and np.abs(drive.y).max() <= 90.0
+        and float(np.hypot(road.x, road.y).min()) > 1000.0
+    ):
+        raise DriveError(
+            f"{drive.source}: columns 'x', 'y' look like degrees (longitude, latitude), not "
+            f"metres in the map's frame of {Path(road.source).name}"
+        )
+    s, d = road.to_frenet(drive.x, drive.y)
+    back_x, back_y = road.to_xy(s, d)  # points past either end do not map back onto it
+    off = np.maximum(np.abs(d), np.hypot(back_x - drive.x, back_y - drive.y))
+    far = np.flatnonzero(~(off <= max_offset))
+    if far.size:
+        i = int(far[0])
+        where = f"{off[i]:.0f} m from the lane"
+        raise DriveError(
+            f"{drive.source}: row {i} (x = {drive.x[i]:.1f}, y = {drive.y[i]:.1f}) is {where} of "
+            f"{Path(road.source).name} ({far.size} rows off it; allowed {max_offset:g} m): "
+            "wrong map, wrong direction or wrong units"
+        )
 
 
 def offset_lookup(road: Road, drive: Drive) -> OffsetLookup:

@@ -26,6 +26,7 @@ from collections.abc import Callable
 import numpy as np
 
 from planner.types import LaneModel, VehicleState, to_frame
+from sim.config.errors import RoadError
 from sim.config.world import SensorParams
 from sim.world.road import Road
 
@@ -43,6 +44,11 @@ class LaneSensor:
         oncoming: Callable[[], bool] | None = None,
     ) -> None:
         """``oncoming()``: whether an oncoming vehicle is near (the traffic bridge's)."""
+        if road.length < params.view_range + 2.0 * params.spacing:
+            raise RoadError(
+                f"{road.source}: the route is {road.length:.0f} m long; the camera's view range "
+                f"({params.view_range:g} m) needs a longer road (or a shorter sensor.view_range)"
+            )
         self.road = road
         self.params = params
         self.rng = rng
