@@ -142,7 +142,8 @@ def _known_key(dotted: str) -> str | None:
         fields = model.model_fields
         if part not in fields:
             where = ".".join(parts[:i]) or "the scenario"
-            return f"'{part}' is not a key of {where}; allowed: {sorted(fields)}"
+            allowed = sorted(k for k in fields if k != "source")
+            return f"'{part}' is not a key of {where}; allowed: {allowed}"
         if i == len(parts) - 1:
             return None
         ann = fields[part].annotation
@@ -425,7 +426,12 @@ def _run_sweep(
 
         cluster = None
         if scheduler:
-            client = Client(scheduler)
+            try:
+                client = Client(scheduler, timeout="10s")
+            except (OSError, TimeoutError) as exc:
+                raise SweepError(
+                    f"--scheduler {scheduler}: no dask scheduler answers there ({exc})"[:300]
+                ) from None
         else:
             cluster = LocalCluster(
                 n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from planner.params import Params
 
@@ -32,6 +32,22 @@ class VehicleParams(Params):
     length: float = Field(4.659, gt=1.0, le=25.0)  # [m]
     width: float = Field(1.814, gt=0.5, le=3.0)  # [m]
     rear_overhang: float = Field(0.9865, ge=0.0, le=10.0)  # [m] rear axle to rear bumper
+
+    @model_validator(mode="after")
+    def _a_car(self) -> VehicleParams:
+        """A car that can exist: its centre of gravity between the axles, its axles and
+        overhang inside its body."""
+        if not self.lf < self.wheelbase:
+            raise ValueError(
+                f"lf = {self.lf} m must be less than wheelbase = {self.wheelbase} m "
+                "(the centre of gravity lies between the axles)"
+            )
+        if not self.rear_overhang + self.wheelbase < self.length:
+            raise ValueError(
+                f"rear_overhang + wheelbase = {self.rear_overhang + self.wheelbase:g} m must be "
+                f"less than length = {self.length} m"
+            )
+        return self
 
     @property
     def lr(self) -> float:

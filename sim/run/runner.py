@@ -207,7 +207,7 @@ def write_outputs(out: Path, sc: Scenario, run: RunOutput) -> None:
     pq.write_table(run.result.to_table(), tmp)
     os.replace(tmp, out / "timeseries.parquet")
     scenario = sc.model_dump(mode="json")
-    scenario["map"] = str(sc.map_path())
+    scenario["map"] = str(sc.map_path().resolve())
     _atomic_write(out / "scenario.json", json.dumps(scenario, indent=2) + "\n")
     text = json.dumps(strict_json(run.metrics), indent=2, allow_nan=False)
     _atomic_write(out / "metrics.json", text + "\n")

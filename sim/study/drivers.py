@@ -44,8 +44,8 @@ DIRECTIONS = ("forward", "backward")
 
 def draw_population(count: int, seed: int) -> list[DriverTraits]:
     """``count`` drivers from calm to sporty (see the module docstring)."""
-    if count < 1:
-        raise ValueError("count must be at least 1")
+    if not 1 <= count <= 1000:
+        raise DriveError(f"drivers generate: --count {count}: allowed 1 to 1000 drivers")
     rng = np.random.default_rng(seed)
     out = []
     for i in range(count):

@@ -154,7 +154,8 @@ class Road:
         for c in self.curves:
             if c.number == number:
                 return c
-        raise KeyError(f"{self.source} has no evaluation curve {number}")
+        have = sorted(c.number for c in self.curves)
+        raise RoadError(f"{self.source}: no evaluation curve {number}; it has {have or 'none'}")
 
     # -- construction ------------------------------------------------------------------
     @classmethod

@@ -1,0 +1,369 @@
+"""Bad input never becomes a traceback, a hang or garbage: a seeded property-based fuzz.
+
+Mutated scenario, sweep, params, drive and net files go through the public commands
+(``sim.cli.main`` in this process, as a user's shell would run them). Each either runs to
+finite, strict-JSON metrics (exit 0) or stops with exit 2 and one line that names the file.
+Hypothesis is derandomised (the same cases every run) and bounded so the suite runs in CI
+in a few minutes; the outcome counts are written to ``$LDMSIM_FUZZ_REPORT`` if set.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import shutil
+from collections import Counter
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from sim.cli import main
+from tests.conftest import S_CURVE_NET
+
+OUTCOMES: Counter[str] = Counter()
+SETTINGS = {
+    "deadline": None,
+    "derandomize": True,
+    "suppress_health_check": [HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+}
+
+# -- values a careless or hostile file holds ------------------------------------------------
+
+NUMBERS = st.one_of(
+    st.sampled_from([0, -1, 1, 1e-9, 1e-5, 1e12, 1e300, -1e300, 0.05, 25.0, 3.7, 1000.0]),
+    st.floats(allow_nan=True, allow_infinity=True, width=64),
+    st.integers(-(2**40), 2**40),
+)
+SCALARS = st.one_of(NUMBERS, st.booleans(), st.text(max_size=12), st.just("../nope.net.xml"))
+VALUES = st.recursive(
+    SCALARS,
+    lambda inner: st.one_of(
+        st.lists(inner, max_size=4), st.dictionaries(st.text(max_size=6), inner, max_size=3)
+    ),
+    max_leaves=8,
+)
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return (
+            "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf") if math.isinf(v) else repr(v)
+        )
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{json.dumps(k)} = {_toml_value(x)}" for k, x in v.items()) + "}"
+    raise TypeError(type(v))
+
+
+def toml(d: dict[str, Any]) -> str:
+    """A minimal TOML writer: top-level keys, then one table per dict value."""
+    lines = [f"{json.dumps(k)} = {_toml_value(v)}" for k, v in d.items() if not isinstance(v, dict)]
+    for k, v in d.items():
+        if isinstance(v, dict):
+            lines.append(f"[{json.dumps(k)}]")
+            lines += [f"{json.dumps(kk)} = {_toml_value(vv)}" for kk, vv in v.items()]
+    return "\n".join(lines) + "\n"
+
+
+def _leaves(d: dict[str, Any], prefix: tuple[str, ...] = ()) -> Iterator[tuple[str, ...]]:
+    for k, v in d.items():
+        if isinstance(v, dict) and v:
+            yield from _leaves(v, (*prefix, k))
+        else:
+            yield (*prefix, k)
+
+
+@st.composite
+def mutated(draw: Any, base: dict[str, Any], extra_keys: list[tuple[str, ...]]) -> dict[str, Any]:
+    """``base`` with one to three keys set to odd values, deleted or added."""
+    d = json.loads(json.dumps(base))
+    keys = list(_leaves(d)) + extra_keys
+    for _ in range(draw(st.integers(1, 3))):
+        path = draw(st.sampled_from(keys))
+        node = d
+        for part in path[:-1]:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                break
+        else:
+            if draw(st.integers(0, 5)) == 0:
+                node.pop(path[-1], None)
+            else:
+                node[path[-1]] = draw(VALUES)
+    return d
+
+
+# -- judging an outcome -------------------------------------------------------------------
+
+
+def _strict(text: str) -> Any:
+    def refuse(name: str) -> None:
+        raise AssertionError(f"non-strict JSON constant {name}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def _finite(value: Any) -> bool:
+    if isinstance(value, float):
+        return math.isfinite(value)
+    if isinstance(value, dict):
+        return all(_finite(v) for v in value.values())
+    if isinstance(value, list):
+        return all(_finite(v) for v in value)
+    return True
+
+
+def judge(kind: str, argv: list[str], names: str, capsys: pytest.CaptureFixture[str]) -> int:
+    """Run ``ldmsim argv``; assert a clean outcome and count it."""
+    code = main(argv)
+    err = capsys.readouterr().err.strip().splitlines()
+    if code == 2:
+        last = err[-1] if err else ""
+        assert last.startswith("ldmsim: error: "), err
+        assert names in last or re.search(r"(\.toml|\.parquet|\.xml|\.json|\.csv)", last), last
+        OUTCOMES[f"{kind}: clean rejection"] += 1
+    else:
+        assert code == 0, (code, err[-3:])
+        OUTCOMES[f"{kind}: ran"] += 1
+    return code
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _report() -> Iterator[None]:
+    yield
+    target = os.environ.get("LDMSIM_FUZZ_REPORT")
+    if target:
+        Path(target).write_text(json.dumps(dict(sorted(OUTCOMES.items())), indent=2) + "\n")
+
+
+# -- scenario files ------------------------------------------------------------------------
+
+SCENARIO = {
+    "name": "fuzz",
+    "seed": 0,
+    "dt": 0.05,
+    "route": {"map": str(S_CURVE_NET), "start": 800.0, "duration": 4.0},
+    "speed": {"value": 25.0},
+    "planner": {
+        "kind": "ldm",
+        "node_distances": [10.0, 39.0, 137.0],
+        "curvature_unit": "1e-3/m",
+        "P": [[2.751, -2.949, 0.327], [-0.040, 0.460, -0.297], [-1.177, 1.340, -0.023]],
+        "period": 30,
+    },
+    "controller": {"kind": "pure_pursuit"},
+    "vehicle": {"model": "kinematic"},
+    "sensor": {"view_range": 150.0},
+}
+SCENARIO_EXTRA = [
+    ("route", "stop"),
+    ("route", "lane"),
+    ("route", "edges"),
+    ("speed", "profile"),
+    ("speed", "curve_lateral_accel"),
+    ("planner", "path"),
+    ("planner", "max_lateral_accel"),
+    ("planner", "offset_bound"),
+    ("planner", "params"),
+    ("planner", "reference"),
+    ("planner", "mode"),
+    ("vehicle", "lf"),
+    ("vehicle", "rear_overhang"),
+    ("vehicle", "width"),
+    ("sensor", "noise_std"),
+    ("sensor", "max_fit_error"),
+    ("controller", "lookahead_gain"),
+    ("traffic", "enabled"),
+    ("expect", "border_violation_ratio"),
+    ("nonsense",),
+]
+
+
+@settings(max_examples=380, **SETTINGS)
+@given(mutated(SCENARIO, SCENARIO_EXTRA))
+def test_mutated_scenarios(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], data: dict[str, Any]
+) -> None:
+    folder = Path(os.urandom(4).hex())
+    f = tmp_path / folder / "s.toml"
+    f.parent.mkdir()
+    f.write_text(toml(data))
+    out = f.parent / "run"
+    if judge("scenario", ["run", str(f), "-o", str(out), "--timeout", "30"], str(f), capsys) == 0:
+        metrics = _strict((out / "metrics.json").read_text())
+        assert _finite({k: v for k, v in metrics.items() if v is not None})
+    shutil.rmtree(f.parent, ignore_errors=True)
+
+
+# -- sweep files ---------------------------------------------------------------------------
+
+SWEEP = {
+    "sweep": {"name": "fuzz", "base": "base.toml", "mode": "product", "timeout": 30},
+    "axes": {"planner.period": [10, 30], "seed": {"range": [0, 1, 1]}},
+}
+SWEEP_EXTRA = [("sweep", "other"), ("axes", "planer.period"), ("axes", "sensor.noise_std")]
+
+
+@settings(max_examples=160, **SETTINGS)
+@given(mutated(SWEEP, SWEEP_EXTRA))
+def test_mutated_sweeps(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], data: dict[str, Any]
+) -> None:
+    folder = tmp_path / os.urandom(4).hex()
+    folder.mkdir()
+    base = dict(SCENARIO, route={**SCENARIO["route"], "duration": 2.0})  # type: ignore[dict-item]
+    (folder / "base.toml").write_text(toml(base))
+    f = folder / "sweep.toml"
+    f.write_text(toml(data))
+    judge("sweep", ["sweep", str(f), "-o", str(folder / "out"), "--no-progress"], str(f), capsys)
+    shutil.rmtree(folder, ignore_errors=True)
+
+
+# -- params files --------------------------------------------------------------------------
+
+PARAMS = {
+    "ldm": {
+        "node_distances": [10.0, 39.0, 137.0],
+        "curvature_unit": "1/m",
+        "P": [[2751.0, -2949.0, 327.0], [-40.0, 460.0, -297.0], [-1177.0, 1340.0, -23.0]],
+    }
+}
+
+
+@settings(max_examples=160, **SETTINGS)
+@given(mutated(PARAMS, [("ldm", "straight"), ("eldm",)]))
+def test_mutated_params_files(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], data: dict[str, Any]
+) -> None:
+    folder = tmp_path / os.urandom(4).hex()
+    folder.mkdir()
+    (folder / "params.toml").write_text(toml(data))
+    sc = dict(SCENARIO, planner={"kind": "ldm", "params": "params.toml"})  # type: ignore[dict-item]
+    f = folder / "s.toml"
+    f.write_text(toml(sc))
+    judge("params", ["run", str(f), "-o", str(folder / "run")], "params.toml", capsys)
+    shutil.rmtree(folder, ignore_errors=True)
+
+
+# -- drive files ---------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def drive_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    folder = tmp_path_factory.mktemp("drives")
+    assert main(["drivers", "generate", "--count", "1", "--map", str(S_CURVE_NET), "-o",
+                 str(folder)]) == 0  # fmt: skip
+    return next(folder.glob("*_forward.parquet"))
+
+
+DRIVE_EDITS = st.sampled_from(
+    ["nan", "scale1000", "degrees", "drop", "reverse_time", "hold", "shift_km", "string", "none"]
+)
+
+
+@settings(max_examples=200, **SETTINGS)
+@given(DRIVE_EDITS, st.sampled_from(["t", "x", "y", "speed", "yaw_rate", "lane_left",
+       "lane_right", "lane_heading", "lane_curvature"]), st.integers(0, 2**31 - 1))  # fmt: skip
+def test_mutated_drives(
+    drive_file: Path,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    edit: str,
+    column: str,
+    seed: int,
+) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    rng = np.random.default_rng(seed)
+    table = pq.read_table(drive_file)
+    cols = {n: table.column(n).to_numpy(zero_copy_only=False).copy() for n in table.column_names}
+    v = cols[column].astype(float)
+    i = int(rng.integers(0, v.size))
+    if edit == "nan":
+        v[i] = np.nan
+    elif edit == "scale1000":
+        v *= 1000.0
+    elif edit == "degrees" and column in ("x", "y"):
+        cols["x"], cols["y"] = cols["x"] * 1e-5, cols["y"] * 1e-5
+    elif edit == "reverse_time":
+        cols["t"] = cols["t"][::-1].copy()
+    elif edit == "hold":
+        v[i:] = v[i]
+    elif edit == "shift_km":
+        v[i:] += 3000.0
+    if edit not in ("degrees", "reverse_time"):
+        cols[column] = v
+    if edit == "drop":
+        cols.pop(column)
+    if edit == "string":
+        cols[column] = np.array(["a"] * v.size)
+    out = tmp_path / os.urandom(4).hex()
+    out.mkdir()
+    f = out / "drive.parquet"
+    pq.write_table(pa.table(cols).replace_schema_metadata(table.schema.metadata), f)
+    judge("drive", ["calibrate", str(f), "--map", str(S_CURVE_NET), "-o", str(out / "p.toml")],
+          str(f), capsys)  # fmt: skip
+    shutil.rmtree(out, ignore_errors=True)
+
+
+# -- nets and map metadata -----------------------------------------------------------------
+
+NET_EDITS = st.sampled_from(
+    ["width0", "width-", "widthnan", "shapenan", "shapeinf", "dropedge", "meta_list",
+     "meta_routes_str", "meta_bad_json", "truncate", "shape_back", "none"]
+)  # fmt: skip
+
+
+@settings(max_examples=160, **SETTINGS)
+@given(NET_EDITS, st.integers(0, 2**31 - 1))
+def test_mutated_nets(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], edit: str, seed: int
+) -> None:
+    rng = np.random.default_rng(seed)
+    folder = tmp_path / os.urandom(4).hex()
+    shutil.copytree(S_CURVE_NET.parent, folder)
+    net, meta = folder / S_CURVE_NET.name, folder / "s_curve.map.json"
+    text = net.read_text()
+    widths = [m.start() for m in re.finditer(r'width="[\d.]+"', text)]
+    shapes = [m.start() for m in re.finditer(r'shape="', text)]
+    if edit.startswith("width") and widths:
+        at = widths[int(rng.integers(0, len(widths)))]
+        value = {"width0": "0", "width-": "-3.7", "widthnan": "nan"}[edit]
+        text = text[:at] + re.sub(r'width="[\d.]+"', f'width="{value}"', text[at:], count=1)
+    elif edit.startswith("shape") and shapes:
+        at = shapes[int(rng.integers(0, len(shapes)))] + len('shape="')
+        value = {"shapenan": "nan,nan ", "shapeinf": "inf,0 ", "shape_back": "0,0 1e5,1e5 "}[edit]
+        text = text[:at] + value + text[at:]
+    elif edit == "dropedge":
+        text = re.sub(r'<edge id="-r1".*?</edge>', "", text, count=1, flags=re.S)
+    elif edit == "truncate":
+        text = text[: int(len(text) * rng.uniform(0.1, 0.9))]
+    elif edit == "meta_list":
+        meta.write_text("[1, 2]")
+    elif edit == "meta_routes_str":
+        m = json.loads(meta.read_text())
+        m["routes"] = {"forward": "-r0", "backward": 3}
+        meta.write_text(json.dumps(m))
+    elif edit == "meta_bad_json":
+        meta.write_text("{")
+    net.write_text(text)
+    sc = dict(SCENARIO, route={"map": str(net), "start": 800.0, "duration": 3.0})  # type: ignore[dict-item]
+    f = folder / "s.toml"
+    f.write_text(toml(sc))
+    judge("net", ["run", str(f), "-o", str(folder / "run")], "s_curve", capsys)
+    shutil.rmtree(folder, ignore_errors=True)
