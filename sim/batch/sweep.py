@@ -52,7 +52,7 @@ import numpy as np
 from sim.config import scenario as scenario_io
 from sim.config.errors import ScenarioError, SweepError
 from sim.config.tomlio import read_toml
-from sim.run.runner import strict_json
+from sim.run.runner import ignore_interrupts, strict_json
 
 
 @dataclass(frozen=True)
@@ -446,7 +446,7 @@ def _run_sweep(
             if cluster is not None:
                 cluster.close()
     elif workers > 1:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
+        with ProcessPoolExecutor(max_workers=workers, initializer=ignore_interrupts) as pool:
             futs = [pool.submit(execute, r, exp.timeout) for r in todo]
             for f in as_completed(futs):
                 take(f.result())

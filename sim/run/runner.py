@@ -177,6 +177,14 @@ def _simulate(s: Setup, deadline: float | None, traffic: Any | None = None) -> S
     return sim.run()
 
 
+def ignore_interrupts() -> None:
+    """A worker process's initializer: Ctrl-C is the parent's to handle (one line, its
+    finished rows kept), not every worker's traceback."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def strict_json(value: Any) -> Any:
     """``value`` with every non-finite float replaced by ``None`` (strict JSON).
 

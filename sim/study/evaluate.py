@@ -49,7 +49,7 @@ from sim.run.metrics import (
     averaged_jerk,
     corridor,
 )
-from sim.run.runner import run_scenario, strict_json
+from sim.run.runner import ignore_interrupts, run_scenario, strict_json
 from sim.study.calibrate import planning_samples
 from sim.study.drivers import read_population
 from sim.world.road import Road
@@ -379,7 +379,7 @@ def evaluate_population(
             progress(len(parts), len(tasks), f"{records[task[0]]['name']} {task[1]}")
 
     if n_workers > 1:
-        with ProcessPoolExecutor(max_workers=n_workers) as pool:
+        with ProcessPoolExecutor(max_workers=n_workers, initializer=ignore_interrupts) as pool:
             futures = {
                 pool.submit(evaluate_driver, str(net), folder, records[i], (m,), timeout): (i, m)
                 for i, m in tasks

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -369,7 +370,23 @@ def _along(x: FloatArray, y: FloatArray, values: FloatArray, n: int) -> FloatArr
 
 def _curve_ranges(meta: dict[str, Any], ref: Polyline, centre: Polyline) -> tuple[CurveRange, ...]:
     out = []
-    for c in meta.get("curves", []):
+    curves = meta.get("curves", [])
+    if not isinstance(curves, list):
+        raise RoadError("the map metadata's 'curves' must be a list")
+    for i, c in enumerate(curves):
+        ok = (
+            isinstance(c, dict)
+            and isinstance(c.get("number"), int)
+            and all(
+                isinstance(c.get(k), (int, float)) and math.isfinite(c[k])
+                for k in ("s_start", "s_end")
+            )
+        )
+        if not ok:
+            raise RoadError(
+                f"the map metadata's curves[{i}] needs an integer 'number' and finite "
+                "'s_start', 's_end' [m]"
+            )
         x, y = ref.to_xy(np.array([c["s_start"], c["s_end"]], float), 0.0)
         s, _ = centre.to_frenet(x, y)
         a, b = sorted((float(s[0]), float(s[1])))

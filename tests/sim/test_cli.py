@@ -83,3 +83,28 @@ def test_check_takes_files_and_writes_junit_that_ci_tools_read(
     assert xml.tests == 9 and xml.failures == 1 and xml.errors == 1
     assert main(["check", str(tmp_path / "nope.toml")]) == 2
     assert "no such scenario file or folder" in capsys.readouterr().err
+
+
+def test_run_folders_are_refused_or_replaced_whole(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    scen = ROOT / "scenarios" / "smoke" / "s_curve_midlane_pure_pursuit.toml"
+    out = tmp_path / "run"
+    assert main(["run", str(scen), "-o", str(out)]) == 0
+    (out / "curve2.png").write_bytes(b"an old figure")
+    assert main(["run", str(scen), "-o", str(out)]) == 2
+    assert "holds a run already; use --force" in capsys.readouterr().err
+    assert main(["run", str(scen), "-o", str(out), "--force"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == [
+        "metrics.json",
+        "scenario.json",
+        "timeseries.parquet",
+    ]  # the old figure went with the old run
+    (tmp_path / "file").write_text("x")
+    assert main(["run", str(scen), "-o", str(tmp_path / "file")]) == 2
+    other = tmp_path / "mine"
+    other.mkdir()
+    (other / "notes.txt").write_text("keep me")
+    assert main(["run", str(scen), "-o", str(other), "--force"]) == 2
+    assert (other / "notes.txt").read_text() == "keep me"
+    assert not list(tmp_path.glob(".run.*")) and not list(tmp_path.glob(".mine.*"))

@@ -178,3 +178,46 @@ def test_report_draws_heatmaps_over_the_node_pairs_that_vary(tmp_path: Path) -> 
     np.testing.assert_array_equal(xi, [20, 30])
     np.testing.assert_array_equal(xj, [39, 60])
     np.testing.assert_array_equal(grid, [[2.0, np.nan], [np.nan, 5.0]])
+
+
+def test_a_second_sweep_into_the_same_folder_is_told_who_holds_it(tmp_path: Path) -> None:
+    import json as json_
+    import os as os_
+    import socket
+
+    from sim.batch.sweep import SweepError
+
+    out = tmp_path / "out"
+    out.mkdir()
+    holder = {"pid": os_.getppid(), "host": socket.gethostname(), "since": time.time()}
+    (out / ".sweep.lock").write_text(json_.dumps(holder))
+    f = _sweep(tmp_path, '"planner.period" = [10]')
+    with pytest.raises(SweepError, match=rf"another sweep \(pid {holder['pid']} on"):
+        run_sweep(expand(f), out)
+    # a lock whose process is gone is taken over, and released at the end
+    holder["pid"] = 2**22 + 12345
+    (out / ".sweep.lock").write_text(json_.dumps(holder))
+    assert run_sweep(expand(f), out)["ok"] == 1
+    assert not (out / ".sweep.lock").exists()
+
+
+def test_a_sweep_with_no_valid_run_fails(tmp_path: Path) -> None:
+    f = _sweep(tmp_path, '"planner.node_distances" = [[10, 39, 160]]')
+    assert main(["sweep", str(f), "-o", str(tmp_path / "out")]) == 2
+
+
+@pytest.mark.slow
+def test_ctrl_c_is_one_line_and_leaves_no_partial_run(tmp_path: Path) -> None:
+    slow = (ROOT / "scenarios" / "m62_ldm_pure_pursuit.toml").read_text()
+    slow = slow.replace('map = "../maps', f'map = "{ROOT}/maps').replace("seed = 0", "dt = 0.01")
+    scen = tmp_path / "slow.toml"  # a run of a minute or so at 100 Hz
+    scen.write_text(slow)
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "sim.cli", "run", str(scen), "-o", str(out)]
+    proc = subprocess.Popen(cmd, cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    time.sleep(3.0)  # inside the 40 km run
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130
+    assert err.strip().splitlines() == ["ldmsim: interrupted"]
+    assert not out.exists() and not list(tmp_path.glob(".run.*"))

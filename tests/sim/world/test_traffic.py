@@ -121,3 +121,18 @@ def test_on_a_generated_road_the_ego_follows_slow_traffic_and_never_rams_it(
     # it caught up with a car at about 12 m/s and stayed behind it
     assert 10.0 < float(result.v[-200:].mean()) < 14.0
     assert m["oncoming_passings"] > 0  # and met the other direction's traffic
+
+
+@pytest.mark.slow
+def test_traffic_metrics_files_are_strict_json(tmp_path: Path) -> None:
+    import json
+
+    from sim.cli import main
+
+    assert main(["run", str(SMOKE), "-o", str(tmp_path / "r")]) == 0
+
+    def refuse(name: str) -> None:
+        raise AssertionError(f"{name} in metrics.json")
+
+    m = json.loads((tmp_path / "r" / "metrics.json").read_text(), parse_constant=refuse)
+    assert m["min_longitudinal_gap_oncoming_m"] is None  # no crossing: not measured
