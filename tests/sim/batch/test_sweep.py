@@ -210,11 +210,18 @@ def test_a_sweep_with_no_valid_run_fails(tmp_path: Path) -> None:
 def test_ctrl_c_is_one_line_and_leaves_no_partial_run(tmp_path: Path) -> None:
     slow = (ROOT / "scenarios" / "m62_ldm_pure_pursuit.toml").read_text()
     slow = slow.replace('map = "../maps', f'map = "{ROOT}/maps').replace("seed = 0", "dt = 0.01")
-    scen = tmp_path / "slow.toml"  # a run of a minute or so at 100 Hz
+    slow = slow.replace("[planner]", "[speed]\nvalue = 5.0\n\n[planner]")
+    scen = tmp_path / "slow.toml"  # 40 km at 5 m/s and 100 Hz: 800,000 steps, some seconds
     scen.write_text(slow)
     out = tmp_path / "run"
     cmd = [sys.executable, "-m", "sim.cli", "run", str(scen), "-o", str(out)]
-    proc = subprocess.Popen(cmd, cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    def fresh_signals() -> None:  # as from a shell: SIGINT neither blocked nor ignored
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+    proc = subprocess.Popen(
+        cmd, cwd=ROOT, stderr=subprocess.PIPE, text=True, preexec_fn=fresh_signals
+    )
     time.sleep(3.0)  # inside the 40 km run
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
