@@ -24,7 +24,7 @@ samples, no curvature (a straight road), or inputs that are (nearly) linearly de
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -44,6 +44,7 @@ class FitQuality:
     residual_std: FloatArray  # [m] per node
     samples: int
     condition: float  # of the inputs scaled to unit RMS: how well the data pins the matrix
+    std_error: FloatArray  # standard errors of the fitted coefficients (same shape as them)
 
 
 @dataclass(frozen=True)
@@ -100,12 +101,21 @@ def _solve(X: FloatArray, D: FloatArray, what: str) -> tuple[FloatArray, FitQual
     Pt, *_ = np.linalg.lstsq(Xs.T, D.T, rcond=None)
     P = np.asarray(Pt.T, dtype=float) / scale[None, :]
     resid = D - P @ X
+    # ordinary least squares: cov = s^2 (X X^T)^-1 per row, on the scaled inputs
+    dof = max(m - n_in, 1)
+    s2 = np.sum(resid**2, axis=1) / dof
+    inv = np.linalg.pinv(Xs @ Xs.T)
+    std_error = np.sqrt(np.outer(s2, np.diag(inv))) / scale[None, :]
     ss_res = np.sum(resid**2, axis=1)
     ss_tot = np.sum((D - D.mean(axis=1, keepdims=True)) ** 2, axis=1)
     with np.errstate(divide="ignore", invalid="ignore"):
         r2 = np.where(ss_tot > 0.0, 1.0 - ss_res / ss_tot, np.nan)
     quality = FitQuality(
-        r2=r2, residual_std=resid.std(axis=1), samples=m, condition=float(sv[0] / sv[-1])
+        r2=r2,
+        residual_std=resid.std(axis=1),
+        samples=m,
+        condition=float(sv[0] / sv[-1]),
+        std_error=std_error,
     )
     return P, quality
 
@@ -132,7 +142,7 @@ def fit_ldm(
         P, q = _solve(U, D, "LDM")
         return LDMFit(P, q)
     W, q = _solve(np.vstack((U, np.ones((1, U.shape[1])))), D, "LDM")
-    return LDMFit(W[:, :-1], q)
+    return LDMFit(W[:, :-1], replace(q, std_error=q.std_error[:, :-1]))
 
 
 def eldm_inputs(U: FloatArray) -> FloatArray:

@@ -214,13 +214,38 @@ class LaneGeometry:
     kappa: FloatArray  # [1/m] mean curvature of each subsection
 
 
-def lane_geometry(lane: LaneModel, ox: float, oy: float, distances: FloatArray) -> LaneGeometry:
+def lane_geometry(
+    lane: LaneModel, ox: float, oy: float, distances: FloatArray, source: str = "cubic"
+) -> LaneGeometry:
     """Nodes at straight-line ``distances`` from ``(ox, oy)`` and the curvature inputs.
 
-    The first subsection starts on the mid-lane abreast of the origin (``x = ox``).
+    The first subsection starts on the mid-lane abreast of the origin (``x = ox``). With
+    ``source`` "corridor" or "road" the inputs are the means of the lane model's curvature
+    preview over each subsection's arc (the nodes still come from the cubic).
     """
     g = lane_nodes(lane.mid, ox, oy, distances)
-    return LaneGeometry(g[0], g[1], g[2], g[4])
+    kappa = g[4]
+    if source != "cubic":
+        if lane.preview is None:
+            raise PlannerConfigError(
+                f"curvature_source {source!r} needs a curvature preview from the lane sensor"
+            )
+        kappa = preview_means(lane.preview, np.concatenate(([0.0], g[3])))
+    return LaneGeometry(g[0], g[1], g[2], kappa)
+
+
+def preview_means(preview: FloatArray, arcs: FloatArray) -> FloatArray:
+    """Means of a curvature preview (one value per metre ahead) between consecutive ``arcs``
+    [m] (trapezoids; past the preview's end its last value holds).
+
+    >>> preview_means(np.array([0.0, 1.0, 2.0, 3.0]), np.array([0.0, 1.0, 3.0])).tolist()
+    [0.5, 2.0]
+    """
+    cum = np.concatenate(([0.0], np.cumsum(0.5 * (preview[1:] + preview[:-1]))))
+    stations = np.arange(preview.size, dtype=float)
+    end = stations[-1]
+    at = np.interp(np.minimum(arcs, end), stations, cum) + np.maximum(arcs - end, 0.0) * preview[-1]
+    return np.asarray(np.diff(at) / np.maximum(np.diff(arcs), 1e-9), dtype=float)
 
 
 class LDMPlanner:
@@ -302,7 +327,7 @@ class LDMPlanner:
             lane = measure()
             if not lane.held:
                 distances = pulled_in(self._distances, lane.view_range)
-                geo = lane_geometry(lane, 0.0, lane.mid[0], distances)
+                geo = lane_geometry(lane, 0.0, lane.mid[0], distances, self.params.curvature_source)
                 if np.abs(geo.kappa - self._last_kappa).max() > p.curvature_change:
                     return True
         return False
@@ -390,7 +415,7 @@ class LDMPlanner:
         if distances[-1] > lane.view_range - 1.0:  # the camera sees less: pull the nodes in
             distances = pulled_in(distances, lane.view_range)
             self.short_preview += 1
-        geo = lane_geometry(lane, origin[0], origin[1], distances)
+        geo = lane_geometry(lane, origin[0], origin[1], distances, self.params.curvature_source)
         if not np.all(np.isfinite(geo.kappa)):
             return FitFailure("the lane model gives no finite curvature at the nodes")
         if not geo.x[-1] <= lane.view_range + 1.0:

@@ -43,6 +43,10 @@ class LDMParams(Params):
     curvature_change: float | None = Field(None, gt=0.0, le=0.1)  # [1/m] event: preview
     curvature_check_period: int = Field(5, ge=1, le=1000)  # [cycles]
     min_remaining: float | None = Field(None, gt=0.0, le=300.0)  # [m] event: path ahead
+    # where the subsection curvatures come from: "cubic" the camera's mid-lane cubic (as
+    # before), "corridor" a curvature map the camera made on an earlier pass (the
+    # authors' input), "road" the map's exact curvature (an HD-map planner)
+    curvature_source: Literal["cubic", "corridor", "road"] = "cubic"
     # the path through the nodes: "g1" the paper's G1 Euler curves, "g2" curvature-
     # continuous quintics that move from the current path onto the new plan over
     # `transition` (see planner.ldm)

@@ -54,6 +54,9 @@ class LaneModel:
     k: int  # step of the measurement
     held: bool = False  # a dropout: the previous measurement repeated
     oncoming: bool = False  # an oncoming vehicle is near (from the car's other sensors)
+    # curvature [1/m] of the lane ahead every metre from the car's station, from a
+    # curvature map (the road's, or one the camera made on an earlier pass); None: none
+    preview: FloatArray | None = None
 
     @property
     def width(self) -> float:

@@ -171,8 +171,11 @@ def _calibrate(args: argparse.Namespace) -> int:
 
     drive, road = _drive_and_road(args)
     nodes = tuple(args.nodes)
-    samples = planning_samples(road, drive, nodes, args.period)
-    ldm = fit_ldm(samples.U, samples.D, curves_only=args.curves_only, intercept=args.intercept)
+    samples = planning_samples(
+        road, drive, nodes, args.period, curvature_source=args.curvature_source
+    )
+    curves_only = not args.all_samples
+    ldm = fit_ldm(samples.U, samples.D, curves_only=curves_only, intercept=args.intercept)
     try:
         eldm = fit_eldm(samples.U, samples.D)
     except CalibrationError as exc:
@@ -186,12 +189,14 @@ def _calibrate(args: argparse.Namespace) -> int:
     )
     out.write_text(params_io.dumps(nodes, ldm, eldm, header))
     print(
-        f"LDM P [m per 1/m], {ldm.quality.samples} samples"
-        + (" (curves only)" if args.curves_only else "")
+        f"LDM P [m per 1/m] ± standard error, {ldm.quality.samples} samples"
+        + (" (curves only)" if curves_only else " (all samples)")
         + f", input condition number {ldm.quality.condition:.0f}"
     )
-    for row, r2, sd in zip(ldm.P, ldm.quality.r2, ldm.quality.residual_std, strict=True):
-        print("  " + " ".join(f"{v:10.2f}" for v in row) + f"   R2 {r2:.3f}  std {sd:.3f} m")
+    q = ldm.quality
+    for row, se, r2, sd in zip(ldm.P, q.std_error, q.r2, q.residual_std, strict=True):
+        cells = " ".join(f"{v:9.1f} ±{e:7.1f}" for v, e in zip(row, se, strict=True))
+        print(f"  {cells}   R2 {r2:.3f}  residual std {sd:.3f} m")
     print(f"wrote {out}")
     return 0
 
@@ -225,7 +230,9 @@ def _drivers_generate(args: argparse.Namespace) -> int:
     from sim.study.drivers import generate
 
     progress = Progress(args.quiet, "drivers generate")
-    files = generate(args.map or shipped_map("m62"), args.count, args.seed, args.output, progress)
+    files = generate(
+        args.map or shipped_map("m62"), args.count, args.seed, args.output, progress, args.family
+    )
     print(
         f"wrote {len(files)} drives of {args.count} drivers and "
         f"{Path(args.output) / 'drivers.toml'}"
@@ -241,7 +248,12 @@ def _evaluate(args: argparse.Namespace) -> int:
 
     progress = Progress(args.quiet, "evaluate (driver, model)")
     evaluation = evaluate_population(
-        args.drivers, args.output, args.workers, progress, timeout=args.timeout
+        args.drivers,
+        args.output,
+        args.workers,
+        progress,
+        timeout=args.timeout,
+        curvature_source=args.curvature_source,
     )
     report = write_report(evaluation, args.output)
     out = Path(args.output)
@@ -420,9 +432,16 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--period", type=int, default=30, help="samples between planning cycles")
     p.add_argument(
-        "--curves-only",
+        "--all-samples",
         action="store_true",
-        help="fit on curve samples only (|mean curvature| > 2.5e-4 1/m)",
+        help="fit on every planning cycle (default: the paper's curve samples, "
+        "|mean curvature| > 2.5e-4 1/m)",
+    )
+    p.add_argument(
+        "--curvature-source",
+        choices=["cubic", "corridor", "road"],
+        default="cubic",
+        help="the curvature inputs: the camera's cubic, its corridor map, the road",
     )
     p.add_argument(
         "--intercept",
@@ -452,6 +471,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = add(drivers_sub, "generate", "a seeded population and its drives")
     p.add_argument("--count", type=int, default=15, help="drivers, calm to sporty")
     p.add_argument("--seed", type=int, default=0, help="the population's seed")
+    p.add_argument(
+        "--family",
+        choices=["optimal_control", "min_curvature", "two_point", "mixed"],
+        default="optimal_control",
+        help="the model of a human that drives (mixed: the three in turn)",
+    )
     p.add_argument("--map", default=None, help="the net to drive (None: Main Road 62)")
     p.add_argument("-o", "--output", required=True, help="folder for the drives")
     p.set_defaults(func=_drivers_generate)
@@ -461,6 +486,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, help="folder for tables, figures, report")
     p.add_argument("--workers", type=int, default=None, help="processes (None: the cores)")
     p.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT, help="abandon a run after [s]")
+    p.add_argument(
+        "--curvature-source",
+        choices=["cubic", "corridor", "road"],
+        default="cubic",
+        help="the LDM's curvature inputs: the camera's cubic, its corridor map, the road",
+    )
     p.set_defaults(func=_evaluate)
 
     p = add(sub, "sweep", "run a sweep file (resumable, local or dask)")

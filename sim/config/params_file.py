@@ -42,6 +42,8 @@ def _quality(q: FitQuality) -> list[str]:
     return [
         f"r2 = {_vec(np.nan_to_num(q.r2))}",
         f"residual_std = {_vec(q.residual_std)}",
+        f"std_error = {_rows(q.std_error)}  # of the coefficients, same layout",
+        f"condition = {q.condition!r}  # of the inputs scaled to unit RMS",
         f"samples = {q.samples}",
     ]
 

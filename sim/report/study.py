@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from sim.study.evaluate import Evaluation
+from sim.study.evaluate import PAPER, Evaluation
 
 
 def write_report(ev: Evaluation, out_dir: str | Path) -> Path:
@@ -120,15 +120,18 @@ def _figures(
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(6.5, 4))
-    e = np.array(tradeoff["error_m"])
-    t = np.array(tradeoff["time_s"])
-    ax.plot(tradeoff["nodes"], e / e.max(), "o-", label="mean error distance (normalised)")
-    ax.plot(tradeoff["nodes"], t / t.max(), "s-", label="planning time (normalised)")
+    e = np.array(tradeoff["error_m"]) * 1e3
+    t = np.array(tradeoff["time_s"]) * 1e6
+    ax.plot(tradeoff["nodes"], e, "o-", color="C0", label="mean distance from the mid-lane")
     ax.set_xlabel("number of node points")
-    ax.set_ylabel("normalised by maximum")
-    ax.set_title("Fig. 5: loss vs. calculation time")
+    ax.set_ylabel("mean distance from the mid-lane [mm]", color="C0")
+    ax.set_yscale("log")
+    ax2 = ax.twinx()
+    ax2.plot(tradeoff["nodes"], t, "s-", color="C3", label="planning step (median of least of 5)")
+    ax2.set_ylabel("planning step [µs]", color="C3")
+    ax.set_title("Fig. 5: fit to the mid-lane vs. calculation time")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    fig.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, 0.88))
     fig.tight_layout()
     figs["fig5_nodes_tradeoff.png"] = _png(fig)
     fig.savefig(out / "fig5_nodes_tradeoff.png", dpi=100)
@@ -145,57 +148,139 @@ def _html_table(header: list[str], rows: list[list[Any]]) -> str:
     return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
 
 
+NAMES = {
+    "ldm": "LDM, the paper's fit (in-sample, no intercept, curve samples; G1 path)",
+    "ldm_heldout": "LDM trained on the way back (held out)",
+    "ldm_smooth": "LDM smooth (the paper's fit; g2 path, lane bound)",
+    "eldm": "ELDM (in-sample)",
+    "midlane": "mid-lane baseline",
+}
+COLUMNS = (  # (label with unit, key in the driver's model record, scale)
+    ("avg distance, station-aligned [m]", "avg_distance_m", 1.0),
+    ("avg distance, index-aligned (the authors') [m]", "avg_distance_index_m", 1.0),
+    ("side correctness [%]", "side_correctness", 100.0),
+    ("border violation, body [%]", "border_violation_ratio", 100.0),
+    ("min border distance, body [m]", "min_border_distance_m", 1.0),
+    ("min border distance, body on the plan [m]", "planned_min_border_distance_m", 1.0),
+    ("max a_y [m/s²]", "max_lateral_accel_mps2", 1.0),
+)
+
+
+def _paper_means() -> dict[str, float]:
+    """The paper's Tables 1 and 2 averaged over its 15 real drivers, in the display units."""
+    cols = np.array(list(PAPER.values()), dtype=float)  # violation %, border m, dist m, side %
+    return {
+        "border_violation_ratio": float(cols[:, 0].mean()),
+        "min_border_distance_m": float(cols[:, 1].mean()),
+        "avg_distance_m": float(cols[:, 2].mean()),
+        "side_correctness": float(cols[:, 3].mean()),
+    }
+
+
+FAMILY_NOTES = {
+    "optimal_control": "a preferred offset linear in the curvature ahead (cut per 1/m, left and "
+    "right apart), a side bias and lane wandering, through a linear smoother: the ELDM's "
+    "hypothesis class (left/right matrices and a constant), and the LDM's when the bias is "
+    "zero and left equals right. It cannot tell whether people are linear; it can tell "
+    "whether the LDM recovers a linear driver from the planner's own inputs.",
+    "min_curvature": "no cutting preference at all: the path only straightens the road within "
+    "its smoothing length, inside the lane. Still a linear smoother of curvature, so the "
+    "LDM's linear structure is close to it; a test of whether 'cutting' is just smoothing.",
+    "two_point": "Salvucci & Gray's near and far point with a perception delay and noise: no "
+    "offset model at all, cutting from looking ahead and from a lagging rate controller. "
+    "Neither LDM nor ELDM shares its hypothesis class: the fairest test here of the paper's "
+    "claim that a linear curvature model fits how people drive.",
+}
+
+
+def _means(results: list[dict[str, Any]], model: str) -> dict[str, float] | None:
+    recs = [r["models"][model] for r in results if model in r["models"]]
+    if not recs:
+        return None
+    return {key: float(np.mean([x[key] for x in recs])) * scale for _, key, scale in COLUMNS}
+
+
+def _compact(results: list[dict[str, Any]], paper: bool) -> str:
+    head = "".join(f"<th>{html.escape(label)}</th>" for label, _, _ in COLUMNS)
+    rows = []
+    for model, name in NAMES.items():
+        m = _means(results, model)
+        if m is None:
+            continue
+        cells = "".join(f"<td>{m[key]:.4g}</td>" for _, key, _ in COLUMNS)
+        rows.append(f"<tr><th>{html.escape(name)}</th>{cells}</tr>")
+    if paper:
+        means = _paper_means()
+        cells = "".join(
+            f"<td>{means[key]:.4g}</td>" if key in means else "<td>not reported</td>"
+            for _, key, _ in COLUMNS
+        )
+        rows.append(f"<tr><th>the paper's LDM on its 15 real drivers</th>{cells}</tr>")
+    return f"<table><thead><tr><th></th>{head}</tr></thead><tbody>{''.join(rows)}</tbody></table>"
+
+
+CAPTIONS = {
+    "fig8_scurve_offsets.png": "Fig. 8 (the paper's case study): lateral offset from the mid-lane "
+    "through the S-curve, the human's (black) and the LDM's and ELDM's planned paths; solid "
+    "lines the lane borders, dashed where the body's edge reaches them.",
+    "fig9_scurve_curvature.png": "Fig. 9: curvature through the S-curve, road (grey), human "
+    "(black) and the LDM-driven car (blue), and their differences from the road.",
+    "fig10_offset_curvature.png": "Fig. 10: near-node offset against the origin-near "
+    "curvature at every planning cycle of each driver's drive, with left- and right-curve "
+    "regression lines: a side preference shows as an offset at zero curvature.",
+    "fig5_nodes_tradeoff.png": "Fig. 5: with N equidistant nodes on the mid-lane, the mean "
+    "distance of the fitted path from the camera's mid-lane (absolute, mm) and the median wall "
+    "time of one planning step (µs) over 120 positions.",
+}
+
+
 def _report_html(
     results: list[dict[str, Any]], tables: dict[str, Any], figs: dict[str, str], elapsed: float
 ) -> str:
-    mean1 = dict(zip(tables["table1"][0], tables["table1"][1][-1], strict=True))
-    mean2 = dict(zip(tables["table2"][0], tables["table2"][1][-1], strict=True))
-    lines = []
-    mean3 = dict(zip(tables["table3"][0], tables["table3"][1][-1], strict=True))
-    names = {"ldm": "LDM (paper: G1)", "ldm_smooth": "LDM smooth (g2, lane)"}
-    for m in ("ldm", "ldm_smooth", "eldm", "midlane"):
-        if f"{m}_avg_distance_m" in mean2:
-            lines.append(
-                f"<li><b>{names.get(m, m.upper())}</b>: average distance planned-human "
-                f"{mean2[f'{m}_avg_distance_m']:.3f} m, side correctness "
-                f"{mean2[f'{m}_side_correctness_pct']:.1f} %, border violation "
-                f"{mean1[f'{m}_border_violation_pct']:.3f} %, minimum border distance "
-                f"{mean1[f'{m}_min_border_distance_m']:.3f} m (planned: "
-                f"{mean3[f'{m}_planned_min_border_distance_m']:.3f} m); max a_y "
-                f"{mean3[f'{m}_max_lateral_accel_mps2']:.2f} m/s², 0.5 s jerk "
-                f"{mean3[f'{m}_max_lateral_jerk_0p5s_mps3']:.2f} m/s³, beyond UN R79 "
-                f"{mean3[f'{m}_comfort_violation_pct']:.2f} % of the time "
-                "(population means)</li>"
-            )
+    families = sorted({r.get("family", "optimal_control") for r in results})
+    source = str(results[0].get("curvature_source", "cubic"))
+    per_family = "".join(
+        f"<h3>{html.escape(f)} ({sum(r.get('family') == f for r in results)} drivers)</h3>"
+        f"<p>{html.escape(FAMILY_NOTES.get(f, ''))}</p>"
+        + _compact([r for r in results if r.get("family", "optimal_control") == f], False)
+        for f in families
+    )
     imgs = "".join(
         f'<figure><img src="data:image/png;base64,{b64}" alt="{html.escape(name)}">'
-        f"<figcaption>{html.escape(name)}</figcaption></figure>"
+        f"<figcaption>{html.escape(CAPTIONS.get(name, name))}</figcaption></figure>"
         for name, b64 in figs.items()
     )
     return f"""<!doctype html>
 <html lang="en"><head><meta charset="utf-8"><title>ldmsim: the paper's evaluation</title>
-<style>body{{font-family:sans-serif;max-width:1200px;margin:2em auto;padding:0 1em}}
+<style>body{{font-family:sans-serif;max-width:1250px;margin:2em auto;padding:0 1em}}
 table{{border-collapse:collapse;font-size:12px;margin:1em 0}}td,th{{border:1px solid #ccc;
-padding:2px 5px;text-align:right}}th{{background:#eee}}img{{max-width:100%}}
+padding:2px 5px;text-align:right}}th{{background:#eee}}tbody th{{text-align:left}}
+img{{max-width:100%}}figcaption{{font-size:13px;color:#333;margin:.3em 0 1.5em}}
+.wide{{overflow-x:auto}}
 .warn{{background:#fff3cd;padding:.8em;border:1px solid #e0c36b}}</style></head><body>
 <h1>Curve Trajectory Model: the paper's evaluation, reproduced in ldmsim</h1>
-<p class="warn"><b>The drivers here are synthetic.</b> The paper's 15 drives are not
-public; these {len(results)} drivers come from ldmsim's optimal-control human model
-(sim/study/human.py) with seeded traits, on a reconstruction of Main Road 62 whose curves
-between the ten evaluation curves are synthetic (maps/m62/README.md). The columns marked
-<i>paper</i> are the paper's Tables 1 and 2, <b>measured on real drivers</b>, shown for
-reference only: they are not the same drivers.</p>
-<p>Per driver: LDM (curve samples only) and ELDM calibrated on the way back (training
-drive), validated in closed loop (pure pursuit, kinematic bicycle) on the way out, scored
-on the ten evaluation curves against the driver's own path. Run time {elapsed:.0f} s.</p>
-<ul>{"".join(lines)}</ul>
-<h2>Table 1: safety</h2>{_html_table(*tables["table1"])}
-<h2>Table 2: human-likeness</h2>{_html_table(*tables["table2"])}
+<p class="warn"><b>The drivers here are synthetic</b> ({len(results)} of them, families:
+{html.escape(", ".join(families))}; sim/study/human.py, sim/study/two_point.py). The paper's
+15 drives are not public, and the Main Road 62 here is a reconstruction whose curves between
+the ten evaluation curves are synthetic (maps/m62/README.md). The last row of the first table
+is the paper's own LDM on its real drivers, for reference only: not the same drivers.</p>
+<h2>LDM, ELDM and mid-lane against the paper (population means)</h2>
+<p>Each model drives the forward direction in closed loop (pure pursuit, kinematic bicycle,
+a clean camera) and is scored on the ten evaluation curves against the driver's own drive.
+<b>Station-aligned</b> average distance compares the planned and the human path at the same
+station (the right comparison in closed loop); <b>index-aligned</b> compares them at the
+same sample, as the authors' code did (their Table 2); the two differ by the longitudinal
+drift of the two drives. Curvature inputs: {html.escape(source)}. Run time {elapsed:.0f} s.</p>
+{_compact(results, True)}
+<h2>Per family of synthetic drivers</h2>
+<p>What each family can and cannot tell about the LDM:</p>{per_family}
+<h2>Table 1: safety</h2><div class="wide">{_html_table(*tables["table1"])}</div>
+<h2>Table 2: human-likeness</h2><div class="wide">{_html_table(*tables["table2"])}</div>
 <h2>Table 3: comfort and the planned path's safety</h2>
 <p>On the evaluation curves: the body placed on the planned path (the paper's definition
 of border violation), the largest lateral acceleration and 0.5 s moving average of lateral
 jerk, the share of time beyond UN Regulation 79's lane-keeping limits (3 m/s², 5 m/s³).</p>
-{_html_table(*tables["table3"])}
+<div class="wide">{_html_table(*tables["table3"])}</div>
 <h2>Figures</h2>{imgs}
 </body></html>
 """

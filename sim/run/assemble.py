@@ -20,9 +20,9 @@ from planner.types import Planner
 from sim.config import drive_file, params_file
 from sim.config.errors import ParamsError
 from sim.config.scenario import Scenario
-from sim.config.world import VehicleParams
+from sim.config.world import SensorParams, VehicleParams
 from sim.world.road import Road, check_on_road, offset_lookup, scenario_road
-from sim.world.sensor import LaneSensor
+from sim.world.sensor import LaneSensor, corridor_curvature
 from sim.world.vehicle import MODELS, VehicleModel
 
 
@@ -114,6 +114,15 @@ def make_planner(sc: Scenario, road: Road, offsets: Any | None = None) -> Planne
     return LDMPlanner(params, model, sc.sensor.view_range, dt=sc.dt, body_width=sc.vehicle.width)
 
 
+def curvature_map(road: Road, sensor: SensorParams, source: str) -> np.ndarray | None:
+    """The curvature map a planner's ``curvature_source`` reads (None for the cubic)."""
+    if source == "road":
+        return road.curvature
+    if source == "corridor":
+        return corridor_curvature(road, sensor)
+    return None
+
+
 def setup(
     sc: Scenario,
     *,
@@ -131,7 +140,14 @@ def setup(
     road = road or scenario_road(sc.map_path(), sc.route)
     vehicle = vehicle_params(sc)
     rng = np.random.default_rng(sc.seed)
-    sensor = LaneSensor(road, sc.sensor, rng, oncoming=oncoming)
+    source = getattr(sc.planner, "curvature_source", "cubic")
+    sensor = LaneSensor(
+        road,
+        sc.sensor,
+        rng,
+        oncoming=oncoming,
+        curvature_map=curvature_map(road, sc.sensor, source),
+    )
     return Setup(
         scenario=sc,
         road=road,

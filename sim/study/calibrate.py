@@ -67,13 +67,22 @@ def planning_samples(
     node_distances: tuple[float, ...],
     period: int = 30,
     sensor: SensorParams | None = None,
+    curvature_source: str = "cubic",
 ) -> PlanningSamples:
-    """``U`` and ``D`` of the drive's planning cycles (see the module docstring)."""
+    """``U`` and ``D`` of the drive's planning cycles (see the module docstring), the
+    curvature inputs from ``curvature_source`` as the planner would read them."""
+    from sim.run.assemble import curvature_map
+
     params = sensor or SensorParams()
     nodes = np.array(validate_nodes(node_distances, params.view_range))
     check_on_road(road, drive)
     step = _samples_per_cycle(drive, period)
-    cam = LaneSensor(road, params, np.random.default_rng(0))
+    cam = LaneSensor(
+        road,
+        params,
+        np.random.default_rng(0),
+        curvature_map=curvature_map(road, params, curvature_source),
+    )
     lookup = offset_lookup(road, drive)
     heading = drive.heading()
     s_drive, _ = road.to_frenet(drive.x, drive.y)
@@ -85,7 +94,7 @@ def planning_samples(
         state = VehicleState(float(drive.x[i]), float(drive.y[i]), float(heading[i]), 25.0, 0.0)
         cam.reset(float(s_drive[i]))
         lane = cam.fit(state, i)
-        geo = lane_geometry(lane, 0.0, 0.0, nodes)
+        geo = lane_geometry(lane, 0.0, 0.0, nodes, curvature_source)
         wx, wy = to_world(state.x, state.y, state.yaw, geo.x, geo.y)
         u_cols.append(geo.kappa)
         d_cols.append(lookup(wx, wy))

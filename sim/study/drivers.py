@@ -26,6 +26,7 @@ from __future__ import annotations
 import json
 import os
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -34,7 +35,7 @@ import numpy as np
 from sim.config import drive_file as drive_io
 from sim.config.errors import DriveError
 from sim.config.tomlio import read_toml
-from sim.study.human import DriverTraits, human_path
+from sim.study.human import FAMILIES, DriverTraits, human_path
 from sim.world.geo import LocalFrame
 from sim.world.road import Road
 
@@ -42,11 +43,15 @@ DT = 0.05  # [s]
 DIRECTIONS = ("forward", "backward")
 
 
-def draw_population(count: int, seed: int) -> list[DriverTraits]:
-    """``count`` drivers from calm to sporty (see the module docstring)."""
+def draw_population(count: int, seed: int, family: str = "optimal_control") -> list[DriverTraits]:
+    """``count`` drivers from calm to sporty (see the module docstring) of one family, or
+    ``"mixed"``: the families in turn (optimal control, minimum curvature, two-point)."""
+    if family != "mixed" and family not in FAMILIES:
+        raise DriveError(f"drivers generate: --family {family!r}; allowed {[*FAMILIES, 'mixed']}")
     if not 1 <= count <= 1000:
         raise DriveError(f"drivers generate: --count {count}: allowed 1 to 1000 drivers")
     rng = np.random.default_rng(seed)
+    extra = np.random.default_rng([seed, 2])  # the two-point traits: the others' draws stay
     out = []
     for i in range(count):
         u = i / (count - 1) if count > 1 else 0.5
@@ -62,8 +67,23 @@ def draw_population(count: int, seed: int) -> list[DriverTraits]:
                 side_bias=float(np.clip(rng.normal(-0.05, 0.10), -0.3, 0.3)),
                 wander_sigma=0.02 + 0.05 * u,
                 wander_tau=float(rng.uniform(2.0, 8.0)),
+                family=FAMILIES[i % len(FAMILIES)] if family == "mixed" else family,
+                # two_point: a near point 6-12 m, a far point 1.5-3 s ahead, gains +-20 %
+                near_distance=6.0 + 6.0 * u,
+                far_time=float(extra.uniform(1.5, 3.0)),
+                k_far=5.0 * float(extra.uniform(0.8, 1.2)),
+                k_near=2.0 * float(extra.uniform(0.8, 1.2)),
+                k_int=1.5 * float(extra.uniform(0.8, 1.2)),
+                delay=float(extra.uniform(0.1, 0.2)),
             )
         )
+    if family == "min_curvature" or family == "mixed":  # straighten over 60-140 m
+        out = [
+            replace(t, smoothing_length=60.0 + 80.0 * (i / max(count - 1, 1)))
+            if t.family == "min_curvature"
+            else t
+            for i, t in enumerate(out)
+        ]
     return out
 
 
@@ -108,6 +128,7 @@ def generate(
     seed: int,
     out_dir: str | Path,
     progress: Callable[[int, int, str], None] | None = None,
+    family: str = "optimal_control",
 ) -> list[Path]:
     """Draw the population and write each driver's drives and ``drivers.toml``;
     ``progress(done, total, name)`` after each driver."""
@@ -116,7 +137,7 @@ def generate(
     net_path = Path(net).resolve()
     meta_file = net_path.with_name(net_path.name.replace(".net.xml", ".map.json"))
     projection = json.loads(meta_file.read_text())["projection"] if meta_file.is_file() else None
-    population = draw_population(count, seed)
+    population = draw_population(count, seed, family)
     children = np.random.default_rng(seed).spawn(count)
     roads = {d: Road.from_net(net_path, d) for d in DIRECTIONS}
     written = []
@@ -133,7 +154,14 @@ def generate(
             cols = drive_columns(roads[direction], traits, rng, projection)
             path = out / f"{traits.name}_{direction}.parquet"
             drive_io.write(
-                path, cols, {"map": str(net_path), "direction": direction, "driver": traits.name}
+                path,
+                cols,
+                {
+                    "map": str(net_path),
+                    "direction": direction,
+                    "driver": traits.name,
+                    "family": traits.family,
+                },
             )
             files[direction] = path.name
             written.append(path)

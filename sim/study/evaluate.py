@@ -56,7 +56,7 @@ from sim.world.road import Road
 from sim.world.sensor import LaneSensor
 
 FloatArray = NDArray[np.float64]
-MODELS = ("ldm", "ldm_smooth", "eldm", "midlane")
+MODELS = ("ldm", "ldm_heldout", "ldm_smooth", "eldm", "midlane")
 #: the smooth LDM beside the paper's: g2 path, lane-bounded offsets (scenarios/m62_ldm_smooth_*)
 SMOOTH = {"path": "g2", "offset_bound": "lane"}
 DEAD_ZONE = 0.05  # [m] side correctness
@@ -97,11 +97,15 @@ def _curve_mask(road: Road, s: FloatArray) -> NDArray[np.bool_]:
     return sel
 
 
-def model_scenario(net: str, model: str, ldm: Any, eldm: Any) -> Scenario:
+def model_scenario(
+    net: str, model: str, ldm: Any, eldm: Any, curvature_source: str = "cubic"
+) -> Scenario:
     """The closed-loop scenario of one model on the forward drive: pure pursuit, kinematic
     bicycle, a clean camera (every other key at the scenario defaults)."""
-    planner: dict[str, Any] = {"kind": "ldm" if model == "ldm_smooth" else model}
-    if model in ("ldm", "ldm_smooth"):
+    planner: dict[str, Any] = {"kind": "ldm" if model.startswith("ldm") else model}
+    if model != "midlane":
+        planner["curvature_source"] = curvature_source
+    if model.startswith("ldm"):
         planner.update(P=ldm.P.tolist(), curvature_unit="1/m")
         if model == "ldm_smooth":
             planner.update(SMOOTH)
@@ -131,17 +135,23 @@ def evaluate_driver(
     record: dict[str, Any],
     models: tuple[str, ...] = MODELS,
     timeout: float | None = None,
+    curvature_source: str = "cubic",
 ) -> dict[str, Any]:
     """Calibrate, validate and score one driver (module docstring) with ``models``."""
     roads = {d: Road.from_net(net, d) for d in ("forward", "backward")}
     train = drive_io.load_checked(Path(folder) / record["backward"])
     ref = drive_io.load_checked(Path(folder) / record["forward"])
-    samples = planning_samples(roads["backward"], train, DEFAULT_NODES)
-    ldm = fit_ldm(samples.U, samples.D, curves_only=True, intercept=True)
+    src = curvature_source
+    samples = planning_samples(roads["forward"], ref, DEFAULT_NODES, curvature_source=src)
+    held = planning_samples(roads["backward"], train, DEFAULT_NODES, curvature_source=src)
+    # the paper's fit (Eq. 10): no intercept, curve samples, on the drive it is scored on
+    ldm = fit_ldm(samples.U, samples.D, curves_only=True)
+    ldm_heldout = fit_ldm(held.U, held.D, curves_only=True)  # trained on the way back
     try:
         eldm = fit_eldm(samples.U, samples.D)
     except CalibrationError:
         eldm = None
+    fits = {"ldm": ldm, "ldm_smooth": ldm, "ldm_heldout": ldm_heldout}
     road = roads["forward"]
     s_h, d_h = road.to_frenet(ref.x, ref.y)
     order = np.argsort(s_h)
@@ -149,7 +159,11 @@ def evaluate_driver(
     k_h = (ref.columns["yaw_rate"] / ref.columns["speed"])[order]
     out: dict[str, Any] = {
         "driver": record["name"],
+        "family": record.get("family", "optimal_control"),
+        "curvature_source": src,
         "P": ldm.P.tolist(),
+        "P_std_error": ldm.quality.std_error.tolist(),
+        "P_heldout": ldm_heldout.P.tolist(),
         "r2": np.nan_to_num(ldm.quality.r2).tolist(),
         "condition": ldm.quality.condition,
         "fig10": {"kappa_on": samples.U[0].tolist(), "delta_near": samples.D[0].tolist()},
@@ -160,13 +174,17 @@ def evaluate_driver(
     for model in models:
         if model == "eldm" and eldm is None:
             continue
-        sc = model_scenario(net, model, ldm, eldm)
+        sc = model_scenario(net, model, fits.get(model), eldm, src)
         run = run_scenario(sc, metrics=False, road=road, timeout=timeout)
         result, planner = run.result, run.planner
         cor = corridor(result, road)
         d_ref = np.interp(result.s, s_h, d_h)
         sel = _curve_mask(road, result.s)
         planned = np.abs(result.path_d - d_ref)[sel]
+        # the authors' alignment: the planned point and the human's at the same sample
+        n_ix = min(result.t.size, ref.x.size)
+        ix = np.flatnonzero(sel[:n_ix])
+        by_index = np.hypot(result.path_x[ix] - ref.x[ix], result.path_y[ix] - ref.y[ix])
         driven = np.abs(result.d - d_ref)[sel]
         body = cor.border_distance[sel]
         lat = cor.lateral_only_margin[sel]
@@ -178,6 +196,7 @@ def evaluate_driver(
         )
         rec: dict[str, Any] = {
             "avg_distance_m": float(planned.mean()),
+            "avg_distance_index_m": float(by_index.mean()),
             "max_distance_m": float(planned.max()),
             "avg_driven_distance_m": float(driven.mean()),
             "max_driven_distance_m": float(driven.max()),
@@ -208,6 +227,9 @@ def evaluate_driver(
     return out
 
 
+REPEATS = 5  # timings of each planning step in Fig. 5
+
+
 def node_tradeoff(net: str, max_nodes: int = 10, stations: int = 120) -> dict[str, list[float]]:
     """The paper's Fig. 5: mid-lane fit error and planning time for 1..10 node points.
 
@@ -231,16 +253,19 @@ def node_tradeoff(net: str, max_nodes: int = 10, stations: int = 120) -> dict[st
         dist = np.linspace(150.0 / n, 150.0, n) - 1e-6
         e, t_all = [], []
         for lane in lanes:
-            t0 = time.perf_counter()
-            geo = lane_geometry(lane, 0.0, 0.0, dist)
-            x0, y0, th0 = 0.0, float(lane.mid[0]), math.atan(float(lane.mid[1]))
-            segs = fitter.fit_chain(
-                x0, y0, th0, geo.x.tolist(), geo.y.tolist(), geo.heading.tolist()
-            )
-            if isinstance(segs, FitFailure):
-                raise RuntimeError(f"Fig. 5: {n} nodes on the mid-lane: {segs.reason}")
-            smp = sample_chain(segs, 1.0)
-            t_all.append(time.perf_counter() - t0)
+            best = math.inf
+            for _ in range(REPEATS):  # the least of a few repeats: the machine's noise out
+                t0 = time.perf_counter()
+                geo = lane_geometry(lane, 0.0, 0.0, dist)
+                x0, y0, th0 = 0.0, float(lane.mid[0]), math.atan(float(lane.mid[1]))
+                segs = fitter.fit_chain(
+                    x0, y0, th0, geo.x.tolist(), geo.y.tolist(), geo.heading.tolist()
+                )
+                if isinstance(segs, FitFailure):
+                    raise RuntimeError(f"Fig. 5: {n} nodes on the mid-lane: {segs.reason}")
+                smp = sample_chain(segs, 1.0)
+                best = min(best, time.perf_counter() - t0)
+            t_all.append(best)
             e.append(float(np.mean(np.abs(smp.y - poly_eval(lane.mid, smp.x)))))
         err.append(float(np.mean(e)))
         tim.append(float(np.median(t_all)))
@@ -358,6 +383,7 @@ def evaluate_population(
     workers: int | None = None,
     progress: Progress | None = None,
     timeout: float | None = None,
+    curvature_source: str = "cubic",
 ) -> Evaluation:
     """Run the whole evaluation; writes the tables and JSON files, returns the results.
 
@@ -381,14 +407,17 @@ def evaluate_population(
     if n_workers > 1:
         with ProcessPoolExecutor(max_workers=n_workers, initializer=ignore_interrupts) as pool:
             futures = {
-                pool.submit(evaluate_driver, str(net), folder, records[i], (m,), timeout): (i, m)
+                pool.submit(
+                    evaluate_driver, str(net), folder, records[i], (m,), timeout, curvature_source
+                ): (i, m)
                 for i, m in tasks
             }
             for fut in as_completed(futures):
                 done(futures[fut], fut.result())
     else:
         for i, m in tasks:
-            done((i, m), evaluate_driver(str(net), folder, records[i], (m,), timeout))
+            part = evaluate_driver(str(net), folder, records[i], (m,), timeout, curvature_source)
+            done((i, m), part)
     results = []
     for i in range(len(records)):
         merged = dict(parts[(i, MODELS[0])])
@@ -404,6 +433,7 @@ def evaluate_population(
                 k: r["models"][m][k]
                 for k in (
                     "avg_distance_m",
+                    "avg_distance_index_m",
                     "max_distance_m",
                     "side_correctness",
                     "border_violation_ratio",
@@ -425,7 +455,11 @@ def evaluate_population(
             [
                 {
                     "driver": r["driver"],
+                    "family": r["family"],
+                    "curvature_source": r["curvature_source"],
                     "P_m_per_inv_m": r["P"],
+                    "P_std_error": r["P_std_error"],
+                    "P_heldout_m_per_inv_m": r["P_heldout"],
                     "r2": r["r2"],
                     "input_condition": r["condition"],
                 }

@@ -28,7 +28,7 @@ toward a wandering target; the body is kept in the lane
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -53,6 +53,17 @@ class DriverTraits:
     wander_tau: float = 4.0  # [s] lane wandering time constant
     margin: float = 0.1  # [m] kept between the body and a border by the plan
     speed: float = 25.0  # [m/s]
+    # which model of a human drives: "optimal_control" (this module), "min_curvature" (the
+    # same solver with no curve-cutting preference: it only straightens the path within
+    # its smoothing length), "two_point" (sim.study.two_point, Salvucci & Gray 2004)
+    family: str = "optimal_control"
+    near_distance: float = 10.0  # [m] two_point: the near point
+    far_time: float = 2.0  # [s] two_point: the far point, this long ahead
+    k_far: float = 5.0  # two_point gains (steering wheel, per rad and per rad s)
+    k_near: float = 2.0
+    k_int: float = 1.5
+    delay: float = 0.15  # [s] two_point: perception delay
+    angle_noise: float = 0.0005  # [rad] two_point: noise on the visual angles
 
     def as_dict(self) -> dict[str, float | str]:
         """The traits as a plain dict (for files)."""
@@ -139,6 +150,9 @@ def ornstein_uhlenbeck(
     return out
 
 
+FAMILIES = ("optimal_control", "min_curvature", "two_point")
+
+
 def human_path(
     road: Road,
     traits: DriverTraits,
@@ -146,11 +160,35 @@ def human_path(
     ds: float = 2.0,
     body_width: float = 1.814,
 ) -> HumanPath:
-    """The driver's path over the whole road: planned offsets plus lane wandering."""
+    """The driver's path over the whole road (its family's model; see ``DriverTraits``)."""
+    body_limit = 0.5 * road.lane_width - 0.5 * body_width - 0.01
+    if traits.family == "two_point":
+        from sim.study.two_point import two_point_offsets
+
+        s_t, d_t = two_point_offsets(
+            road,
+            rng,
+            speed=traits.speed,
+            near_distance=traits.near_distance,
+            far_time=traits.far_time,
+            k_far=traits.k_far,
+            k_near=traits.k_near,
+            k_int=traits.k_int,
+            delay=traits.delay,
+            angle_noise=traits.angle_noise,
+            side_bias=traits.side_bias,
+            body_limit=body_limit,
+        )
+        s = np.arange(0.0, road.length, ds)
+        d = np.interp(s, s_t, d_t)
+        return HumanPath(s, d, d, traits)
+    if traits.family == "min_curvature":
+        traits = replace(traits, cut_left=0.0, cut_right=0.0)
+    elif traits.family != "optimal_control":
+        raise ValueError(f"driver family {traits.family!r} is not one of {list(FAMILIES)}")
     s, d_plan = plan_offsets(road, traits, ds, body_width)
     wander = ornstein_uhlenbeck(
         s.size, ds / traits.speed, traits.wander_sigma, traits.wander_tau, rng
     )
     _, d = plan_offsets(road, traits, ds, body_width, wander)
-    body_limit = 0.5 * road.lane_width - 0.5 * body_width - 0.01
     return HumanPath(s, np.clip(d, -body_limit, body_limit), d_plan, traits)

@@ -42,8 +42,11 @@ class LaneSensor:
         params: SensorParams,
         rng: np.random.Generator,
         oncoming: Callable[[], bool] | None = None,
+        curvature_map: np.ndarray | None = None,
     ) -> None:
-        """``oncoming()``: whether an oncoming vehicle is near (the traffic bridge's)."""
+        """``oncoming()``: whether an oncoming vehicle is near (the traffic bridge's);
+        ``curvature_map``: a curvature [1/m] per road station (1 m) whose stretch ahead of
+        the car each lane model carries as its ``preview``."""
         if road.length < params.view_range + 2.0 * params.spacing:
             raise RoadError(
                 f"{road.source}: the route is {road.length:.0f} m long; the camera's view range "
@@ -63,6 +66,8 @@ class LaneSensor:
         self._last: LaneModel | None = None
         self._s_hint = 0.0
         self.oncoming = oncoming
+        self.curvature_map = curvature_map
+        self._preview_count = int(params.view_range / road.centre.ds) + 1
         self.measurements = 0
         self.dropouts = 0
         self.short_fits = 0
@@ -86,7 +91,14 @@ class LaneSensor:
             self.dropouts += 1
             last = self._last
             return LaneModel(
-                last.mid, last.left, last.right, last.view_range, last.residual, last.k, held=True
+                last.mid,
+                last.left,
+                last.right,
+                last.view_range,
+                last.residual,
+                last.k,
+                held=True,
+                preview=last.preview,
             )
         seen = state_at(max(k - p.latency_steps, 0))
         model = self.fit(seen, k)
@@ -99,6 +111,7 @@ class LaneSensor:
                 model.residual,
                 model.k,
                 oncoming=True,
+                preview=model.preview,
             )
         self._last = model
         self.measurements += 1
@@ -127,7 +140,11 @@ class LaneSensor:
             sigma = p.noise_std + p.noise_growth * np.maximum(xv, 0.0)
             yv = yv + sigma * self.rng.standard_normal(yv.shape)
             coef, rms, _ = fit_cubics(xv[:, :n], yv[:, :n], weights[:n], view)
-        return LaneModel(coef[0], coef[1], coef[2], view, rms, k)
+        preview = None
+        if self.curvature_map is not None:
+            j = min(round(s0 / line.ds), self.curvature_map.size - 2)
+            preview = self.curvature_map[j : j + self._preview_count]
+        return LaneModel(coef[0], coef[1], coef[2], view, rms, k, preview=preview)
 
     def _shortened(
         self, xv: np.ndarray, yv: np.ndarray, weights: np.ndarray
@@ -183,3 +200,32 @@ def fit_cubics(
     rms = np.sqrt(np.mean(resid * resid, axis=-1))
     worst = float(np.abs(resid).max())
     return a[..., 0] / np.array([1.0, scale, scale**2, scale**3]), rms, worst
+
+
+AUTHORS_SMOOTHING = 125.0  # [m] the authors' 100-sample moving mean at 20 Hz and 25 m/s
+
+
+def corridor_curvature(
+    road: Road, params: SensorParams, every: float = 5.0, window: float = AUTHORS_SMOOTHING
+) -> np.ndarray:
+    """The curvature map the camera makes on a pass along the lane centre (the authors'
+    input): its mid-lane curvature at ``x = 0``, ``2 c2 / (1 + c1^2)^1.5``, every ``every``
+    metres, interpolated to the road's stations and smoothed by a centred moving mean over
+    ``window`` metres. What the planner knows ahead in closed loop is this map, made
+    before the run: not the road's exact geometry."""
+    from planner.types import VehicleState
+
+    cam = LaneSensor(road, params, np.random.default_rng(0))
+    stations = np.arange(0.0, max(road.length - params.view_range - 1.0, every), every)
+    kappa = []
+    x, y = road.to_xy(stations, 0.0)
+    heading = road.heading_at(stations)
+    for s0, xi, yi, hi in zip(stations, x, y, heading, strict=True):
+        cam.reset(float(s0))
+        lane = cam.fit(VehicleState(float(xi), float(yi), float(hi), 25.0, 0.0), 0)
+        c1, c2 = float(lane.mid[1]), float(lane.mid[2])
+        kappa.append(2.0 * c2 / (1.0 + c1 * c1) ** 1.5)
+    k = np.interp(road.s, stations, np.array(kappa))
+    n = max(1, round(window / road.centre.ds))
+    pad = np.pad(k, (n // 2, n - 1 - n // 2), mode="edge")
+    return np.asarray(np.convolve(pad, np.ones(n) / n, mode="valid"), dtype=float)

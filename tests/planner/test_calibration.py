@@ -23,13 +23,19 @@ def test_fit_returns_the_generating_matrix() -> None:
     assert fit.quality.residual_std.max() < 1e-12
 
 
-def test_r2_and_residuals_with_noise() -> None:
+def test_residuals_and_standard_errors_with_noise() -> None:
     U, P, D = _data(m=2000)
-    noisy = D + np.random.default_rng(1).normal(0.0, 0.05, D.shape)
-    fit = fit_ldm(U, noisy)
+    rng = np.random.default_rng(1)
+    errors = []
+    for _ in range(200):
+        fit = fit_ldm(U, D + rng.normal(0.0, 0.05, D.shape))
+        errors.append(fit.P - P)
     np.testing.assert_allclose(fit.quality.residual_std, 0.05, rtol=0.1)
-    assert np.all(fit.quality.r2 < 1.0)
-    assert np.linalg.norm(fit.P - P) / np.linalg.norm(P) < 0.05
+    # the reported standard errors are the spread of the estimates over noise draws
+    spread = np.std(np.array(errors), axis=0)
+    np.testing.assert_allclose(fit.quality.std_error, spread, rtol=0.25)
+    r2_true = 1.0 - 0.05**2 / np.var(D, axis=1)
+    np.testing.assert_allclose(fit.quality.r2, r2_true, atol=0.01)
 
 
 def test_eldm_returns_its_matrices() -> None:
@@ -67,3 +73,45 @@ def test_curves_only_drops_straight_samples() -> None:
     fit = fit_ldm(U, D, curves_only=True)
     assert fit.quality.samples < 400
     np.testing.assert_allclose(fit.P, P, rtol=1e-6, atol=1e-6)
+
+
+@pytest.fixture(scope="module")
+def m62_inputs() -> dict[str, np.ndarray]:
+    """The LDM's inputs at the planning cycles of a synthetic drive on the M62, from the
+    camera's cubic and from the road's exact curvature (curve samples only)."""
+    from sim.config.drive_file import Drive
+    from sim.study.calibrate import planning_samples
+    from sim.study.drivers import draw_population, drive_columns
+    from sim.world.road import Road
+    from tests.conftest import M62_NET
+
+    road = Road.from_net(M62_NET)
+    cols = drive_columns(road, draw_population(1, 0)[0], np.random.default_rng(0), None)
+    drive = Drive(cols["x"], cols["y"], "synthetic", columns={"t": cols["t"]})
+    out = {}
+    for source in ("cubic", "road"):
+        U = planning_samples(road, drive, (10.0, 39.0, 137.0), curvature_source=source).U
+        out[source] = U[:, np.abs(U.mean(axis=0)) > 2.5e-4]
+    return out
+
+
+def test_a_known_p_comes_back_from_well_conditioned_inputs(
+    m62_inputs: dict[str, np.ndarray],
+) -> None:
+    """Driver 8's matrix, 5 cm of offset noise, 100 seeds: with the road's curvature the
+    median error is under 10 %; with the camera's cubic (two degrees of freedom in three
+    inputs) it is about 40 % and the condition number about 630."""
+    from planner.ldm import DRIVER8_P, to_internal
+
+    P = to_internal(DRIVER8_P, "1e-3/m")
+    median = {}
+    for source, U in m62_inputs.items():
+        errs = []
+        for seed in range(100):
+            D = P @ U + np.random.default_rng(seed).normal(0.0, 0.05, U.shape)
+            errs.append(np.linalg.norm(fit_ldm(U, D).P - P) / np.linalg.norm(P))
+        median[source] = float(np.median(errs))
+    assert median["road"] < 0.10
+    assert median["cubic"] > 0.25  # the ill-conditioning is real, and measured
+    assert fit_ldm(m62_inputs["road"], P @ m62_inputs["road"]).quality.condition < 150
+    assert fit_ldm(m62_inputs["cubic"], P @ m62_inputs["cubic"]).quality.condition > 400

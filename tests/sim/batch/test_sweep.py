@@ -215,6 +215,7 @@ def test_ctrl_c_is_one_line_and_leaves_no_partial_run(tmp_path: Path) -> None:
     scen.write_text(slow)
     out = tmp_path / "run"
     cmd = [sys.executable, "-m", "sim.cli", "run", str(scen), "-o", str(out)]
+
     def fresh_signals() -> None:  # as from a shell: SIGINT neither blocked nor ignored
         signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
         signal.signal(signal.SIGINT, signal.SIG_DFL)

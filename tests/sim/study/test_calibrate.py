@@ -47,7 +47,7 @@ def test_calibrate_cli_writes_parameters_a_scenario_can_load(
     ldm_run: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     params = tmp_path / "params.toml"
-    assert main(["calibrate", str(ldm_run), "-o", str(params), "--curves-only"]) == 0
+    assert main(["calibrate", str(ldm_run), "-o", str(params)]) == 0  # curve samples
     assert "condition number" in capsys.readouterr().out
     table = tomllib.loads(params.read_text())
     P = np.array(table["ldm"]["P"])

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import html
 import json
 from pathlib import Path
 
@@ -190,9 +191,10 @@ def test_generate_and_evaluate_end_to_end(tmp_path: Path) -> None:
     out = tmp_path / "paper"
     assert main(["evaluate", "--drivers", str(drivers), "-o", str(out), "--workers", "1"]) == 0
     summary = json.loads((out / "summary.json").read_text())
-    for model in ("ldm", "ldm_smooth", "eldm", "midlane"):
+    for model in ("ldm", "ldm_heldout", "ldm_smooth", "eldm", "midlane"):
         assert set(summary["driver01"][model]) == {
             "avg_distance_m",
+            "avg_distance_index_m",
             "max_distance_m",
             "side_correctness",
             "border_violation_ratio",
@@ -203,11 +205,21 @@ def test_generate_and_evaluate_end_to_end(tmp_path: Path) -> None:
             "max_lateral_jerk_0p5s_mps3",
             "comfort_violation_ratio",
         }
-    # the calibrated models are closer to the human than the mid-lane
+    # the calibrated models are closer to these (optimal-control) humans than the mid-lane
     for d in summary.values():
-        assert d["eldm"]["avg_distance_m"] < d["midlane"]["avg_distance_m"]
+        assert d["ldm"]["avg_distance_m"] < d["midlane"]["avg_distance_m"]
+        assert d["eldm"]["avg_distance_m"] < d["ldm"]["avg_distance_m"]
+        # the authors' index alignment adds the drives' longitudinal drift
+        assert d["ldm"]["avg_distance_index_m"] > d["ldm"]["avg_distance_m"]
     header = (out / "table1.csv").read_text().splitlines()[0]
     assert "ldm_border_violation_pct" in header and "paper_min_border_distance_m" in header
     report = (out / "report.html").read_text()
-    assert "synthetic" in report and "measured on real drivers" in report
-    assert report.count("data:image/png;base64,") == 4
+    from sim.report.study import CAPTIONS
+
+    assert "synthetic" in report and "the paper's LDM on its 15 real drivers" in report
+    assert "optimal_control (2 drivers)" in report  # the per-family table
+    for caption in CAPTIONS.values():  # every figure with its caption, not its file name
+        assert html.escape(caption) in report
+    calibration = json.loads((out / "calibration.json").read_text())
+    assert np.array(calibration[0]["P_std_error"]).shape == (3, 3)
+    assert calibration[0]["family"] == "optimal_control"
