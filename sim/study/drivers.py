@@ -95,26 +95,33 @@ def drive_columns(
     stop_margin: float = 160.0,
 ) -> dict[str, Any]:
     """The signals of one drive over the road (``ldmsim-drive/1`` columns)."""
+    from scipy.interpolate import CubicSpline
+
     hp = human_path(road, traits, rng)
     n = int((road.length - stop_margin) / (traits.speed * DT))
     t = np.arange(n) * DT
     s = traits.speed * t
-    d = np.interp(s, hp.s, hp.d)
-    slope = np.interp(s, hp.s, np.gradient(hp.d, hp.s))
+    # a C2 spline through the driver's offsets: its slope and curvature are smooth (linear
+    # interpolation of a 2 m grid made the yaw rate chatter between grid points)
+    spline = CubicSpline(hp.s, hp.d)
+    d = spline(s)
+    slope = spline(s, 1)
     x, y = road.to_xy(s, d)
-    lane_heading_world = road.heading_at(s)
-    yaw = lane_heading_world + np.arctan(slope)
+    # the path's curvature from the road's exact curvature and the offset's (small angles):
+    # the heading of the net's polyline steps every vertex and would make the yaw rate chatter
+    kappa_road = road.curvature_at(s)
+    kappa = kappa_road / (1.0 - kappa_road * d) + spline(s, 2)
     half = 0.5 * road.lane_width
     cols: dict[str, Any] = {
         "t": t,
         "x": x,
         "y": y,
         "speed": np.full(n, traits.speed),
-        "yaw_rate": np.gradient(yaw, DT),
+        "yaw_rate": traits.speed * kappa,
         "lane_left": half - d,
         "lane_right": -half - d,
-        "lane_heading": lane_heading_world - yaw,
-        "lane_curvature": road.curvature_at(s),
+        "lane_heading": -np.arctan(slope),
+        "lane_curvature": kappa_road,
     }
     if projection:
         lat, lon = LocalFrame(projection).to_latlon(x, y)

@@ -55,15 +55,27 @@ def _curve_points() -> list[tuple[int, str, float, float]]:
     ]
 
 
-def test_the_twenty_curve_points_lie_within_10_m_of_the_centre_line() -> None:
+def test_the_twenty_curve_points_lie_on_the_centre_line_as_the_readme_says() -> None:
+    """maps/m62/README.md: 18 points on the road's centre line (the reference line) to 1 mm;
+    the end of curve 2 and the start of curve 3, 18 m apart in the csv as the S-curve's one
+    shared point, 1.0 m either side of it."""
+    from sim.world.alignment import reference_polyline
+
     road = Road.from_net(M62_NET)
+    ref = reference_polyline(alignment_io.load(M62 / "alignment.toml"))
     frame = LocalFrame(json.loads((M62 / "m62.map.json").read_text())["projection"])
     pts = _curve_points()
     assert len(pts) == 20
     x, y = frame.to_xy([p[2] for p in pts], [p[3] for p in pts])
+    _, d_ref = ref.to_frenet(x, y)
+    shared = [i for i, p in enumerate(pts) if (p[0], p[1]) in ((2, "end"), (3, "start"))]
+    others = [i for i in range(20) if i not in shared]
+    assert np.abs(d_ref[others]).max() < 1e-3
+    np.testing.assert_allclose(np.abs(d_ref[shared]), 1.03, atol=0.01)
     s, d = road.to_frenet(x, y)
-    to_centre_line = np.abs(d - road.lane_width / 2.0)  # the forward lane's left border
-    assert to_centre_line.max() < 10.0
+    # and on the forward lane's left border, half a lane from its centre (the net's 1e-6 m
+    # precision and its 2 m curve sampling: within a centimetre)
+    assert np.abs(np.abs(d[others]) - road.lane_width / 2.0).max() < 0.01
     assert np.all((s > 0.0) & (s < road.length))
     # in road order: curve 1 nearest Dunaujvaros (the start of the forward road)
     starts = s[0::2]
@@ -85,8 +97,10 @@ def test_max_curvature_within_limit_and_in_the_s_curve() -> None:
 
 def test_consecutive_curves_share_their_joint() -> None:
     road = Road.from_net(M62_NET)
-    for a, b in ((2, 3), (4, 5)):
-        assert abs(road.curve(a).s_end - road.curve(b).s_start) < 20.0
+    # the csv's curve 2 ends 18 m after curve 3 starts, curve 4 and 5 share a point: the
+    # design joins each pair at the midpoint of the two (maps/m62/README.md)
+    assert road.curve(2).s_end - road.curve(3).s_start == pytest.approx(18.0, abs=0.5)
+    assert abs(road.curve(4).s_end - road.curve(5).s_start) < 1.0
     # the S-curve reverses: left (positive) then right (negative)
     c2, c3 = road.curve(2), road.curve(3)
     k2 = road.curvature[(road.s > c2.s_start) & (road.s < c2.s_end)]
