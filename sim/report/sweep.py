@@ -97,12 +97,16 @@ def _per_value_tables(ok: Any, axes: list[str], folder: Path) -> str:
     return "".join(out)
 
 
+NODE_COUNT = "number of nodes"
+
+
 def sweep_report(folder: Path) -> Path:
     """Write the sweep report of ``folder``; returns the HTML page."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     rows = load_rows(folder)
     axes = [c for c in rows.columns if c.startswith("axis.")]
@@ -128,9 +132,18 @@ def sweep_report(folder: Path) -> Path:
     best_cols = [c for c in cols if c not in ("status", "error")]
     best.head(10)[best_cols].to_csv(folder / "best.csv", index=False)
     figs: list[tuple[str, str]] = []
-    numeric = [n for n in names if ok[n].map(lambda v: isinstance(v, (int, float))).all()]
+    # plot against the axes that vary (a constant axis, e.g. the Fig. 5 sweep's
+    # planner.zero_offsets, is no x axis); node lists of different lengths are plotted
+    # against their count
+    varying = [n for n in names if ok[n].map(json.dumps).nunique() > 1]
+    numeric = [n for n in varying if ok[n].map(lambda v: isinstance(v, (int, float))).all()]
+    derived_from: dict[str, str] = {}
+    if "planner.node_distances" in varying and ok["planner.node_distances"].map(len).nunique() > 1:
+        ok[NODE_COUNT] = ok["planner.node_distances"].map(len)
+        numeric.append(NODE_COUNT)
+        derived_from[NODE_COUNT] = "planner.node_distances"
     for axis in numeric:
-        others = [n for n in names if n != axis]
+        others = [n for n in varying if n not in (axis, derived_from.get(axis))]
         fig, axs = plt.subplots(3, 3, figsize=(13, 9.5))
         for ax, metric in zip(axs.ravel(), METRICS, strict=True):
             if metric not in ok.columns:
@@ -143,13 +156,15 @@ def sweep_report(folder: Path) -> Path:
                 g = g.sort_values(axis)
                 ax.plot(g[axis], g[metric], "o-", ms=3, label=str(label))
             ax.set_xlabel(axis)
+            if axis == NODE_COUNT:
+                ax.xaxis.set_major_locator(MaxNLocator(integer=True))
             ax.set_title(metric, fontsize=9)
             ax.grid(alpha=0.3)
         if others and len(ok.groupby([ok[o].map(json.dumps) for o in others])) <= 12:
             axs[0, 0].legend(fontsize=6)
         fig.suptitle(f"{folder.name}: metrics vs {axis}")
         fig.tight_layout()
-        name = f"vs_{axis.replace('.', '_')}.png"
+        name = f"vs_{axis.replace('.', '_').replace(' ', '_')}.png"
         fig.savefig(folder / name, dpi=90)
         figs.append((name, _png(fig)))
         plt.close(fig)
@@ -191,7 +206,7 @@ def sweep_report(folder: Path) -> Path:
                 figs.append((name, _png(fig)))
                 plt.close(fig)
     failed = rows[rows["status"] != "ok"]
-    per_value = _per_value_tables(ok, [n for n in names if n not in numeric], folder)
+    per_value = _per_value_tables(ok, [n for n in varying if n not in numeric], folder)
     page = folder / "report.html"
     table = best.head(10)[best_cols].to_html(index=False, float_format=lambda v: f"{v:.4g}")
     fails = failed[["key", *names, "error"]].to_html(index=False) if len(failed) else "<p>none</p>"

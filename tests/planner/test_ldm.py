@@ -1,4 +1,4 @@
-"""The LDM planner: geometry, offsets, joins, fallbacks, retrigger, and P recovery."""
+"""The LDM planner: geometry, offsets against hand and map answers, nodes, joins, fallbacks."""
 
 from __future__ import annotations
 
@@ -8,7 +8,6 @@ import math
 import numpy as np
 import pytest
 
-from planner.calibration import fit_ldm
 from planner.clothoid import FitFailure, G1Fitter
 from planner.ldm import (
     DRIVER8_P,
@@ -60,6 +59,17 @@ def test_node_validation() -> None:
         validate_nodes([], 150.0)
 
 
+def _parabola_mean_curvature(k: float, x: np.ndarray) -> np.ndarray:
+    """Mean curvature of y = k x^2 / 2 over [0, x1], [x1, x2], ... (closed form): the
+    heading change over each arc divided by its length."""
+
+    def arc(x: np.ndarray) -> np.ndarray:
+        return x * np.sqrt(1 + (k * x) ** 2) / 2 + np.arcsinh(k * x) / (2 * k)
+
+    xs = np.concatenate(([0.0], x))
+    return np.asarray(np.diff(np.arctan(k * xs)) / np.diff(arc(xs)))
+
+
 def test_nodes_at_straight_line_distances_and_mean_curvature_of_a_parabola() -> None:
     k = 1.0 / 500.0
     lane = _circle_lane(k)  # mid-lane y = k x^2 / 2
@@ -67,28 +77,30 @@ def test_nodes_at_straight_line_distances_and_mean_curvature_of_a_parabola() -> 
     np.testing.assert_allclose(np.hypot(geo.x, geo.y), [10.0, 39.0, 137.0], atol=1e-9)
     np.testing.assert_allclose(geo.y, poly_eval(lane.mid, geo.x), atol=1e-12)
 
-    # mean curvature over arc length = heading change / arc length, in closed form
-    def arc(x: np.ndarray) -> np.ndarray:
-        return x * np.sqrt(1 + (k * x) ** 2) / 2 + np.arcsinh(k * x) / (2 * k)
-
-    xs = np.concatenate(([0.0], geo.x))
-    expected = np.diff(np.arctan(k * xs)) / np.diff(arc(xs))
+    expected = _parabola_mean_curvature(k, geo.x)
     np.testing.assert_allclose(geo.kappa, expected, rtol=1e-9)
     assert expected[-1] == pytest.approx(k, rel=0.05)  # a parabola flattens: -4.8 %
 
 
 def test_in_a_left_curve_driver8_moves_the_path_to_the_inside() -> None:
     kappa = 1.0 / 440.0  # the S-curve's left arc
+    # on a constant curvature the offsets are the row sums of driver 8's matrix (0.129,
+    # 0.123, 0.140 m per 1e-3 1/m) times the curvature: 0.293, 0.280, 0.318 m, inside
+    const = LinearOffsets(P8).offsets(np.full(3, kappa), np.zeros(3), np.zeros(3))
+    np.testing.assert_allclose(const, np.array([0.129, 0.123, 0.140]) * kappa * 1e3, rtol=1e-12)
     planner = LDMPlanner(LDMParams(), LinearOffsets(P8), 150.0, record=True)
     state = VehicleState(0.0, 0.0, 0.0, 25.0, 0.0)
     planner.plan(0, state, lambda: _circle_lane(kappa))
     rec = planner.log[0]
-    # the rows of driver 8 sum to 0.129, 0.123, 0.140 m per 1e-3 1/m: on a 440 m curve
-    # (2.27e-3 1/m) that is 0.29, 0.28, 0.32 m to the left, inside the curve
-    np.testing.assert_allclose(rec.kappa, kappa, rtol=0.07)  # the parabola flattens
-    np.testing.assert_allclose(rec.delta, P8 @ rec.kappa, rtol=1e-12)
-    np.testing.assert_allclose(rec.delta, [0.28, 0.32, 0.31], atol=0.01)
-    assert np.all(rec.delta > 0.25)
+    # the lane model is the circle's Taylor parabola, which flattens with distance: the
+    # subsection means come from its closed form, and driver 8's large, opposite-signed
+    # entries turn the small differences into 0.281, 0.315, 0.306 m
+    geo = lane_geometry(_circle_lane(kappa), 0.0, 0.0, np.array([10.0, 39.0, 137.0]))
+    expected = _parabola_mean_curvature(kappa, geo.x)
+    np.testing.assert_allclose(rec.kappa, expected, rtol=1e-9)
+    np.testing.assert_allclose(rec.delta, P8 @ expected, rtol=1e-9)
+    np.testing.assert_allclose(rec.delta, [0.281, 0.315, 0.306], atol=0.001)
+    assert np.all(rec.delta > 0.25)  # all three inside the left curve
 
 
 def test_zero_offsets_keep_the_path_on_the_perceived_mid_lane() -> None:
@@ -130,55 +142,78 @@ def test_zero_offsets_keep_the_path_on_the_perceived_mid_lane() -> None:
     assert g.max() < 0.02
 
 
-def test_clothoid_joins_are_exact_and_pass_through_the_nodes() -> None:
-    _, planner, _ = _drive(S_CURVE_NET, LinearOffsets(P8))
-    fitter = G1Fitter()
-    assert planner.replans > 50
-    for rec in planner.log[:40]:
-        x0, y0 = rec.nodes[0][0], rec.nodes[1][0]
-        for j in range(rec.nodes.shape[1] - 1):
-            a = (rec.nodes[0][j], rec.nodes[1][j])
-            b = (rec.nodes[0][j + 1], rec.nodes[1][j + 1])
-            assert math.dist(a, b) > 1.0
-        del x0, y0
+def test_the_planned_path_passes_through_its_offset_nodes() -> None:
+    """Every g1 replan along the S-curve map (driver 8, the camera's lane models): the
+    sampled path passes through each offset node to 1e-9 m without a gap between samples;
+    and a chain of clothoids meets each pose it is fitted to (G1) to 1e-9."""
+    road = Road.from_net(S_CURVE_NET)
+    sensor = LaneSensor(road, SensorParams(), np.random.default_rng(0))
+    checked = 0
+    for s0 in np.arange(20.0, road.length - 200.0, 23.0):
+        planner = LDMPlanner(LDMParams(), LinearOffsets(P8), 150.0, record=True)
+        x, y = road.to_xy(s0, 0.0)
+        yaw_rate = 25.0 * float(road.curvature_at(s0))
+        state = VehicleState(
+            float(x), float(y), float(road.heading_at(s0)), 25.0, 0.0, 0.0, yaw_rate
+        )
+        sensor.reset(s0)
+        lane = sensor.fit(state, 0)
+        planner.plan(0, state, lambda lane=lane: lane)  # the first plan (a transition)
+        path = planner.plan(30, state, lambda lane=lane: lane).path  # a g1 replan
+        nodes = planner.log[-1].nodes
+        assert np.all(np.abs(planner.log[-1].delta) > 0.0) or s0 < 100.0
+        for nx, ny in nodes.T:
+            assert np.hypot(path.x - nx, path.y - ny).min() < 1e-9
+        step = np.hypot(np.diff(path.x), np.diff(path.y))
+        assert step.max() < LDMParams().spacing + 1e-9  # no gap at a join
+        checked += 1
+    assert checked > 80
     # a chain through known poses: each segment ends where the next starts
+    fitter = G1Fitter()
     poses = [(0.0, 0.0, 0.0), (10.0, 0.3, 0.02), (39.0, 1.1, 0.05), (137.0, 9.0, 0.12)]
     segs = [fitter.fit(*a, *b) for a, b in itertools.pairwise(poses)]
     for seg, end in zip(segs, poses[1:], strict=True):
         assert not isinstance(seg, FitFailure)
         x, y, th = seg.end_pose()
-        assert math.hypot(x - end[0], y - end[1]) < 1e-3
-        assert abs(th - end[2]) < 1e-6
+        assert math.hypot(x - end[0], y - end[1]) < 1e-9
+        assert abs(th - end[2]) < 1e-9
 
 
-def test_known_p_is_recovered_from_the_planned_node_offsets() -> None:
-    _, planner, _ = _drive(M62_NET, LinearOffsets(P8))
-    U = np.array([r.kappa for r in planner.log]).T
-    D = np.array([r.delta for r in planner.log]).T
-    assert np.abs(D).max() < 1.25  # no sample clipped: the model is linear here
-    fit = fit_ldm(U, D)
-    rel = np.linalg.norm(fit.P - P8) / np.linalg.norm(P8)
-    assert rel < 1e-6
+def test_the_offsets_are_p_times_the_road_curvature_ahead() -> None:
+    """With the map's curvature as input (an HD-map planner), each plan's offsets are
+    driver 8's matrix times the mean road curvature between the car and its nodes,
+    integrated here from the map (Simpson's rule on 0.1 m samples)."""
+    from scipy.integrate import simpson
 
-
-def test_with_5cm_noise_the_fit_predicts_the_offsets_but_p_is_ill_determined() -> None:
-    """Curvature inputs from a cubic lane model are nearly collinear.
-
-    A cubic's curvature is close to linear in x, so the three subsection means carry about
-    two degrees of freedom (curvature and its rate): on the M62 the scaled inputs have a
-    condition number of about 630. With 5 cm noise on the offsets, P itself comes back
-    10-40 % off along the weak direction, while the offsets it predicts stay within a
-    fraction of the noise.
-    """
-    _, planner, _ = _drive(M62_NET, LinearOffsets(P8))
-    U = np.array([r.kappa for r in planner.log]).T
-    D = np.array([r.delta for r in planner.log]).T
-    scaled = U / np.sqrt(np.mean(U * U, axis=1, keepdims=True))
-    assert np.linalg.cond(scaled) > 300.0
-    noisy = fit_ldm(U, D + np.random.default_rng(42).normal(0.0, 0.05, D.shape))
-    predicted = noisy.P @ U
-    assert np.sqrt(np.mean((predicted - D) ** 2)) < 0.01  # vs 0.05 m of noise
-    np.testing.assert_allclose(noisy.quality.residual_std, 0.05, rtol=0.1)
+    road = Road.from_net(M62_NET)
+    sensor = LaneSensor(
+        road, SensorParams(), np.random.default_rng(0), curvature_map=road.curvature
+    )
+    worst_kappa, worst_delta = 0.0, 0.0
+    for s0 in np.arange(50.0, road.length - 200.0, 97.0):
+        planner = LDMPlanner(
+            LDMParams(curvature_source="road"), LinearOffsets(P8), 150.0, record=True
+        )
+        x, y = road.to_xy(s0, 0.0)
+        state = VehicleState(float(x), float(y), float(road.heading_at(s0)), 25.0, 0.0)
+        sensor.reset(s0)
+        lane = sensor.fit(state, 0)
+        planner.plan(0, state, lambda lane=lane: lane)
+        rec = planner.log[-1]
+        s_nodes, _ = road.to_frenet(rec.nodes[0], rec.nodes[1])
+        bounds = np.concatenate(([s0], s_nodes))
+        expected = np.array(
+            [
+                simpson(road.curvature_at(np.linspace(a, b, 1001)), dx=(b - a) / 1000) / (b - a)
+                for a, b in itertools.pairwise(bounds)
+            ]
+        )
+        worst_kappa = max(worst_kappa, float(np.abs(rec.kappa - expected).max()))
+        worst_delta = max(worst_delta, float(np.abs(rec.delta - P8 @ expected).max()))
+    # the planner measures the subsections along the camera's cubic and averages 1 m
+    # samples, the test integrates along the map to the projected nodes
+    assert worst_kappa < 1e-6
+    assert worst_delta < 0.003
 
 
 def test_a_failed_fit_keeps_the_old_path_and_is_counted() -> None:

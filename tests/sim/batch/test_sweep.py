@@ -117,6 +117,22 @@ def test_report_writes_a_page(tmp_path: Path) -> None:
     assert (tmp_path / "out" / "vs_planner_period.png").is_file()
 
 
+def test_node_lists_of_different_lengths_are_plotted_against_their_count(
+    tmp_path: Path,
+) -> None:
+    """The Fig. 5 sweep's shape: a constant axis and node lists of 1-3 nodes, zipped."""
+    f = _sweep(
+        tmp_path,
+        '"planner.zero_offsets" = [true, true, true]\n'
+        '"planner.node_distances" = [[150], [75, 150], [50, 100, 150]]',
+        head='mode = "zip"',
+    )
+    run_sweep(expand(f), tmp_path / "out")
+    assert main(["report", str(tmp_path / "out")]) == 0
+    assert (tmp_path / "out" / "vs_number_of_nodes.png").is_file()
+    assert not (tmp_path / "out" / "vs_planner_zero_offsets.png").exists()
+
+
 def test_check_fails_on_a_broken_bound_and_survives_a_raising_scenario(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

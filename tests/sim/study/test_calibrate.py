@@ -52,12 +52,19 @@ def test_calibrate_cli_writes_parameters_a_scenario_can_load(
     table = tomllib.loads(params.read_text())
     P = np.array(table["ldm"]["P"])
     assert P.shape == (3, 3)
-    # fitted on the path the car drove under driver 8's matrix: on this road it predicts
-    # the near and mid offsets driver 8 plans to a few cm (the far node's offset is not
-    # where the car drives: it replans long before reaching it)
+    # fitted on the path the car drove under driver 8's matrix: the rows of the near and
+    # mid nodes come back within 16 % and 14 % (7 % and 10 % on the M62), and the offsets
+    # they predict within 4 cm and 1 mm. The far row does not (860 %; 710 % on the M62):
+    # the car replans long before it reaches the far node, so where it drives 137 m on is
+    # decided by later plans' near nodes. A drive identifies what was driven, not what was
+    # planned (the paper's calibration has the same limit).
+    P8 = to_internal(DRIVER8_P, "1e-3/m")
+    rows = np.linalg.norm(P - P8, axis=1) / np.linalg.norm(P8, axis=1)
+    assert rows[0] < 0.2 and rows[1] < 0.2
+    assert rows[2] > 1.0
     samples = planning_samples(Road.from_net(S_CURVE_NET), load(ldm_run), (10.0, 39.0, 137.0))
-    err = P @ samples.U - to_internal(DRIVER8_P, "1e-3/m") @ samples.U
-    assert np.sqrt(np.mean(err[:2] ** 2)) < 0.05
+    err = (P - P8) @ samples.U
+    assert np.sqrt(np.mean(err[0] ** 2)) < 0.05 and np.sqrt(np.mean(err[1] ** 2)) < 0.005
     scen = tmp_path / "ldm_params.toml"
     base = (SMOKE / "s_curve_ldm_pure_pursuit.toml").read_text()
     base = base.replace('map = "../../maps', f'map = "{ROOT}/maps')

@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
 
 from sim.config import scenario as scenario_io
 from sim.run.result import SERIES
@@ -19,3 +23,52 @@ def test_the_evaluations_midlane_baseline_is_ldmsim_runs() -> None:
         np.testing.assert_array_equal(getattr(ours, name), getattr(theirs, name))
     # a replan every 30 cycles, as the LDM it is compared with
     assert int(ours.replanned.sum()) == (ours.t.size + 29) // 30
+
+
+def test_side_correctness_against_a_hand_count() -> None:
+    from sim.study.evaluate import DEAD_ZONE, side_correctness
+
+    assert DEAD_ZONE == 0.05
+    a = np.array([0.30, -0.20, 0.01, 0.20, -0.04, 0.06])
+    b = np.array([0.10, 0.30, -0.02, -0.20, 0.00, 0.049])
+    # sides: a = L R 0 L 0 L, b = L L 0 R 0 0: agree on samples 1, 3 and 5
+    assert side_correctness(a, b) == pytest.approx(0.5, abs=1e-15)
+    assert side_correctness(a, -a) == pytest.approx(2 / 6, abs=1e-15)  # only the dead zone
+    assert side_correctness(a, b, dead_zone=0.0) == pytest.approx(2 / 6, abs=1e-15)
+
+
+@given(
+    arrays(np.float64, st.integers(1, 50), elements=st.floats(-1.0, 1.0)),
+    arrays(np.float64, 50, elements=st.floats(-1.0, 1.0)),
+)
+def test_side_correctness_properties(a: np.ndarray, other: np.ndarray) -> None:
+    from sim.study.evaluate import side_correctness
+
+    b = other[: a.size]
+    assert side_correctness(a, a) == 1.0
+    assert side_correctness(a, b) == side_correctness(b, a)
+    assert 0.0 <= side_correctness(a, b) <= 1.0
+    # outside the dead zone every sample agrees with b or with -b
+    a_out, b_out = np.sign(a) * (0.05 + np.abs(a)), np.where(b < 0, -1.0, 1.0) * (0.05 + np.abs(b))
+    both = side_correctness(a_out, b_out) + side_correctness(a_out, -b_out)
+    assert both == pytest.approx(1.0, abs=1e-12) or np.any(a == 0.0)
+
+
+def test_offset_lookup_reads_a_drive_across_the_lane() -> None:
+    """A drive weaving d(s) = 0.4 sin(s / 60) m over the S-curve map: from points on the
+    lane centre the lookup returns d(s) (to the interpolation error of 1.25 m samples,
+    h^2/8 |d''| = 2e-5 m), and from points 0.5 m to the right d(s) + 0.5."""
+    from sim.config.drive_file import Drive
+    from sim.world.road import Road, offset_lookup
+
+    road = Road.from_net(S_CURVE_NET)
+    s = np.arange(0.0, road.length, 1.25)
+    x, y = road.to_xy(s, 0.4 * np.sin(s / 60.0))
+    lookup = offset_lookup(road, Drive(x, y, "weave"))
+    q = np.linspace(10.0, road.length - 10.0, 977)
+    want = 0.4 * np.sin(q / 60.0)
+    np.testing.assert_allclose(lookup(*road.to_xy(q, 0.0)), want, atol=3e-5)
+    np.testing.assert_allclose(lookup(*road.to_xy(q, -0.5)), want + 0.5, atol=3e-5)
+    # a drive recorded backwards (rows in reverse order) reads the same
+    back = offset_lookup(road, Drive(x[::-1], y[::-1], "backwards"))
+    np.testing.assert_allclose(back(*road.to_xy(q, 0.0)), want, atol=3e-5)
