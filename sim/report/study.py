@@ -234,13 +234,32 @@ CAPTIONS = {
 }
 
 
+def _count(n: int) -> str:
+    return f"{n} driver" if n == 1 else f"{n} drivers"
+
+
+def _calibration(results: list[dict[str, Any]]) -> str:
+    """Per driver: the fitted P (m per 1e-3 1/m) with its standard errors, R² per node and
+    the condition number of the curvature inputs."""
+    header = ["driver", "family", "cond(U)", "R² near / mid / far"]
+    header += [f"P{i + 1}{j + 1}" for i in range(3) for j in range(3)]
+    rows = []
+    for r in results:
+        P = np.asarray(r["P"], dtype=float) * 1e-3
+        se = np.asarray(r["P_std_error"], dtype=float) * 1e-3
+        cells = [f"{p:.3f} ± {e:.3f}" for p, e in zip(P.ravel(), se.ravel(), strict=True)]
+        r2 = " / ".join(f"{v:.2f}" for v in r["r2"])
+        rows.append([r["driver"], r["family"], f"{r['condition']:.0f}", r2, *cells])
+    return _html_table(header, rows)
+
+
 def _report_html(
     results: list[dict[str, Any]], tables: dict[str, Any], figs: dict[str, str], elapsed: float
 ) -> str:
     families = sorted({r.get("family", "optimal_control") for r in results})
     source = str(results[0].get("curvature_source", "cubic"))
     per_family = "".join(
-        f"<h3>{html.escape(f)} ({sum(r.get('family') == f for r in results)} drivers)</h3>"
+        f"<h3>{html.escape(f)} ({_count(sum(r.get('family') == f for r in results))})</h3>"
         f"<p>{html.escape(FAMILY_NOTES.get(f, ''))}</p>"
         + _compact([r for r in results if r.get("family", "optimal_control") == f], False)
         for f in families
@@ -274,6 +293,12 @@ drift of the two drives. Curvature inputs: {html.escape(source)}. Run time {elap
 {_compact(results, True)}
 <h2>Per family of synthetic drivers</h2>
 <p>What each family can and cannot tell about the LDM:</p>{per_family}
+<h2>Calibration: P and its uncertainty</h2>
+<p>The paper's LDM fit per driver (in sample, curve samples, no intercept), in m per
+1e-3 1/m as the paper prints it, ± one standard error (ordinary least squares, per node);
+cond(U) is the condition number of the scaled curvature inputs: the larger, the less the
+data can tell the columns of P apart (about 630 for the camera's cubic on the M62).</p>
+<div class="wide">{_calibration(results)}</div>
 <h2>Table 1: safety</h2><div class="wide">{_html_table(*tables["table1"])}</div>
 <h2>Table 2: human-likeness</h2><div class="wide">{_html_table(*tables["table2"])}</div>
 <h2>Table 3: comfort and the planned path's safety</h2>

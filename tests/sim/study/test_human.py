@@ -218,6 +218,7 @@ def test_generate_and_evaluate_end_to_end(tmp_path: Path) -> None:
 
     assert "synthetic" in report and "the paper's LDM on its 15 real drivers" in report
     assert "optimal_control (2 drivers)" in report  # the per-family table
+    assert "Calibration: P and its uncertainty" in report and " ± " in report
     for caption in CAPTIONS.values():  # every figure with its caption, not its file name
         assert html.escape(caption) in report
     calibration = json.loads((out / "calibration.json").read_text())
