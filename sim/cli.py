@@ -92,6 +92,33 @@ def _map_import(args: argparse.Namespace) -> int:
     return 0
 
 
+def _map_from_drive(args: argparse.Namespace) -> int:
+    from sim.mapbuild.from_drive import rebuild
+    from sim.world.road import Road
+
+    net = rebuild(args.drive, args.output)
+    road = Road.from_net(net, cache=False)
+    print(
+        f"wrote {net}: {road.length:.0f} m, lane {road.lane_width:.2f} m, and "
+        f"{Path(args.output) / 'midlane_pure_pursuit.toml'}"
+    )
+    return 0
+
+
+def _drives_import(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from sim.config import drive_file
+    from sim.study.drive_import import import_drive, read_mapping
+
+    out = import_drive(args.file, read_mapping(args.mapping), args.output, args.map, args.driver)
+    drive = drive_file.load_checked(out)
+    valid = drive.columns.get("lane_valid")
+    seen = 100.0 * float(np.mean(valid)) if valid is not None else 100.0
+    print(f"wrote {out}: {drive.x.size} samples, lane seen in {seen:.1f} %")
+    return 0
+
+
 def _map_generate(args: argparse.Namespace) -> int:
     from sim.mapbuild.build import generate
     from sim.mapbuild.generate import Recipe, read_suite
@@ -172,7 +199,12 @@ def _calibrate(args: argparse.Namespace) -> int:
     drive, road = _drive_and_road(args)
     nodes = tuple(args.nodes)
     samples = planning_samples(
-        road, drive, nodes, args.period, curvature_source=args.curvature_source
+        road,
+        drive,
+        nodes,
+        args.period,
+        curvature_source=args.curvature_source,
+        offsets=args.offsets,
     )
     curves_only = not args.all_samples
     ldm = fit_ldm(samples.U, samples.D, curves_only=curves_only, intercept=args.intercept)
@@ -192,6 +224,7 @@ def _calibrate(args: argparse.Namespace) -> int:
         f"LDM P [m per 1/m] ± standard error, {ldm.quality.samples} samples"
         + (" (curves only)" if curves_only else " (all samples)")
         + f", input condition number {ldm.quality.condition:.0f}"
+        + f", offsets from the drive's {samples.offsets}"
     )
     q = ldm.quality
     for row, se, r2, sd in zip(ldm.P, q.std_error, q.r2, q.residual_std, strict=True):
@@ -398,6 +431,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, help="map folder (with --suite: its parent)")
     p.set_defaults(func=_map_generate)
 
+    p = add(map_sub, "from-drive", "rebuild the road of a recorded drive: net + scenario")
+    p.add_argument("drive", help="an ldmsim-drive/1 file (ldmsim drives import)")
+    p.add_argument("-o", "--output", required=True, help="map folder to write")
+    p.set_defaults(func=_map_from_drive)
+
     p = add(map_sub, "show", "draw the route, its evaluation curves and curvature")
     p.add_argument("net", help="a .net.xml, e.g. maps/m62/m62.net.xml")
     p.add_argument("-o", "--output", default="map.png", help="PNG to write")
@@ -432,6 +470,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--period", type=int, default=30, help="samples between planning cycles")
     p.add_argument(
+        "--offsets",
+        choices=("auto", "camera", "position"),
+        default="auto",
+        help="the human's offsets: from the drive's lane camera, from its x, y against the "
+        "road, or the camera when the drive has lane edges",
+    )
+    p.add_argument(
         "--all-samples",
         action="store_true",
         help="fit on every planning cycle (default: the paper's curve samples, "
@@ -465,6 +510,16 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--max-windows", type=int, default=None, help="use at most this many")
     p.set_defaults(func=_optimize_nodes)
+
+    drives = add(sub, "drives", "recorded drives")
+    drives_sub = drives.add_subparsers(dest="drives_command", required=True, metavar="CMD")
+    p = add(drives_sub, "import", "a recording (CSV, Parquet, .mat) -> an ldmsim-drive/1 file")
+    p.add_argument("file", help="the recording")
+    p.add_argument("--mapping", required=True, help="mapping TOML (see mappings/)")
+    p.add_argument("--map", default=None, help="net whose frame the positions go to")
+    p.add_argument("--driver", default=None, help="the driver's name for the file")
+    p.add_argument("-o", "--output", required=True, help="the .parquet to write")
+    p.set_defaults(func=_drives_import)
 
     drivers = add(sub, "drivers", "synthetic human drivers")
     drivers_sub = drivers.add_subparsers(dest="drivers_command", required=True, metavar="CMD")

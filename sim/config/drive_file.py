@@ -15,6 +15,7 @@ column             unit     meaning
 ``lane_right``     m        lateral position of the right lane edge, < 0
 ``lane_heading``   rad      lane orientation relative to the car, |.| < 0.5
 ``lane_curvature`` 1/m      lane curvature at the car, |.| < 0.05, left +
+``lane_valid``     bool     the camera sees the lane (optional; false: lane signals unused)
 ``oncoming``       bool     an oncoming vehicle is near (optional)
 =================  =======  ===========================================================
 
@@ -22,8 +23,9 @@ Parquet key-value metadata: ``ldmsim.schema = "ldmsim-drive/1"``, ``ldmsim.map``
 ``ldmsim.direction``, ``ldmsim.driver``. :func:`load_checked` validates a file and names the
 column and the row of each problem (missing columns, units out of range, NaNs, time not
 increasing, gaps longer than three sample periods), so a real recorded drive can replace
-a synthetic one. :func:`load` also takes a plain table with ``x``, ``y`` or a run folder
-of ``ldmsim run`` (the car's path) for the planner's estimation mode.
+a synthetic one (``ldmsim drives import`` writes one from a foreign recording, see
+:mod:`sim.study.drive_import`). :func:`load` also takes a plain table with ``x``, ``y``
+or a run folder of ``ldmsim run`` (the car's path) for the planner's estimation mode.
 """
 
 from __future__ import annotations
@@ -51,7 +53,11 @@ COLUMNS: dict[str, tuple[float, float]] = {  # required columns and their allowe
     "lane_heading": (-0.5, 0.5),
     "lane_curvature": (-0.05, 0.05),
 }
-OPTIONAL: dict[str, tuple[float, float]] = {"lat": (-90.0, 90.0), "lon": (-180.0, 180.0)}
+OPTIONAL: dict[str, tuple[float, float]] = {
+    "lat": (-90.0, 90.0),
+    "lon": (-180.0, 180.0),
+    "lane_valid": (0.0, 1.0),
+}
 
 
 @dataclass(frozen=True)

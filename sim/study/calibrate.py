@@ -47,6 +47,7 @@ class PlanningSamples:
     U: FloatArray  # (N, M) [1/m]
     D: FloatArray  # (N, M) [m]
     index: NDArray[np.intp]  # drive sample of each cycle
+    offsets: str = "position"  # where D came from: "camera" or "position"
 
 
 PLANNER_DT = 0.05  # [s] the planner's cycle: `period` counts these
@@ -68,9 +69,16 @@ def planning_samples(
     period: int = 30,
     sensor: SensorParams | None = None,
     curvature_source: str = "cubic",
+    offsets: str = "auto",
 ) -> PlanningSamples:
     """``U`` and ``D`` of the drive's planning cycles (see the module docstring), the
-    curvature inputs from ``curvature_source`` as the planner would read them."""
+    curvature inputs from ``curvature_source`` as the planner would read them.
+
+    ``offsets``: ``"position"`` measures the human's offsets from the drive's x, y against
+    the road; ``"camera"`` takes them from the drive's own lane camera (the authors' way:
+    ``-(lane_left + lane_right) / 2`` at the station of each node, lost-lane samples left
+    out; x, y only place the drive); ``"auto"`` the camera when the drive has lane edges.
+    """
     from sim.run.assemble import curvature_map
 
     params = sensor or SensorParams()
@@ -84,27 +92,78 @@ def planning_samples(
         curvature_map=curvature_map(road, params, curvature_source),
     )
     lookup = offset_lookup(road, drive)
-    heading = drive.heading()
     s_drive, _ = road.to_frenet(drive.x, drive.y)
+    source = offsets_source(drive, offsets)
+    camera = None
+    if source == "camera":
+        # x, y only place the drive: the car stands where its camera says, across the lane
+        # at its (smoothed) station, heading the lane's way less the camera's lane heading
+        s_drive, d_cam, camera = _camera_offsets(drive, s_drive)
+        px, py = road.to_xy(s_drive, np.nan_to_num(d_cam))
+        lane_heading = drive.columns.get("lane_heading", np.zeros_like(s_drive))
+        heading = road.heading_at(s_drive) - lane_heading
+    else:
+        px, py, heading = drive.x, drive.y, drive.heading()
     cam.reset(float(s_drive[0]))
     u_cols, d_cols, used = [], [], []
     for i in range(0, drive.x.size, step):
         if s_drive[i] + params.view_range > road.length:
             break
-        state = VehicleState(float(drive.x[i]), float(drive.y[i]), float(heading[i]), 25.0, 0.0)
+        state = VehicleState(float(px[i]), float(py[i]), float(heading[i]), 25.0, 0.0)
         cam.reset(float(s_drive[i]))
         lane = cam.fit(state, i)
         geo = lane_geometry(lane, 0.0, 0.0, nodes, curvature_source)
         wx, wy = to_world(state.x, state.y, state.yaw, geo.x, geo.y)
+        if camera is not None:
+            s_nodes, _ = road.to_frenet(wx, wy)
+            if not (camera[0][0] <= s_nodes[0] and s_nodes[-1] <= camera[0][-1]):
+                continue  # the drive's camera does not reach the nodes
+            d = np.interp(s_nodes, *camera)
+            if not np.all(np.isfinite(d)):
+                continue  # a node where the camera lost the lane
+        else:
+            d = lookup(wx, wy)
         u_cols.append(geo.kappa)
-        d_cols.append(lookup(wx, wy))
+        d_cols.append(d)
         used.append(i)
     if not used:
         raise DriveError(
             f"{drive.source}: the drive has no planning cycle with {params.view_range:g} m of "
             "road ahead of it"
         )
-    return PlanningSamples(np.array(u_cols).T, np.array(d_cols).T, np.array(used))
+    return PlanningSamples(np.array(u_cols).T, np.array(d_cols).T, np.array(used), source)
+
+
+OFFSET_SOURCES = ("auto", "camera", "position")
+
+
+def offsets_source(drive: Drive, offsets: str = "auto") -> str:
+    """``"camera"`` or ``"position"``: where the human's offsets come from for ``drive``."""
+    has_camera = "lane_left" in drive.columns and "lane_right" in drive.columns
+    if offsets == "camera" and not has_camera:
+        raise DriveError(f"{drive.source}: offsets from the camera need lane_left and lane_right")
+    if offsets not in OFFSET_SOURCES:
+        raise DriveError(f"offsets {offsets!r}; allowed: {', '.join(OFFSET_SOURCES)}")
+    return "camera" if offsets == "camera" or (offsets == "auto" and has_camera) else "position"
+
+
+def _camera_offsets(
+    drive: Drive, s_drive: FloatArray
+) -> tuple[FloatArray, FloatArray, tuple[FloatArray, FloatArray]]:
+    """The drive's stations smoothed over 2 s (GPS noise), the human's offset from the
+    mid-lane by its camera (NaN where it lost the lane), and both sorted by station."""
+    from scipy.ndimage import uniform_filter1d
+
+    c = drive.columns
+    offset = -0.5 * (c["lane_left"] + c["lane_right"])
+    valid = c.get("lane_valid")
+    if valid is not None:
+        offset = np.where(valid > 0.5, offset, np.nan)
+    t = c.get("t")
+    width = max(1, round(2.0 / float(np.median(np.diff(t))))) if t is not None else 1
+    s = uniform_filter1d(s_drive, width, mode="nearest") if width > 1 else s_drive
+    order = np.argsort(s, kind="stable")
+    return s, offset, (s[order], offset[order])
 
 
 # -- node distances ------------------------------------------------------------------------

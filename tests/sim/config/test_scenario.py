@@ -13,7 +13,9 @@ from sim.config import scenario as scenario_io
 from sim.config.scenario import ScenarioError
 from tests.conftest import ROOT
 
-SHIPPED = sorted(p for p in ROOT.glob("scenarios/**/*.toml") if p.parent.name != "sweeps")
+SHIPPED = sorted(
+    p for p in ROOT.glob("scenarios/**/*.toml") if p.parent.name not in ("sweeps", "mappings")
+)
 GOOD = """
 name = "t"
 [route]

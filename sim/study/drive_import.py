@@ -1,0 +1,388 @@
+"""Importing recorded drives: a mapping file turns a foreign recording into ``ldmsim-drive/1``.
+
+A recording (CSV, Parquet, MATLAB ``.mat`` v5 or v7.3) names its signals its own way. The
+**mapping file** (TOML) says, for each ldmsim signal, the source column, its unit and its
+sign::
+
+    [drive]
+    format = "csv"                       # csv | parquet | mat (default: from the suffix)
+    rate = 20.0                          # [Hz] output rate (default 20, the planner's)
+    time = { column = "GPS_time", unit = "ms" }
+    speed = { column = "VelocityX", unit = "m/s" }
+    yaw_rate = { column = "YawRate", unit = "rad/s" }
+    lane_left = { column = "LaneEdgePositionLeft", unit = "m" }
+    lane_right = { column = "LaneEdgePositionRight", unit = "m" }
+    lane_heading = { column = "LaneOrientation", unit = "rad", sign = -1 }
+    lane_curvature = { column = "LaneCurvature", unit = "1/m" }
+    latitude = { column = "LatPos_abs", unit = "deg" }
+    longitude = { column = "LongPos_abs", unit = "deg" }
+
+Positions are ``latitude``/``longitude`` (projected into the map's frame, or a local
+transverse Mercator at the first fix when no map is given) or ``x``/``y`` in metres.
+
+**What the import does, in order.** Reads the columns; converts units and signs; sorts
+nothing (time must increase); drops *held* positions (a GPS at 20 Hz in a 100 Hz log
+repeats each fix: only the first sample of a run of equal positions is a fix) and
+interpolates the fixes in time; resamples every signal by time to ``rate``; masks
+**lost-lane** samples: a non-finite edge, ``lane_left <= 0`` or ``lane_right >= 0`` (a
+camera that reports 0 when it loses the line), or a lane width outside 2.0-6.0 m. Masked
+samples keep their row (``lane_valid = false``) and are never used as offsets or
+curvatures. Then it checks plausibility and names the column and row: speed above
+70 m/s (km/h as m/s, mm/s), |yaw rate| above 2 rad/s (deg/s as rad/s), lane edges beyond
+10 m (mm or cm as m), |lane curvature| above 0.05 1/m, latitudes beyond 90 (metres as
+degrees); a lane-curvature sign that contradicts the yaw rate, and a lane-heading sign
+that contradicts the lateral motion in the lane (the mid-lane moves left in the camera
+when the lane points left of the car).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from sim.config.errors import DriveError
+from sim.config.tomlio import read_toml
+
+FloatArray = NDArray[np.float64]
+
+# ldmsim signal -> {unit: factor to the SI unit}
+UNITS: dict[str, dict[str, float]] = {
+    "time": {"s": 1.0, "ms": 1e-3, "us": 1e-6},
+    "speed": {"m/s": 1.0, "km/h": 1.0 / 3.6, "mph": 0.44704},
+    "yaw_rate": {"rad/s": 1.0, "deg/s": np.pi / 180.0},
+    "lane_left": {"m": 1.0, "cm": 1e-2, "mm": 1e-3},
+    "lane_right": {"m": 1.0, "cm": 1e-2, "mm": 1e-3},
+    "lane_heading": {"rad": 1.0, "deg": np.pi / 180.0, "mrad": 1e-3},
+    "lane_curvature": {"1/m": 1.0, "1/km": 1e-3},
+    "latitude": {"deg": 1.0},
+    "longitude": {"deg": 1.0},
+    "x": {"m": 1.0},
+    "y": {"m": 1.0},
+}
+REQUIRED = (
+    "time",
+    "speed",
+    "yaw_rate",
+    "lane_left",
+    "lane_right",
+    "lane_heading",
+    "lane_curvature",
+)
+FORMATS = ("csv", "parquet", "mat")
+MIN_WIDTH, MAX_WIDTH = 2.0, 6.0  # [m] a plausible lane
+
+
+@dataclass(frozen=True)
+class Signal:
+    column: str
+    factor: float  # to SI, sign included
+
+
+@dataclass(frozen=True)
+class Mapping:
+    """A parsed mapping file."""
+
+    source: str
+    format: str | None
+    rate: float
+    signals: dict[str, Signal]
+
+
+def read_mapping(path: str | Path) -> Mapping:
+    """Parse and check a mapping file (one-line errors naming the file and the key)."""
+    p = Path(path)
+    data = read_toml(p, DriveError, "mapping file not found")
+    if set(data) != {"drive"} or not isinstance(data["drive"], dict):
+        raise DriveError(f"{p}: a mapping file has one table, [drive]")
+    table = dict(data["drive"])
+    fmt = table.pop("format", None)
+    if fmt is not None and fmt not in FORMATS:
+        raise DriveError(f"{p}: [drive] format = {fmt!r}; allowed: {', '.join(FORMATS)}")
+    rate = table.pop("rate", 20.0)
+    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not 1.0 <= rate <= 1000.0:
+        raise DriveError(f"{p}: [drive] rate = {rate!r}; allowed: a number of Hz in [1, 1000]")
+    signals: dict[str, Signal] = {}
+    for key, spec in table.items():
+        where = f"{p}: [drive] {key}"
+        if key not in UNITS:
+            raise DriveError(f"{where}: unknown signal; allowed: {', '.join(UNITS)}")
+        if not isinstance(spec, dict) or not isinstance(spec.get("column"), str):
+            raise DriveError(f'{where}: needs {{ column = "NAME", unit = "..." }}')
+        extra = sorted(set(spec) - {"column", "unit", "sign"})
+        if extra:
+            raise DriveError(f"{where}: unknown key(s) {extra}; allowed: column, unit, sign")
+        unit = spec.get("unit", next(iter(UNITS[key])))
+        if unit not in UNITS[key]:
+            raise DriveError(
+                f"{where}.unit = {unit!r}; allowed: {', '.join(map(repr, UNITS[key]))}"
+            )
+        sign = spec.get("sign", 1)
+        if sign not in (1, -1) or isinstance(sign, bool):
+            raise DriveError(f"{where}.sign = {sign!r}; allowed: 1 or -1")
+        signals[key] = Signal(spec["column"], UNITS[key][unit] * sign)
+    missing = [k for k in REQUIRED if k not in signals]
+    if missing:
+        raise DriveError(f"{p}: [drive] needs the signal(s) {missing}")
+    geo, plane = {"latitude", "longitude"} & set(signals), {"x", "y"} & set(signals)
+    if len(geo) == 1 or len(plane) == 1 or (geo and plane) or not (geo or plane):
+        raise DriveError(f"{p}: [drive] needs positions: latitude and longitude, or x and y")
+    return Mapping(str(p), fmt, float(rate), signals)
+
+
+def _read_table(path: Path, fmt: str, columns: list[str]) -> dict[str, FloatArray]:
+    """The named columns of a recording as float arrays."""
+    raw: dict[str, Any]
+    try:
+        if fmt == "csv":
+            import pandas as pd
+
+            raw = dict(pd.read_csv(path))
+        elif fmt == "parquet":
+            import pandas as pd
+
+            raw = dict(pd.read_parquet(path))
+        else:
+            raw = _read_mat(path)
+    except DriveError:
+        raise
+    except Exception as exc:  # readers raise many kinds for a file of another format
+        raise DriveError(
+            f"{path}: not a readable {fmt} file ({type(exc).__name__}); check [drive] format"
+        ) from None
+    out: dict[str, FloatArray] = {}
+    for c in columns:
+        if c not in raw:
+            names = ", ".join(sorted(map(str, raw))[:12])
+            raise DriveError(f"{path}: no column {c!r} (the file has: {names})")
+        try:
+            out[c] = np.asarray(raw[c], dtype=float).ravel()
+        except (TypeError, ValueError):
+            raise DriveError(f"{path}: column {c!r} is not numeric") from None
+    sizes = {v.size for v in out.values()}
+    if len(sizes) != 1:
+        raise DriveError(f"{path}: the mapped columns have different lengths {sorted(sizes)}")
+    return out
+
+
+def _read_mat(path: Path) -> dict[str, Any]:
+    """Variables of a MATLAB file: v5 through scipy, v7.3 (HDF5) through h5py."""
+    with path.open("rb") as f:
+        head = f.read(128)
+    if b"MATLAB 7.3" in head or head.startswith(b"\x89HDF"):
+        import h5py
+
+        out: dict[str, Any] = {}
+        with h5py.File(path, "r") as h5:
+            for k, v in h5.items():
+                if isinstance(v, h5py.Dataset):
+                    out[k] = np.asarray(v[()])
+        return out
+    from scipy.io import loadmat
+
+    return {k: v for k, v in loadmat(path).items() if not k.startswith("__")}
+
+
+def _fixes(t: FloatArray, a: FloatArray, b: FloatArray) -> NDArray[np.bool_]:
+    """The samples where a position is new: a held fix repeats the previous values."""
+    keep = np.ones(t.size, dtype=bool)
+    keep[1:] = (np.diff(a) != 0.0) | (np.diff(b) != 0.0)
+    return keep
+
+
+def _check_range(path: str, name: str, column: str, v: FloatArray, limit: float, hint: str) -> None:
+    bad = np.flatnonzero(np.abs(v) > limit)
+    if bad.size:
+        raise DriveError(
+            f"{path}: column {column!r} ({name}) = {v[bad[0]]:g} at row {bad[0]} is beyond "
+            f"{limit:g} ({hint})"
+        )
+
+
+def _sign_check(path: str, column: str, a: FloatArray, b: FloatArray, what: str) -> None:
+    """``a`` and ``b`` should move together; a clear anticorrelation is a flipped sign."""
+    ok = np.isfinite(a) & np.isfinite(b)
+    if ok.sum() < 50 or np.std(a[ok]) == 0.0 or np.std(b[ok]) == 0.0:
+        return
+    r = float(np.corrcoef(a[ok], b[ok])[0, 1])
+    if r < -0.3:
+        raise DriveError(
+            f"{path}: column {column!r} has the wrong sign: it contradicts {what} "
+            f"(correlation {r:.2f}); set sign = -1 in the mapping"
+        )
+
+
+def _scale_checks(
+    src: str, sig: dict[str, Signal], t: FloatArray, x: FloatArray, y: FloatArray, cols: Any
+) -> None:
+    """Units that are plausible alone but wrong together: the speed against the distance
+    the positions cover (10 s chords), the yaw rate against speed x lane curvature."""
+    step = max(1, round(10.0 / float(np.median(np.diff(t)))))
+    if t.size > 3 * step:
+        chord = np.hypot(x[step:] - x[:-step], y[step:] - y[:-step])
+        travelled = np.cumsum(
+            np.concatenate(([0.0], 0.5 * (cols["speed"][1:] + cols["speed"][:-1]) * np.diff(t)))
+        )
+        run = travelled[step:] - travelled[:-step]
+        moving = run > 20.0
+        if moving.sum() > 3:
+            ratio = float(np.median(chord[moving] / run[moving]))
+            if not 0.8 < ratio < 1.25:
+                raise DriveError(
+                    f"{src}: column {sig['speed'].column!r} (speed) covers {1 / ratio:.2f} times "
+                    "the distance the positions do: check its unit"
+                )
+    r, vk = cols["yaw_rate"], cols["speed"] * cols["lane_curvature"]
+    ok = np.isfinite(vk) & (np.abs(vk) > 0.01)
+    if ok.sum() > 100:
+        slope = float(np.sum(r[ok] * vk[ok]) / np.sum(vk[ok] ** 2))
+        if slope > 0.0 and not 0.5 < slope < 2.0:
+            raise DriveError(
+                f"{src}: column {sig['yaw_rate'].column!r} (yaw rate) is {slope:.3g} times speed "
+                f"x {sig['lane_curvature'].column!r} (lane curvature): check their units"
+            )
+
+
+def import_drive(
+    source: str | Path,
+    mapping: Mapping,
+    output: str | Path,
+    net: str | Path | None = None,
+    driver: str | None = None,
+) -> Path:
+    """Convert a recording to an ``ldmsim-drive/1`` file; returns its path."""
+    from sim.config import drive_file
+
+    path = Path(source)
+    if not path.is_file():
+        raise DriveError(f"{path}: recording not found")
+    fmt = mapping.format or {".csv": "csv", ".parquet": "parquet", ".mat": "mat"}.get(
+        path.suffix.lower()
+    )
+    if fmt is None:
+        raise DriveError(
+            f"{path}: cannot tell the format from the suffix; set [drive] format "
+            f"({', '.join(FORMATS)}) in {mapping.source}"
+        )
+    sig = mapping.signals
+    raw = _read_table(path, fmt, sorted({s.column for s in sig.values()}))
+    v = {k: raw[s.column] * s.factor for k, s in sig.items()}
+    src = str(path)
+    t = v["time"] - v["time"][0]  # from the first sample (GPS time in ms is ~1e12)
+    for k in ("time", "speed", "yaw_rate", *(("latitude", "longitude") if "latitude" in v else ())):
+        bad = np.flatnonzero(~np.isfinite(v[k]))
+        if bad.size:
+            raise DriveError(f"{src}: column {sig[k].column!r} ({k}) is missing at row {bad[0]}")
+    back = np.flatnonzero(np.diff(t) <= 0.0)
+    if back.size:
+        raise DriveError(
+            f"{src}: column {sig['time'].column!r} (time) does not increase at row {back[0] + 1}"
+        )
+    _check_range(src, "speed", sig["speed"].column, v["speed"], 70.0, "check the unit: m/s?")
+    _check_range(src, "yaw rate", sig["yaw_rate"].column, v["yaw_rate"], 2.0, "deg/s as rad/s?")
+    for k in ("lane_left", "lane_right"):
+        finite = np.where(np.isfinite(v[k]), v[k], 0.0)
+        _check_range(src, k, sig[k].column, finite, 10.0, "mm or cm as m?")
+    curv = np.where(np.isfinite(v["lane_curvature"]), v["lane_curvature"], 0.0)
+    _check_range(src, "lane curvature", sig["lane_curvature"].column, curv, 0.05, "1/km as 1/m?")
+    head = np.where(np.isfinite(v["lane_heading"]), v["lane_heading"], 0.0)
+    _check_range(src, "lane heading", sig["lane_heading"].column, head, 0.5, "deg as rad?")
+    if "latitude" in v:
+        _check_range(src, "latitude", sig["latitude"].column, v["latitude"], 90.0, "metres?")
+        _check_range(src, "longitude", sig["longitude"].column, v["longitude"], 180.0, "metres?")
+        a, b = v["latitude"], v["longitude"]
+    else:
+        a, b = v["x"], v["y"]
+    fix = _fixes(t, a, b)
+    if fix.sum() < 2:
+        raise DriveError(f"{src}: fewer than two distinct positions")
+    # the output clock and every signal on it
+    dt = 1.0 / mapping.rate
+    out_t = np.arange(0.0, t[-1] + 1e-9, dt)
+    pa, pb = np.interp(out_t, t[fix], a[fix]), np.interp(out_t, t[fix], b[fix])
+    if "latitude" in v:
+        x, y, frame = _project(pa, pb, net)
+    else:
+        x, y, frame = pa, pb, None
+    left, right = v["lane_left"], v["lane_right"]
+    width = left - right
+    valid = (
+        np.isfinite(left)
+        & np.isfinite(right)
+        & np.isfinite(v["lane_heading"])
+        & np.isfinite(v["lane_curvature"])
+        & (left > 0.0)
+        & (right < 0.0)
+        & (width >= MIN_WIDTH)
+        & (width <= MAX_WIDTH)
+    )
+    # a sample on the output clock is valid where every source sample around it is
+    near = np.interp(out_t, t, valid.astype(float)) > 1.0 - 1e-9
+    cols: dict[str, Any] = {"t": out_t, "x": x, "y": y}
+    cols["speed"] = np.interp(out_t, t, v["speed"])
+    cols["yaw_rate"] = np.interp(out_t, t, v["yaw_rate"])
+    for k in ("lane_left", "lane_right", "lane_heading", "lane_curvature"):
+        good = np.where(valid, v[k], 0.0)
+        cols[k] = np.where(near, np.interp(out_t, t[valid], good[valid]), np.nan)
+    if "latitude" in v:
+        cols["lat"], cols["lon"] = pa, pb
+    # the signs the camera's signals must have against the car's own motion
+    kappa_v = cols["lane_curvature"] * cols["speed"]
+    _sign_check(src, sig["lane_curvature"].column, kappa_v, cols["yaw_rate"], "the yaw rate")
+    mid = 0.5 * (cols["lane_left"] + cols["lane_right"])
+    _sign_check(
+        src,
+        sig["lane_heading"].column,
+        np.gradient(mid, dt),
+        cols["speed"] * cols["lane_heading"],
+        "the lateral motion in the lane",
+    )
+    _scale_checks(src, sig, out_t, x, y, cols)
+    if not near.any():
+        raise DriveError(f"{src}: the lane camera never sees a lane (every sample masked)")
+    cols["lane_valid"] = near
+    for k in ("lane_left", "lane_right", "lane_heading", "lane_curvature"):
+        cols[k] = np.where(near, cols[k], 0.0)  # masked samples: 0, flagged by lane_valid
+    meta = {"source": src, "mapping": mapping.source}
+    if net is not None:
+        meta["map"] = str(net)
+    if frame is not None:
+        meta["projection"] = frame
+    if driver:
+        meta["driver"] = driver
+    return drive_file.write(output, cols, meta)
+
+
+def _project(
+    lat: FloatArray, lon: FloatArray, net: str | Path | None
+) -> tuple[FloatArray, FloatArray, str]:
+    """Latitude/longitude to the map's frame (its metadata's projection, or the net's
+    location), or to a transverse Mercator centred on the first fix."""
+    import json
+
+    from sim.world.geo import LocalFrame
+
+    if net is not None:
+        n = Path(net)
+        stem = n.name.removesuffix(".net.xml").removesuffix(".xml")
+        meta_path = n.with_name(f"{stem}.map.json")
+        if meta_path.is_file():
+            meta = json.loads(meta_path.read_text())
+            frame = LocalFrame(meta["projection"])
+            x, y = frame.to_xy(lat, lon)
+            ox, oy = meta.get("net_offset", [0.0, 0.0])
+            return x + ox, y + oy, meta["projection"]
+        import sumolib
+
+        sumo_net = sumolib.net.readNet(str(n))
+        xy = np.array([sumo_net.convertLonLat2XY(o, a) for a, o in zip(lat, lon, strict=True)])
+        return xy[:, 0], xy[:, 1], "net"
+    proj = (
+        f"+proj=tmerc +lat_0={lat[0]:.7f} +lon_0={lon[0]:.7f} +k=1 +x_0=0 +y_0=0 "
+        "+ellps=WGS84 +units=m +no_defs"
+    )
+    x, y = LocalFrame(proj).to_xy(lat, lon)
+    return x, y, proj

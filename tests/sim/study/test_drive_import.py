@@ -1,0 +1,171 @@
+"""Real drives: a synthetic drive in a foreign recording's names, units, signs and rates
+comes back through `drives import`, calibrates to the same P, and rebuilds its road."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from planner.calibration import fit_ldm
+from sim.cli import main
+from sim.config import drive_file
+from sim.config import scenario as scenario_io
+from sim.config.errors import DriveError
+from sim.run.runner import run_scenario
+from sim.study.calibrate import planning_samples
+from sim.study.drive_import import import_drive, read_mapping
+from sim.study.drivers import draw_population, drive_columns
+from sim.world.road import Road
+from tests.conftest import ROOT, S_CURVE_NET
+
+HLB4AV = ROOT / "scenarios" / "mappings" / "hlb4av.toml"
+NODES = (10.0, 39.0, 137.0)
+
+
+@pytest.fixture(scope="module")
+def original(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    road = Road.from_net(S_CURVE_NET)
+    meta = json.loads(S_CURVE_NET.with_name("s_curve.map.json").read_text())
+    cols = drive_columns(
+        road, draw_population(3, 0)[2], np.random.default_rng(0), meta["projection"]
+    )
+    out = tmp_path_factory.mktemp("drive") / "original.parquet"
+    return drive_file.write(out, cols, {"map": str(S_CURVE_NET), "direction": "forward"})
+
+
+def _foreign(original: Path, out: Path, rng: np.random.Generator) -> pd.DataFrame:
+    """The authors' names and units: 100 Hz, GPS_time in ms, positions in degrees at 20 Hz
+    held in between with 1.5 m of noise, LaneOrientation clockwise, and 2 s of lost lane
+    (the camera reports 0)."""
+    c = drive_file.load_checked(original).columns
+    t = c["t"]
+    t100 = np.arange(t[0], t[-1], 0.01)
+    f = {k: np.interp(t100, t, c[k]) for k in c if k not in ("t",)}
+    fix_t = np.arange(t[0], t[-1], 0.05)
+    lat = np.interp(fix_t, t, c["lat"]) + rng.normal(0.0, 1.5 / 111_320.0, fix_t.size)
+    lon_scale = 111_320.0 * np.cos(np.radians(float(c["lat"][0])))
+    lon = np.interp(fix_t, t, c["lon"]) + rng.normal(0.0, 1.5 / lon_scale, fix_t.size)
+    held = np.minimum(np.searchsorted(fix_t, t100, side="right") - 1, fix_t.size - 1)
+    frame = pd.DataFrame(
+        {
+            "GPS_time": (t100 + 1.7e9) * 1000.0,
+            "VelocityX": f["speed"],
+            "YawRate": f["yaw_rate"],
+            "LaneEdgePositionLeft": f["lane_left"],
+            "LaneEdgePositionRight": f["lane_right"],
+            "LaneOrientation": -f["lane_heading"],
+            "LaneCurvature": f["lane_curvature"],
+            "LatPos_abs": lat[held],
+            "LongPos_abs": lon[held],
+        }
+    )
+    frame.loc[(t100 > 30.0) & (t100 < 32.0), "LaneEdgePositionLeft"] = 0.0
+    frame.to_csv(out, index=False)
+    return frame
+
+
+def _mapping(tmp_path: Path, **edit: str) -> Path:
+    text = HLB4AV.read_text().replace('format = "mat"', 'format = "csv"')
+    for old, new in edit.items():
+        text = text.replace(old, new)
+    p = tmp_path / "mapping.toml"
+    p.write_text(text)
+    return p
+
+
+def _p(road: Road, path: Path) -> np.ndarray:
+    s = planning_samples(road, drive_file.load(path), NODES)
+    return fit_ldm(s.U, s.D, curves_only=True).P
+
+
+@pytest.mark.slow
+def test_round_trip_import_calibrate_and_rebuild(original: Path, tmp_path: Path) -> None:
+    csv = tmp_path / "foreign.csv"
+    _foreign(original, csv, np.random.default_rng(1))
+    imported = tmp_path / "imported.parquet"
+    mapping = _mapping(tmp_path)
+    assert main(["drives", "import", str(csv), "--mapping", str(mapping), "--map",
+                 str(S_CURVE_NET), "-o", str(imported)]) == 0  # fmt: skip
+    drive = drive_file.load_checked(imported)
+    c = drive.columns
+    assert np.median(np.diff(c["t"])) == pytest.approx(0.05, abs=1e-9)  # 100 Hz -> 20 Hz
+    lost = c["lane_valid"] < 0.5
+    assert 1.9 <= lost.sum() * 0.05 <= 2.2  # the 2 s without a lane, masked
+    np.testing.assert_allclose(c["lane_heading"][~lost][:100], drive_file.load_checked(
+        original).columns["lane_heading"][:100], atol=1e-9)  # fmt: skip
+    road = Road.from_net(S_CURVE_NET)
+    p_orig, p_imp = _p(road, original), _p(road, imported)
+    assert np.linalg.norm(p_imp - p_orig) / np.linalg.norm(p_orig) < 0.05
+    # the road of the drive, rebuilt: near the true one, and the mid-lane baseline stays in lane
+    folder = tmp_path / "rebuilt"
+    assert main(["map", "from-drive", str(imported), "-o", str(folder)]) == 0
+    rebuilt = Road.from_net(folder / "rebuilt.net.xml")
+    s = np.arange(100.0, rebuilt.length - 100.0, 5.0)
+    _, d = road.to_frenet(*rebuilt.to_xy(s, 0.0))
+    assert np.median(np.abs(d)) < 0.15 and np.abs(d).max() < 0.5
+    assert rebuilt.lane_width == pytest.approx(road.lane_width, abs=0.02)
+    sc = scenario_io.load(folder / "midlane_pure_pursuit.toml")
+    m = run_scenario(sc).metrics
+    assert m["border_violation_ratio"] == 0.0
+    # and the drive calibrates on its own rebuilt road to the same P
+    p_reb = _p(rebuilt, imported)
+    assert np.linalg.norm(p_reb - p_orig) / np.linalg.norm(p_orig) < 0.05
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        ({'"VelocityX"': '"Speed"'}, r"foreign.csv: no column 'Speed'"),
+        ({'unit = "ms"': 'unit = "fortnight"'}, r"mapping.toml: \[drive\] time.unit = 'fortnight'"),
+        ({'format = "csv"': 'format = "xlsx"'}, r"\[drive\] format = 'xlsx'; allowed"),
+        ({'format = "csv"': 'format = "mat"'}, r"foreign.csv: not a readable mat file"),
+        ({'unit = "1/m"': 'unit = "1/m", sign = -1'}, r"'LaneCurvature' has the wrong sign"),
+        ({", sign = -1 }": " }"}, r"'LaneOrientation' has the wrong sign"),
+        ({'unit = "m/s"': 'unit = "km/h"'}, None),
+        ({'"YawRate", unit = "rad/s"': '"YawRate", unit = "deg/s"'}, None),
+        ({'"LatPos_abs"': '"Nope"'}, r"no column 'Nope'"),
+        ({"[drive]": "[drive]\nbogus = 1"}, r"\[drive\] bogus: unknown signal"),
+    ],
+)
+def test_bad_mappings_and_recordings(
+    original: Path, tmp_path: Path, edit: dict[str, str], message: str | None
+) -> None:
+    csv = tmp_path / "foreign.csv"
+    _foreign(original, csv, np.random.default_rng(1))
+    mapping = _mapping(tmp_path, **edit)
+    if message is None:  # a plausible unit that is wrong: the data shows it
+        with pytest.raises(DriveError) as err:
+            import_drive(csv, read_mapping(mapping), tmp_path / "d.parquet", S_CURVE_NET)
+        assert "foreign.csv" in str(err.value) and "column" in str(err.value)
+        return
+    with pytest.raises(DriveError, match=message):
+        import_drive(csv, read_mapping(mapping), tmp_path / "d.parquet", S_CURVE_NET)
+
+
+def test_units_off_by_1000_are_named(original: Path, tmp_path: Path) -> None:
+    csv = tmp_path / "foreign.csv"
+    frame = _foreign(original, csv, np.random.default_rng(1))
+    frame["LaneEdgePositionLeft"] *= 1000.0  # mm written as m
+    frame.to_csv(csv, index=False)
+    with pytest.raises(DriveError, match=r"'LaneEdgePositionLeft' \(lane_left\) = .* at row 0"):
+        import_drive(csv, read_mapping(_mapping(tmp_path)), tmp_path / "d.parquet", S_CURVE_NET)
+
+
+def test_our_own_columns_come_back_through_the_shipped_mapping(
+    original: Path, tmp_path: Path
+) -> None:
+    for shipped in sorted((ROOT / "scenarios" / "mappings").glob("*.toml")):
+        assert read_mapping(shipped).signals  # every shipped mapping parses
+    frame = pd.read_parquet(original)
+    csv = tmp_path / "ours.csv"
+    frame.to_csv(csv, index=False)
+    mapping = read_mapping(ROOT / "scenarios" / "mappings" / "ldmsim.toml")
+    out = import_drive(csv, mapping, tmp_path / "back.parquet", S_CURVE_NET)
+    back, before = drive_file.load_checked(out).columns, drive_file.load_checked(original).columns
+    n = min(back["t"].size, before["t"].size)
+    for k in ("x", "y", "speed", "lane_left", "lane_curvature"):
+        np.testing.assert_allclose(back[k][:n], before[k][:n], atol=1e-9, err_msg=k)
