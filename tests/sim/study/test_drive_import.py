@@ -169,3 +169,26 @@ def test_our_own_columns_come_back_through_the_shipped_mapping(
     n = min(back["t"].size, before["t"].size)
     for k in ("x", "y", "speed", "lane_left", "lane_curvature"):
         np.testing.assert_allclose(back[k][:n], before[k][:n], atol=1e-9, err_msg=k)
+
+
+@pytest.mark.parametrize("version", ["v5", "v7.3"])
+def test_matlab_files(original: Path, tmp_path: Path, version: str) -> None:
+    import h5py
+    from scipy.io import savemat
+
+    frame = _foreign(original, tmp_path / "foreign.csv", np.random.default_rng(1))
+    mat = tmp_path / "drive.mat"
+    if version == "v5":
+        savemat(mat, {k: frame[k].to_numpy() for k in frame.columns})
+    else:  # MATLAB's -v7.3 is HDF5, one 1 x N dataset per variable
+        with h5py.File(mat, "w") as f:
+            for k in frame.columns:
+                f[k] = frame[k].to_numpy()[None, :]
+    out = import_drive(mat, read_mapping(HLB4AV), tmp_path / "d.parquet", S_CURVE_NET)
+    from_csv = import_drive(
+        tmp_path / "foreign.csv", read_mapping(_mapping(tmp_path)), tmp_path / "c.parquet",
+        S_CURVE_NET,
+    )  # fmt: skip
+    a, b = drive_file.load_checked(out).columns, drive_file.load_checked(from_csv).columns
+    for k in ("x", "y", "speed", "lane_left", "lane_heading"):
+        np.testing.assert_allclose(a[k], b[k], atol=1e-6, err_msg=k)
