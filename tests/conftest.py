@@ -23,17 +23,17 @@ def drive(road, planner, controller=None, vehicle=None, speed=None, **route):  #
     """Run ``planner`` (pure pursuit, kinematic bicycle, clean camera) on ``road``."""
     from controllers.pure_pursuit import PurePursuit
     from sim.config.world import RouteConfig, SensorParams, SpeedConfig, VehicleParams
-    from sim.run.loop import run
+    from sim.run.loop import Simulation
     from sim.world.sensor import LaneSensor
     from sim.world.vehicle import KINEMATIC
 
     vehicle = vehicle or VehicleParams()
     controller = controller or PurePursuit(wheelbase=vehicle.wheelbase)
     sensor = LaneSensor(road, SensorParams(), np.random.default_rng(0))
-    return run(
+    return Simulation(
         road, planner, controller, KINEMATIC, vehicle, sensor, dt=0.05,
         route=RouteConfig(map=road.source, **route), speed=speed or SpeedConfig(),
-    )  # fmt: skip
+    ).run()  # fmt: skip
 
 
 Pieces = Sequence[tuple[ElementKind, float, float, float]]

@@ -35,11 +35,11 @@ MIN_LENGTH = 400.0  # [m] a rebuilt road shorter than this cannot host a 150 m p
 
 
 def _dead_reckoning(t: FloatArray, v: FloatArray, r: FloatArray) -> tuple[FloatArray, ...]:
-    dt = np.diff(t)
-    psi = np.concatenate(([0.0], np.cumsum(0.5 * (r[1:] + r[:-1]) * dt)))
-    vx, vy = v * np.cos(psi), v * np.sin(psi)
-    x = np.concatenate(([0.0], np.cumsum(0.5 * (vx[1:] + vx[:-1]) * dt)))
-    y = np.concatenate(([0.0], np.cumsum(0.5 * (vy[1:] + vy[:-1]) * dt)))
+    from scipy.integrate import cumulative_trapezoid
+
+    psi = cumulative_trapezoid(r, t, initial=0.0)
+    x = cumulative_trapezoid(v * np.cos(psi), t, initial=0.0)
+    y = cumulative_trapezoid(v * np.sin(psi), t, initial=0.0)
     return x, y, psi
 
 
@@ -65,8 +65,7 @@ def car_path(
     fit = a @ rot.T + np.array([x.mean(), y.mean()])
     angle = math.atan2(rot[1, 0], rot[0, 0])
     # what is left: GPS noise and the slow drift of the dead reckoning, smoothed by distance
-    dist = np.concatenate(([0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(t))))
-    step = max(float(np.median(np.diff(dist))), 1e-3)
+    step = max(float(np.median(speed[1:] * np.diff(t))), 1e-3)  # [m] per sample
     sigma = gps_smoothing / step
     ex = gaussian_filter1d(x - fit[:, 0], sigma, mode="nearest")
     ey = gaussian_filter1d(y - fit[:, 1], sigma, mode="nearest")

@@ -331,34 +331,3 @@ class Simulation:
             counters=counters,
             end=self.end or "running",
         )
-
-
-def run(
-    road: Road,
-    planner: Planner,
-    controller: Controller,
-    model: VehicleModel,
-    vehicle: VehicleParams,
-    sensor: LaneSensor,
-    *,
-    dt: float,
-    route: RouteConfig,
-    speed: SpeedConfig,
-    traffic: Any | None = None,
-    deadline: float | None = None,
-) -> SimResult:
-    """Drive one run to its end and return its record (see :class:`Simulation`)."""
-    sim = Simulation(
-        road,
-        planner,
-        controller,
-        model,
-        vehicle,
-        sensor,
-        dt=dt,
-        route=route,
-        speed=speed,
-        traffic=traffic,
-        deadline=deadline,
-    )
-    return sim.run()

@@ -91,10 +91,9 @@ def planning_samples(
         np.random.default_rng(0),
         curvature_map=curvature_map(road, params, curvature_source),
     )
-    lookup = offset_lookup(road, drive)
     s_drive, _ = road.to_frenet(drive.x, drive.y)
     source = offsets_source(drive, offsets)
-    camera = None
+    camera, lookup = None, None
     if source == "camera":
         # x, y only place the drive: the car stands where its camera says, across the lane
         # at its (smoothed) station, heading the lane's way less the camera's lane heading
@@ -104,6 +103,7 @@ def planning_samples(
         heading = road.heading_at(s_drive) - lane_heading
     else:
         px, py, heading = drive.x, drive.y, drive.heading()
+        lookup = offset_lookup(road, drive)
     cam.reset(float(s_drive[0]))
     u_cols, d_cols, used = [], [], []
     for i in range(0, drive.x.size, step):
@@ -122,6 +122,7 @@ def planning_samples(
             if not np.all(np.isfinite(d)):
                 continue  # a node where the camera lost the lane
         else:
+            assert lookup is not None
             d = lookup(wx, wy)
         u_cols.append(geo.kappa)
         d_cols.append(d)

@@ -220,12 +220,12 @@ def _scale_checks(
 ) -> None:
     """Units that are plausible alone but wrong together: the speed against the distance
     the positions cover (10 s chords), the yaw rate against speed x lane curvature."""
+    from scipy.integrate import cumulative_trapezoid
+
     step = max(1, round(10.0 / float(np.median(np.diff(t)))))
     if t.size > 3 * step:
         chord = np.hypot(x[step:] - x[:-step], y[step:] - y[:-step])
-        travelled = np.cumsum(
-            np.concatenate(([0.0], 0.5 * (cols["speed"][1:] + cols["speed"][:-1]) * np.diff(t)))
-        )
+        travelled = cumulative_trapezoid(cols["speed"], t, initial=0.0)
         run = travelled[step:] - travelled[:-step]
         moving = run > 20.0
         if moving.sum() > 3:

@@ -36,6 +36,18 @@ def _circle_lane(kappa: float) -> LaneModel:
     return LaneModel(mid, mid + off, mid - off, 150.0, np.zeros(3), 0)
 
 
+def _on_lane(
+    road: Road, sensor: LaneSensor, s0: float, turning: bool = True
+) -> tuple[VehicleState, LaneModel]:
+    """A car on the lane centre at station ``s0``, heading along it (and, ``turning``, with
+    the lane's yaw rate, so a first plan continues the lane's curvature), and its lane."""
+    x, y = road.to_xy(s0, 0.0)
+    yaw_rate = 25.0 * float(road.curvature_at(s0)) if turning else 0.0
+    state = VehicleState(float(x), float(y), float(road.heading_at(s0)), 25.0, 0.0, 0.0, yaw_rate)
+    sensor.reset(s0)
+    return state, sensor.fit(state, 0)
+
+
 def _drive(net, offsets, params=None, **loop):  # type: ignore[no-untyped-def]
     road = Road.from_net(net)
     planner = LDMPlanner(params or LDMParams(), offsets, 150.0, record=True)
@@ -112,15 +124,7 @@ def test_zero_offsets_keep_the_path_on_the_perceived_mid_lane() -> None:
     gaps = []
     probe = LDMPlanner(LDMParams(), LinearOffsets(np.zeros((3, 3))), 150.0)
     for s0 in np.arange(50.0, road.length - 200.0, 47.0):
-        x, y = road.to_xy(s0, 0.0)
-        # a car driving along the lane (its yaw rate the lane's): the first plan of a run
-        # continues the car's curvature
-        yaw_rate = 25.0 * float(road.curvature_at(s0))
-        state = VehicleState(
-            float(x), float(y), float(road.heading_at(s0)), 25.0, 0.0, 0.0, yaw_rate
-        )
-        sensor.reset(s0)
-        lane = sensor.fit(state, 0)
+        state, lane = _on_lane(road, sensor, s0)
         probe.reset()
         path = probe.plan(0, state, lambda lane=lane: lane).path
         c, s = math.cos(state.yaw), math.sin(state.yaw)
@@ -148,26 +152,21 @@ def test_the_planned_path_passes_through_its_offset_nodes() -> None:
     and a chain of clothoids meets each pose it is fitted to (G1) to 1e-9."""
     road = Road.from_net(S_CURVE_NET)
     sensor = LaneSensor(road, SensorParams(), np.random.default_rng(0))
-    checked = 0
+    checked, largest = 0, 0.0
     for s0 in np.arange(20.0, road.length - 200.0, 23.0):
         planner = LDMPlanner(LDMParams(), LinearOffsets(P8), 150.0, record=True)
-        x, y = road.to_xy(s0, 0.0)
-        yaw_rate = 25.0 * float(road.curvature_at(s0))
-        state = VehicleState(
-            float(x), float(y), float(road.heading_at(s0)), 25.0, 0.0, 0.0, yaw_rate
-        )
-        sensor.reset(s0)
-        lane = sensor.fit(state, 0)
+        state, lane = _on_lane(road, sensor, s0)
         planner.plan(0, state, lambda lane=lane: lane)  # the first plan (a transition)
         path = planner.plan(30, state, lambda lane=lane: lane).path  # a g1 replan
         nodes = planner.log[-1].nodes
-        assert np.all(np.abs(planner.log[-1].delta) > 0.0) or s0 < 100.0
+        largest = max(largest, float(np.abs(planner.log[-1].delta).max()))
         for nx, ny in nodes.T:
             assert np.hypot(path.x - nx, path.y - ny).min() < 1e-9
         step = np.hypot(np.diff(path.x), np.diff(path.y))
         assert step.max() < LDMParams().spacing + 1e-9  # no gap at a join
         checked += 1
     assert checked > 80
+    assert largest > 0.2  # real offset nodes, not the mid-lane
     # a chain through known poses: each segment ends where the next starts
     fitter = G1Fitter()
     poses = [(0.0, 0.0, 0.0), (10.0, 0.3, 0.02), (39.0, 1.1, 0.05), (137.0, 9.0, 0.12)]
@@ -194,10 +193,7 @@ def test_the_offsets_are_p_times_the_road_curvature_ahead() -> None:
         planner = LDMPlanner(
             LDMParams(curvature_source="road"), LinearOffsets(P8), 150.0, record=True
         )
-        x, y = road.to_xy(s0, 0.0)
-        state = VehicleState(float(x), float(y), float(road.heading_at(s0)), 25.0, 0.0)
-        sensor.reset(s0)
-        lane = sensor.fit(state, 0)
+        state, lane = _on_lane(road, sensor, s0, turning=False)
         planner.plan(0, state, lambda lane=lane: lane)
         rec = planner.log[-1]
         s_nodes, _ = road.to_frenet(rec.nodes[0], rec.nodes[1])

@@ -10,7 +10,7 @@ import pytest
 from sim.config import scenario as scenario_io
 from sim.config.errors import ScenarioError
 from sim.run.assemble import setup
-from sim.run.loop import run
+from sim.run.loop import Simulation
 from sim.run.result import SERIES
 from sim.run.runner import run_scenario
 from tests.conftest import ROOT
@@ -37,10 +37,10 @@ def _run(path: Path, **changes: dict[str, object]):  # type: ignore[no-untyped-d
     sc = scenario_io.load(path)
     sc = sc.model_copy(update={k: getattr(sc, k).model_copy(update=v) for k, v in changes.items()})
     s = setup(sc)
-    return run(
+    return Simulation(
         s.road, s.planner, s.controller, s.model, s.vehicle, s.sensor,
         dt=sc.dt, route=sc.route, speed=sc.speed,
-    )  # fmt: skip
+    ).run()  # fmt: skip
 
 
 def test_same_seed_same_numbers_other_seed_other_numbers() -> None:
@@ -120,10 +120,10 @@ def test_a_car_that_steers_off_stops_the_run_and_says_so() -> None:
 
     sc = scenario_io.load(SMOKE[0])
     s = setup(sc, controller=HardLeft())
-    r = run(
+    r = Simulation(
         s.road, s.planner, s.controller, s.model, s.vehicle, s.sensor,
         dt=sc.dt, route=sc.route, speed=sc.speed,
-    )  # fmt: skip
+    ).run()  # fmt: skip
     assert r.end == "left_road"
     assert r.counters["left_road"] == 1
     # checked every 20 steps: stopped within 20 steps of passing 3 lane widths
