@@ -277,25 +277,40 @@ def _evaluate(args: argparse.Namespace) -> int:
     import csv
 
     from sim.report.study import write_report
-    from sim.study.evaluate import evaluate_population
+    from sim.study.evaluate import evaluate_population, evaluate_recorded
 
-    progress = Progress(args.quiet, "evaluate (driver, model)")
-    evaluation = evaluate_population(
-        args.drivers,
-        args.output,
-        args.workers,
-        progress,
-        timeout=args.timeout,
-        curvature_source=args.curvature_source,
-    )
+    if args.drive is not None:
+        evaluation = evaluate_recorded(
+            args.drive,
+            args.output,
+            args.map,
+            args.direction,
+            timeout=args.timeout,
+            curvature_source=args.curvature_source,
+            offsets=args.offsets,
+        )
+    else:
+        progress = Progress(args.quiet, "evaluate (driver, model)")
+        evaluation = evaluate_population(
+            args.drivers,
+            args.output,
+            args.workers,
+            progress,
+            timeout=args.timeout,
+            curvature_source=args.curvature_source,
+        )
     report = write_report(evaluation, args.output)
     out = Path(args.output)
     rows = {}
     for name in ("table1.csv", "table2.csv", "table3.csv"):
         with (out / name).open() as f:
             rows.update(list(csv.DictReader(f))[-1])  # the population mean
+    if args.drive is not None:
+        r = evaluation.results[0]
+        print(f"{r['driver']}: offsets from the {r['offsets']}, scored on {r['scored_on']}")
+    label = "population mean" if args.drive is None else "drive"
     print(
-        f"{'population mean':>20} {'viol. %':>8} {'min border m':>13} {'avg dist m':>11} "
+        f"{label:>20} {'viol. %':>8} {'min border m':>13} {'avg dist m':>11} "
         f"{'side corr. %':>13} {'max a_y m/s²':>13} {'R79 viol. %':>12}"
     )
     for model in ("ldm", "ldm_smooth", "eldm", "midlane", "paper"):
@@ -536,8 +551,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, help="folder for the drives")
     p.set_defaults(func=_drivers_generate)
 
-    p = add(sub, "evaluate", "the paper's evaluation on a population of drivers")
-    p.add_argument("--drivers", required=True, help="a folder from `ldmsim drivers generate`")
+    p = add(sub, "evaluate", "the paper's evaluation on a population of drivers or one drive")
+    which = p.add_mutually_exclusive_group(required=True)
+    which.add_argument("--drivers", help="a folder from `ldmsim drivers generate`")
+    which.add_argument(
+        "--drive", help="one recorded drive (ldmsim drives import), scored on its road"
+    )
+    p.add_argument("--map", default=None, help="--drive: its net (None: the one it names)")
+    p.add_argument("--direction", default=None, **direction)  # type: ignore[arg-type]
+    p.add_argument(
+        "--offsets",
+        choices=("auto", "camera", "position"),
+        default="auto",
+        help="--drive: the human's offsets from its lane camera, its x, y, or the camera "
+        "when it has lane edges",
+    )
     p.add_argument("-o", "--output", required=True, help="folder for tables, figures, report")
     p.add_argument("--workers", type=int, default=None, help="processes (None: the cores)")
     p.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT, help="abandon a run after [s]")

@@ -367,3 +367,132 @@ def test_mutated_nets(
     f.write_text(toml(sc))
     judge("net", ["run", str(f), "-o", str(folder / "run")], "s_curve", capsys)
     shutil.rmtree(folder, ignore_errors=True)
+
+
+# -- recordings and their mapping files (drives import) -------------------------------------
+
+HLB4AV_NAMES = {  # our column -> the authors' signal (scenarios/mappings/hlb4av.toml)
+    "speed": "VelocityX",
+    "yaw_rate": "YawRate",
+    "lane_left": "LaneEdgePositionLeft",
+    "lane_right": "LaneEdgePositionRight",
+    "lane_curvature": "LaneCurvature",
+    "lat": "LatPos_abs",
+    "lon": "LongPos_abs",
+}
+
+
+@pytest.fixture(scope="module")
+def recording(drive_file: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    """The synthetic drive as the authors' signals (CSV columns) and their mapping."""
+    import tomllib
+
+    import pyarrow.parquet as pq
+
+    from tests.conftest import ROOT
+
+    table = pq.read_table(drive_file)
+    c = {n: table.column(n).to_numpy() for n in table.column_names}
+    cols = {new: c[old] for old, new in HLB4AV_NAMES.items()}
+    cols["GPS_time"] = (c["t"] + 1.7e9) * 1000.0
+    cols["LaneOrientation"] = -c["lane_heading"]
+    mapping = tomllib.loads((ROOT / "scenarios" / "mappings" / "hlb4av.toml").read_text())
+    mapping["drive"]["format"] = "csv"
+    return {"columns": cols, "mapping": mapping}
+
+
+RECORDING_EDITS = st.sampled_from(
+    ["nan", "scale1000", "drop", "reverse_time", "hold", "string", "truncate", "empty",
+     "garbage", "lost_lane", "flip", "none"]
+)  # fmt: skip
+
+
+@settings(max_examples=120, **SETTINGS)
+@given(
+    RECORDING_EDITS,
+    st.sampled_from(["GPS_time", *HLB4AV_NAMES.values(), "LaneOrientation"]),
+    st.integers(0, 2**31 - 1),
+)
+def test_mutated_recordings(
+    recording: dict[str, Any],
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    edit: str,
+    column: str,
+    seed: int,
+) -> None:
+    import pandas as pd
+
+    rng = np.random.default_rng(seed)
+    cols = {k: np.asarray(v, dtype=float).copy() for k, v in recording["columns"].items()}
+    v = cols[column]
+    i = int(rng.integers(0, v.size))
+    if edit == "nan":
+        v[i : i + int(rng.integers(1, 50))] = np.nan
+    elif edit == "scale1000":
+        v *= 1000.0
+    elif edit == "reverse_time":
+        cols["GPS_time"] = cols["GPS_time"][::-1].copy()
+    elif edit == "hold":
+        v[i:] = v[i]
+    elif edit == "lost_lane":
+        cols["LaneEdgePositionLeft"][i:] = 0.0
+    elif edit == "flip":
+        v *= -1.0
+    out = tmp_path / os.urandom(4).hex()
+    out.mkdir()
+    f = out / "recording.csv"
+    frame = pd.DataFrame(cols)
+    if edit == "drop":
+        frame = frame.drop(columns=[column])
+    if edit == "string":
+        frame[column] = frame[column].astype(str).where(frame.index != i, "n/a")
+    text = frame.to_csv(index=False)
+    if edit == "truncate":
+        text = text[: int(len(text) * rng.uniform(0.0, 0.5))]
+    elif edit == "empty":
+        text = ""
+    elif edit == "garbage":
+        text = rng.bytes(int(rng.integers(1, 2000))).decode("latin-1")
+    f.write_text(text, encoding="latin-1")
+    mapping = _mapping_file(out, recording["mapping"])
+    argv = ["drives", "import", str(f), "--mapping", str(mapping), "-o", str(out / "d.parquet")]
+    if judge("recording", argv, "recording.csv", capsys) == 0:
+        _assert_finite_drive(out / "d.parquet")
+    shutil.rmtree(out, ignore_errors=True)
+
+
+def _assert_finite_drive(path: Path) -> None:
+    """An imported drive: every signal finite but the camera's where it lost the lane."""
+    from sim.config import drive_file as drive_io
+
+    c = drive_io.load_checked(path).columns
+    for k in ("t", "speed", "yaw_rate"):
+        assert np.all(np.isfinite(c[k])), k
+    seen = c["lane_valid"] > 0.5
+    for k in ("lane_left", "lane_right", "lane_heading", "lane_curvature"):
+        assert np.all(np.isfinite(c[k][seen])), k
+
+
+def _mapping_file(folder: Path, mapping: dict[str, Any]) -> Path:
+    f = folder / "mapping.toml"
+    f.write_text(toml(mapping))
+    return f
+
+
+@settings(max_examples=120, **SETTINGS)
+@given(st.data())
+def test_mutated_mappings(
+    recording: dict[str, Any], tmp_path: Path, capsys: pytest.CaptureFixture[str], data: Any
+) -> None:
+    import pandas as pd
+
+    mapping = data.draw(mutated(recording["mapping"], [("drive", "rate"), ("drive", "x")]))
+    out = tmp_path / os.urandom(4).hex()
+    out.mkdir()
+    f = out / "recording.csv"
+    pd.DataFrame(recording["columns"]).to_csv(f, index=False)
+    argv = ["drives", "import", str(f), "--mapping", str(_mapping_file(out, mapping))]
+    if judge("mapping", [*argv, "-o", str(out / "d.parquet")], "mapping.toml", capsys) == 0:
+        _assert_finite_drive(out / "d.parquet")
+    shutil.rmtree(out, ignore_errors=True)

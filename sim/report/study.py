@@ -17,9 +17,12 @@ from sim.study.evaluate import PAPER, Evaluation
 def write_report(ev: Evaluation, out_dir: str | Path) -> Path:
     """Draw the figures of an evaluation into ``out_dir`` and write ``report.html``."""
     out = Path(out_dir)
-    figs = _figures(ev.results, ev.tradeoff, out, ev.case)
+    figs = _figures(ev.results, ev.tradeoff, out, ev.case, ev.recorded)
     report = out / "report.html"
-    report.write_text(_report_html(ev.results, ev.tables, figs, ev.elapsed_s))
+    if ev.recorded:
+        report.write_text(_drive_report_html(ev.results[0], ev.tables, figs, ev.elapsed_s))
+    else:
+        report.write_text(_report_html(ev.results, ev.tables, figs, ev.elapsed_s))
     return report
 
 
@@ -29,8 +32,15 @@ def _png(fig: Any) -> str:
     return base64.b64encode(buf.getvalue()).decode()
 
 
+BODY_LIMIT = 0.907  # [m] the car's half width with mirrors: its edge at the border (dashed)
+
+
 def _figures(
-    results: list[dict[str, Any]], tradeoff: dict[str, list[float]], out: Path, case: int
+    results: list[dict[str, Any]],
+    tradeoff: dict[str, list[float]],
+    out: Path,
+    case: int,
+    recorded: bool = False,
 ) -> dict[str, str]:
     import matplotlib
 
@@ -40,6 +50,12 @@ def _figures(
     figs: dict[str, str] = {}
     r = results[case]
     ldm = r["models"]["ldm"]["scurve"]
+    half = 0.5 * float(r.get("lane_width_m", 3.7))
+    where = (
+        f"the sharpest curve of the drive, {r['driver']} (recorded)"
+        if recorded
+        else f"S-curve case study, {r['driver']} (synthetic)"
+    )
     s = np.array(ldm["s"])
     fig, ax = plt.subplots(figsize=(10, 4.2))
     ax.plot(s, ldm["reference"], color="k", lw=1.6, label="ref (human)")
@@ -47,16 +63,25 @@ def _figures(
     if "eldm" in r["models"]:
         eldm = r["models"]["eldm"]["scurve"]
         ax.plot(eldm["s"], eldm["planned"], color="C2", lw=1.0, label="traj (ELDM, planned)")
+    if recorded:
+        mid = r["models"]["midlane"]["scurve"]
+        ax.plot(
+            mid["s"],
+            mid["driven"],
+            color="C1",
+            lw=0.8,
+            label="mid-lane baseline, driven",
+        )
     for sign in (1.0, -1.0):
-        ax.axhline(sign * 1.85, color="0.3", lw=1.2)
-        ax.axhline(sign * (1.85 - 0.907), color="0.3", lw=0.8, ls="--")
+        ax.axhline(sign * half, color="0.3", lw=1.2)
+        ax.axhline(sign * (half - BODY_LIMIT), color="0.3", lw=0.8, ls="--")
     ax.axhline(0.0, color="0.7", lw=0.6)
-    ax.set_ylim(-2.1, 2.1)
+    ax.set_ylim(-half - 0.25, half + 0.25)
     ax.set_xlabel("station s [m]")
     ax.set_ylabel("offset from mid-lane [m] (+ left)")
     ax.set_title(
-        f"Fig. 8: S-curve case study, {r['driver']} (synthetic): lateral offsets; "
-        "cor = lane borders, dashed = body limit"
+        f"Fig. 8: {where}: lateral offsets"
+        + ("" if recorded else "; cor = lane borders, dashed = body limit")
     )
     ax.legend(fontsize=8, ncols=3, loc="lower left")
     ax.grid(alpha=0.3)
@@ -82,17 +107,22 @@ def _figures(
     a2.set_xlabel("station s [m]")
     a2.legend(fontsize=8)
     a2.grid(alpha=0.3)
-    a1.set_title(f"Fig. 9: S-curve case study, {r['driver']} (synthetic): curvature")
+    a1.set_title(f"Fig. 9: {where}: curvature")
     fig.tight_layout()
     figs["fig9_scurve_curvature.png"] = _png(fig)
     fig.savefig(out / "fig9_scurve_curvature.png", dpi=100)
     plt.close(fig)
 
     n = len(results)
-    cols = 5
+    cols = min(5, n)
     rows = math.ceil(n / cols)
     fig, axes = plt.subplots(
-        rows, cols, figsize=(3.0 * cols, 2.5 * rows), sharex=True, sharey=True, squeeze=False
+        rows,
+        cols,
+        figsize=(3.0 * cols, 2.5 * rows) if n > 1 else (8.0, 4.5),
+        sharex=True,
+        sharey=True,
+        squeeze=False,
     )
     for ax, rr in zip(axes.ravel(), results, strict=False):
         k = np.array(rr["fig10"]["kappa_on"]) * 1e3
@@ -111,14 +141,17 @@ def _figures(
     fig.supxlabel("κ_on [1e-3 1/m] (+ left)")
     fig.supylabel("near-node offset Δy_n [m]")
     fig.suptitle(
-        "Fig. 10: near-node offset vs. origin-near curvature, per planning cycle of "
-        "the training drive; lines: regression over left (red) and right (blue) curves"
+        "Fig. 10: near-node offset vs. origin-near curvature, per planning cycle of\n"
+        f"the {'recorded' if recorded else 'training'} drive; lines: regression over left "
+        "(red) and right (blue) curves"
     )
     fig.tight_layout()
     figs["fig10_offset_curvature.png"] = _png(fig)
     fig.savefig(out / "fig10_offset_curvature.png", dpi=100)
     plt.close(fig)
 
+    if not tradeoff["nodes"]:
+        return figs
     fig, ax = plt.subplots(figsize=(6.5, 4))
     e = np.array(tradeoff["error_m"]) * 1e3
     t = np.array(tradeoff["time_s"]) * 1e6
@@ -309,3 +342,56 @@ jerk, the share of time beyond UN Regulation 79's lane-keeping limits (3 m/s², 
 <h2>Figures</h2>{imgs}
 </body></html>
 """
+
+
+def _drive_report_html(
+    r: dict[str, Any], tables: dict[str, Any], figs: dict[str, str], elapsed: float
+) -> str:
+    """The report of one recorded drive (:func:`sim.study.evaluate.evaluate_recorded`)."""
+    imgs = "".join(
+        f'<figure><img src="data:image/png;base64,{b64}" alt="{html.escape(name)}">'
+        f"<figcaption>{html.escape(DRIVE_CAPTIONS.get(name, name))}</figcaption></figure>"
+        for name, b64 in figs.items()
+    )
+    offsets = {
+        "camera": "the drive's lane camera (-(left + right) / 2; x, y only place the drive)",
+        "position": "the drive's x, y against the road",
+    }.get(str(r["offsets"]), str(r["offsets"]))
+    return f"""<!doctype html>
+<html lang="en"><head><meta charset="utf-8"><title>ldmsim: {html.escape(r["driver"])}</title>
+<style>body{{font-family:sans-serif;max-width:1250px;margin:2em auto;padding:0 1em}}
+table{{border-collapse:collapse;font-size:12px;margin:1em 0}}td,th{{border:1px solid #ccc;
+padding:2px 5px;text-align:right}}th{{background:#eee}}tbody th{{text-align:left}}
+img{{max-width:100%}}figcaption{{font-size:13px;color:#333;margin:.3em 0 1.5em}}
+.wide{{overflow-x:auto}}</style></head><body>
+<h1>LDM, ELDM and the baselines against a recorded driver: {html.escape(r["driver"])}</h1>
+<p>The models are calibrated on this drive (in sample, the paper's Eq. 10: curve samples, no
+intercept), then each drives its road in closed loop (pure pursuit, kinematic bicycle, a
+clean camera) and is scored against the human who drove it on {html.escape(r["scored_on"])}.
+The human's offsets from the mid-lane come from {html.escape(offsets)}; curvature inputs:
+{html.escape(str(r["curvature_source"]))}; lane width {float(r["lane_width_m"]):.2f} m.
+In-sample: the fit has seen this drive, so the distances are a lower bound of what a new
+drive of the same person would give. Run time {elapsed:.1f} s.</p>
+{_compact([r], False)}
+<h2>Calibration: P and its uncertainty</h2>
+<p>In m per 1e-3 1/m, ± one standard error; cond(U): the condition number of the scaled
+curvature inputs.</p>
+<div class="wide">{_calibration([r])}</div>
+<h2>Table 1: safety</h2><div class="wide">{_html_table(*tables["table1"])}</div>
+<h2>Table 2: human-likeness</h2><div class="wide">{_html_table(*tables["table2"])}</div>
+<h2>Table 3: comfort and the planned path's safety</h2>
+<div class="wide">{_html_table(*tables["table3"])}</div>
+<h2>Figures</h2>{imgs}
+</body></html>
+"""
+
+
+DRIVE_CAPTIONS = {
+    "fig8_scurve_offsets.png": "Lateral offset from the mid-lane through the drive's sharpest "
+    "curve: the human's (black), the LDM's and ELDM's planned paths and the mid-lane baseline "
+    "as driven; solid lines the lane borders, dashed where the body's edge reaches them.",
+    "fig9_scurve_curvature.png": "Curvature through the same curve: road (grey), human "
+    "(black, yaw rate / speed) and the LDM-driven car (blue), and their differences.",
+    "fig10_offset_curvature.png": "Near-node offset against the origin-near curvature at every "
+    "planning cycle of the drive, with left- and right-curve regression lines.",
+}

@@ -97,7 +97,7 @@ def planning_samples(
     if source == "camera":
         # x, y only place the drive: the car stands where its camera says, across the lane
         # at its (smoothed) station, heading the lane's way less the camera's lane heading
-        s_drive, d_cam, camera = _camera_offsets(drive, s_drive)
+        s_drive, d_cam, camera = camera_offsets(drive, s_drive)
         px, py = road.to_xy(s_drive, np.nan_to_num(d_cam))
         lane_heading = drive.columns.get("lane_heading", np.zeros_like(s_drive))
         heading = road.heading_at(s_drive) - lane_heading
@@ -148,7 +148,7 @@ def offsets_source(drive: Drive, offsets: str = "auto") -> str:
     return "camera" if offsets == "camera" or (offsets == "auto" and has_camera) else "position"
 
 
-def _camera_offsets(
+def camera_offsets(
     drive: Drive, s_drive: FloatArray
 ) -> tuple[FloatArray, FloatArray, tuple[FloatArray, FloatArray]]:
     """The drive's stations smoothed over 2 s (GPS noise), the human's offset from the

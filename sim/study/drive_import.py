@@ -100,7 +100,7 @@ def read_mapping(path: str | Path) -> Mapping:
         raise DriveError(f"{p}: a mapping file has one table, [drive]")
     table = dict(data["drive"])
     fmt = table.pop("format", None)
-    if fmt is not None and fmt not in FORMATS:
+    if fmt is not None and (not isinstance(fmt, str) or fmt not in FORMATS):
         raise DriveError(f"{p}: [drive] format = {fmt!r}; allowed: {', '.join(FORMATS)}")
     rate = table.pop("rate", 20.0)
     if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not 1.0 <= rate <= 1000.0:
@@ -116,12 +116,12 @@ def read_mapping(path: str | Path) -> Mapping:
         if extra:
             raise DriveError(f"{where}: unknown key(s) {extra}; allowed: column, unit, sign")
         unit = spec.get("unit", next(iter(UNITS[key])))
-        if unit not in UNITS[key]:
+        if not isinstance(unit, str) or unit not in UNITS[key]:
             raise DriveError(
                 f"{where}.unit = {unit!r}; allowed: {', '.join(map(repr, UNITS[key]))}"
             )
         sign = spec.get("sign", 1)
-        if sign not in (1, -1) or isinstance(sign, bool):
+        if isinstance(sign, bool) or not isinstance(sign, (int, float)) or sign not in (1, -1):
             raise DriveError(f"{where}.sign = {sign!r}; allowed: 1 or -1")
         signals[key] = Signal(spec["column"], UNITS[key][unit] * sign)
     missing = [k for k in REQUIRED if k not in signals]
@@ -319,6 +319,16 @@ def import_drive(
         & (width >= MIN_WIDTH)
         & (width <= MAX_WIDTH)
     )
+    for k, side, wrong in (("lane_left", "left", v["lane_left"] < 0.0),
+                           ("lane_right", "right", v["lane_right"] > 0.0)):  # fmt: skip
+        if np.mean(wrong) > 0.5:
+            raise DriveError(
+                f"{src}: column {sig[k].column!r} ({k}) is on the wrong side of the car in "
+                f"{100 * np.mean(wrong):.0f} % of the rows: the {side} edge is "
+                f"{'positive' if side == 'left' else 'negative'} (+ left); sign = -1?"
+            )
+    if not valid.any():
+        raise DriveError(f"{src}: the lane camera never sees a lane (every sample masked)")
     # a sample on the output clock is valid where every source sample around it is
     near = np.interp(out_t, t, valid.astype(float)) > 1.0 - 1e-9
     cols: dict[str, Any] = {"t": out_t, "x": x, "y": y}
@@ -342,7 +352,7 @@ def import_drive(
     )
     _scale_checks(src, sig, out_t, x, y, cols)
     if not near.any():
-        raise DriveError(f"{src}: the lane camera never sees a lane (every sample masked)")
+        raise DriveError(f"{src}: the lane camera never sees a lane (every resampled sample)")
     cols["lane_valid"] = near
     for k in ("lane_left", "lane_right", "lane_heading", "lane_curvature"):
         cols[k] = np.where(near, cols[k], 0.0)  # masked samples: 0, flagged by lane_valid

@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from planner.calibration import fit_eldm, fit_ldm
+from planner.calibration import CURVE_THRESHOLD, fit_eldm, fit_ldm
 from planner.clothoid import FitFailure, G1Fitter, sample_chain
 from planner.errors import CalibrationError
 from planner.ldm import lane_geometry
@@ -50,7 +50,7 @@ from sim.run.metrics import (
     corridor,
 )
 from sim.run.runner import ignore_interrupts, run_scenario, strict_json
-from sim.study.calibrate import planning_samples
+from sim.study.calibrate import camera_offsets, planning_samples
 from sim.study.drivers import read_population
 from sim.world.road import Road
 from sim.world.sensor import LaneSensor
@@ -141,37 +141,137 @@ def evaluate_driver(
     roads = {d: Road.from_net(net, d) for d in ("forward", "backward")}
     train = drive_io.load_checked(Path(folder) / record["backward"])
     ref = drive_io.load_checked(Path(folder) / record["forward"])
-    src = curvature_source
-    samples = planning_samples(roads["forward"], ref, DEFAULT_NODES, curvature_source=src)
-    held = planning_samples(roads["backward"], train, DEFAULT_NODES, curvature_source=src)
+    held = planning_samples(
+        roads["backward"], train, DEFAULT_NODES, curvature_source=curvature_source
+    )
+    return _score(
+        net,
+        roads["forward"],
+        ref,
+        {"driver": record["name"], "family": record.get("family", "optimal_control")},
+        models,
+        timeout,
+        curvature_source,
+        held=held,
+    )
+
+
+#: the models of one recorded drive (no drive the other way for a held-out fit)
+DRIVE_MODELS = ("ldm", "ldm_smooth", "eldm", "midlane")
+CASE_HALF_WINDOW = 400.0  # [m] the case study of a recorded drive: its sharpest curve ± this
+
+
+def evaluate_drive(
+    drive_path: str | Path,
+    net: str | Path | None = None,
+    direction: str | None = None,
+    models: tuple[str, ...] = DRIVE_MODELS,
+    timeout: float | None = None,
+    curvature_source: str = "cubic",
+    offsets: str = "auto",
+) -> dict[str, Any]:
+    """The paper's evaluation on one recorded drive: calibrate LDM and ELDM on it (in
+    sample, as the paper's Eq. 10), run them and the baselines in closed loop on its road
+    (``net``, by default the drive's own, e.g. from ``ldmsim map from-drive``) and score
+    them against the human who drove it.
+
+    The human's offset from the mid-lane comes from the drive's lane camera when it has
+    one (``offsets``, as :func:`sim.study.calibrate.planning_samples`), else from its x, y.
+    A road with evaluation curves is scored on them; one without (a rebuilt road) on its
+    curve stations (road curvature beyond the authors' 2.5e-4 1/m).
+    """
+    from sim.config.errors import DriveError
+
+    ref = drive_io.load_checked(drive_path)
+    where = net or ref.map
+    if where is None:
+        raise DriveError(f"{drive_path}: the drive names no map; give --map NET")
+    road = Road.from_net(where, direction or ref.direction or "forward")
+    meta = {"driver": ref.driver or Path(drive_path).stem, "family": "recorded"}
+    return _score(
+        str(where), road, ref, meta, models, timeout, curvature_source, offsets, recorded=True
+    )
+
+
+def _human_reference(road: Road, ref: Any, source: str) -> tuple[FloatArray, FloatArray]:
+    """The human's offset from the mid-lane by station (sorted; lost-lane samples out)."""
+    s_h, d_h = road.to_frenet(ref.x, ref.y)
+    if source == "camera":
+        s_h, d_h, _ = camera_offsets(ref, s_h)
+    keep = np.isfinite(d_h)
+    s_h, d_h = s_h[keep], d_h[keep]
+    order = np.argsort(s_h, kind="stable")
+    return s_h[order], d_h[order]
+
+
+def _score_mask(road: Road, s: FloatArray) -> tuple[NDArray[np.bool_], str]:
+    """Where the models are scored: the evaluation curves, or the road's curve stations."""
+    if road.curves:
+        return _curve_mask(road, s), "evaluation curves"
+    sel = np.abs(road.curvature_at(s)) > CURVE_THRESHOLD
+    if sel.sum() < 20:
+        return np.ones(s.size, dtype=bool), "the whole route (it has no curves)"
+    return sel, f"curve stations (|road curvature| > {CURVE_THRESHOLD:g} 1/m)"
+
+
+def _case_window(road: Road, s: FloatArray) -> tuple[float, float]:
+    """The stations of the case study: the S-curve (curves 2 and 3) of a map that has
+    it, else the sharpest curve ± :data:`CASE_HALF_WINDOW`."""
+    numbers = {c.number for c in road.curves}
+    if all(n in numbers for n in S_CURVE):
+        lo = min(road.curve(n).s_start for n in S_CURVE) - 150.0
+        hi = max(road.curve(n).s_end for n in S_CURVE) + 150.0
+        return lo, hi
+    grid = np.arange(float(s.min()), float(s.max()), 5.0)
+    sharpest = float(grid[np.argmax(np.abs(road.curvature_at(grid)))]) if grid.size else 0.0
+    return sharpest - CASE_HALF_WINDOW, sharpest + CASE_HALF_WINDOW
+
+
+def _score(
+    net: str,
+    road: Road,
+    ref: Any,
+    meta: dict[str, str],
+    models: tuple[str, ...],
+    timeout: float | None,
+    src: str,
+    offsets: str = "auto",
+    held: Any = None,
+    recorded: bool = False,
+) -> dict[str, Any]:
+    """Calibrate on ``ref`` (and ``held``, the other way), run ``models`` on ``road`` and
+    score them against ``ref``. ``recorded``: the human's offsets as calibration took
+    them (the camera's when it has one); else from x, y (exact on synthetic drives)."""
+    samples = planning_samples(road, ref, DEFAULT_NODES, curvature_source=src, offsets=offsets)
     # the paper's fit (Eq. 10): no intercept, curve samples, on the drive it is scored on
     ldm = fit_ldm(samples.U, samples.D, curves_only=True)
-    ldm_heldout = fit_ldm(held.U, held.D, curves_only=True)  # trained on the way back
+    fits = {"ldm": ldm, "ldm_smooth": ldm}
+    if held is not None:
+        fits["ldm_heldout"] = fit_ldm(held.U, held.D, curves_only=True)  # the way back
     try:
         eldm = fit_eldm(samples.U, samples.D)
     except CalibrationError:
         eldm = None
-    fits = {"ldm": ldm, "ldm_smooth": ldm, "ldm_heldout": ldm_heldout}
-    road = roads["forward"]
-    s_h, d_h = road.to_frenet(ref.x, ref.y)
-    order = np.argsort(s_h)
-    s_h, d_h = s_h[order], d_h[order]
-    k_h = (ref.columns["yaw_rate"] / ref.columns["speed"])[order]
+    s_h, d_h = _human_reference(road, ref, samples.offsets if recorded else "position")
+    d_index = None  # the human's offset per sample, where positions cannot align by index
+    if recorded and samples.offsets == "camera":
+        _, d_index, _ = camera_offsets(ref, road.to_frenet(ref.x, ref.y)[0])
+    k_h = ref.columns["yaw_rate"] / np.maximum(ref.columns["speed"], 0.1)
+    s_k, _ = road.to_frenet(ref.x, ref.y)
+    k_order = np.argsort(s_k, kind="stable")
     out: dict[str, Any] = {
-        "driver": record["name"],
-        "family": record.get("family", "optimal_control"),
+        **meta,
         "curvature_source": src,
         "offsets": samples.offsets,
+        "lane_width_m": road.lane_width,
         "P": ldm.P.tolist(),
         "P_std_error": ldm.quality.std_error.tolist(),
-        "P_heldout": ldm_heldout.P.tolist(),
+        "P_heldout": fits["ldm_heldout"].P.tolist() if held is not None else None,
         "r2": np.nan_to_num(ldm.quality.r2).tolist(),
         "condition": ldm.quality.condition,
         "fig10": {"kappa_on": samples.U[0].tolist(), "delta_near": samples.D[0].tolist()},
         "models": {},
     }
-    c_lo = min(road.curve(n).s_start for n in S_CURVE) - 150.0
-    c_hi = max(road.curve(n).s_end for n in S_CURVE) + 150.0
     for model in models:
         if model == "eldm" and eldm is None:
             continue
@@ -180,12 +280,16 @@ def evaluate_driver(
         result, planner = run.result, run.planner
         cor = corridor(result, road)
         d_ref = np.interp(result.s, s_h, d_h)
-        sel = _curve_mask(road, result.s)
+        sel, out["scored_on"] = _score_mask(road, result.s)
         planned = np.abs(result.path_d - d_ref)[sel]
         # the authors' alignment: the planned point and the human's at the same sample
         n_ix = min(result.t.size, ref.x.size)
         ix = np.flatnonzero(sel[:n_ix])
-        by_index = np.hypot(result.path_x[ix] - ref.x[ix], result.path_y[ix] - ref.y[ix])
+        if d_index is None:
+            by_index = np.hypot(result.path_x[ix] - ref.x[ix], result.path_y[ix] - ref.y[ix])
+        else:  # GPS is metres off: the offsets across the lane at the same sample
+            ix = ix[np.isfinite(d_index[ix])]
+            by_index = np.abs(result.path_d[ix] - d_index[ix])
         driven = np.abs(result.d - d_ref)[sel]
         body = cor.border_distance[sel]
         lat = cor.lateral_only_margin[sel]
@@ -214,6 +318,7 @@ def evaluate_driver(
             "replans": int(getattr(planner, "replans", 0)),
             "planner_fallbacks": int(getattr(planner, "fallbacks", 0)),
         }
+        c_lo, c_hi = _case_window(road, result.s)
         win = (result.s >= c_lo) & (result.s <= c_hi)
         rec["scurve"] = {
             "s": result.s[win].tolist(),
@@ -221,7 +326,7 @@ def evaluate_driver(
             "driven": result.d[win].tolist(),
             "reference": d_ref[win].tolist(),
             "kappa_driven": (result.yaw_rate / np.maximum(result.v, 0.1))[win].tolist(),
-            "kappa_reference": np.interp(result.s[win], s_h, k_h).tolist(),
+            "kappa_reference": np.interp(result.s[win], s_k[k_order], k_h[k_order]).tolist(),
             "kappa_road": road.curvature_at(result.s[win]).tolist(),
         }
         out["models"][model] = rec
@@ -283,7 +388,9 @@ def _write_csv(path: Path, header: list[str], rows: list[list[Any]]) -> None:
         w.writerows(rows)
 
 
-def _tables(results: list[dict[str, Any]], out: Path) -> dict[str, Any]:
+def _tables(results: list[dict[str, Any]], out: Path, paper: bool = True) -> dict[str, Any]:
+    """Tables 1-3 as CSV (a row per driver and their mean); ``paper``: beside the paper's
+    own Table 1 and 2 (its driver of the same number)."""
     models = [m for m in MODELS if all(m in r["models"] for r in results)]
     h1 = ["driver"]
     h2 = ["driver"]
@@ -310,8 +417,9 @@ def _tables(results: list[dict[str, Any]], out: Path) -> dict[str, Any]:
             f"{m}_max_lateral_jerk_0p5s_mps3",
             f"{m}_comfort_violation_pct",
         ]
-    h1 += ["paper_border_violation_pct", "paper_min_border_distance_m"]
-    h2 += ["paper_avg_distance_m", "paper_side_correctness_pct"]
+    if paper:
+        h1 += ["paper_border_violation_pct", "paper_min_border_distance_m"]
+        h2 += ["paper_avg_distance_m", "paper_side_correctness_pct"]
     rows1, rows2, rows3 = [], [], []
     for i, r in enumerate(results, start=1):
         row1: list[Any] = [r["driver"]]
@@ -339,9 +447,10 @@ def _tables(results: list[dict[str, Any]], out: Path) -> dict[str, Any]:
                 x["max_driven_distance_m"],
                 100 * x["side_correctness"],
             ]
-        paper = PAPER.get(i)
-        row1 += [paper[0], paper[1]] if paper else ["", ""]
-        row2 += [paper[2], paper[3]] if paper else ["", ""]
+        if paper:
+            theirs = PAPER.get(i)
+            row1 += [theirs[0], theirs[1]] if theirs else ["", ""]
+            row2 += [theirs[2], theirs[3]] if theirs else ["", ""]
         rows1.append(row1)
         rows2.append(row2)
         rows3.append(row3)
@@ -367,6 +476,54 @@ def _json(value: Any) -> str:
     return json.dumps(strict_json(value), indent=2, allow_nan=False) + "\n"
 
 
+def write_tables(results: list[dict[str, Any]], out: Path, paper: bool = True) -> dict[str, Any]:
+    """Tables 1-3 (CSV), ``summary.json`` and ``calibration.json`` of ``results``."""
+    tables = _tables(results, out, paper)
+    summary = {
+        r["driver"]: {
+            m: {
+                k: r["models"][m][k]
+                for k in (
+                    "avg_distance_m",
+                    "avg_distance_index_m",
+                    "max_distance_m",
+                    "side_correctness",
+                    "border_violation_ratio",
+                    "min_border_distance_m",
+                    "planned_border_violation_ratio",
+                    "planned_min_border_distance_m",
+                    "max_lateral_accel_mps2",
+                    "max_lateral_jerk_0p5s_mps3",
+                    "comfort_violation_ratio",
+                )
+            }
+            for m in r["models"]
+        }
+        for r in results
+    }
+    (out / "summary.json").write_text(_json(summary))
+    (out / "calibration.json").write_text(
+        _json(
+            [
+                {
+                    "driver": r["driver"],
+                    "family": r["family"],
+                    "curvature_source": r["curvature_source"],
+                    "offsets": r["offsets"],
+                    "scored_on": r.get("scored_on"),
+                    "P_m_per_inv_m": r["P"],
+                    "P_std_error": r["P_std_error"],
+                    "P_heldout_m_per_inv_m": r["P_heldout"],
+                    "r2": r["r2"],
+                    "input_condition": r["condition"],
+                }
+                for r in results
+            ]
+        )
+    )
+    return tables
+
+
 @dataclass(frozen=True)
 class Evaluation:
     """The study's results: per driver, the Fig. 5 trade-off, the tables, the run time."""
@@ -376,6 +533,7 @@ class Evaluation:
     tables: dict[str, Any]
     elapsed_s: float
     case: int  # the driver of the case study (median LDM average distance)
+    recorded: bool = False  # one recorded drive on its road (evaluate_recorded)
 
 
 def evaluate_population(
@@ -427,49 +585,34 @@ def evaluate_population(
         }
         results.append(merged)
     tradeoff = node_tradeoff(str(net))
-    tables = _tables(results, out)
-    summary = {
-        r["driver"]: {
-            m: {
-                k: r["models"][m][k]
-                for k in (
-                    "avg_distance_m",
-                    "avg_distance_index_m",
-                    "max_distance_m",
-                    "side_correctness",
-                    "border_violation_ratio",
-                    "min_border_distance_m",
-                    "planned_border_violation_ratio",
-                    "planned_min_border_distance_m",
-                    "max_lateral_accel_mps2",
-                    "max_lateral_jerk_0p5s_mps3",
-                    "comfort_violation_ratio",
-                )
-            }
-            for m in r["models"]
-        }
-        for r in results
-    }
-    (out / "summary.json").write_text(_json(summary))
-    (out / "calibration.json").write_text(
-        _json(
-            [
-                {
-                    "driver": r["driver"],
-                    "family": r["family"],
-                    "curvature_source": r["curvature_source"],
-                    "offsets": r["offsets"],
-                    "P_m_per_inv_m": r["P"],
-                    "P_std_error": r["P_std_error"],
-                    "P_heldout_m_per_inv_m": r["P_heldout"],
-                    "r2": r["r2"],
-                    "input_condition": r["condition"],
-                }
-                for r in results
-            ]
-        )
-    )
+    tables = write_tables(results, out)
     (out / "fig5_nodes_tradeoff.json").write_text(_json(tradeoff))
     cut_rank = np.argsort([r["models"]["ldm"]["avg_distance_m"] for r in results])
     case = int(cut_rank[len(cut_rank) // 2])
     return Evaluation(results, tradeoff, tables, time.perf_counter() - t0, case)
+
+
+def evaluate_recorded(
+    drive_path: str | Path,
+    out_dir: str | Path,
+    net: str | Path | None = None,
+    direction: str | None = None,
+    timeout: float | None = None,
+    curvature_source: str = "cubic",
+    offsets: str = "auto",
+) -> Evaluation:
+    """:func:`evaluate_drive` with its tables and JSON files written into ``out_dir``."""
+    out = Path(out_dir)
+    t0 = time.perf_counter()
+    result = evaluate_drive(
+        drive_path,
+        net,
+        direction,
+        timeout=timeout,
+        curvature_source=curvature_source,
+        offsets=offsets,
+    )
+    out.mkdir(parents=True, exist_ok=True)
+    tables = write_tables([result], out, paper=False)
+    empty: dict[str, list[float]] = {"nodes": [], "error_m": [], "time_s": []}
+    return Evaluation([result], empty, tables, time.perf_counter() - t0, 0, recorded=True)

@@ -114,6 +114,19 @@ def test_round_trip_import_calibrate_and_rebuild(original: Path, tmp_path: Path)
     # and the drive calibrates on its own rebuilt road to the same P
     p_reb = _p(rebuilt, imported)
     assert np.linalg.norm(p_reb - p_orig) / np.linalg.norm(p_orig) < 0.05
+    # the models against the human who drove it, on the road of the drive
+    ev = tmp_path / "evaluation"
+    assert main(["evaluate", "--drive", str(imported), "--map",
+                 str(folder / "rebuilt.net.xml"), "-o", str(ev)]) == 0  # fmt: skip
+    (cal,) = json.loads((ev / "calibration.json").read_text())
+    assert cal["offsets"] == "camera" and cal["scored_on"].startswith("curve stations")
+    summary = json.loads((ev / "summary.json").read_text())["imported"]
+    assert set(summary) == {"ldm", "ldm_smooth", "eldm", "midlane"}
+    # a driver who cuts curves: the fitted LDM is nearer to them than the mid-lane, in lane
+    assert summary["ldm"]["avg_distance_m"] < 0.5 * summary["midlane"]["avg_distance_m"]
+    assert summary["ldm"]["side_correctness"] > 0.8 > summary["midlane"]["side_correctness"]
+    assert summary["midlane"]["border_violation_ratio"] == 0.0
+    assert "recorded driver" in (ev / "report.html").read_text()
 
 
 @pytest.mark.parametrize(
