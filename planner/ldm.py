@@ -333,6 +333,14 @@ class LDMPlanner:
         return False
 
     # -- planning --------------------------------------------------------------------
+    def held_until(self, k: int) -> int:
+        """The first step from ``k`` on at which :meth:`plan` may do more than return the
+        held path (the loop runs the steps before it without asking: :mod:`sim.run.fast`)."""
+        if self._hold is None or self._due or self._events:
+            return k
+        period = self.params.period
+        return -(-k // period) * period
+
     def plan(self, k: int, state: VehicleState, measure: Callable[[], LaneModel]) -> PlanStep:
         """Follow the current path, or replan on the cycle or on an event."""
         if k % self.params.period == 0:

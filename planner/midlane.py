@@ -44,6 +44,14 @@ class MidlanePlanner:
         self.replans = 0
         self.stale_skips = 0
 
+    def held_until(self, k: int) -> int:
+        """The first step from ``k`` on at which :meth:`plan` may do more than return the
+        held path (the loop runs the steps before it without asking: :mod:`sim.run.fast`)."""
+        if self._hold is None or self._due:
+            return k
+        period = self.params.period
+        return -(-k // period) * period
+
     def plan(self, k: int, state: VehicleState, measure: Callable[[], LaneModel]) -> PlanStep:
         """Replan on the cycle, else keep following the previous path in the world frame."""
         if k % self.params.period == 0:

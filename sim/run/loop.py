@@ -35,6 +35,7 @@ from controllers.base import Controller
 from planner.types import LaneModel, PlannedPath, Planner, VehicleState
 from sim.config.errors import RunTimeoutError, ScenarioError
 from sim.config.world import RouteConfig, SpeedConfig, VehicleParams
+from sim.run.fast import FastPath
 from sim.run.result import SimResult
 from sim.world.road import Road
 from sim.world.sensor import LaneSensor
@@ -67,12 +68,15 @@ def speed_envelope(road: Road, speed: SpeedConfig) -> FloatArray:
     return np.asarray(v, dtype=float)
 
 
-def _speed_target(speed: SpeedConfig, road: Road) -> Callable[[float], float]:
+def _speed_target(
+    speed: SpeedConfig, road: Road
+) -> tuple[Callable[[float], float], tuple[FloatArray, FloatArray] | None]:
+    """The set-point at a station, and the envelope's grid (None: a constant set-point)."""
     if not speed.profile and speed.curve_lateral_accel is None:
         v = speed.value
-        return lambda s: v
+        return (lambda s: v), None
     s_grid, v_grid = road.s, speed_envelope(road, speed)
-    return lambda s: float(np.interp(s, s_grid, v_grid))
+    return (lambda s: float(np.interp(s, s_grid, v_grid))), (s_grid, v_grid)
 
 
 def _points_on_paths(
@@ -132,7 +136,9 @@ class Simulation:
 
     ``traffic`` (a :class:`sim.world.traffic.SumoTraffic`) is stepped with the car's pose
     every step, before the planner. ``deadline`` is a ``time.monotonic()`` after which
-    the run is abandoned with :class:`RunTimeoutError`.
+    the run is abandoned with :class:`RunTimeoutError`. ``fast``: take the compiled path
+    (:mod:`sim.run.fast`) where it applies; ``False`` forces the per-step Python path (the
+    two give the same record: tested).
     """
 
     def __init__(
@@ -149,6 +155,7 @@ class Simulation:
         speed: SpeedConfig,
         traffic: Any | None = None,
         deadline: float | None = None,
+        fast: bool = True,
     ) -> None:
         self.road, self.planner, self.controller = road, planner, controller
         self.model, self.vehicle, self.sensor = model, vehicle, sensor
@@ -162,11 +169,12 @@ class Simulation:
                 f"range ({sensor.params.view_range:g} m) short of its end, or at route.stop"
             )
         self.max_steps = max_steps(route, speed, dt, self.stop)
+        self.off_road = OFF_ROAD * road.lane_width  # [m] from the centre: off the road
         start = route.start
         x0, y0 = road.to_xy(start, 0.0)
         yaw0 = float(road.heading_at(start))
         steer0 = math.atan(vehicle.wheelbase * float(road.curvature_at(start)))
-        self._target_speed = _speed_target(speed, road)
+        self._target_speed, self.speed_grid = _speed_target(speed, road)
         self.state: State = model.initial_state(
             float(x0), float(y0), yaw0, self._target_speed(start), steer0
         )
@@ -175,8 +183,14 @@ class Simulation:
         sensor.reset(start)
         self.k = 0
         self.end = ""  # set when the run is over
-        self._states: list[State] = []
-        self._on_path: list[tuple[int, int, float, float, bool]] = []  # path, seg, t, err, new
+        # the record, one row per step, grown as the run goes (see _reserve)
+        self._X = np.empty((0, len(model.fields)))  # the state at the start of each step
+        self._path_no = np.empty(0, dtype=np.int64)  # which of _paths the step followed
+        self._seg = np.empty(0, dtype=np.int64)  # where on it: segment, fraction
+        self._frac = np.empty(0)
+        self._err = np.empty(0)  # signed distance from it [m]
+        self._new = np.empty(0, dtype=bool)  # the path is new this step
+        self._reserve(min(self.max_steps, 4096))
         self._paths: list[PlannedPath] = []
         self._path: PlannedPath | None = None
         self._hint = 0
@@ -184,14 +198,29 @@ class Simulation:
         self._read = model.reader(vehicle)
         self._advance = model.stepper(vehicle)
         self._measure = self._measure_fn()
+        self.fast = None  # the compiled path, where nothing needs Python every step
+        if fast and traffic is None:
+            self.fast = FastPath.build(self, planner, controller, model, vehicle, STOP_CHECK_EVERY)
+
+    def _reserve(self, n: int) -> None:
+        """Room in the record for ``n`` steps (grown by doubling: amortised O(1) a step)."""
+        have = self._seg.size
+        if n <= have:
+            return
+        size = max(n, 2 * have)
+        for name in ("_X", "_path_no", "_seg", "_frac", "_err", "_new"):
+            old = getattr(self, name)
+            grown = np.empty((size, *old.shape[1:]), dtype=old.dtype)
+            grown[:have] = old
+            setattr(self, name, grown)
 
     def _measure_fn(self) -> Callable[[], LaneModel]:
-        states, sensor, current = self._states, self.sensor, [0]
+        sensor, current = self.sensor, [0]
         self._current = current
 
         def state_at(j: int) -> VehicleState:
-            x = states[j]
-            return VehicleState(x[0], x[1], x[2], x[3], x[-1])
+            x = self._X[j]
+            return VehicleState(float(x[0]), float(x[1]), float(x[2]), float(x[3]), float(x[-1]))
 
         return lambda: sensor.measure(current[0], state_at)
 
@@ -206,30 +235,55 @@ class Simulation:
 
     def positions(self, first: int = 0) -> tuple[FloatArray, FloatArray]:
         """Rear-axle positions [m] at steps ``first`` .. now (the current state last)."""
-        poses = [self._read(s) for s in self._states[first:]] + [self._read(self.state)]
-        return np.array([p[0] for p in poses]), np.array([p[1] for p in poses])
+        rows = self._X[first : self.k]
+        return np.append(rows[:, 0], self.state[0]), np.append(rows[:, 1], self.state[1])
 
     def advance(self, steps: int | None = None) -> bool:
-        """Run up to ``steps`` steps (all that are left with None); returns :attr:`done`."""
+        """Run up to ``steps`` steps (all that are left with None); returns :attr:`done`.
+
+        With :attr:`fast` (built-in controller and model, no traffic) the steps along a
+        held path run compiled (:mod:`sim.run.fast`); else one Python step at a time.
+        """
         if self.end:
             return True
+        last = self.max_steps if steps is None else min(self.max_steps, self.k + steps)
+        end = self.fast.advance(last) if self.fast is not None else self._advance_steps(last)
+        if not end and self.k >= self.max_steps:
+            end = "duration" if self.route.duration is not None else "max_steps"
+        self.end = end
+        return bool(end)
+
+    def _timeout(self, k: int) -> None:
+        if self.deadline is not None and time.monotonic() > self.deadline:
+            raise RunTimeoutError(f"run abandoned at step {k} (t = {k * self.dt:.1f} s): timeout")
+
+    def _advance_steps(self, last: int) -> str:
+        """The per-step Python path (any planner, controller and model; traffic)."""
         road, planner, controller = self.road, self.planner, self.controller
         traffic, read, advance, measure = self.traffic, self._read, self._advance, self._measure
-        states, on_path, paths, current = self._states, self._on_path, self._paths, self._current
-        dt, stop, deadline = self.dt, self.stop, self.deadline
+        paths, current = self._paths, self._current
+        dt, stop = self.dt, self.stop
         gain, a_max = self.speed.gain, self.speed.max_accel
         varying = bool(self.speed.profile) or self.speed.curve_lateral_accel is not None
         constant_speed = None if varying else self.speed.value
         target_speed = self._target_speed
-        off_road = OFF_ROAD * road.lane_width
+        off_road = self.off_road
         state, path, hint, s_est = self.state, self._path, self._hint, self._s_est
         path_no = len(paths) - 1
-        last = self.max_steps if steps is None else min(self.max_steps, self.k + steps)
+        self._reserve(last)
+        X, path_nos, segs, fracs, errs, news = (
+            self._X,
+            self._path_no,
+            self._seg,
+            self._frac,
+            self._err,
+            self._new,
+        )
         end = ""
         k = self.k - 1
         for k in range(self.k, last):  # k is read after the loop
             current[0] = k
-            states.append(state)
+            X[k] = state
             vs = read(state)
             px, py, v = vs[0], vs[1], vs[3]
             if traffic is not None:
@@ -240,7 +294,13 @@ class Simulation:
                 paths.append(path)
                 path_no += 1
             hint, frac, err = path.locate(px, py, hint)
-            on_path.append((path_no, hint, frac, err, step.replanned))
+            path_nos[k], segs[k], fracs[k], errs[k], news[k] = (
+                path_no,
+                hint,
+                frac,
+                err,
+                step.replanned,
+            )
             command = controller.steer(vs, path, step.replanned)
             v_set = constant_speed if constant_speed is not None else target_speed(s_est)
             accel = gain * (v_set - v)
@@ -259,18 +319,13 @@ class Simulation:
                     end = "stop"
                 elif abs(d_est) > off_road:
                     end = "left_road"
-                elif deadline is not None and time.monotonic() > deadline:
-                    raise RunTimeoutError(
-                        f"run abandoned at step {k} (t = {k * dt:.1f} s): timeout"
-                    )
+                else:
+                    self._timeout(k)
                 if end:
                     break
         k += 1
-        if not end and k >= self.max_steps:
-            end = "duration" if self.route.duration is not None else "max_steps"
         self.k, self.state, self._path, self._hint, self._s_est = k, state, path, hint, s_est
-        self.end = end
-        return bool(end)
+        return end
 
     def run(self) -> SimResult:
         """Advance to the end and return the record."""
@@ -279,14 +334,14 @@ class Simulation:
 
     def result(self) -> SimResult:
         """The record of the steps so far."""
-        if not self._states:
+        if self.k == 0:
             raise ValueError("the simulation has not taken a step")
         sensor, planner = self.sensor, self.planner
-        sig = self.model.series(np.array(self._states), self.vehicle)
-        track = np.array([r[:4] for r in self._on_path])
-        replans = np.array([r[4] for r in self._on_path], dtype=bool)
+        k = self.k
+        sig = self.model.series(self._X[:k], self.vehicle)
+        replans = self._new[:k]
         pxs, pys, pheading, pkappa = _points_on_paths(
-            self._paths, track[:, 0].astype(int), track[:, 1].astype(int), track[:, 2]
+            self._paths, self._path_no[:k], self._seg[:k], self._frac[:k]
         )
         s, d = self.road.to_frenet(sig["x"], sig["y"])
         _, path_d = self.road.to_frenet(pxs, pys)
@@ -311,12 +366,12 @@ class Simulation:
                 counters[f"planner_{name}"] = int(getattr(planner, name))
         return SimResult(
             t=np.arange(n, dtype=float) * self.dt,
-            x=sig["x"][:n],
-            y=sig["y"][:n],
-            yaw=sig["yaw"][:n],
-            v=sig["v"][:n],
-            steer=sig["steer"][:n],
-            yaw_rate=sig["yaw_rate"][:n],
+            x=np.ascontiguousarray(sig["x"][:n]),
+            y=np.ascontiguousarray(sig["y"][:n]),
+            yaw=np.ascontiguousarray(sig["yaw"][:n]),
+            v=np.ascontiguousarray(sig["v"][:n]),
+            steer=np.ascontiguousarray(sig["steer"][:n]),
+            yaw_rate=np.ascontiguousarray(sig["yaw_rate"][:n]),
             s=s[:n],
             d=d[:n],
             path_d=path_d[:n],
@@ -324,7 +379,7 @@ class Simulation:
             path_y=pys[:n],
             path_heading=pheading[:n],
             path_curvature=pkappa[:n],
-            tracking_error=track[:n, 3],
+            tracking_error=self._err[:n].copy(),
             replanned=replans[:n],
             dt=self.dt,
             vehicle=self.vehicle,

@@ -54,6 +54,7 @@ def run_scenario(
     metrics: bool = True,
     road: Road | None = None,
     force: bool = False,
+    fast: bool = True,
 ) -> RunOutput:
     """Run a scenario: build its parts, drive it (among SUMO traffic if enabled), score it.
 
@@ -71,11 +72,14 @@ def run_scenario(
         The scenario's road, already loaded.
     force : bool
         Replace an existing run folder at ``output`` (it is refused otherwise).
+    fast : bool
+        Take the loop's compiled path where it applies (:mod:`sim.run.fast`); ``False``
+        runs every step in Python (the same record: a test compares the two).
     """
     deadline = None if timeout is None else time.monotonic() + timeout
     staging = _staging(Path(output), force) if output is not None else None
     try:
-        run = _run(sc, deadline, metrics, road)
+        run = _run(sc, deadline, metrics, road, fast)
         if staging is not None:
             write_outputs(staging, sc, run)
             _replace(staging, Path(output))  # type: ignore[arg-type]
@@ -118,10 +122,12 @@ def _replace(staging: Path, out: Path) -> None:
         shutil.rmtree(old, ignore_errors=True)
 
 
-def _run(sc: Scenario, deadline: float | None, metrics: bool, road: Road | None) -> RunOutput:
+def _run(
+    sc: Scenario, deadline: float | None, metrics: bool, road: Road | None, fast: bool = True
+) -> RunOutput:
     if not sc.traffic.enabled:
         s = setup(sc, road=road)
-        result = _simulate(s, deadline)
+        result = _simulate(s, deadline, fast=fast)
         out = evaluate(result, s.road) if metrics else {}
     else:
         from sim.world.traffic import SumoTraffic
@@ -159,7 +165,9 @@ def _run(sc: Scenario, deadline: float | None, metrics: bool, road: Road | None)
     return RunOutput(result, out, s.road, s.planner)
 
 
-def _simulate(s: Setup, deadline: float | None, traffic: Any | None = None) -> SimResult:
+def _simulate(
+    s: Setup, deadline: float | None, traffic: Any | None = None, fast: bool = True
+) -> SimResult:
     sc = s.scenario
     sim = Simulation(
         s.road,
@@ -173,6 +181,7 @@ def _simulate(s: Setup, deadline: float | None, traffic: Any | None = None) -> S
         speed=sc.speed,
         traffic=traffic,
         deadline=deadline,
+        fast=fast,
     )
     return sim.run()
 

@@ -1,0 +1,124 @@
+"""The compiled fast path (sim/run/fast.py) gives the same record as the per-step Python
+path, bit for bit: every shipped scenario, and variants that reach every option the fast
+path carries (each controller on each model, speed envelopes, events, g2 paths, lane
+bounds, the acceleration limit, curvature sources, noise, latency and dropouts)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from sim.config import scenario as scenario_io
+from sim.run.assemble import setup
+from sim.run.loop import Simulation
+from sim.run.result import SERIES
+from sim.run.runner import run_scenario
+from tests.conftest import ROOT, S_CURVE_NET
+
+SHIPPED = sorted(
+    p
+    for p in [*(ROOT / "scenarios").glob("*.toml"), *(ROOT / "scenarios" / "smoke").glob("*.toml")]
+    if "traffic" not in p.name  # traffic steps SUMO every step: always the Python path
+) + sorted((ROOT / "scenarios" / "suite").glob("*.toml"))
+
+LDM = {
+    "kind": "ldm",
+    "curvature_unit": "1e-3/m",
+    "P": [[2.751, -2.949, 0.327], [-0.040, 0.460, -0.297], [-1.177, 1.340, -0.023]],
+}
+VARIANTS: dict[str, dict[str, Any]] = {
+    "stanley_dynamic": {"controller": {"kind": "stanley"}, "vehicle": {"model": "dynamic"}},
+    "lqr_dynamic": {"controller": {"kind": "lqr"}, "vehicle": {"model": "dynamic"}},
+    "lqr_kinematic_envelope": {
+        "controller": {"kind": "lqr"},
+        "speed": {"value": 30.0, "curve_lateral_accel": 1.5, "max_decel": 1.0},
+    },
+    "pure_pursuit_profile": {"speed": {"profile": [[0.0, 15.0], [1500.0, 28.0]]}},
+    "ldm_events": {"planner": {**LDM, "max_deviation": 0.3, "min_remaining": 40.0}},
+    "ldm_curvature_change": {"planner": {**LDM, "curvature_change": 2e-4}},
+    "ldm_g2_lane_accel": {
+        "planner": {**LDM, "path": "g2", "offset_bound": "lane", "max_lateral_accel": 2.0},
+        "controller": {"kind": "stanley"},
+    },
+    "ldm_corridor_noisy": {
+        "planner": {**LDM, "curvature_source": "corridor", "period": 17},
+        "sensor": {"noise_std": 0.03, "latency_steps": 3, "dropout_probability": 0.2},
+        "vehicle": {"model": "dynamic"},
+        "controller": {"kind": "lqr"},
+    },
+    "eldm_road_15mps": {
+        "planner": {
+            "kind": "eldm",
+            "curvature_source": "road",
+            "P_left": LDM["P"],
+            "P_right": LDM["P"],
+            "straight": [0.1, 0.0, -0.1],
+            "curvature_unit": "1e-3/m",
+        },
+        "speed": {"value": 15.0},
+    },
+    "midlane_short_period": {"planner": {"kind": "midlane", "period": 1}},
+    "left_road": {
+        "controller": {"kind": "pure_pursuit", "lookahead_gain": 0.01, "min_lookahead": 0.2},
+        "speed": {"value": 40.0},
+    },
+}
+
+
+def _same(a: Any, b: Any) -> None:
+    for name in SERIES:
+        xa, xb = getattr(a, name), getattr(b, name)
+        assert xa.shape == xb.shape, name
+        np.testing.assert_array_equal(xa, xb, err_msg=name)  # bit for bit (NaN = NaN)
+    assert a.end == b.end and a.counters == b.counters
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
+def test_every_shipped_scenario_runs_the_same_both_ways(path: Path) -> None:
+    sc = scenario_io.load(path)
+    if "m62" in path.name:  # the full route both ways is slow: its first 6 km
+        sc = sc.model_copy(update={"route": sc.route.model_copy(update={"stop": 6000.0})})
+    slow, fast = run_scenario(sc, fast=False), run_scenario(sc, fast=True)
+    _same(slow.result, fast.result)
+    assert slow.metrics == fast.metrics
+
+
+@pytest.mark.parametrize("name", sorted(VARIANTS))
+def test_every_option_runs_the_same_both_ways(name: str) -> None:
+    base = {
+        "name": name,
+        "seed": 3,
+        "route": {"map": str(S_CURVE_NET), "start": 300.0},
+        "speed": {"value": 25.0},
+        "planner": {"kind": "midlane"},
+        "controller": {"kind": "pure_pursuit"},
+    }
+    sc = scenario_io.from_dict({**base, **VARIANTS[name]})
+    slow, fast = run_scenario(sc, fast=False), run_scenario(sc, fast=True)
+    _same(slow.result, fast.result)
+    if name == "left_road":
+        assert fast.result.end == "left_road"
+
+
+def test_the_fast_path_is_taken_where_it_applies_and_steps_in_pieces() -> None:
+    sc = scenario_io.load(ROOT / "scenarios" / "smoke" / "s_curve_ldm_pure_pursuit.toml")
+    s = setup(sc)
+    args = (s.road, s.planner, s.controller, s.model, s.vehicle, s.sensor)
+    kw: dict[str, Any] = {"dt": sc.dt, "route": sc.route, "speed": sc.speed}
+    sim = Simulation(*args, **kw)
+    assert sim.fast is not None
+    while not sim.advance(7):  # an agent's few steps at a time, across the held paths
+        pass
+    whole = Simulation(*args, **kw, fast=False).run()
+    _same(sim.result(), whole)
+
+    class Mine:  # a user's controller: the per-step Python path
+        def reset(self) -> None: ...
+
+        def steer(self, state: Any, path: Any, replanned: bool) -> float:
+            return 0.0
+
+    assert Simulation(s.road, s.planner, Mine(), *args[3:], **kw).fast is None
