@@ -128,7 +128,79 @@ def lane_nodes_py(c: FloatArray, ox: float, oy: float, distances: FloatArray) ->
     return out
 
 
+def midlane_rows_py(
+    c: FloatArray, view: float, spacing: float, x0: float, y0: float, yaw: float
+) -> FloatArray:
+    """The cubic ``c`` from the rear axle to ``view`` every ``spacing`` as a world-frame
+    path placed at ``(x0, y0, yaw)``: rows ``s, x, y, heading, curvature`` (the arithmetic
+    of :func:`planner.midlane.midlane_path`, point by point)."""
+    n = math.ceil((view + 0.5 * spacing) / spacing)
+    out = np.empty((5, n))
+    cs, sn = math.cos(yaw), math.sin(yaw)
+    c0, c1, c2, c3 = c[0], c[1], c[2], c[3]
+    for i in range(n):
+        xv = i * spacing
+        yv = c0 + xv * (c1 + xv * (c2 + xv * c3))
+        d1 = c1 + xv * (2.0 * c2 + 3.0 * c3 * xv)
+        d2 = 2.0 * c2 + 6.0 * c3 * xv
+        out[1, i] = x0 + cs * xv - sn * yv
+        out[2, i] = y0 + sn * xv + cs * yv
+        out[3, i] = yaw + math.atan(d1)
+        out[4, i] = d2 / (1.0 + d1 * d1) ** 1.5
+    out[0, 0] = 0.0
+    for i in range(1, n):
+        out[0, i] = out[0, i - 1] + math.hypot(out[1, i] - out[1, i - 1], out[2, i] - out[2, i - 1])
+    return out
+
+
+def quintic_rows_py(
+    knots: FloatArray, spacing: float, x0: float, y0: float, yaw: float
+) -> FloatArray:
+    """The piecewise quintic through ``knots`` (rows ``x, y, slope, second``) sampled
+    every ``spacing`` metres of x (:func:`planner.quintic.sample`'s points) and placed at
+    ``(x0, y0, yaw)``: rows ``s, x, y, heading, curvature`` of a world-frame path."""
+    m = knots.shape[0]
+    counts = np.empty(m - 1, dtype=np.int64)
+    total = 1
+    for i in range(m - 1):
+        counts[i] = max(1, math.ceil((knots[i + 1, 0] - knots[i, 0]) / spacing))
+        total += counts[i]
+    out = np.empty((5, total))
+    cs, sn = math.cos(yaw), math.sin(yaw)
+    j = 0
+    for i in range(m - 1):
+        ax, ay, a1, a2 = knots[i, 0], knots[i, 1], knots[i, 2], knots[i, 3]
+        bx, by, b1, b2 = knots[i + 1, 0], knots[i + 1, 1], knots[i + 1, 2], knots[i + 1, 3]
+        h = bx - ax
+        c0, c1, c2 = ay, h * a1, 0.5 * h * h * a2
+        p = by - (c0 + c1 + c2)
+        v = h * b1 - (c1 + 2.0 * c2)
+        acc = h * h * b2 - 2.0 * c2
+        c3 = 10.0 * p - 4.0 * v + 0.5 * acc
+        c4 = -15.0 * p + 7.0 * v - acc
+        c5 = 6.0 * p - 3.0 * v + 0.5 * acc
+        n = counts[i]
+        step = h / n
+        for q in range(0 if i == 0 else 1, n + 1):
+            x = bx if q == n else ax + q * step
+            u = (x - ax) / h
+            y = c0 + u * (c1 + u * (c2 + u * (c3 + u * (c4 + u * c5))))
+            dy = (c1 + u * (2.0 * c2 + u * (3.0 * c3 + u * (4.0 * c4 + u * 5.0 * c5)))) / h
+            d2y = (2.0 * c2 + u * (6.0 * c3 + u * (12.0 * c4 + u * 20.0 * c5))) / (h * h)
+            out[1, j] = x0 + cs * x - sn * y
+            out[2, j] = y0 + sn * x + cs * y
+            out[3, j] = yaw + math.atan(dy)
+            out[4, j] = d2y / (1.0 + dy * dy) ** 1.5
+            j += 1
+    out[0, 0] = 0.0
+    for i in range(1, total):
+        out[0, i] = out[0, i - 1] + math.hypot(out[1, i] - out[1, i - 1], out[2, i] - out[2, i - 1])
+    return out
+
+
 _jit: Callable[[Any], Any] = numba.njit(cache=True)
+_quintic_rows = _jit(quintic_rows_py)
+_midlane_rows = _jit(midlane_rows_py)
 _sample_chain = _jit(sample_chain_py)
 _lane_nodes = _jit(lane_nodes_py)
 
@@ -141,3 +213,15 @@ def sample_chain(par: FloatArray, spacing: float) -> FloatArray:
 def lane_nodes(c: FloatArray, ox: float, oy: float, distances: FloatArray) -> FloatArray:
     """Compiled :func:`lane_nodes_py`."""
     return cast(FloatArray, _lane_nodes(c, float(ox), float(oy), distances))
+
+
+def midlane_rows(
+    c: FloatArray, view: float, spacing: float, x0: float, y0: float, yaw: float
+) -> FloatArray:
+    """Compiled :func:`midlane_rows_py`."""
+    return cast(FloatArray, _midlane_rows(c, float(view), float(spacing), x0, y0, yaw))
+
+
+def quintic_rows(knots: FloatArray, spacing: float, x0: float, y0: float, yaw: float) -> FloatArray:
+    """Compiled :func:`quintic_rows_py`."""
+    return cast(FloatArray, _quintic_rows(knots, float(spacing), x0, y0, yaw))

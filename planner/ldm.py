@@ -72,7 +72,7 @@ from numpy.typing import NDArray
 from planner import quintic
 from planner.clothoid import FitFailure, G1Fitter, sample_chain
 from planner.errors import PlannerConfigError
-from planner.kernels import lane_nodes
+from planner.kernels import lane_nodes, quintic_rows
 from planner.params import LDMParams
 from planner.types import (
     LaneModel,
@@ -564,8 +564,8 @@ class LDMPlanner:
             else:  # join the new plan inside its piece from node j - 1 to node j
                 knots.append(quintic.at(nodes[j - 1], nodes[j], reach))
                 knots += nodes[j:]
-        xv, yv, hv, kv = quintic.sample(knots, self.params.spacing)
-        if not (np.all(np.isfinite(yv)) and np.abs(kv).max() < 0.5):
+        table = np.array([(k.x, k.y, k.slope, k.second) for k in knots])
+        rows = quintic_rows(table, self.params.spacing, state.x, state.y, state.yaw)
+        if not (np.all(np.isfinite(rows[2])) and np.abs(rows[4]).max() < 0.5):
             return FitFailure("g2: no finite path of curvature below 0.5 1/m")
-        x, y = to_world(state.x, state.y, state.yaw, xv, yv)
-        return PlannedPath.from_points(x, y, state.yaw + hv, kv)
+        return PlannedPath.from_rows(rows)

@@ -4,17 +4,9 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-import numpy as np
-
+from planner.kernels import midlane_rows
 from planner.params import MidlaneParams
-from planner.types import (
-    LaneModel,
-    PlannedPath,
-    PlanStep,
-    VehicleState,
-    poly_curvature,
-    to_world,
-)
+from planner.types import LaneModel, PlannedPath, PlanStep, VehicleState
 
 
 class MidlanePlanner:
@@ -70,10 +62,7 @@ class MidlanePlanner:
 
 
 def midlane_path(lane: LaneModel, state: VehicleState, spacing: float) -> PlannedPath:
-    """The mid-lane polynomial of ``lane`` as a world-frame path from the rear axle."""
-    xv = np.arange(0.0, lane.view_range + 0.5 * spacing, spacing)
-    c = lane.mid
-    yv = c[0] + xv * (c[1] + xv * (c[2] + xv * c[3]))
-    slope = c[1] + xv * (2.0 * c[2] + 3.0 * c[3] * xv)
-    x, y = to_world(state.x, state.y, state.yaw, xv, yv)
-    return PlannedPath.from_points(x, y, state.yaw + np.arctan(slope), poly_curvature(c, xv))
+    """The mid-lane polynomial of ``lane`` as a world-frame path from the rear axle
+    (compiled: :func:`planner.kernels.midlane_rows`)."""
+    rows = midlane_rows(lane.mid, lane.view_range, spacing, state.x, state.y, state.yaw)
+    return PlannedPath.from_rows(rows)

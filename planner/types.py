@@ -92,6 +92,7 @@ class PlannedPath:
     _yl: list[float] = field(init=False, repr=False, compare=False)
     _last: list[Any] = field(init=False, repr=False, compare=False)
     _spacing: float = field(init=False, repr=False, compare=False)
+    _rows: FloatArray | None = field(init=False, repr=False, compare=False, default=None)
 
     def __post_init__(self) -> None:
         # Python lists: the per-step look-ups below are scalar and run every cycle.
@@ -100,6 +101,22 @@ class PlannedPath:
         # the last locate() query and answer: the loop and the controller ask the same
         object.__setattr__(self, "_last", [None, None, None])
         object.__setattr__(self, "_spacing", max(self.length / max(self.s.size - 1, 1), 1e-9))
+
+    @classmethod
+    def from_rows(cls, rows: FloatArray) -> PlannedPath:
+        """A path from one ``(5, n)`` array of rows ``s, x, y, heading, curvature``."""
+        path = cls(rows[0], rows[1], rows[2], rows[3], rows[4])
+        object.__setattr__(path, "_rows", rows)
+        return path
+
+    @property
+    def rows(self) -> FloatArray:
+        """The path as one ``(5, n)`` array (``s, x, y, heading, curvature``)."""
+        rows = self._rows
+        if rows is None:
+            rows = np.stack([self.s, self.x, self.y, self.heading, self.curvature])
+            object.__setattr__(self, "_rows", rows)
+        return rows
 
     @classmethod
     def from_points(

@@ -383,7 +383,6 @@ class FastPath:
             grid = (np.zeros(1), np.zeros(1))
         self.s_grid: FloatArray = grid[0]
         self.v_grid: FloatArray = grid[1]
-        self._packed: tuple[Any, FloatArray, float] | None = None  # the path, as arrays
 
     @classmethod
     def build(
@@ -417,12 +416,6 @@ class FastPath:
         m = KINEMATIC if name == "kinematic" else DYNAMIC
         return cls(sim, code, np.array(ctl, dtype=float), m, np.array(veh, dtype=float), every)
 
-    def _pack(self, path: Any) -> tuple[FloatArray, float]:
-        if self._packed is None or self._packed[0] is not path:
-            arrays = np.stack([path.s, path.x, path.y, path.heading, path.curvature])
-            self._packed = (path, arrays, float(path._spacing))
-        return self._packed[1], self._packed[2]
-
     def advance(self, last: int) -> str:
         """Steps up to ``last``; returns the end reason ("" while running)."""
         sim = self.sim
@@ -448,7 +441,6 @@ class FastPath:
                 path_no += 1
             k_end = min(max(int(planner.held_until(k + 1)), k + 1), last)
             sim._reserve(k_end)
-            arrays, spacing = self._pack(path)
             q = path._last
             if q[2] is not None:
                 memo[:] = (1.0, q[0], q[1], q[2][1], q[2][2])
@@ -458,7 +450,7 @@ class FastPath:
             hints[0], hints[1] = hint, controller._hint
             k_new, code, s_est = advance_held(
                 k, k_end, step.replanned, st, sim._X, sim._seg, sim._frac, sim._err,
-                arrays, spacing, hints, memo, self.model, self.veh, self.controller,
+                path.rows, path._spacing, hints, memo, self.model, self.veh, self.controller,
                 self.ctl, self.speed, self.s_grid, self.v_grid, self.centre, self.ds,
                 sim.dt, stop, off_road, self.check_every, s_est,
             )  # fmt: skip

@@ -23,9 +23,10 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
+import numba
 import numpy as np
 
-from planner.types import LaneModel, VehicleState, to_frame
+from planner.types import LaneModel, VehicleState
 from sim.config.errors import RoadError
 from sim.config.world import SensorParams
 from sim.world.road import Road
@@ -124,12 +125,11 @@ class LaneSensor:
         self._s_hint = s0
         line = self.road.centre
         i0 = min(math.ceil(s0 / line.ds), line.x.size - 4 * self._stride)
-        sl = slice(i0, i0 + self._count * self._stride, self._stride)
-        half = self._halves[sl]
-        d = np.stack((np.zeros_like(half), half, -half))  # mid, left, right
-        wx = line.x[sl] + d * line.nx[sl]  # (3, n)
-        wy = line.y[sl] + d * line.ny[sl]
-        xv, yv = to_frame(state.x, state.y, state.yaw, wx, wy)
+        # mid, left and right line points (3, n) in the vehicle frame
+        xv, yv = _view(
+            line.x, line.y, line.nx, line.ny, self._halves, i0, self._count, self._stride,
+            state.x, state.y, state.yaw,
+        )  # fmt: skip
         weights = self._weights[: xv.shape[1]]
         n, view = xv.shape[1], p.view_range
         coef, rms, worst = fit_cubics(xv, yv, weights, view)
@@ -186,20 +186,84 @@ def fit_cubics(
     ``x`` and ``y`` are ``(m, n)``, ``weights`` ``(n,)`` or ``(m, n)``; returns the
     coefficients ``(m, 4)`` lowest order first, the unweighted RMS residual of each row
     and the largest absolute residual of all. ``x`` is divided by ``scale`` inside, so
-    the normal equations stay well conditioned.
+    the normal equations stay well conditioned. Compiled (:func:`_fit_cubics`).
     """
-    u = x * (1.0 / scale)
-    V = np.empty((*u.shape, 4))
-    V[..., 0] = 1.0
-    V[..., 1] = u
-    np.multiply(u, u, out=V[..., 2])
-    np.multiply(V[..., 2], u, out=V[..., 3])
-    Vt = (V * weights[..., None]).swapaxes(-1, -2)
-    a = np.linalg.solve(Vt @ V, Vt @ y[..., None])
-    resid = (V @ a)[..., 0] - y
-    rms = np.sqrt(np.mean(resid * resid, axis=-1))
-    worst = float(np.abs(resid).max())
-    return a[..., 0] / np.array([1.0, scale, scale**2, scale**3]), rms, worst
+    w = np.ascontiguousarray(weights, dtype=float).reshape(-1, x.shape[-1])
+    xa = np.ascontiguousarray(x, dtype=float)
+    ya = np.ascontiguousarray(y, dtype=float)
+    coef, rms, worst = _fit_cubics(xa, ya, w, float(scale))
+    return coef, rms, float(worst)
+
+
+@numba.njit(cache=True)
+def _view(
+    lx: np.ndarray,
+    ly: np.ndarray,
+    nx: np.ndarray,
+    ny: np.ndarray,
+    halves: np.ndarray,
+    i0: int,
+    count: int,
+    stride: int,
+    x0: float,
+    y0: float,
+    yaw: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    # the road's points i0, i0 + stride, ... (at most `count`) on the mid-lane and at
+    # +- the half width, in the frame of the car (planner.types.to_frame's arithmetic)
+    n = len(range(i0, min(i0 + count * stride, lx.size), stride))
+    xv, yv = np.empty((3, n)), np.empty((3, n))
+    c, s = math.cos(yaw), math.sin(yaw)
+    for j in range(n):
+        i = i0 + j * stride
+        h = halves[i]
+        for r in range(3):
+            d = 0.0 if r == 0 else h if r == 1 else -h
+            dx = (lx[i] + d * nx[i]) - x0
+            dy = (ly[i] + d * ny[i]) - y0
+            xv[r, j] = c * dx + s * dy
+            yv[r, j] = c * dy - s * dx
+    return xv, yv
+
+
+@numba.njit(cache=True)
+def _fit_cubics(
+    x: np.ndarray, y: np.ndarray, w: np.ndarray, scale: float
+) -> tuple[np.ndarray, np.ndarray, float]:
+    # the 4 x 4 normal equations per row, solved by LAPACK (np.linalg.solve)
+    m, n = x.shape
+    inv = 1.0 / scale
+    coef, rms, worst = np.empty((m, 4)), np.empty(m), 0.0
+    V = np.empty((n, 4))
+    A, b = np.empty((4, 4)), np.empty((4, 1))
+    for r in range(m):
+        wr = w[r if w.shape[0] > 1 else 0]
+        for j in range(n):
+            u = x[r, j] * inv
+            V[j, 0], V[j, 1], V[j, 2] = 1.0, u, u * u
+            V[j, 3] = V[j, 2] * u
+        for p in range(4):
+            for q in range(p, 4):
+                acc = 0.0
+                for j in range(n):
+                    acc += wr[j] * V[j, p] * V[j, q]
+                A[p, q] = acc
+                A[q, p] = acc
+            acc = 0.0
+            for j in range(n):
+                acc += wr[j] * V[j, p] * y[r, j]
+            b[p, 0] = acc
+        a = np.linalg.solve(A, b)
+        ss = 0.0
+        for j in range(n):
+            res = V[j, 0] * a[0, 0] + V[j, 1] * a[1, 0] + V[j, 2] * a[2, 0] + V[j, 3] * a[3, 0]
+            res -= y[r, j]
+            ss += res * res
+            worst = max(worst, abs(res))
+        rms[r] = math.sqrt(ss / n)
+        coef[r, 0], coef[r, 1] = a[0, 0], a[1, 0] / scale
+        coef[r, 2], coef[r, 3] = a[2, 0] / scale**2, a[3, 0] / scale**3
+    return coef, rms, worst
 
 
 AUTHORS_SMOOTHING = 125.0  # [m] the authors' 100-sample moving mean at 20 Hz and 25 m/s
