@@ -22,12 +22,12 @@ does no search over the road.
 
 from __future__ import annotations
 
-import itertools
 import math
 import time
 from collections.abc import Callable
 from typing import Any
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
@@ -83,17 +83,30 @@ def _points_on_paths(
     paths: list[PlannedPath], which: NDArray[np.intp], seg: NDArray[np.intp], frac: FloatArray
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """Position, heading and curvature at (segment, fraction) of the recorded paths."""
-    x, y, h, k = (np.empty(which.size) for _ in range(4))
-    # steps follow one path after another: contiguous runs of `which`
-    cuts = np.concatenate(([0], np.flatnonzero(np.diff(which)) + 1, [which.size]))
-    for a, b in itertools.pairwise(cuts):
-        p = paths[which[a]]
-        i, t = seg[a:b], frac[a:b]
-        x[a:b] = p.x[i] + t * (p.x[i + 1] - p.x[i])
-        y[a:b] = p.y[i] + t * (p.y[i + 1] - p.y[i])
-        turn = np.remainder(p.heading[i + 1] - p.heading[i] + np.pi, 2.0 * np.pi) - np.pi
-        h[a:b] = p.heading[i] + t * turn
-        k[a:b] = p.curvature[i] + t * (p.curvature[i + 1] - p.curvature[i])
+    if not paths:
+        empty = np.empty(0)
+        return empty, empty, empty, empty
+    sizes = np.array([p.s.size for p in paths], dtype=np.int64)
+    start = np.concatenate(([0], np.cumsum(sizes)[:-1]))
+    rows = np.concatenate([p.rows for p in paths], axis=1)
+    return _points(rows, start, which.astype(np.int64), seg.astype(np.int64), frac)
+
+
+@numba.njit(cache=True)
+def _points(
+    rows: FloatArray, start: NDArray[np.int64], which: NDArray[np.int64],
+    seg: NDArray[np.int64], frac: FloatArray,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:  # fmt: skip
+    n = which.size
+    x, y, h, k = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    two_pi = 2.0 * np.pi
+    for j in range(n):
+        i, t = start[which[j]] + seg[j], frac[j]
+        x[j] = rows[1, i] + t * (rows[1, i + 1] - rows[1, i])
+        y[j] = rows[2, i] + t * (rows[2, i + 1] - rows[2, i])
+        turn = (rows[3, i + 1] - rows[3, i] + np.pi) % two_pi - np.pi
+        h[j] = rows[3, i] + t * turn
+        k[j] = rows[4, i] + t * (rows[4, i + 1] - rows[4, i])
     return x, y, h, k
 
 
@@ -343,8 +356,8 @@ class Simulation:
         pxs, pys, pheading, pkappa = _points_on_paths(
             self._paths, self._path_no[:k], self._seg[:k], self._frac[:k]
         )
-        s, d = self.road.to_frenet(sig["x"], sig["y"])
-        _, path_d = self.road.to_frenet(pxs, pys)
+        s, d = self.road.to_frenet_track(sig["x"], sig["y"])
+        _, path_d = self.road.to_frenet_track(pxs, pys)
         n = int(np.argmax(s >= self.stop)) if np.any(s >= self.stop) else s.size
         n = max(n, 1)
         counters = {

@@ -93,9 +93,9 @@ def _margins(
 ) -> tuple[FloatArray, FloatArray]:
     """Left and right margins [m] of the body at rear-axle poses (negative: over)."""
     cx, cy = footprint_corners(x, y, yaw, p)
-    s, d = road.to_frenet(cx.ravel(), cy.ravel())
-    d = d.reshape(cx.shape)
-    half = road.half_width_at(s).reshape(cx.shape)  # the lane's own width where each corner is
+    s, d = road.to_frenet_track(cx.T.ravel(), cy.T.ravel())  # each corner's track in turn
+    d = d.reshape(cx.T.shape).T
+    half = road.half_width_at(s).reshape(cx.T.shape).T  # the lane's own width at each corner
     return (half - d).min(axis=1), (d + half).min(axis=1)
 
 

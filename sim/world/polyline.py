@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
@@ -33,6 +34,9 @@ def resample(x: ArrayLike, y: ArrayLike, spacing: float) -> tuple[FloatArray, Fl
     return np.interp(grid, s, xa), np.interp(grid, s, ya), float(s[-1] / n)
 
 
+CLEARANCE_WINDOW = 8.0  # [m] along the line: see Polyline.to_frenet_track
+
+
 @dataclass(frozen=True)
 class Polyline:
     """Centre line at uniform stations with interpolated unit normals."""
@@ -43,6 +47,7 @@ class Polyline:
     nx: FloatArray = field(init=False, repr=False)
     ny: FloatArray = field(init=False, repr=False)
     _tree: cKDTree = field(init=False, repr=False)
+    _clearance: FloatArray | None = field(init=False, repr=False, default=None)
 
     def __post_init__(self) -> None:
         # Station tangents: the bisector of the two adjoining segments.
@@ -101,6 +106,47 @@ class Polyline:
             best_s = np.where(ok, (i + t) * self.ds, best_s)
             best_d = np.where(ok, d, best_d)
         return best_s.reshape(shape), best_d.reshape(shape)
+
+    def to_frenet_track(self, x: ArrayLike, y: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """:meth:`to_frenet` of points along a track (each near the one before, as the
+        steps of a run), the same answer in a compiled walk instead of the tree search.
+
+        The walk goes from the last point's nearest vertex down to the nearest one of this
+        point. It is the tree's answer whenever the point is nearer to that vertex than
+        half the vertex's *clearance* (its distance to every vertex more than
+        ``CLEARANCE_WINDOW`` metres along the line): then no vertex farther along can be
+        nearer. Points that fail the test (a road that comes back near itself, a jump)
+        go through :meth:`to_frenet`.
+        """
+        xa = np.ascontiguousarray(np.asarray(x, float).ravel())
+        ya = np.ascontiguousarray(np.asarray(y, float).ravel())
+        if xa.size == 0:
+            return xa.copy(), ya.copy()
+        _, j0 = self._tree.query([xa[0], ya[0]])
+        s, d, ok = _track(
+            xa, ya, self.x, self.y, self.nx, self.ny, self.ds, self.clearance(), int(j0)
+        )
+        if not ok.all():
+            bad = ~ok
+            s[bad], d[bad] = self.to_frenet(xa[bad], ya[bad])
+        return s, d
+
+    def clearance(self) -> FloatArray:
+        """Per vertex, a lower bound of its distance to every vertex more than
+        ``CLEARANCE_WINDOW`` metres along the line (computed once, from the tree)."""
+        if self._clearance is None:
+            w = math.ceil(CLEARANCE_WINDOW / self.ds)
+            k = min(2 * w + 4, self.x.size)
+            pts = np.column_stack([self.x, self.y])
+            dist, idx = self._tree.query(pts, k=k)
+            far = np.abs(idx - np.arange(self.x.size)[:, None]) > w
+            first = np.where(far.any(axis=1), np.argmax(far, axis=1), k - 1)
+            bound = dist[np.arange(self.x.size), first]
+            if k == self.x.size:  # every vertex seen: no far vertex is no bound at all
+                bound = np.where(far.any(axis=1), bound, np.inf)
+            object.__setattr__(self, "_clearance", np.ascontiguousarray(bound))
+        assert self._clearance is not None
+        return self._clearance
 
     def _solve_segment(
         self, i: NDArray[np.intp], x: FloatArray, y: FloatArray
@@ -168,3 +214,57 @@ class Polyline:
     def heading(self) -> FloatArray:
         """Unwrapped heading of the normals' tangent at each vertex [rad]."""
         return np.unwrap(np.arctan2(-self.nx, self.ny))
+
+
+@numba.njit(cache=True)
+def _track(
+    px: FloatArray,
+    py: FloatArray,
+    cx: FloatArray,
+    cy: FloatArray,
+    nx: FloatArray,
+    ny: FloatArray,
+    ds: float,
+    clearance: FloatArray,
+    j: int,
+) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
+    # Polyline.to_frenet point by point, the tree's nearest vertex found by walking
+    n, last_v, last = px.size, cx.size - 1, cx.size - 2
+    s_out, d_out, ok = np.empty(n), np.empty(n), np.ones(n, dtype=np.bool_)
+    for p in range(n):
+        x, y = px[p], py[p]
+        dj = (cx[j] - x) ** 2 + (cy[j] - y) ** 2
+        while j < last_v and (cx[j + 1] - x) ** 2 + (cy[j + 1] - y) ** 2 < dj:
+            j += 1
+            dj = (cx[j] - x) ** 2 + (cy[j] - y) ** 2
+        while j > 0 and (cx[j - 1] - x) ** 2 + (cy[j - 1] - y) ** 2 < dj:
+            j -= 1
+            dj = (cx[j] - x) ** 2 + (cy[j] - y) ** 2
+        if not 2.0 * math.sqrt(dj) < clearance[j]:
+            ok[p] = False
+            s_out[p], d_out[p] = math.nan, math.nan
+            continue
+        best_s, best_d = math.nan, math.inf
+        for i in (min(max(j - 1, 0), last), min(max(j, 0), last)):
+            # Polyline._solve_segment, one point
+            ex, ey = cx[i + 1] - cx[i], cy[i + 1] - cy[i]
+            n0x, n0y = nx[i], ny[i]
+            mx, my = nx[i + 1] - n0x, ny[i + 1] - n0y
+            qx, qy = x - cx[i], y - cy[i]
+            a = -(ex * my - ey * mx)
+            b = (qx * my - qy * mx) - (ex * n0y - ey * n0x)
+            c = qx * n0y - qy * n0x
+            lin = -c / (b if b != 0.0 else 1e-300)
+            disc = math.sqrt(max(b * b - 4.0 * a * c, 0.0))
+            q = -0.5 * (b + math.copysign(disc, b))
+            r1 = q / a if abs(a) > 1e-14 * abs(b) else lin
+            r2 = c / q if q != 0.0 else lin
+            t = r1 if abs(r1 - lin) < abs(r2 - lin) else r2
+            ux, uy = n0x + t * mx, n0y + t * my
+            d = ((qx - t * ex) * ux + (qy - t * ey) * uy) / math.hypot(ux, uy)
+            inside = t >= -1e-9 and t <= 1.0 + 1e-9
+            at_end = (i == 0 and t < 0.0) or (i == last and t > 1.0)
+            if (inside or at_end) and abs(d) < abs(best_d):
+                best_s, best_d = (i + t) * ds, d
+        s_out[p], d_out[p] = best_s, best_d
+    return s_out, d_out, ok

@@ -138,6 +138,11 @@ class Road:
         """Station ``s`` [m] and lateral offset ``d`` [m, left positive] of world points."""
         return self.centre.to_frenet(x, y)
 
+    def to_frenet_track(self, x: ArrayLike, y: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """:meth:`to_frenet` of the points of a track, each near the last (the same
+        answer, faster: :meth:`sim.world.polyline.Polyline.to_frenet_track`)."""
+        return self.centre.to_frenet_track(x, y)
+
     def to_xy(self, s: ArrayLike, d: ArrayLike) -> tuple[FloatArray, FloatArray]:
         """World position of Frenet points (``s`` clipped to the road)."""
         return self.centre.to_xy(s, d)
