@@ -83,10 +83,28 @@ def error_model(
     return A, B, E
 
 
+_DESIGNS: dict[tuple[float, ...], tuple[np.ndarray, float]] = {}  # a sweep's repeats
+
+
 def lqr_design(
     p: LQRParams, car: LateralVehicle, model: ErrorModel, speed: float, dt: float
 ) -> tuple[np.ndarray, float]:
-    """The gain ``K`` (1 x n) and the feed-forward gain ``g_ff`` [rad per 1/m]."""
+    """The gain ``K`` (1 x n) and the feed-forward gain ``g_ff`` [rad per 1/m] (kept per
+    process for the same inputs: the design is a pure function of them)."""
+    key = (
+        p.max_lateral_error, p.max_heading_error, p.max_steer_effort, car.wheelbase, car.lf,
+        car.mass, car.yaw_inertia, car.cornering_stiffness_front, car.cornering_stiffness_rear,
+        car.steer_time_constant, float(model == "dynamic"), speed, dt,
+    )  # fmt: skip
+    known = _DESIGNS.get(key)
+    if known is None:
+        known = _DESIGNS[key] = _design(p, car, model, speed, dt)
+    return known[0].copy(), known[1]
+
+
+def _design(
+    p: LQRParams, car: LateralVehicle, model: ErrorModel, speed: float, dt: float
+) -> tuple[np.ndarray, float]:
     import control  # python-control: heavy, imported only when an LQR is built
 
     A, B, E = error_model(car, model, speed)

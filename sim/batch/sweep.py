@@ -19,11 +19,14 @@ An axis is a dotted key of the scenario (``planner.period``, ``controller.kind``
 file; invalid combinations are listed with the reason before anything runs.
 
 Each run has a key: the SHA-256 of its fully resolved scenario (JSON, sorted keys). Its
-result is one row, written atomically as ``<dir>/runs/<key>.parquet``: together the
-files are a Parquet dataset (``pandas.read_parquet(<dir>/runs)``). A run that raises or
-passes its timeout becomes a row with ``status = "failed"`` and the error; the sweep goes
-on. ``--resume`` skips keys that already have a row, so a killed sweep finishes where it
-stopped and no run appears twice.
+result is one row (:class:`RowStore`): appended as one line of ``<dir>/runs/rows.jsonl``
+the moment the run ends (flushed: a killed sweep keeps every row it finished), and every
+``ROW_BATCH`` rows moved into one ``<dir>/runs/part-*.parquet`` (written beside and
+swapped in whole, then the journal emptied; a row caught in both is read once).
+:func:`load_rows` reads them all (and the one-file-per-row folders of earlier versions).
+A run that raises or passes its timeout becomes a row with ``status = "failed"`` and the
+error; the sweep goes on. ``--resume`` skips keys that already have a row, so a killed
+sweep finishes where it stopped and no run appears twice.
 
 Executors: ``local`` (a process pool; libsumo allows one simulation per process) and
 ``dask`` (``distributed``: a ``LocalCluster``, or a running scheduler by address, e.g.
@@ -293,20 +296,79 @@ def execute(run: Run, timeout: float) -> dict[str, Any]:
     return row
 
 
-def _write_row(out: Path, row: dict[str, Any]) -> None:
-    import pandas as pd
+ROW_BATCH = 500  # rows per Parquet part
 
-    runs = out / "runs"
-    runs.mkdir(parents=True, exist_ok=True)
-    tmp = runs / f".{row['key']}.{os.getpid()}.tmp"
-    pd.DataFrame([row]).to_parquet(tmp, index=False)
-    os.replace(tmp, runs / f"{row['key']}.parquet")
+
+class RowStore:
+    """The rows of a sweep folder: a flushed journal, compacted into Parquet parts."""
+
+    def __init__(self, out: Path) -> None:
+        self.runs = out / "runs"
+        self.runs.mkdir(parents=True, exist_ok=True)
+        self.journal = self.runs / JOURNAL
+        self._pending = _journal_rows(self.journal)  # rows in the journal, not in a part
+        self._file = self.journal.open("a", encoding="utf-8")
+
+    def add(self, row: dict[str, Any]) -> None:
+        """Keep ``row`` (on disk before this returns)."""
+        self._file.write(json.dumps(row) + "\n")
+        self._file.flush()
+        self._pending.append(row)
+        if len(self._pending) >= ROW_BATCH:
+            self.compact()
+
+    def compact(self) -> None:
+        """Move the journal's rows into a new Parquet part and empty the journal."""
+        import pandas as pd
+
+        if not self._pending:
+            return
+        name = f"part-{time.time_ns():020d}-{os.getpid()}.parquet"
+        tmp = self.runs / f".{name}.tmp"
+        pd.DataFrame(self._pending).to_parquet(tmp, index=False)
+        os.replace(tmp, self.runs / name)
+        self._file.close()
+        self._file = self.journal.open("w", encoding="utf-8")  # the rows are in the part
+        self._pending = []
+
+    def close(self) -> None:
+        """Compact what is left and close the journal."""
+        self.compact()
+        self._file.close()
+
+
+JOURNAL = "rows.jsonl"
+
+
+def _journal_rows(journal: Path) -> list[dict[str, Any]]:
+    """The complete lines of a journal (a line cut by a kill is not a row)."""
+    if not journal.is_file():
+        return []
+    rows = []
+    for line in journal.read_text(encoding="utf-8").splitlines():
+        try:
+            row = json.loads(line)
+        except ValueError:
+            continue
+        if isinstance(row, dict) and "key" in row:
+            rows.append(row)
+    return rows
 
 
 def done_keys(out: Path) -> set[str]:
     """Keys that already have a row in a sweep folder."""
+    import pyarrow.parquet as pq
+
     runs = out / "runs"
-    return {f.stem for f in runs.glob("*.parquet")} if runs.is_dir() else set()
+    if not runs.is_dir():
+        return set()
+    keys = {str(r["key"]) for r in _journal_rows(runs / JOURNAL)}
+    for f in runs.glob("*.parquet"):
+        if f.name.startswith("part-"):
+            keys.update(str(k) for k in pq.read_table(f, columns=["key"]).column(0).to_pylist())
+        else:  # a row per file (earlier versions)
+            keys.add(f.stem)
+    return keys
 
 
 def run_sweep(
@@ -411,8 +473,10 @@ def _run_sweep(
     counts = {"ok": 0, "failed": 0, "skipped": len(exp.runs) - len(todo)}
     finished = [0]
 
+    store = RowStore(out_dir)
+
     def take(row: dict[str, Any]) -> None:
-        _write_row(out_dir, row)
+        store.add(row)
         counts[row["status"]] += 1
         finished[0] += 1
         if progress is not None:
@@ -420,6 +484,21 @@ def _run_sweep(
         if on_row is not None:
             on_row(row)
 
+    try:
+        _execute_all(exp, todo, workers, executor, scheduler, take)
+    finally:
+        store.close()
+    return counts
+
+
+def _execute_all(
+    exp: Expansion,
+    todo: list[Run],
+    workers: int,
+    executor: str,
+    scheduler: str | None,
+    take: Callable[[dict[str, Any]], None],
+) -> None:
     if executor == "dask":
         from distributed import Client, LocalCluster
         from distributed import as_completed as dask_completed
@@ -453,15 +532,18 @@ def _run_sweep(
     else:
         for r in todo:
             take(execute(r, exp.timeout))
-    return counts
 
 
 def load_rows(out: str | Path) -> Any:
-    """All rows of a sweep folder as a pandas DataFrame."""
+    """All rows of a sweep folder as a pandas DataFrame (one per key, sorted by key)."""
     import pandas as pd
 
     runs = Path(out) / "runs"
-    files = sorted(runs.glob("*.parquet"))
-    if not files:
+    frames = [pd.read_parquet(f) for f in sorted(runs.glob("*.parquet"))]
+    journal = _journal_rows(runs / JOURNAL)
+    if journal:
+        frames.append(pd.DataFrame(journal))
+    if not frames:
         raise SweepError(f"{out}: no runs")
-    return pd.concat([pd.read_parquet(f) for f in files], ignore_index=True)
+    rows = pd.concat(frames, ignore_index=True).drop_duplicates("key", keep="last")
+    return rows.sort_values("key", kind="stable").reset_index(drop=True)

@@ -7,6 +7,7 @@ it here (``offsets=``, ``controller=``); everything else comes from the scenario
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -118,9 +119,19 @@ def curvature_map(road: Road, sensor: SensorParams, source: str) -> np.ndarray |
     """The curvature map a planner's ``curvature_source`` reads (None for the cubic)."""
     if source == "road":
         return road.curvature
-    if source == "corridor":
-        return corridor_curvature(road, sensor)
+    if source == "corridor":  # a camera pass along the whole road: made once per road
+        key = (id(road), sensor.model_dump_json())
+        known = _CORRIDOR.get(key)
+        if known is None or known[0]() is not road:
+            known = (weakref.ref(road), corridor_curvature(road, sensor))
+            _CORRIDOR[key] = known
+            while len(_CORRIDOR) > 8:
+                _CORRIDOR.pop(next(iter(_CORRIDOR)))
+        return known[1]
     return None
+
+
+_CORRIDOR: dict[tuple[int, str], tuple[weakref.ref[Road], np.ndarray]] = {}
 
 
 def setup(

@@ -64,6 +64,19 @@ def _net_stem(path: Path) -> str:
     return name[: -len(".net.xml")] if name.endswith(".net.xml") else path.stem
 
 
+LOADED_ROADS = 8  # roads a process keeps in memory (the oldest goes first)
+_LOADED: dict[tuple[Any, ...], Road] = {}
+
+
+def _stamp(path: Path) -> tuple[int, int]:
+    """A file's modification time and size (0, 0 when it does not exist)."""
+    try:
+        st = path.stat()
+    except OSError:
+        return 0, 0
+    return st.st_mtime_ns, st.st_size
+
+
 def _cache_dir() -> Path:
     return Path(os.environ.get("LDMSIM_CACHE", Path.home() / ".cache" / "ldmsim"))
 
@@ -195,6 +208,23 @@ class Road:
         if not path.is_file():
             raise RoadError(f"{path}: net file not found")
         meta_path = path.with_name(f"{_net_stem(path)}.map.json")
+        # the roads this process has read, while their files are unchanged (sweep workers
+        # run many scenarios on a few roads)
+        memo: tuple[Any, ...] = (str(path.resolve()), spec.key(), cache)
+        for f in (path, meta_path, path.with_name("alignment.toml")):  # the metadata's shape
+            memo += _stamp(f)
+        known = _LOADED.get(memo)
+        if known is not None:
+            return known
+        road = cls._load(path, spec, meta_path, cache)
+        _LOADED[memo] = road
+        while len(_LOADED) > LOADED_ROADS:
+            _LOADED.pop(next(iter(_LOADED)))
+        return road
+
+    @classmethod
+    def _load(cls, path: Path, spec: RouteSpec, meta_path: Path, cache: bool) -> Road:
+        direction = spec.direction
         meta: dict[str, Any] | None = None
         align_path: Path | None = None
         digest = hashlib.sha256(_CACHE_VERSION.encode() + spec.key().encode())

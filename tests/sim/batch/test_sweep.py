@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -13,7 +14,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from sim.batch.sweep import SweepError, expand, load_rows, run_sweep
+from sim.batch.sweep import SweepError, done_keys, expand, load_rows, run_sweep
 from sim.cli import main
 from sim.report.sweep import node_pair_grid
 from tests.conftest import ROOT
@@ -86,11 +87,11 @@ def test_sigkill_then_resume_gives_every_run_once_and_the_serial_numbers(tmp_pat
         cmd, cwd=ROOT, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
     )
     deadline = time.monotonic() + 120.0
-    while time.monotonic() < deadline and len(list((out / "runs").glob("*.parquet"))) < 3:
+    while time.monotonic() < deadline and len(done_keys(out)) < 3:
         time.sleep(0.05)
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
-    partial = len(list((out / "runs").glob("*.parquet")))
+    partial = len(done_keys(out))
     assert 3 <= partial < 12
     assert main(["sweep", str(f), "-o", str(out), "--resume", "--no-progress"]) == 0
     rows = load_rows(out)
@@ -245,3 +246,30 @@ def test_ctrl_c_is_one_line_and_leaves_no_partial_run(tmp_path: Path) -> None:
     assert proc.returncode == 130
     assert err.strip().splitlines() == ["ldmsim: interrupted"]
     assert not out.exists() and not list(tmp_path.glob(".run.*"))
+
+
+def test_rows_are_journalled_then_batched_into_parts_and_read_once(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from sim.batch import sweep
+
+    monkeypatch.setattr(sweep, "ROW_BATCH", 3)
+    f = _sweep(tmp_path, '"planner.period" = [10, 20, 30, 40, 50, 60, 70]')
+    out = tmp_path / "out"
+    assert run_sweep(expand(f), out)["ok"] == 7
+    runs = out / "runs"
+    parts = sorted(runs.glob("part-*.parquet"))
+    assert [len(pd.read_parquet(p)) for p in parts] == [3, 3, 1]  # the last at the end
+    assert (runs / "rows.jsonl").read_text() == ""
+    rows = load_rows(out)
+    assert len(rows) == 7 and rows.key.is_unique
+    # a kill between writing a part and emptying the journal, and one in mid-line:
+    # every finished row once, the cut line not at all
+    journal = runs / "rows.jsonl"
+    first = pd.read_parquet(parts[0]).to_dict("records")
+    journal.write_text("".join(json.dumps(r) + "\n" for r in first) + '{"key": "cut", "sta')
+    again = load_rows(out)
+    assert len(again) == 7 and set(again.key) == set(rows.key) == done_keys(out)
+    # resume: nothing left to run, the journal's duplicates folded into a part once
+    assert run_sweep(expand(f), out, resume=True) == {"ok": 0, "failed": 0, "skipped": 7}
+    assert len(load_rows(out)) == 7
