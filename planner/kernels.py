@@ -14,6 +14,7 @@ from typing import Any, cast
 
 import numba
 import numpy as np
+from numba.extending import register_jitable
 from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
@@ -153,6 +154,7 @@ def midlane_rows_py(
     return out
 
 
+@register_jitable  # also called from the compiled g2_rows
 def quintic_rows_py(
     knots: FloatArray, spacing: float, x0: float, y0: float, yaw: float
 ) -> FloatArray:
@@ -198,8 +200,122 @@ def quintic_rows_py(
     return out
 
 
+@register_jitable
+def _knot(x: float, y: float, heading: float, curvature: float, out: FloatArray) -> None:
+    """:func:`planner.quintic.knot` into ``out = (x, y, slope, second)``."""
+    slope = math.tan(heading)
+    out[0], out[1], out[2] = x, y, slope
+    out[3] = curvature * (1.0 + slope * slope) ** 1.5
+
+
+def g2_rows_py(
+    gx: FloatArray,
+    gy: FloatArray,
+    gh: FloatArray,
+    delta: FloatArray,
+    mid: FloatArray,
+    origin: FloatArray,
+    reach: float,
+    spacing: float,
+    x0: float,
+    y0: float,
+    yaw: float,
+) -> tuple[int, FloatArray]:
+    """The LDM's g2 path (:meth:`planner.ldm.LDMPlanner._g2`, its arithmetic) through the
+    nodes ``gx, gy, gh`` (vehicle frame, on the mid-lane ``mid``) offset by ``delta``,
+    from ``origin = (x, y, heading, curvature)``, reaching the plan at ``x = reach``.
+
+    Returns ``(0, rows)`` (:func:`quintic_rows_py`'s) or a failure code with empty rows:
+    1 the offset nodes do not advance, 2 no finite path of curvature below 0.5 1/m.
+    """
+    n = gx.size
+    ox, oy, oth, okappa = origin[0], origin[1], origin[2], origin[3]
+    nodes = np.empty((n, 4))
+    prev = ox
+    for i in range(n):
+        nx = gx[i] - math.sin(gh[i]) * delta[i]
+        ny = gy[i] + math.cos(gh[i]) * delta[i]
+        if nx - prev <= 0.5:
+            return 1, np.empty((5, 0))
+        prev = nx
+        c1, c2, c3 = mid[1], mid[2], mid[3]
+        d1 = c1 + gx[i] * (2.0 * c2 + 3.0 * c3 * gx[i])
+        d2 = 2.0 * c2 + 6.0 * c3 * gx[i]
+        k_mid = d2 / (1.0 + d1 * d1) ** 1.5
+        k_node = k_mid / max(1.0 - k_mid * delta[i], 0.1)  # the offset curve's
+        _knot(nx, ny, gh[i], k_node, nodes[i])
+    knots = np.empty((n + 2, 4))
+    _knot(ox, oy, oth, okappa, knots[0])
+    m = 1
+    if n == 1 or reach <= nodes[0, 0]:
+        for i in range(n):  # the transition ends at the near node: through every node
+            knots[m] = nodes[i]
+            m += 1
+    else:
+        j = -1
+        for i in range(1, n):
+            if reach < nodes[i, 0] - 1.0:
+                j = i
+                break
+        if j < 0:  # the transition would pass the last node: end on it
+            knots[m] = nodes[n - 1]
+            m += 1
+        else:  # join the new plan inside its piece from node j - 1 to node j
+            a, b = nodes[j - 1], nodes[j]
+            h = b[0] - a[0]
+            c0, c1, c2 = a[1], h * a[2], 0.5 * h * h * a[3]
+            p = b[1] - (c0 + c1 + c2)
+            v = h * b[2] - (c1 + 2.0 * c2)
+            acc = h * h * b[3] - 2.0 * c2
+            c3 = 10.0 * p - 4.0 * v + 0.5 * acc
+            c4 = -15.0 * p + 7.0 * v - acc
+            c5 = 6.0 * p - 3.0 * v + 0.5 * acc
+            u = (reach - a[0]) / h
+            knots[m, 0] = reach
+            knots[m, 1] = c0 + u * (c1 + u * (c2 + u * (c3 + u * (c4 + u * c5))))
+            knots[m, 2] = (c1 + u * (2.0 * c2 + u * (3.0 * c3 + u * (4.0 * c4 + u * 5.0 * c5)))) / h
+            knots[m, 3] = (2.0 * c2 + u * (6.0 * c3 + u * (12.0 * c4 + u * 20.0 * c5))) / (h * h)
+            m += 1
+            for i in range(j, n):
+                knots[m] = nodes[i]
+                m += 1
+    rows = quintic_rows_py(knots[:m], spacing, x0, y0, yaw)
+    worst = 0.0
+    for i in range(rows.shape[1]):
+        if not math.isfinite(rows[2, i]):
+            return 2, np.empty((5, 0))
+        worst = max(worst, abs(rows[4, i]))
+    if not worst < 0.5:
+        return 2, np.empty((5, 0))
+    return 0, rows
+
+
+def lane_bound_py(
+    raw: FloatArray,
+    left: FloatArray,
+    right: FloatArray,
+    gx: FloatArray,
+    gy: FloatArray,
+    gh: FloatArray,
+    room: float,
+) -> FloatArray:
+    """Offsets ``raw`` at the nodes ``gx, gy, gh`` kept inside the lane borders ``left``,
+    ``right`` (cubics) less ``room`` across the lane (the LDM's lane bound)."""
+    out = np.empty(raw.size)
+    for i in range(raw.size):
+        x, cos = gx[i], math.cos(gh[i])
+        yl = left[0] + x * (left[1] + x * (left[2] + x * left[3]))
+        yr = right[0] + x * (right[1] + x * (right[2] + x * right[3]))
+        to_left = (yl - gy[i]) * cos - room
+        to_right = (gy[i] - yr) * cos - room
+        out[i] = min(max(raw[i], -max(to_right, 0.0)), max(to_left, 0.0))
+    return out
+
+
 _jit: Callable[[Any], Any] = numba.njit(cache=True)
+_lane_bound = _jit(lane_bound_py)
 _quintic_rows = _jit(quintic_rows_py)
+_g2_rows = _jit(g2_rows_py)
 _midlane_rows = _jit(midlane_rows_py)
 _sample_chain = _jit(sample_chain_py)
 _lane_nodes = _jit(lane_nodes_py)
@@ -225,3 +341,35 @@ def midlane_rows(
 def quintic_rows(knots: FloatArray, spacing: float, x0: float, y0: float, yaw: float) -> FloatArray:
     """Compiled :func:`quintic_rows_py`."""
     return cast(FloatArray, _quintic_rows(knots, float(spacing), x0, y0, yaw))
+
+
+def g2_rows(
+    gx: FloatArray,
+    gy: FloatArray,
+    gh: FloatArray,
+    delta: FloatArray,
+    mid: FloatArray,
+    origin: FloatArray,
+    reach: float,
+    spacing: float,
+    x0: float,
+    y0: float,
+    yaw: float,
+) -> tuple[int, FloatArray]:
+    """Compiled :func:`g2_rows_py`."""
+    code, rows = _g2_rows(gx, gy, gh, delta, mid, origin, reach, spacing, x0, y0, yaw)
+    return int(code), cast(FloatArray, rows)
+
+
+def lane_bound(
+    raw: FloatArray,
+    left: FloatArray,
+    right: FloatArray,
+    gx: FloatArray,
+    gy: FloatArray,
+    gh: FloatArray,
+    room: float,
+) -> FloatArray:
+    """Compiled :func:`lane_bound_py`."""
+    out = _lane_bound(np.asarray(raw, dtype=float), left, right, gx, gy, gh, float(room))
+    return cast(FloatArray, out)

@@ -64,22 +64,20 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
-from typing import Literal, Protocol
+from typing import Any, Literal, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
-from planner import quintic
 from planner.clothoid import FitFailure, G1Fitter, sample_chain
 from planner.errors import PlannerConfigError
-from planner.kernels import lane_nodes, quintic_rows
+from planner.kernels import g2_rows, lane_bound, lane_nodes
 from planner.params import LDMParams
 from planner.types import (
     LaneModel,
     PlannedPath,
     PlanStep,
     VehicleState,
-    poly_curvature,
     poly_eval,
     to_frame,
     to_world,
@@ -286,6 +284,7 @@ class LDMPlanner:
         self._hint = 0
         self._due = True
         self._last_kappa: FloatArray | None = None
+        self._world: tuple[Any, ...] | None = None  # (geometry, state, nodes x, y) of a plan
         self.replans = 0
         self.fallbacks = 0
         self.stale_skips = 0
@@ -394,11 +393,8 @@ class LDMPlanner:
         if p.offset_bound == "fixed":
             delta = np.clip(raw, -p.offset_limit, p.offset_limit)
         else:  # the body inside the lane the camera sees, `margin` from its borders
-            cos = np.cos(geo.heading)
             room = self.body_width / 2.0 + p.margin
-            left = (poly_eval(lane.left, geo.x) - geo.y) * cos - room
-            right = (geo.y - poly_eval(lane.right, geo.x)) * cos - room
-            delta = np.minimum(np.maximum(raw, -np.maximum(right, 0.0)), np.maximum(left, 0.0))
+            delta = lane_bound(raw, lane.left, lane.right, geo.x, geo.y, geo.heading, room)
         if lane.oncoming and p.oncoming_factor != 1.0:
             delta = np.where(delta > 0.0, delta * p.oncoming_factor, delta)
         return np.asarray(delta, dtype=float)
@@ -431,8 +427,9 @@ class LDMPlanner:
                 f"the last node at x = {geo.x[-1]:.1f} m is beyond the lane model's "
                 f"{lane.view_range:.1f} m"
             )
-        # nodes in the world frame, on the mid-lane
+        # nodes in the world frame, on the mid-lane (kept for _g1)
         wx, wy = to_world(state.x, state.y, state.yaw, geo.x, geo.y)
+        self._world = (geo, state, wx, wy)
         if zero_offsets:
             delta = np.zeros_like(geo.x)
         else:
@@ -450,10 +447,11 @@ class LDMPlanner:
         if isinstance(planned, FitFailure):
             return planned
         self._last_kappa = geo.kappa
-        if self.record:
+        if self.record:  # timed before the record's own work
+            elapsed = time.perf_counter() - t0
             h = state.yaw + geo.heading
             nodes = np.array([wx - np.sin(h) * delta, wy + np.cos(h) * delta])
-            self.log.append(PlanRecord(k, geo.kappa, delta, nodes, time.perf_counter() - t0))
+            self.log.append(PlanRecord(k, geo.kappa, delta, nodes, elapsed))
         return planned
 
     def _limited(
@@ -516,7 +514,11 @@ class LDMPlanner:
     ) -> PlannedPath | FitFailure:
         """The paper's path: a chain of G1 clothoids through the offset nodes."""
         ox, oy, oth, _ = origin
-        wx, wy = to_world(state.x, state.y, state.yaw, geo.x, geo.y)
+        known = self._world
+        if known is not None and known[0] is geo and known[1] is state:
+            wx, wy = known[2], known[3]
+        else:
+            wx, wy = to_world(state.x, state.y, state.yaw, geo.x, geo.y)
         # fitted directly in the world frame (plain floats: N is small and each numpy call
         # would cost more than the arithmetic)
         x0, y0 = to_world(state.x, state.y, state.yaw, ox, oy)
@@ -539,33 +541,16 @@ class LDMPlanner:
         origin: tuple[float, float, float, float],
         delta: FloatArray,
     ) -> PlannedPath | FitFailure:
-        """A curvature-continuous path (see the module docstring)."""
-        ox, oy, oth, okappa = origin
-        sin, cos = np.sin(geo.heading), np.cos(geo.heading)
-        nx, ny = geo.x - sin * delta, geo.y + cos * delta
-        if np.any(np.diff(np.concatenate(([ox], nx))) <= 0.5):
-            return FitFailure("g2: offset nodes do not advance along the lane")
-        k_mid = poly_curvature(lane.mid, geo.x)
-        k_node = k_mid / np.maximum(1.0 - k_mid * delta, 0.1)  # the offset curve's
-        nodes = [
-            quintic.knot(float(x), float(y), float(h), float(c))
-            for x, y, h, c in zip(nx, ny, geo.heading, k_node, strict=True)
-        ]
-        start = quintic.knot(ox, oy, oth, okappa)
+        """A curvature-continuous path (see the module docstring; compiled:
+        :func:`planner.kernels.g2_rows`)."""
         period = self.params.transition or self.params.period * self.dt
-        reach = ox + state.v * period
-        knots = [start]
-        if len(nodes) == 1 or reach <= nodes[0].x:
-            knots += nodes  # the transition ends at the near node: through every node
-        else:
-            j = next((i for i in range(1, len(nodes)) if reach < nodes[i].x - 1.0), None)
-            if j is None:  # the transition would pass the last node: end on it
-                knots.append(nodes[-1])
-            else:  # join the new plan inside its piece from node j - 1 to node j
-                knots.append(quintic.at(nodes[j - 1], nodes[j], reach))
-                knots += nodes[j:]
-        table = np.array([(k.x, k.y, k.slope, k.second) for k in knots])
-        rows = quintic_rows(table, self.params.spacing, state.x, state.y, state.yaw)
-        if not (np.all(np.isfinite(rows[2])) and np.abs(rows[4]).max() < 0.5):
+        code, rows = g2_rows(
+            geo.x, geo.y, geo.heading, np.asarray(delta, dtype=float), lane.mid,
+            np.array(origin, dtype=float), origin[0] + state.v * period, self.params.spacing,
+            state.x, state.y, state.yaw,
+        )  # fmt: skip
+        if code == 1:
+            return FitFailure("g2: offset nodes do not advance along the lane")
+        if code == 2:
             return FitFailure("g2: no finite path of curvature below 0.5 1/m")
         return PlannedPath.from_rows(rows)
