@@ -1,49 +1,82 @@
-"""Benchmark: the full 40 km M62 closed loop (ego only, mid-lane planner) per controller,
-against highway-env's ``lane-keeping-v0`` stepped at 20 Hz for the same simulated time.
+"""Benchmark: the full 40 km M62 closed loop (ego only) in-process, per controller and
+planner, on the compiled fast path and on the per-step Python path, against highway-env's
+``lane-keeping-v0`` stepped at 20 Hz for the same simulated time (all of it, one run).
 
-Run as ``python -m bench.closed_loop``; writes JSON (``-o``). Not a test: nothing here
-asserts a time.
+Per scenario: the loop alone (the road loaded, no metrics), one whole run (loop and
+metrics, as ``ldmsim run`` does it), the metrics alone and the writing of the run's files
+(Parquet and JSON). Run as ``python -m bench.closed_loop``; writes JSON (``-o``). Not a
+test: nothing here asserts a time.
 """
 
 from __future__ import annotations
 
 import argparse
 import statistics
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
 
 from bench import machine, write_json
 from sim.config import scenario as scenario_io
-from sim.run.runner import run_scenario
+from sim.run.metrics import evaluate
+from sim.run.runner import run_scenario, write_outputs
 
 ROOT = Path(__file__).resolve().parents[1]
-CONTROLLERS = ("pure_pursuit", "stanley", "lqr")
+SCENARIOS = (
+    "m62_midlane_pure_pursuit",
+    "m62_midlane_stanley",
+    "m62_midlane_lqr",
+    "m62_ldm_pure_pursuit",  # the paper's: g1
+    "m62_ldm_smooth_pure_pursuit",  # g2, lane bound
+)
+TARGETS = {"m62_midlane_pure_pursuit": 80.0, "m62_ldm_pure_pursuit": 55.0}
 
 
-def time_controller(name: str, repeat: int) -> dict[str, Any]:
-    """Median and min wall time of full-route runs, after one warm-up run."""
-    sc = scenario_io.load(ROOT / "scenarios" / f"m62_midlane_{name}.toml")
-    first = run_scenario(sc, metrics=False)
-    result, road = first.result, first.road
+def _median(f: Any, repeat: int) -> dict[str, float]:
     times = []
-    for _ in range(repeat):  # the loop only: the road is loaded, no metrics
+    for _ in range(repeat):
         t0 = time.perf_counter()
-        run_scenario(sc, metrics=False, road=road)
+        f()
         times.append(time.perf_counter() - t0)
+    return {"median": statistics.median(times), "min": min(times)}
+
+
+def time_scenario(name: str, repeat: int) -> dict[str, Any]:
+    """Loop, whole run, metrics and writing of one scenario, after one warm-up run."""
+    sc = scenario_io.load(ROOT / "scenarios" / f"{name}.toml")
+    first = run_scenario(sc)
+    result, road = first.result, first.road
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        count = [0]
+
+        def write() -> None:
+            count[0] += 1
+            write_outputs(folder / f"r{count[0]}", sc, first)
+
+        out: dict[str, Any] = {
+            "loop_s": _median(lambda: run_scenario(sc, metrics=False, road=road), repeat),
+            "run_s": _median(lambda: run_scenario(sc, road=road), repeat),
+            "metrics_s": _median(lambda: evaluate(result, road), repeat),
+            "write_s": _median(write, repeat),
+            "python_path_loop_s": _median(
+                lambda: run_scenario(sc, metrics=False, road=road, fast=False), 1
+            ),
+        }
     simulated = float(result.t[-1] + result.dt)
-    return {
-        "run_s": {"median": statistics.median(times), "min": min(times)},
-        "simulated_s": simulated,
-        "steps": int(result.t.size),
-        "route_m": float(result.s[-1] - result.s[0]),
-        "per_simulated_second_ms": 1e3 * statistics.median(times) / simulated,
-        "target_run_s": 0.5,
-    }
+    out.update(
+        simulated_s=simulated,
+        steps=int(result.t.size),
+        route_m=float(result.s[-1] - result.s[0]),
+        per_simulated_second_ms=1e3 * out["run_s"]["median"] / simulated,
+    )
+    return out
 
 
-def time_highway_env(simulated: float, max_steps: int) -> dict[str, Any] | None:
-    """Wall time per simulated second of lane-keeping-v0 at 20 Hz (policy and simulation)."""
+def time_highway_env(simulated: float, max_steps: int | None) -> dict[str, Any] | None:
+    """Wall time of lane-keeping-v0 at 20 Hz (policy and simulation) for ``simulated``
+    seconds, in one run (``max_steps`` caps it and extrapolates)."""
     try:
         import gymnasium as gym
         import highway_env  # noqa: F401  (registers the environments)
@@ -57,7 +90,9 @@ def time_highway_env(simulated: float, max_steps: int) -> dict[str, Any] | None:
     action = env.action_space.sample() * 0.0
     for _ in range(50):  # warm-up
         env.step(action)
-    steps = min(max_steps, int(simulated * 20))
+    steps = int(simulated * 20)
+    if max_steps is not None:
+        steps = min(steps, max_steps)
     t0 = time.perf_counter()
     for _ in range(steps):
         _, _, terminated, truncated, _ = env.step(action)
@@ -68,9 +103,10 @@ def time_highway_env(simulated: float, max_steps: int) -> dict[str, Any] | None:
     per_second = elapsed / (steps / 20.0)
     return {
         "steps_timed": steps,
+        "elapsed_s": elapsed,
         "per_step_ms": 1e3 * elapsed / steps,
         "per_simulated_second_ms": 1e3 * per_second,
-        "same_simulated_time_s_extrapolated": per_second * simulated,
+        "same_simulated_time_s": per_second * simulated,
     }
 
 
@@ -78,21 +114,29 @@ def main() -> None:
     """Run the benchmark and write its JSON."""
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("-o", "--output", default="results/bench_closed_loop.json")
-    parser.add_argument("--repeat", type=int, default=3)
-    parser.add_argument("--highway-steps", type=int, default=4000)
+    parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument(
+        "--highway-steps", type=int, default=None, help="cap highway-env's steps (extrapolate)"
+    )
     args = parser.parse_args()
     out: dict[str, Any] = {
         "benchmark": "closed_loop",
         "machine": machine(),
-        "controllers": {c: time_controller(c, args.repeat) for c in CONTROLLERS},
+        "scenarios": {n: time_scenario(n, args.repeat) for n in SCENARIOS},
     }
-    simulated = out["controllers"]["pure_pursuit"]["simulated_s"]
+    simulated = out["scenarios"]["m62_midlane_pure_pursuit"]["simulated_s"]
     hw = time_highway_env(simulated, args.highway_steps)
     out["highway_env_lane_keeping_v0"] = hw
     if hw is not None:
-        ours = max(c["per_simulated_second_ms"] for c in out["controllers"].values())
-        out["speedup_vs_highway_env"] = hw["per_simulated_second_ms"] / ours
-        out["target_speedup"] = 10.0
+        ref = hw["same_simulated_time_s"]
+        out["speedup_vs_highway_env"] = {
+            name: {
+                "loop": ref / r["loop_s"]["median"],
+                "run_with_metrics": ref / r["run_s"]["median"],
+            }
+            for name, r in out["scenarios"].items()
+        }
+        out["target_speedup"] = TARGETS
     write_json(args.output, out)
 
 

@@ -1,5 +1,8 @@
-"""Benchmark: sweep throughput serial, with 2 local workers and with Dask (2 workers), and
-a 100-run retrigger sweep on the full M62 on 2 cores.
+"""Benchmark: sweep throughput serial, with 2 local workers and with Dask (2 workers) on
+the same full-M62 LDM runs (scaling), a 100-run retrigger sweep on the full M62 on 2
+cores, the road suite, and memory over a long sweep: ``ldmsim sweep`` of
+``--memory-runs`` (10,000) short runs as a process, its processes' resident memory
+sampled from ``/proc`` and compared between the first and the last tenth of the runs.
 
 Run as ``python -m bench.sweep``; writes JSON (``-o``). Not a test: nothing here asserts a
 time.
@@ -8,7 +11,10 @@ time.
 from __future__ import annotations
 
 import argparse
+import subprocess
+import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -41,11 +47,74 @@ def _timed(f: Path, out: Path, workers: int, executor: str) -> dict[str, Any]:
     }
 
 
+def _rss_mb(root: int) -> float:
+    """Resident memory [MB] of a process and its children (Linux ``/proc``)."""
+    pids, total = [root], 0.0
+    while pids:
+        pid = pids.pop()
+        try:
+            with open(f"/proc/{pid}/status") as f:
+                total += next(int(line.split()[1]) for line in f if line.startswith("VmRSS"))
+            with open(f"/proc/{pid}/task/{pid}/children") as f:
+                pids += [int(c) for c in f.read().split()]
+        except (OSError, StopIteration):
+            continue
+    return total / 1024.0
+
+
+def memory_sweep(folder: Path, runs: int, workers: int) -> dict[str, Any]:
+    """RSS of ``ldmsim sweep`` (parent and workers) over ``runs`` short smoke runs."""
+    base = ROOT / "scenarios" / "smoke" / "s_curve_midlane_pure_pursuit.toml"
+    f = folder / "memory.toml"
+    f.write_text(
+        f'[sweep]\nname = "memory"\nbase = "{base}"\n[axes]\n'
+        f'"route.duration" = {{ linspace = [10.0, 12.0, {runs}] }}\n'
+    )
+    out = folder / "memory_out"
+    cmd = [sys.executable, "-m", "sim.cli", "-q", "sweep", str(f), "-o", str(out)]
+    cmd += ["--workers", str(workers), "--no-progress"]
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    samples: list[tuple[int, float]] = []  # (rows done, RSS)
+
+    def watch() -> None:
+        from sim.batch.sweep import done_keys
+
+        while proc.poll() is None:
+            rss = _rss_mb(proc.pid)
+            try:
+                done = len(done_keys(out))
+            except Exception:  # a part being swapped in
+                continue
+            samples.append((done, rss))
+            time.sleep(1.0)
+
+    t = threading.Thread(target=watch, daemon=True)
+    t.start()
+    proc.wait()
+    t.join()
+    elapsed = time.perf_counter() - t0
+    early = [r for d, r in samples if 0 < d <= runs // 10]
+    late = [r for d, r in samples if d >= runs - runs // 10]
+    return {
+        "runs": runs,
+        "workers": workers,
+        "elapsed_s": elapsed,
+        "runs_per_minute": 60.0 * runs / elapsed,
+        "rss_mb_first_tenth": max(early) if early else None,
+        "rss_mb_last_tenth": max(late) if late else None,
+        "rss_mb_peak": max(r for _, r in samples) if samples else None,
+        "samples": len(samples),
+        "exit_code": proc.returncode,
+    }
+
+
 def main() -> None:
     """Run the benchmark and write its JSON."""
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("-o", "--output", default="results/bench_sweep.json")
     parser.add_argument("--runs", type=int, default=40, help="runs of the throughput sweeps")
+    parser.add_argument("--memory-runs", type=int, default=10_000, help="0: no memory sweep")
     args = parser.parse_args()
     out: dict[str, Any] = {
         "benchmark": "sweep",
@@ -70,10 +139,14 @@ def main() -> None:
         out["retrigger_100_runs_2_workers"] = _timed(f100, folder / "r100", 2, "local")
         suite = ROOT / "scenarios" / "sweeps" / "suite_midlane.toml"
         out["suite_midlane_2_workers"] = _timed(suite, folder / "suite", 2, "local")
+        if args.memory_runs:
+            out["memory_sweep"] = memory_sweep(folder, args.memory_runs, 2)
     out["targets"] = {
-        "scaling_efficiency_2_cores": 0.85,
+        "scaling_efficiency_2_cores": 0.9,
+        "m62_ldm_runs_per_minute_2_workers": 1000.0,
         "retrigger_100_runs_s": 120.0,
         "suite_midlane_s": 120.0,
+        "memory": "flat: the last tenth's RSS as the first's",
     }
     write_json(args.output, out)
 

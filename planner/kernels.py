@@ -312,7 +312,77 @@ def lane_bound_py(
     return out
 
 
+@register_jitable  # also called from the loop's compiled fast path (sim.run.fast)
+def locate_py(
+    px: FloatArray,
+    py: FloatArray,
+    x: float,
+    y: float,
+    hint: int,
+    memo: FloatArray,
+    mi: NDArray[np.int64],
+) -> tuple[int, float, float]:
+    """:meth:`planner.types.PlannedPath.locate`: the nearest point of the polyline
+    ``px, py`` to ``(x, y)`` by a walk from segment ``hint`` (``<= 0``: from the last
+    query's), as ``(segment, fraction in [0, 1], signed offset)``; ``memo = (has, x, y,
+    t, d)`` and ``mi[0]`` (its segment) hold the last query and answer."""
+    if memo[0] > 0.5 and memo[1] == x and memo[2] == y:
+        return mi[0], memo[3], memo[4]
+    if hint <= 0 and memo[0] > 0.5:
+        hint = mi[0]
+    last = px.size - 2
+    i = min(max(hint, 0), last)
+    step = 0
+    while True:
+        x0, y0 = px[i], py[i]
+        ex, ey = px[i + 1] - x0, py[i + 1] - y0
+        qx, qy = x - x0, y - y0
+        ee = ex * ex + ey * ey
+        t = (qx * ex + qy * ey) / ee
+        if t > 1.0 and i < last and step >= 0:
+            i += 1
+            step = 1
+        elif t < 0.0 and i > 0 and step <= 0:
+            i -= 1
+            step = -1
+        else:
+            break
+    d = (ex * qy - ey * qx) / math.sqrt(ee)
+    tc = 0.0 if t < 0.0 else 1.0 if t > 1.0 else t
+    memo[0], memo[1], memo[2], memo[3], memo[4] = 1.0, x, y, tc, d
+    mi[0] = i
+    return i, tc, d
+
+
+@register_jitable
+def point_at_distance_py(
+    px: FloatArray, py: FloatArray, spacing: float, x: float, y: float, start: int, dist: float
+) -> tuple[float, float]:
+    """:meth:`planner.types.PlannedPath.point_at_distance`: the first point of the
+    polyline from segment ``start`` on at ``dist`` from ``(x, y)`` (the last segment
+    extended past the end)."""
+    n = px.size - 1
+    r2 = dist * dist
+    # jump close to the answer (points are about `spacing` apart), then walk
+    j = min(max(start, 0) + max(int(dist / spacing) - 1, 1), n)
+    while j > start + 1 and (px[j - 1] - x) ** 2 + (py[j - 1] - y) ** 2 >= r2:
+        j -= 1
+    while j < n and (px[j] - x) ** 2 + (py[j] - y) ** 2 < r2:
+        j += 1
+    # intersect segment (j-1, j) with the circle around (x, y)
+    ax, ay = px[j - 1] - x, py[j - 1] - y
+    ex, ey = px[j] - px[j - 1], py[j] - py[j - 1]
+    a = ex * ex + ey * ey
+    b = 2.0 * (ax * ex + ay * ey)
+    c = ax * ax + ay * ay - r2
+    disc = b * b - 4.0 * a * c
+    t = (-b + math.sqrt(disc)) / (2.0 * a) if disc > 0.0 and a > 0.0 else 1.0
+    return px[j - 1] + t * ex, py[j - 1] + t * ey
+
+
 _jit: Callable[[Any], Any] = numba.njit(cache=True)
+locate = _jit(locate_py)
+point_at_distance = _jit(point_at_distance_py)
 _lane_bound = _jit(lane_bound_py)
 _quintic_rows = _jit(quintic_rows_py)
 _g2_rows = _jit(g2_rows_py)

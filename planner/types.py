@@ -88,18 +88,16 @@ class PlannedPath:
     y: FloatArray  # [m]
     heading: FloatArray  # [rad]
     curvature: FloatArray  # [1/m]
-    _xl: list[float] = field(init=False, repr=False, compare=False)
-    _yl: list[float] = field(init=False, repr=False, compare=False)
-    _last: list[Any] = field(init=False, repr=False, compare=False)
+    _memo: FloatArray = field(init=False, repr=False, compare=False)
+    _memo_i: NDArray[np.int64] = field(init=False, repr=False, compare=False)
     _spacing: float = field(init=False, repr=False, compare=False)
     _rows: FloatArray | None = field(init=False, repr=False, compare=False, default=None)
 
     def __post_init__(self) -> None:
-        # Python lists: the per-step look-ups below are scalar and run every cycle.
-        object.__setattr__(self, "_xl", self.x.tolist())
-        object.__setattr__(self, "_yl", self.y.tolist())
-        # the last locate() query and answer: the loop and the controller ask the same
-        object.__setattr__(self, "_last", [None, None, None])
+        # the last locate() query and answer, (has one, x, y, t, d) and the segment: the
+        # loop and the controller ask the same (shared with the compiled fast path)
+        object.__setattr__(self, "_memo", np.zeros(5))
+        object.__setattr__(self, "_memo_i", np.zeros(1, dtype=np.int64))
         object.__setattr__(self, "_spacing", max(self.length / max(self.s.size - 1, 1), 1e-9))
 
     @classmethod
@@ -135,61 +133,31 @@ class PlannedPath:
         """Nearest point of the path to ``(px, py)``, searched from segment ``hint``.
 
         Returns the segment index ``i``, the fraction ``t`` in ``[0, 1]`` along it and the
-        signed lateral offset of the point from the path (left positive).
+        signed lateral offset of the point from the path (left positive). The same point
+        as the last query gives the last answer; ``hint <= 0`` starts where it ended
+        (compiled: :func:`planner.kernels.locate_py`).
         """
-        memo = self._last
-        if memo[0] == px and memo[1] == py:
-            return memo[2]  # type: ignore[no-any-return]
-        if hint <= 0 and memo[2] is not None:
-            hint = memo[2][0]  # the car moves on: start where the last query ended
-        xl, yl = self._xl, self._yl
-        last = len(xl) - 2
-        i = min(max(hint, 0), last)
-        step = 0
-        while True:
-            x0, y0 = xl[i], yl[i]
-            ex, ey = xl[i + 1] - x0, yl[i + 1] - y0
-            qx, qy = px - x0, py - y0
-            ee = ex * ex + ey * ey
-            t = (qx * ex + qy * ey) / ee
-            if t > 1.0 and i < last and step >= 0:
-                i += 1
-                step = 1
-            elif t < 0.0 and i > 0 and step <= 0:
-                i -= 1
-                step = -1
-            else:
-                break
-        d = (ex * qy - ey * qx) / math.sqrt(ee)
-        answer = (i, (0.0 if t < 0.0 else 1.0 if t > 1.0 else t), d)
-        memo[0], memo[1], memo[2] = px, py, answer
-        return answer
+        i, t, d = _kernels().locate(self.x, self.y, px, py, hint, self._memo, self._memo_i)
+        return int(i), float(t), float(d)
 
     def point_at_distance(
         self, px: float, py: float, start: int, distance: float
     ) -> tuple[float, float]:
         """First point of the path, from segment ``start`` on, ``distance`` from ``(px, py)``.
 
-        Past the end of the path the line is extended along its last segment.
+        Past the end of the path the line is extended along its last segment (compiled:
+        :func:`planner.kernels.point_at_distance_py`).
         """
-        xl, yl = self._xl, self._yl
-        n = len(xl) - 1
-        r2 = distance * distance
-        # jump close to the answer (points are about `_spacing` apart), then walk
-        j = min(max(start, 0) + max(int(distance / self._spacing) - 1, 1), n)
-        while j > start + 1 and (xl[j - 1] - px) ** 2 + (yl[j - 1] - py) ** 2 >= r2:
-            j -= 1
-        while j < n and (xl[j] - px) ** 2 + (yl[j] - py) ** 2 < r2:
-            j += 1
-        # intersect segment (j-1, j) with the circle around (px, py)
-        ax, ay = xl[j - 1] - px, yl[j - 1] - py
-        ex, ey = xl[j] - xl[j - 1], yl[j] - yl[j - 1]
-        a = ex * ex + ey * ey
-        b = 2.0 * (ax * ex + ay * ey)
-        c = ax * ax + ay * ay - r2
-        disc = b * b - 4.0 * a * c
-        t = (-b + math.sqrt(disc)) / (2.0 * a) if disc > 0.0 and a > 0.0 else 1.0
-        return xl[j - 1] + t * ex, yl[j - 1] + t * ey
+        k = _kernels()
+        x, y = k.point_at_distance(self.x, self.y, self._spacing, px, py, start, distance)
+        return float(x), float(y)
+
+
+def _kernels() -> Any:
+    """:mod:`planner.kernels` (numba), imported on first use: this module stays light."""
+    from planner import kernels
+
+    return kernels
 
 
 class PlanStep(NamedTuple):

@@ -31,6 +31,10 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from planner.kernels import locate_py as _locate
+from planner.kernels import point_at_distance_py as _point_at_distance
+from sim.world.polyline import locate_near_py as _locate_near
+
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
@@ -46,115 +50,6 @@ _jit: Callable[[Any], Any] = numba.njit(cache=True)
 @_jit
 def _wrap(angle: float) -> float:
     return (angle + PI) % TWO_PI - PI
-
-
-@_jit
-def _locate(
-    px: FloatArray, py: FloatArray, x: float, y: float, hint: int, memo: FloatArray, mi: IntArray
-) -> tuple[int, float, float]:
-    """:meth:`PlannedPath.locate` with its memo: ``memo = (has, qx, qy, t, d)``, ``mi[0]``
-    the memo's segment."""
-    if memo[0] > 0.5 and memo[1] == x and memo[2] == y:
-        return mi[0], memo[3], memo[4]
-    if hint <= 0 and memo[0] > 0.5:
-        hint = mi[0]
-    last = px.size - 2
-    i = min(max(hint, 0), last)
-    step = 0
-    while True:
-        x0, y0 = px[i], py[i]
-        ex, ey = px[i + 1] - x0, py[i + 1] - y0
-        qx, qy = x - x0, y - y0
-        ee = ex * ex + ey * ey
-        t = (qx * ex + qy * ey) / ee
-        if t > 1.0 and i < last and step >= 0:
-            i += 1
-            step = 1
-        elif t < 0.0 and i > 0 and step <= 0:
-            i -= 1
-            step = -1
-        else:
-            break
-    d = (ex * qy - ey * qx) / math.sqrt(ee)
-    tc = 0.0 if t < 0.0 else 1.0 if t > 1.0 else t
-    memo[0], memo[1], memo[2], memo[3], memo[4] = 1.0, x, y, tc, d
-    mi[0] = i
-    return i, tc, d
-
-
-@_jit
-def _point_at_distance(
-    px: FloatArray, py: FloatArray, spacing: float, x: float, y: float, start: int, dist: float
-) -> tuple[float, float]:
-    """:meth:`PlannedPath.point_at_distance`."""
-    n = px.size - 1
-    r2 = dist * dist
-    j = min(max(start, 0) + max(int(dist / spacing) - 1, 1), n)
-    while j > start + 1 and (px[j - 1] - x) ** 2 + (py[j - 1] - y) ** 2 >= r2:
-        j -= 1
-    while j < n and (px[j] - x) ** 2 + (py[j] - y) ** 2 < r2:
-        j += 1
-    ax, ay = px[j - 1] - x, py[j - 1] - y
-    ex, ey = px[j] - px[j - 1], py[j] - py[j - 1]
-    a = ex * ex + ey * ey
-    b = 2.0 * (ax * ex + ay * ey)
-    c = ax * ax + ay * ay - r2
-    disc = b * b - 4.0 * a * c
-    t = (-b + math.sqrt(disc)) / (2.0 * a) if disc > 0.0 and a > 0.0 else 1.0
-    return px[j - 1] + t * ex, py[j - 1] + t * ey
-
-
-@_jit
-def _solve_one(
-    cx: FloatArray, cy: FloatArray, nx: FloatArray, ny: FloatArray, i: int, x: float, y: float
-) -> tuple[float, float]:
-    """:meth:`Polyline._solve_one`."""
-    x0, y0 = cx[i], cy[i]
-    ex, ey = cx[i + 1] - x0, cy[i + 1] - y0
-    n0x, n0y = nx[i], ny[i]
-    mx, my = nx[i + 1] - n0x, ny[i + 1] - n0y
-    qx, qy = x - x0, y - y0
-    a = -(ex * my - ey * mx)
-    b = (qx * my - qy * mx) - (ex * n0y - ey * n0x)
-    c = qx * n0y - qy * n0x
-    t = -c / b if b != 0.0 else 0.0
-    if abs(a) > 1e-14 * abs(b):
-        disc = math.sqrt(max(b * b - 4.0 * a * c, 0.0))
-        q = -0.5 * (b + math.copysign(disc, b))
-        r0 = q / a
-        best = r0
-        if q != 0.0:
-            r1 = c / q
-            if abs(r1 - t) < abs(r0 - t):
-                best = r1
-        t = best
-    ux, uy = n0x + t * mx, n0y + t * my
-    return t, ((qx - t * ex) * ux + (qy - t * ey) * uy) / math.hypot(ux, uy)
-
-
-@_jit
-def _locate_near(
-    cx: FloatArray,
-    cy: FloatArray,
-    nx: FloatArray,
-    ny: FloatArray,
-    ds: float,
-    x: float,
-    y: float,
-    s_hint: float,
-) -> tuple[float, float, bool]:
-    """:meth:`Polyline.locate_near` without its far fallback (``False``: not found)."""
-    last = cx.size - 2
-    i = min(max(int(s_hint / ds), 0), last)
-    for _ in range(16):
-        t, d = _solve_one(cx, cy, nx, ny, i, x, y)
-        if t > 1.0 and i < last:
-            i = min(i + int(t), last)
-        elif t < 0.0 and i > 0:
-            i = max(i + math.floor(t), 0)
-        else:
-            return (i + t) * ds, d, True
-    return 0.0, 0.0, False
 
 
 @_jit
@@ -250,6 +145,7 @@ def advance_held(
     spacing: float,
     hints: IntArray,
     memo: FloatArray,
+    mi: IntArray,
     model: int,
     veh: FloatArray,
     controller: int,
@@ -269,9 +165,10 @@ def advance_held(
     curvature``); returns the next step, an end code and the dead-reckoned station.
 
     ``state`` (the model's state vector) is advanced in place; ``X[k]``, ``seg[k]``,
-    ``frac[k]``, ``err[k]`` are written for each step. ``hints = (loop, controller, memo
-    segment)`` and ``memo`` (see :func:`_locate`) carry the searches in and out.
+    ``frac[k]``, ``err[k]`` are written for each step.
     ``replanned``: the path is new at ``k0`` (the controller's search restarts).
+    ``hints = (loop, controller)``: the two searches' last segments; ``memo``, ``mi``: the
+    path's locate memo (:meth:`planner.types.PlannedPath.locate`), read and written.
     ``speed = (gain, max_accel, set-point or NaN for the envelope s_grid, v_grid)``.
     ``centre`` rows ``x, y, nx, ny`` of the road's centre line at spacing ``ds``.
     """
@@ -282,7 +179,6 @@ def advance_held(
     dyn = model == DYNAMIC
     inv_l, lr_veh = veh[0], veh[5]
     work = np.empty((5, state.size))
-    mi = hints[2:3]
     loop_hint, ctrl_hint = hints[0], hints[1]
     k = k0
     code = RUNNING
@@ -425,8 +321,7 @@ class FastPath:
         off_road = sim.off_road
         k, path, hint, s_est = sim.k, sim._path, sim._hint, sim._s_est
         st = np.array(sim.state, dtype=float)
-        hints = np.zeros(3, dtype=np.int64)
-        memo = np.zeros(5)
+        hints = np.zeros(2, dtype=np.int64)
         path_no = len(paths) - 1
         end = ""
         while k < last:
@@ -441,26 +336,17 @@ class FastPath:
                 path_no += 1
             k_end = min(max(int(planner.held_until(k + 1)), k + 1), last)
             sim._reserve(k_end)
-            q = path._last
-            if q[2] is not None:
-                memo[:] = (1.0, q[0], q[1], q[2][1], q[2][2])
-                hints[2] = q[2][0]
-            else:
-                memo[0] = 0.0
             hints[0], hints[1] = hint, controller._hint
             k_new, code, s_est = advance_held(
                 k, k_end, step.replanned, st, sim._X, sim._seg, sim._frac, sim._err,
-                path.rows, path._spacing, hints, memo, self.model, self.veh, self.controller,
-                self.ctl, self.speed, self.s_grid, self.v_grid, self.centre, self.ds,
-                sim.dt, stop, off_road, self.check_every, s_est,
+                path.rows, path._spacing, hints, path._memo, path._memo_i, self.model,
+                self.veh, self.controller, self.ctl, self.speed, self.s_grid, self.v_grid,
+                self.centre, self.ds, sim.dt, stop, off_road, self.check_every, s_est,
             )  # fmt: skip
             sim._path_no[k:k_new] = path_no
             sim._new[k:k_new] = False
             sim._new[k] = step.replanned
             hint, controller._hint = int(hints[0]), int(hints[1])
-            if memo[0] > 0.5:
-                answer = (int(hints[2]), float(memo[3]), float(memo[4]))
-                path._last[:] = [float(memo[1]), float(memo[2]), answer]
             k = k_new
             if code == FAR:  # the car is far from where it was: the road's tree search
                 s_est, d_est = road.centre.locate_near(float(st[0]), float(st[1]), s_est)

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numba
 import numpy as np
+from numba.extending import register_jitable
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
@@ -176,40 +177,15 @@ class Polyline:
     def locate_near(self, x: float, y: float, s_hint: float) -> tuple[float, float]:
         """``to_frenet`` of one point whose station is near ``s_hint`` (scalar, fast).
 
-        Walks the segments from the hint's; for a point within a few metres of its hint
-        this is exact and several times faster than the tree search.
+        Walks the segments from the hint's (compiled: :func:`locate_near_py`); for a point
+        within a few metres of its hint this is exact and many times faster than the tree
+        search, which answers for a point the walk does not reach.
         """
-        last = self.x.size - 2
-        i = min(max(int(s_hint / self.ds), 0), last)
-        for _ in range(16):
-            t, d = self._solve_one(i, x, y)
-            if t > 1.0 and i < last:
-                i = min(i + int(t), last)  # t counts segments: jump most of the way
-            elif t < 0.0 and i > 0:
-                i = max(i + math.floor(t), 0)
-            else:
-                return (i + t) * self.ds, d
+        s, d, found = _locate_near(self.x, self.y, self.nx, self.ny, self.ds, x, y, s_hint)
+        if found:
+            return float(s), float(d)
         s_far, d_far = self.to_frenet(x, y)  # far from the hint
         return float(s_far), float(d_far)
-
-    def _solve_one(self, i: int, x: float, y: float) -> tuple[float, float]:
-        # the scalar twin of _solve_segment, in plain floats
-        x0, y0 = float(self.x[i]), float(self.y[i])
-        ex, ey = float(self.x[i + 1]) - x0, float(self.y[i + 1]) - y0
-        n0x, n0y = float(self.nx[i]), float(self.ny[i])
-        mx, my = float(self.nx[i + 1]) - n0x, float(self.ny[i + 1]) - n0y
-        qx, qy = x - x0, y - y0
-        a = -(ex * my - ey * mx)
-        b = (qx * my - qy * mx) - (ex * n0y - ey * n0x)
-        c = qx * n0y - qy * n0x
-        t = -c / b if b != 0.0 else 0.0
-        if abs(a) > 1e-14 * abs(b):
-            disc = math.sqrt(max(b * b - 4.0 * a * c, 0.0))
-            q = -0.5 * (b + math.copysign(disc, b))
-            roots = [q / a] + ([c / q] if q != 0.0 else [])
-            t = min(roots, key=lambda r: abs(r - t))
-        nx, ny = n0x + t * mx, n0y + t * my
-        return t, ((qx - t * ex) * nx + (qy - t * ey) * ny) / math.hypot(nx, ny)
 
     def heading(self) -> FloatArray:
         """Unwrapped heading of the normals' tangent at each vertex [rad]."""
@@ -268,3 +244,60 @@ def _track(
                 best_s, best_d = (i + t) * ds, d
         s_out[p], d_out[p] = best_s, best_d
     return s_out, d_out, ok
+
+
+@register_jitable
+def _solve_one(
+    cx: FloatArray, cy: FloatArray, nx: FloatArray, ny: FloatArray, i: int, x: float, y: float
+) -> tuple[float, float]:
+    """:meth:`Polyline._solve_segment` of one point, in plain floats."""
+    x0, y0 = cx[i], cy[i]
+    ex, ey = cx[i + 1] - x0, cy[i + 1] - y0
+    n0x, n0y = nx[i], ny[i]
+    mx, my = nx[i + 1] - n0x, ny[i + 1] - n0y
+    qx, qy = x - x0, y - y0
+    a = -(ex * my - ey * mx)
+    b = (qx * my - qy * mx) - (ex * n0y - ey * n0x)
+    c = qx * n0y - qy * n0x
+    t = -c / b if b != 0.0 else 0.0
+    if abs(a) > 1e-14 * abs(b):
+        disc = math.sqrt(max(b * b - 4.0 * a * c, 0.0))
+        q = -0.5 * (b + math.copysign(disc, b))
+        r0 = q / a
+        best = r0
+        if q != 0.0:
+            r1 = c / q
+            if abs(r1 - t) < abs(r0 - t):
+                best = r1
+        t = best
+    ux, uy = n0x + t * mx, n0y + t * my
+    return t, ((qx - t * ex) * ux + (qy - t * ey) * uy) / math.hypot(ux, uy)
+
+
+@register_jitable  # also called from the loop's compiled fast path (sim.run.fast)
+def locate_near_py(
+    cx: FloatArray,
+    cy: FloatArray,
+    nx: FloatArray,
+    ny: FloatArray,
+    ds: float,
+    x: float,
+    y: float,
+    s_hint: float,
+) -> tuple[float, float, bool]:
+    """:meth:`Polyline.locate_near` on the line ``cx, cy`` (normals ``nx, ny``, spacing
+    ``ds``) without its far fallback (``False``: not found from the hint)."""
+    last = cx.size - 2
+    i = min(max(int(s_hint / ds), 0), last)
+    for _ in range(16):
+        t, d = _solve_one(cx, cy, nx, ny, i, x, y)
+        if t > 1.0 and i < last:
+            i = min(i + int(t), last)
+        elif t < 0.0 and i > 0:
+            i = max(i + math.floor(t), 0)
+        else:
+            return (i + t) * ds, d, True
+    return 0.0, 0.0, False
+
+
+_locate_near = numba.njit(cache=True)(locate_near_py)
