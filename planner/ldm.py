@@ -69,9 +69,10 @@ from typing import Any, Literal, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from planner.clothoid import FitFailure, G1Fitter, sample_chain
+from planner.clothoid import FitFailure, G1Fitter
 from planner.errors import PlannerConfigError
 from planner.kernels import g2_rows, lane_bound, lane_nodes
+from planner.kernels import sample_chain as sample_rows
 from planner.params import LDMParams
 from planner.types import (
     LaneModel,
@@ -530,8 +531,8 @@ class LDMPlanner:
         segments = self._fitter.fit_chain(x0, y0, state.yaw + oth, xs, ys, headings)
         if isinstance(segments, FitFailure):
             return segments
-        smp = sample_chain(segments, self.params.spacing)
-        return PlannedPath(smp.s, smp.x, smp.y, smp.theta, smp.kappa)
+        rows = sample_rows(np.array(segments, dtype=float), self.params.spacing)
+        return PlannedPath.from_rows(rows)  # s, x, y, theta, kappa
 
     def _g2(
         self,

@@ -325,7 +325,8 @@ class FastPath:
         path_no = len(paths) - 1
         end = ""
         while k < last:
-            sim._reserve(k + 1)
+            if k >= sim._seg.size:
+                sim._reserve(k + 1)
             sim._X[k] = st
             current[0] = k
             state = tuple(st.tolist())
@@ -334,8 +335,9 @@ class FastPath:
                 path, hint = step.path, 0
                 paths.append(path)
                 path_no += 1
-            k_end = min(max(int(planner.held_until(k + 1)), k + 1), last)
-            sim._reserve(k_end)
+            k_end = min(max(planner.held_until(k + 1), k + 1), last)
+            if k_end > sim._seg.size:
+                sim._reserve(k_end)
             hints[0], hints[1] = hint, controller._hint
             k_new, code, s_est = advance_held(
                 k, k_end, step.replanned, st, sim._X, sim._seg, sim._frac, sim._err,
@@ -346,7 +348,7 @@ class FastPath:
             sim._path_no[k:k_new] = path_no
             sim._new[k:k_new] = False
             sim._new[k] = step.replanned
-            hint, controller._hint = int(hints[0]), int(hints[1])
+            hint, controller._hint = hints.tolist()
             k = k_new
             if code == FAR:  # the car is far from where it was: the road's tree search
                 s_est, d_est = road.centre.locate_near(float(st[0]), float(st[1]), s_est)

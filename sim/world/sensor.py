@@ -63,6 +63,7 @@ class LaneSensor:
         ahead = np.arange(self._count) * self._stride * road.centre.ds
         self._halves = road.halves
         self._weights = 1.0 / (1.0 + ahead / params.fit_weight_range) ** 2
+        self._weights_row = self._weights.reshape(1, -1)  # as the compiled fit takes them
         self._noisy = params.noise_std > 0.0 or params.noise_growth > 0.0
         self._last: LaneModel | None = None
         self._s_hint = 0.0
@@ -130,9 +131,9 @@ class LaneSensor:
             line.x, line.y, line.nx, line.ny, self._halves, i0, self._count, self._stride,
             state.x, state.y, state.yaw,
         )  # fmt: skip
-        weights = self._weights[: xv.shape[1]]
         n, view = xv.shape[1], p.view_range
-        coef, rms, worst = fit_cubics(xv, yv, weights, view)
+        weights = self._weights[:n]
+        coef, rms, worst = _fit_cubics(xv, yv, self._weights_row[:, :n], view)
         if p.max_fit_error is not None and worst > p.max_fit_error:
             n, view, coef, rms = self._shortened(xv, yv, weights)
             self.short_fits += 1
