@@ -629,16 +629,37 @@ def main(argv: Sequence[str] | None = None) -> int:
         where = f"{exc.filename}: " if exc.filename else ""
         print(f"ldmsim: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 2
+    except SystemError as exc:
+        if not _from_interrupt(exc):
+            return _internal_error(exc)
+        # Ctrl-C while compiled code ran: numba hands the interrupt back wrapped
+        print("ldmsim: interrupted", file=sys.stderr)
+        return 130
     except Exception as exc:  # a bug of ours, not the user's input
-        print(
-            f"ldmsim: internal error: {type(exc).__name__}: {_one_line(exc)}\n"
-            "  this is a bug in ldmsim; please report it with the command and its input "
-            "(LDMSIM_DEBUG=1 shows the traceback)",
-            file=sys.stderr,
-        )
-        if os.environ.get("LDMSIM_DEBUG"):
-            raise
-        return 3
+        return _internal_error(exc)
+
+
+def _from_interrupt(exc: BaseException) -> bool:
+    """Whether ``exc`` was raised because of a Ctrl-C (its cause or context chain)."""
+    seen: BaseException | None = exc
+    for _ in range(8):
+        seen = seen.__cause__ or seen.__context__ if seen is not None else None
+        if isinstance(seen, KeyboardInterrupt):
+            return True
+    return False
+
+
+def _internal_error(exc: BaseException) -> int:
+    """A bug of ours: say so in one line (the traceback with ``LDMSIM_DEBUG=1``)."""
+    print(
+        f"ldmsim: internal error: {type(exc).__name__}: {_one_line(exc)}\n"
+        "  this is a bug in ldmsim; please report it with the command and its input "
+        "(LDMSIM_DEBUG=1 shows the traceback)",
+        file=sys.stderr,
+    )
+    if os.environ.get("LDMSIM_DEBUG"):
+        raise exc
+    return 3
 
 
 def _one_line(exc: BaseException) -> str:

@@ -108,3 +108,25 @@ def test_run_folders_are_refused_or_replaced_whole(
     assert main(["run", str(scen), "-o", str(other), "--force"]) == 2
     assert (other / "notes.txt").read_text() == "keep me"
     assert not list(tmp_path.glob(".run.*")) and not list(tmp_path.glob(".mine.*"))
+
+
+def test_ctrl_c_inside_compiled_code_is_an_interrupt_and_other_system_errors_are_bugs(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import sim.cli as cli
+
+    def interrupted(args: object) -> int:  # what numba hands back after a SIGINT
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as exc:
+            raise SystemError("CPUDispatcher(...) returned a result with an exception set") from exc
+
+    def broken(args: object) -> int:
+        raise SystemError("something else")
+
+    monkeypatch.setattr(cli, "_plot", interrupted)
+    assert cli.main(["plot", "nowhere"]) == 130
+    assert capsys.readouterr().err.strip() == "ldmsim: interrupted"
+    monkeypatch.setattr(cli, "_plot", broken)
+    assert cli.main(["plot", "nowhere"]) == 3
+    assert "internal error: SystemError" in capsys.readouterr().err

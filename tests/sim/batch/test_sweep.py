@@ -227,8 +227,8 @@ def test_a_sweep_with_no_valid_run_fails(tmp_path: Path) -> None:
 def test_ctrl_c_is_one_line_and_leaves_no_partial_run(tmp_path: Path) -> None:
     slow = (ROOT / "scenarios" / "m62_ldm_pure_pursuit.toml").read_text()
     slow = slow.replace('map = "../maps', f'map = "{ROOT}/maps').replace("seed = 0", "dt = 0.01")
-    slow = slow.replace("[planner]", "[speed]\nvalue = 5.0\n\n[planner]")
-    scen = tmp_path / "slow.toml"  # 40 km at 5 m/s and 100 Hz: 800,000 steps, some seconds
+    slow = slow.replace("[planner]", "[speed]\nvalue = 2.5\n\n[planner]")
+    scen = tmp_path / "slow.toml"  # 40 km at 2.5 m/s and 100 Hz: 1.6 M steps, some seconds
     scen.write_text(slow)
     out = tmp_path / "run"
     cmd = [sys.executable, "-m", "sim.cli", "run", str(scen), "-o", str(out)]
@@ -240,7 +240,7 @@ def test_ctrl_c_is_one_line_and_leaves_no_partial_run(tmp_path: Path) -> None:
     proc = subprocess.Popen(
         cmd, cwd=ROOT, stderr=subprocess.PIPE, text=True, preexec_fn=fresh_signals
     )
-    time.sleep(3.0)  # inside the 40 km run
+    time.sleep(2.0)  # inside the 40 km run (on the compiled path: in a kernel, most likely)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130
