@@ -155,9 +155,15 @@ class PlannedPath:
 
 def _kernels() -> Any:
     """:mod:`planner.kernels` (numba), imported on first use: this module stays light."""
-    from planner import kernels
+    global _KERNELS
+    if _KERNELS is None:
+        from planner import kernels
 
-    return kernels
+        _KERNELS = kernels
+    return _KERNELS
+
+
+_KERNELS: Any = None
 
 
 class PlanStep(NamedTuple):
