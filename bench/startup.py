@@ -1,14 +1,17 @@
 """Benchmark: whole-process start-up and run times of the command line.
 
 ``ldmsim --help``; ``ldmsim run`` of the 40 km mid-lane and LDM scenarios as fresh
-processes (imports, road from the on-disk cache, the loop, metrics, files), the LDM one
-also with the numba cache emptied first (what the first run on a machine pays). Run as
+processes (imports, road from the on-disk cache, the loop, metrics, files) with their peak
+resident memory, the LDM one also with the numba cache emptied first (what the first run
+on a machine pays); highway-env's ``lane-keeping-v0`` as a whole process (imports, the
+environment, as many 20 Hz steps as the mid-lane run simulates). Run as
 ``python -m bench.startup``; writes JSON (``-o``). Not a test: nothing here asserts a time.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import statistics
 import subprocess
@@ -24,12 +27,30 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _timed(args: list[str], repeat: int) -> dict[str, float]:
-    times = []
+    times, peaks = [], []
     for _ in range(repeat):
         t0 = time.perf_counter()
-        subprocess.run(args, check=True, capture_output=True, cwd=ROOT)
+        proc = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.DEVNULL)
+        _, status, usage = os.wait4(proc.pid, 0)
         times.append(time.perf_counter() - t0)
-    return {"median": statistics.median(times), "min": min(times)}
+        proc.returncode = os.waitstatus_to_exitcode(status)
+        if proc.returncode:
+            raise RuntimeError(f"{args}: exit {proc.returncode}")
+        peaks.append(usage.ru_maxrss / 1024.0)  # KiB on Linux
+    return {"median": statistics.median(times), "min": min(times), "peak_rss_mb": max(peaks)}
+
+
+HIGHWAY = """
+import gymnasium as gym, highway_env
+env = gym.make("lane-keeping-v0", config={{"simulation_frequency": 20, "policy_frequency": 20}})
+env.reset(seed=0)
+a = env.action_space.sample() * 0.0
+for _ in range({steps}):
+    _, _, te, tr, _ = env.step(a)
+    if te or tr:
+        env.reset(seed=0)
+"""
+STEPS = 31879  # the 40 km mid-lane run's steps (1,594 simulated seconds at 20 Hz)
 
 
 def main() -> None:
@@ -47,15 +68,40 @@ def main() -> None:
         "benchmark": "startup",
         "machine": machine(),
         "help_s": _timed([*cli, "--help"], args.repeat),
-        "run_midlane_s": _timed([*cli, "run", str(midlane), "-o", str(out_dir / "m")], args.repeat),
-        "run_ldm_s": _timed([*cli, "run", str(ldm), "-o", str(out_dir / "l")], args.repeat),
+        "run_midlane_s": _timed(
+            [*cli, "run", str(midlane), "-o", str(out_dir / "m"), "--force"], args.repeat
+        ),
+        "run_ldm_s": _timed(
+            [*cli, "run", str(ldm), "-o", str(out_dir / "l"), "--force"], args.repeat
+        ),
     }
-    caches = [p for p in (ROOT / "planner").rglob("__pycache__") if any(p.glob("*.nbi"))]
+    caches = [
+        p
+        for pkg in ("planner", "sim", "controllers")
+        for p in (ROOT / pkg).rglob("__pycache__")
+        if any(p.glob("*.nbi"))
+    ]
     for c in caches:
         for f in [*c.glob("*.nbi"), *c.glob("*.nbc")]:
             f.unlink()
-    result["run_ldm_cold_numba_s"] = _timed([*cli, "run", str(ldm), "-o", str(out_dir / "c")], 1)
-    result["targets"] = {"help_s": 0.3, "run_midlane_s": 1.2}
+    result["run_ldm_cold_numba_s"] = _timed(
+        [*cli, "run", str(ldm), "-o", str(out_dir / "c"), "--force"], 1
+    )
+    try:
+        import highway_env  # noqa: F401
+    except ImportError:
+        result["highway_env_process_s"] = None
+    else:
+        hw = _timed([sys.executable, "-c", HIGHWAY.format(steps=STEPS)], 1)
+        result["highway_env_process_s"] = hw
+        result["speedup_run_midlane_vs_highway_env_process"] = (
+            hw["median"] / result["run_midlane_s"]["median"]
+        )
+    result["targets"] = {
+        "help_s": 0.3,
+        "speedup_run_midlane_vs_highway_env_process": 5.0,
+        "peak_rss_mb": 200.0,
+    }
     shutil.rmtree(out_dir, ignore_errors=True)
     write_json(args.output, result)
 

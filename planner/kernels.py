@@ -381,12 +381,18 @@ def point_at_distance_py(
 
 
 _jit: Callable[[Any], Any] = numba.njit(cache=True)
-locate = _jit(locate_py)
-point_at_distance = _jit(point_at_distance_py)
-_lane_bound = _jit(lane_bound_py)
-_quintic_rows = _jit(quintic_rows_py)
-_g2_rows = _jit(g2_rows_py)
-_midlane_rows = _jit(midlane_rows_py)
+#: compiled :func:`locate_py`
+locate: Callable[..., tuple[int, float, float]] = _jit(locate_py)
+#: compiled :func:`point_at_distance_py`
+point_at_distance: Callable[..., tuple[float, float]] = _jit(point_at_distance_py)
+#: compiled :func:`lane_bound_py`
+lane_bound: Callable[..., FloatArray] = _jit(lane_bound_py)
+#: compiled :func:`quintic_rows_py`
+quintic_rows: Callable[..., FloatArray] = _jit(quintic_rows_py)
+#: compiled :func:`g2_rows_py`
+g2_rows: Callable[..., tuple[int, FloatArray]] = _jit(g2_rows_py)
+#: compiled :func:`midlane_rows_py`
+midlane_rows: Callable[..., FloatArray] = _jit(midlane_rows_py)
 _sample_chain = _jit(sample_chain_py)
 _lane_nodes = _jit(lane_nodes_py)
 
@@ -399,47 +405,3 @@ def sample_chain(par: FloatArray, spacing: float) -> FloatArray:
 def lane_nodes(c: FloatArray, ox: float, oy: float, distances: FloatArray) -> FloatArray:
     """Compiled :func:`lane_nodes_py`."""
     return cast(FloatArray, _lane_nodes(c, float(ox), float(oy), distances))
-
-
-def midlane_rows(
-    c: FloatArray, view: float, spacing: float, x0: float, y0: float, yaw: float
-) -> FloatArray:
-    """Compiled :func:`midlane_rows_py`."""
-    return cast(FloatArray, _midlane_rows(c, float(view), float(spacing), x0, y0, yaw))
-
-
-def quintic_rows(knots: FloatArray, spacing: float, x0: float, y0: float, yaw: float) -> FloatArray:
-    """Compiled :func:`quintic_rows_py`."""
-    return cast(FloatArray, _quintic_rows(knots, float(spacing), x0, y0, yaw))
-
-
-def g2_rows(
-    gx: FloatArray,
-    gy: FloatArray,
-    gh: FloatArray,
-    delta: FloatArray,
-    mid: FloatArray,
-    origin: FloatArray,
-    reach: float,
-    spacing: float,
-    x0: float,
-    y0: float,
-    yaw: float,
-) -> tuple[int, FloatArray]:
-    """Compiled :func:`g2_rows_py`."""
-    code, rows = _g2_rows(gx, gy, gh, delta, mid, origin, reach, spacing, x0, y0, yaw)
-    return int(code), cast(FloatArray, rows)
-
-
-def lane_bound(
-    raw: FloatArray,
-    left: FloatArray,
-    right: FloatArray,
-    gx: FloatArray,
-    gy: FloatArray,
-    gh: FloatArray,
-    room: float,
-) -> FloatArray:
-    """Compiled :func:`lane_bound_py`."""
-    out = _lane_bound(np.asarray(raw, dtype=float), left, right, gx, gy, gh, float(room))
-    return cast(FloatArray, out)

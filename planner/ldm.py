@@ -395,6 +395,7 @@ class LDMPlanner:
             delta = np.clip(raw, -p.offset_limit, p.offset_limit)
         else:  # the body inside the lane the camera sees, `margin` from its borders
             room = self.body_width / 2.0 + p.margin
+            raw = np.asarray(raw, dtype=float)
             delta = lane_bound(raw, lane.left, lane.right, geo.x, geo.y, geo.heading, room)
         if lane.oncoming and p.oncoming_factor != 1.0:
             delta = np.where(delta > 0.0, delta * p.oncoming_factor, delta)

@@ -64,5 +64,6 @@ class MidlanePlanner:
 def midlane_path(lane: LaneModel, state: VehicleState, spacing: float) -> PlannedPath:
     """The mid-lane polynomial of ``lane`` as a world-frame path from the rear axle
     (compiled: :func:`planner.kernels.midlane_rows`)."""
-    rows = midlane_rows(lane.mid, lane.view_range, spacing, state.x, state.y, state.yaw)
+    view, step = float(lane.view_range), float(spacing)
+    rows = midlane_rows(lane.mid, view, step, float(state.x), float(state.y), float(state.yaw))
     return PlannedPath.from_rows(rows)

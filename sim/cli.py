@@ -472,6 +472,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", default=None, help="folder for the PNGs (None: run_dir)")
     p.set_defaults(func=_plot)
 
+    def offsets_arg(p: argparse.ArgumentParser, when: str = "") -> None:
+        p.add_argument(
+            "--offsets",
+            choices=("auto", "camera", "position"),
+            default="auto",
+            help=f"{when}the human's offsets: from the drive's lane camera, from its x, y "
+            "against the road, or the camera when the drive has lane edges",
+        )
+
     def drive_args(p: argparse.ArgumentParser) -> None:
         p.add_argument("drive", help="a drive: Parquet/CSV with x, y, or a run folder")
         p.add_argument("--map", default=None, help="the net (None: the one the drive names)")
@@ -484,13 +493,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--nodes", type=float, nargs="+", default=[10.0, 39.0, 137.0], help="node distances [m]"
     )
     p.add_argument("--period", type=int, default=30, help="samples between planning cycles")
-    p.add_argument(
-        "--offsets",
-        choices=("auto", "camera", "position"),
-        default="auto",
-        help="the human's offsets: from the drive's lane camera, from its x, y against the "
-        "road, or the camera when the drive has lane edges",
-    )
+    offsets_arg(p)
     p.add_argument(
         "--all-samples",
         action="store_true",
@@ -559,13 +562,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--map", default=None, help="--drive: its net (None: the one it names)")
     p.add_argument("--direction", default=None, **direction)  # type: ignore[arg-type]
-    p.add_argument(
-        "--offsets",
-        choices=("auto", "camera", "position"),
-        default="auto",
-        help="--drive: the human's offsets from its lane camera, its x, y, or the camera "
-        "when it has lane edges",
-    )
+    offsets_arg(p, "--drive: ")
     p.add_argument("-o", "--output", required=True, help="folder for tables, figures, report")
     p.add_argument("--workers", type=int, default=None, help="processes (None: the cores)")
     p.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT, help="abandon a run after [s]")
