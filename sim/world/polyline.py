@@ -9,13 +9,13 @@ exactly (a quadratic per segment). Normals point left of the direction of travel
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import InitVar, dataclass, field
+from typing import Any
 
 import numba
 import numpy as np
 from numba.extending import register_jitable
 from numpy.typing import ArrayLike, NDArray
-from scipy.spatial import cKDTree
 
 FloatArray = NDArray[np.float64]
 
@@ -47,10 +47,13 @@ class Polyline:
     ds: float  # [m] station spacing
     nx: FloatArray = field(init=False, repr=False)
     ny: FloatArray = field(init=False, repr=False)
-    _tree: cKDTree = field(init=False, repr=False)
+    _tree_built: Any = field(init=False, repr=False, default=None)  # scipy's cKDTree
     _clearance: FloatArray | None = field(init=False, repr=False, default=None)
+    clearance_known: InitVar[FloatArray | None] = None  # a cached clearance()
 
-    def __post_init__(self) -> None:
+    def __post_init__(self, clearance_known: FloatArray | None) -> None:
+        if clearance_known is not None and clearance_known.shape == self.x.shape:
+            object.__setattr__(self, "_clearance", np.ascontiguousarray(clearance_known))
         # Station tangents: the bisector of the two adjoining segments.
         seg_x, seg_y = np.diff(self.x), np.diff(self.y)
         seg_n = np.hypot(seg_x, seg_y)
@@ -60,7 +63,15 @@ class Polyline:
         norm = np.hypot(tx, ty)
         object.__setattr__(self, "nx", -ty / norm)
         object.__setattr__(self, "ny", tx / norm)
-        object.__setattr__(self, "_tree", cKDTree(np.column_stack([self.x, self.y])))
+
+    @property
+    def _tree(self) -> Any:
+        """A KD-tree of the vertices (scipy), built on the first search that needs it."""
+        if self._tree_built is None:
+            from scipy.spatial import cKDTree  # imported when first needed: it is heavy
+
+            object.__setattr__(self, "_tree_built", cKDTree(np.column_stack([self.x, self.y])))
+        return self._tree_built
 
     @property
     def length(self) -> float:
@@ -123,7 +134,7 @@ class Polyline:
         ya = np.ascontiguousarray(np.asarray(y, float).ravel())
         if xa.size == 0:
             return xa.copy(), ya.copy()
-        _, j0 = self._tree.query([xa[0], ya[0]])
+        j0 = _nearest_vertex(self.x, self.y, xa[0], ya[0])  # the tree's answer, no tree
         s, d, ok = _track(
             xa, ya, self.x, self.y, self.nx, self.ny, self.ds, self.clearance(), int(j0)
         )
@@ -301,3 +312,14 @@ def locate_near_py(
 
 
 _locate_near = numba.njit(cache=True)(locate_near_py)
+
+
+@numba.njit(cache=True)
+def _nearest_vertex(cx: FloatArray, cy: FloatArray, x: float, y: float) -> int:
+    # the first vertex of least squared distance to (x, y), as the tree's query gives it
+    best, j = math.inf, 0
+    for i in range(cx.size):
+        d = (cx[i] - x) ** 2 + (cy[i] - y) ** 2
+        if d < best:
+            best, j = d, i
+    return j

@@ -46,7 +46,7 @@ from sim.world.polyline import Polyline, resample
 FloatArray = NDArray[np.float64]
 STATION_SPACING = 1.0  # [m] resampling of the lane centre line
 _SAVGOL_WINDOW = 21  # [samples] of STATION_SPACING
-_CACHE_VERSION = "road-v5"
+_CACHE_VERSION = "road-v6"  # v6: the centre line's clearance
 
 
 @dataclass(frozen=True)
@@ -355,6 +355,7 @@ class Road:
             curves=json.dumps([c.__dict__ for c in self.curves]),
             edges=json.dumps([list(self.edges), list(self.opposite_edges)]),
             half_width=self.halves,
+            clearance=self.centre.clearance(),  # the track projection's, computed once
             lanes=json.dumps(
                 [
                     list(self.lanes),
@@ -375,7 +376,7 @@ class Road:
             return cls(
                 direction,
                 float(z["lane_width"]),
-                Polyline(z["x"], z["y"], float(z["ds"])),
+                Polyline(z["x"], z["y"], float(z["ds"]), z["clearance"]),
                 z["heading"],
                 z["curvature"],
                 z["opposite_x"],
