@@ -47,35 +47,39 @@ def _timed(f: Path, out: Path, workers: int, executor: str) -> dict[str, Any]:
     }
 
 
-def _rss_mb(root: int) -> float:
-    """Resident memory [MB] of a process and its children (Linux ``/proc``)."""
-    pids, total = [root], 0.0
+def _rss_mb(root: int) -> dict[str, float]:
+    """Resident memory [MB] of a process (``parent``) and of the largest of its
+    children (``worker``), from Linux's ``/proc``."""
+    out = {"parent": 0.0, "worker": 0.0}
+    pids = [(root, "parent")]
     while pids:
-        pid = pids.pop()
+        pid, role = pids.pop()
         try:
             with open(f"/proc/{pid}/status") as f:
-                total += next(int(line.split()[1]) for line in f if line.startswith("VmRSS"))
+                kb = next(int(line.split()[1]) for line in f if line.startswith("VmRSS"))
             with open(f"/proc/{pid}/task/{pid}/children") as f:
-                pids += [int(c) for c in f.read().split()]
+                pids += [(int(c), "worker") for c in f.read().split()]
         except (OSError, StopIteration):
             continue
-    return total / 1024.0
+        out[role] = max(out[role], kb / 1024.0)
+    return out
 
 
 def memory_sweep(folder: Path, runs: int, workers: int) -> dict[str, Any]:
-    """RSS of ``ldmsim sweep`` (parent and workers) over ``runs`` short smoke runs."""
+    """RSS of ``ldmsim sweep`` (parent and workers) over ``runs`` smoke runs (the S-curve
+    mid-lane baseline, a seed per run), sampled every 0.2 s."""
     base = ROOT / "scenarios" / "smoke" / "s_curve_midlane_pure_pursuit.toml"
     f = folder / "memory.toml"
     f.write_text(
         f'[sweep]\nname = "memory"\nbase = "{base}"\n[axes]\n'
-        f'"route.duration" = {{ linspace = [10.0, 12.0, {runs}] }}\n'
+        f"seed = {{ range = [0, {runs - 1}, 1] }}\n"
     )
     out = folder / "memory_out"
     cmd = [sys.executable, "-m", "sim.cli", "-q", "sweep", str(f), "-o", str(out)]
     cmd += ["--workers", str(workers), "--no-progress"]
     t0 = time.perf_counter()
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    samples: list[tuple[int, float]] = []  # (rows done, RSS)
+    samples: list[tuple[int, dict[str, float]]] = []  # (rows done, RSS)
 
     def watch() -> None:
         from sim.batch.sweep import done_keys
@@ -84,26 +88,36 @@ def memory_sweep(folder: Path, runs: int, workers: int) -> dict[str, Any]:
             rss = _rss_mb(proc.pid)
             try:
                 done = len(done_keys(out))
-            except Exception:  # a part being swapped in
+            except Exception:  # a part being swapped in: the next sample
                 continue
             samples.append((done, rss))
-            time.sleep(1.0)
+            time.sleep(0.2)
 
     t = threading.Thread(target=watch, daemon=True)
     t.start()
     proc.wait()
     t.join()
     elapsed = time.perf_counter() - t0
+
+    def peak(rows: list[dict[str, float]], role: str) -> float | None:
+        return max(r[role] for r in rows) if rows else None
+
     early = [r for d, r in samples if 0 < d <= runs // 10]
     late = [r for d, r in samples if d >= runs - runs // 10]
+    deciles = {
+        f"{10 * i}%": peak(
+            [r for d, r in samples if runs * (i - 1) / 10 < d <= runs * i / 10], "worker"
+        )
+        for i in range(1, 11)
+    }
     return {
         "runs": runs,
         "workers": workers,
         "elapsed_s": elapsed,
         "runs_per_minute": 60.0 * runs / elapsed,
-        "rss_mb_first_tenth": max(early) if early else None,
-        "rss_mb_last_tenth": max(late) if late else None,
-        "rss_mb_peak": max(r for _, r in samples) if samples else None,
+        "worker_rss_mb_by_decile_of_runs": deciles,
+        "worker_rss_mb": {"first_tenth": peak(early, "worker"), "last_tenth": peak(late, "worker")},
+        "parent_rss_mb": {"first_tenth": peak(early, "parent"), "last_tenth": peak(late, "parent")},
         "samples": len(samples),
         "exit_code": proc.returncode,
     }

@@ -45,7 +45,7 @@ import os
 import socket
 import time
 from collections.abc import Callable, Iterable, Iterator
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -520,15 +520,25 @@ def _execute_all(
             futures = [client.submit(execute, r, exp.timeout, pure=False) for r in todo]
             for fut in dask_completed(futures):
                 take(fut.result())
+                fut.release()  # the row is on disk: the scheduler may forget it
         finally:
             client.close()
             if cluster is not None:
                 cluster.close()
     elif workers > 1:
+        # a few runs in flight per worker, each row let go once taken: the parent's memory
+        # does not grow with the sweep
         with ProcessPoolExecutor(max_workers=workers, initializer=ignore_interrupts) as pool:
-            futs = [pool.submit(execute, r, exp.timeout) for r in todo]
-            for f in as_completed(futs):
-                take(f.result())
+            queue = iter(todo)
+            pending = {
+                pool.submit(execute, r, exp.timeout) for r in itertools.islice(queue, 4 * workers)
+            }
+            while pending:
+                finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for f in finished:
+                    take(f.result())
+                for r in itertools.islice(queue, len(finished)):
+                    pending.add(pool.submit(execute, r, exp.timeout))
     else:
         for r in todo:
             take(execute(r, exp.timeout))
