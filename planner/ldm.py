@@ -391,8 +391,8 @@ class LDMPlanner:
     def _bounded(self, raw: FloatArray, lane: LaneModel, geo: LaneGeometry) -> FloatArray:
         """Offsets within the bound (fixed or the camera's lane), traffic-aware."""
         p = self.params
-        if p.offset_bound == "fixed":
-            delta = np.clip(raw, -p.offset_limit, p.offset_limit)
+        if p.offset_bound == "fixed":  # np.clip's arithmetic, without its overhead
+            delta = np.minimum(np.maximum(raw, -p.offset_limit), p.offset_limit)
         else:  # the body inside the lane the camera sees, `margin` from its borders
             room = self.body_width / 2.0 + p.margin
             raw = np.asarray(raw, dtype=float)
@@ -422,15 +422,18 @@ class LDMPlanner:
             distances = pulled_in(distances, lane.view_range)
             self.short_preview += 1
         geo = lane_geometry(lane, origin[0], origin[1], distances, self.params.curvature_source)
-        if not np.all(np.isfinite(geo.kappa)):
+        if not all(map(math.isfinite, geo.kappa.tolist())):
             return FitFailure("the lane model gives no finite curvature at the nodes")
         if not geo.x[-1] <= lane.view_range + 1.0:
             return FitFailure(
                 f"the last node at x = {geo.x[-1]:.1f} m is beyond the lane model's "
                 f"{lane.view_range:.1f} m"
             )
-        # nodes in the world frame, on the mid-lane (kept for _g1)
-        wx, wy = to_world(state.x, state.y, state.yaw, geo.x, geo.y)
+        # nodes in the world frame, on the mid-lane (kept for _g1): to_world in plain floats
+        c, s = math.cos(state.yaw), math.sin(state.yaw)
+        gx, gy = geo.x.tolist(), geo.y.tolist()
+        wx = np.array([state.x + c * a - s * b for a, b in zip(gx, gy, strict=True)])
+        wy = np.array([state.y + s * a + c * b for a, b in zip(gx, gy, strict=True)])
         self._world = (geo, state, wx, wy)
         if zero_offsets:
             delta = np.zeros_like(geo.x)

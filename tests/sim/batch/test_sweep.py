@@ -78,7 +78,7 @@ def test_failed_runs_are_rows_and_the_sweep_goes_on(tmp_path: Path) -> None:
 
 @pytest.mark.slow
 def test_sigkill_then_resume_gives_every_run_once_and_the_serial_numbers(tmp_path: Path) -> None:
-    f = _sweep(tmp_path, '"planner.period" = { range = [5, 60, 5] }')
+    f = _sweep(tmp_path, '"planner.period" = { range = [5, 60, 5] }\nseed = [0, 1, 2, 3, 4]')
     serial = tmp_path / "serial"
     run_sweep(expand(f), serial)
     out = tmp_path / "killed"
@@ -92,10 +92,10 @@ def test_sigkill_then_resume_gives_every_run_once_and_the_serial_numbers(tmp_pat
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
     partial = len(done_keys(out))
-    assert 3 <= partial < 12
+    assert 3 <= partial < 60
     assert main(["sweep", str(f), "-o", str(out), "--resume", "--no-progress"]) == 0
     rows = load_rows(out)
-    assert len(rows) == 12 and rows.key.is_unique
+    assert len(rows) == 60 and rows.key.is_unique
     pd.testing.assert_frame_equal(_comparable(rows), _comparable(load_rows(serial)))
 
 

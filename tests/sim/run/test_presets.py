@@ -35,6 +35,10 @@ def test_the_paper_preset_keeps_its_numbers(runs: dict[str, RunOutput]) -> None:
     m = runs["m62_ldm_pure_pursuit"].metrics
     assert m["min_border_distance_m"] == pytest.approx(0.18740, abs=5e-6)
     assert m["max_lateral_accel_mps2"] == pytest.approx(5.8225, abs=5e-5)
+    # to 1e-9: the last bits moved once, by 5e-12, when the first plan's g2 sampling left
+    # numpy's AVX-512 arctan and power for glibc's (the same on every CPU)
+    assert m["min_border_distance_m"] == pytest.approx(0.18739518435018, abs=1e-9)
+    assert m["max_lateral_accel_mps2"] == pytest.approx(5.82254889908598, abs=1e-9)
     assert m["planner_fallbacks"] == 0
 
 
