@@ -283,18 +283,16 @@ class Simulation:
         off_road = self.off_road
         state, path, hint, s_est = self.state, self._path, self._hint, self._s_est
         path_no = len(paths) - 1
-        self._reserve(last)
-        X, path_nos, segs, fracs, errs, news = (
-            self._X,
-            self._path_no,
-            self._seg,
-            self._frac,
-            self._err,
-            self._new,
-        )
+        cap = 0
         end = ""
         k = self.k - 1
         for k in range(self.k, last):  # k is read after the loop
+            if k >= cap:  # room in the record (grown by doubling)
+                self._reserve(k + 1)
+                X, path_nos, segs, fracs, errs, news = (
+                    self._X, self._path_no, self._seg, self._frac, self._err, self._new
+                )  # fmt: skip
+                cap = self._seg.size
             current[0] = k
             X[k] = state
             vs = read(state)
