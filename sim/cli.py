@@ -627,23 +627,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"ldmsim: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 2
     except SystemError as exc:
-        if not _from_interrupt(exc):
+        from sim.run.runner import from_interrupt
+
+        if not from_interrupt(exc):
             return _internal_error(exc)
         # Ctrl-C while compiled code ran: numba hands the interrupt back wrapped
         print("ldmsim: interrupted", file=sys.stderr)
         return 130
     except Exception as exc:  # a bug of ours, not the user's input
         return _internal_error(exc)
-
-
-def _from_interrupt(exc: BaseException) -> bool:
-    """Whether ``exc`` was raised because of a Ctrl-C (its cause or context chain)."""
-    seen: BaseException | None = exc
-    for _ in range(8):
-        seen = seen.__cause__ or seen.__context__ if seen is not None else None
-        if isinstance(seen, KeyboardInterrupt):
-            return True
-    return False
 
 
 def _internal_error(exc: BaseException) -> int:

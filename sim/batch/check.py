@@ -91,7 +91,7 @@ def check_paths(
 ) -> CheckReport:
     """Run the scenarios of files and folders against their bounds (see the module doc)."""
     from sim.config import scenario as scenario_io
-    from sim.run.runner import run_scenario
+    from sim.run.runner import from_interrupt, run_scenario
 
     report = CheckReport()
     for f in scenario_files(paths):
@@ -106,6 +106,8 @@ def check_paths(
                 out(f"{f.name}: no [expect] bounds; run only")
             metrics = run_scenario(sc, timeout=timeout).metrics
         except Exception as exc:  # a broken scenario is reported, the batch goes on
+            if from_interrupt(exc):  # a Ctrl-C inside compiled code: the batch stops
+                raise KeyboardInterrupt from exc
             result.error = f"raised {type(exc).__name__}: {exc}"
             result.seconds = time.monotonic() - t0
             out(f"{f.name}: {result.error}")

@@ -55,7 +55,7 @@ import numpy as np
 from sim.config import scenario as scenario_io
 from sim.config.errors import ScenarioError, SweepError
 from sim.config.tomlio import read_toml
-from sim.run.runner import ignore_interrupts, strict_json
+from sim.run.runner import from_interrupt, ignore_interrupts, strict_json
 
 
 @dataclass(frozen=True)
@@ -289,6 +289,8 @@ def execute(run: Run, timeout: float) -> dict[str, Any]:
         row["status"] = "ok"
         row["error"] = ""
     except Exception as exc:  # recorded, and the sweep goes on
+        if from_interrupt(exc):  # a Ctrl-C inside compiled code: the sweep stops
+            raise KeyboardInterrupt from exc
         row["status"] = "failed"
         row["error"] = f"{type(exc).__name__}: {exc}"
     row["elapsed_s"] = time.monotonic() - t0
@@ -306,7 +308,14 @@ class RowStore:
         self.runs = out / "runs"
         self.runs.mkdir(parents=True, exist_ok=True)
         self.journal = self.runs / JOURNAL
-        self._pending = _journal_rows(self.journal)  # rows in the journal, not in a part
+        # the journal as a kill left it: its complete rows that no part holds yet, written
+        # anew (a cut last line would swallow the next row appended to it)
+        in_parts = _part_keys(self.runs)
+        rows = {r["key"]: r for r in _journal_rows(self.journal) if r["key"] not in in_parts}
+        self._pending = list(rows.values())
+        tmp = self.runs / f".{JOURNAL}.{os.getpid()}.tmp"
+        tmp.write_text("".join(json.dumps(r) + "\n" for r in self._pending), encoding="utf-8")
+        os.replace(tmp, self.journal)
         self._file = self.journal.open("a", encoding="utf-8")
 
     def add(self, row: dict[str, Any]) -> None:
@@ -355,20 +364,28 @@ def _journal_rows(journal: Path) -> list[dict[str, Any]]:
     return rows
 
 
-def done_keys(out: Path) -> set[str]:
-    """Keys that already have a row in a sweep folder."""
+def _part_keys(runs: Path) -> set[str]:
+    """Keys of the rows in a folder's Parquet files (parts, and a row per file of earlier
+    versions)."""
     import pyarrow.parquet as pq
 
+    keys: set[str] = set()
+    for f in runs.glob("*.parquet"):
+        if f.name.startswith("part-"):
+            keys.update(str(k) for k in pq.read_table(f, columns=["key"]).column(0).to_pylist())
+        else:
+            keys.add(f.stem)
+    return keys
+
+
+def done_keys(out: Path) -> set[str]:
+    """Keys that already have a row in a sweep folder (the journal read first: a part
+    swapped in meanwhile is then seen too)."""
     runs = out / "runs"
     if not runs.is_dir():
         return set()
     keys = {str(r["key"]) for r in _journal_rows(runs / JOURNAL)}
-    for f in runs.glob("*.parquet"):
-        if f.name.startswith("part-"):
-            keys.update(str(k) for k in pq.read_table(f, columns=["key"]).column(0).to_pylist())
-        else:  # a row per file (earlier versions)
-            keys.add(f.stem)
-    return keys
+    return keys | _part_keys(runs)
 
 
 def run_sweep(
@@ -549,8 +566,8 @@ def load_rows(out: str | Path) -> Any:
     import pandas as pd
 
     runs = Path(out) / "runs"
+    journal = _journal_rows(runs / JOURNAL)  # first: a part swapped in meanwhile is read too
     frames = [pd.read_parquet(f) for f in sorted(runs.glob("*.parquet"))]
-    journal = _journal_rows(runs / JOURNAL)
     if journal:
         frames.append(pd.DataFrame(journal))
     if not frames:

@@ -260,6 +260,15 @@ def advance_held(
     return k, code, s_est
 
 
+def _holds(planner: Any) -> bool:
+    """Whether ``planner`` says how long it holds its path, for the ``plan`` it runs: the
+    class that defines ``plan`` defines ``held_until`` too (a subclass that overrides only
+    ``plan`` inherits a ``held_until`` that does not describe it: the Python path)."""
+    mro = type(planner).__mro__
+    owner = next((c for c in mro if "plan" in vars(c)), None)
+    return owner is not None and "held_until" in vars(owner)
+
+
 class FastPath:
     """The compiled path of one :class:`sim.run.loop.Simulation`: its parts as arrays,
     and :meth:`advance`, the loop that calls the planner in Python on the steps it must
@@ -292,7 +301,7 @@ class FastPath:
         from sim.world.vehicle import MODELS
 
         name = str(model.name)
-        if not hasattr(planner, "held_until") or MODELS.get(name) is not model:
+        if not _holds(planner) or MODELS.get(name) is not model:
             return None
         kind = type(controller)
         if kind is PurePursuit:

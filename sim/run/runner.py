@@ -194,6 +194,18 @@ def ignore_interrupts() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+def from_interrupt(exc: BaseException) -> bool:
+    """Whether ``exc`` was raised because of a Ctrl-C: its cause or context chain holds a
+    ``KeyboardInterrupt`` (numba hands one back as a ``SystemError`` when the signal
+    arrives inside compiled code). Handlers that record errors and go on re-raise these."""
+    seen: BaseException | None = exc
+    for _ in range(8):
+        if isinstance(seen, KeyboardInterrupt):
+            return True
+        seen = (seen.__cause__ or seen.__context__) if seen is not None else None
+    return False
+
+
 def strict_json(value: Any) -> Any:
     """``value`` with every non-finite float replaced by ``None`` (strict JSON).
 

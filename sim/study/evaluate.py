@@ -98,10 +98,17 @@ def _curve_mask(road: Road, s: FloatArray) -> NDArray[np.bool_]:
 
 
 def model_scenario(
-    net: str, model: str, ldm: Any, eldm: Any, curvature_source: str = "cubic"
+    net: str,
+    model: str,
+    ldm: Any,
+    eldm: Any,
+    curvature_source: str = "cubic",
+    route: dict[str, Any] | None = None,
+    speed: dict[str, Any] | None = None,
 ) -> Scenario:
     """The closed-loop scenario of one model on the forward drive: pure pursuit, kinematic
-    bicycle, a clean camera (every other key at the scenario defaults)."""
+    bicycle, a clean camera (every other key at the scenario defaults; ``route`` and
+    ``speed`` tables replace theirs)."""
     planner: dict[str, Any] = {"kind": "ldm" if model.startswith("ldm") else model}
     if model != "midlane":
         planner["curvature_source"] = curvature_source
@@ -116,14 +123,15 @@ def model_scenario(
             straight=eldm.straight.tolist(),
             curvature_unit="1/m",
         )
-    return scenario_io.from_dict(
-        {
-            "name": f"evaluate_{model}",
-            "route": {"map": net, "direction": "forward"},
-            "planner": planner,
-            "controller": {"kind": "pure_pursuit"},
-        }
-    )
+    table: dict[str, Any] = {
+        "name": f"evaluate_{model}",
+        "route": {"map": net, "direction": "forward", **(route or {})},
+        "planner": planner,
+        "controller": {"kind": "pure_pursuit"},
+    }
+    if speed is not None:
+        table["speed"] = speed
+    return scenario_io.from_dict(table)
 
 
 Progress = Callable[[int, int, str], None]  # (done, total, what was done)
@@ -159,6 +167,7 @@ def evaluate_driver(
 #: the models of one recorded drive (no drive the other way for a held-out fit)
 DRIVE_MODELS = ("ldm", "ldm_smooth", "eldm", "midlane")
 CASE_HALF_WINDOW = 400.0  # [m] the case study of a recorded drive: its sharpest curve ± this
+PROFILE_STEP = 10.0  # [m] the human's speed as the models' speed profile, every this
 
 
 def evaluate_drive(
@@ -186,10 +195,19 @@ def evaluate_drive(
     where = net or ref.map
     if where is None:
         raise DriveError(f"{drive_path}: the drive names no map; give --map NET")
-    road = Road.from_net(where, direction or ref.direction or "forward")
+    way = direction or ref.direction or "forward"
+    road = Road.from_net(where, way)
     meta = {"driver": ref.driver or Path(drive_path).stem, "family": "recorded"}
+    s_drive, _ = road.to_frenet(ref.x, ref.y)
+    start = float(np.clip(s_drive[0], 0.0, road.length))
+    # the models drive the road from where the human started, at the human's speed
+    grid = np.arange(start, float(s_drive.max()), PROFILE_STEP)
+    order = np.argsort(s_drive, kind="stable")
+    v = np.interp(grid, s_drive[order], ref.columns["speed"][order])
+    profile = [[float(a), float(b)] for a, b in zip(grid, np.clip(v, 1.0, 60.0), strict=True)]
+    drive = {"route": {"direction": way, "start": start}, "speed": {"profile": profile}}
     return _score(
-        str(where), road, ref, meta, models, timeout, curvature_source, offsets, recorded=True
+        str(where), road, ref, meta, models, timeout, curvature_source, offsets, drive=drive
     )
 
 
@@ -202,6 +220,27 @@ def _human_reference(road: Road, ref: Any, source: str) -> tuple[FloatArray, Flo
     s_h, d_h = s_h[keep], d_h[keep]
     order = np.argsort(s_h, kind="stable")
     return s_h[order], d_h[order]
+
+
+def _same_sample(
+    result: Any, ref: Any, sel: NDArray[np.bool_], d_index: FloatArray | None, t_ref: Any
+) -> FloatArray:
+    """Distances of the planned point from the human's at the same sample (the authors'
+    alignment): by sample index on the loop's clock (synthetic drives), at the same time
+    since the start (a recorded drive, any rate), across the lane where the human's
+    offsets come from the camera (GPS is metres off)."""
+    if t_ref is None:
+        n_ix = min(result.t.size, ref.x.size)
+        ix = np.flatnonzero(sel[:n_ix])
+        return np.asarray(np.hypot(result.path_x[ix] - ref.x[ix], result.path_y[ix] - ref.y[ix]))
+    t = np.asarray(t_ref, dtype=float) - float(t_ref[0])
+    at = sel & (result.t <= t[-1])
+    if d_index is None:
+        hx, hy = np.interp(result.t, t, ref.x), np.interp(result.t, t, ref.y)
+        return np.asarray(np.hypot(result.path_x - hx, result.path_y - hy)[at])
+    seen = np.isfinite(d_index)
+    human = np.interp(result.t, t[seen], d_index[seen])
+    return np.asarray(np.abs(result.path_d - human)[at])
 
 
 def _score_mask(road: Road, s: FloatArray) -> tuple[NDArray[np.bool_], str]:
@@ -237,11 +276,17 @@ def _score(
     src: str,
     offsets: str = "auto",
     held: Any = None,
-    recorded: bool = False,
+    drive: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Calibrate on ``ref`` (and ``held``, the other way), run ``models`` on ``road`` and
-    score them against ``ref``. ``recorded``: the human's offsets as calibration took
-    them (the camera's when it has one); else from x, y (exact on synthetic drives)."""
+    score them against ``ref``.
+
+    ``drive`` (a recorded drive: its ``route`` and ``speed`` tables for the models): the
+    human's offsets as calibration took them (the camera's when it has one), and the
+    authors' same-sample comparison made at the same time since the start, whatever the
+    drive's rate. Without it (synthetic drives, exact x, y, the loop's own clock): x, y.
+    """
+    recorded = drive is not None
     samples = planning_samples(road, ref, DEFAULT_NODES, curvature_source=src, offsets=offsets)
     # the paper's fit (Eq. 10): no intercept, curve samples, on the drive it is scored on
     ldm = fit_ldm(samples.U, samples.D, curves_only=True)
@@ -256,6 +301,7 @@ def _score(
     d_index = None  # the human's offset per sample, where positions cannot align by index
     if recorded and samples.offsets == "camera":
         _, d_index, _ = camera_offsets(ref, road.to_frenet(ref.x, ref.y)[0])
+    t_ref = ref.columns.get("t") if recorded else None
     k_h = ref.columns["yaw_rate"] / np.maximum(ref.columns["speed"], 0.1)
     s_k, _ = road.to_frenet(ref.x, ref.y)
     k_order = np.argsort(s_k, kind="stable")
@@ -275,7 +321,7 @@ def _score(
     for model in models:
         if model == "eldm" and eldm is None:
             continue
-        sc = model_scenario(net, model, fits.get(model), eldm, src)
+        sc = model_scenario(net, model, fits.get(model), eldm, src, **(drive or {}))
         run = run_scenario(sc, metrics=False, road=road, timeout=timeout)
         result, planner = run.result, run.planner
         cor = corridor(result, road)
@@ -283,13 +329,7 @@ def _score(
         sel, out["scored_on"] = _score_mask(road, result.s)
         planned = np.abs(result.path_d - d_ref)[sel]
         # the authors' alignment: the planned point and the human's at the same sample
-        n_ix = min(result.t.size, ref.x.size)
-        ix = np.flatnonzero(sel[:n_ix])
-        if d_index is None:
-            by_index = np.hypot(result.path_x[ix] - ref.x[ix], result.path_y[ix] - ref.y[ix])
-        else:  # GPS is metres off: the offsets across the lane at the same sample
-            ix = ix[np.isfinite(d_index[ix])]
-            by_index = np.abs(result.path_d[ix] - d_index[ix])
+        by_index = _same_sample(result, ref, sel, d_index, t_ref)
         driven = np.abs(result.d - d_ref)[sel]
         body = cor.border_distance[sel]
         lat = cor.lateral_only_margin[sel]

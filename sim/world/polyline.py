@@ -156,6 +156,13 @@ class Polyline:
             bound = dist[np.arange(self.x.size), first]
             if k == self.x.size:  # every vertex seen: no far vertex is no bound at all
                 bound = np.where(far.any(axis=1), bound, np.inf)
+            # inside the window the walk trusts the distance to fall to one minimum: true
+            # where the line turns by less than a right angle either way; where it turns
+            # more (a hairpin of a few metres) the tree answers
+            turn = np.concatenate(([0.0], np.cumsum(np.abs(np.diff(self.heading())))))
+            ahead = turn[np.minimum(np.arange(turn.size) + w, turn.size - 1)] - turn
+            behind = turn - turn[np.maximum(np.arange(turn.size) - w, 0)]
+            bound = np.where(np.maximum(ahead, behind) < 0.5 * math.pi, bound, 0.0)
             object.__setattr__(self, "_clearance", np.ascontiguousarray(bound))
         assert self._clearance is not None
         return self._clearance

@@ -46,7 +46,7 @@ from sim.world.polyline import Polyline, resample
 FloatArray = NDArray[np.float64]
 STATION_SPACING = 1.0  # [m] resampling of the lane centre line
 _SAVGOL_WINDOW = 21  # [samples] of STATION_SPACING
-_CACHE_VERSION = "road-v6"  # v6: the centre line's clearance
+_CACHE_VERSION = "road-v7"  # v6: the centre line's clearance; v7: 0 in tight turns
 
 
 @dataclass(frozen=True)
@@ -68,13 +68,23 @@ LOADED_ROADS = 8  # roads a process keeps in memory (the oldest goes first)
 _LOADED: dict[tuple[Any, ...], Road] = {}
 
 
-def _stamp(path: Path) -> tuple[int, int]:
-    """A file's modification time and size (0, 0 when it does not exist)."""
+def _stamp(path: Path) -> tuple[int, ...]:
+    """A file's identity and version: inode, size, modification and change times (zeros
+    when it does not exist)."""
     try:
         st = path.stat()
     except OSError:
-        return 0, 0
-    return st.st_mtime_ns, st.st_size
+        return 0, 0, 0, 0
+    return st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns
+
+
+def _folder_stamp(folder: Path) -> tuple[Any, ...]:
+    """The stamps of the files in a map's folder (its metadata, alignment, ...)."""
+    try:
+        names = sorted(e.name for e in os.scandir(folder) if e.is_file())
+    except OSError:
+        return ()
+    return tuple((n, *_stamp(folder / n)) for n in names)
 
 
 def _cache_dir() -> Path:
@@ -210,9 +220,8 @@ class Road:
         meta_path = path.with_name(f"{_net_stem(path)}.map.json")
         # the roads this process has read, while their files are unchanged (sweep workers
         # run many scenarios on a few roads)
-        memo: tuple[Any, ...] = (str(path.resolve()), spec.key(), cache)
-        for f in (path, meta_path, path.with_name("alignment.toml")):  # the metadata's shape
-            memo += _stamp(f)
+        memo: tuple[Any, ...] = (str(path.resolve()), spec.key(), cache, *_stamp(path))
+        memo += _folder_stamp(path.parent)  # the metadata and the shape it names beside it
         known = _LOADED.get(memo)
         if known is not None:
             return known

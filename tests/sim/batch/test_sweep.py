@@ -270,6 +270,33 @@ def test_rows_are_journalled_then_batched_into_parts_and_read_once(
     journal.write_text("".join(json.dumps(r) + "\n" for r in first) + '{"key": "cut", "sta')
     again = load_rows(out)
     assert len(again) == 7 and set(again.key) == set(rows.key) == done_keys(out)
-    # resume: nothing left to run, the journal's duplicates folded into a part once
+    # resume: nothing left to run; the rows already in a part are not written again, and a
+    # row finished after the cut line is not swallowed by it
     assert run_sweep(expand(f), out, resume=True) == {"ok": 0, "failed": 0, "skipped": 7}
-    assert len(load_rows(out)) == 7
+    assert sum(len(pd.read_parquet(p)) for p in runs.glob("part-*.parquet")) == 7
+    store = sweep.RowStore(out)
+    assert journal.read_text() == ""  # the cut line is gone
+    store.add({"key": "late", "status": "ok"})
+    journal.write_text(journal.read_text() + '{"key": "cut again", "sta')  # killed here
+    assert "late" in done_keys(out)
+    store2 = sweep.RowStore(out)  # a resume after that kill
+    store2.add({"key": "later", "status": "ok"})
+    assert {"late", "later"} <= done_keys(out)
+
+
+def test_a_ctrl_c_inside_compiled_code_stops_the_sweep_not_one_failed_row(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import sim.run.runner as runner
+
+    def interrupted(*args: object, **kwargs: object) -> None:  # numba's wrapping of SIGINT
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as exc:
+            raise SystemError("CPUDispatcher(...) returned a result with an exception set") from exc
+
+    monkeypatch.setattr(runner, "run_scenario", interrupted)
+    f = _sweep(tmp_path, '"planner.period" = [10, 20]')
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(expand(f), tmp_path / "out")
+    assert done_keys(tmp_path / "out") == set()  # no run recorded as failed

@@ -122,3 +122,31 @@ def test_the_fast_path_is_taken_where_it_applies_and_steps_in_pieces() -> None:
             return 0.0
 
     assert Simulation(s.road, s.planner, Mine(), *args[3:], **kw).fast is None
+
+    class Eager(type(s.planner)):  # type: ignore[misc]  # a user's plan(), every step
+        def plan(self, k: int, state: Any, measure: Any) -> Any:
+            return super().plan(k, state, measure)
+
+    eager = Eager(s.planner.params, s.planner.offset_model, sc.sensor.view_range)
+    assert Simulation(s.road, eager, *args[2:], **kw).fast is None
+
+
+def test_a_road_search_the_kernel_cannot_finish_goes_to_the_tree_and_the_run_goes_on(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The kernel's FAR answer (its near search did not converge): the fast path asks the
+    road in Python and carries on; forced after every piece, the record is the same."""
+    import sim.run.fast as fast
+
+    kernel, calls = fast.advance_held, []
+
+    def far_every_time(*args: Any) -> tuple[int, int, float]:
+        k, code, s_est = kernel(*args)
+        calls.append(code)
+        return (k, fast.FAR, s_est) if code == fast.RUNNING else (k, code, s_est)
+
+    monkeypatch.setattr(fast, "advance_held", far_every_time)
+    sc = scenario_io.load(ROOT / "scenarios" / "smoke" / "s_curve_ldm_pure_pursuit.toml")
+    fast_run = run_scenario(sc)
+    assert len(calls) > 50 and calls[-1] == fast.STOP
+    _same(fast_run.result, run_scenario(sc, fast=False).result)

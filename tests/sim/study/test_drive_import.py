@@ -127,6 +127,19 @@ def test_round_trip_import_calibrate_and_rebuild(original: Path, tmp_path: Path)
     assert summary["ldm"]["side_correctness"] > 0.8 > summary["midlane"]["side_correctness"]
     assert summary["midlane"]["border_violation_ratio"] == 0.0
     assert "recorded driver" in (ev / "report.html").read_text()
+    # the same drive imported at 10 Hz: the same-sample comparison is made at the same
+    # time since the start, whatever the drive's rate
+    slow = tmp_path / "imported_10hz.parquet"
+    mapping10 = _mapping(tmp_path, **{"rate = 20.0": "rate = 10.0"})
+    assert main(["drives", "import", str(csv), "--mapping", str(mapping10), "--map",
+                 str(S_CURVE_NET), "-o", str(slow)]) == 0  # fmt: skip
+    ev10 = tmp_path / "evaluation_10hz"
+    assert main(["evaluate", "--drive", str(slow), "--map",
+                 str(folder / "rebuilt.net.xml"), "-o", str(ev10)]) == 0  # fmt: skip
+    s10 = json.loads((ev10 / "summary.json").read_text())["imported_10hz"]
+    for model in ("ldm", "midlane"):
+        a, b = summary[model]["avg_distance_index_m"], s10[model]["avg_distance_index_m"]
+        assert abs(a - b) < 0.02, (model, a, b)
 
 
 @pytest.mark.parametrize(

@@ -11,13 +11,15 @@ from hypothesis import strategies as st
 from sim.world.polyline import Polyline, _track, resample
 
 
-def _road(seed: int, hairpin: bool) -> Polyline:
+def _road(seed: int, hairpin: bool, radius: float = 3.2) -> Polyline:
     """A winding line at 1 m spacing; with ``hairpin``, one that turns back on itself
-    within a few metres (the case the clearance test must catch)."""
+    (a half turn of ``radius``: the way back ``2 radius`` off; the case the clearance
+    test must catch)."""
     rng = np.random.default_rng(seed)
     kappa = np.repeat(rng.uniform(-0.02, 0.02, 20), 50)
     if hairpin:
-        kappa[400:410] = np.pi / 10.0  # a half turn of 3.2 m radius: the way back 6.4 m off
+        n = round(np.pi * radius)
+        kappa[400 : 400 + n] = np.pi / n
     heading = np.cumsum(kappa)
     x = np.concatenate(([0.0], np.cumsum(np.cos(heading))))
     y = np.concatenate(([0.0], np.cumsum(np.sin(heading))))
@@ -25,17 +27,18 @@ def _road(seed: int, hairpin: bool) -> Polyline:
     return Polyline(rx, ry, ds)
 
 
-@settings(max_examples=60, deadline=None, derandomize=True)
+@settings(max_examples=80, deadline=None, derandomize=True)
 @given(
     st.integers(0, 2**31 - 1),
     st.booleans(),
     st.floats(0.0, 8.0),
     st.floats(0.1, 5.0),
+    st.sampled_from([1.5, 2.0, 2.4, 3.2, 6.0]),
 )
 def test_track_projection_is_the_tree_search(
-    seed: int, hairpin: bool, spread: float, step: float
+    seed: int, hairpin: bool, spread: float, step: float, radius: float
 ) -> None:
-    line = _road(seed, hairpin)
+    line = _road(seed, hairpin, radius)
     rng = np.random.default_rng(seed)
     s = np.cumsum(rng.uniform(0.0, step, 400)) % line.length
     if seed % 3 == 0:
@@ -52,12 +55,12 @@ def test_track_projection_is_the_tree_search(
 def test_a_point_the_walk_cannot_vouch_for_is_left_to_the_tree() -> None:
     line = _road(1, hairpin=True)
     c = line.clearance()
-    assert c.min() < 8.0 < np.median(c)  # the hairpin's legs are near each other
-    # in the hairpin, then a jump back along the road: the walk from the hairpin stops
-    # on the wrong leg, the clearance test sees it, the tree answers
-    x, y = line.to_xy(np.array([405.0, 405.0, 300.0]), np.array([0.0, 3.0, 0.5]))
-    _, j0 = line._tree.query([x[0], y[0]])
-    ok = _track(x, y, line.x, line.y, line.nx, line.ny, line.ds, c, int(j0))[2]
-    assert ok.tolist() == [True, True, False]
+    assert c.min() == 0.0 < 8.0 < np.median(c)  # no clearance where the line turns back
+    # in the hairpin, a jump back along the road (the walk from the hairpin would stop on
+    # the wrong leg), then a gentle stretch far from it: the tree answers the first three
+    x, y = line.to_xy(np.array([405.0, 405.0, 300.0, 600.0]), np.array([0.0, 3.0, 0.5, 0.0]))
+    j0 = int(line._tree.query([x[0], y[0]])[1])
+    ok = _track(x, y, line.x, line.y, line.nx, line.ny, line.ds, c, j0)[2]
+    assert ok.tolist() == [False, False, False, True]
     for got, want in zip(line.to_frenet_track(x, y), line.to_frenet(x, y), strict=True):
         np.testing.assert_array_equal(got, want)

@@ -138,3 +138,20 @@ def test_edge_chains_without_metadata_are_found_from_the_connections(
     # in the arc, the vertex estimate of the forward (left-curve, outer) lane's curvature
     mid = bare["forward"].curvature_at(0.5 * bare["forward"].length)
     assert float(mid) == pytest.approx(1.0 / (radius + HALF), rel=0.01)
+
+
+def test_a_road_read_again_is_the_same_object_until_a_file_of_its_map_changes(
+    tmp_path: Path,
+) -> None:
+    folder = tmp_path / "map"
+    shutil.copytree(S_CURVE_NET.parent, folder)
+    net = folder / S_CURVE_NET.name
+    first = Road.from_net(net)
+    assert Road.from_net(net) is first  # kept in the process
+    text = net.read_text()
+    net.write_text(text.replace('width="3.700000"', 'width="3.500000"'))
+    changed = Road.from_net(net)
+    assert changed is not first and changed.lane_width == pytest.approx(3.5, abs=1e-6)
+    meta = folder / "s_curve.map.json"
+    meta.write_text(meta.read_text() + " ")  # the metadata beside it counts too
+    assert Road.from_net(net) is not changed
