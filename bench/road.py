@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from bench import machine, write_json
-from sim.world.road import Road
+from sim.world.road import _LOADED, Road
 
 NET = Path(__file__).resolve().parents[1] / "maps" / "m62" / "m62.net.xml"
 
@@ -41,8 +41,16 @@ def main() -> None:
         Road.from_net(NET, cache=False)  # warm-up: imports, pyproj, sumolib
         uncached = _times(lambda: Road.from_net(NET, cache=False), args.repeat)
         Road.from_net(NET)  # fills the cache
-        cached = _times(lambda: Road.from_net(NET), args.repeat)
+
+        def from_disk() -> None:
+            _LOADED.clear()  # the on-disk cache, not the roads this process has read
+            Road.from_net(NET)
+
+        cached = _times(from_disk, args.repeat)
         road = Road.from_net(NET)
+        in_process = _times(lambda: Road.from_net(NET), args.repeat)
+        track_x, track_y = road.to_xy(np.linspace(0.0, road.length, 32_000), 0.8)
+        track = _times(lambda: road.to_frenet_track(track_x, track_y), args.repeat)
         rng = np.random.default_rng(0)
         s = rng.uniform(0.0, road.length, 100_000)
         d = rng.uniform(-3.0, 3.0, s.size)
@@ -55,7 +63,12 @@ def main() -> None:
         "machine": machine(),
         "road_build_uncached_s": {"median": statistics.median(uncached), "min": min(uncached)},
         "road_build_cached_s": {"median": statistics.median(cached), "min": min(cached)},
+        "road_again_in_process_s": {
+            "median": statistics.median(in_process),
+            "min": min(in_process),
+        },
         "to_frenet_100k_points_s": {"median": statistics.median(frenet), "min": min(frenet)},
+        "to_frenet_track_32k_points_s": {"median": statistics.median(track), "min": min(track)},
         "target_road_build_s": 0.5,
     }
     write_json(args.output, result)

@@ -206,7 +206,7 @@ class Road:
             ``forward`` drives in the direction of increasing reference station (on the
             M62: Dunaujvaros to Szekesfehervar).
         cache : bool
-            Use and fill the on-disk cache.
+            Use and fill the on-disk cache (and the roads this process has read).
         route : RouteSpec, optional
             Edges, end edges or lane named by the scenario (overrides ``direction``'s).
         """
@@ -220,7 +220,9 @@ class Road:
         meta_path = path.with_name(f"{_net_stem(path)}.map.json")
         # the roads this process has read, while their files are unchanged (sweep workers
         # run many scenarios on a few roads)
-        memo: tuple[Any, ...] = (str(path.resolve()), spec.key(), cache, *_stamp(path))
+        if not cache:  # no cache at all: read and build it now
+            return cls._load(path, spec, meta_path, cache)
+        memo: tuple[Any, ...] = (str(path.resolve()), spec.key(), *_stamp(path))
         memo += _folder_stamp(path.parent)  # the metadata and the shape it names beside it
         known = _LOADED.get(memo)
         if known is not None:
