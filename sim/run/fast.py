@@ -17,8 +17,10 @@ ways):
    line (:meth:`sim.world.polyline.Polyline.locate_near`): stop or off the road.
 
 The kernel takes plain arrays and numbers only; :class:`FastPath` packs them from the
-parts of a run. Everything it cannot do (a far search of the road, a traffic step, a
-user-written controller or model) stays with the per-step Python path.
+parts of a run, calls the planner in Python on the steps it must, and answers a road search
+the kernel gives up on (``FAR``: the tree) between calls. A traffic step, a user-written
+controller or model, or a planner that cannot say how long it holds its path keep the
+per-step Python path.
 """
 
 from __future__ import annotations
