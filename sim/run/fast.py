@@ -143,6 +143,9 @@ def advance_held(
     seg: IntArray,
     frac: FloatArray,
     err: FloatArray,
+    path_no: IntArray,
+    new: NDArray[np.bool_],
+    number: int,
     path: FloatArray,
     spacing: float,
     hints: IntArray,
@@ -167,7 +170,8 @@ def advance_held(
     curvature``); returns the next step, an end code and the dead-reckoned station.
 
     ``state`` (the model's state vector) is advanced in place; ``X[k]``, ``seg[k]``,
-    ``frac[k]``, ``err[k]`` are written for each step.
+    ``frac[k]``, ``err[k]``, ``path_no[k]`` (= ``number``, the path's) and ``new[k]`` are
+    written for each step.
     ``replanned``: the path is new at ``k0`` (the controller's search restarts).
     ``hints = (loop, controller)``: the two searches' last segments; ``memo``, ``mi``: the
     path's locate memo (:meth:`planner.types.PlannedPath.locate`), read and written.
@@ -197,6 +201,7 @@ def advance_held(
         loop_hint = i
         seg[k], frac[k], err[k] = i, t, e
         first = replanned and k == k0
+        path_no[k], new[k] = number, first
         h0 = 0 if first else ctrl_hint
         if controller == PURE_PURSUIT:
             wheelbase, la_gain, la_min = ctl[0], ctl[1], ctl[2]
@@ -352,13 +357,11 @@ class FastPath:
             hints[0], hints[1] = hint, controller._hint
             k_new, code, s_est = advance_held(
                 k, k_end, step.replanned, st, sim._X, sim._seg, sim._frac, sim._err,
+                sim._path_no, sim._new, path_no,
                 path.rows, path._spacing, hints, path._memo, path._memo_i, self.model,
                 self.veh, self.controller, self.ctl, self.speed, self.s_grid, self.v_grid,
                 self.centre, self.ds, sim.dt, stop, off_road, self.check_every, s_est,
             )  # fmt: skip
-            sim._path_no[k:k_new] = path_no
-            sim._new[k:k_new] = False
-            sim._new[k] = step.replanned
             hint, controller._hint = hints.tolist()
             k = k_new
             if code == FAR:  # the car is far from where it was: the road's tree search

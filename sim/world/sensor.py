@@ -29,6 +29,7 @@ import numpy as np
 from planner.types import LaneModel, VehicleState
 from sim.config.errors import RoadError
 from sim.config.world import SensorParams
+from sim.world.polyline import locate_near_py
 from sim.world.road import Road
 
 MIN_FIT_RANGE = 20.0  # [m] the shortest range a lane model is fitted over
@@ -122,18 +123,25 @@ class LaneSensor:
     def fit(self, state: VehicleState, k: int) -> LaneModel:
         """Fit the three lane lines seen from ``state`` (no latency, no dropout)."""
         p = self.params
-        s0, _ = self.road.centre.locate_near(state.x, state.y, self._s_hint)
-        self._s_hint = s0
         line = self.road.centre
-        i0 = min(math.ceil(s0 / line.ds), line.x.size - 4 * self._stride)
-        # mid, left and right line points (3, n) in the vehicle frame
-        xv, yv = _view(
-            line.x, line.y, line.nx, line.ny, self._halves, i0, self._count, self._stride,
-            state.x, state.y, state.yaw,
+        view = p.view_range
+        # where the car is on the road, the mid, left and right line points (3, n) in the
+        # vehicle frame and their cubics, in one compiled call
+        found, s0, xv, yv, coef, rms, worst = _camera(
+            line.x, line.y, line.nx, line.ny, line.ds, self._halves, self._s_hint,
+            self._count, self._stride, state.x, state.y, state.yaw, self._weights_row, view,
         )  # fmt: skip
-        n, view = xv.shape[1], p.view_range
+        if not found:  # far from the hint: the road's tree search, then the same steps
+            s0, _ = line.locate_near(state.x, state.y, self._s_hint)
+            i0 = min(math.ceil(s0 / line.ds), line.x.size - 4 * self._stride)
+            xv, yv = _view(
+                line.x, line.y, line.nx, line.ny, self._halves, i0, self._count, self._stride,
+                state.x, state.y, state.yaw,
+            )  # fmt: skip
+            coef, rms, worst = _fit_cubics(xv, yv, self._weights_row[:, : xv.shape[1]], view)
+        self._s_hint = s0
+        n = xv.shape[1]
         weights = self._weights[:n]
-        coef, rms, worst = _fit_cubics(xv, yv, self._weights_row[:, :n], view)
         if p.max_fit_error is not None and worst > p.max_fit_error:
             n, view, coef, rms = self._shortened(xv, yv, weights)
             self.short_fits += 1
@@ -194,6 +202,35 @@ def fit_cubics(
     ya = np.ascontiguousarray(y, dtype=float)
     coef, rms, worst = _fit_cubics(xa, ya, w, float(scale))
     return coef, rms, float(worst)
+
+
+@numba.njit(cache=True)
+def _camera(
+    lx: np.ndarray,
+    ly: np.ndarray,
+    nx: np.ndarray,
+    ny: np.ndarray,
+    ds: float,
+    halves: np.ndarray,
+    s_hint: float,
+    count: int,
+    stride: int,
+    x0: float,
+    y0: float,
+    yaw: float,
+    weights: np.ndarray,
+    view: float,
+) -> tuple[bool, float, np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
+    # LaneSensor.fit's near search, view and fit in one call (found False: the search from
+    # the hint did not converge, nothing else done)
+    s0, _, found = locate_near_py(lx, ly, nx, ny, ds, x0, y0, s_hint)
+    if not found:
+        empty = np.empty((3, 0))
+        return False, s0, empty, empty, np.empty((3, 4)), np.empty(3), 0.0
+    i0 = min(math.ceil(s0 / ds), lx.size - 4 * stride)
+    xv, yv = _view(lx, ly, nx, ny, halves, i0, count, stride, x0, y0, yaw)
+    coef, rms, worst = _fit_cubics(xv, yv, weights[:, : xv.shape[1]], view)
+    return True, s0, xv, yv, coef, rms, worst
 
 
 @numba.njit(cache=True)
