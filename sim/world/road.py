@@ -87,6 +87,16 @@ def _folder_stamp(folder: Path) -> tuple[Any, ...]:
     return tuple((n, *_stamp(folder / n)) for n in names)
 
 
+def _freeze(obj: Any) -> None:
+    """Make the arrays of a road (and of its centre line) read-only: a run that wrote into
+    one would change the road of every later run that shares it."""
+    for value in vars(obj).values():
+        if isinstance(value, np.ndarray):
+            value.flags.writeable = False
+        elif hasattr(value, "__dataclass_fields__"):
+            _freeze(value)
+
+
 def _cache_dir() -> Path:
     return Path(os.environ.get("LDMSIM_CACHE", Path.home() / ".cache" / "ldmsim"))
 
@@ -228,6 +238,7 @@ class Road:
         if known is not None:
             return known
         road = cls._load(path, spec, meta_path, cache)
+        _freeze(road)  # shared by every run of this process from now on
         _LOADED[memo] = road
         while len(_LOADED) > LOADED_ROADS:
             _LOADED.pop(next(iter(_LOADED)))

@@ -148,6 +148,8 @@ def test_a_road_read_again_is_the_same_object_until_a_file_of_its_map_changes(
     net = folder / S_CURVE_NET.name
     first = Road.from_net(net)
     assert Road.from_net(net) is first  # kept in the process
+    with pytest.raises(ValueError, match="read-only"):  # shared: no run may write into it
+        first.centre.x[0] = 0.0
     text = net.read_text()
     net.write_text(text.replace('width="3.700000"', 'width="3.500000"'))
     changed = Road.from_net(net)
