@@ -127,14 +127,18 @@ def _finite(value: Any) -> bool:
     return True
 
 
-def judge(kind: str, argv: list[str], names: str, capsys: pytest.CaptureFixture[str]) -> int:
-    """Run ``ldmsim argv``; assert a clean outcome and count it."""
+def judge(
+    kind: str, argv: list[str], names: str | tuple[str, ...], capsys: pytest.CaptureFixture[str]
+) -> int:
+    """Run ``ldmsim argv``; assert a clean outcome and count it: a rejection is one line
+    that names the broken input (one of ``names``)."""
     code = main(argv)
     err = capsys.readouterr().err.strip().splitlines()
     if code == 2:
         last = err[-1] if err else ""
         assert last.startswith("ldmsim: error: "), err
-        assert names in last or re.search(r"(\.toml|\.parquet|\.xml|\.json|\.csv)", last), last
+        wanted = (names,) if isinstance(names, str) else names
+        assert any(n in last for n in wanted), (wanted, last)
         OUTCOMES[f"{kind}: clean rejection"] += 1
     else:
         assert code == 0, (code, err[-3:])
@@ -493,6 +497,14 @@ def test_mutated_mappings(
     f = out / "recording.csv"
     pd.DataFrame(recording["columns"]).to_csv(f, index=False)
     argv = ["drives", "import", str(f), "--mapping", str(_mapping_file(out, mapping))]
-    if judge("mapping", [*argv, "-o", str(out / "d.parquet")], "mapping.toml", capsys) == 0:
+    if (
+        judge(
+            "mapping",
+            [*argv, "-o", str(out / "d.parquet")],
+            ("mapping.toml", "recording.csv"),
+            capsys,
+        )
+        == 0
+    ):
         _assert_finite_drive(out / "d.parquet")
     shutil.rmtree(out, ignore_errors=True)
