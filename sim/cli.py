@@ -155,11 +155,23 @@ def _map_show(args: argparse.Namespace) -> int:
     return 0
 
 
+def _compile_notice(args: argparse.Namespace) -> None:
+    """Say so when this run will compile the kernels first (an empty numba cache)."""
+    from sim.run.fast import kernels_cached
+
+    if not args.quiet and not kernels_cached():
+        print(
+            "ldmsim: compiling the simulation kernels for this machine (once, about 10 s)",
+            file=sys.stderr,
+        )
+
+
 def _run(args: argparse.Namespace) -> int:
     from sim.config import scenario as scenario_io
     from sim.run.runner import run_scenario, summary_table
 
     sc = scenario_io.load(args.scenario)
+    _compile_notice(args)
     out = Path(args.output)
     run = run_scenario(sc, output=out, timeout=args.timeout, force=args.force)
     result = run.result
@@ -279,6 +291,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     from sim.report.study import write_report
     from sim.study.evaluate import evaluate_population, evaluate_recorded
 
+    _compile_notice(args)
     if args.drive is not None:
         evaluation = evaluate_recorded(
             args.drive,
@@ -337,6 +350,7 @@ def _sweep(args: argparse.Namespace) -> int:
     from sim.batch.sweep import expand, run_sweep
 
     exp = expand(args.sweep)
+    _compile_notice(args)
     print(f"{exp.name}: {len(exp.runs)} runs over {exp.axes}")
     for values, reason in exp.invalid:
         print(f"  invalid, skipped: {values}: {reason}")
@@ -367,6 +381,7 @@ def _report(args: argparse.Namespace) -> int:
 def _check(args: argparse.Namespace) -> int:
     from sim.batch.check import check_paths, write_junit
 
+    _compile_notice(args)
     report = check_paths(args.paths, timeout=args.timeout)
     if args.junit:
         print(f"wrote {write_junit(report, args.junit)}")

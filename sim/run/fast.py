@@ -26,6 +26,7 @@ per-step Python path.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Callable
 from typing import Any
 
@@ -265,6 +266,15 @@ def advance_held(
                 break
     hints[0], hints[1] = loop_hint, ctrl_hint
     return k, code, s_est
+
+
+def kernels_cached() -> bool:
+    """Whether this machine has the fast path's compiled code cached; if not, the first run
+    compiles it (about 10 s, once). Reads numba's cache index (a numba without it: True)."""
+    try:
+        return os.path.exists(advance_held._cache._cache_file._index_path)
+    except AttributeError:
+        return True
 
 
 def _holds(planner: Any) -> bool:

@@ -130,3 +130,17 @@ def test_ctrl_c_inside_compiled_code_is_an_interrupt_and_other_system_errors_are
     monkeypatch.setattr(cli, "_plot", broken)
     assert cli.main(["plot", "nowhere"]) == 3
     assert "internal error: SystemError" in capsys.readouterr().err
+
+
+def test_a_run_that_must_compile_the_kernels_first_says_so_unless_quiet(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    import sim.run.fast as fast
+    from sim.cli import main
+
+    monkeypatch.setattr(fast, "kernels_cached", lambda: False)
+    smoke = ROOT / "scenarios" / "smoke" / "s_curve_midlane_pure_pursuit.toml"
+    assert main(["run", str(smoke), "-o", str(tmp_path / "a")]) == 0
+    assert "compiling the simulation kernels" in capsys.readouterr().err
+    assert main(["-q", "run", str(smoke), "-o", str(tmp_path / "b")]) == 0
+    assert "compiling" not in capsys.readouterr().err
