@@ -179,6 +179,11 @@ class Planner(Protocol):
     ``plan`` is called every step. It calls ``measure()`` only when it needs a lane
     measurement (on a replan, or to test an event trigger), so the sensor runs when the
     planner needs it and not otherwise.
+
+    Optional: ``held_until(k) -> int``, the first step from ``k`` on at which ``plan`` may
+    do more than return the path it holds. A planner that has it (defined in the class
+    that defines ``plan``) is asked only on those steps and the loop runs the steps between
+    compiled (:mod:`sim.run.fast`); without it, ``plan`` is called every step.
     """
 
     def reset(self) -> None:
