@@ -129,6 +129,15 @@ def lane_nodes_py(c: FloatArray, ox: float, oy: float, distances: FloatArray) ->
     return out
 
 
+@register_jitable
+def _arc_lengths(rows: FloatArray) -> None:
+    """Row 0 of a path's rows: the arc length along the chords of rows 1, 2 (x, y)."""
+    rows[0, 0] = 0.0
+    for i in range(1, rows.shape[1]):
+        step = math.hypot(rows[1, i] - rows[1, i - 1], rows[2, i] - rows[2, i - 1])
+        rows[0, i] = rows[0, i - 1] + step
+
+
 def midlane_rows_py(
     c: FloatArray, view: float, spacing: float, x0: float, y0: float, yaw: float
 ) -> FloatArray:
@@ -148,9 +157,7 @@ def midlane_rows_py(
         out[2, i] = y0 + sn * xv + cs * yv
         out[3, i] = yaw + math.atan(d1)
         out[4, i] = d2 / (1.0 + d1 * d1) ** 1.5
-    out[0, 0] = 0.0
-    for i in range(1, n):
-        out[0, i] = out[0, i - 1] + math.hypot(out[1, i] - out[1, i - 1], out[2, i] - out[2, i - 1])
+    _arc_lengths(out)
     return out
 
 
@@ -194,9 +201,7 @@ def quintic_rows_py(
             out[3, j] = yaw + math.atan(dy)
             out[4, j] = d2y / (1.0 + dy * dy) ** 1.5
             j += 1
-    out[0, 0] = 0.0
-    for i in range(1, total):
-        out[0, i] = out[0, i - 1] + math.hypot(out[1, i] - out[1, i - 1], out[2, i] - out[2, i - 1])
+    _arc_lengths(out)
     return out
 
 

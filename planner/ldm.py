@@ -64,7 +64,7 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
-from typing import Any, Literal, Protocol
+from typing import Literal, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -285,7 +285,6 @@ class LDMPlanner:
         self._hint = 0
         self._due = True
         self._last_kappa: FloatArray | None = None
-        self._world: tuple[Any, ...] | None = None  # (geometry, state, nodes x, y) of a plan
         self.replans = 0
         self.fallbacks = 0
         self.stale_skips = 0
@@ -429,12 +428,8 @@ class LDMPlanner:
                 f"the last node at x = {geo.x[-1]:.1f} m is beyond the lane model's "
                 f"{lane.view_range:.1f} m"
             )
-        # nodes in the world frame, on the mid-lane (kept for _g1): to_world in plain floats
-        c, s = math.cos(state.yaw), math.sin(state.yaw)
-        gx, gy = geo.x.tolist(), geo.y.tolist()
-        wx = np.array([state.x + c * a - s * b for a, b in zip(gx, gy, strict=True)])
-        wy = np.array([state.y + s * a + c * b for a, b in zip(gx, gy, strict=True)])
-        self._world = (geo, state, wx, wy)
+        # nodes in the world frame, on the mid-lane
+        wx, wy = to_world(state.x, state.y, state.yaw, geo.x, geo.y)
         if zero_offsets:
             delta = np.zeros_like(geo.x)
         else:
@@ -443,12 +438,12 @@ class LDMPlanner:
         # (its curvature) and reaches the offsets over the transition, as g2 does
         first = previous is None and not zero_offsets
         build = self._g2 if self.params.path == "g2" or first else self._g1
-        planned = build(state, lane, geo, origin, delta)
+        planned = build(state, lane, geo, origin, delta, (wx, wy))
         limit = self.params.max_lateral_accel
         if limit is not None and not isinstance(planned, FitFailure):
             v2 = state.v * state.v
             if v2 * float(np.abs(planned.curvature).max()) > limit:
-                planned, delta = self._limited(state, lane, geo, origin, delta, limit)
+                planned, delta = self._limited(state, lane, geo, origin, delta, limit, (wx, wy))
         if isinstance(planned, FitFailure):
             return planned
         self._last_kappa = geo.kappa
@@ -467,6 +462,7 @@ class LDMPlanner:
         origin: tuple[float, float, float, float],
         delta: FloatArray,
         limit: float,
+        world: tuple[FloatArray, FloatArray],
     ) -> tuple[PlannedPath | FitFailure, FloatArray]:
         """The offsets scaled back toward the car's present offset until the path asks at
         most ``limit`` of lateral acceleration (bisection on the scale, 8 steps)."""
@@ -476,7 +472,7 @@ class LDMPlanner:
 
         def attempt(alpha: float) -> tuple[PlannedPath | FitFailure, FloatArray, float]:
             d = reference + alpha * (delta - reference)
-            path = build(state, lane, geo, origin, d)
+            path = build(state, lane, geo, origin, d, world)
             if isinstance(path, FitFailure):
                 return path, d, math.inf
             return path, d, v2 * float(np.abs(path.curvature).max())
@@ -503,10 +499,7 @@ class LDMPlanner:
         that holds the lateral position the car has now."""
         ox, oy = origin[0], origin[1]
         held = (oy - float(poly_eval(lane.mid, ox))) * math.cos(math.atan(lane.mid[1]))
-        fixed = self.params.offset_bound == "fixed"
         raw = np.full(geo.x.size, held)
-        if fixed:
-            return np.asarray(np.clip(raw, -self.params.offset_limit, self.params.offset_limit))
         return self._bounded(raw, replace(lane, oncoming=False), geo)
 
     def _g1(
@@ -516,14 +509,12 @@ class LDMPlanner:
         geo: LaneGeometry,
         origin: tuple[float, float, float, float],
         delta: FloatArray,
+        world: tuple[FloatArray, FloatArray],
     ) -> PlannedPath | FitFailure:
-        """The paper's path: a chain of G1 clothoids through the offset nodes."""
+        """The paper's path: a chain of G1 clothoids through the offset nodes (``world``:
+        the nodes on the mid-lane in the world frame)."""
         ox, oy, oth, _ = origin
-        known = self._world
-        if known is not None and known[0] is geo and known[1] is state:
-            wx, wy = known[2], known[3]
-        else:
-            wx, wy = to_world(state.x, state.y, state.yaw, geo.x, geo.y)
+        wx, wy = world
         # fitted directly in the world frame (plain floats: N is small and each numpy call
         # would cost more than the arithmetic)
         x0, y0 = to_world(state.x, state.y, state.yaw, ox, oy)
@@ -545,9 +536,10 @@ class LDMPlanner:
         geo: LaneGeometry,
         origin: tuple[float, float, float, float],
         delta: FloatArray,
+        world: tuple[FloatArray, FloatArray],
     ) -> PlannedPath | FitFailure:
         """A curvature-continuous path (see the module docstring; compiled:
-        :func:`planner.kernels.g2_rows`)."""
+        :func:`planner.kernels.g2_rows`), built in the vehicle frame (``world`` unused)."""
         period = self.params.transition or self.params.period * self.dt
         code, rows = g2_rows(
             geo.x, geo.y, geo.heading, np.asarray(delta, dtype=float), lane.mid,

@@ -125,20 +125,22 @@ class LaneSensor:
         p = self.params
         line = self.road.centre
         view = p.view_range
+
         # where the car is on the road, the mid, left and right line points (3, n) in the
         # vehicle frame and their cubics, in one compiled call
-        found, s0, xv, yv, coef, rms, worst = _camera(
-            line.x, line.y, line.nx, line.ny, line.ds, self._halves, self._s_hint,
-            self._count, self._stride, state.x, state.y, state.yaw, self._weights_row, view,
-        )  # fmt: skip
-        if not found:  # far from the hint: the road's tree search, then the same steps
-            s0, _ = line.locate_near(state.x, state.y, self._s_hint)
-            i0 = min(math.ceil(s0 / line.ds), line.x.size - 4 * self._stride)
-            xv, yv = _view(
-                line.x, line.y, line.nx, line.ny, self._halves, i0, self._count, self._stride,
-                state.x, state.y, state.yaw,
+        def camera(
+            hint: float,
+        ) -> tuple[bool, float, np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
+            return _camera(
+                line.x, line.y, line.nx, line.ny, line.ds, self._halves, hint, self._count,
+                self._stride, state.x, state.y, state.yaw, self._weights_row, view,
             )  # fmt: skip
-            coef, rms, worst = _fit_cubics(xv, yv, self._weights_row[:, : xv.shape[1]], view)
+
+        found, s0, xv, yv, coef, rms, worst = camera(self._s_hint)
+        if not found:  # far from the hint: the road's tree search, then again from there
+            found, s0, xv, yv, coef, rms, worst = camera(
+                line.locate_near(state.x, state.y, self._s_hint)[0]
+            )
         self._s_hint = s0
         n = xv.shape[1]
         weights = self._weights[:n]
