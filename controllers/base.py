@@ -1,15 +1,20 @@
-"""The controller seam."""
+"""The controller seam, and the base of the built-in controllers."""
 
 from __future__ import annotations
 
-import math
 from typing import Protocol
 
-from planner.types import PlannedPath, VehicleState
+from controllers.laws import steer_command
+from planner.types import KernelSpec, PlannedPath, VehicleState
 
 
 class Controller(Protocol):
-    """A lateral controller: a steering command from the vehicle state and the path."""
+    """A lateral controller: a steering command from the vehicle state and the path.
+
+    Optional: ``kernel() -> KernelSpec``, the compiled law (:mod:`controllers.laws`) that
+    ``steer`` runs, with its parameters. A controller that has it (defined in the class
+    that defines ``steer``) is run by the loop's compiled fast path between replans.
+    """
 
     def reset(self) -> None:
         """Forget internal state (search hints, integrators) before a new run."""
@@ -20,32 +25,31 @@ class Controller(Protocol):
 
 
 class PathTracker:
-    """Shared by the controllers: where the car is on the path, searched from the last time.
+    """A built-in controller: one compiled steering law of :mod:`controllers.laws`.
 
-    A new path (``replanned``) restarts the search at its start.
+    ``hint`` is the segment of the path where the last search for the car ended; a new
+    path (``replanned``) restarts the search at its start. The fast path reads and writes
+    it between its kernel calls.
     """
 
-    def __init__(self) -> None:
-        self._hint = 0
+    def __init__(self, spec: KernelSpec) -> None:
+        self.hint = 0
+        self._spec = spec
+        self._ctl = spec.array
 
     def reset(self) -> None:
         """Forget the path search hint."""
-        self._hint = 0
+        self.hint = 0
 
-    def _locate(
-        self, path: PlannedPath, x: float, y: float, replanned: bool
-    ) -> tuple[int, float, float]:
-        i, t, d = path.locate(x, y, 0 if replanned else self._hint)
-        self._hint = i
-        return i, t, d
+    def kernel(self) -> KernelSpec:
+        """The law this controller runs and its parameters."""
+        return self._spec
 
-
-def path_heading(path: PlannedPath, i: int, t: float) -> float:
-    """Heading of the path at fraction ``t`` of segment ``i`` [rad]."""
-    h0, h1 = float(path.heading[i]), float(path.heading[i + 1])
-    return h0 + t * wrap(h1 - h0)
-
-
-def wrap(angle: float) -> float:
-    """An angle in ``[-pi, pi)``."""
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+    def steer(self, state: VehicleState, path: PlannedPath, replanned: bool) -> float:
+        """Steering command [rad]."""
+        command, self.hint = steer_command(
+            self._spec.kind, self._ctl, state.x, state.y, state.yaw, state.v, state.vy,
+            state.yaw_rate, state.steer, path.rows, path.spacing,
+            0 if replanned else self.hint, path.memo, path.memo_segment,
+        )  # fmt: skip
+        return float(command)

@@ -19,14 +19,14 @@ lateral error's steady state zero on a circle (solved from the continuous closed
 
 from __future__ import annotations
 
-import math
 from typing import Literal, Protocol
 
 import numpy as np
 
-from controllers.base import PathTracker, path_heading, wrap
+from controllers.base import PathTracker
+from controllers.laws import LQR as LQR_LAW
 from controllers.params import LQRParams
-from planner.types import PlannedPath, VehicleState
+from planner.types import KernelSpec
 
 ErrorModel = Literal["kinematic", "dynamic"]
 
@@ -122,7 +122,8 @@ def _design(
 
 
 class LQR(PathTracker):
-    """LQR steering with feed-forward; gains computed once, at construction."""
+    """LQR steering with feed-forward (:func:`controllers.laws.lqr_law`); gains computed
+    once, at construction."""
 
     def __init__(
         self,
@@ -132,29 +133,9 @@ class LQR(PathTracker):
         speed: float,
         dt: float,
     ) -> None:
-        super().__init__()
         self.params = params
         self.model = model
-        self._lr = car.wheelbase - car.lf
-        K, self._g_ff = lqr_design(params, car, model, speed, dt)
-        self._k = [float(v) for v in K[0]]
-
-    def steer(self, state: VehicleState, path: PlannedPath, replanned: bool) -> float:
-        """Steering command [rad]."""
-        c, s = math.cos(state.yaw), math.sin(state.yaw)
-        lr = self._lr
-        dynamic = self.model == "dynamic"
-        # the error model's reference point: rear axle (kinematic) or centre of gravity
-        rx, ry = (state.x + lr * c, state.y + lr * s) if dynamic else (state.x, state.y)
-        i, t, d = self._locate(path, rx, ry, replanned)
-        e_psi = wrap(state.yaw - path_heading(path, i, t))
-        kappa = float(path.curvature[i]) + t * float(path.curvature[i + 1] - path.curvature[i])
-        k = self._k
-        if dynamic:
-            vy_cg = state.vy + lr * state.yaw_rate
-            e_dot = vy_cg + state.v * e_psi
-            e_psi_dot = state.yaw_rate - state.v * kappa
-            fb = k[0] * d + k[1] * e_dot + k[2] * e_psi + k[3] * e_psi_dot + k[4] * state.steer
-        else:
-            fb = k[0] * d + k[1] * e_psi + k[2] * state.steer
-        return self._g_ff * kappa - fb
+        K, g_ff = lqr_design(params, car, model, speed, dt)
+        dynamic = 1.0 if model == "dynamic" else 0.0
+        gains = tuple(float(v) for v in K[0])
+        super().__init__(KernelSpec(LQR_LAW, (dynamic, car.wheelbase - car.lf, g_ff, *gains)))

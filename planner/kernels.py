@@ -24,6 +24,16 @@ _U = np.array([0.5 - 0.5 * math.sqrt(0.6), 0.5, 0.5 + 0.5 * math.sqrt(0.6)])
 _W = np.array([5.0 / 18.0, 8.0 / 18.0, 5.0 / 18.0])
 
 
+@register_jitable
+def wrap(angle: float) -> float:
+    """An angle in ``[-pi, pi)`` [rad]: the project's one angle-wrapping rule.
+
+    >>> round(wrap(3.0 * math.pi / 2.0), 12)
+    -1.570796326795
+    """
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
 def sample_chain_py(par: FloatArray, spacing: float) -> FloatArray:
     """Sample clothoids ``par[j] = (x0, y0, theta0, kappa0, dkappa, length)`` end to end.
 

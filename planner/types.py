@@ -88,17 +88,18 @@ class PlannedPath:
     y: FloatArray  # [m]
     heading: FloatArray  # [rad]
     curvature: FloatArray  # [1/m]
-    _memo: FloatArray = field(init=False, repr=False, compare=False)
-    _memo_i: NDArray[np.int64] = field(init=False, repr=False, compare=False)
-    _spacing: float = field(init=False, repr=False, compare=False)
+    # The search memo: the last locate() query and answer, (has one, x, y, t, d), and its
+    # segment. The loop and the controller ask the same point; the compiled laws
+    # (controllers.laws) and the fast path read and write it in place.
+    memo: FloatArray = field(init=False, repr=False, compare=False)
+    memo_segment: NDArray[np.int64] = field(init=False, repr=False, compare=False)
+    spacing: float = field(init=False, repr=False, compare=False)  # [m] mean sample spacing
     _rows: FloatArray | None = field(init=False, repr=False, compare=False, default=None)
 
     def __post_init__(self) -> None:
-        # the last locate() query and answer, (has one, x, y, t, d) and the segment: the
-        # loop and the controller ask the same (shared with the compiled fast path)
-        object.__setattr__(self, "_memo", np.zeros(5))
-        object.__setattr__(self, "_memo_i", np.zeros(1, dtype=np.int64))
-        object.__setattr__(self, "_spacing", max(self.length / max(self.s.size - 1, 1), 1e-9))
+        object.__setattr__(self, "memo", np.zeros(5))
+        object.__setattr__(self, "memo_segment", np.zeros(1, dtype=np.int64))
+        object.__setattr__(self, "spacing", max(self.length / max(self.s.size - 1, 1), 1e-9))
 
     @classmethod
     def from_rows(cls, rows: FloatArray) -> PlannedPath:
@@ -137,7 +138,7 @@ class PlannedPath:
         as the last query gives the last answer; ``hint <= 0`` starts where it ended
         (compiled: :func:`planner.kernels.locate_py`).
         """
-        i, t, d = _kernels().locate(self.x, self.y, px, py, hint, self._memo, self._memo_i)
+        i, t, d = _kernels().locate(self.x, self.y, px, py, hint, self.memo, self.memo_segment)
         return int(i), float(t), float(d)
 
     def point_at_distance(
@@ -149,7 +150,7 @@ class PlannedPath:
         :func:`planner.kernels.point_at_distance_py`).
         """
         k = _kernels()
-        x, y = k.point_at_distance(self.x, self.y, self._spacing, px, py, start, distance)
+        x, y = k.point_at_distance(self.x, self.y, self.spacing, px, py, start, distance)
         return float(x), float(y)
 
 
@@ -164,6 +165,26 @@ def _kernels() -> Any:
 
 
 _KERNELS: Any = None
+
+
+@dataclass(frozen=True)
+class KernelSpec:
+    """What the loop's compiled fast path (:mod:`sim.run.fast`) needs of a controller or a
+    vehicle model: which of its compiled functions to run and their parameters.
+
+    A controller gives one from ``kernel()`` (``kind`` one of :mod:`controllers.laws`'
+    numbers), a vehicle model from ``VehicleModel.kernel`` (``kind`` one of
+    :mod:`sim.world.vehicle`'s). The same numbers and parameters drive the part's own
+    per-step Python method, so the two paths run one piece of arithmetic.
+    """
+
+    kind: int
+    params: tuple[float, ...]
+
+    @property
+    def array(self) -> FloatArray:
+        """``params`` as a float64 array (the kernel's argument)."""
+        return np.array(self.params, dtype=float)
 
 
 class PlanStep(NamedTuple):

@@ -1,26 +1,28 @@
 """The loop's compiled fast path: the steps along a held path in one kernel call.
 
-Between two replans a planner holds its path; following it with a built-in controller on a
-built-in vehicle model is then a pure function of the state. :func:`advance_held` does
-those steps compiled (numba). Each step does what the per-step Python path of
-:meth:`sim.run.loop.Simulation.advance` does, in the same order and with the same
-arithmetic (the Python path is the reference: a test runs every shipped scenario both
-ways):
+Between two replans a planner holds its path; following it with a controller and a
+vehicle model that have compiled steps is then a pure function of the state.
+:func:`advance_held` does those steps compiled (numba). It restates no rule: each step
+calls the functions the per-step Python path calls (:meth:`sim.run.loop.Simulation.advance`),
+in the same order, so the two give the same record bit for bit (a test runs every shipped
+scenario both ways):
 
-1. record the state; locate the rear axle on the path (the loop's search) and the
-   controller's reference point (its own search), both through the path's one-query memo
-   (:meth:`planner.types.PlannedPath.locate`);
-2. the steering command (:mod:`controllers.pure_pursuit`, :mod:`controllers.stanley`,
-   :mod:`controllers.lqr`), the speed controller's acceleration;
-3. one RK4 step of the vehicle model (:mod:`sim.world.vehicle`), the dead-reckoned
-   station and, every ``STOP_CHECK_EVERY`` steps, the station against the road's centre
-   line (:meth:`sim.world.polyline.Polyline.locate_near`): stop or off the road.
+1. record the state; locate the rear axle on the path (:func:`planner.kernels.locate_py`,
+   through the path's one-query memo);
+2. the controller's law (:func:`controllers.laws.steer_law`, the law number and
+   parameters from the controller's :class:`planner.types.KernelSpec`) and the speed law
+   (:func:`controllers.laws.speed_law`);
+3. the model's step (:func:`sim.world.vehicle.kinematic_step` or ``dynamic_step``, from
+   the model's ``KernelSpec``), the dead-reckoned station and, every
+   ``STOP_CHECK_EVERY`` steps, the station against the road's centre line
+   (:func:`sim.world.polyline.locate_near_py`, :func:`sim.run.step.road_check`).
 
-The kernel takes plain arrays and numbers only; :class:`FastPath` packs them from the
-parts of a run, calls the planner in Python on the steps it must, and answers a road search
-the kernel gives up on (``FAR``: the tree) between calls. A traffic step, a user-written
-controller or model, or a planner that cannot say how long it holds its path keep the
-per-step Python path.
+How the fast path learns about a part: a controller's ``kernel()`` and a model's
+``kernel(vehicle)`` give a :class:`planner.types.KernelSpec` (a number and a parameter
+tuple); a planner's ``held_until(k)`` says how long it holds its path. A part without
+these (a user's controller or model, a planner that cannot say), or SUMO traffic, keeps
+the per-step Python path. :class:`FastPath` calls the planner in Python on the steps it
+must and answers a road search the kernel gives up on (``FAR``: the tree) between calls.
 """
 
 from __future__ import annotations
@@ -34,104 +36,19 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from planner.kernels import locate_py as _locate
-from planner.kernels import point_at_distance_py as _point_at_distance
-from sim.world.polyline import locate_near_py as _locate_near
+from controllers.base import Controller
+from controllers.laws import speed_law, steer_law
+from planner.kernels import locate_py
+from planner.types import KernelSpec, LaneModel, PlannedPath, Planner, VehicleState
+from sim.config.world import SpeedConfig, VehicleParams
+from sim.run.step import END_REASONS, FAR, RUNNING, Cursor, Record, road_check
+from sim.world.polyline import Polyline, locate_near_py
+from sim.world.vehicle import DYNAMIC_KIND, VehicleModel, dynamic_step, kinematic_step
+from sim.world.vehicle import kinematic_yaw_rate as _yaw_rate
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
-
-# the end codes of a kernel call
-RUNNING, STOP, LEFT_ROAD, FAR = 0, 1, 2, 3  # FAR: the road search needs Python (tree)
-# the built-in parts, by number
-PURE_PURSUIT, STANLEY, LQR_KINEMATIC, LQR_DYNAMIC = 0, 1, 2, 3
-KINEMATIC, DYNAMIC = 0, 1
-PI, TWO_PI = math.pi, 2.0 * math.pi
 _jit: Callable[[Any], Any] = numba.njit(cache=True)
-
-
-@_jit
-def _wrap(angle: float) -> float:
-    return (angle + PI) % TWO_PI - PI
-
-
-@_jit
-def _steer_rate(steer: float, command: float, lim: float, tau: float, rate: float) -> float:
-    target = min(max(command, -lim), lim)
-    r = (target - steer) / tau
-    return min(max(r, -rate), rate)
-
-
-@_jit
-def _dynamic_derivative(
-    x: FloatArray, u0: float, u1: float, veh: FloatArray, out: FloatArray
-) -> None:
-    """:func:`sim.world.vehicle.dynamic_derivative` into ``out``."""
-    lf, lr, cf, cr, mass, iz = veh[4], veh[5], veh[6], veh[7], veh[8], veh[9]
-    yaw, vx, vy, r, steer = x[2], x[3], x[4], x[5], x[6]
-    vx_safe = max(vx, 1.0)
-    alpha_f = steer - (vy + lf * r) / vx_safe
-    alpha_r = -(vy - lr * r) / vx_safe
-    fyf = cf * alpha_f
-    fyr = cr * alpha_r
-    v_rear = vy - lr * r
-    c, s = math.cos(yaw), math.sin(yaw)
-    out[0] = vx * c - v_rear * s
-    out[1] = vx * s + v_rear * c
-    out[2] = r
-    out[3] = u1
-    out[4] = (fyf + fyr) / mass - vx * r
-    out[5] = (lf * fyf - lr * fyr) / iz
-    out[6] = _steer_rate(steer, u0, veh[3], veh[1], veh[2])
-
-
-@_jit
-def _dynamic_rk4(
-    x: FloatArray, u0: float, u1: float, veh: FloatArray, dt: float, work: FloatArray
-) -> None:
-    """:func:`sim.world.vehicle.rk4_step` of the dynamic model, ``x`` in place."""
-    k1, k2, k3, k4, tmp = work[0], work[1], work[2], work[3], work[4]
-    n = x.size
-    h = 0.5 * dt
-    _dynamic_derivative(x, u0, u1, veh, k1)
-    for j in range(n):
-        tmp[j] = x[j] + h * k1[j]
-    _dynamic_derivative(tmp, u0, u1, veh, k2)
-    for j in range(n):
-        tmp[j] = x[j] + h * k2[j]
-    _dynamic_derivative(tmp, u0, u1, veh, k3)
-    for j in range(n):
-        tmp[j] = x[j] + dt * k3[j]
-    _dynamic_derivative(tmp, u0, u1, veh, k4)
-    w = dt / 6.0
-    for j in range(n):
-        x[j] = x[j] + w * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
-
-
-@_jit
-def _kinematic_rk4(x: FloatArray, u0: float, a: float, veh: FloatArray, dt: float) -> None:
-    """:func:`sim.world.vehicle._kinematic_rk4`, ``x`` in place."""
-    inv_l, tau, rate, lim = veh[0], veh[1], veh[2], veh[3]
-    px, py, yaw, v, st = x[0], x[1], x[2], x[3], x[4]
-    target = min(max(u0, -lim), lim)
-    h = 0.5 * dt
-    d1 = min(max((target - st) / tau, -rate), rate)
-    x1, y1, w1 = v * math.cos(yaw), v * math.sin(yaw), v * math.tan(st) * inv_l
-    v2, st2, yaw2 = v + h * a, st + h * d1, yaw + h * w1
-    d2 = min(max((target - st2) / tau, -rate), rate)
-    x2, y2, w2 = v2 * math.cos(yaw2), v2 * math.sin(yaw2), v2 * math.tan(st2) * inv_l
-    st3, yaw3 = st + h * d2, yaw + h * w2
-    d3 = min(max((target - st3) / tau, -rate), rate)
-    x3, y3, w3 = v2 * math.cos(yaw3), v2 * math.sin(yaw3), v2 * math.tan(st3) * inv_l
-    v4, st4, yaw4 = v + dt * a, st + dt * d3, yaw + dt * w3
-    d4 = min(max((target - st4) / tau, -rate), rate)
-    x4, y4, w4 = v4 * math.cos(yaw4), v4 * math.sin(yaw4), v4 * math.tan(st4) * inv_l
-    w = dt / 6.0
-    x[0] = px + w * (x1 + 2.0 * x2 + 2.0 * x3 + x4)
-    x[1] = py + w * (y1 + 2.0 * y2 + 2.0 * y3 + y4)
-    x[2] = yaw + w * (w1 + 2.0 * w2 + 2.0 * w3 + w4)
-    x[3] = v + dt * a
-    x[4] = st + w * (d1 + 2.0 * d2 + 2.0 * d3 + d4)
 
 
 @_jit
@@ -147,14 +64,14 @@ def advance_held(
     path_no: IntArray,
     new: NDArray[np.bool_],
     number: int,
-    path: FloatArray,
+    rows: FloatArray,
     spacing: float,
     hints: IntArray,
     memo: FloatArray,
     mi: IntArray,
     model: int,
     veh: FloatArray,
-    controller: int,
+    law: int,
     ctl: FloatArray,
     speed: FloatArray,
     s_grid: FloatArray,
@@ -167,102 +84,66 @@ def advance_held(
     check_every: int,
     s_est: float,
 ) -> tuple[int, int, float]:
-    """Steps ``k0 .. k_end - 1`` along the held ``path`` (rows ``s, x, y, heading,
+    """Steps ``k0 .. k_end - 1`` along the held path (``rows``: ``s, x, y, heading,
     curvature``); returns the next step, an end code and the dead-reckoned station.
 
     ``state`` (the model's state vector) is advanced in place; ``X[k]``, ``seg[k]``,
     ``frac[k]``, ``err[k]``, ``path_no[k]`` (= ``number``, the path's) and ``new[k]`` are
-    written for each step.
+    written for each step (:class:`sim.run.step.Record`).
     ``replanned``: the path is new at ``k0`` (the controller's search restarts).
     ``hints = (loop, controller)``: the two searches' last segments; ``memo``, ``mi``: the
     path's locate memo (:meth:`planner.types.PlannedPath.locate`), read and written.
+    ``model, veh`` and ``law, ctl``: the model's and the controller's ``KernelSpec``.
     ``speed = (gain, max_accel, set-point or NaN for the envelope s_grid, v_grid)``.
     ``centre`` rows ``x, y, nx, ny`` of the road's centre line at spacing ``ds``.
     """
-    px, py, ph, pk = path[1], path[2], path[3], path[4]
+    px, py = rows[1], rows[2]
     cx, cy, nx, ny = centre[0], centre[1], centre[2], centre[3]
     gain, a_max, v_const = speed[0], speed[1], speed[2]
     varying = math.isnan(v_const)
-    dyn = model == DYNAMIC
-    inv_l, lr_veh = veh[0], veh[5]
-    work = np.empty((5, state.size))
+    dyn = model == DYNAMIC_KIND
+    inv_l, lr = veh[0], veh[5]
+    n = state.size
     loop_hint, ctrl_hint = hints[0], hints[1]
     k = k0
     code = RUNNING
     while k < k_end:
-        for j in range(state.size):
+        for j in range(n):
             X[k, j] = state[j]
-        x, y, yaw, v = state[0], state[1], state[2], state[3]
-        steer = state[state.size - 1]
-        if dyn:
-            vy_ra, r = state[4] - lr_veh * state[5], state[5]
+        x, y, yaw, v, steer = state[0], state[1], state[2], state[3], state[n - 1]
+        if dyn:  # the reader's (sim.world.vehicle.VehicleModel.reader)
+            vy, r = state[4] - lr * state[5], state[5]
         else:
-            vy_ra, r = 0.0, v * math.tan(steer) * inv_l
-        i, t, e = _locate(px, py, x, y, loop_hint, memo, mi)
+            vy, r = 0.0, _yaw_rate(v, steer, inv_l)
+        i, t, e = locate_py(px, py, x, y, loop_hint, memo, mi)
         loop_hint = i
         seg[k], frac[k], err[k] = i, t, e
         first = replanned and k == k0
         path_no[k], new[k] = number, first
         h0 = 0 if first else ctrl_hint
-        if controller == PURE_PURSUIT:
-            wheelbase, la_gain, la_min = ctl[0], ctl[1], ctl[2]
-            ci, _, _ = _locate(px, py, x, y, h0, memo, mi)
-            ctrl_hint = ci
-            ld = max(la_min, la_gain * v)
-            tx, ty = _point_at_distance(px, py, spacing, x, y, ci, ld)
-            alpha = _wrap(math.atan2(ty - y, tx - x) - yaw)
-            command = math.atan(2.0 * wheelbase * math.sin(alpha) / ld)
-        elif controller == STANLEY:
-            wheelbase, s_gain, soft = ctl[0], ctl[1], ctl[2]
-            fx = x + wheelbase * math.cos(yaw)
-            fy = y + wheelbase * math.sin(yaw)
-            ci, ct, cd = _locate(px, py, fx, fy, h0, memo, mi)
-            ctrl_hint = ci
-            heading = ph[ci] + ct * _wrap(ph[ci + 1] - ph[ci])
-            command = _wrap(heading - yaw) + math.atan2(-s_gain * cd, soft + v)
-        else:
-            lr, g_ff = ctl[0], ctl[1]
-            c, s = math.cos(yaw), math.sin(yaw)
-            dynamic = controller == LQR_DYNAMIC
-            rx, ry = (x + lr * c, y + lr * s) if dynamic else (x, y)
-            ci, ct, cd = _locate(px, py, rx, ry, h0, memo, mi)
-            ctrl_hint = ci
-            e_psi = _wrap(yaw - (ph[ci] + ct * _wrap(ph[ci + 1] - ph[ci])))
-            kappa = pk[ci] + ct * (pk[ci + 1] - pk[ci])
-            if dynamic:
-                vy_cg = vy_ra + lr * r
-                e_dot = vy_cg + v * e_psi
-                e_psi_dot = r - v * kappa
-                fb = (
-                    ctl[2] * cd
-                    + ctl[3] * e_dot
-                    + ctl[4] * e_psi
-                    + ctl[5] * e_psi_dot
-                    + ctl[6] * steer
-                )
-            else:
-                fb = ctl[2] * cd + ctl[3] * e_psi + ctl[4] * steer
-            command = g_ff * kappa - fb
+        command, ctrl_hint = steer_law(
+            law, ctl, x, y, yaw, v, vy, r, steer, rows, spacing, h0, memo, mi
+        )
         v_set = np.interp(s_est, s_grid, v_grid) if varying else v_const
-        accel = gain * (v_set - v)
-        accel = a_max if accel > a_max else -a_max if accel < -a_max else accel
+        accel = speed_law(v, v_set, gain, a_max)
         if dyn:
-            _dynamic_rk4(state, command, accel, veh, dt, work)
+            d7 = dynamic_step(state, command, accel, veh, dt)
+            for j in range(7):
+                state[j] = d7[j]
         else:
-            _kinematic_rk4(state, command, accel, veh, dt)
+            k5 = kinematic_step(state, command, accel, veh, dt)
+            for j in range(5):
+                state[j] = k5[j]
         s_est += v * dt
         k += 1
         if (k - 1) % check_every == 0:
-            s_new, d_new, found = _locate_near(cx, cy, nx, ny, ds, state[0], state[1], s_est)
+            s_new, d_new, found = locate_near_py(cx, cy, nx, ny, ds, state[0], state[1], s_est)
             if not found:
                 code = FAR
                 break
             s_est = s_new
-            if s_est >= stop:
-                code = STOP
-                break
-            if abs(d_new) > off_road:
-                code = LEFT_ROAD
+            code = road_check(s_est, d_new, stop, off_road)
+            if code != RUNNING:
                 break
     hints[0], hints[1] = loop_hint, ctrl_hint
     return k, code, s_est
@@ -277,119 +158,116 @@ def kernels_cached() -> bool:
         return True
 
 
-def _holds(planner: Any) -> bool:
-    """Whether ``planner`` says how long it holds its path, for the ``plan`` it runs: the
-    class that defines ``plan`` defines ``held_until`` too (a subclass that overrides only
-    ``plan`` inherits a ``held_until`` that does not describe it: the Python path)."""
-    mro = type(planner).__mro__
-    owner = next((c for c in mro if "plan" in vars(c)), None)
-    return owner is not None and "held_until" in vars(owner)
+def _defines(part: object, method: str, companion: str) -> bool:
+    """Whether the class of ``part`` that defines ``method`` defines ``companion`` too (a
+    subclass that overrides only ``method`` inherits a ``companion`` that does not
+    describe it: the Python path)."""
+    owner = next((c for c in type(part).__mro__ if method in vars(c)), None)
+    return owner is not None and companion in vars(owner)
+
+
+def controller_kernel(controller: Controller) -> KernelSpec | None:
+    """The compiled law a controller's ``steer`` runs (its ``kernel()``), or None."""
+    if not _defines(controller, "steer", "kernel") or not hasattr(controller, "hint"):
+        return None
+    spec = controller.kernel()  # type: ignore[attr-defined]
+    return spec if isinstance(spec, KernelSpec) else None
 
 
 class FastPath:
-    """The compiled path of one :class:`sim.run.loop.Simulation`: its parts as arrays,
-    and :meth:`advance`, the loop that calls the planner in Python on the steps it must
-    and :func:`advance_held` for the steps between."""
+    """The compiled path of one run: its parts as arrays, and :meth:`advance`, the loop that
+    calls the planner in Python on the steps it must and :func:`advance_held` for the
+    steps between."""
 
     def __init__(
-        self, sim: Any, controller: int, ctl: FloatArray, model: int, veh: FloatArray, every: int
+        self,
+        planner: Planner,
+        controller: Controller,
+        law: KernelSpec,
+        model: KernelSpec,
+        *,
+        read: Callable[[tuple[float, ...]], VehicleState],
+        measure: Callable[[], LaneModel],
+        centre: Polyline,
+        speed: SpeedConfig,
+        speed_grid: tuple[FloatArray, FloatArray] | None,
+        dt: float,
+        stop: float,
+        off_road: float,
+        check_every: int,
+        check_deadline: Callable[[int], None],
     ) -> None:
-        self.sim, self.controller, self.ctl, self.model, self.veh = sim, controller, ctl, model, veh
-        self.check_every = every
-        c = sim.road.centre
-        self.centre = np.stack([c.x, c.y, c.nx, c.ny])
-        self.ds = float(c.ds)
-        sp, grid = sim.speed, sim.speed_grid
-        self.speed = np.array([sp.gain, sp.max_accel, math.nan if grid else sp.value])
-        if grid is None:
-            grid = (np.zeros(1), np.zeros(1))
-        self.s_grid: FloatArray = grid[0]
-        self.v_grid: FloatArray = grid[1]
+        self.planner, self.controller = planner, controller
+        self.law, self.ctl = law.kind, law.array
+        self.model, self.veh = model.kind, model.array
+        self.read, self.measure, self.line = read, measure, centre
+        self.centre = np.stack([centre.x, centre.y, centre.nx, centre.ny])
+        self.ds = float(centre.ds)
+        self.speed = np.array(
+            [speed.gain, speed.max_accel, math.nan if speed_grid else speed.value]
+        )
+        grid = speed_grid or (np.zeros(1), np.zeros(1))
+        self.s_grid, self.v_grid = grid
+        self.dt, self.stop, self.off_road, self.check_every = dt, stop, off_road, check_every
+        self.check_deadline = check_deadline
 
     @classmethod
     def build(
-        cls, sim: Any, planner: Any, controller: Any, model: Any, p: Any, every: int
+        cls,
+        planner: Planner,
+        controller: Controller,
+        model: VehicleModel,
+        vehicle: VehicleParams,
+        **parts: Any,
     ) -> FastPath | None:
-        """The fast path of ``sim``, or None where a part needs Python every step.
-        ``every``: steps between the checks of the station against the road."""
-        from controllers.lqr import LQR
-        from controllers.pure_pursuit import PurePursuit
-        from controllers.stanley import Stanley
-        from sim.world.vehicle import MODELS
-
-        name = str(model.name)
-        if not _holds(planner) or MODELS.get(name) is not model:
+        """The fast path of these parts, or None where one needs Python every step: a
+        planner without ``held_until``, a controller without ``kernel()``, a model
+        without a compiled step. ``parts``: the rest of :meth:`__init__`'s arguments."""
+        law = controller_kernel(controller)
+        spec = model.kernel(vehicle)
+        if law is None or spec is None or not _defines(planner, "plan", "held_until"):
             return None
-        kind = type(controller)
-        if kind is PurePursuit:
-            c = controller.params
-            code, ctl = PURE_PURSUIT, [controller.wheelbase, c.lookahead_gain, c.min_lookahead]
-        elif kind is Stanley:
-            c = controller.params
-            code, ctl = STANLEY, [controller.wheelbase, c.gain, c.softening]
-        elif kind is LQR:
-            code = LQR_DYNAMIC if controller.model == "dynamic" else LQR_KINEMATIC
-            ctl = [controller._lr, controller._g_ff, *controller._k]
-        else:
-            return None
-        veh = [1.0 / p.wheelbase, p.steer_time_constant, p.max_steer_rate, p.max_steer, p.lf]
-        veh += [p.lr, p.cornering_stiffness_front, p.cornering_stiffness_rear, p.mass]
-        veh += [p.yaw_inertia]
-        m = KINEMATIC if name == "kinematic" else DYNAMIC
-        return cls(sim, code, np.array(ctl, dtype=float), m, np.array(veh, dtype=float), every)
+        return cls(planner, controller, law, spec, **parts)
 
-    def advance(self, last: int) -> str:
-        """Steps up to ``last``; returns the end reason ("" while running)."""
-        sim = self.sim
-        planner, controller, read, measure = sim.planner, sim.controller, sim._read, sim._measure
-        current, paths = sim._current, sim._paths
-        road, stop = sim.road, sim.stop
-        off_road = sim.off_road
-        k, path, hint, s_est = sim.k, sim._path, sim._hint, sim._s_est
-        st = np.array(sim.state, dtype=float)
+    def advance(self, at: Cursor, record: Record, paths: list[PlannedPath], last: int) -> str:
+        """Steps from ``at`` up to ``last``, written into ``record`` (new paths appended to
+        ``paths``); ``at`` is left where the steps stopped. Returns the end reason ("" while
+        running)."""
+        planner, controller = self.planner, self.controller
+        holds: Callable[[int], int] = planner.held_until  # type: ignore[attr-defined]
+        k, path, hint, s_est = at.k, at.path, at.hint, at.s_est
+        st = np.array(at.state, dtype=float)
         hints = np.zeros(2, dtype=np.int64)
         path_no = len(paths) - 1
         end = ""
         while k < last:
-            if k >= sim._seg.size:
-                sim._reserve(k + 1)
-            sim._X[k] = st
-            current[0] = k
+            record.reserve(k + 1)
+            record.X[k] = st
+            at.k = k  # the step the camera measures at
             state = tuple(st.tolist())
-            step = planner.plan(k, read(state), measure)
+            step = planner.plan(k, self.read(state), self.measure)
             if step.path is not path:
                 path, hint = step.path, 0
                 paths.append(path)
                 path_no += 1
-            k_end = min(max(planner.held_until(k + 1), k + 1), last)
-            if k_end > sim._seg.size:
-                sim._reserve(k_end)
-            hints[0], hints[1] = hint, controller._hint
-            k_new, code, s_est = advance_held(
-                k, k_end, step.replanned, st, sim._X, sim._seg, sim._frac, sim._err,
-                sim._path_no, sim._new, path_no,
-                path.rows, path._spacing, hints, path._memo, path._memo_i, self.model,
-                self.veh, self.controller, self.ctl, self.speed, self.s_grid, self.v_grid,
-                self.centre, self.ds, sim.dt, stop, off_road, self.check_every, s_est,
+            assert path is not None
+            k_end = min(max(holds(k + 1), k + 1), last)
+            record.reserve(k_end)
+            hints[0], hints[1] = hint, controller.hint  # type: ignore[attr-defined]
+            k, code, s_est = advance_held(
+                k, k_end, step.replanned, st, record.X, record.seg, record.frac, record.err,
+                record.path_no, record.new, path_no, path.rows, path.spacing, hints,
+                path.memo, path.memo_segment, self.model, self.veh, self.law, self.ctl,
+                self.speed, self.s_grid, self.v_grid, self.centre, self.ds, self.dt,
+                self.stop, self.off_road, self.check_every, s_est,
             )  # fmt: skip
-            hint, controller._hint = hints.tolist()
-            k = k_new
+            hint, controller.hint = hints.tolist()  # type: ignore[attr-defined]
             if code == FAR:  # the car is far from where it was: the road's tree search
-                s_est, d_est = road.centre.locate_near(float(st[0]), float(st[1]), s_est)
-                code = STOP if s_est >= stop else LEFT_ROAD if abs(d_est) > off_road else RUNNING
-            if code == STOP:
-                end = "stop"
-            elif code == LEFT_ROAD:
-                end = "left_road"
-            else:
-                sim._timeout(k - 1)
+                s_est, d_est = self.line.locate_near(float(st[0]), float(st[1]), s_est)
+                code = road_check(s_est, d_est, self.stop, self.off_road)
+            end = END_REASONS.get(code, "")
             if end:
                 break
-        sim.k, sim.state, sim._path, sim._hint, sim._s_est = (
-            k,
-            tuple(st.tolist()),
-            path,
-            hint,
-            s_est,
-        )
+            self.check_deadline(k - 1)
+        at.k, at.state, at.path, at.hint, at.s_est = k, tuple(st.tolist()), path, hint, s_est
         return end

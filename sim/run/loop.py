@@ -32,18 +32,19 @@ import numpy as np
 from numpy.typing import NDArray
 
 from controllers.base import Controller
+from controllers.laws import speed_law
+from planner.kernels import wrap
 from planner.types import LaneModel, PlannedPath, Planner, VehicleState
 from sim.config.errors import RunTimeoutError, ScenarioError
 from sim.config.world import RouteConfig, SpeedConfig, VehicleParams
 from sim.run.fast import FastPath
 from sim.run.result import SimResult
+from sim.run.step import END_REASONS, OFF_ROAD, STOP_CHECK_EVERY, Cursor, Record, road_check
 from sim.world.road import Road
 from sim.world.sensor import LaneSensor
 from sim.world.vehicle import State, VehicleModel
 
 FloatArray = NDArray[np.float64]
-STOP_CHECK_EVERY = 20  # [steps] between checks of the station against the stop
-OFF_ROAD = 3.0  # [lane widths] from the lane centre: the car has left the road, stop
 
 
 def speed_envelope(road: Road, speed: SpeedConfig) -> FloatArray:
@@ -99,13 +100,11 @@ def _points(
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:  # fmt: skip
     n = which.size
     x, y, h, k = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-    two_pi = 2.0 * np.pi
     for j in range(n):
         i, t = start[which[j]] + seg[j], frac[j]
         x[j] = rows[1, i] + t * (rows[1, i + 1] - rows[1, i])
         y[j] = rows[2, i] + t * (rows[2, i + 1] - rows[2, i])
-        turn = (rows[3, i + 1] - rows[3, i] + np.pi) % two_pi - np.pi
-        h[j] = rows[3, i] + t * turn
+        h[j] = rows[3, i] + t * wrap(rows[3, i + 1] - rows[3, i])
         k[j] = rows[4, i] + t * (rows[4, i + 1] - rows[4, i])
     return x, y, h, k
 
@@ -188,54 +187,44 @@ class Simulation:
         yaw0 = float(road.heading_at(start))
         steer0 = math.atan(vehicle.wheelbase * float(road.curvature_at(start)))
         self._target_speed, self.speed_grid = _speed_target(speed, road)
-        self.state: State = model.initial_state(
-            float(x0), float(y0), yaw0, self._target_speed(start), steer0
-        )
+        state = model.initial_state(float(x0), float(y0), yaw0, self._target_speed(start), steer0)
         planner.reset()
         controller.reset()
         sensor.reset(start)
-        self.k = 0
         self.end = ""  # set when the run is over
-        # the record, one row per step, grown as the run goes (see _reserve)
-        self._X = np.empty((0, len(model.fields)))  # the state at the start of each step
-        self._path_no = np.empty(0, dtype=np.int64)  # which of _paths the step followed
-        self._seg = np.empty(0, dtype=np.int64)  # where on it: segment, fraction
-        self._frac = np.empty(0)
-        self._err = np.empty(0)  # signed distance from it [m]
-        self._new = np.empty(0, dtype=bool)  # the path is new this step
-        self._reserve(min(self.max_steps, 4096))
-        self._paths: list[PlannedPath] = []
-        self._path: PlannedPath | None = None
-        self._hint = 0
-        self._s_est = start
-        self._read = model.reader(vehicle)
-        self._advance = model.stepper(vehicle)
-        self._measure = self._measure_fn()
+        self.cursor = Cursor(k=0, state=state, path=None, hint=0, s_est=start)
+        self.record = Record(len(model.fields), min(self.max_steps, 4096))
+        self.paths: list[PlannedPath] = []  # the paths followed, in order (record.path_no)
+        self.read = model.reader(vehicle)
+        self._step = model.stepper(vehicle)
+        self.measure = self._measure_fn()
         self.fast = None  # the compiled path, where nothing needs Python every step
         if fast and traffic is None:
-            self.fast = FastPath.build(self, planner, controller, model, vehicle, STOP_CHECK_EVERY)
+            self.fast = FastPath.build(
+                planner, controller, model, vehicle, read=self.read, measure=self.measure,
+                centre=road.centre, speed=speed, speed_grid=self.speed_grid, dt=dt,
+                stop=self.stop, off_road=self.off_road, check_every=STOP_CHECK_EVERY,
+                check_deadline=self.check_deadline,
+            )  # fmt: skip
 
-    def _reserve(self, n: int) -> None:
-        """Room in the record for ``n`` steps (grown by doubling: amortised O(1) a step)."""
-        have = self._seg.size
-        if n <= have:
-            return
-        size = max(n, 2 * have)
-        for name in ("_X", "_path_no", "_seg", "_frac", "_err", "_new"):
-            old = getattr(self, name)
-            grown = np.empty((size, *old.shape[1:]), dtype=old.dtype)
-            grown[:have] = old
-            setattr(self, name, grown)
+    @property
+    def k(self) -> int:
+        """The next step."""
+        return self.cursor.k
+
+    @property
+    def state(self) -> State:
+        """The model's state now."""
+        return self.cursor.state
 
     def _measure_fn(self) -> Callable[[], LaneModel]:
-        sensor, current = self.sensor, [0]
-        self._current = current
+        sensor, cursor, record = self.sensor, self.cursor, self.record
 
         def state_at(j: int) -> VehicleState:
-            x = self._X[j]
+            x = record.X[j]
             return VehicleState(float(x[0]), float(x[1]), float(x[2]), float(x[3]), float(x[-1]))
 
-        return lambda: sensor.measure(current[0], state_at)
+        return lambda: sensor.measure(cursor.k, state_at)
 
     @property
     def done(self) -> bool:
@@ -244,56 +233,62 @@ class Simulation:
 
     def vehicle_state(self) -> VehicleState:
         """The car now."""
-        return self._read(self.state)
+        return self.read(self.cursor.state)
 
     def positions(self, first: int = 0) -> tuple[FloatArray, FloatArray]:
         """Rear-axle positions [m] at steps ``first`` .. now (the current state last)."""
-        rows = self._X[first : self.k]
-        return np.append(rows[:, 0], self.state[0]), np.append(rows[:, 1], self.state[1])
+        rows, state = self.record.X[first : self.cursor.k], self.cursor.state
+        return np.append(rows[:, 0], state[0]), np.append(rows[:, 1], state[1])
 
     def advance(self, steps: int | None = None) -> bool:
         """Run up to ``steps`` steps (all that are left with None); returns :attr:`done`.
 
-        With :attr:`fast` (built-in controller and model, no traffic) the steps along a
-        held path run compiled (:mod:`sim.run.fast`); else one Python step at a time.
+        With :attr:`fast` (a controller and model with compiled steps, a planner that says
+        how long it holds its path, no traffic) the steps along a held path run compiled
+        (:mod:`sim.run.fast`); else one Python step at a time. Both call the same laws.
         """
         if self.end:
             return True
-        last = self.max_steps if steps is None else min(self.max_steps, self.k + steps)
-        end = self.fast.advance(last) if self.fast is not None else self._advance_steps(last)
-        if not end and self.k >= self.max_steps:
+        k = self.cursor.k
+        last = self.max_steps if steps is None else min(self.max_steps, k + steps)
+        if self.fast is not None:
+            end = self.fast.advance(self.cursor, self.record, self.paths, last)
+        else:
+            end = self._advance_steps(last)
+        if not end and self.cursor.k >= self.max_steps:
             end = "duration" if self.route.duration is not None else "max_steps"
         self.end = end
         return bool(end)
 
-    def _timeout(self, k: int) -> None:
+    def check_deadline(self, k: int) -> None:
+        """Raise :class:`RunTimeoutError` at step ``k`` past the run's deadline."""
         if self.deadline is not None and time.monotonic() > self.deadline:
             raise RunTimeoutError(f"run abandoned at step {k} (t = {k * self.dt:.1f} s): timeout")
 
     def _advance_steps(self, last: int) -> str:
         """The per-step Python path (any planner, controller and model; traffic)."""
         road, planner, controller = self.road, self.planner, self.controller
-        traffic, read, advance, measure = self.traffic, self._read, self._advance, self._measure
-        paths, current = self._paths, self._current
+        traffic, read, advance, measure = self.traffic, self.read, self._step, self.measure
+        paths, cursor, record = self.paths, self.cursor, self.record
         dt, stop = self.dt, self.stop
         gain, a_max = self.speed.gain, self.speed.max_accel
         varying = bool(self.speed.profile) or self.speed.curve_lateral_accel is not None
         constant_speed = None if varying else self.speed.value
         target_speed = self._target_speed
         off_road = self.off_road
-        state, path, hint, s_est = self.state, self._path, self._hint, self._s_est
+        state, path, hint, s_est = cursor.state, cursor.path, cursor.hint, cursor.s_est
         path_no = len(paths) - 1
         cap = 0
         end = ""
-        k = self.k - 1
-        for k in range(self.k, last):  # k is read after the loop
+        k = cursor.k - 1
+        for k in range(cursor.k, last):  # k is read after the loop
             if k >= cap:  # room in the record (grown by doubling)
-                self._reserve(k + 1)
+                record.reserve(k + 1)
                 X, path_nos, segs, fracs, errs, news = (
-                    self._X, self._path_no, self._seg, self._frac, self._err, self._new
+                    record.X, record.path_no, record.seg, record.frac, record.err, record.new
                 )  # fmt: skip
-                cap = self._seg.size
-            current[0] = k
+                cap = record.size
+            cursor.k = k  # the step the camera measures at
             X[k] = state
             vs = read(state)
             px, py, v = vs[0], vs[1], vs[3]
@@ -314,8 +309,7 @@ class Simulation:
             )
             command = controller.steer(vs, path, step.replanned)
             v_set = constant_speed if constant_speed is not None else target_speed(s_est)
-            accel = gain * (v_set - v)
-            accel = a_max if accel > a_max else -a_max if accel < -a_max else accel
+            accel = speed_law(v, v_set, gain, a_max)
             if traffic is not None:  # follow the vehicle ahead, never ram it
                 lead = traffic.leader_at(k, v, dt)
                 if lead is not None:
@@ -326,16 +320,14 @@ class Simulation:
             s_est += v * dt  # dead reckoning between the checks against the road
             if k % STOP_CHECK_EVERY == 0:
                 s_est, d_est = road.centre.locate_near(state[0], state[1], s_est)
-                if s_est >= stop:
-                    end = "stop"
-                elif abs(d_est) > off_road:
-                    end = "left_road"
-                else:
-                    self._timeout(k)
+                end = END_REASONS.get(road_check(s_est, d_est, stop, off_road), "")
                 if end:
                     break
+                self.check_deadline(k)
         k += 1
-        self.k, self.state, self._path, self._hint, self._s_est = k, state, path, hint, s_est
+        cursor.k, cursor.state, cursor.path, cursor.hint, cursor.s_est = (
+            k, state, path, hint, s_est
+        )  # fmt: skip
         return end
 
     def run(self) -> SimResult:
@@ -347,12 +339,12 @@ class Simulation:
         """The record of the steps so far."""
         if self.k == 0:
             raise ValueError("the simulation has not taken a step")
-        sensor, planner = self.sensor, self.planner
+        sensor, planner, rec = self.sensor, self.planner, self.record
         k = self.k
-        sig = self.model.series(self._X[:k], self.vehicle)
-        replans = self._new[:k]
+        sig = self.model.series(rec.X[:k], self.vehicle)
+        replans = rec.new[:k]
         pxs, pys, pheading, pkappa = _points_on_paths(
-            self._paths, self._path_no[:k], self._seg[:k], self._frac[:k]
+            self.paths, rec.path_no[:k], rec.seg[:k], rec.frac[:k]
         )
         s, d = self.road.to_frenet_track(sig["x"], sig["y"])
         _, path_d = self.road.to_frenet_track(pxs, pys)
@@ -390,7 +382,7 @@ class Simulation:
             path_y=pys[:n],
             path_heading=pheading[:n],
             path_curvature=pkappa[:n],
-            tracking_error=self._err[:n].copy(),
+            tracking_error=rec.err[:n].copy(),
             replanned=replans[:n],
             dt=self.dt,
             vehicle=self.vehicle,

@@ -29,57 +29,148 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from numba.extending import register_jitable
 from numpy.typing import NDArray
 
-from planner.types import VehicleState
+from planner.types import KernelSpec, VehicleState
 from sim.config.world import VehicleParams
 
 State = tuple[float, ...]
 Input = tuple[float, float]
 Derivative = Callable[[float, State, Input, "VehicleParams"], State]
+Vector = tuple[float, ...] | NDArray[np.float64]  # a state or ``veh``: a tuple, or an array
+
+#: the built-in models, by number (:class:`planner.types.KernelSpec.kind` of a model)
+KINEMATIC_KIND, DYNAMIC_KIND = 0, 1
 
 
-def _steer_rate(steer: float, command: float, p: VehicleParams) -> float:
-    target = min(max(command, -p.max_steer), p.max_steer)
-    rate = (target - steer) / p.steer_time_constant
-    return min(max(rate, -p.max_steer_rate), p.max_steer_rate)
-
-
-def kinematic_derivative(t: float, x: State, u: Input, p: VehicleParams) -> State:
-    """Kinematic bicycle at the rear axle: ``(x, y, yaw, v, steer)``."""
-    _, _, yaw, v, steer = x
+def model_params(p: VehicleParams) -> tuple[float, ...]:
+    """The models' parameter tuple ``veh``: ``1/L``, steering lag ``tau``, steering rate and
+    angle limits, ``lf``, ``lr``, axle cornering stiffnesses ``Cf``, ``Cr``, mass, yaw
+    inertia (every step function below reads it by index)."""
     return (
-        v * math.cos(yaw),
-        v * math.sin(yaw),
-        v * math.tan(steer) / p.wheelbase,
-        u[1],
-        _steer_rate(steer, u[0], p),
+        1.0 / p.wheelbase, p.steer_time_constant, p.max_steer_rate, p.max_steer, p.lf, p.lr,
+        p.cornering_stiffness_front, p.cornering_stiffness_rear, p.mass, p.yaw_inertia,
+    )  # fmt: skip
+
+
+@register_jitable
+def steer_rate(steer: float, target: float, tau: float, max_rate: float) -> float:
+    """The road-wheel angle's rate [rad/s] toward ``target`` (already within the angle
+    limit): a first-order lag of time constant ``tau``, limited to ``+-max_rate``."""
+    return min(max((target - steer) / tau, -max_rate), max_rate)
+
+
+@register_jitable
+def kinematic_yaw_rate(v: float, steer: float, inv_l: float) -> float:
+    """The kinematic bicycle's yaw rate ``v tan(steer) / L`` [rad/s]."""
+    return v * math.tan(steer) * inv_l
+
+
+@register_jitable
+def kinematic_step(x: Vector, command: float, accel: float, veh: Vector, dt: float) -> State:
+    """One RK4 step of the kinematic bicycle ``(x, y, yaw, v, steer)`` with the command and
+    acceleration held: the classical four stages of :func:`kinematic_derivative`, with
+    the speed's stages in closed form (``v`` is linear in time)."""
+    inv_l, tau, rate, lim = veh[0], veh[1], veh[2], veh[3]
+    px, py, yaw, v, st = x[0], x[1], x[2], x[3], x[4]
+    target = min(max(command, -lim), lim)
+    h = 0.5 * dt
+    d1 = steer_rate(st, target, tau, rate)
+    x1, y1, w1 = v * math.cos(yaw), v * math.sin(yaw), kinematic_yaw_rate(v, st, inv_l)
+    v2, st2, yaw2 = v + h * accel, st + h * d1, yaw + h * w1
+    d2 = steer_rate(st2, target, tau, rate)
+    x2, y2, w2 = v2 * math.cos(yaw2), v2 * math.sin(yaw2), kinematic_yaw_rate(v2, st2, inv_l)
+    st3, yaw3 = st + h * d2, yaw + h * w2
+    d3 = steer_rate(st3, target, tau, rate)
+    x3, y3, w3 = v2 * math.cos(yaw3), v2 * math.sin(yaw3), kinematic_yaw_rate(v2, st3, inv_l)
+    v4, st4, yaw4 = v + dt * accel, st + dt * d3, yaw + dt * w3
+    d4 = steer_rate(st4, target, tau, rate)
+    x4, y4, w4 = v4 * math.cos(yaw4), v4 * math.sin(yaw4), kinematic_yaw_rate(v4, st4, inv_l)
+    w = dt / 6.0
+    return (
+        px + w * (x1 + 2.0 * x2 + 2.0 * x3 + x4),
+        py + w * (y1 + 2.0 * y2 + 2.0 * y3 + y4),
+        yaw + w * (w1 + 2.0 * w2 + 2.0 * w3 + w4),
+        v + dt * accel,
+        st + w * (d1 + 2.0 * d2 + 2.0 * d3 + d4),
     )
 
 
-def dynamic_derivative(t: float, x: State, u: Input, p: VehicleParams) -> State:
-    """Linear dynamic bicycle: ``(x, y, yaw, vx, vy, r, steer)``, position at the rear axle."""
-    _, _, yaw, vx, vy, r, steer = x
+@register_jitable
+def dynamic_rates(x: Vector, command: float, accel: float, veh: Vector) -> State:
+    """The linear dynamic bicycle's derivative of ``(x, y, yaw, vx, vy, r, steer)``."""
+    tau, rate, lim, lf, lr = veh[1], veh[2], veh[3], veh[4], veh[5]
+    cf, cr, mass, iz = veh[6], veh[7], veh[8], veh[9]
+    yaw, vx, vy, r, steer = x[2], x[3], x[4], x[5], x[6]
     vx_safe = max(vx, 1.0)  # linear tyres are undefined at standstill
-    alpha_f = steer - (vy + p.lf * r) / vx_safe
-    alpha_r = -(vy - p.lr * r) / vx_safe
-    fyf = p.cornering_stiffness_front * alpha_f
-    fyr = p.cornering_stiffness_rear * alpha_r
-    v_rear = vy - p.lr * r  # lateral speed of the rear axle
+    alpha_f = steer - (vy + lf * r) / vx_safe
+    alpha_r = -(vy - lr * r) / vx_safe
+    fyf = cf * alpha_f
+    fyr = cr * alpha_r
+    v_rear = vy - lr * r  # lateral speed of the rear axle
     c, s = math.cos(yaw), math.sin(yaw)
     return (
         vx * c - v_rear * s,
         vx * s + v_rear * c,
         r,
-        u[1],
-        (fyf + fyr) / p.mass - vx * r,
-        (p.lf * fyf - p.lr * fyr) / p.yaw_inertia,
-        _steer_rate(steer, u[0], p),
+        accel,
+        (fyf + fyr) / mass - vx * r,
+        (lf * fyf - lr * fyr) / iz,
+        steer_rate(steer, min(max(command, -lim), lim), tau, rate),
     )
 
 
+@register_jitable
+def _stage(x: Vector, h: float, k: State) -> State:
+    """``x + h k`` of a dynamic-model state (7 entries)."""
+    return (
+        x[0] + h * k[0], x[1] + h * k[1], x[2] + h * k[2], x[3] + h * k[3],
+        x[4] + h * k[4], x[5] + h * k[5], x[6] + h * k[6],
+    )  # fmt: skip
+
+
+@register_jitable
+def dynamic_step(x: Vector, command: float, accel: float, veh: Vector, dt: float) -> State:
+    """One classical RK4 step of :func:`dynamic_rates` with the inputs held."""
+    h = 0.5 * dt
+    k1 = dynamic_rates(x, command, accel, veh)
+    k2 = dynamic_rates(_stage(x, h, k1), command, accel, veh)
+    k3 = dynamic_rates(_stage(x, h, k2), command, accel, veh)
+    k4 = dynamic_rates(_stage(x, dt, k3), command, accel, veh)
+    w = dt / 6.0
+    return (
+        x[0] + w * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
+        x[1] + w * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
+        x[2] + w * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
+        x[3] + w * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
+        x[4] + w * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]),
+        x[5] + w * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5]),
+        x[6] + w * (k1[6] + 2.0 * k2[6] + 2.0 * k3[6] + k4[6]),
+    )
+
+
+def kinematic_derivative(t: float, x: State, u: Input, p: VehicleParams) -> State:
+    """Kinematic bicycle at the rear axle: ``(x, y, yaw, v, steer)``."""
+    _, _, yaw, v, steer = x
+    target = min(max(u[0], -p.max_steer), p.max_steer)
+    return (
+        v * math.cos(yaw),
+        v * math.sin(yaw),
+        kinematic_yaw_rate(v, steer, 1.0 / p.wheelbase),
+        u[1],
+        steer_rate(steer, target, p.steer_time_constant, p.max_steer_rate),
+    )
+
+
+def dynamic_derivative(t: float, x: State, u: Input, p: VehicleParams) -> State:
+    """Linear dynamic bicycle: ``(x, y, yaw, vx, vy, r, steer)``, position at the rear axle."""
+    return dynamic_rates(x, u[0], u[1], model_params(p))
+
+
 def rk4_step(f: Derivative, t: float, x: State, u: Input, p: VehicleParams, dt: float) -> State:
-    """One classical Runge-Kutta step of ``dx/dt = f(t, x, u, p)`` with ``u`` held."""
+    """One classical Runge-Kutta step of ``dx/dt = f(t, x, u, p)`` with ``u`` held: the
+    stepper of a model of your own (the built-in ones have compiled-callable steps)."""
     k1 = f(t, x, u, p)
     h = 0.5 * dt
     k2 = f(t + h, tuple(a + h * b for a, b in zip(x, k1, strict=True)), u, p)
@@ -90,43 +181,6 @@ def rk4_step(f: Derivative, t: float, x: State, u: Input, p: VehicleParams, dt: 
         a + w * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
         for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4, strict=True)
     )
-
-
-def _kinematic_rk4(p: VehicleParams) -> Callable[[State, Input, float], State]:
-    """``rk4_step`` of ``kinematic_derivative``, fused into one function of plain floats."""
-    inv_l, tau, rate, lim = 1.0 / p.wheelbase, p.steer_time_constant, p.max_steer_rate, p.max_steer
-    cos, sin, tan = math.cos, math.sin, math.tan
-
-    def step(x: State, u: Input, dt: float) -> State:
-        px, py, yaw, v, st = x
-        target = min(max(u[0], -lim), lim)
-        a = u[1]
-        h = 0.5 * dt
-        # k1
-        d1 = min(max((target - st) / tau, -rate), rate)
-        x1, y1, w1 = v * cos(yaw), v * sin(yaw), v * tan(st) * inv_l
-        # k2
-        v2, st2, yaw2 = v + h * a, st + h * d1, yaw + h * w1
-        d2 = min(max((target - st2) / tau, -rate), rate)
-        x2, y2, w2 = v2 * cos(yaw2), v2 * sin(yaw2), v2 * tan(st2) * inv_l
-        # k3
-        st3, yaw3 = st + h * d2, yaw + h * w2
-        d3 = min(max((target - st3) / tau, -rate), rate)
-        x3, y3, w3 = v2 * cos(yaw3), v2 * sin(yaw3), v2 * tan(st3) * inv_l
-        # k4
-        v4, st4, yaw4 = v + dt * a, st + dt * d3, yaw + dt * w3
-        d4 = min(max((target - st4) / tau, -rate), rate)
-        x4, y4, w4 = v4 * cos(yaw4), v4 * sin(yaw4), v4 * tan(st4) * inv_l
-        w = dt / 6.0
-        return (
-            px + w * (x1 + 2.0 * x2 + 2.0 * x3 + x4),
-            py + w * (y1 + 2.0 * y2 + 2.0 * y3 + y4),
-            yaw + w * (w1 + 2.0 * w2 + 2.0 * w3 + w4),
-            v + dt * a,
-            st + w * (d1 + 2.0 * d2 + 2.0 * d3 + d4),
-        )
-
-    return step
 
 
 @dataclass(frozen=True)
@@ -142,33 +196,37 @@ class VehicleModel:
     name: str
     derivative: Derivative
     fields: tuple[str, ...]
+    kind: int | None = None  # the compiled step's number (built-in models); None: rk4_step
 
     def initial_state(self, x: float, y: float, yaw: float, v: float, steer: float) -> State:
         """State at a pose, driving straight at speed ``v`` with the given steer."""
-        if self.name == "kinematic":
+        if len(self.fields) == 5:
             return (x, y, yaw, v, steer)
-        return (x, y, yaw, v, 0.0, 0.0, steer)
+        return (x, y, yaw, v, *([0.0] * (len(self.fields) - 5)), steer)
+
+    def kernel(self, p: VehicleParams) -> KernelSpec | None:
+        """The compiled step the fast path runs (:func:`kinematic_step` or
+        :func:`dynamic_step`) and its parameters; None for a model of your own."""
+        return None if self.kind is None else KernelSpec(self.kind, model_params(p))
 
     def stepper(self, p: VehicleParams) -> Callable[[State, Input, float], State]:
-        """``(x, u, dt) -> x_next``: one RK4 step of this model with ``u`` held.
-
-        The kinematic model has a fused kernel (the same arithmetic as ``rk4_step`` of
-        ``kinematic_derivative``, tested equal); the dynamic model uses ``rk4_step``.
-        """
-        if self.name == "kinematic":
-            return _kinematic_rk4(p)
+        """``(x, u, dt) -> x_next``: one RK4 step of this model with ``u`` held (the built-in
+        models' compiled-callable steps, the same functions the fast path runs)."""
+        veh = model_params(p)
+        if self.kind == KINEMATIC_KIND:
+            return lambda x, u, dt: kinematic_step(x, u[0], u[1], veh, dt)
+        if self.kind == DYNAMIC_KIND:
+            return lambda x, u, dt: dynamic_step(x, u[0], u[1], veh, dt)
         f = self.derivative
         return lambda x, u, dt: rk4_step(f, 0.0, x, u, p, dt)
 
     def reader(self, p: VehicleParams) -> Callable[[State], VehicleState]:
         """``state -> VehicleState``: pose, speed, steer, lateral speed and yaw rate."""
-        if self.name == "kinematic":
-            inv_l, tan = 1.0 / p.wheelbase, math.tan
-            return lambda x: VehicleState(
-                x[0], x[1], x[2], x[3], x[4], 0.0, x[3] * tan(x[4]) * inv_l
-            )
-        lr = p.lr
-        return lambda x: VehicleState(x[0], x[1], x[2], x[3], x[6], x[4] - lr * x[5], x[5])
+        if self.kind == DYNAMIC_KIND:
+            lr = p.lr
+            return lambda x: VehicleState(x[0], x[1], x[2], x[3], x[6], x[4] - lr * x[5], x[5])
+        inv_l, rate = 1.0 / p.wheelbase, kinematic_yaw_rate
+        return lambda x: VehicleState(x[0], x[1], x[2], x[3], x[-1], 0.0, rate(x[3], x[-1], inv_l))
 
     def series(
         self, states: NDArray[np.float64], p: VehicleParams
@@ -179,10 +237,10 @@ class VehicleModel:
         ``yaw_rate`` [rad/s].
         """
         v, steer = states[:, 3], states[:, -1]
-        if self.name == "kinematic":
+        if "yaw_rate" in self.fields:
+            yaw_rate = states[:, self.fields.index("yaw_rate")]
+        else:  # the kinematic model's
             yaw_rate = v * np.tan(steer) * (1.0 / p.wheelbase)
-        else:
-            yaw_rate = states[:, 5]
         return {
             "x": states[:, 0],
             "y": states[:, 1],
@@ -193,8 +251,13 @@ class VehicleModel:
         }
 
 
-KINEMATIC = VehicleModel("kinematic", kinematic_derivative, ("x", "y", "yaw", "v", "steer"))
+KINEMATIC = VehicleModel(
+    "kinematic", kinematic_derivative, ("x", "y", "yaw", "v", "steer"), KINEMATIC_KIND
+)
 DYNAMIC = VehicleModel(
-    "dynamic", dynamic_derivative, ("x", "y", "yaw", "vx", "vy", "yaw_rate", "steer")
+    "dynamic",
+    dynamic_derivative,
+    ("x", "y", "yaw", "vx", "vy", "yaw_rate", "steer"),
+    DYNAMIC_KIND,
 )
 MODELS = {"kinematic": KINEMATIC, "dynamic": DYNAMIC}

@@ -137,16 +137,17 @@ def test_a_road_search_the_kernel_cannot_finish_goes_to_the_tree_and_the_run_goe
     """The kernel's FAR answer (its near search did not converge): the fast path asks the
     road in Python and carries on; forced after every piece, the record is the same."""
     import sim.run.fast as fast
+    from sim.run.step import FAR, RUNNING, STOP
 
     kernel, calls = fast.advance_held, []
 
     def far_every_time(*args: Any) -> tuple[int, int, float]:
         k, code, s_est = kernel(*args)
         calls.append(code)
-        return (k, fast.FAR, s_est) if code == fast.RUNNING else (k, code, s_est)
+        return (k, FAR, s_est) if code == RUNNING else (k, code, s_est)
 
     monkeypatch.setattr(fast, "advance_held", far_every_time)
     sc = scenario_io.load(ROOT / "scenarios" / "smoke" / "s_curve_ldm_pure_pursuit.toml")
     fast_run = run_scenario(sc)
-    assert len(calls) > 50 and calls[-1] == fast.STOP
+    assert len(calls) > 50 and calls[-1] == STOP
     _same(fast_run.result, run_scenario(sc, fast=False).result)
