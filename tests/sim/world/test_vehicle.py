@@ -76,3 +76,44 @@ def test_dynamic_model_tends_to_the_kinematic_one_at_low_speed() -> None:
     ratio = P.wheelbase / (P.wheelbase + P.understeer_gradient * 5.0**2)
     assert dyn[-1, 5] / yaw_rate_kin == pytest.approx(ratio, rel=1e-3)
     assert ratio > 0.96
+
+
+@pytest.mark.parametrize("model", [KINEMATIC, DYNAMIC], ids=lambda m: m.name)
+def test_step_steer_follows_the_first_order_lag(model) -> None:  # type: ignore[no-untyped-def]
+    # a small step (below the rate limit): steer(t) = delta (1 - exp(-t / tau)). RK4 on
+    # the linear lag multiplies the error by R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24 a step
+    # (z = -dt / tau): steer_n = delta (1 - R^n) exactly, within 1.5 % of the continuous
+    delta, tau, dt = 0.01, P.steer_time_constant, 0.05
+    state = model.initial_state(0.0, 0.0, 0.0, 20.0, 0.0)
+    traj = _drive(model, state, delta, 1.0, dt=dt)
+    n = np.arange(traj.shape[0])
+    z = -dt / tau
+    growth = 1.0 + z + z * z / 2.0 + z**3 / 6.0 + z**4 / 24.0
+    assert delta / tau < P.max_steer_rate  # the lag, not the rate limit
+    np.testing.assert_allclose(traj[:, -1], delta * (1.0 - growth**n), rtol=1e-12, atol=1e-15)
+    continuous = delta * (1.0 - np.exp(-n * dt / tau))
+    np.testing.assert_allclose(traj[:, -1], continuous, atol=0.015 * delta)
+
+
+def test_compiled_steps_are_rk4_of_the_derivatives() -> None:
+    """The fused steps the loop runs against the generic RK4 of each model's derivative."""
+    from sim.world.vehicle import dynamic_derivative
+
+    for model, deriv, x in (
+        (KINEMATIC, kinematic_derivative, (1.0, -2.0, 0.7, 24.0, 0.02)),
+        (DYNAMIC, dynamic_derivative, (1.0, -2.0, 0.7, 24.0, 0.1, 0.05, 0.02)),
+    ):
+        step = model.stepper(P)
+        for u in ((0.1, 0.5), (-0.3, -1.0), (0.021, 0.0)):
+            assert step(x, u, 0.05) == pytest.approx(
+                rk4_step(deriv, 0.0, x, u, P, 0.05), abs=1e-12
+            )
+
+
+def test_a_model_of_your_own_has_no_compiled_step() -> None:
+    from sim.world.vehicle import VehicleModel
+
+    mine = VehicleModel("mine", kinematic_derivative, KINEMATIC.fields)
+    assert mine.kernel(P) is None and KINEMATIC.kernel(P) is not None
+    x = (0.0, 0.0, 0.0, 20.0, 0.0)
+    assert mine.stepper(P)(x, (0.0, 0.0), 0.1)[0] == pytest.approx(2.0, abs=1e-12)
