@@ -176,8 +176,18 @@ def quintic_rows_py(
     knots: FloatArray, spacing: float, x0: float, y0: float, yaw: float
 ) -> FloatArray:
     """The piecewise quintic through ``knots`` (rows ``x, y, slope, second``) sampled
-    every ``spacing`` metres of x (:func:`planner.quintic.sample`'s points) and placed at
-    ``(x0, y0, yaw)``: rows ``s, x, y, heading, curvature`` of a world-frame path."""
+    every ``spacing`` metres of x (each knot once) and placed at ``(x0, y0, yaw)``: rows
+    ``s, x, y, heading, curvature`` of a world-frame path.
+
+    The LDM's ``g2`` path is the graph ``y(x)`` of this piecewise quintic in the vehicle
+    frame: on each piece the quintic that matches value, slope and second derivative at
+    both ends (Hermite interpolation of order two; the lateral quintic of Werling et al.,
+    ICRA 2010, piece by piece), so ``y``, its heading ``atan(y')`` and its curvature
+    ``y'' / (1 + y'^2)^1.5`` are continuous everywhere. Why quintics and not a G2 clothoid
+    spline: a quintic Hermite piece is closed-form (no iteration, no failure), and its
+    three end conditions are exactly the ones a G2 join needs. Domain: a graph cannot turn
+    through 90 degrees; nor can the camera's cubic it follows.
+    """
     m = knots.shape[0]
     counts = np.empty(m - 1, dtype=np.int64)
     total = 1
@@ -217,7 +227,8 @@ def quintic_rows_py(
 
 @register_jitable
 def _knot(x: float, y: float, heading: float, curvature: float, out: FloatArray) -> None:
-    """:func:`planner.quintic.knot` into ``out = (x, y, slope, second)``."""
+    """The knot of a point with a heading [rad, from +x] and a curvature [1/m, left +]
+    into ``out = (x, y, slope, second)``."""
     slope = math.tan(heading)
     out[0], out[1], out[2] = x, y, slope
     out[3] = curvature * (1.0 + slope * slope) ** 1.5

@@ -66,3 +66,128 @@ def test_lane_nodes_compiled_equals_python(c0, c1, c2, c3, ox) -> None:  # type:
     np.testing.assert_allclose(fast, slow, rtol=1e-12, atol=1e-12)
     # the nodes are at the asked straight-line distances from the origin
     np.testing.assert_allclose(np.hypot(fast[0] - ox, fast[1] - oy), d, atol=1e-8)
+
+
+# Every other *_py twin against its compiled kernel. numba may round a transcendental in
+# the last bit differently from CPython's libm, so "the same" is 1e-12 (relative) here;
+# the loop's record is compared bit for bit elsewhere (tests/sim/run/test_fast.py).
+CUBIC = st.tuples(
+    st.floats(-2.0, 2.0), st.floats(-0.05, 0.05), st.floats(-2e-3, 2e-3), st.floats(-5e-6, 5e-6)
+)
+POSE = st.tuples(st.floats(-1e3, 1e3), st.floats(-1e3, 1e3), st.floats(-math.pi, math.pi))
+
+
+def _close(a: object, b: object) -> None:
+    np.testing.assert_allclose(np.asarray(a, dtype=float), np.asarray(b, dtype=float),
+                               rtol=1e-12, atol=1e-9)  # fmt: skip
+
+
+@settings(max_examples=50, deadline=None, derandomize=True)
+@given(CUBIC, st.floats(20.0, 150.0), st.sampled_from([0.5, 1.0, 2.0]), POSE)
+def test_midlane_rows_compiled_equals_python(c, view, spacing, pose) -> None:  # type: ignore[no-untyped-def]
+    from planner.kernels import midlane_rows, midlane_rows_py
+
+    c = np.array(c)
+    slow = midlane_rows_py(c, view, spacing, *pose)
+    _close(midlane_rows(c, view, spacing, *pose), slow)
+    assert slow[0, -1] >= view - spacing  # reaches the view range
+
+
+@settings(max_examples=50, deadline=None, derandomize=True)
+@given(
+    CUBIC,
+    st.lists(st.floats(-1.0, 1.0), min_size=3, max_size=3),
+    st.floats(-0.3, 0.3),
+    st.floats(0.0, 60.0),
+    POSE,
+)
+def test_g2_rows_compiled_equals_python(c, delta, y0, reach, pose) -> None:  # type: ignore[no-untyped-def]
+    from planner.kernels import g2_rows, g2_rows_py
+
+    mid = np.array(c)
+    gx = np.array([10.0, 39.0, 137.0])
+    gy = mid[0] + gx * (mid[1] + gx * (mid[2] + gx * mid[3]))
+    gh = np.arctan(mid[1] + gx * (2.0 * mid[2] + 3.0 * mid[3] * gx))
+    args = (gx, gy, gh, np.array(delta), mid, np.array([0.0, y0, 0.0, 0.0]), reach, 1.0, *pose)
+    code_fast, fast = g2_rows(*args)
+    code_slow, slow = g2_rows_py(*args)
+    assert code_fast == code_slow
+    _close(fast, slow)
+    if code_slow == 0:
+        assert np.all(np.abs(slow[4]) < 0.5)
+
+
+@settings(max_examples=50, deadline=None, derandomize=True)
+@given(
+    st.lists(st.floats(-3.0, 3.0), min_size=3, max_size=3),
+    st.floats(2.5, 4.5),
+    st.floats(0.0, 1.0),
+    CUBIC,
+)
+def test_lane_bound_compiled_equals_python_and_stays_in_the_lane(raw, width, room, c) -> None:  # type: ignore[no-untyped-def]
+    from planner.kernels import lane_bound, lane_bound_py
+
+    mid = np.array(c)
+    left, right = mid + [0.5 * width, 0, 0, 0], mid - [0.5 * width, 0, 0, 0]
+    gx = np.array([10.0, 39.0, 137.0])
+    gy = mid[0] + gx * (mid[1] + gx * (mid[2] + gx * mid[3]))
+    gh = np.arctan(mid[1] + gx * (2.0 * mid[2] + 3.0 * mid[3] * gx))
+    raw = np.array(raw)
+    slow = lane_bound_py(raw, left, right, gx, gy, gh, room)
+    _close(lane_bound(raw, left, right, gx, gy, gh, room), slow)
+    # offsets across the lane (along the node's normal): within half the lane less room
+    limit = np.maximum((0.5 * width) * np.cos(gh) - room, 0.0)
+    assert np.all(np.abs(slow) <= limit + 1e-9)
+    inside = np.abs(raw) <= limit - 1e-9
+    np.testing.assert_array_equal(slow[inside], raw[inside])  # untouched where inside
+
+
+def _wiggly(n: int, amp: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    x = np.linspace(0.0, 0.5 * n, n)
+    return x, amp * np.sin(x / (5.0 + seed))
+
+
+@settings(max_examples=60, deadline=None, derandomize=True)
+@given(
+    st.integers(20, 400),
+    st.floats(0.0, 3.0),
+    st.integers(0, 9),
+    st.floats(-20.0, 220.0),
+    st.floats(-5.0, 5.0),
+    st.integers(-5, 500),
+)
+def test_locate_compiled_equals_python(n, amp, seed, qx, qy, hint) -> None:  # type: ignore[no-untyped-def]
+    from planner.kernels import locate, locate_py
+
+    px, py = _wiggly(n, amp, seed)
+    m1, i1 = np.zeros(5), np.zeros(1, dtype=np.int64)
+    m2, i2 = np.zeros(5), np.zeros(1, dtype=np.int64)
+    fast, slow = locate(px, py, qx, qy, hint, m1, i1), locate_py(px, py, qx, qy, hint, m2, i2)
+    assert fast[0] == slow[0]
+    _close(fast[1:], slow[1:])
+    np.testing.assert_array_equal(i1, i2)
+    assert 0.0 <= slow[1] <= 1.0
+    # the same query again: the memo's answer
+    assert locate_py(px, py, qx, qy, 0, m2, i2) == slow
+
+
+@settings(max_examples=60, deadline=None, derandomize=True)
+@given(
+    st.integers(20, 400),
+    st.floats(0.0, 3.0),
+    st.integers(0, 9),
+    st.floats(0.0, 150.0),
+    st.floats(-2.0, 2.0),
+    st.floats(0.5, 40.0),
+)
+def test_point_at_distance_compiled_equals_python(n, amp, seed, qx, qy, dist) -> None:  # type: ignore[no-untyped-def]
+    from planner.kernels import locate_py, point_at_distance, point_at_distance_py
+
+    px, py = _wiggly(n, amp, seed)
+    spacing = float(np.mean(np.hypot(np.diff(px), np.diff(py))))
+    start, _, _ = locate_py(px, py, qx, qy, 0, np.zeros(5), np.zeros(1, dtype=np.int64))
+    slow = point_at_distance_py(px, py, spacing, qx, qy, start, dist)
+    _close(point_at_distance(px, py, spacing, qx, qy, start, dist), slow)
+    reached = math.hypot(slow[0] - qx, slow[1] - qy)
+    if reached < dist - 1e-6:  # short only past the end, where the line is extended
+        assert slow[0] >= px[-1] - 1e-9 or math.isclose(reached, dist, rel_tol=1e-9)

@@ -5,6 +5,7 @@ across them and jump."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -64,3 +65,31 @@ def test_a_point_the_walk_cannot_vouch_for_is_left_to_the_tree() -> None:
     assert ok.tolist() == [False, False, False, True]
     for got, want in zip(line.to_frenet_track(x, y), line.to_frenet(x, y), strict=True):
         np.testing.assert_array_equal(got, want)
+
+
+@settings(max_examples=60, deadline=None, derandomize=True)
+@given(
+    st.integers(0, 2**31 - 1),
+    st.floats(0.0, 1.0),
+    st.floats(-4.0, 4.0),
+    st.floats(-12.0, 12.0),
+)
+def test_locate_near_compiled_equals_python_and_the_tree(
+    seed: int, where: float, d: float, hint_off: float
+) -> None:
+    """The near walk (sim.world.polyline.locate_near_py) against its compiled twin, and
+    against the tree search wherever it says it found the point."""
+    from sim.world.polyline import _locate_near, locate_near_py
+
+    line = _road(seed, False)
+    s0 = where * line.length
+    x, y = line.to_xy(np.array([s0]), np.array([d]))
+    args = (line.x, line.y, line.nx, line.ny, line.ds, float(x[0]), float(y[0]))
+    hint = min(max(s0 + hint_off, 0.0), line.length)
+    slow, fast = locate_near_py(*args, hint), _locate_near(*args, hint)
+    assert slow[2] == fast[2]
+    np.testing.assert_allclose(fast[:2], slow[:2], rtol=1e-12, atol=1e-9)
+    if slow[2]:
+        s_tree, d_tree = line.to_frenet(x, y)
+        assert slow[0] == pytest.approx(float(s_tree[0]), abs=1e-6)
+        assert slow[1] == pytest.approx(float(d_tree[0]), abs=1e-6)
