@@ -115,7 +115,9 @@ def steer_law(
 ) -> tuple[float, int]:  # fmt: skip
     """The steering law number ``law`` (:data:`PURE_PURSUIT` ...): ``(command, segment)``."""
     if law == PURE_PURSUIT:
-        return pure_pursuit_law(ctl, x, y, yaw, v, vy, yaw_rate, steer, rows, spacing, hint, memo, mi)  # noqa: E501
+        return pure_pursuit_law(
+            ctl, x, y, yaw, v, vy, yaw_rate, steer, rows, spacing, hint, memo, mi
+        )
     if law == STANLEY:
         return stanley_law(ctl, x, y, yaw, v, vy, yaw_rate, steer, rows, spacing, hint, memo, mi)
     return lqr_law(ctl, x, y, yaw, v, vy, yaw_rate, steer, rows, spacing, hint, memo, mi)

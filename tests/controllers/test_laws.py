@@ -86,9 +86,7 @@ def test_stanley_on_a_straight_with_an_offset(offset: float) -> None:
     p = StanleyParams()
     state = VehicleState(10.0, offset, 0.0, 20.0, 0.0)
     expected = math.atan2(-p.gain * offset, p.softening + 20.0)
-    assert _both(Stanley(p, wheelbase=L), state, _straight()) == pytest.approx(
-        expected, rel=1e-12
-    )
+    assert _both(Stanley(p, wheelbase=L), state, _straight()) == pytest.approx(expected, rel=1e-12)
 
 
 def test_stanley_heading_error() -> None:
@@ -96,9 +94,7 @@ def test_stanley_heading_error() -> None:
     p, psi = StanleyParams(), 0.05
     state = VehicleState(10.0, 0.0, psi, 20.0, 0.0)
     expected = -psi + math.atan2(-p.gain * L * math.sin(psi), p.softening + 20.0)
-    assert _both(Stanley(p, wheelbase=L), state, _straight()) == pytest.approx(
-        expected, rel=1e-12
-    )
+    assert _both(Stanley(p, wheelbase=L), state, _straight()) == pytest.approx(expected, rel=1e-12)
 
 
 def test_lqr_kinematic_is_feed_forward_minus_state_feedback() -> None:
@@ -118,7 +114,7 @@ def test_lqr_kinematic_is_feed_forward_minus_state_feedback() -> None:
 
 def test_lqr_dynamic_uses_the_centre_of_gravity_errors() -> None:
     lqr = LQR(LQRParams(), P, "dynamic", 25.0, 0.05)
-    dynamic, lr, g_ff, *k = lqr.kernel().params
+    dynamic, lr, _, *k = lqr.kernel().params
     assert dynamic == 1.0 and lr == pytest.approx(P.lr)
     # rear axle 0.3 m right of the line, heading 0.02, lateral speed and yaw rate
     vy, r, steer, psi = 0.1, 0.02, 0.005, 0.02

@@ -128,7 +128,8 @@ def test_lane_bound_compiled_equals_python_and_stays_in_the_lane(raw, width, roo
     from planner.kernels import lane_bound, lane_bound_py
 
     mid = np.array(c)
-    left, right = mid + [0.5 * width, 0, 0, 0], mid - [0.5 * width, 0, 0, 0]
+    shift = np.array([0.5 * width, 0.0, 0.0, 0.0])
+    left, right = mid + shift, mid - shift
     gx = np.array([10.0, 39.0, 137.0])
     gy = mid[0] + gx * (mid[1] + gx * (mid[2] + gx * mid[3]))
     gh = np.arctan(mid[1] + gx * (2.0 * mid[2] + 3.0 * mid[3] * gx))

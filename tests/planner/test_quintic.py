@@ -32,7 +32,8 @@ def test_a_piece_matches_value_slope_and_second_derivative_at_both_ends(
     np.testing.assert_allclose(rows[3, [0, -1]], [math.atan(m0), math.atan(m1)], atol=1e-9)
     expected = [_curvature(m0, c0), _curvature(m1, c1)]
     np.testing.assert_allclose(rows[4, [0, -1]], expected, atol=1e-9)
-    np.testing.assert_allclose(quintic_rows(knots, 1.0, 0.0, 0.0, 0.0), rows, rtol=1e-14, atol=1e-14)
+    compiled = quintic_rows(knots, 1.0, 0.0, 0.0, 0.0)
+    np.testing.assert_allclose(compiled, rows, rtol=1e-14, atol=1e-14)
 
 
 def test_samples_join_pieces_once_and_keep_curvature_continuous() -> None:
