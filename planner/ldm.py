@@ -59,7 +59,6 @@ from a reference (human) path (:class:`ReferenceOffsets`).
 
 from __future__ import annotations
 
-import itertools
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -73,7 +72,7 @@ from planner.clothoid import FitFailure, G1Fitter
 from planner.errors import PlannerConfigError
 from planner.kernels import g2_rows, lane_bound, lane_nodes
 from planner.kernels import sample_chain as sample_rows
-from planner.params import LDMParams
+from planner.params import MIN_NODE_GAP, LDMParams
 from planner.types import (
     LaneModel,
     PlannedPath,
@@ -92,24 +91,9 @@ CURVATURE_UNITS: dict[str, float] = {"1/m": 1.0, "1e-3/m": 1e-3}  # [1/m] per un
 DRIVER8_P = ((2.751, -2.949, 0.327), (-0.040, 0.460, -0.297), (-1.177, 1.340, -0.023))
 
 
-def validate_nodes(distances: Sequence[float], view_range: float) -> tuple[float, ...]:
-    """Node distances: at least one, positive, strictly increasing, inside the view range."""
-    d = tuple(float(v) for v in distances)
-    if not d:
-        raise PlannerConfigError("node_distances: at least one node is needed")
-    if d[0] <= 0.0:
-        raise PlannerConfigError(f"node_distances: {d[0]} m must be > 0")
-    if any(b <= a for a, b in itertools.pairwise(d)):
-        raise PlannerConfigError(f"node_distances {list(d)} must be strictly increasing")
-    if d[-1] > view_range:
-        raise PlannerConfigError(
-            f"node_distances: the last node at {d[-1]} m is beyond the sensor's view range "
-            f"{view_range} m (allowed (0, {view_range}])"
-        )
-    return d
-
-
-def pulled_in(distances: FloatArray, view_range: float, gap: float = 1.0) -> FloatArray:
+def pulled_in(
+    distances: FloatArray, view_range: float, gap: float = MIN_NODE_GAP
+) -> FloatArray:
     """Node distances inside a lane model's valid range: the nodes beyond it are spread
     evenly between the last node inside and the range's end (``gap`` short of it).
 
@@ -267,7 +251,8 @@ class LDMPlanner:
         self.body_width = body_width
         self.offset_model = offsets
         self.record = record  # keep every replan in `log`
-        self._distances = np.array(validate_nodes(params.node_distances, view_range))
+        params.check_view(view_range)
+        self._distances = np.array(params.node_distances)
         self._events = (
             params.max_deviation is not None
             or params.min_remaining is not None

@@ -9,11 +9,45 @@ Construction is by keyword only; unknown keys are an error.
 
 from __future__ import annotations
 
+import itertools
+from collections.abc import Sequence
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+from planner.errors import PlannerConfigError
 
 DEFAULT_NODES = (10.0, 39.0, 137.0)  # [m] the paper's node distances, Eq. 8
+MIN_NODE_GAP = 1.0  # [m] between node points, and from the car to the first
+MAX_NODE = 300.0  # [m] the farthest node any camera here sees
+
+
+def check_node_distances(
+    distances: Sequence[float], view_range: float | None = None
+) -> tuple[float, ...]:
+    """The node-distance rule, written once (:class:`LDMParams` applies it; the scenario
+    file, parameter files, the planner and calibration all ask it): at least one node,
+    strictly increasing, each at least ``MIN_NODE_GAP`` from the one before (the first
+    from the car), the last within ``(0, MAX_NODE]`` and, given one, the camera's
+    ``view_range``. Raises :class:`planner.errors.PlannerConfigError` saying which.
+    """
+    d = tuple(float(v) for v in distances)
+    if not d:
+        raise PlannerConfigError("at least one node is needed")
+    if any(b <= a for a, b in itertools.pairwise(d)):
+        raise PlannerConfigError("must be strictly increasing")
+    if any(b - a < MIN_NODE_GAP for a, b in itertools.pairwise((0.0, *d))):
+        raise PlannerConfigError(
+            f"nodes must be at least {MIN_NODE_GAP:g} m apart (and from the car)"
+        )
+    if d[-1] > MAX_NODE:
+        raise PlannerConfigError(f"the last node is beyond {MAX_NODE:g} m")
+    if view_range is not None and d[-1] > view_range:
+        raise PlannerConfigError(
+            f"the last node at {d[-1]:g} m is beyond the sensor's view range "
+            f"{view_range:g} m (allowed (0, {view_range:g}])"
+        )
+    return d
 
 
 class Params(BaseModel):
@@ -32,7 +66,7 @@ class MidlaneParams(Params):
 class LDMParams(Params):
     """Node points, offset limit, path sampling and retrigger of the planner."""
 
-    node_distances: tuple[Annotated[float, Field(gt=0.0, le=300.0)], ...] = DEFAULT_NODES  # [m]
+    node_distances: tuple[Annotated[float, Field(gt=0.0, le=MAX_NODE)], ...] = DEFAULT_NODES  # [m]
     offset_limit: float = Field(1.25, gt=0.0, le=3.0)  # [m]
     # scales offsets toward the centre line (left) while the lane model reports an
     # oncoming vehicle near; 1 = traffic-blind (the paper)
@@ -59,3 +93,12 @@ class LDMParams(Params):
     # where the planned path would ask more lateral acceleration at the current speed,
     # the offsets' change from the current path is scaled back (None: no limit)
     max_lateral_accel: float | None = Field(None, gt=0.0, le=15.0)  # [m/s^2]
+
+    @field_validator("node_distances")
+    @classmethod
+    def _node_rule(cls, value: tuple[float, ...]) -> tuple[float, ...]:
+        return check_node_distances(value)
+
+    def check_view(self, view_range: float) -> None:
+        """The nodes against a camera's view range (:func:`check_node_distances`)."""
+        check_node_distances(self.node_distances, view_range)

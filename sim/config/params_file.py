@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from planner.calibration import ELDMFit, FitQuality, LDMFit
+from planner.params import MAX_NODE, check_node_distances
 from sim.config.errors import ParamsError
 from sim.config.tomlio import read_toml
 
@@ -89,12 +90,11 @@ def load(path: str | Path, model: str) -> dict[str, Any]:
     for key in need[model]:
         if key not in table:
             raise ParamsError(f"{p}: [{model}] needs the key '{key}'")
-    nodes = _numbers(p, f"[{model}] node_distances", table["node_distances"], lo=0.0, hi=300.0)
-    if not nodes or any(b - a < 1.0 for a, b in zip([0.0, *nodes], nodes, strict=False)):
-        raise ParamsError(
-            f"{p}: [{model}] node_distances = {nodes}: at least one, increasing, at least 1 m "
-            "apart, in (0, 300] m"
-        )
+    nodes = _numbers(p, f"[{model}] node_distances", table["node_distances"], lo=0.0, hi=MAX_NODE)
+    try:
+        check_node_distances(nodes)
+    except ValueError as exc:
+        raise ParamsError(f"{p}: [{model}] node_distances = {nodes}: {exc}") from None
     unit = table.get("curvature_unit", "1/m")
     if unit not in ("1/m", "1e-3/m"):
         raise ParamsError(f"{p}: [{model}] curvature_unit = {unit!r}; allowed: '1/m', '1e-3/m'")

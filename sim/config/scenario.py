@@ -198,7 +198,8 @@ def _describe(err: Any, path: Path) -> str:
         return f"{path}: unknown key '{key}'" + (f"; allowed keys: {allowed}" if allowed else "")
     if kind == "missing":
         return f"{path}: missing key '{key}'"
-    return f"{path}: key '{key}' = {err.get('input')!r}: {err['msg']}{_allowed(info)}"
+    msg = str(err["msg"]).removeprefix("Value error, ")
+    return f"{path}: key '{key}' = {err.get('input')!r}: {msg}{_allowed(info)}"
 
 
 def load(path: str | Path) -> Scenario:
@@ -226,7 +227,6 @@ def from_dict(data: dict[str, Any], path: str | Path = "<scenario>") -> Scenario
 
 
 MIN_STEPS = 20  # a run has at least this many steps (1 s at 20 Hz)
-MIN_NODE_GAP = 1.0  # [m] between node points (and from the car to the first)
 MAX_GAIN = 1e5  # [m per 1/m] |P| entries: a 1e-3 1/m curvature moves a node at most 100 m
 
 
@@ -261,23 +261,12 @@ def _check_planner(sc: Scenario, path: Path) -> None:
     if pl.kind == "midlane":
         return
     d = pl.node_distances
-    view = sc.sensor.view_range
-    if not d:
-        raise ScenarioError(f"{path}: key 'planner.node_distances' needs at least one node")
-    if any(b <= a for a, b in itertools.pairwise(d)):
+    try:
+        pl.check_view(sc.sensor.view_range)
+    except ValueError as exc:
         raise ScenarioError(
-            f"{path}: key 'planner.node_distances' = {list(d)} must be strictly increasing"
-        )
-    if any(b - a < MIN_NODE_GAP for a, b in itertools.pairwise((0.0, *d))):
-        raise ScenarioError(
-            f"{path}: key 'planner.node_distances' = {list(d)}: nodes must be at least "
-            f"{MIN_NODE_GAP} m apart (and from the car)"
-        )
-    if d[-1] > view:
-        raise ScenarioError(
-            f"{path}: key 'planner.node_distances' = {d}: the last node is beyond "
-            f"sensor.view_range = {view} m; allowed range (0, {view}]"
-        )
+            f"{path}: key 'planner.node_distances' = {list(d)}: {exc} (sensor.view_range)"
+        ) from None
     n = len(d)
     if pl.mode == "estimation":
         if pl.reference is None:

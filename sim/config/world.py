@@ -138,3 +138,9 @@ class SpeedConfig(Params):
     # braking for it at no more than max_decel (None: off, the set-point as it is)
     curve_lateral_accel: float | None = Field(None, gt=0.0, le=10.0)  # [m/s^2]
     max_decel: float = Field(1.5, gt=0.0, le=10.0)  # [m/s^2] anticipation of a curve
+
+    @property
+    def slowest(self) -> float:
+        """The slowest set-point [m/s]: the profile's least speed, else ``value`` (the
+        run's step budget and SUMO's arrival horizon are sized by it)."""
+        return min(v for _, v in self.profile) if self.profile else self.value

@@ -139,8 +139,7 @@ def max_steps(route: RouteConfig, speed: SpeedConfig, dt: float, stop: float) ->
     """The most steps a run may take: its duration, else twice the time to the stop."""
     if route.duration is not None:
         return round(route.duration / dt) + 1
-    v_min = min(p[1] for p in speed.profile) if speed.profile else speed.value
-    return int(2.0 * (stop - route.start) / max(v_min, 0.5) / dt) + 1
+    return int(2.0 * (stop - route.start) / max(speed.slowest, 0.5) / dt) + 1
 
 
 class Simulation:

@@ -42,8 +42,7 @@ def traffic_horizon(sc: Scenario, road: Road) -> float:
     time the slowest set-point needs for the whole road (at least the run's longest)."""
     if sc.route.duration is not None:
         return sc.route.duration
-    v_min = min(v for _, v in sc.speed.profile) if sc.speed.profile else sc.speed.value
-    return 2.0 * road.length / max(v_min, 1.0)
+    return 2.0 * road.length / max(sc.speed.slowest, 1.0)
 
 
 def run_scenario(

@@ -21,6 +21,7 @@ view range enforced by a penalty) and the optimal vectors are averaged.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -29,7 +30,9 @@ from numpy.typing import NDArray
 from scipy.optimize import minimize
 
 from planner.clothoid import FitFailure, G1Fitter, sample_chain
-from planner.ldm import lane_geometry, validate_nodes
+from planner.errors import PlannerConfigError
+from planner.ldm import lane_geometry
+from planner.params import check_node_distances
 from planner.types import PlannedPath, VehicleState, to_world
 from sim.config.drive_file import Drive
 from sim.config.errors import DriveError
@@ -51,6 +54,14 @@ class PlanningSamples:
 
 
 PLANNER_DT = 0.05  # [s] the planner's cycle: `period` counts these
+
+
+def _nodes(distances: Sequence[float], view_range: float) -> tuple[float, ...]:
+    """The parameter model's node rule, its error naming the node distances."""
+    try:
+        return check_node_distances(distances, view_range)
+    except PlannerConfigError as exc:
+        raise PlannerConfigError(f"node distances {list(distances)}: {exc}") from None
 
 
 def _samples_per_cycle(drive: Drive, period: int) -> int:
@@ -82,7 +93,7 @@ def planning_samples(
     from sim.run.assemble import curvature_map
 
     params = sensor or SensorParams()
-    nodes = np.array(validate_nodes(node_distances, params.view_range))
+    nodes = np.array(_nodes(node_distances, params.view_range))
     check_on_road(road, drive)
     step = _samples_per_cycle(drive, period)
     cam = LaneSensor(
@@ -248,7 +259,7 @@ def optimize_nodes(
 ) -> NodeOptimum:
     """Node distances minimising the fitted-path-to-human distance (module docstring)."""
     params = sensor or SensorParams()
-    x0 = np.array(validate_nodes(initial, params.view_range))
+    x0 = np.array(_nodes(initial, params.view_range))
     check_on_road(road, drive)
     view = params.view_range
     cam = LaneSensor(road, params, np.random.default_rng(0))

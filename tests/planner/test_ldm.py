@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from pydantic import ValidationError
 
 from planner.clothoid import FitFailure, G1Fitter
 from planner.ldm import (
@@ -18,8 +19,8 @@ from planner.ldm import (
     PlannerConfigError,
     lane_geometry,
     to_internal,
-    validate_nodes,
 )
+from planner.params import check_node_distances
 from planner.types import LaneModel, VehicleState, poly_eval
 from sim.config.world import SensorParams
 from sim.world.road import Road
@@ -60,15 +61,22 @@ def test_units_the_authors_matrix_is_per_1e3_per_m() -> None:
         to_internal(DRIVER8_P, "1/km")
 
 
-def test_node_validation() -> None:
-    assert validate_nodes([10, 39, 137], 150.0) == (10.0, 39.0, 137.0)
-    assert validate_nodes([25], 150.0) == (25.0,)
+def test_node_validation_is_the_parameter_models() -> None:
+    assert check_node_distances([10, 39, 137], 150.0) == (10.0, 39.0, 137.0)
+    assert check_node_distances([25], 150.0) == (25.0,)
     with pytest.raises(PlannerConfigError, match="strictly increasing"):
-        validate_nodes([10, 10, 137], 150.0)
-    with pytest.raises(PlannerConfigError, match=r"beyond the sensor's view range 150.0 m"):
-        validate_nodes([10, 39, 160], 150.0)
+        check_node_distances([10, 10, 137], 150.0)
+    with pytest.raises(PlannerConfigError, match=r"beyond the sensor's view range 150 m"):
+        check_node_distances([10, 39, 160], 150.0)
     with pytest.raises(PlannerConfigError, match="at least one"):
-        validate_nodes([], 150.0)
+        check_node_distances([], 150.0)
+    with pytest.raises(PlannerConfigError, match="at least 1 m apart"):
+        check_node_distances([0.5, 39], 150.0)  # from the car too
+    # the model applies the same rule, and the planner checks its camera's view
+    with pytest.raises(ValidationError, match="at least 1 m apart"):
+        LDMParams(node_distances=(10.0, 10.5, 137.0))
+    with pytest.raises(PlannerConfigError, match="view range 100 m"):
+        LDMPlanner(LDMParams(), LinearOffsets(np.zeros((3, 3))), 100.0)
 
 
 def _parabola_mean_curvature(k: float, x: np.ndarray) -> np.ndarray:
