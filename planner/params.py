@@ -15,9 +15,10 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from planner import defaults
 from planner.errors import PlannerConfigError
 
-DEFAULT_NODES = (10.0, 39.0, 137.0)  # [m] the paper's node distances, Eq. 8
+DEFAULT_NODES = defaults.NODE_DISTANCES  # [m] the paper's node distances, Eq. 8
 MIN_NODE_GAP = 1.0  # [m] between node points, and from the car to the first
 MAX_NODE = 300.0  # [m] the farthest node any camera here sees
 
@@ -59,7 +60,7 @@ class Params(BaseModel):
 class MidlaneParams(Params):
     """Parameters of the mid-lane planner."""
 
-    period: int = Field(30, ge=1, le=100000)  # [cycles] between replans, as the LDM's
+    period: int = Field(defaults.PERIOD, ge=1, le=100000)  # [cycles] between replans, as the LDM's
     spacing: float = Field(1.0, ge=0.1, le=10.0)  # [m] path sample spacing along x
 
 
@@ -72,7 +73,7 @@ class LDMParams(Params):
     # oncoming vehicle near; 1 = traffic-blind (the paper)
     oncoming_factor: float = Field(1.0, ge=0.0, le=1.0)  # [-]
     spacing: float = Field(1.0, ge=0.1, le=10.0)  # [m] path samples
-    period: int = Field(30, ge=1, le=100000)  # [cycles] cyclic retrigger
+    period: int = Field(defaults.PERIOD, ge=1, le=100000)  # [cycles] cyclic retrigger
     max_deviation: float | None = Field(None, gt=0.0, le=10.0)  # [m] event: off the path
     curvature_change: float | None = Field(None, gt=0.0, le=0.1)  # [1/m] event: preview
     curvature_check_period: int = Field(5, ge=1, le=1000)  # [cycles]

@@ -117,9 +117,29 @@ def test_metrics_are_pure_functions_of_a_result_and_a_road() -> None:
     assert "sim.run.runner" not in GRAPH["sim.run.metrics"]
 
 
+LIGHT = {"planner.errors", "planner.defaults", "sim.config.errors", "sim.mapbuild.recipe"}
+
+
 def test_the_command_line_imports_nothing_heavy_at_start() -> None:
-    top = {n for n, _, at_top in _imports(MODULES["sim.cli"]) if at_top}
-    assert {_resolve(n) for n in top} <= {"planner.errors", "sim.config.errors"}
+    """Each module of the command line imports, at its top, only its siblings and light
+    modules (errors, defaults); building the parser loads no numpy, pydantic or numba."""
+    import subprocess
+    import sys
+
+    cli = [m for m in MODULES if m == "sim.cli" or m.startswith("sim.cli.")]
+    assert len(cli) >= 5  # the package and its command groups
+    for module in cli:
+        top = {_resolve(n) for n, _, at_top in _imports(MODULES[module]) if at_top}
+        assert {m for m in top if not m.startswith("sim.cli")} <= LIGHT, module
+    code = (
+        "import sys, sim.cli\n"
+        "sim.cli.build_parser()\n"
+        "print(sorted(m for m in ('numpy', 'pydantic', 'numba', 'scipy', 'pandas') "
+        "if m in sys.modules))"
+    )
+    done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "[]"
 
 
 def test_every_sub_package_says_what_it_may_import() -> None:

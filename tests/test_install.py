@@ -13,23 +13,25 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def test_the_package_list_covers_the_tree() -> None:
-    """Every package of the code and every data folder is in pyproject's list."""
-    listed = set(
-        tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"]
-    )
+DATA = ("maps", "scenarios")
+
+
+def test_the_package_list_is_the_code_and_the_data_ships_by_globs() -> None:
+    """pyproject lists every code package and the two data folders, no data subfolder; the
+    data globs match every shipped file (a new map needs no edit of pyproject)."""
+    setup = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
     code = {
         ".".join(p.parent.relative_to(ROOT).parts)
         for top in ("sim", "planner", "controllers")
         for p in (ROOT / top).rglob("__init__.py")
     }
-    data = {
-        "ldmsim_data." + ".".join(p.relative_to(ROOT).parts)
-        for top in ("maps", "scenarios")
-        for p in [ROOT / top, *(ROOT / top).rglob("*")]
-        if p.is_dir() and "__pycache__" not in p.parts
-    }
-    assert code | data == listed
+    assert set(setup["packages"]) == code | {f"ldmsim_data.{d}" for d in DATA}
+    for d in DATA:
+        globs = setup["package-data"][f"ldmsim_data.{d}"]
+        files = [p for p in (ROOT / d).rglob("*") if p.is_file() and "__pycache__" not in p.parts]
+        matched = {p for g in globs for p in (ROOT / d).glob(g)}  # as setuptools globs
+        missed = [p for p in files if p not in matched]
+        assert files and not missed, missed
 
 
 @pytest.mark.slow
@@ -65,6 +67,15 @@ def test_pip_install_then_run_gym_and_demo_from_another_folder(tmp_path: Path) -
         "print(obs.shape, term)\n",
     )
     assert str(site) in out.splitlines()[0]  # the installed copy, not this checkout
+    for d in DATA:  # every shipped map and scenario file is in the installed copy
+        shipped = {
+            p.relative_to(ROOT / d)
+            for p in (ROOT / d).rglob("*")
+            if p.is_file() and "__pycache__" not in p.parts
+        }
+        there = site / "ldmsim_data" / d
+        installed = {p.relative_to(there) for p in there.rglob("*") if p.is_file()}
+        assert shipped <= installed, sorted(map(str, shipped - installed))[:5]
     assert "(18,) False" in out
     scenario = site / "ldmsim_data" / "scenarios" / "smoke" / "s_curve_ldm_pure_pursuit.toml"
     py("-m", "sim.cli", "run", str(scenario), "-o", "run")

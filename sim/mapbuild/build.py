@@ -30,8 +30,9 @@ from typing import Any
 
 from sim.config.errors import AlignmentError, MapError
 from sim.config.tomlio import read_toml
-from sim.mapbuild.generate import Recipe, map_toml, random_alignment
+from sim.mapbuild.generate import map_toml, random_alignment
 from sim.mapbuild.m62 import M62Design, design_m62, read_evaluation_curves
+from sim.mapbuild.recipe import Recipe
 from sim.mapbuild.xodr import road_id, split_stations, to_xodr
 from sim.world import alignment as alignment_io
 from sim.world.alignment import Alignment, reference_polyline

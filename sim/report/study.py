@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import base64
-import html
 import io
 import math
 from pathlib import Path
@@ -11,7 +10,9 @@ from typing import Any
 
 import numpy as np
 
-from sim.study.evaluate import PAPER, Evaluation
+from sim.report.pages import render
+from sim.study.evaluate import Evaluation
+from sim.study.scores import COMPACT, means, paper_means
 
 
 def write_report(ev: Evaluation, out_dir: str | Path) -> Path:
@@ -20,9 +21,9 @@ def write_report(ev: Evaluation, out_dir: str | Path) -> Path:
     figs = _figures(ev.results, ev.tradeoff, out, ev.case, ev.recorded)
     report = out / "report.html"
     if ev.recorded:
-        report.write_text(_drive_report_html(ev.results[0], ev.tables, figs, ev.elapsed_s))
+        report.write_text(_drive_page(ev.results[0], ev.tables, figs, ev.elapsed_s))
     else:
-        report.write_text(_report_html(ev.results, ev.tables, figs, ev.elapsed_s))
+        report.write_text(_study_page(ev.results, ev.tables, figs, ev.elapsed_s))
     return report
 
 
@@ -49,7 +50,7 @@ def _figures(
 
     figs: dict[str, str] = {}
     r = results[case]
-    ldm = r["models"]["ldm"]["scurve"]
+    ldm = r["cases"]["ldm"]
     half = 0.5 * float(r.get("lane_width_m", 3.7))
     where = (
         f"the sharpest curve of the drive, {r['driver']} (recorded)"
@@ -60,11 +61,11 @@ def _figures(
     fig, ax = plt.subplots(figsize=(10, 4.2))
     ax.plot(s, ldm["reference"], color="k", lw=1.6, label="ref (human)")
     ax.plot(s, ldm["planned"], color="C0", lw=1.2, label="traj (LDM, planned)")
-    if "eldm" in r["models"]:
-        eldm = r["models"]["eldm"]["scurve"]
+    if "eldm" in r["cases"]:
+        eldm = r["cases"]["eldm"]
         ax.plot(eldm["s"], eldm["planned"], color="C2", lw=1.0, label="traj (ELDM, planned)")
     if recorded:
-        mid = r["models"]["midlane"]["scurve"]
+        mid = r["cases"]["midlane"]
         ax.plot(
             mid["s"],
             mid["driven"],
@@ -172,15 +173,6 @@ def _figures(
     return figs
 
 
-def _html_table(header: list[str], rows: list[list[Any]]) -> str:
-    def cell(v: Any) -> str:
-        return f"{v:.4g}" if isinstance(v, float) else html.escape(str(v))
-
-    head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
-    body = "".join("<tr>" + "".join(f"<td>{cell(v)}</td>" for v in r) + "</tr>" for r in rows)
-    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
-
-
 NAMES = {
     "ldm": "LDM, the paper's fit (in-sample, no intercept, curve samples; G1 path)",
     "ldm_heldout": "LDM trained on the way back (held out)",
@@ -188,28 +180,6 @@ NAMES = {
     "eldm": "ELDM (in-sample)",
     "midlane": "mid-lane baseline",
 }
-COLUMNS = (  # (label with unit, key in the driver's model record, scale)
-    ("avg distance, station-aligned [m]", "avg_distance_m", 1.0),
-    ("avg distance, index-aligned (the authors') [m]", "avg_distance_index_m", 1.0),
-    ("side correctness [%]", "side_correctness", 100.0),
-    ("border violation, body [%]", "border_violation_ratio", 100.0),
-    ("min border distance, body [m]", "min_border_distance_m", 1.0),
-    ("min border distance, body on the plan [m]", "planned_min_border_distance_m", 1.0),
-    ("max a_y [m/s²]", "max_lateral_accel_mps2", 1.0),
-)
-
-
-def _paper_means() -> dict[str, float]:
-    """The paper's Tables 1 and 2 averaged over its 15 real drivers, in the display units."""
-    cols = np.array(list(PAPER.values()), dtype=float)  # violation %, border m, dist m, side %
-    return {
-        "border_violation_ratio": float(cols[:, 0].mean()),
-        "min_border_distance_m": float(cols[:, 1].mean()),
-        "avg_distance_m": float(cols[:, 2].mean()),
-        "side_correctness": float(cols[:, 3].mean()),
-    }
-
-
 FAMILY_NOTES = {
     "optimal_control": "a preferred offset linear in the curvature ahead (cut per 1/m, left and "
     "right apart), a side bias and lane wandering, through a linear smoother: the ELDM's "
@@ -226,30 +196,20 @@ FAMILY_NOTES = {
 }
 
 
-def _means(results: list[dict[str, Any]], model: str) -> dict[str, float] | None:
-    recs = [r["models"][model] for r in results if model in r["models"]]
-    if not recs:
-        return None
-    return {key: float(np.mean([x[key] for x in recs])) * scale for _, key, scale in COLUMNS}
-
-
-def _compact(results: list[dict[str, Any]], paper: bool) -> str:
-    head = "".join(f"<th>{html.escape(label)}</th>" for label, _, _ in COLUMNS)
-    rows = []
+def _compact(results: list[dict[str, Any]], paper: bool) -> tuple[list[str], list[Any]]:
+    """The first table: population means of :data:`sim.study.scores.COMPACT` per model
+    (and the paper's own, ``paper``)."""
+    header = [c.label for c in COMPACT]
+    rows: list[Any] = []
     for model, name in NAMES.items():
-        m = _means(results, model)
-        if m is None:
-            continue
-        cells = "".join(f"<td>{m[key]:.4g}</td>" for _, key, _ in COLUMNS)
-        rows.append(f"<tr><th>{html.escape(name)}</th>{cells}</tr>")
+        m = means(results, model, COMPACT)
+        if m is not None:
+            rows.append((name, [m[c.key] for c in COMPACT]))
     if paper:
-        means = _paper_means()
-        cells = "".join(
-            f"<td>{means[key]:.4g}</td>" if key in means else "<td>not reported</td>"
-            for _, key, _ in COLUMNS
-        )
-        rows.append(f"<tr><th>the paper's LDM on its 15 real drivers</th>{cells}</tr>")
-    return f"<table><thead><tr><th></th>{head}</tr></thead><tbody>{''.join(rows)}</tbody></table>"
+        theirs = paper_means()
+        cells = [theirs.get(c.key, "not reported") for c in COMPACT]
+        rows.append(("the paper's LDM on its 15 real drivers", cells))
+    return header, rows
 
 
 CAPTIONS = {
@@ -271,7 +231,7 @@ def _count(n: int) -> str:
     return f"{n} driver" if n == 1 else f"{n} drivers"
 
 
-def _calibration(results: list[dict[str, Any]]) -> str:
+def _calibration(results: list[dict[str, Any]]) -> tuple[list[str], list[list[Any]]]:
     """Per driver: the fitted P (m per 1e-3 1/m) with its standard errors, R² per node and
     the condition number of the curvature inputs."""
     header = ["driver", "family", "cond(U)", "R² near / mid / far"]
@@ -283,107 +243,58 @@ def _calibration(results: list[dict[str, Any]]) -> str:
         cells = [f"{p:.3f} ± {e:.3f}" for p, e in zip(P.ravel(), se.ravel(), strict=True)]
         r2 = " / ".join(f"{v:.2f}" for v in r["r2"])
         rows.append([r["driver"], r["family"], f"{r['condition']:.0f}", r2, *cells])
-    return _html_table(header, rows)
+    return header, rows
 
 
-def _report_html(
+def _study_page(
     results: list[dict[str, Any]], tables: dict[str, Any], figs: dict[str, str], elapsed: float
 ) -> str:
     families = sorted({r.get("family", "optimal_control") for r in results})
-    source = str(results[0].get("curvature_source", "cubic"))
-    per_family = "".join(
-        f"<h3>{html.escape(f)} ({_count(sum(r.get('family') == f for r in results))})</h3>"
-        f"<p>{html.escape(FAMILY_NOTES.get(f, ''))}</p>"
-        + _compact([r for r in results if r.get("family", "optimal_control") == f], False)
+    per_family = [
+        {
+            "name": f,
+            "count": _count(sum(r.get("family") == f for r in results)),
+            "note": FAMILY_NOTES.get(f, ""),
+            "table": _compact(
+                [r for r in results if r.get("family", "optimal_control") == f], False
+            ),
+        }
         for f in families
+    ]
+    return render(
+        "study.html.j2",
+        n_drivers=len(results),
+        families=families,
+        source=str(results[0].get("curvature_source", "cubic")),
+        elapsed=elapsed,
+        compact=_compact(results, True),
+        per_family=per_family,
+        calibration=_calibration(results),
+        tables=tables,
+        figs=list(figs.items()),
+        captions=CAPTIONS,
     )
-    imgs = "".join(
-        f'<figure><img src="data:image/png;base64,{b64}" alt="{html.escape(name)}">'
-        f"<figcaption>{html.escape(CAPTIONS.get(name, name))}</figcaption></figure>"
-        for name, b64 in figs.items()
-    )
-    return f"""<!doctype html>
-<html lang="en"><head><meta charset="utf-8"><title>ldmsim: the paper's evaluation</title>
-<style>body{{font-family:sans-serif;max-width:1250px;margin:2em auto;padding:0 1em}}
-table{{border-collapse:collapse;font-size:12px;margin:1em 0}}td,th{{border:1px solid #ccc;
-padding:2px 5px;text-align:right}}th{{background:#eee}}tbody th{{text-align:left}}
-img{{max-width:100%}}figcaption{{font-size:13px;color:#333;margin:.3em 0 1.5em}}
-.wide{{overflow-x:auto}}
-.warn{{background:#fff3cd;padding:.8em;border:1px solid #e0c36b}}</style></head><body>
-<h1>Curve Trajectory Model: the paper's evaluation, reproduced in ldmsim</h1>
-<p class="warn"><b>The drivers here are synthetic</b> ({len(results)} of them, families:
-{html.escape(", ".join(families))}; sim/study/human.py, sim/study/two_point.py). The paper's
-15 drives are not public, and the Main Road 62 here is a reconstruction whose curves between
-the ten evaluation curves are synthetic (maps/m62/README.md). The last row of the first table
-is the paper's own LDM on its real drivers, for reference only: not the same drivers.</p>
-<h2>LDM, ELDM and mid-lane against the paper (population means)</h2>
-<p>Each model drives the forward direction in closed loop (pure pursuit, kinematic bicycle,
-a clean camera) and is scored on the ten evaluation curves against the driver's own drive.
-<b>Station-aligned</b> average distance compares the planned and the human path at the same
-station (the right comparison in closed loop); <b>index-aligned</b> compares them at the
-same sample, as the authors' code did (their Table 2); the two differ by the longitudinal
-drift of the two drives. Curvature inputs: {html.escape(source)}. Run time {elapsed:.0f} s.</p>
-{_compact(results, True)}
-<h2>Per family of synthetic drivers</h2>
-<p>What each family can and cannot tell about the LDM:</p>{per_family}
-<h2>Calibration: P and its uncertainty</h2>
-<p>The paper's LDM fit per driver (in sample, curve samples, no intercept), in m per
-1e-3 1/m as the paper prints it, ± one standard error (ordinary least squares, per node);
-cond(U) is the condition number of the scaled curvature inputs: the larger, the less the
-data can tell the columns of P apart (about 630 for the camera's cubic on the M62).</p>
-<div class="wide">{_calibration(results)}</div>
-<h2>Table 1: safety</h2><div class="wide">{_html_table(*tables["table1"])}</div>
-<h2>Table 2: human-likeness</h2><div class="wide">{_html_table(*tables["table2"])}</div>
-<h2>Table 3: comfort and the planned path's safety</h2>
-<p>On the evaluation curves: the body placed on the planned path (the paper's definition
-of border violation), the largest lateral acceleration and 0.5 s moving average of lateral
-jerk, the share of time beyond UN Regulation 79's lane-keeping limits (3 m/s², 5 m/s³).</p>
-<div class="wide">{_html_table(*tables["table3"])}</div>
-<h2>Figures</h2>{imgs}
-</body></html>
-"""
 
 
-def _drive_report_html(
+def _drive_page(
     r: dict[str, Any], tables: dict[str, Any], figs: dict[str, str], elapsed: float
 ) -> str:
     """The report of one recorded drive (:func:`sim.study.evaluate.evaluate_recorded`)."""
-    imgs = "".join(
-        f'<figure><img src="data:image/png;base64,{b64}" alt="{html.escape(name)}">'
-        f"<figcaption>{html.escape(DRIVE_CAPTIONS.get(name, name))}</figcaption></figure>"
-        for name, b64 in figs.items()
-    )
     offsets = {
         "camera": "the drive's lane camera (-(left + right) / 2; x, y only place the drive)",
         "position": "the drive's x, y against the road",
     }.get(str(r["offsets"]), str(r["offsets"]))
-    return f"""<!doctype html>
-<html lang="en"><head><meta charset="utf-8"><title>ldmsim: {html.escape(r["driver"])}</title>
-<style>body{{font-family:sans-serif;max-width:1250px;margin:2em auto;padding:0 1em}}
-table{{border-collapse:collapse;font-size:12px;margin:1em 0}}td,th{{border:1px solid #ccc;
-padding:2px 5px;text-align:right}}th{{background:#eee}}tbody th{{text-align:left}}
-img{{max-width:100%}}figcaption{{font-size:13px;color:#333;margin:.3em 0 1.5em}}
-.wide{{overflow-x:auto}}</style></head><body>
-<h1>LDM, ELDM and the baselines against a recorded driver: {html.escape(r["driver"])}</h1>
-<p>The models are calibrated on this drive (in sample, the paper's Eq. 10: curve samples, no
-intercept), then each drives its road in closed loop (pure pursuit, kinematic bicycle, a
-clean camera) and is scored against the human who drove it on {html.escape(r["scored_on"])}.
-The human's offsets from the mid-lane come from {html.escape(offsets)}; curvature inputs:
-{html.escape(str(r["curvature_source"]))}; lane width {float(r["lane_width_m"]):.2f} m.
-In-sample: the fit has seen this drive, so the distances are a lower bound of what a new
-drive of the same person would give. Run time {elapsed:.1f} s.</p>
-{_compact([r], False)}
-<h2>Calibration: P and its uncertainty</h2>
-<p>In m per 1e-3 1/m, ± one standard error; cond(U): the condition number of the scaled
-curvature inputs.</p>
-<div class="wide">{_calibration([r])}</div>
-<h2>Table 1: safety</h2><div class="wide">{_html_table(*tables["table1"])}</div>
-<h2>Table 2: human-likeness</h2><div class="wide">{_html_table(*tables["table2"])}</div>
-<h2>Table 3: comfort and the planned path's safety</h2>
-<div class="wide">{_html_table(*tables["table3"])}</div>
-<h2>Figures</h2>{imgs}
-</body></html>
-"""
+    return render(
+        "drive.html.j2",
+        r=r,
+        offsets=offsets,
+        elapsed=elapsed,
+        compact=_compact([r], False),
+        calibration=_calibration([r]),
+        tables=tables,
+        figs=list(figs.items()),
+        captions=DRIVE_CAPTIONS,
+    )
 
 
 DRIVE_CAPTIONS = {

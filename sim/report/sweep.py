@@ -12,7 +12,6 @@
 from __future__ import annotations
 
 import base64
-import html
 import io
 import itertools
 import json
@@ -22,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from sim.batch.sweep import load_rows
+from sim.report.pages import render
 
 METRICS = (
     "border_violation_ratio",
@@ -76,7 +76,7 @@ def _label(value: Any) -> str:
     return json.dumps(value)
 
 
-def _per_value_tables(ok: Any, axes: list[str], folder: Path) -> str:
+def _per_value_tables(ok: Any, axes: list[str], folder: Path) -> list[dict[str, Any]]:
     """For each non-numeric axis (e.g. ``route.map``): violations and comfort per value
     (mean over the other axes), as ``per_<axis>.csv`` and HTML."""
     out = []
@@ -90,11 +90,14 @@ def _per_value_tables(ok: Any, axes: list[str], folder: Path) -> str:
         table = table.rename(columns=labels)
         failing = int((ok.groupby(ok[axis].map(_label))["border_violation_ratio"].max() > 0).sum())
         out.append(
-            f"<h2>Per {html.escape(axis)}</h2><p>{failing} of {len(table)} leave their lane "
-            "somewhere (border violation &gt; 0).</p>"
-            + table.to_html(float_format=lambda v: f"{v:.4g}")
+            {
+                "axis": axis,
+                "failing": failing,
+                "count": len(table),
+                "html": table.to_html(float_format=lambda v: f"{v:.4g}"),
+            }
         )
-    return "".join(out)
+    return out
 
 
 NODE_COUNT = "number of nodes"
@@ -209,20 +212,19 @@ def sweep_report(folder: Path) -> Path:
     per_value = _per_value_tables(ok, [n for n in varying if n not in numeric], folder)
     page = folder / "report.html"
     table = best.head(10)[best_cols].to_html(index=False, float_format=lambda v: f"{v:.4g}")
-    fails = failed[["key", *names, "error"]].to_html(index=False) if len(failed) else "<p>none</p>"
-    imgs = "".join(
-        f'<figure><img src="data:image/png;base64,{b}" alt="{html.escape(n)}">'
-        f"<figcaption>{html.escape(n)}</figcaption></figure>"
-        for n, b in figs
+    fails = failed[["key", *names, "error"]].to_html(index=False) if len(failed) else ""
+    page.write_text(
+        render(
+            "sweep.html.j2",
+            name=folder.name,
+            n_runs=len(rows),
+            n_ok=len(ok),
+            n_failed=len(failed),
+            axes=str(names),
+            best=table,
+            per_value=per_value,
+            failed=fails,
+            figs=figs,
+        )
     )
-    page.write_text(f"""<!doctype html><html lang="en"><head><meta charset="utf-8">
-<title>ldmsim sweep {html.escape(folder.name)}</title><style>body{{font-family:sans-serif;
-max-width:1300px;margin:2em auto}}table{{border-collapse:collapse;font-size:12px}}
-td,th{{border:1px solid #ccc;padding:2px 5px}}img{{max-width:100%}}</style></head><body>
-<h1>Sweep {html.escape(folder.name)}</h1>
-<p>{len(rows)} runs: {len(ok)} ok, {len(failed)} failed. Axes: {html.escape(str(names))}.</p>
-<h2>Best configurations</h2>{table}{per_value}<h2>Failed runs</h2>{fails}
-<h2>Figures</h2>{imgs}
-</body></html>
-""")
     return page

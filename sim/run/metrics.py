@@ -127,7 +127,9 @@ def averaged_jerk(a_lat: FloatArray, dt: float, window: float = JERK_WINDOW) -> 
     return out
 
 
-def _summary(result: SimResult, cor: Corridor, sel: NDArray[np.bool_]) -> dict[str, Any]:
+def summarize(result: SimResult, cor: Corridor, sel: NDArray[np.bool_]) -> dict[str, Any]:
+    """Every safety, quality and comfort figure of a run over the steps ``sel`` (the whole
+    run, an evaluation curve, the study's scored stations): the one definition of each."""
     n = int(sel.sum())
     if n == 0:
         raise ValueError("no steps in the selected range")
@@ -171,7 +173,7 @@ def evaluate(result: SimResult, road: Road) -> dict[str, Any]:
     """All metrics: for the whole run and for each evaluation curve it drives through."""
     cor = corridor(result, road)
     everything = np.ones(result.t.size, dtype=bool)
-    out = _summary(result, cor, everything)
+    out = summarize(result, cor, everything)
     out.update({f"{k}": int(v) for k, v in result.counters.items() if k != "steps"})
     out.setdefault("planner_fallbacks", 0)
     curves = []
@@ -180,7 +182,7 @@ def evaluate(result: SimResult, road: Road) -> dict[str, Any]:
         sel = (result.s >= c.s_start) & (result.s <= c.s_end)
         if not sel.any():
             continue
-        summary = _summary(result, cor, sel)
+        summary = summarize(result, cor, sel)
         curves.append(
             {"number": c.number, "name": c.name, "s_start": c.s_start, "s_end": c.s_end, **summary}
         )

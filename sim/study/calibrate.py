@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 from scipy.optimize import minimize
 
 from planner.clothoid import FitFailure, G1Fitter, sample_chain
+from planner.defaults import OPTIMIZE_INITIAL, OPTIMIZE_STEP, OPTIMIZE_WINDOW
 from planner.errors import PlannerConfigError
 from planner.ldm import lane_geometry
 from planner.params import check_node_distances
@@ -250,9 +251,9 @@ class _Window:
 def optimize_nodes(
     road: Road,
     drive: Drive,
-    initial: tuple[float, ...] = (50.0, 100.0, 150.0),
-    window: int = 400,
-    step: int = 400,
+    initial: tuple[float, ...] = OPTIMIZE_INITIAL,
+    window: int = OPTIMIZE_WINDOW,
+    step: int = OPTIMIZE_STEP,
     cost: Literal["paper", "authors"] = "paper",
     sensor: SensorParams | None = None,
     max_windows: int | None = None,

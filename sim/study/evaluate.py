@@ -43,45 +43,20 @@ from sim.config import drive_file as drive_io
 from sim.config import scenario as scenario_io
 from sim.config.scenario import Scenario
 from sim.config.world import SensorParams
-from sim.run.metrics import (
-    COMFORT_LATERAL_ACCEL,
-    COMFORT_LATERAL_JERK,
-    averaged_jerk,
-    corridor,
-)
+from sim.run.metrics import corridor, summarize
 from sim.run.runner import ignore_interrupts, run_scenario, strict_json
 from sim.study.calibrate import camera_offsets, planning_samples
 from sim.study.drivers import read_population
+from sim.study.scores import MODEL_ORDER, SUMMARY, TABLES, ModelScore, table
 from sim.world.road import Road
 from sim.world.sensor import LaneSensor
 
 FloatArray = NDArray[np.float64]
-MODELS = ("ldm", "ldm_heldout", "ldm_smooth", "eldm", "midlane")
+MODELS = MODEL_ORDER
 #: the smooth LDM beside the paper's: g2 path, lane-bounded offsets (scenarios/m62_ldm_smooth_*)
 SMOOTH = {"path": "g2", "offset_bound": "lane"}
 DEAD_ZONE = 0.05  # [m] side correctness
 S_CURVE = (2, 3)
-
-# The paper's Table 1 and 2 (real drivers, lane width 3.70 m): border violation [%],
-# minimum border distance [m], average distance [m], side correctness [%].
-PAPER = {
-    1: (0.0, 0.458, 0.0204, 66.56),
-    2: (0.0, 0.422, 0.0702, 59.96),
-    3: (0.0, 0.627, 0.0529, 52.57),
-    4: (0.0, 0.313, 0.0458, 52.79),
-    5: (0.0, 0.156, 0.0391, 55.45),
-    6: (0.0, 0.578, 0.0185, 64.79),
-    7: (0.0, 0.143, 0.0519, 56.42),
-    8: (0.0, 0.448, 0.0842, 52.44),
-    9: (0.0, 0.473, 0.0379, 59.17),
-    10: (0.0, 0.38, 0.0482, 45.1),
-    11: (0.0, 0.439, 0.023, 68.32),
-    12: (0.0, 0.025, 0.071, 60.78),
-    13: (0.19, 0.0, 0.0577, 53.28),
-    14: (0.0, 0.439, 0.0343, 55.4),
-    15: (0.0, 0.438, 0.029, 53.0),
-}
-
 
 def side_correctness(a: FloatArray, b: FloatArray, dead_zone: float = DEAD_ZONE) -> float:
     """Share of samples where ``a`` and ``b`` are on the same side (dead zone counts as 0)."""
@@ -316,7 +291,8 @@ def _score(
         "r2": np.nan_to_num(ldm.quality.r2).tolist(),
         "condition": ldm.quality.condition,
         "fig10": {"kappa_on": samples.U[0].tolist(), "delta_near": samples.D[0].tolist()},
-        "models": {},
+        "models": {},  # model -> ModelScore
+        "cases": {},  # model -> the case study's series (Figs. 8, 9)
     }
     for model in models:
         if model == "eldm" and eldm is None:
@@ -331,36 +307,29 @@ def _score(
         # the authors' alignment: the planned point and the human's at the same sample
         by_index = _same_sample(result, ref, sel, d_index, t_ref)
         driven = np.abs(result.d - d_ref)[sel]
-        body = cor.border_distance[sel]
-        lat = cor.lateral_only_margin[sel]
-        plan_body = cor.planned_margin[sel]
-        a_lat = result.v * result.yaw_rate
-        jerk = np.abs(averaged_jerk(a_lat, result.dt))
-        uncomfortable = (np.abs(a_lat) > COMFORT_LATERAL_ACCEL) | (
-            np.nan_to_num(jerk) > COMFORT_LATERAL_JERK
+        m = summarize(result, cor, sel)  # safety and comfort: the run metrics' definitions
+        score = ModelScore(
+            avg_distance_m=float(planned.mean()),
+            avg_distance_index_m=float(by_index.mean()),
+            max_distance_m=float(planned.max()),
+            avg_driven_distance_m=float(driven.mean()),
+            max_driven_distance_m=float(driven.max()),
+            side_correctness=side_correctness(result.path_d[sel], d_ref[sel]),
+            border_violation_ratio=m["border_violation_ratio"],
+            min_border_distance_m=m["min_border_distance_m"],
+            lateral_only_violation_ratio=m["lateral_only_violation_ratio"],
+            lateral_only_min_border_distance_m=m["lateral_only_min_border_distance_m"],
+            planned_border_violation_ratio=m["planned_border_violation_ratio"],
+            planned_min_border_distance_m=m["planned_min_border_distance_m"],
+            max_lateral_accel_mps2=m["max_lateral_accel_mps2"],
+            max_lateral_jerk_0p5s_mps3=m["max_lateral_jerk_0p5s_mps3"],
+            comfort_violation_ratio=m["comfort_violation_ratio"],
+            replans=int(getattr(planner, "replans", 0)),
+            planner_fallbacks=int(getattr(planner, "fallbacks", 0)),
         )
-        rec: dict[str, Any] = {
-            "avg_distance_m": float(planned.mean()),
-            "avg_distance_index_m": float(by_index.mean()),
-            "max_distance_m": float(planned.max()),
-            "avg_driven_distance_m": float(driven.mean()),
-            "max_driven_distance_m": float(driven.max()),
-            "side_correctness": side_correctness(result.path_d[sel], d_ref[sel]),
-            "border_violation_ratio": float(np.mean(body < 0.0)),
-            "min_border_distance_m": float(body.min()),
-            "lateral_only_violation_ratio": float(np.mean(lat < 0.0)),
-            "lateral_only_min_border_distance_m": float(lat.min()),
-            "planned_border_violation_ratio": float(np.mean(plan_body < 0.0)),
-            "planned_min_border_distance_m": float(plan_body.min()),
-            "max_lateral_accel_mps2": float(np.abs(a_lat[sel]).max()),
-            "max_lateral_jerk_0p5s_mps3": float(np.nanmax(jerk[sel])),
-            "comfort_violation_ratio": float(np.mean(uncomfortable[sel])),
-            "replans": int(getattr(planner, "replans", 0)),
-            "planner_fallbacks": int(getattr(planner, "fallbacks", 0)),
-        }
         c_lo, c_hi = _case_window(road, result.s)
         win = (result.s >= c_lo) & (result.s <= c_hi)
-        rec["scurve"] = {
+        out["cases"][model] = {
             "s": result.s[win].tolist(),
             "planned": result.path_d[win].tolist(),
             "driven": result.d[win].tolist(),
@@ -369,7 +338,7 @@ def _score(
             "kappa_reference": np.interp(result.s[win], s_k[k_order], k_h[k_order]).tolist(),
             "kappa_road": road.curvature_at(result.s[win]).tolist(),
         }
-        out["models"][model] = rec
+        out["models"][model] = score
     return out
 
 
@@ -429,86 +398,12 @@ def _write_csv(path: Path, header: list[str], rows: list[list[Any]]) -> None:
 
 
 def _tables(results: list[dict[str, Any]], out: Path, paper: bool = True) -> dict[str, Any]:
-    """Tables 1-3 as CSV (a row per driver and their mean); ``paper``: beside the paper's
-    own Table 1 and 2 (its driver of the same number)."""
-    models = [m for m in MODELS if all(m in r["models"] for r in results)]
-    h1 = ["driver"]
-    h2 = ["driver"]
-    for m in models:
-        h1 += [
-            f"{m}_border_violation_pct",
-            f"{m}_min_border_distance_m",
-            f"{m}_lateral_only_violation_pct",
-            f"{m}_lateral_only_min_border_distance_m",
-        ]
-        h2 += [
-            f"{m}_avg_distance_m",
-            f"{m}_max_distance_m",
-            f"{m}_avg_driven_distance_m",
-            f"{m}_max_driven_distance_m",
-            f"{m}_side_correctness_pct",
-        ]
-    h3 = ["driver"]
-    for m in models:
-        h3 += [
-            f"{m}_planned_border_violation_pct",
-            f"{m}_planned_min_border_distance_m",
-            f"{m}_max_lateral_accel_mps2",
-            f"{m}_max_lateral_jerk_0p5s_mps3",
-            f"{m}_comfort_violation_pct",
-        ]
-    if paper:
-        h1 += ["paper_border_violation_pct", "paper_min_border_distance_m"]
-        h2 += ["paper_avg_distance_m", "paper_side_correctness_pct"]
-    rows1, rows2, rows3 = [], [], []
-    for i, r in enumerate(results, start=1):
-        row1: list[Any] = [r["driver"]]
-        row2: list[Any] = [r["driver"]]
-        row3: list[Any] = [r["driver"]]
-        for m in models:
-            x = r["models"][m]
-            row3 += [
-                100 * x["planned_border_violation_ratio"],
-                x["planned_min_border_distance_m"],
-                x["max_lateral_accel_mps2"],
-                x["max_lateral_jerk_0p5s_mps3"],
-                100 * x["comfort_violation_ratio"],
-            ]
-            row1 += [
-                100 * x["border_violation_ratio"],
-                x["min_border_distance_m"],
-                100 * x["lateral_only_violation_ratio"],
-                x["lateral_only_min_border_distance_m"],
-            ]
-            row2 += [
-                x["avg_distance_m"],
-                x["max_distance_m"],
-                x["avg_driven_distance_m"],
-                x["max_driven_distance_m"],
-                100 * x["side_correctness"],
-            ]
-        if paper:
-            theirs = PAPER.get(i)
-            row1 += [theirs[0], theirs[1]] if theirs else ["", ""]
-            row2 += [theirs[2], theirs[3]] if theirs else ["", ""]
-        rows1.append(row1)
-        rows2.append(row2)
-        rows3.append(row3)
-
-    def mean_row(rows: list[list[Any]]) -> list[Any]:
-        cols = list(zip(*rows, strict=True))[1:]
-        return ["mean"] + [
-            float(np.mean([v for v in c if v != ""])) if any(v != "" for v in c) else ""
-            for c in cols
-        ]
-
-    rows1.append(mean_row(rows1))
-    rows2.append(mean_row(rows2))
-    rows3.append(mean_row(rows3))
-    _write_csv(out / "table1.csv", h1, rows1)
-    _write_csv(out / "table2.csv", h2, rows2)
-    _write_csv(out / "table3.csv", h3, rows3)
-    return {"table1": (h1, rows1), "table2": (h2, rows2), "table3": (h3, rows3)}
+    """Tables 1-3 as CSV (a row per driver and their mean, :func:`sim.study.scores.table`);
+    ``paper``: beside the paper's own Table 1 and 2 (its driver of the same number)."""
+    tables = {name: table(results, name, paper) for name in TABLES}
+    for name, (header, rows) in tables.items():
+        _write_csv(out / f"{name}.csv", header, rows)
+    return tables
 
 
 def _json(value: Any) -> str:
@@ -520,25 +415,7 @@ def write_tables(results: list[dict[str, Any]], out: Path, paper: bool = True) -
     """Tables 1-3 (CSV), ``summary.json`` and ``calibration.json`` of ``results``."""
     tables = _tables(results, out, paper)
     summary = {
-        r["driver"]: {
-            m: {
-                k: r["models"][m][k]
-                for k in (
-                    "avg_distance_m",
-                    "avg_distance_index_m",
-                    "max_distance_m",
-                    "side_correctness",
-                    "border_violation_ratio",
-                    "min_border_distance_m",
-                    "planned_border_violation_ratio",
-                    "planned_min_border_distance_m",
-                    "max_lateral_accel_mps2",
-                    "max_lateral_jerk_0p5s_mps3",
-                    "comfort_violation_ratio",
-                )
-            }
-            for m in r["models"]
-        }
+        r["driver"]: {m: {k: getattr(x, k) for k in SUMMARY} for m, x in r["models"].items()}
         for r in results
     }
     (out / "summary.json").write_text(_json(summary))
@@ -623,11 +500,14 @@ def evaluate_population(
         merged["models"] = {
             m: parts[(i, m)]["models"][m] for m in MODELS if m in parts[(i, m)]["models"]
         }
+        merged["cases"] = {
+            m: parts[(i, m)]["cases"][m] for m in MODELS if m in parts[(i, m)]["cases"]
+        }
         results.append(merged)
     tradeoff = node_tradeoff(str(net))
     tables = write_tables(results, out)
     (out / "fig5_nodes_tradeoff.json").write_text(_json(tradeoff))
-    cut_rank = np.argsort([r["models"]["ldm"]["avg_distance_m"] for r in results])
+    cut_rank = np.argsort([r["models"]["ldm"].avg_distance_m for r in results])
     case = int(cut_rank[len(cut_rank) // 2])
     return Evaluation(results, tradeoff, tables, time.perf_counter() - t0, case)
 

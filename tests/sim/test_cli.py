@@ -124,10 +124,10 @@ def test_ctrl_c_inside_compiled_code_is_an_interrupt_and_other_system_errors_are
     def broken(args: object) -> int:
         raise SystemError("something else")
 
-    monkeypatch.setattr(cli, "_plot", interrupted)
+    monkeypatch.setattr(cli.runs, "_plot", interrupted)
     assert cli.main(["plot", "nowhere"]) == 130
     assert capsys.readouterr().err.strip() == "ldmsim: interrupted"
-    monkeypatch.setattr(cli, "_plot", broken)
+    monkeypatch.setattr(cli.runs, "_plot", broken)
     assert cli.main(["plot", "nowhere"]) == 3
     assert "internal error: SystemError" in capsys.readouterr().err
 

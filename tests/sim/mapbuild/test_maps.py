@@ -183,7 +183,8 @@ def test_authors_planar_formula_reproduces_the_csv_columns() -> None:
 
 def test_generated_roads_are_designed_as_roads_and_reproducible(tmp_path: Path) -> None:
     from sim.config.errors import MapError
-    from sim.mapbuild.generate import Recipe, random_alignment
+    from sim.mapbuild.generate import random_alignment
+    from sim.mapbuild.recipe import Recipe
     from sim.world.road import Road
 
     recipe = Recipe(seed=11, radius_min=150.0, radius_max=600.0, lane_width_min=2.75)

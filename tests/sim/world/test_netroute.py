@@ -73,7 +73,7 @@ def test_an_osm_road_imports_and_drives_both_ways(tmp_path: Path) -> None:
 
 def test_lanes_of_a_two_lane_road_and_their_left_neighbours(tmp_path: Path) -> None:
     from sim.mapbuild.build import generate
-    from sim.mapbuild.generate import Recipe
+    from sim.mapbuild.recipe import Recipe
 
     net = generate(tmp_path / "two", Recipe(seed=5, lanes_per_direction=2, length=1500.0))
     right = Road.from_net(net, route=RouteSpec(lane=0), cache=False)

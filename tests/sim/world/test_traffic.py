@@ -96,7 +96,7 @@ def test_on_a_generated_road_the_ego_follows_slow_traffic_and_never_rams_it(
     """No metadata file: the route, the lanes and SUMO's routes come from the net."""
     from sim.config import scenario as scenario_io
     from sim.mapbuild.build import generate
-    from sim.mapbuild.generate import Recipe
+    from sim.mapbuild.recipe import Recipe
 
     net = generate(tmp_path / "g", Recipe(seed=3, radius_min=500.0, length=2500.0))
     net.with_name("g.map.json").unlink()

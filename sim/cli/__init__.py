@@ -1,0 +1,91 @@
+"""The ``ldmsim`` command line: one module per command group, each registering its
+subcommands (:mod:`sim.cli.maps`, :mod:`sim.cli.runs`, :mod:`sim.cli.study`,
+:mod:`sim.cli.batch`); the options they share are defined once in :mod:`sim.cli.common`.
+
+At start it imports only argparse, the error classes and light modules of defaults, so
+``ldmsim --help`` is fast; each command imports what it needs when it runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from collections.abc import Sequence
+
+from planner.errors import PlannerError
+from sim.cli import batch, maps, runs, study
+from sim.cli.common import FORMATTER, Version
+from sim.config.errors import UserError
+
+USER_ERRORS = (UserError, PlannerError)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``ldmsim``: every option has a help line with its unit and
+    default."""
+    parser = argparse.ArgumentParser(
+        prog="ldmsim",
+        description="Closed-loop testbed for human-like path planning (Linear Driver Model).",
+        formatter_class=FORMATTER,
+    )
+    parser.add_argument("--version", action=Version)
+    parser.add_argument("-q", "--quiet", action="store_true", help="no progress output")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    maps.register(sub)
+    runs.register(sub)
+    study.register(sub)
+    batch.register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``ldmsim`` console script.
+
+    Exit codes: 0 done, 1 a CI gate broke (``check``), 2 the input cannot be used (one line
+    naming the file), 3 an internal error (a bug: please report it), 130 interrupted.
+    """
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except USER_ERRORS as exc:
+        print(f"ldmsim: error: {_one_line(exc)}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("ldmsim: interrupted", file=sys.stderr)
+        return 130
+    except OSError as exc:  # a file the user named cannot be read or written
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"ldmsim: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except SystemError as exc:
+        from sim.run.runner import from_interrupt
+
+        if not from_interrupt(exc):
+            return _internal_error(exc)
+        # Ctrl-C while compiled code ran: numba hands the interrupt back wrapped
+        print("ldmsim: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # a bug of ours, not the user's input
+        return _internal_error(exc)
+
+
+def _internal_error(exc: BaseException) -> int:
+    """A bug of ours: say so in one line (the traceback with ``LDMSIM_DEBUG=1``)."""
+    print(
+        f"ldmsim: internal error: {type(exc).__name__}: {_one_line(exc)}\n"
+        "  this is a bug in ldmsim; please report it with the command and its input "
+        "(LDMSIM_DEBUG=1 shows the traceback)",
+        file=sys.stderr,
+    )
+    if os.environ.get("LDMSIM_DEBUG"):
+        raise exc
+    return 3
+
+
+def _one_line(exc: BaseException) -> str:
+    """The error's message on one line (a validation error may list several keys)."""
+    lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+    if len(lines) <= 1:
+        return lines[0] if lines else type(exc).__name__
+    return f"{lines[0]} (and {len(lines) - 1} more: {'; '.join(lines[1:3])})"

@@ -1,0 +1,134 @@
+"""What the command groups share: the options defined once, progress output, the
+version, the kernels' compile notice. Light at import: argparse and the error classes."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Sequence
+from typing import Any
+
+DEFAULT_TIMEOUT = 3600.0  # [s] of wall time for one run (a 40 km run takes about one)
+FORMATTER = argparse.ArgumentDefaultsHelpFormatter
+Group = Any  # argparse's _SubParsersAction (private in typeshed)
+
+
+def add(group: Group, name: str, text: str) -> argparse.ArgumentParser:
+    """A subcommand ``name`` of ``group`` whose help and description are ``text``."""
+    return group.add_parser(name, help=text, description=text, formatter_class=FORMATTER)  # type: ignore[no-any-return]
+
+
+def timeout_option(p: argparse.ArgumentParser, what: str = "a run") -> None:
+    """``--timeout`` [s]: wall time after which ``what`` is abandoned."""
+    p.add_argument(
+        "--timeout", type=float, default=DEFAULT_TIMEOUT, help=f"abandon {what} after [s]"
+    )
+
+
+def curvature_source_option(p: argparse.ArgumentParser, whose: str = "the") -> None:
+    """``--curvature-source``: where the LDM's subsection curvatures come from."""
+    p.add_argument(
+        "--curvature-source",
+        choices=["cubic", "corridor", "road"],
+        default="cubic",
+        help=f"{whose} curvature inputs: the camera's cubic, its corridor map, the road",
+    )
+
+
+def direction_option(p: argparse.ArgumentParser, default: str | None) -> None:
+    """``--direction``: which way the map is driven."""
+    p.add_argument(
+        "--direction",
+        default=default,
+        choices=["forward", "backward"],
+        help="driving direction of the map" + ("" if default else " (None: the drive's own)"),
+    )
+
+
+def offsets_option(p: argparse.ArgumentParser, when: str = "") -> None:
+    """``--offsets``: where the human's offsets from the mid-lane come from."""
+    p.add_argument(
+        "--offsets",
+        choices=("auto", "camera", "position"),
+        default="auto",
+        help=f"{when}the human's offsets: from the drive's lane camera, from its x, y "
+        "against the road, or the camera when the drive has lane edges",
+    )
+
+
+def drive_arguments(p: argparse.ArgumentParser) -> None:
+    """A drive, its map and its direction (``calibrate``, ``optimize-nodes``)."""
+    p.add_argument("drive", help="a drive: Parquet/CSV with x, y, or a run folder")
+    p.add_argument("--map", default=None, help="the net (None: the one the drive names)")
+    direction_option(p, None)
+
+
+def drive_and_road(args: argparse.Namespace) -> tuple[Any, Any]:
+    """The drive of ``args`` and the road it is driven on."""
+    from sim.config import drive_file as drive_io
+    from sim.config.errors import DriveError
+    from sim.world.road import Road
+
+    drive = drive_io.load(args.drive)
+    net = args.map or drive.map
+    if net is None:
+        raise DriveError(f"{args.drive}: the drive names no map; give --map NET")
+    return drive, Road.from_net(net, args.direction or drive.direction or "forward")
+
+
+def compile_notice(args: argparse.Namespace) -> None:
+    """Say so when this run will compile the kernels first (an empty numba cache)."""
+    from sim.run.fast import kernels_cached
+
+    if not args.quiet and not kernels_cached():
+        print(
+            "ldmsim: compiling the simulation kernels for this machine (once, about 10 s)",
+            file=sys.stderr,
+        )
+
+
+class Progress:
+    """Progress of long work: a bar on a terminal, a plain line every few seconds (and at
+    the end) otherwise, nothing with ``--quiet``. Called as ``progress(done, total, what)``."""
+
+    def __init__(self, quiet: bool, label: str, every: float = 5.0) -> None:
+        self.quiet, self.label, self.every = quiet, label, every
+        self.tty = sys.stderr.isatty()
+        self._bar: Any = None
+        self._last = 0.0
+
+    def __call__(self, done: int, total: int, what: str) -> None:
+        if self.quiet:
+            return
+        if self.tty:
+            if self._bar is None:
+                from tqdm import tqdm
+
+                self._bar = tqdm(total=total, desc=self.label, unit="", leave=True)
+            self._bar.set_postfix_str(what, refresh=False)
+            self._bar.update(done - self._bar.n)
+            if done >= total:
+                self._bar.close()
+            return
+        now = time.monotonic()
+        if done >= total or now - self._last >= self.every:
+            self._last = now
+            print(f"{self.label}: {done}/{total} ({what})", file=sys.stderr, flush=True)
+
+
+class Version(argparse.Action):
+    """``--version``: the installed package's version (looked up only when asked)."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str, **kwargs: Any) -> None:
+        super().__init__(option_strings, dest, nargs=0, help="print the version and exit")
+
+    def __call__(self, parser: argparse.ArgumentParser, *args: Any, **kwargs: Any) -> None:
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            v = version("ldmsim")
+        except PackageNotFoundError:
+            v = "unknown (not installed)"
+        print(f"ldmsim {v}")
+        parser.exit()

@@ -1,0 +1,74 @@
+"""``ldmsim run``, ``plot`` and ``render``: one scenario, and the figures of its folder."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from sim.cli.common import Group, add, compile_notice, timeout_option
+
+
+def register(sub: Group) -> None:
+    """``run``, ``plot`` and ``render``."""
+    p = add(sub, "run", "run one scenario and write its metrics and time series")
+    p.add_argument("scenario", help="a scenario .toml")
+    p.add_argument("-o", "--output", required=True, help="output folder (a new run folder)")
+    p.add_argument("--force", action="store_true", help="replace an existing run folder whole")
+    timeout_option(p, "the run")
+    p.set_defaults(func=_run)
+
+    p = add(sub, "plot", "figures of a run folder (offsets, curvature)")
+    p.add_argument("run_dir", help="a folder written by `ldmsim run`")
+    p.add_argument("--curve", type=int, default=None, help="also draw this evaluation curve")
+    p.add_argument("-o", "--output", default=None, help="folder for the PNGs (None: run_dir)")
+    p.set_defaults(func=_plot)
+
+    p = add(sub, "render", "a GIF of a run, drawn by highway-env (headless)")
+    p.add_argument("run_dir", help="a folder written by `ldmsim run`")
+    p.add_argument("-o", "--output", default="run.gif", help="GIF to write")
+    p.add_argument(
+        "--curve", type=int, default=None, help="draw this evaluation curve (None: the worst)"
+    )
+    p.add_argument("--from", dest="start", type=float, default=None, help="from station [m]")
+    p.add_argument("--to", dest="stop", type=float, default=None, help="to station [m]")
+    p.add_argument("--every", type=int, default=10, help="steps per frame")
+    p.set_defaults(func=_render)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from sim.config import scenario as scenario_io
+    from sim.run.runner import run_scenario, summary_table
+
+    sc = scenario_io.load(args.scenario)
+    compile_notice(args)
+    out = Path(args.output)
+    run = run_scenario(sc, output=out, timeout=args.timeout, force=args.force)
+    result = run.result
+    print(f"{sc.name}: {result.t[-1]:.1f} s simulated, {result.s[-1] - result.s[0]:.0f} m")
+    print(summary_table(run.metrics))
+    print(f"wrote {out / 'metrics.json'}, {out / 'timeseries.parquet'}")
+    return 0
+
+
+def _plot(args: argparse.Namespace) -> int:
+    from sim.report.plots import run_figures
+
+    out = Path(args.output) if args.output else None
+    for path in run_figures(Path(args.run_dir), args.curve, out):
+        print(f"wrote {path}")
+    return 0
+
+
+def _render(args: argparse.Namespace) -> int:
+    from sim.ecosystem.highway import render_run
+
+    out = render_run(
+        args.run_dir,
+        args.output,
+        every=args.every,
+        curve=args.curve,
+        start=args.start,
+        stop=args.stop,
+    )
+    print(f"wrote {out}")
+    return 0

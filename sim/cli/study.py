@@ -1,0 +1,263 @@
+"""The study's commands: ``drives import``, ``drivers generate``, ``calibrate``,
+``optimize-nodes`` and ``evaluate``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import planner.defaults as defaults
+from sim.cli.common import (
+    Group,
+    Progress,
+    add,
+    compile_notice,
+    curvature_source_option,
+    direction_option,
+    drive_and_road,
+    drive_arguments,
+    offsets_option,
+    timeout_option,
+)
+
+
+def register(sub: Group) -> None:
+    """The study's commands."""
+    p = add(sub, "calibrate", "fit LDM and ELDM parameters on a drive")
+    drive_arguments(p)
+    p.add_argument("-o", "--output", required=True, help="params.toml to write")
+    p.add_argument(
+        "--nodes",
+        type=float,
+        nargs="+",
+        default=list(defaults.NODE_DISTANCES),
+        help="node distances [m]",
+    )
+    p.add_argument(
+        "--period", type=int, default=defaults.PERIOD, help="samples between planning cycles"
+    )
+    offsets_option(p)
+    p.add_argument(
+        "--all-samples",
+        action="store_true",
+        help="fit on every planning cycle (default: the paper's curve samples, "
+        "|mean curvature| > 2.5e-4 1/m)",
+    )
+    curvature_source_option(p)
+    p.add_argument(
+        "--intercept",
+        action="store_true",
+        help="fit the LDM with an intercept and drop it (keeps a side preference out of P)",
+    )
+    p.set_defaults(func=_calibrate)
+
+    p = add(sub, "optimize-nodes", "node distances that best fit a drive")
+    drive_arguments(p)
+    p.add_argument(
+        "--initial",
+        type=float,
+        nargs="+",
+        default=list(defaults.OPTIMIZE_INITIAL),
+        help="start [m]",
+    )
+    p.add_argument(
+        "--window", type=int, default=defaults.OPTIMIZE_WINDOW, help="samples per window (8 s)"
+    )
+    p.add_argument(
+        "--step", type=int, default=defaults.OPTIMIZE_STEP, help="samples between windows"
+    )
+    p.add_argument(
+        "--cost",
+        choices=["paper", "authors"],
+        default="paper",
+        help="mean distance (paper) or mean + max / 1.85 (authors' code)",
+    )
+    p.add_argument("--max-windows", type=int, default=None, help="use at most this many")
+    p.set_defaults(func=_optimize_nodes)
+
+    drives = add(sub, "drives", "recorded drives")
+    group = drives.add_subparsers(dest="drives_command", required=True, metavar="CMD")
+    p = add(group, "import", "a recording (CSV, Parquet, .mat) -> an ldmsim-drive/1 file")
+    p.add_argument("file", help="the recording")
+    p.add_argument("--mapping", required=True, help="mapping TOML (see mappings/)")
+    p.add_argument("--map", default=None, help="net whose frame the positions go to")
+    p.add_argument("--driver", default=None, help="the driver's name for the file")
+    p.add_argument("-o", "--output", required=True, help="the .parquet to write")
+    p.set_defaults(func=_drives_import)
+
+    drivers = add(sub, "drivers", "synthetic human drivers")
+    group = drivers.add_subparsers(dest="drivers_command", required=True, metavar="CMD")
+    p = add(group, "generate", "a seeded population and its drives")
+    p.add_argument("--count", type=int, default=15, help="drivers, calm to sporty")
+    p.add_argument("--seed", type=int, default=0, help="the population's seed")
+    p.add_argument(
+        "--family",
+        choices=["optimal_control", "min_curvature", "two_point", "mixed"],
+        default="optimal_control",
+        help="the model of a human that drives (mixed: the three in turn)",
+    )
+    p.add_argument("--map", default=None, help="the net to drive (None: Main Road 62)")
+    p.add_argument("-o", "--output", required=True, help="folder for the drives")
+    p.set_defaults(func=_drivers_generate)
+
+    p = add(sub, "evaluate", "the paper's evaluation on a population of drivers or one drive")
+    which = p.add_mutually_exclusive_group(required=True)
+    which.add_argument("--drivers", help="a folder from `ldmsim drivers generate`")
+    which.add_argument(
+        "--drive", help="one recorded drive (ldmsim drives import), scored on its road"
+    )
+    p.add_argument("--map", default=None, help="--drive: its net (None: the one it names)")
+    direction_option(p, None)
+    offsets_option(p, "--drive: ")
+    p.add_argument("-o", "--output", required=True, help="folder for tables, figures, report")
+    p.add_argument("--workers", type=int, default=None, help="processes (None: the cores)")
+    timeout_option(p)
+    curvature_source_option(p, "the LDM's")
+    p.set_defaults(func=_evaluate)
+
+
+def _drives_import(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from sim.config import drive_file
+    from sim.study.drive_import import import_drive, read_mapping
+
+    out = import_drive(args.file, read_mapping(args.mapping), args.output, args.map, args.driver)
+    drive = drive_file.load_checked(out)
+    valid = drive.columns.get("lane_valid")
+    seen = 100.0 * float(np.mean(valid)) if valid is not None else 100.0
+    print(f"wrote {out}: {drive.x.size} samples, lane seen in {seen:.1f} %")
+    return 0
+
+
+def _calibrate(args: argparse.Namespace) -> int:
+    from planner.calibration import fit_eldm, fit_ldm
+    from planner.errors import CalibrationError
+    from sim.config import params_file as params_io
+    from sim.study.calibrate import planning_samples
+
+    drive, road = drive_and_road(args)
+    nodes = tuple(args.nodes)
+    samples = planning_samples(
+        road,
+        drive,
+        nodes,
+        args.period,
+        curvature_source=args.curvature_source,
+        offsets=args.offsets,
+    )
+    curves_only = not args.all_samples
+    ldm = fit_ldm(samples.U, samples.D, curves_only=curves_only, intercept=args.intercept)
+    try:
+        eldm = fit_eldm(samples.U, samples.D)
+    except CalibrationError as exc:
+        print(f"ELDM not fitted: {exc}", file=sys.stderr)
+        eldm = None
+    out = Path(args.output)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    header = (
+        f"Driver-model parameters calibrated by `ldmsim calibrate` on {args.drive}\n"
+        f"({samples.U.shape[1]} planning cycles every {args.period} samples)."
+    )
+    out.write_text(params_io.dumps(nodes, ldm, eldm, header))
+    print(
+        f"LDM P [m per 1/m] ± standard error, {ldm.quality.samples} samples"
+        + (" (curves only)" if curves_only else " (all samples)")
+        + f", input condition number {ldm.quality.condition:.0f}"
+        + f", offsets from the drive's {samples.offsets}"
+    )
+    q = ldm.quality
+    for row, se, r2, sd in zip(ldm.P, q.std_error, q.r2, q.residual_std, strict=True):
+        cells = " ".join(f"{v:9.1f} ±{e:7.1f}" for v, e in zip(row, se, strict=True))
+        print(f"  {cells}   R2 {r2:.3f}  residual std {sd:.3f} m")
+    print(f"wrote {out}")
+    return 0
+
+
+def _optimize_nodes(args: argparse.Namespace) -> int:
+    from sim.study.calibrate import optimize_nodes
+
+    drive, road = drive_and_road(args)
+    res = optimize_nodes(
+        road,
+        drive,
+        tuple(args.initial),
+        args.window,
+        args.step,
+        args.cost,
+        max_windows=args.max_windows,
+    )
+    print(
+        f"node distances over {res.windows} windows: "
+        + ", ".join(f"{d:.1f}" for d in res.node_distances)
+        + " m"
+    )
+    print(
+        f"mean cost {res.cost_initial:.4f} m at the initial distances -> {res.cost_optimal:.4f} m"
+    )
+    return 0
+
+
+def _drivers_generate(args: argparse.Namespace) -> int:
+    from sim.config.data import shipped_map
+    from sim.study.drivers import generate
+
+    progress = Progress(args.quiet, "drivers generate")
+    files = generate(
+        args.map or shipped_map("m62"), args.count, args.seed, args.output, progress, args.family
+    )
+    print(
+        f"wrote {len(files)} drives of {args.count} drivers and "
+        f"{Path(args.output) / 'drivers.toml'}"
+    )
+    return 0
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from sim.report.study import write_report
+    from sim.study.evaluate import evaluate_population, evaluate_recorded
+    from sim.study.scores import PRINTED, means, paper_means
+
+    compile_notice(args)
+    if args.drive is not None:
+        evaluation = evaluate_recorded(
+            args.drive,
+            args.output,
+            args.map,
+            args.direction,
+            timeout=args.timeout,
+            curvature_source=args.curvature_source,
+            offsets=args.offsets,
+        )
+    else:
+        progress = Progress(args.quiet, "evaluate (driver, model)")
+        evaluation = evaluate_population(
+            args.drivers,
+            args.output,
+            args.workers,
+            progress,
+            timeout=args.timeout,
+            curvature_source=args.curvature_source,
+        )
+    report = write_report(evaluation, args.output)
+    results = evaluation.results
+    if args.drive is not None:
+        r = results[0]
+        print(f"{r['driver']}: offsets from the {r['offsets']}, scored on {r['scored_on']}")
+    label = "population mean" if args.drive is None else "drive"
+    print(f"{label:>20} " + " ".join(f"{head:>{width}}" for _, head, width, _ in PRINTED))
+    columns = tuple(c for c, _, _, _ in PRINTED)
+    rows = [(m, means(results, m, columns)) for m in ("ldm", "ldm_smooth", "eldm", "midlane")]
+    if args.drive is None:  # the paper's own, on its real drivers of the same numbers
+        rows.append(("paper (real drivers)", paper_means(len(results))))
+    for name, values in rows:
+        if values is None:
+            continue
+        cells = [
+            f"{values[c.key]:{width}{fmt}}" if c.key in values else ""
+            for c, _, width, fmt in PRINTED
+        ]
+        print(f"{name:>20} " + " ".join(cells).rstrip())
+    print(f"report: {report}")
+    return 0
