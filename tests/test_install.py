@@ -16,21 +16,32 @@ ROOT = Path(__file__).resolve().parents[1]
 DATA = ("maps", "scenarios")
 
 
-def test_the_package_list_is_the_code_and_the_data_ships_by_globs() -> None:
-    """pyproject lists every code package and the two data folders, no data subfolder; the
-    data globs match every shipped file (a new map needs no edit of pyproject)."""
+def test_packages_are_found_and_the_data_ships_by_globs() -> None:
+    """pyproject lists no package by hand; setup.py finds every code package and every
+    data folder, and pyproject's data globs match every shipped file (a new map needs no
+    edit anywhere)."""
+    import runpy
+
     setup = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+    assert "packages" not in setup
+    found = runpy.run_path(str(ROOT / "setup.py"), run_name="setup")["packages"]()
     code = {
         ".".join(p.parent.relative_to(ROOT).parts)
         for top in ("sim", "planner", "controllers")
         for p in (ROOT / top).rglob("__init__.py")
     }
-    assert set(setup["packages"]) == code | {f"ldmsim_data.{d}" for d in DATA}
+    assert code <= set(found) and "sim.report.templates" in found
+    folders = {
+        "ldmsim_data." + ".".join(p.relative_to(ROOT).parts)
+        for top in DATA
+        for p in [ROOT / top, *(ROOT / top).rglob("*")]
+        if p.is_dir() and "__pycache__" not in p.parts
+    }
+    assert folders <= set(found)
+    globs = setup["package-data"]["*"]
     for d in DATA:
-        globs = setup["package-data"][f"ldmsim_data.{d}"]
         files = [p for p in (ROOT / d).rglob("*") if p.is_file() and "__pycache__" not in p.parts]
-        matched = {p for g in globs for p in (ROOT / d).glob(g)}  # as setuptools globs
-        missed = [p for p in files if p not in matched]
+        missed = [p for p in files if not any(p.match(g) for g in globs)]
         assert files and not missed, missed
 
 

@@ -4,6 +4,7 @@ version, the kernels' compile notice. Light at import: argparse and the error cl
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from collections.abc import Sequence
@@ -96,7 +97,7 @@ class Progress:
         self.quiet, self.label, self.every = quiet, label, every
         self.tty = sys.stderr.isatty()
         self._bar: Any = None
-        self._last = 0.0
+        self._last = -math.inf  # the first call prints
 
     def __call__(self, done: int, total: int, what: str) -> None:
         if self.quiet:

@@ -28,53 +28,48 @@ import numpy as np
 from planner.calibration import ELDMFit, FitQuality, LDMFit
 from planner.params import MAX_NODE, check_node_distances
 from sim.config.errors import ParamsError
-from sim.config.tomlio import read_toml
+from sim.config.tomlio import dumps_toml, read_toml
 
 
-def _rows(m: np.ndarray) -> str:
-    return "[" + ", ".join("[" + ", ".join(repr(float(v)) for v in r) + "]" for r in m) + "]"
+def _quality(q: FitQuality) -> dict[str, Any]:
+    return {
+        "r2": np.nan_to_num(q.r2).tolist(),
+        "residual_std": np.asarray(q.residual_std, dtype=float).tolist(),
+        "std_error": np.asarray(q.std_error, dtype=float).tolist(),
+        "condition": float(q.condition),
+        "samples": int(q.samples),
+    }
 
 
-def _vec(v: np.ndarray) -> str:
-    return "[" + ", ".join(repr(float(x)) for x in v) + "]"
-
-
-def _quality(q: FitQuality) -> list[str]:
-    return [
-        f"r2 = {_vec(np.nan_to_num(q.r2))}",
-        f"residual_std = {_vec(q.residual_std)}",
-        f"std_error = {_rows(q.std_error)}  # of the coefficients, same layout",
-        f"condition = {q.condition!r}  # of the inputs scaled to unit RMS",
-        f"samples = {q.samples}",
-    ]
+QUALITY_NOTE = (
+    "r2, residual_std [m] per node; std_error: of the coefficients, in P's layout;\n"
+    "condition: of the curvature inputs scaled to unit RMS; samples: planning cycles fitted."
+)
 
 
 def dumps(
     nodes: tuple[float, ...], ldm: LDMFit | None, eldm: ELDMFit | None, header: str = ""
 ) -> str:
     """The parameter file's text."""
-    out = [f"# {ln}" for ln in header.splitlines()]
+    data: dict[str, Any] = {}
+    node_list = [float(v) for v in nodes]
     if ldm is not None:
-        out += [
-            "[ldm]",
-            f"node_distances = {_vec(np.array(nodes))}",
-            'curvature_unit = "1/m"',
-            f"P = {_rows(ldm.P)}",
-            *_quality(ldm.quality),
-            "",
-        ]
+        data["ldm"] = {
+            "node_distances": node_list,
+            "curvature_unit": "1/m",
+            "P": np.asarray(ldm.P, dtype=float).tolist(),
+            **_quality(ldm.quality),
+        }
     if eldm is not None:
-        out += [
-            "[eldm]",
-            f"node_distances = {_vec(np.array(nodes))}",
-            'curvature_unit = "1/m"',
-            f"P_left = {_rows(eldm.P_left)}",
-            f"P_right = {_rows(eldm.P_right)}",
-            f"straight = {_vec(eldm.straight)}",
-            *_quality(eldm.quality),
-            "",
-        ]
-    return "\n".join(out)
+        data["eldm"] = {
+            "node_distances": node_list,
+            "curvature_unit": "1/m",
+            "P_left": np.asarray(eldm.P_left, dtype=float).tolist(),
+            "P_right": np.asarray(eldm.P_right, dtype=float).tolist(),
+            "straight": np.asarray(eldm.straight, dtype=float).tolist(),
+            **_quality(eldm.quality),
+        }
+    return dumps_toml(data, f"{header}\n{QUALITY_NOTE}" if header else QUALITY_NOTE)
 
 
 def load(path: str | Path, model: str) -> dict[str, Any]:

@@ -1,4 +1,5 @@
-"""Reading the project's TOML files with errors that name the file."""
+"""Reading the project's TOML files with errors that name the file, and writing them
+(tomli-w: any string a user names, quotes and newlines included, stays valid TOML)."""
 
 from __future__ import annotations
 
@@ -30,3 +31,19 @@ def read_toml(
         raise error(f"{p}: not a valid TOML file ({exc})") from None
     except RecursionError:
         raise error(f"{p}: not a valid TOML file (nested too deep)") from None
+
+
+def dumps_toml(data: dict[str, Any], header: str = "") -> str:
+    """``data`` as TOML text (tomli-w; floats in full precision), after ``header`` as
+    comment lines."""
+    import tomli_w
+
+    comments = "".join(f"# {_printable(ln)}".rstrip() + "\n" for ln in header.splitlines())
+    return comments + tomli_w.dumps(data)
+
+
+def _printable(line: str) -> str:
+    """A comment line without the control characters TOML forbids in comments."""
+    return "".join(
+        f"\\x{ord(c):02x}" if (ord(c) < 0x20 and c != "\t") or ord(c) == 0x7F else c for c in line
+    )

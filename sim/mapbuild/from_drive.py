@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sim.config.errors import MapError
+from sim.config.tomlio import dumps_toml
 
 FloatArray = NDArray[np.float64]
 MIN_LENGTH = 400.0  # [m] a rebuilt road shorter than this cannot host a 150 m preview run
@@ -151,15 +152,13 @@ def rebuild(
     align = Alignment(name, projection, tuple(elements), max_abs_curvature=max(0.005, 1.2 * peak))
     root.mkdir(parents=True, exist_ok=True)
     note = (
-        f"# The road of the drive {Path(drive.source).name}, rebuilt by `ldmsim map from-drive`\n"
-        "# (sim/mapbuild/from_drive.py): mid-lane from pose + the lane camera, one lane width.\n"
+        f"The road of the drive {Path(drive.source).name}, rebuilt by `ldmsim map from-drive`\n"
+        "(sim/mapbuild/from_drive.py): mid-lane from pose + the lane camera, one lane width."
     )
-    (root / "map.toml").write_text(
-        note + f'[map]\nname = "{name}"\nlane_width = {round(width, 3)}\n'
-        "edge_length = 500.0\ncurve_resolution = 1.0\n",
-        encoding="utf-8",
-    )
-    (root / "alignment.toml").write_text(alignment_io.dumps(align, note.replace("# ", "")))
+    table = {"name": name, "lane_width": round(width, 3), "edge_length": 500.0}
+    table["curve_resolution"] = 1.0
+    (root / "map.toml").write_text(dumps_toml({"map": table}, note), encoding="utf-8")
+    (root / "alignment.toml").write_text(alignment_io.dumps(align, note))
     net = build(root)
     _write_scenario(root, net)
     return net
@@ -178,13 +177,18 @@ def _projection(drive_path: str | Path) -> str:
 def _write_scenario(root: Path, net: Path) -> Path:
     """A closed-loop scenario on the rebuilt road: the mid-lane baseline at 25 m/s."""
     path = root / "midlane_pure_pursuit.toml"
-    path.write_text(
-        "# The mid-lane baseline on the road rebuilt from a drive (ldmsim map from-drive).\n"
-        "# Calibrate an LDM on the drive (ldmsim calibrate DRIVE --map NET) and set\n"
-        '# [planner] kind = "ldm", params = "..." to run it here.\n'
-        f'name = "{root.name}_midlane"\nseed = 0\n\n[route]\nmap = "{net.name}"\n\n'
-        '[speed]\nvalue = 25.0\n\n[planner]\nkind = "midlane"\n\n'
-        '[controller]\nkind = "pure_pursuit"\n',
-        encoding="utf-8",
+    note = (
+        "The mid-lane baseline on the road rebuilt from a drive (ldmsim map from-drive).\n"
+        "Calibrate an LDM on the drive (ldmsim calibrate DRIVE --map NET) and set\n"
+        '[planner] kind = "ldm", params = "..." to run it here.'
     )
+    scenario = {
+        "name": f"{root.name}_midlane",
+        "seed": 0,
+        "route": {"map": net.name},
+        "speed": {"value": 25.0},
+        "planner": {"kind": "midlane"},
+        "controller": {"kind": "pure_pursuit"},
+    }
+    path.write_text(dumps_toml(scenario, note), encoding="utf-8")
     return path

@@ -90,21 +90,20 @@ def random_alignment(recipe: Recipe, name: str) -> tuple[Alignment, float]:
 
 def map_toml(name: str, recipe: Recipe, width: float, note: str = "") -> str:
     """The ``map.toml`` of a generated road."""
-    lines = [f"# {ln}" for ln in note.splitlines()] if note else []
-    lines += [
-        "[map]",
-        f'name = "{name}"',
-        f"lane_width = {width}",
-        "edge_length = 500.0",
-        "curve_resolution = 2.0",
-        f"speed_limit = {recipe.speed_limit}",
-        f"lanes_per_direction = {recipe.lanes_per_direction}",
-        "",
-        "[design]",
-        'method = "random"',
-    ]
-    lines += [f"{k} = {v!r}" for k, v in asdict(recipe).items()]
-    return "\n".join(lines) + "\n"
+    from sim.config.tomlio import dumps_toml
+
+    table = {
+        "map": {
+            "name": name,
+            "lane_width": width,
+            "edge_length": 500.0,
+            "curve_resolution": 2.0,
+            "speed_limit": recipe.speed_limit,
+            "lanes_per_direction": recipe.lanes_per_direction,
+        },
+        "design": {"method": "random", **asdict(recipe)},
+    }
+    return dumps_toml(table, note)
 
 
 def read_suite(path: str | Path) -> list[tuple[str, Recipe]]:

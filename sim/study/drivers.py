@@ -34,7 +34,7 @@ import numpy as np
 
 from sim.config import drive_file as drive_io
 from sim.config.errors import DriveError
-from sim.config.tomlio import read_toml
+from sim.config.tomlio import dumps_toml, read_toml
 from sim.study.human import FAMILIES, DriverTraits, human_path
 from sim.world.geo import LocalFrame
 from sim.world.road import Road
@@ -148,13 +148,12 @@ def generate(
     children = np.random.default_rng(seed).spawn(count)
     roads = {d: Road.from_net(net_path, d) for d in DIRECTIONS}
     written = []
-    lines = [
-        "# Synthetic drivers made by `ldmsim drivers generate`",
-        "# (sim/study/drivers.py, sim/study/human.py).",
-        f"# count = {count}, seed = {seed}; not real drivers.",
-        f'net = "{os.path.relpath(net_path, out.resolve())}"  # relative to this file',
-        "",
-    ]
+    header = (
+        "Synthetic drivers made by `ldmsim drivers generate`\n"
+        "(sim/study/drivers.py, sim/study/human.py).\n"
+        f"count = {count}, seed = {seed}; not real drivers. net: relative to this file."
+    )
+    table: dict[str, Any] = {"net": os.path.relpath(net_path, out.resolve()), "driver": []}
     for traits, rng in zip(population, children, strict=True):
         files = {}
         for direction in DIRECTIONS:
@@ -172,13 +171,10 @@ def generate(
             )
             files[direction] = path.name
             written.append(path)
-        lines.append("[[driver]]")
-        for key, value in traits.as_dict().items():
-            lines.append(f'{key} = "{value}"' if isinstance(value, str) else f"{key} = {value!r}")
-        lines += [f'forward = "{files["forward"]}"', f'backward = "{files["backward"]}"', ""]
+        table["driver"].append({**traits.as_dict(), **files})
         if progress is not None:
             progress(len(written) // len(DIRECTIONS), count, traits.name)
-    (out / "drivers.toml").write_text("\n".join(lines))
+    (out / "drivers.toml").write_text(dumps_toml(table, header))
     return written
 
 

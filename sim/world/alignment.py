@@ -286,21 +286,23 @@ def load(path: str | Path) -> Alignment:
 
 def dumps(alignment: Alignment, header: str = "") -> str:
     """The alignment as TOML text (floats written in full precision)."""
-    lines = [f"# {ln}" if ln else "#" for ln in header.splitlines()]
-    lines += [
-        "[alignment]",
-        f'name = "{alignment.name}"',
-        f'projection = "{alignment.projection}"',
-        f"max_abs_curvature = {alignment.max_abs_curvature!r}",
-    ]
+    from sim.config.tomlio import dumps_toml
+
+    elements = []
     for e in alignment.elements:
-        lines += ["", "[[element]]", f'type = "{e.kind}"']
-        lines += [f"{k} = {float(getattr(e, k))!r}" for k in ("s", "x", "y", "hdg", "length")]
+        table: dict[str, Any] = {"type": e.kind}
+        table.update({k: float(getattr(e, k)) for k in ("s", "x", "y", "hdg", "length")})
         if e.kind == "arc":
-            lines.append(f"curvature = {e.curv_start!r}")
+            table["curvature"] = float(e.curv_start)
         elif e.kind == "spiral":
-            lines += [f"curv_start = {e.curv_start!r}", f"curv_end = {e.curv_end!r}"]
-    return "\n".join(lines) + "\n"
+            table.update(curv_start=float(e.curv_start), curv_end=float(e.curv_end))
+        elements.append(table)
+    head = {
+        "name": alignment.name,
+        "projection": alignment.projection,
+        "max_abs_curvature": float(alignment.max_abs_curvature),
+    }
+    return dumps_toml({"alignment": head, "element": elements}, header)
 
 
 def reference_polyline(align: Alignment, spacing: float = 0.5) -> Polyline:

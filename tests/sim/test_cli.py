@@ -144,3 +144,35 @@ def test_a_run_that_must_compile_the_kernels_first_says_so_unless_quiet(
     assert "compiling the simulation kernels" in capsys.readouterr().err
     assert main(["-q", "run", str(smoke), "-o", str(tmp_path / "b")]) == 0
     assert "compiling" not in capsys.readouterr().err
+
+
+def test_progress_is_plain_lines_off_a_terminal_and_nothing_when_quiet(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    from sim.cli.common import Progress
+
+    p = Progress(False, "work", every=1e9)
+    p.tty = False
+    p(1, 3, "a")  # the first line at once, then none until the end
+    p(2, 3, "b")
+    p(3, 3, "c")
+    assert capsys.readouterr().err.splitlines() == ["work: 1/3 (a)", "work: 3/3 (c)"]
+    Progress(True, "work")(3, 3, "c")
+    assert capsys.readouterr().err == ""
+
+
+def test_shared_options_are_defined_once_with_the_parameter_defaults() -> None:
+    import argparse
+
+    from planner import defaults
+    from sim.cli import build_parser
+    from sim.mapbuild.recipe import Recipe
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    cal = sub.choices["calibrate"].parse_args(["d.parquet", "-o", "p.toml"])
+    assert tuple(cal.nodes) == defaults.NODE_DISTANCES and cal.period == defaults.PERIOD
+    gen = sub.choices["map"].parse_args(["generate", "-o", "x"])
+    assert (gen.radius_min, gen.length) == (Recipe().radius_min, Recipe().length)
+    for name in ("run", "check", "evaluate"):
+        assert sub.choices[name].get_default("timeout") == 3600.0

@@ -42,7 +42,7 @@ def test_expansion_is_a_product_and_lists_invalid_combinations(tmp_path: Path) -
     assert len(exp.runs) == 3  # 3 periods x 1 valid node set
     assert len(exp.invalid) == 6
     reasons = " ".join(r for _, r in exp.invalid)
-    assert "strictly increasing" in reasons and "beyond sensor.view_range" in reasons
+    assert "strictly increasing" in reasons and "beyond the sensor's view range" in reasons
     assert len({r.key for r in exp.runs}) == 3
 
 

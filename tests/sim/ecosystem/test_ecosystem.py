@@ -140,3 +140,20 @@ def test_our_dynamic_bicycle_agrees_with_highway_envs() -> None:
     assert abs(hv.position[1]) > 5.0  # the manoeuvre is not trivial: metres of lateral travel
     assert worst_pos < 0.05
     assert worst_heading < 3e-3
+
+
+def test_the_environment_module_registers_its_ids_and_steps_the_loop() -> None:
+    import gymnasium as gym
+
+    from sim.ecosystem.gym_env import LDMEnv, register_envs
+
+    register_envs()  # idempotent
+    register_envs()
+    assert {"ldmsim/M62-v0", "ldmsim/SCurve-v0"} <= set(gym.registry)
+    env = LDMEnv("SCurve", action_mode="steering", max_steps=3)
+    obs, _ = env.reset(seed=1)
+    assert env.observation_space.contains(obs)
+    obs, reward, *_ = env.step(np.zeros(env.action_space.shape, np.float32))
+    assert env.observation_space.contains(obs) and np.isfinite(reward)
+    with pytest.raises(ValueError, match="map_name"):
+        LDMEnv("Nowhere")

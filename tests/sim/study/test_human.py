@@ -213,14 +213,14 @@ def test_generate_and_evaluate_end_to_end(tmp_path: Path) -> None:
         assert d["ldm"]["avg_distance_index_m"] > d["ldm"]["avg_distance_m"]
     header = (out / "table1.csv").read_text().splitlines()[0]
     assert "ldm_border_violation_pct" in header and "paper_min_border_distance_m" in header
-    report = (out / "report.html").read_text()
+    report = html.unescape((out / "report.html").read_text())  # as a browser shows it
     from sim.report.study import CAPTIONS
 
     assert "synthetic" in report and "the paper's LDM on its 15 real drivers" in report
     assert "optimal_control (2 drivers)" in report  # the per-family table
     assert "Calibration: P and its uncertainty" in report and " ± " in report
     for caption in CAPTIONS.values():  # every figure with its caption, not its file name
-        assert html.escape(caption) in report
+        assert caption in report
     calibration = json.loads((out / "calibration.json").read_text())
     assert np.array(calibration[0]["P_std_error"]).shape == (3, 3)
     assert calibration[0]["family"] == "optimal_control"

@@ -1,0 +1,37 @@
+"""HTML pages from templates (sim/report/pages.py) and the map figure (sim/report/plots.py)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from sim.report.pages import TEMPLATES, cell, render
+
+
+def test_pages_escape_what_they_show_and_format_numbers() -> None:
+    page = render(
+        "drive.html.j2",
+        r={"driver": "<b>me</b> & 'you'", "scored_on": "curves", "curvature_source": "cubic",
+           "lane_width_m": 3.5},
+        offsets="the camera",
+        elapsed=1.25,
+        compact=(["a [m]"], [("model <x>", [0.123456])]),
+        calibration=(["h"], [["<i>"]]),
+        tables={k: (["driver"], [["d1"]]) for k in ("table1", "table2", "table3")},
+        figs=[("f.png", "AAAA")],
+        captions={"f.png": "a caption"},
+    )  # fmt: skip
+    assert "<b>me</b>" not in page and "&lt;b&gt;me&lt;/b&gt; &amp;" in page
+    assert "model &lt;x&gt;" in page and "<td>0.1235</td>" in page
+    assert "&lt;i&gt;" in page and 'src="data:image/png;base64,AAAA"' in page
+    assert "lane width 3.50 m" in page and "Run time 1.2 s" in page
+    assert cell(1.0 / 3.0) == "0.3333" and cell("x") == "x" and cell(3) == 3
+    assert {p.name for p in TEMPLATES.glob("*.j2")} >= {"study.html.j2", "sweep.html.j2"}
+
+
+def test_the_map_figure_is_a_png(tmp_path: Path) -> None:
+    from sim.report.plots import map_figure
+    from sim.world.road import Road
+    from tests.conftest import S_CURVE_NET
+
+    out = map_figure(Road.from_net(S_CURVE_NET), tmp_path / "m.png")
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 10_000
