@@ -8,6 +8,23 @@ from pathlib import Path
 from sim.cli.common import Group, Progress, add, direction_option
 from sim.mapbuild.recipe import Recipe
 
+#: ``map generate``'s options: option, the Recipe field it sets, its type and help
+GENERATE: tuple[tuple[str, str, type, str], ...] = (
+    ("--seed", "seed", int, "the road's seed"),
+    ("--length", "length", float, "about this long [m]"),
+    ("--radius-min", "radius_min", float, "smallest curve radius [m]"),
+    ("--radius-max", "radius_max", float, "largest curve radius [m]"),
+    ("--lane-width-min", "lane_width_min", float, "narrowest lane [m]"),
+    ("--lane-width-max", "lane_width_max", float, "widest lane [m]"),
+    ("--lanes", "lanes_per_direction", int, "lanes per direction"),
+    (
+        "--reverse-probability",
+        "reverse_probability",
+        float,
+        "share of curves followed at once by one of the other hand [-]",
+    ),
+)
+
 
 def register(sub: Group) -> None:
     """The ``map`` group and its subcommands."""
@@ -29,25 +46,11 @@ def register(sub: Group) -> None:
 
     r = Recipe()  # the defaults of a generated road
     p = add(group, "generate", "a random rural road (or the roads of a suite file)")
-    p.add_argument("--seed", type=int, default=r.seed, help="the road's seed")
-    p.add_argument("--length", type=float, default=r.length, help="about this long [m]")
-    p.add_argument(
-        "--radius-min", type=float, default=r.radius_min, help="smallest curve radius [m]"
-    )
-    p.add_argument(
-        "--radius-max", type=float, default=r.radius_max, help="largest curve radius [m]"
-    )
-    p.add_argument(
-        "--lane-width-min", type=float, default=r.lane_width_min, help="narrowest lane [m]"
-    )
-    p.add_argument("--lane-width-max", type=float, default=r.lane_width_max, help="widest lane [m]")
-    p.add_argument("--lanes", type=int, default=r.lanes_per_direction, help="lanes per direction")
-    p.add_argument(
-        "--reverse-probability",
-        type=float,
-        default=r.reverse_probability,
-        help="share of curves followed at once by one of the other hand [-]",
-    )
+    for option, field, kind, text in GENERATE:
+        metavar = option.lstrip("-").replace("-", "_").upper()
+        p.add_argument(
+            option, type=kind, default=getattr(r, field), dest=field, metavar=metavar, help=text
+        )
     p.add_argument("--suite", default=None, help="a suite.toml: build each of its [[road]]s")
     p.add_argument("-o", "--output", required=True, help="map folder (with --suite: its parent)")
     p.set_defaults(func=_generate)
@@ -80,30 +83,29 @@ def _build(args: argparse.Namespace) -> int:
     return 0
 
 
-def _import(args: argparse.Namespace) -> int:
-    from sim.mapbuild.build import import_net
+def _wrote(net: Path, also: str = "") -> int:
+    """Say what a new net holds: its route, length and lane."""
     from sim.world.road import Road
 
-    net = import_net(args.file, args.output)
-    forward = Road.from_net(net, cache=False)
+    road = Road.from_net(net, cache=False)
     print(
-        f"wrote {net}: route {len(forward.edges)} edge(s), {forward.length:.0f} m, lane "
-        f"{forward.lane_width:.2f} m, left of it: {forward.left_kind}"
+        f"wrote {net}: route {len(road.edges)} edge(s), {road.length:.0f} m, lane "
+        f"{road.lane_width:.2f} m, left of it: {road.left_kind}{also}"
     )
     return 0
+
+
+def _import(args: argparse.Namespace) -> int:
+    from sim.mapbuild.build import import_net
+
+    return _wrote(import_net(args.file, args.output))
 
 
 def _from_drive(args: argparse.Namespace) -> int:
     from sim.mapbuild.from_drive import rebuild
-    from sim.world.road import Road
 
     net = rebuild(args.drive, args.output)
-    road = Road.from_net(net, cache=False)
-    print(
-        f"wrote {net}: {road.length:.0f} m, lane {road.lane_width:.2f} m, and "
-        f"{Path(args.output) / 'midlane_pure_pursuit.toml'}"
-    )
-    return 0
+    return _wrote(net, f"; and {Path(args.output) / 'midlane_pure_pursuit.toml'}")
 
 
 def _generate(args: argparse.Namespace) -> int:
@@ -118,16 +120,7 @@ def _generate(args: argparse.Namespace) -> int:
             progress(i, len(roads), name)
         print(f"wrote {len(roads)} roads in {args.output}")
         return 0
-    recipe = Recipe(
-        seed=args.seed,
-        length=args.length,
-        radius_min=args.radius_min,
-        radius_max=args.radius_max,
-        lane_width_min=args.lane_width_min,
-        lane_width_max=args.lane_width_max,
-        lanes_per_direction=args.lanes,
-        reverse_probability=args.reverse_probability,
-    )
+    recipe = Recipe(**{field: getattr(args, field) for _, field, _, _ in GENERATE})
     print(f"wrote {generate(args.output, recipe)}")
     return 0
 
