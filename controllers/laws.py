@@ -3,13 +3,13 @@
 
 Each steering law is one function of the same shape::
 
-    law(ctl, x, y, yaw, v, vy, yaw_rate, steer, rows, spacing, hint, memo, mi)
+    law(ctl, x, y, yaw, v, vy, yaw_rate, steer, px, py, ph, pk, spacing, hint, memo, mi)
         -> (command [rad], segment)
 
 ``ctl`` is the law's parameter array (:class:`planner.types.KernelSpec` says which law and
 which parameters), ``x .. yaw_rate`` the car's :class:`planner.types.VehicleState` (rear
-axle; ``vy`` its lateral speed), ``rows`` the path's ``(5, n)`` rows ``s, x, y, heading,
-curvature``, ``spacing`` its mean sample spacing, and ``hint, memo, mi`` the path search's
+axle; ``vy`` its lateral speed), ``px, py, ph, pk`` the path's x, y, heading and
+curvature rows, ``spacing`` its mean sample spacing, and ``hint, memo, mi`` the path search's
 start segment and one-query memo (:meth:`planner.types.PlannedPath.locate`). It returns
 the road-wheel angle command and the segment the search ended on (the next call's hint).
 
@@ -21,8 +21,6 @@ step: cheaper than the searches it contains, each called from Python).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from typing import Any
 
 import numba
 import numpy as np
@@ -37,10 +35,11 @@ FloatArray = NDArray[np.float64]
 PURE_PURSUIT, STANLEY, LQR = 0, 1, 2
 
 
-@register_jitable
+@register_jitable(inline="always")
 def pure_pursuit_law(
     ctl: FloatArray, x: float, y: float, yaw: float, v: float, vy: float, yaw_rate: float,
-    steer: float, rows: FloatArray, spacing: float, hint: int, memo: FloatArray,
+    steer: float, px: FloatArray, py: FloatArray, ph: FloatArray, pk: FloatArray, spacing: float,
+    hint: int, memo: FloatArray,
     mi: NDArray[np.int64],
 ) -> tuple[float, int]:  # fmt: skip
     """Pure pursuit, ``ctl = (wheelbase, lookahead_gain, min_lookahead)``.
@@ -50,7 +49,6 @@ def pure_pursuit_law(
     the rear axle.
     """
     wheelbase, gain, min_lookahead = ctl[0], ctl[1], ctl[2]
-    px, py = rows[1], rows[2]
     i, _, _ = locate_py(px, py, x, y, hint, memo, mi)
     ld = max(min_lookahead, gain * v)
     tx, ty = point_at_distance_py(px, py, spacing, x, y, i, ld)
@@ -58,10 +56,11 @@ def pure_pursuit_law(
     return math.atan(2.0 * wheelbase * math.sin(alpha) / ld), i
 
 
-@register_jitable
+@register_jitable(inline="always")
 def stanley_law(
     ctl: FloatArray, x: float, y: float, yaw: float, v: float, vy: float, yaw_rate: float,
-    steer: float, rows: FloatArray, spacing: float, hint: int, memo: FloatArray,
+    steer: float, px: FloatArray, py: FloatArray, ph: FloatArray, pk: FloatArray, spacing: float,
+    hint: int, memo: FloatArray,
     mi: NDArray[np.int64],
 ) -> tuple[float, int]:  # fmt: skip
     """Stanley, ``ctl = (wheelbase, gain, softening)``.
@@ -72,16 +71,16 @@ def stanley_law(
     wheelbase, gain, softening = ctl[0], ctl[1], ctl[2]
     fx = x + wheelbase * math.cos(yaw)
     fy = y + wheelbase * math.sin(yaw)
-    i, t, d = locate_py(rows[1], rows[2], fx, fy, hint, memo, mi)
-    ph = rows[3]
+    i, t, d = locate_py(px, py, fx, fy, hint, memo, mi)
     heading = ph[i] + t * wrap(ph[i + 1] - ph[i])
     return wrap(heading - yaw) + math.atan2(-gain * d, softening + v), i
 
 
-@register_jitable
+@register_jitable(inline="always")
 def lqr_law(
     ctl: FloatArray, x: float, y: float, yaw: float, v: float, vy: float, yaw_rate: float,
-    steer: float, rows: FloatArray, spacing: float, hint: int, memo: FloatArray,
+    steer: float, px: FloatArray, py: FloatArray, ph: FloatArray, pk: FloatArray, spacing: float,
+    hint: int, memo: FloatArray,
     mi: NDArray[np.int64],
 ) -> tuple[float, int]:  # fmt: skip
     """LQR state feedback with curvature feed-forward, ``ctl = (dynamic, lr, g_ff, K...)``.
@@ -93,8 +92,7 @@ def lqr_law(
     dynamic, lr, g_ff = ctl[0] > 0.5, ctl[1], ctl[2]
     c, s = math.cos(yaw), math.sin(yaw)
     rx, ry = (x + lr * c, y + lr * s) if dynamic else (x, y)
-    i, t, d = locate_py(rows[1], rows[2], rx, ry, hint, memo, mi)
-    ph, pk = rows[3], rows[4]
+    i, t, d = locate_py(px, py, rx, ry, hint, memo, mi)
     e_psi = wrap(yaw - (ph[i] + t * wrap(ph[i + 1] - ph[i])))
     kappa = pk[i] + t * (pk[i + 1] - pk[i])
     if dynamic:
@@ -107,29 +105,41 @@ def lqr_law(
     return g_ff * kappa - fb, i
 
 
-@register_jitable
+@register_jitable(inline="always")
 def steer_law(
     law: int, ctl: FloatArray, x: float, y: float, yaw: float, v: float, vy: float,
-    yaw_rate: float, steer: float, rows: FloatArray, spacing: float, hint: int,
+    yaw_rate: float, steer: float, px: FloatArray, py: FloatArray, ph: FloatArray,
+    pk: FloatArray, spacing: float, hint: int,
     memo: FloatArray, mi: NDArray[np.int64],
 ) -> tuple[float, int]:  # fmt: skip
     """The steering law number ``law`` (:data:`PURE_PURSUIT` ...): ``(command, segment)``."""
     if law == PURE_PURSUIT:
         return pure_pursuit_law(
-            ctl, x, y, yaw, v, vy, yaw_rate, steer, rows, spacing, hint, memo, mi
+            ctl, x, y, yaw, v, vy, yaw_rate, steer, px, py, ph, pk, spacing, hint, memo, mi
         )
     if law == STANLEY:
-        return stanley_law(ctl, x, y, yaw, v, vy, yaw_rate, steer, rows, spacing, hint, memo, mi)
-    return lqr_law(ctl, x, y, yaw, v, vy, yaw_rate, steer, rows, spacing, hint, memo, mi)
+        return stanley_law(
+            ctl, x, y, yaw, v, vy, yaw_rate, steer, px, py, ph, pk, spacing, hint, memo, mi
+        )
+    return lqr_law(ctl, x, y, yaw, v, vy, yaw_rate, steer, px, py, ph, pk, spacing, hint, memo, mi)
 
 
-@register_jitable
+@register_jitable(inline="always")
 def speed_law(v: float, v_set: float, gain: float, max_accel: float) -> float:
     """The longitudinal controller: ``gain (v_set - v)`` [m/s^2] within ``+-max_accel``."""
     accel = gain * (v_set - v)
     return max_accel if accel > max_accel else -max_accel if accel < -max_accel else accel
 
 
-_jit: Callable[[Any], Any] = numba.njit(cache=True)
-#: :func:`steer_law` compiled: the controllers' per-step call
-steer_command: Callable[..., tuple[float, int]] = _jit(steer_law)
+@numba.njit(cache=True)
+def steer_command(
+    law: int, ctl: FloatArray, x: float, y: float, yaw: float, v: float, vy: float,
+    yaw_rate: float, steer: float, rows: FloatArray, spacing: float, hint: int,
+    memo: FloatArray, mi: NDArray[np.int64],
+) -> tuple[float, int]:  # fmt: skip
+    """:func:`steer_law` compiled, on a path's ``(5, n)`` rows: the controllers' per-step
+    call (one call a step from Python)."""
+    return steer_law(
+        law, ctl, x, y, yaw, v, vy, yaw_rate, steer, rows[1], rows[2], rows[3], rows[4],
+        spacing, hint, memo, mi,
+    )  # fmt: skip

@@ -24,6 +24,13 @@ from sim.cli.common import (
 
 def register(sub: Group) -> None:
     """The study's commands."""
+    _calibrate_commands(sub)
+    _drive_commands(sub)
+    _evaluate_command(sub)
+
+
+def _calibrate_commands(sub: Group) -> None:
+    """``calibrate`` and ``optimize-nodes``."""
     p = add(sub, "calibrate", "fit LDM and ELDM parameters on a drive")
     drive_arguments(p)
     p.add_argument("-o", "--output", required=True, help="params.toml to write")
@@ -76,6 +83,9 @@ def register(sub: Group) -> None:
     p.add_argument("--max-windows", type=int, default=None, help="use at most this many")
     p.set_defaults(func=_optimize_nodes)
 
+
+def _drive_commands(sub: Group) -> None:
+    """``drives import`` and ``drivers generate``."""
     drives = add(sub, "drives", "recorded drives")
     group = drives.add_subparsers(dest="drives_command", required=True, metavar="CMD")
     p = add(group, "import", "a recording (CSV, Parquet, .mat) -> an ldmsim-drive/1 file")
@@ -101,6 +111,9 @@ def register(sub: Group) -> None:
     p.add_argument("-o", "--output", required=True, help="folder for the drives")
     p.set_defaults(func=_drivers_generate)
 
+
+def _evaluate_command(sub: Group) -> None:
+    """``evaluate``."""
     p = add(sub, "evaluate", "the paper's evaluation on a population of drivers or one drive")
     which = p.add_mutually_exclusive_group(required=True)
     which.add_argument("--drivers", help="a folder from `ldmsim drivers generate`")

@@ -97,7 +97,7 @@ def advance_held(
     ``speed = (gain, max_accel, set-point or NaN for the envelope s_grid, v_grid)``.
     ``centre`` rows ``x, y, nx, ny`` of the road's centre line at spacing ``ds``.
     """
-    px, py = rows[1], rows[2]
+    px, py, ph, pk = rows[1], rows[2], rows[3], rows[4]
     cx, cy, nx, ny = centre[0], centre[1], centre[2], centre[3]
     gain, a_max, v_const = speed[0], speed[1], speed[2]
     varying = math.isnan(v_const)
@@ -122,18 +122,18 @@ def advance_held(
         path_no[k], new[k] = number, first
         h0 = 0 if first else ctrl_hint
         command, ctrl_hint = steer_law(
-            law, ctl, x, y, yaw, v, vy, r, steer, rows, spacing, h0, memo, mi
+            law, ctl, x, y, yaw, v, vy, r, steer, px, py, ph, pk, spacing, h0, memo, mi
         )
         v_set = np.interp(s_est, s_grid, v_grid) if varying else v_const
         accel = speed_law(v, v_set, gain, a_max)
         if dyn:
-            d7 = dynamic_step(state, command, accel, veh, dt)
-            for j in range(7):
-                state[j] = d7[j]
+            state[0], state[1], state[2], state[3], state[4], state[5], state[6] = dynamic_step(
+                state, command, accel, veh, dt
+            )
         else:
-            k5 = kinematic_step(state, command, accel, veh, dt)
-            for j in range(5):
-                state[j] = k5[j]
+            state[0], state[1], state[2], state[3], state[4] = kinematic_step(
+                state, command, accel, veh, dt
+            )
         s_est += v * dt
         k += 1
         if (k - 1) % check_every == 0:
@@ -233,7 +233,7 @@ class FastPath:
         """Steps from ``at`` up to ``last``, written into ``record`` (new paths appended to
         ``paths``); ``at`` is left where the steps stopped. Returns the end reason ("" while
         running)."""
-        planner, controller = self.planner, self.controller
+        planner, controller, read, measure = self.planner, self.controller, self.read, self.measure
         holds: Callable[[int], int] = planner.held_until  # type: ignore[attr-defined]
         k, path, hint, s_est = at.k, at.path, at.hint, at.s_est
         st = np.array(at.state, dtype=float)
@@ -241,18 +241,20 @@ class FastPath:
         path_no = len(paths) - 1
         end = ""
         while k < last:
-            record.reserve(k + 1)
+            if k >= record.size:
+                record.reserve(k + 1)
             record.X[k] = st
             at.k = k  # the step the camera measures at
             state = tuple(st.tolist())
-            step = planner.plan(k, self.read(state), self.measure)
+            step = planner.plan(k, read(state), measure)
             if step.path is not path:
                 path, hint = step.path, 0
                 paths.append(path)
                 path_no += 1
             assert path is not None
             k_end = min(max(holds(k + 1), k + 1), last)
-            record.reserve(k_end)
+            if k_end > record.size:
+                record.reserve(k_end)
             hints[0], hints[1] = hint, controller.hint  # type: ignore[attr-defined]
             k, code, s_est = advance_held(
                 k, k_end, step.replanned, st, record.X, record.seg, record.frac, record.err,
@@ -265,8 +267,8 @@ class FastPath:
             if code == FAR:  # the car is far from where it was: the road's tree search
                 s_est, d_est = self.line.locate_near(float(st[0]), float(st[1]), s_est)
                 code = road_check(s_est, d_est, self.stop, self.off_road)
-            end = END_REASONS.get(code, "")
-            if end:
+            if code != RUNNING:
+                end = END_REASONS[code]
                 break
             self.check_deadline(k - 1)
         at.k, at.state, at.path, at.hint, at.s_est = k, tuple(st.tolist()), path, hint, s_est

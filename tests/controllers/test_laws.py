@@ -49,8 +49,8 @@ def _both(controller: object, state: VehicleState, path: PlannedPath) -> float:
     fresh = PlannedPath(path.s, path.x, path.y, path.heading, path.curvature)
     plain, _ = laws.steer_law(
         spec.kind, spec.array, state.x, state.y, state.yaw, state.v, state.vy,
-        state.yaw_rate, state.steer, fresh.rows, fresh.spacing, 0, fresh.memo,
-        fresh.memo_segment,
+        state.yaw_rate, state.steer, fresh.x, fresh.y, fresh.heading, fresh.curvature,
+        fresh.spacing, 0, fresh.memo, fresh.memo_segment,
     )  # fmt: skip
     assert plain == pytest.approx(command, abs=1e-15)
     return float(command)
