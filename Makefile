@@ -24,18 +24,18 @@ demo: $(STAMP)
 
 lint: $(STAMP)
 	@echo "== ruff"
-	$(BIN)/ruff check sim planner controllers tests bench
+	$(BIN)/ruff check sim planner controllers tests bench examples
 	@echo "== mypy (strict)"
 	$(BIN)/mypy
 
 test: lint
 	@echo "== tests (all, slow end-to-end ones included)"
-	$(BIN)/pytest -q sim planner controllers tests
+	$(BIN)/pytest -q sim planner controllers tests examples
 	@echo "== CI gates: scenarios/smoke/"
 	$(BIN)/ldmsim check scenarios/smoke/
 
 test-fast: $(STAMP)
-	$(BIN)/pytest -q -m "not slow" sim planner controllers tests
+	$(BIN)/pytest -q -m "not slow" sim planner controllers tests examples
 
 bench: $(STAMP)
 	$(BIN)/python -m bench.startup -o $(OUT)/bench_startup.json

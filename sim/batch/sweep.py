@@ -43,6 +43,7 @@ import json
 import math
 import os
 import socket
+import sys
 import time
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -53,7 +54,7 @@ from typing import Any
 import numpy as np
 
 from sim.config import scenario as scenario_io
-from sim.config.errors import ScenarioError, SweepError
+from sim.config.errors import PluginError, SweepError, UserError
 from sim.config.tomlio import read_toml
 from sim.run.runner import from_interrupt, ignore_interrupts, strict_json
 
@@ -256,7 +257,7 @@ def expand(path: str | Path) -> Expansion:
             _set(d, k, v)
         try:
             sc = scenario_io.from_dict(d, base_path)
-        except ScenarioError as exc:
+        except UserError as exc:  # a bad value, or a plugin that refuses its options
             invalid.append((values, str(exc).replace(str(base_path) + ": ", "")))
             continue
         resolved = sc.model_dump(mode="json")
@@ -282,6 +283,8 @@ def execute(run: Run, timeout: float) -> dict[str, Any]:
     }
     try:
         sc = scenario_io.from_dict(run.scenario, run.source)
+        found = scenario_io.plugins_of(sc)
+        row["plugins"] = json.dumps({r: p.provenance() for r, p in found.items()}, sort_keys=True)
         metrics = dict(run_scenario(sc, timeout=timeout).metrics)
         curves = metrics.pop("curves")
         row.update({k: v for k, v in metrics.items() if isinstance(v, (int, float))})
@@ -293,9 +296,43 @@ def execute(run: Run, timeout: float) -> dict[str, Any]:
             raise KeyboardInterrupt from exc
         row["status"] = "failed"
         row["error"] = f"{type(exc).__name__}: {exc}"
+        if isinstance(exc, PluginError):  # not importable where the run ran: say where
+            row["error"] += f" (on {socket.gethostname()}, pid {os.getpid()})"
     row["elapsed_s"] = time.monotonic() - t0
     row["scenario"] = json.dumps(run.scenario, sort_keys=True)
     return row
+
+
+def plugin_changes(exp: Expansion, out_dir: Path) -> list[str]:
+    """Warnings for a resumed sweep whose plugins' modules changed since its rows ran
+    (their hash, version or entry differs from the one recorded in the rows)."""
+    if not exp.runs:
+        return []
+    try:
+        now = scenario_io.plugins_of(
+            scenario_io.from_dict(exp.runs[0].scenario, exp.runs[0].source)
+        )
+    except UserError:
+        return []
+    if not now:
+        return []
+    rows = load_rows(out_dir)
+    if "plugins" not in rows.columns:
+        return []
+    seen: dict[tuple[str, str], set[tuple[Any, Any]]] = {}
+    for text in rows["plugins"].dropna():
+        for role, rec in (json.loads(text) if text else {}).items():
+            seen.setdefault((role, rec["entry"]), set()).add((rec["module_hash"], rec["version"]))
+    out = []
+    for role, p in now.items():
+        before = seen.get((role, p.entry))
+        if before and any(h != p.module_hash or v != p.version for h, v in before):
+            out.append(
+                f"warning: the {role} plugin {p.entry} changed since these rows ran "
+                f"(module hash {sorted(str(h) for h, _ in before)} -> {p.module_hash}); "
+                "the finished rows are kept as they are"
+            )
+    return out
 
 
 ROW_BATCH = 500  # rows per Parquet part
@@ -397,8 +434,10 @@ def run_sweep(
     resume: bool = False,
     progress: Callable[[int, int, str], None] | None = None,
     on_row: Callable[[dict[str, Any]], None] | None = None,
+    warn: Callable[[str], None] | None = None,
 ) -> dict[str, int]:
-    """Run an expanded sweep into ``out``; returns counts of ok, failed and skipped runs."""
+    """Run an expanded sweep into ``out``; returns counts of ok, failed and skipped runs.
+    ``warn`` gets what the user should know (a plugin changed since the rows resumed)."""
     out_dir = Path(out)
     if out_dir.exists() and not out_dir.is_dir():
         raise SweepError(f"{out_dir}: exists and is a file; -o names the sweep's folder")
@@ -411,7 +450,10 @@ def run_sweep(
             f"{exp.path}: no valid run ({len(exp.invalid)} combinations rejected, listed above)"
         )
     with _lock(out_dir):
-        return _run_sweep(exp, out_dir, workers, executor, scheduler, resume, progress, on_row)
+        return _run_sweep(
+            exp, out_dir, workers, executor, scheduler, resume, progress, on_row,
+            warn or (lambda line: print(line, file=sys.stderr)),
+        )  # fmt: skip
 
 
 @contextlib.contextmanager
@@ -466,6 +508,7 @@ def _run_sweep(
     resume: bool,
     progress: Callable[[int, int, str], None] | None,
     on_row: Callable[[dict[str, Any]], None] | None,
+    warn: Callable[[str], None],
 ) -> dict[str, int]:
     (out_dir / "sweep.json").write_text(
         json.dumps(
@@ -486,6 +529,9 @@ def _run_sweep(
     existing = done_keys(out_dir)
     if existing and not resume:
         raise SweepError(f"{out_dir} already holds {len(existing)} runs; use --resume")
+    if existing:
+        for line in plugin_changes(exp, out_dir):
+            warn(line)
     todo = [r for r in exp.runs if r.key not in existing]
     counts = {"ok": 0, "failed": 0, "skipped": len(exp.runs) - len(todo)}
     finished = [0]

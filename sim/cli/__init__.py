@@ -14,9 +14,9 @@ import sys
 from collections.abc import Sequence
 
 from planner.errors import PlannerError
-from sim.cli import batch, maps, runs, study
+from sim.cli import batch, maps, plugins, runs, study
 from sim.cli.common import FORMATTER, Version
-from sim.config.errors import UserError
+from sim.config.errors import PLUGIN_EXIT, PluginRunError, UserError
 
 USER_ERRORS = (UserError, PlannerError)
 
@@ -36,6 +36,7 @@ def build_parser() -> argparse.ArgumentParser:
     runs.register(sub)
     study.register(sub)
     batch.register(sub)
+    plugins.register(sub)
     return parser
 
 
@@ -43,11 +44,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ldmsim`` console script.
 
     Exit codes: 0 done, 1 a CI gate broke (``check``), 2 the input cannot be used (one line
-    naming the file), 3 an internal error (a bug: please report it), 130 interrupted.
+    naming the file), 3 an internal error (a bug: please report it), 4 a plugin broke
+    during a run (its message and its own traceback frames), 130 interrupted.
     """
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args))
+    except PluginRunError as exc:  # someone else's code: theirs to fix, not ours
+        print(f"ldmsim: {_one_line(exc)}", file=sys.stderr)
+        if exc.frames:
+            print(exc.frames, file=sys.stderr)
+        return PLUGIN_EXIT
     except USER_ERRORS as exc:
         print(f"ldmsim: error: {_one_line(exc)}", file=sys.stderr)
         return 2

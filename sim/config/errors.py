@@ -50,3 +50,23 @@ class TrafficError(UserError):
 
 class RunTimeoutError(UserError):
     """A run that went past its deadline (``--timeout`` or a sweep's ``timeout``)."""
+
+
+class PluginError(ScenarioError):
+    """A plugin (a planner, controller or vehicle model of your own) that cannot be
+    imported, lacks its protocol's methods, or has options it refuses; the message names
+    the scenario file, the key and the plugin's entry."""
+
+
+class PluginRunError(Exception):
+    """A plugin raised, or returned what cannot be used, during a run: not the user's
+    input file and not an ldmsim bug. The message names the plugin, the step and the
+    time; ``frames`` is the plugin's own part of the traceback (the command line prints
+    it and exits with :data:`PLUGIN_EXIT`)."""
+
+    def __init__(self, message: str, frames: str = "") -> None:
+        super().__init__(message)
+        self.frames = frames
+
+
+PLUGIN_EXIT = 4  # the exit code of a run a plugin broke (2: the input, 3: an ldmsim bug)

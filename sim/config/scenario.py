@@ -38,13 +38,14 @@ import typing
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, Field, ValidationError
+from pydantic import BaseModel, Discriminator, Field, Tag, ValidationError
 from pydantic.fields import FieldInfo
 
 from controllers.params import LQRParams, PurePursuitParams, StanleyParams
 from planner.params import LDMParams, MidlaneParams, Params
 from sim.config.bounds import parse_bounds
 from sim.config.errors import ScenarioError
+from sim.config.plugins import BUILTINS
 from sim.config.tomlio import read_toml
 from sim.config.world import (
     RouteConfig,
@@ -105,9 +106,41 @@ class LQRConfig(LQRParams):
     kind: Literal["lqr"]
 
 
-PlannerConfig = Annotated[MidlaneConfig | LDMConfig | ELDMConfig, Field(discriminator="kind")]
+class PluginConfig(Params):
+    """``[planner]`` or ``[controller]`` of a plugin (:mod:`sim.config.plugins`): ``kind =
+    "python"`` with ``entry = "module:attribute"``, or a registered plugin's name; the
+    ``options`` table is handed to it."""
+
+    kind: str = Field(min_length=1, max_length=200)
+    entry: str | None = Field(None, min_length=3, max_length=500)
+    options: dict[str, Any] = Field(default_factory=dict)
+
+
+BUILTIN_PLANNERS = BUILTINS["planner"]
+BUILTIN_CONTROLLERS = BUILTINS["controller"]
+
+
+def _tag(builtins: tuple[str, ...]) -> Any:
+    def tag(value: Any) -> str:
+        kind = value.get("kind") if isinstance(value, dict) else getattr(value, "kind", None)
+        return kind if kind in builtins else "plugin"
+
+    return Discriminator(tag)
+
+
+PlannerConfig = Annotated[
+    Annotated[MidlaneConfig, Tag("midlane")]
+    | Annotated[LDMConfig, Tag("ldm")]
+    | Annotated[ELDMConfig, Tag("eldm")]
+    | Annotated[PluginConfig, Tag("plugin")],
+    _tag(BUILTIN_PLANNERS),
+]
 ControllerConfig = Annotated[
-    PurePursuitConfig | StanleyConfig | LQRConfig, Field(discriminator="kind")
+    Annotated[PurePursuitConfig, Tag("pure_pursuit")]
+    | Annotated[StanleyConfig, Tag("stanley")]
+    | Annotated[LQRConfig, Tag("lqr")]
+    | Annotated[PluginConfig, Tag("plugin")],
+    _tag(BUILTIN_CONTROLLERS),
 ]
 
 
@@ -139,14 +172,48 @@ class Scenario(Params):
         return p if p.is_absolute() or not self.source else Path(self.source).parent / p
 
 
+BUILTIN_MODELS = BUILTINS["vehicle"]
+
+
+def plugins_of(sc: Scenario) -> dict[str, Any]:
+    """The scenario's plugins by role (``planner``, ``controller``, ``vehicle``), resolved
+    (imported once per process) and their options checked; errors name the file."""
+    from sim.config import plugins
+
+    path = sc.source or "<scenario>"
+    out: dict[str, Any] = {}
+    tables: list[tuple[str, Any]] = [("planner", sc.planner), ("controller", sc.controller)]
+    for role, table in tables:
+        if isinstance(table, PluginConfig):
+            plugin = plugins.resolve(role, table.kind, table.entry, f"{path}: [{role}]")
+            plugins.validate_options(plugin, table.options, path, f"{role}.options")
+            out[role] = plugin
+    v = sc.vehicle
+    if v.model in BUILTIN_MODELS:
+        if v.entry is not None or v.options:
+            raise ScenarioError(
+                f"{path}: key 'vehicle.entry'/'vehicle.options' go with a plugin model "
+                f"(model = 'python' or a registered name), not model = {v.model!r}"
+            )
+    else:
+        plugin = plugins.resolve("vehicle", v.model, v.entry, f"{path}: [vehicle] model")
+        plugins.validate_options(plugin, v.options, path, "vehicle.options")
+        out["vehicle"] = plugin
+    return out
+
+
 def _members(annotation: Any) -> dict[str, type[BaseModel]]:
     """Tag -> member model of a discriminated union annotation (or of one model)."""
     out: dict[str, type[BaseModel]] = {}
+    if typing.get_origin(annotation) is typing.Annotated:
+        annotation = typing.get_args(annotation)[0]
     for cls in typing.get_args(annotation) or (annotation,):
+        tags: list[str] = []
         if typing.get_origin(cls) is typing.Annotated:
-            cls = typing.get_args(cls)[0]
+            cls, *meta = typing.get_args(cls)
+            tags = [m.tag for m in meta if isinstance(m, Tag)]
         if isinstance(cls, type) and issubclass(cls, BaseModel) and "kind" in cls.model_fields:
-            for tag in typing.get_args(cls.model_fields["kind"].annotation):
+            for tag in tags or typing.get_args(cls.model_fields["kind"].annotation):
                 out[str(tag)] = cls
     return out
 
@@ -219,6 +286,7 @@ def from_dict(data: dict[str, Any], path: str | Path = "<scenario>") -> Scenario
         lines = [_describe(e, p) for e in exc.errors()]
         raise ScenarioError("\n".join(lines)) from None
     _check_planner(sc, p)
+    plugins_of(sc)  # imported, their protocols and options checked: before anything runs
     try:
         parse_bounds(sc.expect)
     except ValueError as exc:
@@ -258,7 +326,7 @@ def _check_planner(sc: Scenario, path: Path) -> None:
     """Checks across keys: node distances against the sensor, matrix shapes, mode inputs."""
     _check_route(sc, path)
     pl = sc.planner
-    if pl.kind == "midlane":
+    if isinstance(pl, MidlaneConfig | PluginConfig):
         return
     d = pl.node_distances
     try:

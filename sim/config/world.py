@@ -7,7 +7,7 @@ comments; ranges are checked when a file is read.
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import Field, model_validator
 
@@ -65,9 +65,17 @@ class VehicleParams(Params):
 
 
 class VehicleConfig(VehicleParams):
-    """``[vehicle]``: the model and its parameters."""
+    """``[vehicle]``: the model and its parameters. ``model`` is a built-in one
+    (``kinematic``, ``dynamic``), ``"python"`` with ``entry = "module:attribute"``, or a
+    registered plugin's name (:mod:`sim.config.plugins`); ``options`` go to a plugin."""
 
-    model: Literal["kinematic", "dynamic"] = "kinematic"
+    model: str = Field("kinematic", min_length=1, max_length=200)
+    entry: str | None = Field(None, min_length=3, max_length=500)
+    options: dict[str, Any] = Field(default_factory=dict)
+
+    def params(self) -> VehicleParams:
+        """The car's parameters, without the model's choice."""
+        return VehicleParams(**self.model_dump(exclude={"model", "entry", "options"}))
 
 
 class SensorParams(Params):

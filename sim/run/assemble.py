@@ -18,9 +18,10 @@ from pydantic import ValidationError
 from controllers.base import Controller
 from planner.params import LDMParams
 from planner.types import Planner
-from sim.config import drive_file, params_file
-from sim.config.errors import ParamsError
-from sim.config.scenario import Scenario
+from sim.config import drive_file, params_file, plugins
+from sim.config.errors import ParamsError, PluginError
+from sim.config.plugins import PluginContext
+from sim.config.scenario import PluginConfig, Scenario, plugins_of
 from sim.config.world import SensorParams, VehicleParams
 from sim.world.road import Road, check_on_road, offset_lookup, scenario_road
 from sim.world.sensor import LaneSensor, corridor_curvature
@@ -42,12 +43,28 @@ class Setup:
 
 def vehicle_params(sc: Scenario) -> VehicleParams:
     """The scenario's vehicle parameters (without the model choice)."""
-    return VehicleParams(**sc.vehicle.model_dump(exclude={"model"}))
+    return sc.vehicle.params()
+
+
+def plugin_context(sc: Scenario, role: str) -> PluginContext:
+    """What a plugin of ``role`` is built with besides its options."""
+    rng = plugins.context_rng(sc.seed, role)
+    return PluginContext(sc.dt, vehicle_params(sc), sc.sensor, sc.seed, rng, sc.source)
+
+
+def _plugin(sc: Scenario, role: str, options: dict[str, Any]) -> tuple[Any, Any]:
+    plugin = plugins_of(sc)[role]
+    key = f"{role}.options"
+    return plugins.build(plugin, options, plugin_context(sc, role), key), plugin
 
 
 def make_controller(sc: Scenario, vehicle: VehicleParams) -> Controller:
     """The scenario's controller, on the scenario's car."""
     c = sc.controller
+    if isinstance(c, PluginConfig):
+        from sim.run.plugins import GuardedController
+
+        return GuardedController(*_plugin(sc, "controller", c.options))
     if c.kind == "pure_pursuit":
         from controllers.pure_pursuit import PurePursuit
 
@@ -56,14 +73,19 @@ def make_controller(sc: Scenario, vehicle: VehicleParams) -> Controller:
         from controllers.stanley import Stanley
 
         return Stanley(c, wheelbase=vehicle.wheelbase)
-    from controllers.lqr import LQR
+    from controllers.lqr import LQR, ErrorModel
 
-    return LQR(c, vehicle, sc.vehicle.model, sc.speed.value, sc.dt)
+    error_model: ErrorModel = "dynamic" if sc.vehicle.model == "dynamic" else "kinematic"
+    return LQR(c, vehicle, error_model, sc.speed.value, sc.dt)
 
 
 def make_planner(sc: Scenario, road: Road, offsets: Any | None = None) -> Planner:
     """The scenario's planner; ``offsets`` replaces an LDM's offset model (an agent's)."""
     p = sc.planner
+    if isinstance(p, PluginConfig):
+        from sim.run.plugins import guard_planner
+
+        return guard_planner(*_plugin(sc, "planner", p.options))
     if p.kind == "midlane":
         from planner.midlane import MidlanePlanner
 
@@ -115,6 +137,20 @@ def make_planner(sc: Scenario, road: Road, offsets: Any | None = None) -> Planne
     return LDMPlanner(params, model, sc.sensor.view_range, dt=sc.dt, body_width=sc.vehicle.width)
 
 
+def make_model(sc: Scenario) -> VehicleModel:
+    """The scenario's vehicle model: a built-in one, or a plugin's."""
+    name = sc.vehicle.model
+    if name in MODELS:
+        return MODELS[name]
+    from sim.run.plugins import PluginFailure, PluginModel
+
+    impl, plugin = _plugin(sc, "vehicle", sc.vehicle.options)
+    try:
+        return PluginModel.of(impl, plugin)
+    except PluginFailure as exc:
+        raise PluginError(f"{sc.source}: [vehicle] model {plugin.entry}: {exc.what}") from None
+
+
 def curvature_map(road: Road, sensor: SensorParams, source: str) -> np.ndarray | None:
     """The curvature map a planner's ``curvature_source`` reads (None for the cubic)."""
     if source == "road":
@@ -164,7 +200,7 @@ def setup(
         road=road,
         planner=make_planner(sc, road, offsets),
         controller=controller or make_controller(sc, vehicle),
-        model=MODELS[sc.vehicle.model],
+        model=make_model(sc),
         vehicle=vehicle,
         sensor=sensor,
     )

@@ -38,6 +38,7 @@ from planner.types import LaneModel, PlannedPath, Planner, VehicleState
 from sim.config.errors import RunTimeoutError, ScenarioError
 from sim.config.world import RouteConfig, SpeedConfig, VehicleParams
 from sim.run.fast import FastPath
+from sim.run.plugins import PluginFailure
 from sim.run.result import SimResult
 from sim.run.step import END_REASONS, OFF_ROAD, STOP_CHECK_EVERY, Cursor, Record, road_check
 from sim.world.road import Road
@@ -186,9 +187,14 @@ class Simulation:
         yaw0 = float(road.heading_at(start))
         steer0 = math.atan(vehicle.wheelbase * float(road.curvature_at(start)))
         self._target_speed, self.speed_grid = _speed_target(speed, road)
-        state = model.initial_state(float(x0), float(y0), yaw0, self._target_speed(start), steer0)
-        planner.reset()
-        controller.reset()
+        try:
+            state = model.initial_state(
+                float(x0), float(y0), yaw0, self._target_speed(start), steer0
+            )
+            planner.reset()
+            controller.reset()
+        except PluginFailure as failure:
+            raise failure.at(0, dt) from None
         sensor.reset(start)
         self.end = ""  # set when the run is over
         self.cursor = Cursor(k=0, state=state, path=None, hint=0, s_est=start)
@@ -250,10 +256,13 @@ class Simulation:
             return True
         k = self.cursor.k
         last = self.max_steps if steps is None else min(self.max_steps, k + steps)
-        if self.fast is not None:
-            end = self.fast.advance(self.cursor, self.record, self.paths, last)
-        else:
-            end = self._advance_steps(last)
+        try:
+            if self.fast is not None:
+                end = self.fast.advance(self.cursor, self.record, self.paths, last)
+            else:
+                end = self._advance_steps(last)
+        except PluginFailure as failure:  # someone else's code broke: say whose, and when
+            raise failure.at(self.cursor.k, self.dt) from None
         if not end and self.cursor.k >= self.max_steps:
             end = "duration" if self.route.duration is not None else "max_steps"
         self.end = end

@@ -7,19 +7,23 @@ steps the same :class:`sim.run.loop.Simulation` built by the same :func:`setup`.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
 import shutil
+import signal
 import tempfile
+import threading
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from planner.types import Planner
-from sim.config.errors import ScenarioError
-from sim.config.scenario import Scenario
+from sim.config.errors import RunTimeoutError, ScenarioError
+from sim.config.scenario import Scenario, plugins_of
 from sim.run.assemble import Setup, setup
 from sim.run.loop import Simulation
 from sim.run.metrics import evaluate, traffic_metrics
@@ -78,7 +82,8 @@ def run_scenario(
     deadline = None if timeout is None else time.monotonic() + timeout
     staging = _staging(Path(output), force) if output is not None else None
     try:
-        run = _run(sc, deadline, metrics, road, fast)
+        with _watchdog(timeout):
+            run = _run(sc, deadline, metrics, road, fast)
         if staging is not None:
             write_outputs(staging, sc, run)
             _replace(staging, Path(output))  # type: ignore[arg-type]
@@ -86,6 +91,33 @@ def run_scenario(
         if staging is not None and staging.exists():
             shutil.rmtree(staging, ignore_errors=True)
     return run
+
+
+@contextlib.contextmanager
+def _watchdog(timeout: float | None) -> Iterator[None]:
+    """The run's deadline for code that never returns to the loop's checks (a plugin that
+    hangs in Python): SIGALRM raises :class:`RunTimeoutError` where it is stuck. Only in
+    the main thread of a POSIX process (a dask worker's thread keeps the loop's checks)."""
+    usable = (
+        timeout is not None
+        and hasattr(signal, "setitimer")
+        and threading.current_thread() is threading.main_thread()
+    )
+    if not usable:
+        yield
+        return
+    assert timeout is not None
+
+    def fire(signum: int, frame: Any) -> None:
+        raise RunTimeoutError(f"run abandoned after {timeout:g} s: timeout (still running)")
+
+    previous = signal.signal(signal.SIGALRM, fire)
+    signal.setitimer(signal.ITIMER_REAL, timeout + 1.0)  # the loop's own check comes first
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
+        signal.signal(signal.SIGALRM, previous)
 
 
 RUN_FILES = ("metrics.json", "timeseries.parquet", "scenario.json")
@@ -236,6 +268,9 @@ def write_outputs(out: Path, sc: Scenario, run: RunOutput) -> None:
     os.replace(tmp, out / "timeseries.parquet")
     scenario = sc.model_dump(mode="json")
     scenario["map"] = str(sc.map_path().resolve())
+    found = plugins_of(sc)
+    if found:  # what ran: the plugin's entry, its distribution's version, its module's hash
+        scenario["plugins"] = {role: p.provenance() for role, p in found.items()}
     _atomic_write(out / "scenario.json", json.dumps(scenario, indent=2) + "\n")
     text = json.dumps(strict_json(run.metrics), indent=2, allow_nan=False)
     _atomic_write(out / "metrics.json", text + "\n")

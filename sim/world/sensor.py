@@ -155,6 +155,10 @@ class LaneSensor:
         if self.curvature_map is not None:
             j = min(round(s0 / line.ds), self.curvature_map.size - 2)
             preview = self.curvature_map[j : j + self._preview_count]
+            preview.flags.writeable = False
+        # read-only: a planner (anyone's) cannot change the measurement under the run
+        coef.flags.writeable = False
+        rms.flags.writeable = False
         return LaneModel(coef[0], coef[1], coef[2], view, rms, k, preview=preview)
 
     def _shortened(

@@ -52,7 +52,8 @@ def test_shipped_scenarios_load_and_their_maps_exist(path: Path) -> None:
         ),
         (
             ('kind = "stanley"', 'kind = "mpc"'),
-            r"scen.toml: key 'controller' .* expected tags: 'pure_pursuit', 'stanley', 'lqr'",
+            r"scen.toml: \[controller\]: 'mpc' is not one of the built-in controllers "
+            r"\['pure_pursuit', 'stanley', 'lqr'\], 'python'",
         ),
         (
             ("[route]", "[sensor]\nnoise_std = 2.0\n[route]"),

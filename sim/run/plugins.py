@@ -1,0 +1,292 @@
+"""A plugin in the loop: guards around someone else's planner and controller, and the
+vehicle-model protocol of plugins.
+
+The guards make a plugin's failure the plugin's: an exception raised inside it, or a path,
+steering angle or state that is NaN, infinite, empty or too short, becomes a
+:class:`PluginFailure` that the loop turns into a :class:`sim.config.errors.PluginRunError`
+naming the plugin, the step and the time, with the plugin's own traceback frames. The
+inputs a plugin gets cannot be changed under the run: a ``VehicleState`` is a tuple and a
+``LaneModel`` is frozen with read-only arrays.
+
+A guarded planner that defines ``held_until`` (in the class that defines ``plan``) keeps
+the compiled fast path between its replans, as the built-in planners do.
+
+**Vehicle-model plugins** (``[vehicle] model = "python"``) have::
+
+    fields: tuple[str, ...]      # the state's entries: x, y, yaw first, v fourth, steer last
+    initial_state(x, y, yaw, v, steer) -> tuple[float, ...]
+    step(state, command, accel, dt) -> tuple[float, ...]   # one step, inputs held
+    read(state) -> VehicleState   # optional; default: the layout above, kinematic yaw rate
+
+in SI units, the rear-axle frame of :mod:`planner.types` (``command``: the road-wheel
+angle command [rad], left positive; ``accel`` [m/s^2]).
+"""
+
+from __future__ import annotations
+
+import math
+import traceback
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from planner.types import LaneModel, PlannedPath, PlanStep, VehicleState
+from sim.config.errors import PluginRunError, RunTimeoutError
+from sim.config.plugins import Plugin
+from sim.config.world import VehicleParams
+from sim.world.vehicle import State, VehicleModel, kinematic_derivative
+
+_OURS = tuple(
+    str(Path(__file__).resolve().parents[2] / p) for p in ("sim", "planner", "controllers")
+)
+
+
+class PluginFailure(Exception):  # noqa: N818  (the loop turns it into PluginRunError)
+    """A plugin broke; the loop adds the step and the time (:meth:`at`)."""
+
+    def __init__(self, plugin: Plugin, what: str, cause: BaseException | None = None) -> None:
+        super().__init__(what)
+        self.plugin, self.what, self.cause = plugin, what, cause
+
+    def at(self, k: int, dt: float) -> PluginRunError:
+        """The error the user sees: the plugin, the step, the time and what happened."""
+        p = self.plugin
+        message = f"error in {p.role} {p.entry} at step {k} (t = {k * dt:.2f} s): {self.what}"
+        return PluginRunError(message, _plugin_frames(self.cause))
+
+
+def _plugin_frames(exc: BaseException | None) -> str:
+    """The plugin's own frames of a traceback (ldmsim's are left out)."""
+    if exc is None or exc.__traceback__ is None:
+        return ""
+    frames = [
+        f for f in traceback.extract_tb(exc.__traceback__) if not f.filename.startswith(_OURS)
+    ]
+    return "".join(traceback.format_list(frames)).rstrip()
+
+
+def _raised(plugin: Plugin, exc: BaseException) -> Exception:
+    """The plugin's exception as a failure of the plugin; the run's own timeout (raised
+    where the plugin was stuck) stays what it is."""
+    if isinstance(exc, RunTimeoutError | PluginFailure):
+        return exc
+    return PluginFailure(plugin, f"{type(exc).__name__}: {exc}", exc)
+
+
+def check_path(plugin: Plugin, path: Any) -> None:
+    """A planned path the loop can follow: a PlannedPath of at least two finite points."""
+    if not isinstance(path, PlannedPath):
+        raise PluginFailure(
+            plugin, f"returned {type(path).__name__} as the path, not a PlannedPath"
+        )
+    rows = path.rows
+    if rows.ndim != 2 or rows.shape[1] < 2:
+        raise PluginFailure(plugin, f"returned a path of {rows.shape[-1]} point(s); at least 2")
+    if not np.isfinite(rows).all():
+        bad = int(np.flatnonzero(~np.isfinite(rows).all(axis=0))[0])
+        raise PluginFailure(plugin, f"returned a path with a NaN or infinite value at point {bad}")
+    if not (np.diff(rows[0]) >= 0.0).all() or rows[0, -1] <= 0.0:
+        raise PluginFailure(plugin, "returned a path whose arc length does not increase")
+
+
+class GuardedPlanner:
+    """Someone else's planner, each call guarded (module docstring)."""
+
+    def __init__(self, inner: Any, plugin: Plugin) -> None:
+        self.inner, self.plugin = inner, plugin
+        self._checked: PlannedPath | None = None
+
+    def __getattr__(self, name: str) -> Any:  # its counters (replans, fallbacks, ...)
+        return getattr(self.inner, name)
+
+    def reset(self) -> None:
+        """The plugin's reset."""
+        self._checked = None
+        try:
+            self.inner.reset()
+        except Exception as exc:
+            raise _raised(self.plugin, exc) from None
+
+    def replan_now(self) -> None:
+        """The plugin's replan_now."""
+        try:
+            self.inner.replan_now()
+        except Exception as exc:
+            raise _raised(self.plugin, exc) from None
+
+    def plan(self, k: int, state: VehicleState, measure: Callable[[], LaneModel]) -> PlanStep:
+        """The plugin's plan, its answer checked when the path is new."""
+        try:
+            step = self.inner.plan(k, state, measure)
+        except PluginFailure:
+            raise
+        except Exception as exc:
+            raise _raised(self.plugin, exc) from None
+        try:
+            path, replanned = step
+        except (TypeError, ValueError):
+            raise PluginFailure(
+                self.plugin, f"returned {type(step).__name__}, not a PlanStep(path, replanned)"
+            ) from None
+        if path is not self._checked:
+            check_path(self.plugin, path)
+            self._checked = path
+        return step if isinstance(step, PlanStep) else PlanStep(path, bool(replanned))
+
+
+class HoldingPlanner(GuardedPlanner):
+    """A guarded planner that says how long it holds its path (the fast path's)."""
+
+    def plan(self, k: int, state: VehicleState, measure: Callable[[], LaneModel]) -> PlanStep:
+        """The plugin's plan (guarded)."""
+        return GuardedPlanner.plan(self, k, state, measure)
+
+    def held_until(self, k: int) -> int:
+        """The plugin's held_until, checked to be a whole step."""
+        try:
+            until = self.inner.held_until(k)
+        except Exception as exc:
+            raise _raised(self.plugin, exc) from None
+        if isinstance(until, bool) or not isinstance(until, (int, np.integer)):
+            raise PluginFailure(self.plugin, f"held_until({k}) returned {until!r}, not a step")
+        return int(until)
+
+
+def _defines(obj: object, method: str, companion: str) -> bool:
+    owner = next((c for c in type(obj).__mro__ if method in vars(c)), None)
+    return owner is not None and companion in vars(owner)
+
+
+def guard_planner(inner: Any, plugin: Plugin) -> GuardedPlanner:
+    """The guard of a plugin planner (one that keeps the fast path if it can)."""
+    holds = _defines(inner, "plan", "held_until")
+    return HoldingPlanner(inner, plugin) if holds else GuardedPlanner(inner, plugin)
+
+
+class GuardedController:
+    """Someone else's controller, each call guarded: a steering command must be finite."""
+
+    def __init__(self, inner: Any, plugin: Plugin) -> None:
+        self.inner, self.plugin = inner, plugin
+
+    def reset(self) -> None:
+        """The plugin's reset."""
+        try:
+            self.inner.reset()
+        except Exception as exc:
+            raise _raised(self.plugin, exc) from None
+
+    def steer(self, state: VehicleState, path: PlannedPath, replanned: bool) -> float:
+        """The plugin's steering command [rad], checked."""
+        try:
+            command = self.inner.steer(state, path, replanned)
+        except Exception as exc:
+            raise _raised(self.plugin, exc) from None
+        try:
+            value = float(command)
+        except (TypeError, ValueError):
+            raise PluginFailure(
+                self.plugin, f"returned {type(command).__name__} as the steering angle"
+            ) from None
+        if not math.isfinite(value):
+            raise PluginFailure(self.plugin, f"returned a steering angle of {value}")
+        return value
+
+
+@dataclass(frozen=True)
+class PluginModel(VehicleModel):
+    """A vehicle-model plugin behind the interface of :class:`sim.world.vehicle.VehicleModel`
+    (no compiled step: the per-step Python path)."""
+
+    impl: Any = field(default=None, compare=False, repr=False)
+    plugin: Plugin | None = field(default=None, compare=False, repr=False)
+
+    @classmethod
+    def of(cls, impl: Any, plugin: Plugin) -> PluginModel:
+        """The model of a built plugin object; its layout checked."""
+        fields = getattr(impl, "fields", None)
+        if (
+            not isinstance(fields, (tuple, list))
+            or len(fields) < 5
+            or not all(isinstance(f, str) for f in fields)
+            or tuple(fields[:3]) != ("x", "y", "yaw")
+            or fields[-1] != "steer"
+        ):
+            raise PluginFailure(
+                plugin,
+                f"has fields = {fields!r}: a tuple of at least 5 names, x, y, yaw first, v "
+                "fourth, steer last",
+            )
+        return cls(plugin.entry, kinematic_derivative, tuple(fields), None, impl, plugin)
+
+    def initial_state(self, x: float, y: float, yaw: float, v: float, steer: float) -> State:
+        """The plugin's initial state, checked."""
+        try:
+            state = tuple(float(a) for a in self.impl.initial_state(x, y, yaw, v, steer))
+        except Exception as exc:
+            raise _raised(self._plugin, exc) from None
+        self._check(state, "initial_state")
+        return state
+
+    @property
+    def _plugin(self) -> Plugin:
+        assert self.plugin is not None
+        return self.plugin
+
+    def _check(self, state: State, what: str) -> None:
+        if len(state) != len(self.fields):
+            raise PluginFailure(
+                self._plugin,
+                f"{what} returned {len(state)} values for fields {list(self.fields)}",
+            )
+        if not math.isfinite(math.fsum(state)):
+            raise PluginFailure(self._plugin, f"{what} returned a NaN or infinite state {state}")
+
+    def stepper(self, p: VehicleParams) -> Callable[[State, tuple[float, float], float], State]:
+        """The plugin's step, guarded."""
+        impl, check = self.impl, self._check
+
+        def step(x: State, u: tuple[float, float], dt: float) -> State:
+            try:
+                out = tuple(float(a) for a in impl.step(x, u[0], u[1], dt))
+            except Exception as exc:
+                raise _raised(self._plugin, exc) from None
+            check(out, "step")
+            return out
+
+        return step
+
+    def reader(self, p: VehicleParams) -> Callable[[State], VehicleState]:
+        """The plugin's read, or the layout's (kinematic yaw rate)."""
+        read = getattr(self.impl, "read", None)
+        if callable(read):
+            plugin = self._plugin
+
+            def guarded(x: State) -> VehicleState:
+                try:
+                    vs = read(x)
+                except Exception as exc:
+                    raise _raised(plugin, exc) from None
+                if not isinstance(vs, VehicleState):
+                    raise PluginFailure(plugin, f"read returned {type(vs).__name__}")
+                return vs
+
+            return guarded
+        inv_l = 1.0 / p.wheelbase
+        return lambda x: VehicleState(
+            x[0], x[1], x[2], x[3], x[-1], 0.0, x[3] * math.tan(x[-1]) * inv_l
+        )
+
+    def series(
+        self, states: NDArray[np.float64], p: VehicleParams
+    ) -> dict[str, NDArray[np.float64]]:
+        """The recorded signals (yaw rate from the plugin's read)."""
+        out = super().series(states, p)
+        if callable(getattr(self.impl, "read", None)) and "yaw_rate" not in self.fields:
+            read = self.reader(p)
+            out["yaw_rate"] = np.array([read(tuple(r)).yaw_rate for r in states.tolist()])
+        return out
