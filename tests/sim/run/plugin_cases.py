@@ -67,7 +67,9 @@ class Bad(Eager):
             y[3] = math.nan
             return PlanStep(PlannedPath(p.s, p.x, y, p.heading, p.curvature), True)
         if self.how == "short":
-            return PlanStep(PlannedPath(p.s[:1], p.x[:1], p.y[:1], p.heading[:1], p.curvature[:1]), True)
+            return PlanStep(
+                PlannedPath(p.s[:1], p.x[:1], p.y[:1], p.heading[:1], p.curvature[:1]), True
+            )
         return "a path"  # type: ignore[return-value]
 
 
@@ -119,10 +121,14 @@ class PointMass:
     def __init__(self, wheelbase: float = 2.686, nan_at: float | None = None) -> None:
         self.wheelbase, self.nan_at = wheelbase, nan_at
 
-    def initial_state(self, x: float, y: float, yaw: float, v: float, steer: float) -> tuple[float, ...]:
+    def initial_state(
+        self, x: float, y: float, yaw: float, v: float, steer: float
+    ) -> tuple[float, ...]:
         return (x, y, yaw, v, steer)
 
-    def step(self, s: tuple[float, ...], command: float, accel: float, dt: float) -> tuple[float, ...]:
+    def step(
+        self, s: tuple[float, ...], command: float, accel: float, dt: float
+    ) -> tuple[float, ...]:
         x, y, yaw, v, st = s
         if self.nan_at is not None and x > self.nan_at:
             return (math.nan, y, yaw, v, st)

@@ -13,7 +13,7 @@ from typing import Any
 import pytest
 
 from sim.config import scenario as scenario_io
-from sim.config.errors import PluginError, PluginRunError, RunTimeoutError
+from sim.config.errors import PluginError, PluginRunError, RunTimeoutError, ScenarioError
 from sim.run.runner import run_scenario
 from tests.conftest import ROOT, S_CURVE_NET
 
@@ -46,9 +46,9 @@ def test_a_plugin_planner_runs_like_the_built_in_one_and_keeps_the_fast_path() -
     sim = Simulation(s.road, s.planner, s.controller, s.model, s.vehicle, s.sensor,
                      dt=sc.dt, route=sc.route, speed=sc.speed)  # fmt: skip
     assert sim.fast is not None  # held_until: the compiled steps between its replans
-    eager = setup(_scenario(_py("Eager")))
-    assert Simulation(eager.road, eager.planner, eager.controller, eager.model, eager.vehicle,
-                      eager.sensor, dt=sc.dt, route=sc.route, speed=sc.speed).fast is None  # fmt: skip
+    e = setup(_scenario(_py("Eager")))
+    parts = (e.road, e.planner, e.controller, e.model, e.vehicle, e.sensor)
+    assert Simulation(*parts, dt=sc.dt, route=sc.route, speed=sc.speed).fast is None
 
 
 @pytest.mark.parametrize(
@@ -58,7 +58,10 @@ def test_a_plugin_planner_runs_like_the_built_in_one_and_keeps_the_fast_path() -
         ({"kind": "python", "entry": "no_such_pkg.mod:X"}, "cannot import 'no_such_pkg.mod'"),
         ({"kind": "python", "entry": f"{CASES}:Nope"}, "has no 'Nope'"),
         ({"kind": "python", "entry": "nocolon"}, "is not 'module:attribute'"),
-        ({"kind": "python", "entry": f"{CASES}:NoPlan"}, "lacks the planner protocol's replan_now, plan"),
+        (
+            {"kind": "python", "entry": f"{CASES}:NoPlan"},
+            "lacks the planner protocol's replan_now, plan",
+        ),
         ({"kind": "midlan"}, r"'midlan' is not one of the built-in planners \['midlane'"),
         (_py("Midlane", period=0), r"key 'planner.options.period' = 0: .*plugin tests"),
         (_py("Midlane", perod=3), r"key 'planner.options.perod' = 3: unknown option"),
@@ -107,11 +110,11 @@ def test_a_controller_and_a_vehicle_model_of_ones_own() -> None:
     rk4 = run_scenario(_scenario())
     assert abs(own.metrics["max_abs_offset_m"] - rk4.metrics["max_abs_offset_m"]) < 0.05
     broken = {"model": "python", "entry": f"{CASES}:PointMass", "options": {"nan_at": -1e9}}
-    with pytest.raises(PluginRunError, match="vehicle .*PointMass at step 0 .*NaN or infinite"):
+    with pytest.raises(PluginRunError, match=r"vehicle .*PointMass at step 0 .*NaN or infinite"):
         run_scenario(_scenario(vehicle=broken))
     with pytest.raises(PluginError, match="has fields = \\('a', 'b'\\)"):
         run_scenario(_scenario(vehicle={"model": "python", "entry": f"{CASES}:BadFields"}))
-    with pytest.raises(Exception, match="'vehicle.entry'/'vehicle.options' go with a plugin"):
+    with pytest.raises(ScenarioError, match=r"'vehicle\.entry'/'vehicle\.options' go with a"):
         _scenario(vehicle={"model": "dynamic", "entry": f"{CASES}:PointMass"})
 
 
