@@ -177,12 +177,15 @@ def _import(entry: str, where: str) -> Any:
 
 
 def _distribution(module: str) -> tuple[str | None, str | None]:
+    """The installed distribution of a module's top package, where it is named like it
+    (one metadata look-up: scanning every distribution costs a tenth of a second)."""
     top = module.split(".")[0]
-    for dist in metadata.packages_distributions().get(top, []):
+    for name in {top, top.replace("_", "-")}:
         try:
-            return dist, metadata.version(dist)
+            dist = metadata.distribution(name)
         except metadata.PackageNotFoundError:
             continue
+        return dist.metadata["Name"], dist.version
     return None, None
 
 

@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
@@ -84,13 +85,28 @@ def check_path(plugin: Plugin, path: Any) -> None:
             plugin, f"returned {type(path).__name__} as the path, not a PlannedPath"
         )
     rows = path.rows
-    if rows.ndim != 2 or rows.shape[1] < 2:
+    if rows.ndim != 2 or rows.shape[0] != 5 or rows.shape[1] < 2:
         raise PluginFailure(plugin, f"returned a path of {rows.shape[-1]} point(s); at least 2")
-    if not np.isfinite(rows).all():
-        bad = int(np.flatnonzero(~np.isfinite(rows).all(axis=0))[0])
+    bad = _bad_point(np.ascontiguousarray(rows, dtype=np.float64))
+    if bad >= 0:
         raise PluginFailure(plugin, f"returned a path with a NaN or infinite value at point {bad}")
-    if not (np.diff(rows[0]) >= 0.0).all() or rows[0, -1] <= 0.0:
+    if bad == -2:
         raise PluginFailure(plugin, "returned a path whose arc length does not increase")
+
+
+@numba.njit(cache=True)
+def _bad_point(rows: NDArray[np.float64]) -> int:
+    """The first point of a path's rows with a non-finite value; -2 where the arc length
+    decreases or never grows; -1 where it is fine (one pass: a replan's check is ~1 us)."""
+    n = rows.shape[1]
+    for j in range(n):
+        for i in range(5):
+            if not math.isfinite(rows[i, j]):
+                return j
+    for j in range(1, n):
+        if rows[0, j] < rows[0, j - 1]:
+            return -2
+    return -2 if rows[0, n - 1] <= rows[0, 0] else -1
 
 
 class GuardedPlanner:

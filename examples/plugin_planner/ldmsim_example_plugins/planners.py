@@ -15,12 +15,12 @@ in the vehicle frame (x forward, y left, origin at the rear axle), paths in the 
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from planner.kernels import midlane_rows
 from planner.types import LaneModel, PlannedPath, PlanStep, VehicleState, to_world
 
 
@@ -138,15 +138,10 @@ class MidlanePlugin(_Cyclic):
         if self._path is not None and not self._due:
             return PlanStep(self._path, False)
         lane = measure()
-        c = lane.mid
-        x = np.arange(math.ceil((lane.view_range + 0.5 * self.spacing) / self.spacing))
-        x = x * self.spacing
-        y = c[0] + x * (c[1] + x * (c[2] + x * c[3]))
-        d1 = c[1] + x * (2.0 * c[2] + 3.0 * c[3] * x)
-        wx, wy = to_world(state.x, state.y, state.yaw, x, y)
-        self._path = PlannedPath.from_points(
-            np.asarray(wx), np.asarray(wy), state.yaw + np.arctan(d1), _curvature(c, x)
-        )
+        # ldmsim's compiled sampler of a lane cubic (planner.kernels, a public helper)
+        rows = midlane_rows(lane.mid, float(lane.view_range), self.spacing, state.x, state.y,
+                            state.yaw)  # fmt: skip
+        self._path = PlannedPath.from_rows(rows)
         self._due = False
         self.replans += 1
         return PlanStep(self._path, True)
