@@ -145,3 +145,96 @@ def test_the_command_line_says_whose_error_it_is_with_exit_code_4(tmp_path: Path
     assert lines[0].startswith(f"ldmsim: error in planner {CASES}:RaisesAt at step 50 (t = 2.50 s)")
     assert any("plugin_cases.py" in ln for ln in lines[1:])
     assert "Traceback" not in done.stderr and not (tmp_path / "r").exists()
+
+
+def _plugin_scenario_file(tmp_path: Path, module: str = CASES, name: str = "RaisesAt") -> Path:
+    f = tmp_path / "base.toml"
+    f.write_text(
+        f'name = "p"\n[route]\nmap = "{S_CURVE_NET}"\nstart = 300.0\nstop = 900.0\n'
+        f'[planner]\nkind = "python"\nentry = "{module}:{name}"\n[planner.options]\nat = 10000\n'
+        '[controller]\nkind = "pure_pursuit"\n[expect]\nborder_violation_ratio = 0\n'
+    )
+    return f
+
+
+def test_a_sweep_over_a_plugins_options_keeps_going_past_its_failures(tmp_path: Path) -> None:
+    from sim.batch.sweep import expand, load_rows, run_sweep
+
+    base = _plugin_scenario_file(tmp_path)
+    f = tmp_path / "sweep.toml"
+    f.write_text(
+        f'[sweep]\nname = "opts"\nbase = "{base}"\n[axes]\n'
+        '"planner.options.at" = [40, 10000, 20000]\n'
+    )
+    exp = expand(f)
+    assert len(exp.runs) == 3
+    counts = run_sweep(exp, tmp_path / "out")
+    assert counts == {"ok": 2, "failed": 1, "skipped": 0}
+    rows = load_rows(tmp_path / "out").set_index("axis.planner.options.at")
+    assert rows.loc["40", "error"].startswith(f"PluginRunError: error in planner {CASES}:RaisesAt")
+    prov = json.loads(rows.loc["10000", "plugins"])["planner"]
+    assert prov["entry"] == f"{CASES}:RaisesAt" and prov["module_hash"]
+
+
+def test_a_resumed_sweep_warns_when_the_plugin_changed(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from sim.batch.sweep import expand, run_sweep
+    from sim.config import plugins
+
+    pkg = tmp_path / "mine"
+    pkg.mkdir()
+    src = (ROOT / "tests" / "sim" / "run" / "plugin_cases.py").read_text()
+    (pkg / "my_cases.py").write_text(src)
+    monkeypatch.syspath_prepend(str(pkg))
+    base = _plugin_scenario_file(tmp_path, "my_cases")
+    f = tmp_path / "sweep.toml"
+    f.write_text(f'[sweep]\nname = "r"\nbase = "{base}"\n[axes]\n"planner.options.at" = [10000]\n')
+    run_sweep(expand(f), tmp_path / "out")
+    (pkg / "my_cases.py").write_text(src + "\n# a change\n")
+    plugins._CACHE.clear()  # a new process would see the new file
+    seen: list[str] = []
+    f.write_text(f.read_text().replace("[10000]", "[10000, 20000]"))
+    run_sweep(expand(f), tmp_path / "out", resume=True, warn=seen.append)
+    assert len(seen) == 1 and "my_cases:RaisesAt changed since these rows ran" in seen[0]
+
+
+def test_check_plot_and_render_take_a_plugins_runs(tmp_path: Path) -> None:
+    from sim.cli import main
+
+    base = _plugin_scenario_file(tmp_path)
+    assert main(["check", str(base), "--junit", str(tmp_path / "j.xml")]) == 0
+    assert 'name="border_violation_ratio' in (tmp_path / "j.xml").read_text()
+    assert main(["run", str(base), "-o", str(tmp_path / "run")]) == 0
+    assert main(["plot", str(tmp_path / "run")]) == 0
+    assert (tmp_path / "run" / "run.png").is_file()
+    gif = tmp_path / "run.gif"
+    assert main(["render", str(tmp_path / "run"), "-o", str(gif), "--every", "40"]) == 0
+    assert gif.read_bytes()[:3] == b"GIF"
+
+
+@pytest.mark.slow
+def test_an_installed_package_registers_its_plugins_by_name(tmp_path: Path) -> None:
+    """The example package installed (pip, no deps): ``ldmsim plugins`` lists it and its
+    scenario names its planner and controller by their registered names."""
+    site = tmp_path / "site"
+    subprocess.run(
+        [sys.executable, "-m", "pip", "install", "--no-deps", "--no-build-isolation", "-q",
+         "--target", str(site), str(ROOT / "examples" / "plugin_planner")],
+        check=True, capture_output=True, text=True,
+    )  # fmt: skip
+    env = {**__import__("os").environ, "PYTHONPATH": f"{site}:{ROOT}", "MPLBACKEND": "Agg"}
+    listed = subprocess.run(
+        [sys.executable, "-m", "sim.cli", "plugins"], cwd=tmp_path, env=env,
+        capture_output=True, text=True, check=True,
+    ).stdout  # fmt: skip
+    assert "preview_quintic = ldmsim_example_plugins.planners:PreviewQuintic" in listed
+    assert "[ldmsim-example-plugins 0.1.0]" in listed
+    assert "preview_time = 2.0" in listed and "p_lateral" in listed
+    scen = ROOT / "examples" / "plugin_planner" / "scenario.toml"
+    done = subprocess.run(
+        [sys.executable, "-m", "sim.cli", "check", str(scen)], cwd=tmp_path, env=env,
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "all checks passed (3 bounds in 1 scenarios)" in done.stdout
