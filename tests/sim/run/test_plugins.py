@@ -238,3 +238,16 @@ def test_an_installed_package_registers_its_plugins_by_name(tmp_path: Path) -> N
     )  # fmt: skip
     assert done.returncode == 0, done.stdout + done.stderr
     assert "all checks passed (3 bounds in 1 scenarios)" in done.stdout
+
+
+def test_the_readmes_minimal_planner_runs_as_written(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    text = (ROOT / "README.md").read_text()
+    after = text.split("A minimal planner", 1)[1]
+    code = after.split("```python\n", 1)[1].split("```", 1)[0]
+    assert len(code.strip().splitlines()) < 40
+    (tmp_path / "readme_planner.py").write_text(code)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    run = run_scenario(_scenario({"kind": "python", "entry": "readme_planner:Midlane"}))
+    assert run.result.end == "stop" and run.metrics["border_violation_ratio"] == 0.0
