@@ -213,6 +213,87 @@ def test_mutated_scenarios(
     shutil.rmtree(f.parent, ignore_errors=True)
 
 
+# -- plugins in scenario files -----------------------------------------------------------
+
+CASES = "tests.sim.run.plugin_cases"
+PLUGIN_SCENARIO = {
+    **SCENARIO,
+    "route": {"map": str(S_CURVE_NET), "start": 800.0, "duration": 3.0},
+    "planner": {"kind": "python", "entry": f"{CASES}:Midlane", "options": {"period": 30}},
+    "controller": {"kind": "pure_pursuit"},
+    "vehicle": {"model": "python", "entry": f"{CASES}:PointMass", "options": {}},
+}
+ENTRIES = st.one_of(
+    st.sampled_from(
+        [
+            f"{CASES}:Midlane", f"{CASES}:RaisesAt", f"{CASES}:Bad", f"{CASES}:Mutates",
+            f"{CASES}:NoPlan", f"{CASES}:PointMass", f"{CASES}:BadFields", f"{CASES}:Nope",
+            f"{CASES}:SteersNaN", f"{CASES}:Eager", f"{CASES}", "os.path:join",
+            "zz_no_such_module:X", ":X", "a:", f"{CASES}:Midlane.Options", "",
+        ]
+    ),
+    st.text(max_size=10).map(lambda t: f"zz_fuzz_{t}:Planner"),  # never a real module
+)
+KINDS = st.sampled_from(["python", "midlane", "ldm", "pure_pursuit", "kinematic", "dynamic",
+                         "preview_quintic", "PYTHON", "", "mpc"])  # fmt: skip
+RUNTIME = {  # plugins that load, and some of which break while they run
+    "planner": st.sampled_from([f"{CASES}:{n}" for n in ("Midlane", "Eager", "RaisesAt", "Bad",
+                                                        "Mutates")]),
+    "controller": st.sampled_from([f"{CASES}:SteersNaN"]),
+}  # fmt: skip
+OPTION_NAMES = st.sampled_from(["period", "perod", "at", "how", "nan_at", "wheelbase", ""])
+
+
+@st.composite
+def plugin_scenarios(draw: Any) -> dict[str, Any]:
+    """The plugin scenario (a plugin planner and vehicle model on pure pursuit) with its
+    kinds, entries and options broken in any combination."""
+    d = json.loads(json.dumps(PLUGIN_SCENARIO))
+    for table, kind in (("planner", "kind"), ("controller", "kind"), ("vehicle", "model")):
+        what = draw(st.integers(0, 12))  # 7-12 and 0: as it is
+        if what == 1:
+            d[table][kind] = draw(KINDS)
+        elif what == 2:
+            d[table]["entry"] = draw(ENTRIES)
+        elif what == 3:
+            d[table]["options"] = draw(st.dictionaries(OPTION_NAMES, VALUES, max_size=3))
+        elif what == 4:
+            d[table].pop("entry", None)
+        elif what == 5:
+            d[table]["options"] = draw(VALUES)
+        elif what in (6, 7) and table != "vehicle":  # a plugin that may break while it runs
+            d[table] = {"kind": "python", "entry": draw(RUNTIME[table]), "options": {}}
+    return d
+
+
+@settings(max_examples=160, **SETTINGS)
+@given(plugin_scenarios())
+def test_mutated_plugin_scenarios(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], data: dict[str, Any]
+) -> None:
+    """A plugin's keys broken: a one-line error naming the file (exit 2), or a plugin that
+    breaks while it runs named with its step (exit 4), never a traceback of ours."""
+    f = tmp_path / os.urandom(4).hex() / "s.toml"
+    f.parent.mkdir()
+    f.write_text(toml(data))
+    out = f.parent / "run"
+    code = main(["run", str(f), "-o", str(out), "--timeout", "30"])
+    err = capsys.readouterr().err.strip().splitlines()
+    if code == 2:
+        assert err and err[-1].startswith("ldmsim: error: ") and str(f) in err[-1], err
+        OUTCOMES["plugin scenario: clean rejection"] += 1
+    elif code == 4:
+        assert err[0].startswith("ldmsim: error in "), err
+        assert " at step " in err[0] and "Traceback" not in "\n".join(err)
+        assert not out.exists()  # nothing half-written
+        OUTCOMES["plugin scenario: the plugin's error"] += 1
+    else:
+        assert code == 0, (code, err[-3:])
+        assert _finite(_strict((out / "metrics.json").read_text())["steps"])
+        OUTCOMES["plugin scenario: ran"] += 1
+    shutil.rmtree(f.parent, ignore_errors=True)
+
+
 # -- sweep files ---------------------------------------------------------------------------
 
 SWEEP = {
