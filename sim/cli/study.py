@@ -127,6 +127,12 @@ def _evaluate_command(sub: Group) -> None:
     p.add_argument("--workers", type=int, default=None, help="processes (None: the cores)")
     timeout_option(p)
     curvature_source_option(p, "the LDM's")
+    p.add_argument(
+        "--planner",
+        default=None,
+        help="a scenario file whose [planner] table names a plugin: scored beside the "
+        "paper's models (calibrated by its calibrate hook where it has one)",
+    )
     p.set_defaults(func=_evaluate)
 
 
@@ -229,10 +235,11 @@ def _drivers_generate(args: argparse.Namespace) -> int:
 
 def _evaluate(args: argparse.Namespace) -> int:
     from sim.report.study import write_report
-    from sim.study.evaluate import evaluate_population, evaluate_recorded
+    from sim.study.evaluate import PluginPlanner, evaluate_population, evaluate_recorded
     from sim.study.scores import PRINTED, means, paper_means
 
     compile_notice(args)
+    plugin = PluginPlanner.read(args.planner) if args.planner else None
     if args.drive is not None:
         evaluation = evaluate_recorded(
             args.drive,
@@ -242,6 +249,7 @@ def _evaluate(args: argparse.Namespace) -> int:
             timeout=args.timeout,
             curvature_source=args.curvature_source,
             offsets=args.offsets,
+            plugin=plugin,
         )
     else:
         progress = Progress(args.quiet, "evaluate (driver, model)")
@@ -252,6 +260,7 @@ def _evaluate(args: argparse.Namespace) -> int:
             progress,
             timeout=args.timeout,
             curvature_source=args.curvature_source,
+            plugin=plugin,
         )
     report = write_report(evaluation, args.output)
     results = evaluation.results
@@ -261,7 +270,8 @@ def _evaluate(args: argparse.Namespace) -> int:
     label = "population mean" if args.drive is None else "drive"
     print(f"{label:>20} " + " ".join(f"{head:>{width}}" for _, head, width, _ in PRINTED))
     columns = tuple(c for c, _, _, _ in PRINTED)
-    rows = [(m, means(results, m, columns)) for m in ("ldm", "ldm_smooth", "eldm", "midlane")]
+    shown = ("ldm", "ldm_smooth", "eldm", "midlane", "plugin")
+    rows = [(m, means(results, m, columns)) for m in shown]
     if args.drive is None:  # the paper's own, on its real drivers of the same numbers
         rows.append(("paper (real drivers)", paper_means(len(results))))
     for name, values in rows:

@@ -13,7 +13,9 @@ is the agent, pure pursuit, the kinematic bicycle, a clean lane camera.
 
 **Actions** (``action_mode``): ``"offsets"`` (default), the three node offsets [m] of one
 LDM planning cycle, in ``[-1.25, 1.25]``: the agent replaces the offset model, and one
-``step`` is one planning cycle (30 loop steps, 1.5 s); or ``"steering"``, the road-wheel
+``step`` is one planning cycle (30 loop steps, 1.5 s), tracked by pure pursuit or the
+``controller`` table given (a plugin's too: ``gym.make(..., controller={"kind":
+"python", "entry": "pkg.mod:Cls"})``); or ``"steering"``, the road-wheel
 angle command [rad] of one 0.05 s loop step (the agent replaces planner and controller;
 the mid-lane planner only records where the lane is).
 
@@ -93,8 +95,11 @@ class LDMEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         driver_seed: int = 0,
         speed: float = 25.0,
         max_steps: int | None = None,
+        controller: dict[str, Any] | None = None,
     ) -> None:
-        """``max_steps``: actions per episode before it is truncated (``time_limit``)."""
+        """``max_steps``: actions per episode before it is truncated (``time_limit``);
+        ``controller``: the ``[controller]`` table under the agent's offsets (default
+        pure pursuit), e.g. a plugin's ``{"kind": "python", "entry": "pkg.mod:Cls"}``."""
         if map_name not in MAPS:
             raise ValueError(f"map_name {map_name!r} is not one of {list(MAPS)}")
         if action_mode not in ("offsets", "steering"):
@@ -114,7 +119,7 @@ class LDMEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
                 "route": {"map": str(shipped_map(MAPS[map_name]))},
                 "speed": {"value": speed},
                 "planner": planner,
-                "controller": {"kind": "pure_pursuit"},
+                "controller": controller or {"kind": "pure_pursuit"},
             }
         )
         self._offsets = _ActionOffsets()

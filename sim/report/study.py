@@ -179,6 +179,7 @@ NAMES = {
     "ldm_smooth": "LDM smooth (the paper's fit; g2 path, lane bound)",
     "eldm": "ELDM (in-sample)",
     "midlane": "mid-lane baseline",
+    "plugin": "your planner (--planner)",
 }
 FAMILY_NOTES = {
     "optimal_control": "a preferred offset linear in the curvature ahead (cut per 1/m, left and "

@@ -72,6 +72,49 @@ def _curve_mask(road: Road, s: FloatArray) -> NDArray[np.bool_]:
     return sel
 
 
+@dataclass(frozen=True)
+class PluginPlanner:
+    """A planner of one's own beside the paper's models (``evaluate --planner FILE``): the
+    ``[planner]`` table of a scenario file that names it, and that file."""
+
+    table: dict[str, Any]
+    source: str
+
+    @classmethod
+    def read(cls, path: str | Path) -> PluginPlanner:
+        """The ``[planner]`` table of ``path``; it must name a plugin."""
+        from sim.config.errors import ScenarioError
+        from sim.config.tomlio import read_toml
+
+        data = read_toml(path, ScenarioError, "scenario file not found")
+        table = data.get("planner")
+        if not isinstance(table, dict) or table.get("kind") in ("midlane", "ldm", "eldm"):
+            raise ScenarioError(
+                f"{path}: --planner needs a [planner] table that names a plugin (kind = "
+                "'python' with entry, or a registered name); the built-in ones are run anyway"
+            )
+        return cls(dict(table), str(path))
+
+    def calibrated(self, samples: Any) -> dict[str, Any]:
+        """The table, its options updated by the plugin's ``calibrate(samples)`` hook
+        (the drive's planning samples: ``U``, ``D``, ...) where it has one."""
+        from sim.config import plugins
+
+        table = dict(self.table)
+        where = f"{self.source}: [planner]"
+        target = plugins.resolve("planner", table["kind"], table.get("entry"), where).target
+        hook = getattr(target, "calibrate", None)
+        if callable(hook):
+            fitted = hook(samples)
+            if not isinstance(fitted, dict):
+                raise CalibrationError(
+                    f"{self.source}: [planner] {table.get('entry') or table['kind']}."
+                    f"calibrate returned {type(fitted).__name__}, not a table of options"
+                )
+            table["options"] = {**dict(table.get("options") or {}), **fitted}
+        return table
+
+
 def model_scenario(
     net: str,
     model: str,
@@ -80,10 +123,23 @@ def model_scenario(
     curvature_source: str = "cubic",
     route: dict[str, Any] | None = None,
     speed: dict[str, Any] | None = None,
+    plugin: tuple[dict[str, Any], str] | None = None,
 ) -> Scenario:
     """The closed-loop scenario of one model on the forward drive: pure pursuit, kinematic
     bicycle, a clean camera (every other key at the scenario defaults; ``route`` and
-    ``speed`` tables replace theirs)."""
+    ``speed`` tables replace theirs). ``plugin``: the plugin's ``[planner]`` table and
+    its file, for ``model = "plugin"``."""
+    if model == "plugin":
+        assert plugin is not None
+        theirs: dict[str, Any] = {
+            "name": "evaluate_plugin",
+            "route": {"map": str(Path(net).resolve()), "direction": "forward", **(route or {})},
+            "planner": plugin[0],
+            "controller": {"kind": "pure_pursuit"},
+        }
+        if speed is not None:
+            theirs["speed"] = speed
+        return scenario_io.from_dict(theirs, plugin[1])
     planner: dict[str, Any] = {"kind": "ldm" if model.startswith("ldm") else model}
     if model != "midlane":
         planner["curvature_source"] = curvature_source
@@ -119,8 +175,10 @@ def evaluate_driver(
     models: tuple[str, ...] = MODELS,
     timeout: float | None = None,
     curvature_source: str = "cubic",
+    plugin: PluginPlanner | None = None,
 ) -> dict[str, Any]:
-    """Calibrate, validate and score one driver (module docstring) with ``models``."""
+    """Calibrate, validate and score one driver (module docstring) with ``models``
+    (``"plugin"``: ``plugin``'s planner)."""
     roads = {d: Road.from_net(net, d) for d in ("forward", "backward")}
     train = drive_io.load_checked(Path(folder) / record["backward"])
     ref = drive_io.load_checked(Path(folder) / record["forward"])
@@ -136,6 +194,7 @@ def evaluate_driver(
         timeout,
         curvature_source,
         held=held,
+        plugin=plugin,
     )
 
 
@@ -153,6 +212,7 @@ def evaluate_drive(
     timeout: float | None = None,
     curvature_source: str = "cubic",
     offsets: str = "auto",
+    plugin: PluginPlanner | None = None,
 ) -> dict[str, Any]:
     """The paper's evaluation on one recorded drive: calibrate LDM and ELDM on it (in
     sample, as the paper's Eq. 10), run them and the baselines in closed loop on its road
@@ -182,8 +242,9 @@ def evaluate_drive(
     profile = [[float(a), float(b)] for a, b in zip(grid, np.clip(v, 1.0, 60.0), strict=True)]
     drive = {"route": {"direction": way, "start": start}, "speed": {"profile": profile}}
     return _score(
-        str(where), road, ref, meta, models, timeout, curvature_source, offsets, drive=drive
-    )
+        str(where), road, ref, meta, models, timeout, curvature_source, offsets, drive=drive,
+        plugin=plugin,
+    )  # fmt: skip
 
 
 def _human_reference(road: Road, ref: Any, source: str) -> tuple[FloatArray, FloatArray]:
@@ -252,9 +313,11 @@ def _score(
     offsets: str = "auto",
     held: Any = None,
     drive: dict[str, Any] | None = None,
+    plugin: PluginPlanner | None = None,
 ) -> dict[str, Any]:
     """Calibrate on ``ref`` (and ``held``, the other way), run ``models`` on ``road`` and
-    score them against ``ref``.
+    score them against ``ref`` (``"plugin"``: ``plugin``'s planner, calibrated on the
+    same samples by its ``calibrate`` hook where it has one).
 
     ``drive`` (a recorded drive: its ``route`` and ``speed`` tables for the models): the
     human's offsets as calibration took them (the camera's when it has one), and the
@@ -297,7 +360,12 @@ def _score(
     for model in models:
         if model == "eldm" and eldm is None:
             continue
-        sc = model_scenario(net, model, fits.get(model), eldm, src, **(drive or {}))
+        own = None
+        if model == "plugin":
+            if plugin is None:
+                continue
+            own = (plugin.calibrated(samples), plugin.source)
+        sc = model_scenario(net, model, fits.get(model), eldm, src, **(drive or {}), plugin=own)
         run = run_scenario(sc, metrics=False, road=road, timeout=timeout)
         result, planner = run.result, run.planner
         cor = corridor(result, road)
@@ -460,8 +528,10 @@ def evaluate_population(
     progress: Progress | None = None,
     timeout: float | None = None,
     curvature_source: str = "cubic",
+    plugin: PluginPlanner | None = None,
 ) -> Evaluation:
-    """Run the whole evaluation; writes the tables and JSON files, returns the results.
+    """Run the whole evaluation; writes the tables and JSON files, returns the results
+    (``plugin``: a planner of one's own scored beside the paper's models).
 
     The figures and ``report.html`` are drawn from the result by
     :func:`sim.report.study.write_report`.
@@ -472,7 +542,8 @@ def evaluate_population(
     folder = str(Path(drivers_dir).resolve())
     t0 = time.perf_counter()
     n_workers = workers or min(len(records), os.cpu_count() or 1)
-    tasks = [(i, m) for i in range(len(records)) for m in MODELS]  # a driver and a model
+    models = (*MODELS, "plugin") if plugin is not None else MODELS
+    tasks = [(i, m) for i in range(len(records)) for m in models]  # a driver and a model
     parts: dict[tuple[int, str], dict[str, Any]] = {}
 
     def done(task: tuple[int, str], part: dict[str, Any]) -> None:
@@ -484,7 +555,14 @@ def evaluate_population(
         with ProcessPoolExecutor(max_workers=n_workers, initializer=ignore_interrupts) as pool:
             futures = {
                 pool.submit(
-                    evaluate_driver, str(net), folder, records[i], (m,), timeout, curvature_source
+                    evaluate_driver,
+                    str(net),
+                    folder,
+                    records[i],
+                    (m,),
+                    timeout,
+                    curvature_source,
+                    plugin,
                 ): (i, m)
                 for i, m in tasks
             }
@@ -492,16 +570,18 @@ def evaluate_population(
                 done(futures[fut], fut.result())
     else:
         for i, m in tasks:
-            part = evaluate_driver(str(net), folder, records[i], (m,), timeout, curvature_source)
+            part = evaluate_driver(
+                str(net), folder, records[i], (m,), timeout, curvature_source, plugin
+            )
             done((i, m), part)
     results = []
     for i in range(len(records)):
         merged = dict(parts[(i, MODELS[0])])
         merged["models"] = {
-            m: parts[(i, m)]["models"][m] for m in MODELS if m in parts[(i, m)]["models"]
+            m: parts[(i, m)]["models"][m] for m in models if m in parts[(i, m)]["models"]
         }
         merged["cases"] = {
-            m: parts[(i, m)]["cases"][m] for m in MODELS if m in parts[(i, m)]["cases"]
+            m: parts[(i, m)]["cases"][m] for m in models if m in parts[(i, m)]["cases"]
         }
         results.append(merged)
     tradeoff = node_tradeoff(str(net))
@@ -520,6 +600,7 @@ def evaluate_recorded(
     timeout: float | None = None,
     curvature_source: str = "cubic",
     offsets: str = "auto",
+    plugin: PluginPlanner | None = None,
 ) -> Evaluation:
     """:func:`evaluate_drive` with its tables and JSON files written into ``out_dir``."""
     out = Path(out_dir)
@@ -529,8 +610,10 @@ def evaluate_recorded(
         net,
         direction,
         timeout=timeout,
+        models=(*DRIVE_MODELS, "plugin") if plugin is not None else DRIVE_MODELS,
         curvature_source=curvature_source,
         offsets=offsets,
+        plugin=plugin,
     )
     out.mkdir(parents=True, exist_ok=True)
     tables = write_tables([result], out, paper=False)

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 #: the models of the evaluation, in the order of every table
-MODEL_ORDER = ("ldm", "ldm_heldout", "ldm_smooth", "eldm", "midlane")
+MODEL_ORDER = ("ldm", "ldm_heldout", "ldm_smooth", "eldm", "midlane", "plugin")
 
 # The paper's Table 1 and 2 (real drivers, lane width 3.70 m): border violation [%],
 # minimum border distance [m], average distance [m], side correctness [%].

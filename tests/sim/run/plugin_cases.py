@@ -144,3 +144,18 @@ class PointMass:
 
 class BadFields(PointMass):
     fields = ("a", "b")  # type: ignore[assignment]
+
+
+class Calibrated(MidlanePlanner):
+    """A planner with a calibration hook: its period from the drive's planning samples."""
+
+    seen: list[int] = []  # noqa: RUF012  (what the hook was given, for the test)
+
+    def __init__(self, period: int = 30) -> None:
+        super().__init__(MidlaneParams(period=period))
+
+    @classmethod
+    def calibrate(cls, samples: object) -> dict[str, int]:
+        columns = int(samples.U.shape[1])  # type: ignore[attr-defined]
+        cls.seen.append(columns)
+        return {"period": 15}

@@ -251,3 +251,17 @@ def test_the_readmes_minimal_planner_runs_as_written(
     monkeypatch.syspath_prepend(str(tmp_path))
     run = run_scenario(_scenario({"kind": "python", "entry": "readme_planner:Midlane"}))
     assert run.result.end == "stop" and run.metrics["border_violation_ratio"] == 0.0
+
+
+def test_a_plugin_controller_under_the_gym_agents_offsets() -> None:
+    import numpy as np
+
+    from sim.ecosystem.gym_env import LDMEnv
+    from sim.run.plugins import GuardedController
+
+    env = LDMEnv("SCurve", controller={"kind": "python", "entry": f"{CASES}:SteersNaN"})
+    assert isinstance(env.parts.controller, GuardedController)
+    env.reset(seed=0)
+    with pytest.raises(PluginRunError, match="SteersNaN at step 59"):
+        for _ in range(5):  # 30 loop steps an action: the 60th steering call is NaN
+            env.step(np.zeros(3, dtype=np.float32))

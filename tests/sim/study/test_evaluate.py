@@ -72,3 +72,36 @@ def test_offset_lookup_reads_a_drive_across_the_lane() -> None:
     # a drive recorded backwards (rows in reverse order) reads the same
     back = offset_lookup(road, Drive(x[::-1], y[::-1], "backwards"))
     np.testing.assert_allclose(back(*road.to_xy(q, 0.0)), want, atol=3e-5)
+
+
+def test_a_plugin_planner_is_scored_beside_the_papers_models(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """``evaluate --planner``: a plugin, calibrated by its hook on the drive it is scored
+    against, in every table and the printed one, the paper's models as they were."""
+    from sim.cli import main
+    from sim.study.drivers import generate
+    from tests.sim.run import plugin_cases
+
+    drivers = tmp_path / "drivers"
+    generate(S_CURVE_NET, 1, 0, drivers)
+    mine = tmp_path / "mine.toml"
+    mine.write_text(
+        '[planner]\nkind = "python"\nentry = "tests.sim.run.plugin_cases:Calibrated"\n'
+    )
+    out = tmp_path / "out"
+    argv = ["-q", "evaluate", "--drivers", str(drivers), "-o", str(out), "--workers", "1"]
+    assert main([*argv, "--planner", str(mine)]) == 0
+    import json
+
+    summary = json.loads((out / "summary.json").read_text())
+    scores = next(iter(summary.values()))
+    assert set(scores) >= {"ldm", "eldm", "midlane", "plugin"}
+    assert "plugin_avg_distance_m" in (out / "table2.csv").read_text().splitlines()[0]
+    assert plugin_cases.Calibrated.seen and plugin_cases.Calibrated.seen[-1] > 10
+    again = tmp_path / "again"
+    assert main(["-q", "evaluate", "--drivers", str(drivers), "-o", str(again),
+                 "--workers", "1"]) == 0  # fmt: skip
+    before = json.loads((again / "summary.json").read_text())
+    assert next(iter(before.values()))["ldm"] == scores["ldm"]  # the paper's models unmoved
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[planner]\nkind = "ldm"\n')
+    assert main([*argv, "--planner", str(bad)]) == 2
