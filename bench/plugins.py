@@ -5,6 +5,8 @@
   baseline, loop only, pure pursuit on the kinematic bicycle (target: within 15 %);
 - a plugin controller (the example's P controller) and a plugin vehicle model (the tests'
   Euler bicycle): the per-step Python path, its cost per step;
+- an FMU controller (the tests' P controller built with pythonfmu, stepped by fmpy): its
+  cost per step over the per-step Python path;
 - resolving a plugin: the first import and check of its entry in a fresh process
   (target: at most 50 ms added to a run).
 
@@ -63,6 +65,16 @@ def loops(repeat: int) -> dict[str, Any]:
             vehicle={"model": "python", "entry": "tests.sim.run.plugin_cases:PointMass"},
         ),
     }
+    import tempfile
+
+    from pythonfmu.builder import FmuBuilder
+
+    folder = Path(tempfile.mkdtemp())
+    fmu = FmuBuilder.build_FMU(ROOT / "tests" / "sim" / "run" / "fmus" / "plateral.py", dest=folder)
+    cases["fmu_controller"] = _scenario(
+        {"kind": "midlane"},
+        {"kind": "fmu", "fmu": str(fmu), "fmu_inputs": {"e": "heading_error"}},
+    )
     road = run_scenario(cases["builtin_midlane"]).road
     out: dict[str, Any] = {}
     for name, sc in cases.items():
@@ -78,7 +90,7 @@ def loops(repeat: int) -> dict[str, Any]:
     base = out["builtin_midlane"]["loop_s"]["min"]
     out["plugin_midlane_vs_builtin"] = out["plugin_midlane"]["loop_s"]["min"] / base
     python_path = out["builtin_midlane_python_path"]["per_step_us"]
-    for name in ("plugin_controller", "plugin_vehicle"):
+    for name in ("plugin_controller", "plugin_vehicle", "fmu_controller"):
         out[f"{name}_extra_per_step_us"] = out[name]["per_step_us"] - python_path
     return out
 

@@ -294,6 +294,59 @@ def test_mutated_plugin_scenarios(
     shutil.rmtree(f.parent, ignore_errors=True)
 
 
+@pytest.fixture(scope="module")
+def fmu_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from pythonfmu.builder import FmuBuilder
+
+    out = tmp_path_factory.mktemp("fmu")
+    here = Path(__file__).resolve().parent / "sim" / "run" / "fmus"
+    return Path(FmuBuilder.build_FMU(here / "plateral.py", dest=out))
+
+
+FMU_NAMES = st.sampled_from(["e", "lateral_error", "path_curvature", "steer", "k_lateral",
+                             "gain", "", "time"])  # fmt: skip
+FMU_SIGNALS = st.one_of(
+    st.sampled_from(["heading_error", "preview_offset_20", "preview_curvature_7.5", "speed",
+                     "steer", "steer_rate", "curvature", "preview_offset_", ""]),
+    SCALARS,
+)  # fmt: skip
+
+
+@settings(max_examples=120, **SETTINGS)
+@given(st.data())
+def test_mutated_fmu_tables(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], fmu_file: Path, data: Any
+) -> None:
+    """An FMU controller's table broken: file, input and output maps, parameters."""
+    table: dict[str, Any] = {"kind": "fmu", "fmu": str(fmu_file),
+                             "fmu_inputs": {"e": "heading_error"}}  # fmt: skip
+    for key, values in (
+        ("fmu", st.one_of(st.just(str(fmu_file)), st.just(str(S_CURVE_NET)), SCALARS)),
+        ("fmu_inputs", st.dictionaries(FMU_NAMES, FMU_SIGNALS, max_size=3)),
+        ("fmu_outputs", st.dictionaries(FMU_NAMES, FMU_SIGNALS, max_size=2)),
+        ("parameters", st.dictionaries(FMU_NAMES, NUMBERS, max_size=3)),
+    ):
+        if data.draw(st.integers(0, 2)) == 0:
+            table[key] = data.draw(values)
+    scenario = {**PLUGIN_SCENARIO, "vehicle": {"model": "kinematic"}, "controller": table,
+                "planner": {"kind": "midlane"}}  # fmt: skip
+    f = tmp_path / os.urandom(4).hex() / "s.toml"
+    f.parent.mkdir()
+    f.write_text(toml(scenario))
+    code = main(["run", str(f), "-o", str(f.parent / "run"), "--timeout", "30"])
+    err = capsys.readouterr().err.strip().splitlines()
+    if code == 2:
+        assert err[-1].startswith("ldmsim: error: ") and str(f) in err[-1], err
+        OUTCOMES["fmu table: clean rejection"] += 1
+    elif code == 4:
+        assert err[0].startswith("ldmsim: error in controller fmu:"), err
+        OUTCOMES["fmu table: the FMU's error"] += 1
+    else:
+        assert code == 0, (code, err[-3:])
+        OUTCOMES["fmu table: ran"] += 1
+    shutil.rmtree(f.parent, ignore_errors=True)
+
+
 # -- sweep files ---------------------------------------------------------------------------
 
 SWEEP = {

@@ -58,7 +58,7 @@ ROLE_SEED = {"planner": 1, "controller": 2, "vehicle": 3}  # each role's own gen
 #: the built-in kinds of each role (anything else names a plugin)
 BUILTINS = {
     "planner": ("midlane", "ldm", "eldm"),
-    "controller": ("pure_pursuit", "stanley", "lqr"),
+    "controller": ("pure_pursuit", "stanley", "lqr", "fmu"),
     "vehicle": ("kinematic", "dynamic"),
 }
 
@@ -102,6 +102,13 @@ class Plugin:
             "version": self.version,
             "module_hash": self.module_hash,
         }
+
+
+def file_plugin(role: str, path: Path, scheme: str) -> Plugin:
+    """A part that is a file (an FMU): named ``<scheme>:<file name>``, hashed whole."""
+    return Plugin(
+        role, f"{scheme}:{path.name}", None, None, None, None, str(path), _hash(str(path))
+    )
 
 
 def registered(role: str) -> dict[str, metadata.EntryPoint]:

@@ -116,6 +116,16 @@ class PluginConfig(Params):
     options: dict[str, Any] = Field(default_factory=dict)
 
 
+class FMUConfig(Params):
+    """``[controller]`` of an FMI 2.0 co-simulation FMU (:mod:`sim.run.fmu`)."""
+
+    kind: Literal["fmu"]
+    fmu: str = Field(min_length=1, max_length=1000)  # the .fmu, relative to this file
+    fmu_inputs: dict[str, str] = Field(default_factory=dict)  # FMU variable = ldmsim signal
+    fmu_outputs: dict[str, str] = Field(default_factory=dict)  # FMU variable = steer | ...
+    parameters: dict[str, float] = Field(default_factory=dict)  # FMU parameters
+
+
 BUILTIN_PLANNERS = BUILTINS["planner"]
 BUILTIN_CONTROLLERS = BUILTINS["controller"]
 
@@ -139,6 +149,7 @@ ControllerConfig = Annotated[
     Annotated[PurePursuitConfig, Tag("pure_pursuit")]
     | Annotated[StanleyConfig, Tag("stanley")]
     | Annotated[LQRConfig, Tag("lqr")]
+    | Annotated[FMUConfig, Tag("fmu")]
     | Annotated[PluginConfig, Tag("plugin")],
     _tag(BUILTIN_CONTROLLERS),
 ]
@@ -188,6 +199,8 @@ def plugins_of(sc: Scenario) -> dict[str, Any]:
             plugin = plugins.resolve(role, table.kind, table.entry, f"{path}: [{role}]")
             plugins.validate_options(plugin, table.options, path, f"{role}.options")
             out[role] = plugin
+    if isinstance(sc.controller, FMUConfig):  # what ran: the FMU file and its hash
+        out["controller"] = plugins.file_plugin("controller", sc.resolve(sc.controller.fmu), "fmu")
     v = sc.vehicle
     if v.model in BUILTIN_MODELS:
         if v.entry is not None or v.options:

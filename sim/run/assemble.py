@@ -21,7 +21,7 @@ from planner.types import Planner
 from sim.config import drive_file, params_file, plugins
 from sim.config.errors import ParamsError, PluginError
 from sim.config.plugins import PluginContext
-from sim.config.scenario import PluginConfig, Scenario, plugins_of
+from sim.config.scenario import FMUConfig, PluginConfig, Scenario, plugins_of
 from sim.config.world import SensorParams, VehicleParams
 from sim.world.road import Road, check_on_road, offset_lookup, scenario_road
 from sim.world.sensor import LaneSensor, corridor_curvature
@@ -61,6 +61,14 @@ def _plugin(sc: Scenario, role: str, options: dict[str, Any]) -> tuple[Any, Any]
 def make_controller(sc: Scenario, vehicle: VehicleParams) -> Controller:
     """The scenario's controller, on the scenario's car."""
     c = sc.controller
+    if isinstance(c, FMUConfig):
+        from sim.run.fmu import FMUController
+        from sim.run.plugins import GuardedController
+
+        path = sc.resolve(c.fmu)
+        where = sc.source or "<scenario>"
+        fmu = FMUController(path, sc.dt, c.fmu_inputs, c.fmu_outputs, c.parameters, where)
+        return GuardedController(fmu, plugins_of(sc)["controller"])
     if isinstance(c, PluginConfig):
         from sim.run.plugins import GuardedController
 
