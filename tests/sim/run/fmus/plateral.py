@@ -14,7 +14,8 @@ class PLateral(Fmi2Slave):
         self.k_lateral, self.k_heading, self.wheelbase = 0.05, 0.8, 2.686
         self.e, self.lateral_error, self.path_curvature, self.steer = 0.0, 0.0, 0.0, 0.0
         for name in ("k_lateral", "k_heading", "wheelbase"):
-            self.register_variable(Real(name, causality=Fmi2Causality.parameter, variability="tunable"))
+            tunable = Real(name, causality=Fmi2Causality.parameter, variability="tunable")
+            self.register_variable(tunable)
         self.register_variable(Real("e", causality=Fmi2Causality.input))  # mapped: heading_error
         self.register_variable(Real("lateral_error", causality=Fmi2Causality.input))
         self.register_variable(Real("path_curvature", causality=Fmi2Causality.input))
