@@ -53,7 +53,7 @@ def test_shipped_scenarios_load_and_their_maps_exist(path: Path) -> None:
         (
             ('kind = "stanley"', 'kind = "mpc"'),
             r"scen.toml: \[controller\]: 'mpc' is not one of the built-in controllers "
-            r"\['pure_pursuit', 'stanley', 'lqr'\], 'python'",
+            r"\['pure_pursuit', 'stanley', 'lqr', 'fmu'\], 'python'",
         ),
         (
             ("[route]", "[sensor]\nnoise_std = 2.0\n[route]"),

@@ -265,3 +265,43 @@ def test_a_plugin_controller_under_the_gym_agents_offsets() -> None:
     with pytest.raises(PluginRunError, match="SteersNaN at step 59"):
         for _ in range(5):  # 30 loop steps an action: the 60th steering call is NaN
             env.step(np.zeros(3, dtype=np.float32))
+
+
+@pytest.mark.slow
+def test_a_plugin_sweep_on_dask_workers_imports_it_there_or_says_it_cannot(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Each dask worker resolves the plugin itself (as on a cluster): not importable there,
+    every row fails saying so and where; on the workers' path, the rows are the local ones."""
+    import socket
+
+    import pandas as pd
+
+    from sim.batch.sweep import expand, load_rows, run_sweep
+
+    pkg = tmp_path / "pkg"
+    pkg.mkdir()
+    (pkg / "dask_cases.py").write_text((ROOT / "tests/sim/run/plugin_cases.py").read_text())
+    monkeypatch.syspath_prepend(str(pkg))
+    base = _plugin_scenario_file(tmp_path, "dask_cases")
+    f = tmp_path / "sweep.toml"
+    f.write_text(
+        f'[sweep]\nname = "d"\nbase = "{base}"\n[axes]\n"planner.options.at" = [40, 10000]\n'
+    )
+    run_sweep(expand(f), tmp_path / "local")
+    exp = expand(f)  # resolved here; then gone from the disk the workers import from
+    (pkg / "dask_cases.py").rename(tmp_path / "away.py")
+    run_sweep(exp, tmp_path / "missing", workers=2, executor="dask")
+    (tmp_path / "away.py").rename(pkg / "dask_cases.py")
+    missing = load_rows(tmp_path / "missing")
+    assert set(missing["status"]) == {"failed"}
+    assert all("cannot import 'dask_cases'" in e and f"(on {socket.gethostname()}, pid" in e
+               for e in missing["error"])  # fmt: skip
+    run_sweep(expand(f), tmp_path / "dask", workers=2, executor="dask")
+
+    def rows(where: str) -> pd.DataFrame:
+        r = load_rows(tmp_path / where).drop(columns=["elapsed_s"]).sort_values("key")
+        return r.reset_index(drop=True)
+
+    pd.testing.assert_frame_equal(rows("dask"), rows("local"), check_like=True)
+    assert sorted(rows("dask")["status"]) == ["failed", "ok"]
