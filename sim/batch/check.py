@@ -46,6 +46,8 @@ class ScenarioResult:
     bounds: list[BoundResult] = field(default_factory=list)
     error: str = ""  # the scenario could not be run
     seconds: float = 0.0
+    ended: str = ""  # how the run ended (sim.run.metrics.end_line)
+    end_reason: str = ""  # completed, left_road, out_of_steps, timeout, planner_error
 
 
 @dataclass
@@ -91,6 +93,8 @@ def check_paths(
 ) -> CheckReport:
     """Run the scenarios of files and folders against their bounds (see the module doc)."""
     from sim.config import scenario as scenario_io
+    from sim.config.errors import PluginRunError, RunTimeoutError
+    from sim.run.metrics import end_line
     from sim.run.runner import from_interrupt, run_scenario
 
     report = CheckReport()
@@ -109,11 +113,17 @@ def check_paths(
             if from_interrupt(exc):  # a Ctrl-C inside compiled code: the batch stops
                 raise KeyboardInterrupt from exc
             result.error = f"raised {type(exc).__name__}: {exc}"
+            result.end_reason = (
+                "timeout" if isinstance(exc, RunTimeoutError)
+                else "planner_error" if isinstance(exc, PluginRunError) else "error"
+            )  # fmt: skip
             result.seconds = time.monotonic() - t0
             out(f"{f.name}: {result.error}")
             out("".join(traceback.format_exception_only(exc)).rstrip())
             continue
         result.seconds = time.monotonic() - t0
+        result.ended, result.end_reason = end_line(metrics), str(metrics["end_reason"])
+        out(f"{f.name}: {result.ended}")
         for b in bounds:
             try:
                 v: float | None = metric_value(metrics, b.key)
@@ -163,6 +173,11 @@ def write_junit(report: CheckReport, path: str | Path) -> Path:
             errors=str(errors),
             time=f"{s.seconds:.3f}",
         )
+        props = ET.SubElement(suite, "properties")
+        ET.SubElement(props, "property", name="end_reason", value=s.end_reason or "error")
+        if s.ended:
+            ET.SubElement(props, "property", name="ended", value=s.ended)
+            ET.SubElement(suite, "system-out").text = s.ended
         totals["tests"] += cases
         totals["failures"] += failures
         totals["errors"] += errors

@@ -288,6 +288,7 @@ def execute(run: Run, timeout: float) -> dict[str, Any]:
         metrics = dict(run_scenario(sc, timeout=timeout).metrics)
         curves = metrics.pop("curves")
         row.update({k: v for k, v in metrics.items() if isinstance(v, (int, float))})
+        row["end_reason"] = str(metrics.get("end_reason", ""))
         row["curves"] = json.dumps(curves)
         row["status"] = "ok"
         row["error"] = ""
@@ -296,6 +297,7 @@ def execute(run: Run, timeout: float) -> dict[str, Any]:
             raise KeyboardInterrupt from exc
         row["status"] = "failed"
         row["error"] = f"{type(exc).__name__}: {exc}"
+        row["end_reason"] = _failed_end(exc)
         if isinstance(exc, PluginError):  # not importable where the run ran: say where
             row["error"] += f" (on {socket.gethostname()}, pid {os.getpid()})"
     row["elapsed_s"] = time.monotonic() - t0
@@ -333,6 +335,15 @@ def plugin_changes(exp: Expansion, out_dir: Path) -> list[str]:
                 "the finished rows are kept as they are"
             )
     return out
+
+
+def _failed_end(exc: BaseException) -> str:
+    """How a run that raised ended: timeout, planner_error (a plugin's), or error."""
+    from sim.config.errors import PluginRunError, RunTimeoutError
+
+    if isinstance(exc, RunTimeoutError):
+        return "timeout"
+    return "planner_error" if isinstance(exc, PluginRunError) else "error"
 
 
 ROW_BATCH = 500  # rows per Parquet part

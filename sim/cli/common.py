@@ -11,7 +11,24 @@ from collections.abc import Sequence
 from typing import Any
 
 DEFAULT_TIMEOUT = 3600.0  # [s] of wall time for one run (a 40 km run takes about one)
-FORMATTER = argparse.ArgumentDefaultsHelpFormatter
+class Formatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Help lines with each option's default, except where it says nothing: a required
+    option, a flag (``--force``, ``--version``), or a help line that names it already."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if (
+            action.required
+            or action.nargs == 0
+            or action.default is argparse.SUPPRESS
+            or "default" in text
+            or (action.default is None and "None" in text)
+        ):
+            return text
+        return super()._get_help_string(action) or text
+
+
+FORMATTER = Formatter
 Group = Any  # argparse's _SubParsersAction (private in typeshed)
 
 

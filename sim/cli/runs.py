@@ -37,6 +37,7 @@ def register(sub: Group) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     from sim.config import scenario as scenario_io
+    from sim.run.metrics import end_line
     from sim.run.runner import run_scenario, summary_table
 
     sc = scenario_io.load(args.scenario)
@@ -44,7 +45,8 @@ def _run(args: argparse.Namespace) -> int:
     out = Path(args.output)
     run = run_scenario(sc, output=out, timeout=args.timeout, force=args.force)
     result = run.result
-    print(f"{sc.name}: {result.t[-1]:.1f} s simulated, {result.s[-1] - result.s[0]:.0f} m")
+    print(f"{sc.name}: {result.t[-1]:.1f} s simulated, {result.s[-1] - result.s[0]:.0f} m; "
+          f"{end_line(run.metrics)}")  # fmt: skip
     print(summary_table(run.metrics))
     print(f"wrote {out / 'metrics.json'}, {out / 'timeseries.parquet'}")
     return 0

@@ -169,11 +169,63 @@ def summarize(result: SimResult, cor: Corridor, sel: NDArray[np.bool_]) -> dict[
     }
 
 
+#: how a run ended (``end_reason``), from the loop's ``SimResult.end``
+END_REASON = {
+    "stop": "completed",  # reached the route's stop station
+    "duration": "completed",  # drove the route's duration
+    "left_road": "left_road",
+    "max_steps": "out_of_steps",  # the step budget ran out before the stop (too slow)
+    "running": "running",  # an agent's episode, cut where it stands
+}
+END_TEXT = {
+    "completed": "completed",
+    "left_road": "left the road",
+    "out_of_steps": "ran out of steps before the stop (twice the time it should take)",
+    "running": "still running",
+    "timeout": "abandoned: timeout",
+    "planner_error": "a plugin broke",
+}
+
+
+def how_it_ended(result: SimResult, cor: Corridor, road: Road) -> dict[str, Any]:
+    """``end_reason`` (completed, left_road, out_of_steps, running), where and when
+    (``end_station_m``, ``end_time_s``), the evaluation curve it was in (``end_curve``)
+    and the body's distance to the nearer border there (``end_border_distance_m``,
+    negative: beyond it)."""
+    s_end = float(result.s[-1])
+    curve = next((c.number for c in road.curves if c.s_start <= s_end <= c.s_end), None)
+    return {
+        "end_reason": END_REASON.get(result.end, result.end),
+        "end_station_m": s_end,
+        "end_time_s": float(result.t[-1]),
+        "end_curve": curve,
+        "end_border_distance_m": float(cor.border_distance[-1]),
+    }
+
+
+def end_line(metrics: dict[str, Any]) -> str:
+    """One line of how a run ended: ``completed at s = 2340 m (t = 85.3 s)``, or ``stopped
+    at s = 540 m (t = 22.1 s) in curve 3: left the road, body 1.2 m beyond the border``."""
+    reason = str(metrics.get("end_reason", "?"))
+    where = f"s = {metrics['end_station_m']:.0f} m (t = {metrics['end_time_s']:.1f} s)"
+    if metrics.get("end_curve") is not None:
+        where += f" in curve {metrics['end_curve']}"
+    if reason == "completed":
+        return f"completed at {where}"
+    text = f"stopped at {where}: {END_TEXT.get(reason, reason)}"
+    border = metrics.get("end_border_distance_m")
+    if reason == "left_road" and border is not None and border < 0.0:
+        text += f", body {-border:.1f} m beyond the border"
+    return text
+
+
 def evaluate(result: SimResult, road: Road) -> dict[str, Any]:
-    """All metrics: for the whole run and for each evaluation curve it drives through."""
+    """All metrics: for the whole run and for each evaluation curve it drives through, and
+    how it ended (:func:`how_it_ended`)."""
     cor = corridor(result, road)
     everything = np.ones(result.t.size, dtype=bool)
     out = summarize(result, cor, everything)
+    out.update(how_it_ended(result, cor, road))
     out.update({f"{k}": int(v) for k, v in result.counters.items() if k != "steps"})
     out.setdefault("planner_fallbacks", 0)
     curves = []

@@ -176,3 +176,20 @@ def test_shared_options_are_defined_once_with_the_parameter_defaults() -> None:
     assert (gen.radius_min, gen.length) == (Recipe().radius_min, Recipe().length)
     for name in ("run", "check", "evaluate"):
         assert sub.choices[name].get_default("timeout") == 3600.0
+
+
+def test_help_names_a_default_once_and_only_where_it_says_something(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    for argv in (["calibrate", "--help"], ["run", "--help"], ["--help"]):
+        with pytest.raises(SystemExit):
+            main(argv)
+        text = " ".join(capsys.readouterr().out.split())
+        assert "(default: None)" not in text.replace("(None: ", "")  # required ones: none
+        assert "(default: False)" not in text and "(default: True)" not in text  # flags
+    with pytest.raises(SystemExit):
+        main(["calibrate", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert text.count("(default: the paper's curve samples") == 1
+    assert "1/m) (default: False)" not in text
+    assert "-o OUTPUT, --output OUTPUT params.toml to write --nodes" in text  # required

@@ -134,3 +134,46 @@ def test_a_car_that_steers_off_stops_the_run_and_says_so() -> None:
 def test_the_end_of_a_run_is_named() -> None:
     assert _run(SMOKE[0], route={"duration": 2.0}).end == "duration"
     assert _run(SMOKE[0]).end == "stop"
+
+
+def test_every_run_says_how_it_ended_where_and_in_which_curve(tmp_path: Path) -> None:
+    """metrics.json's end_reason, station, time and curve; the one-line summary; the
+    check's line and its JUnit property."""
+    from sim.batch.check import check_paths, write_junit
+    from sim.run.metrics import end_line, evaluate
+    from tests.sim.run.test_plugins import _scenario
+
+    class HardLeft:
+        def reset(self) -> None: ...
+
+        def steer(self, state, path, replanned):  # type: ignore[no-untyped-def]
+            return 0.3
+
+    sc = scenario_io.load(SMOKE[0])
+    s = setup(sc, controller=HardLeft())
+    r = Simulation(s.road, s.planner, s.controller, s.model, s.vehicle, s.sensor,
+                   dt=sc.dt, route=sc.route, speed=sc.speed).run()  # fmt: skip
+    m = evaluate(r, s.road)
+    assert m["end_reason"] == "left_road" and m["end_border_distance_m"] < -1.0
+    assert m["end_station_m"] == pytest.approx(float(r.s[-1]))
+    line = end_line(m)
+    assert line.startswith(f"stopped at s = {r.s[-1]:.0f} m (t = {r.t[-1]:.1f} s)")
+    assert line.endswith(
+        f"left the road, body {-m['end_border_distance_m']:.1f} m beyond the border"
+    )
+    done = run_scenario(_scenario())
+    assert done.metrics["end_reason"] == "completed"
+    assert end_line(done.metrics).startswith("completed at s = ")
+    # a run through a curve names it: the S-curve's evaluation curves 1 and 2
+    curved = {
+        **done.metrics,
+        "end_reason": "left_road",
+        "end_curve": 2,
+        "end_border_distance_m": -0.4,
+    }
+    assert " in curve 2: left the road, body 0.4 m beyond the border" in end_line(curved)
+    lines: list[str] = []
+    report = check_paths([SMOKE[0]], out=lines.append)
+    assert any(ln.endswith(report.scenarios[0].ended) for ln in lines)
+    xml = write_junit(report, tmp_path / "j.xml").read_text()
+    assert 'name="end_reason" value="completed"' in xml

@@ -172,6 +172,8 @@ def test_a_sweep_over_a_plugins_options_keeps_going_past_its_failures(tmp_path: 
     assert counts == {"ok": 2, "failed": 1, "skipped": 0}
     rows = load_rows(tmp_path / "out").set_index("axis.planner.options.at")
     assert rows.loc["40", "error"].startswith(f"PluginRunError: error in planner {CASES}:RaisesAt")
+    assert rows.loc["40", "end_reason"] == "planner_error"
+    assert rows.loc["10000", "end_reason"] == "completed"
     prov = json.loads(rows.loc["10000", "plugins"])["planner"]
     assert prov["entry"] == f"{CASES}:RaisesAt" and prov["module_hash"]
 
