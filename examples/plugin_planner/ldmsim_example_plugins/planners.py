@@ -70,6 +70,27 @@ class _Cyclic:
     def replan_now(self) -> None:
         self._due = True
 
+    def held_until(self, k: int) -> int:
+        """The next cycle (or now, when a replan is due): ldmsim runs the steps before it
+        compiled. (Defined beside ``plan``, in the same class, as ldmsim asks.)"""
+        if self._path is None or self._due:
+            return k
+        return -(-k // self.period) * self.period
+
+    def plan(self, k: int, state: VehicleState, measure: Callable[[], LaneModel]) -> PlanStep:
+        if k % self.period == 0:
+            self._due = True
+        if self._path is not None and not self._due:
+            return PlanStep(self._path, False)
+        self._path = self.replan(state, measure())
+        self._due = False
+        self.replans += 1
+        return PlanStep(self._path, True)
+
+    def replan(self, state: VehicleState, lane: LaneModel) -> PlannedPath:
+        """The new path from the car's state and a fresh lane measurement."""
+        raise NotImplementedError
+
 
 class PreviewQuintic(_Cyclic):
     """A preview-point planner with a lateral quintic to a cut target (module docstring)."""
@@ -91,18 +112,8 @@ class PreviewQuintic(_Cyclic):
         self.options = options or PreviewQuintic.Options()
         super().__init__(self.options.period)
 
-    def held_until(self, k: int) -> int:
-        """The next cycle (or now, when a replan is due)."""
-        if self._path is None or self._due:
-            return k
-        return -(-k // self.period) * self.period
-
-    def plan(self, k: int, state: VehicleState, measure: Callable[[], LaneModel]) -> PlanStep:
-        if k % self.period == 0:
-            self._due = True
-        if self._path is not None and not self._due:
-            return PlanStep(self._path, False)
-        lane = measure()
+    def replan(self, state: VehicleState, lane: LaneModel) -> PlannedPath:
+        """Mid-lane, plus the quintic to the cut target at the preview point."""
         o = self.options
         view = float(lane.view_range)
         x = np.arange(0.0, view + 1e-9, o.spacing)
@@ -111,10 +122,7 @@ class PreviewQuintic(_Cyclic):
         kappa_ahead = float(_curvature(lane.mid, np.array([reach]))[0])
         target = float(np.clip(o.cut_gain * kappa_ahead, -o.max_offset, o.max_offset))
         y = mid + lateral_quintic(-float(lane.mid[0]), -float(lane.mid[1]), target, reach, x)
-        self._path = _path(x, y, state)
-        self._due = False
-        self.replans += 1
-        return PlanStep(self._path, True)
+        return _path(x, y, state)
 
 
 class MidlanePlugin(_Cyclic):
@@ -126,22 +134,9 @@ class MidlanePlugin(_Cyclic):
         super().__init__(period)
         self.spacing = spacing
 
-    def held_until(self, k: int) -> int:
-        """The next cycle (or now, when a replan is due)."""
-        if self._path is None or self._due:
-            return k
-        return -(-k // self.period) * self.period
-
-    def plan(self, k: int, state: VehicleState, measure: Callable[[], LaneModel]) -> PlanStep:
-        if k % self.period == 0:
-            self._due = True
-        if self._path is not None and not self._due:
-            return PlanStep(self._path, False)
-        lane = measure()
+    def replan(self, state: VehicleState, lane: LaneModel) -> PlannedPath:
+        """The camera's mid-lane cubic as a path."""
         # ldmsim's compiled sampler of a lane cubic (planner.kernels, a public helper)
         rows = midlane_rows(lane.mid, float(lane.view_range), self.spacing, state.x, state.y,
                             state.yaw)  # fmt: skip
-        self._path = PlannedPath.from_rows(rows)
-        self._due = False
-        self.replans += 1
-        return PlanStep(self._path, True)
+        return PlannedPath.from_rows(rows)

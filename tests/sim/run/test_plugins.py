@@ -219,10 +219,13 @@ def test_check_plot_and_render_take_a_plugins_runs(tmp_path: Path) -> None:
 def test_an_installed_package_registers_its_plugins_by_name(tmp_path: Path) -> None:
     """The example package installed (pip, no deps): ``ldmsim plugins`` lists it and its
     scenario names its planner and controller by their registered names."""
-    site = tmp_path / "site"
+    import shutil
+
+    site, src = tmp_path / "site", tmp_path / "src"
+    shutil.copytree(ROOT / "examples" / "plugin_planner", src)  # builds leave the tree as it is
     subprocess.run(
         [sys.executable, "-m", "pip", "install", "--no-deps", "--no-build-isolation", "-q",
-         "--target", str(site), str(ROOT / "examples" / "plugin_planner")],
+         "--target", str(site), str(src)],
         check=True, capture_output=True, text=True,
     )  # fmt: skip
     env = {**__import__("os").environ, "PYTHONPATH": f"{site}:{ROOT}", "MPLBACKEND": "Agg"}
