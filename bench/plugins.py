@@ -87,8 +87,15 @@ def loops(repeat: int) -> dict[str, Any]:
             "steps": steps,
         }  # fmt: skip
         out[name]["per_step_us"] = 1e6 * out[name]["loop_s"]["min"] / steps
-    base = out["builtin_midlane"]["loop_s"]["min"]
-    out["plugin_midlane_vs_builtin"] = out["plugin_midlane"]["loop_s"]["min"] / base
+    # the ratio from interleaved runs: this machine's speed drifts over seconds
+    pair = (cases["builtin_midlane"], cases["plugin_midlane"])
+    times: tuple[list[float], list[float]] = ([], [])
+    for _ in range(3 * repeat):
+        for sc, acc in zip(pair, times, strict=True):
+            t0 = time.perf_counter()
+            run_scenario(sc, metrics=False, road=road)
+            acc.append(time.perf_counter() - t0)
+    out["plugin_midlane_vs_builtin"] = min(times[1]) / min(times[0])
     python_path = out["builtin_midlane_python_path"]["per_step_us"]
     for name in ("plugin_controller", "plugin_vehicle", "fmu_controller"):
         out[f"{name}_extra_per_step_us"] = out[name]["per_step_us"] - python_path
