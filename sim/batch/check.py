@@ -93,7 +93,7 @@ def check_paths(
 ) -> CheckReport:
     """Run the scenarios of files and folders against their bounds (see the module doc)."""
     from sim.config import scenario as scenario_io
-    from sim.config.errors import PluginRunError, RunTimeoutError
+    from sim.config.errors import failed_end_reason
     from sim.run.metrics import end_line
     from sim.run.runner import from_interrupt, run_scenario
 
@@ -113,10 +113,7 @@ def check_paths(
             if from_interrupt(exc):  # a Ctrl-C inside compiled code: the batch stops
                 raise KeyboardInterrupt from exc
             result.error = f"raised {type(exc).__name__}: {exc}"
-            result.end_reason = (
-                "timeout" if isinstance(exc, RunTimeoutError)
-                else "planner_error" if isinstance(exc, PluginRunError) else "error"
-            )  # fmt: skip
+            result.end_reason = failed_end_reason(exc)
             result.seconds = time.monotonic() - t0
             out(f"{f.name}: {result.error}")
             out("".join(traceback.format_exception_only(exc)).rstrip())

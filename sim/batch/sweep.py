@@ -54,7 +54,7 @@ from typing import Any
 import numpy as np
 
 from sim.config import scenario as scenario_io
-from sim.config.errors import PluginError, SweepError, UserError
+from sim.config.errors import PluginError, SweepError, UserError, failed_end_reason
 from sim.config.tomlio import read_toml
 from sim.run.runner import from_interrupt, ignore_interrupts, strict_json
 
@@ -297,7 +297,7 @@ def execute(run: Run, timeout: float) -> dict[str, Any]:
             raise KeyboardInterrupt from exc
         row["status"] = "failed"
         row["error"] = f"{type(exc).__name__}: {exc}"
-        row["end_reason"] = _failed_end(exc)
+        row["end_reason"] = failed_end_reason(exc)
         if isinstance(exc, PluginError):  # not importable where the run ran: say where
             row["error"] += f" (on {socket.gethostname()}, pid {os.getpid()})"
     row["elapsed_s"] = time.monotonic() - t0
@@ -335,15 +335,6 @@ def plugin_changes(exp: Expansion, out_dir: Path) -> list[str]:
                 "the finished rows are kept as they are"
             )
     return out
-
-
-def _failed_end(exc: BaseException) -> str:
-    """How a run that raised ended: timeout, planner_error (a plugin's), or error."""
-    from sim.config.errors import PluginRunError, RunTimeoutError
-
-    if isinstance(exc, RunTimeoutError):
-        return "timeout"
-    return "planner_error" if isinstance(exc, PluginRunError) else "error"
 
 
 ROW_BATCH = 500  # rows per Parquet part

@@ -70,3 +70,11 @@ class PluginRunError(Exception):
 
 
 PLUGIN_EXIT = 4  # the exit code of a run a plugin broke (2: the input, 3: an ldmsim bug)
+
+
+def failed_end_reason(exc: BaseException) -> str:
+    """How a run that raised ended (``end_reason`` of sweep rows and check results):
+    ``timeout``, ``planner_error`` (a plugin broke), or ``error``."""
+    if isinstance(exc, RunTimeoutError):
+        return "timeout"
+    return "planner_error" if isinstance(exc, PluginRunError) else "error"

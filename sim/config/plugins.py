@@ -196,10 +196,19 @@ def _distribution(module: str) -> tuple[str | None, str | None]:
     return None, None
 
 
+_HASHES: dict[tuple[str, int, int], str] = {}
+
+
 def _hash(file: str | None) -> str | None:
+    """The first 16 hex digits of a file's sha256, read once while the file is unchanged
+    (a run asks at load, at set-up and when it writes its files)."""
     if not file or not Path(file).is_file():
         return None
-    return hashlib.sha256(Path(file).read_bytes()).hexdigest()[:16]
+    st = Path(file).stat()
+    key = (str(file), st.st_mtime_ns, st.st_size)
+    if key not in _HASHES:
+        _HASHES[key] = hashlib.sha256(Path(file).read_bytes()).hexdigest()[:16]
+    return _HASHES[key]
 
 
 def options_model(plugin: Plugin) -> Any | None:

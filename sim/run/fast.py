@@ -158,7 +158,7 @@ def kernels_cached() -> bool:
         return True
 
 
-def _defines(part: object, method: str, companion: str) -> bool:
+def defines_together(part: object, method: str, companion: str) -> bool:
     """Whether the class of ``part`` that defines ``method`` defines ``companion`` too (a
     subclass that overrides only ``method`` inherits a ``companion`` that does not
     describe it: the Python path)."""
@@ -168,7 +168,7 @@ def _defines(part: object, method: str, companion: str) -> bool:
 
 def controller_kernel(controller: Controller) -> KernelSpec | None:
     """The compiled law a controller's ``steer`` runs (its ``kernel()``), or None."""
-    if not _defines(controller, "steer", "kernel") or not hasattr(controller, "hint"):
+    if not defines_together(controller, "steer", "kernel") or not hasattr(controller, "hint"):
         return None
     spec = controller.kernel()  # type: ignore[attr-defined]
     return spec if isinstance(spec, KernelSpec) else None
@@ -225,7 +225,7 @@ class FastPath:
         without a compiled step. ``parts``: the rest of :meth:`__init__`'s arguments."""
         law = controller_kernel(controller)
         spec = model.kernel(vehicle)
-        if law is None or spec is None or not _defines(planner, "plan", "held_until"):
+        if law is None or spec is None or not defines_together(planner, "plan", "held_until"):
             return None
         return cls(planner, controller, law, spec, **parts)
 

@@ -39,6 +39,7 @@ from planner.types import LaneModel, PlannedPath, PlanStep, VehicleState
 from sim.config.errors import PluginRunError, RunTimeoutError
 from sim.config.plugins import Plugin
 from sim.config.world import VehicleParams
+from sim.run.fast import defines_together
 from sim.world.vehicle import State, VehicleModel, kinematic_derivative
 
 _OURS = tuple(
@@ -172,14 +173,9 @@ class HoldingPlanner(GuardedPlanner):
         return int(until)
 
 
-def _defines(obj: object, method: str, companion: str) -> bool:
-    owner = next((c for c in type(obj).__mro__ if method in vars(c)), None)
-    return owner is not None and companion in vars(owner)
-
-
 def guard_planner(inner: Any, plugin: Plugin) -> GuardedPlanner:
     """The guard of a plugin planner (one that keeps the fast path if it can)."""
-    holds = _defines(inner, "plan", "held_until")
+    holds = defines_together(inner, "plan", "held_until")
     return HoldingPlanner(inner, plugin) if holds else GuardedPlanner(inner, plugin)
 
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.base import Controller, PathTracker
 from controllers.laws import PURE_PURSUIT, STANLEY
 from controllers.pure_pursuit import PurePursuit
 from controllers.stanley import Stanley
@@ -25,13 +24,23 @@ def test_a_built_in_controller_describes_its_law_and_keeps_a_search_hint() -> No
     assert pp.hint == 0
 
 
-def test_any_object_with_reset_and_steer_is_a_controller() -> None:
+def test_a_controller_of_ones_own_keeps_the_python_path() -> None:
+    """Only a controller whose class defines ``steer`` and ``kernel`` together is run by the
+    compiled law: one of one's own, or a subclass that changes ``steer``, is not."""
+    from sim.run.fast import controller_kernel
+
     class Zero:
         def reset(self) -> None: ...
 
         def steer(self, state: VehicleState, path: PlannedPath, replanned: bool) -> float:
             return 0.0
 
-    c: Controller = Zero()  # the Protocol: no base class needed
-    assert c.steer(VehicleState(0, 0, 0, 0, 0), None, True) == 0.0  # type: ignore[arg-type]
-    assert not isinstance(c, PathTracker)
+    class Tweaked(PurePursuit):  # a changed steer, an inherited kernel that no longer says it
+        def steer(self, state: VehicleState, path: PlannedPath, replanned: bool) -> float:
+            return 2.0 * super().steer(state, path, replanned)
+
+    assert controller_kernel(PurePursuit(wheelbase=2.7)) == KernelSpec(
+        PURE_PURSUIT, (2.7, 0.34, 3.0)
+    )
+    assert controller_kernel(Zero()) is None
+    assert controller_kernel(Tweaked(wheelbase=2.7)) is None
