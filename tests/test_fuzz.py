@@ -188,6 +188,8 @@ SCENARIO_EXTRA = [
     ("vehicle", "lf"),
     ("vehicle", "rear_overhang"),
     ("vehicle", "width"),
+    ("vehicle", "friction"),
+    ("vehicle", "tyre"),
     ("sensor", "noise_std"),
     ("sensor", "max_fit_error"),
     ("controller", "lookahead_gain"),

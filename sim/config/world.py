@@ -32,6 +32,8 @@ class VehicleParams(Params):
     length: float = Field(4.659, gt=1.0, le=25.0)  # [m]
     width: float = Field(1.814, gt=0.5, le=3.0)  # [m]
     rear_overhang: float = Field(0.9865, ge=0.0, le=10.0)  # [m] rear axle to rear bumper
+    friction: float = Field(1.0, gt=0.0, le=2.0)  # [-] tyre-road friction mu (1.0: dry asphalt)
+    tyre: Literal["fiala", "linear"] = "fiala"  # the dynamic model's tyres (sim.world.vehicle)
 
     @model_validator(mode="after")
     def _a_car(self) -> VehicleParams:

@@ -12,8 +12,9 @@ scenario both ways):
 2. the controller's law (:func:`controllers.laws.steer_law`, the law number and
    parameters from the controller's :class:`planner.types.KernelSpec`) and the speed law
    (:func:`controllers.laws.speed_law`);
-3. the model's step (:func:`sim.world.vehicle.kinematic_step` or ``dynamic_step``, from
-   the model's ``KernelSpec``), the dead-reckoned station and, every
+3. the grip the step asks of the road (:func:`sim.world.vehicle.grip_demand`,
+   :func:`sim.run.step.sliding`), the model's step (:func:`sim.world.vehicle.kinematic_step`
+   or ``dynamic_step``, from the model's ``KernelSpec``), the dead-reckoned station and, every
    ``STOP_CHECK_EVERY`` steps, the station against the road's centre line
    (:func:`sim.world.polyline.locate_near_py`, :func:`sim.run.step.road_check`).
 
@@ -41,9 +42,19 @@ from controllers.laws import speed_law, steer_law
 from planner.kernels import locate_py
 from planner.types import KernelSpec, LaneModel, PlannedPath, Planner, VehicleState
 from sim.config.world import SpeedConfig, VehicleParams
-from sim.run.step import END_REASONS, FAR, RUNNING, Cursor, Record, road_check
+from sim.run.step import (
+    BEYOND_GRIP,
+    END_REASONS,
+    FAR,
+    RUNNING,
+    Cursor,
+    Record,
+    grip_steps,
+    road_check,
+    sliding,
+)
 from sim.world.polyline import Polyline, locate_near_py
-from sim.world.vehicle import DYNAMIC_KIND, VehicleModel, dynamic_step, kinematic_step
+from sim.world.vehicle import DYNAMIC_KIND, VehicleModel, dynamic_step, grip_demand, kinematic_step
 from sim.world.vehicle import kinematic_yaw_rate as _yaw_rate
 
 FloatArray = NDArray[np.float64]
@@ -63,6 +74,7 @@ def advance_held(
     err: FloatArray,
     path_no: IntArray,
     new: NDArray[np.bool_],
+    grip: FloatArray,
     number: int,
     rows: FloatArray,
     spacing: float,
@@ -82,16 +94,19 @@ def advance_held(
     stop: float,
     off_road: float,
     check_every: int,
+    slide_steps: int,
     s_est: float,
 ) -> tuple[int, int, float]:
     """Steps ``k0 .. k_end - 1`` along the held path (``rows``: ``s, x, y, heading,
     curvature``); returns the next step, an end code and the dead-reckoned station.
 
     ``state`` (the model's state vector) is advanced in place; ``X[k]``, ``seg[k]``,
-    ``frac[k]``, ``err[k]``, ``path_no[k]`` (= ``number``, the path's) and ``new[k]`` are
-    written for each step (:class:`sim.run.step.Record`).
+    ``frac[k]``, ``err[k]``, ``path_no[k]`` (= ``number``, the path's), ``new[k]`` and
+    ``grip[k]`` are written for each step (:class:`sim.run.step.Record`).
     ``replanned``: the path is new at ``k0`` (the controller's search restarts).
-    ``hints = (loop, controller)``: the two searches' last segments; ``memo``, ``mi``: the
+    ``hints = (loop, controller, slide)``: the two searches' last segments and the steps
+    beyond grip so far (:func:`sim.run.step.sliding`; ``slide_steps`` of them end the run
+    with ``BEYOND_GRIP``); ``memo``, ``mi``: the
     path's locate memo (:meth:`planner.types.PlannedPath.locate`), read and written.
     ``model, veh`` and ``law, ctl``: the model's and the controller's ``KernelSpec``.
     ``speed = (gain, max_accel, set-point or NaN for the envelope s_grid, v_grid)``.
@@ -104,7 +119,7 @@ def advance_held(
     dyn = model == DYNAMIC_KIND
     inv_l, lr = veh[0], veh[5]
     n = state.size
-    loop_hint, ctrl_hint = hints[0], hints[1]
+    loop_hint, ctrl_hint, slide = hints[0], hints[1], hints[2]
     k = k0
     code = RUNNING
     while k < k_end:
@@ -126,6 +141,9 @@ def advance_held(
         )
         v_set = np.interp(s_est, s_grid, v_grid) if varying else v_const
         accel = speed_law(v, v_set, gain, a_max)
+        demand = grip_demand(model, state, accel, veh)
+        grip[k] = demand
+        slide = sliding(demand, slide)
         if dyn:
             state[0], state[1], state[2], state[3], state[4], state[5], state[6] = dynamic_step(
                 state, command, accel, veh, dt
@@ -136,6 +154,9 @@ def advance_held(
             )
         s_est += v * dt
         k += 1
+        if slide >= slide_steps:
+            code = BEYOND_GRIP
+            break
         if (k - 1) % check_every == 0:
             s_new, d_new, found = locate_near_py(cx, cy, nx, ny, ds, state[0], state[1], s_est)
             if not found:
@@ -145,7 +166,7 @@ def advance_held(
             code = road_check(s_est, d_new, stop, off_road)
             if code != RUNNING:
                 break
-    hints[0], hints[1] = loop_hint, ctrl_hint
+    hints[0], hints[1], hints[2] = loop_hint, ctrl_hint, slide
     return k, code, s_est
 
 
@@ -209,6 +230,7 @@ class FastPath:
         grid = speed_grid or (np.zeros(1), np.zeros(1))
         self.s_grid, self.v_grid = grid
         self.dt, self.stop, self.off_road, self.check_every = dt, stop, off_road, check_every
+        self.slide_steps = grip_steps(dt)
         self.check_deadline = check_deadline
 
     @classmethod
@@ -237,7 +259,8 @@ class FastPath:
         holds: Callable[[int], int] = planner.held_until  # type: ignore[attr-defined]
         k, path, hint, s_est = at.k, at.path, at.hint, at.s_est
         st = np.array(at.state, dtype=float)
-        hints = np.zeros(2, dtype=np.int64)
+        hints = np.zeros(3, dtype=np.int64)
+        hints[2] = at.slide
         path_no = len(paths) - 1
         end = ""
         while k < last:
@@ -258,12 +281,12 @@ class FastPath:
             hints[0], hints[1] = hint, controller.hint  # type: ignore[attr-defined]
             k, code, s_est = advance_held(
                 k, k_end, step.replanned, st, record.X, record.seg, record.frac, record.err,
-                record.path_no, record.new, path_no, path.rows, path.spacing, hints,
+                record.path_no, record.new, record.grip, path_no, path.rows, path.spacing, hints,
                 path.memo, path.memo_segment, self.model, self.veh, self.law, self.ctl,
                 self.speed, self.s_grid, self.v_grid, self.centre, self.ds, self.dt,
-                self.stop, self.off_road, self.check_every, s_est,
+                self.stop, self.off_road, self.check_every, self.slide_steps, s_est,
             )  # fmt: skip
-            hint, controller.hint = hints.tolist()  # type: ignore[attr-defined]
+            hint, controller.hint = int(hints[0]), int(hints[1])  # type: ignore[attr-defined]
             if code == FAR:  # the car is far from where it was: the road's tree search
                 s_est, d_est = self.line.locate_near(float(st[0]), float(st[1]), s_est)
                 code = road_check(s_est, d_est, self.stop, self.off_road)
@@ -272,4 +295,5 @@ class FastPath:
                 break
             self.check_deadline(k - 1)
         at.k, at.state, at.path, at.hint, at.s_est = k, tuple(st.tolist()), path, hint, s_est
+        at.slide = int(hints[2])
         return end

@@ -40,10 +40,20 @@ from sim.config.world import RouteConfig, SpeedConfig, VehicleParams
 from sim.run.fast import FastPath
 from sim.run.plugins import PluginFailure
 from sim.run.result import SimResult
-from sim.run.step import END_REASONS, OFF_ROAD, STOP_CHECK_EVERY, Cursor, Record, road_check
+from sim.run.step import (
+    BEYOND_GRIP,
+    END_REASONS,
+    OFF_ROAD,
+    STOP_CHECK_EVERY,
+    Cursor,
+    Record,
+    grip_steps,
+    road_check,
+    sliding,
+)
 from sim.world.road import Road
 from sim.world.sensor import LaneSensor
-from sim.world.vehicle import State, VehicleModel
+from sim.world.vehicle import State, VehicleModel, friction_use, grip_demand, model_params
 
 FloatArray = NDArray[np.float64]
 
@@ -202,6 +212,7 @@ class Simulation:
         self.paths: list[PlannedPath] = []  # the paths followed, in order (record.path_no)
         self.read = model.reader(vehicle)
         self._step = model.stepper(vehicle)
+        self.grip = self._grip_fn()
         self.measure = self._measure_fn()
         self.fast = None  # the compiled path, where nothing needs Python every step
         if fast and traffic is None:
@@ -221,6 +232,17 @@ class Simulation:
     def state(self) -> State:
         """The model's state now."""
         return self.cursor.state
+
+    def _grip_fn(self) -> Callable[[State, VehicleState, float], float]:
+        """``(state, read state, accel) -> demand``: what a step asks of the road's grip
+        (:func:`sim.world.vehicle.grip_demand` of a built-in model; ``|a| / (mu g)`` of
+        a model of your own)."""
+        spec = self.model.kernel(self.vehicle)
+        if spec is None:
+            mu = self.vehicle.friction
+            return lambda x, vs, accel: friction_use(vs[3], vs[6], accel, mu)
+        kind, veh = spec.kind, model_params(self.vehicle)
+        return lambda x, vs, accel: grip_demand(kind, x, accel, veh)
 
     def _measure_fn(self) -> Callable[[], LaneModel]:
         sensor, cursor, record = self.sensor, self.cursor, self.record
@@ -283,8 +305,9 @@ class Simulation:
         varying = bool(self.speed.profile) or self.speed.curve_lateral_accel is not None
         constant_speed = None if varying else self.speed.value
         target_speed = self._target_speed
-        off_road = self.off_road
+        off_road, grip, slide_steps = self.off_road, self.grip, grip_steps(dt)
         state, path, hint, s_est = cursor.state, cursor.path, cursor.hint, cursor.s_est
+        slide = cursor.slide
         path_no = len(paths) - 1
         cap = 0
         end = ""
@@ -292,8 +315,9 @@ class Simulation:
         for k in range(cursor.k, last):  # k is read after the loop
             if k >= cap:  # room in the record (grown by doubling)
                 record.reserve(k + 1)
-                X, path_nos, segs, fracs, errs, news = (
-                    record.X, record.path_no, record.seg, record.frac, record.err, record.new
+                X, path_nos, segs, fracs, errs, news, grips = (
+                    record.X, record.path_no, record.seg, record.frac, record.err, record.new,
+                    record.grip,
                 )  # fmt: skip
                 cap = record.size
             cursor.k = k  # the step the camera measures at
@@ -324,8 +348,13 @@ class Simulation:
                     accel = min(accel, idm_accel(v, v_set, lead[0], lead[1], a_max))
                     if v + accel * dt < 0.0:  # stop, do not reverse
                         accel = -v / dt
+            grips[k] = demand = grip(state, vs, accel)
+            slide = sliding(demand, slide)
             state = advance(state, (command, accel), dt)
             s_est += v * dt  # dead reckoning between the checks against the road
+            if slide >= slide_steps:
+                end = END_REASONS[BEYOND_GRIP]
+                break
             if k % STOP_CHECK_EVERY == 0:
                 s_est, d_est = road.centre.locate_near(state[0], state[1], s_est)
                 end = END_REASONS.get(road_check(s_est, d_est, stop, off_road), "")
@@ -336,6 +365,7 @@ class Simulation:
         cursor.k, cursor.state, cursor.path, cursor.hint, cursor.s_est = (
             k, state, path, hint, s_est
         )  # fmt: skip
+        cursor.slide = slide
         return end
 
     def run(self) -> SimResult:
@@ -396,4 +426,5 @@ class Simulation:
             vehicle=self.vehicle,
             counters=counters,
             end=self.end or "running",
+            grip=rec.grip[:n].copy(),
         )

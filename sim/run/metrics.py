@@ -27,6 +27,13 @@ jerk beyond 5 m/s^3, the limits of UN Regulation 79 for lane keeping;
 ``planned_max_lateral_accel_mps2`` the largest ``v^2 kappa`` of the planned path where
 the car is (what the plan asks of the car, tracked perfectly).
 
+Grip. ``max_friction_use`` is the largest ``|a| / (mu g)``, the lateral ``v * yaw_rate`` and
+the longitudinal rate of the speed against the road's friction ``vehicle.friction``;
+``beyond_grip_ratio`` the share of steps that asked more of the road than it gives (the
+model's own measure, :func:`sim.world.vehicle.grip_demand`: for the dynamic model an
+axle's tyre sliding). A car beyond grip for ``GRIP_LOSS_TIME`` ends its run
+(``beyond_grip``, :mod:`sim.run.step`).
+
 Traffic (:func:`traffic_metrics`): gaps to oncoming vehicles while passing, centre-line
 crossings with an oncoming vehicle near, collisions (SUMO's and a footprint overlap), the
 gap and time to collision to the vehicle ahead and ``near_misses`` (SUMO steps with a time
@@ -46,6 +53,7 @@ from sim.config.world import VehicleParams
 from sim.run.result import SimResult
 from sim.world.road import Road
 from sim.world.traffic import TrafficLog
+from sim.world.vehicle import GRAVITY
 
 FloatArray = NDArray[np.float64]
 AUTHORS_HALF_WIDTH = 0.85  # [m] the authors' evaluation code
@@ -144,6 +152,8 @@ def summarize(result: SimResult, cor: Corridor, sel: NDArray[np.bool_]) -> dict[
         np.nan_to_num(jerk_avg) > COMFORT_LATERAL_JERK
     )
     planned_accel = result.v * result.v * np.abs(result.path_curvature)
+    accel = np.gradient(result.v, dt) if a_lat.size > 1 else np.zeros_like(a_lat)
+    friction = np.hypot(a_lat, accel) / (GRAVITY * result.vehicle.friction)
     return {
         "steps": n,
         "border_violation_ratio": float(np.mean(cor.border_distance[sel] < 0.0)),
@@ -166,6 +176,8 @@ def summarize(result: SimResult, cor: Corridor, sel: NDArray[np.bool_]) -> dict[
         "max_steer_rate_radps": float(np.abs(steer_rate[sel]).max()),
         "max_abs_offset_m": float(np.abs(result.d[sel]).max()),
         "max_abs_planned_offset_m": float(np.abs(result.path_d[sel]).max()),
+        "max_friction_use": float(friction[sel].max()),
+        "beyond_grip_ratio": float(np.mean(result.grip_demand()[sel] > 1.0)),
     }
 
 
@@ -174,12 +186,14 @@ END_REASON = {
     "stop": "completed",  # reached the route's stop station
     "duration": "completed",  # drove the route's duration
     "left_road": "left_road",
+    "beyond_grip": "beyond_grip",  # asked more of the tyres than the road gives: it slides
     "max_steps": "out_of_steps",  # the step budget ran out before the stop (too slow)
     "running": "running",  # an agent's episode, cut where it stands
 }
 END_TEXT = {
     "completed": "completed",
     "left_road": "left the road",
+    "beyond_grip": "beyond grip",
     "out_of_steps": "ran out of steps before the stop (twice the time it should take)",
     "running": "still running",
     "timeout": "abandoned: timeout",
@@ -188,7 +202,7 @@ END_TEXT = {
 
 
 def how_it_ended(result: SimResult, cor: Corridor, road: Road) -> dict[str, Any]:
-    """``end_reason`` (completed, left_road, out_of_steps, running), where and when
+    """``end_reason`` (completed, left_road, beyond_grip, out_of_steps, running), where and when
     (``end_station_m``, ``end_time_s``), the evaluation curve it was in (``end_curve``)
     and the body's distance to the nearer border there (``end_border_distance_m``,
     negative: beyond it)."""
@@ -200,6 +214,9 @@ def how_it_ended(result: SimResult, cor: Corridor, road: Road) -> dict[str, Any]
         "end_time_s": float(result.t[-1]),
         "end_curve": curve,
         "end_border_distance_m": float(cor.border_distance[-1]),
+        "end_friction_use": (
+            float(result.grip_demand()[-1]) if result.end == "beyond_grip" else None
+        ),
     }
 
 
@@ -216,6 +233,8 @@ def end_line(metrics: dict[str, Any]) -> str:
     border = metrics.get("end_border_distance_m")
     if reason == "left_road" and border is not None and border < 0.0:
         text += f", body {-border:.1f} m beyond the border"
+    if reason == "beyond_grip" and metrics.get("end_friction_use") is not None:
+        text += f" ({metrics['end_friction_use']:.1f} x the road's grip)"
     return text
 
 

@@ -32,6 +32,7 @@ SERIES = (
     "path_curvature",
     "tracking_error",
     "replanned",
+    "grip",
 )
 
 
@@ -62,13 +63,26 @@ class SimResult:
     dt: float
     vehicle: VehicleParams
     counters: dict[str, int] = field(default_factory=dict)
-    end: str = ""  # why the run ended: stop, left_road, duration, max_steps
+    end: str = ""  # why the run ended: stop, left_road, beyond_grip, duration, max_steps
+    #: what each step asked of the road's grip (sim.world.vehicle.grip_demand; above 1:
+    #: more than it gives); None: ``|a| / (mu g)`` from the speed and yaw rate
+    grip: FloatArray | None = None
+
+    def grip_demand(self) -> FloatArray:
+        """:attr:`grip`, or where a run did not record it, ``|a| / (mu g)`` of the lateral
+        ``v r`` and the speed's rate."""
+        if self.grip is not None:
+            return self.grip
+        accel = np.gradient(self.v, self.dt) if self.v.size > 1 else np.zeros_like(self.v)
+        g = 9.81 * self.vehicle.friction
+        return np.asarray(np.hypot(self.v * self.yaw_rate, accel) / g, dtype=float)
 
     def to_table(self) -> pa.Table:
         """The per-step arrays as a pyarrow Table (one row per step)."""
         import pyarrow as pa
 
-        return pa.Table.from_arrays([_column(getattr(self, n)) for n in SERIES], names=list(SERIES))
+        names = [n for n in SERIES if getattr(self, n) is not None]
+        return pa.Table.from_arrays([_column(getattr(self, n)) for n in names], names=names)
 
     def to_frame(self):  # type: ignore[no-untyped-def]
         """The per-step arrays as a pandas DataFrame (one row per step)."""

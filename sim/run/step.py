@@ -22,9 +22,15 @@ FloatArray = NDArray[np.float64]
 
 STOP_CHECK_EVERY = 20  # [steps] between checks of the station against the road
 OFF_ROAD = 3.0  # [lane widths] from the lane centre: the car has left the road, stop
+#: [s] beyond the road's grip this long without a break (the model's own measure,
+#: :func:`sim.world.vehicle.grip_demand` above 1): the car slides, stop. A shorter excess
+#: is counted (``beyond_grip_ratio``), not ended on: a tyre that slips for a moment
+#: recovers.
+GRIP_LOSS_TIME = 0.5
 # the end codes of a step check (FAR: the fast path's road search needs Python: the tree)
-RUNNING, STOP, LEFT_ROAD, FAR = 0, 1, 2, 3
-END_REASONS = {STOP: "stop", LEFT_ROAD: "left_road"}  # as SimResult.end says them
+RUNNING, STOP, LEFT_ROAD, FAR, BEYOND_GRIP = 0, 1, 2, 3, 4
+#: as SimResult.end says them
+END_REASONS = {STOP: "stop", LEFT_ROAD: "left_road", BEYOND_GRIP: "beyond_grip"}
 
 
 @register_jitable
@@ -39,22 +45,37 @@ def road_check(s: float, d: float, stop: float, off_road: float) -> int:
     return RUNNING
 
 
+@register_jitable
+def sliding(demand: float, steps: int) -> int:
+    """The steps beyond grip without a break, counting this one (``demand``: the model's
+    :func:`sim.world.vehicle.grip_demand`; ``steps``: the count before it)."""
+    return steps + 1 if demand > 1.0 else 0
+
+
+def grip_steps(dt: float) -> int:
+    """:data:`GRIP_LOSS_TIME` in steps of ``dt`` (at least one)."""
+    return max(1, round(GRIP_LOSS_TIME / dt))
+
+
 @dataclass
 class Cursor:
     """Where a run stands: the next step ``k``, the model's state at it, the path held,
-    the loop's search hint on it and the dead-reckoned station [m]."""
+    the loop's search hint on it, the dead-reckoned station [m] and the steps it has been
+    beyond grip (:func:`sliding`)."""
 
     k: int
     state: tuple[float, ...]
     path: PlannedPath | None
     hint: int
     s_est: float
+    slide: int = 0
 
 
 class Record:
     """The per-step record of a run, one row a step: the state at the start of the step
     (``X``), which path it followed (``path_no``), where on it (``seg``, ``frac``), the
-    signed distance from it (``err`` [m]) and whether the path was new (``new``).
+    signed distance from it (``err`` [m]), whether the path was new (``new``) and what the
+    step asked of the road's grip (``grip``, :func:`sim.world.vehicle.grip_demand`).
 
     Preallocated and grown by doubling (:meth:`reserve`): amortised O(1) a step.
     """
@@ -66,6 +87,7 @@ class Record:
         self.frac: FloatArray = np.empty(0)
         self.err: FloatArray = np.empty(0)
         self.new = np.empty(0, dtype=bool)
+        self.grip: FloatArray = np.empty(0)
         self.reserve(n)
 
     @property
@@ -79,7 +101,7 @@ class Record:
         if n <= have:
             return
         size = max(n, 2 * have)
-        for name in ("X", "path_no", "seg", "frac", "err", "new"):
+        for name in ("X", "path_no", "seg", "frac", "err", "new", "grip"):
             old = getattr(self, name)
             grown = np.empty((size, *old.shape[1:]), dtype=old.dtype)
             grown[:have] = old

@@ -6,11 +6,27 @@ road-wheel angle follows its command as a first-order lag with time constant
 ``steer_time_constant``, limited in angle and rate.
 
 - **Kinematic bicycle** (default): ``x = (x, y, yaw, v, steer)``; no slip,
-  ``yaw_rate = v tan(steer) / L``.
-- **Linear dynamic bicycle**: ``x = (x, y, yaw, vx, vy, r, steer)`` with ``vy`` the
-  lateral speed of the centre of gravity and ``r`` the yaw rate; linear tyres
-  ``F = C * alpha`` per axle. Its understeer gradient is
-  ``K = m (lr / Cf - lf / Cr) / L`` [rad per m/s^2].
+  ``yaw_rate = v tan(steer) / L``. It has no tyres: any demand beyond the road's grip
+  (``|a| > mu g``, :func:`grip_demand`) is flagged.
+- **Dynamic bicycle**: ``x = (x, y, yaw, vx, vy, r, steer)`` with ``vy`` the lateral
+  speed of the centre of gravity and ``r`` the yaw rate; one tyre force per axle at the
+  slip angle ``alpha_f = steer - (vy + lf r) / vx``, ``alpha_r = -(vy - lr r) / vx``.
+
+Tyres (``vehicle.tyre``). ``"fiala"`` (default), Fiala's brush model (Pacejka, *Tyre and
+Vehicle Dynamics*, 3rd ed., sec. 3.2.2, with ``tan(alpha)`` taken as ``alpha``, as the
+slip angles above are): with ``theta = C |alpha| / (3 F_max)``,
+``F = F_max (1 - (1 - theta)^3) sign(alpha)`` up to ``theta = 1`` and ``F_max`` beyond:
+``C alpha`` at small slip, saturating at ``F_max`` when the whole contact patch slides.
+``"linear"``: ``F = C alpha``, never saturating (the model before tyres saturated).
+
+Friction and combined slip. ``F_max = mu_y Fz`` with the static axle load ``Fz`` (``m g
+lr / L`` front, ``m g lf / L`` rear; no load transfer) and a friction circle: the
+longitudinal acceleration ``a`` is shared by the axles in proportion to their loads, so
+each keeps ``mu_y = sqrt(mu^2 - (a / g)^2)`` for cornering. ``mu = vehicle.friction``
+(1.0, dry asphalt; wet asphalt 0.5-0.7, snow 0.2-0.3). An axle with ``theta > 1`` (for
+linear tyres ``C |alpha| > F_max``) demands more than the road gives: it slides
+(:func:`grip_demand`). The longitudinal speed follows the speed law's acceleration in
+both models (the tyres' longitudinal slip is not modelled).
 
 Defaults are the paper's test car, a Skoda Octavia Mk3 (``shared/reference``): published
 length 4.659 m, width 1.814 m, wheelbase 2.686 m; the authors' mass 1519 kg and yaw
@@ -20,6 +36,10 @@ gives the cornering stiffness as "8600" without a unit; read as N/rad it makes a
 that needs 13 deg of slip for 2 m/s^2, read as N/deg it is three times a typical axle.
 We use 1.2e5 N/rad per axle, which gives 1.8 deg/g of understeer, typical of a
 front-heavy family car. The overhangs are taken equal (0.9865 m).
+
+The dynamic model is cross-checked against commonroad-vehicle-models (TUM), an
+independent implementation: its linear single-track model and its single-track drift
+model with Pacejka tyres (``tests/sim/world/test_commonroad_models.py``).
 """
 
 from __future__ import annotations
@@ -42,15 +62,19 @@ Vector = tuple[float, ...] | NDArray[np.float64]  # a state or ``veh``: a tuple,
 
 #: the built-in models, by number (:class:`planner.types.KernelSpec.kind` of a model)
 KINEMATIC_KIND, DYNAMIC_KIND = 0, 1
+GRAVITY = 9.81  # [m/s^2]
+TYRES = ("linear", "fiala")  # ``vehicle.tyre``, by number (``veh[11]``)
 
 
 def model_params(p: VehicleParams) -> tuple[float, ...]:
     """The models' parameter tuple ``veh``: ``1/L``, steering lag ``tau``, steering rate and
     angle limits, ``lf``, ``lr``, axle cornering stiffnesses ``Cf``, ``Cr``, mass, yaw
-    inertia (every step function below reads it by index)."""
+    inertia, friction ``mu`` and the tyre model's number in :data:`TYRES` (every step
+    function below reads it by index)."""
     return (
         1.0 / p.wheelbase, p.steer_time_constant, p.max_steer_rate, p.max_steer, p.lf, p.lr,
         p.cornering_stiffness_front, p.cornering_stiffness_rear, p.mass, p.yaw_inertia,
+        p.friction, float(TYRES.index(p.tyre)),
     )  # fmt: skip
 
 
@@ -98,16 +122,52 @@ def kinematic_step(x: Vector, command: float, accel: float, veh: Vector, dt: flo
 
 
 @register_jitable
+def axle_capacity(accel: float, veh: Vector) -> tuple[float, float]:
+    """The largest lateral force [N] of the front and the rear axle at the longitudinal
+    acceleration ``accel``: ``sqrt(mu^2 - (a / g)^2)`` times the static axle load (the
+    friction circle, the longitudinal force shared in proportion to the loads)."""
+    inv_l, lf, lr, mass, mu = veh[0], veh[4], veh[5], veh[8], veh[10]
+    ax = accel / GRAVITY
+    mu_y = math.sqrt(max(mu * mu - ax * ax, 0.0))
+    weight = mass * GRAVITY * mu_y * inv_l
+    return weight * lr, weight * lf
+
+
+@register_jitable
+def tyre_force(alpha: float, stiffness: float, capacity: float, fiala: bool) -> float:
+    """An axle's lateral force [N] at slip angle ``alpha`` [rad]: Fiala's brush model
+    saturating at ``capacity`` (``fiala``), else linear ``stiffness * alpha``."""
+    if not fiala:
+        return stiffness * alpha
+    if capacity <= 0.0:
+        return 0.0
+    theta = stiffness * abs(alpha) / (3.0 * capacity)
+    if theta >= 1.0:
+        return math.copysign(capacity, alpha)
+    u = 1.0 - theta
+    return math.copysign(capacity * (1.0 - u * u * u), alpha)
+
+
+@register_jitable
+def slip_angles(x: Vector, veh: Vector) -> tuple[float, float]:
+    """The front and rear slip angles [rad] of a dynamic-model state."""
+    lf, lr = veh[4], veh[5]
+    vx, vy, r, steer = x[3], x[4], x[5], x[6]
+    vx_safe = max(vx, 1.0)  # the slip angles are undefined at standstill
+    return steer - (vy + lf * r) / vx_safe, -(vy - lr * r) / vx_safe
+
+
+@register_jitable
 def dynamic_rates(x: Vector, command: float, accel: float, veh: Vector) -> State:
-    """The linear dynamic bicycle's derivative of ``(x, y, yaw, vx, vy, r, steer)``."""
+    """The dynamic bicycle's derivative of ``(x, y, yaw, vx, vy, r, steer)``."""
     tau, rate, lim, lf, lr = veh[1], veh[2], veh[3], veh[4], veh[5]
     cf, cr, mass, iz = veh[6], veh[7], veh[8], veh[9]
+    fiala = veh[11] > 0.5
     yaw, vx, vy, r, steer = x[2], x[3], x[4], x[5], x[6]
-    vx_safe = max(vx, 1.0)  # linear tyres are undefined at standstill
-    alpha_f = steer - (vy + lf * r) / vx_safe
-    alpha_r = -(vy - lr * r) / vx_safe
-    fyf = cf * alpha_f
-    fyr = cr * alpha_r
+    alpha_f, alpha_r = slip_angles(x, veh)
+    cap_f, cap_r = axle_capacity(accel, veh) if fiala else (0.0, 0.0)
+    fyf = tyre_force(alpha_f, cf, cap_f, fiala)
+    fyr = tyre_force(alpha_r, cr, cap_r, fiala)
     v_rear = vy - lr * r  # lateral speed of the rear axle
     c, s = math.cos(yaw), math.sin(yaw)
     return (
@@ -119,6 +179,28 @@ def dynamic_rates(x: Vector, command: float, accel: float, veh: Vector) -> State
         (lf * fyf - lr * fyr) / iz,
         steer_rate(steer, min(max(command, -lim), lim), tau, rate),
     )
+
+
+@register_jitable
+def grip_demand(model: int, x: Vector, accel: float, veh: Vector) -> float:
+    """What a state asks of the road's grip (above 1: more than it gives, the car slides).
+
+    The kinematic model (and any other but the dynamic one, whose state starts ``x, y,
+    yaw, v, steer``): ``|a| / (mu g)`` of its lateral ``v^2 tan(steer) / L`` and
+    longitudinal ``accel``. The dynamic model: the larger axle's slide measure, Fiala's
+    ``theta = C |alpha| / (3 F_max)`` (``C |alpha| / F_max`` for linear tyres), at or below
+    1 while the tyre grips.
+    """
+    if model != DYNAMIC_KIND:
+        v, steer, inv_l, mu = x[3], x[4], veh[0], veh[10]
+        a_lat = v * kinematic_yaw_rate(v, steer, inv_l)
+        return math.sqrt(a_lat * a_lat + accel * accel) / (mu * GRAVITY)
+    alpha_f, alpha_r = slip_angles(x, veh)
+    cap_f, cap_r = axle_capacity(accel, veh)
+    scale = 3.0 if veh[11] > 0.5 else 1.0
+    front = veh[6] * abs(alpha_f) / (scale * cap_f) if cap_f > 0.0 else math.inf
+    rear = veh[7] * abs(alpha_r) / (scale * cap_r) if cap_r > 0.0 else math.inf
+    return max(front, rear)
 
 
 @register_jitable
@@ -150,6 +232,12 @@ def dynamic_step(x: Vector, command: float, accel: float, veh: Vector, dt: float
     )
 
 
+def friction_use(v: float, yaw_rate: float, accel: float, mu: float) -> float:
+    """``|a| / (mu g)`` of a car at speed ``v`` turning at ``yaw_rate`` and accelerating at
+    ``accel`` (lateral ``v r``): the grip demand of a model of your own."""
+    return math.hypot(v * yaw_rate, accel) / (mu * GRAVITY)
+
+
 def kinematic_derivative(t: float, x: State, u: Input, p: VehicleParams) -> State:
     """Kinematic bicycle at the rear axle: ``(x, y, yaw, v, steer)``."""
     _, _, yaw, v, steer = x
@@ -164,7 +252,7 @@ def kinematic_derivative(t: float, x: State, u: Input, p: VehicleParams) -> Stat
 
 
 def dynamic_derivative(t: float, x: State, u: Input, p: VehicleParams) -> State:
-    """Linear dynamic bicycle: ``(x, y, yaw, vx, vy, r, steer)``, position at the rear axle."""
+    """Dynamic bicycle: ``(x, y, yaw, vx, vy, r, steer)``, position at the rear axle."""
     return dynamic_rates(x, u[0], u[1], model_params(p))
 
 

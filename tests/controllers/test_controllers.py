@@ -31,9 +31,9 @@ def _circle(radius: float) -> PlannedPath:
     return PlannedPath.from_points(x, y, th, np.full_like(th, 1.0 / radius))
 
 
-def _follow(controller, path, model, state, seconds, ahead=0.0):  # type: ignore[no-untyped-def]
+def _follow(controller, path, model, state, seconds, ahead=0.0, p=P):  # type: ignore[no-untyped-def]
     """Offsets from the path of the point ``ahead`` metres in front of the rear axle."""
-    step, read = model.stepper(P), model.reader(P)
+    step, read = model.stepper(p), model.reader(p)
     controller.reset()
     offsets = []
     for k in range(int(seconds / DT)):
@@ -72,8 +72,17 @@ def test_lqr_dynamic_converges_and_closed_loop_is_stable() -> None:
         assert np.abs(np.linalg.eigvals(sys_d.A - sys_d.B @ K)).max() < 1.0
 
 
-@pytest.mark.parametrize("model_name", ["kinematic", "dynamic"])
-def test_lqr_feed_forward_leaves_no_steady_error_on_a_circle(model_name: str) -> None:
+@pytest.mark.parametrize(
+    ("model_name", "tyre", "tolerance"),
+    [("kinematic", "fiala", 1e-3), ("dynamic", "linear", 1e-3), ("dynamic", "fiala", 0.02)],
+)
+def test_lqr_feed_forward_leaves_no_steady_error_on_a_circle(
+    model_name: str, tyre: str, tolerance: float
+) -> None:
+    """1 m chords of the path: 0.4 mm sagitta. The LQR's error model and feed-forward have
+    linear tyres: on Fiala tyres (at 2.1 m/s^2, 7 % less force than linear at the same
+    slip) it leaves a steady error of about 1.4 cm."""
+    p = VehicleParams(tyre=tyre)
     radius = 300.0
     model = KINEMATIC if model_name == "kinematic" else DYNAMIC
     steer0 = math.atan(P.wheelbase / radius)
@@ -82,9 +91,9 @@ def test_lqr_feed_forward_leaves_no_steady_error_on_a_circle(model_name: str) ->
         if model is KINEMATIC
         else (0.0, 0.0, 0.0, 25.0, 0.0, 25.0 / radius, steer0)
     )
-    lqr = LQR(LQRParams(), P, model_name, 25.0, DT)
+    lqr = LQR(LQRParams(), p, model_name, 25.0, DT)
     # each error model regulates its own point: the rear axle or the centre of gravity
     # (on a circle of 300 m the two are 1.2 cm apart, from the car's sideslip)
     ahead = 0.0 if model is KINEMATIC else P.lr
-    d = _follow(lqr, _circle(radius), model, state, 30.0, ahead)
-    assert np.abs(d[-100:]).max() < 1e-3  # 1 m chords of the path: 0.4 mm sagitta
+    d = _follow(lqr, _circle(radius), model, state, 30.0, ahead, p)
+    assert np.abs(d[-100:]).max() < tolerance

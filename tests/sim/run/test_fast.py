@@ -61,9 +61,18 @@ VARIANTS: dict[str, dict[str, Any]] = {
         "speed": {"value": 15.0},
     },
     "midlane_short_period": {"planner": {"kind": "midlane", "period": 1}},
-    "left_road": {
+    # a car that cannot steer the curve (R >= 670 m) runs wide, within its grip
+    "left_road": {"vehicle": {"max_steer": 0.004}},
+    "left_road_dynamic": {"vehicle": {"max_steer": 0.004, "model": "dynamic"}},
+    # a controller that oscillates at 40 m/s: the tyres let go before the road ends
+    "beyond_grip": {
         "controller": {"kind": "pure_pursuit", "lookahead_gain": 0.01, "min_lookahead": 0.2},
         "speed": {"value": 40.0},
+    },
+    "beyond_grip_dynamic": {
+        "controller": {"kind": "pure_pursuit", "lookahead_gain": 0.01, "min_lookahead": 0.2},
+        "speed": {"value": 40.0},
+        "vehicle": {"model": "dynamic"},
     },
 }
 
@@ -99,8 +108,9 @@ def test_every_option_runs_the_same_both_ways(name: str) -> None:
     sc = scenario_io.from_dict({**base, **VARIANTS[name]})
     slow, fast = run_scenario(sc, fast=False), run_scenario(sc, fast=True)
     _same(slow.result, fast.result)
-    if name == "left_road":
-        assert fast.result.end == "left_road"
+    for end in ("left_road", "beyond_grip"):
+        if name.startswith(end):
+            assert fast.result.end == end
 
 
 def test_the_fast_path_is_taken_where_it_applies_and_steps_in_pieces() -> None:

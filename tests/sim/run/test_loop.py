@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -110,25 +111,71 @@ def test_ldm_scenarios_stay_in_the_lane_and_report_their_counters(path: Path) ->
     assert s_curve["max_abs_planned_offset_m"] > 0.3
 
 
-def test_a_car_that_steers_off_stops_the_run_and_says_so() -> None:
-    class HardLeft:
-        def reset(self) -> None:
-            pass
+class _Steady:
+    """A controller that holds one steering command, whatever the road does."""
 
-        def steer(self, state, path, replanned):  # type: ignore[no-untyped-def]
-            return 0.3
+    def __init__(self, command: float) -> None:
+        self.command = command
 
+    def reset(self) -> None:
+        pass
+
+    def steer(self, state, path, replanned):  # type: ignore[no-untyped-def]
+        return self.command
+
+
+def _steered(command: float, **vehicle: Any) -> tuple[Any, Any]:
     sc = scenario_io.load(SMOKE[0])
-    s = setup(sc, controller=HardLeft())
+    if vehicle:
+        sc = sc.model_copy(update={"vehicle": sc.vehicle.model_copy(update=vehicle)})
+    s = setup(sc, controller=_Steady(command))
     r = Simulation(
         s.road, s.planner, s.controller, s.model, s.vehicle, s.sensor,
         dt=sc.dt, route=sc.route, speed=sc.speed,
     ).run()  # fmt: skip
+    return r, s
+
+
+def test_a_car_that_steers_off_stops_the_run_and_says_so() -> None:
+    # 0.01 rad: a circle of R = 269 m, 2.3 m/s^2 at 25 m/s, well within the grip
+    r, s = _steered(0.01)
     assert r.end == "left_road"
     assert r.counters["left_road"] == 1
+    assert r.grip is not None and r.grip.max() < 0.3
     # checked every 20 steps: stopped within 20 steps of passing 3 lane widths
     assert 3.0 * s.road.lane_width < abs(r.d[-1]) + 20 * 0.05 * 25.0
-    assert r.t[-1] < 10.0
+    assert r.t[-1] < 30.0
+
+
+@pytest.mark.parametrize("model", ["kinematic", "dynamic"])
+def test_a_car_beyond_its_grip_stops_the_run_and_says_so(model: str) -> None:
+    """0.3 rad at 25 m/s asks ~70 m/s^2 of the kinematic car: it slides; the dynamic car's
+    front tyres saturate. Either ends GRIP_LOSS_TIME after it began, and says so."""
+    from sim.run.metrics import end_line, evaluate
+    from sim.run.step import GRIP_LOSS_TIME
+
+    r, s = _steered(0.3, model=model)
+    assert r.end == "beyond_grip"
+    assert r.grip is not None
+    first = int(np.argmax(r.grip > 1.0))
+    assert np.all(r.grip[first:] > 1.0)
+    assert (r.t.size - first) * r.dt == pytest.approx(GRIP_LOSS_TIME)
+    m = evaluate(r, s.road)
+    assert m["end_reason"] == "beyond_grip" and m["beyond_grip_ratio"] > 0.0
+    assert end_line(m).startswith("stopped at s = ")
+    assert ": beyond grip (" in end_line(m)
+    # on a road of half the grip the same gentle 0.01 rad (2.3 m/s^2) still holds
+    gentle, _ = _steered(0.01, model=model, friction=0.5)
+    assert gentle.end == "left_road"
+    # on ice (mu = 0.2, 1.96 m/s^2) the kinematic car asks for more than the road gives;
+    # the dynamic car's front tyres (full slide at 3 mu Fz / C = 0.047 rad > 0.01) grip:
+    # it understeers on a wider circle, within mu g, and leaves the road that way
+    ice, _ = _steered(0.01, model=model, friction=0.2)
+    if model == "kinematic":
+        assert ice.end == "beyond_grip"
+    else:
+        assert ice.end == "left_road"
+        assert np.abs(ice.v * ice.yaw_rate).max() <= 0.2 * 9.81 * 1.01
 
 
 def test_the_end_of_a_run_is_named() -> None:
@@ -143,16 +190,7 @@ def test_every_run_says_how_it_ended_where_and_in_which_curve(tmp_path: Path) ->
     from sim.run.metrics import end_line, evaluate
     from tests.sim.run.test_plugins import _scenario
 
-    class HardLeft:
-        def reset(self) -> None: ...
-
-        def steer(self, state, path, replanned):  # type: ignore[no-untyped-def]
-            return 0.3
-
-    sc = scenario_io.load(SMOKE[0])
-    s = setup(sc, controller=HardLeft())
-    r = Simulation(s.road, s.planner, s.controller, s.model, s.vehicle, s.sensor,
-                   dt=sc.dt, route=sc.route, speed=sc.speed).run()  # fmt: skip
+    r, s = _steered(0.01)
     m = evaluate(r, s.road)
     assert m["end_reason"] == "left_road" and m["end_border_distance_m"] < -1.0
     assert m["end_station_m"] == pytest.approx(float(r.s[-1]))

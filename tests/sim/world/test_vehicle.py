@@ -1,4 +1,5 @@
-"""Vehicle models: steady circles, the understeer gradient, limits and the stepper."""
+"""Vehicle models: steady circles, the understeer gradient, limits, the stepper, and the
+tyres' saturation and friction."""
 
 from __future__ import annotations
 
@@ -6,15 +7,31 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from sim.config.world import VehicleParams
-from sim.world.vehicle import DYNAMIC, KINEMATIC, kinematic_derivative, rk4_step
+from sim.world.vehicle import (
+    DYNAMIC,
+    DYNAMIC_KIND,
+    GRAVITY,
+    KINEMATIC,
+    KINEMATIC_KIND,
+    axle_capacity,
+    dynamic_rates,
+    grip_demand,
+    kinematic_derivative,
+    model_params,
+    rk4_step,
+    tyre_force,
+)
 
 P = VehicleParams()
+LINEAR = VehicleParams(tyre="linear")  # the linear tyres' known answers
 
 
-def _drive(model, state, steer, seconds, dt=0.05, accel=0.0):  # type: ignore[no-untyped-def]
-    step = model.stepper(P)
+def _drive(model, state, steer, seconds, dt=0.05, accel=0.0, p=P):  # type: ignore[no-untyped-def]
+    step = model.stepper(p)
     out = [state]
     for _ in range(round(seconds / dt)):
         state = step(state, (steer, accel), dt)
@@ -56,7 +73,7 @@ def test_steering_angle_and_rate_limits() -> None:
 @pytest.mark.parametrize("speed", [15.0, 25.0, 35.0])
 def test_dynamic_model_understeer_gradient(speed: float) -> None:
     delta = 0.01
-    traj = _drive(DYNAMIC, (0.0, 0.0, 0.0, speed, 0.0, 0.0, delta), delta, 20.0)
+    traj = _drive(DYNAMIC, (0.0, 0.0, 0.0, speed, 0.0, 0.0, delta), delta, 20.0, p=LINEAR)
     r = traj[-1, 5]
     assert abs(traj[-1, 5] - traj[-40, 5]) < 1e-9  # steady
     radius = speed / r
@@ -71,7 +88,7 @@ def test_dynamic_model_tends_to_the_kinematic_one_at_low_speed() -> None:
     # steady yaw rate ratio dynamic/kinematic = L / (L + K v^2): 0.971 at 5 m/s
     delta = 0.02
     kin = _drive(KINEMATIC, (0.0, 0.0, 0.0, 5.0, delta), delta, 20.0)
-    dyn = _drive(DYNAMIC, (0.0, 0.0, 0.0, 5.0, 0.0, 0.0, delta), delta, 20.0)
+    dyn = _drive(DYNAMIC, (0.0, 0.0, 0.0, 5.0, 0.0, 0.0, delta), delta, 20.0, p=LINEAR)
     yaw_rate_kin = (kin[-1, 2] - kin[-2, 2]) / 0.05
     ratio = P.wheelbase / (P.wheelbase + P.understeer_gradient * 5.0**2)
     assert dyn[-1, 5] / yaw_rate_kin == pytest.approx(ratio, rel=1e-3)
@@ -105,9 +122,7 @@ def test_compiled_steps_are_rk4_of_the_derivatives() -> None:
     ):
         step = model.stepper(P)
         for u in ((0.1, 0.5), (-0.3, -1.0), (0.021, 0.0)):
-            assert step(x, u, 0.05) == pytest.approx(
-                rk4_step(deriv, 0.0, x, u, P, 0.05), abs=1e-12
-            )
+            assert step(x, u, 0.05) == pytest.approx(rk4_step(deriv, 0.0, x, u, P, 0.05), abs=1e-12)
 
 
 def test_a_model_of_your_own_has_no_compiled_step() -> None:
@@ -117,3 +132,93 @@ def test_a_model_of_your_own_has_no_compiled_step() -> None:
     assert mine.kernel(P) is None and KINEMATIC.kernel(P) is not None
     x = (0.0, 0.0, 0.0, 20.0, 0.0)
     assert mine.stepper(P)(x, (0.0, 0.0), 0.1)[0] == pytest.approx(2.0, abs=1e-12)
+
+
+# --- tyres and friction -----------------------------------------------------------
+
+
+def test_fiala_known_answers() -> None:
+    c, cap = 1.2e5, 9000.0
+    alpha_sl = 3.0 * cap / c  # the slip angle where the whole contact patch slides
+    assert tyre_force(0.5 * alpha_sl, c, cap, True) == pytest.approx(cap * (1 - 0.5**3), rel=1e-12)
+    assert tyre_force(alpha_sl, c, cap, True) == pytest.approx(cap, rel=1e-12)
+    assert tyre_force(3.0 * alpha_sl, c, cap, True) == cap
+    assert tyre_force(-0.3, c, cap, True) == -cap
+    # the linear tyre at small slip: F = C alpha (1 - theta + theta^2 / 3)
+    a = 1e-4
+    theta = c * a / (3 * cap)
+    expected = c * a * (1 - theta + theta**2 / 3)
+    assert tyre_force(a, c, cap, True) == pytest.approx(expected, rel=1e-12)
+    assert tyre_force(a, c, cap, False) == c * a
+
+
+@given(st.floats(-0.5, 0.5), st.floats(1e4, 5e5), st.floats(100.0, 2e4), st.floats(1e-6, 0.1))
+def test_fiala_is_odd_monotone_bounded_and_under_the_linear_tyre(
+    alpha: float, c: float, cap: float, step: float
+) -> None:
+    f = tyre_force(alpha, c, cap, True)
+    assert tyre_force(-alpha, c, cap, True) == -f
+    assert abs(f) <= cap * (1 + 1e-12)
+    assert abs(f) <= c * abs(alpha) * (1 + 1e-12)
+    assert tyre_force(alpha + step, c, cap, True) >= f - 1e-9 * cap
+
+
+def test_friction_circle_leaves_less_for_cornering_when_braking() -> None:
+    veh = model_params(P)
+    fz_front = P.mass * GRAVITY * P.lr / P.wheelbase
+    front, rear = axle_capacity(0.0, veh)
+    assert front == pytest.approx(fz_front, rel=1e-12)  # mu = 1
+    assert front + rear == pytest.approx(P.mass * GRAVITY, rel=1e-12)
+    braking, _ = axle_capacity(-0.6 * GRAVITY, veh)
+    assert braking == pytest.approx(0.8 * fz_front, rel=1e-12)  # sqrt(1 - 0.6^2)
+    assert axle_capacity(-1.2 * GRAVITY, veh) == (0.0, 0.0)
+    wet = model_params(VehicleParams(friction=0.5))
+    assert axle_capacity(0.0, wet)[0] == pytest.approx(0.5 * fz_front, rel=1e-12)
+
+
+@pytest.mark.parametrize("mu", [1.0, 0.5, 0.3])
+def test_the_fiala_car_corners_at_most_at_mu_g(mu: float) -> None:
+    """A slow steering ramp at 20 m/s: the linear tyres' car pulls ``v^2 delta / (L + K
+    v^2)`` without end; the Fiala car's lateral acceleration (the tyre forces over the
+    mass, ``vy' + vx r``) levels at mu g and never exceeds it."""
+    p = VehicleParams(friction=mu)
+    lin = VehicleParams(friction=mu, tyre="linear")
+    veh, veh_lin = model_params(p), model_params(lin)
+    step, step_lin = DYNAMIC.stepper(p), DYNAMIC.stepper(lin)
+    x = x_lin = (0.0, 0.0, 0.0, 20.0, 0.0, 0.0, 0.0)
+    peak = peak_lin = 0.0
+    for k in range(1200):  # 60 s, the command ramping to 0.3 rad
+        command = min(0.3, 0.005 * k * 0.05)
+        a_y = dynamic_rates(x, command, 0.0, veh)[4] + x[3] * x[5]
+        a_lin = dynamic_rates(x_lin, command, 0.0, veh_lin)[4] + x_lin[3] * x_lin[5]
+        peak, peak_lin = max(peak, abs(a_y)), max(peak_lin, abs(a_lin))
+        x, x_lin = step(x, (command, 0.0), 0.05), step_lin(x_lin, (command, 0.0), 0.05)
+    assert peak <= mu * GRAVITY * (1 + 1e-9)
+    assert peak >= mu * GRAVITY * 0.95
+    assert peak_lin > 3.0 * mu * GRAVITY  # the linear tyre never lets go
+
+
+def test_grip_demand_known_answers() -> None:
+    veh = model_params(P)
+    v = 20.0
+    steer = math.atan(GRAVITY * P.wheelbase / v**2)  # v^2 tan(steer) / L = g
+    at_g = grip_demand(KINEMATIC_KIND, (0, 0, 0, v, steer), 0.0, veh)
+    assert at_g == pytest.approx(1.0, rel=1e-12)
+    demand = grip_demand(KINEMATIC_KIND, (0, 0, 0, v, steer), 0.75 * GRAVITY, veh)
+    assert demand == pytest.approx(1.25, rel=1e-12)  # hypot(1, 0.75)
+    wet = model_params(VehicleParams(friction=0.5))
+    assert grip_demand(KINEMATIC_KIND, (0, 0, 0, v, steer), 0.0, wet) == pytest.approx(2.0)
+    # the dynamic model: the front axle at Fiala's full-slide angle 3 mu Fz / C
+    fz_front = P.mass * GRAVITY * P.lr / P.wheelbase
+    alpha_sl = 3.0 * fz_front / P.cornering_stiffness_front
+    x = (0, 0, 0, v, 0.0, 0.0, alpha_sl)  # no body slip, no yaw: alpha_f = steer
+    assert grip_demand(DYNAMIC_KIND, x, 0.0, veh) == pytest.approx(1.0, rel=1e-12)
+    assert grip_demand(DYNAMIC_KIND, x, 0.0, model_params(LINEAR)) == pytest.approx(3.0, rel=1e-12)
+
+
+def test_friction_outside_its_range_is_refused() -> None:
+    from pydantic import ValidationError
+
+    for bad in (0.0, -0.1, 2.5):
+        with pytest.raises(ValidationError, match="friction"):
+            VehicleParams(friction=bad)
