@@ -275,7 +275,8 @@ def g2_rows_py(
     m = 1
     if n == 1 or reach <= nodes[0, 0]:
         for i in range(n):  # the transition ends at the near node: through every node
-            knots[m] = nodes[i]
+            for q in range(4):
+                knots[m, q] = nodes[i, q]
             m += 1
     else:
         j = -1
@@ -284,7 +285,8 @@ def g2_rows_py(
                 j = i
                 break
         if j < 0:  # the transition would pass the last node: end on it
-            knots[m] = nodes[n - 1]
+            for q in range(4):
+                knots[m, q] = nodes[n - 1, q]
             m += 1
         else:  # join the new plan inside its piece from node j - 1 to node j
             a, b = nodes[j - 1], nodes[j]
@@ -303,7 +305,8 @@ def g2_rows_py(
             knots[m, 3] = (2.0 * c2 + u * (6.0 * c3 + u * (12.0 * c4 + u * 20.0 * c5))) / (h * h)
             m += 1
             for i in range(j, n):
-                knots[m] = nodes[i]
+                for q in range(4):
+                    knots[m, q] = nodes[i, q]
                 m += 1
     rows = quintic_rows_py(knots[:m], spacing, x0, y0, yaw)
     worst = 0.0

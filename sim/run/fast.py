@@ -50,6 +50,7 @@ from sim.run.step import (
     Cursor,
     Record,
     grip_steps,
+    interp,
     road_check,
     sliding,
 )
@@ -139,7 +140,7 @@ def advance_held(
         command, ctrl_hint = steer_law(
             law, ctl, x, y, yaw, v, vy, r, steer, px, py, ph, pk, spacing, h0, memo, mi
         )
-        v_set = np.interp(s_est, s_grid, v_grid) if varying else v_const
+        v_set = interp(s_est, s_grid, v_grid) if varying else v_const
         accel = speed_law(v, v_set, gain, a_max)
         demand = grip_demand(model, state, accel, veh)
         grip[k] = demand

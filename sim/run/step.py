@@ -10,6 +10,7 @@ path (:mod:`sim.run.fast`) share everything here: the end codes and :func:`road_
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,6 +44,38 @@ def road_check(s: float, d: float, stop: float, off_road: float) -> int:
     if abs(d) > off_road:
         return LEFT_ROAD
     return RUNNING
+
+
+@register_jitable
+def interp(x: float, xp: FloatArray, fp: FloatArray) -> float:
+    """``np.interp(x, xp, fp)`` of one ``x`` (ascending ``xp``), numpy's formula and edge
+    rules to the bit: ``fp[0]`` left of ``xp``, ``fp[-1]`` at and right of its end. The
+    compiled path's own: numba's ``np.interp`` cost the first run 2.6 s of compiling."""
+    n = xp.size
+    if n == 1:
+        return fp[0]
+    if math.isnan(x):
+        return x
+    if x < xp[0]:
+        return fp[0]
+    if x >= xp[n - 1]:
+        return fp[n - 1]
+    lo, hi = 0, n - 1  # xp[lo] <= x < xp[hi]
+    while hi - lo > 1:
+        mid = (lo + hi) >> 1
+        if xp[mid] <= x:
+            lo = mid
+        else:
+            hi = mid
+    if xp[lo] == x:
+        return fp[lo]
+    slope = (fp[lo + 1] - fp[lo]) / (xp[lo + 1] - xp[lo])
+    out = slope * (x - xp[lo]) + fp[lo]
+    if math.isnan(out):
+        out = slope * (x - xp[lo + 1]) + fp[lo + 1]
+        if math.isnan(out) and fp[lo] == fp[lo + 1]:
+            out = fp[lo]
+    return out
 
 
 @register_jitable

@@ -271,10 +271,42 @@ def _view(
 
 
 @numba.njit(cache=True)
+def solve4(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a`` (4,) of ``A a = b[:, 0]``, a 4 x 4 system: Gaussian elimination with partial
+    pivoting, on copies (a singular ``A`` gives inf or NaN, as the fit's callers check).
+    Plain loops: LAPACK through ``np.linalg.solve`` cost the first run 5 s of compiling
+    for 16 numbers."""
+    M = A.copy()
+    a = np.empty(4)
+    for q in range(4):
+        a[q] = b[q, 0]
+    for c in range(4):
+        p = c
+        for r in range(c + 1, 4):
+            if abs(M[r, c]) > abs(M[p, c]):
+                p = r
+        if p != c:
+            for q in range(4):
+                M[c, q], M[p, q] = M[p, q], M[c, q]
+            a[c], a[p] = a[p], a[c]
+        for r in range(c + 1, 4):
+            f = M[r, c] / M[c, c]
+            for q in range(c, 4):
+                M[r, q] -= f * M[c, q]
+            a[r] -= f * a[c]
+    for c in range(3, -1, -1):
+        acc = a[c]
+        for q in range(c + 1, 4):
+            acc -= M[c, q] * a[q]
+        a[c] = acc / M[c, c]
+    return a
+
+
+@numba.njit(cache=True)
 def _fit_cubics(
     x: np.ndarray, y: np.ndarray, w: np.ndarray, scale: float
 ) -> tuple[np.ndarray, np.ndarray, float]:
-    # the 4 x 4 normal equations per row, solved by LAPACK (np.linalg.solve)
+    # the 4 x 4 normal equations per row (solve4)
     m, n = x.shape
     inv = 1.0 / scale
     coef, rms, worst = np.empty((m, 4)), np.empty(m), 0.0
@@ -297,16 +329,16 @@ def _fit_cubics(
             for j in range(n):
                 acc += wr[j] * V[j, p] * y[r, j]
             b[p, 0] = acc
-        a = np.linalg.solve(A, b)
+        a = solve4(A, b)
         ss = 0.0
         for j in range(n):
-            res = V[j, 0] * a[0, 0] + V[j, 1] * a[1, 0] + V[j, 2] * a[2, 0] + V[j, 3] * a[3, 0]
+            res = V[j, 0] * a[0] + V[j, 1] * a[1] + V[j, 2] * a[2] + V[j, 3] * a[3]
             res -= y[r, j]
             ss += res * res
             worst = max(worst, abs(res))
         rms[r] = math.sqrt(ss / n)
-        coef[r, 0], coef[r, 1] = a[0, 0], a[1, 0] / scale
-        coef[r, 2], coef[r, 3] = a[2, 0] / scale**2, a[3, 0] / scale**3
+        coef[r, 0], coef[r, 1] = a[0], a[1] / scale
+        coef[r, 2], coef[r, 3] = a[2] / scale**2, a[3] / scale**3
     return coef, rms, worst
 
 

@@ -144,8 +144,8 @@ def tyre_force(alpha: float, stiffness: float, capacity: float, fiala: bool) -> 
     theta = stiffness * abs(alpha) / (3.0 * capacity)
     if theta >= 1.0:
         return math.copysign(capacity, alpha)
-    u = 1.0 - theta
-    return math.copysign(capacity * (1.0 - u * u * u), alpha)
+    # 1 - (1 - theta)^3 without the cancellation at small slip
+    return math.copysign(capacity * theta * (3.0 - theta * (3.0 - theta)), alpha)
 
 
 @register_jitable

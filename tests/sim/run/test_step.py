@@ -43,3 +43,36 @@ def test_record_grows_by_doubling_and_keeps_its_rows() -> None:
 @pytest.mark.parametrize("n_state", [5, 7])
 def test_record_layout_follows_the_model(n_state: int) -> None:
     assert Record(n_state, 10).X.shape == (10, n_state)
+
+
+@given(
+    xp=st.lists(st.floats(-1e4, 1e4), min_size=1, max_size=30, unique=True).map(sorted),
+    fp=st.lists(st.floats(-1e3, 1e3), min_size=30, max_size=30),
+    x=st.one_of(st.floats(-2e4, 2e4), st.just(float("nan"))),
+    at_node=st.booleans(),
+)
+def test_interp_is_numpys_to_the_bit(
+    xp: list[float], fp: list[float], x: float, at_node: bool
+) -> None:
+    from sim.run.step import interp
+
+    a, b = np.array(xp), np.array(fp[: len(xp)])
+    if at_node:
+        x = xp[len(xp) // 2]
+    want = float(np.interp(x, a, b))
+    got = interp(x, a, b)
+    assert got == want or (np.isnan(got) and np.isnan(want))
+
+
+def test_interp_compiled_is_numpys_to_the_bit() -> None:
+    """The kernel's (LLVM's) arithmetic, not only the Python one."""
+    import numba
+
+    from sim.run.step import interp
+
+    compiled = numba.njit(lambda x, xp, fp: interp(x, xp, fp))
+    rng = np.random.default_rng(5)
+    xp = np.cumsum(rng.uniform(0.1, 3.0, 500))
+    fp = rng.uniform(5.0, 30.0, 500)
+    for x in np.concatenate([rng.uniform(-10.0, xp[-1] + 10.0, 2000), xp[::7]]):
+        assert compiled(x, xp, fp) == np.interp(x, xp, fp)

@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from planner.types import VehicleState, poly_eval
 from sim.config.world import SensorParams
@@ -83,3 +85,19 @@ def test_latency_reports_the_old_pose_and_dropout_holds_the_last() -> None:
     held = [m for m in models if m.held]
     assert held and drop.dropouts == len(held)
     assert not first.held
+
+
+@given(st.integers(0, 2**32 - 1))
+def test_solve4_solves_what_lapack_solves(seed: int) -> None:
+    """The camera's 4 x 4 normal equations in plain loops: LAPACK's answer to 1e-10
+    (relative to the condition number of the system), on well and badly scaled systems."""
+    from sim.world.sensor import solve4
+
+    rng = np.random.default_rng(seed)
+    V = rng.normal(size=(12, 4)) * rng.uniform(0.01, 10.0, 4)
+    A, b = V.T @ V, rng.normal(size=(4, 1))
+    want = np.linalg.solve(A, b)
+    got = solve4(A, b).reshape(4, 1)
+    scale = np.linalg.cond(A) * np.abs(want).max()
+    assert np.abs(got - want).max() <= 1e-13 * scale
+    assert np.abs(A @ got - b).max() <= 1e-10 * (np.abs(A).max() * np.abs(got).max() + 1.0)
