@@ -63,7 +63,7 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
-from typing import Literal, Protocol
+from typing import Literal, NamedTuple, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -89,6 +89,52 @@ CURVATURE_UNITS: dict[str, float] = {"1/m": 1.0, "1e-3/m": 1e-3}  # [1/m] per un
 #: The authors' published matrix of their driver 8 (rows near, mid, far node), for
 #: curvature in 1e-3 1/m (shared/reference).
 DRIVER8_P = ((2.751, -2.949, 0.327), (-0.040, 0.460, -0.297), (-1.177, 1.340, -0.023))
+
+
+MARGIN_TOLERANCE = 0.01  # [m] the lane margin's tolerance (LDMPlanner._margin_floor)
+MARGIN_LEAD = 0.5  # [s] ahead of the car, where the lane margin starts to count
+
+
+class Body(NamedTuple):
+    """The car's body about its rear axle [m]: width, front and back (negative) ends."""
+
+    width: float
+    front: float
+    back: float
+
+
+def body_clearance(path: PlannedPath, state: VehicleState, lane: LaneModel, body: Body) -> float:
+    """The smallest distance [m] of the body placed on the path (its four corners, with the
+    path's heading) inside the lane borders the camera sees, over the path's points from
+    ``MARGIN_LEAD`` seconds ahead (where the car is going already: no plan moves it
+    there) to the lane model's range (negative: a corner beyond a border)."""
+    x, y = to_frame(state.x, state.y, state.yaw, path.x, path.y)
+    keep = (x <= lane.view_range) & (x >= MARGIN_LEAD * state.v)
+    if not keep.any():
+        return math.inf
+    x, y = x[keep], y[keep]
+    h = path.heading[keep] - state.yaw
+    c, s = np.cos(h)[:, None], np.sin(h)[:, None]
+    half = 0.5 * body.width
+    lon = np.array([body.front, body.front, body.back, body.back])
+    lat = np.array([half, -half, -half, half])
+    cx = x[:, None] + c * lon - s * lat
+    cy = y[:, None] + s * lon + c * lat
+    inside_left = poly_eval(lane.left, cx) - cy
+    inside_right = cy - poly_eval(lane.right, cx)
+    return float(min(inside_left.min(), inside_right.min()))
+
+
+def lateral_demand(path: PlannedPath, state: VehicleState, lane: LaneModel) -> float:
+    """The largest lateral acceleration [m/s^2] a path asks of the car, ``v^2 |kappa|``, at
+    the speed the car will have at each of its points (the lane model's
+    :class:`planner.types.SpeedAhead`, the path's arc length taken as the distance ahead:
+    it starts abreast the car), or at the speed it has where that is unknown."""
+    kappa = np.abs(path.curvature)
+    if lane.speed_ahead is None:
+        return state.v * state.v * float(kappa.max())
+    v = lane.speed_ahead.at(path.s)
+    return float((v * v * kappa).max())
 
 
 def pulled_in(
@@ -243,12 +289,16 @@ class LDMPlanner:
         *,
         dt: float = 0.05,
         body_width: float = 1.814,
+        body_length: float = 4.659,
+        rear_overhang: float = 0.9865,
     ) -> None:
-        """``dt`` [s] is the loop's step (for the g2 transition), ``body_width`` [m] the
-        car's (for the lane bound)."""
+        """``dt`` [s] is the loop's step (for the g2 transition); ``body_width``,
+        ``body_length`` and ``rear_overhang`` [m] the car's (for the lane bound: the body
+        on the planned path kept ``margin`` inside the lane the camera sees)."""
         self.params = params
         self.dt = dt
         self.body_width = body_width
+        self.body = Body(body_width, body_length - rear_overhang, -rear_overhang)
         self.offset_model = offsets
         self.record = record  # keep every replan in `log`
         params.check_view(view_range)
@@ -276,6 +326,8 @@ class LDMPlanner:
         self.event_replans = 0
         self.accel_limited = 0  # replans whose offsets were scaled back for the limit
         self.accel_unmet = 0  # ... that could not meet it even on the current path
+        self.margin_kept = 0  # replans whose offsets were scaled back for the lane margin
+        self.margin_unmet = 0  # ... that could not keep it even on the mid-lane
         self.short_preview = 0  # replans with the nodes pulled into a shorter lane model
         self.log = []
         self.failures = []
@@ -424,11 +476,20 @@ class LDMPlanner:
         first = previous is None and not zero_offsets
         build = self._g2 if self.params.path == "g2" or first else self._g1
         planned = build(state, lane, geo, origin, delta, (wx, wy))
+        if (
+            self.params.offset_bound == "lane"
+            and not zero_offsets
+            and not isinstance(planned, FitFailure)
+            and body_clearance(planned, state, lane, self.body) < self._margin_floor()
+        ):
+            planned, delta = self._kept_inside(state, lane, geo, origin, delta, (wx, wy))
         limit = self.params.max_lateral_accel
-        if limit is not None and not isinstance(planned, FitFailure):
-            v2 = state.v * state.v
-            if v2 * float(np.abs(planned.curvature).max()) > limit:
-                planned, delta = self._limited(state, lane, geo, origin, delta, limit, (wx, wy))
+        if (
+            limit is not None
+            and not isinstance(planned, FitFailure)
+            and lateral_demand(planned, state, lane) > limit
+        ):
+            planned, delta = self._limited(state, lane, geo, origin, delta, limit, (wx, wy))
         if isinstance(planned, FitFailure):
             return planned
         self._last_kappa = geo.kappa
@@ -450,17 +511,17 @@ class LDMPlanner:
         world: tuple[FloatArray, FloatArray],
     ) -> tuple[PlannedPath | FitFailure, FloatArray]:
         """The offsets scaled back toward the car's present offset until the path asks at
-        most ``limit`` of lateral acceleration (bisection on the scale, 8 steps)."""
+        most ``limit`` of lateral acceleration (:func:`lateral_demand`; bisection on the
+        scale, 8 steps)."""
         reference = self._current_offsets(origin, lane, geo)
         build = self._g2 if self.params.path == "g2" or self._path is None else self._g1
-        v2 = state.v * state.v
 
         def attempt(alpha: float) -> tuple[PlannedPath | FitFailure, FloatArray, float]:
             d = reference + alpha * (delta - reference)
             path = build(state, lane, geo, origin, d, world)
             if isinstance(path, FitFailure):
                 return path, d, math.inf
-            return path, d, v2 * float(np.abs(path.curvature).max())
+            return path, d, lateral_demand(path, state, lane)
 
         best = attempt(0.0)
         self.accel_limited += 1
@@ -472,6 +533,51 @@ class LDMPlanner:
             mid = 0.5 * (lo + hi)
             trial = attempt(mid)
             if trial[2] <= limit:
+                lo, best = mid, trial
+            else:
+                hi = mid
+        return best[0], best[1]
+
+    def _margin_floor(self) -> float:
+        """The clearance a lane-bounded plan keeps [m]: ``margin``, less 1 cm for the
+        camera's cubics between the nodes (a bisection's tolerance)."""
+        return self.params.margin - MARGIN_TOLERANCE
+
+    def _kept_inside(
+        self,
+        state: VehicleState,
+        lane: LaneModel,
+        geo: LaneGeometry,
+        origin: tuple[float, float, float, float],
+        delta: FloatArray,
+        world: tuple[FloatArray, FloatArray],
+    ) -> tuple[PlannedPath | FitFailure, FloatArray]:
+        """The offsets scaled back toward the mid-lane until the body on the whole path
+        (transitions included) keeps ``margin`` inside the lane the camera sees
+        (:func:`body_clearance`; bisection on the scale, 8 steps). Where even the
+        mid-lane plan does not (a lane narrower than the body and twice the margin, or
+        the car too near a border to reach it in time), ``margin_unmet`` counts it and
+        the offsets keep what the mid-lane plan keeps."""
+        build = self._g2 if self.params.path == "g2" or self._path is None else self._g1
+
+        def attempt(alpha: float) -> tuple[PlannedPath | FitFailure, FloatArray, float]:
+            d = alpha * delta
+            path = build(state, lane, geo, origin, d, world)
+            if isinstance(path, FitFailure):
+                return path, d, -math.inf
+            return path, d, body_clearance(path, state, lane, self.body)
+
+        best = attempt(0.0)
+        self.margin_kept += 1
+        floor = self._margin_floor()
+        if best[2] < floor:
+            self.margin_unmet += 1
+            floor = best[2]  # no worse than the mid-lane plan
+        lo, hi = 0.0, 1.0
+        for _ in range(8):
+            mid = 0.5 * (lo + hi)
+            trial = attempt(mid)
+            if trial[2] >= floor:
                 lo, best = mid, trial
             else:
                 hi = mid

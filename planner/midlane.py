@@ -1,23 +1,60 @@
-"""The mid-lane baseline: follow the camera's mid-lane polynomial."""
+"""The mid-lane baseline: follow the camera's mid-lane polynomial.
+
+Two paths (``MidlaneParams.path``):
+
+- ``"g2"`` (default): each replan moves from the path being followed (its position,
+  heading and curvature abreast the car) onto the new mid-lane over one period, and on
+  along the camera's cubic (the LDM's g2 path with zero offsets, :mod:`planner.ldm`:
+  quintic Hermite pieces, which reproduce a cubic exactly). Its curvature is continuous at
+  replans: the comfort reference the LDM is compared with.
+- ``"cubic"``: the camera's cubic from the rear axle, held for ``period`` cycles (the
+  baseline before: its curvature steps by 30-80 % at each replan on sharp roads, as the
+  cubic fitted 150 m ahead changes).
+"""
 
 from __future__ import annotations
 
 from collections.abc import Callable
 
+import numpy as np
+
+from planner.defaults import NODE_DISTANCES
 from planner.kernels import midlane_rows
-from planner.params import MidlaneParams
+from planner.params import LDMParams, MidlaneParams
 from planner.types import LaneModel, PlannedPath, PlanStep, VehicleState
+
+
+class ZeroOffsets:
+    """The offset model of a planner that keeps to the mid-lane."""
+
+    def offsets(self, kappa: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """No offset at any node."""
+        return np.zeros(np.shape(kappa))
 
 
 class MidlanePlanner:
     """Plans the mid-lane of the latest lane measurement, every ``period`` cycles.
 
     A held (stale) measurement does not replan: the previous path is kept and the
-    planner asks again every cycle until a fresh measurement arrives.
+    planner asks again every cycle until a fresh measurement arrives. ``view_range`` [m]
+    (the camera's) and ``dt`` [s] (the loop's) shape the ``g2`` path's nodes and its
+    transition.
     """
 
-    def __init__(self, params: MidlaneParams | None = None) -> None:
+    def __init__(
+        self, params: MidlaneParams | None = None, view_range: float = 150.0, dt: float = 0.05
+    ) -> None:
         self.params = params or MidlaneParams()
+        self._smooth = None
+        if self.params.path == "g2":
+            from planner.ldm import LDMPlanner, pulled_in
+
+            nodes = tuple(pulled_in(np.array(NODE_DISTANCES), view_range).tolist())
+            ldm = LDMParams(
+                node_distances=nodes, path="g2", period=self.params.period,
+                spacing=self.params.spacing,
+            )  # fmt: skip
+            self._smooth = LDMPlanner(ldm, ZeroOffsets(), view_range, dt=dt)
         self._path: PlannedPath | None = None
         self._hold: PlanStep | None = None  # the answer while following the current path
         self._due = True
@@ -27,9 +64,13 @@ class MidlanePlanner:
     def replan_now(self) -> None:
         """Replan at the next call of :meth:`plan`, whatever the cycle."""
         self._due = True
+        if self._smooth is not None:
+            self._smooth.replan_now()
 
     def reset(self) -> None:
         """Forget the current path."""
+        if self._smooth is not None:
+            self._smooth.reset()
         self._path = None
         self._hold = None
         self._due = True
@@ -39,6 +80,8 @@ class MidlanePlanner:
     def held_until(self, k: int) -> int:
         """The first step from ``k`` on at which :meth:`plan` may do more than return the
         held path (the loop runs the steps before it without asking: :mod:`sim.run.fast`)."""
+        if self._smooth is not None:
+            return self._smooth.held_until(k)
         if self._hold is None or self._due:
             return k
         period = self.params.period
@@ -46,6 +89,12 @@ class MidlanePlanner:
 
     def plan(self, k: int, state: VehicleState, measure: Callable[[], LaneModel]) -> PlanStep:
         """Replan on the cycle, else keep following the previous path in the world frame."""
+        if self._smooth is not None:
+            step = self._smooth.plan(k, state, measure)
+            smooth = self._smooth
+            self.replans, self.stale_skips = smooth.replans, smooth.stale_skips
+            self._path = smooth.path
+            return step
         if k % self.params.period == 0:
             self._due = True
         if self._hold is not None and not self._due:

@@ -62,6 +62,10 @@ class MidlaneParams(Params):
 
     period: int = Field(defaults.PERIOD, ge=1, le=100000)  # [cycles] between replans, as the LDM's
     spacing: float = Field(1.0, ge=0.1, le=10.0)  # [m] path sample spacing along x
+    # "g2": from the current path onto the new mid-lane over one period, curvature
+    # continuous (the LDM's g2 with zero offsets); "cubic": the camera's cubic as it is,
+    # held for the period (its curvature steps at each replan)
+    path: Literal["g2", "cubic"] = "g2"
 
 
 class LDMParams(Params):
@@ -88,11 +92,13 @@ class LDMParams(Params):
     path: Literal["g1", "g2"] = "g1"
     transition: float | None = Field(None, gt=0.0, le=10.0)  # [s] g2; None: one period
     # "fixed": offsets within +-offset_limit (the paper); "lane": within the lane the
-    # camera sees, less half the body's width and `margin`
+    # camera sees, the body on the whole planned path `margin` inside it (0.5 s ahead
+    # on; the offsets scaled back toward the mid-lane where it would not be)
     offset_bound: Literal["fixed", "lane"] = "fixed"
     margin: float = Field(0.1, ge=0.0, le=2.0)  # [m] body to lane border, offset_bound "lane"
-    # where the planned path would ask more lateral acceleration at the current speed,
-    # the offsets' change from the current path is scaled back (None: no limit)
+    # where the planned path would ask more lateral acceleration, at the speed the car
+    # will have at each of its points (the lane model's speed_ahead), the offsets' change
+    # from the current path is scaled back (None: no limit)
     max_lateral_accel: float | None = Field(None, gt=0.0, le=15.0)  # [m/s^2]
 
     @field_validator("node_distances")

@@ -42,6 +42,28 @@ def poly_curvature(c: FloatArray, x: ArrayLike) -> FloatArray:
     return np.asarray(d2 / (1.0 + d1 * d1) ** 1.5, dtype=float)
 
 
+class SpeedAhead:
+    """The speed [m/s] the car will have ahead of it: what its longitudinal controller
+    plans (the set-point profile and the speed law from the speed it has), as an ADAS
+    horizon gives it to a planner. Computed on first use (:meth:`at`), once."""
+
+    def __init__(self, forecast: Callable[[], tuple[FloatArray, FloatArray]]) -> None:
+        self._forecast = forecast
+        self._table: tuple[FloatArray, FloatArray] | None = None
+
+    def table(self) -> tuple[FloatArray, FloatArray]:
+        """(distance ahead of the car [m], ascending from 0; speed there [m/s])."""
+        if self._table is None:
+            self._table = self._forecast()
+        return self._table
+
+    def at(self, distance: ArrayLike) -> FloatArray:
+        """The speed at ``distance`` metres ahead (held beyond the forecast's end)."""
+        d, v = self.table()
+        at = np.asarray(distance, dtype=np.float64)
+        return np.asarray(np.interp(at, d, v), dtype=np.float64)
+
+
 @dataclass(frozen=True)
 class LaneModel:
     """One lane measurement: three cubic lines in the vehicle frame at step ``k``."""
@@ -57,6 +79,8 @@ class LaneModel:
     # curvature [1/m] of the lane ahead every metre from the car's station, from a
     # curvature map (the road's, or one the camera made on an earlier pass); None: none
     preview: FloatArray | None = None
+    # the speed the car will have ahead (its longitudinal controller's); None: unknown
+    speed_ahead: SpeedAhead | None = None
 
     @property
     def width(self) -> float:

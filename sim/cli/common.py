@@ -13,7 +13,9 @@ from typing import Any
 DEFAULT_TIMEOUT = 3600.0  # [s] of wall time for one run (a 40 km run takes about one)
 class Formatter(argparse.ArgumentDefaultsHelpFormatter):
     """Help lines with each option's default, except where it says nothing: a required
-    option, a flag (``--force``, ``--version``), or a help line that names it already."""
+    option, a flag (``--force``, ``--version``), no default at all (``None``: one of a
+    required pair such as ``--drivers | --drive``, or an option that is simply absent),
+    or a help line that names it already."""
 
     def _get_help_string(self, action: argparse.Action) -> str:
         text = action.help or ""
@@ -22,7 +24,7 @@ class Formatter(argparse.ArgumentDefaultsHelpFormatter):
             or action.nargs == 0
             or action.default is argparse.SUPPRESS
             or "default" in text
-            or (action.default is None and "None" in text)
+            or action.default is None
         ):
             return text
         return super()._get_help_string(action) or text

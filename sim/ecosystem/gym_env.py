@@ -27,11 +27,13 @@ centre [m].
 **Reward**: closeness to a human reference path, ``-|d - d_human|`` averaged over the
 steps of the action [m], minus 1 per step whose body is over a lane border. The human is
 a synthetic driver of :mod:`sim.study.human` (seeded, fixed per environment).
-**Termination**: the car leaves the road (lateral offset beyond one lane width);
-truncation at the end of the route. ``reset(seed=...)`` draws the start station from the
-environment's generator, so the same seed gives the same episode. ``info`` carries the
-station and, at the end of an episode, ``reason`` (``off_road``, ``route_end`` or
-``time_limit``) and ``episode`` (the run metrics of the episode).
+**Termination**: the car leaves the road (lateral offset beyond one lane width) or asks
+more of the tyres than the road gives for half a second (it slides: ``beyond_grip``,
+:mod:`sim.run.step`); truncation at the end of the route. ``reset(seed=...)`` draws the
+start station from the environment's generator, so the same seed gives the same
+episode. ``info`` carries the station and, at the end of an episode, ``reason``
+(``off_road``, ``beyond_grip``, ``route_end`` or ``time_limit``) and ``episode`` (the
+run metrics of the episode).
 """
 
 from __future__ import annotations
@@ -205,6 +207,8 @@ class LDMEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             self.parts.planner.replan_now()
             self.sim.advance(PERIOD)
         rewards, terminated = self._rewards(k0)
+        ended = self.sim.end  # the loop's own end: the stop, left_road or beyond_grip
+        terminated = terminated or ended in ("left_road", "beyond_grip")
         obs = self._observe()
         self._steps += 1
         at_end = self.sim.done or self._s >= self._stop
@@ -212,7 +216,8 @@ class LDMEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         truncated = (not terminated) and (at_end or out_of_time)
         info: dict[str, Any] = {"station": self._s}
         if terminated or truncated:
-            info["reason"] = "off_road" if terminated else "route_end" if at_end else "time_limit"
+            reason = "beyond_grip" if ended == "beyond_grip" else "off_road"
+            info["reason"] = reason if terminated else "route_end" if at_end else "time_limit"
             info["episode"] = self._episode_metrics()
         return obs, float(np.mean(rewards)), terminated, truncated, info
 

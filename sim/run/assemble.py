@@ -97,7 +97,7 @@ def make_planner(sc: Scenario, road: Road, offsets: Any | None = None) -> Planne
     if p.kind == "midlane":
         from planner.midlane import MidlanePlanner
 
-        return MidlanePlanner(p)
+        return MidlanePlanner(p, sc.sensor.view_range, sc.dt)
     from planner.ldm import (
         ExtendedOffsets,
         LDMPlanner,
@@ -142,7 +142,10 @@ def make_planner(sc: Scenario, road: Road, offsets: Any | None = None) -> Planne
             to_internal(values["P_right"], unit),
             np.asarray(straight, dtype=float),
         )
-    return LDMPlanner(params, model, sc.sensor.view_range, dt=sc.dt, body_width=sc.vehicle.width)
+    return LDMPlanner(
+        params, model, sc.sensor.view_range, dt=sc.dt, body_width=sc.vehicle.width,
+        body_length=sc.vehicle.length, rear_overhang=sc.vehicle.rear_overhang,
+    )  # fmt: skip
 
 
 def make_model(sc: Scenario) -> VehicleModel:

@@ -56,6 +56,8 @@ from sim.world.sensor import LaneSensor
 from sim.world.vehicle import State, VehicleModel, friction_use, grip_demand, model_params
 
 FloatArray = NDArray[np.float64]
+FORECAST_STEP = 1.0  # [m] of the speed forecast (Simulation.speed_forecast)
+FORECAST_BEYOND = 30.0  # [m] it reaches past the camera's view range (paths run past it)
 
 
 def speed_envelope(road: Road, speed: SpeedConfig) -> FloatArray:
@@ -206,6 +208,7 @@ class Simulation:
         except PluginFailure as failure:
             raise failure.at(0, dt) from None
         sensor.reset(start)
+        sensor.speed_forecast = self.speed_forecast
         self.end = ""  # set when the run is over
         self.cursor = Cursor(k=0, state=state, path=None, hint=0, s_est=start)
         self.record = Record(len(model.fields), min(self.max_steps, 4096))
@@ -232,6 +235,27 @@ class Simulation:
     def state(self) -> State:
         """The model's state now."""
         return self.cursor.state
+
+    def speed_forecast(self, s0: float, v0: float) -> tuple[FloatArray, FloatArray]:
+        """The speed [m/s] the car will have ahead of station ``s0`` from speed ``v0``: the
+        set-point (or envelope) and the speed law, integrated over the distance every
+        ``FORECAST_STEP`` up to ``FORECAST_BEYOND`` past the camera's view (traffic ahead is
+        not foreseen). Returns (distances ahead [m], speeds); planners read it through
+        their lane model (:class:`planner.types.SpeedAhead`)."""
+        horizon = self.sensor.params.view_range + FORECAST_BEYOND
+        d = np.arange(0.0, horizon + FORECAST_STEP, FORECAST_STEP)
+        if self.speed_grid is None:
+            v_set = np.full(d.size, self.speed.value)
+        else:
+            v_set = np.interp(s0 + d, *self.speed_grid)
+        gain, a_max = self.speed.gain, self.speed.max_accel
+        v = np.empty(d.size)
+        cur = v[0] = v0
+        for i, target in enumerate(v_set[:-1].tolist(), 1):  # dv = a dt, dt = ds / v
+            accel = speed_law(cur, target, gain, a_max)
+            cur = max(cur + accel * FORECAST_STEP / max(cur, 0.5), 0.0)
+            v[i] = cur
+        return d, v
 
     def _grip_fn(self) -> Callable[[State, VehicleState, float], float]:
         """``(state, read state, accel) -> demand``: what a step asks of the road's grip
@@ -401,6 +425,8 @@ class Simulation:
             "event_replans",
             "accel_limited",
             "accel_unmet",
+            "margin_kept",
+            "margin_unmet",
             "short_preview",
         ):
             if hasattr(planner, name):

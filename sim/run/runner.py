@@ -295,6 +295,31 @@ TRAFFIC_KEYS = (
 )
 
 
+def findings(metrics: dict[str, Any]) -> list[str]:
+    """Lines for what a run's planner could not hold, and for grip beyond the road's."""
+    out = []
+    unmet, limited = metrics.get("planner_accel_unmet") or 0, metrics.get("planner_accel_limited")
+    if unmet:
+        out.append(
+            f"planner: max_lateral_accel not met on {unmet} of {limited} limited replans "
+            "(even the plan that holds the car's offset asks more at the speed it will have)"
+        )
+    unkept, kept = metrics.get("planner_margin_unmet") or 0, metrics.get("planner_margin_kept")
+    if unkept:
+        out.append(
+            f"planner: the lane margin not kept on {unkept} of {kept} replans it scaled back "
+            "(the lane is narrower than the body and twice the margin, or the car was too "
+            "near a border to reach it)"
+        )
+    beyond = metrics.get("beyond_grip_ratio") or 0.0
+    if beyond > 0.0:
+        out.append(
+            f"grip: {100.0 * beyond:.1f} % of the steps asked more than the road gives "
+            f"(at most {metrics['max_friction_use']:.2f} x mu g)"
+        )
+    return out
+
+
 def summary_table(metrics: dict[str, Any]) -> str:
     """A plain-text table: the whole route, then each evaluation curve; counters, traffic.
 
@@ -310,8 +335,10 @@ def summary_table(metrics: dict[str, Any]) -> str:
     rows.append(row("route", metrics))
     rows += [row(f"curve {c['number']}", c) for c in metrics["curves"]]
     counters: tuple[str, ...] = ("steps", "replans", "planner_fallbacks")
-    counters += ("planner_accel_limited", "planner_short_preview", "sensor_short_fits")
+    counters += ("planner_accel_limited", "planner_accel_unmet", "planner_margin_kept")
+    counters += ("planner_margin_unmet", "planner_short_preview", "sensor_short_fits")
     rows.append(", ".join(f"{k} {metrics[k]}" for k in counters if metrics.get(k) is not None))
+    rows += findings(metrics)
     traffic = [
         f"{label} {fmt.format(metrics[k]) if metrics[k] is not None else 'n/a'}"
         for k, label, fmt in TRAFFIC_KEYS

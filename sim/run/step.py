@@ -53,13 +53,13 @@ def interp(x: float, xp: FloatArray, fp: FloatArray) -> float:
     compiled path's own: numba's ``np.interp`` cost the first run 2.6 s of compiling."""
     n = xp.size
     if n == 1:
-        return fp[0]
+        return float(fp[0])
     if math.isnan(x):
         return x
     if x < xp[0]:
-        return fp[0]
+        return float(fp[0])
     if x >= xp[n - 1]:
-        return fp[n - 1]
+        return float(fp[n - 1])
     lo, hi = 0, n - 1  # xp[lo] <= x < xp[hi]
     while hi - lo > 1:
         mid = (lo + hi) >> 1
@@ -68,14 +68,14 @@ def interp(x: float, xp: FloatArray, fp: FloatArray) -> float:
         else:
             hi = mid
     if xp[lo] == x:
-        return fp[lo]
+        return float(fp[lo])
     slope = (fp[lo + 1] - fp[lo]) / (xp[lo + 1] - xp[lo])
     out = slope * (x - xp[lo]) + fp[lo]
     if math.isnan(out):
         out = slope * (x - xp[lo + 1]) + fp[lo + 1]
         if math.isnan(out) and fp[lo] == fp[lo + 1]:
             out = fp[lo]
-    return out
+    return float(out)
 
 
 @register_jitable

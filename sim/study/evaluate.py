@@ -53,8 +53,9 @@ from sim.world.sensor import LaneSensor
 
 FloatArray = NDArray[np.float64]
 MODELS = MODEL_ORDER
-#: the smooth LDM beside the paper's: g2 path, lane-bounded offsets (scenarios/m62_ldm_smooth_*)
-SMOOTH = {"path": "g2", "offset_bound": "lane"}
+#: the smooth LDM beside the paper's: g2 path, lane-bounded offsets with the body 0.3 m
+#: inside the lane on the whole plan (scenarios/m62_ldm_smooth_*)
+SMOOTH = {"path": "g2", "offset_bound": "lane", "margin": 0.3}
 DEAD_ZONE = 0.05  # [m] side correctness
 S_CURVE = (2, 3)
 
@@ -258,25 +259,58 @@ def _human_reference(road: Road, ref: Any, source: str) -> tuple[FloatArray, Flo
     return s_h[order], d_h[order]
 
 
+def _runs(sel: NDArray[np.bool_]) -> list[tuple[int, int]]:
+    """The contiguous runs ``[start, stop)`` of True in ``sel``."""
+    edges = np.diff(np.concatenate(([0], sel.astype(np.int8), [0])))
+    starts, stops = np.flatnonzero(edges == 1).tolist(), np.flatnonzero(edges == -1).tolist()
+    return list(zip(starts, stops, strict=True))
+
+
 def _same_sample(
-    result: Any, ref: Any, sel: NDArray[np.bool_], d_index: FloatArray | None, t_ref: Any
-) -> FloatArray:
-    """Distances of the planned point from the human's at the same sample (the authors'
-    alignment): by sample index on the loop's clock (synthetic drives), at the same time
-    since the start (a recorded drive, any rate), across the lane where the human's
-    offsets come from the camera (GPS is metres off)."""
+    result: Any, ref: Any, road: Road, sel: NDArray[np.bool_], d_index: FloatArray | None,
+    t_ref: Any,
+) -> tuple[FloatArray, FloatArray]:  # fmt: skip
+    """The authors' alignment, made honest: the planned point against the human's at the
+    same sample, the samples counted from the entry of each scored curve (each run of
+    ``sel``: the paper evaluates per curve), so that the car's and the human's different
+    lines do not make their stations drift apart over the route. Returns the distances
+    [m] and the along-road drift [m] that remains inside the curves (the human's station
+    at the same sample against the car's). The human's sample at a curve's entry is where
+    it passed the car's entry station, interpolated between its samples (else the sample
+    spacing, 1.25 m at 25 m/s, would be most of the drift).
+
+    Samples are on the loop's clock for synthetic drives (the human's sample ``i`` at
+    ``i dt``), at the same time since the curve entry for a recorded drive (any rate);
+    across the lane where the human's offsets come from the camera (GPS is metres off)."""
+    s_h = road.to_frenet(ref.x, ref.y)[0]
     if t_ref is None:
-        n_ix = min(result.t.size, ref.x.size)
-        ix = np.flatnonzero(sel[:n_ix])
-        return np.asarray(np.hypot(result.path_x[ix] - ref.x[ix], result.path_y[ix] - ref.y[ix]))
-    t = np.asarray(t_ref, dtype=float) - float(t_ref[0])
-    at = sel & (result.t <= t[-1])
-    if d_index is None:
-        hx, hy = np.interp(result.t, t, ref.x), np.interp(result.t, t, ref.y)
-        return np.asarray(np.hypot(result.path_x - hx, result.path_y - hy)[at])
-    seen = np.isfinite(d_index)
-    human = np.interp(result.t, t[seen], d_index[seen])
-    return np.asarray(np.abs(result.path_d - human)[at])
+        t_h = np.arange(ref.x.size, dtype=float) * result.dt
+    else:
+        t_h = np.asarray(t_ref, dtype=float) - float(t_ref[0])
+    seen = None if d_index is None else np.isfinite(d_index)
+    s_order = np.maximum.accumulate(s_h)  # the human drives forward: its station by time
+    dist, drift = [], []
+    for lo, hi in _runs(sel):
+        entry = float(result.s[lo])
+        if not s_order[0] <= entry <= s_order[-1]:
+            continue
+        # when the human passed the entry (between its samples: no sample-spacing offset)
+        t_entry = float(np.interp(entry, s_order, t_h))
+        t_at = t_entry + (result.t[lo:hi] - result.t[lo])  # the human's same sample
+        keep = t_at <= t_h[-1]
+        t_at = t_at[keep]
+        idx = np.arange(lo, hi)[keep]
+        if d_index is None:
+            hx, hy = np.interp(t_at, t_h, ref.x), np.interp(t_at, t_h, ref.y)
+            dist.append(np.hypot(result.path_x[idx] - hx, result.path_y[idx] - hy))
+        else:
+            assert seen is not None
+            human = np.interp(t_at, t_h[seen], d_index[seen])
+            dist.append(np.abs(result.path_d[idx] - human))
+        drift.append(np.abs(result.s[idx] - np.interp(t_at, t_h, s_h)))
+    if not dist:
+        return np.full(1, np.nan), np.full(1, np.nan)
+    return np.concatenate(dist), np.concatenate(drift)
 
 
 def _score_mask(road: Road, s: FloatArray) -> tuple[NDArray[np.bool_], str]:
@@ -372,13 +406,15 @@ def _score(
         d_ref = np.interp(result.s, s_h, d_h)
         sel, out["scored_on"] = _score_mask(road, result.s)
         planned = np.abs(result.path_d - d_ref)[sel]
-        # the authors' alignment: the planned point and the human's at the same sample
-        by_index = _same_sample(result, ref, sel, d_index, t_ref)
+        # the authors' alignment: the planned point and the human's at the same sample,
+        # counted from each curve's entry
+        by_index, drift = _same_sample(result, ref, road, sel, d_index, t_ref)
         driven = np.abs(result.d - d_ref)[sel]
         m = summarize(result, cor, sel)  # safety and comfort: the run metrics' definitions
         score = ModelScore(
             avg_distance_m=float(planned.mean()),
             avg_distance_index_m=float(by_index.mean()),
+            avg_drift_m=float(drift.mean()),
             max_distance_m=float(planned.max()),
             avg_driven_distance_m=float(driven.mean()),
             max_driven_distance_m=float(driven.max()),

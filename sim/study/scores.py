@@ -11,6 +11,7 @@ figure is named, scaled and labelled in one place.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -52,7 +53,9 @@ class ModelScore:
     """One model's scores against one human, on the scored stations (evaluation curves).
 
     Distances are lateral, planned (or driven) path to the human's at the same station
-    unless named ``index`` (the same sample, the authors' alignment); ratios are shares of
+    unless named ``index`` (the same sample counted from each curve's entry, the authors'
+    alignment; ``avg_drift_m`` the along-road distance of the two at that sample, which
+    that figure includes: near zero, it measures lateral human-likeness); ratios are shares of
     the scored steps in [0, 1]; the safety and comfort figures are
     :func:`sim.run.metrics.summarize` over the scored steps.
     """
@@ -74,6 +77,7 @@ class ModelScore:
     comfort_violation_ratio: float
     replans: int
     planner_fallbacks: int
+    avg_drift_m: float = math.nan  # [m] along the road, same sample from the curve entry
 
     def as_dict(self) -> dict[str, Any]:
         """The scores by name."""
@@ -111,8 +115,9 @@ LATERAL_ONLY_MIN = _col(
 )
 AVG_DISTANCE = _col("avg_distance_m", "avg distance, station-aligned [m]")
 AVG_DISTANCE_INDEX = _col(
-    "avg_distance_index_m", "avg distance, index-aligned (the authors') [m]"
+    "avg_distance_index_m", "avg distance, same sample from each curve's entry (the authors') [m]"
 )
+AVG_DRIFT = _col("avg_drift_m", "along-road drift at that sample [m]")
 MAX_DISTANCE = _col("max_distance_m", "max distance, planned [m]")
 AVG_DRIVEN = _col("avg_driven_distance_m", "avg distance, driven [m]")
 MAX_DRIVEN = _col("max_driven_distance_m", "max distance, driven [m]")
@@ -140,6 +145,7 @@ PAPER_COLUMNS: dict[str, tuple[Column, ...]] = {
 SUMMARY: tuple[str, ...] = (
     "avg_distance_m",
     "avg_distance_index_m",
+    "avg_drift_m",
     "max_distance_m",
     "side_correctness",
     "border_violation_ratio",
@@ -151,8 +157,8 @@ SUMMARY: tuple[str, ...] = (
     "comfort_violation_ratio",
 )
 #: the report's first table (population means)
-COMPACT = (AVG_DISTANCE, AVG_DISTANCE_INDEX, SIDE, BORDER_VIOLATION, MIN_BORDER, PLANNED_MIN,
-           MAX_ACCEL)  # fmt: skip
+COMPACT = (AVG_DISTANCE, AVG_DISTANCE_INDEX, AVG_DRIFT, SIDE, BORDER_VIOLATION, MIN_BORDER,
+           PLANNED_MIN, MAX_ACCEL)  # fmt: skip
 #: the table ``ldmsim evaluate`` prints, with each column's width and format
 PRINTED: tuple[tuple[Column, str, int, str], ...] = (
     (BORDER_VIOLATION, "viol. %", 8, ".3f"),

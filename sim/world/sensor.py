@@ -22,11 +22,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from functools import partial
 
 import numba
 import numpy as np
 
-from planner.types import LaneModel, VehicleState
+from planner.types import LaneModel, SpeedAhead, VehicleState
 from sim.config.errors import RoadError
 from sim.config.world import SensorParams
 from sim.world.polyline import locate_near_py
@@ -70,6 +71,9 @@ class LaneSensor:
         self._s_hint = 0.0
         self.oncoming = oncoming
         self.curvature_map = curvature_map
+        #: ``(station, speed) -> (distances, speeds)`` ahead: the loop's speed forecast
+        #: (:meth:`sim.run.loop.Simulation.speed_forecast`), given to each lane model
+        self.speed_forecast: Callable[[float, float], tuple[np.ndarray, np.ndarray]] | None = None
         self._preview_count = int(params.view_range / road.centre.ds) + 1
         self.measurements = 0
         self.dropouts = 0
@@ -102,6 +106,7 @@ class LaneSensor:
                 last.k,
                 held=True,
                 preview=last.preview,
+                speed_ahead=last.speed_ahead,
             )
         seen = state_at(max(k - p.latency_steps, 0))
         model = self.fit(seen, k)
@@ -115,6 +120,7 @@ class LaneSensor:
                 model.k,
                 oncoming=True,
                 preview=model.preview,
+                speed_ahead=model.speed_ahead,
             )
         self._last = model
         self.measurements += 1
@@ -159,7 +165,12 @@ class LaneSensor:
         # read-only: a planner (anyone's) cannot change the measurement under the run
         coef.flags.writeable = False
         rms.flags.writeable = False
-        return LaneModel(coef[0], coef[1], coef[2], view, rms, k, preview=preview)
+        ahead = None
+        if self.speed_forecast is not None:
+            ahead = SpeedAhead(partial(self.speed_forecast, s0, state.v))
+        return LaneModel(
+            coef[0], coef[1], coef[2], view, rms, k, preview=preview, speed_ahead=ahead
+        )
 
     def _shortened(
         self, xv: np.ndarray, yv: np.ndarray, weights: np.ndarray

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -12,16 +13,19 @@ from pydantic import ValidationError
 from planner.clothoid import FitFailure, G1Fitter
 from planner.ldm import (
     DRIVER8_P,
+    MARGIN_TOLERANCE,
     ExtendedOffsets,
     LDMParams,
     LDMPlanner,
     LinearOffsets,
     PlannerConfigError,
+    body_clearance,
     lane_geometry,
+    lateral_demand,
     to_internal,
 )
 from planner.params import check_node_distances
-from planner.types import LaneModel, VehicleState, poly_eval
+from planner.types import LaneModel, SpeedAhead, VehicleState, poly_eval
 from sim.config.world import SensorParams
 from sim.world.road import Road
 from sim.world.sensor import LaneSensor
@@ -339,6 +343,10 @@ def test_the_first_plan_continues_the_cars_curvature() -> None:
 
 
 def test_lane_bound_keeps_the_body_in_the_lane_the_camera_sees() -> None:
+    """The nodes within the lane less half the body and the margin; then the body on the
+    whole path (a zigzag through them turns it, its corners swing out) scaled back until it
+    keeps the margin too."""
+
     class Wide:
         def offsets(self, kappa, x, y):  # type: ignore[no-untyped-def]
             return np.array([1.2, -1.2, 1.2])
@@ -346,26 +354,51 @@ def test_lane_bound_keeps_the_body_in_the_lane_the_camera_sees() -> None:
     mid = np.zeros(4)
     half = np.array([1.5, 0.0, 0.0, 0.0])  # a 3.0 m lane
     lane = LaneModel(mid, mid + half, mid - half, 150.0, np.zeros(3), 0)
-    for bound, expected in (("fixed", 1.2), ("lane", 1.5 - 1.814 / 2 - 0.1)):
-        planner = LDMPlanner(LDMParams(offset_bound=bound, path="g2"), Wide(), 150.0, record=True)
-        planner.plan(0, VehicleState(0.0, 0.0, 0.0, 25.0, 0.0), lambda: lane)
-        np.testing.assert_allclose(planner.log[0].delta, [expected, -expected, expected])
-
-
-def test_max_lateral_accel_scales_the_offsets_back() -> None:
-    class Jumpy:
-        def offsets(self, kappa, x, y):  # type: ignore[no-untyped-def]
-            return np.array([0.9, -0.9, 0.9])
-
-    lane = _circle_lane(0.0)
     state = VehicleState(0.0, 0.0, 0.0, 25.0, 0.0)
-    free = LDMPlanner(LDMParams(path="g2"), Jumpy(), 150.0)
-    asked = 625.0 * np.abs(free.plan(0, state, lambda: lane).path.curvature).max()
-    limited = LDMPlanner(LDMParams(path="g2", max_lateral_accel=1.0), Jumpy(), 150.0)
-    path = limited.plan(0, state, lambda: lane).path
-    assert asked > 1.0
-    assert 625.0 * np.abs(path.curvature).max() <= 1.0 + 1e-9
-    assert limited.accel_limited == 1 and limited.accel_unmet == 0
+    fixed = LDMPlanner(LDMParams(offset_bound="fixed", path="g2"), Wide(), 150.0, record=True)
+    fixed.plan(0, state, lambda: lane)
+    np.testing.assert_allclose(fixed.log[0].delta, [1.2, -1.2, 1.2])
+    node_bound = 1.5 - 1.814 / 2 - 0.1
+    bounded = LDMPlanner(LDMParams(offset_bound="lane", path="g2"), Wide(), 150.0, record=True)
+    path = bounded.plan(0, state, lambda: lane).path
+    delta = bounded.log[0].delta
+    assert np.all(np.abs(delta) <= node_bound + 1e-12)
+    assert np.abs(delta).min() > 0.9 * node_bound  # scaled back, not given up
+    assert bounded.margin_kept == 1 and bounded.margin_unmet == 0
+    clearance = body_clearance(path, state, lane, bounded.body)
+    assert clearance >= 0.1 - MARGIN_TOLERANCE
+    assert clearance <= 0.1 + 0.01  # the largest offsets that keep it (8 bisections)
+
+
+def test_a_lane_too_narrow_for_the_margin_says_so() -> None:
+    """A 2.2 m lane: the 1.814 m body has 0.19 m each side, less than a 0.3 m margin."""
+    mid = np.zeros(4)
+    half = np.array([1.1, 0.0, 0.0, 0.0])
+    lane = LaneModel(mid, mid + half, mid - half, 150.0, np.zeros(3), 0)
+    params = LDMParams(offset_bound="lane", margin=0.3, path="g2")
+    planner = LDMPlanner(params, LinearOffsets(P8), 150.0)
+    planner.plan(0, VehicleState(0.0, 0.0, 0.0, 25.0, 0.0), lambda: lane)
+    assert planner.margin_unmet == 1
+
+
+def test_lateral_demand_is_at_the_speed_the_car_will_have() -> None:
+    """A path on a circle of R = 200 m: 25 m/s asks 3.125 m/s^2, the 20 m/s the car will
+    have there 2.0."""
+    lane = _circle_lane(1.0 / 200.0)
+    state = VehicleState(0.0, 0.0, 0.0, 25.0, math.atan(2.686 / 200.0), 0.0, 25.0 / 200.0)
+    planner = LDMPlanner(LDMParams(path="g2"), LinearOffsets(np.zeros((3, 3))), 150.0)
+    path = planner.plan(0, state, lambda: lane).path
+    assert lateral_demand(path, state, lane) == pytest.approx(625.0 / 200.0, rel=1e-3)
+    d = np.array([0.0, 400.0])
+    slower = replace(lane, speed_ahead=SpeedAhead(lambda: (d, np.array([20.0, 20.0]))))
+    assert lateral_demand(path, state, slower) == pytest.approx(400.0 / 200.0, rel=1e-3)
+    # slowing down ahead: the limit is held at the speed there, not the speed now
+    limited = LDMPlanner(LDMParams(path="g2", max_lateral_accel=2.5), LinearOffsets(P8), 150.0)
+    limited.plan(0, state, lambda: slower)
+    assert limited.accel_unmet == 0
+    now = LDMPlanner(LDMParams(path="g2", max_lateral_accel=2.5), LinearOffsets(P8), 150.0)
+    now.plan(0, state, lambda: lane)
+    assert now.accel_unmet == 1  # at 25 m/s the circle itself asks 3.1
 
 
 def test_nodes_are_pulled_into_a_short_lane_model() -> None:

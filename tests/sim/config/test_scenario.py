@@ -44,7 +44,7 @@ def test_shipped_scenarios_load_and_their_maps_exist(path: Path) -> None:
     [
         (
             ("[planner]", "[planner]\nperod = 3"),
-            r"scen.toml: unknown key 'planner.perod'; allowed keys: \['kind', 'period'",
+            r"scen.toml: unknown key 'planner.perod'; allowed keys: \['kind', 'path', 'period'",
         ),
         (
             ("[planner]", "[planner]\nperiod = 0"),

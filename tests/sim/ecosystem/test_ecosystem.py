@@ -30,17 +30,22 @@ def test_check_env_passes_and_reset_is_reproducible(env_id: str) -> None:
     assert -1.0 < reward <= 0.0 and not terminated
 
 
-def test_steering_mode_leaves_the_road_if_steered_off() -> None:
+@pytest.mark.parametrize(
+    ("steer", "reason"),
+    [(0.02, "off_road"), (0.2, "beyond_grip")],  # 4.7 and 46 m/s^2 at 25 m/s
+)
+def test_steering_mode_ends_if_steered_off(steer: float, reason: str) -> None:
     env = gym.make("sim.ecosystem.gym_env:ldmsim/SCurve-v0", action_mode="steering")
     env.reset(seed=0)
     done = False
-    for _ in range(400):
-        _, _, done, _, info = env.step(np.array([0.2], dtype=np.float32))
+    for _ in range(1000):
+        _, _, done, _, info = env.step(np.array([steer], dtype=np.float32))
         if done:
             break
     assert done
-    assert info["reason"] == "off_road"
-    assert info["episode"]["border_violation_ratio"] > 0.0
+    assert info["reason"] == reason
+    if reason == "off_road":
+        assert info["episode"]["border_violation_ratio"] > 0.0
 
 
 def test_an_episode_says_why_it_ended() -> None:
@@ -124,6 +129,7 @@ def test_our_dynamic_bicycle_agrees_with_highway_envs() -> None:
         max_steer=1.0,
         max_steer_rate=100.0,
         steer_time_constant=0.01,
+        tyre="linear",  # highway-env's tyres are linear
     )
     step = DYNAMIC.stepper(p)
     dt = 0.01

@@ -215,3 +215,31 @@ def test_every_run_says_how_it_ended_where_and_in_which_curve(tmp_path: Path) ->
     assert any(ln.endswith(report.scenarios[0].ended) for ln in lines)
     xml = write_junit(report, tmp_path / "j.xml").read_text()
     assert 'name="end_reason" value="completed"' in xml
+
+
+def test_the_speed_forecast_is_the_speed_law_over_the_distance() -> None:
+    """From 15 m/s under a 25 m/s set-point the speed law accelerates at its limit:
+    ``v^2 = v0^2 + 2 a d`` (Euler over 1 m steps: within 0.5 %) until it nears the
+    set-point; at the set-point the forecast holds it."""
+    from sim.run.loop import FORECAST_STEP
+
+    sc = scenario_io.load(SMOKE[0])
+    s = setup(sc)
+    sim = Simulation(
+        s.road, s.planner, s.controller, s.model, s.vehicle, s.sensor,
+        dt=sc.dt, route=sc.route, speed=sc.speed,
+    )  # fmt: skip
+    d, v = sim.speed_forecast(500.0, 15.0)
+    assert d[0] == 0.0 and d[1] == FORECAST_STEP
+    assert d[-1] >= sc.sensor.view_range
+    a = sc.speed.max_accel
+    early = d <= 40.0
+    np.testing.assert_allclose(v[early], np.sqrt(15.0**2 + 2 * a * d[early]), rtol=5e-3)
+    assert v.max() <= sc.speed.value + 1e-9
+    d, v = sim.speed_forecast(500.0, sc.speed.value)
+    np.testing.assert_allclose(v, sc.speed.value)
+    # the lane model carries it: the LDM's limit reads it there
+    sim.advance(1)
+    lane = sim.measure()
+    assert lane.speed_ahead is not None
+    assert lane.speed_ahead.at(0.0) == pytest.approx(sim.record.X[1, 3])

@@ -94,3 +94,51 @@ def test_on_r150_reverse_curves_the_bounded_smooth_ldm_stays_in_its_lane(
     assert bounded["max_lateral_accel_mps2"] <= 3.0
     assert bounded["comfort_violation_ratio"] == 0.0
     assert bounded["sensor_short_fits"] > 0 and bounded["planner_short_preview"] > 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "road", ["r100_250_w275_300_l1", "r100_250_w275_300_l2", "r200_500_w275_300_l1"]
+)
+def test_the_suite_smooth_preset_keeps_its_margin_and_its_limit(road: str) -> None:
+    """The suite's narrowest lanes (2.75-3.0 m) and sharpest curves (R 100-250 m) at the
+    speed a person picks: the body at least 0.2 m inside the lane (margin 0.3 m, the rest
+    for tracking), and the plan within max_lateral_accel (1 %) at the speed the car has
+    there, wherever the planner says it could; where it could not, the summary says so."""
+    from sim.run.runner import summary_table
+
+    sc = scenario_io.load(ROOT / "scenarios" / "suite" / "ldm_smooth.toml")
+    net = ROOT / "maps" / "suite" / road / f"{road}.net.xml"
+    sc = sc.model_copy(update={"route": sc.route.model_copy(update={"map": str(net)})})
+    m = run_scenario(sc).metrics
+    assert m["end_reason"] == "completed"
+    assert m["min_border_distance_m"] >= 0.2
+    assert m["planned_min_border_distance_m"] >= 0.2
+    limit = sc.planner.max_lateral_accel  # type: ignore[union-attr]
+    assert limit == 3.0
+    if m["planner_accel_unmet"] == 0:
+        assert m["planned_max_lateral_accel_mps2"] <= 1.01 * limit
+    else:
+        assert "max_lateral_accel not met" in summary_table(m)
+    if m["planner_margin_unmet"]:
+        assert "the lane margin not kept" in summary_table(m)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("lanes", ["w275_300_l1", "w275_300_l2", "w350_375_l1"])
+def test_the_mid_lane_baseline_stays_within_the_roads_demand(lanes: str) -> None:
+    """The suite's sharpest roads (R 100-250 m) at the speed a person picks: the g2
+    mid-lane's peak lateral acceleration within 1.2 x the road's own v^2 kappa (the cubic
+    held for a period reached 1.14 x here, its 0.5 s jerk 4.8 m/s^3), in its lane."""
+    from sim.world.road import Road
+
+    road_name = f"r100_250_{lanes}"
+    net = ROOT / "maps" / "suite" / road_name / f"{road_name}.net.xml"
+    sc = scenario_io.load(ROOT / "scenarios" / "suite" / "midlane.toml")
+    sc = sc.model_copy(update={"route": sc.route.model_copy(update={"map": str(net)})})
+    out = run_scenario(sc)
+    r, m = out.result, out.metrics
+    demand = r.v**2 * np.abs(Road.from_net(net).curvature_at(r.s))
+    assert np.abs(r.v * r.yaw_rate).max() <= 1.2 * demand.max()
+    assert m["max_lateral_jerk_0p5s_mps3"] <= 3.0
+    assert m["border_violation_ratio"] == 0.0

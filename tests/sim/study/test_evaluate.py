@@ -105,3 +105,36 @@ def test_a_plugin_planner_is_scored_beside_the_papers_models(tmp_path) -> None: 
     bad = tmp_path / "bad.toml"
     bad.write_text('[planner]\nkind = "ldm"\n')
     assert main([*argv, "--planner", str(bad)]) == 2
+
+
+def test_the_same_sample_is_counted_from_each_curves_entry() -> None:
+    """The human 5 m behind the car on the same line: by the route's sample index they are
+    5 m apart; counted from each curve's entry (interpolated between the human's samples),
+    0 m apart and no drift. A human 1 m/s slower than the car drifts back 1 m a second
+    from each entry, and the same-sample distance is that drift."""
+    from types import SimpleNamespace
+
+    from sim.study.evaluate import _same_sample
+    from sim.world.road import Road
+    from tests.conftest import S_CURVE_NET
+
+    road = Road.from_net(S_CURVE_NET)
+    dt = 0.05
+    t = np.arange(1400) * dt
+    s_car = 300.0 + 25.0 * t
+    x, y = road.to_xy(s_car, np.zeros_like(t))
+    result = SimpleNamespace(t=t, s=s_car, path_x=x, path_y=y, path_d=np.zeros_like(t), dt=dt)
+    sel = np.zeros(t.size, dtype=bool)
+    sel[200:400] = sel[800:1000] = True  # two "curves"
+    for speed, start in ((25.0, 295.0), (24.0, 300.0)):
+        s_h = start + speed * t
+        hx, hy = road.to_xy(s_h, np.zeros_like(t))
+        ref = SimpleNamespace(x=hx, y=hy)
+        whole = np.hypot(x - hx, y - hy)[sel]
+        dist, drift = _same_sample(result, ref, road, sel, None, None)
+        tau = np.concatenate([t[200:400] - t[200], t[800:1000] - t[800]])
+        expected = (25.0 - speed) * tau
+        np.testing.assert_allclose(drift, expected, atol=2e-3)
+        np.testing.assert_allclose(dist, expected, atol=2e-3)  # the same line: all drift
+        if speed == 25.0:
+            assert whole.min() > 4.9  # the route's index: 5 m apart throughout

@@ -195,6 +195,7 @@ def test_generate_and_evaluate_end_to_end(tmp_path: Path) -> None:
         assert set(summary["driver01"][model]) == {
             "avg_distance_m",
             "avg_distance_index_m",
+            "avg_drift_m",
             "max_distance_m",
             "side_correctness",
             "border_violation_ratio",
