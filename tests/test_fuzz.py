@@ -644,3 +644,72 @@ def test_mutated_mappings(
     ):
         _assert_finite_drive(out / "d.parquet")
     shutil.rmtree(out, ignore_errors=True)
+
+
+# -- map folders: [map] keys, lanes that begin and end ---------------------------------------
+
+MAP_TABLE = {
+    "name": "fz",
+    "lane_width": 3.5,
+    "edge_length": 400.0,
+    "curve_resolution": 2.0,
+    "speed_limit": 90.0,
+    "lanes_per_direction": 1,
+    "lane_pattern": "2+1",
+}
+PATTERNS = st.one_of(
+    st.sampled_from(["none", "2+1", "climbing", "drop", "2 + 1", "DROP", "", "zipper"]),
+    st.text(max_size=6),
+)
+
+
+@pytest.fixture(scope="module")
+def map_folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from sim.mapbuild.build import generate
+    from sim.mapbuild.recipe import Recipe
+
+    folder = tmp_path_factory.mktemp("fuzz_map") / "fz"
+    generate(folder, Recipe(seed=3, length=1600.0, lane_pattern="2+1"), "fz")
+    return folder
+
+
+@settings(max_examples=30, **SETTINGS)
+@given(st.data())
+def test_mutated_map_tables(
+    map_folder: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str], data: Any
+) -> None:
+    """``ldmsim map build`` of a map.toml with mutated [map] keys (the lane pattern among
+    them): a net whose every route direction loads and never folds, or one line naming
+    map.toml."""
+    from sim.config.tomlio import dumps_toml
+    from sim.world.road import Road
+
+    table = data.draw(mutated({"map": MAP_TABLE}, [("map", "nonsense")]))
+    if isinstance(table.get("map"), dict) and data.draw(st.booleans()):
+        table["map"]["lane_pattern"] = data.draw(PATTERNS)
+    folder = tmp_path / os.urandom(4).hex()
+    shutil.copytree(map_folder, folder)
+    try:
+        text = dumps_toml(table)
+    except Exception:  # a value TOML cannot hold: a user could not have written it either
+        return
+    (folder / "map.toml").write_text(text)
+    if judge("map table", ["map", "build", str(folder)], ("map.toml", "netconvert"), capsys) == 0:
+        net = next(folder.glob("*.net.xml"))
+        for direction in ("forward", "backward"):
+            road = Road.from_net(net, direction, cache=False)
+            steps = np.stack([np.diff(road.x), np.diff(road.y)])
+            assert (np.sum(steps[:, 1:] * steps[:, :-1], axis=0) > 0.0).all()
+    shutil.rmtree(folder, ignore_errors=True)
+
+
+@settings(max_examples=16, **SETTINGS)
+@given(PATTERNS, st.integers(-1, 5))
+def test_generated_lane_patterns(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], pattern: str, lanes: int
+) -> None:
+    out = tmp_path / os.urandom(4).hex()
+    argv = ["map", "generate", "--seed", "7", "--length", "1200", "--lanes", str(lanes),
+            "--lane-pattern", pattern, "-o", str(out)]  # fmt: skip
+    judge("map generate", argv, ("lane_pattern", "lanes_per_direction"), capsys)
+    shutil.rmtree(out, ignore_errors=True)

@@ -23,6 +23,13 @@ GENERATE: tuple[tuple[str, str, type, str], ...] = (
         float,
         "share of curves followed at once by one of the other hand [-]",
     ),
+    (
+        "--lane-pattern",
+        "lane_pattern",
+        str,
+        "lanes that begin and end: none, 2+1 (alternating overtaking lanes), climbing "
+        "(an extra lane on the middle third), drop (an extra lane for the first half)",
+    ),
 )
 
 

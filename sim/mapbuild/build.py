@@ -33,7 +33,7 @@ from sim.config.tomlio import read_toml
 from sim.mapbuild.generate import map_toml, random_alignment
 from sim.mapbuild.m62 import M62Design, design_m62, read_evaluation_curves
 from sim.mapbuild.recipe import Recipe
-from sim.mapbuild.xodr import road_id, split_stations, to_xodr
+from sim.mapbuild.xodr import LANE_PATTERNS, road_id, split_stations, to_xodr
 from sim.world import alignment as alignment_io
 from sim.world.alignment import Alignment, reference_polyline
 from sim.world.geo import LocalFrame
@@ -52,7 +52,11 @@ class MapConfig:
     curve_resolution: float = 2.0  # [m]
     speed_limit: float = 90.0  # [km/h]
     lanes_per_direction: int = 1
+    lane_pattern: str = "none"  # lanes that begin and end (sim.mapbuild.xodr.lane_counts)
 
+
+#: netconvert's warnings about what a map designs on purpose
+EXPECTED_WARNINGS = ("is not connected from any incoming edge",)
 
 _RANGES = {
     "lane_width": (2.5, 5.0),
@@ -91,6 +95,11 @@ def read_config(folder: Path) -> tuple[MapConfig, dict[str, Any]]:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not lo <= v <= hi:
                 raise MapError(f"{path}: [map] {key} = {v!r} is outside [{lo}, {hi}]")
             table[key] = int(v) if key == "lanes_per_direction" else float(v)
+    pattern = table.get("lane_pattern", "none")
+    if pattern not in LANE_PATTERNS:
+        raise MapError(
+            f"{path}: [map] lane_pattern = {pattern!r} is not one of {list(LANE_PATTERNS)}"
+        )
     return MapConfig(**table), dict(data.get("design", {}))
 
 
@@ -250,6 +259,7 @@ def build(folder: str | Path) -> Path:
             config.edge_length,
             config.speed_limit,
             config.lanes_per_direction,
+            config.lane_pattern,
         ),
         encoding="utf-8",
     )
@@ -274,7 +284,10 @@ def build(folder: str | Path) -> Path:
     ]
     proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
     messages = (proc.stdout + proc.stderr).strip()
-    if proc.returncode != 0 or "Warning" in messages or "Error" in messages:
+    # a lane that begins (lane_pattern) has no lane before it: that is the design
+    lines = [ln for ln in messages.splitlines() if not any(ok in ln for ok in EXPECTED_WARNINGS)]
+    rest = "\n".join(lines)
+    if proc.returncode != 0 or "Warning" in rest or "Error" in rest:
         raise MapError(f"netconvert failed on {xodr}:\n{messages}")
     n_roads = len(split_stations(align.length, config.edge_length)) - 1
     frame = LocalFrame(align.projection)

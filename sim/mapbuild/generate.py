@@ -100,6 +100,7 @@ def map_toml(name: str, recipe: Recipe, width: float, note: str = "") -> str:
             "curve_resolution": 2.0,
             "speed_limit": recipe.speed_limit,
             "lanes_per_direction": recipe.lanes_per_direction,
+            "lane_pattern": recipe.lane_pattern,
         },
         "design": {"method": "random", **asdict(recipe)},
     }

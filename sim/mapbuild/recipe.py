@@ -22,6 +22,8 @@ class Recipe:
     lanes_per_direction: int = 1
     reverse_probability: float = 0.3  # [-]
     speed_limit: float = 90.0  # [km/h]
+    #: lanes that begin and end: none, 2+1, climbing, drop (sim.mapbuild.xodr.lane_counts)
+    lane_pattern: str = "none"
 
     def check(self, where: str) -> None:
         """Ranges, with errors that name ``where`` (the file or option)."""
@@ -36,7 +38,14 @@ class Recipe:
             "reverse_probability": (0.0, 1.0),
             "speed_limit": (10.0, 200.0),
         }
+        patterns = ("none", "2+1", "climbing", "drop")  # sim.mapbuild.xodr.LANE_PATTERNS
+        if self.lane_pattern not in patterns:
+            raise MapError(
+                f"{where}: lane_pattern = {self.lane_pattern!r} is not one of {list(patterns)}"
+            )
         for f in fields(self):
+            if f.name == "lane_pattern":
+                continue
             v = getattr(self, f.name)
             lo, hi = rules[f.name]
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not lo <= v <= hi:

@@ -39,16 +39,47 @@ def _geometry(e: Element, s0: float) -> str:
     return f"      {head}{body}</geometry>"
 
 
+#: lanes that begin and end along a road (``[map] lane_pattern``): see :func:`lane_counts`
+LANE_PATTERNS = ("none", "2+1", "climbing", "drop")
+
+
+def lane_counts(pattern: str, lanes: int, n_roads: int) -> list[tuple[int, int]]:
+    """Driving lanes (forward, backward) on each of ``n_roads`` road pieces (edges).
+
+    ``none``: ``lanes`` each way throughout. ``2+1``: an extra forward lane on every other
+    piece from the second, an extra backward lane on the pieces between (a 2+1 road: the
+    overtaking lane alternates, the outer lane of each direction splitting and merging
+    every piece). ``climbing``: an extra forward lane on the middle third of the pieces.
+    ``drop``: an extra forward lane on the first half, dropped for the second. The extra
+    lane is the outer one (the right of its direction: it begins and ends beside the lane
+    that goes on), at full width from its piece's start to its end.
+    """
+    if pattern not in LANE_PATTERNS:
+        raise ValueError(f"lane_pattern {pattern!r} is not one of {list(LANE_PATTERNS)}")
+    third = n_roads // 3
+    extra = {  # the pieces with an extra forward lane
+        "none": range(0),
+        "2+1": range(1, n_roads - 1, 2),
+        "climbing": range(third, max(2 * third, third + 1)),
+        "drop": range(max(n_roads // 2, 1)),
+    }[pattern]
+    back = range(2, n_roads - 1, 2) if pattern == "2+1" else range(0)
+    return [(lanes + (k in extra), lanes + (k in back)) for k in range(n_roads)]
+
+
 def to_xodr(
     alignment: Alignment,
     lane_width: float,
     edge_length: float,
     speed_limit: float = 90.0,
     lanes: int = 1,
+    pattern: str = "none",
 ) -> str:
-    """The OpenDRIVE text of the alignment with ``lanes`` driving lanes per direction."""
+    """The OpenDRIVE text of the alignment with ``lanes`` driving lanes per direction, and
+    more where ``pattern`` adds one (:func:`lane_counts`)."""
     bounds = split_stations(alignment.length, edge_length)
     n_roads = len(bounds) - 1
+    counts = lane_counts(pattern, lanes, n_roads)
     out = [
         '<?xml version="1.0" encoding="UTF-8"?>',
         "<OpenDRIVE>",
@@ -72,10 +103,19 @@ def to_xodr(
             )
         link.append("    </link>")
 
-        def lane(lane_id: int, first: bool = k == 0, last: bool = k == n_roads - 1) -> str:
-            pred = "" if first else f'<predecessor id="{lane_id}"/>'
-            succ = "" if last else f'<successor id="{lane_id}"/>'
-            mark = "solid" if abs(lane_id) == lanes else "broken"  # outer edge: solid
+        fwd, bwd = counts[k]
+
+        def linked(lane_id: int, j: int) -> bool:
+            """Whether lane ``lane_id`` exists on piece ``j`` (right: forward, left: back)."""
+            if not 0 <= j < n_roads:
+                return False
+            return abs(lane_id) <= (counts[j][0] if lane_id < 0 else counts[j][1])
+
+        def lane(lane_id: int, k: int = k, fwd: int = fwd, bwd: int = bwd) -> str:
+            pred = f'<predecessor id="{lane_id}"/>' if linked(lane_id, k - 1) else ""
+            succ = f'<successor id="{lane_id}"/>' if linked(lane_id, k + 1) else ""
+            outer = fwd if lane_id < 0 else bwd
+            mark = "solid" if abs(lane_id) == outer else "broken"  # outer edge: solid
             return (
                 f'          <lane id="{lane_id}" type="driving" level="false">'
                 f"<link>{pred}{succ}</link>"
@@ -85,8 +125,8 @@ def to_xodr(
                 "</lane>"
             )
 
-        left = "\n".join(lane(i) for i in range(lanes, 0, -1))
-        right = "\n".join(lane(-i) for i in range(1, lanes + 1))
+        left = "\n".join(lane(i) for i in range(bwd, 0, -1))
+        right = "\n".join(lane(-i) for i in range(1, fwd + 1))
 
         out += [
             f'  <road name="{escape(alignment.name)}" length="{b - a:.12g}" '

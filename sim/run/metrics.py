@@ -34,6 +34,10 @@ model's own measure, :func:`sim.world.vehicle.grip_demand`: for the dynamic mode
 axle's tyre sliding). A car beyond grip for ``GRIP_LOSS_TIME`` ends its run
 (``beyond_grip``, :mod:`sim.run.step`).
 
+Lanes. ``lane_transitions`` counts the lane changes the car drove through where its lane
+ended (``lane_changes``: where, on which edge, from which lane to which;
+:mod:`sim.world.netroute`).
+
 Traffic (:func:`traffic_metrics`): gaps to oncoming vehicles while passing, centre-line
 crossings with an oncoming vehicle near, collisions (SUMO's and a footprint overlap), the
 gap and time to collision to the vehicle ahead and ``near_misses`` (SUMO steps with a time
@@ -261,6 +265,11 @@ def evaluate(result: SimResult, road: Road) -> dict[str, Any]:
             worst = (summary["min_border_distance_m"], c.number)
     out["curves"] = curves
     out["worst_curve"] = worst[1] if worst else None
+    driven = [  # the lane changes the car drove through (its lane ended: a merge, a drop)
+        c for c in road.lane_changes if result.s[0] <= c.s_start and c.s_end <= result.s[-1]
+    ]
+    out["lane_transitions"] = len(driven)
+    out["lane_changes"] = [dict(c.__dict__) for c in driven]
     return out
 
 

@@ -14,10 +14,19 @@ this order of precedence:
    of an OpenDRIVE reference line, i.e. along it; for OSM ways, against the way's
    direction), else the first in name order. Anything else is ambiguous and has to be named.
 
-The *lane*: ``route.lane`` is SUMO's lane index (0 = the rightmost); by default the
-rightmost lane that allows passenger cars, on each edge. The lane's shape is the chain of
-its lane shapes and of the junction-internal lanes that connect them (SUMO's ``via``
-lanes), with the lane width at every point, so the width may vary along the route.
+The *lane*: ``route.lane`` is SUMO's lane index (0 = the rightmost) on the route's first
+edge; by default the rightmost lane there that allows passenger cars. From there the lane
+is *followed*: onto the next edge by the net's connections from it (where a lane splits,
+the one whose shape continues it, nearest its end), so a lane that begins beside it (a
+climbing lane, the extra lane of a 2+1 road) leaves it where it is. Where the lane ends
+(no connection onward: a merge, a lane drop), the route changes into the nearest lane of
+the same edge that goes on (the left one first), blending from one lane's centre to the
+other's over the last ``MERGE_LENGTH`` of the edge, as a driver changes lanes; each such
+change is a :class:`LaneChange`. A lane that ends with no lane to merge into is an error
+naming the edge: the route stops there. The lane's shape is the chain of its lane shapes
+and of the junction-internal lanes that connect them (SUMO's ``via`` lanes), with the
+lane width at every point, so the width may vary along the route; points that would
+take it backwards (a fold) are dropped.
 
 Beside the ego lane, the *left neighbour* is what its left border borders: the next lane of
 the same edge (a multi-lane road), else the innermost lane of the reverse edge (the
@@ -38,6 +47,20 @@ from sim.config.errors import RoadError
 
 FloatArray = NDArray[np.float64]
 DIRECTIONS = ("forward", "backward")
+MERGE_LENGTH = 120.0  # [m] a lane change where the ego's lane ends (5 s at 25 m/s)
+MERGE_SHARE = 0.8  # ... at most this share of the edge it happens on
+
+
+@dataclass(frozen=True)
+class LaneChange:
+    """Where the route changes lanes because its lane ends: along the route's lane shape
+    from ``s_start`` to ``s_end`` [m], on ``edge`` from lane ``from_lane`` to ``to_lane``."""
+
+    s_start: float
+    s_end: float
+    edge: str
+    from_lane: int
+    to_lane: int
 
 
 @dataclass(frozen=True)
@@ -70,6 +93,7 @@ class LaneShape:
     left_x: FloatArray  # [m] the left neighbour's centre line (empty: none)
     left_y: FloatArray
     left_kind: str  # "same_direction", "oncoming" or "none"
+    changes: tuple[LaneChange, ...] = ()  # where the lane ended and the route changed lanes
 
 
 def _normal(net: Any) -> list[Any]:
@@ -212,47 +236,147 @@ def _rightmost_passenger(edge: Any) -> int:
     raise RoadError(f"edge {edge.getID()!r} has no lane that allows passenger cars")
 
 
+def _start_lane(edge: Any, lane: int | None, path: Path) -> int:
+    """``route.lane`` on the route's first edge (checked), or its rightmost car lane."""
+    if lane is None:
+        return _rightmost_passenger(edge)
+    n = len(edge.getLanes())
+    if not 0 <= lane < n:
+        raise RoadError(
+            f"{path}: route.lane = {lane}, but the route's first edge {edge.getID()!r} has "
+            f"{n} lane(s) (indices 0..{n - 1}, 0 = rightmost)"
+        )
+    return lane
+
+
+def _onward(a: Any, la: int, b: Any) -> int | None:
+    """The lane of ``b`` that lane ``la`` of ``a`` continues into (None: it ends): of its
+    connections to ``b``, the lane whose shape starts nearest where ``la``'s ends."""
+    targets = {
+        c.getToLane().getIndex() for c in a.getConnections(b) if c.getFromLane().getIndex() == la
+    }
+    if not targets:
+        return None
+    end = np.asarray(a.getLanes()[la].getShape()[-1], dtype=float)
+
+    def gap(lb: int) -> float:
+        return float(np.hypot(*(np.asarray(b.getLanes()[lb].getShape()[0], dtype=float) - end)))
+
+    return int(min(sorted(targets), key=gap))
+
+
+def _merge_into(a: Any, la: int, b: Any) -> int | None:
+    """The lane of ``a`` nearest ``la`` (the left one first) that goes on to ``b``."""
+    going = {
+        c.getFromLane().getIndex()
+        for c in a.getConnections(b)
+        if a.getLanes()[c.getFromLane().getIndex()].allows("passenger")
+    }
+    going.discard(la)
+    if not going:
+        return None
+    return int(min(going, key=lambda j: (abs(j - la), j < la)))
+
+
+def _blend(
+    a: list[tuple[float, float]], b: list[tuple[float, float]], wa: float, wb: float, length: float
+) -> tuple[list[tuple[float, float]], list[float]]:
+    """Lane ``a``'s centre line turning into ``b``'s (two lanes of one edge) over its last
+    ``length`` metres: both sampled every metre at the same share of their length, the
+    offset between them taken on with weight ``(1 - cos(pi u)) / 2`` (no kink at either
+    end); the widths likewise."""
+    pa, pb = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+
+    def at(p: FloatArray, u: FloatArray) -> FloatArray:
+        s = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T))))
+        return np.stack([np.interp(u * s[-1], s, p[:, 0]), np.interp(u * s[-1], s, p[:, 1])], 1)
+
+    total = float(np.sum(np.hypot(*np.diff(pa, axis=0).T)))
+    n = max(int(total), 2)
+    u = np.linspace(0.0, 1.0, n + 1)
+    start = max(0.0, 1.0 - length / max(total, 1e-9))
+    t = np.clip((u - start) / max(1.0 - start, 1e-9), 0.0, 1.0)
+    w = 0.5 * (1.0 - np.cos(np.pi * t))
+    pts = (1.0 - w)[:, None] * at(pa, u) + w[:, None] * at(pb, u)
+    return [(float(x), float(y)) for x, y in pts], ((1.0 - w) * wa + w * wb).tolist()
+
+
 def lane_shape(
     net: Any, ids: list[str], opposite: list[str] | None, lane: int | None, path: Path
 ) -> LaneShape:
-    """The ego lane's points and widths along the route, and its left neighbour."""
+    """The ego lane's points and widths along the route (followed through splits and
+    merges, the module docstring), its lane changes and its left neighbour."""
     edges = [net.getEdge(e) for e in ids]
-    lanes = []
-    for e in edges:
-        n = len(e.getLanes())
-        if lane is None:
-            lanes.append(_rightmost_passenger(e))
-        elif not 0 <= lane < n:
-            raise RoadError(
-                f"{path}: route.lane = {lane}, but edge {e.getID()!r} has {n} lane(s) "
-                f"(indices 0..{n - 1}, 0 = rightmost)"
-            )
-        else:
-            lanes.append(lane)
+    lanes = [_start_lane(edges[0], lane, path)]
+    merged: dict[int, int] = {}  # edge index -> the lane it merges into at its end
+    for i in range(len(edges) - 1):
+        a, b, la = edges[i], edges[i + 1], lanes[i]
+        onward = _onward(a, la, b)
+        if onward is None:  # the lane ends: change into one that goes on
+            into = _merge_into(a, la, b)
+            if into is None:
+                raise RoadError(
+                    f"{path}: lane {la} of edge {a.getID()!r} ends before edge {b.getID()!r} "
+                    f"and no lane of {a.getID()!r} goes on: the route stops at edge "
+                    f"{a.getID()!r} (give route.edges up to it)"
+                )
+            merged[i] = into
+            onward = _onward(a, into, b)
+            assert onward is not None
+        lanes.append(onward)
     pts: list[tuple[float, float]] = []
     widths: list[float] = []
+    spans: list[tuple[int, int, int]] = []  # (first point, last point, edge index) of merges
 
-    def add(shape: list[tuple[float, float]], width: float) -> None:
-        for p in shape:
+    def add(shape: list[tuple[float, float]], width: float | list[float]) -> None:
+        ws = width if isinstance(width, list) else [width] * len(shape)
+        for p, w in zip(shape, ws, strict=True):
             if not pts or np.hypot(p[0] - pts[-1][0], p[1] - pts[-1][1]) > 1e-3:
                 pts.append((float(p[0]), float(p[1])))
-                widths.append(width)
+                widths.append(float(w))
 
     for i, (e, li) in enumerate(zip(edges, lanes, strict=True)):
         ln = e.getLanes()[li]
-        add(ln.getShape(), float(ln.getWidth()))
+        out = li
+        if i in merged:
+            out = merged[i]
+            other = e.getLanes()[out]
+            length = min(MERGE_LENGTH, MERGE_SHARE * float(e.getLength()))
+            shape, ws = _blend(
+                ln.getShape(), other.getShape(), ln.getWidth(), other.getWidth(), length
+            )
+            first = len(pts)
+            add(shape, ws)
+            n_blend = round(length)
+            spans.append((max(first, len(pts) - 1 - n_blend), len(pts) - 1, i))
+        else:
+            add(ln.getShape(), float(ln.getWidth()))
         if i + 1 < len(edges):
-            via = _via(net, e, li, edges[i + 1], lanes[i + 1])
+            via = _via(net, e, out, edges[i + 1], lanes[i + 1])
             if via is not None:
                 add(via.getShape(), float(via.getWidth()))
-    left_x, left_y, kind = _left_neighbour(net, edges, lanes, opposite)
-    arr = np.asarray(pts, dtype=float)
+    keep = _no_folds(pts)
+    arr = np.asarray(pts, dtype=float)[keep]
+    width_arr = np.asarray(widths, dtype=float)[keep]
     if arr.shape[0] < 2:
         raise RoadError(f"{path}: the route's lane has fewer than two points")
+    s = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(arr, axis=0).T))))
+    index = np.cumsum(keep) - 1  # the kept point at or before each original point
+    changes = tuple(
+        LaneChange(
+            float(s[max(index[a], 0)]),
+            float(s[max(index[b], 0)]),
+            edges[i].getID(),
+            lanes[i],
+            merged[i],
+        )
+        for a, b, i in spans
+    )
+    left_x, left_y, kind = _left_neighbour(net, edges, lanes, opposite)
     return LaneShape(
         arr[:, 0],
         arr[:, 1],
-        np.asarray(widths, dtype=float),
+        width_arr,
         tuple(ids),
         tuple(lanes),
         tuple(float(e.getLength()) for e in edges),
@@ -261,7 +385,24 @@ def lane_shape(
         left_x,
         left_y,
         kind,
+        changes,
     )
+
+
+def _no_folds(pts: list[tuple[float, float]]) -> NDArray[np.bool_]:
+    """Which points to keep so that the line never goes back: a point whose step turns
+    more than 90 degrees from the last kept step (joins of shapes that overlap, a lane
+    shape stitched onto one that starts behind its end) is dropped."""
+    keep = np.ones(len(pts), dtype=bool)
+    last: tuple[float, float] | None = None  # the last kept step
+    prev = pts[0] if pts else (0.0, 0.0)
+    for j in range(1, len(pts)):
+        step = (pts[j][0] - prev[0], pts[j][1] - prev[1])
+        if last is not None and step[0] * last[0] + step[1] * last[1] <= 0.0:
+            keep[j] = False
+            continue
+        last, prev = step, pts[j]
+    return keep
 
 
 def _via(net: Any, a: Any, la: int, b: Any, lb: int) -> Any | None:

@@ -40,13 +40,14 @@ from numpy.typing import ArrayLike, NDArray
 from sim.config.drive_file import Drive
 from sim.config.errors import AlignmentError, DriveError, RoadError
 from sim.world import alignment as alignment_io
-from sim.world.netroute import DIRECTIONS, RouteSpec, find_route, lane_shape
+from sim.world.netroute import DIRECTIONS, LaneChange, RouteSpec, find_route, lane_shape
 from sim.world.polyline import Polyline, resample
 
 FloatArray = NDArray[np.float64]
 STATION_SPACING = 1.0  # [m] resampling of the lane centre line
 _SAVGOL_WINDOW = 21  # [samples] of STATION_SPACING
-_CACHE_VERSION = "road-v7"  # v6: the centre line's clearance; v7: 0 in tight turns
+# v6: the centre line's clearance; v7: 0 in tight turns; v8: lanes followed through merges
+_CACHE_VERSION = "road-v8"
 
 
 @dataclass(frozen=True)
@@ -122,6 +123,8 @@ class Road:
     edge_lengths: tuple[float, ...] = ()  # [m]
     left_kind: str = "oncoming"  # what the left border borders: oncoming, same_direction, none
     opposite_lengths: tuple[float, ...] = ()  # [m] of the opposite edges
+    #: where the ego's lane ends and the route changes lanes (stations of this road)
+    lane_changes: tuple[LaneChange, ...] = ()
 
     def __post_init__(self) -> None:
         if self.half_width is None:
@@ -337,6 +340,8 @@ class Road:
             same_way = np.cos(heading - np.interp(s_ref, ref.s, ref.heading())) > 0.0
             sign = np.where(same_way, 1.0, -1.0)
             curvature = sign * k_ref / (1.0 - k_ref * d_ref)
+            for change in lane.changes:  # the lane change's own S: the offset's rate
+                curvature = _with_offset_rate(curvature, s_ref, d_ref, sign, change, centre)
             source = "alignment"
             if meta is not None:
                 curves = _curve_ranges(meta, ref, centre)
@@ -358,6 +363,7 @@ class Road:
             lane.edge_lengths,
             lane.left_kind,
             lane.opposite_lengths,
+            _on_centre(lane, centre),
         )
 
     def _save_npz(self, file: Path) -> None:
@@ -386,6 +392,7 @@ class Road:
                     list(self.opposite_lengths),
                 ]
             ),
+            lane_changes=json.dumps([c.__dict__ for c in self.lane_changes]),
         )
         os.replace(tmp, file)
 
@@ -413,7 +420,43 @@ class Road:
                 tuple(lengths),
                 str(left_kind),
                 tuple(opposite_lengths),
+                tuple(LaneChange(**c) for c in json.loads(str(z["lane_changes"]))),
             )
+
+
+def _on_centre(lane: Any, centre: Polyline) -> tuple[LaneChange, ...]:
+    """The lane shape's lane changes at the resampled centre line's stations (its length
+    over the shape's)."""
+    total = float(np.sum(np.hypot(np.diff(lane.x), np.diff(lane.y))))
+    scale = float(centre.s[-1]) / total if total > 0.0 else 1.0
+    return tuple(
+        LaneChange(c.s_start * scale, c.s_end * scale, c.edge, c.from_lane, c.to_lane)
+        for c in lane.changes
+    )
+
+
+def _with_offset_rate(
+    curvature: FloatArray, s_ref: FloatArray, d_ref: FloatArray, sign: FloatArray,
+    change: Any, centre: Polyline,
+) -> FloatArray:  # fmt: skip
+    """The curvature inside a lane change with the offset's own bend: ``d''`` of the
+    centre's offset from the reference line (to first order in ``d'``), smoothed as the
+    vertex curvature is; unchanged outside it (the alignment's curvature stays exact)."""
+    total = float(centre.s[-1])
+    if total <= 0.0:
+        return curvature
+    sel = (centre.s >= change.s_start - 10.0) & (centre.s <= change.s_end + 10.0)
+    if sel.sum() < 5:
+        return curvature
+    from scipy.signal import savgol_filter
+
+    idx = np.flatnonzero(sel)
+    ds = float(np.median(np.diff(s_ref[idx]))) or 1.0
+    window = min(_SAVGOL_WINDOW, idx.size - (1 - idx.size % 2))
+    d2 = savgol_filter(d_ref[idx], max(window, 5), 3, deriv=2, delta=ds, mode="interp")
+    out = curvature.copy()
+    out[idx] = curvature[idx] + sign[idx] * d2
+    return out
 
 
 def _along(x: FloatArray, y: FloatArray, values: FloatArray, n: int) -> FloatArray:

@@ -82,7 +82,8 @@ def test_lanes_of_a_two_lane_road_and_their_left_neighbours(tmp_path: Path) -> N
     _, d = right.to_frenet(left.x[50:-50], left.y[50:-50])
     np.testing.assert_allclose(d, right.lane_width, atol=0.02)
     assert Road.from_net(net, cache=False).lanes == right.lanes  # default: the rightmost
-    with pytest.raises(RoadError, match=r"route.lane = 2, but edge .* has 2 lane\(s\)"):
+    first = r"route.lane = 2, but the route's first edge .* has 2 lane\(s\)"
+    with pytest.raises(RoadError, match=first):
         Road.from_net(net, route=RouteSpec(lane=2), cache=False)
 
 
@@ -168,3 +169,124 @@ def test_import_rejects_what_it_cannot_read(tmp_path: Path) -> None:
     (tmp_path / "bad.osm").write_text("<osm>")
     with pytest.raises(MapError, match="netconvert could not read"):
         import_net(tmp_path / "bad.osm", tmp_path / "o")
+
+
+# -- lanes that begin and end --------------------------------------------------------------
+
+SUITE = Path(__file__).resolve().parents[3] / "maps" / "suite"
+
+
+def test_lane_patterns_known_answers() -> None:
+    from sim.mapbuild.xodr import lane_counts
+
+    assert lane_counts("none", 1, 4) == [(1, 1)] * 4
+    assert lane_counts("2+1", 1, 6) == [(1, 1), (2, 1), (1, 2), (2, 1), (1, 2), (1, 1)]
+    assert lane_counts("climbing", 1, 6) == [(1, 1), (1, 1), (2, 1), (2, 1), (1, 1), (1, 1)]
+    assert lane_counts("drop", 2, 4) == [(3, 2), (3, 2), (2, 2), (2, 2)]
+    with pytest.raises(ValueError, match="lane_pattern 'zipper'"):
+        lane_counts("zipper", 1, 3)
+
+
+def _never_folds(road: Road) -> None:
+    step = np.stack([np.diff(road.x), np.diff(road.y)])
+    assert (np.sum(step[:, 1:] * step[:, :-1], axis=0) > 0.0).all()
+    assert np.abs(np.diff(road.heading)).max() < 0.05  # [rad] per metre
+
+
+@pytest.mark.parametrize(
+    ("name", "changes"),
+    [("r200_500_w300_350_2p1", 0), ("r200_500_w300_350_climb", 0), ("r100_250_w300_350_drop", 1)],
+)
+def test_the_lane_is_followed_where_lanes_begin_and_end(name: str, changes: int) -> None:
+    """The suite's 2+1 road, climbing lane and lane drop: the route's line never folds and
+    stays one lane wide from the centre line (the extra lane beside it, not under it); on
+    the drop, the rightmost lane ends and the route changes into the one left of it."""
+    net = SUITE / name / f"{name}.net.xml"
+    road = Road.from_net(net, cache=False)
+    _never_folds(road)
+    assert len(road.lane_changes) == changes
+    if changes:
+        c = road.lane_changes[0]
+        assert (c.from_lane, c.to_lane) == (0, 1)
+        assert c.s_end - c.s_start == pytest.approx(120.0, abs=3.0)
+        # before the change the lane is the outer one (a lane width further right)
+        before = road.to_xy(c.s_start - 50.0, 0.0)
+        after = road.to_xy(c.s_end + 50.0, 0.0)
+        ref = Road.from_net(net, route=RouteSpec(lane=1), cache=False)
+        assert ref.to_frenet(*before)[1] == pytest.approx(-road.lane_width, abs=0.05)
+        assert abs(ref.to_frenet(*after)[1]) < 0.05
+    # the extra lanes of 2+1 and climbing never pull the route in: one lane from the centre
+    elif "2p1" in name or "climb" in name:
+        assert road.lanes != tuple([0] * len(road.lanes))  # SUMO's index moves with them
+        opposite = np.stack([road.opposite_x, road.opposite_y])
+        _, d = road.to_frenet(opposite[0][20:-20], opposite[1][20:-20])
+        np.testing.assert_allclose(d, road.lane_width, atol=0.05)
+
+
+def test_a_run_starting_in_the_extra_lane_merges_and_counts_it() -> None:
+    """The 2+1 road from its second piece (two lanes) in the outer lane: where that lane
+    ends, the route merges into the other; the mid-lane car follows, in lane, and the run's
+    metrics count the transition."""
+    from sim.config import scenario as scenario_io
+    from sim.run.runner import run_scenario
+
+    name = "r200_500_w300_350_2p1"
+    net = SUITE / name / f"{name}.net.xml"
+    full = Road.from_net(net, cache=False)
+    edges = full.edges[1:4]
+    sc = scenario_io.from_dict(
+        {
+            "name": "merge",
+            "route": {"map": str(net), "edges": list(edges), "lane": 0},
+            "speed": {"value": 25.0, "curve_lateral_accel": 2.0},
+            "planner": {"kind": "midlane"},
+            "controller": {"kind": "pure_pursuit"},
+        }
+    )
+    out = run_scenario(sc)
+    m = out.metrics
+    assert m["lane_transitions"] == 1
+    assert m["lane_changes"][0]["edge"] == edges[0]
+    assert m["end_reason"] == "completed"
+    assert m["border_violation_ratio"] == 0.0
+    assert m["max_lateral_accel_mps2"] < 2.5
+
+
+def _plain_net(tmp_path: Path, bus_only_left: bool) -> Path:
+    """Two straight edges: a (2 lanes) -> b (1 lane), lane 1 of a the only one connected."""
+    (tmp_path / "n.nod.xml").write_text(
+        '<nodes><node id="A" x="0" y="0"/><node id="B" x="400" y="0"/>'
+        '<node id="C" x="800" y="0"/></nodes>'
+    )
+    allow = ' allow="bus"' if bus_only_left else ""
+    (tmp_path / "n.edg.xml").write_text(
+        '<edges><edge id="a" from="A" to="B" numLanes="2" speed="25">'
+        f'<lane index="1"{allow}/></edge>'
+        '<edge id="b" from="B" to="C" numLanes="1" speed="25"/></edges>'
+    )
+    (tmp_path / "n.con.xml").write_text(
+        '<connections><connection from="a" to="b" fromLane="1" toLane="0"/></connections>'
+    )
+    net = tmp_path / "n.net.xml"
+    subprocess.run(
+        [
+            netconvert_binary(), "-n", str(tmp_path / "n.nod.xml"), "-e",
+            str(tmp_path / "n.edg.xml"), "-x", str(tmp_path / "n.con.xml"), "-o", str(net),
+            "--no-turnarounds",
+        ],
+        check=True, capture_output=True,
+    )  # fmt: skip
+    return net
+
+
+def test_a_lane_that_ends_merges_or_says_where_the_route_stops(tmp_path: Path) -> None:
+    merging = _plain_net(tmp_path / "m", False) if (tmp_path / "m").mkdir() is None else None
+    assert merging is not None
+    road = Road.from_net(merging, route=RouteSpec(edges=("a", "b"), lane=0), cache=False)
+    assert [(c.edge, c.from_lane, c.to_lane) for c in road.lane_changes] == [("a", 0, 1)]
+    _never_folds(road)
+    (tmp_path / "d").mkdir()
+    dead = _plain_net(tmp_path / "d", True)
+    with pytest.raises(RoadError, match=r"lane 0 of edge 'a' ends before edge 'b' and no lane "
+                       r"of 'a' goes on: the route stops at edge 'a'"):  # fmt: skip
+        Road.from_net(dead, route=RouteSpec(edges=("a", "b"), lane=0), cache=False)
