@@ -409,7 +409,40 @@ def point_at_distance_py(
     return px[j - 1] + t * ex, py[j - 1] + t * ey
 
 
+def body_clearance_py(
+    px: FloatArray, py: FloatArray, ph: FloatArray, x0: float, y0: float, yaw: float,
+    left: FloatArray, right: FloatArray, x_from: float, x_to: float,
+    half: float, front: float, back: float,
+) -> float:  # fmt: skip
+    """The smallest distance [m] of a body (``half`` its width, ``front`` and ``back`` its
+    ends about the rear axle) placed on the path points ``px, py`` with heading ``ph``
+    (world frame) inside the lane cubics ``left`` and ``right`` (vehicle frame at ``x0, y0,
+    yaw``): its left corners against the left line, its right ones against the right, over
+    the points with ``x_from <= x <= x_to`` (inf: none; negative: a corner beyond)."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    best = math.inf
+    for i in range(px.size):
+        dx, dy = px[i] - x0, py[i] - y0
+        x = c * dx + s * dy
+        if x < x_from or x > x_to:
+            continue
+        y = c * dy - s * dx
+        h = ph[i] - yaw
+        ch, sh = math.cos(h), math.sin(h)
+        for lon in (front, back):
+            for side in (1.0, -1.0):
+                cx = x + ch * lon - sh * side * half
+                cy = y + sh * lon + ch * side * half
+                line = left if side > 0.0 else right
+                border = line[0] + cx * (line[1] + cx * (line[2] + cx * line[3]))
+                inside = border - cy if side > 0.0 else cy - border
+                best = min(best, inside)
+    return best
+
+
 _jit: Callable[[Any], Any] = numba.njit(cache=True)
+#: compiled :func:`body_clearance_py`
+body_clearance_kernel: Callable[..., float] = _jit(body_clearance_py)
 #: compiled :func:`locate_py`
 locate: Callable[..., tuple[int, float, float]] = _jit(locate_py)
 #: compiled :func:`point_at_distance_py`

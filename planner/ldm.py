@@ -70,7 +70,7 @@ from numpy.typing import NDArray
 
 from planner.clothoid import FitFailure, G1Fitter
 from planner.errors import PlannerConfigError
-from planner.kernels import g2_rows, lane_bound, lane_nodes
+from planner.kernels import body_clearance_kernel, g2_rows, lane_bound, lane_nodes
 from planner.kernels import sample_chain as sample_rows
 from planner.params import MIN_NODE_GAP, LDMParams
 from planner.types import (
@@ -104,25 +104,16 @@ class Body(NamedTuple):
 
 
 def body_clearance(path: PlannedPath, state: VehicleState, lane: LaneModel, body: Body) -> float:
-    """The smallest distance [m] of the body placed on the path (its four corners, with the
+    """The smallest distance [m] of the body placed on the path (its corners, with the
     path's heading) inside the lane borders the camera sees, over the path's points from
     ``MARGIN_LEAD`` seconds ahead (where the car is going already: no plan moves it
-    there) to the lane model's range (negative: a corner beyond a border)."""
-    x, y = to_frame(state.x, state.y, state.yaw, path.x, path.y)
-    keep = (x <= lane.view_range) & (x >= MARGIN_LEAD * state.v)
-    if not keep.any():
-        return math.inf
-    x, y = x[keep], y[keep]
-    h = path.heading[keep] - state.yaw
-    c, s = np.cos(h)[:, None], np.sin(h)[:, None]
-    half = 0.5 * body.width
-    lon = np.array([body.front, body.front, body.back, body.back])
-    lat = np.array([half, -half, -half, half])
-    cx = x[:, None] + c * lon - s * lat
-    cy = y[:, None] + s * lon + c * lat
-    inside_left = poly_eval(lane.left, cx) - cy
-    inside_right = cy - poly_eval(lane.right, cx)
-    return float(min(inside_left.min(), inside_right.min()))
+    there) to the lane model's range (negative: a corner beyond a border; compiled:
+    :func:`planner.kernels.body_clearance_py`)."""
+    clearance = body_clearance_kernel(
+        path.x, path.y, path.heading, state.x, state.y, state.yaw, lane.left, lane.right,
+        MARGIN_LEAD * state.v, lane.view_range, 0.5 * body.width, body.front, body.back,
+    )  # fmt: skip
+    return float(clearance)
 
 
 def lateral_demand(path: PlannedPath, state: VehicleState, lane: LaneModel) -> float:

@@ -409,3 +409,33 @@ def test_nodes_are_pulled_into_a_short_lane_model() -> None:
     path = planner.plan(0, VehicleState(0.0, 0.0, 0.0, 25.0, 0.0), lambda: short).path
     assert planner.short_preview == 1
     assert path.x.max() <= 61.0
+
+
+def test_body_clearance_known_answers() -> None:
+    """A straight path 0.3 m left of the centre of a 3.5 m lane: the body (1.814 m) keeps
+    1.75 - 0.907 - 0.3 = 0.543 m to the left line; turned by 0.01 rad its front-left
+    corner swings out by 3.67 m x 0.01 more."""
+    from planner.ldm import Body
+
+    mid = np.zeros(4)
+    half = np.array([1.75, 0.0, 0.0, 0.0])
+    lane = LaneModel(mid, mid + half, mid - half, 150.0, np.zeros(3), 0)
+    x = np.arange(0.0, 100.0, 1.0)
+    body = Body(1.814, 4.659 - 0.9865, -0.9865)
+    state = VehicleState(0.0, 0.0, 0.0, 20.0, 0.0)
+    from planner.types import PlannedPath
+
+    straight = PlannedPath.from_points(x, np.full_like(x, 0.3), np.zeros_like(x), np.zeros_like(x))
+    assert body_clearance(straight, state, lane, body) == pytest.approx(
+        1.75 - 0.907 - 0.3, abs=1e-12
+    )
+    turned = PlannedPath.from_points(
+        x, np.full_like(x, 0.3), np.full_like(x, 0.01), np.zeros_like(x)
+    )
+    expected = 1.75 - 0.3 - (math.sin(0.01) * body.front + math.cos(0.01) * 0.907)
+    assert body_clearance(turned, state, lane, body) == pytest.approx(expected, abs=1e-12)
+    # points before the lead (0.5 s at 20 m/s = 10 m) do not count
+    near = straight.y.copy()
+    near[:10] = 1.0
+    early = PlannedPath.from_points(x, near, np.zeros_like(x), np.zeros_like(x))
+    assert body_clearance(early, state, lane, body) == pytest.approx(1.75 - 0.907 - 0.3, abs=1e-12)
