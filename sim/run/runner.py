@@ -296,7 +296,8 @@ TRAFFIC_KEYS = (
 
 
 def findings(metrics: dict[str, Any]) -> list[str]:
-    """Lines for what a run's planner could not hold, and for grip beyond the road's."""
+    """Lines for what a run's planner could not hold, the lane changes it drove where its
+    lane ended, and grip beyond the road's."""
     out = []
     unmet, limited = metrics.get("planner_accel_unmet") or 0, metrics.get("planner_accel_limited")
     if unmet:
@@ -311,6 +312,15 @@ def findings(metrics: dict[str, Any]) -> list[str]:
             "(the lane is narrower than the body and twice the margin, or the car was too "
             "near a border to reach it)"
         )
+    changes = metrics.get("lane_changes") or []
+    if changes:
+        where = "; ".join(
+            f"edge {c['edge']} lane {c['from_lane']} -> {c['to_lane']} at s = "
+            f"{c['s_start']:.0f}-{c['s_end']:.0f} m"
+            for c in changes[:3]
+        )
+        more = f" and {len(changes) - 3} more" if len(changes) > 3 else ""
+        out.append(f"lanes: {len(changes)} change(s) where the lane ended ({where}{more})")
     beyond = metrics.get("beyond_grip_ratio") or 0.0
     if beyond > 0.0:
         out.append(

@@ -283,8 +283,9 @@ def _blend(
 ) -> tuple[list[tuple[float, float]], list[float]]:
     """Lane ``a``'s centre line turning into ``b``'s (two lanes of one edge) over its last
     ``length`` metres: both sampled every metre at the same share of their length, the
-    offset between them taken on with weight ``(1 - cos(pi u)) / 2`` (no kink at either
-    end); the widths likewise."""
+    offset between them taken on with the quintic smoothstep ``10 u^3 - 15 u^4 + 6 u^5``
+    (its slope and its bend zero at both ends: no curvature step, as a driver's lane
+    change); the widths likewise."""
     pa, pb = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
 
     def at(p: FloatArray, u: FloatArray) -> FloatArray:
@@ -296,7 +297,7 @@ def _blend(
     u = np.linspace(0.0, 1.0, n + 1)
     start = max(0.0, 1.0 - length / max(total, 1e-9))
     t = np.clip((u - start) / max(1.0 - start, 1e-9), 0.0, 1.0)
-    w = 0.5 * (1.0 - np.cos(np.pi * t))
+    w = t * t * t * (10.0 + t * (-15.0 + 6.0 * t))
     pts = (1.0 - w)[:, None] * at(pa, u) + w[:, None] * at(pb, u)
     return [(float(x), float(y)) for x, y in pts], ((1.0 - w) * wa + w * wb).tolist()
 

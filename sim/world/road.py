@@ -46,8 +46,9 @@ from sim.world.polyline import Polyline, resample
 FloatArray = NDArray[np.float64]
 STATION_SPACING = 1.0  # [m] resampling of the lane centre line
 _SAVGOL_WINDOW = 21  # [samples] of STATION_SPACING
-# v6: the centre line's clearance; v7: 0 in tight turns; v8: lanes followed through merges
-_CACHE_VERSION = "road-v8"
+# v6: the centre line's clearance; v7: 0 in tight turns; v8: lanes followed through merges;
+# v9, v10: lane changes on a quintic smoothstep, their bend in the curvature
+_CACHE_VERSION = "road-v10"
 
 
 @dataclass(frozen=True)
@@ -445,17 +446,20 @@ def _with_offset_rate(
     total = float(centre.s[-1])
     if total <= 0.0:
         return curvature
-    sel = (centre.s >= change.s_start - 10.0) & (centre.s <= change.s_end + 10.0)
-    if sel.sum() < 5:
+    # the offset's bend from a wider stretch (no filter edge inside the change), applied
+    # on the change itself: the smoothstep's bend is zero at both its ends
+    wide = (centre.s >= change.s_start - 40.0) & (centre.s <= change.s_end + 40.0)
+    if wide.sum() < _SAVGOL_WINDOW:
         return curvature
     from scipy.signal import savgol_filter
 
-    idx = np.flatnonzero(sel)
+    idx = np.flatnonzero(wide)
     ds = float(np.median(np.diff(s_ref[idx]))) or 1.0
-    window = min(_SAVGOL_WINDOW, idx.size - (1 - idx.size % 2))
-    d2 = savgol_filter(d_ref[idx], max(window, 5), 3, deriv=2, delta=ds, mode="interp")
+    d2 = savgol_filter(d_ref[idx], _SAVGOL_WINDOW, 3, deriv=2, delta=ds, mode="interp")
+    inside = (centre.s[idx] >= change.s_start) & (centre.s[idx] <= change.s_end)
     out = curvature.copy()
-    out[idx] = curvature[idx] + sign[idx] * d2
+    at = idx[inside]
+    out[at] = curvature[at] + sign[at] * d2[inside]
     return out
 
 
