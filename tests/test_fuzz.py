@@ -713,3 +713,77 @@ def test_generated_lane_patterns(
             "--lane-pattern", pattern, "-o", str(out)]  # fmt: skip
     judge("map generate", argv, ("lane_pattern", "lanes_per_direction"), capsys)
     shutil.rmtree(out, ignore_errors=True)
+
+
+# -- command-line values: --timeout, --junit, render's --every and -o -------------------------
+
+TIMEOUTS = st.one_of(
+    st.sampled_from(["0", "-1", "nan", "inf", "-inf", "1e-9", "1e400", "", " ", "3s"]),
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+    st.text(max_size=6),
+)
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    from tests.conftest import ROOT
+
+    folder = tmp_path_factory.mktemp("fuzz_run")
+    text = (ROOT / "scenarios" / "smoke" / "s_curve_midlane_pure_pursuit.toml").read_text()
+    text = text.replace("../../maps", str(ROOT / "maps"))
+    scenario = folder / "s.toml"
+    scenario.write_text(text.replace("[route]", "[route]\nstart = 1000.0\nduration = 4.0", 1))
+    assert main(["run", str(scenario), "-o", str(folder / "run")]) == 0
+    return scenario, folder / "run"
+
+
+@settings(max_examples=40, **SETTINGS)
+@given(TIMEOUTS)
+def test_fuzzed_timeouts(
+    short_run: tuple[Path, Path], capsys: pytest.CaptureFixture[str], value: str
+) -> None:
+    if value.startswith("-"):
+        value = " " + value  # argparse would read it as an option: as a shell user quotes it
+    try:
+        code = main(["check", str(short_run[0]), "--timeout", value])
+    except SystemExit as stop:  # argparse's own exit: its line names the option
+        assert stop.code == 2
+        assert "--timeout" in capsys.readouterr().err
+        OUTCOMES["--timeout: clean rejection"] += 1
+        return
+    assert code in (0, 1), code
+    OUTCOMES["--timeout: ran"] += 1
+
+
+@settings(max_examples=40, **SETTINGS)
+@given(
+    st.one_of(st.integers(-10, 10), st.integers(10**5, 10**9)),
+    st.sampled_from(["a.gif", "a.GIF", "a.png", "a", "dir", "sub/x.gif", ""]),
+)
+def test_fuzzed_render_options(
+    short_run: tuple[Path, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str],
+    every: int, name: str,
+) -> None:  # fmt: skip
+    out = tmp_path / os.urandom(3).hex()
+    out.mkdir()
+    if name == "dir":
+        (out / "dir").mkdir()
+    target = str(out / name) if name else str(out)
+    argv = ["render", str(short_run[1]), "--every", str(every), "-o", target]
+    if judge("render", argv, ("--every", "-o"), capsys) == 0:
+        assert any(p.suffix.lower() == ".gif" for p in out.rglob("*"))
+    shutil.rmtree(out, ignore_errors=True)
+
+
+@settings(max_examples=20, **SETTINGS)
+@given(st.sampled_from(["", " ", "scenario", "folder", "new/j.xml", "j.xml", "run"]))
+def test_fuzzed_junit_targets(
+    short_run: tuple[Path, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str], where: str
+) -> None:
+    scenario = short_run[0]
+    before = scenario.read_text()
+    target = {
+        "scenario": str(scenario), "folder": str(tmp_path), "run": str(short_run[1]),
+    }.get(where, str(tmp_path / where) if where.strip() else where)  # fmt: skip
+    judge("--junit", ["check", str(scenario), "--junit", target], ("--junit",), capsys)
+    assert scenario.read_text() == before  # never written over

@@ -126,8 +126,9 @@ def check_paths(
                 v: float | None = metric_value(metrics, b.key)
             except KeyError as exc:
                 v = None
-                r = BoundResult(b.key, b.op, b.value, None, False, f"{b.key}: {exc}")
-                out(f"{f.name}: {b.key}: {exc}  FAIL")
+                why = str(exc.args[0]) if exc.args else str(exc)
+                r = BoundResult(b.key, b.op, b.value, None, False, f"{b.key}: {why}")
+                out(f"{f.name}: {b.key}: {why}  FAIL")
             else:
                 assert v is not None
                 ok = b.holds(v)

@@ -27,7 +27,11 @@ def register(sub: Group) -> None:
 
     p = add(sub, "check", "run scenarios against their [expect] bounds (CI gate)")
     p.add_argument("paths", nargs="+", help="scenario files and folders, e.g. scenarios/smoke/")
-    p.add_argument("--junit", default=None, help="also write the results as JUnit XML here")
+    p.add_argument(
+        "--junit",
+        default=None,
+        help=f"also write the results as JUnit XML to this file (a folder: {JUNIT_NAME} in it)",
+    )
     timeout_option(p)
     p.set_defaults(func=_check)
 
@@ -64,13 +68,41 @@ def _report(args: argparse.Namespace) -> int:
     return 0
 
 
+JUNIT_NAME = "ldmsim-check.xml"  # the file ``--junit FOLDER`` writes in it
+
+
+def junit_target(junit: str | None, paths: list[str]) -> Path | None:
+    """Where ``--junit`` writes, checked before anything runs: a file (its folder made), or
+    ``JUNIT_NAME`` in a folder that exists; never one of the scenario files checked."""
+    from sim.config.errors import UserError
+
+    if junit is None:
+        return None
+    if not junit.strip():
+        raise UserError("--junit '': give a file (or a folder) for the JUnit XML")
+    target = Path(junit)
+    if target.is_dir():
+        target = target / JUNIT_NAME
+    inputs = {Path(p).resolve() for p in paths}
+    for p in paths:
+        if Path(p).is_dir():
+            inputs |= {f.resolve() for f in Path(p).rglob("*.toml")}
+    if target.resolve() in inputs:
+        raise UserError(
+            f"--junit {junit}: that is a scenario being checked; it would be overwritten"
+        )
+    return target
+
+
 def _check(args: argparse.Namespace) -> int:
     from sim.batch.check import check_paths, write_junit
 
+    target = junit_target(args.junit, args.paths)
     compile_notice(args)
     report = check_paths(args.paths, timeout=args.timeout)
-    if args.junit:
-        print(f"wrote {write_junit(report, args.junit)}")
+    if target is not None:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        print(f"wrote {write_junit(report, target)}")
     failures = report.failures()
     if failures:
         print(f"{len(failures)} check(s) failed:", file=sys.stderr)

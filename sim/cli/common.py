@@ -39,10 +39,21 @@ def add(group: Group, name: str, text: str) -> argparse.ArgumentParser:
     return group.add_parser(name, help=text, description=text, formatter_class=FORMATTER)  # type: ignore[no-any-return]
 
 
+def seconds(text: str) -> float:
+    """A positive, finite number of seconds (an argparse type: its error names the value)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds") from None
+    if not (math.isfinite(value) and value > 0.0):
+        raise argparse.ArgumentTypeError(f"{text!r}: allowed a number of seconds above 0")
+    return value
+
+
 def timeout_option(p: argparse.ArgumentParser, what: str = "a run") -> None:
     """``--timeout`` [s]: wall time after which ``what`` is abandoned."""
     p.add_argument(
-        "--timeout", type=float, default=DEFAULT_TIMEOUT, help=f"abandon {what} after [s]"
+        "--timeout", type=seconds, default=DEFAULT_TIMEOUT, help=f"abandon {what} after [s]"
     )
 
 

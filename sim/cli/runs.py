@@ -25,7 +25,9 @@ def register(sub: Group) -> None:
 
     p = add(sub, "render", "a GIF of a run, drawn by highway-env (headless)")
     p.add_argument("run_dir", help="a folder written by `ldmsim run`")
-    p.add_argument("-o", "--output", default="run.gif", help="GIF to write")
+    p.add_argument(
+        "-o", "--output", default="run.gif", help="GIF to write (a folder: RUN.gif in it)"
+    )
     p.add_argument(
         "--curve", type=int, default=None, help="draw this evaluation curve (None: the worst)"
     )

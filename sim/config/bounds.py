@@ -60,13 +60,27 @@ def parse_bounds(expect: dict[str, float | str]) -> list[Bound]:
 
 
 def metric_value(metrics: dict[str, Any], key: str) -> float:
-    """A metric by key; ``curves.N.name`` picks curve N's value."""
-    if key.startswith("curves."):
-        _, number, name = key.split(".", 2)
-        for c in metrics["curves"]:
-            if str(c["number"]) == number:
-                return float(c[name])
+    """A metric by key; ``curves.N.name`` picks curve N's value. A key that names no
+    number of the run raises ``KeyError`` saying why (the check reports it as a failed
+    bound, naming the key)."""
+    if key == "curves" or key.startswith("curves."):
+        parts = key.split(".", 2)
+        if len(parts) < 3 or not parts[2]:
+            raise KeyError(f"'{key}' names no metric: write curves.<number>.<metric>")
+        _, number, name = parts
+        for c in metrics.get("curves") or []:
+            if str(c.get("number")) == number:
+                if name not in c:
+                    raise KeyError(f"curve {number} has no metric '{name}'")
+                return _number(c[name], key)
         raise KeyError(f"the run has no curve {number}")
     if key not in metrics:
         raise KeyError(f"no metric '{key}'")
-    return float(metrics[key])
+    return _number(metrics[key], key)
+
+
+def _number(value: Any, key: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        kind = "none" if value is None else type(value).__name__
+        raise KeyError(f"'{key}' is not a number (it is {kind}): a bound needs a numeric metric")
+    return float(value)

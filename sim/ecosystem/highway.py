@@ -114,6 +114,13 @@ def render_run(
     from sim.config.errors import UserError
 
     run = Path(run_dir)
+    if every < 1:
+        raise UserError(f"--every {every}: allowed a whole number of steps from 1")
+    out_path = Path(out)
+    if out_path.is_dir():
+        out_path = out_path / f"{run.resolve().name}.gif"
+    elif out_path.suffix.lower() != ".gif":
+        raise UserError(f"-o {out}: the render is a GIF; name a .gif file (or a folder)")
     try:
         frame = pd.read_parquet(run / "timeseries.parquet")
         scenario = json.loads((run / "scenario.json").read_text())
@@ -179,11 +186,11 @@ def render_run(
         raw = pygame.image.tobytes(surface, "RGB")
         images.append(Image.frombytes("RGB", size, raw))
     pygame.quit()
-    out_path = Path(out)
     out_path.parent.mkdir(parents=True, exist_ok=True)
-    images[0].save(
-        out_path, save_all=True, append_images=images[1:], duration=int(every * 50), loop=0
-    )
+    dt = float(scenario.get("dt", 0.05))
+    # real time, within what a GIF's frame delay can hold (a 16-bit count of 10 ms)
+    delay = min(max(round(every * dt * 1000.0), 20), 655_350)
+    images[0].save(out_path, save_all=True, append_images=images[1:], duration=delay, loop=0)
     return out_path
 
 

@@ -20,9 +20,14 @@ def road_id(k: int) -> str:
 
 
 def split_stations(length: float, edge_length: float) -> list[float]:
-    """Stations of the road boundaries: equal roads of about ``edge_length`` metres."""
+    """Stations of the road boundaries: equal roads of about ``edge_length`` metres, the
+    last boundary the road's own length to the bit (``length * n / n`` can round past it).
+
+    >>> split_stations(3468.2402994681347, 500.0)[-1] == 3468.2402994681347
+    True
+    """
     count = max(1, round(length / edge_length))
-    return [length * k / count for k in range(count + 1)]
+    return [length * k / count for k in range(count)] + [length]
 
 
 def _geometry(e: Element, s0: float) -> str:

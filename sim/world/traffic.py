@@ -193,7 +193,9 @@ class SumoTraffic:
                     )
                 k += 1
                 pos += float(rng.uniform(0.5, 1.5)) * p.initial_spacing
-            t, k = float(rng.exponential(3600.0 / p.vehicles_per_hour)), 0
+            # a stream of vehicles_per_hour (0: none, only the vehicles placed at the start)
+            rate = p.vehicles_per_hour
+            t, k = (float(rng.exponential(3600.0 / rate)) if rate > 0.0 else math.inf), 0
             while t < duration:
                 vehicles.append(
                     (
@@ -202,7 +204,7 @@ class SumoTraffic:
                         f'route="{name}" depart="{t:.2f}" departSpeed="desired"/>',
                     )
                 )
-                t += float(rng.exponential(3600.0 / p.vehicles_per_hour))
+                t += float(rng.exponential(3600.0 / rate))
                 k += 1
         lines += [v for _, v in sorted(vehicles, key=lambda v: v[0])]
         lines.append("</routes>")

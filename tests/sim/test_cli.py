@@ -193,3 +193,94 @@ def test_help_names_a_default_once_and_only_where_it_says_something(
     assert text.count("(default: the paper's curve samples") == 1
     assert "1/m) (default: False)" not in text
     assert "-o OUTPUT, --output OUTPUT params.toml to write --nodes" in text  # required
+
+
+# -- bad input on the newer surfaces ---------------------------------------------------------
+
+SMOKE_MIDLANE = ROOT / "scenarios" / "smoke" / "s_curve_midlane_pure_pursuit.toml"
+
+
+def _last_error(capsys: pytest.CaptureFixture[str]) -> str:
+    lines = capsys.readouterr().err.strip().splitlines()
+    return lines[-1] if lines else ""
+
+
+@pytest.mark.parametrize("value", ["0", "-1", "nan", "inf", "soon"])
+def test_a_timeout_is_a_positive_number_of_seconds(
+    value: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    for argv in (
+        ["run", str(SMOKE_MIDLANE), "-o", str(tmp_path / "r")],
+        ["check", str(SMOKE_MIDLANE)],
+        ["evaluate", "--drivers", str(tmp_path), "-o", str(tmp_path / "e")],
+    ):
+        with pytest.raises(SystemExit) as stop:
+            main([*argv, "--timeout", value])
+        assert stop.value.code == 2
+        err = _last_error(capsys)
+        assert "--timeout" in err and repr(value) in err
+
+
+def test_junit_goes_to_a_file_or_into_a_folder_never_over_a_scenario(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    scenario = tmp_path / "s.toml"
+    scenario.write_text(SMOKE_MIDLANE.read_text().replace("../../maps", str(ROOT / "maps")))
+    before = scenario.read_text()
+    assert main(["check", str(scenario), "--junit", str(scenario)]) == 2
+    assert "it would be overwritten" in _last_error(capsys)
+    assert scenario.read_text() == before
+    assert main(["check", str(tmp_path), "--junit", str(scenario)]) == 2  # found in a folder
+    assert main(["check", str(scenario), "--junit", ""]) == 2
+    assert "--junit ''" in _last_error(capsys)
+    folder = tmp_path / "reports"
+    folder.mkdir()
+    assert main(["check", str(scenario), "--junit", str(folder)]) == 0
+    assert (folder / "ldmsim-check.xml").read_text().startswith("<?xml")
+    assert main(["check", str(scenario), "--junit", str(tmp_path / "new" / "j.xml")]) == 0
+    assert (tmp_path / "new" / "j.xml").exists()
+
+
+@pytest.mark.parametrize(
+    ("key", "why"),
+    [
+        ("curves.2", "names no metric: write curves.<number>.<metric>"),
+        ("curves", "names no metric"),
+        ("scenario", "is not a number (it is str)"),
+        ("end_curve", "is not a number (it is none)"),
+        ("curves.2.nope", "the run has no curve 2"),  # 3 s: not as far as curve 2
+    ],
+)
+def test_expect_keys_that_name_no_number_fail_their_bound_and_say_why(
+    key: str, why: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import re
+
+    text = SMOKE_MIDLANE.read_text().replace("../../maps", str(ROOT / "maps"))
+    text = re.sub(r"\[expect\][^\[]*", f'[expect]\n"{key}" = ">= 0"\n', text)
+    text = text.replace('[route]', '[route]\nduration = 3.0', 1)
+    scenario = tmp_path / "s.toml"
+    scenario.write_text(text)
+    assert main(["check", str(scenario)]) == 1
+    err = capsys.readouterr().err
+    assert f"{key}: " in err and why in err and "internal error" not in err
+
+
+def test_render_takes_whole_steps_and_writes_a_gif(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    text = SMOKE_MIDLANE.read_text().replace("../../maps", str(ROOT / "maps"))
+    scenario = tmp_path / "s.toml"
+    scenario.write_text(text.replace("[route]", "[route]\nstart = 1000.0\nduration = 6.0", 1))
+    run = tmp_path / "run"
+    assert main(["run", str(scenario), "-o", str(run)]) == 0
+    for every in ("0", "-5"):
+        assert main(["render", str(run), "--every", every, "-o", str(tmp_path / "a.gif")]) == 2
+        assert f"--every {every}: allowed a whole number of steps from 1" in _last_error(capsys)
+    assert main(["render", str(run), "-o", str(tmp_path / "a.png")]) == 2
+    assert "name a .gif file" in _last_error(capsys)
+    assert main(["render", str(run), "--every", "100000", "-o", str(tmp_path / "one.gif")]) == 0
+    folder = tmp_path / "gifs"
+    folder.mkdir()
+    assert main(["render", str(run), "-o", str(folder), "--from", "1000", "--to", "1100"]) == 0
+    assert (folder / "run.gif").stat().st_size > 0

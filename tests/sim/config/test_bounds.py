@@ -37,3 +37,17 @@ def test_metric_lookup_by_key_and_by_curve() -> None:
         metric_value(metrics, "curves.3.min_border_distance_m")
     with pytest.raises(KeyError, match="no metric 'nope'"):
         metric_value(metrics, "nope")
+
+
+def test_keys_that_name_no_number_say_why() -> None:
+    metrics = {"name": "x", "end_curve": None, "curves": [{"number": 2, "steps": 10}]}
+    for key, why in (
+        ("curves.2", "names no metric"),
+        ("curves", "names no metric"),
+        ("curves.2.nope", "curve 2 has no metric 'nope'"),
+        ("name", r"is not a number \(it is str\)"),
+        ("end_curve", r"is not a number \(it is none\)"),
+    ):
+        with pytest.raises(KeyError, match=why):
+            metric_value(metrics, key)
+    assert metric_value(metrics, "curves.2.steps") == 10.0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import itertools
 import json
 import shutil
 import subprocess
@@ -11,6 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import sumolib
+from hypothesis import given
+from hypothesis import strategies as st
 
 from sim.cli import main
 from sim.mapbuild.build import MapError, build, design, netconvert_binary, read_config
@@ -220,3 +223,21 @@ def test_the_shipped_suite_spans_what_it_says() -> None:
     assert min(r.lane_width_min for r in recipes) <= 2.75
     assert max(r.lane_width_max for r in recipes) >= 3.75
     assert {r.lanes_per_direction for r in recipes} == {1, 2}
+
+
+@given(st.floats(100.0, 1e5), st.floats(100.0, 10000.0))
+def test_road_pieces_end_at_the_roads_length_to_the_bit(length: float, edge_length: float) -> None:
+    """``map generate --seed 3`` once failed on its own file: ``length * n / n`` rounded
+    past the alignment's end."""
+    from sim.mapbuild.xodr import split_stations
+
+    bounds = split_stations(length, edge_length)
+    assert bounds[0] == 0.0 and bounds[-1] == length
+    assert all(b > a for a, b in itertools.pairwise(bounds))
+
+
+def test_the_seeds_that_failed_on_their_own_alignment_build(tmp_path: Path) -> None:
+    from sim.mapbuild.build import generate
+    from sim.mapbuild.recipe import Recipe
+
+    assert generate(tmp_path / "g3", Recipe(seed=3)).exists()

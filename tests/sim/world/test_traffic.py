@@ -136,3 +136,18 @@ def test_traffic_metrics_files_are_strict_json(tmp_path: Path) -> None:
 
     m = json.loads((tmp_path / "r" / "metrics.json").read_text(), parse_constant=refuse)
     assert m["min_longitudinal_gap_oncoming_m"] is None  # no crossing: not measured
+
+
+def test_no_stream_of_vehicles_is_a_road_with_only_the_first_ones() -> None:
+    """``vehicles_per_hour = 0``: the vehicles placed at the start and no stream (it
+    divided by zero)."""
+    sc = _with(1.0)
+    sc = sc.model_copy(
+        update={
+            "traffic": sc.traffic.model_copy(update={"vehicles_per_hour": 0.0}),
+            "route": sc.route.model_copy(update={"duration": 20.0}),
+        }
+    )
+    m = run_scenario(sc).metrics
+    assert m["end_reason"] == "completed"
+    assert m["collisions_sumo"] == 0
