@@ -787,3 +787,75 @@ def test_fuzzed_junit_targets(
     }.get(where, str(tmp_path / where) if where.strip() else where)  # fmt: skip
     judge("--junit", ["check", str(scenario), "--junit", target], ("--junit",), capsys)
     assert scenario.read_text() == before  # never written over
+
+
+# -- run folders read back by plot and render -----------------------------------------------
+
+RUN_EDITS = st.sampled_from(
+    [
+        ("timeseries.parquet", "truncate"), ("timeseries.parquet", "empty"),
+        ("timeseries.parquet", "dir"), ("timeseries.parquet", "drop_s"),
+        ("timeseries.parquet", "no_rows"), ("timeseries.parquet", "text_column"),
+        ("metrics.json", "not_json"), ("metrics.json", "list"), ("metrics.json", "curves_str"),
+        ("metrics.json", "curve_no_start"), ("metrics.json", "missing"),
+        ("scenario.json", "not_json"), ("scenario.json", "no_route"),
+        ("scenario.json", "no_vehicle"), ("scenario.json", "bad_route"),
+        ("scenario.json", "width_str"), ("none", "none"),
+    ]
+)  # fmt: skip
+
+
+def _edit_run(run: Path, file: str, how: str) -> None:
+    import json as _json
+
+    import pandas as pd
+
+    f = run / file
+    if file == "timeseries.parquet":
+        frame = pd.read_parquet(f)
+        if how == "truncate":
+            f.write_bytes(f.read_bytes()[: len(f.read_bytes()) // 2])
+        elif how == "empty":
+            f.write_bytes(b"")
+        elif how == "dir":
+            f.unlink()
+            f.mkdir()
+        elif how == "drop_s":
+            frame.drop(columns=["s"]).to_parquet(f)
+        elif how == "no_rows":
+            frame.iloc[:0].to_parquet(f)
+        elif how == "text_column":
+            frame.assign(v=frame["v"].astype(str)).to_parquet(f)
+    elif file != "none":
+        data = _json.loads(f.read_text())
+        edits = {
+            "not_json": "{nope", "list": "[1, 2]", "missing": None,
+            "curves_str": _json.dumps({**data, "curves": "all"}),
+            "curve_no_start": _json.dumps({**data, "curves": [{"number": 1, "s_end": 5.0}]}),
+            "no_route": _json.dumps({k: v for k, v in data.items() if k != "route"}),
+            "no_vehicle": _json.dumps({k: v for k, v in data.items() if k != "vehicle"}),
+            "bad_route": _json.dumps({**data, "route": {**data.get("route", {}), "start": "x"}}),
+            "width_str": _json.dumps({**data, "vehicle": {**data.get("vehicle", {}), "width": 0}}
+                                     | {"vehicle": {"width": "w"}}),
+        }  # fmt: skip
+        text = edits[how]
+        if text is None:
+            f.unlink()
+        else:
+            f.write_text(text)
+
+
+@settings(max_examples=34, **SETTINGS)
+@given(RUN_EDITS, st.sampled_from(["plot", "render"]))
+def test_mutated_run_folders(
+    short_run: tuple[Path, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str],
+    edit: tuple[str, str], command: str,
+) -> None:  # fmt: skip
+    run = tmp_path / os.urandom(3).hex()
+    shutil.copytree(short_run[1], run)
+    _edit_run(run, *edit)
+    gif = ["render", str(run), "-o", str(run / "a.gif")]
+    argv = ["plot", str(run)] if command == "plot" else gif
+    names = (edit[0], str(run)) if edit[0] != "none" else (str(run),)
+    judge(f"run folder ({command})", argv, names, capsys)
+    shutil.rmtree(run, ignore_errors=True)

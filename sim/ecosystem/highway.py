@@ -1,8 +1,8 @@
 """highway-env on our maps: its Road and lane classes, its vehicles and pygame renderer.
 
-:func:`highway_road` builds a ``highway_env.road.road.Road`` whose network holds both
-lanes of an ldmsim map as ``PolyLaneFixedWidth`` lanes through the lane centre lines, so
-highway-env's vehicles and behaviours drive on Main Road 62. highway-env draws with the
+:func:`highway_road` builds a ``highway_env.road.road.Road`` whose network holds the lane
+of an ldmsim road (a route of any net) as a ``PolyLaneFixedWidth`` lane through its centre
+line, so highway-env's vehicles and behaviours drive on Main Road 62. highway-env draws with the
 y axis down; the map is mirrored (``y -> -y``, headings negated) on the way in so the
 picture is not, and :func:`to_highway` / :func:`from_highway` convert poses.
 
@@ -13,7 +13,6 @@ following the car.
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 from typing import Any
@@ -33,30 +32,23 @@ def from_highway(x: Any, y: Any, heading: Any) -> tuple[Any, Any, Any]:
     return x, -np.asarray(y), -np.asarray(heading)
 
 
-def highway_road(net: str | Path, spacing: float = 20.0) -> Any:
-    """A highway-env ``Road`` with the map's two lanes (``fwd`` and ``bwd`` edges)."""
+def highway_road(road: Road, spacing: float = 20.0) -> Any:
+    """A highway-env ``Road`` of the run's lane (``start`` to ``end``; its drawing is the
+    ego lane's own): the route the run drove, one-way roads and junction nets alike."""
     from highway_env.road.lane import LineType, PolyLaneFixedWidth
     from highway_env.road.road import Road as HRoad
     from highway_env.road.road import RoadNetwork
 
     network = RoadNetwork()
-    for direction, (a, b) in (("forward", ("start", "end")), ("backward", ("end", "start"))):
-        road = Road.from_net(net, direction)
-        s = np.arange(0.0, road.length, spacing)
-        s = np.append(s, road.length)
-        x, y = road.to_xy(s, 0.0)
-        hx, hy, _ = to_highway(x, y, 0.0)
-        lines = (
-            (LineType.STRIPED, LineType.CONTINUOUS_LINE)
-            if direction == "forward"
-            else (LineType.NONE, LineType.CONTINUOUS_LINE)
-        )
-        lane = PolyLaneFixedWidth(
-            list(zip(hx.tolist(), hy.tolist(), strict=True)),
-            width=road.lane_width,
-            line_types=lines,
-        )
-        network.add_lane(a, b, lane)
+    s = np.append(np.arange(0.0, road.length, spacing), road.length)
+    x, y = road.to_xy(s, 0.0)
+    hx, hy, _ = to_highway(x, y, 0.0)
+    lane = PolyLaneFixedWidth(
+        list(zip(hx.tolist(), hy.tolist(), strict=True)),
+        width=road.lane_width,
+        line_types=(LineType.STRIPED, LineType.CONTINUOUS_LINE),
+    )
+    network.add_lane("start", "end", lane)
     return HRoad(network=network, np_random=np.random.default_rng(0), record_history=False)
 
 
@@ -104,7 +96,6 @@ def render_run(
     ``every`` steps."""
     os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
     os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
-    import pandas as pd
     import pygame
     from highway_env.road.graphics import WorldSurface
     from highway_env.vehicle.graphics import VehicleGraphics
@@ -121,18 +112,17 @@ def render_run(
         out_path = out_path / f"{run.resolve().name}.gif"
     elif out_path.suffix.lower() != ".gif":
         raise UserError(f"-o {out}: the render is a GIF; name a .gif file (or a folder)")
-    try:
-        frame = pd.read_parquet(run / "timeseries.parquet")
-        scenario = json.loads((run / "scenario.json").read_text())
-        metrics = json.loads((run / "metrics.json").read_text())
-    except (FileNotFoundError, NotADirectoryError) as exc:
-        raise UserError(f"{run}: not a run folder of `ldmsim run` ({exc})") from None
+    from sim.run.folder import read_run, run_road
+
+    folder = read_run(run)
+    frame, scenario, metrics = folder.frame, folder.scenario, folder.metrics
+    road = run_road(folder)
     s = frame["s"].to_numpy()
     a, b, what = render_window(metrics, s, curve, start, stop)
     steps = np.flatnonzero((s >= a) & (s <= b))
     if steps.size == 0:
         raise UserError(f"{run}: the run has no step between {a:.0f} and {b:.0f} m")
-    hroad = highway_road(scenario["map"])
+    hroad = highway_road(road)
     vp = scenario["vehicle"]
     pygame.display.init()
     pygame.display.set_mode(size)  # pixel formats for the vehicle sprites (off-screen)
@@ -145,12 +135,6 @@ def render_run(
     ego.LENGTH, ego.WIDTH = float(vp["length"]), float(vp["width"])
     front = float(vp["length"]) - float(vp["rear_overhang"])
     px, py = to_highway(frame["path_x"].to_numpy(), frame["path_y"].to_numpy(), 0.0)[:2]
-    from sim.config.world import RouteConfig
-    from sim.world.road import scenario_road
-
-    road = scenario_road(
-        scenario["map"], RouteConfig(**{**scenario["route"], "map": scenario["map"]})
-    )
     near = (road.s >= a - 100.0) & (road.s <= b + 100.0)
     borders = []
     for bx, by in (road.left_border(), road.right_border()):

@@ -108,23 +108,10 @@ def map_figure(road: Road, out: str | Path, title: str | None = None) -> Path:
 
 
 def _load_run(run_dir: Path) -> tuple[Any, Road, dict[str, Any]]:
-    import json
+    from sim.run.folder import read_run, run_road
 
-    import pandas as pd
-
-    from sim.config.errors import RoadError
-
-    try:
-        frame = pd.read_parquet(run_dir / "timeseries.parquet")
-        scenario = json.loads((run_dir / "scenario.json").read_text())
-    except FileNotFoundError as exc:
-        raise RoadError(f"{run_dir}: not a run folder ({exc.filename} missing)") from None
-    from sim.config.world import RouteConfig
-    from sim.world.road import scenario_road
-
-    route = RouteConfig(**{**scenario["route"], "map": scenario["map"]})
-    road = scenario_road(scenario["map"], route)
-    return frame, road, scenario
+    folder = read_run(run_dir)
+    return folder.frame, run_road(folder), folder.scenario
 
 
 def run_figures(run_dir: Path, curve: int | None = None, out: Path | None = None) -> list[Path]:

@@ -12,6 +12,7 @@ from gymnasium.utils.env_checker import check_env
 
 from sim.cli import main
 from sim.config.world import VehicleParams
+from sim.world.road import Road
 from sim.world.vehicle import DYNAMIC
 from tests.conftest import ROOT, S_CURVE_NET
 
@@ -63,7 +64,7 @@ def test_highway_env_vehicles_drive_on_our_road() -> None:
 
     from sim.ecosystem.highway import highway_road
 
-    road = highway_road(S_CURVE_NET)
+    road = highway_road(Road.from_net(S_CURVE_NET))
     lane = road.network.get_lane(("start", "end", 0))
     car = IDMVehicle(road, lane.position(10.0, 0.0), lane.heading_at(10.0), 25.0)
     road.vehicles.append(car)

@@ -290,3 +290,21 @@ def test_a_lane_that_ends_merges_or_says_where_the_route_stops(tmp_path: Path) -
     with pytest.raises(RoadError, match=r"lane 0 of edge 'a' ends before edge 'b' and no lane "
                        r"of 'a' goes on: the route stops at edge 'a'"):  # fmt: skip
         Road.from_net(dead, route=RouteSpec(edges=("a", "b"), lane=0), cache=False)
+
+
+def test_plot_and_render_draw_a_run_on_a_one_way_road(winding: Path, tmp_path: Path) -> None:
+    """``render`` drew both directions of the map, ignoring the run's route: a one-way net
+    that ``run`` and ``plot`` handle was refused."""
+    xodr = winding.with_suffix("").with_suffix(".xodr").read_text()
+    (tmp_path / "one.xodr").write_text(re.sub(r"<left>.*?</left>", "", xodr, flags=re.S))
+    net = _plain(tmp_path / "one.xodr", tmp_path / "one.net.xml")
+    scenario = tmp_path / "s.toml"
+    scenario.write_text(
+        f'name = "one_way"\n[route]\nmap = "{net}"\nstart = 200.0\nduration = 8.0\n'
+        '[planner]\nkind = "midlane"\n[controller]\nkind = "pure_pursuit"\n'
+    )
+    run = tmp_path / "run"
+    assert main(["run", str(scenario), "-o", str(run)]) == 0
+    assert main(["plot", str(run)]) == 0
+    assert main(["render", str(run), "-o", str(tmp_path / "one.gif")]) == 0
+    assert (tmp_path / "one.gif").stat().st_size > 0
