@@ -186,6 +186,43 @@ def _read_mat(path: Path) -> dict[str, Any]:
     return {k: v for k, v in loadmat(path).items() if not k.startswith("__")}
 
 
+MIN_ROWS = 10  # a recording shorter than this is no drive
+MAX_SPAN = 86_400.0  # [s] a day: a longer span is a time unit or a typo
+MAX_SAMPLES = 20_000_000  # on the output clock: what a day at 200 Hz holds
+MAX_GAP = 5.0  # [s] a gap between two samples longer than this is not bridged
+
+
+def _check_clock(src: str, column: str, t: FloatArray, rate: float) -> None:
+    """The time column before any work on it: its span (a day at most: a unit mistake or a
+    1e12 typo would resample to terabytes), the output samples it makes, its typical step
+    (1 ms to 10 s between samples; else the unit is wrong) and its gaps (none longer than
+    ``MAX_GAP``: samples are interpolated across, not invented over minutes)."""
+    span = float(t[-1])
+    if not np.isfinite(span) or span > MAX_SPAN:
+        raise DriveError(
+            f"{src}: column {column!r} (time) spans {span:.3g} s, more than a day: check its "
+            "unit (ms as s?) and for a typo"
+        )
+    if span * rate > MAX_SAMPLES:
+        raise DriveError(
+            f"{src}: {span:.0f} s at {rate:g} Hz is {span * rate:.3g} samples (at most "
+            f"{MAX_SAMPLES:.0e}): lower [drive] rate or check column {column!r}'s unit"
+        )
+    steps = np.diff(t)
+    typical = float(np.median(steps))
+    if not 1e-3 <= typical <= 10.0:
+        raise DriveError(
+            f"{src}: column {column!r} (time) steps by {typical:.3g} s between samples "
+            "(allowed 1 ms to 10 s): check its unit"
+        )
+    gap = int(np.argmax(steps))
+    if steps[gap] > MAX_GAP:
+        raise DriveError(
+            f"{src}: column {column!r} (time) jumps {steps[gap]:.1f} s at row {gap + 1} "
+            f"(at most {MAX_GAP:g} s are bridged): split the recording there"
+        )
+
+
 def _fixes(t: FloatArray, a: FloatArray, b: FloatArray) -> NDArray[np.bool_]:
     """The samples where a position is new: a held fix repeats the previous values."""
     keep = np.ones(t.size, dtype=bool)
@@ -271,6 +308,11 @@ def import_drive(
     raw = _read_table(path, fmt, sorted({s.column for s in sig.values()}))
     v = {k: raw[s.column] * s.factor for k, s in sig.items()}
     src = str(path)
+    rows = int(v["time"].size)
+    if rows < MIN_ROWS:
+        raise DriveError(
+            f"{src}: {rows} row(s); a drive needs at least {MIN_ROWS} samples (a second at 10 Hz)"
+        )
     t = v["time"] - v["time"][0]  # from the first sample (GPS time in ms is ~1e12)
     for k in ("time", "speed", "yaw_rate", *(("latitude", "longitude") if "latitude" in v else ())):
         bad = np.flatnonzero(~np.isfinite(v[k]))
@@ -281,6 +323,7 @@ def import_drive(
         raise DriveError(
             f"{src}: column {sig['time'].column!r} (time) does not increase at row {back[0] + 1}"
         )
+    _check_clock(src, sig["time"].column, t, mapping.rate)
     _check_range(src, "speed", sig["speed"].column, v["speed"], 70.0, "check the unit: m/s?")
     _check_range(src, "yaw rate", sig["yaw_rate"].column, v["yaw_rate"], 2.0, "deg/s as rad/s?")
     for k in ("lane_left", "lane_right"):

@@ -218,3 +218,36 @@ def test_matlab_files(original: Path, tmp_path: Path, version: str) -> None:
     a, b = drive_file.load_checked(out).columns, drive_file.load_checked(from_csv).columns
     for k in ("x", "y", "speed", "lane_left", "lane_heading"):
         np.testing.assert_allclose(a[k], b[k], atol=1e-6, err_msg=k)
+
+
+def test_the_clock_is_checked_before_any_work(original: Path, tmp_path: Path) -> None:
+    """Too few rows, a span of years (a 1e12 typo, ms as s), a step that is no sampling
+    interval, a minute's gap: each one line naming the recording and the time column,
+    before resampling (1e12 ms as s would allocate terabytes)."""
+    import time as clock
+
+    frame = _foreign(original, tmp_path / "rec.csv", np.random.default_rng(1))
+    mapping = read_mapping(_mapping(tmp_path))
+    t = frame["GPS_time"]
+    last = frame.index == len(frame) - 1
+    cases = {
+        "header": (frame.iloc[:0], r"0 row\(s\); a drive needs at least 10 samples"),
+        "two": (frame.iloc[:2], r"2 row\(s\)"),
+        "typo": (frame.assign(GPS_time=t.where(~last, 1e300)), "more than a day: check"),
+        "ms_as_s": (frame.assign(GPS_time=t * 1000.0), "more than a day"),
+        "gap": (
+            frame.assign(GPS_time=t.where(frame.index < 2000, t + 60_000.0)),
+            r"jumps 60\.0 s at row 2000",
+        ),
+    }
+    for name, (edited, why) in cases.items():
+        f = tmp_path / f"{name}.csv"
+        edited.to_csv(f, index=False)
+        t0 = clock.monotonic()
+        with pytest.raises(DriveError, match=why) as info:
+            import_drive(f, mapping, tmp_path / f"{name}.parquet")
+        assert clock.monotonic() - t0 < 2.0, name
+        assert str(f) in str(info.value) and ("GPS_time" in str(info.value) or "row" in why)
+    slow = read_mapping(_mapping(tmp_path, **{'unit = "ms"': 'unit = "us"'}))
+    with pytest.raises(DriveError, match=r"steps by .* s between samples \(allowed 1 ms to 10 s\)"):
+        import_drive(tmp_path / "rec.csv", slow, tmp_path / "us.parquet")
