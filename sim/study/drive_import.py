@@ -37,6 +37,7 @@ when the lane points left of the car).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -401,7 +402,7 @@ def import_drive(
         cols[k] = np.where(near, cols[k], 0.0)  # masked samples: 0, flagged by lane_valid
     meta = {"source": src, "mapping": mapping.source}
     if net is not None:
-        meta["map"] = str(net)
+        meta["map"] = str(Path(net).resolve())  # found from wherever the drive is used
     if frame is not None:
         meta["projection"] = frame
     if driver:
@@ -409,29 +410,64 @@ def import_drive(
     return drive_file.write(output, cols, meta)
 
 
+def _map_frame(meta_path: Path) -> tuple[str, tuple[float, float]]:
+    """The projection and net offset of a map's metadata file, checked."""
+    import json
+
+    try:
+        meta = json.loads(meta_path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise DriveError(f"{meta_path}: not JSON ({exc})") from None
+    if not isinstance(meta, dict):
+        raise DriveError(f"{meta_path}: the map metadata must be a JSON object")
+    projection = meta.get("projection")
+    if not isinstance(projection, str) or not projection.strip():
+        raise DriveError(f"{meta_path}: needs 'projection' (a proj string) to place lat/lon")
+    offset = meta.get("net_offset", [0.0, 0.0])
+    if (
+        not isinstance(offset, list)
+        or len(offset) != 2
+        or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in offset)
+        or not all(math.isfinite(float(v)) for v in offset)
+    ):
+        raise DriveError(f"{meta_path}: 'net_offset' must be two numbers [x, y] in metres")
+    return projection, (float(offset[0]), float(offset[1]))
+
+
 def _project(
     lat: FloatArray, lon: FloatArray, net: str | Path | None
 ) -> tuple[FloatArray, FloatArray, str]:
     """Latitude/longitude to the map's frame (its metadata's projection, or the net's
     location), or to a transverse Mercator centred on the first fix."""
-    import json
 
     from sim.world.geo import LocalFrame
 
     if net is not None:
         n = Path(net)
+        if not n.is_file():
+            raise DriveError(f"{n}: --map: net file not found")
         stem = n.name.removesuffix(".net.xml").removesuffix(".xml")
         meta_path = n.with_name(f"{stem}.map.json")
         if meta_path.is_file():
-            meta = json.loads(meta_path.read_text())
-            frame = LocalFrame(meta["projection"])
-            x, y = frame.to_xy(lat, lon)
-            ox, oy = meta.get("net_offset", [0.0, 0.0])
-            return x + ox, y + oy, meta["projection"]
+            projection, (ox, oy) = _map_frame(meta_path)
+            try:
+                x, y = LocalFrame(projection).to_xy(lat, lon)
+            except Exception as exc:  # pyproj raises its own errors for a bad definition
+                raise DriveError(
+                    f"{meta_path}: 'projection' is not a usable projection ({type(exc).__name__})"
+                ) from None
+            return x + ox, y + oy, projection
         import sumolib
 
-        sumo_net = sumolib.net.readNet(str(n))
-        xy = np.array([sumo_net.convertLonLat2XY(o, a) for a, o in zip(lat, lon, strict=True)])
+        try:
+            sumo_net = sumolib.net.readNet(str(n))
+            xy = np.array(
+                [sumo_net.convertLonLat2XY(o, a) for a, o in zip(lat, lon, strict=True)]
+            )
+        except Exception as exc:  # sumolib raises anything from xml.sax to KeyError
+            raise DriveError(
+                f"{n}: --map: not a readable SUMO net with a location ({type(exc).__name__})"
+            ) from None
         return xy[:, 0], xy[:, 1], "net"
     proj = (
         f"+proj=tmerc +lat_0={lat[0]:.7f} +lon_0={lon[0]:.7f} +k=1 +x_0=0 +y_0=0 "

@@ -361,7 +361,10 @@ def _score(
     recorded = drive is not None
     samples = planning_samples(road, ref, DEFAULT_NODES, curvature_source=src, offsets=offsets)
     # the paper's fit (Eq. 10): no intercept, curve samples, on the drive it is scored on
-    ldm = fit_ldm(samples.U, samples.D, curves_only=True)
+    try:
+        ldm = fit_ldm(samples.U, samples.D, curves_only=True)
+    except CalibrationError as exc:  # say which drive
+        raise CalibrationError(f"{ref.source}: {exc}") from None
     fits = {"ldm": ldm, "ldm_smooth": ldm}
     if held is not None:
         fits["ldm_heldout"] = fit_ldm(held.U, held.D, curves_only=True)  # the way back

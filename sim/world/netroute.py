@@ -229,17 +229,20 @@ def _ends_meet(net: Any, a: list[str], b: list[str]) -> bool:
     )
 
 
-def _rightmost_passenger(edge: Any) -> int:
+def _rightmost_passenger(edge: Any, path: Path) -> int:
     for lane in edge.getLanes():
         if lane.allows("passenger"):
             return int(lane.getIndex())
-    raise RoadError(f"edge {edge.getID()!r} has no lane that allows passenger cars")
+    raise RoadError(
+        f"{path}: edge {edge.getID()!r} has no lane that allows passenger cars "
+        "(name another start with route.edges, or a lane with route.lane)"
+    )
 
 
 def _start_lane(edge: Any, lane: int | None, path: Path) -> int:
     """``route.lane`` on the route's first edge (checked), or its rightmost car lane."""
     if lane is None:
-        return _rightmost_passenger(edge)
+        return _rightmost_passenger(edge, path)
     n = len(edge.getLanes())
     if not 0 <= lane < n:
         raise RoadError(

@@ -228,7 +228,9 @@ class Road:
         direction = spec.direction
         path = Path(net)
         if direction not in DIRECTIONS:
-            raise RoadError(f"direction {direction!r} is not one of {list(DIRECTIONS)}")
+            raise RoadError(
+                f"{path}: direction {direction!r} is not one of {list(DIRECTIONS)}"
+            )
         if not path.is_file():
             raise RoadError(f"{path}: net file not found")
         meta_path = path.with_name(f"{_net_stem(path)}.map.json")

@@ -4,6 +4,7 @@ comes back through `drives import`, calibrates to the same P, and rebuilds its r
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -251,3 +252,38 @@ def test_the_clock_is_checked_before_any_work(original: Path, tmp_path: Path) ->
     slow = read_mapping(_mapping(tmp_path, **{'unit = "ms"': 'unit = "us"'}))
     with pytest.raises(DriveError, match=r"steps by .* s between samples \(allowed 1 ms to 10 s\)"):
         import_drive(tmp_path / "rec.csv", slow, tmp_path / "us.parquet")
+
+
+def test_a_map_that_cannot_place_the_drive_is_named(original: Path, tmp_path: Path) -> None:
+    """``drives import --map``: a net that is not there, a CSV given as the net, a
+    ``.map.json`` beside it that is not JSON, is a list, lacks or botches its projection
+    or has a string offset; each one line naming the file. The map is stored absolute."""
+    import shutil
+
+    _foreign(original, tmp_path / "rec.csv", np.random.default_rng(2))
+    mapping = read_mapping(_mapping(tmp_path))
+    rec = tmp_path / "rec.csv"
+    with pytest.raises(DriveError, match="net file not found"):
+        import_drive(rec, mapping, tmp_path / "a.parquet", net=tmp_path / "nope.net.xml")
+    with pytest.raises(DriveError, match="not a readable SUMO net"):
+        import_drive(rec, mapping, tmp_path / "b.parquet", net=rec)
+    folder = tmp_path / "map"
+    folder.mkdir()
+    net = folder / "s_curve.net.xml"
+    shutil.copy(S_CURVE_NET, net)
+    meta = json.loads(S_CURVE_NET.with_name("s_curve.map.json").read_text())
+    for text, why in (
+        ("{nope", "not JSON"),
+        ("[1, 2]", "must be a JSON object"),
+        (json.dumps({k: v for k, v in meta.items() if k != "projection"}), "needs 'projection'"),
+        (json.dumps({**meta, "projection": "+proj=nonsense"}), "not a usable projection"),
+        (json.dumps({**meta, "net_offset": "0,0"}), "'net_offset' must be two numbers"),
+    ):
+        (folder / "s_curve.map.json").write_text(text)
+        with pytest.raises(DriveError, match=why) as info:
+            import_drive(rec, mapping, tmp_path / "c.parquet", net=net)
+        assert "s_curve.map.json" in str(info.value)
+    (folder / "s_curve.map.json").write_text(json.dumps(meta))
+    out = import_drive(rec, mapping, tmp_path / "d.parquet", net=Path(os.path.relpath(net)))
+    stored = drive_file.load(out).map
+    assert stored is not None and Path(stored).is_absolute()
