@@ -282,7 +282,7 @@ def build(folder: str | Path) -> Path:
         "--no-warnings",
         "false",
     ]
-    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    proc = run_netconvert(cmd, xodr)
     messages = (proc.stdout + proc.stderr).strip()
     # a lane that begins (lane_pattern) has no lane before it: that is the design
     lines = [ln for ln in messages.splitlines() if not any(ok in ln for ok in EXPECTED_WARNINGS)]
@@ -361,8 +361,51 @@ def import_net(source: str | Path, folder: str | Path) -> Path:
     flag = "--opendrive-files" if kind == ".xodr" else "--osm-files"
     cmd = [netconvert_binary(), flag, str(src), "--output-file", str(net), *IMPORT_OPTIONS[kind]]
     cmd += ["--no-turnarounds", "true", "--precision", "6"]
-    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    proc = run_netconvert(cmd, src)
     if proc.returncode != 0 or not net.is_file():
-        last = (proc.stdout + proc.stderr).strip().splitlines()
-        raise MapError(f"netconvert could not read {src}: {last[-1] if last else 'no output'}")
+        raise MapError(f"netconvert could not read {src}: {netconvert_error(proc)}")
     return net
+
+
+NETCONVERT_TIMEOUT = 120.0  # [s] a rural road takes seconds; a broken file can take minutes
+NETCONVERT_MEMORY = 4 << 30  # [bytes] of address space (a NaN geometry took 12.6 GB)
+
+
+def _limit_memory() -> None:  # in the child, before netconvert starts
+    import resource
+
+    resource.setrlimit(resource.RLIMIT_AS, (NETCONVERT_MEMORY, NETCONVERT_MEMORY))
+
+
+def run_netconvert(cmd: list[str], source: Path) -> subprocess.CompletedProcess[str]:
+    """netconvert on ``source``, bounded: ``NETCONVERT_TIMEOUT`` of wall time and
+    ``NETCONVERT_MEMORY`` of address space (a ``MapError`` naming the file beyond either)."""
+    import sys
+
+    limit = _limit_memory if sys.platform.startswith("linux") else None
+    try:
+        proc = subprocess.run(
+            cmd, capture_output=True, text=True, check=False, timeout=NETCONVERT_TIMEOUT,
+            preexec_fn=limit,
+        )  # fmt: skip
+    except subprocess.TimeoutExpired:
+        raise MapError(
+            f"netconvert on {source} ran past {NETCONVERT_TIMEOUT:g} s and was stopped: "
+            "check the file's geometry (a NaN or a huge value)"
+        ) from None
+    if proc.returncode != 0 and "bad_alloc" in (proc.stdout + proc.stderr):
+        raise MapError(
+            f"netconvert on {source} ran out of its {NETCONVERT_MEMORY >> 30} GiB: check the "
+            "file's geometry (a NaN or a huge value)"
+        )
+    return proc
+
+
+def netconvert_error(proc: subprocess.CompletedProcess[str]) -> str:
+    """netconvert's own error line (its first ``Error:``), not its closing Quitting line."""
+    lines = [ln.strip() for ln in (proc.stdout + proc.stderr).splitlines() if ln.strip()]
+    errors = [ln for ln in lines if ln.startswith("Error:")]
+    if errors:
+        return errors[0]
+    useful = [ln for ln in lines if not ln.startswith("Quitting")]
+    return useful[-1] if useful else (lines[-1] if lines else "no output")

@@ -23,6 +23,7 @@ again), ``alignment.toml``, the ``.xodr`` and the net.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import asdict
 from pathlib import Path
 
@@ -35,6 +36,8 @@ from sim.world.alignment import Alignment, ElementKind, chain
 from sim.world.geo import tmerc
 
 Piece = tuple[ElementKind, float, float, float]
+#: a suite road's name: one folder inside the output (no path, no "..", nothing to escape)
+SUITE_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,99}")
 
 
 def _curve(radius: float, deflection: float, sign: float) -> list[Piece]:
@@ -117,9 +120,19 @@ def read_suite(path: str | Path) -> list[tuple[str, Recipe]]:
     if not isinstance(roads, list) or not roads:
         raise MapError(f"{p}: needs [[road]] tables")
     out = []
+    seen: set[str] = set()
     for i, table in enumerate(roads):
         if not isinstance(table, dict) or not isinstance(table.get("name"), str):
             raise MapError(f"{p}: road {i + 1} needs a 'name'")
+        name = table["name"]
+        if not SUITE_NAME.fullmatch(name) or name in (".", ".."):
+            raise MapError(
+                f"{p}: road {i + 1} name {name!r}: allowed a folder name of letters, digits, "
+                "'_', '-' and '.' (it is written inside the output folder)"
+            )
+        if name in seen:
+            raise MapError(f"{p}: road name {name!r} is given twice (the second would overwrite)")
+        seen.add(name)
         rest = {k: v for k, v in table.items() if k != "name"}
-        out.append((table["name"], Recipe.from_table(rest, f"{p}: road {table['name']!r}")))
+        out.append((name, Recipe.from_table(rest, f"{p}: road {name!r}")))
     return out

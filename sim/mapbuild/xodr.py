@@ -9,9 +9,17 @@ way). The map's projection is written into ``<geoReference>`` so the net carries
 
 from __future__ import annotations
 
-from xml.sax.saxutils import escape
+from xml.sax.saxutils import escape as _escape
 
 from sim.world.alignment import Alignment, Element
+
+
+def escape(text: str) -> str:
+    """Text for an XML attribute in double quotes: ``& < >``, the quote and the line
+    breaks as references; control characters XML cannot hold at all dropped (a map named
+    after its folder may hold any of them)."""
+    kept = "".join(c for c in text if c >= " " or c in "\t\n\r")
+    return _escape(kept, {'"': "&quot;", "\n": "&#10;", "\r": "&#13;", "\t": "&#9;"})
 
 
 def road_id(k: int) -> str:

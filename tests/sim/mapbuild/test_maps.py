@@ -241,3 +241,41 @@ def test_the_seeds_that_failed_on_their_own_alignment_build(tmp_path: Path) -> N
     from sim.mapbuild.recipe import Recipe
 
     assert generate(tmp_path / "g3", Recipe(seed=3)).exists()
+
+
+def test_netconvert_is_bounded_and_its_own_error_line_kept(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A file netconvert rejects: its "Error: ..." line, not "Quitting (on error)."; a run
+    past the time bound is stopped and named (the bound made tiny here)."""
+    import sim.mapbuild.build as build_mod
+    from sim.mapbuild.build import import_net
+
+    bad = tmp_path / "g.xodr"
+    bad.write_text("garbage")
+    with pytest.raises(MapError, match=r"g\.xodr: Error: invalid document structure"):
+        import_net(bad, tmp_path / "out")
+    monkeypatch.setattr(build_mod, "NETCONVERT_TIMEOUT", 1e-3)
+    src = S_CURVE_NET.with_name("s_curve.xodr")
+    with pytest.raises(MapError, match=r"s_curve\.xodr ran past 0\.001 s and was stopped"):
+        import_net(src, tmp_path / "slow")
+
+
+def test_suite_names_stay_inside_the_output_and_names_are_escaped(tmp_path: Path) -> None:
+    from sim.mapbuild.build import generate
+    from sim.mapbuild.generate import read_suite
+    from sim.mapbuild.recipe import Recipe
+    from sim.mapbuild.xodr import escape
+
+    for name in ("../x", "/abs", "a/b", "..", "", "we\"ird"):
+        f = tmp_path / "s.toml"
+        f.write_text(f'[[road]]\nname = {json.dumps(name)}\nseed = 1\n')
+        with pytest.raises(MapError, match="allowed a folder name"):
+            read_suite(f)
+    f.write_text('[[road]]\nname = "a"\nseed = 1\n[[road]]\nname = "a"\nseed = 2\n')
+    with pytest.raises(MapError, match="given twice"):
+        read_suite(f)
+    assert escape('a"b<c>&\n\x01') == "a&quot;b&lt;c&gt;&amp;&#10;"
+    # a folder named with a quote makes a map whose files read back
+    net = generate(tmp_path / 'we"ird', Recipe(seed=5, length=1000.0))
+    assert Road.from_net(net, cache=False).length > 900.0
