@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from sim.cli.common import Group, Progress, add, direction_option
@@ -91,10 +92,17 @@ def _build(args: argparse.Namespace) -> int:
 
 
 def _wrote(net: Path, also: str = "") -> int:
-    """Say what a new net holds: its route, length and lane."""
+    """Say what a new net holds: its route, length and lane; or, where the net is more than
+    one road (a junction net, several ways), that it was written and how to drive it."""
+    from sim.config.errors import RoadError
     from sim.world.road import Road
 
-    road = Road.from_net(net, cache=False)
+    try:
+        road = Road.from_net(net, cache=False)
+    except RoadError as exc:
+        print(f"wrote {net}{also}")
+        print(f"note: {str(exc).removeprefix(f'{net}: ')}", file=sys.stderr)
+        return 0
     print(
         f"wrote {net}: route {len(road.edges)} edge(s), {road.length:.0f} m, lane "
         f"{road.lane_width:.2f} m, left of it: {road.left_kind}{also}"

@@ -85,15 +85,42 @@ def write(path: str | Path, columns: dict[str, Any], meta: dict[str, str]) -> Pa
     import pyarrow.parquet as pq
 
     p = Path(path)
+    if p.is_dir():
+        raise DriveError(f"{p}: is a folder; name the drive file to write (a .parquet)")
     p.parent.mkdir(parents=True, exist_ok=True)
     table = pa.table(columns)
     kv = {b"ldmsim.schema": SCHEMA.encode()}
     kv.update({f"ldmsim.{k}".encode(): str(v).encode() for k, v in meta.items()})
     table = table.replace_schema_metadata({**(table.schema.metadata or {}), **kv})
     tmp = p.with_name(f".{p.name}.{os.getpid()}.tmp")
-    pq.write_table(table, tmp)
-    os.replace(tmp, p)
+    try:
+        pq.write_table(table, tmp)
+        os.replace(tmp, p)
+    finally:
+        tmp.unlink(missing_ok=True)  # nothing left behind, whatever broke
     return p
+
+
+def check_columns(cols: dict[str, FloatArray], where: str) -> None:
+    """Every column of a drive finite and within its range (:data:`COLUMNS`,
+    :data:`OPTIONAL`); ``where`` names the file in the error (the importer checks what it
+    would write before writing it)."""
+    for name, v in cols.items():
+        if name not in COLUMNS and name not in OPTIONAL:
+            continue
+        bad = np.flatnonzero(~np.isfinite(v))
+        if bad.size:
+            raise DriveError(
+                f"{where}: column '{name}' has a missing or non-finite value at row "
+                f"{bad[0]} ({bad.size} rows in all)"
+            )
+        lo, hi = COLUMNS.get(name) or OPTIONAL[name]
+        out = np.flatnonzero((v < lo) | (v > hi))
+        if out.size:
+            raise DriveError(
+                f"{where}: column '{name}' = {v[out[0]]:g} at row {out[0]} is outside "
+                f"[{lo:g}, {hi:g}] (check the unit)"
+            )
 
 
 def load_checked(path: str | Path) -> Drive:
@@ -118,23 +145,10 @@ def load_checked(path: str | Path) -> Drive:
     cols: dict[str, FloatArray] = {}
     for name in [*COLUMNS, *(c for c in OPTIONAL if c in names)]:
         try:
-            v = table.column(name).to_numpy(zero_copy_only=False).astype(float)
+            cols[name] = table.column(name).to_numpy(zero_copy_only=False).astype(float)
         except (TypeError, ValueError):
             raise DriveError(f"{p}: column '{name}' is not numeric") from None
-        bad = np.flatnonzero(~np.isfinite(v))
-        if bad.size:
-            raise DriveError(
-                f"{p}: column '{name}' has a missing or non-finite value at row "
-                f"{bad[0]} ({bad.size} rows in all)"
-            )
-        lo, hi = COLUMNS.get(name) or OPTIONAL[name]
-        out = np.flatnonzero((v < lo) | (v > hi))
-        if out.size:
-            raise DriveError(
-                f"{p}: column '{name}' = {v[out[0]]:g} at row {out[0]} is outside "
-                f"[{lo:g}, {hi:g}] (check the unit)"
-            )
-        cols[name] = v
+    check_columns(cols, str(p))
     t = cols["t"]
     if t.size < 2:
         raise DriveError(f"{p}: a drive needs at least two rows")

@@ -326,6 +326,13 @@ def import_drive(
         )
     _check_clock(src, sig["time"].column, t, mapping.rate)
     _check_range(src, "speed", sig["speed"].column, v["speed"], 70.0, "check the unit: m/s?")
+    backwards = np.flatnonzero(v["speed"] < -0.5)
+    if backwards.size:
+        raise DriveError(
+            f"{src}: column {sig['speed'].column!r} (speed) is {v['speed'][backwards[0]]:g} m/s "
+            f"at row {backwards[0]} ({100 * backwards.size / rows:.0f} % of the rows negative): "
+            "a drive goes forward; sign = -1 in the mapping?"
+        )
     _check_range(src, "yaw rate", sig["yaw_rate"].column, v["yaw_rate"], 2.0, "deg/s as rad/s?")
     for k in ("lane_left", "lane_right"):
         finite = np.where(np.isfinite(v[k]), v[k], 0.0)
@@ -407,6 +414,8 @@ def import_drive(
         meta["projection"] = frame
     if driver:
         meta["driver"] = driver
+    numeric = {k: np.asarray(c, dtype=float) for k, c in cols.items()}
+    drive_file.check_columns(numeric, f"{src} (as the drive's columns)")  # before writing
     return drive_file.write(output, cols, meta)
 
 

@@ -287,3 +287,19 @@ def test_a_map_that_cannot_place_the_drive_is_named(original: Path, tmp_path: Pa
     out = import_drive(rec, mapping, tmp_path / "d.parquet", net=Path(os.path.relpath(net)))
     stored = drive_file.load(out).map
     assert stored is not None and Path(stored).is_absolute()
+
+
+def test_a_backward_speed_and_a_folder_as_the_output_leave_nothing_behind(
+    original: Path, tmp_path: Path
+) -> None:
+    frame = _foreign(original, tmp_path / "rec.csv", np.random.default_rng(3))
+    mapping = read_mapping(_mapping(tmp_path))
+    neg = tmp_path / "neg.csv"
+    frame.assign(VelocityX=-frame["VelocityX"]).to_csv(neg, index=False)
+    out = tmp_path / "out"
+    out.mkdir()
+    with pytest.raises(DriveError, match=r"neg\.csv: column 'VelocityX' \(speed\) is -"):
+        import_drive(neg, mapping, out / "neg.parquet")
+    with pytest.raises(DriveError, match=r"out: is a folder; name the drive file"):
+        import_drive(tmp_path / "rec.csv", mapping, out)
+    assert list(out.iterdir()) == []  # no output, no temp file

@@ -158,6 +158,9 @@ def test_one_way_and_ambiguous_nets(winding: Path, tmp_path: Path) -> None:
     both = import_net(tmp_path / "two.osm", tmp_path / "both")
     with pytest.raises(RoadError, match=r"name the route with route.edges"):
         Road.from_net(both, cache=False)
+    # the command writes it and says how to drive it: a net of several roads is a net
+    assert main(["map", "import", str(tmp_path / "two.osm"), "-o", str(tmp_path / "b2")]) == 0
+    assert (tmp_path / "b2" / "two.net.xml").is_file()
 
 
 def test_import_rejects_what_it_cannot_read(tmp_path: Path) -> None:
