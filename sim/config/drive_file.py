@@ -123,6 +123,40 @@ def check_columns(cols: dict[str, FloatArray], where: str) -> None:
             )
 
 
+LANE_WIDTH = (2.0, 6.0)  # [m] a lane the camera sees (lane_valid) is this wide
+
+
+def coherent(cols: dict[str, FloatArray], where: str) -> None:
+    """Signals that are each in range but contradict each other: the speed against the
+    distance the positions cover (10 s chords while moving, within 20 %), and the lane the
+    camera is said to see (``lane_valid``) as wide as a lane."""
+    t, x, y, v = cols["t"], cols["x"], cols["y"], cols["speed"]
+    step = max(1, round(10.0 / float(np.median(np.diff(t)))))
+    if t.size > 3 * step:
+        chord = np.hypot(x[step:] - x[:-step], y[step:] - y[:-step])
+        run = np.concatenate(([0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))))
+        travelled = run[step:] - run[:-step]
+        moving = (chord > 20.0) | (travelled > 20.0)
+        if moving.sum() > 3:
+            ratio = float(np.median(chord[moving] / np.maximum(travelled[moving], 1e-9)))
+            if not 0.8 < ratio < 1.25:
+                raise DriveError(
+                    f"{where}: the positions cover {ratio:.3g} times the distance column "
+                    "'speed' says (10 s chords): a unit or a column mixed up"
+                )
+    valid = cols.get("lane_valid")
+    if valid is not None:
+        seen = valid > 0.5
+        width = cols["lane_left"] - cols["lane_right"]
+        odd = seen & ((width < LANE_WIDTH[0]) | (width > LANE_WIDTH[1]))
+        if odd.any():
+            i = int(np.flatnonzero(odd)[0])
+            raise DriveError(
+                f"{where}: row {i} has lane_valid but a lane {width[i]:.2f} m wide (columns "
+                f"lane_left, lane_right; allowed {LANE_WIDTH[0]:g}-{LANE_WIDTH[1]:g} m)"
+            )
+
+
 def load_checked(path: str | Path) -> Drive:
     """Read and validate an ``ldmsim-drive/1`` Parquet file."""
     import pyarrow.parquet as pq
@@ -166,6 +200,7 @@ def load_checked(path: str | Path) -> Drive:
             f"{p}: column 't' has a gap of {step[gap[0]]:g} s at row {gap[0] + 1} "
             f"(sample period {period:g} s)"
         )
+    coherent(cols, str(p))
     return Drive(
         cols["x"],
         cols["y"],

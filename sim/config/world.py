@@ -92,7 +92,8 @@ class SensorParams(Params):
     dropout_probability: float = Field(0.0, ge=0.0, lt=1.0)  # [-] per measurement
     # the lane model is fitted over the longest range (up to view_range) in which its
     # cubics stay within this of the lane; None: always the whole view range
-    max_fit_error: float | None = Field(0.2, gt=0.0, le=5.0)  # [m]
+    # [m] a lane camera's fit is no better than a centimetre (below, every fit is "short")
+    max_fit_error: float | None = Field(0.2, ge=0.01, le=5.0)
 
 
 class TrafficParams(Params):
@@ -146,7 +147,8 @@ class SpeedConfig(Params):
     max_accel: float = Field(2.0, gt=0.0, le=10.0)  # [m/s^2]
     # human-like speed: the set-point is capped at sqrt(A / |kappa|) of the road ahead,
     # braking for it at no more than max_decel (None: off, the set-point as it is)
-    curve_lateral_accel: float | None = Field(None, gt=0.0, le=10.0)  # [m/s^2]
+    # [m/s^2] people take curves at 1-4; below 0.3 the car crawls and runs out of steps
+    curve_lateral_accel: float | None = Field(None, ge=0.3, le=10.0)
     max_decel: float = Field(1.5, gt=0.0, le=10.0)  # [m/s^2] anticipation of a curve
 
     @property

@@ -303,3 +303,28 @@ def test_a_backward_speed_and_a_folder_as_the_output_leave_nothing_behind(
     with pytest.raises(DriveError, match=r"out: is a folder; name the drive file"):
         import_drive(tmp_path / "rec.csv", mapping, out)
     assert list(out.iterdir()) == []  # no output, no temp file
+
+
+def test_a_drive_whose_signals_contradict_each_other_is_refused(
+    original: Path, tmp_path: Path
+) -> None:
+    """In range one by one, wrong together: a speed of 0.05 m/s while the positions move
+    at 25 m/s; lane edges of 0 m marked as seen (it scored side correctness 100 %)."""
+    d = drive_file.load_checked(original)
+    meta = {"map": str(S_CURVE_NET), "direction": "forward"}
+    slow = drive_file.write(
+        tmp_path / "slow.parquet", {**d.columns, "speed": d.columns["speed"] / 500.0}, meta
+    )
+    with pytest.raises(
+        DriveError, match=r"slow\.parquet: the positions cover .* the distance column 'speed'"
+    ):
+        drive_file.load_checked(slow)
+    cols = dict(d.columns)
+    cols["lane_left"] = np.where(np.arange(cols["t"].size) == 100, 0.0, cols["lane_left"])
+    cols["lane_right"] = np.where(np.arange(cols["t"].size) == 100, 0.0, cols["lane_right"])
+    cols["lane_valid"] = np.ones(cols["t"].size)
+    flat = drive_file.write(tmp_path / "flat.parquet", cols, meta)
+    with pytest.raises(
+        DriveError, match=r"flat\.parquet: row 100 has lane_valid but a lane 0\.00 m wide"
+    ):
+        drive_file.load_checked(flat)
