@@ -117,10 +117,24 @@ def _import(args: argparse.Namespace) -> int:
 
 
 def _from_drive(args: argparse.Namespace) -> int:
-    from sim.mapbuild.from_drive import rebuild
+    import json
+
+    from sim.mapbuild.from_drive import TRACK_WARN, rebuild
 
     net = rebuild(args.drive, args.output)
-    return _wrote(net, f"; and {Path(args.output) / 'midlane_pure_pursuit.toml'}")
+    code = _wrote(net, f"; and {Path(args.output) / 'midlane_pure_pursuit.toml'}")
+    fit = json.loads((Path(args.output) / "from_drive.json").read_text())
+    print(
+        f"the rebuilt lane is {fit['median_m']:.2f} m from the GPS track (median), "
+        f"{fit['p95_m']:.2f} m (95 %), {fit['max_m']:.1f} m at most"
+    )
+    if fit["p95_m"] > TRACK_WARN:
+        print(
+            f"warning: more than {TRACK_WARN:g} m from the GPS track: check the drive's GPS "
+            "and its speed and yaw rate units before trusting this road",
+            file=sys.stderr,
+        )
+    return code
 
 
 def _generate(args: argparse.Namespace) -> int:

@@ -18,10 +18,19 @@ lane) and a closed-loop scenario beside it. The steps:
 4. **The alignment**: arcs of ``element_length`` metres whose curvatures carry the
    centre line's heading from knot to knot (the heading is exact at every knot, so the
    chain does not drift from the polyline), then the usual OpenDRIVE -> netconvert chain.
+5. **Its own check.** A drive whose path crosses or runs back over itself (a lap and
+   more) is refused before anything is built: one road cannot be both. The built road is
+   measured against the GPS track (each fix's distance from the rebuilt lane's centre,
+   the first and last 50 m left out): beyond ``TRACK_REFUSE`` (95th percentile) it is
+   refused, beyond ``TRACK_WARN`` it is built with a warning; the figures go to
+   ``from_drive.json`` and ``ldmsim map from-drive`` prints them. (GPS of 1.5 m leaves a
+   95th percentile near 2.5 m; a 1 km GPS step or a speed in the wrong unit, tens to
+   hundreds of metres.)
 """
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -33,6 +42,40 @@ from sim.config.tomlio import dumps_toml
 
 FloatArray = NDArray[np.float64]
 MIN_LENGTH = 400.0  # [m] a rebuilt road shorter than this cannot host a 150 m preview run
+TRACK_WARN = 4.0  # [m] 95th percentile of the GPS fixes' distance from the rebuilt lane
+TRACK_REFUSE = 10.0  # [m] ... beyond which the rebuilt road is not the drive's
+OVERLAP_GAP = 60.0  # [m] along the road: points this far apart must not meet
+
+
+def _overlap(x: FloatArray, y: FloatArray, reach: float) -> tuple[float, float] | None:
+    """Two stations [m] of a 1 m polyline that come within ``reach`` of each other while
+    ``OVERLAP_GAP`` or more apart along it (the path crosses or runs back over itself)."""
+    from scipy.spatial import cKDTree
+
+    pairs = cKDTree(np.column_stack([x, y])).query_pairs(reach, output_type="ndarray")
+    if pairs.size == 0:
+        return None
+    far = np.abs(pairs[:, 0] - pairs[:, 1]) >= OVERLAP_GAP
+    if not far.any():
+        return None
+    i, j = sorted(pairs[far][0].tolist())
+    return float(i), float(j)
+
+
+def track_fit(drive: object, net: Path) -> dict[str, float]:
+    """How far the drive's GPS fixes are from the rebuilt lane's centre [m]."""
+    from sim.world.road import Road
+
+    road = Road.from_net(net, cache=False)
+    s, d = road.to_frenet(drive.x, drive.y)  # type: ignore[attr-defined]
+    inside = (s > 50.0) & (s < road.length - 50.0)
+    off = np.abs(d[inside]) if inside.any() else np.abs(d)
+    return {
+        "median_m": float(np.median(off)),
+        "p95_m": float(np.percentile(off, 95.0)),
+        "max_m": float(off.max()),
+        "road_length_m": float(road.length),
+    }
 
 
 def _dead_reckoning(t: FloatArray, v: FloatArray, r: FloatArray) -> tuple[FloatArray, ...]:
@@ -122,6 +165,12 @@ def rebuild(
     if s[-1] < MIN_LENGTH:
         raise MapError(f"{drive.source}: the drive covers {s[-1]:.0f} m; at least {MIN_LENGTH:g} m")
     grid = np.arange(0.0, s[-1], 1.0)
+    met = _overlap(np.interp(grid, s, mx), np.interp(grid, s, my), max(width, 2.0))
+    if met is not None:
+        raise MapError(
+            f"{drive.source}: the drive's path comes back over itself (at {met[0]:.0f} m and "
+            f"{met[1]:.0f} m along it): one road cannot be both; cut the drive before that"
+        )
     # the ends extended straight by three filter widths, so the filter does not bend them
     pad = int(3 * lane_smoothing) + 1
     gx = _extended(np.interp(grid, s, mx), pad)
@@ -160,6 +209,15 @@ def rebuild(
     (root / "map.toml").write_text(dumps_toml({"map": table}, note), encoding="utf-8")
     (root / "alignment.toml").write_text(alignment_io.dumps(align, note))
     net = build(root)
+    fit = track_fit(drive, net)
+    fit["drive_length_m"] = float(s[-1])
+    (root / "from_drive.json").write_text(json.dumps(fit, indent=2) + "\n")
+    if fit["p95_m"] > TRACK_REFUSE:
+        raise MapError(
+            f"{drive.source}: the rebuilt road is {fit['p95_m']:.1f} m from the GPS track (95th "
+            f"percentile; at most {TRACK_REFUSE:g} m): a GPS jump, or speed or yaw rate in "
+            "the wrong unit? (the map folder is left for a look)"
+        )
     _write_scenario(root, net)
     return net
 

@@ -34,3 +34,46 @@ def test_a_yaw_rate_of_the_wrong_sign_is_refused() -> None:
     t, x, y, v, r = _arc()
     with pytest.raises(MapError, match="mirror image"):
         car_path(t, x, y, v, -r)
+
+
+def _drive_file(path, t, x, y, v, r):  # type: ignore[no-untyped-def]
+    from sim.config import drive_file
+
+    n = t.size
+    cols = {
+        "t": t, "x": x, "y": y, "speed": v, "yaw_rate": r,
+        "lane_left": np.full(n, 1.75), "lane_right": np.full(n, -1.75),
+        "lane_heading": np.zeros(n), "lane_curvature": r / v, "lane_valid": np.ones(n),
+    }  # fmt: skip
+    return drive_file.write(path, cols, {})
+
+
+def test_a_drive_that_comes_back_over_itself_is_refused(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """1.1 laps of a 200 m circle: the road would overlap itself (a rebuilt road the run
+    ended on after 1 m; the evaluation wrote nan)."""
+    from sim.mapbuild.from_drive import rebuild
+
+    laps = 1.1 * 2 * np.pi * 200.0 / 20.0
+    t, x, y, v, r = _arc(round(laps / 0.05), 20.0, 200.0)
+    drive = _drive_file(tmp_path / "loop.parquet", t, x, y, v, r)
+    with pytest.raises(MapError, match=r"loop\.parquet: the drive's path comes back over itself"):
+        rebuild(drive, tmp_path / "loop")
+    assert not (tmp_path / "loop" / "map.toml").exists()  # refused before anything was built
+
+
+def test_the_rebuilt_road_is_measured_against_the_gps_track(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """A clean 2 km arc: within a few decimetres of the GPS (the figures written beside the
+    map); the same drive with its GPS stepped 1 km sideways half way: refused."""
+    import json
+
+    from sim.mapbuild.from_drive import TRACK_WARN, rebuild
+
+    t, x, y, v, r = _arc(2000, 20.0, 2000.0)
+    good = _drive_file(tmp_path / "good.parquet", t, x, y, v, r)
+    rebuild(good, tmp_path / "good")
+    fit = json.loads((tmp_path / "good" / "from_drive.json").read_text())
+    assert fit["p95_m"] < 0.5 < TRACK_WARN
+    jumped = y + np.where(t > t[-1] / 2, 1000.0, 0.0)
+    bad = _drive_file(tmp_path / "step.parquet", t, x, jumped, v, r)
+    with pytest.raises(MapError, match=r"step\.parquet: the rebuilt road is .* m from the GPS"):
+        rebuild(bad, tmp_path / "step")
