@@ -21,6 +21,7 @@ evaluation curves as station ranges of the reference line).
 from __future__ import annotations
 
 import json
+import math
 import os
 import shutil
 import subprocess
@@ -355,6 +356,8 @@ def import_net(source: str | Path, folder: str | Path) -> Path:
     kind = src.suffix.lower()
     if kind not in IMPORT_OPTIONS:
         raise MapError(f"{src}: not an .xodr or .osm file (the suffix says {kind or 'nothing'})")
+    if kind == ".xodr":
+        check_xodr(src)
     root = Path(folder)
     root.mkdir(parents=True, exist_ok=True)
     net = root / f"{src.stem}.net.xml"
@@ -365,6 +368,64 @@ def import_net(source: str | Path, folder: str | Path) -> Path:
     if proc.returncode != 0 or not net.is_file():
         raise MapError(f"netconvert could not read {src}: {netconvert_error(proc)}")
     return net
+
+
+def check_xodr(src: Path) -> None:
+    """An OpenDRIVE file's geometry before netconvert reads it (it drops what it cannot
+    use without a word: a NaN ``s`` lost an arc and a straight road was reported): every
+    planView geometry's ``s``, ``x``, ``y``, ``hdg`` and ``length`` finite, the length
+    positive and the heading within a few turns; every lane width polynomial finite and
+    not negative over its road. A ``MapError`` names the road, the element and the value."""
+    import xml.etree.ElementTree as ET
+
+    try:
+        root = ET.parse(src).getroot()
+    except ET.ParseError as exc:
+        raise MapError(f"{src}: not XML ({exc})") from None
+    for road in root.iter("road"):
+        rid = road.get("id", "?")
+        try:
+            length = float(road.get("length", "nan"))
+        except ValueError:
+            length = math.nan
+        if not (math.isfinite(length) and length > 0.0):
+            raise MapError(
+                f"{src}: road {rid!r} length={road.get('length')!r}: a positive number"
+            )
+        for g in road.iter("geometry"):
+            for key in ("s", "x", "y", "hdg", "length"):
+                text = g.get(key, "0")
+                try:
+                    value = float(text)
+                except ValueError:
+                    value = math.nan
+                if not math.isfinite(value):
+                    raise MapError(
+                        f"{src}: road {rid!r} geometry {key}={text!r}: a finite number"
+                    )
+                if key == "length" and value <= 0.0:
+                    raise MapError(f"{src}: road {rid!r} geometry length={text!r}: above 0")
+                if key == "hdg" and abs(value) > 100.0:
+                    raise MapError(
+                        f"{src}: road {rid!r} geometry hdg={text!r} rad: more than 16 turns "
+                        "(a heading in degrees, or a typo?)"
+                    )
+        for w in road.iter("width"):
+            try:
+                a, b, c, d, s0 = (float(w.get(k, "0")) for k in ("a", "b", "c", "d", "sOffset"))
+            except ValueError:
+                a = b = c = d = s0 = math.nan
+            if not all(map(math.isfinite, (a, b, c, d, s0))):
+                raise MapError(f"{src}: road {rid!r} lane width {dict(w.attrib)}: finite numbers")
+            span = max(length - s0, 0.0)
+            least = min(
+                a + u * (b + u * (c + u * d)) for u in (span * k / 49 for k in range(50))
+            )
+            if least < 0.0:
+                raise MapError(
+                    f"{src}: road {rid!r} lane width {dict(w.attrib)} goes negative "
+                    f"({least:.2f} m) within the road"
+                )
 
 
 NETCONVERT_TIMEOUT = 120.0  # [s] a rural road takes seconds; a broken file can take minutes

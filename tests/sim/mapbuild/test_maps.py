@@ -279,3 +279,28 @@ def test_suite_names_stay_inside_the_output_and_names_are_escaped(tmp_path: Path
     # a folder named with a quote makes a map whose files read back
     net = generate(tmp_path / 'we"ird', Recipe(seed=5, length=1000.0))
     assert Road.from_net(net, cache=False).length > 900.0
+
+
+@pytest.mark.parametrize(
+    ("edit", "why"),
+    [
+        (('<geometry s="0"', '<geometry s="nan"'), r"geometry s='nan': a finite number"),
+        (('hdg="', 'hdg="1e10" x-hdg="'), r"hdg='1e10' rad: more than 16 turns"),
+        (('b="0" c="0" d="0"/>', 'b="-0.05" c="0" d="0"/>'), "goes negative"),
+        (('length="', 'length="-1" x-length="'), "a positive number"),
+    ],
+)
+def test_an_opendrive_file_with_broken_geometry_is_refused_before_netconvert(
+    edit: tuple[str, str], why: str, tmp_path: Path
+) -> None:
+    """netconvert dropped a NaN arc and reported a straight road, made a 48 deg/m kink
+    of a heading of 1e10 and took a lane width that goes negative, all without a word."""
+    from sim.mapbuild.build import import_net
+
+    text = S_CURVE_NET.with_name("s_curve.xodr").read_text()
+    assert edit[0] in text
+    bad = tmp_path / "bad.xodr"
+    bad.write_text(text.replace(*edit, 1))
+    with pytest.raises(MapError, match=why):
+        import_net(bad, tmp_path / "out")
+    assert not (tmp_path / "out").exists()
