@@ -253,6 +253,34 @@ def _sign_check(path: str, column: str, a: FloatArray, b: FloatArray, what: str)
         )
 
 
+JUMP = 50.0  # [m] a fix this much beyond what the speed covers since the last is a glitch
+
+
+def _jump_check(
+    src: str, sig: dict[str, Signal], t: FloatArray, a: FloatArray, b: FloatArray,
+    speed: FloatArray, degrees: bool,
+) -> None:  # fmt: skip
+    """A GPS fix that jumps further than the car can go since the last one (by its speed,
+    twice over, plus ``JUMP`` metres): a glitch, named by row (a 1 km step, a one-row
+    spike across a continent)."""
+    if degrees:
+        north = np.radians(a) * 6_371_000.0
+        east = np.radians(b) * 6_371_000.0 * np.cos(np.radians(float(np.median(a))))
+    else:
+        north, east = a, b
+    step = np.hypot(np.diff(north), np.diff(east))
+    reach = 2.0 * np.maximum(speed[1:], speed[:-1]) * np.diff(t) + JUMP
+    bad = np.flatnonzero(step > reach)
+    if bad.size:
+        i = int(bad[0])
+        what = "latitude/longitude" if degrees else "x/y"
+        raise DriveError(
+            f"{src}: the position ({what}) jumps {step[i]:.0f} m between two fixes "
+            f"{t[i + 1] - t[i]:.2f} s apart (fix {i + 1}; the speed covers "
+            f"{reach[i] - JUMP:.0f} m): a GPS glitch; cut or repair it"
+        )
+
+
 def _scale_checks(
     src: str, sig: dict[str, Signal], t: FloatArray, x: FloatArray, y: FloatArray, cols: Any
 ) -> None:
@@ -274,7 +302,10 @@ def _scale_checks(
                     "the distance the positions do: check its unit"
                 )
     r, vk = cols["yaw_rate"], cols["speed"] * cols["lane_curvature"]
-    ok = np.isfinite(vk) & (np.abs(vk) > 0.01)
+    seen = np.asarray(cols.get("lane_valid", np.isfinite(vk)), dtype=bool) & np.isfinite(vk)
+    # each against the other, from where each one says the car turns (a unit off by 60 or
+    # 1000 hides one side of the two)
+    ok = seen & (np.abs(vk) > 0.01)
     if ok.sum() > 100:
         slope = float(np.sum(r[ok] * vk[ok]) / np.sum(vk[ok] ** 2))
         if slope > 0.0 and not 0.5 < slope < 2.0:
@@ -282,6 +313,51 @@ def _scale_checks(
                 f"{src}: column {sig['yaw_rate'].column!r} (yaw rate) is {slope:.3g} times speed "
                 f"x {sig['lane_curvature'].column!r} (lane curvature): check their units"
             )
+    turning = seen & (np.abs(r) > 0.02)  # [rad/s] the car turns: the lane bends with it
+    if turning.sum() > 100:
+        ratio = float(np.median(vk[turning] / r[turning]))
+        if ratio > 0.0 and not 0.5 < ratio < 2.0:
+            raise DriveError(
+                f"{src}: speed x {sig['lane_curvature'].column!r} (lane curvature) is "
+                f"{ratio:.3g} times column {sig['yaw_rate'].column!r} (yaw rate) where the car "
+                "turns: check their units (1/km as 1/m, deg/s as rad/s?)"
+            )
+    # the lane heading against the car's lateral motion in the lane (d mid / dt = v psi)
+    mid = 0.5 * (cols["lane_left"] + cols["lane_right"])
+    lateral, v_psi = np.gradient(mid, t), cols["speed"] * cols["lane_heading"]
+    finite = seen & np.isfinite(lateral) & np.isfinite(v_psi)
+    for ref, other in ((v_psi, lateral), (lateral, v_psi)):  # from either side, as above
+        moving = finite & (np.abs(ref) > 0.05)
+        if moving.sum() <= 100:
+            continue
+        slope = float(np.sum(other[moving] * ref[moving]) / np.sum(ref[moving] ** 2))
+        gain = slope if ref is v_psi else (1.0 / slope if slope != 0.0 else math.inf)
+        if slope > 0.0 and not 0.3 < gain < 3.0:
+            raise DriveError(
+                f"{src}: the car's lateral motion in the lane is {gain:.3g} times speed x "
+                f"{sig['lane_heading'].column!r} (lane heading): check its unit (deg as rad?)"
+            )
+    # the track's turning against the yaw rate: a mirrored track (latitude and longitude
+    # swapped, or x and y) turns the other way. Headings of 5 s chords (GPS noise averages
+    # out), their change against the yaw rate integrated over the same 5 s.
+    step = max(1, round(5.0 / float(np.median(np.diff(t)))))
+    if t.size > 6 * step:
+        hx, hy = x[step:] - x[:-step], y[step:] - y[:-step]
+        heading = np.unwrap(np.arctan2(hy, hx))
+        turn = heading[step:] - heading[:-step]
+        yaw_sum = np.concatenate(([0.0], np.cumsum(0.5 * (r[1:] + r[:-1]) * np.diff(t))))
+        mid = np.arange(turn.size) + step // 2  # the chords' centres are step apart
+        yawed = yaw_sum[mid + step] - yaw_sum[mid]
+        fast = (np.hypot(hx, hy)[step:] > 30.0) & (np.hypot(hx, hy)[:-step] > 30.0)
+        use = fast & (np.abs(yawed) > 0.05)
+        if use.sum() > 50:
+            agree = float(np.corrcoef(turn[use], yawed[use])[0, 1])
+            if agree < -0.3:
+                raise DriveError(
+                    f"{src}: the positions turn against column {sig['yaw_rate'].column!r} (yaw "
+                    f"rate; correlation {agree:.2f}): a mirrored track - latitude and longitude "
+                    "(or x and y) swapped?"
+                )
 
 
 def import_drive(
@@ -350,6 +426,7 @@ def import_drive(
     fix = _fixes(t, a, b)
     if fix.sum() < 2:
         raise DriveError(f"{src}: fewer than two distinct positions")
+    _jump_check(src, sig, t[fix], a[fix], b[fix], v["speed"][fix], "latitude" in v)
     # the output clock and every signal on it
     dt = 1.0 / mapping.rate
     out_t = np.arange(0.0, t[-1] + 1e-9, dt)

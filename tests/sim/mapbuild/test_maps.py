@@ -252,8 +252,11 @@ def test_netconvert_is_bounded_and_its_own_error_line_kept(
     from sim.mapbuild.build import import_net
 
     bad = tmp_path / "g.xodr"
+    bad.write_text("<OpenDRIVE><header/></OpenDRIVE>")  # XML, but not OpenDRIVE enough
+    with pytest.raises(MapError, match=r"g\.xodr: Error: Attribute 'revMajor' is missing"):
+        import_net(bad, tmp_path / "out")
     bad.write_text("garbage")
-    with pytest.raises(MapError, match=r"g\.xodr: Error: invalid document structure"):
+    with pytest.raises(MapError, match=r"g\.xodr: not XML"):
         import_net(bad, tmp_path / "out")
     monkeypatch.setattr(build_mod, "NETCONVERT_TIMEOUT", 1e-3)
     src = S_CURVE_NET.with_name("s_curve.xodr")

@@ -328,3 +328,47 @@ def test_a_drive_whose_signals_contradict_each_other_is_refused(
         DriveError, match=r"flat\.parquet: row 100 has lane_valid but a lane 0\.00 m wide"
     ):
         drive_file.load_checked(flat)
+
+
+@pytest.mark.parametrize(
+    ("change", "why"),
+    [
+        # the lane curvature in 1/m declared 1/km: 1000 x too small, in range
+        ({'"LaneCurvature", unit = "1/m"': '"LaneCurvature", unit = "1/km"'},
+         r"lane curvature\) is .* times column 'YawRate'|'YawRate' \(yaw rate\) is"),
+        # the lane heading in rad declared deg: 57 x too small, in range
+        ({'"LaneOrientation", unit = "rad"': '"LaneOrientation", unit = "deg"'},
+         r"lateral motion in the lane is .* times speed x 'LaneOrientation'"),
+        # latitude and longitude swapped: a mirrored track
+        ({'"LatPos_abs"': '"TMP"', '"LongPos_abs"': '"LatPos_abs"', '"TMP"': '"LongPos_abs"'},
+         r"mirrored track|jumps|beyond"),
+    ],
+)  # fmt: skip
+def test_units_and_swaps_that_stay_in_range_are_caught_by_consistency(
+    original: Path, tmp_path: Path, change: dict[str, str], why: str
+) -> None:
+    csv = tmp_path / "foreign.csv"
+    _foreign(original, csv, np.random.default_rng(4))
+    text = _mapping(tmp_path).read_text()
+    for old, new in change.items():
+        assert old in text, old
+        text = text.replace(old, new)
+    (tmp_path / "mapping.toml").write_text(text)
+    with pytest.raises(DriveError, match=why) as info:
+        import_drive(csv, read_mapping(tmp_path / "mapping.toml"), tmp_path / "d.parquet")
+    assert "foreign.csv" in str(info.value)
+
+
+def test_a_gps_glitch_is_named_by_its_fix(original: Path, tmp_path: Path) -> None:
+    """A 1 km step for one fix, and a one-row spike 9,500 km away."""
+    frame = _foreign(original, tmp_path / "rec.csv", np.random.default_rng(5))
+    mapping = read_mapping(_mapping(tmp_path))
+    for name, delta in (("step", 0.009), ("spike", 85.0)):  # [deg] of latitude
+        edited = frame.copy()
+        rows = slice(3000, None) if name == "step" else slice(3000, 3001)
+        edited.loc[edited.index[rows], "LatPos_abs"] += delta
+        edited["LatPos_abs"] = edited["LatPos_abs"].clip(-90.0, 90.0)
+        f = tmp_path / f"{name}.csv"
+        edited.to_csv(f, index=False)
+        with pytest.raises(DriveError, match=r"the position \(latitude/longitude\) jumps \d+ m"):
+            import_drive(f, mapping, tmp_path / f"{name}.parquet")
