@@ -105,7 +105,10 @@ def car_path(
     u, _, vt = np.linalg.svd(a.T @ b)
     rot = (u @ vt).T
     if np.linalg.det(rot) < 0:
-        raise MapError("the dead-reckoned path is a mirror image of the GPS track: check signs")
+        raise MapError(
+            "the dead-reckoned path is a mirror image of the GPS track: check the yaw rate's "
+            "sign, or whether x and y (latitude and longitude) are swapped"
+        )
     fit = a @ rot.T + np.array([x.mean(), y.mean()])
     angle = math.atan2(rot[1, 0], rot[0, 0])
     # what is left: GPS noise and the slow drift of the dead reckoning, smoothed by distance
@@ -148,7 +151,10 @@ def rebuild(
     t, speed, yaw_rate = c["t"], c["speed"], c["yaw_rate"]
     if float(np.median(speed)) < 1.0:
         raise MapError(f"{drive.source}: the car hardly moves (median speed < 1 m/s)")
-    px, py, heading = car_path(t, drive.x, drive.y, speed, yaw_rate, gps_smoothing)
+    try:
+        px, py, heading = car_path(t, drive.x, drive.y, speed, yaw_rate, gps_smoothing)
+    except MapError as exc:  # say which drive
+        raise MapError(f"{drive.source}: {exc}") from None
     valid = c["lane_valid"] > 0.5 if "lane_valid" in c else np.ones(t.size, dtype=bool)
     if valid.sum() < 10:
         raise MapError(f"{drive.source}: the lane camera sees the lane in too few samples")

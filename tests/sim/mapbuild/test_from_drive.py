@@ -77,3 +77,12 @@ def test_the_rebuilt_road_is_measured_against_the_gps_track(tmp_path) -> None:  
     bad = _drive_file(tmp_path / "step.parquet", t, x, jumped, v, r)
     with pytest.raises(MapError, match=r"step\.parquet: the rebuilt road is .* m from the GPS"):
         rebuild(bad, tmp_path / "step")
+
+
+def test_a_mirrored_drive_is_named(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from sim.mapbuild.from_drive import rebuild
+
+    t, x, y, v, r = _arc(2000, 20.0, 400.0)
+    drive = _drive_file(tmp_path / "mirror.parquet", t, x, y, v, -r)
+    with pytest.raises(MapError, match=r"mirror\.parquet: the dead-reckoned path is a mirror"):
+        rebuild(drive, tmp_path / "m")

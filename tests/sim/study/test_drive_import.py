@@ -372,3 +372,46 @@ def test_a_gps_glitch_is_named_by_its_fix(original: Path, tmp_path: Path) -> Non
         edited.to_csv(f, index=False)
         with pytest.raises(DriveError, match=r"the position \(latitude/longitude\) jumps \d+ m"):
             import_drive(f, mapping, tmp_path / f"{name}.parquet")
+
+
+# every unit the mapping accepts, as its definition (not the importer's table)
+KNOWN_UNITS = {
+    "time": ("GPS_time", "ms", {"s": 1.0, "ms": 1e-3, "us": 1e-6}),
+    "speed": ("VelocityX", "m/s", {"m/s": 1.0, "km/h": 1000.0 / 3600.0, "mph": 1609.344 / 3600.0}),
+    "yaw_rate": ("YawRate", "rad/s", {"rad/s": 1.0, "deg/s": np.pi / 180.0}),
+    "lane_left": ("LaneEdgePositionLeft", "m", {"m": 1.0, "cm": 0.01, "mm": 0.001}),
+    "lane_right": ("LaneEdgePositionRight", "m", {"m": 1.0, "cm": 0.01, "mm": 0.001}),
+    "lane_heading": ("LaneOrientation", "rad", {"rad": 1.0, "deg": np.pi / 180.0, "mrad": 1e-3}),
+    "lane_curvature": ("LaneCurvature", "1/m", {"1/m": 1.0, "1/km": 1e-3}),
+}
+
+
+def test_every_unit_conversion_has_its_known_answer(original: Path, tmp_path: Path) -> None:
+    """Each column written in each unit the mapping accepts (its value divided by the
+    unit's definition) imports to the same drive as in the SI unit, to 1e-9. A factor
+    changed in the importer's table (km/h as 1/3.5) fails here."""
+    from sim.study.drive_import import UNITS
+
+    frame = _foreign(original, tmp_path / "si.csv", np.random.default_rng(6))
+    base = drive_file.load_checked(
+        import_drive(tmp_path / "si.csv", read_mapping(_mapping(tmp_path)), tmp_path / "si.parquet")
+    ).columns
+    for signal, (column, declared, units) in KNOWN_UNITS.items():
+        assert set(units) == set(UNITS[signal]), signal  # every unit the importer knows
+        si = frame[column] * units[declared]  # the authors' column in SI
+        for unit, factor in units.items():
+            if unit == declared:
+                continue
+            f = tmp_path / f"{signal}_{unit.replace('/', '_')}.csv"
+            frame.assign(**{column: si / factor}).to_csv(f, index=False)
+            edit = {f'"{column}", unit = "{declared}"': f'"{column}", unit = "{unit}"'}
+            mapping = read_mapping(_mapping(tmp_path, **edit))
+            got = drive_file.load_checked(import_drive(f, mapping, f.with_suffix(".parquet")))
+            for k in ("t", "speed", "yaw_rate", "lane_left", "lane_right", "lane_heading",
+                      "lane_curvature"):  # fmt: skip
+                # an epoch of 1.7e15 us holds a quarter of a microsecond: the resampled
+                # values then differ at 1e-8, not at the factor's 3 % (1/3.6 vs 1/3.5)
+                tol = (1e-5, 1e-8) if signal == "time" else (1e-9, 1e-12)
+                np.testing.assert_allclose(
+                    got.columns[k], base[k], rtol=tol[0], atol=tol[1], err_msg=f"{signal} {unit}"
+                )
