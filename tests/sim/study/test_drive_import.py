@@ -415,3 +415,18 @@ def test_every_unit_conversion_has_its_known_answer(original: Path, tmp_path: Pa
                 np.testing.assert_allclose(
                     got.columns[k], base[k], rtol=tol[0], atol=tol[1], err_msg=f"{signal} {unit}"
                 )
+
+
+def test_evaluate_refuses_a_drive_against_its_direction_or_off_its_map(
+    original: Path, tmp_path: Path
+) -> None:
+    from sim.study.evaluate import evaluate_drive
+
+    with pytest.raises(DriveError, match=r"run backward along the road's backward direction"):
+        evaluate_drive(original, S_CURVE_NET, "backward")
+    d = drive_file.load_checked(original)
+    moved = drive_file.write(
+        tmp_path / "elsewhere.parquet", {**d.columns, "x": d.columns["x"] + 800.0}, {}
+    )
+    with pytest.raises(DriveError, match=r"elsewhere\.parquet: the drive is \d+ m from the road"):
+        evaluate_drive(moved, S_CURVE_NET, "forward")
