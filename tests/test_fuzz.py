@@ -859,3 +859,86 @@ def test_mutated_run_folders(
     names = (edit[0], str(run)) if edit[0] != "none" else (str(run),)
     judge(f"run folder ({command})", argv, names, capsys)
     shutil.rmtree(run, ignore_errors=True)
+
+
+# -- OpenDRIVE and OSM files through map import ----------------------------------------------
+
+XODR_ATTRS = ("s", "x", "y", "hdg", "length", "a", "b", "sOffset", "id", "curvature")
+ATTR_VALUES = st.one_of(
+    st.sampled_from(["nan", "inf", "-inf", "1e10", "-1", "0", "", "x", "1e308", "3.5"]),
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+)
+OSM_EDITS = st.sampled_from(
+    ["lat_nan", "lon_big", "lanes_text", "lanes_0", "no_highway", "dup_node", "dangling_ref",
+     "swap_latlon", "truncate", "none"]
+)  # fmt: skip
+OSM_ROAD = """<?xml version="1.0" encoding="UTF-8"?>
+<osm version="0.6" generator="ldmsim-fuzz">
+  <node id="1" lat="47.0000" lon="18.6000"/><node id="2" lat="47.0030" lon="18.6050"/>
+  <node id="3" lat="47.0050" lon="18.6120"/><node id="4" lat="47.0055" lon="18.6200"/>
+  <node id="5" lat="47.0080" lon="18.6280"/><node id="6" lat="47.0120" lon="18.6330"/>
+  <way id="100"><nd ref="1"/><nd ref="2"/><nd ref="3"/><nd ref="4"/><nd ref="5"/><nd ref="6"/>
+    <tag k="highway" v="secondary"/><tag k="lanes" v="2"/><tag k="maxspeed" v="90"/></way>
+</osm>
+"""
+
+
+def _imported_road_is_sane(net: Path) -> None:
+    from sim.config.errors import RoadError
+    from sim.world.road import Road
+
+    try:
+        road = Road.from_net(net, cache=False)
+    except RoadError:
+        return  # a net that is not one road: the import said so
+    steps = np.stack([np.diff(road.x), np.diff(road.y)])
+    assert (np.sum(steps[:, 1:] * steps[:, :-1], axis=0) > 0.0).all()
+    assert np.isfinite(road.curvature).all() and (road.halves > 0.0).all()
+
+
+@settings(max_examples=60, **SETTINGS)
+@given(st.sampled_from(XODR_ATTRS), ATTR_VALUES, st.integers(0, 2**31 - 1))
+def test_mutated_opendrive_files(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], attr: str, value: str, seed: int
+) -> None:
+    """One attribute of the S-curve's OpenDRIVE set to a hostile value: a net whose road
+    is finite and never folds, or one line naming the file (never netconvert's silence)."""
+    rng = np.random.default_rng(seed)
+    text = S_CURVE_NET.with_name("s_curve.xodr").read_text()
+    hits = [m for m in re.finditer(rf' {attr}="[^"]*"', text)]
+    if hits:
+        m = hits[int(rng.integers(0, len(hits)))]
+        text = text[: m.start()] + f' {attr}="{value}"' + text[m.end() :]
+    folder = tmp_path / os.urandom(4).hex()
+    folder.mkdir()
+    src = folder / "road.xodr"
+    src.write_text(text)
+    argv = ["map", "import", str(src), "-o", str(folder / "m")]
+    if judge("opendrive", argv, str(src), capsys) == 0:
+        _imported_road_is_sane(folder / "m" / "road.net.xml")
+    shutil.rmtree(folder, ignore_errors=True)
+
+
+@settings(max_examples=30, **SETTINGS)
+@given(OSM_EDITS)
+def test_mutated_osm_files(tmp_path: Path, capsys: pytest.CaptureFixture[str], edit: str) -> None:
+    text = OSM_ROAD
+    text = {
+        "lat_nan": text.replace('lat="47.0030"', 'lat="nan"'),
+        "lon_big": text.replace('lon="18.6050"', 'lon="1800.0"'),
+        "lanes_text": text.replace('v="2"', 'v="two"'),
+        "lanes_0": text.replace('v="2"', 'v="0"'),
+        "no_highway": text.replace('<tag k="highway" v="secondary"/>', ""),
+        "dup_node": text.replace('<node id="2"', '<node id="1"'),
+        "dangling_ref": text.replace('<nd ref="3"/>', '<nd ref="99"/>'),
+        "swap_latlon": re.sub(r'lat="([\d.]+)" lon="([\d.]+)"', r'lat="\2" lon="\1"', text),
+        "truncate": text[: len(text) // 2],
+        "none": text,
+    }[edit]
+    folder = tmp_path / os.urandom(4).hex()
+    folder.mkdir()
+    src = folder / "road.osm"
+    src.write_text(text)
+    if judge("osm", ["map", "import", str(src), "-o", str(folder / "m")], str(src), capsys) == 0:
+        _imported_road_is_sane(folder / "m" / "road.net.xml")
+    shutil.rmtree(folder, ignore_errors=True)
