@@ -45,6 +45,7 @@ bench: $(STAMP)
 	$(BIN)/python -m bench.sweep -o $(OUT)/bench_sweep.json
 	$(BIN)/python -m bench.traffic -o $(OUT)/bench_traffic.json
 	$(BIN)/python -m bench.plugins -o $(OUT)/bench_plugins.json
+	$(BIN)/python -m bench.rejections -o $(OUT)/bench_rejections.json
 
 maps: $(STAMP)
 	$(BIN)/ldmsim map design maps/m62 && $(BIN)/ldmsim map build maps/m62

@@ -55,6 +55,9 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _plot(args: argparse.Namespace) -> int:
+    from sim.run.folder import read_run
+
+    read_run(args.run_dir)  # a broken folder is said before matplotlib loads (1 s)
     from sim.report.plots import run_figures
 
     out = Path(args.output) if args.output else None
