@@ -268,6 +268,25 @@ def preview_means(preview: FloatArray, arcs: FloatArray) -> FloatArray:
     return np.asarray(np.diff(at) / np.maximum(np.diff(arcs), 1e-9), dtype=float)
 
 
+Attempt = tuple[PlannedPath | FitFailure, FloatArray, float]  # (path, offsets, its figure)
+
+
+def _largest_scale(
+    attempt: Callable[[float], Attempt], ok: Callable[[float], bool], best: Attempt
+) -> Attempt:
+    """The attempt at the largest scale in [0, 1] whose figure is ``ok``, by 8 bisections
+    (``best``: the attempt to keep when none is; the limiter's and the margin's)."""
+    lo, hi = 0.0, 1.0
+    for _ in range(8):
+        mid = 0.5 * (lo + hi)
+        trial = attempt(mid)
+        if ok(trial[2]):
+            lo, best = mid, trial
+        else:
+            hi = mid
+    return best
+
+
 class LDMPlanner:
     """The paper's planner behind the :class:`planner.types.Planner` protocol."""
 
@@ -519,14 +538,7 @@ class LDMPlanner:
         if best[2] > limit:  # the road (or the car's own motion) asks more than the limit
             self.accel_unmet += 1
             return best[0], best[1]
-        lo, hi = 0.0, 1.0
-        for _ in range(8):
-            mid = 0.5 * (lo + hi)
-            trial = attempt(mid)
-            if trial[2] <= limit:
-                lo, best = mid, trial
-            else:
-                hi = mid
+        best = _largest_scale(attempt, lambda demand: demand <= limit, best)
         return best[0], best[1]
 
     def _margin_floor(self) -> float:
@@ -564,14 +576,7 @@ class LDMPlanner:
         if best[2] < floor:
             self.margin_unmet += 1
             floor = best[2]  # no worse than the mid-lane plan
-        lo, hi = 0.0, 1.0
-        for _ in range(8):
-            mid = 0.5 * (lo + hi)
-            trial = attempt(mid)
-            if trial[2] >= floor:
-                lo, best = mid, trial
-            else:
-                hi = mid
+        best = _largest_scale(attempt, lambda clearance: clearance >= floor, best)
         return best[0], best[1]
 
     def _current_offsets(

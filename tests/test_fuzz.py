@@ -26,6 +26,7 @@ from hypothesis import strategies as st
 
 from sim.cli import main
 from tests.conftest import S_CURVE_NET
+from tests.sim.world.test_netroute import OSM
 
 OUTCOMES: Counter[str] = Counter()
 SETTINGS = {
@@ -872,15 +873,7 @@ OSM_EDITS = st.sampled_from(
     ["lat_nan", "lon_big", "lanes_text", "lanes_0", "no_highway", "dup_node", "dangling_ref",
      "swap_latlon", "truncate", "none"]
 )  # fmt: skip
-OSM_ROAD = """<?xml version="1.0" encoding="UTF-8"?>
-<osm version="0.6" generator="ldmsim-fuzz">
-  <node id="1" lat="47.0000" lon="18.6000"/><node id="2" lat="47.0030" lon="18.6050"/>
-  <node id="3" lat="47.0050" lon="18.6120"/><node id="4" lat="47.0055" lon="18.6200"/>
-  <node id="5" lat="47.0080" lon="18.6280"/><node id="6" lat="47.0120" lon="18.6330"/>
-  <way id="100"><nd ref="1"/><nd ref="2"/><nd ref="3"/><nd ref="4"/><nd ref="5"/><nd ref="6"/>
-    <tag k="highway" v="secondary"/><tag k="lanes" v="2"/><tag k="maxspeed" v="90"/></way>
-</osm>
-"""
+OSM_ROAD = OSM  # the two-lane OSM way of tests/sim/world/test_netroute.py
 
 
 def _imported_road_is_sane(net: Path) -> None:
