@@ -293,9 +293,9 @@ def _scale_checks(
         chord = np.hypot(x[step:] - x[:-step], y[step:] - y[:-step])
         travelled = cumulative_trapezoid(cols["speed"], t, initial=0.0)
         run = travelled[step:] - travelled[:-step]
-        moving = run > 20.0
+        moving = (run > 20.0) | (chord > 20.0)  # either says the car moves
         if moving.sum() > 3:
-            ratio = float(np.median(chord[moving] / run[moving]))
+            ratio = float(np.median(chord[moving] / np.maximum(run[moving], 1e-9)))
             if not 0.8 < ratio < 1.25:
                 raise DriveError(
                     f"{src}: column {sig['speed'].column!r} (speed) covers {1 / ratio:.2f} times "

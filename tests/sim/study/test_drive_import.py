@@ -430,3 +430,21 @@ def test_evaluate_refuses_a_drive_against_its_direction_or_off_its_map(
     )
     with pytest.raises(DriveError, match=r"elsewhere\.parquet: the drive is \d+ m from the road"):
         evaluate_drive(moved, S_CURVE_NET, "forward")
+
+
+def test_lane_edges_in_cm_declared_m_and_a_bool_speed_are_caught(
+    original: Path, tmp_path: Path
+) -> None:
+    frame = _foreign(original, tmp_path / "rec.csv", np.random.default_rng(7))
+    mapping = read_mapping(_mapping(tmp_path))
+    cm = tmp_path / "cm.csv"
+    frame.assign(
+        LaneEdgePositionLeft=frame["LaneEdgePositionLeft"] * 100.0,
+        LaneEdgePositionRight=frame["LaneEdgePositionRight"] * 100.0,
+    ).to_csv(cm, index=False)
+    with pytest.raises(DriveError, match=r"cm\.csv: column 'LaneEdgePosition(Left|Right)'"):
+        import_drive(cm, mapping, tmp_path / "cm.parquet")
+    flag = tmp_path / "flag.csv"
+    frame.assign(VelocityX=frame["VelocityX"] > 0.0).to_csv(flag, index=False)
+    with pytest.raises(DriveError, match=r"flag\.csv: column 'VelocityX'"):
+        import_drive(flag, mapping, tmp_path / "flag.parquet")
