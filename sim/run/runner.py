@@ -345,9 +345,11 @@ def summary_table(metrics: dict[str, Any]) -> str:
     rows.append(row("route", metrics))
     rows += [row(f"curve {c['number']}", c) for c in metrics["curves"]]
     counters: tuple[str, ...] = ("steps", "replans", "planner_fallbacks")
-    counters += ("planner_accel_limited", "planner_accel_unmet", "planner_margin_kept")
-    counters += ("planner_margin_unmet", "planner_short_preview", "sensor_short_fits")
-    rows.append(", ".join(f"{k} {metrics[k]}" for k in counters if metrics.get(k) is not None))
+    counters += ("planner_accel_limited", "planner_short_preview", "sensor_short_fits")
+    when_any = ("planner_accel_unmet", "planner_margin_kept", "planner_margin_unmet")
+    shown = [k for k in counters if metrics.get(k) is not None]
+    shown += [k for k in when_any if metrics.get(k)]  # the limits' counters where they acted
+    rows.append(", ".join(f"{k} {metrics[k]}" for k in shown))
     rows += findings(metrics)
     traffic = [
         f"{label} {fmt.format(metrics[k]) if metrics[k] is not None else 'n/a'}"
