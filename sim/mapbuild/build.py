@@ -370,6 +370,10 @@ def import_net(source: str | Path, folder: str | Path) -> Path:
     return net
 
 
+MAX_ROAD_LENGTH = 1e6  # [m] one OpenDRIVE road (or geometry) longer than 1000 km is a typo
+MAX_COORDINATE = 2e7  # [m] farther than half the Earth's circumference from the origin
+
+
 def check_xodr(src: Path) -> None:
     """An OpenDRIVE file's geometry before netconvert reads it (it drops what it cannot
     use without a word: a NaN ``s`` lost an arc and a straight road was reported): every
@@ -388,9 +392,10 @@ def check_xodr(src: Path) -> None:
             length = float(road.get("length", "nan"))
         except ValueError:
             length = math.nan
-        if not (math.isfinite(length) and length > 0.0):
+        if not (math.isfinite(length) and 0.0 < length <= MAX_ROAD_LENGTH):
             raise MapError(
-                f"{src}: road {rid!r} length={road.get('length')!r}: a positive number"
+                f"{src}: road {rid!r} length={road.get('length')!r}: a positive number of "
+                f"metres up to {MAX_ROAD_LENGTH:g}"
             )
         for g in road.iter("geometry"):
             for key in ("s", "x", "y", "hdg", "length"):
@@ -403,8 +408,16 @@ def check_xodr(src: Path) -> None:
                     raise MapError(
                         f"{src}: road {rid!r} geometry {key}={text!r}: a finite number"
                     )
-                if key == "length" and value <= 0.0:
-                    raise MapError(f"{src}: road {rid!r} geometry length={text!r}: above 0")
+                if key == "length" and not 0.0 < value <= MAX_ROAD_LENGTH:
+                    raise MapError(
+                        f"{src}: road {rid!r} geometry length={text!r}: above 0 and up to "
+                        f"{MAX_ROAD_LENGTH:g} m"
+                    )
+                if key in ("x", "y") and abs(value) > MAX_COORDINATE:
+                    raise MapError(
+                        f"{src}: road {rid!r} geometry {key}={text!r}: beyond "
+                        f"{MAX_COORDINATE:g} m from the origin (a unit or a typo?)"
+                    )
                 if key == "hdg" and abs(value) > 100.0:
                     raise MapError(
                         f"{src}: road {rid!r} geometry hdg={text!r} rad: more than 16 turns "

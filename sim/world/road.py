@@ -45,6 +45,7 @@ from sim.world.polyline import Polyline, resample
 
 FloatArray = NDArray[np.float64]
 STATION_SPACING = 1.0  # [m] resampling of the lane centre line
+MAX_ROUTE_LENGTH = 1_000_000.0  # [m] a route longer than 1000 km is a typo (8 bytes a metre)
 _SAVGOL_WINDOW = 21  # [samples] of STATION_SPACING
 # v6: the centre line's clearance; v7: 0 in tight turns; v8: lanes followed through merges;
 # v9, v10: lane changes on a quintic smoothstep, their bend in the curvature
@@ -309,6 +310,12 @@ class Road:
             raise RoadError(
                 f"{path}: the route's lane width {lane.width.min():g} m is not a lane "
                 "(allowed: more than 0.5 m)"
+            )
+        total = float(np.sum(np.hypot(np.diff(lane.x), np.diff(lane.y))))
+        if total > MAX_ROUTE_LENGTH:  # before the stations are made: 1 m each
+            raise RoadError(
+                f"{path}: the route's lane is {total / 1000.0:.0f} km long, more than "
+                f"{MAX_ROUTE_LENGTH / 1000.0:.0f} km (a length or coordinate typo?)"
             )
         x, y, ds = resample(lane.x, lane.y, STATION_SPACING)
         if x.size < 3:

@@ -291,6 +291,9 @@ def test_suite_names_stay_inside_the_output_and_names_are_escaped(tmp_path: Path
         (('hdg="', 'hdg="1e10" x-hdg="'), r"hdg='1e10' rad: more than 16 turns"),
         (('b="0" c="0" d="0"/>', 'b="-0.05" c="0" d="0"/>'), "goes negative"),
         (('length="', 'length="-1" x-length="'), "a positive number"),
+        # a road of 136,000 km: once built, resampled at 1 m to gigabytes (the fuzz found it)
+        (('length="', 'length="136120998.0" x-length="'), "up to 1e\\+06"),
+        ((' x="', ' x="1e12" x-x="'), "beyond 2e\\+07 m from the origin"),
     ],
 )
 def test_an_opendrive_file_with_broken_geometry_is_refused_before_netconvert(
