@@ -126,24 +126,32 @@ def check_columns(cols: dict[str, FloatArray], where: str) -> None:
 LANE_WIDTH = (2.0, 6.0)  # [m] a lane the camera sees (lane_valid) is this wide
 
 
+def distance_ratio(t: FloatArray, x: FloatArray, y: FloatArray, v: FloatArray) -> float | None:
+    """The distance the positions cover over the one the speed integrates to: the median
+    of 10 s chords where either says the car moves (None: too short or standing). Near 1
+    for a coherent drive; the importer and :func:`coherent` judge it."""
+    step = max(1, round(10.0 / float(np.median(np.diff(t)))))
+    if t.size <= 3 * step:
+        return None
+    chord = np.hypot(x[step:] - x[:-step], y[step:] - y[:-step])
+    run = np.concatenate(([0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))))
+    travelled = run[step:] - run[:-step]
+    moving = (chord > 20.0) | (travelled > 20.0)
+    if moving.sum() <= 3:
+        return None
+    return float(np.median(chord[moving] / np.maximum(travelled[moving], 1e-9)))
+
+
 def coherent(cols: dict[str, FloatArray], where: str) -> None:
     """Signals that are each in range but contradict each other: the speed against the
     distance the positions cover (10 s chords while moving, within 20 %), and the lane the
     camera is said to see (``lane_valid``) as wide as a lane."""
-    t, x, y, v = cols["t"], cols["x"], cols["y"], cols["speed"]
-    step = max(1, round(10.0 / float(np.median(np.diff(t)))))
-    if t.size > 3 * step:
-        chord = np.hypot(x[step:] - x[:-step], y[step:] - y[:-step])
-        run = np.concatenate(([0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))))
-        travelled = run[step:] - run[:-step]
-        moving = (chord > 20.0) | (travelled > 20.0)
-        if moving.sum() > 3:
-            ratio = float(np.median(chord[moving] / np.maximum(travelled[moving], 1e-9)))
-            if not 0.8 < ratio < 1.25:
-                raise DriveError(
-                    f"{where}: the positions cover {ratio:.3g} times the distance column "
-                    "'speed' says (10 s chords): a unit or a column mixed up"
-                )
+    ratio = distance_ratio(cols["t"], cols["x"], cols["y"], cols["speed"])
+    if ratio is not None and not 0.8 < ratio < 1.25:
+        raise DriveError(
+            f"{where}: the positions cover {ratio:.3g} times the distance column "
+            "'speed' says (10 s chords): a unit or a column mixed up"
+        )
     valid = cols.get("lane_valid")
     if valid is not None:
         seen = valid > 0.5

@@ -286,21 +286,14 @@ def _scale_checks(
 ) -> None:
     """Units that are plausible alone but wrong together: the speed against the distance
     the positions cover (10 s chords), the yaw rate against speed x lane curvature."""
-    from scipy.integrate import cumulative_trapezoid
+    from sim.config.drive_file import distance_ratio
 
-    step = max(1, round(10.0 / float(np.median(np.diff(t)))))
-    if t.size > 3 * step:
-        chord = np.hypot(x[step:] - x[:-step], y[step:] - y[:-step])
-        travelled = cumulative_trapezoid(cols["speed"], t, initial=0.0)
-        run = travelled[step:] - travelled[:-step]
-        moving = (run > 20.0) | (chord > 20.0)  # either says the car moves
-        if moving.sum() > 3:
-            ratio = float(np.median(chord[moving] / np.maximum(run[moving], 1e-9)))
-            if not 0.8 < ratio < 1.25:
-                raise DriveError(
-                    f"{src}: column {sig['speed'].column!r} (speed) covers {1 / ratio:.2f} times "
-                    "the distance the positions do: check its unit"
-                )
+    ratio = distance_ratio(t, x, y, cols["speed"])
+    if ratio is not None and not 0.8 < ratio < 1.25:
+        raise DriveError(
+            f"{src}: column {sig['speed'].column!r} (speed) covers {1 / ratio:.2f} times "
+            "the distance the positions do: check its unit"
+        )
     r, vk = cols["yaw_rate"], cols["speed"] * cols["lane_curvature"]
     seen = np.asarray(cols.get("lane_valid", np.isfinite(vk)), dtype=bool) & np.isfinite(vk)
     # each against the other, from where each one says the car turns (a unit off by 60 or
