@@ -47,8 +47,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     naming the file), 3 an internal error (a bug: please report it), 4 a plugin broke
     during a run (its message and its own traceback frames), 130 interrupted.
     """
-    args = build_parser().parse_args(argv)
     try:
+        args = build_parser().parse_args(argv)
         return int(args.func(args))
     except PluginRunError as exc:  # someone else's code: theirs to fix, not ours
         print(f"ldmsim: {_one_line(exc)}", file=sys.stderr)

@@ -2,6 +2,11 @@
 
 import sys
 
-from sim.cli import main
+try:
+    from sim.cli import main
 
-sys.exit(main())
+    code = main()
+except KeyboardInterrupt:  # Ctrl-C before main's own handling starts (while importing)
+    print("ldmsim: interrupted", file=sys.stderr)
+    code = 130
+sys.exit(code)

@@ -240,7 +240,16 @@ def test_ctrl_c_is_one_line_and_leaves_no_partial_run(tmp_path: Path) -> None:
     proc = subprocess.Popen(
         cmd, cwd=ROOT, stderr=subprocess.PIPE, text=True, preexec_fn=fresh_signals
     )
-    time.sleep(2.0)  # inside the 40 km run (on the compiled path: in a kernel, most likely)
+    # inside the run: past the interpreter's start (a Ctrl-C there is Python's own, not
+    # ldmsim's) once the compiled code's library is loaded, then into the 40 km loop (on
+    # the compiled path: in a kernel, most likely); a loaded machine takes longer to start
+    maps = Path(f"/proc/{proc.pid}/maps")
+    deadline = time.monotonic() + 30.0
+    while time.monotonic() < deadline and proc.poll() is None:
+        if maps.exists() and "llvmlite" in maps.read_text(errors="replace"):
+            break
+        time.sleep(0.05)
+    time.sleep(1.5)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130
