@@ -8,7 +8,8 @@
     "curves.2.min_border_distance_m" = ">= 0.5"   # a curve's metric, by curve number
 
 ``ldmsim check scenarios/smoke/ [more.toml ...] [--junit results.xml]`` runs every
-scenario of the folders and files given, prints each metric
+scenario of the folders (their ``*.toml``, and ``*/scenario.toml``: a search's ``worst/``)
+and files given, prints each metric
 against its bound and exits non-zero naming what broke; a scenario that raises is
 reported and the others still run.
 """
@@ -61,8 +62,8 @@ class CheckReport:
         out = []
         for s in self.scenarios:
             if s.error:
-                out.append(f"{s.file.name}: {s.error}")
-            out += [f"{s.file.name}: {b.message}" for b in s.bounds if not b.ok]
+                out.append(f"{label(s.file)}: {s.error}")
+            out += [f"{label(s.file)}: {b.message}" for b in s.bounds if not b.ok]
         return out
 
     def count(self) -> int:
@@ -70,12 +71,18 @@ class CheckReport:
         return sum(len(s.bounds) for s in self.scenarios)
 
 
+def label(f: Path) -> str:
+    """How a scenario file is named in the output: its name, with its folder for a
+    ``scenario.toml`` (one of a search's ``worst/`` folders)."""
+    return f"{f.parent.name}/{f.name}" if f.name == "scenario.toml" else f.name
+
+
 def scenario_files(paths: Iterable[str | Path]) -> list[Path]:
     """The scenario files of files and folders (a folder's ``*.toml``, sorted)."""
     files: list[Path] = []
     for p in map(Path, paths):
-        if p.is_dir():
-            found = sorted(p.glob("*.toml"))
+        if p.is_dir():  # its scenario files, and the scenario.toml of each folder in it
+            found = sorted(p.glob("*.toml")) + sorted(p.glob("*/scenario.toml"))
             if not found:
                 raise ScenarioError(f"{p}: no scenario files (*.toml) in this folder")
             files += found
@@ -107,7 +114,7 @@ def check_paths(
             result.name = sc.name
             bounds = parse_bounds(sc.expect)
             if not bounds:
-                out(f"{f.name}: no [expect] bounds; run only")
+                out(f"{label(f)}: no [expect] bounds; run only")
             metrics = run_scenario(sc, timeout=timeout).metrics
         except Exception as exc:  # a broken scenario is reported, the batch goes on
             if from_interrupt(exc):  # a Ctrl-C inside compiled code: the batch stops
@@ -115,12 +122,12 @@ def check_paths(
             result.error = f"raised {type(exc).__name__}: {exc}"
             result.end_reason = failed_end_reason(exc)
             result.seconds = time.monotonic() - t0
-            out(f"{f.name}: {result.error}")
+            out(f"{label(f)}: {result.error}")
             out("".join(traceback.format_exception_only(exc)).rstrip())
             continue
         result.seconds = time.monotonic() - t0
         result.ended, result.end_reason = end_line(metrics), str(metrics["end_reason"])
-        out(f"{f.name}: {result.ended}")
+        out(f"{label(f)}: {result.ended}")
         for b in bounds:
             try:
                 v: float | None = metric_value(metrics, b.key)
@@ -128,15 +135,18 @@ def check_paths(
                 v = None
                 why = str(exc.args[0]) if exc.args else str(exc)
                 r = BoundResult(b.key, b.op, b.value, None, False, f"{b.key}: {why}")
-                out(f"{f.name}: {b.key}: {why}  FAIL")
+                out(f"{label(f)}: {b.key}: {why}  FAIL")
             else:
                 assert v is not None
                 ok = b.holds(v)
-                message = f"{b.key} = {v:.6g} " + (
-                    f"{b.op} {b.value:g}" if ok else f"breaks {b.op} {b.value:g}"
+                x, bound = f"{v:.6g}", f"{b.value:g}"
+                if x == bound and v != b.value:  # alike to six digits: show where they part
+                    x, bound = repr(v), repr(b.value)
+                message = f"{b.key} = {x} " + (
+                    f"{b.op} {bound}" if ok else f"breaks {b.op} {bound}"
                 )
                 r = BoundResult(b.key, b.op, b.value, v, ok, message)
-                out(f"{f.name}: {b.key} = {v:.6g} {b.op} {b.value:g}  {'ok' if ok else 'FAIL'}")
+                out(f"{label(f)}: {b.key} = {x} {b.op} {bound}  {'ok' if ok else 'FAIL'}")
             result.bounds.append(r)
     return report
 

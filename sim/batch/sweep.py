@@ -47,7 +47,7 @@ import sys
 import time
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -67,6 +67,8 @@ class Run:
     values: dict[str, Any]
     scenario: dict[str, Any]  # validated scenario as a dict (paths absolute)
     source: str  # the base scenario file, for relative paths
+    #: the generated road's options (``road.*``; sim.mapbuild.generated), None: the map's
+    road: dict[str, Any] | None = None
 
 
 @dataclass(frozen=True)
@@ -135,12 +137,18 @@ def _axis_values(path: Path, key: str, spec: Any) -> list[Any]:
 
 
 def _known_key(dotted: str) -> str | None:
-    """Why a dotted key names no scenario key (None: it does)."""
+    """Why a dotted key names no scenario key nor a generated road's option (None: it
+    does). A list's element is ``key.N`` (``planner.node_distances.1``)."""
     from pydantic import BaseModel
 
     from sim.config.scenario import Scenario, _members
+    from sim.mapbuild import generated
 
+    if dotted.startswith(generated.PREFIX):
+        return generated.unknown_option(dotted)
     parts = dotted.split(".")
+    if len(parts) > 1 and parts[-1].isdigit():  # an element of a list key
+        parts = parts[:-1]
     model: Any = Scenario
     for i, part in enumerate(parts):
         fields = model.model_fields
@@ -170,12 +178,88 @@ def _known_key(dotted: str) -> str | None:
 
 def _set(d: dict[str, Any], dotted: str, value: Any) -> None:
     parts = dotted.split(".")
-    node = d
+    node: Any = d
     for p in parts[:-1]:
+        if isinstance(node, list):
+            raise SweepError(f"axis '{dotted}': '{p}' is inside a list")
         node = node.setdefault(p, {})
-        if not isinstance(node, dict):
+        if not isinstance(node, (dict, list)):
             raise SweepError(f"axis '{dotted}': '{p}' is not a table")
-    node[parts[-1]] = value
+    last = parts[-1]
+    if isinstance(node, list):  # key.N: element N of a list the base scenario gives
+        i = int(last) if last.isdigit() else -1
+        if not 0 <= i < len(node):
+            raise SweepError(
+                f"axis '{dotted}': the base scenario's list has {len(node)} elements; "
+                f"allowed index 0 to {len(node) - 1}"
+            )
+        node[i] = value
+    else:
+        node[last] = value
+
+
+def _with_list(d: dict[str, Any], dotted: str) -> None:
+    """Give ``key`` of ``key.N`` its default list where the base scenario has none (the
+    node distances, say), so that one element of it can be set."""
+    parts = dotted.split(".")
+    if len(parts) < 3 or not parts[-1].isdigit():
+        return
+    node: Any = d
+    for p in parts[:-2]:
+        node = node.get(p, {}) if isinstance(node, dict) else {}
+    if isinstance(node, dict) and parts[-2] not in node:
+        default = _default_list(d, parts[:-1])
+        if default is not None:
+            node[parts[-2]] = default
+
+
+def _default_list(d: dict[str, Any], parts: list[str]) -> list[Any] | None:
+    from sim.config import scenario as scenario_io
+
+    try:  # the base as it is validates: its defaults give the list
+        resolved = scenario_io.Scenario.model_validate(d).model_dump(mode="json")
+    except Exception:  # the base alone does not validate: no default to offer
+        return None
+    node: Any = resolved
+    for p in parts:
+        node = node.get(p) if isinstance(node, dict) else None
+    return list(node) if isinstance(node, list) else None
+
+
+def split_road(values: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """``values`` as (generated road options, scenario keys)."""
+    from sim.mapbuild.generated import PREFIX
+
+    road = {k[len(PREFIX) :]: v for k, v in values.items() if k.startswith(PREFIX)}
+    rest = {k: v for k, v in values.items() if not k.startswith(PREFIX)}
+    return road, rest
+
+
+def build_run(
+    base: dict[str, Any],
+    base_path: Path,
+    values: dict[str, Any],
+    fixed_road: dict[str, Any] | None = None,
+) -> Run:
+    """The run of ``values`` (dotted scenario keys and ``road.*`` options) on ``base``;
+    a UserError (a bad value, a bad road option, a plugin that refuses) says why not."""
+    from sim.mapbuild import generated
+
+    road_values, keys = split_road(values)
+    d = copy.deepcopy(base)
+    recipe = None
+    if road_values or fixed_road:
+        table = {**(fixed_road or {}), **road_values}
+        recipe = generated.recipe_of(table, "road")
+        d = generated.on_generated_road(d, recipe)
+    for k in keys:
+        _with_list(d, k)
+    for k, v in keys.items():
+        _set(d, k, v)
+    resolved = scenario_io.from_dict(d, base_path).model_dump(mode="json")
+    road = asdict(recipe) if recipe is not None else None
+    key = run_key(resolved if road is None else {**resolved, "road": road})
+    return Run(key, values, resolved, str(base_path), road)
 
 
 def _absolutise(data: dict[str, Any], base_dir: Path) -> dict[str, Any]:
@@ -187,6 +271,32 @@ def _absolutise(data: dict[str, Any], base_dir: Path) -> dict[str, Any]:
     return d
 
 
+def road_table(path: Path, table: Any) -> dict[str, Any] | None:
+    """A file's ``[road]`` table: fixed options of a generated road (every run drives it)."""
+    from sim.mapbuild import generated
+
+    if table is None:
+        return None
+    if not isinstance(table, dict):
+        raise SweepError(f"{path}: [road] must be a table of generated-road options")
+    for k in table:
+        why = generated.unknown_option(generated.PREFIX + str(k))
+        if why is not None:
+            raise SweepError(f"{path}: [road] {why}")
+    generated.recipe_of(table, f"{path}: [road]")  # a MapError naming the file and option
+    return dict(table)
+
+
+def materialise(scenario: dict[str, Any], road: dict[str, Any] | None) -> dict[str, Any]:
+    """A run's scenario with its generated road (if any) built on this machine."""
+    if road is None:
+        return scenario
+    from sim.mapbuild import generated
+    from sim.mapbuild.recipe import Recipe
+
+    return generated.materialise(scenario, Recipe(**road))
+
+
 def run_key(resolved: dict[str, Any]) -> str:
     """SHA-256 (16 hex digits) of a resolved scenario."""
     return hashlib.sha256(json.dumps(resolved, sort_keys=True).encode()).hexdigest()[:16]
@@ -196,9 +306,10 @@ def expand(path: str | Path) -> Expansion:
     """Expand a sweep file into validated runs and rejected combinations."""
     p = Path(path)
     data = read_toml(p, SweepError, "sweep file not found")
-    unknown = set(data) - {"sweep", "axes"}
+    unknown = set(data) - {"sweep", "axes", "road"}
     if unknown:
-        raise SweepError(f"{p}: unknown table(s) {sorted(unknown)}; allowed: sweep, axes")
+        raise SweepError(f"{p}: unknown table(s) {sorted(unknown)}; allowed: sweep, axes, road")
+    fixed_road = road_table(p, data.get("road"))
     head = data.get("sweep", {})
     if not isinstance(head, dict):
         raise SweepError(f"{p}: [sweep] must be a table")
@@ -252,20 +363,15 @@ def expand(path: str | Path) -> Expansion:
     seen: set[str] = set()
     for combo in combos:
         values = dict(zip(names, combo, strict=True))
-        d = copy.deepcopy(base)
-        for k, v in values.items():
-            _set(d, k, v)
         try:
-            sc = scenario_io.from_dict(d, base_path)
+            run = build_run(base, base_path, values, fixed_road)
         except UserError as exc:  # a bad value, or a plugin that refuses its options
             invalid.append((values, str(exc).replace(str(base_path) + ": ", "")))
             continue
-        resolved = sc.model_dump(mode="json")
-        key = run_key(resolved)
-        if key in seen:
+        if run.key in seen:
             continue
-        seen.add(key)
-        runs.append(Run(key, values, resolved, str(base_path)))
+        seen.add(run.key)
+        runs.append(run)
     return Expansion(str(head.get("name", p.stem)), runs, invalid, timeout, str(p), names)
 
 
@@ -282,7 +388,7 @@ def execute(run: Run, timeout: float) -> dict[str, Any]:
         **{f"axis.{k}": json.dumps(v) for k, v in run.values.items()},
     }
     try:
-        sc = scenario_io.from_dict(run.scenario, run.source)
+        sc = scenario_io.from_dict(materialise(run.scenario, run.road), run.source)
         found = scenario_io.plugins_of(sc)
         row["plugins"] = json.dumps({r: p.provenance() for r, p in found.items()}, sort_keys=True)
         metrics = dict(run_scenario(sc, timeout=timeout).metrics)
@@ -302,6 +408,7 @@ def execute(run: Run, timeout: float) -> dict[str, Any]:
             row["error"] += f" (on {socket.gethostname()}, pid {os.getpid()})"
     row["elapsed_s"] = time.monotonic() - t0
     row["scenario"] = json.dumps(run.scenario, sort_keys=True)
+    row["road"] = json.dumps(run.road, sort_keys=True) if run.road is not None else ""
     return row
 
 
@@ -459,9 +566,9 @@ def run_sweep(
 
 
 @contextlib.contextmanager
-def _lock(out_dir: Path) -> Iterator[None]:
-    """``<out>/.sweep.lock`` while a sweep runs: a second sweep into the folder says who
-    holds it; a lock whose process is gone is taken over."""
+def _lock(out_dir: Path, what: str = "sweep") -> Iterator[None]:
+    """``<out>/.sweep.lock`` while a sweep (or a search) runs: a second one into the folder
+    says who holds it; a lock whose process is gone is taken over."""
     lock = out_dir / ".sweep.lock"
     me = {"pid": os.getpid(), "host": socket.gethostname(), "since": time.time()}
     for _ in range(2):
@@ -477,7 +584,7 @@ def _lock(out_dir: Path) -> Iterator[None]:
             if alive or (host and host != me["host"]):
                 since = time.strftime("%H:%M:%S", time.localtime(holder.get("since", 0)))
                 raise SweepError(
-                    f"{out_dir}: another sweep (pid {pid} on {host}, since {since}) is writing "
+                    f"{out_dir}: another {what} (pid {pid} on {host}, since {since}) is writing "
                     "here; wait for it or use another -o"
                 ) from None
             lock.unlink(missing_ok=True)  # its process is gone
@@ -556,6 +663,97 @@ def _run_sweep(
     return counts
 
 
+class Workers:
+    """Where runs run: inline (one worker), a local process pool, or dask (``distributed``:
+    a ``LocalCluster``, or a running scheduler by address). :meth:`submit` a run with a tag,
+    :meth:`done` blocks until at least one has finished and gives back ``(tag, row)``
+    pairs. Kept open for a whole batch (a search asks for runs as earlier ones finish)."""
+
+    def __init__(self, workers: int, executor: str, scheduler: str | None, timeout: float) -> None:
+        self.timeout = timeout
+        self.workers = max(1, workers)
+        self._inline: list[tuple[Any, Run]] = []
+        self._pending: dict[Any, Any] = {}  # future -> tag
+        self._pool: ProcessPoolExecutor | None = None
+        self._client: Any = None
+        self._cluster: Any = None
+        if executor == "dask":
+            from distributed import Client, LocalCluster
+
+            if scheduler:
+                try:
+                    self._client = Client(scheduler, timeout="10s")
+                except (OSError, TimeoutError) as exc:
+                    raise SweepError(
+                        f"--scheduler {scheduler}: no dask scheduler answers there ({exc})"[:300]
+                    ) from None
+            else:
+                self._cluster = LocalCluster(
+                    n_workers=self.workers,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
+                )
+                self._client = Client(self._cluster)
+        elif self.workers > 1:
+            self._pool = ProcessPoolExecutor(
+                max_workers=self.workers, initializer=ignore_interrupts
+            )
+
+    def __enter__(self) -> Workers:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Stop the pool or the client (and a cluster of its own)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+        if self._client is not None:
+            self._client.close()
+            self._client = None
+        if self._cluster is not None:
+            self._cluster.close()
+            self._cluster = None
+
+    @property
+    def in_flight(self) -> int:
+        """Runs submitted and not yet given back."""
+        return len(self._inline) + len(self._pending)
+
+    def submit(self, tag: Any, run: Run) -> None:
+        """Start ``run`` (inline: when :meth:`done` is next called)."""
+        if self._client is not None:
+            self._pending[self._client.submit(execute, run, self.timeout, pure=False)] = tag
+        elif self._pool is not None:
+            self._pending[self._pool.submit(execute, run, self.timeout)] = tag
+        else:
+            self._inline.append((tag, run))
+
+    def done(self) -> list[tuple[Any, dict[str, Any]]]:
+        """Block until at least one run has finished; its ``(tag, row)`` pairs."""
+        if self._inline:
+            tag, run = self._inline.pop(0)
+            return [(tag, execute(run, self.timeout))]
+        if not self._pending:
+            return []
+        if self._client is not None:
+            from distributed import wait as dask_wait
+
+            finished = dask_wait(list(self._pending), return_when="FIRST_COMPLETED").done
+        else:
+            finished, _ = wait(list(self._pending), return_when=FIRST_COMPLETED)
+        out = []
+        for f in finished:
+            tag = self._pending.pop(f)
+            out.append((tag, f.result()))
+            if self._client is not None:
+                f.release()  # the row is on disk: the scheduler may forget it
+        return out
+
+
 def _execute_all(
     exp: Expansion,
     todo: list[Run],
@@ -564,49 +762,20 @@ def _execute_all(
     scheduler: str | None,
     take: Callable[[dict[str, Any]], None],
 ) -> None:
-    if executor == "dask":
-        from distributed import Client, LocalCluster
-        from distributed import as_completed as dask_completed
-
-        cluster = None
-        if scheduler:
-            try:
-                client = Client(scheduler, timeout="10s")
-            except (OSError, TimeoutError) as exc:
-                raise SweepError(
-                    f"--scheduler {scheduler}: no dask scheduler answers there ({exc})"[:300]
-                ) from None
-        else:
-            cluster = LocalCluster(
-                n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
-            )
-            client = Client(cluster)
-        try:
-            futures = [client.submit(execute, r, exp.timeout, pure=False) for r in todo]
-            for fut in dask_completed(futures):
-                take(fut.result())
-                fut.release()  # the row is on disk: the scheduler may forget it
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
-    elif workers > 1:
-        # a few runs in flight per worker, each row let go once taken: the parent's memory
-        # does not grow with the sweep
-        with ProcessPoolExecutor(max_workers=workers, initializer=ignore_interrupts) as pool:
-            queue = iter(todo)
-            pending = {
-                pool.submit(execute, r, exp.timeout) for r in itertools.islice(queue, 4 * workers)
-            }
-            while pending:
-                finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for f in finished:
-                    take(f.result())
-                for r in itertools.islice(queue, len(finished)):
-                    pending.add(pool.submit(execute, r, exp.timeout))
-    else:
-        for r in todo:
-            take(execute(r, exp.timeout))
+    # locally a few runs in flight per worker, each row let go once taken: the parent's
+    # memory does not grow with the sweep; dask gets them all (its scheduler spreads them
+    # over however many workers the cluster has)
+    with Workers(workers, executor, scheduler, exp.timeout) as pool:
+        queue = iter(todo)
+        depth = len(todo) if executor == "dask" else 4 * pool.workers
+        for r in itertools.islice(queue, depth):
+            pool.submit(r.key, r)
+        while pool.in_flight:
+            finished = pool.done()
+            for _, row in finished:
+                take(row)
+            for r in itertools.islice(queue, len(finished)):
+                pool.submit(r.key, r)
 
 
 def load_rows(out: str | Path) -> Any:

@@ -1,4 +1,4 @@
-"""``ldmsim sweep``, ``report`` and ``check``: batches of runs and CI gates."""
+"""``ldmsim sweep``, ``search``, ``report`` and ``check``: batches of runs and CI gates."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from sim.cli.common import Group, Progress, add, compile_notice, timeout_option
 
 
 def register(sub: Group) -> None:
-    """``sweep``, ``report`` and ``check``."""
+    """``sweep``, ``search``, ``report`` and ``check``."""
     p = add(sub, "sweep", "run a sweep file (resumable, local or dask)")
     p.add_argument("sweep", help="a sweep .toml")
     p.add_argument("-o", "--output", required=True, help="sweep folder (rows in runs/)")
@@ -21,8 +21,32 @@ def register(sub: Group) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress output (= -q)")
     p.set_defaults(func=_sweep)
 
-    p = add(sub, "report", "tables, figures and an HTML page of a sweep folder")
-    p.add_argument("sweep_dir", help="a folder written by `ldmsim sweep`")
+    p = add(sub, "search", "find where a planner fails: an adaptive search (optuna)")
+    p.add_argument("search", help="a search .toml ([search], [space], [road])")
+    p.add_argument("-o", "--output", required=True, help="search folder (study.db, runs/, worst/)")
+    p.add_argument(
+        "--trials", type=positive_int, default=None, help="trial budget (None: the file's)"
+    )
+    p.add_argument("--workers", type=positive_int, default=1, help="trials at once (processes)")
+    p.add_argument(
+        "--executor", choices=["local", "dask"], default="local", help="where trials run"
+    )
+    p.add_argument("--scheduler", default=None, help="dask scheduler address (tcp://host:port)")
+    p.add_argument("--resume", action="store_true", help="continue the study in -o")
+    p.add_argument(
+        "--worst", type=int, default=None, help="worst trials kept in worst/ (None: the file's)"
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress output (= -q)")
+    p.set_defaults(func=_search)
+
+    p = add(sub, "report", "tables, figures and an HTML page of a sweep or search folder")
+    p.add_argument("sweep_dir", help="a folder written by `ldmsim sweep` or `ldmsim search`")
+    p.add_argument(
+        "--bound",
+        default=None,
+        help="a search's boundary to draw, e.g. 'min_border_distance_m >= 0.2' "
+        "(None: the search file's)",
+    )
     p.set_defaults(func=_report)
 
     p = add(sub, "check", "run scenarios against their [expect] bounds (CI gate)")
@@ -60,10 +84,86 @@ def _sweep(args: argparse.Namespace) -> int:
     return 0
 
 
-def _report(args: argparse.Namespace) -> int:
-    from sim.report.sweep import sweep_report
+def positive_int(text: str) -> int:
+    """An integer of at least 1 (an argparse type: its error names the value)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: allowed 1 or more")
+    return value
 
-    page = sweep_report(Path(args.sweep_dir))
+
+def _search(args: argparse.Namespace) -> int:
+    from sim.batch.search import read_search, run_search, write_worst
+
+    spec = read_search(args.search)
+    if args.worst is not None and not 0 <= args.worst <= 1000:
+        from sim.config.errors import UserError
+
+        raise UserError(f"--worst {args.worst}: allowed 0 to 1000")
+    compile_notice(args)
+    budget = args.trials or spec.trials
+    print(
+        f"{spec.name}: {spec.objective.text()} over {[p.key for p in spec.space]}, "
+        f"{budget} trials ({spec.sampler}, seed {spec.seed}, {args.workers} at once)"
+    )
+    outcome = run_search(
+        spec,
+        args.output,
+        args.trials,
+        args.workers,
+        args.executor,
+        args.scheduler,
+        args.resume,
+        progress=Progress(args.quiet or args.no_progress, spec.name),
+    )
+    c = outcome.counts
+    print(f"ok {c['ok']}, failed {c['failed']}, already done {c['skipped']}")
+    if outcome.best is None:
+        print(
+            f"every trial failed; the reasons are in {Path(args.output) / 'runs'} "
+            "(`ldmsim report` lists them)",
+            file=sys.stderr,
+        )
+        return 1
+    b = outcome.best
+    params = ", ".join(
+        f"{k} = {v:.6g}" if isinstance(v, float) else f"{k} = {v}" for k, v in b["params"].items()
+    )
+    what = spec.objective.metric if spec.objective.violate is None else "robustness"
+    print(f"worst: trial {b['trial']}, {what} = {b['value']:.6g} ({params})")
+    bound = spec.objective.bound_text()
+    if bound and outcome.counter_example is None:
+        print(f"no counter-example: {bound} held in every trial")
+    elif bound:
+        stopped = " (stopped there: stop_at_first)" if outcome.stopped_early else ""
+        print(f"counter-example: trial {outcome.counter_example} breaks {bound}{stopped}")
+    folders = write_worst(spec, args.output, args.worst)
+    if folders:
+        print(
+            f"wrote {len(folders)} worst trials to {folders[0].parent} (`ldmsim check` runs them)"
+        )
+    return 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    if (Path(args.sweep_dir) / "study.db").is_file():
+        from sim.ecosystem.highway import render_run
+        from sim.report.search import search_report
+
+        page = search_report(Path(args.sweep_dir), args.bound, render_run)
+    else:
+        if args.bound is not None:
+            from sim.config.errors import UserError
+
+            raise UserError(
+                f"--bound: {args.sweep_dir} is a sweep folder; a bound is drawn for a search"
+            )
+        from sim.report.sweep import sweep_report
+
+        page = sweep_report(Path(args.sweep_dir))
     print(f"wrote {page}")
     return 0
 

@@ -206,6 +206,36 @@ def netconvert_binary() -> str:
     return found
 
 
+def alignment_curves(align: Alignment) -> list[dict[str, Any]]:
+    """The curves of a designed alignment as evaluation curves: each spiral-arc-spiral,
+    from the station where the curvature leaves zero to where it is zero again (the two
+    halves of an S-curve are two curves, parted where the curvature changes sign)."""
+    out: list[dict[str, Any]] = []
+    start: float | None = None
+    peak = 0.0
+    for e in align.elements:
+        k0, k1 = e.curv_start, e.curv_end
+        if start is None and k0 == 0.0 and k1 != 0.0:
+            start, peak = e.s, 0.0
+        if start is not None:
+            for k in (k0, k1):
+                if abs(k) > abs(peak):
+                    peak = k
+        if start is not None and k1 == 0.0 and k0 != 0.0:
+            number = len(out) + 1
+            hand = "left" if peak > 0 else "right"
+            out.append(
+                {
+                    "number": number,
+                    "name": f"curve {number} (R {1.0 / abs(peak):.0f} m, {hand})",
+                    "s_start": round(start, 3),
+                    "s_end": round(e.s + e.length, 3),
+                }
+            )
+            start = None
+    return out
+
+
 def _curve_records(folder: Path, align: Alignment, frame: LocalFrame) -> list[dict[str, Any]]:
     """Evaluation curves of the map as station ranges of the reference line."""
     _, table = read_config(folder)
@@ -220,6 +250,8 @@ def _curve_records(folder: Path, align: Alignment, frame: LocalFrame) -> list[di
             for c in parent["curves"]
             if c["s_start"] >= start and c["s_end"] <= stop
         ]
+    if table.get("method") == "random":
+        return alignment_curves(align)
     curves_file = folder / str(table.get("curves", "evaluation_curves.csv"))
     if not curves_file.exists():
         return []
@@ -405,9 +437,7 @@ def check_xodr(src: Path) -> None:
                 except ValueError:
                     value = math.nan
                 if not math.isfinite(value):
-                    raise MapError(
-                        f"{src}: road {rid!r} geometry {key}={text!r}: a finite number"
-                    )
+                    raise MapError(f"{src}: road {rid!r} geometry {key}={text!r}: a finite number")
                 if key == "length" and not 0.0 < value <= MAX_ROAD_LENGTH:
                     raise MapError(
                         f"{src}: road {rid!r} geometry length={text!r}: above 0 and up to "
@@ -431,9 +461,7 @@ def check_xodr(src: Path) -> None:
             if not all(map(math.isfinite, (a, b, c, d, s0))):
                 raise MapError(f"{src}: road {rid!r} lane width {dict(w.attrib)}: finite numbers")
             span = max(length - s0, 0.0)
-            least = min(
-                a + u * (b + u * (c + u * d)) for u in (span * k / 49 for k in range(50))
-            )
+            least = min(a + u * (b + u * (c + u * d)) for u in (span * k / 49 for k in range(50)))
             if least < 0.0:
                 raise MapError(
                     f"{src}: road {rid!r} lane width {dict(w.attrib)} goes negative "

@@ -1,0 +1,848 @@
+"""Where a planner fails: an adaptive search over a scenario's keys and generated roads.
+
+A search file has the form of a sweep file, ``[search]`` for ``[sweep]`` and ``[space]``
+for ``[axes]``::
+
+    [search]
+    name = "smooth_worst_road"
+    base = "../m62_ldm_smooth_pure_pursuit.toml"      # relative to this file
+    objective = { metric = "min_border_distance_m", direction = "minimize" }
+    trials = 200
+    seed = 0
+    sampler = "tpe"                 # tpe | cmaes | random | grid
+    timeout = 300                   # [s] per trial
+    worst = 5                       # trials kept in DIR/worst/
+    bound = "min_border_distance_m >= 0.2"   # drawn on the report's map (optional)
+
+    [road]                          # fixed options of the generated road (optional)
+    length = 2000.0
+
+    [space]
+    "speed.value" = { low = 15.0, high = 30.0 }
+    "planner.period" = { low = 5, high = 60, step = 1 }
+    "road.radius_min" = { low = 60.0, high = 400.0, log = true }
+    "controller.kind" = { choices = ["pure_pursuit", "stanley"] }
+
+The objective is any numeric key of ``metrics.json`` (``curves.N.<metric>`` for a curve)
+to minimise or maximise, or a bound to break: ``objective = { violate =
+"min_border_distance_m >= 0.2" }`` minimises the bound's robustness (how far it holds;
+negative where it is broken) and, with ``stop_at_first = true``, stops at the first
+counter-example. optuna does the sampling, keeps the state (``DIR/study.db``, SQLite) and
+rates the parameters (its default importance evaluator).
+
+Determinism: at most ``workers`` trials are out at once; trial ``n + workers`` is asked
+right after trial ``n`` is told, and trials are told in their order, so the sampler sees
+the same history whichever worker finishes first: the same file, seed and worker count
+give the same trials. Every finished trial is a row like a sweep's (``DIR/runs/``, flushed
+at once); a killed search resumes (``--resume``) by running the trials it had asked for
+and not told (a row already written is taken, not run again), then goes on.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import shutil
+import warnings
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+from sim.batch.sweep import (
+    RowStore,
+    Run,
+    Workers,
+    _absolutise,
+    _known_key,
+    _lock,
+    build_run,
+    load_rows,
+    road_table,
+)
+from sim.config.bounds import Bound, metric_value, parse_bounds
+from sim.config.errors import SweepError, UserError
+from sim.config.tomlio import read_toml
+
+SAMPLERS = ("tpe", "cmaes", "random", "grid")
+DIRECTIONS = ("minimize", "maximize")
+HEAD_KEYS = (
+    "name", "base", "objective", "trials", "seed", "sampler", "timeout", "worst",
+    "stop_at_first", "bound",
+)  # fmt: skip
+MAX_TRIALS = 100_000
+MAX_GRID = 100_000
+STUDY = "study.db"
+DB_TIMEOUT = 10.0  # [s] a locked study database is waited for this long, then named
+
+
+class SearchError(SweepError):
+    """A search file or study that cannot be used; the message names the file and key."""
+
+
+@dataclass(frozen=True)
+class Param:
+    """One dimension of the space: a range (``low``, ``high``, ``step``, ``log``) or
+    ``choices``."""
+
+    key: str
+    low: float = 0.0
+    high: float = 0.0
+    step: float | None = None
+    log: bool = False
+    choices: tuple[Any, ...] = ()
+    integer: bool = False  # low, high and step are integers: an integer parameter
+
+    def distribution(self) -> Any:
+        """The optuna distribution of this dimension."""
+        import optuna
+
+        if self.choices:
+            return optuna.distributions.CategoricalDistribution(list(self.choices))
+        if self.integer:
+            return optuna.distributions.IntDistribution(
+                int(self.low), int(self.high), log=self.log, step=int(self.step or 1)
+            )
+        return optuna.distributions.FloatDistribution(
+            self.low, self.high, log=self.log, step=self.step
+        )
+
+    def grid(self) -> list[Any]:
+        """Every value of the dimension (the grid sampler's)."""
+        if self.choices:
+            return list(self.choices)
+        n = round((self.high - self.low) / (self.step or 1.0))
+        vals = [self.low + i * (self.step or 1.0) for i in range(n + 1)]
+        return [round(v) for v in vals] if self.integer else [float(v) for v in vals]
+
+
+@dataclass(frozen=True)
+class Objective:
+    """What a trial scores: a metric to minimise or maximise, or a bound's robustness."""
+
+    metric: str
+    direction: str = "minimize"
+    violate: Bound | None = None
+
+    def value(self, metrics: dict[str, Any]) -> float:
+        """The trial's objective (KeyError when the metric is not a number of the run)."""
+        x = metric_value(metrics, self.metric)
+        return x if self.violate is None else robustness(self.violate, x)
+
+    def text(self) -> str:
+        """``minimize min_border_distance_m`` or ``violate min_border_distance_m >= 0.2``."""
+        if self.violate is not None:
+            return f"violate {self.bound_text()}"
+        return f"{self.direction} {self.metric}"
+
+    def bound_text(self) -> str:
+        """The bound to break (``min_border_distance_m >= 0.2``), or ``''``."""
+        b = self.violate
+        return "" if b is None else f"{b.key} {b.op} {b.value:g}"
+
+
+def robustness(bound: Bound, x: float) -> float:
+    """How far ``x`` keeps ``bound`` (>= 0 where it holds, < 0 where it is broken)."""
+    if bound.op in (">=", ">"):
+        return x - bound.value
+    if bound.op in ("<=", "<"):
+        return bound.value - x
+    return -abs(x - bound.value)
+
+
+def broken(bound: Bound, x: float) -> bool:
+    """Whether metric value ``x`` breaks ``bound``."""
+    return not bound.holds(x)
+
+
+@dataclass(frozen=True)
+class SearchSpec:
+    """A search file, read and checked."""
+
+    name: str
+    path: Path
+    base_path: Path
+    base: dict[str, Any]
+    objective: Objective
+    space: tuple[Param, ...]
+    trials: int = 100
+    seed: int = 0
+    sampler: str = "tpe"
+    timeout: float = 600.0
+    worst: int = 5
+    stop_at_first: bool = False
+    bound: Bound | None = None  # drawn on the report's map
+    road: dict[str, Any] | None = None
+    #: what a resume compares: everything of the file but the trial budget
+    fingerprint: dict[str, Any] = field(default_factory=dict)
+
+    def distributions(self) -> dict[str, Any]:
+        """The optuna distributions, by key."""
+        return {p.key: p.distribution() for p in self.space}
+
+    def run_of(self, params: dict[str, Any]) -> Run:
+        """The run of a trial's parameters (a UserError: the combination is invalid)."""
+        return build_run(self.base, self.base_path, params, self.road)
+
+
+#: numeric keys of metrics.json (sim.run.metrics.evaluate and traffic_metrics); planner
+#: counters (``planner_*``) and ``curves.N.<summary key>`` are allowed besides
+SUMMARY_METRICS = (
+    "steps", "border_violation_ratio", "centre_line_violation_ratio",
+    "road_edge_violation_ratio", "lateral_only_violation_ratio", "min_border_distance_m",
+    "min_centre_line_distance_m", "min_road_edge_distance_m",
+    "lateral_only_min_border_distance_m", "rms_tracking_error_m", "max_tracking_error_m",
+    "max_lateral_accel_mps2", "max_lateral_jerk_mps3", "max_lateral_jerk_0p5s_mps3",
+    "comfort_violation_ratio", "planned_max_lateral_accel_mps2",
+    "planned_border_violation_ratio", "planned_min_border_distance_m", "max_steer_rate_radps",
+    "max_abs_offset_m", "max_abs_planned_offset_m", "max_friction_use", "beyond_grip_ratio",
+)  # fmt: skip
+RUN_METRICS = (
+    "seed", "end_station_m", "end_time_s", "end_curve", "end_border_distance_m",
+    "end_friction_use", "replans", "left_road", "sensor_measurements", "sensor_dropouts",
+    "sensor_short_fits", "worst_curve", "lane_transitions", "traffic_vehicles_seen",
+    "traffic_vehicles_in_simulation_mean", "min_gap_ahead_m", "min_time_to_collision_s",
+    "near_misses", "sumo_lateral_mismatch_max_m", "min_lateral_gap_oncoming_m",
+    "min_longitudinal_gap_oncoming_m", "centre_line_crossings_with_oncoming",
+    "collisions_sumo", "collisions_footprint", "mean_lateral_gap_oncoming_m",
+    "oncoming_passings",
+)  # fmt: skip
+
+
+def unknown_metric(key: str) -> str | None:
+    """Why ``key`` names no numeric metric of a run (None: it does)."""
+    if key in SUMMARY_METRICS or key in RUN_METRICS or key.startswith("planner_"):
+        return None
+    parts = key.split(".")
+    if len(parts) == 3 and parts[0] == "curves" and parts[1].isdigit():
+        if parts[2] in SUMMARY_METRICS:
+            return None
+        return f"a curve has no metric '{parts[2]}'; allowed: {list(SUMMARY_METRICS)}"
+    return (
+        f"'{key}' is not a numeric key of metrics.json; allowed: {list(SUMMARY_METRICS)}, "
+        "the run's counters and end figures, or curves.<number>.<metric>"
+    )
+
+
+def _number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _param(p: Path, key: str, spec: Any) -> Param:
+    where = f"{p}: [space] '{key}'"
+    if not isinstance(spec, dict):
+        raise SearchError(
+            f"{where}: give {{ low = A, high = B }} (with step or log = true), or "
+            f"{{ choices = [...] }}; got {spec!r}"[:400]
+        )
+    if "choices" in spec:
+        if set(spec) != {"choices"}:
+            raise SearchError(f"{where}: choices stands alone (no low, high, step or log)")
+        ch = spec["choices"]
+        if not isinstance(ch, list) or not ch or len(ch) > MAX_GRID:
+            raise SearchError(f"{where}: choices must be a list of 1 to {MAX_GRID} values")
+        if not all(isinstance(c, (str, int, float, bool)) for c in ch) or len(
+            {json.dumps(c) for c in ch}
+        ) != len(ch):
+            raise SearchError(
+                f"{where}: choices are distinct numbers, strings or booleans; got {ch!r}"[:400]
+            )
+        return Param(key, choices=tuple(ch))
+    unknown = set(spec) - {"low", "high", "step", "log"}
+    if unknown:
+        raise SearchError(
+            f"{where}: unknown key(s) {sorted(unknown)}; allowed: low, high, step, log, choices"
+        )
+    low: Any = spec.get("low")
+    high: Any = spec.get("high")
+    step: Any = spec.get("step")
+    log: Any = spec.get("log")
+    if not (_number(low) and _number(high)):
+        raise SearchError(f"{where}: low and high must be finite numbers; got {low!r}, {high!r}")
+    if low >= high:
+        raise SearchError(f"{where}: low = {low} must be below high = {high}")
+    if log is not None and not isinstance(log, bool):
+        raise SearchError(f"{where}: log must be true or false, got {log!r}")
+    if log and low <= 0:
+        raise SearchError(f"{where}: a log range must stay above 0; got low = {low}")
+    if step is not None:
+        if not _number(step) or step <= 0:
+            raise SearchError(f"{where}: step must be a number above 0, got {step!r}")
+        if log:
+            raise SearchError(f"{where}: give step or log = true, not both")
+        n = (high - low) / step
+        if abs(n - round(n)) > 1e-9 * max(1.0, n):
+            raise SearchError(
+                f"{where}: step {step} does not divide the range [{low}, {high}] ({n:.4g} steps)"
+            )
+        if n > MAX_GRID:
+            raise SearchError(f"{where}: the range holds {n:.0f} steps; at most {MAX_GRID}")
+    integer = all(isinstance(v, int) for v in (low, high)) and (
+        step is None or isinstance(step, int)
+    )
+    return Param(
+        key, float(low), float(high), None if step is None else float(step), bool(log),
+        integer=integer,
+    )  # fmt: skip
+
+
+def _objective(p: Path, spec: Any) -> Objective:
+    where = f"{p}: [search] objective"
+    if not isinstance(spec, dict):
+        raise SearchError(
+            f'{where}: give {{ metric = "...", direction = "minimize" }} or '
+            f'{{ violate = "metric >= bound" }}; got {spec!r}'[:400]
+        )
+    if "violate" in spec:
+        if set(spec) != {"violate"}:
+            raise SearchError(f"{where}: violate stands alone (no metric or direction)")
+        text = spec["violate"]
+        if not isinstance(text, str):
+            raise SearchError(f'{where}: violate = "metric OP number", got {text!r}')
+        bound = _bound(p, "objective.violate", text)
+        return Objective(bound.key, "minimize", bound)
+    unknown = set(spec) - {"metric", "direction"}
+    if unknown:
+        raise SearchError(
+            f"{where}: unknown key(s) {sorted(unknown)}; allowed: metric, direction, violate"
+        )
+    metric, direction = spec.get("metric"), spec.get("direction", "minimize")
+    if not isinstance(metric, str) or not metric:
+        raise SearchError(f"{where}: needs metric, a numeric key of metrics.json")
+    why = unknown_metric(metric)
+    if why is not None:
+        raise SearchError(f"{where}: {why}"[:500])
+    if direction not in DIRECTIONS:
+        raise SearchError(f"{where}: direction = {direction!r}; allowed: {list(DIRECTIONS)}")
+    return Objective(metric, direction)
+
+
+def _bound(p: Path, key: str, text: str) -> Bound:
+    parts = text.strip().split(None, 1)
+    if len(parts) != 2:
+        raise SearchError(
+            f'{p}: [search] {key} = {text!r}: write "metric OP number", e.g. '
+            '"min_border_distance_m >= 0.2"'
+        )
+    try:
+        (bound,) = parse_bounds({parts[0]: parts[1]})
+    except ValueError as exc:
+        raise SearchError(f"{p}: [search] {key}: {exc}") from None
+    if not math.isfinite(bound.value):
+        raise SearchError(f"{p}: [search] {key} = {text!r}: the bound must be finite")
+    why = unknown_metric(bound.key)
+    if why is not None:
+        raise SearchError(f"{p}: [search] {key}: {why}"[:500])
+    return bound
+
+
+def _integer(p: Path, head: dict[str, Any], key: str, default: int, lo: int, hi: int) -> int:
+    v = head.get(key, default)
+    if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+        raise SearchError(f"{p}: [search] {key} = {v!r}: allowed an integer in [{lo}, {hi}]")
+    return v
+
+
+def read_search(path: str | Path) -> SearchSpec:
+    """Read and check a search file (see the module docstring)."""
+    p = Path(path)
+    data = read_toml(p, SearchError, "search file not found")
+    unknown = set(data) - {"search", "space", "road"}
+    if unknown:
+        raise SearchError(f"{p}: unknown table(s) {sorted(unknown)}; allowed: search, space, road")
+    head = data.get("search")
+    if not isinstance(head, dict):
+        raise SearchError(f"{p}: needs a [search] table (base, objective, trials, ...)")
+    bad = set(head) - set(HEAD_KEYS)
+    if bad:
+        raise SearchError(f"{p}: [search] unknown key(s) {sorted(bad)}; allowed: {list(HEAD_KEYS)}")
+    if not isinstance(head.get("base"), str) or not head["base"]:
+        raise SearchError(f"{p}: [search] needs 'base', the scenario file to vary (a path)")
+    name = head.get("name", p.stem)
+    if not isinstance(name, str) or not name.strip():
+        raise SearchError(f"{p}: [search] name must be a non-empty string, got {name!r}")
+    if "objective" not in head:
+        raise SearchError(
+            f"{p}: [search] needs 'objective', e.g. "
+            '{ metric = "min_border_distance_m", direction = "minimize" }'
+        )
+    objective = _objective(p, head["objective"])
+    sampler = head.get("sampler", "tpe")
+    if sampler not in SAMPLERS:
+        raise SearchError(f"{p}: [search] sampler = {sampler!r}; allowed: {list(SAMPLERS)}")
+    timeout = head.get("timeout", 600.0)
+    if not _number(timeout) or not 0.0 < timeout <= 86400.0:
+        raise SearchError(f"{p}: [search] timeout = {timeout!r}: allowed (0, 86400] s")
+    stop = head.get("stop_at_first", False)
+    if not isinstance(stop, bool):
+        raise SearchError(f"{p}: [search] stop_at_first must be true or false, got {stop!r}")
+    if stop and objective.violate is None:
+        raise SearchError(
+            f'{p}: [search] stop_at_first needs objective = {{ violate = "..." }} '
+            "(the first counter-example of a bound)"
+        )
+    bound = head.get("bound")
+    if bound is not None and not isinstance(bound, str):
+        raise SearchError(f'{p}: [search] bound = "metric OP number", got {bound!r}')
+    drawn = _bound(p, "bound", bound) if bound is not None else objective.violate
+    raw_space = data.get("space")
+    if not isinstance(raw_space, dict) or not raw_space:
+        raise SearchError(f"{p}: [space] must be a table of at least one parameter")
+    for k in raw_space:
+        why = _known_key(k)
+        if why is not None:
+            raise SearchError(f"{p}: [space] '{k}': {why}"[:500])
+    space = tuple(_param(p, k, v) for k, v in raw_space.items())
+    if sampler == "grid":
+        for prm in space:
+            if not prm.choices and prm.step is None:
+                raise SearchError(
+                    f"{p}: [space] '{prm.key}': the grid sampler needs a step or choices"
+                )
+        size = math.prod(len(prm.grid()) for prm in space)
+        if size > MAX_GRID:
+            raise SearchError(f"{p}: the grid has {size} points; at most {MAX_GRID}")
+    road = road_table(p, data.get("road"))
+    base_path = (p.parent / head["base"]).resolve()
+    base = _absolutise(
+        read_toml(base_path, SearchError, "base scenario not found"), base_path.parent
+    )
+    fingerprint = {
+        "search": {k: v for k, v in head.items() if k != "trials"},
+        "space": raw_space,
+        "road": road,
+        "base": base,
+    }
+    return SearchSpec(
+        name=name,
+        path=p,
+        base_path=base_path,
+        base=base,
+        objective=objective,
+        space=space,
+        trials=_integer(p, head, "trials", 100, 1, MAX_TRIALS),
+        seed=_integer(p, head, "seed", 0, 0, 2**32 - 1),
+        sampler=sampler,
+        timeout=float(timeout),
+        worst=_integer(p, head, "worst", 5, 0, 1000),
+        stop_at_first=stop,
+        bound=drawn,
+        road=road,
+        fingerprint=json.loads(json.dumps(fingerprint, sort_keys=True, default=str)),
+    )
+
+
+# -- the study -------------------------------------------------------------------------------
+
+
+def make_sampler(spec: SearchSpec, workers: int, number: int = 0) -> Any:
+    """The optuna sampler the file names, seeded for trial ``number``: a sampler is made
+    anew for each trial (its state is the study's history, kept in the database), so a
+    resumed search draws what the search would have drawn had it not stopped, and never
+    the draws of its first trials again."""
+    import numpy as np
+    import optuna
+
+    # spread by numpy's SeedSequence: Mersenne Twisters seeded 1, 2, 3, ... draw alike
+    seed = int(np.random.SeedSequence([spec.seed, number]).generate_state(1)[0])
+    if spec.sampler == "tpe":
+        return optuna.samplers.TPESampler(seed=seed, constant_liar=workers > 1)
+    if spec.sampler == "cmaes":
+        return optuna.samplers.CmaEsSampler(seed=seed, warn_independent_sampling=False)
+    if spec.sampler == "grid":
+        return optuna.samplers.GridSampler({p.key: p.grid() for p in spec.space}, seed=seed)
+    return optuna.samplers.RandomSampler(seed=seed)
+
+
+@contextlib.contextmanager
+def _quiet_optuna() -> Iterator[None]:
+    import optuna
+
+    level = optuna.logging.get_verbosity()
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        try:
+            yield
+        finally:
+            optuna.logging.set_verbosity(level)
+
+
+def open_study(db: Path, spec: SearchSpec | None, workers: int, create: bool) -> Any:
+    """The study in ``db`` (created when ``create``); a locked or corrupt database is a
+    SearchError naming it."""
+    import optuna
+    import sqlalchemy.exc
+
+    direction: Literal["minimize", "maximize"] = (
+        "maximize" if spec is not None and spec.objective.direction == "maximize" else "minimize"
+    )
+    try:
+        storage = optuna.storages.RDBStorage(
+            f"sqlite:///{db.resolve()}", engine_kwargs={"connect_args": {"timeout": DB_TIMEOUT}}
+        )
+        if create:
+            return optuna.create_study(
+                storage=storage,
+                study_name="ldmsim",
+                direction=direction,
+                sampler=make_sampler(spec, workers) if spec is not None else None,
+            )
+        return optuna.load_study(
+            storage=storage,
+            study_name="ldmsim",
+            sampler=make_sampler(spec, workers) if spec is not None else None,
+        )
+    except sqlalchemy.exc.OperationalError as exc:
+        if "locked" in str(exc):
+            raise SearchError(f"{db}: the study database is locked by another process") from None
+        raise SearchError(f"{db}: not a study database ({str(exc.orig)[:120]})") from None
+    except (sqlalchemy.exc.DatabaseError, KeyError, ValueError, RuntimeError) as exc:
+        raise SearchError(f"{db}: not a study database of ldmsim ({str(exc)[:160]})") from None
+
+
+def _changes(before: dict[str, Any], now: dict[str, Any], prefix: str = "") -> list[str]:
+    out = []
+    for k in sorted(set(before) | set(now)):
+        a, b = before.get(k), now.get(k)
+        if isinstance(a, dict) and isinstance(b, dict):
+            out += _changes(a, b, f"{prefix}{k}.")
+        elif a != b:
+            out.append(f"{prefix}{k}: {json.dumps(a)[:60]} -> {json.dumps(b)[:60]}")
+    return out
+
+
+@dataclass
+class SearchOutcome:
+    """What a search did: trial counts, the best trial and a counter-example found."""
+
+    counts: dict[str, int]
+    best: dict[str, Any] | None = None  # trial, value, params
+    counter_example: int | None = None  # the first trial that broke the bound
+    stopped_early: bool = False
+    worst_dirs: list[Path] = field(default_factory=list)
+
+
+def trial_row(
+    spec: SearchSpec, number: int, params: dict[str, Any], row: dict[str, Any]
+) -> dict[str, Any]:
+    """A run's row as a search row: the trial number, its parameters and objective."""
+    out = dict(row)
+    out["scenario_key"] = row.get("key", "")
+    out["key"] = f"trial-{number:06d}"
+    out["trial"] = number
+    for k, v in params.items():
+        out[f"axis.{k}"] = json.dumps(v)
+    out["objective"] = None
+    if out.get("status") == "ok":
+        try:
+            metrics = dict(row)
+            metrics["curves"] = json.loads(row.get("curves") or "[]")
+            out["objective"] = spec.objective.value(metrics)
+        except (KeyError, ValueError) as exc:
+            out["status"] = "failed"
+            out["error"] = f"objective: {str(exc).strip(chr(39) + chr(34))}"
+        else:
+            if not math.isfinite(out["objective"]):
+                out["status"] = "failed"
+                out["error"] = f"objective: {spec.objective.metric} is not finite"
+                out["objective"] = None
+    return out
+
+
+def run_search(
+    spec: SearchSpec,
+    out: str | Path,
+    trials: int | None = None,
+    workers: int = 1,
+    executor: str = "local",
+    scheduler: str | None = None,
+    resume: bool = False,
+    progress: Callable[[int, int, str], None] | None = None,
+) -> SearchOutcome:
+    """Run a search into ``out`` (``study.db``, ``runs/``, ``worst/``, ``search.json``)."""
+    out_dir = Path(out)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise SearchError(f"{out_dir}: exists and is a file; -o names the search's folder")
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise SearchError(f"{out_dir}: cannot write here ({exc.strerror or exc})") from None
+    budget = spec.trials if trials is None else trials
+    if not 1 <= budget <= MAX_TRIALS:
+        raise SearchError(f"--trials {budget}: allowed 1 to {MAX_TRIALS}")
+    if spec.sampler == "grid":
+        budget = min(budget, math.prod(len(p.grid()) for p in spec.space))
+    with _lock(out_dir, "search"), _quiet_optuna():
+        return _run(spec, out_dir, budget, max(1, workers), executor, scheduler, resume, progress)
+
+
+def _run(
+    spec: SearchSpec,
+    out_dir: Path,
+    budget: int,
+    workers: int,
+    executor: str,
+    scheduler: str | None,
+    resume: bool,
+    progress: Callable[[int, int, str], None] | None,
+) -> SearchOutcome:
+    import optuna
+
+    db = out_dir / STUDY
+    if db.exists() and not resume:
+        raise SearchError(f"{db}: a search is here already; use --resume (or another -o)")
+    if resume and not db.exists():
+        raise SearchError(f"{db}: no study to resume here")
+    study = open_study(db, spec, workers, create=not db.exists())
+    before = study.user_attrs.get("search")
+    if before is None:
+        study.set_user_attr("search", spec.fingerprint)
+        study.set_user_attr("workers", workers)
+    else:
+        changed = _changes(before, spec.fingerprint)
+        if changed:
+            raise SearchError(
+                f"{spec.path}: differs from the file this search ran ({'; '.join(changed[:3])})"
+                "; only the trial budget may change on --resume"[:600]
+            )
+    (out_dir / "search.json").write_text(
+        json.dumps(
+            {
+                "name": spec.name,
+                "file": str(spec.path),
+                "objective": spec.objective.text(),
+                "metric": spec.objective.metric,
+                "direction": spec.objective.direction,
+                "bound": None
+                if spec.bound is None
+                else [spec.bound.key, spec.bound.op, spec.bound.value],
+                "space": [p.key for p in spec.space],
+                "sampler": spec.sampler,
+                "seed": spec.seed,
+            },
+            indent=2,
+        )
+        + "\n"
+    )
+    dists = spec.distributions()
+    State = optuna.trial.TrialState
+    all_trials = study.get_trials(deepcopy=False)
+    done = [t for t in all_trials if t.state.is_finished()]
+    asked = [t for t in all_trials if t.state == State.RUNNING]  # asked, never told: again
+    counts = {"ok": 0, "failed": 0, "skipped": len(done)}
+    outcome = SearchOutcome(counts)
+    if spec.stop_at_first:
+        found = [
+            t.number
+            for t in done
+            if t.state == State.COMPLETE and t.value is not None and t.value < 0
+        ]
+        if found:
+            outcome.counter_example = min(found)
+    to_ask = budget - len(done) - len(asked)
+    written: dict[str, dict[str, Any]] = {}  # rows of trials asked and not told
+    if asked:
+        with contextlib.suppress(SweepError):
+            rows = load_rows(out_dir)
+            names = {f"trial-{t.number:06d}" for t in asked}
+            written = {r["key"]: r for r in rows.to_dict("records") if r["key"] in names}
+    store = RowStore(out_dir)
+    results: dict[int, dict[str, Any]] = {}  # trial number -> row, not told yet
+    order: list[int] = []  # trials out, by number
+    params_of: dict[int, dict[str, Any]] = {}
+    total = max(0, budget - len(done))
+    told = [0]
+
+    def take(number: int, row: dict[str, Any]) -> None:
+        row = trial_row(spec, number, params_of[number], row)
+        store.add(row)
+        results[number] = row
+
+    with Workers(workers, executor, scheduler, spec.timeout) as pool:
+
+        def start(number: int, params: dict[str, Any]) -> None:
+            params_of[number] = params
+            order.append(number)
+            key = f"trial-{number:06d}"
+            if key in written:  # finished before a kill, not told: its row is kept
+                results[number] = written[key]
+                return
+            try:
+                run = spec.run_of(params)
+            except UserError as exc:  # an invalid combination: a failed trial, with why
+                take(
+                    number,
+                    {"key": "", "status": "failed", "error": str(exc), "end_reason": "invalid"},
+                )
+                return
+            pool.submit(number, run)
+
+        def ask_one() -> None:
+            nonlocal to_ask
+            if asked:
+                t = asked.pop(0)
+                start(t.number, dict(t.params))
+            elif to_ask > 0 and not (spec.stop_at_first and outcome.counter_example is not None):
+                study.sampler = make_sampler(spec, workers, len(study.get_trials(deepcopy=False)))
+                t = study.ask(dists)
+                to_ask -= 1
+                start(t.number, dict(t.params))
+
+        for _ in range(workers):
+            ask_one()
+        try:
+            while order:
+                while order[0] not in results:
+                    back = pool.done()
+                    if not back:  # pragma: no cover (a trial out is in results or the pool)
+                        raise RuntimeError(f"trial {order[0]} is neither running nor done")
+                    for number, row in back:
+                        take(number, row)
+                number = order.pop(0)
+                row = results.pop(number)
+                _tell(study, number, row)
+                counts["ok" if row["status"] == "ok" else "failed"] += 1
+                told[0] += 1
+                if (
+                    spec.objective.violate is not None
+                    and row.get("objective") is not None
+                    and row["objective"] < 0
+                    and outcome.counter_example is None
+                ):
+                    outcome.counter_example = number
+                    if spec.stop_at_first:
+                        outcome.stopped_early = True
+                if progress is not None:
+                    v = row.get("objective")
+                    text = f"{v:.4g}" if isinstance(v, float) else row.get("error", "")[:60]
+                    progress(told[0], total, f"trial {number} {row['status']} {text}")
+                ask_one()
+        finally:
+            store.close()
+    outcome.best = best_trial(study)
+    return outcome
+
+
+def _tell(study: Any, number: int, row: dict[str, Any]) -> None:
+    import optuna
+
+    if row.get("status") == "ok" and row.get("objective") is not None:
+        study.tell(number, float(row["objective"]))
+    else:
+        study.tell(number, state=optuna.trial.TrialState.FAIL)
+
+
+def best_trial(study: Any) -> dict[str, Any] | None:
+    """The best finished trial: its number, value and parameters (None: none finished)."""
+    import optuna
+
+    good = [t for t in study.get_trials(deepcopy=False, states=[optuna.trial.TrialState.COMPLETE])]
+    if not good:
+        return None
+    t = study.best_trial
+    return {"trial": t.number, "value": t.value, "params": dict(t.params)}
+
+
+# -- what a search leaves behind ------------------------------------------------------------
+
+
+def ranked(spec: SearchSpec, rows: Any) -> Any:
+    """The ok rows, worst first (lowest objective, or highest when maximising)."""
+    ok = rows[(rows["status"] == "ok") & rows["objective"].notna()].copy()
+    ok["objective"] = ok["objective"].astype(float)
+    return ok.sort_values(
+        ["objective", "trial"], ascending=[spec.objective.direction == "minimize", True],
+        kind="stable",
+    )  # fmt: skip
+
+
+def expectation(spec: SearchSpec, value: float, metric_x: float) -> tuple[str, str]:
+    """The ``[expect]`` bound that fails on exactly this trial: the search's bound where
+    the trial breaks it, else "better than this trial" (strict, to the last bit)."""
+    b = spec.objective.violate
+    if b is not None and broken(b, metric_x):
+        return b.key, f"{b.op} {b.value!r}"
+    if b is not None:  # robustness was minimised: this trial holds the bound, by `value`
+        op = ">" if b.op in (">=", ">") else "<" if b.op in ("<=", "<") else "=="
+        if op == "==":
+            return b.key, f"== {metric_x!r}"  # pragma: no cover (an equality held exactly)
+        return b.key, f"{op} {metric_x!r}"
+    op = ">" if spec.objective.direction == "minimize" else "<"
+    return spec.objective.metric, f"{op} {value!r}"
+
+
+def write_worst(spec: SearchSpec, out: str | Path, k: int | None = None) -> list[Path]:
+    """``out/worst/``: the ``k`` worst trials as standalone scenario folders (the road's
+    files copied in, an ``[expect]`` table that fails on exactly that trial)."""
+    from sim.batch.sweep import materialise
+    from sim.config.tomlio import dumps_toml
+    from sim.mapbuild.generated import map_files
+
+    out_dir = Path(out)
+    k = spec.worst if k is None else k
+    rows = load_rows(out_dir)
+    worst_dir = out_dir / "worst"
+    tmp = out_dir / ".worst.tmp"
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir()
+    folders = []
+    for rank, (_, row) in enumerate(ranked(spec, rows).head(k).iterrows(), start=1):
+        number = int(row["trial"])
+        name = f"{rank:02d}_trial{number}"
+        folder = tmp / name
+        (folder / "road").mkdir(parents=True)
+        scenario = json.loads(row["scenario"])
+        road = json.loads(row["road"]) if isinstance(row.get("road"), str) and row["road"] else None
+        scenario = materialise(scenario, road)
+        net = Path(scenario["route"]["map"])
+        for f in map_files(net):
+            shutil.copy2(f, folder / "road" / f.name)
+        scenario["route"]["map"] = f"road/{net.name}"
+        metrics = dict(row)
+        metrics["curves"] = json.loads(row.get("curves") or "[]")
+        metric_x = metric_value(metrics, spec.objective.metric)
+        key, bound = expectation(spec, float(row["objective"]), metric_x)
+        scenario["expect"] = {key: bound}
+        scenario["name"] = f"{spec.name}_worst{rank}_trial{number}"
+        params = {
+            c[len("axis.") :]: json.loads(row[c])
+            for c in rows.columns
+            if c.startswith("axis.") and isinstance(row[c], str)
+        }
+        note = (
+            f"Trial {number} of the search {spec.name} ({spec.path.name}): {spec.objective.text()}"
+            f" = {float(row['objective'])!r}.\nIts parameters: {json.dumps(params)}.\n"
+            "The [expect] bound fails on exactly this case: a CI gate until the planner does "
+            "better here (`ldmsim check` on this folder)."
+        )
+        (folder / "scenario.toml").write_text(
+            dumps_toml(_drop_none(scenario), note), encoding="utf-8"
+        )
+        folders.append(worst_dir / name)
+    shutil.rmtree(worst_dir, ignore_errors=True)
+    tmp.rename(worst_dir)
+    return folders
+
+
+def _drop_none(d: Any) -> Any:
+    if isinstance(d, dict):
+        return {k: _drop_none(v) for k, v in d.items() if v is not None}
+    if isinstance(d, list):
+        return [_drop_none(v) for v in d]
+    return d
+
+
+def importances(study: Any) -> dict[str, float]:
+    """optuna's parameter importances (its default evaluator); {} below 2 finished trials."""
+    import optuna
+
+    good = study.get_trials(deepcopy=False, states=[optuna.trial.TrialState.COMPLETE])
+    if len(good) < 2:
+        return {}
+    with _quiet_optuna():
+        try:
+            return dict(optuna.importance.get_param_importances(study))
+        except (RuntimeError, ValueError):
+            return {}
