@@ -17,7 +17,7 @@ LAYERS = {
     "sim.world": 2,
     "sim.mapbuild": 3,
     "sim.run": 3,
-    "sim.batch": 4,
+    "sim.batch": 4.5,  # a node search scores sim.study's cost; the study never batches
     "sim.study": 4,
     "sim.report": 5,
     "sim.ecosystem": 6,

@@ -374,6 +374,163 @@ def test_mutated_sweeps(
     shutil.rmtree(folder, ignore_errors=True)
 
 
+# -- search files (ldmsim search) ----------------------------------------------------------
+
+SEARCH = {
+    "search": {
+        "name": "fuzz",
+        "base": "base.toml",
+        "objective": {"metric": "min_border_distance_m", "direction": "minimize"},
+        "trials": 2,
+        "seed": 0,
+        "sampler": "random",
+        "timeout": 30,
+    },
+    "space": {
+        "speed.value": {"low": 15.0, "high": 30.0},
+        "planner.period": {"low": 10, "high": 30, "step": 10},
+    },
+}
+SEARCH_EXTRA = [
+    ("search", "stop_at_first"),
+    ("search", "bound"),
+    ("search", "worst"),
+    ("search", "kind"),
+    ("search", "objective", "violate"),
+    ("space", "planer.period"),
+    ("space", "planner.node_distances.1"),
+    ("space", "road.seed"),
+    ("space", "controller.kind"),
+    ("road", "seed"),
+]
+
+
+def _judge_search(kind: str, argv: list[str], f: Path, capsys: pytest.CaptureFixture[str]) -> int:
+    """A search runs (exit 0), says every trial failed (exit 1, one line) or is refused in
+    one line naming the file (exit 2)."""
+    code = main(argv)
+    captured = capsys.readouterr()
+    err = captured.err.strip().splitlines()
+    if code == 2:
+        assert err and err[-1].startswith("ldmsim: error: ") and str(f) in err[-1], err[-3:]
+        OUTCOMES[f"{kind}: clean rejection"] += 1
+    elif code == 1:
+        assert err and err[-1].startswith("every trial failed"), err[-3:]
+        OUTCOMES[f"{kind}: every trial failed, said"] += 1
+    else:
+        assert code == 0, (code, err[-3:])
+        assert "worst: trial" in captured.out
+        OUTCOMES[f"{kind}: ran"] += 1
+    return code
+
+
+@settings(max_examples=120, **SETTINGS)
+@given(mutated(SEARCH, SEARCH_EXTRA))
+def test_mutated_searches(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], data: dict[str, Any]
+) -> None:
+    folder = tmp_path / os.urandom(4).hex()
+    folder.mkdir()
+    base = dict(SCENARIO, route={**SCENARIO["route"], "duration": 2.0})  # type: ignore[dict-item]
+    (folder / "base.toml").write_text(toml(base))
+    road = data.get("road")
+    if isinstance(road, dict):  # a short road: a generated one is built for real
+        road.setdefault("length", 600.0)
+    f = folder / "search.toml"
+    f.write_text(toml(data))
+    argv = ["search", str(f), "-o", str(folder / "out"), "--no-progress"]
+    if _judge_search("search", argv, f, capsys) == 0:
+        rows = list((folder / "out" / "runs").glob("*"))
+        assert rows and (folder / "out" / "study.db").is_file()
+    shutil.rmtree(folder, ignore_errors=True)
+
+
+NODE_SEARCH = {
+    "search": {
+        "name": "fuzz",
+        "kind": "nodes",
+        "drive": "drive.parquet",
+        "initial": [10.0, 39.0, 137.0],
+        "window": 200,
+        "step": 400,
+        "max_windows": 2,
+        "trials": 3,
+        "sampler": "cmaes",
+    },
+    "space": {"planner.node_distances.1": {"low": 20.0, "high": 60.0}},
+}
+NODE_EXTRA = [
+    ("search", "map"),
+    ("search", "cost"),
+    ("search", "direction"),
+    ("search", "objective"),
+    ("search", "base"),
+    ("space", "planner.node_distances.0"),
+    ("space", "planner.node_distances.2"),
+    ("space", "speed.value"),
+]
+
+
+@settings(max_examples=60, **SETTINGS)
+@given(mutated(NODE_SEARCH, NODE_EXTRA))
+def test_mutated_node_searches(
+    drive_file: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str], data: dict[str, Any]
+) -> None:
+    folder = tmp_path / os.urandom(4).hex()
+    folder.mkdir()
+    shutil.copy(drive_file, folder / "drive.parquet")
+    f = folder / "nodes.toml"
+    f.write_text(toml(data))
+    code = main(["search", str(f), "-o", str(folder / "out"), "--no-progress"])
+    err = capsys.readouterr().err.strip().splitlines()
+    if code == 2:  # the search file, or the drive it names, in one line
+        assert err and err[-1].startswith("ldmsim: error: "), err[-3:]
+        assert str(folder) in err[-1] or "drive" in err[-1], err[-1]
+        OUTCOMES["node search: clean rejection"] += 1
+    else:
+        assert code in (0, 1), (code, err[-3:])
+        OUTCOMES[f"node search: {'ran' if code == 0 else 'every trial failed, said'}"] += 1
+    shutil.rmtree(folder, ignore_errors=True)
+
+
+@settings(max_examples=40, **SETTINGS)
+@given(
+    st.sampled_from(["--trials", "--workers", "--worst"]),
+    st.one_of(
+        st.sampled_from(["0", "-1", "1", "2", "1e3", "x", "", "99999999"]), st.text(max_size=4)
+    ),
+)
+def test_fuzzed_search_options(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], option: str, value: str
+) -> None:
+    folder = tmp_path / os.urandom(4).hex()
+    folder.mkdir()
+    base = dict(SCENARIO, route={**SCENARIO["route"], "duration": 2.0})  # type: ignore[dict-item]
+    (folder / "base.toml").write_text(toml(base))
+    f = folder / "search.toml"
+    f.write_text(toml(SEARCH))
+    if value.startswith("-"):
+        value = " " + value  # as a shell user quotes it
+    if option == "--trials" and value.strip().isdigit() and int(value) > 3:
+        value = "3"  # a valid budget, kept small
+    try:
+        code = main(["search", str(f), "-o", str(folder / "out"), option, value, "--no-progress"])
+    except SystemExit as stop:  # argparse's own exit: its line names the option
+        assert stop.code == 2
+        assert option in capsys.readouterr().err
+        OUTCOMES["search options: clean rejection"] += 1
+        shutil.rmtree(folder, ignore_errors=True)
+        return
+    err = capsys.readouterr().err.strip().splitlines()
+    if code == 2:
+        assert err[-1].startswith("ldmsim: error: ") and option in err[-1], err[-1]
+        OUTCOMES["search options: clean rejection"] += 1
+    else:
+        assert code == 0, (code, err[-3:])
+        OUTCOMES["search options: ran"] += 1
+    shutil.rmtree(folder, ignore_errors=True)
+
+
 # -- params files --------------------------------------------------------------------------
 
 PARAMS = {

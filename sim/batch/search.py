@@ -44,15 +44,17 @@ import contextlib
 import json
 import math
 import shutil
+import time
 import warnings
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+import numpy as np
+
 from sim.batch.sweep import (
     RowStore,
-    Run,
     Workers,
     _absolutise,
     _known_key,
@@ -69,8 +71,14 @@ SAMPLERS = ("tpe", "cmaes", "random", "grid")
 DIRECTIONS = ("minimize", "maximize")
 HEAD_KEYS = (
     "name", "base", "objective", "trials", "seed", "sampler", "timeout", "worst",
-    "stop_at_first", "bound",
+    "stop_at_first", "bound", "kind",
 )  # fmt: skip
+#: the keys of a node-distance search (``kind = "nodes"``): a drive instead of a scenario
+NODE_KEYS = (
+    "name", "kind", "drive", "map", "direction", "window", "step", "cost", "max_windows",
+    "initial", "objective", "trials", "seed", "sampler", "bound",
+)  # fmt: skip
+NODE_METRIC = "node_fit_cost_m"  # the mean fitted-path-to-human distance over the windows
 MAX_TRIALS = 100_000
 MAX_GRID = 100_000
 STUDY = "study.db"
@@ -176,14 +184,108 @@ class SearchSpec:
     road: dict[str, Any] | None = None
     #: what a resume compares: everything of the file but the trial budget
     fingerprint: dict[str, Any] = field(default_factory=dict)
+    nodes: NodeTask | None = None  # kind = "nodes": the drive whose node fit is searched
 
     def distributions(self) -> dict[str, Any]:
         """The optuna distributions, by key."""
         return {p.key: p.distribution() for p in self.space}
 
-    def run_of(self, params: dict[str, Any]) -> Run:
-        """The run of a trial's parameters (a UserError: the combination is invalid)."""
+    def run_of(self, params: dict[str, Any]) -> Any:
+        """The run of a trial's parameters (a UserError: the combination is invalid); for a
+        node search, its node distances."""
+        if self.nodes is not None:
+            return self.nodes.distances(params)
         return build_run(self.base, self.base_path, params, self.road)
+
+    def start(self) -> dict[str, Any] | None:
+        """The first trial's parameters (a node search starts where optimize-nodes does)."""
+        if self.nodes is None:
+            return None
+        return {p.key: self.nodes.initial[int(p.key.rsplit(".", 1)[1])] for p in self.space}
+
+
+@dataclass(frozen=True)
+class NodeTask:
+    """A node-distance search: the drive, its road and the windows' settings
+    (:class:`sim.study.calibrate.NodeCost`)."""
+
+    drive: str
+    map: str | None = None
+    direction: str | None = None
+    window: int = 400
+    step: int = 400
+    cost: str = "paper"
+    max_windows: int | None = None
+    initial: tuple[float, ...] = (50.0, 100.0, 150.0)
+
+    def distances(self, params: dict[str, Any]) -> tuple[float, ...]:
+        """The node distances of a trial: the start, with the searched ones set."""
+        d = list(self.initial)
+        for k, v in params.items():
+            d[int(k.rsplit(".", 1)[1])] = float(v)
+        return tuple(d)
+
+    def objective(self) -> Any:
+        """The cost function (built once per search: its windows read the drive)."""
+        from sim.config import drive_file as drive_io
+        from sim.study.calibrate import NodeCost
+        from sim.world.road import Road
+
+        drive = drive_io.load(self.drive)
+        net = self.map or drive.map
+        if net is None:
+            raise SearchError(f'{self.drive}: the drive names no map; give map = "NET"')
+        road = Road.from_net(net, self.direction or drive.direction or "forward")
+        try:
+            return NodeCost(road, drive, self.window, self.step, self.cost, None, self.max_windows)  # type: ignore[arg-type]
+        except ValueError as exc:
+            raise SearchError(str(exc)) from None
+
+
+class NodeTrials:
+    """Node-distance trials, evaluated here one at a time (each is ~0.5 ms per window;
+    the windows are built once): the :class:`Workers` interface for a node search."""
+
+    def __init__(self, task: NodeTask) -> None:
+        self.cost = task.objective()
+        self.before = self.cost.mean(np.array(task.initial))[1]  # windows fitted at the start
+        self._queue: list[tuple[int, tuple[float, ...]]] = []
+
+    def __enter__(self) -> NodeTrials:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        return None
+
+    @property
+    def in_flight(self) -> int:
+        return len(self._queue)
+
+    def submit(self, tag: int, d: tuple[float, ...]) -> None:
+        self._queue.append((tag, d))
+
+    def done(self) -> list[tuple[int, dict[str, Any]]]:
+        if not self._queue:
+            return []
+        tag, d = self._queue.pop(0)
+        t0 = time.monotonic()
+        arr = np.array(d)
+        row: dict[str, Any] = {"key": "", "node_distances": json.dumps(list(d))}
+        why = self.cost.feasible(arr)
+        mean, fitted = (math.inf, 0) if why else self.cost.mean(arr)
+        if not why and fitted < self.before:
+            why = f"the fit fails in {self.before - fitted} more windows than at the start"
+        row.update(
+            {
+                "status": "failed" if why else "ok",
+                "error": why,
+                "end_reason": "invalid" if why else "completed",
+            }
+        )
+        row[NODE_METRIC] = None if why else mean
+        row["windows_fitted"] = fitted
+        row["elapsed_s"] = time.monotonic() - t0
+        return [(tag, row)]
 
 
 #: numeric keys of metrics.json (sim.run.metrics.evaluate and traffic_metrics); planner
@@ -354,6 +456,11 @@ def read_search(path: str | Path) -> SearchSpec:
     head = data.get("search")
     if not isinstance(head, dict):
         raise SearchError(f"{p}: needs a [search] table (base, objective, trials, ...)")
+    kind = head.get("kind", "scenario")
+    if kind not in ("scenario", "nodes"):
+        raise SearchError(f"{p}: [search] kind = {kind!r}; allowed: ['scenario', 'nodes']")
+    if kind == "nodes":
+        return _read_node_search(p, data, head)
     bad = set(head) - set(HEAD_KEYS)
     if bad:
         raise SearchError(f"{p}: [search] unknown key(s) {sorted(bad)}; allowed: {list(HEAD_KEYS)}")
@@ -430,6 +537,129 @@ def read_search(path: str | Path) -> SearchSpec:
         bound=drawn,
         road=road,
         fingerprint=json.loads(json.dumps(fingerprint, sort_keys=True, default=str)),
+    )
+
+
+def _read_node_search(p: Path, data: dict[str, Any], head: dict[str, Any]) -> SearchSpec:
+    """A ``kind = "nodes"`` search file: the paper's node-distance optimisation (its ref.
+    [25]) on a drive, the mean cost over its windows minimised by the search engine."""
+    from planner.defaults import OPTIMIZE_INITIAL
+    from planner.errors import PlannerConfigError
+    from planner.params import check_node_distances
+
+    bad = set(head) - set(NODE_KEYS)
+    if bad:
+        raise SearchError(
+            f"{p}: [search] unknown key(s) {sorted(bad)} for kind = 'nodes'; allowed: "
+            f"{list(NODE_KEYS)}"
+        )
+    if set(data) - {"search", "space"}:
+        raise SearchError(f"{p}: a node search has [search] and [space] only")
+    if not isinstance(head.get("drive"), str) or not head["drive"]:
+        raise SearchError(f"{p}: [search] needs 'drive', the recorded drive (a path)")
+    drive = str((p.parent / head["drive"]).resolve())
+    net = head.get("map")
+    if net is not None and not isinstance(net, str):
+        raise SearchError(f"{p}: [search] map must be a path to a net, got {net!r}")
+    direction = head.get("direction")
+    if direction not in (None, "forward", "backward"):
+        raise SearchError(f"{p}: [search] direction = {direction!r}; allowed: forward, backward")
+    cost = head.get("cost", "paper")
+    if cost not in ("paper", "authors"):
+        raise SearchError(f"{p}: [search] cost = {cost!r}; allowed: paper, authors")
+    objective = head.get("objective", {"metric": NODE_METRIC})
+    if objective != {"metric": NODE_METRIC} and objective != {
+        "metric": NODE_METRIC,
+        "direction": "minimize",
+    }:
+        raise SearchError(
+            f'{p}: [search] objective: a node search minimises {{ metric = "{NODE_METRIC}" }}'
+        )
+    initial = head.get("initial", list(OPTIMIZE_INITIAL))
+    if not isinstance(initial, list) or not all(_number(v) for v in initial):
+        raise SearchError(f"{p}: [search] initial must be a list of node distances [m]")
+    try:
+        check_node_distances(initial, 150.0)
+    except PlannerConfigError as exc:
+        raise SearchError(f"{p}: [search] initial: {exc}") from None
+    sampler = head.get("sampler", "cmaes")
+    if sampler not in SAMPLERS:
+        raise SearchError(f"{p}: [search] sampler = {sampler!r}; allowed: {list(SAMPLERS)}")
+    raw_space = data.get("space")
+    if not isinstance(raw_space, dict) or not raw_space:
+        raise SearchError(f"{p}: [space] must be a table of at least one node distance")
+    keys = [f"planner.node_distances.{i}" for i in range(len(initial))]
+    for k in raw_space:
+        if k not in keys:
+            raise SearchError(f"{p}: [space] '{k}': a node search varies {keys}")
+    space = tuple(_param(p, k, v) for k, v in raw_space.items())
+    for prm in space:
+        x = initial[int(prm.key.rsplit(".", 1)[1])]
+        if not prm.choices and not prm.low <= x <= prm.high:
+            raise SearchError(
+                f"{p}: [space] '{prm.key}': the start {x} (initial) is outside "
+                f"[{prm.low:g}, {prm.high:g}]"
+            )
+    bound = head.get("bound")
+    if bound is not None and not isinstance(bound, str):
+        raise SearchError(f'{p}: [search] bound = "metric OP number", got {bound!r}')
+    task = NodeTask(
+        drive=drive,
+        map=None if net is None else str((p.parent / net).resolve()),
+        direction=direction,
+        window=_integer(p, head, "window", 400, 10, 10**6),
+        step=_integer(p, head, "step", 400, 1, 10**6),
+        cost=cost,
+        max_windows=None
+        if "max_windows" not in head
+        else _integer(p, head, "max_windows", 1, 1, 10**6),
+        initial=tuple(float(v) for v in initial),
+    )
+    fingerprint = {"search": {k: v for k, v in head.items() if k != "trials"}, "space": raw_space}
+    return SearchSpec(
+        name=str(head.get("name", p.stem)),
+        path=p,
+        base_path=Path(drive),
+        base={},
+        objective=Objective(NODE_METRIC),
+        space=space,
+        trials=_integer(p, head, "trials", 200, 1, MAX_TRIALS),
+        seed=_integer(p, head, "seed", 0, 0, 2**32 - 1),
+        sampler=sampler,
+        worst=0,
+        bound=None if bound is None else _bound(p, "bound", bound),
+        fingerprint=json.loads(json.dumps(fingerprint, sort_keys=True, default=str)),
+        nodes=task,
+    )
+
+
+def node_search(
+    task: NodeTask, trials: int, seed: int = 0, sampler: str = "cmaes", pinned_last: bool = False
+) -> SearchSpec:
+    """The search ``ldmsim optimize-nodes`` runs: every node distance of ``task.initial``
+    searched between 1 m (plus one per node before it) and the view range; with
+    ``pinned_last`` the last one (the preview) stays where ``task.initial`` puts it."""
+    from sim.config.world import SensorParams
+
+    view = SensorParams().view_range
+    n = len(task.initial) - (1 if pinned_last else 0)
+    top = task.initial[-1] - 1.0 if pinned_last else view
+    space = tuple(Param(f"planner.node_distances.{i}", 1.0 + i, top) for i in range(n))
+    return SearchSpec(
+        name="optimize_nodes",
+        path=Path(task.drive),
+        base_path=Path(task.drive),
+        base={},
+        objective=Objective(NODE_METRIC),
+        space=space,
+        trials=trials,
+        seed=seed,
+        sampler=sampler,
+        worst=0,
+        fingerprint=json.loads(
+            json.dumps({"task": task.__dict__, "sampler": sampler, "seed": seed}, default=str)
+        ),
+        nodes=task,
     )
 
 
@@ -660,7 +890,14 @@ def _run(
         store.add(row)
         results[number] = row
 
-    with Workers(workers, executor, scheduler, spec.timeout) as pool:
+    pool: Any = (
+        NodeTrials(spec.nodes)
+        if spec.nodes is not None
+        else Workers(workers, executor, scheduler, spec.timeout)
+    )
+    if spec.start() is not None and not all_trials:  # the first trial is the start
+        study.enqueue_trial(spec.start())
+    with pool:
 
         def start(number: int, params: dict[str, Any]) -> None:
             params_of[number] = params

@@ -133,7 +133,8 @@ def _search(args: argparse.Namespace) -> int:
         f"{k} = {v:.6g}" if isinstance(v, float) else f"{k} = {v}" for k, v in b["params"].items()
     )
     what = spec.objective.metric if spec.objective.violate is None else "robustness"
-    print(f"worst: trial {b['trial']}, {what} = {b['value']:.6g} ({params})")
+    label = "best fit" if spec.nodes is not None else "worst"  # a node search fits a drive
+    print(f"{label}: trial {b['trial']}, {what} = {b['value']:.6g} ({params})")
     bound = spec.objective.bound_text()
     if bound and outcome.counter_example is None:
         print(f"no counter-example: {bound} held in every trial")

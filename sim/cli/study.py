@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -81,6 +82,25 @@ def _calibrate_commands(sub: Group) -> None:
         help="mean distance (paper) or mean + max / 1.85 (authors' code)",
     )
     p.add_argument("--max-windows", type=int, default=None, help="use at most this many")
+    p.add_argument(
+        "--method",
+        choices=["search", "nelder-mead"],
+        default="search",
+        help="the search engine on the mean cost over the windows (optuna's CMA-ES), or "
+        "the paper's Nelder-Mead per window, averaged",
+    )
+    p.add_argument("--trials", type=int, default=300, help="the search's trial budget")
+    p.add_argument("--seed", type=int, default=0, help="the search's seed")
+    p.add_argument(
+        "--preview",
+        type=float,
+        default=None,
+        help="keep the last node here [m] and search the others (the cost rewards short "
+        "paths: a free last node drifts toward the car; None: the last node is searched too)",
+    )
+    p.add_argument(
+        "-o", "--output", default=None, help="keep the search's folder here (None: not kept)"
+    )
     p.set_defaults(func=_optimize_nodes)
 
 
@@ -195,6 +215,8 @@ def _calibrate(args: argparse.Namespace) -> int:
 
 
 def _optimize_nodes(args: argparse.Namespace) -> int:
+    if args.method == "search":
+        return _optimize_nodes_search(args)
     from sim.study.calibrate import optimize_nodes
 
     drive, road = drive_and_road(args)
@@ -215,6 +237,67 @@ def _optimize_nodes(args: argparse.Namespace) -> int:
     print(
         f"mean cost {res.cost_initial:.4f} m at the initial distances -> {res.cost_optimal:.4f} m"
     )
+    return 0
+
+
+def _optimize_nodes_search(args: argparse.Namespace) -> int:
+    import tempfile
+
+    from sim.batch.search import NodeTask, node_search, run_search
+    from sim.batch.sweep import load_rows
+    from sim.config.errors import UserError
+
+    if not 1 <= args.trials <= 100_000:
+        raise UserError(f"--trials {args.trials}: allowed 1 to 100000")
+    if args.max_windows is not None and args.max_windows < 1:
+        raise UserError(f"--max-windows {args.max_windows}: allowed 1 or more")
+    initial = [float(v) for v in args.initial]
+    if args.preview is not None:
+        if not (math.isfinite(args.preview) and initial[-2:-1] < [args.preview] <= [150.0]):
+            raise UserError(
+                f"--preview {args.preview}: allowed beyond the other initial node distances "
+                f"({initial[:-1]}) and at most the view range, 150 m"
+            )
+        initial[-1] = args.preview
+    _, road = drive_and_road(args)  # the drive and its road are checked before the search
+    task = NodeTask(
+        drive=str(Path(args.drive).resolve()),
+        map=str(Path(args.map).resolve()) if args.map else None,
+        direction=road.direction,
+        window=args.window,
+        step=args.step,
+        cost=args.cost,
+        max_windows=args.max_windows,
+        initial=tuple(initial),
+    )
+    spec = node_search(task, args.trials, args.seed, pinned_last=args.preview is not None)
+    with tempfile.TemporaryDirectory(prefix="ldmsim-nodes-") as tmp:
+        out = Path(args.output) if args.output else Path(tmp)
+        outcome = run_search(spec, out, progress=Progress(args.quiet, "optimize-nodes"))
+        rows = load_rows(out).sort_values("trial")
+        start = rows.iloc[0]
+        if outcome.best is None:
+            raise UserError(f"{args.drive}: no node distances could be fitted in its windows")
+        best = outcome.best
+        d = task.distances(best["params"])
+        print(
+            f"node distances over {int(start['windows_fitted'])} windows: "
+            + ", ".join(f"{v:.1f}" for v in d)
+            + f" m (search: {len(rows)} trials, cmaes, seed {args.seed})"
+        )
+        print(
+            f"mean cost {float(start['node_fit_cost_m']):.4f} m at the initial distances -> "
+            f"{best['value']:.4f} m"
+        )
+        if args.preview is None and d[-1] < 0.5 * task.initial[-1]:
+            print(
+                f"note: the last node came in to {d[-1]:.1f} m (from {task.initial[-1]:g} m): the "
+                "cost counts only the human points the path covers, and a shorter path covers "
+                "fewer; give --preview M to keep the planner's preview",
+                file=sys.stderr,
+            )
+        if args.output:
+            print(f"the search is in {out} (`ldmsim report {out}`)")
     return 0
 
 

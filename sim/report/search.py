@@ -227,6 +227,7 @@ def _boundary(
         ax.set_xscale("log")
     if logy:
         ax.set_yscale("log")
+    ax.margins(0.06)
     ax.set_xlabel(params[0])
     ax.set_ylabel(params[1])
     ax.set_title(

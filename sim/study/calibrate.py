@@ -248,6 +248,62 @@ class _Window:
         return float(e.mean() + (e.max() / 1.85 if kind == "authors" else 0.0))
 
 
+class NodeCost:
+    """The node-distance cost of a drive: its windows (module docstring) and the mean over
+    them of the fitted-path-to-human distance at given node distances. The objective of
+    both the per-window Nelder-Mead (:func:`optimize_nodes`) and the search engine
+    (``ldmsim search`` with ``kind = "nodes"``, which ``optimize-nodes`` runs on)."""
+
+    def __init__(
+        self,
+        road: Road,
+        drive: Drive,
+        window: int = OPTIMIZE_WINDOW,
+        step: int = OPTIMIZE_STEP,
+        cost: Literal["paper", "authors"] = "paper",
+        sensor: SensorParams | None = None,
+        max_windows: int | None = None,
+    ) -> None:
+        params = sensor or SensorParams()
+        check_on_road(road, drive)
+        self.view = params.view_range
+        self.kind = cost
+        cam = LaneSensor(road, params, np.random.default_rng(0))
+        lookup = offset_lookup(road, drive)
+        heading = drive.heading()
+        s_drive, _ = road.to_frenet(drive.x, drive.y)
+        starts = [
+            i
+            for i in range(0, drive.x.size - window, step)
+            if s_drive[i] + self.view + 10.0 < road.length
+        ]
+        if max_windows is not None:
+            starts = starts[:max_windows]
+        if not starts:
+            raise ValueError(f"{drive.source}: the drive is shorter than one window")
+        self.windows = [
+            _Window(road, drive, cam, lookup, i, window, heading, s_drive) for i in starts
+        ]
+
+    def feasible(self, d: FloatArray) -> str:
+        """Why ``d`` is no set of node distances here ('' : it is one)."""
+        gaps = np.diff(np.concatenate(([0.0], d)))
+        if np.any(gaps < 1.0):
+            return f"node distances {np.round(d, 3).tolist()} are not 1 m apart and increasing"
+        if d[-1] > self.view:
+            return f"node distance {d[-1]:.3f} m is beyond the view range {self.view:g} m"
+        return ""
+
+    def per_window(self, d: FloatArray) -> list[float]:
+        """The cost of each window at ``d`` (inf where the fit fails)."""
+        return [w.cost(d, self.kind) for w in self.windows]
+
+    def mean(self, d: FloatArray) -> tuple[float, int]:
+        """The mean cost over the windows where the fit succeeds, and how many those are."""
+        costs = [c for c in self.per_window(d) if math.isfinite(c)]
+        return (float(np.mean(costs)) if costs else math.inf), len(costs)
+
+
 def optimize_nodes(
     road: Road,
     drive: Drive,
@@ -258,33 +314,21 @@ def optimize_nodes(
     sensor: SensorParams | None = None,
     max_windows: int | None = None,
 ) -> NodeOptimum:
-    """Node distances minimising the fitted-path-to-human distance (module docstring)."""
+    """Node distances by the paper's ref. [25] procedure: each window's optimum by
+    Nelder-Mead, averaged (module docstring). ``ldmsim optimize-nodes --method
+    nelder-mead``; the search engine minimises the mean cost itself."""
     params = sensor or SensorParams()
     x0 = np.array(_nodes(initial, params.view_range))
-    check_on_road(road, drive)
-    view = params.view_range
-    cam = LaneSensor(road, params, np.random.default_rng(0))
-    lookup = offset_lookup(road, drive)
-    heading = drive.heading()
-    s_drive, _ = road.to_frenet(drive.x, drive.y)
-    starts = [
-        i for i in range(0, drive.x.size - window, step) if s_drive[i] + view + 10.0 < road.length
-    ]
-    if max_windows is not None:
-        starts = starts[:max_windows]
-    if not starts:
-        raise ValueError(f"{drive.source}: the drive is shorter than one window")
+    nc = NodeCost(road, drive, window, step, cost, params, max_windows)
 
     def penalised(w: _Window, d: FloatArray) -> float:
         gaps = np.diff(np.concatenate(([0.0], d)))
-        if np.any(gaps < 1.0) or d[-1] > view:
-            return 1e3 + float(np.sum(np.maximum(1.0 - gaps, 0.0)) + max(d[-1] - view, 0.0))
+        if np.any(gaps < 1.0) or d[-1] > nc.view:
+            return 1e3 + float(np.sum(np.maximum(1.0 - gaps, 0.0)) + max(d[-1] - nc.view, 0.0))
         return w.cost(d, cost)
 
-    optima, before = [], []
-    windows = [_Window(road, drive, cam, lookup, i, window, heading, s_drive) for i in starts]
-    for w in windows:
-        before.append(w.cost(x0, cost))
+    optima = []
+    for w in nc.windows:
         res = minimize(
             lambda d, w=w: penalised(w, d),
             x0,
@@ -294,13 +338,10 @@ def optimize_nodes(
         optima.append(res.x)
     per_window = np.array(optima)
     best = per_window.mean(axis=0)
-    after = [w.cost(best, cost) for w in windows]
-    finite_b = [c for c in before if math.isfinite(c)]
-    finite_a = [c for c in after if math.isfinite(c)]
     return NodeOptimum(
         node_distances=tuple(float(v) for v in best),
-        windows=len(windows),
-        cost_initial=float(np.mean(finite_b)) if finite_b else math.inf,
-        cost_optimal=float(np.mean(finite_a)) if finite_a else math.inf,
+        windows=len(nc.windows),
+        cost_initial=nc.mean(x0)[0],
+        cost_optimal=nc.mean(best)[0],
         per_window=per_window,
     )

@@ -12,6 +12,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import optuna
 import pytest
 from hypothesis import given
@@ -448,3 +449,84 @@ def test_the_search_report_draws_history_importances_boundary_and_worst_curve(
     assert list(out.glob("worst_curve*.gif")) and list(out.glob("curve*.png"))
     html = (out / "report.html").read_text()
     assert "Search t" in html and "min_border_distance_m &gt;= 0.6" in html
+
+
+# -- node distances on the search engine -------------------------------------------------------
+
+
+@pytest.mark.slow
+def test_optimize_nodes_on_the_search_engine_reaches_nelder_meads_cost(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from sim.config.drive_file import load
+    from sim.study.calibrate import NodeCost, optimize_nodes
+    from sim.world.road import Road
+    from tests.conftest import S_CURVE_NET
+
+    ldm_run = tmp_path / "human"  # the LDM of driver 8 on the smoke map: the "human"
+    run_scenario(scenario_io.load(BASE), output=ldm_run)
+    road, drive = Road.from_net(S_CURVE_NET), load(ldm_run)
+    nm = optimize_nodes(road, drive, initial=(40.0, 80.0, 120.0), window=400, step=200)
+    # the same problem with the preview where Nelder-Mead left it: the engine's CMA-ES
+    # minimises the mean cost itself (the paper averages the windows' optima)
+    last = nm.node_distances[-1]
+    task = search_mod.NodeTask(
+        drive=str(ldm_run), map=str(S_CURVE_NET), window=400, step=200,
+        initial=(0.4 * last, 0.7 * last, last),
+    )  # fmt: skip
+    spec = search_mod.node_search(task, trials=120, seed=0, pinned_last=True)
+    out = run_search(spec, tmp := ldm_run.parent / "nodes")
+    assert out.best is not None
+    assert out.best["value"] <= nm.cost_optimal + 1e-12
+    d = np.array(task.distances(out.best["params"]))
+    cost = NodeCost(road, drive, 400, 200)
+    assert cost.mean(d)[0] == pytest.approx(out.best["value"], rel=1e-12)  # what it reports
+    assert not cost.feasible(d) and d[-1] == last
+    rows = load_rows(tmp).sort_values("trial")
+    assert json.loads(rows.node_distances.iloc[0]) == list(task.initial)  # it starts there
+    # the command line: the same engine, and the note on a free last node
+    assert main(["-q", "optimize-nodes", str(ldm_run), "--map", str(S_CURVE_NET), "--window",
+                 "400", "--step", "200", "--trials", "40"]) == 0  # fmt: skip
+    printed = capsys.readouterr()
+    assert "(search: 40 trials, cmaes, seed 0)" in printed.out
+
+
+def test_a_bad_node_search_file_is_named(tmp_path: Path) -> None:
+    f = tmp_path / "nodes.toml"
+    f.write_text(
+        '[search]\nkind = "nodes"\ndrive = "d.parquet"\ninitial = [10, 39, 137]\n'
+        '[space]\n"planner.node_distances.3" = { low = 1.0, high = 150.0 }\n'
+    )
+    with pytest.raises(
+        SearchError, match=r"nodes.toml: \[space\] 'planner.node_distances.3': a node search varies"
+    ):
+        read_search(f)
+    f.write_text(
+        '[search]\nkind = "nodes"\ndrive = "d.parquet"\ninitial = [10, 39, 137]\n'
+        '[space]\n"planner.node_distances.1" = { low = 50.0, high = 100.0 }\n'
+    )
+    with pytest.raises(SearchError, match=r"the start 39 \(initial\) is outside \[50, 100\]"):
+        read_search(f)
+    f.write_text('[search]\nkind = "route"\n[space]\n')
+    with pytest.raises(SearchError, match=r"kind = 'route'; allowed: \['scenario', 'nodes'\]"):
+        read_search(f)
+
+
+@pytest.mark.parametrize(
+    "name", sorted(p.name for p in (ROOT / "scenarios" / "searches").glob("*.toml"))
+)
+def test_the_shipped_search_files_read(name: str) -> None:
+    spec = read_search(ROOT / "scenarios" / "searches" / name)
+    assert spec.space and spec.trials >= 27
+    if spec.nodes is None:  # every trial's scenario validates at the space's corners
+        for corner in (0, 1):
+            params = {
+                p.key: (p.choices[0] if p.choices else (p.low, p.high)[corner]) for p in spec.space
+            }
+            params = {
+                k: int(v)
+                if isinstance(v, float) and next(q for q in spec.space if q.key == k).integer
+                else v
+                for k, v in params.items()
+            }
+            spec.run_of(params)
