@@ -46,6 +46,7 @@ bench: $(STAMP)
 	$(BIN)/python -m bench.traffic -o $(OUT)/bench_traffic.json
 	$(BIN)/python -m bench.plugins -o $(OUT)/bench_plugins.json
 	$(BIN)/python -m bench.rejections -o $(OUT)/bench_rejections.json
+	$(BIN)/python -m bench.search -o $(OUT)/bench_search.json
 
 maps: $(STAMP)
 	$(BIN)/ldmsim map design maps/m62 && $(BIN)/ldmsim map build maps/m62

@@ -752,6 +752,8 @@ class SearchOutcome:
     counter_example: int | None = None  # the first trial that broke the bound
     stopped_early: bool = False
     worst_dirs: list[Path] = field(default_factory=list)
+    #: [s] the search's own work in this process: sampling, the study database, the rows
+    bookkeeping_s: float = 0.0
 
 
 def trial_row(
@@ -887,7 +889,9 @@ def _run(
 
     def take(number: int, row: dict[str, Any]) -> None:
         row = trial_row(spec, number, params_of[number], row)
+        t0 = time.perf_counter()
         store.add(row)
+        outcome.bookkeeping_s += time.perf_counter() - t0
         results[number] = row
 
     pool: Any = (
@@ -920,10 +924,15 @@ def _run(
             nonlocal to_ask
             if asked:
                 t = asked.pop(0)
-                start(t.number, dict(t.params))
+                params = dict(t.params)
+                if set(params) != set(dists):  # killed while it was being asked: ask it out
+                    params = _finish_ask(study, spec, workers, t, dists)
+                start(t.number, params)
             elif to_ask > 0 and not (spec.stop_at_first and outcome.counter_example is not None):
+                t0 = time.perf_counter()
                 study.sampler = make_sampler(spec, workers, len(study.get_trials(deepcopy=False)))
                 t = study.ask(dists)
+                outcome.bookkeeping_s += time.perf_counter() - t0
                 to_ask -= 1
                 start(t.number, dict(t.params))
 
@@ -939,7 +948,9 @@ def _run(
                         take(number, row)
                 number = order.pop(0)
                 row = results.pop(number)
+                t0 = time.perf_counter()
                 _tell(study, number, row)
+                outcome.bookkeeping_s += time.perf_counter() - t0
                 counts["ok" if row["status"] == "ok" else "failed"] += 1
                 told[0] += 1
                 if (
@@ -960,6 +971,21 @@ def _run(
             store.close()
     outcome.best = best_trial(study)
     return outcome
+
+
+def _finish_ask(
+    study: Any, spec: SearchSpec, workers: int, frozen: Any, dists: dict[str, Any]
+) -> dict[str, Any]:
+    """The parameters of a trial a kill caught inside ``study.ask``: drawn as that ask
+    would have drawn them (the same seed, the same history: trial ``n`` is asked right
+    after trial ``n - workers`` is told), through optuna's own ``Trial`` as ``ask`` does."""
+    import optuna
+
+    study.sampler = make_sampler(spec, workers, frozen.number)
+    trial = optuna.Trial(study, frozen._trial_id)
+    for name, dist in dists.items():
+        trial._suggest(name, dist)  # what Study.ask does with fixed distributions
+    return dict(trial.params)
 
 
 def _tell(study: Any, number: int, row: dict[str, Any]) -> None:

@@ -12,6 +12,7 @@ import argparse
 import os
 import sys
 from collections.abc import Sequence
+from typing import NoReturn
 
 from planner.errors import PlannerError
 from sim.cli import batch, maps, plugins, runs, study
@@ -59,8 +60,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"ldmsim: error: {_one_line(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("ldmsim: interrupted", file=sys.stderr)
-        return 130
+        return _interrupted(argv)
     except OSError as exc:  # a file the user named cannot be read or written
         where = f"{exc.filename}: " if exc.filename else ""
         print(f"ldmsim: error: {where}{exc.strerror or exc}", file=sys.stderr)
@@ -71,10 +71,28 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not from_interrupt(exc):
             return _internal_error(exc)
         # Ctrl-C while compiled code ran: numba hands the interrupt back wrapped
-        print("ldmsim: interrupted", file=sys.stderr)
-        return 130
+        return _interrupted(argv)
     except Exception as exc:  # a bug of ours, not the user's input
         return _internal_error(exc)
+
+
+def _interrupted(argv: Sequence[str] | None) -> int:
+    """Ctrl-C: one line, exit 130. From a shell (``argv`` None) the process ends here."""
+    if argv is None:
+        exit_interrupted()
+    print("ldmsim: interrupted", file=sys.stderr)
+    return 130
+
+
+def exit_interrupted() -> NoReturn:
+    """Say so and end the process with 130, now: the interrupt is handled. (Through the
+    interpreter's own exit, a Ctrl-C caught inside compiled code was seen to end the
+    process by SIGINT all the same on a loaded machine; the run's files are settled by
+    then, its staging folder removed.)"""
+    print("ldmsim: interrupted", file=sys.stderr)
+    sys.stderr.flush()
+    sys.stdout.flush()
+    os._exit(130)
 
 
 def _internal_error(exc: BaseException) -> int:

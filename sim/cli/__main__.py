@@ -1,5 +1,6 @@
 """``python -m sim.cli``: the ``ldmsim`` command."""
 
+import os
 import sys
 
 try:
@@ -8,5 +9,6 @@ try:
     code = main()
 except KeyboardInterrupt:  # Ctrl-C before main's own handling starts (while importing)
     print("ldmsim: interrupted", file=sys.stderr)
-    code = 130
+    sys.stderr.flush()
+    os._exit(130)  # handled: as sim.cli.exit_interrupted, not through the interpreter's exit
 sys.exit(code)

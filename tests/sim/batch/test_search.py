@@ -530,3 +530,18 @@ def test_the_shipped_search_files_read(name: str) -> None:
                 for k, v in params.items()
             }
             spec.run_of(params)
+
+
+@pytest.mark.slow
+def test_a_trial_killed_while_being_asked_is_asked_out_as_it_would_have_been(
+    tmp_path: Path,
+) -> None:
+    f = _file(tmp_path, head='sampler = "tpe"')
+    spec = read_search(f)
+    run_search(spec, tmp_path / "whole", trials=5)
+    run_search(spec, tmp_path / "cut", trials=3)
+    # a kill inside study.ask leaves a trial with no parameters stored
+    study = search_mod.open_study(tmp_path / "cut" / "study.db", spec, 1, create=False)
+    study._storage.create_new_trial(study._study_id)
+    run_search(spec, tmp_path / "cut", trials=5, resume=True)
+    assert _trials(tmp_path / "cut") == _trials(tmp_path / "whole")

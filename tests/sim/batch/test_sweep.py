@@ -252,7 +252,7 @@ def test_ctrl_c_is_one_line_and_leaves_no_partial_run(tmp_path: Path) -> None:
     time.sleep(1.5)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130
+    assert proc.returncode == 130, err[-2000:]
     assert err.strip().splitlines() == ["ldmsim: interrupted"]
     assert not out.exists() and not list(tmp_path.glob(".run.*"))
 

@@ -14,7 +14,9 @@ from sim.config.scenario import ScenarioError
 from tests.conftest import ROOT
 
 SHIPPED = sorted(
-    p for p in ROOT.glob("scenarios/**/*.toml") if p.parent.name not in ("sweeps", "mappings")
+    p
+    for p in ROOT.glob("scenarios/**/*.toml")
+    if p.parent.name not in ("sweeps", "mappings", "searches")
 )
 GOOD = """
 name = "t"
