@@ -1,10 +1,12 @@
 """Benchmark: a search's own overhead, and what a generated road costs.
 
-- ``overhead``: ``ldmsim search`` (TPE, 2 workers) of ``--trials`` trials on the S-curve
-  smoke scenario (speed and retrigger period searched), then the very same runs (the
-  trials' scenarios) as a sweep on 2 workers. The search's extra wall time over the
-  sweep's, and the time its own bookkeeping took (sampling, the SQLite study, rows): the
+- ``m62`` and ``smoke``: ``ldmsim search`` (TPE, 2 workers) of ``--trials`` trials
+  (speed, retrigger period and the middle node searched) on the paper preset (40 km
+  M62) and on the S-curve smoke scenario, then the very same runs (the trials'
+  scenarios) as a sweep on 2 workers. The search's extra wall time over the sweep's, and
+  the time its own bookkeeping took in the parent (sampling, the study, rows): the
   issue's bound is 15 % of the sweep's time.
+- ``startup``: once per process, optuna's import and the study database's creation.
 - ``roads``: a generated road (3 km) built on a cache miss (design, OpenDRIVE,
   netconvert) and found on a hit, and the first run on it (the road read from the net).
 
@@ -29,33 +31,39 @@ from sim.batch.sweep import Expansion, Run, load_rows, run_sweep
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def overhead(folder: Path, trials: int, workers: int) -> dict[str, Any]:
-    """The search against a sweep of its own trials (module docstring)."""
-    base = ROOT / "scenarios" / "smoke" / "s_curve_ldm_pure_pursuit.toml"
-    f = folder / "search.toml"
+def _search_file(folder: Path, name: str, base: Path, trials: int) -> Path:
+    f = folder / f"{name}.toml"
     f.write_text(
-        f'[search]\nname = "bench"\nbase = "{base}"\n'
+        f'[search]\nname = "{name}"\nbase = "{base}"\n'
         'objective = { metric = "min_border_distance_m", direction = "minimize" }\n'
         f'trials = {trials}\nseed = 0\nsampler = "tpe"\n[space]\n'
         '"speed.value" = { low = 15.0, high = 30.0 }\n'
         '"planner.period" = { low = 5, high = 60, step = 1 }\n'
+        '"planner.node_distances.1" = { low = 20.0, high = 100.0 }\n'
     )
-    spec = read_search(f)
+    return f
+
+
+def overhead(folder: Path, name: str, base: Path, trials: int, workers: int) -> dict[str, Any]:
+    """The search against a sweep of its own trials (module docstring), both with this
+    process's imports warm (their first cost is ``startup``)."""
+    spec = read_search(_search_file(folder, name, base, trials))
     t0 = time.perf_counter()
-    outcome = run_search(spec, folder / "search", workers=workers)
+    outcome = run_search(spec, folder / f"{name}_search", workers=workers)
     searched = time.perf_counter() - t0
-    rows = load_rows(folder / "search").sort_values("trial")
+    rows = load_rows(folder / f"{name}_search").sort_values("trial")
     runs = [
         Run(str(r.scenario_key), {"trial": int(r.trial)}, json.loads(r.scenario), str(base))
         for r in rows.itertuples()
     ]
-    exp = Expansion("bench", runs, [], spec.timeout, str(f), ["trial"])
+    exp = Expansion(name, runs, [], spec.timeout, str(spec.path), ["trial"])
     t0 = time.perf_counter()
-    run_sweep(exp, folder / "sweep", workers=workers)
+    run_sweep(exp, folder / f"{name}_sweep", workers=workers)
     swept = time.perf_counter() - t0
     return {
         "trials": trials,
         "workers": workers,
+        "run_mean_s": float(rows.elapsed_s.mean()),
         "search_s": searched,
         "sweep_of_the_same_runs_s": swept,
         "extra_wall_s": searched - swept,
@@ -64,6 +72,26 @@ def overhead(folder: Path, trials: int, workers: int) -> dict[str, Any]:
         "bookkeeping_ratio": outcome.bookkeeping_s / swept,
         "bookkeeping_per_trial_ms": 1e3 * outcome.bookkeeping_s / trials,
     }
+
+
+def startup(folder: Path) -> dict[str, Any]:
+    """What a search costs before its first trial, once per process: optuna's import and
+    the study database's creation (a 1-trial search of a 2 s run, less the run)."""
+    t0 = time.perf_counter()
+    import optuna  # noqa: F401
+
+    imported = time.perf_counter() - t0
+    from sim.batch.search import open_study
+
+    spec = read_search(_search_file(folder, "startup", SMOKE, 1))
+    t0 = time.perf_counter()
+    open_study(folder / "startup.db", spec, 1, create=True)
+    created = time.perf_counter() - t0
+    return {"import_optuna_s": imported, "create_study_db_s": created}
+
+
+SMOKE = ROOT / "scenarios" / "smoke" / "s_curve_ldm_pure_pursuit.toml"
+M62 = ROOT / "scenarios" / "m62_ldm_pure_pursuit.toml"
 
 
 def roads(folder: Path) -> dict[str, Any]:
@@ -109,10 +137,17 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        first = startup(folder)
+        import pandas  # noqa: F401  (warm for both, as optuna is after startup())
         out = {
             "machine": machine(),
-            "overhead": overhead(Path(tmp), args.trials, args.workers),
-            "roads": roads(Path(tmp)),
+            "startup": first,
+            # the paper preset on the 40 km M62: what a planner-timing search runs
+            "m62": overhead(folder, "m62", M62, args.trials, args.workers),
+            # 2.6 km S-curve runs of a few hundredths of a second: the worst case
+            "smoke": overhead(folder, "smoke", SMOKE, args.trials, args.workers),
+            "roads": roads(folder),
         }
     write_json(args.output, out)
 

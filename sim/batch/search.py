@@ -30,10 +30,12 @@ negative where it is broken) and, with ``stop_at_first = true``, stops at the fi
 counter-example. optuna does the sampling, keeps the state (``DIR/study.db``, SQLite) and
 rates the parameters (its default importance evaluator).
 
-Determinism: at most ``workers`` trials are out at once; trial ``n + workers`` is asked
-right after trial ``n`` is told, and trials are told in their order, so the sampler sees
-the same history whichever worker finishes first: the same file, seed and worker count
-give the same trials. Every finished trial is a row like a sweep's (``DIR/runs/``, flushed
+Determinism: at most ``W`` trials are out at once (:func:`window`: twice the workers, so
+that none waits for the parent between two trials); trial ``n + W`` is asked right after
+trial ``n`` is told, and trials are told in their order, so the sampler sees the same
+history whichever worker finishes first: the same file, seed and worker count give the
+same trials. The sampler works on a copy of the study in memory; a thread writes each
+trial to ``study.db`` as it is asked and told (:class:`Mirror`). Every finished trial is a row like a sweep's (``DIR/runs/``, flushed
 at once); a killed search resumes (``--resume``) by running the trials it had asked for
 and not told (a row already written is taken, not run again), then goes on.
 """
@@ -666,6 +668,13 @@ def node_search(
 # -- the study -------------------------------------------------------------------------------
 
 
+def window(workers: int) -> int:
+    """Trials out at once: one for one worker (it runs here, in turn), else two per
+    worker (one running, one waiting in the pool: no worker idles while the parent tells
+    a trial and asks the next)."""
+    return 1 if workers <= 1 else 2 * workers
+
+
 def make_sampler(spec: SearchSpec, workers: int, number: int = 0) -> Any:
     """The optuna sampler the file names, seeded for trial ``number``: a sampler is made
     anew for each trial (its state is the study's history, kept in the database), so a
@@ -702,12 +711,17 @@ def _quiet_optuna() -> Iterator[None]:
 def open_study(db: Path, spec: SearchSpec | None, workers: int, create: bool) -> Any:
     """The study in ``db`` (created when ``create``); a locked or corrupt database is a
     SearchError naming it."""
-    import optuna
-    import sqlalchemy.exc
-
     direction: Literal["minimize", "maximize"] = (
         "maximize" if spec is not None and spec.objective.direction == "maximize" else "minimize"
     )
+    with _quiet_optuna():
+        return _open(db, spec, workers, create, direction)
+
+
+def _open(db: Path, spec: SearchSpec | None, workers: int, create: bool, direction: Any) -> Any:
+    import optuna
+    import sqlalchemy.exc
+
     try:
         storage = optuna.storages.RDBStorage(
             f"sqlite:///{db.resolve()}", engine_kwargs={"connect_args": {"timeout": DB_TIMEOUT}}
@@ -827,11 +841,11 @@ def _run(
         raise SearchError(f"{db}: a search is here already; use --resume (or another -o)")
     if resume and not db.exists():
         raise SearchError(f"{db}: no study to resume here")
-    study = open_study(db, spec, workers, create=not db.exists())
-    before = study.user_attrs.get("search")
+    db_study = open_study(db, spec, workers, create=not db.exists())
+    before = db_study.user_attrs.get("search")
     if before is None:
-        study.set_user_attr("search", spec.fingerprint)
-        study.set_user_attr("workers", workers)
+        db_study.set_user_attr("search", spec.fingerprint)
+        db_study.set_user_attr("workers", workers)
     else:
         changed = _changes(before, spec.fingerprint)
         if changed:
@@ -860,6 +874,7 @@ def _run(
     )
     dists = spec.distributions()
     State = optuna.trial.TrialState
+    study, mirror = _in_memory(db_study, spec, workers, db)
     all_trials = study.get_trials(deepcopy=False)
     done = [t for t in all_trials if t.state.is_finished()]
     asked = [t for t in all_trials if t.state == State.RUNNING]  # asked, never told: again
@@ -874,12 +889,17 @@ def _run(
         if found:
             outcome.counter_example = min(found)
     to_ask = budget - len(done) - len(asked)
-    written: dict[str, dict[str, Any]] = {}  # rows of trials asked and not told
-    if asked:
+    # rows of trials not told: asked before a kill (in the database, or asked again now
+    # with the same draw: the database may lag the rows by the last few trials)
+    written: dict[str, dict[str, Any]] = {}
+    if resume:
         with contextlib.suppress(SweepError):
-            rows = load_rows(out_dir)
-            names = {f"trial-{t.number:06d}" for t in asked}
-            written = {r["key"]: r for r in rows.to_dict("records") if r["key"] in names}
+            told_before = {f"trial-{t.number:06d}" for t in done}
+            written = {
+                r["key"]: r
+                for r in load_rows(out_dir).to_dict("records")
+                if r["key"] not in told_before
+            }
     store = RowStore(out_dir)
     results: dict[int, dict[str, Any]] = {}  # trial number -> row, not told yet
     order: list[int] = []  # trials out, by number
@@ -907,7 +927,7 @@ def _run(
             params_of[number] = params
             order.append(number)
             key = f"trial-{number:06d}"
-            if key in written:  # finished before a kill, not told: its row is kept
+            if key in written and _same_params(written[key], params):  # finished, not told
                 results[number] = written[key]
                 return
             try:
@@ -927,18 +947,20 @@ def _run(
                 params = dict(t.params)
                 if set(params) != set(dists):  # killed while it was being asked: ask it out
                     params = _finish_ask(study, spec, workers, t, dists)
+                    mirror.params(t.number, params, dists)
                 start(t.number, params)
             elif to_ask > 0 and not (spec.stop_at_first and outcome.counter_example is not None):
                 t0 = time.perf_counter()
                 study.sampler = make_sampler(spec, workers, len(study.get_trials(deepcopy=False)))
                 t = study.ask(dists)
+                mirror.asked(study._storage.get_trial(t._trial_id))
                 outcome.bookkeeping_s += time.perf_counter() - t0
                 to_ask -= 1
                 start(t.number, dict(t.params))
 
-        for _ in range(workers):
-            ask_one()
         try:
+            for _ in range(window(workers)):
+                ask_one()
             while order:
                 while order[0] not in results:
                     back = pool.done()
@@ -950,6 +972,13 @@ def _run(
                 row = results.pop(number)
                 t0 = time.perf_counter()
                 _tell(study, number, row)
+                mirror.told(
+                    study._storage.get_trial(
+                        study._storage.get_trial_id_from_study_id_trial_number(
+                            study._study_id, number
+                        )
+                    )
+                )
                 outcome.bookkeeping_s += time.perf_counter() - t0
                 counts["ok" if row["status"] == "ok" else "failed"] += 1
                 told[0] += 1
@@ -969,8 +998,97 @@ def _run(
                 ask_one()
         finally:
             store.close()
+            mirror.close()
     outcome.best = best_trial(study)
     return outcome
+
+
+def _same_params(row: dict[str, Any], params: dict[str, Any]) -> bool:
+    """Whether a row was written for these parameters (its ``axis.*`` values)."""
+    return all(row.get(f"axis.{k}") == json.dumps(v) for k, v in params.items())
+
+
+def _in_memory(db_study: Any, spec: SearchSpec, workers: int, db: Path) -> tuple[Any, Mirror]:
+    """The study the search samples from, in memory (optuna's SQLite storage costs tens of
+    milliseconds an ask), with every trial of ``db_study``; and the thread that keeps the
+    database in step with it."""
+    import optuna
+
+    study = optuna.create_study(direction=db_study.direction, sampler=make_sampler(spec, workers))
+    ids = {}
+    for t in db_study.get_trials(deepcopy=False):
+        study._storage.create_new_trial(study._study_id, template_trial=t)
+        ids[t.number] = t._trial_id
+    return study, Mirror(db_study, ids, db)
+
+
+class Mirror:
+    """The study's SQLite database kept in step with the in-memory study by a thread of its
+    own, in the order things happened: each trial once asked (with its parameters, state
+    running), then told. A kill loses at most the last few of them; the rows have them,
+    and a resume asks them again with the same draws (:func:`make_sampler`)."""
+
+    def __init__(self, db_study: Any, ids: dict[int, int], db: Path) -> None:
+        import queue
+        import threading
+
+        self.storage = db_study._storage
+        self.study_id = db_study._study_id
+        self.ids = dict(ids)  # trial number -> the database's trial id
+        self.db = db
+        self.error: BaseException | None = None
+        self._queue: queue.Queue[tuple[str, Any] | None] = queue.Queue()
+        self._thread = threading.Thread(target=self._work, name="ldmsim-study-db", daemon=True)
+        self._thread.start()
+
+    def asked(self, frozen: Any) -> None:
+        """A trial asked (a FrozenTrial, running, with its parameters)."""
+        self._queue.put(("asked", frozen))
+
+    def params(self, number: int, params: dict[str, Any], dists: dict[str, Any]) -> None:
+        """Parameters drawn now for a trial the database holds without them."""
+        self._queue.put(("params", (number, params, dists)))
+
+    def told(self, frozen: Any) -> None:
+        """A trial told (its final state and value)."""
+        self._queue.put(("told", frozen))
+
+    def _work(self) -> None:
+        while True:
+            item = self._queue.get()
+            if item is None:
+                return
+            if self.error is not None:
+                continue
+            what, arg = item
+            try:
+                if what == "asked":
+                    self.ids[arg.number] = self.storage.create_new_trial(
+                        self.study_id, template_trial=arg
+                    )
+                elif what == "params":
+                    number, params, dists = arg
+                    tid = self.ids[number]
+                    have = self.storage.get_trial(tid).params
+                    for k, v in params.items():
+                        if k not in have:
+                            dist = dists[k]
+                            self.storage.set_trial_param(tid, k, dist.to_internal_repr(v), dist)
+                else:
+                    values = None if arg.values is None else list(arg.values)
+                    self.storage.set_trial_state_values(self.ids[arg.number], arg.state, values)
+            except Exception as exc:  # said by close(), in the main thread
+                self.error = exc
+
+    def close(self) -> None:
+        """Write what is queued and stop; a database that could not be written is said."""
+        self._queue.put(None)
+        self._thread.join()
+        if self.error is not None:
+            raise SearchError(
+                f"{self.db}: the study database could not be written "
+                f"({type(self.error).__name__}: {str(self.error)[:160]}); the rows are kept"
+            )
 
 
 def _finish_ask(
