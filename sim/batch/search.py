@@ -35,9 +35,10 @@ that none waits for the parent between two trials); trial ``n + W`` is asked rig
 trial ``n`` is told, and trials are told in their order, so the sampler sees the same
 history whichever worker finishes first: the same file, seed and worker count give the
 same trials. The sampler works on a copy of the study in memory; a thread writes each
-trial to ``study.db`` as it is asked and told (:class:`Mirror`). Every finished trial is a row like a sweep's (``DIR/runs/``, flushed
-at once); a killed search resumes (``--resume``) by running the trials it had asked for
-and not told (a row already written is taken, not run again), then goes on.
+trial to ``study.db`` as it is asked and told (:class:`Mirror`). Every finished trial is
+a row like a sweep's (``DIR/runs/``, flushed at once); a killed search resumes
+(``--resume``) by running the trials it had asked for and not told (a row already
+written is taken, not run again), then goes on.
 """
 
 from __future__ import annotations
