@@ -104,7 +104,7 @@ def search_report(
         if len(ok):
             ax = ovm.plot_optimization_history(study, target_name=str(meta.get("objective")))
             fig: Any = ax.figure
-            fig.set_size_inches(8, 4)
+            fig.set_size_inches(11, 4.2)
             keep(fig, "history.png")
         rated = importances(study)
         if rated:
@@ -228,6 +228,7 @@ def _boundary(
     if logy:
         ax.set_yscale("log")
     ax.margins(0.06)
+    ax.autoscale_view()
     ax.set_xlabel(params[0])
     ax.set_ylabel(params[1])
     ax.set_title(
