@@ -531,6 +531,76 @@ def test_fuzzed_search_options(
     shutil.rmtree(folder, ignore_errors=True)
 
 
+@pytest.fixture(scope="module")
+def search_folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    folder = tmp_path_factory.mktemp("fuzz_search")
+    base = dict(SCENARIO, route={**SCENARIO["route"], "duration": 2.0})  # type: ignore[dict-item]
+    (folder / "base.toml").write_text(toml(base))
+    (folder / "search.toml").write_text(
+        toml({**SEARCH, "search": {**SEARCH["search"], "trials": 3}})
+    )
+    assert main(["-q", "search", str(folder / "search.toml"), "-o", str(folder / "s")]) == 0
+    return folder / "s"
+
+
+SEARCH_EDITS = st.sampled_from(
+    [
+        "search.json:garbage", "search.json:list", "search.json:no_metric", "search.json:gone",
+        "study.db:garbage", "study.db:empty", "study.db:gone", "runs:gone", "rows:garbage",
+        "worst:gone", "bound:bad", "bound:other_metric", "none",
+    ]
+)  # fmt: skip
+
+
+@settings(max_examples=26, **SETTINGS)
+@given(SEARCH_EDITS)
+def test_mutated_search_folders(
+    search_folder: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str], edit: str
+) -> None:
+    folder = tmp_path / os.urandom(3).hex()
+    shutil.copytree(search_folder, folder)
+    what, how = edit.split(":") if ":" in edit else (edit, "")
+    argv = ["report", str(folder)]
+    if what == "search.json":
+        f = folder / "search.json"
+        if how == "gone":
+            f.unlink()
+        else:
+            f.write_text(
+                {"garbage": "{not json", "list": "[1, 2]", "no_metric": '{"name": 1}'}[how]
+            )
+    elif what == "study.db":
+        f = folder / "study.db"
+        if how == "gone":
+            f.unlink()
+        else:
+            f.write_bytes(b"" if how == "empty" else b"SQLite format 2\0" + os.urandom(200))
+    elif what == "runs":
+        shutil.rmtree(folder / "runs")
+    elif what == "rows":
+        for part in (folder / "runs").glob("*.parquet"):
+            part.write_bytes(b"PAR1 cut")
+    elif what == "worst":
+        shutil.rmtree(folder / "worst", ignore_errors=True)
+    elif what == "bound":
+        argv += [
+            "--bound",
+            "min_border_distance_m >> 1" if how == "bad" else "max_lateral_accel_mps2 <= 3",
+        ]
+    code = main(argv)
+    err = capsys.readouterr().err.strip().splitlines()
+    if code == 2:
+        assert err[-1].startswith("ldmsim: error: ") and (
+            str(folder) in err[-1] or "--bound" in err[-1]
+        ), err[-1]
+        OUTCOMES["search folder: clean rejection"] += 1
+    else:
+        assert code == 0, (code, err[-3:])
+        assert (folder / "report" / "report.html").is_file()
+        OUTCOMES["search folder: reported"] += 1
+    shutil.rmtree(folder, ignore_errors=True)
+
+
 # -- params files --------------------------------------------------------------------------
 
 PARAMS = {

@@ -744,7 +744,8 @@ def _open(db: Path, spec: SearchSpec | None, workers: int, create: bool, directi
             raise SearchError(f"{db}: the study database is locked by another process") from None
         raise SearchError(f"{db}: not a study database ({str(exc.orig)[:120]})") from None
     except (sqlalchemy.exc.DatabaseError, KeyError, ValueError, RuntimeError) as exc:
-        raise SearchError(f"{db}: not a study database of ldmsim ({str(exc)[:160]})") from None
+        why = str(getattr(exc, "orig", None) or exc).splitlines()[0][:160]
+        raise SearchError(f"{db}: not a study database of ldmsim ({why})") from None
 
 
 def _changes(before: dict[str, Any], now: dict[str, Any], prefix: str = "") -> list[str]:

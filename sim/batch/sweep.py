@@ -513,12 +513,20 @@ def _journal_rows(journal: Path) -> list[dict[str, Any]]:
 def _part_keys(runs: Path) -> set[str]:
     """Keys of the rows in a folder's Parquet files (parts, and a row per file of earlier
     versions)."""
+    import pyarrow
     import pyarrow.parquet as pq
 
     keys: set[str] = set()
     for f in runs.glob("*.parquet"):
         if f.name.startswith("part-"):
-            keys.update(str(k) for k in pq.read_table(f, columns=["key"]).column(0).to_pylist())
+            try:
+                table = pq.read_table(f, columns=["key"])
+            except (OSError, ValueError, pyarrow.ArrowException) as exc:
+                why = str(exc).splitlines()[0][:120] if str(exc) else type(exc).__name__
+                raise SweepError(
+                    f"{f}: not a Parquet file of rows ({why}); move it aside"
+                ) from None
+            keys.update(str(k) for k in table.column(0).to_pylist())
         else:
             keys.add(f.stem)
     return keys
@@ -778,13 +786,25 @@ def _execute_all(
                 pool.submit(r.key, r)
 
 
+def _read_part(f: Path) -> Any:
+    """One Parquet part of a folder's rows; a broken one is a SweepError naming it."""
+    import pandas as pd
+    import pyarrow
+
+    try:
+        return pd.read_parquet(f)
+    except (OSError, ValueError, pyarrow.ArrowException) as exc:
+        why = str(exc).splitlines()[0][:120] if str(exc) else type(exc).__name__
+        raise SweepError(f"{f}: not a Parquet file of rows ({why}); move it aside") from None
+
+
 def load_rows(out: str | Path) -> Any:
     """All rows of a sweep folder as a pandas DataFrame (one per key, sorted by key)."""
     import pandas as pd
 
     runs = Path(out) / "runs"
     journal = _journal_rows(runs / JOURNAL)  # first: a part swapped in meanwhile is read too
-    frames = [pd.read_parquet(f) for f in sorted(runs.glob("*.parquet"))]
+    frames = [_read_part(f) for f in sorted(runs.glob("*.parquet"))]
     if journal:
         frames.append(pd.DataFrame(journal))
     if not frames:

@@ -150,7 +150,8 @@ def _search(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
-    if (Path(args.sweep_dir) / "study.db").is_file():
+    folder = Path(args.sweep_dir)
+    if (folder / "study.db").is_file() or (folder / "search.json").is_file():
         from sim.ecosystem.highway import render_run
         from sim.report.search import search_report
 

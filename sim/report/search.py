@@ -76,6 +76,9 @@ def search_report(
     if not isinstance(meta, dict) or "metric" not in meta:
         raise SearchError(f"{meta_path}: not a search's search.json (no 'metric')")
     bound = _bound(bound_text, meta)
+    if not (folder / STUDY).is_file():
+        raise SearchError(f"{folder / STUDY}: not found: the search's study is gone (its rows "
+                          "are in runs/; `ldmsim search --resume` needs it too)")  # fmt: skip
     study = open_study(folder / STUDY, None, 1, create=False)
     rows = load_rows(folder)
     params = [str(p) for p in meta.get("space", [])]
