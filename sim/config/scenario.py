@@ -348,6 +348,15 @@ def _check_planner(sc: Scenario, path: Path) -> None:
         raise ScenarioError(
             f"{path}: key 'planner.node_distances' = {list(d)}: {exc} (sensor.view_range)"
         ) from None
+    fastest = max([sc.speed.value, *(v for _, v in sc.speed.profile)])
+    reach = fastest * pl.period * sc.dt  # [m] driven between two replans
+    if pl.params is None and d[-1] < reach:
+        raise ScenarioError(
+            f"{path}: key 'planner.node_distances' = {list(d)}: the last node is nearer than "
+            f"the {reach:g} m the car drives between two replans (planner.period {pl.period} "
+            f"x dt {sc.dt} s x {fastest:g} m/s): the path would end before the next one; "
+            f"allowed a last node from {reach:g} m"
+        )
     n = len(d)
     if pl.mode == "estimation":
         if pl.reference is None:

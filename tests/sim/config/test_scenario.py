@@ -119,3 +119,28 @@ def test_ldmsim_run_bad_scenario_is_one_line(
     err = capsys.readouterr().err
     assert err.startswith("ldmsim: error: ") and "planner.period" in err
     assert "Traceback" not in err
+
+
+@pytest.mark.parametrize(
+    ("nodes", "speed", "period", "ok"),
+    [
+        ([1.0, 2.0, 3.0], 25.0, 30, False),  # a 3 m path at 25 m/s, replanned every 37.5 m
+        ([10.0, 20.0, 37.5], 25.0, 30, True),  # ends just where the next replan starts
+        ([10.0, 20.0, 37.0], 25.0, 30, False),
+        ([10.0, 39.0, 137.0], 30.0, 60, True),  # 90 m between replans
+        ([10.0, 39.0, 80.0], 30.0, 60, False),
+    ],
+)
+def test_the_last_node_reaches_the_next_replan(
+    tmp_path: Path, nodes: list[float], speed: float, period: int, ok: bool
+) -> None:
+    text = GOOD.replace('kind = "midlane"', "\n".join([
+        'kind = "ldm"', "zero_offsets = true", f"node_distances = {nodes}", f"period = {period}",
+    ])).replace("[planner]", f"[speed]\nvalue = {speed}\n[planner]")  # fmt: skip
+    f = _write(tmp_path, text)
+    if ok:
+        scenario_io.load(f)
+        return
+    reach = speed * period * 0.05
+    with pytest.raises(ScenarioError, match=rf"the last node is nearer than the {reach:g} m"):
+        scenario_io.load(f)
