@@ -27,7 +27,9 @@ def register(sub: Group) -> None:
     p.add_argument(
         "--trials", type=positive_int, default=None, help="trial budget (None: the file's)"
     )
-    p.add_argument("--workers", type=positive_int, default=1, help="trials at once (processes)")
+    p.add_argument(
+        "--workers", type=positive_int, default=1, help="processes (local) or dask workers"
+    )
     p.add_argument(
         "--executor", choices=["local", "dask"], default="local", help="where trials run"
     )
