@@ -35,7 +35,7 @@ test: lint
 	$(BIN)/ldmsim check scenarios/smoke/
 
 test-fast: $(STAMP)
-	$(BIN)/pytest -q -m "not slow" sim planner controllers tests examples
+	LDMSIM_FUZZ=fast $(BIN)/pytest -q -n 2 -m "not slow" sim planner controllers tests examples
 
 bench: $(STAMP)
 	$(BIN)/python -m bench.startup -o $(OUT)/bench_startup.json

@@ -4,7 +4,8 @@ Mutated scenario, sweep, params, drive and net files go through the public comma
 (``sim.cli.main`` in this process, as a user's shell would run them). Each either runs to
 finite, strict-JSON metrics (exit 0) or stops with exit 2 and one line that names the file.
 Hypothesis is derandomised (the same cases every run) and bounded so the suite runs in CI
-in a few minutes; the outcome counts are written to ``$LDMSIM_FUZZ_REPORT`` if set.
+in a few minutes (``make test-fast`` runs a tenth of the cases: ``LDMSIM_FUZZ=fast``); the
+outcome counts are written to ``$LDMSIM_FUZZ_REPORT`` if set.
 """
 
 from __future__ import annotations
@@ -29,6 +30,15 @@ from tests.conftest import S_CURVE_NET
 from tests.sim.world.test_netroute import OSM
 
 OUTCOMES: Counter[str] = Counter()
+#: ``LDMSIM_FUZZ=fast`` (``make test-fast``): a tenth of each surface's cases, at least two
+FAST = os.environ.get("LDMSIM_FUZZ") == "fast"
+
+
+def examples(n: int) -> int:
+    """The number of cases of a surface: ``n``, or a tenth of it in a fast run."""
+    return max(2, n // 10) if FAST else n
+
+
 SETTINGS = {
     "deadline": None,
     "derandomize": True,
@@ -200,7 +210,7 @@ SCENARIO_EXTRA = [
 ]
 
 
-@settings(max_examples=380, **SETTINGS)
+@settings(max_examples=examples(380), **SETTINGS)
 @given(mutated(SCENARIO, SCENARIO_EXTRA))
 def test_mutated_scenarios(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], data: dict[str, Any]
@@ -269,7 +279,7 @@ def plugin_scenarios(draw: Any) -> dict[str, Any]:
     return d
 
 
-@settings(max_examples=160, **SETTINGS)
+@settings(max_examples=examples(160), **SETTINGS)
 @given(plugin_scenarios())
 def test_mutated_plugin_scenarios(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], data: dict[str, Any]
@@ -315,7 +325,7 @@ FMU_SIGNALS = st.one_of(
 )  # fmt: skip
 
 
-@settings(max_examples=120, **SETTINGS)
+@settings(max_examples=examples(120), **SETTINGS)
 @given(st.data())
 def test_mutated_fmu_tables(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], fmu_file: Path, data: Any
@@ -359,7 +369,7 @@ SWEEP = {
 SWEEP_EXTRA = [("sweep", "other"), ("axes", "planer.period"), ("axes", "sensor.noise_std")]
 
 
-@settings(max_examples=160, **SETTINGS)
+@settings(max_examples=examples(160), **SETTINGS)
 @given(mutated(SWEEP, SWEEP_EXTRA))
 def test_mutated_sweeps(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], data: dict[str, Any]
@@ -424,7 +434,7 @@ def _judge_search(kind: str, argv: list[str], f: Path, capsys: pytest.CaptureFix
     return code
 
 
-@settings(max_examples=120, **SETTINGS)
+@settings(max_examples=examples(120), **SETTINGS)
 @given(mutated(SEARCH, SEARCH_EXTRA))
 def test_mutated_searches(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], data: dict[str, Any]
@@ -471,7 +481,7 @@ NODE_EXTRA = [
 ]
 
 
-@settings(max_examples=60, **SETTINGS)
+@settings(max_examples=examples(60), **SETTINGS)
 @given(mutated(NODE_SEARCH, NODE_EXTRA))
 def test_mutated_node_searches(
     drive_file: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str], data: dict[str, Any]
@@ -493,7 +503,7 @@ def test_mutated_node_searches(
     shutil.rmtree(folder, ignore_errors=True)
 
 
-@settings(max_examples=40, **SETTINGS)
+@settings(max_examples=examples(40), **SETTINGS)
 @given(
     st.sampled_from(["--trials", "--workers", "--worst"]),
     st.one_of(
@@ -552,7 +562,7 @@ SEARCH_EDITS = st.sampled_from(
 )  # fmt: skip
 
 
-@settings(max_examples=26, **SETTINGS)
+@settings(max_examples=examples(26), **SETTINGS)
 @given(SEARCH_EDITS)
 def test_mutated_search_folders(
     search_folder: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str], edit: str
@@ -612,7 +622,7 @@ PARAMS = {
 }
 
 
-@settings(max_examples=160, **SETTINGS)
+@settings(max_examples=examples(160), **SETTINGS)
 @given(mutated(PARAMS, [("ldm", "straight"), ("eldm",)]))
 def test_mutated_params_files(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], data: dict[str, Any]
@@ -643,7 +653,7 @@ DRIVE_EDITS = st.sampled_from(
 )
 
 
-@settings(max_examples=200, **SETTINGS)
+@settings(max_examples=examples(200), **SETTINGS)
 @given(DRIVE_EDITS, st.sampled_from(["t", "x", "y", "speed", "yaw_rate", "lane_left",
        "lane_right", "lane_heading", "lane_curvature"]), st.integers(0, 2**31 - 1))  # fmt: skip
 def test_mutated_drives(
@@ -697,7 +707,7 @@ NET_EDITS = st.sampled_from(
 )  # fmt: skip
 
 
-@settings(max_examples=160, **SETTINGS)
+@settings(max_examples=examples(160), **SETTINGS)
 @given(NET_EDITS, st.integers(0, 2**31 - 1))
 def test_mutated_nets(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], edit: str, seed: int
@@ -775,7 +785,7 @@ RECORDING_EDITS = st.sampled_from(
 )  # fmt: skip
 
 
-@settings(max_examples=120, **SETTINGS)
+@settings(max_examples=examples(120), **SETTINGS)
 @given(
     RECORDING_EDITS,
     st.sampled_from(["GPS_time", *HLB4AV_NAMES.values(), "LaneOrientation"]),
@@ -848,7 +858,7 @@ def _mapping_file(folder: Path, mapping: dict[str, Any]) -> Path:
     return f
 
 
-@settings(max_examples=120, **SETTINGS)
+@settings(max_examples=examples(120), **SETTINGS)
 @given(st.data())
 def test_mutated_mappings(
     recording: dict[str, Any], tmp_path: Path, capsys: pytest.CaptureFixture[str], data: Any
@@ -901,7 +911,7 @@ def map_folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return folder
 
 
-@settings(max_examples=30, **SETTINGS)
+@settings(max_examples=examples(30), **SETTINGS)
 @given(st.data())
 def test_mutated_map_tables(
     map_folder: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str], data: Any
@@ -931,7 +941,7 @@ def test_mutated_map_tables(
     shutil.rmtree(folder, ignore_errors=True)
 
 
-@settings(max_examples=16, **SETTINGS)
+@settings(max_examples=examples(16), **SETTINGS)
 @given(PATTERNS, st.integers(-1, 5))
 def test_generated_lane_patterns(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], pattern: str, lanes: int
@@ -965,7 +975,7 @@ def short_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     return scenario, folder / "run"
 
 
-@settings(max_examples=40, **SETTINGS)
+@settings(max_examples=examples(40), **SETTINGS)
 @given(TIMEOUTS)
 def test_fuzzed_timeouts(
     short_run: tuple[Path, Path], capsys: pytest.CaptureFixture[str], value: str
@@ -983,7 +993,7 @@ def test_fuzzed_timeouts(
     OUTCOMES["--timeout: ran"] += 1
 
 
-@settings(max_examples=40, **SETTINGS)
+@settings(max_examples=examples(40), **SETTINGS)
 @given(
     st.one_of(st.integers(-10, 10), st.integers(10**5, 10**9)),
     st.sampled_from(["a.gif", "a.GIF", "a.png", "a", "dir", "sub/x.gif", ""]),
@@ -1003,7 +1013,7 @@ def test_fuzzed_render_options(
     shutil.rmtree(out, ignore_errors=True)
 
 
-@settings(max_examples=20, **SETTINGS)
+@settings(max_examples=examples(20), **SETTINGS)
 @given(st.sampled_from(["", " ", "scenario", "folder", "new/j.xml", "j.xml", "run"]))
 def test_fuzzed_junit_targets(
     short_run: tuple[Path, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str], where: str
@@ -1073,7 +1083,7 @@ def _edit_run(run: Path, file: str, how: str) -> None:
             f.write_text(text)
 
 
-@settings(max_examples=34, **SETTINGS)
+@settings(max_examples=examples(34), **SETTINGS)
 @given(RUN_EDITS, st.sampled_from(["plot", "render"]))
 def test_mutated_run_folders(
     short_run: tuple[Path, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str],
@@ -1116,7 +1126,7 @@ def _imported_road_is_sane(net: Path) -> None:
     assert np.isfinite(road.curvature).all() and (road.halves > 0.0).all()
 
 
-@settings(max_examples=60, **SETTINGS)
+@settings(max_examples=examples(60), **SETTINGS)
 @given(st.sampled_from(XODR_ATTRS), ATTR_VALUES, st.integers(0, 2**31 - 1))
 def test_mutated_opendrive_files(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], attr: str, value: str, seed: int
@@ -1139,7 +1149,7 @@ def test_mutated_opendrive_files(
     shutil.rmtree(folder, ignore_errors=True)
 
 
-@settings(max_examples=30, **SETTINGS)
+@settings(max_examples=examples(30), **SETTINGS)
 @given(OSM_EDITS)
 def test_mutated_osm_files(tmp_path: Path, capsys: pytest.CaptureFixture[str], edit: str) -> None:
     text = OSM_ROAD

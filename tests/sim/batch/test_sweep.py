@@ -109,6 +109,7 @@ def test_dask_local_cluster_gives_the_serial_rows(tmp_path: Path) -> None:
     )
 
 
+@pytest.mark.slow
 def test_report_writes_a_page(tmp_path: Path) -> None:
     f = _sweep(tmp_path, '"planner.period" = [10, 30]\nseed = [0, 1]')
     run_sweep(expand(f), tmp_path / "out", workers=2)

@@ -59,6 +59,7 @@ def test_an_episode_says_why_it_ended() -> None:
     assert info["episode"]["steps"] == 3 * 30  # three planning cycles of 30 steps
 
 
+@pytest.mark.slow
 def test_highway_env_vehicles_drive_on_our_road() -> None:
     from highway_env.vehicle.behavior import IDMVehicle
 

@@ -65,6 +65,7 @@ def test_opendrive_output_is_valid_xml_with_the_speed_in_kmh() -> None:
     assert total == pytest.approx(align.length, abs=1e-6)
 
 
+@pytest.mark.slow
 def test_the_m62_reconstruction_passes_through_its_evaluation_curves() -> None:
     curves = read_evaluation_curves(ROOT / "maps" / "m62" / "evaluation_curves.csv")
     assert [c.number for c in curves] == list(range(1, 11))

@@ -112,6 +112,7 @@ def test_consecutive_curves_share_their_joint() -> None:
     assert k3.min() < -0.001
 
 
+@pytest.mark.slow
 def test_rebuilding_gives_the_same_geometry(tmp_path: Path) -> None:
     copy = tmp_path / "m62"
     shutil.copytree(M62, copy)

@@ -74,6 +74,7 @@ def test_offset_lookup_reads_a_drive_across_the_lane() -> None:
     np.testing.assert_allclose(back(*road.to_xy(q, 0.0)), want, atol=3e-5)
 
 
+@pytest.mark.slow
 def test_a_plugin_planner_is_scored_beside_the_papers_models(tmp_path) -> None:  # type: ignore[no-untyped-def]
     """``evaluate --planner``: a plugin, calibrated by its hook on the drive it is scored
     against, in every table and the printed one, the paper's models as they were."""
