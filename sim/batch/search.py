@@ -63,6 +63,7 @@ from sim.batch.sweep import (
     _known_key,
     _lock,
     build_run,
+    done_keys,
     load_rows,
     road_table,
 )
@@ -82,10 +83,13 @@ NODE_KEYS = (
     "initial", "objective", "trials", "seed", "sampler", "bound",
 )  # fmt: skip
 NODE_METRIC = "node_fit_cost_m"  # the mean fitted-path-to-human distance over the windows
+#: keys a resume may change: they do not change what the trials draw
+RESUMABLE = ("trials", "worst", "bound", "timeout", "name")
 MAX_TRIALS = 100_000
 MAX_GRID = 100_000
 STUDY = "study.db"
 DB_TIMEOUT = 10.0  # [s] a locked study database is waited for this long, then named
+LOCK_RETRIES = 6  # the mirror's writes wait this many times more (a second each)
 
 
 class SearchError(SweepError):
@@ -124,7 +128,7 @@ class Param:
         if self.choices:
             return list(self.choices)
         n = round((self.high - self.low) / (self.step or 1.0))
-        vals = [self.low + i * (self.step or 1.0) for i in range(n + 1)]
+        vals = [round(self.low + i * (self.step or 1.0), 12) for i in range(n + 1)]
         return [round(v) for v in vals] if self.integer else [float(v) for v in vals]
 
 
@@ -154,17 +158,19 @@ class Objective:
 
 
 def robustness(bound: Bound, x: float) -> float:
-    """How far ``x`` keeps ``bound`` (>= 0 where it holds, < 0 where it is broken)."""
+    """How far ``x`` keeps ``bound``: above 0 where it holds, below 0 where it is broken,
+    0 at the limit (held by ``>=``, ``<=`` and ``==``; broken by ``>`` and ``<``: see
+    :func:`breaks`). ``==`` holds within 1e-12, as in the checks."""
     if bound.op in (">=", ">"):
         return x - bound.value
     if bound.op in ("<=", "<"):
         return bound.value - x
-    return -abs(x - bound.value)
+    return 1e-12 - abs(x - bound.value)
 
 
-def broken(bound: Bound, x: float) -> bool:
-    """Whether metric value ``x`` breaks ``bound``."""
-    return not bound.holds(x)
+def breaks(bound: Bound, r: float) -> bool:
+    """Whether a trial of robustness ``r`` breaks ``bound`` (a counter-example)."""
+    return r < 0.0 or (r == 0.0 and bound.op in (">", "<"))
 
 
 @dataclass(frozen=True)
@@ -518,8 +524,8 @@ def read_search(path: str | Path) -> SearchSpec:
     base = _absolutise(
         read_toml(base_path, SearchError, "base scenario not found"), base_path.parent
     )
-    fingerprint = {
-        "search": {k: v for k, v in head.items() if k != "trials"},
+    fingerprint = {  # what makes the trials: a resume refuses a change of it
+        "search": {k: v for k, v in head.items() if k not in RESUMABLE},
         "space": raw_space,
         "road": road,
         "base": base,
@@ -618,7 +624,10 @@ def _read_node_search(p: Path, data: dict[str, Any], head: dict[str, Any]) -> Se
         else _integer(p, head, "max_windows", 1, 1, 10**6),
         initial=tuple(float(v) for v in initial),
     )
-    fingerprint = {"search": {k: v for k, v in head.items() if k != "trials"}, "space": raw_space}
+    fingerprint = {
+        "search": {k: v for k, v in head.items() if k not in RESUMABLE},
+        "space": raw_space,
+    }
     return SearchSpec(
         name=str(head.get("name", p.stem)),
         path=p,
@@ -690,9 +699,26 @@ def make_sampler(spec: SearchSpec, workers: int, number: int = 0) -> Any:
         return optuna.samplers.TPESampler(seed=seed, constant_liar=workers > 1)
     if spec.sampler == "cmaes":
         return optuna.samplers.CmaEsSampler(seed=seed, warn_independent_sampling=False)
-    if spec.sampler == "grid":
-        return optuna.samplers.GridSampler({p.key: p.grid() for p in spec.space}, seed=seed)
+    if spec.sampler == "grid":  # one shuffle of the grid for the whole search: trial n, point n
+        return _Grid({p.key: p.grid() for p in spec.space}, seed=spec.seed)
     return optuna.samplers.RandomSampler(seed=seed)
+
+
+def _grid_sampler() -> Any:
+    import optuna
+
+    class Grid(optuna.samplers.GridSampler):
+        """optuna's grid sampler without its ``study.stop()`` once the grid is done (that
+        is for ``study.optimize``; here the budget is capped at the grid's size)."""
+
+        def after_trial(self, *args: Any, **kwargs: Any) -> None:
+            return None
+
+    return Grid
+
+
+def _Grid(space: dict[str, list[Any]], seed: int) -> Any:  # noqa: N802 (a class, made lazily)
+    return _grid_sampler()(space, seed=seed)
 
 
 @contextlib.contextmanager
@@ -770,6 +796,7 @@ class SearchOutcome:
     worst_dirs: list[Path] = field(default_factory=list)
     #: [s] the search's own work in this process: sampling, the study database, the rows
     bookkeeping_s: float = 0.0
+    notes: list[str] = field(default_factory=list)  # what the user should know
 
 
 def trial_row(
@@ -838,13 +865,26 @@ def _run(
 ) -> SearchOutcome:
     import optuna
 
+    notes: list[str] = []
     db = out_dir / STUDY
     if db.exists() and not resume:
         raise SearchError(f"{db}: a search is here already; use --resume (or another -o)")
     if resume and not db.exists():
         raise SearchError(f"{db}: no study to resume here")
-    db_study = open_study(db, spec, workers, create=not db.exists())
+    created = not db.exists()
+    if created and done_keys(out_dir):
+        raise SearchError(
+            f"{out_dir / 'runs'}: holds {len(done_keys(out_dir))} rows of another search or "
+            "sweep; use another -o"
+        )
+    db_study = open_study(db, spec, workers, create=created)
     before = db_study.user_attrs.get("search")
+    ran_with = db_study.user_attrs.get("workers")
+    if isinstance(ran_with, int) and ran_with != workers and spec.nodes is None:
+        notes.append(
+            f"note: this search ran with {ran_with} workers; with {workers} the trials from "
+            f"here differ from those {ran_with} would draw (they are as valid)"
+        )
     if before is None:
         db_study.set_user_attr("search", spec.fingerprint)
         db_study.set_user_attr("workers", workers)
@@ -853,7 +893,7 @@ def _run(
         if changed:
             raise SearchError(
                 f"{spec.path}: differs from the file this search ran ({'; '.join(changed[:3])})"
-                "; only the trial budget may change on --resume"[:600]
+                f"; a resume may change only {list(RESUMABLE)}"[:600]
             )
     (out_dir / "search.json").write_text(
         json.dumps(
@@ -881,12 +921,13 @@ def _run(
     done = [t for t in all_trials if t.state.is_finished()]
     asked = [t for t in all_trials if t.state == State.RUNNING]  # asked, never told: again
     counts = {"ok": 0, "failed": 0, "skipped": len(done)}
-    outcome = SearchOutcome(counts)
-    if spec.stop_at_first:
+    outcome = SearchOutcome(counts, notes=notes)
+    if spec.objective.violate is not None:  # counter-examples found before a resume
+        b = spec.objective.violate
         found = [
             t.number
             for t in done
-            if t.state == State.COMPLETE and t.value is not None and t.value < 0
+            if t.state == State.COMPLETE and t.value is not None and breaks(b, t.value)
         ]
         if found:
             outcome.counter_example = min(found)
@@ -916,11 +957,16 @@ def _run(
         outcome.bookkeeping_s += time.perf_counter() - t0
         results[number] = row
 
-    pool: Any = (
-        NodeTrials(spec.nodes)
-        if spec.nodes is not None
-        else Workers(workers, executor, scheduler, spec.timeout)
-    )
+    try:
+        pool: Any = (
+            NodeTrials(spec.nodes)
+            if spec.nodes is not None
+            else Workers(workers, executor, scheduler, spec.timeout)
+        )
+    except BaseException:  # no workers (a scheduler that does not answer): no study either
+        if created:
+            db.unlink(missing_ok=True)
+        raise
     if spec.start() is not None and not all_trials:  # the first trial is the start
         study.enqueue_trial(spec.start())
     with pool:
@@ -947,9 +993,11 @@ def _run(
             if asked:
                 t = asked.pop(0)
                 params = dict(t.params)
-                if set(params) != set(dists):  # killed while it was being asked: ask it out
-                    params = _finish_ask(study, spec, workers, t, dists)
-                    mirror.params(t.number, params, dists)
+                if set(params) != set(dists):  # the mirror writes a trial whole: not ours
+                    raise SearchError(
+                        f"{db}: trial {t.number} is running without its parameters "
+                        f"({sorted(params)}); this database was not written by ldmsim search"
+                    )
                 start(t.number, params)
             elif to_ask > 0 and not (spec.stop_at_first and outcome.counter_example is not None):
                 t0 = time.perf_counter()
@@ -982,12 +1030,13 @@ def _run(
                     )
                 )
                 outcome.bookkeeping_s += time.perf_counter() - t0
+                mirror.check()
                 counts["ok" if row["status"] == "ok" else "failed"] += 1
                 told[0] += 1
                 if (
                     spec.objective.violate is not None
                     and row.get("objective") is not None
-                    and row["objective"] < 0
+                    and breaks(spec.objective.violate, row["objective"])
                     and outcome.counter_example is None
                 ):
                     outcome.counter_example = number
@@ -1047,10 +1096,6 @@ class Mirror:
         """A trial asked (a FrozenTrial, running, with its parameters)."""
         self._queue.put(("asked", frozen))
 
-    def params(self, number: int, params: dict[str, Any], dists: dict[str, Any]) -> None:
-        """Parameters drawn now for a trial the database holds without them."""
-        self._queue.put(("params", (number, params, dists)))
-
     def told(self, frozen: Any) -> None:
         """A trial told (its final state and value)."""
         self._queue.put(("told", frozen))
@@ -1063,49 +1108,39 @@ class Mirror:
             if self.error is not None:
                 continue
             what, arg = item
-            try:
-                if what == "asked":
-                    self.ids[arg.number] = self.storage.create_new_trial(
-                        self.study_id, template_trial=arg
-                    )
-                elif what == "params":
-                    number, params, dists = arg
-                    tid = self.ids[number]
-                    have = self.storage.get_trial(tid).params
-                    for k, v in params.items():
-                        if k not in have:
-                            dist = dists[k]
-                            self.storage.set_trial_param(tid, k, dist.to_internal_repr(v), dist)
-                else:
-                    values = None if arg.values is None else list(arg.values)
-                    self.storage.set_trial_state_values(self.ids[arg.number], arg.state, values)
-            except Exception as exc:  # said by close(), in the main thread
-                self.error = exc
+            for attempt in range(LOCK_RETRIES + 1):
+                try:
+                    self._write(what, arg)
+                    break
+                except Exception as exc:  # said in the main thread (check, close)
+                    if "locked" in str(exc) and attempt < LOCK_RETRIES:
+                        time.sleep(1.0)  # another process holds the database: wait, again
+                        continue
+                    self.error = exc
+                    break
+
+    def _write(self, what: str, arg: Any) -> None:
+        if what == "asked":
+            self.ids[arg.number] = self.storage.create_new_trial(self.study_id, template_trial=arg)
+        else:
+            values = None if arg.values is None else list(arg.values)
+            self.storage.set_trial_state_values(self.ids[arg.number], arg.state, values)
+
+    def check(self) -> None:
+        """Raise now if the database could not be written (the search stops; its rows are
+        kept and ``--resume`` goes on from them)."""
+        if self.error is not None:
+            why = str(getattr(self.error, "orig", None) or self.error).splitlines()[0][:160]
+            raise SearchError(
+                f"{self.db}: the study database could not be written ({why}); the rows are "
+                "kept: --resume goes on from them"
+            )
 
     def close(self) -> None:
         """Write what is queued and stop; a database that could not be written is said."""
         self._queue.put(None)
         self._thread.join()
-        if self.error is not None:
-            raise SearchError(
-                f"{self.db}: the study database could not be written "
-                f"({type(self.error).__name__}: {str(self.error)[:160]}); the rows are kept"
-            )
-
-
-def _finish_ask(
-    study: Any, spec: SearchSpec, workers: int, frozen: Any, dists: dict[str, Any]
-) -> dict[str, Any]:
-    """The parameters of a trial a kill caught inside ``study.ask``: drawn as that ask
-    would have drawn them (the same seed, the same history: trial ``n`` is asked right
-    after trial ``n - workers`` is told), through optuna's own ``Trial`` as ``ask`` does."""
-    import optuna
-
-    study.sampler = make_sampler(spec, workers, frozen.number)
-    trial = optuna.Trial(study, frozen._trial_id)
-    for name, dist in dists.items():
-        trial._suggest(name, dist)  # what Study.ask does with fixed distributions
-    return dict(trial.params)
+        self.check()
 
 
 def _tell(study: Any, number: int, row: dict[str, Any]) -> None:
@@ -1141,16 +1176,18 @@ def ranked(spec: SearchSpec, rows: Any) -> Any:
     )  # fmt: skip
 
 
-def expectation(spec: SearchSpec, value: float, metric_x: float) -> tuple[str, str]:
+def expectation(spec: SearchSpec, value: float, metric_x: float) -> tuple[str, str] | None:
     """The ``[expect]`` bound that fails on exactly this trial: the search's bound where
-    the trial breaks it, else "better than this trial" (strict, to the last bit)."""
+    the trial breaks it, else one strict bound past the trial's own value (to the last
+    bit): ``> x`` where the search went for low values, ``< x`` where for high ones. None
+    where no bound can fail on it (a trial that holds an ``==`` bound)."""
     b = spec.objective.violate
-    if b is not None and broken(b, metric_x):
+    if b is not None and not b.holds(metric_x):
         return b.key, f"{b.op} {b.value!r}"
-    if b is not None:  # robustness was minimised: this trial holds the bound, by `value`
-        op = ">" if b.op in (">=", ">") else "<" if b.op in ("<=", "<") else "=="
-        if op == "==":
-            return b.key, f"== {metric_x!r}"  # pragma: no cover (an equality held exactly)
+    if b is not None:  # robustness was minimised: this trial holds the bound
+        if b.op == "==":
+            return None
+        op = ">" if b.op in (">=", ">") else "<"
         return b.key, f"{op} {metric_x!r}"
     op = ">" if spec.objective.direction == "minimize" else "<"
     return spec.objective.metric, f"{op} {value!r}"
@@ -1165,13 +1202,19 @@ def write_worst(spec: SearchSpec, out: str | Path, k: int | None = None) -> list
 
     out_dir = Path(out)
     k = spec.worst if k is None else k
+    if spec.nodes is not None:  # a node search has no scenario to keep
+        return []
     rows = load_rows(out_dir)
     worst_dir = out_dir / "worst"
     tmp = out_dir / ".worst.tmp"
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir()
     folders = []
-    for rank, (_, row) in enumerate(ranked(spec, rows).head(k).iterrows(), start=1):
+    rank = 0
+    for _, row in ranked(spec, rows).iterrows():
+        if rank == k:
+            break
+        rank += 1
         number = int(row["trial"])
         name = f"{rank:02d}_trial{number}"
         folder = tmp / name
@@ -1186,7 +1229,12 @@ def write_worst(spec: SearchSpec, out: str | Path, k: int | None = None) -> list
         metrics = dict(row)
         metrics["curves"] = json.loads(row.get("curves") or "[]")
         metric_x = metric_value(metrics, spec.objective.metric)
-        key, bound = expectation(spec, float(row["objective"]), metric_x)
+        gate = expectation(spec, float(row["objective"]), metric_x)
+        if gate is None:
+            shutil.rmtree(folder)
+            rank -= 1
+            continue
+        key, bound = gate
         scenario["expect"] = {key: bound}
         scenario["name"] = f"{spec.name}_worst{rank}_trial{number}"
         params = {
@@ -1197,8 +1245,8 @@ def write_worst(spec: SearchSpec, out: str | Path, k: int | None = None) -> list
         note = (
             f"Trial {number} of the search {spec.name} ({spec.path.name}): {spec.objective.text()}"
             f" = {float(row['objective'])!r}.\nIts parameters: {json.dumps(params)}.\n"
-            "The [expect] bound fails on exactly this case: a CI gate until the planner does "
-            "better here (`ldmsim check` on this folder)."
+            f"The [expect] bound ({key} {bound}) fails on exactly this case: a CI gate that "
+            "stays red until the planner moves it (`ldmsim check` on this folder)."
         )
         (folder / "scenario.toml").write_text(
             dumps_toml(_drop_none(scenario), note), encoding="utf-8"

@@ -47,6 +47,7 @@ import sys
 import time
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -711,13 +712,19 @@ class Workers:
     def __enter__(self) -> Workers:
         return self
 
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+    def __exit__(self, kind: object, *exc: object) -> None:
+        self.close(abort=kind is not None)
 
-    def close(self) -> None:
-        """Stop the pool or the client (and a cluster of its own)."""
+    def close(self, abort: bool = False) -> None:
+        """Stop the pool or the client (and a cluster of its own). ``abort`` (an error or
+        a Ctrl-C in the parent): the runs still going are killed, not waited for (the
+        workers ignore Ctrl-C; a run may have minutes to go)."""
         if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
+            if abort:
+                # the executor has no public way to stop its workers before Python 3.14
+                for proc in list(getattr(self._pool, "_processes", {}).values()):
+                    proc.kill()
+            self._pool.shutdown(wait=not abort, cancel_futures=True)
             self._pool = None
         if self._client is not None:
             self._client.close()
@@ -756,7 +763,14 @@ class Workers:
         out = []
         for f in finished:
             tag = self._pending.pop(f)
-            out.append((tag, f.result()))
+            try:
+                row = f.result()
+            except BrokenProcessPool:
+                raise SweepError(
+                    f"a worker process died while it ran {tag} (killed, or out of memory?); "
+                    "the rows finished so far are kept: --resume goes on from them"
+                ) from None
+            out.append((tag, row))
             if self._client is not None:
                 f.release()  # the row is on disk: the scheduler may forget it
         return out

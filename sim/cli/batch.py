@@ -65,6 +65,7 @@ def register(sub: Group) -> None:
 def _sweep(args: argparse.Namespace) -> int:
     from sim.batch.sweep import expand, run_sweep
 
+    scheduler_needs_dask(args)
     exp = expand(args.sweep)
     compile_notice(args)
     print(f"{exp.name}: {len(exp.runs)} runs over {exp.axes}")
@@ -86,6 +87,14 @@ def _sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def scheduler_needs_dask(args: argparse.Namespace) -> None:
+    """``--scheduler`` is dask's: refused without ``--executor dask``."""
+    if args.scheduler is not None and args.executor != "dask":
+        from sim.config.errors import UserError
+
+        raise UserError(f"--scheduler {args.scheduler}: a dask scheduler needs --executor dask")
+
+
 def positive_int(text: str) -> int:
     """An integer of at least 1 (an argparse type: its error names the value)."""
     try:
@@ -100,6 +109,7 @@ def positive_int(text: str) -> int:
 def _search(args: argparse.Namespace) -> int:
     from sim.batch.search import read_search, run_search, write_worst
 
+    scheduler_needs_dask(args)
     spec = read_search(args.search)
     if args.worst is not None and not 0 <= args.worst <= 1000:
         from sim.config.errors import UserError
@@ -123,6 +133,8 @@ def _search(args: argparse.Namespace) -> int:
     )
     c = outcome.counts
     print(f"ok {c['ok']}, failed {c['failed']}, already done {c['skipped']}")
+    for note in outcome.notes:
+        print(note, file=sys.stderr)
     if outcome.best is None:
         print(
             f"every trial failed; the reasons are in {Path(args.output) / 'runs'} "
@@ -135,8 +147,11 @@ def _search(args: argparse.Namespace) -> int:
         f"{k} = {v:.6g}" if isinstance(v, float) else f"{k} = {v}" for k, v in b["params"].items()
     )
     what = spec.objective.metric if spec.objective.violate is None else "robustness"
-    label = "best fit" if spec.nodes is not None else "worst"  # a node search fits a drive
-    print(f"{label}: trial {b['trial']}, {what} = {b['value']:.6g} ({params})")
+    lowest = spec.objective.direction == "minimize"
+    print(
+        f"{'lowest' if lowest else 'highest'} {what}: trial {b['trial']}, {b['value']:.6g} "
+        f"({params})"
+    )
     bound = spec.objective.bound_text()
     if bound and outcome.counter_example is None:
         print(f"no counter-example: {bound} held in every trial")

@@ -243,12 +243,24 @@ def _optimize_nodes(args: argparse.Namespace) -> int:
 def _optimize_nodes_search(args: argparse.Namespace) -> int:
     import tempfile
 
+    from planner.errors import PlannerConfigError
+    from planner.params import check_node_distances
     from sim.batch.search import NodeTask, node_search, run_search
     from sim.batch.sweep import load_rows
     from sim.config.errors import UserError
 
     if not 1 <= args.trials <= 100_000:
         raise UserError(f"--trials {args.trials}: allowed 1 to 100000")
+    if not 0 <= args.seed < 2**32:
+        raise UserError(f"--seed {args.seed}: allowed 0 to {2**32 - 1}")
+    try:
+        if not all(math.isfinite(v) for v in args.initial):
+            raise PlannerConfigError("node distances are finite numbers [m]")
+        check_node_distances(args.initial, 150.0)
+    except PlannerConfigError as exc:
+        raise UserError(f"--initial {args.initial}: {exc}") from None
+    if args.output and (Path(args.output) / "study.db").exists():
+        raise UserError(f"{args.output}: holds a search already; choose another -o")
     if args.max_windows is not None and args.max_windows < 1:
         raise UserError(f"--max-windows {args.max_windows}: allowed 1 or more")
     initial = [float(v) for v in args.initial]

@@ -186,12 +186,9 @@ def test_robustness_is_negative_exactly_where_the_bound_is_broken(
 ) -> None:
     b = Bound("m", op, bound)
     r = robustness(b, x)
-    if op == "==":
-        assert r == -abs(x - bound)
-    elif op in (">=", "<="):
-        assert (r < 0) == (not b.holds(x))
-    else:  # strict: the bound itself breaks it with robustness 0
-        assert (r <= 0) == (not b.holds(x))
+    assert search_mod.breaks(b, r) == (not b.holds(x))  # a counter-example, exactly
+    if op != "==":  # how far it holds, in the metric's own unit
+        assert abs(r) == pytest.approx(abs(x - bound), abs=1e-12)
 
 
 def test_the_expectation_fails_on_exactly_its_trial(tmp_path: Path) -> None:
@@ -203,6 +200,13 @@ def test_the_expectation_fails_on_exactly_its_trial(tmp_path: Path) -> None:
     violate = read_search(_file(tmp_path, objective='{ violate = "min_border_distance_m >= 0.2" }'))
     assert expectation(violate, -0.05, 0.15) == ("min_border_distance_m", ">= 0.2")
     assert expectation(violate, 0.05, 0.25) == ("min_border_distance_m", "> 0.25")
+    equal = read_search(_file(tmp_path, objective='{ violate = "border_violation_ratio == 0" }'))
+    assert expectation(equal, -0.1, 0.1) == ("border_violation_ratio", "== 0.0")
+    assert expectation(equal, 1e-12, 0.0) is None  # it holds: no bound fails on it alone
+    maximize = read_search(
+        _file(tmp_path, objective='{ metric = "max_lateral_accel_mps2", direction = "maximize" }')
+    )
+    assert expectation(maximize, 3.5, 3.5) == ("max_lateral_accel_mps2", "< 3.5")
 
 
 # -- running -----------------------------------------------------------------------------------
@@ -532,16 +536,57 @@ def test_the_shipped_search_files_read(name: str) -> None:
             spec.run_of(params)
 
 
+def test_a_running_trial_without_parameters_is_refused(tmp_path: Path) -> None:
+    spec = read_search(_file(tmp_path))
+    out = tmp_path / "s"
+    out.mkdir()
+    study = search_mod.open_study(out / "study.db", spec, 1, create=True)
+    study.set_user_attr("search", spec.fingerprint)
+    study._storage.create_new_trial(study._study_id)  # not how the search writes a trial
+    with pytest.raises(SearchError, match=r"study.db: trial 0 is running without its parameters"):
+        run_search(spec, out, trials=2, resume=True)
+
+
 @pytest.mark.slow
-def test_a_trial_killed_while_being_asked_is_asked_out_as_it_would_have_been(
+def test_the_grid_sampler_visits_every_point_once_and_stops(tmp_path: Path) -> None:
+    f = _file(
+        tmp_path,
+        '"speed.value" = { low = 15.0, high = 25.0, step = 5.0 }\n'
+        '"planner.period" = { choices = [20, 30] }\n',
+        head='sampler = "grid"',
+    )
+    out = run_search(read_search(f), tmp_path / "g", trials=50, workers=2)  # capped at 6
+    points = {(t[2]["speed.value"], t[2]["planner.period"]) for t in _trials(tmp_path / "g")}
+    assert out.counts["ok"] == 6 and points == {
+        (v, p) for v in (15.0, 20.0, 25.0) for p in (20, 30)
+    }
+    again = run_search(read_search(f), tmp_path / "g", trials=50, workers=2, resume=True)
+    assert again.counts == {"ok": 0, "failed": 0, "skipped": 6}
+
+
+@pytest.mark.slow
+def test_a_strict_bound_broken_at_its_limit_is_a_counter_example_also_after_a_resume(
     tmp_path: Path,
 ) -> None:
-    f = _file(tmp_path, head='sampler = "tpe"')
-    spec = read_search(f)
-    run_search(spec, tmp_path / "whole", trials=5)
-    run_search(spec, tmp_path / "cut", trials=3)
-    # a kill inside study.ask leaves a trial with no parameters stored
-    study = search_mod.open_study(tmp_path / "cut" / "study.db", spec, 1, create=False)
-    study._storage.create_new_trial(study._study_id)
-    run_search(spec, tmp_path / "cut", trials=5, resume=True)
-    assert _trials(tmp_path / "cut") == _trials(tmp_path / "whole")
+    # every run of the smoke scenario keeps its lane: a ratio of 0 breaks "> 0" at the limit
+    f = _file(tmp_path, objective='{ violate = "border_violation_ratio > 0" }',
+              head="stop_at_first = true")  # fmt: skip
+    out = run_search(read_search(f), tmp_path / "s", trials=4)
+    assert out.counter_example == 0 and out.stopped_early and out.counts["ok"] == 1
+    again = run_search(read_search(f), tmp_path / "s", trials=4, resume=True)
+    assert again.counter_example == 0 and again.counts["ok"] == 0
+
+
+def test_a_new_search_refuses_a_folder_with_rows_and_a_failed_start_leaves_no_study(
+    tmp_path: Path,
+) -> None:
+    spec = read_search(_file(tmp_path))
+    out = tmp_path / "s"
+    (out / "runs").mkdir(parents=True)
+    (out / "runs" / "rows.jsonl").write_text('{"key": "abc", "status": "ok"}\n')
+    with pytest.raises(SearchError, match=r"runs: holds 1 rows of another search or sweep"):
+        run_search(spec, out)
+    empty = tmp_path / "e"
+    with pytest.raises(Exception, match="no dask scheduler answers"):
+        run_search(spec, empty, executor="dask", scheduler="tcp://127.0.0.1:9")
+    assert not (empty / "study.db").exists()  # a retry needs no --resume
