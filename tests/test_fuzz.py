@@ -362,6 +362,17 @@ def test_mutated_fmu_tables(
 
 # -- sweep files ---------------------------------------------------------------------------
 
+
+def _with_base(where: Path, fresh: bool = True) -> Path:
+    """A folder (a new one in ``where``, or ``where``) holding ``base.toml``: the fuzz
+    scenario, 2 s long, for sweep and search files to vary."""
+    folder = where / os.urandom(4).hex() if fresh else where
+    folder.mkdir(exist_ok=True)
+    base = dict(SCENARIO, route={**SCENARIO["route"], "duration": 2.0})  # type: ignore[dict-item]
+    (folder / "base.toml").write_text(toml(base))
+    return folder
+
+
 SWEEP = {
     "sweep": {"name": "fuzz", "base": "base.toml", "mode": "product", "timeout": 30},
     "axes": {"planner.period": [10, 30], "seed": {"range": [0, 1, 1]}},
@@ -374,10 +385,7 @@ SWEEP_EXTRA = [("sweep", "other"), ("axes", "planer.period"), ("axes", "sensor.n
 def test_mutated_sweeps(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], data: dict[str, Any]
 ) -> None:
-    folder = tmp_path / os.urandom(4).hex()
-    folder.mkdir()
-    base = dict(SCENARIO, route={**SCENARIO["route"], "duration": 2.0})  # type: ignore[dict-item]
-    (folder / "base.toml").write_text(toml(base))
+    folder = _with_base(tmp_path)
     f = folder / "sweep.toml"
     f.write_text(toml(data))
     judge("sweep", ["sweep", str(f), "-o", str(folder / "out"), "--no-progress"], str(f), capsys)
@@ -439,10 +447,7 @@ def _judge_search(kind: str, argv: list[str], f: Path, capsys: pytest.CaptureFix
 def test_mutated_searches(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], data: dict[str, Any]
 ) -> None:
-    folder = tmp_path / os.urandom(4).hex()
-    folder.mkdir()
-    base = dict(SCENARIO, route={**SCENARIO["route"], "duration": 2.0})  # type: ignore[dict-item]
-    (folder / "base.toml").write_text(toml(base))
+    folder = _with_base(tmp_path)
     road = data.get("road")
     if isinstance(road, dict):  # a short road: a generated one is built for real
         road.setdefault("length", 600.0)
@@ -513,10 +518,7 @@ def test_mutated_node_searches(
 def test_fuzzed_search_options(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], option: str, value: str
 ) -> None:
-    folder = tmp_path / os.urandom(4).hex()
-    folder.mkdir()
-    base = dict(SCENARIO, route={**SCENARIO["route"], "duration": 2.0})  # type: ignore[dict-item]
-    (folder / "base.toml").write_text(toml(base))
+    folder = _with_base(tmp_path)
     f = folder / "search.toml"
     f.write_text(toml(SEARCH))
     if value.startswith("-"):
@@ -543,9 +545,7 @@ def test_fuzzed_search_options(
 
 @pytest.fixture(scope="module")
 def search_folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    folder = tmp_path_factory.mktemp("fuzz_search")
-    base = dict(SCENARIO, route={**SCENARIO["route"], "duration": 2.0})  # type: ignore[dict-item]
-    (folder / "base.toml").write_text(toml(base))
+    folder = _with_base(tmp_path_factory.mktemp("fuzz_search"), fresh=False)
     (folder / "search.toml").write_text(
         toml({**SEARCH, "search": {**SEARCH["search"], "trials": 3}})
     )

@@ -429,23 +429,26 @@ def _objective(p: Path, spec: Any) -> Objective:
     return Objective(metric, direction)
 
 
-def _bound(p: Path, key: str, text: str) -> Bound:
+def bound_of(text: str) -> Bound:
+    """A bound written ``"metric OP number"`` (a ValueError says what is wrong): the search
+    file's ``violate`` and ``bound``, and ``ldmsim report --bound``."""
     parts = text.strip().split(None, 1)
     if len(parts) != 2:
-        raise SearchError(
-            f'{p}: [search] {key} = {text!r}: write "metric OP number", e.g. '
-            '"min_border_distance_m >= 0.2"'
-        )
-    try:
-        (bound,) = parse_bounds({parts[0]: parts[1]})
-    except ValueError as exc:
-        raise SearchError(f"{p}: [search] {key}: {exc}") from None
+        raise ValueError('write "metric OP number", e.g. "min_border_distance_m >= 0.2"')
+    (bound,) = parse_bounds({parts[0]: parts[1]})
     if not math.isfinite(bound.value):
-        raise SearchError(f"{p}: [search] {key} = {text!r}: the bound must be finite")
+        raise ValueError("the bound must be finite")
     why = unknown_metric(bound.key)
     if why is not None:
-        raise SearchError(f"{p}: [search] {key}: {why}"[:500])
+        raise ValueError(why)
     return bound
+
+
+def _bound(p: Path, key: str, text: str) -> Bound:
+    try:
+        return bound_of(text)
+    except ValueError as exc:
+        raise SearchError(f"{p}: [search] {key} = {text!r}: {exc}"[:500]) from None
 
 
 def _integer(p: Path, head: dict[str, Any], key: str, default: int, lo: int, hi: int) -> int:
@@ -1167,13 +1170,19 @@ def best_trial(study: Any) -> dict[str, Any] | None:
 
 
 def ranked(spec: SearchSpec, rows: Any) -> Any:
-    """The ok rows, worst first (lowest objective, or highest when maximising)."""
+    """The ok rows, the search's extreme first (lowest objective, or highest when
+    maximising)."""
+    return rank_rows(rows, spec.objective.direction)
+
+
+def rank_rows(rows: Any, direction: str) -> Any:
+    """The ok rows of a search folder by objective, lowest first (highest for
+    ``maximize``), ties by trial number."""
     ok = rows[(rows["status"] == "ok") & rows["objective"].notna()].copy()
     ok["objective"] = ok["objective"].astype(float)
     return ok.sort_values(
-        ["objective", "trial"], ascending=[spec.objective.direction == "minimize", True],
-        kind="stable",
-    )  # fmt: skip
+        ["objective", "trial"], ascending=[direction != "maximize", True], kind="stable"
+    )
 
 
 def expectation(spec: SearchSpec, value: float, metric_x: float) -> tuple[str, str] | None:

@@ -22,9 +22,17 @@ from typing import Any
 
 import numpy as np
 
-from sim.batch.search import STUDY, SearchError, _quiet_optuna, importances, open_study
+from sim.batch.search import (
+    STUDY,
+    SearchError,
+    _quiet_optuna,
+    bound_of,
+    importances,
+    open_study,
+    rank_rows,
+)
 from sim.batch.sweep import load_rows
-from sim.config.bounds import Bound, parse_bounds
+from sim.config.bounds import Bound
 from sim.report.pages import render
 from sim.report.sweep import _png
 
@@ -41,14 +49,10 @@ COLUMNS = (
 
 def _bound(text: str | None, meta: dict[str, Any]) -> Bound | None:
     if text is not None:
-        parts = text.strip().split(None, 1)
         try:
-            if len(parts) != 2:
-                raise ValueError("write 'metric OP number', e.g. 'min_border_distance_m >= 0.2'")
-            (b,) = parse_bounds({parts[0]: parts[1]})
+            return bound_of(text)
         except ValueError as exc:
             raise SearchError(f"--bound {text!r}: {exc}") from None
-        return b
     if meta.get("bound"):
         key, op, value = meta["bound"]
         return Bound(str(key), str(op), float(value))
@@ -163,8 +167,7 @@ def search_report(
 
 
 def _ranked(rows: Any, meta: dict[str, Any]) -> Any:
-    ok = rows[(rows["status"] == "ok") & rows["objective"].notna()]
-    return ok.sort_values("objective", ascending=meta.get("direction") != "maximize", kind="stable")
+    return rank_rows(rows, str(meta.get("direction", "minimize")))
 
 
 def _boundary(
