@@ -437,7 +437,7 @@ def _judge_search(kind: str, argv: list[str], f: Path, capsys: pytest.CaptureFix
         OUTCOMES[f"{kind}: every trial failed, said"] += 1
     else:
         assert code == 0, (code, err[-3:])
-        assert "worst: trial" in captured.out
+        assert re.search(r"^(lowest|highest) .*: trial \d+, ", captured.out, re.M), captured.out
         OUTCOMES[f"{kind}: ran"] += 1
     return code
 

@@ -59,12 +59,13 @@ import numpy as np
 from sim.batch.sweep import (
     RowStore,
     Workers,
-    _absolutise,
     _known_key,
     _lock,
     build_run,
+    check_workers,
     done_keys,
     load_rows,
+    read_base,
     road_table,
 )
 from sim.config.bounds import Bound, metric_value, parse_bounds
@@ -523,10 +524,10 @@ def read_search(path: str | Path) -> SearchSpec:
         if size > MAX_GRID:
             raise SearchError(f"{p}: the grid has {size} points; at most {MAX_GRID}")
     road = road_table(p, data.get("road"))
-    base_path = (p.parent / head["base"]).resolve()
-    base = _absolutise(
-        read_toml(base_path, SearchError, "base scenario not found"), base_path.parent
-    )
+    try:
+        base_path, base = read_base(p, "search", head["base"])
+    except SweepError as exc:
+        raise SearchError(str(exc)) from None
     fingerprint = {  # what makes the trials: a resume refuses a change of it
         "search": {k: v for k, v in head.items() if k not in RESUMABLE},
         "space": raw_space,
@@ -847,6 +848,8 @@ def run_search(
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise SearchError(f"{out_dir}: cannot write here ({exc.strerror or exc})") from None
+    if spec.nodes is None:
+        check_workers(workers, executor)
     budget = spec.trials if trials is None else trials
     if not 1 <= budget <= MAX_TRIALS:
         raise SearchError(f"--trials {budget}: allowed 1 to {MAX_TRIALS}")

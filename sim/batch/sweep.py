@@ -272,6 +272,17 @@ def _absolutise(data: dict[str, Any], base_dir: Path) -> dict[str, Any]:
     return d
 
 
+def read_base(path: Path, table: str, name: str) -> tuple[Path, dict[str, Any]]:
+    """The base scenario a sweep or search file names (its paths made absolute); one that
+    is not there is an error naming the file and the key."""
+    base_path = (path.parent / name).resolve()
+    if not base_path.is_file():
+        raise SweepError(
+            f"{path}: [{table}] base = {name!r}: no scenario file at {base_path}"[:400]
+        )
+    return base_path, _absolutise(read_toml(base_path, SweepError), base_path.parent)
+
+
 def road_table(path: Path, table: Any) -> dict[str, Any] | None:
     """A file's ``[road]`` table: fixed options of a generated road (every run drives it)."""
     from sim.mapbuild import generated
@@ -341,9 +352,7 @@ def expand(path: str | Path) -> Expansion:
         why = _known_key(k)
         if why is not None:
             raise SweepError(f"{p}: axis '{k}': {why}"[:400])
-    base_path = (p.parent / head["base"]).resolve()
-    base = read_toml(base_path, SweepError, "base scenario not found")
-    base = _absolutise(base, base_path.parent)
+    base_path, base = read_base(p, "sweep", head["base"])
     axes = {k: _axis_values(p, k, v) for k, v in raw_axes.items()}
     names = list(axes)
     total = (
@@ -672,6 +681,25 @@ def _run_sweep(
     return counts
 
 
+MAX_CLUSTER_WORKERS = 1024  # dask workers a batch keeps busy at once
+
+
+def max_local_workers() -> int:
+    """Local processes a batch may start: four per core (more only wait for a core, and
+    each forked worker costs memory: ``--workers 99999999`` once forked until the machine's
+    memory ran out)."""
+    return 4 * (os.cpu_count() or 1)
+
+
+def check_workers(workers: int, executor: str) -> None:
+    """``--workers``: 1 to four per core here, 1 to MAX_CLUSTER_WORKERS on dask."""
+    top = MAX_CLUSTER_WORKERS if executor == "dask" else max_local_workers()
+    if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= top:
+        cores = os.cpu_count()
+        where = "dask workers" if executor == "dask" else f"local processes ({cores} cores)"
+        raise SweepError(f"--workers {workers}: allowed 1 to {top} {where}")
+
+
 class Workers:
     """Where runs run: inline (one worker), a local process pool, or dask (``distributed``:
     a ``LocalCluster``, or a running scheduler by address). :meth:`submit` a run with a tag,
@@ -679,8 +707,9 @@ class Workers:
     pairs. Kept open for a whole batch (a search asks for runs as earlier ones finish)."""
 
     def __init__(self, workers: int, executor: str, scheduler: str | None, timeout: float) -> None:
+        check_workers(workers, executor)
         self.timeout = timeout
-        self.workers = max(1, workers)
+        self.workers = workers
         self._inline: list[tuple[Any, Run]] = []
         self._pending: dict[Any, Any] = {}  # future -> tag
         self._pool: ProcessPoolExecutor | None = None

@@ -88,11 +88,15 @@ def _sweep(args: argparse.Namespace) -> int:
 
 
 def scheduler_needs_dask(args: argparse.Namespace) -> None:
-    """``--scheduler`` is dask's: refused without ``--executor dask``."""
+    """``--scheduler`` is dask's: refused without ``--executor dask``; ``--workers`` is
+    checked before anything is written (:func:`sim.batch.sweep.check_workers`)."""
+    from sim.batch.sweep import check_workers
+
     if args.scheduler is not None and args.executor != "dask":
         from sim.config.errors import UserError
 
         raise UserError(f"--scheduler {args.scheduler}: a dask scheduler needs --executor dask")
+    check_workers(args.workers, args.executor)
 
 
 def positive_int(text: str) -> int:

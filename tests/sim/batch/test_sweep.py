@@ -310,3 +310,18 @@ def test_a_ctrl_c_inside_compiled_code_stops_the_sweep_not_one_failed_row(
     with pytest.raises(KeyboardInterrupt):
         run_sweep(expand(f), tmp_path / "out")
     assert done_keys(tmp_path / "out") == set()  # no run recorded as failed
+
+
+@pytest.mark.parametrize("workers", [0, -1, True, 10**8])
+def test_workers_are_bounded_before_anything_starts(tmp_path: Path, workers: int) -> None:
+    from sim.batch.sweep import check_workers, max_local_workers
+
+    f = _sweep(tmp_path, '"planner.period" = [10, 20]')
+    with pytest.raises(
+        SweepError, match=rf"--workers {workers}: allowed 1 to {max_local_workers()}"
+    ):
+        run_sweep(expand(f), tmp_path / "out", workers=workers)  # never forks them
+    check_workers(max_local_workers(), "local")
+    check_workers(1024, "dask")
+    with pytest.raises(SweepError, match="allowed 1 to 1024 dask workers"):
+        check_workers(1025, "dask")
