@@ -797,7 +797,6 @@ class SearchOutcome:
     best: dict[str, Any] | None = None  # trial, value, params
     counter_example: int | None = None  # the first trial that broke the bound
     stopped_early: bool = False
-    worst_dirs: list[Path] = field(default_factory=list)
     #: [s] the search's own work in this process: sampling, the study database, the rows
     bookkeeping_s: float = 0.0
     notes: list[str] = field(default_factory=list)  # what the user should know
