@@ -1094,16 +1094,22 @@ class Mirror:
         self.db = db
         self.error: BaseException | None = None
         self._queue: queue.Queue[tuple[str, Any] | None] = queue.Queue()
+        # started by the first write, after the worker processes are forked: a process
+        # forked while this thread holds a lock (SQLite's, the import lock) waits forever
         self._thread = threading.Thread(target=self._work, name="ldmsim-study-db", daemon=True)
-        self._thread.start()
+
+    def _put(self, item: tuple[str, Any] | None) -> None:
+        if self._thread.ident is None and item is not None:  # not started yet
+            self._thread.start()
+        self._queue.put(item)
 
     def asked(self, frozen: Any) -> None:
         """A trial asked (a FrozenTrial, running, with its parameters)."""
-        self._queue.put(("asked", frozen))
+        self._put(("asked", frozen))
 
     def told(self, frozen: Any) -> None:
         """A trial told (its final state and value)."""
-        self._queue.put(("told", frozen))
+        self._put(("told", frozen))
 
     def _work(self) -> None:
         while True:
@@ -1143,8 +1149,9 @@ class Mirror:
 
     def close(self) -> None:
         """Write what is queued and stop; a database that could not be written is said."""
-        self._queue.put(None)
-        self._thread.join()
+        if self._thread.ident is not None:
+            self._queue.put(None)
+            self._thread.join()
         self.check()
 
 

@@ -737,6 +737,9 @@ class Workers:
             self._pool = ProcessPoolExecutor(
                 max_workers=self.workers, initializer=ignore_interrupts
             )
+            # fork every worker now, before the caller starts threads of its own (a search's
+            # database writer): a child forked while a thread holds a lock waits forever
+            self._pool.submit(os.getpid).result()
 
     def __enter__(self) -> Workers:
         return self
