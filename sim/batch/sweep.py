@@ -700,6 +700,9 @@ def check_workers(workers: int, executor: str) -> None:
         raise SweepError(f"--workers {workers}: allowed 1 to {top} {where}")
 
 
+DASK_CONNECT_TIMEOUT = 10.0  # [s] for a running scheduler to answer --scheduler
+
+
 class Workers:
     """Where runs run: inline (one worker), a local process pool, or dask (``distributed``:
     a ``LocalCluster``, or a running scheduler by address). :meth:`submit` a run with a tag,
@@ -720,7 +723,7 @@ class Workers:
 
             if scheduler:
                 try:
-                    self._client = Client(scheduler, timeout="10s")
+                    self._client = Client(scheduler, timeout=f"{DASK_CONNECT_TIMEOUT:g}s")
                 except (OSError, TimeoutError) as exc:
                     raise SweepError(
                         f"--scheduler {scheduler}: no dask scheduler answers there ({exc})"[:300]

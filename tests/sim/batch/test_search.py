@@ -19,6 +19,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from sim.batch import search as search_mod
+from sim.batch import sweep as sweep_module
 from sim.batch.check import check_paths
 from sim.batch.search import (
     SearchError,
@@ -578,7 +579,7 @@ def test_a_strict_bound_broken_at_its_limit_is_a_counter_example_also_after_a_re
 
 
 def test_a_new_search_refuses_a_folder_with_rows_and_a_failed_start_leaves_no_study(
-    tmp_path: Path,
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     spec = read_search(_file(tmp_path))
     out = tmp_path / "s"
@@ -587,6 +588,7 @@ def test_a_new_search_refuses_a_folder_with_rows_and_a_failed_start_leaves_no_st
     with pytest.raises(SearchError, match=r"runs: holds 1 rows of another search or sweep"):
         run_search(spec, out)
     empty = tmp_path / "e"
+    monkeypatch.setattr(sweep_module, "DASK_CONNECT_TIMEOUT", 0.5)  # nothing listens there
     with pytest.raises(Exception, match="no dask scheduler answers"):
         run_search(spec, empty, executor="dask", scheduler="tcp://127.0.0.1:9")
     assert not (empty / "study.db").exists()  # a retry needs no --resume
