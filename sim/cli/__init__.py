@@ -1,6 +1,7 @@
 """The ``ldmsim`` command line: one module per command group, each registering its
 subcommands (:mod:`sim.cli.maps`, :mod:`sim.cli.runs`, :mod:`sim.cli.study`,
-:mod:`sim.cli.batch`); the options they share are defined once in :mod:`sim.cli.common`.
+:mod:`sim.cli.batch`, :mod:`sim.cli.exchange`); the options they share are defined once
+in :mod:`sim.cli.common`.
 
 At start it imports only argparse, the error classes and light modules of defaults, so
 ``ldmsim --help`` is fast; each command imports what it needs when it runs.
@@ -15,7 +16,7 @@ from collections.abc import Sequence
 from typing import NoReturn
 
 from planner.errors import PlannerError
-from sim.cli import batch, maps, plugins, runs, study
+from sim.cli import batch, exchange, maps, plugins, runs, study
 from sim.cli.common import FORMATTER, Version
 from sim.config.errors import PLUGIN_EXIT, PluginRunError, UserError
 
@@ -38,6 +39,7 @@ def build_parser() -> argparse.ArgumentParser:
     study.register(sub)
     batch.register(sub)
     plugins.register(sub)
+    exchange.register(sub)
     return parser
 
 

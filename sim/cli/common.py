@@ -11,6 +11,8 @@ from collections.abc import Sequence
 from typing import Any
 
 DEFAULT_TIMEOUT = 3600.0  # [s] of wall time for one run (a 40 km run takes about one)
+
+
 class Formatter(argparse.ArgumentDefaultsHelpFormatter):
     """Help lines with each option's default, except where it says nothing: a required
     option, a flag (``--force``, ``--version``), no default at all (``None``: one of a

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from sim.cli.common import Group, Progress, add, direction_option
+from sim.config.errors import MapError
 from sim.mapbuild.recipe import Recipe
 
 #: ``map generate``'s options: option, the Recipe field it sets, its type and help
@@ -47,9 +48,22 @@ def register(sub: Group) -> None:
     p.add_argument("folder", help="map folder, e.g. maps/m62/")
     p.set_defaults(func=_build)
 
-    p = add(group, "import", "an OpenDRIVE (.xodr) or OSM (.osm) file -> SUMO net")
-    p.add_argument("file", help="a .xodr or .osm file")
+    p = add(
+        group, "import", "an OpenDRIVE (.xodr), OSM (.osm) or CommonRoad (.xml) file -> SUMO net"
+    )
+    p.add_argument("file", help="a .xodr, .osm or CommonRoad scenario .xml file")
     p.add_argument("-o", "--output", required=True, help="folder for the net")
+    p.add_argument(
+        "--lanelets",
+        type=lanelet_ids,
+        default=None,
+        metavar="ID,ID,...",
+        help="CommonRoad: the route's lanelets in driving order (default: the planning "
+        "problem's, from its initial lanelet to its goal)",
+    )
+    p.add_argument(
+        "--force", action="store_true", help="CommonRoad: replace the files of a folder that exists"
+    )
     p.set_defaults(func=_import)
 
     r = Recipe()  # the defaults of a generated road
@@ -110,9 +124,38 @@ def _wrote(net: Path, also: str = "") -> int:
     return 0
 
 
+def lanelet_ids(text: str) -> list[int]:
+    """``--lanelets 12,13,14``: CommonRoad lanelet ids (an argparse type)."""
+    parts = [p.strip() for p in text.split(",")]
+    try:
+        ids = [int(p) for p in parts]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: allowed lanelet ids (integers) separated by commas"
+        ) from None
+    if not ids or len(ids) > 100_000:
+        raise argparse.ArgumentTypeError(f"{text!r}: allowed 1 to 100000 lanelet ids")
+    return ids
+
+
 def _import(args: argparse.Namespace) -> int:
     from sim.mapbuild.build import import_net
 
+    src = Path(args.file)
+    if src.suffix.lower() == ".xml" and not src.name.lower().endswith(".net.xml"):
+        from sim.ecosystem.commonroad import import_commonroad
+
+        done = import_commonroad(src, args.output, args.lanelets, args.force)
+        for note in done.notes:
+            print(f"note: {note}", file=sys.stderr)
+        kind = "with the oncoming lanes" if done.opposite else "one way"
+        print(
+            f"route: {len(done.route)} lanelets, {done.route[0]} .. {done.route[-1]} ({kind})\n"
+            f"wrote {done.net} and {done.scenario}"
+        )
+        return 0
+    if args.lanelets is not None:
+        raise MapError(f"{src}: --lanelets is for CommonRoad files (.xml), not {src.suffix}")
     return _wrote(import_net(args.file, args.output))
 
 

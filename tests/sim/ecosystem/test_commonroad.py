@@ -1,0 +1,451 @@
+"""CommonRoad in and out (sim/ecosystem/commonroad.py): lanelet scenarios written by
+commonroad-io itself are imported and driven; scenarios and runs are exported, read back
+by commonroad-io and checked against CommonRoad's schema and its drivability checker."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import itertools
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from sim.cli import main
+from sim.config.errors import MapError, UserError
+from sim.config.scenario import load
+from sim.ecosystem.commonroad import (
+    commonroad_xsd,
+    export_commonroad,
+    import_commonroad,
+    schema_errors,
+)
+from sim.run.runner import run_scenario
+from sim.world.road import Road
+
+ROOT = Path(__file__).resolve().parents[3]
+WIDTH = 3.5
+
+
+# -- lanelet scenarios written with commonroad-io ------------------------------------------
+def _normals(c: np.ndarray) -> np.ndarray:
+    t = np.gradient(c, axis=0)
+    t /= np.linalg.norm(t, axis=1, keepdims=True)
+    return np.column_stack((-t[:, 1], t[:, 0]))
+
+
+def centre_line(pieces: list[tuple[float, float]], spacing: float = 1.0) -> np.ndarray:
+    """A centre line of (length [m], curvature [1/m]) pieces from (0, 0) heading east."""
+    pts, x, y, h = [(0.0, 0.0)], 0.0, 0.0, 0.0
+    for length, k in pieces:
+        for _ in range(round(length / spacing)):
+            h_mid = h + 0.5 * k * spacing
+            x, y, h = x + spacing * math.cos(h_mid), y + spacing * math.sin(h_mid), h + k * spacing
+            pts.append((x, y))
+    return np.asarray(pts)
+
+
+def write_commonroad(
+    path: Path,
+    centre: np.ndarray,
+    neighbour: str = "none",
+    per_lanelet: int = 100,
+    start: float = 10.0,
+    goal: float | None = None,
+    speed: float = 20.0,
+) -> dict[str, list[int]]:
+    """A CommonRoad file of one lane (lanelets of ``per_lanelet`` points) with an optional
+    left neighbour ("same" direction or "oncoming"), and a planning problem from station
+    ``start`` to ``goal``, through commonroad-io's own classes and writer."""
+    from commonroad.common.file_writer import CommonRoadFileWriter, OverwriteExistingFile
+    from commonroad.common.util import Interval
+    from commonroad.geometry.shape import Rectangle
+    from commonroad.planning.goal import GoalRegion
+    from commonroad.planning.planning_problem import PlanningProblem, PlanningProblemSet
+    from commonroad.scenario.lanelet import Lanelet, LaneletNetwork, LaneletType
+    from commonroad.scenario.scenario import Scenario, ScenarioID
+    from commonroad.scenario.state import CustomState, InitialState
+
+    TYPE = {LaneletType.COUNTRY}
+    n = len(centre)
+    nrm = _normals(centre)
+    left, right = centre + 0.5 * WIDTH * nrm, centre - 0.5 * WIDTH * nrm
+    outer = centre + 1.5 * WIDTH * nrm
+    cuts = sorted({*range(0, n - 1, per_lanelet - 1), n - 1})
+    ego = [10 + k for k in range(len(cuts) - 1)]
+    side = [500 + k for k in range(len(cuts) - 1)]
+    lanelets = []
+    for k, (a, b) in enumerate(itertools.pairwise(cuts)):
+        sl = slice(a, b + 1)
+        adj: dict[str, Any] = {}
+        if neighbour != "none":
+            adj = {"adjacent_left": side[k], "adjacent_left_same_direction": neighbour == "same"}
+        lanelets.append(
+            Lanelet(
+                left[sl], centre[sl], right[sl], ego[k],
+                predecessor=[ego[k - 1]] if k else None,
+                successor=[ego[k + 1]] if k + 1 < len(ego) else None, lanelet_type=TYPE, **adj,
+            )
+        )  # fmt: skip
+        mid = 0.5 * (left[sl] + outer[sl])
+        if neighbour == "same":
+            lanelets.append(
+                Lanelet(
+                    outer[sl], mid, left[sl], side[k],
+                    predecessor=[side[k - 1]] if k else None,
+                    successor=[side[k + 1]] if k + 1 < len(ego) else None,
+                    adjacent_right=ego[k], adjacent_right_same_direction=True,
+                    lanelet_type=TYPE,
+                )
+            )  # fmt: skip
+        elif neighbour == "oncoming":
+            lanelets.append(
+                Lanelet(
+                    left[sl][::-1], mid[::-1], outer[sl][::-1], side[k],
+                    predecessor=[side[k + 1]] if k + 1 < len(ego) else None,
+                    successor=[side[k - 1]] if k else None,
+                    adjacent_left=ego[k], adjacent_left_same_direction=False,
+                    lanelet_type=TYPE,
+                )
+            )  # fmt: skip
+    scenario = Scenario(0.1, ScenarioID(country_id="ZAM", map_name="Test", map_id=1))
+    scenario.add_objects(LaneletNetwork.create_from_lanelet_list(lanelets))
+    s = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(centre, axis=0).T))))
+    at = int(np.searchsorted(s, start))
+    heading = math.atan2(*(centre[at + 1] - centre[at])[::-1])
+    init = InitialState(
+        position=centre[at], orientation=heading, velocity=speed, yaw_rate=0.0,
+        slip_angle=0.0, acceleration=0.0, time_step=0,
+    )  # fmt: skip
+    g = int(np.searchsorted(s, goal if goal is not None else s[-1] - 20.0))
+    goal_state = CustomState(
+        time_step=Interval(0, 2000),
+        position=Rectangle(10.0, WIDTH, center=centre[g], orientation=0.0),
+    )
+    problem = PlanningProblem(9000, init, GoalRegion([goal_state]))
+    writer = CommonRoadFileWriter(scenario, PlanningProblemSet([problem]), "test", "", "", set())
+    with contextlib.redirect_stdout(io.StringIO()):
+        writer.write_to_file(str(path), OverwriteExistingFile.ALWAYS)
+    return {"ego": ego, "side": side if neighbour != "none" else []}
+
+
+ROADS = {
+    "curve": ([(150.0, 0.0), (250.0, 1 / 200.0), (150.0, 0.0)], "none"),
+    "s_curve": ([(100.0, 0.0), (200.0, 1 / 250.0), (200.0, -1 / 250.0), (100.0, 0.0)], "none"),
+    "two_lanes": ([(100.0, 0.0), (300.0, -1 / 300.0), (150.0, 0.0)], "same"),
+    "oncoming": ([(100.0, 0.0), (300.0, 1 / 300.0), (150.0, 0.0)], "oncoming"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(ROADS))
+def test_commonroad_lanelet_roads_are_imported_and_the_midlane_baseline_keeps_its_lane(
+    tmp_path: Path, name: str
+) -> None:
+    pieces, neighbour = ROADS[name]
+    centre = centre_line(pieces)
+    ids = write_commonroad(tmp_path / f"{name}.xml", centre, neighbour)
+    done = import_commonroad(tmp_path / f"{name}.xml", tmp_path / "map")
+    assert list(done.route) == ids["ego"]
+    road = Road.from_net(done.net, cache=False)
+    # the lane where the lanelets are: the centre line within 1 cm, the width from the bounds
+    s, d = road.to_frenet(centre[:, 0], centre[:, 1])
+    inside = (s > 1.0) & (s < road.length - 1.0)
+    assert np.abs(d[inside]).max() < 0.01
+    assert road.half_width.min() == pytest.approx(WIDTH / 2, abs=1e-3)
+    length = float(np.sum(np.hypot(*np.diff(centre, axis=0).T)))
+    assert road.length == pytest.approx(length, abs=0.5)
+    kind = {"none": "none", "same": "same_direction", "oncoming": "oncoming"}[neighbour]
+    assert road.left_kind == kind
+    if neighbour != "none":  # the neighbour's centre line one lane width to the left
+        _, d_left = road.to_frenet(road.opposite_x, road.opposite_y)
+        assert np.median(d_left) == pytest.approx(WIDTH, abs=0.01)
+    # the planning problem: start at 10 m, 20 m/s, to the goal
+    sc = load(done.scenario)
+    assert sc.route.start == pytest.approx(10.0, abs=0.5)
+    assert sc.speed.value == pytest.approx(20.0)
+    assert sc.route.stop == pytest.approx(road.length - 20.0, abs=1.0)
+    out = run_scenario(sc)
+    m = out.metrics
+    assert m["end_reason"] == "completed"
+    assert m["border_violation_ratio"] == 0.0
+    assert m["min_border_distance_m"] > 0.5  # a 1.8 m car on a 3.5 m lane: 0.84 m centred
+
+
+def _lanelet_xml(lid: int, centre: np.ndarray, predecessor: int) -> str:
+    nrm = _normals(centre)
+
+    def bound(points: np.ndarray) -> str:
+        return "".join(f"<point><x>{x:.4f}</x><y>{y:.4f}</y></point>" for x, y in points)
+
+    left, right = centre + 0.5 * WIDTH * nrm, centre - 0.5 * WIDTH * nrm
+    return (
+        f'<lanelet id="{lid}"><leftBound>{bound(left)}</leftBound>'
+        f"<rightBound>{bound(right)}</rightBound>"
+        f'<predecessor ref="{predecessor}"/></lanelet>'
+    )
+
+
+def test_the_route_takes_the_successor_branch_that_reaches_the_goal(tmp_path: Path) -> None:
+    centre = centre_line([(300.0, 0.0)])
+    path = tmp_path / "fork.xml"
+    write_commonroad(path, centre, per_lanelet=101)  # lanelets 10, 11, 12 along x
+    # a branch off lanelet 10 that bends away to the right, nowhere near the goal
+    branch = centre_line([(100.0, -1 / 100.0)]) + centre[100]
+    text = path.read_text()
+    text = text.replace('<successor ref="11"/>', '<successor ref="77"/><successor ref="11"/>', 1)
+    text = text.replace("<planningProblem", _lanelet_xml(77, branch, 10) + "<planningProblem")
+    path.write_text(text)
+    done = import_commonroad(path, tmp_path / "map")
+    assert list(done.route) == [10, 11, 12]
+    named = import_commonroad(path, tmp_path / "branch", lanelets=[10, 77])
+    assert list(named.route) == [10, 77]
+    assert "goal is not on the route" in " ".join(named.notes)
+    with pytest.raises(MapError, match=r"fork.xml: --lanelets 10 -> 12: lanelet 12 is not a"):
+        import_commonroad(path, tmp_path / "bad", lanelets=[10, 12])
+
+
+def _bad(tmp_path: Path, name: str, edit: Any) -> Path:
+    centre = centre_line([(200.0, 1 / 300.0)])
+    path = tmp_path / f"{name}.xml"
+    write_commonroad(path, centre)
+    text = path.read_text()
+    path.write_text(edit(text))
+    return path
+
+
+def _first_point(text: str, bound: str, lanelet: int = 11) -> str:
+    """The text with lanelet ``lanelet``'s ``bound`` cut to its first point."""
+    import re
+
+    m = re.search(rf'<lanelet id="{lanelet}">.*?<{bound}>(.*?)</{bound}>', text, re.S)
+    assert m is not None
+    points = re.findall(r"<point>.*?</point>", m.group(1), re.S)
+    return text.replace(m.group(1), points[0] + "\n", 1)
+
+
+BAD_FILES = {
+    "no_lanelets": (
+        lambda t: __import__("re").sub(r"<lanelet id.*?</lanelet>\s*", "", t, flags=16),
+        r"no_lanelets.xml: a CommonRoad file without lanelets",
+    ),
+    "one_point": (
+        lambda t: _first_point(t, "leftBound"),
+        r"one_point.xml: lanelet 11: its leftBound has 1 point\(s\); a bound needs at least 2",
+    ),
+    "crossing": (
+        lambda t: t.replace("<leftBound>", "<tmpBound>").replace("</leftBound>", "</tmpBound>")
+        .replace("<rightBound>", "<leftBound>").replace("</rightBound>", "</leftBound>")
+        .replace("<tmpBound>", "<rightBound>").replace("</tmpBound>", "</rightBound>"),
+        r"crossing.xml: lanelet 10 at vertex 0: its bounds cross",
+    ),
+    "broken_route": (
+        lambda t: t.replace('<successor ref="11"/>', ""),
+        r"broken_route.xml: planning problem 9000: no chain of successors from lanelet 10 to "
+        r"the goal's lanelet\(s\) \[11\]: the route breaks at lanelet 10 \(its successors: none\)",
+    ),
+    "not_commonroad": (
+        lambda t: "<osm><node id='1'/></osm>",
+        r"not_commonroad.xml: not a CommonRoad scenario \(its root element is <osm>",
+    ),
+    "not_xml": (lambda t: "lanelet 10 is here\x00", r"not_xml.xml: not XML"),
+    "nan_point": (
+        lambda t: t.replace("<x>", "<x>nan", 1),
+        r"nan_point.xml: lanelet 10 leftBound point 0 x: 'nan",
+    ),
+}
+
+
+@pytest.mark.parametrize("name", sorted(BAD_FILES))
+def test_a_bad_commonroad_file_is_named_with_its_lanelet_and_nothing_is_written(
+    tmp_path: Path, name: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    edit, message = BAD_FILES[name]
+    path = _bad(tmp_path, name, edit)
+    target = tmp_path / "out"
+    with pytest.raises(MapError, match=message):
+        import_commonroad(path, target)
+    assert not target.exists()
+    assert [p.name for p in tmp_path.iterdir()] == [path.name]  # no stage left behind
+    assert main(["map", "import", str(path), "-o", str(target)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and str(path) in err
+
+
+# -- out --------------------------------------------------------------------------------------
+def _read(path: Path) -> tuple[Any, Any]:
+    from commonroad.common.file_reader import CommonRoadFileReader
+
+    return CommonRoadFileReader(str(path)).open()
+
+
+def test_a_scenario_exports_its_lanes_neighbours_and_planning_problem(tmp_path: Path) -> None:
+    scen = ROOT / "scenarios" / "smoke" / "s_curve_midlane_pure_pursuit.toml"
+    out = tmp_path / "s.xml"
+    done = export_commonroad(scen, out)
+    assert schema_errors(out, commonroad_xsd()) == []
+    scenario, problems = _read(out)
+    road = Road.from_net(load(scen).map_path())
+    net = scenario.lanelet_network
+    ego = sorted((x for x in net.lanelets if x.lanelet_id < 100000), key=lambda x: x.lanelet_id)
+    assert done.lanelets == len(net.lanelets) == 2 * len(ego)
+    assert done.neighbours == "oncoming"
+    # the ego lane's bounds are the road's borders (within the 2 m chords on its curves)
+    left = np.vstack([x.left_vertices for x in ego])
+    s, d = road.to_frenet(left[:, 0], left[:, 1])
+    assert np.abs(d - road.half_width_at(s)).max() < 0.005
+    for a, b in itertools.pairwise(ego):  # a chain of successors that meet
+        assert b.lanelet_id in a.successor
+        assert np.allclose(a.center_vertices[-1], b.center_vertices[0])
+    for x in ego:  # each has its oncoming neighbour, and it has the ego as its left
+        other = net.find_lanelet_by_id(x.adj_left)
+        assert x.adj_left_same_direction is False and other.adj_left == x.lanelet_id
+        assert np.allclose(other.left_vertices[::-1], x.left_vertices, atol=1e-3)
+    (problem,) = problems.planning_problem_dict.values()
+    px, py = road.to_xy([0.0], [0.0])
+    assert np.allclose(problem.initial_state.position, [px[0], py[0]], atol=1e-3)
+    assert problem.initial_state.velocity == pytest.approx(25.0)
+    gx, gy = road.to_xy([road.length - 150.0], [0.0])
+    assert np.allclose(problem.goal.state_list[0].position.center, [gx[0], gy[0]], atol=1e-3)
+    with pytest.raises(UserError, match=r"s.xml: the file exists \(-o\); give --force"):
+        export_commonroad(scen, out)
+
+
+def test_a_run_exports_the_driven_body_as_the_egos_obstacle(tmp_path: Path) -> None:
+    scen = ROOT / "scenarios" / "smoke" / "s_curve_midlane_pure_pursuit.toml"
+    run = tmp_path / "run"
+    assert main(["-q", "run", str(scen), "-o", str(run)]) == 0
+    out = tmp_path / "run.xml"
+    assert main(["export", "commonroad", str(run), "-o", str(out)]) == 0
+    scenario, _ = _read(out)
+    (ego,) = scenario.dynamic_obstacles
+    import pandas as pd
+
+    f = pd.read_parquet(run / "timeseries.parquet")
+    sc = json.loads((run / "scenario.json").read_text())
+    assert ego.prediction.final_time_step == len(f) - 1
+    assert ego.obstacle_shape.length == pytest.approx(sc["vehicle"]["length"])
+    k = len(f) // 2
+    ahead = 0.5 * sc["vehicle"]["length"] - sc["vehicle"]["rear_overhang"]
+    expect = [f.x[k] + ahead * math.cos(f.yaw[k]), f.y[k] + ahead * math.sin(f.yaw[k])]
+    assert np.allclose(ego.state_at_time(k).position, expect, atol=1e-3)
+    assert scenario.dt == pytest.approx(0.05)
+
+
+def test_an_m62_slice_comes_back_from_commonroad_with_its_centre_line_and_metrics(
+    tmp_path: Path,
+) -> None:
+    sc = load(ROOT / "scenarios" / "m62_midlane_pure_pursuit.toml")
+    data = sc.model_dump()
+    data["route"] = {
+        **data["route"], "map": str(sc.map_path()), "start": 2500.0, "stop": 6500.0,
+    }  # fmt: skip
+    from sim.config.scenario import from_dict
+    from sim.config.tomlio import dumps_toml
+
+    (tmp_path / "slice.toml").write_text(dumps_toml(_plain(data)))
+    slice_ = from_dict(data, tmp_path / "slice.toml")
+    export_commonroad(tmp_path / "slice.toml", tmp_path / "m62.xml")
+    back = import_commonroad(tmp_path / "m62.xml", tmp_path / "back")
+    a, b = Road.from_net(sc.map_path()), Road.from_net(back.net, cache=False)
+    _s, d = a.to_frenet(b.x, b.y)
+    assert np.abs(d).max() < 0.05  # the same centre line within 5 cm
+    again = load(back.scenario)  # its route begins on the lanelet where the car starts
+    assert again.route.stop is not None
+    for here, there in ((2500.0, again.route.start), (6500.0, again.route.stop)):
+        assert np.hypot(*np.subtract(a.to_xy([here], [0.0]), b.to_xy([there], [0.0]))) < 0.01
+    m1 = run_scenario(slice_).metrics
+    m2 = run_scenario(again).metrics
+    assert m1["end_reason"] == m2["end_reason"] == "completed"
+    for key in SAME_METRICS:
+        assert m2[key] == pytest.approx(m1[key], rel=0.01, abs=1e-6), key
+
+
+#: the mid-lane baseline's summary metrics that the round trip keeps within 1 %; not the
+#: maxima of millimetre quantities (the largest offset from the lane centre, ~1.7 cm, moves
+#: by up to 1 mm) nor of single-step differences (raw jerk, steering rate: a few %)
+SAME_METRICS = (
+    "border_violation_ratio", "min_border_distance_m", "planned_min_border_distance_m",
+    "rms_tracking_error_m", "max_lateral_accel_mps2", "planned_max_lateral_accel_mps2",
+    "max_lateral_jerk_0p5s_mps3", "comfort_violation_ratio", "max_friction_use",
+    "min_centre_line_distance_m", "min_road_edge_distance_m", "steps",
+)  # fmt: skip
+
+
+def _plain(data: dict[str, Any]) -> dict[str, Any]:
+    """A dumped scenario without its None values (TOML has no null)."""
+    if isinstance(data, dict):
+        return {k: _plain(v) for k, v in data.items() if v is not None}
+    if isinstance(data, list):
+        return [_plain(v) for v in data]  # type: ignore[return-value]
+    return data
+
+
+# -- the drivability checker ------------------------------------------------------------------
+def _leaves(run: Path, xml: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per step: ldmsim's body beyond its lane's borders; the drivability checker's road
+    compliance (the body collides with the road boundary of the ego lane); and whether the
+    body reaches past the route's ends (where the lanelets end and ldmsim's corridor does
+    not)."""
+    import commonroad_dc.pycrcc as pycrcc
+    from commonroad_dc.boundary.boundary import create_road_boundary_obstacle
+
+    from sim.ecosystem.source import read_source
+    from sim.run.metrics import _margins, footprint_corners
+
+    scenario, _ = _read(xml)
+    _, boundary = create_road_boundary_obstacle(scenario, method="aligned_triangulation")
+    (ego,) = scenario.dynamic_obstacles
+    theirs = []
+    for k in range(ego.prediction.final_time_step + 1):
+        r = ego.occupancy_at_time(k).shape
+        box = pycrcc.RectOBB(0.5 * r.length, 0.5 * r.width, r.orientation, *r.center)
+        theirs.append(boundary.collide(box))
+    src = read_source(run)
+    d = src.driven
+    assert d is not None
+    left, right = _margins(d.x, d.y, d.yaw, src.vehicle, src.road)
+    cx, cy = footprint_corners(d.x, d.y, d.yaw, src.vehicle)
+    s, _ = src.road.to_frenet(cx.ravel(), cy.ravel())
+    s = s.reshape(cx.shape)
+    ends = (s.min(axis=1) < 0.0) | (s.max(axis=1) > src.road.length)
+    return np.minimum(left, right) < 0.0, np.asarray(theirs), ends
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "scenario",
+    ["s_curve_midlane_pure_pursuit", "s_curve_ldm_pure_pursuit", "s_curve_midlane_lqr",
+     "s_curve_eldm_pure_pursuit", "failing"],
+)  # fmt: skip
+def test_the_drivability_checker_and_the_corridor_agree_on_the_steps_off_the_lane(
+    tmp_path: Path, scenario: str
+) -> None:
+    if scenario == "failing":  # the LDM with twice driver 8's offsets: over the centre line
+        path = tmp_path / "failing.toml"
+        text = (ROOT / "scenarios" / "smoke" / "s_curve_ldm_pure_pursuit.toml").read_text()
+        text = text.replace(
+            "P = [[2.751, -2.949, 0.327], [-0.040, 0.460, -0.297], [-1.177, 1.340, -0.023]]",
+            "P = [[5.5, -5.9, 0.65], [-0.08, 0.92, -0.6], [-2.35, 2.7, -0.05]]",
+        ).replace("offset_limit = 1.25", "offset_limit = 2.0")
+        text = text.replace("../../maps/", str(ROOT / "maps") + "/")
+        path.write_text(text.split("[expect]")[0])
+    else:
+        path = ROOT / "scenarios" / "smoke" / f"{scenario}.toml"
+    run = tmp_path / "run"
+    assert main(["-q", "run", str(path), "-o", str(run)]) == 0
+    xml = tmp_path / "run.xml"
+    assert main(["export", "commonroad", str(run), "-o", str(xml), "--lanes", "ego"]) == 0
+    ours, theirs, ends = _leaves(run, xml)
+    keep = ~ends
+    assert keep.sum() > 0.95 * keep.size
+    flips = np.flatnonzero(np.diff(ours.astype(int))) + 0.5  # between two steps
+    for k in np.flatnonzero((ours != theirs) & keep):  # only next to a change of ours
+        assert flips.size and np.abs(flips - k).min() <= 1.0, (k, flips)
+    if scenario == "failing":
+        assert ours[keep].sum() > 50 and theirs[keep].sum() > 50
+    else:
+        assert not ours[keep].any() and not theirs[keep].any()
