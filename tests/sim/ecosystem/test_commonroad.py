@@ -237,9 +237,14 @@ BAD_FILES = {
         r"one_point.xml: lanelet 11: its leftBound has 1 point\(s\); a bound needs at least 2",
     ),
     "crossing": (
-        lambda t: t.replace("<leftBound>", "<tmpBound>").replace("</leftBound>", "</tmpBound>")
-        .replace("<rightBound>", "<leftBound>").replace("</rightBound>", "</leftBound>")
-        .replace("<tmpBound>", "<rightBound>").replace("</tmpBound>", "</rightBound>"),
+        lambda t: (
+            t.replace("<leftBound>", "<tmpBound>")
+            .replace("</leftBound>", "</tmpBound>")
+            .replace("<rightBound>", "<leftBound>")
+            .replace("</rightBound>", "</leftBound>")
+            .replace("<tmpBound>", "<rightBound>")
+            .replace("</tmpBound>", "</rightBound>")
+        ),
         r"crossing.xml: lanelet 10 at vertex 0: its bounds cross",
     ),
     "broken_route": (

@@ -1,0 +1,154 @@
+"""OpenSCENARIO out (sim/ecosystem/openscenario.py): the files are checked against the ASAM
+schema scenariogeneration ships, parsed back by scenariogeneration, and their OpenDRIVE
+read back by netconvert."""
+
+from __future__ import annotations
+
+import math
+import shutil
+import subprocess
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from sim.cli import main
+from sim.config.errors import UserError
+from sim.config.scenario import load
+from sim.ecosystem.commonroad import schema_errors
+from sim.ecosystem.openscenario import TRAJECTORY_RATE, export_openscenario, schema_path
+from sim.mapbuild.build import netconvert_binary
+from sim.world.road import Road
+
+ROOT = Path(__file__).resolve().parents[3]
+SMOKE = ROOT / "scenarios" / "smoke"
+
+
+def _world(el: ET.Element) -> tuple[float, float, float]:
+    w = el.find(".//WorldPosition")
+    assert w is not None
+    return float(w.get("x", "nan")), float(w.get("y", "nan")), float(w.get("h", "nan"))
+
+
+def test_a_scenario_becomes_an_xosc_with_the_ego_its_route_and_the_maps_own_xodr(
+    tmp_path: Path,
+) -> None:
+    scen = SMOKE / "s_curve_ldm_traffic.toml"
+    done = export_openscenario(scen, tmp_path / "x")
+    assert schema_errors(done.xosc, schema_path()) == []
+    assert done.xodr.read_bytes() == (ROOT / "maps" / "s_curve" / "s_curve.xodr").read_bytes()
+    assert done.xodr_source == "the map's own"
+    root = ET.parse(done.xosc).getroot()
+    assert root.find("FileHeader").get("revMinor") == "2"  # type: ignore[union-attr]
+    assert root.find("RoadNetwork/LogicFile").get("filepath") == done.xodr.name  # type: ignore[union-attr]
+    sc = load(scen)
+    box = root.find(".//Vehicle/BoundingBox/Dimensions")
+    assert box is not None
+    assert float(box.get("length", "0")) == pytest.approx(sc.vehicle.length)
+    assert float(box.get("width", "0")) == pytest.approx(sc.vehicle.width)
+    centre = root.find(".//Vehicle/BoundingBox/Center")
+    assert float(centre.get("x", "0")) == pytest.approx(  # type: ignore[union-attr]
+        0.5 * sc.vehicle.length - sc.vehicle.rear_overhang
+    )
+    road = Road.from_net(sc.map_path())
+    x0, y0, h0 = _world(root.find(".//Init//TeleportAction"))  # type: ignore[arg-type]
+    px, py = road.to_xy([sc.route.start], [0.0])
+    assert (x0, y0) == pytest.approx((px[0], py[0]), abs=1e-6)
+    assert h0 == pytest.approx(float(road.heading_at([sc.route.start])[0]), abs=1e-6)
+    speed = root.find(".//Init//AbsoluteTargetSpeed")
+    assert float(speed.get("value", "0")) == pytest.approx(sc.speed.value)  # type: ignore[union-attr]
+    points = root.findall(".//AssignRouteAction//Waypoint")
+    stop = road.length - sc.sensor.view_range
+    assert len(points) == done.waypoints == math.ceil(stop / 1000.0) + 1
+    last = _world(points[-1])
+    gx, gy = road.to_xy([stop], [0.0])
+    assert last[:2] == pytest.approx((gx[0], gy[0]), abs=1e-6)
+    assert "SUMO drives the traffic" in done.traffic_note
+    names = {p.get("name") for p in root.iter("Property")}
+    assert {"ldmsim_traffic", "ldmsim_source", "ldmsim_planner"} <= names
+    # the same scenario gives the same file (a fixed creation date)
+    again = export_openscenario(scen, tmp_path / "y")
+    assert again.xosc.read_bytes() == done.xosc.read_bytes()
+
+
+def test_a_run_is_replayed_by_a_follow_trajectory_action_at_5_hz(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    assert (
+        main(["-q", "run", str(SMOKE / "s_curve_midlane_pure_pursuit.toml"), "-o", str(run)]) == 0
+    )
+    out = tmp_path / "x"
+    assert main(["export", "openscenario", str(run), "-o", str(out)]) == 0
+    (xosc,) = out.glob("*.xosc")
+    assert schema_errors(xosc, schema_path()) == []
+    root = ET.parse(xosc).getroot()
+    vertices = root.findall(".//FollowTrajectoryAction//Polyline/Vertex")
+    f = pd.read_parquet(run / "timeseries.parquet")
+    every = round(1.0 / (TRAJECTORY_RATE * 0.05))
+    assert every == 4
+    assert len(vertices) == math.ceil(len(f) / every) + (1 if (len(f) - 1) % every else 0)
+    times = np.array([float(v.get("time", "nan")) for v in vertices])
+    assert times[0] == 0.0 and np.all(np.diff(times) > 0.0)
+    k = 10
+    x, y, h = _world(vertices[k])
+    assert times[k] == pytest.approx(f.t[k * every] - f.t[0])
+    assert (x, y, h) == pytest.approx((f.x[k * every], f.y[k * every], f.yaw[k * every]))
+    assert _world(vertices[-1])[:2] == pytest.approx((f.x.iloc[-1], f.y.iloc[-1]))
+    timing = root.find(".//FollowTrajectoryAction//Timing")
+    assert timing is not None and timing.get("domainAbsoluteRelative") == "absolute"
+    assert {p.get("name"): p.get("value") for p in root.iter("Property")}[
+        "ldmsim_run_ended"
+    ] == "completed"
+
+
+def test_a_net_without_its_own_opendrive_gets_netconverts_and_it_reads_back(
+    tmp_path: Path,
+) -> None:
+    net = tmp_path / "bare" / "s_curve.net.xml"
+    net.parent.mkdir()
+    shutil.copyfile(ROOT / "maps" / "s_curve" / "s_curve.net.xml", net)
+    scen = net.parent / "scenario.toml"
+    text = (SMOKE / "s_curve_midlane_pure_pursuit.toml").read_text()
+    scen.write_text(text.replace("../../maps/s_curve/s_curve.net.xml", "s_curve.net.xml"))
+    done = export_openscenario(scen, tmp_path / "x")
+    assert done.xodr_source == "netconvert"
+    back = tmp_path / "back.net.xml"
+    proc = subprocess.run(
+        [netconvert_binary(), "--opendrive-files", str(done.xodr), "-o", str(back),
+         "--offset.disable-normalization", "true"],
+        capture_output=True, text=True, check=False,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    import sumolib
+
+    road = Road.from_net(net, cache=False)
+    pts = np.array(
+        [p for e in sumolib.net.readNet(str(back)).getEdges() for ln in e.getLanes()
+         for p in ln.getShape()]
+    )  # fmt: skip
+    s, d = road.to_frenet(pts[:, 0], pts[:, 1])
+    ours = np.abs(d) < 1.0  # the lanes of the ego's direction: on its lane, same frame
+    assert np.abs(d[ours]).max() < 0.05
+    assert s[ours].min() < 5.0 and s[ours].max() > road.length - 5.0
+
+
+def test_an_existing_folder_needs_force_and_a_failed_export_leaves_nothing(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    scen = SMOKE / "s_curve_midlane_pure_pursuit.toml"
+    out = tmp_path / "x"
+    out.mkdir()
+    (out / "keep.txt").write_text("mine")
+    with pytest.raises(UserError, match=r"x: the folder exists \(-o\); give --force"):
+        export_openscenario(scen, out)
+    assert (out / "keep.txt").read_text() == "mine"
+    export_openscenario(scen, out, force=True)
+    assert not (out / "keep.txt").exists() and len(list(out.glob("*.xosc"))) == 1
+    broken = tmp_path / "run"
+    broken.mkdir()
+    (broken / "timeseries.parquet").write_text("not parquet")
+    assert main(["export", "openscenario", str(broken), "-o", str(tmp_path / "y")]) == 2
+    err = capsys.readouterr().err
+    assert "timeseries.parquet: not a readable Parquet file" in err and err.count("\n") == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run", "x"]
