@@ -47,6 +47,7 @@ bench: $(STAMP)
 	$(BIN)/python -m bench.plugins -o $(OUT)/bench_plugins.json
 	$(BIN)/python -m bench.rejections -o $(OUT)/bench_rejections.json
 	$(BIN)/python -m bench.search -o $(OUT)/bench_search.json
+	$(BIN)/python -m bench.exchange -o $(OUT)/bench_exchange.json
 
 maps: $(STAMP)
 	$(BIN)/ldmsim map design maps/m62 && $(BIN)/ldmsim map build maps/m62

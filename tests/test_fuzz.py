@@ -1172,3 +1172,151 @@ def test_mutated_osm_files(tmp_path: Path, capsys: pytest.CaptureFixture[str], e
     if judge("osm", ["map", "import", str(src), "-o", str(folder / "m")], str(src), capsys) == 0:
         _imported_road_is_sane(folder / "m" / "road.net.xml")
     shutil.rmtree(folder, ignore_errors=True)
+
+
+# -- CommonRoad files through map import, and exports of scenarios and runs ---------------
+
+
+@pytest.fixture(scope="module")
+def commonroad_file(tmp_path_factory: pytest.TempPathFactory) -> str:
+    """A CommonRoad scenario (commonroad-io's writer): a curved lane of 4 lanelets with an
+    oncoming neighbour and a planning problem."""
+    from tests.sim.ecosystem.test_commonroad import centre_line, write_commonroad
+
+    path = tmp_path_factory.mktemp("fuzz_cr") / "cr.xml"
+    centre = centre_line([(80.0, 0.0), (150.0, 1 / 200.0), (80.0, 0.0)])
+    write_commonroad(path, centre, "oncoming", per_lanelet=80)
+    return path.read_text()
+
+
+CR_TEXT = st.one_of(
+    st.sampled_from(["nan", "inf", "-1e12", "1e300", "", "x", "0", "-5", "3.5", "99999"]),
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+    st.integers(-(2**40), 2**40).map(str),
+)
+CR_TAGS = ("x", "y", "velocity", "orientation", "intervalEnd", "exact")
+CR_ATTRS = ("ref", "id", "drivingDir", "timeStepSize")
+CR_DROPS = ("point", "leftBound", "rightBound", "successor", "predecessor", "adjacentLeft",
+            "planningProblem", "initialState", "goalState", "position", "lanelet")  # fmt: skip
+
+
+@settings(max_examples=examples(120), **SETTINGS)
+@given(
+    st.sampled_from(["text", "attr", "drop", "truncate", "lanelets"]),
+    st.sampled_from(CR_TAGS + CR_ATTRS + CR_DROPS),
+    CR_TEXT,
+    st.integers(0, 2**31 - 1),
+    st.lists(st.integers(-3, 600), min_size=1, max_size=5),
+)
+def test_mutated_commonroad_files(
+    commonroad_file: str, tmp_path: Path, capsys: pytest.CaptureFixture[str],
+    how: str, name: str, value: str, seed: int, ids: list[int],
+) -> None:  # fmt: skip
+    """One element's text, one attribute or one element of a CommonRoad file made hostile
+    (or the route named with odd ``--lanelets``): an imported road that is finite and
+    never folds with a scenario that loads, or one line naming the file."""
+    rng = np.random.default_rng(seed)
+    text = commonroad_file
+    if how == "text" and name in CR_TAGS:
+        hits = list(re.finditer(rf"<{name}>[^<]*</{name}>", text))
+        if hits:
+            m = hits[int(rng.integers(0, len(hits)))]
+            text = text[: m.start()] + f"<{name}>{value}</{name}>" + text[m.end() :]
+    elif how == "attr" and name in CR_ATTRS:
+        hits = list(re.finditer(rf' {name}="[^"]*"', text))
+        if hits:
+            m = hits[int(rng.integers(0, len(hits)))]
+            text = text[: m.start()] + f' {name}="{value}"' + text[m.end() :]
+    elif how == "drop" and name in CR_DROPS:
+        hits = list(re.finditer(rf"<{name}[ >/].*?(</{name}>|/>)", text, re.S))
+        if hits:
+            m = hits[int(rng.integers(0, len(hits)))]
+            text = text[: m.start()] + text[m.end() :]
+    elif how == "truncate":
+        text = text[: int(rng.integers(0, len(text)))]
+    folder = tmp_path / os.urandom(4).hex()
+    folder.mkdir()
+    src = folder / "scenario.xml"
+    src.write_text(text)
+    argv = ["map", "import", str(src), "-o", str(folder / "m")]
+    if how == "lanelets":
+        argv += ["--lanelets", ",".join(map(str, ids))]
+    if judge("commonroad", argv, str(src), capsys) == 0:
+        _imported_road_is_sane(folder / "m" / "scenario.net.xml")
+        from sim.config.scenario import load
+
+        load(folder / "m" / "scenario.toml")
+    else:
+        assert not (folder / "m").exists()  # nothing half-written
+    shutil.rmtree(folder, ignore_errors=True)
+
+
+@settings(max_examples=examples(40), **SETTINGS)
+@given(
+    RUN_EDITS,
+    st.sampled_from(["commonroad", "openscenario"]),
+    st.sampled_from(["run", "scenario", "missing", "not_toml", "folder_output", "exists"]),
+    st.sampled_from([[], ["--force"], ["--lanes", "ego"], ["--lanes", "all"]]),
+)
+def test_fuzzed_exports(
+    short_run: tuple[Path, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str],
+    edit: tuple[str, str], fmt: str, source: str, options: list[str],
+) -> None:  # fmt: skip
+    """``ldmsim export`` of broken run folders, scenarios that are not, outputs that exist
+    or are folders, and odd options: a valid file (exit 0) or one line naming the input."""
+    folder = tmp_path / os.urandom(3).hex()
+    folder.mkdir()
+    run = folder / "run"
+    shutil.copytree(short_run[1], run)
+    out = folder / ("x.xml" if fmt == "commonroad" else "x")
+    names: tuple[str, ...] = (str(run), edit[0])
+    if source == "run":
+        _edit_run(run, *edit)
+        src = str(run)
+    elif source == "scenario":
+        src = str(short_run[0])
+        names = (src,)
+    elif source == "missing":
+        src = str(folder / "nope.toml")
+        names = (src,)
+    elif source == "not_toml":
+        (folder / "bad.toml").write_text("[route\nmap = ")
+        src, names = str(folder / "bad.toml"), (str(folder / "bad.toml"),)
+    elif source == "folder_output":
+        src = str(run)
+        if fmt == "commonroad":
+            out.mkdir()
+    else:
+        src = str(run)
+        out.mkdir() if fmt == "openscenario" else out.write_text("old")
+    if options[:1] == ["--lanes"] and fmt == "openscenario":
+        options = []
+    argv = ["export", fmt, src, "-o", str(out), *options]
+    try:
+        code = main(argv)
+    except SystemExit as stop:  # argparse's own exit: its line names the option
+        assert stop.code == 2 and "--lanes" in capsys.readouterr().err
+        OUTCOMES[f"export ({fmt}): clean rejection"] += 1
+        shutil.rmtree(folder, ignore_errors=True)
+        return
+    err = capsys.readouterr().err.strip().splitlines()
+    if code == 2:
+        last = err[-1] if err else ""
+        names = (*names, str(out))
+        assert last.startswith("ldmsim: error: ") and any(n in last for n in names), (names, err)
+        OUTCOMES[f"export ({fmt}): clean rejection"] += 1
+    else:
+        assert code == 0, (code, err[-3:])
+        OUTCOMES[f"export ({fmt}): ran"] += 1
+        if fmt == "commonroad":
+            from sim.ecosystem.commonroad import commonroad_xsd, schema_errors
+
+            assert schema_errors(out, commonroad_xsd()) == []
+        else:
+            (xosc,) = out.glob("*.xosc")
+            from sim.ecosystem.commonroad import schema_errors
+            from sim.ecosystem.openscenario import schema_path
+
+            assert schema_errors(xosc, schema_path()) == []
+    assert not [p for p in folder.iterdir() if p.name.startswith(".")]  # no stage left
+    shutil.rmtree(folder, ignore_errors=True)

@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import xml.etree.ElementTree as ET
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -41,7 +40,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from sim.config.errors import MapError
+from sim.config.errors import MapError, UserError
 
 FloatArray = NDArray[np.float64]
 DEFAULT_SPEED = 27.78  # [m/s] of every imported lane (CommonRoad's speed signs are not read)
@@ -92,21 +91,29 @@ def _number(text: str | None, where: str) -> float:
     return value
 
 
-def _bound(el: ET.Element, name: str, where: str) -> FloatArray:
+def _bound(el: Any, name: str, where: str) -> FloatArray:
     bound = el.find(name)
     if bound is None:
         raise MapError(f"{where}: has no <{name}>")
-    pts: list[tuple[float, float]] = []
-    for p in bound.findall("point"):
-        x = _number(p.findtext("x"), f"{where} {name} point {len(pts)} x")
-        y = _number(p.findtext("y"), f"{where} {name} point {len(pts)} y")
-        pts.append((x, y))
-    if len(pts) < 2:
-        raise MapError(f"{where}: its {name} has {len(pts)} point(s); a bound needs at least 2")
-    return np.asarray(pts, dtype=float)
+    n = len(bound.findall("point"))
+    xs, ys = bound.xpath("point/x/text()"), bound.xpath("point/y/text()")
+    try:
+        pts = np.column_stack((np.asarray(xs, dtype=float), np.asarray(ys, dtype=float)))
+        fine = len(xs) == len(ys) == n and bool(
+            np.all(np.isfinite(pts)) and np.abs(pts).max(initial=0.0) <= MAX_COORDINATE
+        )
+    except ValueError:
+        fine = False
+    if not fine:  # the slow way, to name the point
+        for i, p in enumerate(bound.findall("point")):
+            _number(p.findtext("x"), f"{where} {name} point {i} x")
+            _number(p.findtext("y"), f"{where} {name} point {i} y")
+    if n < 2:
+        raise MapError(f"{where}: its {name} has {n} point(s); a bound needs at least 2")
+    return pts
 
 
-def _ref(el: ET.Element, tag: str, where: str) -> list[int]:
+def _ref(el: Any, tag: str, where: str) -> list[int]:
     out = []
     for r in el.findall(tag):
         try:
@@ -116,13 +123,16 @@ def _ref(el: ET.Element, tag: str, where: str) -> list[int]:
     return out
 
 
-def read_lanelets(path: Path) -> tuple[ET.Element, dict[int, RawLanelet]]:
+def read_lanelets(path: Path) -> tuple[Any, dict[int, RawLanelet]]:
     """The root element and the lanelets of a CommonRoad file, checked (module docstring)."""
     if not path.is_file():
         raise MapError(f"{path}: file not found")
+    from lxml import etree  # parses a 40 km road's 20 MB in a quarter of ElementTree's time
+
+    parser = etree.XMLParser(resolve_entities=False, no_network=True, remove_comments=True)
     try:
-        root = ET.parse(path).getroot()
-    except ET.ParseError as exc:
+        root = etree.parse(str(path), parser).getroot()
+    except etree.XMLSyntaxError as exc:
         raise MapError(f"{path}: not XML ({exc})") from None
     if root.tag != "commonRoad":
         raise MapError(
@@ -154,7 +164,7 @@ def read_lanelets(path: Path) -> tuple[ET.Element, dict[int, RawLanelet]]:
                 f"{len(right)}; CommonRoad needs as many on each"
             )
 
-        def adjacent(tag: str, where: str = where, el: ET.Element = el) -> tuple[int | None, bool]:
+        def adjacent(tag: str, where: str = where, el: Any = el) -> tuple[int | None, bool]:
             a = el.find(tag)
             if a is None:
                 return None, True
@@ -335,18 +345,34 @@ def route_lanelets(
     return route
 
 
-def read_problem(path: Path, root: ET.Element) -> Problem | None:
-    """The first planning problem of the file (commonroad-io reads it)."""
+def read_problem(
+    path: Path, root: Any, lanelets: dict[int, RawLanelet]
+) -> Problem | None:
+    """The first planning problem of the file, read by commonroad-io's own factory from the
+    tree already parsed (with the lanelets its goals name: it needs their outlines)."""
     if root.find("planningProblem") is None:
         return None
-    from commonroad.common.file_reader import CommonRoadFileReader
+    from commonroad.common.reader.file_reader_xml import PlanningProblemSetFactory
+    from commonroad.scenario.lanelet import Lanelet, LaneletNetwork
 
+    named = {
+        int(r.get("ref", "-1"))
+        for r in root.iterfind("planningProblem/goalState/position/lanelet")
+        if (r.get("ref") or "").lstrip("-").isdigit()
+    }
+    goals = [
+        Lanelet(lanelets[i].left, lanelets[i].centre, lanelets[i].right, i)
+        for i in sorted(named) if i in lanelets
+    ]  # fmt: skip
     try:
-        _, problems = CommonRoadFileReader(str(path)).open()
+        problems = PlanningProblemSetFactory.create_from_xml_node(
+            root, LaneletNetwork.create_from_lanelet_list(goals)
+        )
     except Exception as exc:  # commonroad-io raises anything on a file it cannot read
         first = (str(exc).splitlines() or [""])[0][:200]
         raise MapError(
-            f"{path}: commonroad-io cannot read it ({type(exc).__name__}: {first})"
+            f"{path}: commonroad-io cannot read its planning problem "
+            f"({type(exc).__name__}: {first})"
         ) from None
     items = sorted(problems.planning_problem_dict.items())
     if not items:
@@ -437,7 +463,7 @@ def import_commonroad(
     src = Path(source)
     target = Path(folder)
     root, lanes = read_lanelets(src)
-    problem = read_problem(src, root)
+    problem = read_problem(src, root, lanes)
     route = route_lanelets(src, lanes, problem, lanelets)
     groups = [_same_direction(lanes, lid) for lid in route]
     oncoming = [_oncoming(lanes, g) for g in groups]
@@ -494,7 +520,7 @@ def _stem(src: Path) -> str:
     return name or "commonroad"
 
 
-def _projection(root: ET.Element) -> str:
+def _projection(root: Any) -> str:
     """The file's PROJ string (its geoReference) if it has one, else a local frame."""
     geo = (root.findtext("location/geoTransformation/geoReference") or "").strip()
     if geo.startswith("+proj"):
@@ -614,7 +640,7 @@ def _write_scenario(
     lanes: dict[int, RawLanelet],
     route: list[int],
     problem: Problem | None,
-    root: ET.Element,
+    root: Any,
     notes: list[str],
 ) -> Path:
     from sim.config.tomlio import dumps_toml
@@ -944,6 +970,8 @@ def export_commonroad(
     from sim.ecosystem.source import read_source
 
     out = Path(output)
+    if out.is_dir():
+        raise UserError(f"{out}: is a folder; -o names the CommonRoad .xml file to write")
     check_target(out, force)
     src = read_source(source)
     scenario, problems, done = commonroad_scenario(src, neighbours)
