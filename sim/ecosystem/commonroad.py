@@ -698,6 +698,7 @@ def _write_scenario(
 #: vertices of the exported bounds every this many metres (the road's own stations are 1 m;
 #: a 2 m chord sits 5 mm inside an R 100 m arc)
 EXPORT_SPACING = 2.0
+EXPORT_BEHIND = 10.0  # [m] of the route exported behind the start (the body's overhang)
 COUNTRY = "ZAM"  # CommonRoad's code for a made-up country (the road is not a real place's)
 
 
@@ -744,27 +745,29 @@ def lanelet_network(src: Any, neighbours: bool = True) -> tuple[Any, list[int], 
     from commonroad.scenario.lanelet import Lanelet, LaneletNetwork
 
     road = src.road
-    n = max(2, round(road.length / EXPORT_SPACING) + 1)
-    s = np.linspace(0.0, road.length, n)
+    # the part of the route the scenario drives: from a little behind its start to a view
+    # range past its stop (the camera looks that far ahead there)
+    lo = max(0.0, src.start - EXPORT_BEHIND)
+    hi = min(road.length, src.stop + float(src.scenario.sensor.view_range))
+    n = max(2, round((hi - lo) / EXPORT_SPACING) + 1)
+    s = np.linspace(lo, hi, n)
     cx, cy = road.to_xy(s, np.zeros(n))
     lx, ly = road.to_xy(s, road.half_width_at(s))
     rx, ry = road.to_xy(s, -road.half_width_at(s))
     pieces = _edge_pieces(src) if neighbours else [(0.0, "none", 0.0)]
-    # one piece per edge (on the export's own vertices; a piece of less than two is merged)
-    starts = [int(np.searchsorted(s, p[0] - 1e-9)) for p in pieces]
-    bounds: list[tuple[int, int, str, float]] = []
-    for k, (a, (_, kind, width)) in enumerate(zip(starts, pieces, strict=True)):
-        b = starts[k + 1] if k + 1 < len(starts) else n - 1
-        if b - a < 1 and bounds:
-            continue
-        bounds.append((min(a, n - 2), max(b, min(a, n - 2) + 1), kind, width))
-    # consecutive pieces share their end vertices (successors meet exactly)
+    spans = []  # the edges within [lo, hi]: where each begins, its neighbour
+    for k, (p0, kind, width) in enumerate(pieces):
+        p1 = pieces[k + 1][0] if k + 1 < len(pieces) else road.length
+        if p1 > lo and p0 < hi:
+            spans.append((max(p0, lo), kind, width))
+    # one lanelet per edge on the export's own vertices; consecutive ones share their end
+    # vertices (successors meet exactly); an edge shorter than a vertex step is skipped
     fixed: list[tuple[int, int, str, float]] = []
-    for k, (a, b, kind, width) in enumerate(bounds):
-        a = fixed[-1][1] if fixed else 0
-        b = bounds[k + 1][0] if k + 1 < len(bounds) else n - 1
-        if b > a:
-            fixed.append((a, b, kind, width))
+    for j, (_, kind, width) in enumerate(spans):
+        first = fixed[-1][1] if fixed else 0
+        last = n - 1 if j + 1 == len(spans) else int(np.searchsorted(s, spans[j + 1][0] - 1e-9))
+        if last > first:
+            fixed.append((first, last, kind, width))
     ego_ids = [1000 + k for k in range(len(fixed))]
     lanelets = []
     kinds = sorted({kind for *_, kind, _ in fixed if kind != "none"})
