@@ -24,7 +24,14 @@ Lost on the way in: traffic signs and lights (speed limits: every lane gets
 ``DEFAULT_SPEED``), obstacles, lanelets off the route and its neighbours, width changes
 within a lanelet (its mean width is kept).
 
-**Out** (:func:`export_commonroad`).
+**Out** (``ldmsim export commonroad SRC -o X.xml``, :func:`export_commonroad`). The part
+of the route a scenario drives (``EXPORT_BEHIND`` behind its start to a view range past
+its stop) as a chain of lanelets, one per SUMO edge, bounds every ``EXPORT_SPACING``
+metres, each with its left neighbour (oncoming or same direction, as wide as the net's
+lane) unless ``--lanes ego``; the planning problem (the start's pose and set-point, the
+stop as a goal rectangle within the run's step budget); from a run folder, the driven
+body as the ego's dynamic obstacle (its centre, heading, speed and steering every step).
+The file is checked against the schema commonroad-io ships before it is moved into place.
 """
 
 from __future__ import annotations
