@@ -28,7 +28,9 @@ def register(sub: Group) -> None:
     p = add(group, "openscenario", "a scenario or run -> OpenSCENARIO .xosc + OpenDRIVE .xodr")
     p.add_argument("source", help="a scenario .toml, or a run folder of `ldmsim run`")
     p.add_argument("-o", "--output", required=True, help="the folder to write")
-    p.add_argument("--force", action="store_true", help="replace an existing folder")
+    p.add_argument(
+        "--force", action="store_true", help="replace an earlier export (.xosc and .xodr only)"
+    )
     p.set_defaults(func=_openscenario)
 
 

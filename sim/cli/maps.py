@@ -62,7 +62,9 @@ def register(sub: Group) -> None:
         "problem's, from its initial lanelet to its goal)",
     )
     p.add_argument(
-        "--force", action="store_true", help="CommonRoad: replace the files of a folder that exists"
+        "--force",
+        action="store_true",
+        help="CommonRoad: replace the net, map.json and scenario.toml of an earlier import",
     )
     p.set_defaults(func=_import)
 
@@ -127,14 +129,15 @@ def _wrote(net: Path, also: str = "") -> int:
 def lanelet_ids(text: str) -> list[int]:
     """``--lanelets 12,13,14``: CommonRoad lanelet ids (an argparse type)."""
     parts = [p.strip() for p in text.split(",")]
+    shown = repr(text) if len(text) <= 60 else f"{text[:60]!r}..."
     try:
         ids = [int(p) for p in parts]
     except ValueError:
         raise argparse.ArgumentTypeError(
-            f"{text!r}: allowed lanelet ids (integers) separated by commas"
+            f"{shown}: allowed lanelet ids (integers) separated by commas"
         ) from None
     if not ids or len(ids) > 100_000:
-        raise argparse.ArgumentTypeError(f"{text!r}: allowed 1 to 100000 lanelet ids")
+        raise argparse.ArgumentTypeError(f"{shown}: allowed 1 to 100000 lanelet ids")
     return ids
 
 

@@ -56,6 +56,7 @@ MAX_POINTS = 2_000_000  # bound points in one file
 MIN_WIDTH = 0.5  # [m] bounds nearer than this are not a lane
 MAX_JOIN_GAP = 1.0  # [m] a lanelet's end from its successor's start
 ON_LANELET = 0.05  # [m] a point this near a lanelet's outline is on it
+VIEW_RANGE = 150.0  # [m] the camera's default sensor.view_range: a start needs it ahead
 GOAL_OFF_ROUTE = 5.0  # [m] a goal farther from the route's centre line is not on it
 MAX_COORDINATE = 2e7  # [m] farther than half the Earth's circumference from the origin
 
@@ -203,8 +204,12 @@ def check_bounds(path: Path, lane: RawLanelet) -> None:
     step = np.diff(c, axis=0)
     if not np.any(np.hypot(*step.T) > 1e-6):
         raise MapError(f"{path}: lanelet {lane.id} has no length (all its points coincide)")
-    # the direction at each vertex: its nearest non-zero step
-    tangent = np.vstack((step, step[-1:]))
+    # the direction at each vertex: the step after it, or the nearest non-zero one (a
+    # vertex given twice has a zero step)
+    length = np.hypot(*step.T)
+    moving = np.flatnonzero(length > 1e-6)
+    ahead = np.searchsorted(moving, np.arange(len(c)))
+    tangent = step[moving[np.minimum(ahead, moving.size - 1)]]
     across = lane.left - lane.right
     side = tangent[:, 0] * across[:, 1] - tangent[:, 1] * across[:, 0]
     gap = np.hypot(*across.T)
@@ -212,11 +217,46 @@ def check_bounds(path: Path, lane: RawLanelet) -> None:
     if bad.size:
         i = int(bad[0])
         what = (
-            "its bounds cross (the left bound is right of the right one)"
-            if side[i] <= 0.0
-            else f"its bounds are {gap[i]:.2f} m apart (a lane is at least {MIN_WIDTH:g} m)"
+            f"its bounds are {gap[i]:.2f} m apart (a lane is at least {MIN_WIDTH:g} m)"
+            if gap[i] < MIN_WIDTH
+            else "its bounds cross (the left bound is right of the right one)"
         )
         raise MapError(f"{path}: lanelet {lane.id} at vertex {i}: {what}")
+
+
+def check_adjacency(path: Path, lanelets: dict[int, RawLanelet], lid: int) -> None:
+    """A lanelet's neighbours name it back (CommonRoad: a same-direction left neighbour
+    has it as its right one; an opposite one has it as its left one) and are not itself."""
+    lane = lanelets[lid]
+    for side, other, same in (
+        ("adjacentLeft", lane.adj_left, lane.adj_left_same),
+        ("adjacentRight", lane.adj_right, lane.adj_right_same),
+    ):
+        if other is None:
+            continue
+        if other == lid:
+            raise MapError(f"{path}: lanelet {lid}: its {side} is itself")
+        o = lanelets[other]
+        if side == "adjacentLeft":
+            back, back_same = (
+                (o.adj_right, o.adj_right_same) if same else (o.adj_left, o.adj_left_same)
+            )
+        else:
+            back, back_same = (
+                (o.adj_left, o.adj_left_same) if same else (o.adj_right, o.adj_right_same)
+            )
+        want = (
+            ("adjacentRight" if same else "adjacentLeft")
+            if side == "adjacentLeft"
+            else ("adjacentLeft" if same else "adjacentRight")
+        )
+        if back != lid or back_same != same:
+            way = "same" if same else "opposite"
+            raise MapError(
+                f"{path}: lanelet {lid} has lanelet {other} as its {side} ({way} direction), "
+                f"but lanelet {other}'s {want} is "
+                f"{'lanelet ' + str(back) if back is not None else 'none'}: the two disagree"
+            )
 
 
 # -- the route ------------------------------------------------------------------------------
@@ -352,9 +392,7 @@ def route_lanelets(
     return route
 
 
-def read_problem(
-    path: Path, root: Any, lanelets: dict[int, RawLanelet]
-) -> Problem | None:
+def read_problem(path: Path, root: Any, lanelets: dict[int, RawLanelet]) -> Problem | None:
     """The first planning problem of the file, read by commonroad-io's own factory from the
     tree already parsed (with the lanelets its goals name: it needs their outlines)."""
     if root.find("planningProblem") is None:
@@ -465,13 +503,21 @@ def import_commonroad(
     force: bool = False,
 ) -> Imported:
     """A CommonRoad scenario's route as an ldmsim map folder (the module docstring)."""
-    from sim.ecosystem.output import check_target, staged_folder
+    from sim.ecosystem.output import staged_folder
 
     src = Path(source)
     target = Path(folder)
     root, lanes = read_lanelets(src)
     problem = read_problem(src, root, lanes)
     route = route_lanelets(src, lanes, problem, lanelets)
+    seen: set[int] = set()
+    todo = list(route)
+    while todo:  # the route's neighbours, theirs, ...: each names its neighbours back
+        lid = todo.pop()
+        if lid not in seen:
+            seen.add(lid)
+            check_adjacency(src, lanes, lid)
+            todo += [o for o in (lanes[lid].adj_left, lanes[lid].adj_right) if o is not None]
     groups = [_same_direction(lanes, lid) for lid in route]
     oncoming = [_oncoming(lanes, g) for g in groups]
     notes: list[str] = []
@@ -494,10 +540,14 @@ def import_commonroad(
                 f"{src}: lanelet {a} ends {gap:.2f} m from the start of its successor {b} "
                 f"(at most {MAX_JOIN_GAP:g} m): the route breaks there"
             )
-    if not force and target.exists() and any(target.iterdir()):
-        check_target(target, force)
     stem = _stem(src)
-    with staged_folder(target, force=True) as stage:
+    if target.exists() and not target.is_dir():
+        raise MapError(f"{target}: is a file; -o names the folder for the net")
+    mine = [target / n for n in (f"{stem}.net.xml", f"{stem}.map.json", "scenario.toml")]
+    there = [p for p in mine if p.exists()]
+    if there and not force:
+        raise MapError(f"{there[0]}: exists; give --force to replace the import's files")
+    with staged_folder(target, force, merge=True) as stage:
         net = _write_net(src, stage, stem, lanes, route, groups, oncoming if opposite else None)
         routes: dict[str, list[str]] = {"forward": [f"l{i}" for i in route]}
         if opposite:
@@ -516,7 +566,8 @@ def import_commonroad(
         import json
 
         (stage / f"{stem}.map.json").write_text(json.dumps(meta, indent=2) + "\n")
-        scenario = _write_scenario(src, stage, stem, lanes, route, problem, root, notes)
+        lane = groups[0].index(route[0])
+        scenario = _write_scenario(src, stage, stem, lanes, route, lane, problem, root, notes)
     return Imported(target / net.name, target / scenario.name, tuple(route), opposite, tuple(notes))
 
 
@@ -646,6 +697,7 @@ def _write_scenario(
     stem: str,
     lanes: dict[int, RawLanelet],
     route: list[int],
+    lane: int,
     problem: Problem | None,
     root: Any,
     notes: list[str],
@@ -655,10 +707,20 @@ def _write_scenario(
     centre = np.vstack([lanes[i].centre for i in route])
     length = float(np.sum(np.hypot(*np.diff(centre, axis=0).T)))
     route_table: dict[str, Any] = {"map": f"{stem}.net.xml"}
+    if lane:  # the route lanelet is not the rightmost of its edge
+        route_table["lane"] = lane
     speed = 25.0
     if problem is not None:
-        start, _ = _station(centre, *problem.position)
-        if start > 1.0:
+        start, off = _station(centre, *problem.position)
+        room = length - VIEW_RANGE  # ldmsim's camera looks this far ahead of the start
+        if off > GOAL_OFF_ROUTE or start >= room:
+            notes.append(
+                f"the initial position is {off:.1f} m from the route"
+                + ("" if off > GOAL_OFF_ROUTE else f", {length - start:.0f} m before its end")
+                + ": the scenario starts at the route's start"
+            )
+            start = 0.0
+        elif start > 1.0:
             route_table["start"] = round(start, 3)
         if 0.0 < problem.velocity <= 60.0:
             speed = round(problem.velocity, 3)
@@ -667,15 +729,26 @@ def _write_scenario(
                 f"the initial velocity {problem.velocity:g} m/s is no set-point (0, 60]: "
                 "the scenario drives at 25 m/s"
             )
+        stop: float | None = None
         if problem.goal_position is not None:
             stop, off = _station(centre, *problem.goal_position)
-            if off > GOAL_OFF_ROUTE or stop >= length - 1.0:
+            if off > GOAL_OFF_ROUTE:
+                stop = None
+        else:  # a goal lanelet on the route: its middle
+            at = 0.0
+            for lid in route:
+                if lid in problem.goal_lanelets:
+                    stop = at + 0.5 * lanes[lid].length
+                    break
+                at += lanes[lid].length
+        if stop is None or stop >= length - 1.0 or stop <= start + 1.0:
+            if problem.goal_position is not None or problem.goal_lanelets:
                 notes.append(
-                    "the goal is not on the route before its end: the scenario drives to "
-                    "the route's end"
+                    "the goal is not on the route ahead of the start: the scenario drives "
+                    "toward the route's end"
                 )
-            elif stop > start + 1.0:
-                route_table["stop"] = round(stop, 3)
+        else:
+            route_table["stop"] = round(stop, 3)
         if problem.goal_time is not None:
             try:
                 dt = float(root.get("timeStepSize", "nan"))
@@ -901,8 +974,11 @@ def _wrap(angle: float) -> float:
 
 
 def _map_projection(src: Any) -> str:
+    """The map's PROJ string: its metadata's, else the net's own where its coordinates are
+    the projection's (no netOffset), else a local frame."""
     import json
 
+    from sim.ecosystem.source import net_origin
     from sim.world.road import _net_stem
 
     meta = src.net.with_name(f"{_net_stem(src.net)}.map.json")
@@ -912,6 +988,9 @@ def _map_projection(src: Any) -> str:
         proj = ""
     if isinstance(proj, str) and proj.startswith("+proj"):
         return proj
+    origin = net_origin(src.net)
+    if origin.projection and origin.offset == (0.0, 0.0):
+        return origin.projection
     return "+proj=tmerc +lat_0=0 +lon_0=0 +k=1 +x_0=0 +y_0=0 +ellps=WGS84 +units=m +no_defs"
 
 
@@ -982,10 +1061,10 @@ def export_commonroad(
     out = Path(output)
     if out.is_dir():
         raise UserError(f"{out}: is a folder; -o names the CommonRoad .xml file to write")
-    check_target(out, force)
+    check_target(out, force, Path(source))
     src = read_source(source)
     scenario, problems, done = commonroad_scenario(src, neighbours)
-    with staged_file(out, force) as file:
+    with staged_file(out, force, Path(source)) as file:
         writer = CommonRoadFileWriter(
             scenario, problems, author="ldmsim", affiliation="",
             source=f"ldmsim export commonroad {Path(source).name}", tags=scenario.tags,

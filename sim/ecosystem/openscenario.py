@@ -148,7 +148,7 @@ def build_scenario(src: Any, xodr_name: str) -> tuple[Any, int, int, str]:
     board.add_story(story)
     props = xosc.Properties()
     props.add_property("ldmsim_source", src.path.name)
-    props.add_property("ldmsim_planner", str(src.scenario.planner.kind))
+    props.add_property("ldmsim_planner", src.planner)
     note = ""
     if src.scenario.traffic.enabled:
         note = "SUMO drives the traffic in ldmsim; it is not exported (the ego only)"
@@ -200,13 +200,17 @@ def check_written(path: Path, scenario: Any) -> None:
 
 
 def _xodr(src: Any, stage: Path) -> tuple[Path, str]:
+    from sim.ecosystem.source import net_origin
     from sim.mapbuild.build import netconvert_binary, netconvert_error, run_netconvert
     from sim.world.road import _net_stem
 
     stem = _net_stem(src.net)
     own = src.net.with_name(f"{stem}.xodr")
     target = stage / f"{stem}.xodr"
-    if own.is_file():
+    origin = net_origin(src.net)
+    # the map's own only where the net was made from that very file without a shift (ldmsim
+    # map build): netconvert moves an imported road to the origin (netOffset)
+    if own.is_file() and origin.opendrive == own.name and origin.offset == (0.0, 0.0):
         shutil.copyfile(own, target)
         return target, "the map's own"
     cmd = [
@@ -232,16 +236,21 @@ def export_openscenario(
     from sim.ecosystem.source import read_source
 
     out = Path(output)
-    check_target(out, force)
+    check_target(out, force, Path(source), _ours)
     src = read_source(source)
     name = _file_name(src.name)
-    with staged_folder(out, force) as stage:
+    with staged_folder(out, force, Path(source), _ours) as stage:
         xodr, origin = _xodr(src, stage)
         scenario, waypoints, vertices, note = build_scenario(src, xodr.name)
         file = stage / f"{name}.xosc"
         scenario.write_xml(str(file), prettyprint=vertices < 2000)
         check_written(file, scenario)
     return ExportedScenario(out / file.name, out / xodr.name, origin, waypoints, vertices, note)
+
+
+def _ours(p: Path) -> bool:
+    """A file an earlier ``export openscenario`` wrote (``--force`` replaces only those)."""
+    return p.is_file() and p.suffix in (".xosc", ".xodr")
 
 
 def _file_name(name: str) -> str:

@@ -1,53 +1,128 @@
 """Writing an export or an import all at once: into a hidden folder beside the target,
-moved into place when everything is written, removed when anything fails. A target that
-exists already is refused unless ``force`` (then replaced). So an interrupted or failed
-export leaves nothing half-written, and an old result is never mixed with a new one."""
+moved into place when everything is written, removed when anything fails. So an
+interrupted or failed export leaves nothing half-written (folders it had to create for
+``-o`` included), and an old result is never mixed with a new one.
+
+A target that exists is refused unless ``force``. Even then, ``force`` replaces only what
+an earlier run of the same command wrote: a folder is replaced whole only if it holds
+nothing but such files (``ours``); a folder that also holds anything else (the source, a
+run, a user's notes) is refused, and so are the current folder and the source itself.
+An import into an existing folder (``merge``) replaces just its own files there.
+"""
 
 from __future__ import annotations
 
 import os
 import shutil
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
 from sim.config.errors import UserError
 
+Ours = Callable[[Path], bool]  # whether a file in a target folder is one the command writes
 
-def check_target(target: Path, force: bool, what: str = "-o") -> None:
-    """Refuse an existing ``target`` without ``force`` (before any work is done)."""
-    if target.exists() and not force:
-        kind = "folder" if target.is_dir() else "file"
-        raise UserError(f"{target}: the {kind} exists ({what}); give --force to replace it")
-    target.parent.mkdir(parents=True, exist_ok=True)
+
+def _within(a: Path, b: Path) -> bool:
+    """Whether ``a`` is ``b`` or inside it."""
+    a, b = a.resolve(), b.resolve()
+    return a == b or b in a.parents
+
+
+def check_target(
+    target: Path, force: bool, source: Path | None = None, ours: Ours | None = None
+) -> None:
+    """Refuse ``target`` before any work is done (the module docstring)."""
+    if source is not None and (_within(source, target) or _within(target, source)):
+        raise UserError(
+            f"{target}: -o is, holds or lies in the source {source}; write elsewhere"
+        )
+    if _within(Path.cwd(), target):
+        raise UserError(f"{target}: -o is the current folder (or holds it); write elsewhere")
+    if not target.exists():
+        return
+    kind = "folder" if target.is_dir() else "file"
+    if not force:
+        raise UserError(f"{target}: the {kind} exists (-o); give --force to replace it")
+    if target.is_dir() and ours is not None:
+        other = sorted(p.name for p in target.iterdir() if not ours(p))
+        if other:
+            raise UserError(
+                f"{target}: --force replaces an earlier export, but the folder also holds "
+                f"{', '.join(other[:3])}{' ...' if len(other) > 3 else ''}; write elsewhere"
+            )
+
+
+def _make_parents(folder: Path) -> list[Path]:
+    """Create ``folder`` and its missing parents; the ones created, deepest first."""
+    made = []
+    p = folder
+    while not p.exists():
+        made.append(p)
+        p = p.parent
+    folder.mkdir(parents=True, exist_ok=True)
+    return made
+
+
+def _remove_made(made: list[Path]) -> None:
+    for p in made:  # deepest first; only if still empty
+        try:
+            p.rmdir()
+        except OSError:
+            break
 
 
 @contextmanager
-def staged_folder(target: Path, force: bool) -> Iterator[Path]:
-    """A fresh folder to write the result into; on success it becomes ``target``."""
-    check_target(target, force)
+def staged_folder(
+    target: Path,
+    force: bool,
+    source: Path | None = None,
+    ours: Ours | None = None,
+    merge: bool = False,
+) -> Iterator[Path]:
+    """A fresh folder to write the result into; on success it becomes ``target`` (with
+    ``merge``, its files are moved into ``target``, replacing only those)."""
+    if not merge:
+        check_target(target, force, source, ours)
+    made = _make_parents(target.parent)
     stage = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
     _usual_mode(stage)
     try:
         yield stage
+        if merge and target.is_dir():
+            existing = [target / p.name for p in stage.iterdir() if (target / p.name).exists()]
+            if existing and not force:
+                raise UserError(
+                    f"{target}: already holds {existing[0].name}; give --force to replace it"
+                )
+            for p in sorted(stage.iterdir()):
+                os.replace(p, target / p.name)
+        else:
+            _replace(stage, target)
     except BaseException:
-        shutil.rmtree(stage, ignore_errors=True)
+        _remove_made(made)
         raise
-    _replace(stage, target)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
 
 
 @contextmanager
-def staged_file(target: Path, force: bool) -> Iterator[Path]:
+def staged_file(target: Path, force: bool, source: Path | None = None) -> Iterator[Path]:
     """A path to write one file to (in a hidden folder beside ``target``); on success the
     file becomes ``target``."""
-    check_target(target, force)
     if target.is_dir():
         raise UserError(f"{target}: is a folder; -o names the file to write here")
+    check_target(target, force, source)
+    made = _make_parents(target.parent)
     stage = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
     try:
         yield stage / target.name
         os.replace(stage / target.name, target)
+    except BaseException:
+        shutil.rmtree(stage, ignore_errors=True)
+        _remove_made(made)
+        raise
     finally:
         shutil.rmtree(stage, ignore_errors=True)
 
@@ -60,12 +135,21 @@ def _usual_mode(folder: Path) -> None:
 
 
 def _replace(stage: Path, target: Path) -> None:
-    if target.is_dir():
-        old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old.", dir=target.parent))
-        os.replace(target, old / target.name)
-        os.replace(stage, target)
-        shutil.rmtree(old, ignore_errors=True)
-    else:
+    if not target.is_dir():
         if target.exists():
             target.unlink()
         os.replace(stage, target)
+        return
+    old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old.", dir=target.parent))
+    try:
+        os.replace(target, old / target.name)
+    except BaseException:
+        old.rmdir()
+        raise
+    try:
+        os.replace(stage, target)
+    except BaseException:
+        os.replace(old / target.name, target)  # the earlier export back where it was
+        shutil.rmtree(old, ignore_errors=True)
+        raise
+    shutil.rmtree(old, ignore_errors=True)

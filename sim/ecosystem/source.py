@@ -3,6 +3,7 @@ car, where and how fast it starts, where it stops, and (a run) what it drove."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -42,6 +43,7 @@ class Source:
     steps: int  # the most steps a run may take
     speed: float  # [m/s] the set-point at the start
     driven: Driven | None
+    planner: str  # the scenario's planner kind (a plugin's name included)
 
     @property
     def dt(self) -> float:
@@ -59,8 +61,8 @@ class Source:
 
 def read_source(path: str | Path) -> Source:
     """A scenario file (``.toml``) or a run folder of ``ldmsim run``."""
-    from sim.config.scenario import from_dict, load
-    from sim.run.loop import max_steps, stop_station
+    from sim.config.scenario import from_dict
+    from sim.run.loop import max_steps, speed_envelope, stop_station
     from sim.world.road import scenario_road
 
     p = Path(path)
@@ -72,10 +74,12 @@ def read_source(path: str | Path) -> Source:
 
         run = read_run(p)
         data = dict(run.scenario)
+        data.pop("plugins", None)  # the run's record of whose code drove it
         net = Path(str(data.pop("map")))
         data["route"] = {**data["route"], "map": str(net)}
+        planner = _kind(data, "planner")
         try:
-            sc = from_dict(data, p / "scenario.json")
+            sc = from_dict(_without_plugins(data), p / "scenario.json")
         except ValidationError as exc:  # from_dict names the file; this is a guard
             raise UserError(f"{p / 'scenario.json'}: not a scenario ({exc})") from None
         f = run.frame
@@ -92,7 +96,12 @@ def read_source(path: str | Path) -> Source:
             if not np.all(np.isfinite(getattr(driven, name))):
                 raise UserError(f"{p / 'timeseries.parquet'}: column {name!r} is not finite")
     elif p.is_file():
-        sc = load(p)
+        from sim.config.errors import ScenarioError
+        from sim.config.tomlio import read_toml
+
+        data = read_toml(p, ScenarioError, "scenario file not found")
+        planner = _kind(data, "planner")
+        sc = from_dict(_without_plugins(data), p)
         net = sc.map_path()
     else:
         raise UserError(f"{p}: neither a scenario file nor a run folder (no such path)")
@@ -103,12 +112,67 @@ def read_source(path: str | Path) -> Source:
             f"{p}: route.start = {sc.route.start:g} m is at or past where the run stops "
             f"({stop:.0f} m on a {road.length:.0f} m route)"
         )
-    speed = sc.speed.value
-    if sc.speed.profile:
-        s_p = [q[0] for q in sc.speed.profile]
-        v_p = [q[1] for q in sc.speed.profile]
-        speed = float(np.interp(sc.route.start, s_p, v_p))
+    speed = float(sc.speed.value)
+    if sc.speed.profile or sc.speed.curve_lateral_accel is not None:  # the run's own
+        speed = float(np.interp(sc.route.start, road.s, speed_envelope(road, sc.speed)))
     steps = max_steps(sc.route, sc.speed, sc.dt, stop)
     if driven is not None:
         steps = max(steps, len(driven.t))
-    return Source(p, sc.name, sc, road, Path(net), sc.route.start, stop, steps, speed, driven)
+    return Source(
+        p, sc.name, sc, road, Path(net), sc.route.start, stop, steps, speed, driven, planner
+    )
+
+
+@dataclass(frozen=True)
+class NetOrigin:
+    """What a SUMO net says of where it came from: its ``<location>`` and the OpenDRIVE
+    file netconvert read (the header's ``opendrive-files``), if any."""
+
+    offset: tuple[float, float]  # netOffset: net coordinates minus projected ones
+    projection: str  # projParameter ("" if none)
+    opendrive: str  # the OpenDRIVE input's file name ("" if none)
+
+
+def net_origin(net: Path) -> NetOrigin:
+    """Read from the net's head (its first 64 kB: the header and ``<location>``)."""
+    import re
+
+    with open(net, "rb") as f:
+        head = f.read(65536).decode("utf-8", "replace")
+    offset = (math.nan, math.nan)
+    m = re.search(r'<location[^>]*netOffset="([^"]*)"', head)
+    if m:
+        try:
+            a, b = (float(v) for v in m.group(1).split(","))
+            offset = (a, b)
+        except ValueError:
+            pass
+    m = re.search(r'<location[^>]*projParameter="([^"]*)"', head)
+    proj = m.group(1).strip() if m and m.group(1).strip().startswith("+proj") else ""
+    m = re.search(r'<opendrive-files value="([^"]*)"', head)
+    opendrive = Path(m.group(1)).name if m else ""
+    return NetOrigin(offset, proj, opendrive)
+
+
+def _kind(data: dict[str, Any], table: str) -> str:
+    value = data.get(table)
+    kind = value.get("kind") if isinstance(value, dict) else None
+    return kind if isinstance(kind, str) else "?"
+
+
+def _without_plugins(data: dict[str, Any]) -> dict[str, Any]:
+    """The scenario with the mid-lane planner, pure pursuit and a built-in vehicle model in
+    place of its own: an export takes the road, the route, the car's size and the speed,
+    never the code that drives, so neither a plugin, an FMU nor a parameter file need be
+    at hand to export a scenario or its runs."""
+    from sim.config.scenario import BUILTIN_MODELS
+
+    out = dict(data)
+    out["planner"] = {"kind": "midlane"}
+    out["controller"] = {"kind": "pure_pursuit"}
+    vehicle = out.get("vehicle")
+    if isinstance(vehicle, dict) and vehicle.get("model", "kinematic") not in BUILTIN_MODELS:
+        out["vehicle"] = {
+            k: v for k, v in vehicle.items() if k not in ("model", "entry", "options")
+        }
+    return out

@@ -57,6 +57,8 @@ def write_commonroad(
     start: float = 10.0,
     goal: float | None = None,
     speed: float = 20.0,
+    across: float = 0.0,
+    goal_lanelet: int | None = None,
 ) -> dict[str, list[int]]:
     """A CommonRoad file of one lane (lanelets of ``per_lanelet`` points) with an optional
     left neighbour ("same" direction or "oncoming"), and a planning problem from station
@@ -118,15 +120,18 @@ def write_commonroad(
     at = int(np.searchsorted(s, start))
     heading = math.atan2(*(centre[at + 1] - centre[at])[::-1])
     init = InitialState(
-        position=centre[at], orientation=heading, velocity=speed, yaw_rate=0.0,
+        position=centre[at] + across * nrm[at], orientation=heading, velocity=speed, yaw_rate=0.0,
         slip_angle=0.0, acceleration=0.0, time_step=0,
     )  # fmt: skip
     g = int(np.searchsorted(s, goal if goal is not None else s[-1] - 20.0))
     goal_state = CustomState(
         time_step=Interval(0, 2000),
-        position=Rectangle(10.0, WIDTH, center=centre[g], orientation=0.0),
+        position=Rectangle(10.0, WIDTH, center=centre[g] + across * nrm[g], orientation=0.0),
     )
-    problem = PlanningProblem(9000, init, GoalRegion([goal_state]))
+    by_lanelet = {0: [goal_lanelet]} if goal_lanelet is not None else None
+    problem = PlanningProblem(
+        9000, init, GoalRegion([goal_state], lanelets_of_goal_position=by_lanelet)
+    )
     writer = CommonRoadFileWriter(scenario, PlanningProblemSet([problem]), "test", "", "", set())
     with contextlib.redirect_stdout(io.StringIO()):
         writer.write_to_file(str(path), OverwriteExistingFile.ALWAYS)
@@ -208,6 +213,59 @@ def test_the_route_takes_the_successor_branch_that_reaches_the_goal(tmp_path: Pa
         import_commonroad(path, tmp_path / "bad", lanelets=[10, 12])
 
 
+def test_a_start_on_the_left_of_two_lanes_drives_that_lane(tmp_path: Path) -> None:
+    centre = centre_line([(100.0, 0.0), (300.0, -1 / 300.0), (150.0, 0.0)])
+    ids = write_commonroad(tmp_path / "two.xml", centre, "same", across=WIDTH)
+    done = import_commonroad(tmp_path / "two.xml", tmp_path / "map")
+    assert list(done.route) == ids["side"]  # the left lane's lanelets
+    sc = load(done.scenario)
+    assert sc.route.lane == 1  # SUMO's index of the left lane on the route's edges
+    out = run_scenario(sc)
+    at = int(
+        np.searchsorted(
+            np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(centre, axis=0).T)))), 10.0
+        )
+    )
+    start = centre[at] + WIDTH * _normals(centre)[at]
+    assert np.hypot(out.result.x[0] - start[0], out.result.y[0] - start[1]) < 0.05
+    assert out.metrics["border_violation_ratio"] == 0.0
+
+
+def test_a_goal_lanelet_stops_the_scenario_in_its_middle(tmp_path: Path) -> None:
+    centre = centre_line([(500.0, 1 / 1000.0)])
+    write_commonroad(tmp_path / "g.xml", centre, per_lanelet=101, goal_lanelet=12)
+    text = (tmp_path / "g.xml").read_text()
+    assert '<lanelet ref="12"/>' in text  # commonroad-io writes the goal as its lanelet
+    sc = load(import_commonroad(tmp_path / "g.xml", tmp_path / "map").scenario)
+    assert sc.route.stop == pytest.approx(250.0, abs=1.0)  # lanelet 12: 200-300 m
+
+
+def test_a_repeated_vertex_is_no_crossing_and_force_replaces_only_the_imports_files(
+    tmp_path: Path,
+) -> None:
+    import re
+
+    centre = centre_line([(200.0, 1 / 300.0)])
+    path = tmp_path / "src" / "dup.xml"
+    path.parent.mkdir()
+    write_commonroad(path, centre)
+    text = path.read_text()
+    for bound in ("leftBound", "rightBound"):  # lanelet 10's 6th point, twice
+        m = re.search(rf"<lanelet id=\"10\">.*?<{bound}>(.*?)</{bound}>", text, re.S)
+        assert m is not None
+        points = re.findall(r"<point>.*?</point>", m.group(1), re.S)
+        body = m.group(1).replace(points[5], points[5] + points[5], 1)
+        text = text[: m.start(1)] + body + text[m.end(1) :]
+    path.write_text(text)
+    (tmp_path / "src" / "notes.txt").write_text("mine")
+    done = import_commonroad(path, path.parent)  # into the source's own folder
+    assert done.net.is_file() and path.is_file()
+    with pytest.raises(MapError, match=r"dup.net.xml: exists; give --force"):
+        import_commonroad(path, path.parent)
+    import_commonroad(path, path.parent, force=True)
+    assert (tmp_path / "src" / "notes.txt").read_text() == "mine" and path.is_file()
+
+
 def _bad(tmp_path: Path, name: str, edit: Any) -> Path:
     centre = centre_line([(200.0, 1 / 300.0)])
     path = tmp_path / f"{name}.xml"
@@ -257,6 +315,13 @@ BAD_FILES = {
         r"not_commonroad.xml: not a CommonRoad scenario \(its root element is <osm>",
     ),
     "not_xml": (lambda t: "lanelet 10 is here\x00", r"not_xml.xml: not XML"),
+    "adjacency": (
+        lambda t: t.replace(
+            "<successor", '<adjacentRight ref="11" drivingDir="same"/><successor', 1
+        ),
+        r"adjacency.xml: lanelet 10 has lanelet 11 as its adjacentRight \(same direction\), "
+        r"but lanelet 11's adjacentLeft is none: the two disagree",
+    ),
     "nan_point": (
         lambda t: t.replace("<x>", "<x>nan", 1),
         r"nan_point.xml: lanelet 10 leftBound point 0 x: 'nan",

@@ -133,22 +133,48 @@ def test_a_net_without_its_own_opendrive_gets_netconverts_and_it_reads_back(
     assert s[ours].min() < 5.0 and s[ours].max() > road.length - 5.0
 
 
-def test_an_existing_folder_needs_force_and_a_failed_export_leaves_nothing(
+def test_force_replaces_only_an_earlier_export_and_a_failed_export_leaves_nothing(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     scen = SMOKE / "s_curve_midlane_pure_pursuit.toml"
     out = tmp_path / "x"
-    out.mkdir()
-    (out / "keep.txt").write_text("mine")
+    export_openscenario(scen, out)
     with pytest.raises(UserError, match=r"x: the folder exists \(-o\); give --force"):
         export_openscenario(scen, out)
+    first = sorted(p.name for p in out.iterdir())
+    export_openscenario(scen, out, force=True)  # an earlier export: replaced
+    assert sorted(p.name for p in out.iterdir()) == first
+    (out / "keep.txt").write_text("mine")  # anything else: refused, and kept
+    with pytest.raises(UserError, match=r"x: --force replaces an earlier export, but the "
+                       r"folder also holds keep.txt"):  # fmt: skip
+        export_openscenario(scen, out, force=True)
     assert (out / "keep.txt").read_text() == "mine"
-    export_openscenario(scen, out, force=True)
-    assert not (out / "keep.txt").exists() and len(list(out.glob("*.xosc"))) == 1
-    broken = tmp_path / "run"
+    run = tmp_path / "run"
+    assert main(["-q", "run", str(scen), "-o", str(run)]) == 0
+    for target in (run, run / "x"):  # the source itself, or a folder in it
+        with pytest.raises(UserError, match=r"-o is, holds or lies in the source"):
+            export_openscenario(run, target, force=True)
+    assert (run / "timeseries.parquet").is_file()
+    broken = tmp_path / "broken"
     broken.mkdir()
     (broken / "timeseries.parquet").write_text("not parquet")
-    assert main(["export", "openscenario", str(broken), "-o", str(tmp_path / "y")]) == 2
+    deep = tmp_path / "new" / "deeper"
+    assert main(["export", "openscenario", str(broken), "-o", str(deep / "y")]) == 2
     err = capsys.readouterr().err
     assert "timeseries.parquet: not a readable Parquet file" in err and err.count("\n") == 1
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["run", "x"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["broken", "run", "x"]  # no "new"
+
+
+def test_a_plugins_scenario_exports_without_its_plugin(tmp_path: Path) -> None:
+    """An export takes the road, the route, the car and the speed, never the planner's
+    code: a scenario whose plugin is not installed exports, its kind named."""
+    text = (SMOKE / "s_curve_midlane_pure_pursuit.toml").read_text()
+    text = text.replace("../../maps/", str(ROOT / "maps") + "/")
+    text = text.replace('[planner]\nkind = "midlane"', '[planner]\nkind = "not_installed_planner"')
+    assert "not_installed_planner" in text
+    scen = tmp_path / "plugin.toml"
+    scen.write_text(text)
+    done = export_openscenario(scen, tmp_path / "x")
+    root = ET.parse(done.xosc).getroot()
+    props = {p.get("name"): p.get("value") for p in root.iter("Property")}
+    assert props["ldmsim_planner"] == "not_installed_planner"
