@@ -405,6 +405,7 @@ def test_a_run_exports_the_driven_body_as_the_egos_obstacle(tmp_path: Path) -> N
     assert scenario.dt == pytest.approx(0.05)
 
 
+@pytest.mark.slow
 def test_an_m62_slice_comes_back_from_commonroad_with_its_centre_line_and_metrics(
     tmp_path: Path,
 ) -> None:
