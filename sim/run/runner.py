@@ -137,6 +137,9 @@ def _staging(out: Path, force: bool) -> Path:
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+        mask = os.umask(0)  # the run folder's mode as mkdir gives it (mkdtemp's is private)
+        os.umask(mask)
+        staging.chmod(0o777 & ~mask)
     except OSError as exc:
         raise ScenarioError(f"{out}: cannot write here ({exc.strerror or exc})") from None
     return staging
