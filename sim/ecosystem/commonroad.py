@@ -56,8 +56,9 @@ MAX_POINTS = 2_000_000  # bound points in one file
 MIN_WIDTH = 0.5  # [m] bounds nearer than this are not a lane
 MAX_JOIN_GAP = 1.0  # [m] a lanelet's end from its successor's start
 ON_LANELET = 0.05  # [m] a point this near a lanelet's outline is on it
-VIEW_RANGE = 150.0  # [m] the camera's default sensor.view_range: a start needs it ahead
-GOAL_OFF_ROUTE = 5.0  # [m] a goal farther from the route's centre line is not on it
+ON_ROUTE = 0.5  # [m] beyond half the lane's width: a start or goal this near is on the route
+WIDTH_SPREAD = 0.5  # [m] a lanelet whose width varies more is said to lose it
+VIEW_RANGE = 150.0  # [m] the camera's default sensor.view_range (where a run stops)
 MAX_COORDINATE = 2e7  # [m] farther than half the Earth's circumference from the origin
 
 
@@ -380,7 +381,8 @@ def route_lanelets(
         raise MapError(
             f"{path}: planning problem {problem.id}: no chain of successors from lanelet "
             f"{start} to the goal's lanelet(s) {sorted(goals)}: the route breaks at lanelet "
-            f"{end} (its successors: {list(lanelets[end].successors) or 'none'})"
+            f"{end} (its successors: {list(lanelets[end].successors) or 'none'}); a goal in "
+            "another lane needs a lane change: name the route with --lanelets ID,ID,..."
         )
     route = min(found, key=lambda r: sum(lanelets[i].length for i in r))
     # on past the goal while the way is plain (one successor): the camera looks ahead
@@ -533,6 +535,28 @@ def import_commonroad(
         used |= {lid for o in oncoming if o for lid in o}
     for lid in sorted(used):
         check_bounds(src, lanes[lid])
+    spread = {}  # a SUMO lane has one width: say where that is far off
+    for lid in sorted(used):
+        w = np.hypot(*(lanes[lid].left - lanes[lid].right).T)
+        if w.max() - w.min() > WIDTH_SPREAD:
+            spread[lid] = (float(w.min()), float(w.max()))
+    if spread:
+        lid, (lo, hi) = max(spread.items(), key=lambda kv: kv[1][1] - kv[1][0])
+        notes.append(
+            f"{len(spread)} lanelet(s) vary in width by more than {WIDTH_SPREAD:g} m (most: "
+            f"lanelet {lid}, {lo:.2f}-{hi:.2f} m): each lane is its lanelet's mean width"
+        )
+    obstacles = sum(len(root.findall(t)) for t in ("staticObstacle", "dynamicObstacle", "obstacle"))
+    counts = (
+        ("obstacle(s)", obstacles),
+        ("traffic sign(s)", len(root.findall("trafficSign"))),
+        ("traffic light(s)", len(root.findall("trafficLight"))),
+    )
+    lost = [f"{n} {what}" for what, n in counts if n]
+    if lost:
+        notes.append(
+            f"not imported: {', '.join(lost)} (every lane gets {DEFAULT_SPEED * 3.6:.0f} km/h)"
+        )
     for a, b in itertools.pairwise(route):
         gap = float(np.hypot(*(lanes[a].centre[-1] - lanes[b].centre[0])))
         if gap > MAX_JOIN_GAP:
@@ -710,14 +734,13 @@ def _write_scenario(
     if lane:  # the route lanelet is not the rightmost of its edge
         route_table["lane"] = lane
     speed = 25.0
+    half = 0.5 * float(np.median([lanes[i].width for i in route])) + ON_ROUTE
     if problem is not None:
         start, off = _station(centre, *problem.position)
-        room = length - VIEW_RANGE  # ldmsim's camera looks this far ahead of the start
-        if off > GOAL_OFF_ROUTE or start >= room:
+        if off > half:
             notes.append(
-                f"the initial position is {off:.1f} m from the route"
-                + ("" if off > GOAL_OFF_ROUTE else f", {length - start:.0f} m before its end")
-                + ": the scenario starts at the route's start"
+                f"the initial position is {off:.1f} m from the route's centre line (its lane "
+                f"is {2 * (half - ON_ROUTE):.1f} m wide): the scenario starts at the route's start"
             )
             start = 0.0
         elif start > 1.0:
@@ -732,7 +755,7 @@ def _write_scenario(
         stop: float | None = None
         if problem.goal_position is not None:
             stop, off = _station(centre, *problem.goal_position)
-            if off > GOAL_OFF_ROUTE:
+            if off > half:
                 stop = None
         else:  # a goal lanelet on the route: its middle
             at = 0.0
@@ -741,14 +764,20 @@ def _write_scenario(
                     stop = at + 0.5 * lanes[lid].length
                     break
                 at += lanes[lid].length
-        if stop is None or stop >= length - 1.0 or stop <= start + 1.0:
-            if problem.goal_position is not None or problem.goal_lanelets:
-                notes.append(
-                    "the goal is not on the route ahead of the start: the scenario drives "
-                    "toward the route's end"
-                )
-        else:
+        if stop is not None and start + 1.0 < stop < length - 1.0:
             route_table["stop"] = round(stop, 3)
+        else:
+            has_goal = problem.goal_position is not None or bool(problem.goal_lanelets)
+            if start >= length - VIEW_RANGE:  # ldmsim stops a view range short of the end
+                route_table["stop"] = round(length - 1.0, 3)
+            end = (
+                "the scenario drives to the route's end"
+                if "stop" in route_table
+                else f"the run stops the camera's view range ({VIEW_RANGE:g} m) short of the "
+                "route's end"
+            )
+            if has_goal:
+                notes.append(f"the goal is not on the route ahead of the start: {end}")
         if problem.goal_time is not None:
             try:
                 dt = float(root.get("timeStepSize", "nan"))

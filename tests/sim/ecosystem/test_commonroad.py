@@ -266,6 +266,27 @@ def test_a_repeated_vertex_is_no_crossing_and_force_replaces_only_the_imports_fi
     assert (tmp_path / "src" / "notes.txt").read_text() == "mine" and path.is_file()
 
 
+def test_what_the_import_leaves_out_it_says(tmp_path: Path) -> None:
+    """A start near the route's end with the goal behind it drives to the end; obstacles,
+    signs and a lanelet that narrows are named in notes."""
+    centre = centre_line([(600.0, 1 / 400.0)])
+    path = tmp_path / "notes.xml"
+    write_commonroad(path, centre, per_lanelet=301, start=540.0, goal=50.0)
+    text = path.read_text()
+    text = text.replace("<planningProblem", '<staticObstacle id="7777"/><planningProblem', 1)
+    path.write_text(text)
+    done = import_commonroad(path, tmp_path / "map", lanelets=[11])  # 300-600 m
+    said = " | ".join(done.notes)
+    assert "the goal is not on the route ahead of the start: the scenario drives to the " \
+        "route's end" in said
+    assert "not imported: 1 obstacle(s) (every lane gets 100 km/h)" in said
+    sc = load(done.scenario)
+    assert sc.route.start == pytest.approx(240.0, abs=1.5)  # the file's vertex at 541 m
+    assert sc.route.stop == pytest.approx(299.0, abs=0.5)
+    out = run_scenario(sc)
+    assert out.metrics["end_reason"] == "completed" and out.result.s[-1] > 295.0
+
+
 def _bad(tmp_path: Path, name: str, edit: Any) -> Path:
     centre = centre_line([(200.0, 1 / 300.0)])
     path = tmp_path / f"{name}.xml"
