@@ -509,10 +509,8 @@ def _leaves(run: Path, xml: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 @pytest.mark.slow
 @pytest.mark.parametrize(
-    "scenario",
-    ["s_curve_midlane_pure_pursuit", "s_curve_ldm_pure_pursuit", "s_curve_midlane_lqr",
-     "s_curve_eldm_pure_pursuit", "failing"],
-)  # fmt: skip
+    "scenario", [*sorted(p.stem for p in (ROOT / "scenarios" / "smoke").glob("*.toml")), "failing"]
+)
 def test_the_drivability_checker_and_the_corridor_agree_on_the_steps_off_the_lane(
     tmp_path: Path, scenario: str
 ) -> None:
