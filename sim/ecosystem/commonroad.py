@@ -36,6 +36,7 @@ The file is checked against the schema commonroad-io ships before it is moved in
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 from collections import deque
@@ -47,7 +48,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from planner.kernels import wrap
 from sim.config.errors import MapError, UserError
+from sim.config.world import SensorParams
+from sim.mapbuild.build import MAX_COORDINATE
+from sim.world.geo import LOCAL_PROJECTION
 
 FloatArray = NDArray[np.float64]
 DEFAULT_SPEED = 27.78  # [m/s] of every imported lane (CommonRoad's speed signs are not read)
@@ -58,8 +63,7 @@ MAX_JOIN_GAP = 1.0  # [m] a lanelet's end from its successor's start
 ON_LANELET = 0.05  # [m] a point this near a lanelet's outline is on it
 ON_ROUTE = 0.5  # [m] beyond half the lane's width: a start or goal this near is on the route
 WIDTH_SPREAD = 0.5  # [m] a lanelet whose width varies more is said to lose it
-VIEW_RANGE = 150.0  # [m] the camera's default sensor.view_range (where a run stops)
-MAX_COORDINATE = 2e7  # [m] farther than half the Earth's circumference from the origin
+VIEW_RANGE = SensorParams().view_range  # [m] the imported scenario's camera (where a run stops)
 
 
 @dataclass(frozen=True)
@@ -607,7 +611,7 @@ def _projection(root: Any) -> str:
     geo = (root.findtext("location/geoTransformation/geoReference") or "").strip()
     if geo.startswith("+proj"):
         return geo
-    return "+proj=tmerc +lat_0=0 +lon_0=0 +k=1 +x_0=0 +y_0=0 +ellps=WGS84 +units=m +no_defs"
+    return LOCAL_PROJECTION
 
 
 def _write_net(
@@ -971,11 +975,11 @@ def commonroad_scenario(src: Any, neighbours: bool = True) -> tuple[Any, Any, Ex
         x0, y0 = float(px[0]), float(py[0])
         yaw0, v0 = float(road.heading_at([src.start])[0]), float(src.speed)
     initial = InitialState(
-        position=np.array([x0, y0]), orientation=_wrap(yaw0), velocity=v0, yaw_rate=0.0,
+        position=np.array([x0, y0]), orientation=wrap(yaw0), velocity=v0, yaw_rate=0.0,
         slip_angle=0.0, acceleration=0.0, time_step=0,
     )  # fmt: skip
     gx, gy = road.to_xy([src.stop], [0.0])
-    heading = _wrap(float(road.heading_at([src.stop])[0]))
+    heading = wrap(float(road.heading_at([src.stop])[0]))
     lane_width = 2.0 * float(road.half_width_at([src.stop])[0])
     goal_shape = Rectangle(
         GOAL_LENGTH, lane_width, center=np.array([gx[0], gy[0]]), orientation=heading
@@ -998,10 +1002,6 @@ def commonroad_scenario(src: Any, neighbours: bool = True) -> tuple[Any, Any, Ex
 GOAL_LENGTH = 10.0  # [m] along the lane, the goal's rectangle at the stop
 
 
-def _wrap(angle: float) -> float:
-    return float((angle + math.pi) % (2.0 * math.pi) - math.pi)
-
-
 def _map_projection(src: Any) -> str:
     """The map's PROJ string: its metadata's, else the net's own where its coordinates are
     the projection's (no netOffset), else a local frame."""
@@ -1020,7 +1020,7 @@ def _map_projection(src: Any) -> str:
     origin = net_origin(src.net)
     if origin.projection and origin.offset == (0.0, 0.0):
         return origin.projection
-    return "+proj=tmerc +lat_0=0 +lon_0=0 +k=1 +x_0=0 +y_0=0 +ellps=WGS84 +units=m +no_defs"
+    return LOCAL_PROJECTION
 
 
 def _ego_obstacle(src: Any, obstacle_id: int) -> Any:
@@ -1034,7 +1034,7 @@ def _ego_obstacle(src: Any, obstacle_id: int) -> Any:
 
     d = src.driven
     centre = src.body_centre(d.x, d.y, d.yaw)
-    yaw = (d.yaw + math.pi) % (2.0 * math.pi) - math.pi
+    yaw = np.array([wrap(float(a)) for a in d.yaw])
     shape = Rectangle(float(src.vehicle.length), float(src.vehicle.width))
     states = [
         KSState(time_step=k, position=centre[k], orientation=float(yaw[k]),
@@ -1104,4 +1104,4 @@ def export_commonroad(
         errors = schema_errors(file, commonroad_xsd())
         if errors:  # ours to fix, not the user's
             raise RuntimeError(f"the CommonRoad file ldmsim wrote is not valid: {errors[0]}")
-    return Exported(out, done.lanelets, done.neighbours, done.trajectory_steps)
+    return dataclasses.replace(done, path=out)

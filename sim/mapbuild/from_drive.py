@@ -39,6 +39,7 @@ from numpy.typing import NDArray
 
 from sim.config.errors import MapError
 from sim.config.tomlio import dumps_toml
+from sim.world.geo import LOCAL_PROJECTION
 
 FloatArray = NDArray[np.float64]
 MIN_LENGTH = 400.0  # [m] a rebuilt road shorter than this cannot host a 150 m preview run
@@ -235,7 +236,7 @@ def _projection(drive_path: str | Path) -> str:
     proj = str(meta.get(b"ldmsim.projection", b"").decode())
     if proj.startswith("+proj"):
         return proj
-    return "+proj=tmerc +lat_0=0 +lon_0=0 +k=1 +x_0=0 +y_0=0 +ellps=WGS84 +units=m +no_defs"
+    return LOCAL_PROJECTION
 
 
 def _write_scenario(root: Path, net: Path) -> Path:

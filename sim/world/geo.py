@@ -15,6 +15,9 @@ import numpy as np
 import pyproj
 from numpy.typing import ArrayLike, NDArray
 
+#: a local frame where a map names no projection (transverse Mercator about 0, 0)
+LOCAL_PROJECTION = "+proj=tmerc +lat_0=0 +lon_0=0 +k=1 +x_0=0 +y_0=0 +ellps=WGS84 +units=m +no_defs"
+
 
 def tmerc(lat0: float, lon0: float) -> str:
     """PROJ string of the transverse Mercator frame centred on ``(lat0, lon0)`` [deg]."""
