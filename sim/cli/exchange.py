@@ -42,6 +42,7 @@ def _commonroad(args: argparse.Namespace) -> int:
     if done.trajectory_steps:
         what += f", the driven run as the ego's obstacle ({done.trajectory_steps} steps)"
     print(f"wrote {done.path}: {what}")
+    _ended(done.ended)
     return 0
 
 
@@ -53,6 +54,13 @@ def _openscenario(args: argparse.Namespace) -> int:
     if done.trajectory_vertices:
         what += f", the driven trajectory ({done.trajectory_vertices} vertices)"
     print(f"wrote {done.xosc} ({what}) and {done.xodr} ({done.xodr_source})")
+    _ended(done.ended)
     if done.traffic_note:
         print(f"note: {done.traffic_note}", file=sys.stderr)
     return 0
+
+
+def _ended(reason: str) -> None:
+    """Say that an exported run did not complete (the files carry it too)."""
+    if reason and reason != "completed":
+        print(f"note: the exported run ended early: {reason}", file=sys.stderr)

@@ -823,6 +823,7 @@ class Exported:
     lanelets: int
     neighbours: str  # what the left neighbour lanelets are: oncoming, same_direction, ...
     trajectory_steps: int  # the ego obstacle's time steps (0: a scenario, no run)
+    ended: str = ""  # how the run ended (metrics.json end_reason; "": a scenario)
 
 
 def _edge_pieces(src: Any) -> list[tuple[float, str, float]]:
@@ -995,7 +996,8 @@ def commonroad_scenario(src: Any, neighbours: bool = True) -> tuple[Any, Any, Ex
     if d is not None:
         scenario.add_objects(_ego_obstacle(src, problem_id + 1))
         steps = len(d.t)
-    done = Exported(Path(), len(network.lanelets), kind, steps)
+    ended = d.ended if d is not None else ""
+    done = Exported(Path(), len(network.lanelets), kind, steps, ended)
     return scenario, problems, done
 
 
@@ -1096,7 +1098,9 @@ def export_commonroad(
     with staged_file(out, force, Path(source)) as file:
         writer = CommonRoadFileWriter(
             scenario, problems, author="ldmsim", affiliation="",
-            source=f"ldmsim export commonroad {Path(source).name}", tags=scenario.tags,
+            source=f"ldmsim export commonroad {Path(source).name}"
+            + (f" (the run ended: {done.ended})" if done.ended else ""),
+            tags=scenario.tags,
             location=scenario.location,
         )  # fmt: skip
         with contextlib.redirect_stdout(io.StringIO()):

@@ -48,6 +48,7 @@ class ExportedScenario:
     waypoints: int
     trajectory_vertices: int  # 0: no run
     traffic_note: str  # "" or what became of the traffic
+    ended: str = ""  # how the run ended (metrics.json end_reason; "": a scenario)
 
 
 def _vehicle(src: Any) -> Any:
@@ -245,7 +246,10 @@ def export_openscenario(
         file = stage / f"{name}.xosc"
         scenario.write_xml(str(file), prettyprint=vertices < 2000)
         check_written(file, scenario)
-    return ExportedScenario(out / file.name, out / xodr.name, origin, waypoints, vertices, note)
+    ended = src.driven.ended if src.driven is not None else ""
+    return ExportedScenario(
+        out / file.name, out / xodr.name, origin, waypoints, vertices, note, ended
+    )
 
 
 def _ours(p: Path) -> bool:

@@ -539,3 +539,28 @@ def test_the_drivability_checker_and_the_corridor_agree_on_the_steps_off_the_lan
         assert ours[keep].sum() > 50 and theirs[keep].sum() > 50
     else:
         assert not ours[keep].any() and not theirs[keep].any()
+
+
+def test_an_exported_run_that_ended_early_says_so(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A run that slid off (a road of friction 0.05: ice) is exported as it drove, and both
+    the command and the files say how it ended."""
+    text = (ROOT / "scenarios" / "smoke" / "s_curve_midlane_pure_pursuit.toml").read_text()
+    text = text.replace("../../maps/", str(ROOT / "maps") + "/").split("[expect]")[0]
+    scen = tmp_path / "ice.toml"
+    scen.write_text(text + "\n[vehicle]\nfriction = 0.05\n")
+    run = tmp_path / "run"
+    assert main(["-q", "run", str(scen), "-o", str(run)]) == 0
+    ended = json.loads((run / "metrics.json").read_text())["end_reason"]
+    assert ended == "beyond_grip"
+    capsys.readouterr()
+    assert main(["export", "commonroad", str(run), "-o", str(tmp_path / "r.xml")]) == 0
+    assert "note: the exported run ended early: beyond_grip" in capsys.readouterr().err
+    assert 'source="ldmsim export commonroad run (the run ended: beyond_grip)"' in (
+        tmp_path / "r.xml"
+    ).read_text()
+    assert main(["export", "openscenario", str(run), "-o", str(tmp_path / "x")]) == 0
+    assert "ended early: beyond_grip" in capsys.readouterr().err
+    (xosc,) = (tmp_path / "x").glob("*.xosc")
+    assert 'name="ldmsim_run_ended" value="beyond_grip"' in xosc.read_text()
