@@ -125,6 +125,34 @@ def end_pose(
     return float(r.x[0]), float(r.y[0]), float(r.theta[0])
 
 
+def end_poses(par: ArrayLike) -> FloatArray:
+    """End poses of many clothoids at once: ``par[j] = (x0, y0, theta0, kappa0, dkappa,
+    length)`` gives row ``j`` of an ``(m, 3)`` array ``(x, y, theta)``.
+
+    The same quadrature as :func:`end_pose` (intervals split to at most 0.5 rad of turn),
+    summed in one pass over all the intervals instead of one call per clothoid.
+
+    >>> quarter = (0.0, 0.0, 0.0, 0.1, 0.0, 5 * np.pi)
+    >>> bool(np.allclose(end_poses([quarter])[0], end_pose(*quarter)))
+    True
+    """
+    p = np.asarray(par, dtype=float).reshape(-1, 6)
+    if p.shape[0] == 0:
+        return np.empty((0, 3))
+    x0, y0, th0, k0, dk, length = p.T
+    turn = np.maximum(np.abs(k0), np.abs(k0 + dk * length)) * length
+    n_sub = np.maximum(1, np.ceil(turn / _MAX_INTERVAL_TURN)).astype(np.intp)
+    owner = np.repeat(np.arange(p.shape[0]), n_sub)
+    first = np.concatenate(([0], np.cumsum(n_sub)[:-1]))
+    h = (length / n_sub)[owner]
+    a = (np.arange(owner.size) - first[owner]) * h
+    t = (a + 0.5 * h)[:, None] + (0.5 * h)[:, None] * _GL_NODES[None, :]
+    th = th0[owner, None] + t * (k0[owner, None] + 0.5 * dk[owner, None] * t)
+    dx = np.add.reduceat(0.5 * h * (np.cos(th) @ _GL_WEIGHTS), first)
+    dy = np.add.reduceat(0.5 * h * (np.sin(th) @ _GL_WEIGHTS), first)
+    return np.column_stack((x0 + dx, y0 + dy, th0 + length * (k0 + 0.5 * dk * length)))
+
+
 # -- G1 Hermite fits (pyclothoids) and chains of clothoids ---------------------------------
 
 

@@ -4,7 +4,7 @@ Mutated scenario, sweep, params, drive and net files go through the public comma
 (``sim.cli.main`` in this process, as a user's shell would run them). Each either runs to
 finite, strict-JSON metrics (exit 0) or stops with exit 2 and one line that names the file.
 Hypothesis is derandomised (the same cases every run) and bounded so the suite runs in CI
-in a few minutes (``make test-fast`` runs a tenth of the cases: ``LDMSIM_FUZZ=fast``); the
+in a few minutes (``make test-fast`` runs a twentieth of the cases: ``LDMSIM_FUZZ=fast``); the
 outcome counts are written to ``$LDMSIM_FUZZ_REPORT`` if set.
 """
 
@@ -30,13 +30,13 @@ from tests.conftest import S_CURVE_NET
 from tests.sim.world.test_netroute import OSM
 
 OUTCOMES: Counter[str] = Counter()
-#: ``LDMSIM_FUZZ=fast`` (``make test-fast``): a tenth of each surface's cases, at least two
+#: ``LDMSIM_FUZZ=fast`` (``make test-fast``): a twentieth of each surface's cases, at least two
 FAST = os.environ.get("LDMSIM_FUZZ") == "fast"
 
 
 def examples(n: int) -> int:
-    """The number of cases of a surface: ``n``, or a tenth of it in a fast run."""
-    return max(2, n // 10) if FAST else n
+    """The number of cases of a surface: ``n``, or a twentieth of it in a fast run."""
+    return max(2, n // 20) if FAST else n
 
 
 SETTINGS = {

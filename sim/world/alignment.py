@@ -196,8 +196,11 @@ def validate(elements: Sequence[Element], max_abs_curvature: float, source: str)
                 f"{max_abs_curvature} 1/m (allowed range [-{max_abs_curvature}, "
                 f"{max_abs_curvature}])"
             )
+    ends = clothoid.end_poses(
+        [(e.x, e.y, e.hdg, e.curv_start, e.dkappa, e.length) for e in elements[:-1]]
+    )
     for i, (a, b) in enumerate(itertools.pairwise(elements)):
-        x, y, hdg = a.end_pose()
+        x, y, hdg = (float(v) for v in ends[i])
         gap = math.hypot(b.x - x, b.y - y)
         turn = abs(math.remainder(b.hdg - hdg, 2.0 * math.pi))
         where = f"{source}: elements {i} ({a.kind}) and {i + 1} ({b.kind})"

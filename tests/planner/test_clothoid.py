@@ -48,3 +48,27 @@ def test_long_interval_is_split_and_stays_exact() -> None:
 def test_decreasing_stations_are_rejected() -> None:
     with pytest.raises(ValueError, match="non-decreasing"):
         clothoid.sample(0.0, 0.0, 0.0, 0.0, 0.0, [2.0, 1.0])
+
+
+def test_end_poses_of_many_are_each_ones_and_fresnels() -> None:
+    """The batched end poses (alignment validation) are the one-at-a-time ones to 1e-9 m
+    (lines, arcs, spirals, several turns, a reversing curvature), and a spiral's is the
+    Fresnel integrals'."""
+    rng = np.random.default_rng(3)
+    m = 200
+    par = np.column_stack([
+        rng.normal(0.0, 1e3, m), rng.normal(0.0, 1e3, m), rng.uniform(-math.pi, math.pi, m),
+        rng.choice([0.0, 1.0], m) * rng.uniform(-0.1, 0.1, m),
+        rng.choice([0.0, 1.0], m) * rng.uniform(-1e-3, 1e-3, m), rng.uniform(0.01, 400.0, m),
+    ])  # fmt: skip
+    got = clothoid.end_poses(par)
+    want = np.array([clothoid.end_pose(*row) for row in par])
+    np.testing.assert_allclose(got, want, rtol=0.0, atol=1e-9)
+    dk = 1.0 / (300.0 * 100.0)
+    fs, fc = fresnel(100.0 * math.sqrt(dk / math.pi))
+    scale = math.sqrt(math.pi / dk)
+    np.testing.assert_allclose(
+        clothoid.end_poses([(0.0, 0.0, 0.0, 0.0, dk, 100.0)])[0],
+        [scale * fc, scale * fs, 0.5 * dk * 100.0**2], atol=1e-9,
+    )  # fmt: skip
+    assert clothoid.end_poses(np.empty((0, 6))).shape == (0, 3)

@@ -129,22 +129,24 @@ def test_a_hanging_plugin_is_stopped_by_the_timeout() -> None:
         run_scenario(_scenario(_py("Hangs")), timeout=2.0)
 
 
-def test_the_command_line_says_whose_error_it_is_with_exit_code_4(tmp_path: Path) -> None:
+def test_the_command_line_says_whose_error_it_is_with_exit_code_4(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from sim.cli import main
+
     scen = tmp_path / "s.toml"
     scen.write_text(
         f'name = "s"\n[route]\nmap = "{S_CURVE_NET}"\nstart = 300.0\n'
         f'[planner]\nkind = "python"\nentry = "{CASES}:RaisesAt"\n[planner.options]\nat = 50\n'
         '[controller]\nkind = "pure_pursuit"\n'
     )
-    done = subprocess.run(
-        [sys.executable, "-m", "sim.cli", "run", str(scen), "-o", str(tmp_path / "r")],
-        cwd=ROOT, capture_output=True, text=True,
-    )  # fmt: skip
-    assert done.returncode == 4, done.stderr
-    lines = done.stderr.strip().splitlines()
+    code = main(["run", str(scen), "-o", str(tmp_path / "r")])
+    err = capsys.readouterr().err
+    assert code == 4, err
+    lines = err.strip().splitlines()
     assert lines[0].startswith(f"ldmsim: error in planner {CASES}:RaisesAt at step 50 (t = 2.50 s)")
     assert any("plugin_cases.py" in ln for ln in lines[1:])
-    assert "Traceback" not in done.stderr and not (tmp_path / "r").exists()
+    assert "Traceback" not in err and not (tmp_path / "r").exists()
 
 
 def _plugin_scenario_file(tmp_path: Path, module: str = CASES, name: str = "RaisesAt") -> Path:

@@ -392,9 +392,15 @@ def test_every_unit_conversion_has_its_known_answer(original: Path, tmp_path: Pa
     changed in the importer's table (km/h as 1/3.5) fails here."""
     from sim.study.drive_import import UNITS
 
+    # Parquet, not CSV: the factors are under test here, and pandas writes 13 CSVs slowly
     frame = _foreign(original, tmp_path / "si.csv", np.random.default_rng(6))
+    frame.to_parquet(tmp_path / "si.parquet")
+    parquet = {'format = "csv"': 'format = "parquet"'}
+    out = tmp_path / "imported"
+    out.mkdir()
+    mapping = read_mapping(_mapping(tmp_path, **parquet))
     base = drive_file.load_checked(
-        import_drive(tmp_path / "si.csv", read_mapping(_mapping(tmp_path)), tmp_path / "si.parquet")
+        import_drive(tmp_path / "si.parquet", mapping, out / "si.parquet")
     ).columns
     for signal, (column, declared, units) in KNOWN_UNITS.items():
         assert set(units) == set(UNITS[signal]), signal  # every unit the importer knows
@@ -402,11 +408,11 @@ def test_every_unit_conversion_has_its_known_answer(original: Path, tmp_path: Pa
         for unit, factor in units.items():
             if unit == declared:
                 continue
-            f = tmp_path / f"{signal}_{unit.replace('/', '_')}.csv"
-            frame.assign(**{column: si / factor}).to_csv(f, index=False)
+            f = tmp_path / f"{signal}_{unit.replace('/', '_')}.parquet"
+            frame.assign(**{column: si / factor}).to_parquet(f)
             edit = {f'"{column}", unit = "{declared}"': f'"{column}", unit = "{unit}"'}
-            mapping = read_mapping(_mapping(tmp_path, **edit))
-            got = drive_file.load_checked(import_drive(f, mapping, f.with_suffix(".parquet")))
+            mapping = read_mapping(_mapping(tmp_path, **parquet, **edit))
+            got = drive_file.load_checked(import_drive(f, mapping, out / f.name))
             for k in ("t", "speed", "yaw_rate", "lane_left", "lane_right", "lane_heading",
                       "lane_curvature"):  # fmt: skip
                 # an epoch of 1.7e15 us holds a quarter of a microsecond: the resampled

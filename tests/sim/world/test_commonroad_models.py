@@ -111,6 +111,7 @@ def test_fiala_tyres_match_the_drift_model_with_pacejka_tyres(
     assert abs(ours[-1, 2] - y[6, -1]) < sideslip_tol  # [rad]; 0.007 rad = 0.4 deg
 
 
+@pytest.mark.slow  # 10 s of their drift model through solve_ivp at 1e-9
 def test_both_cars_corner_at_the_tyres_peak_and_no_more() -> None:
     """A slow steering ramp (0.02 rad/s to 0.2 rad): the largest lateral acceleration."""
     ours = _ours_run("fiala", 0.02, 0.2, 10.0)

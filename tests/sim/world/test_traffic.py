@@ -49,6 +49,7 @@ def test_same_seed_same_traffic() -> None:
     assert ma == mb
 
 
+@pytest.mark.slow  # a fresh interpreter: sys.modules must start empty
 def test_without_traffic_libsumo_is_not_started() -> None:
     code = (
         "import sys\n"

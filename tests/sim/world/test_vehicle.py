@@ -159,7 +159,8 @@ def test_fiala_is_odd_monotone_bounded_and_under_the_linear_tyre(
     f = tyre_force(alpha, c, cap, True)
     assert tyre_force(-alpha, c, cap, True) == -f
     assert abs(f) <= cap * (1 + 1e-12)
-    assert abs(f) <= c * abs(alpha) * (1 + 1e-12)
+    # (+1e-300 N: at a subnormal slip angle the rounding is absolute, not relative)
+    assert abs(f) <= c * abs(alpha) * (1 + 1e-12) + 1e-300
     assert tyre_force(alpha + step, c, cap, True) >= f - 1e-9 * cap
 
 
