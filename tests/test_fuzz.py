@@ -1034,6 +1034,8 @@ RUN_EDITS = st.sampled_from(
         ("timeseries.parquet", "truncate"), ("timeseries.parquet", "empty"),
         ("timeseries.parquet", "dir"), ("timeseries.parquet", "drop_s"),
         ("timeseries.parquet", "no_rows"), ("timeseries.parquet", "text_column"),
+        ("timeseries.parquet", "nan_x"), ("timeseries.parquet", "inf_s"),
+        ("timeseries.parquet", "one_row"), ("scenario.json", "bad_direction"),
         ("metrics.json", "not_json"), ("metrics.json", "list"), ("metrics.json", "curves_str"),
         ("metrics.json", "curve_no_start"), ("metrics.json", "missing"),
         ("scenario.json", "not_json"), ("scenario.json", "no_route"),
@@ -1064,6 +1066,12 @@ def _edit_run(run: Path, file: str, how: str) -> None:
             frame.iloc[:0].to_parquet(f)
         elif how == "text_column":
             frame.assign(v=frame["v"].astype(str)).to_parquet(f)
+        elif how == "nan_x":
+            frame.assign(x=np.nan).to_parquet(f)
+        elif how == "inf_s":
+            frame.assign(s=np.where(np.arange(len(frame)) == 7, np.inf, frame["s"])).to_parquet(f)
+        elif how == "one_row":
+            frame.iloc[:1].to_parquet(f)
     elif file != "none":
         data = _json.loads(f.read_text())
         edits = {
@@ -1073,6 +1081,9 @@ def _edit_run(run: Path, file: str, how: str) -> None:
             "no_route": _json.dumps({k: v for k, v in data.items() if k != "route"}),
             "no_vehicle": _json.dumps({k: v for k, v in data.items() if k != "vehicle"}),
             "bad_route": _json.dumps({**data, "route": {**data.get("route", {}), "start": "x"}}),
+            "bad_direction": _json.dumps(
+                {**data, "route": {**data.get("route", {}), "direction": "sideways"}}
+            ),
             "width_str": _json.dumps({**data, "vehicle": {**data.get("vehicle", {}), "width": 0}}
                                      | {"vehicle": {"width": "w"}}),
         }  # fmt: skip
@@ -1083,17 +1094,21 @@ def _edit_run(run: Path, file: str, how: str) -> None:
             f.write_text(text)
 
 
-@settings(max_examples=examples(34), **SETTINGS)
-@given(RUN_EDITS, st.sampled_from(["plot", "render"]))
+@settings(max_examples=examples(60), **SETTINGS)
+@given(RUN_EDITS, st.sampled_from(["plot", "render"]), st.sampled_from([None, 2, 3, 99]))
 def test_mutated_run_folders(
     short_run: tuple[Path, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str],
-    edit: tuple[str, str], command: str,
+    edit: tuple[str, str], command: str, curve: int | None,
 ) -> None:  # fmt: skip
+    """A broken run folder, drawn whole or on a curve: the run (1000-1100 m) drives into
+    curve 2, not curve 3, and the road has no curve 99."""
     run = tmp_path / os.urandom(3).hex()
     shutil.copytree(short_run[1], run)
     _edit_run(run, *edit)
     gif = ["render", str(run), "-o", str(run / "a.gif")]
     argv = ["plot", str(run)] if command == "plot" else gif
+    if curve is not None:
+        argv += ["--curve", str(curve)]
     names = (edit[0], str(run)) if edit[0] != "none" else (str(run),)
     judge(f"run folder ({command})", argv, names, capsys)
     shutil.rmtree(run, ignore_errors=True)

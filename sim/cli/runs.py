@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from sim.cli.common import Group, add, compile_notice, timeout_option
@@ -76,6 +77,7 @@ def _render(args: argparse.Namespace) -> int:
         curve=args.curve,
         start=args.start,
         stop=args.stop,
+        say=lambda m: print(f"note: {m}", file=sys.stderr),
     )
     print(f"wrote {out}")
     return 0

@@ -162,7 +162,10 @@ def _drives_import(args: argparse.Namespace) -> int:
     from sim.config import drive_file
     from sim.study.drive_import import import_drive, read_mapping
 
-    out = import_drive(args.file, read_mapping(args.mapping), args.output, args.map, args.driver)
+    out = import_drive(
+        args.file, read_mapping(args.mapping), args.output, args.map, args.driver,
+        say=lambda m: print(f"note: {m}", file=sys.stderr),
+    )  # fmt: skip
     drive = drive_file.load_checked(out)
     valid = drive.columns.get("lane_valid")
     seen = 100.0 * float(np.mean(valid)) if valid is not None else 100.0
@@ -187,7 +190,10 @@ def _calibrate(args: argparse.Namespace) -> int:
         offsets=args.offsets,
     )
     curves_only = not args.all_samples
-    ldm = fit_ldm(samples.U, samples.D, curves_only=curves_only, intercept=args.intercept)
+    try:
+        ldm = fit_ldm(samples.U, samples.D, curves_only=curves_only, intercept=args.intercept)
+    except CalibrationError as exc:
+        raise CalibrationError(f"{args.drive}: {exc}") from None
     try:
         eldm = fit_eldm(samples.U, samples.D)
     except CalibrationError as exc:

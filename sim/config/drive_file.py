@@ -209,12 +209,17 @@ def load_checked(path: str | Path) -> Drive:
             f"(sample period {period:g} s)"
         )
     coherent(cols, str(p))
+    direction = meta.get("ldmsim.direction")
+    if direction is not None and direction not in ("forward", "backward"):
+        raise DriveError(
+            f"{p}: metadata ldmsim.direction = {direction!r}; allowed 'forward' or 'backward'"
+        )
     return Drive(
         cols["x"],
         cols["y"],
         str(p),
         meta.get("ldmsim.map"),
-        meta.get("ldmsim.direction"),
+        direction,
         meta.get("ldmsim.driver"),
         cols,
     )

@@ -14,6 +14,7 @@ following the car.
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -59,6 +60,7 @@ def render_window(
     start: float | None = None,
     stop: float | None = None,
     margin: float = 150.0,
+    where: str = "the run",
 ) -> tuple[float, float, str]:
     """The stations ``(from, to)`` to draw and what they are: ``--from/--to``, else the
     evaluation curve asked for, else the worst (smallest border distance) with ``margin``,
@@ -72,7 +74,8 @@ def render_window(
     if curve is not None and curve not in curves:
         from sim.config.errors import UserError
 
-        raise UserError(f"the run has no evaluation curve {curve}; it has {sorted(curves)}")
+        have = sorted(curves)
+        raise UserError(f"{where}: the run has no evaluation curve {curve}; it has {have}")
     if number is None or number not in curves:
         return float(s[0]), float(s[-1]), "the whole run"
     c = curves[number]
@@ -89,19 +92,12 @@ def render_run(
     stop: float | None = None,
     size: tuple[int, int] = (720, 360),
     scaling: float = 8.0,
+    say: Callable[[str], None] | None = None,
 ) -> Path:
     """A GIF of a run around its worst evaluation curve (or ``curve``, or ``start`` to
     ``stop`` [m]): the ego lane's borders, the car's footprint (highway-env's vehicle
     graphics on its off-screen surface) and the planned path ahead of it, one frame every
-    ``every`` steps."""
-    os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
-    os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
-    import pygame
-    from highway_env.road.graphics import WorldSurface
-    from highway_env.vehicle.graphics import VehicleGraphics
-    from highway_env.vehicle.kinematics import Vehicle
-    from PIL import Image
-
+    ``every`` steps. ``say`` hears what looks wrong but is drawn (one frame)."""
     from sim.config.errors import UserError
 
     run = Path(run_dir)
@@ -118,10 +114,22 @@ def render_run(
     frame, scenario, metrics = folder.frame, folder.scenario, folder.metrics
     road = run_road(folder)
     s = frame["s"].to_numpy()
-    a, b, what = render_window(metrics, s, curve, start, stop)
+    a, b, what = render_window(metrics, s, curve, start, stop, where=str(run))
     steps = np.flatnonzero((s >= a) & (s <= b))
     if steps.size == 0:
         raise UserError(f"{run}: the run has no step between {a:.0f} and {b:.0f} m")
+    if steps.size > 1 and every >= steps.size and say is not None:
+        say(f"--every {every} is more than the {steps.size} steps of {what}: one frame")
+    # the renderer is heavy (1-2 s): only once the folder and the options are good
+    os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+    os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
+    os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")  # its banner is not our output
+    import pygame
+    from highway_env.road.graphics import WorldSurface
+    from highway_env.vehicle.graphics import VehicleGraphics
+    from highway_env.vehicle.kinematics import Vehicle
+    from PIL import Image
+
     hroad = highway_road(road)
     vp = scenario["vehicle"]
     pygame.display.init()

@@ -114,6 +114,24 @@ def _load_run(run_dir: Path) -> tuple[Any, Road, dict[str, Any]]:
     return folder.frame, run_road(folder), folder.scenario
 
 
+def _drawn_curve(run_dir: Path, road: Road, frame: Any, number: int) -> Any:
+    """The evaluation curve ``number`` of the run's road, which the run must have driven."""
+    from sim.config.errors import UserError
+
+    have = sorted(c.number for c in road.curves)
+    if number not in have:
+        raise UserError(f"{run_dir}: the run's road has no evaluation curve {number}; it has "
+                        f"{have or 'none'}")  # fmt: skip
+    c = road.curve(number)
+    s = frame["s"].to_numpy()
+    if not np.any((s >= c.s_start - 150.0) & (s <= c.s_end + 150.0)):
+        raise UserError(
+            f"{run_dir}: the run drove stations {s.min():.0f}-{s.max():.0f} m, not curve "
+            f"{number} ({c.s_start:.0f}-{c.s_end:.0f} m)"
+        )
+    return c
+
+
 def run_figures(run_dir: Path, curve: int | None = None, out: Path | None = None) -> list[Path]:
     """Offset (Fig. 8 style) and curvature (Fig. 9 style) figures of a run folder.
 
@@ -124,7 +142,7 @@ def run_figures(run_dir: Path, curve: int | None = None, out: Path | None = None
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = [_offset_curvature_figure(frame, road, scenario, None, out_dir / "run.png")]
     if curve is not None:
-        c = road.curve(curve)
+        c = _drawn_curve(run_dir, road, frame, curve)
         paths.append(
             _offset_curvature_figure(
                 frame, road, scenario, (c.s_start, c.s_end, c.number), out_dir / f"curve{curve}.png"

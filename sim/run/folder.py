@@ -14,12 +14,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from sim.config.errors import UserError
 
 #: the per-step columns the readers draw (sim.run.result.SERIES has them all)
 COLUMNS = ("s", "d", "x", "y", "yaw", "v", "yaw_rate", "path_x", "path_y", "path_d",
            "path_curvature")  # fmt: skip
 VEHICLE_KEYS = ("length", "width", "rear_overhang")
+#: the car's own state: finite at every step of a run (the planned path's may not be)
+STATE_COLUMNS = ("s", "d", "x", "y", "yaw", "v", "yaw_rate")
 
 
 @dataclass(frozen=True)
@@ -105,6 +109,13 @@ def read_run(run_dir: str | Path) -> RunFolder:
     for c in COLUMNS:
         if frame[c].dtype.kind not in "fiu":
             raise UserError(f"{series}: column {c!r} is not numeric ({frame[c].dtype})")
+    for c in STATE_COLUMNS:
+        bad = (~np.isfinite(frame[c].to_numpy(dtype=float))).nonzero()[0]
+        if bad.size:
+            raise UserError(
+                f"{series}: column {c!r} is not a finite number at row {bad[0]} "
+                f"({bad.size} of {len(frame)} rows; a run writes the car's state at every step)"
+            )
     metrics = _json_object(run / "metrics.json")
     _check_metrics(run / "metrics.json", metrics)
     scenario = _json_object(run / "scenario.json")
@@ -122,8 +133,13 @@ def run_road(folder: RunFolder) -> Any:
     sc = folder.scenario
     try:
         route = RouteConfig(**{**sc["route"], "map": sc["map"]})
-    except (ValidationError, TypeError) as exc:
-        first = str(exc).splitlines()[0]
+    except ValidationError as exc:
+        e = exc.errors()[0]
+        key = ".".join(str(k) for k in e["loc"])
+        msg = str(e["msg"]).removeprefix("Value error, ")
         where = folder.path / "scenario.json"
-        raise UserError(f"{where}: its route is not one ({first})") from None
+        raise UserError(f"{where}: route.{key} = {e.get('input')!r}: {msg}") from None
+    except TypeError as exc:
+        where = folder.path / "scenario.json"
+        raise UserError(f"{where}: its route is not one ({exc})") from None
     return scenario_road(sc["map"], route)

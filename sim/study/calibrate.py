@@ -157,6 +157,14 @@ def offsets_source(drive: Drive, offsets: str = "auto") -> str:
         raise DriveError(f"{drive.source}: offsets from the camera need lane_left and lane_right")
     if offsets not in OFFSET_SOURCES:
         raise DriveError(f"offsets {offsets!r}; allowed: {', '.join(OFFSET_SOURCES)}")
+    valid = drive.columns.get("lane_valid")
+    if has_camera and valid is not None and not np.any(valid > 0.5):
+        if offsets == "camera":
+            raise DriveError(
+                f"{drive.source}: column 'lane_valid' is 0 at every sample: the camera never "
+                "saw the lane (--offsets position takes the offsets from x, y)"
+            )
+        has_camera = False  # auto: a camera that never saw the lane is no camera
     return "camera" if offsets == "camera" or (offsets == "auto" and has_camera) else "position"
 
 

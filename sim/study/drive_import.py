@@ -38,6 +38,7 @@ when the lane points left of the car).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -81,6 +82,7 @@ MIN_WIDTH, MAX_WIDTH = 2.0, 6.0  # [m] a plausible lane
 class Signal:
     column: str
     factor: float  # to SI, sign included
+    unit: str = ""  # as the mapping declares it
 
 
 @dataclass(frozen=True)
@@ -124,7 +126,7 @@ def read_mapping(path: str | Path) -> Mapping:
         sign = spec.get("sign", 1)
         if isinstance(sign, bool) or not isinstance(sign, (int, float)) or sign not in (1, -1):
             raise DriveError(f"{where}.sign = {sign!r}; allowed: 1 or -1")
-        signals[key] = Signal(spec["column"], UNITS[key][unit] * sign)
+        signals[key] = Signal(spec["column"], UNITS[key][unit] * sign, unit)
     missing = [k for k in REQUIRED if k not in signals]
     if missing:
         raise DriveError(f"{p}: [drive] needs the signal(s) {missing}")
@@ -193,7 +195,13 @@ MAX_SAMPLES = 20_000_000  # on the output clock: what a day at 200 Hz holds
 MAX_GAP = 5.0  # [s] a gap between two samples longer than this is not bridged
 
 
-def _check_clock(src: str, column: str, t: FloatArray, rate: float) -> None:
+#: [m/s] a negative speed down to this is a standing car's sensor noise (read as 0)
+STANDSTILL_NOISE = 0.5
+
+
+def _check_clock(
+    src: str, column: str, t: FloatArray, rate: float, say: Callable[[str], None]
+) -> None:
     """The time column before any work on it: its span (a day at most: a unit mistake or a
     1e12 typo would resample to terabytes), the output samples it makes, its typical step
     (1 ms to 10 s between samples; else the unit is wrong) and its gaps (none longer than
@@ -222,6 +230,12 @@ def _check_clock(src: str, column: str, t: FloatArray, rate: float) -> None:
             f"{src}: column {column!r} (time) jumps {steps[gap]:.1f} s at row {gap + 1} "
             f"(at most {MAX_GAP:g} s are bridged): split the recording there"
         )
+    bridged = np.flatnonzero(steps > max(1.0, 10.0 * typical))
+    if bridged.size:
+        say(
+            f"{src}: column {column!r} (time) has {bridged.size} gap(s) of up to "
+            f"{steps[gap]:.1f} s (first at row {bridged[0] + 1}), bridged by interpolation"
+        )
 
 
 def _fixes(t: FloatArray, a: FloatArray, b: FloatArray) -> NDArray[np.bool_]:
@@ -240,16 +254,26 @@ def _check_range(path: str, name: str, column: str, v: FloatArray, limit: float,
         )
 
 
-def _sign_check(path: str, column: str, a: FloatArray, b: FloatArray, what: str) -> None:
-    """``a`` and ``b`` should move together; a clear anticorrelation is a flipped sign."""
+def _correlation(a: FloatArray, b: FloatArray) -> float | None:
+    """The correlation of ``a`` and ``b`` where both are finite (None: too few, or flat)."""
     ok = np.isfinite(a) & np.isfinite(b)
     if ok.sum() < 50 or np.std(a[ok]) == 0.0 or np.std(b[ok]) == 0.0:
-        return
-    r = float(np.corrcoef(a[ok], b[ok])[0, 1])
-    if r < -0.3:
+        return None
+    return float(np.corrcoef(a[ok], b[ok])[0, 1])
+
+
+def _flip(s: Signal) -> str:
+    """How to flip a signal's sign in the mapping."""
+    return "set sign = -1 in the mapping" if s.factor > 0 else "drop its sign = -1 in the mapping"
+
+
+def _sign_check(path: str, s: Signal, a: FloatArray, b: FloatArray, what: str) -> None:
+    """``a`` and ``b`` should move together; a clear anticorrelation is a flipped sign."""
+    r = _correlation(a, b)
+    if r is not None and r < -0.3:
         raise DriveError(
-            f"{path}: column {column!r} has the wrong sign: it contradicts {what} "
-            f"(correlation {r:.2f}); set sign = -1 in the mapping"
+            f"{path}: column {s.column!r} has the wrong sign: it contradicts {what} "
+            f"(correlation {r:.2f}); {_flip(s)}"
         )
 
 
@@ -291,7 +315,8 @@ def _scale_checks(
     ratio = distance_ratio(t, x, y, cols["speed"])
     if ratio is not None and not 0.8 < ratio < 1.25:
         raise DriveError(
-            f"{src}: column {sig['speed'].column!r} (speed) covers {1 / ratio:.2f} times "
+            f"{src}: column {sig['speed'].column!r} (speed) covers "
+            f"{1 / ratio if ratio > 0.0 else math.inf:.2f} times "
             "the distance the positions do: check its unit"
         )
     r, vk = cols["yaw_rate"], cols["speed"] * cols["lane_curvature"]
@@ -331,26 +356,34 @@ def _scale_checks(
                 f"{sig['lane_heading'].column!r} (lane heading): check its unit (deg as rad?)"
             )
     # the track's turning against the yaw rate: a mirrored track (latitude and longitude
-    # swapped, or x and y) turns the other way. Headings of 5 s chords (GPS noise averages
-    # out), their change against the yaw rate integrated over the same 5 s.
+    # swapped, or x and y) turns the other way
+    agree = _track_turning(t, x, y, r)
+    if agree is not None and agree < -0.3:
+        raise DriveError(
+            f"{src}: the positions turn against column {sig['yaw_rate'].column!r} (yaw "
+            f"rate; correlation {agree:.2f}): a mirrored track - latitude and longitude "
+            "(or x and y) swapped?"
+        )
+
+
+def _track_turning(t: FloatArray, x: FloatArray, y: FloatArray, r: FloatArray) -> float | None:
+    """How the track's turning agrees with the yaw rate ``r`` (a correlation; None: too
+    little turning). Headings of 5 s chords (GPS noise averages out), their change against
+    the yaw rate integrated over the same 5 s."""
     step = max(1, round(5.0 / float(np.median(np.diff(t)))))
-    if t.size > 6 * step:
-        hx, hy = x[step:] - x[:-step], y[step:] - y[:-step]
-        heading = np.unwrap(np.arctan2(hy, hx))
-        turn = heading[step:] - heading[:-step]
-        yaw_sum = np.concatenate(([0.0], np.cumsum(0.5 * (r[1:] + r[:-1]) * np.diff(t))))
-        mid = np.arange(turn.size) + step // 2  # the chords' centres are step apart
-        yawed = yaw_sum[mid + step] - yaw_sum[mid]
-        fast = (np.hypot(hx, hy)[step:] > 30.0) & (np.hypot(hx, hy)[:-step] > 30.0)
-        use = fast & (np.abs(yawed) > 0.05)
-        if use.sum() > 50:
-            agree = float(np.corrcoef(turn[use], yawed[use])[0, 1])
-            if agree < -0.3:
-                raise DriveError(
-                    f"{src}: the positions turn against column {sig['yaw_rate'].column!r} (yaw "
-                    f"rate; correlation {agree:.2f}): a mirrored track - latitude and longitude "
-                    "(or x and y) swapped?"
-                )
+    if t.size <= 6 * step:
+        return None
+    hx, hy = x[step:] - x[:-step], y[step:] - y[:-step]
+    heading = np.unwrap(np.arctan2(hy, hx))
+    turn = heading[step:] - heading[:-step]
+    yaw_sum = np.concatenate(([0.0], np.cumsum(0.5 * (r[1:] + r[:-1]) * np.diff(t))))
+    mid = np.arange(turn.size) + step // 2  # the chords' centres are step apart
+    yawed = yaw_sum[mid + step] - yaw_sum[mid]
+    fast = (np.hypot(hx, hy)[step:] > 30.0) & (np.hypot(hx, hy)[:-step] > 30.0)
+    use = fast & (np.abs(yawed) > 0.05)
+    if use.sum() <= 50:
+        return None
+    return float(np.corrcoef(turn[use], yawed[use])[0, 1])
 
 
 def import_drive(
@@ -359,8 +392,10 @@ def import_drive(
     output: str | Path,
     net: str | Path | None = None,
     driver: str | None = None,
+    say: Callable[[str], None] | None = None,
 ) -> Path:
-    """Convert a recording to an ``ldmsim-drive/1`` file; returns its path."""
+    """Convert a recording to an ``ldmsim-drive/1`` file; returns its path. ``say`` hears
+    what the import accepted but changed or bridged (a note each)."""
     from sim.config import drive_file
 
     path = Path(source)
@@ -393,15 +428,24 @@ def import_drive(
         raise DriveError(
             f"{src}: column {sig['time'].column!r} (time) does not increase at row {back[0] + 1}"
         )
-    _check_clock(src, sig["time"].column, t, mapping.rate)
+    tell = say or (lambda _: None)
+    _check_clock(src, sig["time"].column, t, mapping.rate, tell)
     _check_range(src, "speed", sig["speed"].column, v["speed"], 70.0, "check the unit: m/s?")
-    backwards = np.flatnonzero(v["speed"] < -0.5)
+    backwards = np.flatnonzero(v["speed"] < -STANDSTILL_NOISE)
     if backwards.size:
         raise DriveError(
             f"{src}: column {sig['speed'].column!r} (speed) is {v['speed'][backwards[0]]:g} m/s "
             f"at row {backwards[0]} ({100 * backwards.size / rows:.0f} % of the rows negative): "
             "a drive goes forward; sign = -1 in the mapping?"
         )
+    noise = np.flatnonzero(v["speed"] < 0.0)
+    if noise.size:
+        tell(
+            f"{src}: column {sig['speed'].column!r} (speed) is slightly negative in "
+            f"{noise.size} row(s) (down to {v['speed'].min():.3g} m/s, first at row "
+            f"{noise[0]}): read as 0 (standstill noise)"
+        )
+        v["speed"] = np.maximum(v["speed"], 0.0)
     _check_range(src, "yaw rate", sig["yaw_rate"].column, v["yaw_rate"], 2.0, "deg/s as rad/s?")
     for k in ("lane_left", "lane_right"):
         finite = np.where(np.isfinite(v[k]), v[k], 0.0)
@@ -449,6 +493,15 @@ def import_drive(
                 f"{'positive' if side == 'left' else 'negative'} (+ left); sign = -1?"
             )
     if not valid.any():
+        sides = np.isfinite(width) & (left > 0.0) & (right < 0.0)
+        if sides.any():
+            w = float(np.median(width[sides]))
+            raise DriveError(
+                f"{src}: the lane between columns {sig['lane_left'].column!r} and "
+                f"{sig['lane_right'].column!r} is {w:.3g} m wide (median; allowed "
+                f"{MIN_WIDTH:g}-{MAX_WIDTH:g} m): check their unit "
+                f"(declared {sig['lane_left'].unit!r})"
+            )
         raise DriveError(f"{src}: the lane camera never sees a lane (every sample masked)")
     # a sample on the output clock is valid where every source sample around it is
     near = np.interp(out_t, t, valid.astype(float)) > 1.0 - 1e-9
@@ -462,11 +515,20 @@ def import_drive(
         cols["lat"], cols["lon"] = pa, pb
     # the signs the camera's signals must have against the car's own motion
     kappa_v = cols["lane_curvature"] * cols["speed"]
-    _sign_check(src, sig["lane_curvature"].column, kappa_v, cols["yaw_rate"], "the yaw rate")
+    against = _correlation(kappa_v, cols["yaw_rate"])
+    track = _track_turning(out_t, x, y, cols["yaw_rate"])
+    if against is not None and against < -0.3 and track is not None and track < -0.3:
+        # the lane and the track turn one way, the yaw rate the other: the yaw rate is wrong
+        raise DriveError(
+            f"{src}: column {sig['yaw_rate'].column!r} (yaw rate) has the wrong sign: it "
+            f"contradicts both the lane curvature (correlation {against:.2f}) and the "
+            f"positions' turning ({track:.2f}); {_flip(sig['yaw_rate'])}"
+        )
+    _sign_check(src, sig["lane_curvature"], kappa_v, cols["yaw_rate"], "the yaw rate")
     mid = 0.5 * (cols["lane_left"] + cols["lane_right"])
     _sign_check(
         src,
-        sig["lane_heading"].column,
+        sig["lane_heading"],
         np.gradient(mid, dt),
         cols["speed"] * cols["lane_heading"],
         "the lateral motion in the lane",
@@ -513,6 +575,51 @@ def _map_frame(meta_path: Path) -> tuple[str, tuple[float, float]]:
     return projection, (float(offset[0]), float(offset[1]))
 
 
+def _is_metric(projection: str) -> bool:
+    """Whether a PROJ definition is a planar frame whose axes are in metres."""
+    import pyproj
+
+    crs = pyproj.CRS.from_user_input(projection)
+    return bool(crs.is_projected) and all(
+        a.unit_name in ("metre", "meter") for a in crs.axis_info
+    )
+
+
+#: [m] how far from a net's area a drive may lie and still be on that map
+NET_MARGIN = 1000.0
+
+
+def _check_on_net(net: Path, meta_path: Path, x: FloatArray, y: FloatArray) -> None:
+    """The drive placed by the map's projection and offset must reach the net's area (its
+    ``convBoundary``): a wrong offset or projection puts it kilometres away, where every
+    later check would blame the recording."""
+    import re
+
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
+        raise DriveError(
+            f"{meta_path}: its 'projection' and 'net_offset' place the drive at non-finite "
+            "coordinates: check them"
+        )
+    with net.open("rb") as f:
+        head = f.read(1 << 16).decode("utf-8", errors="replace")
+    m = re.search(r'convBoundary="([^"]+)"', head)
+    try:
+        x0, y0, x1, y1 = (float(v) for v in m.group(1).split(",")) if m else (math.nan,) * 4
+    except ValueError:
+        return
+    if not all(math.isfinite(v) for v in (x0, y0, x1, y1)):
+        return  # a net without a boundary: nothing to compare with
+    gap = np.hypot(np.maximum(np.maximum(x0 - x, x - x1), 0.0),
+                   np.maximum(np.maximum(y0 - y, y - y1), 0.0))  # fmt: skip
+    if float(gap.min()) > NET_MARGIN:
+        raise DriveError(
+            f"{meta_path}: its 'projection' and 'net_offset' place the drive "
+            f"{float(gap.min()) / 1000.0:.3g} km from the net's area "
+            f"[{x0:g}, {y0:g}, {x1:g}, {y1:g}] m (allowed: within {NET_MARGIN / 1000.0:g} km): "
+            "check them, or --map"
+        )
+
+
 def _project(
     lat: FloatArray, lon: FloatArray, net: str | Path | None
 ) -> tuple[FloatArray, FloatArray, str]:
@@ -530,12 +637,20 @@ def _project(
         if meta_path.is_file():
             projection, (ox, oy) = _map_frame(meta_path)
             try:
+                metric = _is_metric(projection)
                 x, y = LocalFrame(projection).to_xy(lat, lon)
             except Exception as exc:  # pyproj raises its own errors for a bad definition
                 raise DriveError(
                     f"{meta_path}: 'projection' is not a usable projection ({type(exc).__name__})"
                 ) from None
-            return x + ox, y + oy, projection
+            if not metric:
+                raise DriveError(
+                    f"{meta_path}: 'projection' {projection!r} is not a planar frame in metres "
+                    "(allowed: a projected CRS, e.g. +proj=tmerc or UTM)"
+                )
+            x, y = x + ox, y + oy
+            _check_on_net(n, meta_path, x, y)
+            return x, y, projection
         import sumolib
 
         try:

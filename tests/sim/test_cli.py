@@ -280,6 +280,9 @@ def test_render_takes_whole_steps_and_writes_a_gif(
     assert main(["render", str(run), "-o", str(tmp_path / "a.png")]) == 2
     assert "name a .gif file" in _last_error(capsys)
     assert main(["render", str(run), "--every", "100000", "-o", str(tmp_path / "one.gif")]) == 0
+    assert "note: --every 100000 is more than the" in capsys.readouterr().err  # one frame
+    assert main(["render", str(run), "--curve", "99", "-o", str(tmp_path / "b.gif")]) == 2
+    assert _last_error(capsys).startswith(f"ldmsim: error: {run}: the run has no evaluation")
     folder = tmp_path / "gifs"
     folder.mkdir()
     assert main(["render", str(run), "-o", str(folder), "--from", "1000", "--to", "1100"]) == 0

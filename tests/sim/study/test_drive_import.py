@@ -283,6 +283,16 @@ def test_a_map_that_cannot_place_the_drive_is_named(original: Path, tmp_path: Pa
         with pytest.raises(DriveError, match=why) as info:
             import_drive(rec, mapping, tmp_path / "c.parquet", net=net)
         assert "s_curve.map.json" in str(info.value)
+    # a projection or an offset that puts the drive off its map blames the map, not the drive
+    for edit, why in (
+        ({"projection": "+proj=longlat +datum=WGS84"}, "is not a planar frame in metres"),
+        ({"net_offset": [1e300, 1e300]}, "place the drive .* km from the net's area"),
+        ({"net_offset": [5e5, 0.0]}, r"place the drive 499 km from the net's area"),
+    ):
+        (folder / "s_curve.map.json").write_text(json.dumps({**meta, **edit}))
+        with pytest.raises(DriveError, match=why) as info:
+            import_drive(rec, mapping, tmp_path / "c.parquet", net=net)
+        assert str(info.value).startswith(f"{folder / 's_curve.map.json'}: ")
     (folder / "s_curve.map.json").write_text(json.dumps(meta))
     out = import_drive(rec, mapping, tmp_path / "d.parquet", net=Path(os.path.relpath(net)))
     stored = drive_file.load(out).map
@@ -454,3 +464,81 @@ def test_lane_edges_in_cm_declared_m_and_a_bool_speed_are_caught(
     frame.assign(VelocityX=frame["VelocityX"] > 0.0).to_csv(flag, index=False)
     with pytest.raises(DriveError, match=r"flag\.csv: column 'VelocityX'"):
         import_drive(flag, mapping, tmp_path / "flag.parquet")
+
+
+def test_what_the_import_accepts_but_changes_it_says(original: Path, tmp_path: Path) -> None:
+    """Standstill noise (-0.02 m/s) is read as 0 and a 4 s gap is bridged, each with a note
+    naming the file and the column; the clean recording gets no note."""
+    frame = _foreign(original, tmp_path / "rec.csv", np.random.default_rng(8))
+    mapping = read_mapping(_mapping(tmp_path))
+    notes: list[str] = []
+    import_drive(tmp_path / "rec.csv", mapping, tmp_path / "clean.parquet", say=notes.append)
+    assert notes == []
+    noisy = tmp_path / "noisy.csv"
+    speed = frame["VelocityX"].to_numpy().copy()
+    speed[4000:4004] = -0.02
+    frame.assign(VelocityX=speed).to_csv(noisy, index=False)
+    out = import_drive(noisy, mapping, tmp_path / "noisy.parquet", say=notes.append)
+    assert notes == [
+        f"{noisy}: column 'VelocityX' (speed) is slightly negative in 4 row(s) (down to "
+        "-0.02 m/s, first at row 4000): read as 0 (standstill noise)"
+    ]
+    assert drive_file.load_checked(out).columns["speed"].min() >= 0.0
+    gap = tmp_path / "gap.csv"
+    frame.drop(index=range(2000, 2399)).to_csv(gap, index=False)
+    notes.clear()
+    import_drive(gap, mapping, tmp_path / "gap.parquet", say=notes.append)
+    assert len(notes) == 1 and notes[0].startswith(f"{gap}: column 'GPS_time' (time) has 1 gap")
+    assert "of up to 4.0 s (first at row 2000), bridged" in notes[0]
+
+
+def test_a_flipped_yaw_rate_or_lane_edges_in_cm_are_named_as_such(
+    original: Path, tmp_path: Path
+) -> None:
+    """A flipped yaw rate contradicts both the lane curvature and the track: the yaw rate
+    is named (not the curvature); a flipped curvature is the curvature. Lane edges in m
+    declared cm make a 4 cm lane: both columns and the declared unit are named."""
+    _foreign(original, tmp_path / "rec.csv", np.random.default_rng(9))
+    rec = tmp_path / "rec.csv"
+    yaw = {'"YawRate", unit = "rad/s" }': '"YawRate", unit = "rad/s", sign = -1 }'}
+    with pytest.raises(DriveError, match=r"rec\.csv: column 'YawRate' \(yaw rate\) has the "
+                       r"wrong sign: it contradicts both .*; drop its sign = -1"):  # fmt: skip
+        import_drive(rec, read_mapping(_mapping(tmp_path, **yaw)), tmp_path / "a.parquet")
+    curv = {'"LaneCurvature", unit = "1/m" }': '"LaneCurvature", unit = "1/m", sign = -1 }'}
+    with pytest.raises(DriveError, match=r"column 'LaneCurvature' has the wrong sign"):
+        import_drive(rec, read_mapping(_mapping(tmp_path, **curv)), tmp_path / "b.parquet")
+    cm = {
+        '"LaneEdgePositionLeft", unit = "m"': '"LaneEdgePositionLeft", unit = "cm"',
+        '"LaneEdgePositionRight", unit = "m"': '"LaneEdgePositionRight", unit = "cm"',
+    }
+    with pytest.raises(DriveError, match=r"between columns 'LaneEdgePositionLeft' and "
+                       r"'LaneEdgePositionRight' is 0\.037 m wide .*declared 'cm'"):  # fmt: skip
+        import_drive(rec, read_mapping(_mapping(tmp_path, **cm)), tmp_path / "c.parquet")
+
+
+def test_a_drive_file_names_itself_for_its_direction_its_lane_and_its_curves(
+    original: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A direction that is neither way; a camera that never saw the lane (``auto`` takes
+    the positions, ``camera`` says why it cannot); a drive without curves to calibrate on:
+    each error names the drive file."""
+    from sim.study.calibrate import offsets_source
+
+    d = drive_file.load_checked(original)
+    meta = {"map": str(S_CURVE_NET)}
+    side = drive_file.write(tmp_path / "side.parquet", d.columns, {**meta, "direction": "up"})
+    with pytest.raises(DriveError, match=r"side\.parquet: metadata ldmsim\.direction = 'up'"):
+        drive_file.load_checked(side)
+    blind = drive_file.write(
+        tmp_path / "blind.parquet", {**d.columns, "lane_valid": 0.0 * d.columns["t"]}, meta
+    )
+    assert offsets_source(drive_file.load_checked(blind), "auto") == "position"
+    with pytest.raises(DriveError, match=r"blind\.parquet: column 'lane_valid' is 0 at every"):
+        offsets_source(drive_file.load_checked(blind), "camera")
+    first = d.columns["t"] <= 15.0  # the first 375 m: the s-curve's straight
+    straight = drive_file.write(
+        tmp_path / "straight.parquet", {k: v[first] for k, v in d.columns.items()}, meta
+    )
+    assert main(["calibrate", str(straight), "-o", str(tmp_path / "p.toml")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith(f"ldmsim: error: {straight}: LDM: 0 samples cannot determine"), err
