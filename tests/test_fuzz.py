@@ -1014,17 +1014,29 @@ def test_fuzzed_render_options(
 
 
 @settings(max_examples=examples(20), **SETTINGS)
-@given(st.sampled_from(["", " ", "scenario", "folder", "new/j.xml", "j.xml", "run"]))
+@given(st.sampled_from(["", " ", "scenario", "folder", "new/j.xml", "j.xml", "run", "newdir/",
+                        "notes.toml", "old.xml"]))  # fmt: skip
 def test_fuzzed_junit_targets(
     short_run: tuple[Path, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str], where: str
 ) -> None:
+    """Where ``--junit`` may write: a new file or folder, an earlier report; never over a
+    scenario or another file (``notes.toml`` is not a report)."""
     scenario = short_run[0]
     before = scenario.read_text()
+    out = tmp_path / os.urandom(3).hex()
+    out.mkdir()
+    (out / "notes.toml").write_text("mine = 1\n")
+    (out / "old.xml").write_text('<?xml version="1.0"?><testsuites name="x"></testsuites>')
     target = {
-        "scenario": str(scenario), "folder": str(tmp_path), "run": str(short_run[1]),
-    }.get(where, str(tmp_path / where) if where.strip() else where)  # fmt: skip
-    judge("--junit", ["check", str(scenario), "--junit", target], ("--junit",), capsys)
+        "scenario": str(scenario), "folder": str(out), "run": str(short_run[1]),
+    }.get(where, str(out / where) + ("/" if where.endswith("/") else "") if where.strip()
+          else where)  # fmt: skip
+    code = judge("--junit", ["check", str(scenario), "--junit", target], ("--junit",), capsys)
     assert scenario.read_text() == before  # never written over
+    assert (out / "notes.toml").read_text() == "mine = 1\n"
+    if code == 0 and where == "newdir/":
+        assert (out / "newdir" / "ldmsim-check.xml").is_file()
+    shutil.rmtree(out, ignore_errors=True)
 
 
 # -- run folders read back by plot and render -----------------------------------------------

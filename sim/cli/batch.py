@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -204,8 +205,8 @@ def junit_target(junit: str | None, paths: list[str]) -> Path | None:
     if not junit.strip():
         raise UserError("--junit '': give a file (or a folder) for the JUnit XML")
     target = Path(junit)
-    if target.is_dir():
-        target = target / JUNIT_NAME
+    if target.is_dir() or junit.endswith(("/", os.sep)):
+        target = target / JUNIT_NAME  # a folder, made if it is new
     inputs = {Path(p).resolve() for p in paths}
     for p in paths:
         if Path(p).is_dir():
@@ -214,7 +215,22 @@ def junit_target(junit: str | None, paths: list[str]) -> Path | None:
         raise UserError(
             f"--junit {junit}: that is a scenario being checked; it would be overwritten"
         )
+    if target.is_file() and not _is_junit(target):
+        raise UserError(
+            f"--junit {junit}: the file exists and is not a JUnit report; it would be "
+            "overwritten (allowed: a new file, an earlier report, or a folder)"
+        )
     return target
+
+
+def _is_junit(path: Path) -> bool:
+    """Whether a file is a JUnit XML report (one ``--junit`` may replace)."""
+    try:
+        with path.open("rb") as f:
+            head = f.read(4096)
+    except OSError:
+        return False
+    return head.lstrip().startswith(b"<") and b"<testsuite" in head
 
 
 def _check(args: argparse.Namespace) -> int:

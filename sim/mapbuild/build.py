@@ -453,6 +453,7 @@ def check_xodr(src: Path) -> None:
                         f"{src}: road {rid!r} geometry hdg={text!r} rad: more than 16 turns "
                         "(a heading in degrees, or a typo?)"
                     )
+            _check_xodr_extent(src, rid, g, length)
         for w in road.iter("width"):
             try:
                 a, b, c, d, s0 = (float(w.get(k, "0")) for k in ("a", "b", "c", "d", "sOffset"))
@@ -467,6 +468,51 @@ def check_xodr(src: Path) -> None:
                     f"{src}: road {rid!r} lane width {dict(w.attrib)} goes negative "
                     f"({least:.2f} m) within the road"
                 )
+
+
+MAX_XODR_CURVATURE = 1.0  # [1/m] a radius under 1 m is no road (a car turns on 4-6 m)
+MAX_GEOMETRY_TURNS = 2.0  # one geometry element turning more is a typo (a roundabout: 1)
+
+
+def _check_xodr_extent(src: Path, rid: str, g: Any, length: float) -> None:
+    """One planView geometry within its road: ``s`` from 0, ``s + length`` not past the
+    road's length, its curvature a road's and its turning a few turns at most (netconvert
+    spun for minutes on an arc of 80,000 turns)."""
+    s, glen = float(g.get("s", "0")), float(g.get("length", "0"))
+    tol = 1e-3 + 1e-6 * length  # [m] rounding in the file
+    if not -tol <= s <= length + tol:
+        raise MapError(
+            f"{src}: road {rid!r} geometry s={g.get('s')!r}: outside the road's "
+            f"[0, {length:g}] m"
+        )
+    if s + glen > length + tol:
+        raise MapError(
+            f"{src}: road {rid!r} geometry at s={s:g} with length={g.get('length')!r} runs "
+            f"to {s + glen:g} m, past the road's length {length:g} m"
+        )
+    peak = 0.0
+    for shape in g:
+        for key in ("curvature", "curvStart", "curvEnd"):
+            if key not in shape.attrib:
+                continue
+            text = shape.get(key, "0")
+            try:
+                k = float(text)
+            except ValueError:
+                k = math.nan
+            if not (math.isfinite(k) and abs(k) <= MAX_XODR_CURVATURE):
+                raise MapError(
+                    f"{src}: road {rid!r} geometry at s={s:g} {shape.tag} {key}={text!r}: "
+                    f"allowed a number within ±{MAX_XODR_CURVATURE:g} 1/m (a radius of 1 m "
+                    "or more)"
+                )
+            peak = max(peak, abs(k))
+    if peak * glen > 2.0 * math.pi * MAX_GEOMETRY_TURNS:
+        raise MapError(
+            f"{src}: road {rid!r} geometry at s={s:g} turns {peak * glen / (2.0 * math.pi):.0f} "
+            f"times (length {glen:g} m at up to {peak:g} 1/m; allowed "
+            f"{MAX_GEOMETRY_TURNS:g} turns): a typo in its length or curvature?"
+        )
 
 
 NETCONVERT_TIMEOUT = 120.0  # [s] a rural road takes seconds; a broken file can take minutes

@@ -295,6 +295,12 @@ def test_suite_names_stay_inside_the_output_and_names_are_escaped(tmp_path: Path
         # a road of 136,000 km: once built, resampled at 1 m to gigabytes (the fuzz found it)
         (('length="', 'length="136120998.0" x-length="'), "up to 1e\\+06"),
         ((' x="', ' x="1e12" x-x="'), "beyond 2e\\+07 m from the origin"),
+        # within the road: a geometry before its start, or running 1000 km past its end
+        (('<geometry s="199.862905649"', '<geometry s="-1e9"'), r"s='-1e9': outside the road's"),
+        (('length="146.666666667"><spiral', 'length="999000"><spiral'), "past the road's length"),
+        # a curvature of 1e6 1/m made a kink; an arc of 66 turns spun netconvert for minutes
+        (('curvEnd="0.00227272727272728"', 'curvEnd="1e6"'), r"curvEnd='1e6': allowed .* 1/m"),
+        (('<arc curvature="0.00227272727272727"', '<arc curvature="0.5"'), "turns 8 times"),
     ],
 )
 def test_an_opendrive_file_with_broken_geometry_is_refused_before_netconvert(
