@@ -97,16 +97,24 @@ def drive_arguments(p: argparse.ArgumentParser) -> None:
     direction_option(p, None)
 
 
-def drive_and_road(args: argparse.Namespace) -> tuple[Any, Any]:
-    """The drive of ``args`` and the road it is driven on."""
+def drive_first(args: argparse.Namespace) -> Any:
+    """The drive of ``args``, checked and its map named: before a command loads its heavy
+    modules (a broken drive is said in well under a second)."""
     from sim.config import drive_file as drive_io
     from sim.config.errors import DriveError
-    from sim.world.road import Road
 
     drive = drive_io.load(args.drive)
-    net = args.map or drive.map
-    if net is None:
+    if (args.map or drive.map) is None:
         raise DriveError(f"{args.drive}: the drive names no map; give --map NET")
+    return drive
+
+
+def drive_and_road(args: argparse.Namespace) -> tuple[Any, Any]:
+    """The drive of ``args`` and the road it is driven on."""
+    from sim.world.road import Road
+
+    drive = drive_first(args)
+    net = args.map or drive.map
     return drive, Road.from_net(net, args.direction or drive.direction or "forward")
 
 

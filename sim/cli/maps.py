@@ -165,6 +165,9 @@ def _import(args: argparse.Namespace) -> int:
 def _from_drive(args: argparse.Namespace) -> int:
     import json
 
+    from sim.config.drive_file import load_checked
+
+    load_checked(args.drive)  # a broken drive is said before the map builder loads (1 s)
     from sim.mapbuild.from_drive import TRACK_WARN, rebuild
 
     net = rebuild(args.drive, args.output)

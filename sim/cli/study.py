@@ -18,6 +18,7 @@ from sim.cli.common import (
     direction_option,
     drive_and_road,
     drive_arguments,
+    drive_first,
     offsets_option,
     timeout_option,
 )
@@ -174,6 +175,7 @@ def _drives_import(args: argparse.Namespace) -> int:
 
 
 def _calibrate(args: argparse.Namespace) -> int:
+    drive_first(args)
     from planner.calibration import fit_eldm, fit_ldm
     from planner.errors import CalibrationError
     from sim.config import params_file as params_io
@@ -335,6 +337,10 @@ def _drivers_generate(args: argparse.Namespace) -> int:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
+    if args.drive is not None:  # the drive and its road checked before the heavy modules
+        from sim.study.placement import place_drive
+
+        place_drive(drive_first(args), args.drive, args.map, args.direction)
     from sim.report.study import write_report
     from sim.study.evaluate import PluginPlanner, evaluate_population, evaluate_recorded
     from sim.study.scores import PRINTED, means, paper_means

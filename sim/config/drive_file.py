@@ -123,6 +123,7 @@ def check_columns(cols: dict[str, FloatArray], where: str) -> None:
             )
 
 
+POSITION_JUMP = 50.0  # [m] a step this much beyond what the speed covers is a glitch
 LANE_WIDTH = (2.0, 6.0)  # [m] a lane the camera sees (lane_valid) is this wide
 
 
@@ -152,6 +153,18 @@ def coherent(cols: dict[str, FloatArray], where: str) -> None:
             f"{where}: the positions cover {ratio:.3g} times the distance column "
             "'speed' says (10 s chords): a unit or a column mixed up"
         )
+    t, x, y, v = cols["t"], cols["x"], cols["y"], cols["speed"]
+    if t.size > 1:
+        step = np.hypot(np.diff(x), np.diff(y))
+        allowed = np.maximum(v[1:], v[:-1]) * np.diff(t) + POSITION_JUMP
+        jump = np.flatnonzero(step > allowed)
+        if jump.size:
+            i = int(jump[0])
+            raise DriveError(
+                f"{where}: the position jumps {step[i]:.0f} m between rows {i} and {i + 1} "
+                f"({t[i + 1] - t[i]:g} s at {max(v[i], v[i + 1]):.1f} m/s; allowed "
+                f"{POSITION_JUMP:g} m more than the speed covers): a GPS glitch?"
+            )
     valid = cols.get("lane_valid")
     if valid is not None:
         seen = valid > 0.5
@@ -173,7 +186,7 @@ def load_checked(path: str | Path) -> Drive:
     if not p.is_file():
         raise DriveError(f"{p}: drive file not found")
     try:
-        table = pq.read_table(p)
+        table = pq.ParquetFile(p).read()  # (read_table loads pyarrow.dataset: 0.5 s more)
     except Exception as exc:  # pyarrow raises several kinds for a bad file
         raise DriveError(f"{p}: not a readable Parquet file ({type(exc).__name__})") from None
     meta = {k.decode(): v.decode() for k, v in (table.schema.metadata or {}).items()}

@@ -225,29 +225,12 @@ def evaluate_drive(
     A road with evaluation curves is scored on them; one without (a rebuilt road) on its
     curve stations (road curvature beyond the authors' 2.5e-4 1/m).
     """
-    from sim.config.errors import DriveError
+    from sim.study.placement import place_drive
 
     ref = drive_io.load_checked(drive_path)
-    where = net or ref.map
-    if where is None:
-        raise DriveError(f"{drive_path}: the drive names no map; give --map NET")
-    way = direction or ref.direction or "forward"
-    road = Road.from_net(where, way)
+    placed = place_drive(ref, drive_path, net, direction)
+    where, way, road, s_drive = placed.net, placed.way, placed.road, placed.s
     meta = {"driver": ref.driver or Path(drive_path).stem, "family": "recorded"}
-    s_drive, d_drive = road.to_frenet(ref.x, ref.y)
-    ahead = float(np.median(np.sign(np.diff(s_drive))))
-    if ahead < 0.0:  # the drive runs against the direction it is scored in
-        raise DriveError(
-            f"{drive_path}: its positions run backward along the road's {way} direction "
-            f"(the drive says {ref.direction or 'nothing'}): give --direction "
-            f"{'backward' if way == 'forward' else 'forward'}"
-        )
-    near = float(np.median(np.abs(d_drive)))
-    if near > 2.0 * road.lane_width:
-        raise DriveError(
-            f"{drive_path}: the drive is {near:.0f} m from the road's {way} lane (median): "
-            f"not a drive of {where}? (--map)"
-        )
     start = float(np.clip(s_drive[0], 0.0, road.length))
     # the models drive the road from where the human started, at the human's speed
     grid = np.arange(start, float(s_drive.max()), PROFILE_STEP)

@@ -63,20 +63,28 @@ def test_a_drive_that_comes_back_over_itself_is_refused(tmp_path) -> None:  # ty
 
 def test_the_rebuilt_road_is_measured_against_the_gps_track(tmp_path) -> None:  # type: ignore[no-untyped-def]
     """A clean 2 km arc: within a few decimetres of the GPS (the figures written beside the
-    map); the same drive with its GPS stepped 1 km sideways half way: refused."""
+    map); the same drive with a yaw rate 4 times the track's turning (lane curvature
+    along with it, so the drive file is coherent): 16 m off, refused. Its GPS stepped 1 km
+    sideways half way is a glitch of the drive file, refused before anything is built."""
     import json
 
-    from sim.mapbuild.from_drive import TRACK_WARN, rebuild
+    from sim.config.errors import DriveError
+    from sim.mapbuild.from_drive import TRACK_REFUSE, TRACK_WARN, rebuild
 
     t, x, y, v, r = _arc(2000, 20.0, 2000.0)
     good = _drive_file(tmp_path / "good.parquet", t, x, y, v, r)
     rebuild(good, tmp_path / "good")
     fit = json.loads((tmp_path / "good" / "from_drive.json").read_text())
     assert fit["p95_m"] < 0.5 < TRACK_WARN
+    spun = _drive_file(tmp_path / "spun.parquet", t, x, y, v, 4.0 * r)
+    with pytest.raises(MapError, match=r"spun\.parquet: the rebuilt road is 16\.\d m from the"):
+        rebuild(spun, tmp_path / "spun")
+    assert TRACK_REFUSE == 10.0
     jumped = y + np.where(t > t[-1] / 2, 1000.0, 0.0)
     bad = _drive_file(tmp_path / "step.parquet", t, x, jumped, v, r)
-    with pytest.raises(MapError, match=r"step\.parquet: the rebuilt road is .* m from the GPS"):
+    with pytest.raises(DriveError, match=r"step\.parquet: the position jumps 1000 m between"):
         rebuild(bad, tmp_path / "step")
+    assert not (tmp_path / "step").exists()
 
 
 def test_a_mirrored_drive_is_named(tmp_path) -> None:  # type: ignore[no-untyped-def]
