@@ -59,9 +59,16 @@ def _plot(args: argparse.Namespace) -> int:
     from sim.run.folder import read_run
 
     read_run(args.run_dir)  # a broken folder is said before matplotlib loads (1 s)
+    out = Path(args.output) if args.output else None
+    if out is not None and out.exists() and not out.is_dir():
+        from sim.config.errors import UserError
+
+        raise UserError(
+            f"-o {out}: exists and is not a folder; plot writes run.png (and curveN.png) "
+            "into a folder"
+        )
     from sim.report.plots import run_figures
 
-    out = Path(args.output) if args.output else None
     for path in run_figures(Path(args.run_dir), args.curve, out):
         print(f"wrote {path}")
     return 0

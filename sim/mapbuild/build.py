@@ -346,18 +346,26 @@ def build(folder: str | Path) -> Path:
 def generate(folder: str | Path, recipe: Recipe, name: str | None = None) -> Path:
     """Write the map folder of a random road (:mod:`sim.mapbuild.generate`) and build its
     net; returns the net."""
+    import shutil
+
     root = Path(folder)
-    root.mkdir(parents=True, exist_ok=True)
     name = name or root.name.replace("-", "_")
-    recipe.check(str(root))
+    recipe.check(str(root))  # before the folder is made: a bad recipe leaves nothing
     _, width = random_alignment(recipe, name)
     note = (
         f"A random rural road made by `ldmsim map generate` (sim/mapbuild/generate.py),\n"
         f"seed {recipe.seed}: `ldmsim map design` and `map build` make it again."
     )
-    (root / "map.toml").write_text(map_toml(name, recipe, width, note), encoding="utf-8")
-    design(root)
-    return build(root)
+    new = not root.exists()
+    root.mkdir(parents=True, exist_ok=True)
+    try:
+        (root / "map.toml").write_text(map_toml(name, recipe, width, note), encoding="utf-8")
+        design(root)
+        return build(root)
+    except BaseException:
+        if new:  # a folder this call made holds nothing of use
+            shutil.rmtree(root, ignore_errors=True)
+        raise
 
 
 IMPORT_OPTIONS = {

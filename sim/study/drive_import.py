@@ -160,7 +160,8 @@ def _read_table(path: Path, fmt: str, columns: list[str]) -> dict[str, FloatArra
     for c in columns:
         if c not in raw:
             names = ", ".join(sorted(map(str, raw))[:12])
-            raise DriveError(f"{path}: no column {c!r} (the file has: {names})")
+            has = f"the file has: {names}" if names else "the file has no columns"
+            raise DriveError(f"{path}: no column {c!r} ({has})")
         try:
             out[c] = np.asarray(raw[c], dtype=float).ravel()
         except (TypeError, ValueError):
@@ -630,6 +631,8 @@ def _project(
 
     if net is not None:
         n = Path(net)
+        if n.is_dir():
+            raise DriveError(f"{n}: --map: is a folder; name its .net.xml")
         if not n.is_file():
             raise DriveError(f"{n}: --map: net file not found")
         stem = n.name.removesuffix(".net.xml").removesuffix(".xml")
@@ -648,7 +651,8 @@ def _project(
                     f"{meta_path}: 'projection' {projection!r} is not a planar frame in metres "
                     "(allowed: a projected CRS, e.g. +proj=tmerc or UTM)"
                 )
-            x, y = x + ox, y + oy
+            with np.errstate(over="ignore", invalid="ignore"):  # said by the check below
+                x, y = x + ox, y + oy
             _check_on_net(n, meta_path, x, y)
             return x, y, projection
         import sumolib

@@ -283,6 +283,12 @@ def test_render_takes_whole_steps_and_writes_a_gif(
     assert "note: --every 100000 is more than the" in capsys.readouterr().err  # one frame
     assert main(["render", str(run), "--curve", "99", "-o", str(tmp_path / "b.gif")]) == 2
     assert _last_error(capsys).startswith(f"ldmsim: error: {run}: the run has no evaluation")
+    (tmp_path / "mine.csv").write_text("keep\n")
+    assert main(["plot", str(run), "-o", str(tmp_path / "mine.csv")]) == 2
+    assert "mine.csv: exists and is not a folder" in _last_error(capsys)
+    assert (tmp_path / "mine.csv").read_text() == "keep\n"
+    assert main(["render", str(run), "--curve", "99", "-o", str(tmp_path / "b.gif")]) == 2
+    assert _last_error(capsys).startswith(f"ldmsim: error: {run}: the run has no evaluation")
     folder = tmp_path / "gifs"
     folder.mkdir()
     assert main(["render", str(run), "-o", str(folder), "--from", "1000", "--to", "1100"]) == 0

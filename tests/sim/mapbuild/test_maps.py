@@ -210,6 +210,9 @@ def test_generated_roads_are_designed_as_roads_and_reproducible(tmp_path: Path) 
     assert 1.0 / np.abs(road.curvature).max() >= 150.0 - width  # the inner lane edge of R
     with pytest.raises(MapError, match=r"radius_min 700\.0 > radius_max 600\.0"):
         Recipe(radius_min=700.0, radius_max=600.0).check("here")
+    # a recipe out of range leaves no folder behind
+    assert main(["map", "generate", "--radius-min", "8", "-o", str(tmp_path / "tight")]) == 2
+    assert not (tmp_path / "tight").exists()
 
 
 def test_the_shipped_suite_spans_what_it_says() -> None:

@@ -267,6 +267,8 @@ def test_a_map_that_cannot_place_the_drive_is_named(original: Path, tmp_path: Pa
         import_drive(rec, mapping, tmp_path / "a.parquet", net=tmp_path / "nope.net.xml")
     with pytest.raises(DriveError, match="not a readable SUMO net"):
         import_drive(rec, mapping, tmp_path / "b.parquet", net=rec)
+    with pytest.raises(DriveError, match=r"--map: is a folder; name its \.net\.xml"):
+        import_drive(rec, mapping, tmp_path / "b.parquet", net=tmp_path)
     folder = tmp_path / "map"
     folder.mkdir()
     net = folder / "s_curve.net.xml"
