@@ -41,6 +41,7 @@ from planner.params import DEFAULT_NODES
 from planner.types import VehicleState, poly_eval
 from sim.config import drive_file as drive_io
 from sim.config import scenario as scenario_io
+from sim.config.errors import RunTimeoutError
 from sim.config.scenario import Scenario
 from sim.config.world import SensorParams
 from sim.run.metrics import corridor, summarize
@@ -399,7 +400,10 @@ def _score(
                 continue
             own = (plugin.calibrated(samples), plugin.source)
         sc = model_scenario(net, model, fits.get(model), eldm, src, **(drive or {}), plugin=own)
-        run = run_scenario(sc, metrics=False, road=road, timeout=timeout)
+        try:
+            run = run_scenario(sc, metrics=False, road=road, timeout=timeout)
+        except RunTimeoutError as exc:  # say whose run, on which drive
+            raise RunTimeoutError(f"{ref.source}: model {model}: {exc}") from None
         result, planner = run.result, run.planner
         cor = corridor(result, road)
         d_ref = np.interp(result.s, s_h, d_h)
