@@ -462,20 +462,43 @@ def check_xodr(src: Path) -> None:
                         "(a heading in degrees, or a typo?)"
                     )
             _check_xodr_extent(src, rid, g, length)
-        for w in road.iter("width"):
-            try:
-                a, b, c, d, s0 = (float(w.get(k, "0")) for k in ("a", "b", "c", "d", "sOffset"))
-            except ValueError:
-                a = b = c = d = s0 = math.nan
-            if not all(map(math.isfinite, (a, b, c, d, s0))):
-                raise MapError(f"{src}: road {rid!r} lane width {dict(w.attrib)}: finite numbers")
-            span = max(length - s0, 0.0)
-            least = min(a + u * (b + u * (c + u * d)) for u in (span * k / 49 for k in range(50)))
-            if least < 0.0:
-                raise MapError(
-                    f"{src}: road {rid!r} lane width {dict(w.attrib)} goes negative "
-                    f"({least:.2f} m) within the road"
-                )
+        _check_xodr_widths(src, rid, road, length)
+
+
+def _floats(src: Path, rid: str, el: Any, keys: tuple[str, ...], what: str) -> list[float]:
+    try:
+        values = [float(el.get(k, "0")) for k in keys]
+    except ValueError:
+        values = [math.nan]
+    if not all(map(math.isfinite, values)):
+        raise MapError(f"{src}: road {rid!r} {what} {dict(el.attrib)}: finite numbers")
+    return values
+
+
+def _check_xodr_widths(src: Path, rid: str, road: Any, length: float) -> None:
+    """Every lane width polynomial finite and not negative where it applies: from its
+    ``sOffset`` to the next width record of its lane, within its lane section (to the next
+    section's ``s``, or the road's end). A lane opening from 0 m (a merge or an exit) is a
+    cubic that turns down after its section ends; beyond there it does not apply."""
+    sections = list(road.iter("laneSection"))
+    starts = [_floats(src, rid, sec, ("s",), "laneSection")[0] for sec in sections]
+    for i, sec in enumerate(sections):
+        sec_len = (starts[i + 1] if i + 1 < len(sections) else length) - starts[i]
+        for lane in sec.iter("lane"):
+            widths = list(lane.findall("width"))
+            offs = [_floats(src, rid, w, ("sOffset",), "lane width")[0] for w in widths]
+            for j, w in enumerate(widths):
+                a, b, c, d = _floats(src, rid, w, ("a", "b", "c", "d"), "lane width")
+                end = offs[j + 1] if j + 1 < len(widths) else sec_len
+                span = max(min(end, sec_len) - offs[j], 0.0)
+                us = (span * k / 49 for k in range(50))
+                least = min(a + u * (b + u * (c + u * d)) for u in us)
+                if least < -1e-6:  # [m] rounding of a lane that opens from 0 m
+                    raise MapError(
+                        f"{src}: road {rid!r} lane {lane.get('id', '?')} width "
+                        f"{dict(w.attrib)} goes negative ({least:.2f} m) within its section "
+                        f"at s = {starts[i] + offs[j]:g}-{starts[i] + offs[j] + span:g} m"
+                    )
 
 
 MAX_XODR_CURVATURE = 1.0  # [1/m] a radius under 1 m is no road (a car turns on 4-6 m)

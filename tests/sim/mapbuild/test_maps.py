@@ -320,3 +320,37 @@ def test_an_opendrive_file_with_broken_geometry_is_refused_before_netconvert(
     with pytest.raises(MapError, match=why):
         import_net(bad, tmp_path / "out")
     assert not (tmp_path / "out").exists()
+
+
+def test_a_lane_width_counts_only_within_its_lane_section() -> None:
+    """A lane that opens from 0 to 3.5 m over its 100 m section (a merge, an exit) is a
+    cubic that turns negative 50 m past its section's end, where the next section's width
+    applies: accepted (esmini's highway_exit and multi_lanesections were refused). The
+    same cubic left to run to the road's end is refused, naming the lane and stations."""
+    import tempfile
+
+    from sim.mapbuild.build import check_xodr
+
+    c, d = 3.0 * 3.5 / 100.0**2, -2.0 * 3.5 / 100.0**3
+    opening = f'<width sOffset="0" a="0" b="0" c="{c!r}" d="{d!r}"/>'
+    constant = '<width sOffset="0" a="3.5" b="0" c="0" d="0"/>'
+
+    def road(second_section: bool) -> str:
+        sec = (f'<laneSection s="100"><right><lane id="-1" type="driving">{constant}</lane>'
+               "</right></laneSection>") if second_section else ""  # fmt: skip
+        return (
+            '<?xml version="1.0"?><OpenDRIVE><header revMajor="1" revMinor="4"/>'
+            '<road id="7" length="300" junction="-1"><planView><geometry s="0" x="0" y="0" '
+            'hdg="0" length="300"><line/></geometry></planView><lanes><laneSection s="0">'
+            f'<right><lane id="-1" type="driving">{opening}</lane></right></laneSection>{sec}'
+            "</lanes></road></OpenDRIVE>"
+        )
+
+    with tempfile.TemporaryDirectory() as tmp:
+        good, bad = Path(tmp) / "good.xodr", Path(tmp) / "bad.xodr"
+        good.write_text(road(True))
+        bad.write_text(road(False))
+        check_xodr(good)
+        with pytest.raises(MapError, match=r"road '7' lane -1 width .* goes negative \(-\d"
+                           r".* m\) within its section at s = 0-300 m"):  # fmt: skip
+            check_xodr(bad)
