@@ -109,11 +109,12 @@ def drive_first(args: argparse.Namespace) -> Any:
     return drive
 
 
-def drive_and_road(args: argparse.Namespace) -> tuple[Any, Any]:
-    """The drive of ``args`` and the road it is driven on."""
+def drive_and_road(args: argparse.Namespace, drive: Any = None) -> tuple[Any, Any]:
+    """The drive of ``args`` (``drive``: as :func:`drive_first` read it) and the road it is
+    driven on."""
     from sim.world.road import Road
 
-    drive = drive_first(args)
+    drive = drive or drive_first(args)
     net = args.map or drive.map
     return drive, Road.from_net(net, args.direction or drive.direction or "forward")
 

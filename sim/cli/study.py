@@ -175,13 +175,13 @@ def _drives_import(args: argparse.Namespace) -> int:
 
 
 def _calibrate(args: argparse.Namespace) -> int:
-    drive_first(args)
+    checked = drive_first(args)  # before the fitting modules load
     from planner.calibration import fit_eldm, fit_ldm
     from planner.errors import CalibrationError
     from sim.config import params_file as params_io
     from sim.study.calibrate import planning_samples
 
-    drive, road = drive_and_road(args)
+    drive, road = drive_and_road(args, checked)
     nodes = tuple(args.nodes)
     samples = planning_samples(
         road,

@@ -116,13 +116,12 @@ def _load_run(run_dir: Path) -> tuple[Any, Road, dict[str, Any]]:
 
 def _drawn_curve(run_dir: Path, road: Road, frame: Any, number: int) -> Any:
     """The evaluation curve ``number`` of the run's road, which the run must have driven."""
-    from sim.config.errors import UserError
+    from sim.config.errors import RoadError, UserError
 
-    have = sorted(c.number for c in road.curves)
-    if number not in have:
-        raise UserError(f"{run_dir}: the run's road has no evaluation curve {number}; it has "
-                        f"{have or 'none'}")  # fmt: skip
-    c = road.curve(number)
+    try:
+        c = road.curve(number)
+    except RoadError as exc:  # the road names its net; say which run asked
+        raise UserError(f"{run_dir}: {exc}") from None
     s = frame["s"].to_numpy()
     if not np.any((s >= c.s_start - 150.0) & (s <= c.s_end + 150.0)):
         raise UserError(
