@@ -1,19 +1,46 @@
 # make demo: create .venv, install ldmsim, run the main job and write its report.
 # make test: create .venv if needed, install, lint, type-check and run the tests.
+# Both install the exact versions of requirements.lock (make lock refreshes it; make
+# test-latest tries the newest releases in .venv-latest, without the lock).
 VENV   ?= .venv
 PYTHON ?= python3
 BIN     = $(VENV)/bin
 STAMP   = $(VENV)/.ldmsim-installed
 OUT    ?= results
+LOCK    = requirements.lock
+# what the install is held to: the lock's exact versions (empty in make test-latest)
+CONSTRAINTS ?= -c $(LOCK)
 
-.PHONY: demo test test-fast lint bench maps clean
+.PHONY: demo test test-fast test-latest lint lock bench maps clean
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml $(LOCK)
 	@echo "== installing ldmsim and its dependencies into $(VENV) (a minute or two the first time)"
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install -e '.[dev]'
+	$(BIN)/python -m pip install --quiet --upgrade $(CONSTRAINTS) pip
+	$(BIN)/python -m pip install $(CONSTRAINTS) -e '.[dev]'
 	touch $(STAMP)
+
+# The lock: the newest releases pyproject.toml's ranges admit (runtime and dev), resolved
+# by pip in a venv of its own with this machine's index configuration, frozen to exact
+# versions. Run it when make test-latest passes on releases newer than the lock's.
+lock:
+	rm -rf .venv-lock
+	$(PYTHON) -m venv .venv-lock
+	.venv-lock/bin/python -m pip install --quiet --upgrade pip
+	.venv-lock/bin/python -m pip install --quiet -e '.[dev]'
+	{ echo "# ldmsim's lock: exact versions of every runtime and dev dependency, for"; \
+	  echo "# python $$(.venv-lock/bin/python -c 'import platform; print(platform.python_version(), platform.machine())')."; \
+	  echo "# Made by make lock; make demo and make test install with -c requirements.lock."; \
+	  .venv-lock/bin/python -m pip freeze --all --exclude ldmsim; } > $(LOCK).new
+	mv $(LOCK).new $(LOCK)
+	rm -rf .venv-lock
+	@echo "$(LOCK): $$(grep -c '==' $(LOCK)) packages"
+
+# The newest releases, without the lock, in a venv of their own: drift shows up here
+# before it reaches a fresh clone. Not in .ci/run (it is a question about tomorrow).
+test-latest:
+	rm -rf .venv-latest
+	LDMSIM_UNLOCKED=1 $(MAKE) test VENV=.venv-latest CONSTRAINTS=
 
 demo: $(STAMP)
 	@echo "== the map, 15 synthetic drivers, the paper's evaluation"
@@ -54,4 +81,4 @@ maps: $(STAMP)
 	$(BIN)/ldmsim map design maps/s_curve && $(BIN)/ldmsim map build maps/s_curve
 
 clean:
-	rm -rf $(VENV) $(OUT) data .mypy_cache .pytest_cache .ruff_cache
+	rm -rf $(VENV) .venv-latest .venv-lock $(OUT) data .mypy_cache .pytest_cache .ruff_cache

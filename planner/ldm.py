@@ -152,7 +152,8 @@ def to_internal(matrix: Sequence[Sequence[float]] | FloatArray, unit: str) -> Fl
     """A matrix for curvature in ``unit`` as metres per (1/m)."""
     if unit not in CURVATURE_UNITS:
         raise PlannerConfigError(f"curvature_unit {unit!r} is not one of {list(CURVATURE_UNITS)}")
-    return np.asarray(matrix, dtype=float) / CURVATURE_UNITS[unit]
+    out: FloatArray = np.asarray(matrix, dtype=float) / CURVATURE_UNITS[unit]
+    return out
 
 
 # -- offset models ------------------------------------------------------------------------
