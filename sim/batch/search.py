@@ -69,6 +69,7 @@ from sim.batch.sweep import (
     road_table,
 )
 from sim.config.bounds import Bound, metric_value, parse_bounds
+from sim.config.catalog import unknown_metric
 from sim.config.errors import SweepError, UserError
 from sim.config.tomlio import read_toml
 
@@ -296,45 +297,6 @@ class NodeTrials:
         row["windows_fitted"] = fitted
         row["elapsed_s"] = time.monotonic() - t0
         return [(tag, row)]
-
-
-#: numeric keys of metrics.json (sim.run.metrics.evaluate and traffic_metrics); planner
-#: counters (``planner_*``) and ``curves.N.<summary key>`` are allowed besides
-SUMMARY_METRICS = (
-    "steps", "border_violation_ratio", "centre_line_violation_ratio",
-    "road_edge_violation_ratio", "lateral_only_violation_ratio", "min_border_distance_m",
-    "min_centre_line_distance_m", "min_road_edge_distance_m",
-    "lateral_only_min_border_distance_m", "rms_tracking_error_m", "max_tracking_error_m",
-    "max_lateral_accel_mps2", "max_lateral_jerk_mps3", "max_lateral_jerk_0p5s_mps3",
-    "comfort_violation_ratio", "planned_max_lateral_accel_mps2",
-    "planned_border_violation_ratio", "planned_min_border_distance_m", "max_steer_rate_radps",
-    "max_abs_offset_m", "max_abs_planned_offset_m", "max_friction_use", "beyond_grip_ratio",
-)  # fmt: skip
-RUN_METRICS = (
-    "seed", "end_station_m", "end_time_s", "end_curve", "end_border_distance_m",
-    "end_friction_use", "replans", "left_road", "sensor_measurements", "sensor_dropouts",
-    "sensor_short_fits", "worst_curve", "lane_transitions", "traffic_vehicles_seen",
-    "traffic_vehicles_in_simulation_mean", "min_gap_ahead_m", "min_time_to_collision_s",
-    "near_misses", "sumo_lateral_mismatch_max_m", "min_lateral_gap_oncoming_m",
-    "min_longitudinal_gap_oncoming_m", "centre_line_crossings_with_oncoming",
-    "collisions_sumo", "collisions_footprint", "mean_lateral_gap_oncoming_m",
-    "oncoming_passings",
-)  # fmt: skip
-
-
-def unknown_metric(key: str) -> str | None:
-    """Why ``key`` names no numeric metric of a run (None: it does)."""
-    if key in SUMMARY_METRICS or key in RUN_METRICS or key.startswith("planner_"):
-        return None
-    parts = key.split(".")
-    if len(parts) == 3 and parts[0] == "curves" and parts[1].isdigit():
-        if parts[2] in SUMMARY_METRICS:
-            return None
-        return f"a curve has no metric '{parts[2]}'; allowed: {list(SUMMARY_METRICS)}"
-    return (
-        f"'{key}' is not a numeric key of metrics.json; allowed: {list(SUMMARY_METRICS)}, "
-        "the run's counters and end figures, or curves.<number>.<metric>"
-    )
 
 
 def _number(v: Any) -> bool:

@@ -49,6 +49,7 @@ from planner.ldm import lane_geometry
 from planner.params import DEFAULT_NODES
 from planner.types import PlannedPath, VehicleState
 from sim.config import scenario as scenario_io
+from sim.config.catalog import select
 from sim.config.data import shipped_map
 from sim.config.world import RouteConfig
 from sim.run.assemble import setup
@@ -227,7 +228,7 @@ class LDMEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
         assert self.sim is not None
         m = evaluate(self.sim.result(), self.road)
-        keys = (
+        keys = select(
             "steps",
             "border_violation_ratio",
             "min_border_distance_m",
@@ -236,7 +237,7 @@ class LDMEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             "max_lateral_jerk_0p5s_mps3",
             "comfort_violation_ratio",
         )
-        return {k: m[k] for k in keys}
+        return {k.key: m[k.key] for k in keys}
 
 
 def register_envs() -> None:

@@ -33,17 +33,24 @@ from sim.batch.search import (
 )
 from sim.batch.sweep import load_rows
 from sim.config.bounds import Bound
+from sim.config.catalog import select
 from sim.report.pages import render
 from sim.report.sweep import _png
 
+#: the trials table's metrics beside the objective
 COLUMNS = (
-    "min_border_distance_m",
-    "border_violation_ratio",
-    "planned_min_border_distance_m",
-    "max_lateral_accel_mps2",
-    "max_friction_use",
+    *(
+        m.key
+        for m in select(
+            "min_border_distance_m",
+            "border_violation_ratio",
+            "planned_min_border_distance_m",
+            "max_lateral_accel_mps2",
+            "max_friction_use",
+        )
+    ),
     "end_reason",
-    "end_station_m",
+    *(m.key for m in select("end_station_m")),
 )
 
 

@@ -21,18 +21,23 @@ from typing import Any
 import numpy as np
 
 from sim.batch.sweep import load_rows
+from sim.config.catalog import BY_KEY, select
 from sim.report.pages import render
 
-METRICS = (
-    "border_violation_ratio",
-    "min_border_distance_m",
-    "planned_min_border_distance_m",
-    "rms_tracking_error_m",
-    "max_tracking_error_m",
-    "replans",
-    "max_lateral_accel_mps2",
-    "max_lateral_jerk_0p5s_mps3",
-    "comfort_violation_ratio",
+#: the metrics of rows.csv and of each figure's nine panels
+METRICS = tuple(
+    m.key
+    for m in select(
+        "border_violation_ratio",
+        "min_border_distance_m",
+        "planned_min_border_distance_m",
+        "rms_tracking_error_m",
+        "max_tracking_error_m",
+        "replans",
+        "max_lateral_accel_mps2",
+        "max_lateral_jerk_0p5s_mps3",
+        "comfort_violation_ratio",
+    )
 )
 
 
@@ -59,13 +64,14 @@ def node_pair_grid(
     return xi, xj, grid
 
 
-PER_VALUE = (
-    ("border_violation_ratio", "border viol. [-]"),
-    ("min_border_distance_m", "min border [m]"),
-    ("planned_min_border_distance_m", "planned min border [m]"),
-    ("max_lateral_accel_mps2", "max a_y [m/s²]"),
-    ("max_lateral_jerk_0p5s_mps3", "0.5 s jerk [m/s³]"),
-    ("comfort_violation_ratio", "beyond R79 [-]"),
+#: a non-numeric axis's table: violations and comfort per value
+PER_VALUE = select(
+    "border_violation_ratio",
+    "min_border_distance_m",
+    "planned_min_border_distance_m",
+    "max_lateral_accel_mps2",
+    "max_lateral_jerk_0p5s_mps3",
+    "comfort_violation_ratio",
 )
 
 
@@ -81,12 +87,12 @@ def _per_value_tables(ok: Any, axes: list[str], folder: Path) -> list[dict[str, 
     (mean over the other axes), as ``per_<axis>.csv`` and HTML."""
     out = []
     for axis in axes:
-        cols = [m for m, _ in PER_VALUE if m in ok.columns]
+        cols = [m.key for m in PER_VALUE if m.key in ok.columns]
         if not cols or not len(ok):
             continue
         table = ok.assign(value=ok[axis].map(_label)).groupby("value")[cols].mean()
         table.to_csv(folder / f"per_{axis.replace('.', '_')}.csv")
-        labels = dict(PER_VALUE)
+        labels = {m.key: m.stored_heading for m in PER_VALUE}
         table = table.rename(columns=labels)
         failing = int((ok.groupby(ok[axis].map(_label))["border_violation_ratio"].max() > 0).sum())
         out.append(
@@ -161,7 +167,7 @@ def sweep_report(folder: Path) -> Path:
             ax.set_xlabel(axis)
             if axis == NODE_COUNT:
                 ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-            ax.set_title(metric, fontsize=9)
+            ax.set_title(f"{metric}\n{BY_KEY[metric].stored_heading}", fontsize=8)
             ax.grid(alpha=0.3)
         if others and len(ok.groupby([ok[o].map(json.dumps) for o in others])) <= 12:
             axs[0, 0].legend(fontsize=6)

@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from planner.types import Planner
+from sim.config.catalog import select
 from sim.config.errors import RunTimeoutError, ScenarioError
 from sim.config.scenario import Scenario, plugins_of
 from sim.run.assemble import Setup, setup
@@ -279,22 +280,23 @@ def write_outputs(out: Path, sc: Scenario, run: RunOutput) -> None:
     _atomic_write(out / "metrics.json", text + "\n")
 
 
-SUMMARY_KEYS = (
-    ("border_violation_ratio", "viol. [%]", "{:.2%}"),
-    ("planned_border_violation_ratio", "plan viol.[%]", "{:.2%}"),
-    ("min_border_distance_m", "border [m]", "{:.3f}"),
-    ("planned_min_border_distance_m", "plan bord.[m]", "{:.3f}"),
-    ("rms_tracking_error_m", "rms track [m]", "{:.4f}"),
-    ("max_lateral_accel_mps2", "a_y [m/s²]", "{:.2f}"),
-    ("planned_max_lateral_accel_mps2", "plan a_y[m/s²]", "{:.2f}"),
-    ("max_lateral_jerk_0p5s_mps3", "jerk .5s[m/s³]", "{:.2f}"),
-    ("comfort_violation_ratio", "R79 viol. [%]", "{:.2%}"),
+#: the summary table's columns (the route and each curve) and its traffic line
+SUMMARY_COLUMNS = select(
+    "border_violation_ratio",
+    "planned_border_violation_ratio",
+    "min_border_distance_m",
+    "planned_min_border_distance_m",
+    "rms_tracking_error_m",
+    "max_lateral_accel_mps2",
+    "planned_max_lateral_accel_mps2",
+    "max_lateral_jerk_0p5s_mps3",
+    "comfort_violation_ratio",
 )
-TRAFFIC_KEYS = (
-    ("collisions_sumo", "collisions (SUMO)", "{}"),
-    ("collisions_footprint", "collisions (bodies)", "{}"),
-    ("min_lateral_gap_oncoming_m", "min gap to oncoming [m]", "{:.2f}"),
-    ("centre_line_crossings_with_oncoming", "centre-line crossings, oncoming near", "{}"),
+TRAFFIC_COLUMNS = select(
+    "collisions_sumo",
+    "collisions_footprint",
+    "min_lateral_gap_oncoming_m",
+    "centre_line_crossings_with_oncoming",
 )
 
 
@@ -339,11 +341,11 @@ def summary_table(metrics: dict[str, Any]) -> str:
     Border distances are the body's (driven) and the body placed on the planned path
     ("plan"); R79: the share of steps beyond 3 m/s^2 or 5 m/s^3 (0.5 s average).
     """
-    head = f"{'':>9} " + " ".join(f"{label:>14}" for _, label, _ in SUMMARY_KEYS)
+    head = f"{'':>9} " + " ".join(f"{m.short:>14}" for m in SUMMARY_COLUMNS)
     rows = [head]
 
     def row(name: str, rec: dict[str, Any]) -> str:
-        return f"{name:>9} " + " ".join(f"{fmt.format(rec[k]):>14}" for k, _, fmt in SUMMARY_KEYS)
+        return f"{name:>9} " + " ".join(f"{m.format(rec[m.key]):>14}" for m in SUMMARY_COLUMNS)
 
     rows.append(row("route", metrics))
     rows += [row(f"curve {c['number']}", c) for c in metrics["curves"]]
@@ -355,9 +357,7 @@ def summary_table(metrics: dict[str, Any]) -> str:
     rows.append(", ".join(f"{k} {metrics[k]}" for k in shown))
     rows += findings(metrics)
     traffic = [
-        f"{label} {fmt.format(metrics[k]) if metrics[k] is not None else 'n/a'}"
-        for k, label, fmt in TRAFFIC_KEYS
-        if k in metrics
+        f"{m.heading} {m.format(metrics[m.key])}" for m in TRAFFIC_COLUMNS if m.key in metrics
     ]
     if traffic:
         rows.append("traffic: " + ", ".join(traffic))

@@ -17,6 +17,8 @@ from typing import Any
 
 import numpy as np
 
+from sim.config.catalog import BY_KEY
+
 #: the models of the evaluation, in the order of every table
 MODEL_ORDER = ("ldm", "ldm_heldout", "ldm_smooth", "eldm", "midlane", "plugin")
 
@@ -105,14 +107,16 @@ def _col(key: str, label: str, pct: bool = False, name: str | None = None) -> Co
     return Column(key, stem, label, 100.0 if pct else 1.0)
 
 
-BORDER_VIOLATION = _col("border_violation_ratio", "border violation, body [%]", pct=True)
-MIN_BORDER = _col("min_border_distance_m", "min border distance, body [m]")
-LATERAL_ONLY_VIOLATION = _col(
-    "lateral_only_violation_ratio", "border violation, lateral only [%]", pct=True
-)
-LATERAL_ONLY_MIN = _col(
-    "lateral_only_min_border_distance_m", "min border distance, lateral only [m]"
-)
+def _run_col(key: str) -> Column:
+    """A run metric's column: its label and unit from the catalog, a ratio in percent."""
+    m = BY_KEY[key]
+    return _col(key, m.heading, pct=m.ratio)
+
+
+BORDER_VIOLATION = _run_col("border_violation_ratio")
+MIN_BORDER = _run_col("min_border_distance_m")
+LATERAL_ONLY_VIOLATION = _run_col("lateral_only_violation_ratio")
+LATERAL_ONLY_MIN = _run_col("lateral_only_min_border_distance_m")
 AVG_DISTANCE = _col("avg_distance_m", "avg distance, station-aligned [m]")
 AVG_DISTANCE_INDEX = _col(
     "avg_distance_index_m", "avg distance, same sample from each curve's entry (the authors') [m]"
@@ -122,13 +126,11 @@ MAX_DISTANCE = _col("max_distance_m", "max distance, planned [m]")
 AVG_DRIVEN = _col("avg_driven_distance_m", "avg distance, driven [m]")
 MAX_DRIVEN = _col("max_driven_distance_m", "max distance, driven [m]")
 SIDE = _col("side_correctness", "side correctness [%]", pct=True, name="side_correctness_pct")
-PLANNED_VIOLATION = _col(
-    "planned_border_violation_ratio", "border violation, body on the plan [%]", pct=True
-)
-PLANNED_MIN = _col("planned_min_border_distance_m", "min border distance, body on the plan [m]")
-MAX_ACCEL = _col("max_lateral_accel_mps2", "max a_y [m/s²]")
-MAX_JERK = _col("max_lateral_jerk_0p5s_mps3", "max 0.5 s jerk [m/s³]")
-COMFORT = _col("comfort_violation_ratio", "R79 violation [%]", pct=True)
+PLANNED_VIOLATION = _run_col("planned_border_violation_ratio")
+PLANNED_MIN = _run_col("planned_min_border_distance_m")
+MAX_ACCEL = _run_col("max_lateral_accel_mps2")
+MAX_JERK = _run_col("max_lateral_jerk_0p5s_mps3")
+COMFORT = _run_col("comfort_violation_ratio")
 
 #: the paper's Tables 1-3 as CSV columns (and the report's tables)
 TABLES: dict[str, tuple[Column, ...]] = {
