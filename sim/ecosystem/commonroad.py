@@ -50,6 +50,8 @@ from numpy.typing import NDArray
 
 from planner.kernels import wrap
 from sim.config.errors import MapError, UserError
+from sim.config.map_meta import SUFFIX as MAP_SUFFIX
+from sim.config.map_meta import MapMeta, projection_of
 from sim.config.world import SensorParams
 from sim.mapbuild.build import MAX_COORDINATE
 from sim.world.geo import LOCAL_PROJECTION
@@ -571,7 +573,7 @@ def import_commonroad(
     stem = _stem(src)
     if target.exists() and not target.is_dir():
         raise MapError(f"{target}: is a file; -o names the folder for the net")
-    mine = [target / n for n in (f"{stem}.net.xml", f"{stem}.map.json", "scenario.toml")]
+    mine = [target / n for n in (f"{stem}.net.xml", f"{stem}{MAP_SUFFIX}", "scenario.toml")]
     there = [p for p in mine if p.exists()]
     if there and not force:
         raise MapError(f"{there[0]}: exists; give --force to replace the import's files")
@@ -580,20 +582,14 @@ def import_commonroad(
         routes: dict[str, list[str]] = {"forward": [f"l{i}" for i in route]}
         if opposite:
             routes["backward"] = [f"l{o[-1]}" for o in reversed(oncoming) if o]
-        meta = {
-            "format": "ldmsim-map/1",
-            "name": stem,
-            "projection": _projection(root),
-            "net_offset": [0.0, 0.0],
-            "lane_width_m": round(float(np.median([lanes[i].width for i in route])), 3),
-            "length_m": round(sum(lanes[i].length for i in route), 3),
-            "source": f"CommonRoad {src.name}, lanelets {route[0]} .. {route[-1]}",
-            "routes": routes,
-            "curves": [],
-        }
-        import json
-
-        (stage / f"{stem}.map.json").write_text(json.dumps(meta, indent=2) + "\n")
+        MapMeta(
+            name=stem,
+            projection=_projection(root),
+            lane_width_m=round(float(np.median([lanes[i].width for i in route])), 3),
+            length_m=round(sum(lanes[i].length for i in route), 3),
+            source=f"CommonRoad {src.name}, lanelets {route[0]} .. {route[-1]}",
+            routes=routes,
+        ).write(stage)
         lane = groups[0].index(route[0])
         scenario = _write_scenario(src, stage, stem, lanes, route, lane, problem, root, notes)
     return Imported(target / net.name, target / scenario.name, tuple(route), opposite, tuple(notes))
@@ -1007,17 +1003,10 @@ GOAL_LENGTH = 10.0  # [m] along the lane, the goal's rectangle at the stop
 def _map_projection(src: Any) -> str:
     """The map's PROJ string: its metadata's, else the net's own where its coordinates are
     the projection's (no netOffset), else a local frame."""
-    import json
-
     from sim.ecosystem.source import net_origin
-    from sim.world.road import _net_stem
 
-    meta = src.net.with_name(f"{_net_stem(src.net)}.map.json")
-    try:
-        proj = json.loads(meta.read_text()).get("projection", "")
-    except (OSError, ValueError, AttributeError):
-        proj = ""
-    if isinstance(proj, str) and proj.startswith("+proj"):
+    proj = projection_of(src.net)
+    if proj is not None and proj.startswith("+proj"):
         return proj
     origin = net_origin(src.net)
     if origin.projection and origin.offset == (0.0, 0.0):

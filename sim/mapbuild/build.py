@@ -20,7 +20,6 @@ evaluation curves as station ranges of the reference line).
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import shutil
@@ -29,7 +28,9 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
+from sim.config import map_meta
 from sim.config.errors import AlignmentError, MapError
+from sim.config.map_meta import MapMeta
 from sim.config.tomlio import read_toml
 from sim.mapbuild.generate import map_toml, random_alignment
 from sim.mapbuild.m62 import M62Design, design_m62, read_evaluation_curves
@@ -241,9 +242,9 @@ def _curve_records(folder: Path, align: Alignment, frame: LocalFrame) -> list[di
     _, table = read_config(folder)
     if table.get("method") == "slice":
         parent_folder = folder / str(table["source"])
-        parent = json.loads(
-            (parent_folder / f"{read_config(parent_folder)[0].name}.map.json").read_text()
-        )
+        parent = map_meta.load(parent_folder / f"{read_config(parent_folder)[0].name}.net.xml")
+        if parent is None:
+            raise MapError(f"{parent_folder}: no map metadata to slice (build that map first)")
         start, stop = float(table["start"]), float(table["stop"])
         return [
             {**c, "s_start": round(c["s_start"] - start, 3), "s_end": round(c["s_end"] - start, 3)}
@@ -324,22 +325,19 @@ def build(folder: str | Path) -> Path:
         raise MapError(f"netconvert failed on {xodr}:\n{messages}")
     n_roads = len(split_stations(align.length, config.edge_length)) - 1
     frame = LocalFrame(align.projection)
-    meta = {
-        "format": "ldmsim-map/1",
-        "name": config.name,
-        "projection": align.projection,
-        "net_offset": [0.0, 0.0],
-        "lane_width_m": config.lane_width,
-        "length_m": round(align.length, 3),
-        "alignment": "alignment.toml",
-        "reference_line": "road centre line (between the two driving directions)",
-        "routes": {
+    MapMeta(
+        name=config.name,
+        projection=align.projection,
+        lane_width_m=config.lane_width,
+        length_m=round(align.length, 3),
+        alignment="alignment.toml",
+        reference_line="road centre line (between the two driving directions)",
+        routes={
             FORWARD: [f"-{road_id(k)}" for k in range(n_roads)],
             BACKWARD: [road_id(k) for k in reversed(range(n_roads))],
         },
-        "curves": _curve_records(root, align, frame),
-    }
-    (root / f"{config.name}.map.json").write_text(json.dumps(meta, indent=2) + "\n")
+        curves=_curve_records(root, align, frame),
+    ).write(root)
     return net
 
 

@@ -28,6 +28,7 @@ from dataclasses import asdict, fields
 from pathlib import Path
 from typing import Any
 
+from sim.config import map_meta
 from sim.mapbuild.recipe import Recipe
 
 PREFIX = "road."
@@ -115,15 +116,14 @@ def materialise(scenario: dict[str, Any], recipe: Recipe | None) -> dict[str, An
 def map_files(net: Path) -> list[Path]:
     """The files a run reads of a map: the net, its ``<name>.map.json`` and the alignment
     that names (what a standalone scenario folder copies)."""
-    stem = net.name[: -len(".net.xml")] if net.name.endswith(".net.xml") else net.stem
     out = [net]
-    meta = net.with_name(f"{stem}.map.json")
+    meta = map_meta.meta_path(net)
     if meta.is_file():
         out.append(meta)
         try:
-            align = json.loads(meta.read_text(encoding="utf-8")).get("alignment")
-        except (ValueError, AttributeError, OSError):
+            align = map_meta.alignment_of(net, map_meta.load(net))
+        except map_meta.MapMetaError:
             align = None
-        if isinstance(align, str) and (net.parent / align).is_file():
-            out.append(net.parent / align)
+        if align is not None:
+            out.append(align)
     return out

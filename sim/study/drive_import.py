@@ -552,28 +552,16 @@ def import_drive(
     return drive_file.write(output, cols, meta)
 
 
-def _map_frame(meta_path: Path) -> tuple[str, tuple[float, float]]:
-    """The projection and net offset of a map's metadata file, checked."""
-    import json
+def _map_frame(net: Path) -> tuple[str, tuple[float, float]]:
+    """The projection and net offset of a net's metadata file, checked."""
+    from sim.config import map_meta
 
     try:
-        meta = json.loads(meta_path.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise DriveError(f"{meta_path}: not JSON ({exc})") from None
-    if not isinstance(meta, dict):
-        raise DriveError(f"{meta_path}: the map metadata must be a JSON object")
-    projection = meta.get("projection")
-    if not isinstance(projection, str) or not projection.strip():
-        raise DriveError(f"{meta_path}: needs 'projection' (a proj string) to place lat/lon")
-    offset = meta.get("net_offset", [0.0, 0.0])
-    if (
-        not isinstance(offset, list)
-        or len(offset) != 2
-        or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in offset)
-        or not all(math.isfinite(float(v)) for v in offset)
-    ):
-        raise DriveError(f"{meta_path}: 'net_offset' must be two numbers [x, y] in metres")
-    return projection, (float(offset[0]), float(offset[1]))
+        meta = map_meta.load(net)
+        assert meta is not None  # the caller saw the file
+        return map_meta.frame(meta, map_meta.meta_path(net))
+    except map_meta.MapMetaError as exc:
+        raise DriveError(str(exc)) from None
 
 
 def _is_metric(projection: str) -> bool:
@@ -627,6 +615,7 @@ def _project(
     """Latitude/longitude to the map's frame (its metadata's projection, or the net's
     location), or to a transverse Mercator centred on the first fix."""
 
+    from sim.config.map_meta import meta_path as meta_path_of
     from sim.world.geo import LocalFrame
 
     if net is not None:
@@ -635,10 +624,9 @@ def _project(
             raise DriveError(f"{n}: --map: is a folder; name its .net.xml")
         if not n.is_file():
             raise DriveError(f"{n}: --map: net file not found")
-        stem = n.name.removesuffix(".net.xml").removesuffix(".xml")
-        meta_path = n.with_name(f"{stem}.map.json")
+        meta_path = meta_path_of(n)
         if meta_path.is_file():
-            projection, (ox, oy) = _map_frame(meta_path)
+            projection, (ox, oy) = _map_frame(n)
             try:
                 metric = _is_metric(projection)
                 x, y = LocalFrame(projection).to_xy(lat, lon)

@@ -23,7 +23,6 @@ Each driver drives the road in both directions at 25 m/s, 20 Hz: the *forward* d
 
 from __future__ import annotations
 
-import json
 import os
 from collections.abc import Callable
 from dataclasses import replace
@@ -33,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from sim.config import drive_file as drive_io
+from sim.config import map_meta
 from sim.config.errors import DriveError
 from sim.config.tomlio import dumps_toml, read_toml
 from sim.study.human import FAMILIES, DriverTraits, human_path
@@ -142,8 +142,7 @@ def generate(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     net_path = Path(net).resolve()
-    meta_file = net_path.with_name(net_path.name.replace(".net.xml", ".map.json"))
-    projection = json.loads(meta_file.read_text())["projection"] if meta_file.is_file() else None
+    projection = map_meta.projection_of(net_path)
     population = draw_population(count, seed, family)
     children = np.random.default_rng(seed).spawn(count)
     roads = {d: Road.from_net(net_path, d) for d in DIRECTIONS}

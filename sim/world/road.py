@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from sim.config import map_meta
 from sim.config.drive_file import Drive
 from sim.config.errors import AlignmentError, DriveError, RoadError
 from sim.world import alignment as alignment_io
@@ -60,11 +61,6 @@ class CurveRange:
     name: str
     s_start: float  # [m]
     s_end: float  # [m]
-
-
-def _net_stem(path: Path) -> str:
-    name = path.name
-    return name[: -len(".net.xml")] if name.endswith(".net.xml") else path.stem
 
 
 LOADED_ROADS = 8  # roads a process keeps in memory (the oldest goes first)
@@ -234,7 +230,7 @@ class Road:
             )
         if not path.is_file():
             raise RoadError(f"{path}: net file not found")
-        meta_path = path.with_name(f"{_net_stem(path)}.map.json")
+        meta_path = map_meta.meta_path(path)
         # the roads this process has read, while their files are unchanged (sweep workers
         # run many scenarios on a few roads)
         if not cache:  # no cache at all: read and build it now
@@ -262,17 +258,12 @@ class Road:
             raw = meta_path.read_bytes()
             digest.update(raw)
             try:
-                meta = json.loads(raw)
-            except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-                raise RoadError(f"{meta_path}: not valid JSON ({exc})") from None
-            if not isinstance(meta, dict):
-                raise RoadError(f"{meta_path}: the map metadata must be a JSON object")
-            if meta.get("alignment"):
-                align_path = path.with_name(str(meta["alignment"]))
-                if align_path.is_file():
-                    digest.update(align_path.read_bytes())
-                else:
-                    align_path = None
+                meta = map_meta.parse(raw, meta_path)
+            except map_meta.MapMetaError as exc:
+                raise RoadError(str(exc)) from None
+            align_path = map_meta.alignment_of(path, meta)
+            if align_path is not None:
+                digest.update(align_path.read_bytes())
         key = digest.hexdigest()[:24]
         cache_file = _cache_dir() / f"{key}.npz"
         if cache and cache_file.is_file():
