@@ -16,8 +16,10 @@ LAYERS = {
     "sim.config": 1,
     "sim.world": 2,
     "sim.mapbuild": 3,
+    "sim.run.pool": 2.9,  # where batch work runs: knows nothing of runs
     "sim.run": 3,
     "sim.batch": 4.5,  # a node search scores sim.study's cost; the study never batches
+    "sim.batch.search": 4.6,  # a search's trials are a sweep's runs
     "sim.study": 4,
     "sim.report": 5,
     "sim.ecosystem": 6,

@@ -46,8 +46,6 @@ import socket
 import sys
 import time
 from collections.abc import Callable, Iterable, Iterator
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -57,7 +55,11 @@ import numpy as np
 from sim.config import scenario as scenario_io
 from sim.config.errors import PluginError, SweepError, UserError, failed_end_reason
 from sim.config.tomlio import read_toml
-from sim.run.runner import from_interrupt, ignore_interrupts, strict_json
+from sim.run.pool import (
+    WorkerLostError,
+    open_pool,
+)
+from sim.run.runner import from_interrupt, strict_json
 
 
 @dataclass(frozen=True)
@@ -681,134 +683,9 @@ def _run_sweep(
     return counts
 
 
-MAX_CLUSTER_WORKERS = 1024  # dask workers a batch keeps busy at once
-
-
-def max_local_workers() -> int:
-    """Local processes a batch may start: four per core (more only wait for a core, and
-    each forked worker costs memory: ``--workers 99999999`` once forked until the machine's
-    memory ran out)."""
-    return 4 * (os.cpu_count() or 1)
-
-
-def check_workers(workers: int, executor: str) -> None:
-    """``--workers``: 1 to four per core here, 1 to MAX_CLUSTER_WORKERS on dask."""
-    top = MAX_CLUSTER_WORKERS if executor == "dask" else max_local_workers()
-    if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= top:
-        cores = os.cpu_count()
-        where = "dask workers" if executor == "dask" else f"local processes ({cores} cores)"
-        raise SweepError(f"--workers {workers}: allowed 1 to {top} {where}")
-
-
-DASK_CONNECT_TIMEOUT = 10.0  # [s] for a running scheduler to answer --scheduler
-
-
-class Workers:
-    """Where runs run: inline (one worker), a local process pool, or dask (``distributed``:
-    a ``LocalCluster``, or a running scheduler by address). :meth:`submit` a run with a tag,
-    :meth:`done` blocks until at least one has finished and gives back ``(tag, row)``
-    pairs. Kept open for a whole batch (a search asks for runs as earlier ones finish)."""
-
-    def __init__(self, workers: int, executor: str, scheduler: str | None, timeout: float) -> None:
-        check_workers(workers, executor)
-        self.timeout = timeout
-        self.workers = workers
-        self._inline: list[tuple[Any, Run]] = []
-        self._pending: dict[Any, Any] = {}  # future -> tag
-        self._pool: ProcessPoolExecutor | None = None
-        self._client: Any = None
-        self._cluster: Any = None
-        if executor == "dask":
-            from distributed import Client, LocalCluster
-
-            if scheduler:
-                try:
-                    self._client = Client(scheduler, timeout=f"{DASK_CONNECT_TIMEOUT:g}s")
-                except (OSError, TimeoutError) as exc:
-                    raise SweepError(
-                        f"--scheduler {scheduler}: no dask scheduler answers there ({exc})"[:300]
-                    ) from None
-            else:
-                self._cluster = LocalCluster(
-                    n_workers=self.workers,
-                    threads_per_worker=1,
-                    processes=True,
-                    dashboard_address=None,
-                )
-                self._client = Client(self._cluster)
-        elif self.workers > 1:
-            self._pool = ProcessPoolExecutor(
-                max_workers=self.workers, initializer=ignore_interrupts
-            )
-            # fork every worker now, before the caller starts threads of its own (a search's
-            # database writer): a child forked while a thread holds a lock waits forever
-            self._pool.submit(os.getpid).result()
-
-    def __enter__(self) -> Workers:
-        return self
-
-    def __exit__(self, kind: object, *exc: object) -> None:
-        self.close(abort=kind is not None)
-
-    def close(self, abort: bool = False) -> None:
-        """Stop the pool or the client (and a cluster of its own). ``abort`` (an error or
-        a Ctrl-C in the parent): the runs still going are killed, not waited for (the
-        workers ignore Ctrl-C; a run may have minutes to go)."""
-        if self._pool is not None:
-            if abort:
-                # the executor has no public way to stop its workers before Python 3.14
-                for proc in list(getattr(self._pool, "_processes", {}).values()):
-                    proc.kill()
-            self._pool.shutdown(wait=not abort, cancel_futures=True)
-            self._pool = None
-        if self._client is not None:
-            self._client.close()
-            self._client = None
-        if self._cluster is not None:
-            self._cluster.close()
-            self._cluster = None
-
-    @property
-    def in_flight(self) -> int:
-        """Runs submitted and not yet given back."""
-        return len(self._inline) + len(self._pending)
-
-    def submit(self, tag: Any, run: Run) -> None:
-        """Start ``run`` (inline: when :meth:`done` is next called)."""
-        if self._client is not None:
-            self._pending[self._client.submit(execute, run, self.timeout, pure=False)] = tag
-        elif self._pool is not None:
-            self._pending[self._pool.submit(execute, run, self.timeout)] = tag
-        else:
-            self._inline.append((tag, run))
-
-    def done(self) -> list[tuple[Any, dict[str, Any]]]:
-        """Block until at least one run has finished; its ``(tag, row)`` pairs."""
-        if self._inline:
-            tag, run = self._inline.pop(0)
-            return [(tag, execute(run, self.timeout))]
-        if not self._pending:
-            return []
-        if self._client is not None:
-            from distributed import wait as dask_wait
-
-            finished = dask_wait(list(self._pending), return_when="FIRST_COMPLETED").done
-        else:
-            finished, _ = wait(list(self._pending), return_when=FIRST_COMPLETED)
-        out = []
-        for f in finished:
-            tag = self._pending.pop(f)
-            try:
-                row = f.result()
-            except BrokenProcessPool:
-                raise SweepError(
-                    f"a worker process died while it ran {tag} (killed, or out of memory?); "
-                    "the rows finished so far are kept: --resume goes on from them"
-                ) from None
-            out.append((tag, row))
-            if self._client is not None:
-                f.release()  # the row is on disk: the scheduler may forget it
-        return out
+def lost(exc: WorkerLostError) -> SweepError:
+    """A lost worker, as a batch says it: its finished rows are on disk."""
+    return SweepError(f"{exc}; the rows finished so far are kept: --resume goes on from them")
 
 
 def _execute_all(
@@ -822,17 +699,20 @@ def _execute_all(
     # locally a few runs in flight per worker, each row let go once taken: the parent's
     # memory does not grow with the sweep; dask gets them all (its scheduler spreads them
     # over however many workers the cluster has)
-    with Workers(workers, executor, scheduler, exp.timeout) as pool:
+    with open_pool(workers, executor, scheduler) as pool:
         queue = iter(todo)
         depth = len(todo) if executor == "dask" else 4 * pool.workers
         for r in itertools.islice(queue, depth):
-            pool.submit(r.key, r)
+            pool.submit(r.key, execute, r, exp.timeout)
         while pool.in_flight:
-            finished = pool.done()
+            try:
+                finished = pool.done()
+            except WorkerLostError as exc:
+                raise lost(exc) from None
             for _, row in finished:
                 take(row)
             for r in itertools.islice(queue, len(finished)):
-                pool.submit(r.key, r)
+                pool.submit(r.key, execute, r, exp.timeout)
 
 
 def _read_part(f: Path) -> Any:

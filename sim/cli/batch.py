@@ -90,8 +90,8 @@ def _sweep(args: argparse.Namespace) -> int:
 
 def scheduler_needs_dask(args: argparse.Namespace) -> None:
     """``--scheduler`` is dask's: refused without ``--executor dask``; ``--workers`` is
-    checked before anything is written (:func:`sim.batch.sweep.check_workers`)."""
-    from sim.batch.sweep import check_workers
+    checked before anything is written (:func:`sim.run.pool.check_workers`)."""
+    from sim.run.pool import check_workers
 
     if args.scheduler is not None and args.executor != "dask":
         from sim.config.errors import UserError

@@ -25,10 +25,10 @@ import numpy as np
 from sim.batch.search import (
     STUDY,
     SearchError,
-    _quiet_optuna,
     bound_of,
     importances,
     open_study,
+    quiet_optuna,
     rank_rows,
 )
 from sim.batch.sweep import load_rows
@@ -114,7 +114,7 @@ def search_report(
 
     import optuna.visualization.matplotlib as ovm
 
-    with _quiet_optuna():
+    with quiet_optuna():
         if len(ok):
             ax = ovm.plot_optimization_history(study, target_name=str(meta.get("objective")))
             fig: Any = ax.figure

@@ -221,14 +221,6 @@ def _simulate(
     return sim.run()
 
 
-def ignore_interrupts() -> None:
-    """A worker process's initializer: Ctrl-C is the parent's to handle (one line, its
-    finished rows kept), not every worker's traceback."""
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
 def from_interrupt(exc: BaseException) -> bool:
     """Whether ``exc`` was raised because of a Ctrl-C: its cause or context chain holds a
     ``KeyboardInterrupt`` (numba hands one back as a ``SystemError`` when the signal

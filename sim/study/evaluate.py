@@ -25,7 +25,6 @@ import math
 import os
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -45,7 +44,8 @@ from sim.config.errors import RunTimeoutError
 from sim.config.scenario import Scenario
 from sim.config.world import SensorParams
 from sim.run.metrics import corridor, summarize
-from sim.run.runner import ignore_interrupts, run_scenario, strict_json
+from sim.run.pool import open_pool
+from sim.run.runner import run_scenario, strict_json
 from sim.study.calibrate import camera_offsets, planning_samples
 from sim.study.drivers import read_population
 from sim.study.scores import MODEL_ORDER, SUMMARY, TABLES, ModelScore, table
@@ -590,29 +590,13 @@ def evaluate_population(
         if progress is not None:
             progress(len(parts), len(tasks), f"{records[task[0]]['name']} {task[1]}")
 
-    if n_workers > 1:
-        with ProcessPoolExecutor(max_workers=n_workers, initializer=ignore_interrupts) as pool:
-            futures = {
-                pool.submit(
-                    evaluate_driver,
-                    str(net),
-                    folder,
-                    records[i],
-                    (m,),
-                    timeout,
-                    curvature_source,
-                    plugin,
-                ): (i, m)
-                for i, m in tasks
-            }
-            for fut in as_completed(futures):
-                done(futures[fut], fut.result())
-    else:
+    with open_pool(n_workers) as pool:  # this process for one worker, else local processes
         for i, m in tasks:
-            part = evaluate_driver(
-                str(net), folder, records[i], (m,), timeout, curvature_source, plugin
-            )
-            done((i, m), part)
+            args = (str(net), folder, records[i], (m,), timeout, curvature_source, plugin)
+            pool.submit((i, m), evaluate_driver, *args)
+        while pool.in_flight:
+            for task, part in pool.done():
+                done(task, part)
     results = []
     for i in range(len(records)):
         merged = dict(parts[(i, MODELS[0])])

@@ -19,7 +19,6 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from sim.batch import search as search_mod
-from sim.batch import sweep as sweep_module
 from sim.batch.check import check_paths
 from sim.batch.search import (
     SearchError,
@@ -29,12 +28,13 @@ from sim.batch.search import (
     run_search,
     write_worst,
 )
-from sim.batch.sweep import expand, load_rows, run_sweep
+from sim.batch.sweep import build_run, expand, load_rows, run_sweep
 from sim.cli import main
 from sim.config import scenario as scenario_io
 from sim.config.bounds import Bound
 from sim.mapbuild import generated
 from sim.mapbuild.recipe import Recipe
+from sim.run.pool import base as pool_base
 from sim.run.runner import run_scenario
 from tests.conftest import ROOT
 
@@ -289,7 +289,7 @@ def test_a_corrupt_or_locked_study_database_is_named(
     locked = tmp_path / "l"
     locked.mkdir()
     search_mod.open_study(locked / "study.db", spec, 1, create=True)
-    monkeypatch.setattr(search_mod, "DB_TIMEOUT", 0.2)
+    monkeypatch.setattr(search_mod.storage, "DB_TIMEOUT", 0.2)
     holder = sqlite3.connect(locked / "study.db")
     holder.execute("BEGIN EXCLUSIVE")
     try:
@@ -534,7 +534,7 @@ def test_the_shipped_search_files_read(name: str) -> None:
                 else v
                 for k, v in params.items()
             }
-            spec.run_of(params)
+            build_run(spec.base, spec.base_path, params, spec.road)
 
 
 def test_a_running_trial_without_parameters_is_refused(tmp_path: Path) -> None:
@@ -588,7 +588,7 @@ def test_a_new_search_refuses_a_folder_with_rows_and_a_failed_start_leaves_no_st
     with pytest.raises(SearchError, match=r"runs: holds 1 rows of another search or sweep"):
         run_search(spec, out)
     empty = tmp_path / "e"
-    monkeypatch.setattr(sweep_module, "DASK_CONNECT_TIMEOUT", 0.5)  # nothing listens there
+    monkeypatch.setattr(pool_base, "DASK_CONNECT_TIMEOUT", 0.5)  # nothing listens there
     with pytest.raises(Exception, match="no dask scheduler answers"):
         run_search(spec, empty, executor="dask", scheduler="tcp://127.0.0.1:9")
     assert not (empty / "study.db").exists()  # a retry needs no --resume

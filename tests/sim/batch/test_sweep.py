@@ -314,7 +314,7 @@ def test_a_ctrl_c_inside_compiled_code_stops_the_sweep_not_one_failed_row(
 
 @pytest.mark.parametrize("workers", [0, -1, True, 10**8])
 def test_workers_are_bounded_before_anything_starts(tmp_path: Path, workers: int) -> None:
-    from sim.batch.sweep import check_workers, max_local_workers
+    from sim.run.pool import check_workers, max_local_workers
 
     f = _sweep(tmp_path, '"planner.period" = [10, 20]')
     with pytest.raises(

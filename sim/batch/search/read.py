@@ -1,0 +1,372 @@
+"""Reading a search file: ``[search]``, ``[space]`` and ``[road]`` (a scenario search) or a
+node search's drive (``kind = "nodes"``), every key checked, naming the file and key."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from sim.batch.search.spec import (
+    DIRECTIONS,
+    HEAD_KEYS,
+    MAX_GRID,
+    MAX_TRIALS,
+    NODE_KEYS,
+    NODE_METRIC,
+    RESUMABLE,
+    SAMPLERS,
+    NodeTask,
+    Objective,
+    Param,
+    SearchError,
+    SearchSpec,
+)
+from sim.batch.sweep import _known_key, read_base, road_table
+from sim.config.bounds import Bound, parse_bounds
+from sim.config.catalog import unknown_metric
+from sim.config.errors import SweepError
+from sim.config.tomlio import read_toml
+
+
+def _number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _param(p: Path, key: str, spec: Any) -> Param:
+    where = f"{p}: [space] '{key}'"
+    if not isinstance(spec, dict):
+        raise SearchError(
+            f"{where}: give {{ low = A, high = B }} (with step or log = true), or "
+            f"{{ choices = [...] }}; got {spec!r}"[:400]
+        )
+    if "choices" in spec:
+        if set(spec) != {"choices"}:
+            raise SearchError(f"{where}: choices stands alone (no low, high, step or log)")
+        ch = spec["choices"]
+        if not isinstance(ch, list) or not ch or len(ch) > MAX_GRID:
+            raise SearchError(f"{where}: choices must be a list of 1 to {MAX_GRID} values")
+        if not all(isinstance(c, (str, int, float, bool)) for c in ch) or len(
+            {json.dumps(c) for c in ch}
+        ) != len(ch):
+            raise SearchError(
+                f"{where}: choices are distinct numbers, strings or booleans; got {ch!r}"[:400]
+            )
+        return Param(key, choices=tuple(ch))
+    unknown = set(spec) - {"low", "high", "step", "log"}
+    if unknown:
+        raise SearchError(
+            f"{where}: unknown key(s) {sorted(unknown)}; allowed: low, high, step, log, choices"
+        )
+    low: Any = spec.get("low")
+    high: Any = spec.get("high")
+    step: Any = spec.get("step")
+    log: Any = spec.get("log")
+    if not (_number(low) and _number(high)):
+        raise SearchError(f"{where}: low and high must be finite numbers; got {low!r}, {high!r}")
+    if low >= high:
+        raise SearchError(f"{where}: low = {low} must be below high = {high}")
+    if log is not None and not isinstance(log, bool):
+        raise SearchError(f"{where}: log must be true or false, got {log!r}")
+    if log and low <= 0:
+        raise SearchError(f"{where}: a log range must stay above 0; got low = {low}")
+    if step is not None:
+        if not _number(step) or step <= 0:
+            raise SearchError(f"{where}: step must be a number above 0, got {step!r}")
+        if log:
+            raise SearchError(f"{where}: give step or log = true, not both")
+        n = (high - low) / step
+        if abs(n - round(n)) > 1e-9 * max(1.0, n):
+            raise SearchError(
+                f"{where}: step {step} does not divide the range [{low}, {high}] ({n:.4g} steps)"
+            )
+        if n > MAX_GRID:
+            raise SearchError(f"{where}: the range holds {n:.0f} steps; at most {MAX_GRID}")
+    integer = all(isinstance(v, int) for v in (low, high)) and (
+        step is None or isinstance(step, int)
+    )
+    return Param(
+        key, float(low), float(high), None if step is None else float(step), bool(log),
+        integer=integer,
+    )  # fmt: skip
+
+
+def _objective(p: Path, spec: Any) -> Objective:
+    where = f"{p}: [search] objective"
+    if not isinstance(spec, dict):
+        raise SearchError(
+            f'{where}: give {{ metric = "...", direction = "minimize" }} or '
+            f'{{ violate = "metric >= bound" }}; got {spec!r}'[:400]
+        )
+    if "violate" in spec:
+        if set(spec) != {"violate"}:
+            raise SearchError(f"{where}: violate stands alone (no metric or direction)")
+        text = spec["violate"]
+        if not isinstance(text, str):
+            raise SearchError(f'{where}: violate = "metric OP number", got {text!r}')
+        bound = _bound(p, "objective.violate", text)
+        return Objective(bound.key, "minimize", bound)
+    unknown = set(spec) - {"metric", "direction"}
+    if unknown:
+        raise SearchError(
+            f"{where}: unknown key(s) {sorted(unknown)}; allowed: metric, direction, violate"
+        )
+    metric, direction = spec.get("metric"), spec.get("direction", "minimize")
+    if not isinstance(metric, str) or not metric:
+        raise SearchError(f"{where}: needs metric, a numeric key of metrics.json")
+    why = unknown_metric(metric)
+    if why is not None:
+        raise SearchError(f"{where}: {why}"[:500])
+    if direction not in DIRECTIONS:
+        raise SearchError(f"{where}: direction = {direction!r}; allowed: {list(DIRECTIONS)}")
+    return Objective(metric, direction)
+
+
+def bound_of(text: str) -> Bound:
+    """A bound written ``"metric OP number"`` (a ValueError says what is wrong): the search
+    file's ``violate`` and ``bound``, and ``ldmsim report --bound``."""
+    parts = text.strip().split(None, 1)
+    if len(parts) != 2:
+        raise ValueError('write "metric OP number", e.g. "min_border_distance_m >= 0.2"')
+    (bound,) = parse_bounds({parts[0]: parts[1]})
+    if not math.isfinite(bound.value):
+        raise ValueError("the bound must be finite")
+    why = unknown_metric(bound.key)
+    if why is not None:
+        raise ValueError(why)
+    return bound
+
+
+def _bound(p: Path, key: str, text: str) -> Bound:
+    try:
+        return bound_of(text)
+    except ValueError as exc:
+        raise SearchError(f"{p}: [search] {key} = {text!r}: {exc}"[:500]) from None
+
+
+def _integer(p: Path, head: dict[str, Any], key: str, default: int, lo: int, hi: int) -> int:
+    v = head.get(key, default)
+    if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+        raise SearchError(f"{p}: [search] {key} = {v!r}: allowed an integer in [{lo}, {hi}]")
+    return v
+
+
+def read_search(path: str | Path) -> SearchSpec:
+    """Read and check a search file (see the module docstring)."""
+    p = Path(path)
+    data = read_toml(p, SearchError, "search file not found")
+    unknown = set(data) - {"search", "space", "road"}
+    if unknown:
+        raise SearchError(f"{p}: unknown table(s) {sorted(unknown)}; allowed: search, space, road")
+    head = data.get("search")
+    if not isinstance(head, dict):
+        raise SearchError(f"{p}: needs a [search] table (base, objective, trials, ...)")
+    kind = head.get("kind", "scenario")
+    if kind not in ("scenario", "nodes"):
+        raise SearchError(f"{p}: [search] kind = {kind!r}; allowed: ['scenario', 'nodes']")
+    if kind == "nodes":
+        return _read_node_search(p, data, head)
+    bad = set(head) - set(HEAD_KEYS)
+    if bad:
+        raise SearchError(f"{p}: [search] unknown key(s) {sorted(bad)}; allowed: {list(HEAD_KEYS)}")
+    if not isinstance(head.get("base"), str) or not head["base"]:
+        raise SearchError(f"{p}: [search] needs 'base', the scenario file to vary (a path)")
+    name = head.get("name", p.stem)
+    if not isinstance(name, str) or not name.strip():
+        raise SearchError(f"{p}: [search] name must be a non-empty string, got {name!r}")
+    if "objective" not in head:
+        raise SearchError(
+            f"{p}: [search] needs 'objective', e.g. "
+            '{ metric = "min_border_distance_m", direction = "minimize" }'
+        )
+    objective = _objective(p, head["objective"])
+    sampler = head.get("sampler", "tpe")
+    if sampler not in SAMPLERS:
+        raise SearchError(f"{p}: [search] sampler = {sampler!r}; allowed: {list(SAMPLERS)}")
+    timeout = head.get("timeout", 600.0)
+    if not _number(timeout) or not 0.0 < timeout <= 86400.0:
+        raise SearchError(f"{p}: [search] timeout = {timeout!r}: allowed (0, 86400] s")
+    stop = head.get("stop_at_first", False)
+    if not isinstance(stop, bool):
+        raise SearchError(f"{p}: [search] stop_at_first must be true or false, got {stop!r}")
+    if stop and objective.violate is None:
+        raise SearchError(
+            f'{p}: [search] stop_at_first needs objective = {{ violate = "..." }} '
+            "(the first counter-example of a bound)"
+        )
+    bound = head.get("bound")
+    if bound is not None and not isinstance(bound, str):
+        raise SearchError(f'{p}: [search] bound = "metric OP number", got {bound!r}')
+    drawn = _bound(p, "bound", bound) if bound is not None else objective.violate
+    raw_space = data.get("space")
+    if not isinstance(raw_space, dict) or not raw_space:
+        raise SearchError(f"{p}: [space] must be a table of at least one parameter")
+    for k in raw_space:
+        why = _known_key(k)
+        if why is not None:
+            raise SearchError(f"{p}: [space] '{k}': {why}"[:500])
+    space = tuple(_param(p, k, v) for k, v in raw_space.items())
+    if sampler == "grid":
+        for prm in space:
+            if not prm.choices and prm.step is None:
+                raise SearchError(
+                    f"{p}: [space] '{prm.key}': the grid sampler needs a step or choices"
+                )
+        size = math.prod(len(prm.grid()) for prm in space)
+        if size > MAX_GRID:
+            raise SearchError(f"{p}: the grid has {size} points; at most {MAX_GRID}")
+    road = road_table(p, data.get("road"))
+    try:
+        base_path, base = read_base(p, "search", head["base"])
+    except SweepError as exc:
+        raise SearchError(str(exc)) from None
+    fingerprint = {  # what makes the trials: a resume refuses a change of it
+        "search": {k: v for k, v in head.items() if k not in RESUMABLE},
+        "space": raw_space,
+        "road": road,
+        "base": base,
+    }
+    return SearchSpec(
+        name=name,
+        path=p,
+        base_path=base_path,
+        base=base,
+        objective=objective,
+        space=space,
+        trials=_integer(p, head, "trials", 100, 1, MAX_TRIALS),
+        seed=_integer(p, head, "seed", 0, 0, 2**32 - 1),
+        sampler=sampler,
+        timeout=float(timeout),
+        worst=_integer(p, head, "worst", 5, 0, 1000),
+        stop_at_first=stop,
+        bound=drawn,
+        road=road,
+        fingerprint=json.loads(json.dumps(fingerprint, sort_keys=True, default=str)),
+    )
+
+
+def _read_node_search(p: Path, data: dict[str, Any], head: dict[str, Any]) -> SearchSpec:
+    """A ``kind = "nodes"`` search file: the paper's node-distance optimisation (its ref.
+    [25]) on a drive, the mean cost over its windows minimised by the search engine."""
+    from planner.defaults import OPTIMIZE_INITIAL
+    from planner.errors import PlannerConfigError
+    from planner.params import check_node_distances
+
+    bad = set(head) - set(NODE_KEYS)
+    if bad:
+        raise SearchError(
+            f"{p}: [search] unknown key(s) {sorted(bad)} for kind = 'nodes'; allowed: "
+            f"{list(NODE_KEYS)}"
+        )
+    if set(data) - {"search", "space"}:
+        raise SearchError(f"{p}: a node search has [search] and [space] only")
+    if not isinstance(head.get("drive"), str) or not head["drive"]:
+        raise SearchError(f"{p}: [search] needs 'drive', the recorded drive (a path)")
+    drive = str((p.parent / head["drive"]).resolve())
+    net = head.get("map")
+    if net is not None and not isinstance(net, str):
+        raise SearchError(f"{p}: [search] map must be a path to a net, got {net!r}")
+    direction = head.get("direction")
+    if direction not in (None, "forward", "backward"):
+        raise SearchError(f"{p}: [search] direction = {direction!r}; allowed: forward, backward")
+    cost = head.get("cost", "paper")
+    if cost not in ("paper", "authors"):
+        raise SearchError(f"{p}: [search] cost = {cost!r}; allowed: paper, authors")
+    objective = head.get("objective", {"metric": NODE_METRIC})
+    if objective != {"metric": NODE_METRIC} and objective != {
+        "metric": NODE_METRIC,
+        "direction": "minimize",
+    }:
+        raise SearchError(
+            f'{p}: [search] objective: a node search minimises {{ metric = "{NODE_METRIC}" }}'
+        )
+    initial = head.get("initial", list(OPTIMIZE_INITIAL))
+    if not isinstance(initial, list) or not all(_number(v) for v in initial):
+        raise SearchError(f"{p}: [search] initial must be a list of node distances [m]")
+    try:
+        check_node_distances(initial, 150.0)
+    except PlannerConfigError as exc:
+        raise SearchError(f"{p}: [search] initial: {exc}") from None
+    sampler = head.get("sampler", "cmaes")
+    if sampler not in SAMPLERS:
+        raise SearchError(f"{p}: [search] sampler = {sampler!r}; allowed: {list(SAMPLERS)}")
+    raw_space = data.get("space")
+    if not isinstance(raw_space, dict) or not raw_space:
+        raise SearchError(f"{p}: [space] must be a table of at least one node distance")
+    keys = [f"planner.node_distances.{i}" for i in range(len(initial))]
+    for k in raw_space:
+        if k not in keys:
+            raise SearchError(f"{p}: [space] '{k}': a node search varies {keys}")
+    space = tuple(_param(p, k, v) for k, v in raw_space.items())
+    for prm in space:
+        x = initial[int(prm.key.rsplit(".", 1)[1])]
+        if not prm.choices and not prm.low <= x <= prm.high:
+            raise SearchError(
+                f"{p}: [space] '{prm.key}': the start {x} (initial) is outside "
+                f"[{prm.low:g}, {prm.high:g}]"
+            )
+    bound = head.get("bound")
+    if bound is not None and not isinstance(bound, str):
+        raise SearchError(f'{p}: [search] bound = "metric OP number", got {bound!r}')
+    task = NodeTask(
+        drive=drive,
+        map=None if net is None else str((p.parent / net).resolve()),
+        direction=direction,
+        window=_integer(p, head, "window", 400, 10, 10**6),
+        step=_integer(p, head, "step", 400, 1, 10**6),
+        cost=cost,
+        max_windows=None
+        if "max_windows" not in head
+        else _integer(p, head, "max_windows", 1, 1, 10**6),
+        initial=tuple(float(v) for v in initial),
+    )
+    fingerprint = {
+        "search": {k: v for k, v in head.items() if k not in RESUMABLE},
+        "space": raw_space,
+    }
+    return SearchSpec(
+        name=str(head.get("name", p.stem)),
+        path=p,
+        base_path=Path(drive),
+        base={},
+        objective=Objective(NODE_METRIC),
+        space=space,
+        trials=_integer(p, head, "trials", 200, 1, MAX_TRIALS),
+        seed=_integer(p, head, "seed", 0, 0, 2**32 - 1),
+        sampler=sampler,
+        worst=0,
+        bound=None if bound is None else _bound(p, "bound", bound),
+        fingerprint=json.loads(json.dumps(fingerprint, sort_keys=True, default=str)),
+        nodes=task,
+    )
+
+
+def node_search(
+    task: NodeTask, trials: int, seed: int = 0, sampler: str = "cmaes", pinned_last: bool = False
+) -> SearchSpec:
+    """The search ``ldmsim optimize-nodes`` runs: every node distance of ``task.initial``
+    searched between 1 m (plus one per node before it) and the view range; with
+    ``pinned_last`` the last one (the preview) stays where ``task.initial`` puts it."""
+    from sim.config.world import SensorParams
+
+    view = SensorParams().view_range
+    n = len(task.initial) - (1 if pinned_last else 0)
+    top = task.initial[-1] - 1.0 if pinned_last else view
+    space = tuple(Param(f"planner.node_distances.{i}", 1.0 + i, top) for i in range(n))
+    return SearchSpec(
+        name="optimize_nodes",
+        path=Path(task.drive),
+        base_path=Path(task.drive),
+        base={},
+        objective=Objective(NODE_METRIC),
+        space=space,
+        trials=trials,
+        seed=seed,
+        sampler=sampler,
+        worst=0,
+        fingerprint=json.loads(
+            json.dumps({"task": task.__dict__, "sampler": sampler, "seed": seed}, default=str)
+        ),
+        nodes=task,
+    )
