@@ -19,10 +19,12 @@ LAYERS = {
     "sim.run.pool": 2.9,  # where batch work runs: knows nothing of runs
     "sim.run": 3,
     "sim.batch": 4.5,  # a node search scores sim.study's cost; the study never batches
+    "sim.batch.sweep": 4.5,
     "sim.batch.search": 4.6,  # a search's trials are a sweep's runs
     "sim.study": 4,
     "sim.report": 5,
     "sim.ecosystem": 6,
+    "sim.ecosystem.commonroad": 6.5,  # on the ecosystem's own output and source modules
     "sim.cli": 7,
     "sim": 7,
 }

@@ -181,7 +181,7 @@ def check_written(path: Path, scenario: Any) -> None:
 
     from scenariogeneration import xosc
 
-    from sim.ecosystem.commonroad import schema_errors
+    from sim.ecosystem.output import schema_errors
 
     errors = schema_errors(path, schema_path())
     if errors:  # ours to fix, not the user's

@@ -153,3 +153,13 @@ def _replace(stage: Path, target: Path) -> None:
         shutil.rmtree(old, ignore_errors=True)
         raise
     shutil.rmtree(old, ignore_errors=True)
+
+
+def schema_errors(path: Path, xsd: Path) -> list[str]:
+    """What ``xsd`` (lxml) finds wrong with the XML file ``path`` (empty: valid)."""
+    from lxml import etree
+
+    schema = etree.XMLSchema(etree.parse(str(xsd)))
+    if schema.validate(etree.parse(str(path))):
+        return []
+    return [f"line {e.line}: {e.message}" for e in schema.error_log]

@@ -27,7 +27,7 @@ from sim.batch.search.storage import (
     tell,
 )
 from sim.batch.search.task import TrialKind, check_pool, trial_kind, trial_row
-from sim.batch.sweep import RowStore, _lock, done_keys, load_rows, lost
+from sim.batch.sweep import RowStore, done_keys, folder_lock, load_rows, lost
 from sim.config.errors import SweepError, UserError
 from sim.run.pool import WorkerLostError, WorkerPool
 
@@ -72,7 +72,7 @@ def run_search(
     if spec.sampler == "grid":
         budget = min(budget, math.prod(len(p.grid()) for p in spec.space))
     workers = max(1, workers)
-    with _lock(out_dir, "search"), quiet_optuna():
+    with folder_lock(out_dir, "search"), quiet_optuna():
         db, created, notes = _open_folder(spec, out_dir, workers, resume)
         try:
             kind = trial_kind(spec, workers, executor, scheduler)

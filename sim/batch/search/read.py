@@ -23,7 +23,7 @@ from sim.batch.search.spec import (
     SearchError,
     SearchSpec,
 )
-from sim.batch.sweep import _known_key, read_base, road_table
+from sim.batch.sweep import known_key, read_base, road_table
 from sim.config.bounds import Bound, parse_bounds
 from sim.config.catalog import unknown_metric
 from sim.config.errors import SweepError
@@ -203,7 +203,7 @@ def read_search(path: str | Path) -> SearchSpec:
     if not isinstance(raw_space, dict) or not raw_space:
         raise SearchError(f"{p}: [space] must be a table of at least one parameter")
     for k in raw_space:
-        why = _known_key(k)
+        why = known_key(k)
         if why is not None:
             raise SearchError(f"{p}: [space] '{k}': {why}"[:500])
     space = tuple(_param(p, k, v) for k, v in raw_space.items())

@@ -262,8 +262,9 @@ def test_rows_are_journalled_then_batched_into_parts_and_read_once(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     from sim.batch import sweep
+    from sim.batch.sweep import rows
 
-    monkeypatch.setattr(sweep, "ROW_BATCH", 3)
+    monkeypatch.setattr(rows, "ROW_BATCH", 3)  # the store reads it at add time
     f = _sweep(tmp_path, '"planner.period" = [10, 20, 30, 40, 50, 60, 70]')
     out = tmp_path / "out"
     assert run_sweep(expand(f), out)["ok"] == 7

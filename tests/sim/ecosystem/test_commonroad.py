@@ -9,6 +9,9 @@ import io
 import itertools
 import json
 import math
+import os
+import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -403,6 +406,21 @@ def test_a_scenario_exports_its_lanes_neighbours_and_planning_problem(tmp_path: 
     assert np.allclose(problem.goal.state_list[0].position.center, [gx[0], gy[0]], atol=1e-3)
     with pytest.raises(UserError, match=r"s.xml: the file exists \(-o\); give --force"):
         export_commonroad(scen, out)
+
+
+def test_an_export_is_the_same_bytes_whatever_the_hash_seed(tmp_path: Path) -> None:
+    # the scenario's tags are a set of enums: written in one order, not the hash seed's
+    scen = ROOT / "scenarios" / "smoke" / "s_curve_midlane_pure_pursuit.toml"
+    code = "import sys; from sim.ecosystem.commonroad import export_commonroad; "
+    code += "export_commonroad(*sys.argv[1:])"
+    made = []
+    for seed in ("0", "1", "2", "3"):
+        out = tmp_path / f"s{seed}.xml"
+        env = {**os.environ, "PYTHONHASHSEED": seed}
+        subprocess.run([sys.executable, "-c", code, str(scen), str(out)], env=env, check=True)
+        made.append(out.read_bytes())
+    assert all(m == made[0] for m in made)
+    assert b"<lane_following/>\n    <oncoming_traffic/>\n    <two_lane/>" in made[0]
 
 
 def test_a_run_exports_the_driven_body_as_the_egos_obstacle(tmp_path: Path) -> None:

@@ -1,0 +1,366 @@
+"""CommonRoad in, the last stage: the route written as a SUMO net (through netconvert), its
+``<stem>.map.json`` and the scenario that drives it (:func:`import_commonroad`)."""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from sim.config.errors import MapError
+from sim.config.map_meta import SUFFIX as MAP_SUFFIX
+from sim.config.map_meta import MapMeta
+from sim.ecosystem.commonroad.lanelets import (
+    DEFAULT_SPEED,
+    MAX_JOIN_GAP,
+    ON_ROUTE,
+    VIEW_RANGE,
+    WIDTH_SPREAD,
+    RawLanelet,
+    check_adjacency,
+    check_bounds,
+    read_lanelets,
+    station,
+)
+from sim.ecosystem.commonroad.route import Problem, read_problem, route_lanelets
+from sim.world.geo import LOCAL_PROJECTION
+
+FloatArray = NDArray[np.float64]
+
+
+def _same_direction(lanelets: dict[int, RawLanelet], lid: int) -> list[int]:
+    """``lid`` and its same-direction neighbours, rightmost first."""
+    right: list[int] = []
+    cur = lanelets[lid]
+    while cur.adj_right is not None and cur.adj_right_same and cur.adj_right not in right:
+        right.append(cur.adj_right)
+        cur = lanelets[cur.adj_right]
+    left: list[int] = []
+    cur = lanelets[lid]
+    while cur.adj_left is not None and cur.adj_left_same and cur.adj_left not in left:
+        left.append(cur.adj_left)
+        cur = lanelets[cur.adj_left]
+    return [*reversed(right), lid, *left]
+
+
+def _oncoming(lanelets: dict[int, RawLanelet], lanes: list[int]) -> list[int] | None:
+    """The oncoming lanes left of ``lanes`` (the leftmost's opposite neighbour and those
+    beside it in its own direction), rightmost in *their* direction first."""
+    top = lanelets[lanes[-1]]
+    if top.adj_left is None or top.adj_left_same:
+        return None
+    inner = lanelets[top.adj_left]
+    outer: list[int] = []
+    cur = inner
+    while cur.adj_right is not None and cur.adj_right_same and cur.adj_right not in outer:
+        outer.append(cur.adj_right)
+        cur = lanelets[cur.adj_right]
+    return [*reversed(outer), inner.id]
+
+
+def _shape(points: FloatArray) -> str:
+    keep = np.concatenate(([True], np.hypot(*np.diff(points, axis=0).T) > 1e-6))
+    return " ".join(f"{x:.6f},{y:.6f}" for x, y in points[keep])
+
+
+@dataclass(frozen=True)
+class Imported:
+    """What :func:`import_commonroad` wrote."""
+
+    net: Path
+    scenario: Path
+    route: tuple[int, ...]  # lanelet ids
+    opposite: bool  # whether the oncoming lanes came along
+    notes: tuple[str, ...]
+
+
+def import_commonroad(
+    source: str | Path,
+    folder: str | Path,
+    lanelets: Sequence[int] | None = None,
+    force: bool = False,
+) -> Imported:
+    """A CommonRoad scenario's route as an ldmsim map folder (the module docstring)."""
+    from sim.ecosystem.output import staged_folder
+
+    src = Path(source)
+    target = Path(folder)
+    root, lanes = read_lanelets(src)
+    problem = read_problem(src, root, lanes)
+    route = route_lanelets(src, lanes, problem, lanelets)
+    seen: set[int] = set()
+    todo = list(route)
+    while todo:  # the route's neighbours, theirs, ...: each names its neighbours back
+        lid = todo.pop()
+        if lid not in seen:
+            seen.add(lid)
+            check_adjacency(src, lanes, lid)
+            todo += [o for o in (lanes[lid].adj_left, lanes[lid].adj_right) if o is not None]
+    groups = [_same_direction(lanes, lid) for lid in route]
+    oncoming = [_oncoming(lanes, g) for g in groups]
+    notes: list[str] = []
+    opposite = all(o is not None for o in oncoming)
+    if not opposite and any(o is not None for o in oncoming):
+        have = sum(o is not None for o in oncoming)
+        notes.append(
+            f"{have} of the {len(route)} route lanelets have an oncoming neighbour: the "
+            "opposite direction is left out (ldmsim's road has it all along or not at all)"
+        )
+    used = {lid for g in groups for lid in g}
+    if opposite:
+        used |= {lid for o in oncoming if o for lid in o}
+    for lid in sorted(used):
+        check_bounds(src, lanes[lid])
+    spread = {}  # a SUMO lane has one width: say where that is far off
+    for lid in sorted(used):
+        w = np.hypot(*(lanes[lid].left - lanes[lid].right).T)
+        if w.max() - w.min() > WIDTH_SPREAD:
+            spread[lid] = (float(w.min()), float(w.max()))
+    if spread:
+        lid, (lo, hi) = max(spread.items(), key=lambda kv: kv[1][1] - kv[1][0])
+        notes.append(
+            f"{len(spread)} lanelet(s) vary in width by more than {WIDTH_SPREAD:g} m (most: "
+            f"lanelet {lid}, {lo:.2f}-{hi:.2f} m): each lane is its lanelet's mean width"
+        )
+    obstacles = sum(len(root.findall(t)) for t in ("staticObstacle", "dynamicObstacle", "obstacle"))
+    counts = (
+        ("obstacle(s)", obstacles),
+        ("traffic sign(s)", len(root.findall("trafficSign"))),
+        ("traffic light(s)", len(root.findall("trafficLight"))),
+    )
+    lost = [f"{n} {what}" for what, n in counts if n]
+    if lost:
+        notes.append(
+            f"not imported: {', '.join(lost)} (every lane gets {DEFAULT_SPEED * 3.6:.0f} km/h)"
+        )
+    for a, b in itertools.pairwise(route):
+        gap = float(np.hypot(*(lanes[a].centre[-1] - lanes[b].centre[0])))
+        if gap > MAX_JOIN_GAP:
+            raise MapError(
+                f"{src}: lanelet {a} ends {gap:.2f} m from the start of its successor {b} "
+                f"(at most {MAX_JOIN_GAP:g} m): the route breaks there"
+            )
+    stem = _stem(src)
+    if target.exists() and not target.is_dir():
+        raise MapError(f"{target}: is a file; -o names the folder for the net")
+    mine = [target / n for n in (f"{stem}.net.xml", f"{stem}{MAP_SUFFIX}", "scenario.toml")]
+    there = [p for p in mine if p.exists()]
+    if there and not force:
+        raise MapError(f"{there[0]}: exists; give --force to replace the import's files")
+    with staged_folder(target, force, merge=True) as stage:
+        net = _write_net(src, stage, stem, lanes, route, groups, oncoming if opposite else None)
+        routes: dict[str, list[str]] = {"forward": [f"l{i}" for i in route]}
+        if opposite:
+            routes["backward"] = [f"l{o[-1]}" for o in reversed(oncoming) if o]
+        MapMeta(
+            name=stem,
+            projection=_projection(root),
+            lane_width_m=round(float(np.median([lanes[i].width for i in route])), 3),
+            length_m=round(sum(lanes[i].length for i in route), 3),
+            source=f"CommonRoad {src.name}, lanelets {route[0]} .. {route[-1]}",
+            routes=routes,
+        ).write(stage)
+        lane = groups[0].index(route[0])
+        scenario = _write_scenario(src, stage, stem, lanes, route, lane, problem, root, notes)
+    return Imported(target / net.name, target / scenario.name, tuple(route), opposite, tuple(notes))
+
+
+def _stem(src: Path) -> str:
+    import re
+
+    name = re.sub(r"[^A-Za-z0-9_]+", "_", src.stem.removesuffix(".xml")).strip("_")
+    return name or "commonroad"
+
+
+def _projection(root: Any) -> str:
+    """The file's PROJ string (its geoReference) if it has one, else a local frame."""
+    geo = (root.findtext("location/geoTransformation/geoReference") or "").strip()
+    if geo.startswith("+proj"):
+        return geo
+    return LOCAL_PROJECTION
+
+
+def _write_net(
+    src: Path,
+    stage: Path,
+    stem: str,
+    lanes: dict[int, RawLanelet],
+    route: list[int],
+    groups: list[list[int]],
+    oncoming: list[list[int] | None] | None,
+) -> Path:
+    from xml.sax.saxutils import quoteattr
+
+    from sim.mapbuild.build import netconvert_binary, netconvert_error, run_netconvert
+
+    ends = [lanes[route[0]].centre[0]]
+    for a, b in itertools.pairwise(route):
+        ends.append(0.5 * (lanes[a].centre[-1] + lanes[b].centre[0]))
+    ends.append(lanes[route[-1]].centre[-1])
+    nodes = ["<nodes>"]
+    for k, (x, y) in enumerate(ends):
+        nodes.append(f'  <node id="n{k}" x="{x:.6f}" y="{y:.6f}" type="priority"/>')
+    nodes.append("</nodes>")
+    edges = ["<edges>"]
+    conns = ["<connections>"]
+
+    def edge(eid: str, a: int, b: int, group: list[int]) -> None:
+        main = lanes[group[len(group) // 2]].centre
+        edges.append(
+            f'  <edge id={quoteattr(eid)} from="n{a}" to="n{b}" priority="1" '
+            f'numLanes="{len(group)}" speed="{DEFAULT_SPEED}" spreadType="center" '
+            f'shape="{_shape(main)}">'
+        )
+        for i, lid in enumerate(group):
+            lane = lanes[lid]
+            edges.append(
+                f'    <lane index="{i}" width="{lane.width:.4f}" shape="{_shape(lane.centre)}"/>'
+            )
+        edges.append("  </edge>")
+
+    def connect(here: list[int], there: list[int]) -> None:
+        for i, lid in enumerate(here):
+            for j, nxt in enumerate(there):
+                if nxt in lanes[lid].successors:
+                    conns.append(
+                        f'  <connection from="l{route_of[lid]}" '
+                        f'to="l{route_of[nxt]}" fromLane="{i}" toLane="{j}"/>'
+                    )
+
+    route_of: dict[int, int] = {}
+    for k, g in enumerate(groups):
+        for lid in g:
+            route_of[lid] = route[k]
+        edge(f"l{route[k]}", k, k + 1, g)
+    if oncoming is not None:
+        for k, o in enumerate(oncoming):
+            assert o is not None
+            for lid in o:
+                route_of[lid] = o[-1]
+            edge(f"l{o[-1]}", k + 1, k, o)
+    for k in range(len(groups) - 1):
+        connect(groups[k], groups[k + 1])
+    if oncoming is not None:
+        for k in range(len(oncoming) - 1, 0, -1):
+            here, there = oncoming[k], oncoming[k - 1]
+            assert here is not None and there is not None
+            connect(here, there)
+    edges.append("</edges>")
+    conns.append("</connections>")
+    files = {"nod": nodes, "edg": edges, "con": conns}
+    paths = {}
+    for kind, lines in files.items():
+        p = stage / f"{stem}.{kind}.xml"
+        p.write_text("\n".join(lines) + "\n", encoding="utf-8")
+        paths[kind] = p
+    net = stage / f"{stem}.net.xml"
+    cmd = [
+        netconvert_binary(),
+        "--node-files", str(paths["nod"]),
+        "--edge-files", str(paths["edg"]),
+        "--connection-files", str(paths["con"]),
+        "--output-file", str(net),
+        "--offset.disable-normalization", "true",
+        "--no-turnarounds", "true",
+        "--precision", "6",
+    ]  # fmt: skip
+    proc = run_netconvert(cmd, src)
+    for p in paths.values():
+        p.unlink()
+    if proc.returncode != 0 or not net.is_file():
+        raise MapError(f"netconvert could not build the net of {src}: {netconvert_error(proc)}")
+    return net
+
+
+def _write_scenario(
+    src: Path,
+    stage: Path,
+    stem: str,
+    lanes: dict[int, RawLanelet],
+    route: list[int],
+    lane: int,
+    problem: Problem | None,
+    root: Any,
+    notes: list[str],
+) -> Path:
+    from sim.config.tomlio import dumps_toml
+
+    centre = np.vstack([lanes[i].centre for i in route])
+    length = float(np.sum(np.hypot(*np.diff(centre, axis=0).T)))
+    route_table: dict[str, Any] = {"map": f"{stem}.net.xml"}
+    if lane:  # the route lanelet is not the rightmost of its edge
+        route_table["lane"] = lane
+    speed = 25.0
+    half = 0.5 * float(np.median([lanes[i].width for i in route])) + ON_ROUTE
+    if problem is not None:
+        start, off = station(centre, *problem.position)
+        if off > half:
+            notes.append(
+                f"the initial position is {off:.1f} m from the route's centre line (its lane "
+                f"is {2 * (half - ON_ROUTE):.1f} m wide): the scenario starts at the route's start"
+            )
+            start = 0.0
+        elif start > 1.0:
+            route_table["start"] = round(start, 3)
+        if 0.0 < problem.velocity <= 60.0:
+            speed = round(problem.velocity, 3)
+        else:
+            notes.append(
+                f"the initial velocity {problem.velocity:g} m/s is no set-point (0, 60]: "
+                "the scenario drives at 25 m/s"
+            )
+        stop: float | None = None
+        if problem.goal_position is not None:
+            stop, off = station(centre, *problem.goal_position)
+            if off > half:
+                stop = None
+        else:  # a goal lanelet on the route: its middle
+            at = 0.0
+            for lid in route:
+                if lid in problem.goal_lanelets:
+                    stop = at + 0.5 * lanes[lid].length
+                    break
+                at += lanes[lid].length
+        if stop is not None and start + 1.0 < stop < length - 1.0:
+            route_table["stop"] = round(stop, 3)
+        else:
+            has_goal = problem.goal_position is not None or bool(problem.goal_lanelets)
+            if start >= length - VIEW_RANGE:  # ldmsim stops a view range short of the end
+                route_table["stop"] = round(length - 1.0, 3)
+            end = (
+                "the scenario drives to the route's end"
+                if "stop" in route_table
+                else f"the run stops the camera's view range ({VIEW_RANGE:g} m) short of the "
+                "route's end"
+            )
+            if has_goal:
+                notes.append(f"the goal is not on the route ahead of the start: {end}")
+        if problem.goal_time is not None:
+            try:
+                dt = float(root.get("timeStepSize", "nan"))
+            except ValueError:
+                dt = math.nan
+            if math.isfinite(dt) and dt > 0.0 and problem.goal_time * dt <= 86400.0:
+                route_table["duration"] = round(problem.goal_time * dt, 3)
+    scenario = {
+        "name": f"{stem}_midlane",
+        "seed": 0,
+        "route": route_table,
+        "speed": {"value": speed},
+        "planner": {"kind": "midlane"},
+        "controller": {"kind": "pure_pursuit"},
+    }
+    note = (
+        f"The mid-lane baseline on the route of the CommonRoad scenario {src.name}\n"
+        f"(lanelets {route[0]} .. {route[-1]}, {length:.0f} m), imported by "
+        "`ldmsim map import` (sim/ecosystem/commonroad.py)."
+    )
+    path = stage / "scenario.toml"
+    path.write_text(dumps_toml(scenario, note), encoding="utf-8")
+    return path
