@@ -142,7 +142,7 @@ def lanelet_ids(text: str) -> list[int]:
 
 
 def _import(args: argparse.Namespace) -> int:
-    from sim.mapbuild.build import import_net
+    from sim.mapbuild.netconvert import import_net
 
     src = Path(args.file)
     if src.suffix.lower() == ".xml" and not src.name.lower().endswith(".net.xml"):

@@ -203,7 +203,7 @@ def check_written(path: Path, scenario: Any) -> None:
 def _xodr(src: Any, stage: Path) -> tuple[Path, str]:
     from sim.config.map_meta import net_stem
     from sim.ecosystem.source import net_origin
-    from sim.mapbuild.build import netconvert_binary, netconvert_error, run_netconvert
+    from sim.mapbuild.netconvert import netconvert_binary, netconvert_error, run_netconvert
 
     stem = net_stem(src.net)
     own = src.net.with_name(f"{stem}.xodr")

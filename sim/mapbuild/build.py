@@ -20,10 +20,7 @@ evaluation curves as station ranges of the reference line).
 
 from __future__ import annotations
 
-import math
-import os
 import shutil
-import subprocess
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
@@ -34,6 +31,7 @@ from sim.config.map_meta import MapMeta
 from sim.config.tomlio import read_toml
 from sim.mapbuild.generate import map_toml, random_alignment
 from sim.mapbuild.m62 import M62Design, design_m62, read_evaluation_curves
+from sim.mapbuild.netconvert import netconvert_binary, run_netconvert
 from sim.mapbuild.recipe import Recipe
 from sim.mapbuild.xodr import LANE_PATTERNS, road_id, split_stations, to_xodr
 from sim.world import alignment as alignment_io
@@ -188,25 +186,6 @@ def _redesigned(source: Path, radius: float, where: Path) -> Alignment:
 # -- build ----------------------------------------------------------------------------
 
 
-def netconvert_binary() -> str:
-    """Path of netconvert: from the eclipse-sumo package, else SUMO_HOME, else PATH."""
-    try:
-        import sumo
-
-        candidate = Path(sumo.SUMO_HOME) / "bin" / "netconvert"
-        if candidate.exists():
-            return str(candidate)
-    except ImportError:
-        pass
-    home = os.environ.get("SUMO_HOME")
-    if home and (Path(home) / "bin" / "netconvert").exists():
-        return str(Path(home) / "bin" / "netconvert")
-    found = shutil.which("netconvert")
-    if not found:
-        raise MapError("netconvert not found: install eclipse-sumo (pip) or set SUMO_HOME")
-    return found
-
-
 def alignment_curves(align: Alignment) -> list[dict[str, Any]]:
     """The curves of a designed alignment as evaluation curves: each spiral-arc-spiral,
     from the station where the curvature leaves zero to where it is zero again (the two
@@ -344,7 +323,6 @@ def build(folder: str | Path) -> Path:
 def generate(folder: str | Path, recipe: Recipe, name: str | None = None) -> Path:
     """Write the map folder of a random road (:mod:`sim.mapbuild.generate`) and build its
     net; returns the net."""
-    import shutil
 
     root = Path(folder)
     name = name or root.name.replace("-", "_")
@@ -364,225 +342,3 @@ def generate(folder: str | Path, recipe: Recipe, name: str | None = None) -> Pat
         if new:  # a folder this call made holds nothing of use
             shutil.rmtree(root, ignore_errors=True)
         raise
-
-
-IMPORT_OPTIONS = {
-    # OpenDRIVE: the driving lanes, curves sampled every metre
-    ".xodr": ["--opendrive.curve-resolution", "1.0"],
-    # OpenStreetMap: roads for cars only, joined junctions, no U-turns
-    ".osm": [
-        "--keep-edges.by-vclass",
-        "passenger",
-        "--junctions.join",
-        "true",
-        "--geometry.remove",
-        "true",
-        "--roundabouts.guess",
-        "true",
-        "--ramps.guess",
-        "true",
-    ],
-}
-
-
-def import_net(source: str | Path, folder: str | Path) -> Path:
-    """Convert an OpenDRIVE (``.xodr``) or OpenStreetMap (``.osm``) file to a SUMO net in
-    ``folder`` with netconvert; returns the net. No metadata is needed to drive it."""
-    src = Path(source)
-    if not src.is_file():
-        raise MapError(f"{src}: file not found")
-    kind = src.suffix.lower()
-    if kind not in IMPORT_OPTIONS:
-        raise MapError(f"{src}: not an .xodr or .osm file (the suffix says {kind or 'nothing'})")
-    if kind == ".xodr":
-        check_xodr(src)
-    root = Path(folder)
-    root.mkdir(parents=True, exist_ok=True)
-    net = root / f"{src.stem}.net.xml"
-    flag = "--opendrive-files" if kind == ".xodr" else "--osm-files"
-    cmd = [netconvert_binary(), flag, str(src), "--output-file", str(net), *IMPORT_OPTIONS[kind]]
-    cmd += ["--no-turnarounds", "true", "--precision", "6"]
-    proc = run_netconvert(cmd, src)
-    if proc.returncode != 0 or not net.is_file():
-        raise MapError(f"netconvert could not read {src}: {netconvert_error(proc)}")
-    return net
-
-
-MAX_ROAD_LENGTH = 1e6  # [m] one OpenDRIVE road (or geometry) longer than 1000 km is a typo
-MAX_COORDINATE = 2e7  # [m] farther than half the Earth's circumference from the origin
-
-
-def check_xodr(src: Path) -> None:
-    """An OpenDRIVE file's geometry before netconvert reads it (it drops what it cannot
-    use without a word: a NaN ``s`` lost an arc and a straight road was reported): every
-    planView geometry's ``s``, ``x``, ``y``, ``hdg`` and ``length`` finite, the length
-    positive and the heading within a few turns; every lane width polynomial finite and
-    not negative over its road. A ``MapError`` names the road, the element and the value."""
-    import xml.etree.ElementTree as ET
-
-    try:
-        root = ET.parse(src).getroot()
-    except ET.ParseError as exc:
-        raise MapError(f"{src}: not XML ({exc})") from None
-    for road in root.iter("road"):
-        rid = road.get("id", "?")
-        try:
-            length = float(road.get("length", "nan"))
-        except ValueError:
-            length = math.nan
-        if not (math.isfinite(length) and 0.0 < length <= MAX_ROAD_LENGTH):
-            raise MapError(
-                f"{src}: road {rid!r} length={road.get('length')!r}: a positive number of "
-                f"metres up to {MAX_ROAD_LENGTH:g}"
-            )
-        for g in road.iter("geometry"):
-            for key in ("s", "x", "y", "hdg", "length"):
-                text = g.get(key, "0")
-                try:
-                    value = float(text)
-                except ValueError:
-                    value = math.nan
-                if not math.isfinite(value):
-                    raise MapError(f"{src}: road {rid!r} geometry {key}={text!r}: a finite number")
-                if key == "length" and not 0.0 < value <= MAX_ROAD_LENGTH:
-                    raise MapError(
-                        f"{src}: road {rid!r} geometry length={text!r}: above 0 and up to "
-                        f"{MAX_ROAD_LENGTH:g} m"
-                    )
-                if key in ("x", "y") and abs(value) > MAX_COORDINATE:
-                    raise MapError(
-                        f"{src}: road {rid!r} geometry {key}={text!r}: beyond "
-                        f"{MAX_COORDINATE:g} m from the origin (a unit or a typo?)"
-                    )
-                if key == "hdg" and abs(value) > 100.0:
-                    raise MapError(
-                        f"{src}: road {rid!r} geometry hdg={text!r} rad: more than 16 turns "
-                        "(a heading in degrees, or a typo?)"
-                    )
-            _check_xodr_extent(src, rid, g, length)
-        _check_xodr_widths(src, rid, road, length)
-
-
-def _floats(src: Path, rid: str, el: Any, keys: tuple[str, ...], what: str) -> list[float]:
-    try:
-        values = [float(el.get(k, "0")) for k in keys]
-    except ValueError:
-        values = [math.nan]
-    if not all(map(math.isfinite, values)):
-        raise MapError(f"{src}: road {rid!r} {what} {dict(el.attrib)}: finite numbers")
-    return values
-
-
-def _check_xodr_widths(src: Path, rid: str, road: Any, length: float) -> None:
-    """Every lane width polynomial finite and not negative where it applies: from its
-    ``sOffset`` to the next width record of its lane, within its lane section (to the next
-    section's ``s``, or the road's end). A lane opening from 0 m (a merge or an exit) is a
-    cubic that turns down after its section ends; beyond there it does not apply."""
-    sections = list(road.iter("laneSection"))
-    starts = [_floats(src, rid, sec, ("s",), "laneSection")[0] for sec in sections]
-    for i, sec in enumerate(sections):
-        sec_len = (starts[i + 1] if i + 1 < len(sections) else length) - starts[i]
-        for lane in sec.iter("lane"):
-            widths = list(lane.findall("width"))
-            offs = [_floats(src, rid, w, ("sOffset",), "lane width")[0] for w in widths]
-            for j, w in enumerate(widths):
-                a, b, c, d = _floats(src, rid, w, ("a", "b", "c", "d"), "lane width")
-                end = offs[j + 1] if j + 1 < len(widths) else sec_len
-                span = max(min(end, sec_len) - offs[j], 0.0)
-                us = (span * k / 49 for k in range(50))
-                least = min(a + u * (b + u * (c + u * d)) for u in us)
-                if least < -1e-6:  # [m] rounding of a lane that opens from 0 m
-                    raise MapError(
-                        f"{src}: road {rid!r} lane {lane.get('id', '?')} width "
-                        f"{dict(w.attrib)} goes negative ({least:.2f} m) within its section "
-                        f"at s = {starts[i] + offs[j]:g}-{starts[i] + offs[j] + span:g} m"
-                    )
-
-
-MAX_XODR_CURVATURE = 1.0  # [1/m] a radius under 1 m is no road (a car turns on 4-6 m)
-MAX_GEOMETRY_TURNS = 2.0  # one geometry element turning more is a typo (a roundabout: 1)
-
-
-def _check_xodr_extent(src: Path, rid: str, g: Any, length: float) -> None:
-    """One planView geometry within its road: ``s`` from 0, ``s + length`` not past the
-    road's length, its curvature a road's and its turning a few turns at most (netconvert
-    spun for minutes on an arc of 80,000 turns)."""
-    s, glen = float(g.get("s", "0")), float(g.get("length", "0"))
-    tol = 1e-3 + 1e-6 * length  # [m] rounding in the file
-    if not -tol <= s <= length + tol:
-        raise MapError(
-            f"{src}: road {rid!r} geometry s={g.get('s')!r}: outside the road's "
-            f"[0, {length:g}] m"
-        )
-    if s + glen > length + tol:
-        raise MapError(
-            f"{src}: road {rid!r} geometry at s={s:g} with length={g.get('length')!r} runs "
-            f"to {s + glen:g} m, past the road's length {length:g} m"
-        )
-    peak = 0.0
-    for shape in g:
-        for key in ("curvature", "curvStart", "curvEnd"):
-            if key not in shape.attrib:
-                continue
-            text = shape.get(key, "0")
-            try:
-                k = float(text)
-            except ValueError:
-                k = math.nan
-            if not (math.isfinite(k) and abs(k) <= MAX_XODR_CURVATURE):
-                raise MapError(
-                    f"{src}: road {rid!r} geometry at s={s:g} {shape.tag} {key}={text!r}: "
-                    f"allowed a number within ±{MAX_XODR_CURVATURE:g} 1/m (a radius of 1 m "
-                    "or more)"
-                )
-            peak = max(peak, abs(k))
-    if peak * glen > 2.0 * math.pi * MAX_GEOMETRY_TURNS:
-        raise MapError(
-            f"{src}: road {rid!r} geometry at s={s:g} turns {peak * glen / (2.0 * math.pi):.0f} "
-            f"times (length {glen:g} m at up to {peak:g} 1/m; allowed "
-            f"{MAX_GEOMETRY_TURNS:g} turns): a typo in its length or curvature?"
-        )
-
-
-NETCONVERT_TIMEOUT = 120.0  # [s] a rural road takes seconds; a broken file can take minutes
-NETCONVERT_MEMORY = 4 << 30  # [bytes] of address space (a NaN geometry took 12.6 GB)
-
-
-def _limit_memory() -> None:  # in the child, before netconvert starts
-    import resource
-
-    resource.setrlimit(resource.RLIMIT_AS, (NETCONVERT_MEMORY, NETCONVERT_MEMORY))
-
-
-def run_netconvert(cmd: list[str], source: Path) -> subprocess.CompletedProcess[str]:
-    """netconvert on ``source``, bounded: ``NETCONVERT_TIMEOUT`` of wall time and
-    ``NETCONVERT_MEMORY`` of address space (a ``MapError`` naming the file beyond either)."""
-    import sys
-
-    limit = _limit_memory if sys.platform.startswith("linux") else None
-    try:
-        proc = subprocess.run(
-            cmd, capture_output=True, text=True, check=False, timeout=NETCONVERT_TIMEOUT,
-            preexec_fn=limit,
-        )  # fmt: skip
-    except subprocess.TimeoutExpired:
-        raise MapError(
-            f"netconvert on {source} ran past {NETCONVERT_TIMEOUT:g} s and was stopped: "
-            "check the file's geometry (a NaN or a huge value)"
-        ) from None
-    if proc.returncode != 0 and "bad_alloc" in (proc.stdout + proc.stderr):
-        raise MapError(
-            f"netconvert on {source} ran out of its {NETCONVERT_MEMORY >> 30} GiB: check the "
-            "file's geometry (a NaN or a huge value)"
-        )
-    return proc
-
-
-def netconvert_error(proc: subprocess.CompletedProcess[str]) -> str:
-    """netconvert's own error line (its first ``Error:``), not its closing Quitting line."""
-    lines = [ln.strip() for ln in (proc.stdout + proc.stderr).splitlines() if ln.strip()]
-    errors = [ln for ln in lines if ln.startswith("Error:")]
-    if errors:
-        return errors[0]
-    useful = [ln for ln in lines if not ln.startswith("Quitting")]
-    return useful[-1] if useful else (lines[-1] if lines else "no output")

@@ -13,7 +13,7 @@ from numpy.typing import NDArray
 
 from sim.config.errors import MapError
 from sim.config.world import SensorParams
-from sim.mapbuild.build import MAX_COORDINATE
+from sim.mapbuild.opendrive_checks import MAX_COORDINATE
 
 FloatArray = NDArray[np.float64]
 DEFAULT_SPEED = 27.78  # [m/s] of every imported lane (CommonRoad's speed signs are not read)

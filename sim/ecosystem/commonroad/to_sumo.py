@@ -197,7 +197,7 @@ def _write_net(
 ) -> Path:
     from xml.sax.saxutils import quoteattr
 
-    from sim.mapbuild.build import netconvert_binary, netconvert_error, run_netconvert
+    from sim.mapbuild.netconvert import netconvert_binary, netconvert_error, run_netconvert
 
     ends = [lanes[route[0]].centre[0]]
     for a, b in itertools.pairwise(route):

@@ -19,7 +19,7 @@ from sim.config.errors import UserError
 from sim.config.scenario import load
 from sim.ecosystem.commonroad import schema_errors
 from sim.ecosystem.openscenario import TRAJECTORY_RATE, export_openscenario, schema_path
-from sim.mapbuild.build import netconvert_binary
+from sim.mapbuild.netconvert import netconvert_binary
 from sim.world.road import Road
 
 ROOT = Path(__file__).resolve().parents[3]

@@ -16,7 +16,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from sim.cli import main
-from sim.mapbuild.build import MapError, build, design, netconvert_binary, read_config
+from sim.mapbuild.build import MapError, build, design, read_config
+from sim.mapbuild.netconvert import netconvert_binary
 from sim.world import alignment as alignment_io
 from sim.world.geo import LocalFrame
 from sim.world.road import Road
@@ -252,8 +253,8 @@ def test_netconvert_is_bounded_and_its_own_error_line_kept(
 ) -> None:
     """A file netconvert rejects: its "Error: ..." line, not "Quitting (on error)."; a run
     past the time bound is stopped and named (the bound made tiny here)."""
-    import sim.mapbuild.build as build_mod
-    from sim.mapbuild.build import import_net
+    import sim.mapbuild.netconvert as netconvert_mod
+    from sim.mapbuild.netconvert import import_net
 
     bad = tmp_path / "g.xodr"
     bad.write_text("<OpenDRIVE><header/></OpenDRIVE>")  # XML, but not OpenDRIVE enough
@@ -262,7 +263,7 @@ def test_netconvert_is_bounded_and_its_own_error_line_kept(
     bad.write_text("garbage")
     with pytest.raises(MapError, match=r"g\.xodr: not XML"):
         import_net(bad, tmp_path / "out")
-    monkeypatch.setattr(build_mod, "NETCONVERT_TIMEOUT", 1e-3)
+    monkeypatch.setattr(netconvert_mod, "NETCONVERT_TIMEOUT", 1e-3)
     src = S_CURVE_NET.with_name("s_curve.xodr")
     with pytest.raises(MapError, match=r"s_curve\.xodr ran past 0\.001 s and was stopped"):
         import_net(src, tmp_path / "slow")
@@ -311,7 +312,7 @@ def test_an_opendrive_file_with_broken_geometry_is_refused_before_netconvert(
 ) -> None:
     """netconvert dropped a NaN arc and reported a straight road, made a 48 deg/m kink
     of a heading of 1e10 and took a lane width that goes negative, all without a word."""
-    from sim.mapbuild.build import import_net
+    from sim.mapbuild.netconvert import import_net
 
     text = S_CURVE_NET.with_name("s_curve.xodr").read_text()
     assert edit[0] in text
@@ -329,7 +330,7 @@ def test_a_lane_width_counts_only_within_its_lane_section() -> None:
     same cubic left to run to the road's end is refused, naming the lane and stations."""
     import tempfile
 
-    from sim.mapbuild.build import check_xodr
+    from sim.mapbuild.opendrive_checks import check_xodr
 
     c, d = 3.0 * 3.5 / 100.0**2, -2.0 * 3.5 / 100.0**3
     opening = f'<width sOffset="0" a="0" b="0" c="{c!r}" d="{d!r}"/>'

@@ -12,7 +12,7 @@ import pytest
 
 from sim.cli import main
 from sim.config.errors import RoadError
-from sim.mapbuild.build import import_net, netconvert_binary
+from sim.mapbuild.netconvert import import_net, netconvert_binary
 from sim.run.metrics import corridor
 from sim.world.netroute import RouteSpec
 from sim.world.road import Road
