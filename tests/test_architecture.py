@@ -163,3 +163,29 @@ def test_matplotlib_and_libsumo_stay_in_their_modules() -> None:
 def test_layers_cover_every_package() -> None:
     packages = {_module_name(p.parent) for p in (ROOT / "sim").rglob("__init__.py")}
     assert packages <= set(LAYERS)
+
+
+MAX_FUNCTION_LINES = 100
+MAX_MODULE_LINES = 700
+
+
+def test_no_function_over_100_lines_and_no_module_over_700() -> None:
+    """Every function (``def`` to its last line, decorators excluded) is at most 100 lines
+    and every module at most 700: a longer one is split into stages."""
+    long: list[str] = []
+    for pkg in PACKAGES:
+        for path in sorted((ROOT / pkg).rglob("*.py")):
+            text = path.read_text()
+            where = path.relative_to(ROOT)
+            lines = len(text.splitlines())
+            if lines > MAX_MODULE_LINES:
+                long.append(f"{where}: module of {lines} lines (at most {MAX_MODULE_LINES})")
+            for node in ast.walk(ast.parse(text)):
+                if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                    size = (node.end_lineno or node.lineno) - node.lineno + 1
+                    if size > MAX_FUNCTION_LINES:
+                        long.append(
+                            f"{where}:{node.lineno} {node.name}: {size} lines "
+                            f"(at most {MAX_FUNCTION_LINES})"
+                        )
+    assert not long, "split these into stages:\n" + "\n".join(long)

@@ -1347,3 +1347,86 @@ def test_fuzzed_exports(
             assert schema_errors(xosc, schema_path()) == []
     assert not [p for p in folder.iterdir() if p.name.startswith(".")]  # no stage left
     shutil.rmtree(folder, ignore_errors=True)
+
+
+# -- the files every reader validates through sim.config.validate ------------------------------
+
+
+def _file_kinds() -> dict[str, tuple[dict[str, Any], Any]]:
+    """kind -> (a valid table of it, what reads its file): the readers that had no command
+    of their own in this suite (an alignment, a suite, a drivers.toml) or whose tables
+    the validator now checks first."""
+    import tomllib
+
+    from sim.config import params_file
+    from sim.mapbuild.generate import read_suite
+    from sim.study.drivers import read_population
+    from sim.world import alignment
+
+    data = Path(__file__).resolve().parent / "sim" / "config" / "files"
+    root = Path(__file__).resolve().parents[1]
+    return {
+        "alignment.toml": (
+            tomllib.loads((root / "maps" / "s_curve" / "alignment.toml").read_text()),
+            alignment.load,
+        ),
+        "suite.toml": (
+            {"road": [{"name": "a", "seed": 1}, {"name": "b", "seed": 2, "length": 900.0}]},
+            read_suite,
+        ),
+        "drivers.toml": (
+            tomllib.loads((data / "drivers.toml").read_text()),
+            lambda p: read_population(p.parent),
+        ),
+        "params.toml": (
+            tomllib.loads((data / "params.toml").read_text()),
+            lambda p: params_file.load(p, "ldm"),
+        ),
+    }
+
+
+def _list_leaves(d: Any) -> dict[str, Any]:
+    """``d`` with its lists of tables as tables keyed by index (for :func:`mutated`)."""
+    if isinstance(d, list) and d and all(isinstance(x, dict) for x in d):
+        return {str(i): _list_leaves(x) for i, x in enumerate(d)}
+    if isinstance(d, dict):
+        return {k: _list_leaves(v) for k, v in d.items()}
+    return d
+
+
+def _back(d: Any) -> Any:
+    if isinstance(d, dict) and d and all(k.isdigit() for k in d):
+        return [_back(d[k]) for k in sorted(d, key=int)]
+    if isinstance(d, dict):
+        return {k: _back(v) for k, v in d.items()}
+    return d
+
+
+@settings(max_examples=examples(160), **SETTINGS)
+@given(st.sampled_from(["alignment.toml", "suite.toml", "drivers.toml", "params.toml"]), st.data())
+def test_mutated_validated_files(tmp_path: Path, kind: str, data: Any) -> None:
+    """An alignment, a suite, a drivers.toml and a parameter file with one to three keys
+    set to odd values, deleted or added: read, or a UserError whose every line names the
+    file (``sim.config.validate``'s translator and the readers' own checks)."""
+    import tomli_w
+
+    from sim.config.errors import UserError
+
+    base, reader = _file_kinds()[kind]
+    table = _back(data.draw(mutated(_list_leaves(base), [("nonsense",), ("0", "nonsense")])))
+    folder = tmp_path / os.urandom(4).hex()
+    folder.mkdir()
+    f = folder / kind
+    try:
+        f.write_text(tomli_w.dumps(table))
+    except Exception:  # a value TOML cannot hold: a user could not have written it either
+        return
+    try:
+        reader(f)
+    except UserError as exc:
+        lines = str(exc).splitlines()
+        assert lines and all(line.startswith(str(f)) for line in lines), lines
+        OUTCOMES[f"{kind}: clean rejection"] += 1
+    else:
+        OUTCOMES[f"{kind}: read"] += 1
+    shutil.rmtree(folder, ignore_errors=True)

@@ -161,7 +161,8 @@ def _drives_import(args: argparse.Namespace) -> int:
     import numpy as np
 
     from sim.config import drive_file
-    from sim.study.drive_import import import_drive, read_mapping
+    from sim.study.drive_import import import_drive
+    from sim.study.mapping import read_mapping
 
     out = import_drive(
         args.file, read_mapping(args.mapping), args.output, args.map, args.driver,
@@ -251,21 +252,18 @@ def _optimize_nodes(args: argparse.Namespace) -> int:
 def _optimize_nodes_search(args: argparse.Namespace) -> int:
     import tempfile
 
-    from planner.errors import PlannerConfigError
-    from planner.params import check_node_distances
-    from sim.batch.search import NodeTask, node_search, run_search
+    from sim.batch.search import MAX_TRIALS, NodeTask, check_initial, node_search, run_search
     from sim.batch.sweep import load_rows
     from sim.config.errors import UserError
+    from sim.config.world import VIEW_RANGE
 
-    if not 1 <= args.trials <= 100_000:
-        raise UserError(f"--trials {args.trials}: allowed 1 to 100000")
+    if not 1 <= args.trials <= MAX_TRIALS:
+        raise UserError(f"--trials {args.trials}: allowed 1 to {MAX_TRIALS}")
     if not 0 <= args.seed < 2**32:
         raise UserError(f"--seed {args.seed}: allowed 0 to {2**32 - 1}")
     try:
-        if not all(math.isfinite(v) for v in args.initial):
-            raise PlannerConfigError("node distances are finite numbers [m]")
-        check_node_distances(args.initial, 150.0)
-    except PlannerConfigError as exc:
+        check_initial(args.initial)
+    except ValueError as exc:
         raise UserError(f"--initial {args.initial}: {exc}") from None
     if args.output and (Path(args.output) / "study.db").exists():
         raise UserError(f"{args.output}: holds a search already; choose another -o")
@@ -273,10 +271,10 @@ def _optimize_nodes_search(args: argparse.Namespace) -> int:
         raise UserError(f"--max-windows {args.max_windows}: allowed 1 or more")
     initial = [float(v) for v in args.initial]
     if args.preview is not None:
-        if not (math.isfinite(args.preview) and initial[-2:-1] < [args.preview] <= [150.0]):
+        if not (math.isfinite(args.preview) and initial[-2:-1] < [args.preview] <= [VIEW_RANGE]):
             raise UserError(
                 f"--preview {args.preview}: allowed beyond the other initial node distances "
-                f"({initial[:-1]}) and at most the view range, 150 m"
+                f"({initial[:-1]}) and at most the view range, {VIEW_RANGE:g} m"
             )
         initial[-1] = args.preview
     _, road = drive_and_road(args)  # the drive and its road are checked before the search

@@ -24,11 +24,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from pydantic import Field
 
 from planner.calibration import ELDMFit, FitQuality, LDMFit
 from planner.params import MAX_NODE, check_node_distances
 from sim.config.errors import ParamsError
 from sim.config.tomlio import dumps_toml, read_toml
+from sim.config.validate import FileModel, validate
 
 
 def _quality(q: FitQuality) -> dict[str, Any]:
@@ -72,10 +74,45 @@ def dumps(
     return dumps_toml(data, f"{header}\n{QUALITY_NOTE}" if header else QUALITY_NOTE)
 
 
+class _Table(FileModel):
+    """The keys of a model's table (their values are checked by :func:`load`)."""
+
+    node_distances: Any = Field(None, description="the node distances, [m]")
+    curvature_unit: Any = None
+    r2: Any = None  # the fit's quality: information only
+    residual_std: Any = None
+    std_error: Any = None
+    condition: Any = None
+    samples: Any = None
+
+
+class LDMTable(_Table):
+    """``[ldm]``: one gain matrix."""
+
+    P: Any = None
+
+
+class ELDMTable(_Table):
+    """``[eldm]``: a matrix per curve direction and the straight-road offsets."""
+
+    P_left: Any = None
+    P_right: Any = None
+    straight: Any = None
+
+
+class ParamsFile(FileModel):
+    """A parameter file: ``[ldm]``, ``[eldm]`` or both."""
+
+    ldm: LDMTable | None = None
+    eldm: ELDMTable | None = None
+
+
 def load(path: str | Path, model: str) -> dict[str, Any]:
     """The ``[ldm]`` or ``[eldm]`` table of a parameter file."""
     p = Path(path)
     data = read_toml(p, ParamsError, "parameter file not found")
+    if model in data and isinstance(data[model], dict):
+        validate(ParamsFile, data, p, ParamsError)  # no key it does not know
     if model not in data:
         raise ParamsError(f"{p}: has no [{model}] table (it has {sorted(data)})")
     if not isinstance(data[model], dict):

@@ -34,12 +34,10 @@ rejected with the file, the key and the allowed range. Example
 from __future__ import annotations
 
 import itertools
-import typing
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, Discriminator, Field, Tag, ValidationError
-from pydantic.fields import FieldInfo
+from pydantic import Discriminator, Field, Tag
 
 from controllers.params import LQRParams, PurePursuitParams, StanleyParams
 from planner.params import LDMParams, MidlaneParams, Params
@@ -47,6 +45,7 @@ from sim.config.bounds import parse_bounds
 from sim.config.errors import ScenarioError
 from sim.config.plugins import BUILTINS
 from sim.config.tomlio import read_toml
+from sim.config.validate import validate
 from sim.config.world import (
     RouteConfig,
     SensorParams,
@@ -215,73 +214,6 @@ def plugins_of(sc: Scenario) -> dict[str, Any]:
     return out
 
 
-def _members(annotation: Any) -> dict[str, type[BaseModel]]:
-    """Tag -> member model of a discriminated union annotation (or of one model)."""
-    out: dict[str, type[BaseModel]] = {}
-    if typing.get_origin(annotation) is typing.Annotated:
-        annotation = typing.get_args(annotation)[0]
-    for cls in typing.get_args(annotation) or (annotation,):
-        tags: list[str] = []
-        if typing.get_origin(cls) is typing.Annotated:
-            cls, *meta = typing.get_args(cls)
-            tags = [m.tag for m in meta if isinstance(m, Tag)]
-        if isinstance(cls, type) and issubclass(cls, BaseModel) and "kind" in cls.model_fields:
-            for tag in tags or typing.get_args(cls.model_fields["kind"].annotation):
-                out[str(tag)] = cls
-    return out
-
-
-def _walk(loc: tuple[Any, ...]) -> tuple[str, type[BaseModel] | None, FieldInfo | None]:
-    """The dotted key of an error location, its parent model and its field."""
-    model: type[BaseModel] | None = Scenario
-    parent: type[BaseModel] | None = None
-    info: FieldInfo | None = None
-    names: list[str] = []
-    pending_union: dict[str, type[BaseModel]] = {}
-    for part in loc:
-        if isinstance(part, str) and part in pending_union:
-            model, pending_union = pending_union[part], {}
-            continue
-        names.append(str(part))
-        if model is None or not isinstance(part, str) or part not in model.model_fields:
-            parent, model, info = model, None, None
-            continue
-        parent, info = model, model.model_fields[part]
-        ann = info.annotation
-        pending_union = _members(ann)
-        model = ann if isinstance(ann, type) and issubclass(ann, BaseModel) else None
-    return ".".join(names), parent, info
-
-
-def _allowed(info: FieldInfo | None) -> str:
-    if info is None:
-        return ""
-    lo = hi = None
-    lo_op, hi_op = "[", "]"
-    for m in info.metadata:
-        for attr, op in (("ge", "["), ("gt", "(")):
-            if getattr(m, attr, None) is not None:
-                lo, lo_op = getattr(m, attr), op
-        for attr, op in (("le", "]"), ("lt", ")")):
-            if getattr(m, attr, None) is not None:
-                hi, hi_op = getattr(m, attr), op
-    if lo is None and hi is None:
-        return ""
-    return f"; allowed range {lo_op}{lo}, {hi}{hi_op}"
-
-
-def _describe(err: Any, path: Path) -> str:
-    key, parent, info = _walk(tuple(err["loc"]))
-    kind = err["type"]
-    if kind == "extra_forbidden":
-        allowed = sorted(n for n in parent.model_fields if n != "source") if parent else []
-        return f"{path}: unknown key '{key}'" + (f"; allowed keys: {allowed}" if allowed else "")
-    if kind == "missing":
-        return f"{path}: missing key '{key}'"
-    msg = str(err["msg"]).removeprefix("Value error, ")
-    return f"{path}: key '{key}' = {err.get('input')!r}: {msg}{_allowed(info)}"
-
-
 def load(path: str | Path) -> Scenario:
     """Read and validate a scenario file."""
     p = Path(path)
@@ -293,11 +225,7 @@ def from_dict(data: dict[str, Any], path: str | Path = "<scenario>") -> Scenario
     p = Path(path)
     if "source" in data:
         raise ScenarioError(f"{p}: unknown key 'source'")
-    try:
-        sc = Scenario.model_validate({**data, "source": str(p)})
-    except ValidationError as exc:
-        lines = [_describe(e, p) for e in exc.errors()]
-        raise ScenarioError("\n".join(lines)) from None
+    sc = validate(Scenario, {**data, "source": str(p)}, p, ScenarioError)
     _check_planner(sc, p)
     plugins_of(sc)  # imported, their protocols and options checked: before anything runs
     try:

@@ -96,6 +96,10 @@ class SensorParams(Params):
     max_fit_error: float | None = Field(0.2, ge=0.01, le=5.0)
 
 
+#: [m] the camera's default view range: where a node search's nodes and a run's stop end
+VIEW_RANGE: float = SensorParams().view_range
+
+
 class TrafficParams(Params):
     """SUMO background demand and sensing (see :mod:`sim.world.traffic`)."""
 

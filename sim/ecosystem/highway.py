@@ -98,9 +98,27 @@ def render_run(
     ``stop`` [m]): the ego lane's borders, the car's footprint (highway-env's vehicle
     graphics on its off-screen surface) and the planned path ahead of it, one frame every
     ``every`` steps. ``say`` hears what looks wrong but is drawn (one frame)."""
+    run = Path(run_dir)
+    out_path = _gif_path(run, out, every)
+    from sim.run.folder import read_run, run_road
+
+    folder = read_run(run)
+    frame, scenario, metrics = folder.frame, folder.scenario, folder.metrics
+    road = run_road(folder)
+    a, b, what, steps = _render_steps(run, frame, metrics, curve, start, stop, every, say)
+    images = _draw_frames(road, frame, scenario, a, b, what, steps[::every], size, scaling)
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    dt = float(scenario.get("dt", 0.05))
+    # real time, within what a GIF's frame delay can hold (a 16-bit count of 10 ms)
+    delay = min(max(round(every * dt * 1000.0), 20), 655_350)
+    images[0].save(out_path, save_all=True, append_images=images[1:], duration=delay, loop=0)
+    return out_path
+
+
+def _gif_path(run: Path, out: str | Path, every: int) -> Path:
+    """Checks ``every`` and ``out``; returns the GIF to write (``out`` or one in it)."""
     from sim.config.errors import UserError
 
-    run = Path(run_dir)
     if every < 1:
         raise UserError(f"--every {every}: allowed a whole number of steps from 1")
     out_path = Path(out)
@@ -108,11 +126,16 @@ def render_run(
         out_path = out_path / f"{run.resolve().name}.gif"
     elif out_path.suffix.lower() != ".gif":
         raise UserError(f"-o {out}: the render is a GIF; name a .gif file (or a folder)")
-    from sim.run.folder import read_run, run_road
+    return out_path
 
-    folder = read_run(run)
-    frame, scenario, metrics = folder.frame, folder.scenario, folder.metrics
-    road = run_road(folder)
+
+def _render_steps(
+    run: Path, frame: Any, metrics: dict[str, Any], curve: int | None, start: float | None,
+    stop: float | None, every: int, say: Callable[[str], None] | None,
+) -> tuple[float, float, str, Any]:  # fmt: skip
+    """The stations to draw, what they are and the run's steps between them (checked)."""
+    from sim.config.errors import UserError
+
     s = frame["s"].to_numpy()
     a, b, what = render_window(metrics, s, curve, start, stop, where=str(run))
     steps = np.flatnonzero((s >= a) & (s <= b))
@@ -120,13 +143,20 @@ def render_run(
         raise UserError(f"{run}: the run has no step between {a:.0f} and {b:.0f} m")
     if steps.size > 1 and every >= steps.size and say is not None:
         say(f"--every {every} is more than the {steps.size} steps of {what}: one frame")
+    return a, b, what, steps
+
+
+def _draw_frames(
+    road: Road, frame: Any, scenario: dict[str, Any], a: float, b: float, what: str,
+    steps: Any, size: tuple[int, int], scaling: float,
+) -> list[Any]:  # fmt: skip
+    """The GIF's frames (PIL images) at ``steps`` on highway-env's off-screen surface."""
     # the renderer is heavy (1-2 s): only once the folder and the options are good
     os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
     os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
     os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")  # its banner is not our output
     import pygame
     from highway_env.road.graphics import WorldSurface
-    from highway_env.vehicle.graphics import VehicleGraphics
     from highway_env.vehicle.kinematics import Vehicle
     from PIL import Image
 
@@ -143,13 +173,9 @@ def render_run(
     ego.LENGTH, ego.WIDTH = float(vp["length"]), float(vp["width"])
     front = float(vp["length"]) - float(vp["rear_overhang"])
     px, py = to_highway(frame["path_x"].to_numpy(), frame["path_y"].to_numpy(), 0.0)[:2]
-    near = (road.s >= a - 100.0) & (road.s <= b + 100.0)
-    borders = []
-    for bx, by in (road.left_border(), road.right_border()):
-        hx_, hy_, _ = to_highway(bx[near], by[near], 0.0)
-        borders.append(list(zip(hx_.tolist(), hy_.tolist(), strict=True)))
+    borders = _borders(road, a, b)
     ahead = int(3.0 / 0.05)  # the planned path's points abreast the car over the next 3 s
-    for k in steps[::every]:
+    for k in steps:
         row = frame.iloc[k]
         # the body centre, from the rear axle
         cx = row.x + (front - 0.5 * float(vp["length"])) * np.cos(row.yaw)
@@ -157,33 +183,49 @@ def render_run(
         hx, hy, hh = to_highway(cx, cy, row.yaw)
         ego.position = np.array([hx, float(hy)])
         ego.heading = float(hh)
-        surface.fill(surface.GREY)
-        surface.move_display_window_to(ego.position)
-        for line in borders:  # the ego lane's own borders (its corridor)
-            pygame.draw.lines(
-                surface, (255, 255, 255), False, [surface.vec2pix(q) for q in line], 2
-            )
-        pts = [
-            surface.vec2pix((float(x), float(y)))
-            for x, y in zip(px[k : k + ahead], py[k : k + ahead], strict=True)
-        ]
-        if len(pts) > 1:
-            pygame.draw.lines(surface, (40, 120, 255), False, pts, 3)
-        VehicleGraphics.display(ego, surface)
-        if font is not None:
-            text = f"{scenario['name']}: {what}, s = {row.s:.0f} m, d = {row.d:+.2f} m"
-            surface.blit(font.render(text, True, (255, 255, 255)), (8, 8))
-            legend = "white: the lane's borders; blue: planned path (next 3 s)"
-            surface.blit(font.render(legend, True, (120, 170, 255)), (8, size[1] - 22))
-        raw = pygame.image.tobytes(surface, "RGB")
+        path = list(zip(px[k : k + ahead], py[k : k + ahead], strict=True))
+        text = (
+            f"{scenario['name']}: {what}, s = {row.s:.0f} m, d = {row.d:+.2f} m"
+            if font is not None
+            else ""
+        )
+        raw = _draw_frame(surface, ego, borders, path, font, text, size)
         images.append(Image.frombytes("RGB", size, raw))
     pygame.quit()
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    dt = float(scenario.get("dt", 0.05))
-    # real time, within what a GIF's frame delay can hold (a 16-bit count of 10 ms)
-    delay = min(max(round(every * dt * 1000.0), 20), 655_350)
-    images[0].save(out_path, save_all=True, append_images=images[1:], duration=delay, loop=0)
-    return out_path
+    return images
+
+
+def _borders(road: Road, a: float, b: float) -> list[list[tuple[float, float]]]:
+    """The ego lane's borders from ``a - 100`` to ``b + 100`` m, as highway-env points."""
+    near = (road.s >= a - 100.0) & (road.s <= b + 100.0)
+    borders = []
+    for bx, by in (road.left_border(), road.right_border()):
+        hx_, hy_, _ = to_highway(bx[near], by[near], 0.0)
+        borders.append(list(zip(hx_.tolist(), hy_.tolist(), strict=True)))
+    return borders
+
+
+def _draw_frame(
+    surface: Any, ego: Any, borders: list[Any], path: list[Any], font: Any, text: str,
+    size: tuple[int, int],
+) -> bytes:  # fmt: skip
+    """One frame (RGB bytes): the lane's borders, the path ahead, the car and its caption."""
+    import pygame
+    from highway_env.vehicle.graphics import VehicleGraphics
+
+    surface.fill(surface.GREY)
+    surface.move_display_window_to(ego.position)
+    for line in borders:  # the ego lane's own borders (its corridor)
+        pygame.draw.lines(surface, (255, 255, 255), False, [surface.vec2pix(q) for q in line], 2)
+    pts = [surface.vec2pix((float(x), float(y))) for x, y in path]
+    if len(pts) > 1:
+        pygame.draw.lines(surface, (40, 120, 255), False, pts, 3)
+    VehicleGraphics.display(ego, surface)
+    if font is not None:
+        surface.blit(font.render(text, True, (255, 255, 255)), (8, 8))
+        legend = "white: the lane's borders; blue: planned path (next 3 s)"
+        surface.blit(font.render(legend, True, (120, 170, 255)), (8, size[1] - 22))
+    return pygame.image.tobytes(surface, "RGB")
 
 
 def _font_init() -> bool:

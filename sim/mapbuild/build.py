@@ -21,19 +21,22 @@ evaluation curves as station ranges of the reference line).
 from __future__ import annotations
 
 import shutil
-from dataclasses import dataclass, fields
+from dataclasses import fields
 from pathlib import Path
 from typing import Any
+
+from pydantic import Field
 
 from sim.config import map_meta
 from sim.config.errors import AlignmentError, MapError
 from sim.config.map_meta import MapMeta
 from sim.config.tomlio import read_toml
+from sim.config.validate import FileModel, validate
 from sim.mapbuild.generate import map_toml, random_alignment
 from sim.mapbuild.m62 import M62Design, design_m62, read_evaluation_curves
 from sim.mapbuild.netconvert import netconvert_binary, run_netconvert
 from sim.mapbuild.recipe import Recipe
-from sim.mapbuild.xodr import LANE_PATTERNS, road_id, split_stations, to_xodr
+from sim.mapbuild.xodr import LanePattern, road_id, split_stations, to_xodr
 from sim.world import alignment as alignment_io
 from sim.world.alignment import Alignment, reference_polyline
 from sim.world.geo import LocalFrame
@@ -42,65 +45,44 @@ FORWARD = "forward"  # increasing station: Dunaujvaros -> Szekesfehervar on the 
 BACKWARD = "backward"
 
 
-@dataclass(frozen=True)
-class MapConfig:
+class MapConfig(FileModel):
     """``[map]`` of a ``map.toml``."""
 
-    name: str
-    lane_width: float = 3.70  # [m]
-    edge_length: float = 1000.0  # [m]
-    curve_resolution: float = 2.0  # [m]
-    speed_limit: float = 90.0  # [km/h]
-    lanes_per_direction: int = 1
-    lane_pattern: str = "none"  # lanes that begin and end (sim.mapbuild.xodr.lane_counts)
+    name: str = Field(min_length=1, description="the map's name: <name>.net.xml")
+    lane_width: float = Field(3.70, ge=2.5, le=5.0)  # [m]
+    edge_length: float = Field(1000.0, ge=100.0, le=10000.0)  # [m]
+    curve_resolution: float = Field(2.0, ge=0.1, le=10.0)  # [m]
+    speed_limit: float = Field(90.0, ge=10.0, le=200.0)  # [km/h]
+    lanes_per_direction: int = Field(1, ge=1, le=4)
+    lane_pattern: LanePattern = "none"  # lanes that begin and end (sim.mapbuild.xodr.lane_counts)
+
+
+class MapFile(FileModel):
+    """A ``map.toml``: ``[map]``, and ``[design]`` (checked by its method when designing)."""
+
+    map: MapConfig = Field(description="a [map] table with the map's name at least")
+    design: dict[str, Any] = Field(default_factory=dict)
 
 
 #: netconvert's warnings about what a map designs on purpose
 EXPECTED_WARNINGS = ("is not connected from any incoming edge",)
-
-_RANGES = {
-    "lane_width": (2.5, 5.0),
-    "edge_length": (100.0, 10000.0),
-    "curve_resolution": (0.1, 10.0),
-    "speed_limit": (10.0, 200.0),
-    "lanes_per_direction": (1, 4),
-}
-
-
-def _read_toml(path: Path) -> dict[str, Any]:
-    return read_toml(path, MapError)
 
 
 def _strict_fields(table: dict[str, Any], cls: type, path: Path, section: str) -> dict[str, Any]:
     names = {f.name for f in fields(cls)}
     unknown = sorted(set(table) - names)
     if unknown:
-        raise MapError(f"{path}: [{section}] unknown key(s) {unknown}; allowed: {sorted(names)}")
+        raise MapError(
+            f"{path}: unknown key '{section}.{unknown[0]}'; allowed keys: {sorted(names)}"
+        )
     return table
 
 
 def read_config(folder: Path) -> tuple[MapConfig, dict[str, Any]]:
     """The ``[map]`` config and the raw ``[design]`` table of a map folder."""
     path = folder / "map.toml"
-    data = _read_toml(path)
-    unknown = sorted(set(data) - {"map", "design"})
-    if unknown:
-        raise MapError(f"{path}: unknown table(s) {unknown}; allowed: map, design")
-    table = _strict_fields(dict(data.get("map", {})), MapConfig, path, "map")
-    if "name" not in table:
-        raise MapError(f"{path}: [map] needs a 'name'")
-    for key, (lo, hi) in _RANGES.items():
-        if key in table:
-            v = table[key]
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not lo <= v <= hi:
-                raise MapError(f"{path}: [map] {key} = {v!r} is outside [{lo}, {hi}]")
-            table[key] = int(v) if key == "lanes_per_direction" else float(v)
-    pattern = table.get("lane_pattern", "none")
-    if pattern not in LANE_PATTERNS:
-        raise MapError(
-            f"{path}: [map] lane_pattern = {pattern!r} is not one of {list(LANE_PATTERNS)}"
-        )
-    return MapConfig(**table), dict(data.get("design", {}))
+    done = validate(MapFile, read_toml(path, MapError), path, MapError)
+    return done.map, dict(done.design)
 
 
 # -- design ---------------------------------------------------------------------------

@@ -26,10 +26,13 @@ import math
 import re
 from dataclasses import asdict
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+from pydantic import Field
 
 from sim.config.errors import MapError
+from sim.config.validate import FileModel, validate
 from sim.mapbuild.design import MIN_ARC_LENGTH
 from sim.mapbuild.recipe import Recipe
 from sim.world.alignment import Alignment, ElementKind, chain
@@ -110,15 +113,36 @@ def map_toml(name: str, recipe: Recipe, width: float, note: str = "") -> str:
     return dumps_toml(table, note)
 
 
+def _suite_road() -> type[FileModel]:
+    """A suite's ``[[road]]``: its ``name`` and the keys of a :class:`Recipe` (whose values
+    :meth:`Recipe.from_table` checks)."""
+    from dataclasses import fields
+
+    from pydantic import create_model
+
+    keys: dict[str, Any] = {f.name: (Any, None) for f in fields(Recipe)}
+    return create_model("SuiteRoad", __base__=FileModel, name=(Any, None), **keys)
+
+
+SuiteRoad = _suite_road()
+
+
+class SuiteFile(FileModel):
+    """A suite file: ``[[road]]`` tables, each a ``name`` and the keys of a :class:`Recipe`."""
+
+    road: list[SuiteRoad] = Field(  # type: ignore[valid-type]
+        min_length=1, description="[[road]] tables"
+    )
+
+
 def read_suite(path: str | Path) -> list[tuple[str, Recipe]]:
     """The ``[[road]]`` recipes of a suite file: ``name`` and the keys of :class:`Recipe`."""
     from sim.config.tomlio import read_toml
 
     p = Path(path)
     data = read_toml(p, MapError, "suite file not found")
-    roads = data.get("road")
-    if not isinstance(roads, list) or not roads:
-        raise MapError(f"{p}: needs [[road]] tables")
+    validate(SuiteFile, data, p, MapError)
+    roads = data["road"]
     out = []
     seen: set[str] = set()
     for i, table in enumerate(roads):

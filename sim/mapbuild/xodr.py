@@ -9,6 +9,8 @@ way). The map's projection is written into ``<geoReference>`` so the net carries
 
 from __future__ import annotations
 
+import typing
+from typing import Literal
 from xml.sax.saxutils import escape as _escape
 
 from sim.world.alignment import Alignment, Element
@@ -53,7 +55,8 @@ def _geometry(e: Element, s0: float) -> str:
 
 
 #: lanes that begin and end along a road (``[map] lane_pattern``): see :func:`lane_counts`
-LANE_PATTERNS = ("none", "2+1", "climbing", "drop")
+LanePattern = Literal["none", "2+1", "climbing", "drop"]
+LANE_PATTERNS: tuple[str, ...] = typing.get_args(LanePattern)
 
 
 def lane_counts(pattern: str, lanes: int, n_roads: int) -> list[tuple[int, int]]:

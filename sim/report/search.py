@@ -77,8 +77,32 @@ def search_report(
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    meta = _read_meta(folder)
+    bound = _bound(bound_text, meta)
+    if not (folder / STUDY).is_file():
+        raise SearchError(f"{folder / STUDY}: not found: the search's study is gone (its rows "
+                          "are in runs/; `ldmsim search --resume` needs it too)")  # fmt: skip
+    study = open_study(folder / STUDY, None, 1, create=False)
+    params = [str(p) for p in meta.get("space", [])]
+    rows = _read_trials(folder, params)
+    ok = rows[rows["status"] == "ok"]
+    out = folder / "report"
+    out.mkdir(exist_ok=True)
+    figs, rated = _search_figures(study, rows, ok, params, meta, bound, out)
+    worst_figs, worst_text = _worst_curve(folder, out, animate)
+    figs += worst_figs
+    cols = ["trial", "status", *params, "objective", *[c for c in COLUMNS if c in rows], "error"]
+    rows[[c for c in cols if c in rows]].to_csv(out / "trials.csv", index=False)
+    page = out / "report.html"
+    page.write_text(
+        _search_page(folder, meta, rows, ok, params, cols, rated, bound, worst_text, figs),
+        encoding="utf-8",
+    )
+    return page
 
+
+def _read_meta(folder: Path) -> dict[str, Any]:
+    """The search's ``search.json``, checked (a dict with a ``metric``)."""
     meta_path = folder / "search.json"
     try:
         meta = json.loads(meta_path.read_text(encoding="utf-8"))
@@ -86,13 +110,12 @@ def search_report(
         raise SearchError(f"{meta_path}: not a search's search.json ({exc})"[:300]) from None
     if not isinstance(meta, dict) or "metric" not in meta:
         raise SearchError(f"{meta_path}: not a search's search.json (no 'metric')")
-    bound = _bound(bound_text, meta)
-    if not (folder / STUDY).is_file():
-        raise SearchError(f"{folder / STUDY}: not found: the search's study is gone (its rows "
-                          "are in runs/; `ldmsim search --resume` needs it too)")  # fmt: skip
-    study = open_study(folder / STUDY, None, 1, create=False)
+    return meta
+
+
+def _read_trials(folder: Path, params: list[str]) -> Any:
+    """The search's rows by trial, with a column of decoded values per parameter."""
     rows = load_rows(folder)
-    params = [str(p) for p in meta.get("space", [])]
     for p in params:
         col = f"axis.{p}"
         rows[p] = (
@@ -100,10 +123,16 @@ def search_report(
             if col in rows
             else None
         )
-    rows = rows.sort_values("trial", kind="stable")
-    ok = rows[rows["status"] == "ok"]
-    out = folder / "report"
-    out.mkdir(exist_ok=True)
+    return rows.sort_values("trial", kind="stable")
+
+
+def _search_figures(
+    study: Any, rows: Any, ok: Any, params: list[str], meta: dict[str, Any],
+    bound: Bound | None, out: Path,
+) -> tuple[list[tuple[str, str]], dict[str, float]]:  # fmt: skip
+    """Draws the history, importances and boundary figures; returns them and the importances."""
+    import matplotlib.pyplot as plt
+
     figs: list[tuple[str, str]] = []
 
     def keep(fig: Any, name: str) -> None:
@@ -134,43 +163,41 @@ def search_report(
     if len(numeric) >= 1 and len(ok) and metric in rows.columns:
         fig = _boundary(rows, numeric[:2], metric, bound, meta)
         keep(fig, "boundary.png")
-    worst_figs, worst_text = _worst_curve(folder, out, animate)
-    figs += worst_figs
-    cols = ["trial", "status", *params, "objective", *[c for c in COLUMNS if c in rows], "error"]
-    rows[[c for c in cols if c in rows]].to_csv(out / "trials.csv", index=False)
+    return figs, rated
+
+
+def _search_page(
+    folder: Path, meta: dict[str, Any], rows: Any, ok: Any, params: list[str], cols: list[str],
+    rated: dict[str, float], bound: Bound | None, worst_text: str, figs: list[tuple[str, str]],
+) -> str:  # fmt: skip
+    """The HTML of ``report.html``: the search, its worst and failed trials and the figures."""
+    metric = str(meta["metric"])
     failed = rows[rows["status"] != "ok"]
     worst_rows = _ranked(rows, meta).head(10)
-    page = out / "report.html"
     fmt = lambda v: f"{v:.4g}"  # noqa: E731
-    page.write_text(
-        render(
-            "search.html.j2",
-            name=meta.get("name", folder.name),
-            objective=meta.get("objective"),
-            sampler=meta.get("sampler"),
-            n_trials=len(rows),
-            n_ok=len(ok),
-            n_failed=len(failed),
-            params=params,
-            importances=[(k, f"{v:.3f}") for k, v in rated.items()],
-            bound=None if bound is None else f"{bound.key} {bound.op} {bound.value:g}",
-            broken=None
-            if bound is None or metric != bound.key
-            else int((~ok[metric].map(bound.holds)).sum()),
-            worst=worst_rows[[c for c in cols if c in worst_rows and c != "error"]].to_html(
-                index=False, float_format=fmt
-            ),
-            failed=failed[[c for c in ("trial", *params, "error") if c in failed]].to_html(
-                index=False
-            )
-            if len(failed)
-            else "",
-            worst_text=worst_text,
-            figs=figs,
+    return render(
+        "search.html.j2",
+        name=meta.get("name", folder.name),
+        objective=meta.get("objective"),
+        sampler=meta.get("sampler"),
+        n_trials=len(rows),
+        n_ok=len(ok),
+        n_failed=len(failed),
+        params=params,
+        importances=[(k, f"{v:.3f}") for k, v in rated.items()],
+        bound=None if bound is None else f"{bound.key} {bound.op} {bound.value:g}",
+        broken=None
+        if bound is None or metric != bound.key
+        else int((~ok[metric].map(bound.holds)).sum()),
+        worst=worst_rows[[c for c in cols if c in worst_rows and c != "error"]].to_html(
+            index=False, float_format=fmt
         ),
-        encoding="utf-8",
+        failed=failed[[c for c in ("trial", *params, "error") if c in failed]].to_html(index=False)
+        if len(failed)
+        else "",
+        worst_text=worst_text,
+        figs=figs,
     )
-    return page
 
 
 def _ranked(rows: Any, meta: dict[str, Any]) -> Any:

@@ -43,11 +43,10 @@ def _figures(
     case: int,
     recorded: bool = False,
 ) -> dict[str, str]:
+    """Draws the study's figures into ``out``; returns them by file name (base64 PNGs)."""
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     figs: dict[str, str] = {}
     r = results[case]
     ldm = r["cases"]["ldm"]
@@ -57,6 +56,31 @@ def _figures(
         if recorded
         else f"S-curve case study, {r['driver']} (synthetic)"
     )
+    _keep(figs, out, "fig8_scurve_offsets.png", _fig8_offsets(r, ldm, half, where, recorded))
+    _keep(figs, out, "fig9_scurve_curvature.png", _fig9_curvature(ldm, where))
+    _keep(figs, out, "fig10_offset_curvature.png", _fig10_offset_curvature(results, recorded))
+    if not tradeoff["nodes"]:
+        return figs
+    _keep(figs, out, "fig5_nodes_tradeoff.png", _fig5_tradeoff(tradeoff))
+    return figs
+
+
+def _keep(figs: dict[str, str], out: Path, name: str, fig: Any) -> None:
+    """Lays out ``fig``, keeps it in ``figs`` (PNG), saves it as ``out / name`` and closes it."""
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    figs[name] = _png(fig)
+    fig.savefig(out / name, dpi=100)
+    plt.close(fig)
+
+
+def _fig8_offsets(
+    r: dict[str, Any], ldm: dict[str, Any], half: float, where: str, recorded: bool
+) -> Any:
+    """Fig. 8: the human's and the models' lateral offsets through the case study."""
+    import matplotlib.pyplot as plt
+
     s = np.array(ldm["s"])
     fig, ax = plt.subplots(figsize=(10, 4.2))
     ax.plot(s, ldm["reference"], color="k", lw=1.6, label="ref (human)")
@@ -86,11 +110,14 @@ def _figures(
     )
     ax.legend(fontsize=8, ncols=3, loc="lower left")
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    figs["fig8_scurve_offsets.png"] = _png(fig)
-    fig.savefig(out / "fig8_scurve_offsets.png", dpi=100)
-    plt.close(fig)
+    return fig
 
+
+def _fig9_curvature(ldm: dict[str, Any], where: str) -> Any:
+    """Fig. 9: the road's, the human's and the LDM-driven car's curvature and differences."""
+    import matplotlib.pyplot as plt
+
+    s = np.array(ldm["s"])
     fig, (a1, a2) = plt.subplots(
         2, 1, figsize=(10, 6), sharex=True, gridspec_kw={"height_ratios": [2, 1]}
     )
@@ -109,10 +136,12 @@ def _figures(
     a2.legend(fontsize=8)
     a2.grid(alpha=0.3)
     a1.set_title(f"Fig. 9: {where}: curvature")
-    fig.tight_layout()
-    figs["fig9_scurve_curvature.png"] = _png(fig)
-    fig.savefig(out / "fig9_scurve_curvature.png", dpi=100)
-    plt.close(fig)
+    return fig
+
+
+def _fig10_offset_curvature(results: list[dict[str, Any]], recorded: bool) -> Any:
+    """Fig. 10: near-node offset against origin-near curvature, a panel per driver."""
+    import matplotlib.pyplot as plt
 
     n = len(results)
     cols = min(5, n)
@@ -146,13 +175,13 @@ def _figures(
         f"the {'recorded' if recorded else 'training'} drive; lines: regression over left "
         "(red) and right (blue) curves"
     )
-    fig.tight_layout()
-    figs["fig10_offset_curvature.png"] = _png(fig)
-    fig.savefig(out / "fig10_offset_curvature.png", dpi=100)
-    plt.close(fig)
+    return fig
 
-    if not tradeoff["nodes"]:
-        return figs
+
+def _fig5_tradeoff(tradeoff: dict[str, list[float]]) -> Any:
+    """Fig. 5: fit to the mid-lane and planning time against the number of nodes."""
+    import matplotlib.pyplot as plt
+
     fig, ax = plt.subplots(figsize=(6.5, 4))
     e = np.array(tradeoff["error_m"]) * 1e3
     t = np.array(tradeoff["time_s"]) * 1e6
@@ -166,11 +195,7 @@ def _figures(
     ax.set_title("Fig. 5: fit to the mid-lane vs. calculation time")
     ax.grid(alpha=0.3)
     fig.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, 0.88))
-    fig.tight_layout()
-    figs["fig5_nodes_tradeoff.png"] = _png(fig)
-    fig.savefig(out / "fig5_nodes_tradeoff.png", dpi=100)
-    plt.close(fig)
-    return figs
+    return fig
 
 
 NAMES = {

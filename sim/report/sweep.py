@@ -114,15 +114,7 @@ def sweep_report(folder: Path) -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.ticker import MaxNLocator
-
-    rows = load_rows(folder)
-    axes = [c for c in rows.columns if c.startswith("axis.")]
-    for a in axes:
-        rows[a[5:]] = rows[a].map(json.loads)
-    names = [a[5:] for a in axes]
-    ok = rows[rows["status"] == "ok"].copy()
+    rows, names, ok = _read_sweep(folder)
     cols = [
         "key",
         "status",
@@ -131,89 +123,10 @@ def sweep_report(folder: Path) -> Path:
         "elapsed_s",
         "error",
     ]
-    rows[cols].to_csv(folder / "rows.csv", index=False)
-    best = ok.copy()
-    if len(best):
-        best = best.sort_values(
-            ["border_violation_ratio", "rms_tracking_error_m", "min_border_distance_m"],
-            ascending=[True, True, False],
-        )
-    best_cols = [c for c in cols if c not in ("status", "error")]
-    best.head(10)[best_cols].to_csv(folder / "best.csv", index=False)
-    figs: list[tuple[str, str]] = []
-    # plot against the axes that vary (a constant axis, e.g. the Fig. 5 sweep's
-    # planner.zero_offsets, is no x axis); node lists of different lengths are plotted
-    # against their count
-    varying = [n for n in names if ok[n].map(json.dumps).nunique() > 1]
-    numeric = [n for n in varying if ok[n].map(lambda v: isinstance(v, (int, float))).all()]
-    derived_from: dict[str, str] = {}
-    if "planner.node_distances" in varying and ok["planner.node_distances"].map(len).nunique() > 1:
-        ok[NODE_COUNT] = ok["planner.node_distances"].map(len)
-        numeric.append(NODE_COUNT)
-        derived_from[NODE_COUNT] = "planner.node_distances"
-    for axis in numeric:
-        others = [n for n in varying if n not in (axis, derived_from.get(axis))]
-        fig, axs = plt.subplots(3, 3, figsize=(13, 9.5))
-        for ax, metric in zip(axs.ravel(), METRICS, strict=True):
-            if metric not in ok.columns:
-                ax.axis("off")
-                continue
-            groups = (
-                ok.groupby([ok[o].map(json.dumps) for o in others]) if others else [("all", ok)]
-            )
-            for label, g in groups:
-                g = g.sort_values(axis)
-                ax.plot(g[axis], g[metric], "o-", ms=3, label=str(label))
-            ax.set_xlabel(axis)
-            if axis == NODE_COUNT:
-                ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-            ax.set_title(f"{metric}\n{BY_KEY[metric].stored_heading}", fontsize=8)
-            ax.grid(alpha=0.3)
-        if others and len(ok.groupby([ok[o].map(json.dumps) for o in others])) <= 12:
-            axs[0, 0].legend(fontsize=6)
-        fig.suptitle(f"{folder.name}: metrics vs {axis}")
-        fig.tight_layout()
-        name = f"vs_{axis.replace('.', '_').replace(' ', '_')}.png"
-        fig.savefig(folder / name, dpi=90)
-        figs.append((name, _png(fig)))
-        plt.close(fig)
-    if "planner.node_distances" in names and len(ok):
-        nd = np.array(ok["planner.node_distances"].tolist(), dtype=object)
-        lengths = {len(v) for v in nd}
-        if lengths == {3}:
-            arr = np.array(nd.tolist(), dtype=float)
-            for metric in ("rms_tracking_error_m", "min_border_distance_m"):
-                if metric not in ok.columns:
-                    continue
-                pairs = [
-                    (i, j)
-                    for i, j in ((0, 1), (0, 2), (1, 2))
-                    if np.unique(arr[:, i]).size > 1 and np.unique(arr[:, j]).size > 1
-                ]
-                if not pairs:
-                    continue
-                fig, axs_ = plt.subplots(
-                    1, len(pairs), figsize=(4.5 * len(pairs), 3.8), squeeze=False
-                )
-                for ax, (i, j) in zip(axs_[0], pairs, strict=True):
-                    xi, xj, grid = node_pair_grid(arr, ok[metric].to_numpy(), i, j)
-                    im = ax.imshow(
-                        grid,
-                        origin="lower",
-                        aspect="auto",
-                        extent=(-0.5, xi.size - 0.5, -0.5, xj.size - 0.5),
-                    )
-                    ax.set_xticks(range(xi.size), [f"{v:g}" for v in xi])
-                    ax.set_yticks(range(xj.size), [f"{v:g}" for v in xj])
-                    ax.set_xlabel(f"node {i + 1} [m]")
-                    ax.set_ylabel(f"node {j + 1} [m]")
-                    fig.colorbar(im, ax=ax)
-                fig.suptitle(f"{metric}\nover pairs of node distances", fontsize=9)
-                fig.tight_layout()
-                name = f"heatmap_{metric}.png"
-                fig.savefig(folder / name, dpi=90)
-                figs.append((name, _png(fig)))
-                plt.close(fig)
+    best, best_cols = _write_tables(folder, rows, ok, cols)
+    varying, numeric, derived_from = _x_axes(ok, names)
+    figs = [_axis_figure(folder, ok, axis, varying, derived_from) for axis in numeric]
+    figs += _node_heatmaps(folder, ok, names)
     failed = rows[rows["status"] != "ok"]
     per_value = _per_value_tables(ok, [n for n in varying if n not in numeric], folder)
     page = folder / "report.html"
@@ -234,3 +147,121 @@ def sweep_report(folder: Path) -> Path:
         )
     )
     return page
+
+
+def _read_sweep(folder: Path) -> tuple[Any, list[str], Any]:
+    """The sweep's rows (decoded axis values), the axes' names and the rows that ran (a copy)."""
+    rows = load_rows(folder)
+    axes = [c for c in rows.columns if c.startswith("axis.")]
+    for a in axes:
+        rows[a[5:]] = rows[a].map(json.loads)
+    names = [a[5:] for a in axes]
+    ok = rows[rows["status"] == "ok"].copy()
+    return rows, names, ok
+
+
+def _write_tables(folder: Path, rows: Any, ok: Any, cols: list[str]) -> tuple[Any, list[str]]:
+    """Writes ``rows.csv`` and ``best.csv``; returns the best runs first and their columns."""
+    rows[cols].to_csv(folder / "rows.csv", index=False)
+    best = ok.copy()
+    if len(best):
+        best = best.sort_values(
+            ["border_violation_ratio", "rms_tracking_error_m", "min_border_distance_m"],
+            ascending=[True, True, False],
+        )
+    best_cols = [c for c in cols if c not in ("status", "error")]
+    best.head(10)[best_cols].to_csv(folder / "best.csv", index=False)
+    return best, best_cols
+
+
+def _x_axes(ok: Any, names: list[str]) -> tuple[list[str], list[str], dict[str, str]]:
+    """The varying axes, the numeric x axes and their sources (a node count: added to ``ok``)."""
+    # plot against the axes that vary (a constant axis, e.g. the Fig. 5 sweep's
+    # planner.zero_offsets, is no x axis); node lists of different lengths are plotted
+    # against their count
+    varying = [n for n in names if ok[n].map(json.dumps).nunique() > 1]
+    numeric = [n for n in varying if ok[n].map(lambda v: isinstance(v, (int, float))).all()]
+    derived_from: dict[str, str] = {}
+    if "planner.node_distances" in varying and ok["planner.node_distances"].map(len).nunique() > 1:
+        ok[NODE_COUNT] = ok["planner.node_distances"].map(len)
+        numeric.append(NODE_COUNT)
+        derived_from[NODE_COUNT] = "planner.node_distances"
+    return varying, numeric, derived_from
+
+
+def _axis_figure(
+    folder: Path, ok: Any, axis: str, varying: list[str], derived_from: dict[str, str]
+) -> tuple[str, str]:
+    """Draws and saves the metrics against ``axis``, a line per other axes' value; (name, PNG)."""
+    import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
+
+    others = [n for n in varying if n not in (axis, derived_from.get(axis))]
+    fig, axs = plt.subplots(3, 3, figsize=(13, 9.5))
+    for ax, metric in zip(axs.ravel(), METRICS, strict=True):
+        if metric not in ok.columns:
+            ax.axis("off")
+            continue
+        groups = ok.groupby([ok[o].map(json.dumps) for o in others]) if others else [("all", ok)]
+        for label, g in groups:
+            g = g.sort_values(axis)
+            ax.plot(g[axis], g[metric], "o-", ms=3, label=str(label))
+        ax.set_xlabel(axis)
+        if axis == NODE_COUNT:
+            ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+        ax.set_title(f"{metric}\n{BY_KEY[metric].stored_heading}", fontsize=8)
+        ax.grid(alpha=0.3)
+    if others and len(ok.groupby([ok[o].map(json.dumps) for o in others])) <= 12:
+        axs[0, 0].legend(fontsize=6)
+    fig.suptitle(f"{folder.name}: metrics vs {axis}")
+    fig.tight_layout()
+    name = f"vs_{axis.replace('.', '_').replace(' ', '_')}.png"
+    fig.savefig(folder / name, dpi=90)
+    png = _png(fig)
+    plt.close(fig)
+    return name, png
+
+
+def _node_heatmaps(folder: Path, ok: Any, names: list[str]) -> list[tuple[str, str]]:
+    """Draws and saves heatmaps of metrics over pairs of three node distances; (name, PNG)s."""
+    import matplotlib.pyplot as plt
+
+    figs: list[tuple[str, str]] = []
+    if "planner.node_distances" not in names or not len(ok):
+        return figs
+    nd = np.array(ok["planner.node_distances"].tolist(), dtype=object)
+    lengths = {len(v) for v in nd}
+    if lengths != {3}:
+        return figs
+    arr = np.array(nd.tolist(), dtype=float)
+    for metric in ("rms_tracking_error_m", "min_border_distance_m"):
+        if metric not in ok.columns:
+            continue
+        pairs = [
+            (i, j)
+            for i, j in ((0, 1), (0, 2), (1, 2))
+            if np.unique(arr[:, i]).size > 1 and np.unique(arr[:, j]).size > 1
+        ]
+        if not pairs:
+            continue
+        fig, axs_ = plt.subplots(1, len(pairs), figsize=(4.5 * len(pairs), 3.8), squeeze=False)
+        for ax, (i, j) in zip(axs_[0], pairs, strict=True):
+            xi, xj, grid = node_pair_grid(arr, ok[metric].to_numpy(), i, j)
+            im = ax.imshow(
+                grid,
+                origin="lower",
+                aspect="auto",
+                extent=(-0.5, xi.size - 0.5, -0.5, xj.size - 0.5),
+            )
+            ax.set_xticks(range(xi.size), [f"{v:g}" for v in xi])
+            ax.set_yticks(range(xj.size), [f"{v:g}" for v in xj])
+            ax.set_xlabel(f"node {i + 1} [m]")
+            ax.set_ylabel(f"node {j + 1} [m]")
+            fig.colorbar(im, ax=ax)
+        fig.suptitle(f"{metric}\nover pairs of node distances", fontsize=9)
+        fig.tight_layout()
+        name = f"heatmap_{metric}.png"
+        fig.savefig(folder / name, dpi=90)
+        figs.append((name, _png(fig)))
+        plt.close(fig)
+    return figs

@@ -119,18 +119,11 @@ def advance_held(
     varying = math.isnan(v_const)
     dyn = model == DYNAMIC_KIND
     inv_l, lr = veh[0], veh[5]
-    n = state.size
     loop_hint, ctrl_hint, slide = hints[0], hints[1], hints[2]
     k = k0
     code = RUNNING
     while k < k_end:
-        for j in range(n):
-            X[k, j] = state[j]
-        x, y, yaw, v, steer = state[0], state[1], state[2], state[3], state[n - 1]
-        if dyn:  # the reader's (sim.world.vehicle.VehicleModel.reader)
-            vy, r = state[4] - lr * state[5], state[5]
-        else:
-            vy, r = 0.0, _yaw_rate(v, steer, inv_l)
+        x, y, yaw, v, steer, vy, r = _record_state(k, state, X, dyn, lr, inv_l)
         i, t, e = locate_py(px, py, x, y, loop_hint, memo, mi)
         loop_hint = i
         seg[k], frac[k], err[k] = i, t, e
@@ -145,30 +138,61 @@ def advance_held(
         demand = grip_demand(model, state, accel, veh)
         grip[k] = demand
         slide = sliding(demand, slide)
-        if dyn:
-            state[0], state[1], state[2], state[3], state[4], state[5], state[6] = dynamic_step(
-                state, command, accel, veh, dt
-            )
-        else:
-            state[0], state[1], state[2], state[3], state[4] = kinematic_step(
-                state, command, accel, veh, dt
-            )
+        _step_model(dyn, state, command, accel, veh, dt)
         s_est += v * dt
         k += 1
         if slide >= slide_steps:
             code = BEYOND_GRIP
             break
         if (k - 1) % check_every == 0:
-            s_new, d_new, found = locate_near_py(cx, cy, nx, ny, ds, state[0], state[1], s_est)
-            if not found:
-                code = FAR
-                break
-            s_est = s_new
-            code = road_check(s_est, d_new, stop, off_road)
+            code, s_est = _check_road(state, s_est, cx, cy, nx, ny, ds, stop, off_road)
             if code != RUNNING:
                 break
     hints[0], hints[1], hints[2] = loop_hint, ctrl_hint, slide
     return k, code, s_est
+
+
+@_jit
+def _record_state(
+    k: int, state: FloatArray, X: FloatArray, dyn: bool, lr: float, inv_l: float
+) -> tuple[float, float, float, float, float, float, float]:
+    """Records ``state`` in ``X[k]``; returns x, y, yaw, v, steer and the reader's vy, r."""
+    n = state.size
+    for j in range(n):
+        X[k, j] = state[j]
+    x, y, yaw, v, steer = state[0], state[1], state[2], state[3], state[n - 1]
+    if dyn:  # the reader's (sim.world.vehicle.VehicleModel.reader)
+        vy, r = state[4] - lr * state[5], state[5]
+    else:
+        vy, r = 0.0, _yaw_rate(v, steer, inv_l)
+    return x, y, yaw, v, steer, vy, r
+
+
+@_jit
+def _step_model(
+    dyn: bool, state: FloatArray, command: float, accel: float, veh: FloatArray, dt: float
+) -> None:
+    """Advances ``state`` in place by one step of the dynamic or the kinematic model."""
+    if dyn:
+        state[0], state[1], state[2], state[3], state[4], state[5], state[6] = dynamic_step(
+            state, command, accel, veh, dt
+        )
+    else:
+        state[0], state[1], state[2], state[3], state[4] = kinematic_step(
+            state, command, accel, veh, dt
+        )
+
+
+@_jit
+def _check_road(
+    state: FloatArray, s_est: float, cx: FloatArray, cy: FloatArray, nx: FloatArray,
+    ny: FloatArray, ds: float, stop: float, off_road: float,
+) -> tuple[int, float]:  # fmt: skip
+    """Checks the car against the road's centre line; returns the end code and station."""
+    s_new, d_new, found = locate_near_py(cx, cy, nx, ny, ds, state[0], state[1], s_est)
+    if not found:
+        return FAR, s_est
+    return road_check(s_new, d_new, stop, off_road), s_new
 
 
 def kernels_cached() -> bool:

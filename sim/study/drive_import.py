@@ -39,7 +39,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -47,93 +46,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sim.config.errors import DriveError
-from sim.config.tomlio import read_toml
+from sim.study.mapping import FORMATS, Mapping, Signal
 
 FloatArray = NDArray[np.float64]
 
-# ldmsim signal -> {unit: factor to the SI unit}
-UNITS: dict[str, dict[str, float]] = {
-    "time": {"s": 1.0, "ms": 1e-3, "us": 1e-6},
-    "speed": {"m/s": 1.0, "km/h": 1.0 / 3.6, "mph": 0.44704},
-    "yaw_rate": {"rad/s": 1.0, "deg/s": np.pi / 180.0},
-    "lane_left": {"m": 1.0, "cm": 1e-2, "mm": 1e-3},
-    "lane_right": {"m": 1.0, "cm": 1e-2, "mm": 1e-3},
-    "lane_heading": {"rad": 1.0, "deg": np.pi / 180.0, "mrad": 1e-3},
-    "lane_curvature": {"1/m": 1.0, "1/km": 1e-3},
-    "latitude": {"deg": 1.0},
-    "longitude": {"deg": 1.0},
-    "x": {"m": 1.0},
-    "y": {"m": 1.0},
-}
-REQUIRED = (
-    "time",
-    "speed",
-    "yaw_rate",
-    "lane_left",
-    "lane_right",
-    "lane_heading",
-    "lane_curvature",
-)
-FORMATS = ("csv", "parquet", "mat")
 MIN_WIDTH, MAX_WIDTH = 2.0, 6.0  # [m] a plausible lane
-
-
-@dataclass(frozen=True)
-class Signal:
-    column: str
-    factor: float  # to SI, sign included
-    unit: str = ""  # as the mapping declares it
-
-
-@dataclass(frozen=True)
-class Mapping:
-    """A parsed mapping file."""
-
-    source: str
-    format: str | None
-    rate: float
-    signals: dict[str, Signal]
-
-
-def read_mapping(path: str | Path) -> Mapping:
-    """Parse and check a mapping file (one-line errors naming the file and the key)."""
-    p = Path(path)
-    data = read_toml(p, DriveError, "mapping file not found")
-    if set(data) != {"drive"} or not isinstance(data["drive"], dict):
-        raise DriveError(f"{p}: a mapping file has one table, [drive]")
-    table = dict(data["drive"])
-    fmt = table.pop("format", None)
-    if fmt is not None and (not isinstance(fmt, str) or fmt not in FORMATS):
-        raise DriveError(f"{p}: [drive] format = {fmt!r}; allowed: {', '.join(FORMATS)}")
-    rate = table.pop("rate", 20.0)
-    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not 1.0 <= rate <= 1000.0:
-        raise DriveError(f"{p}: [drive] rate = {rate!r}; allowed: a number of Hz in [1, 1000]")
-    signals: dict[str, Signal] = {}
-    for key, spec in table.items():
-        where = f"{p}: [drive] {key}"
-        if key not in UNITS:
-            raise DriveError(f"{where}: unknown signal; allowed: {', '.join(UNITS)}")
-        if not isinstance(spec, dict) or not isinstance(spec.get("column"), str):
-            raise DriveError(f'{where}: needs {{ column = "NAME", unit = "..." }}')
-        extra = sorted(set(spec) - {"column", "unit", "sign"})
-        if extra:
-            raise DriveError(f"{where}: unknown key(s) {extra}; allowed: column, unit, sign")
-        unit = spec.get("unit", next(iter(UNITS[key])))
-        if not isinstance(unit, str) or unit not in UNITS[key]:
-            raise DriveError(
-                f"{where}.unit = {unit!r}; allowed: {', '.join(map(repr, UNITS[key]))}"
-            )
-        sign = spec.get("sign", 1)
-        if isinstance(sign, bool) or not isinstance(sign, (int, float)) or sign not in (1, -1):
-            raise DriveError(f"{where}.sign = {sign!r}; allowed: 1 or -1")
-        signals[key] = Signal(spec["column"], UNITS[key][unit] * sign, unit)
-    missing = [k for k in REQUIRED if k not in signals]
-    if missing:
-        raise DriveError(f"{p}: [drive] needs the signal(s) {missing}")
-    geo, plane = {"latitude", "longitude"} & set(signals), {"x", "y"} & set(signals)
-    if len(geo) == 1 or len(plane) == 1 or (geo and plane) or not (geo or plane):
-        raise DriveError(f"{p}: [drive] needs positions: latitude and longitude, or x and y")
-    return Mapping(str(p), fmt, float(rate), signals)
 
 
 def _read_table(path: Path, fmt: str, columns: list[str]) -> dict[str, FloatArray]:
@@ -397,29 +314,46 @@ def import_drive(
 ) -> Path:
     """Convert a recording to an ``ldmsim-drive/1`` file; returns its path. ``say`` hears
     what the import accepted but changed or bridged (a note each)."""
-    from sim.config import drive_file
+    src, v = _read_recording(Path(source), mapping)
+    sig = mapping.signals
+    t = v["time"] - v["time"][0]  # from the first sample (GPS time in ms is ~1e12)
+    _check_signals(src, sig, v, t, mapping.rate, say or (lambda _: None))
+    dt = 1.0 / mapping.rate
+    out_t, pa, pb, x, y, frame = _positions(src, sig, v, t, dt, net)
+    valid = _lane_valid(src, sig, v)
+    cols, near = _resample(v, t, out_t, x, y, pa, pb, valid)
+    _check_motion(src, sig, cols, out_t, x, y, dt)
+    return _write_drive(src, mapping, cols, near, output, net, frame, driver)
 
-    path = Path(source)
+
+def _read_recording(path: Path, mapping: Mapping) -> tuple[str, dict[str, FloatArray]]:
+    """Reads the mapped columns of a recording in SI units; returns its name and them."""
     if not path.is_file():
         raise DriveError(f"{path}: recording not found")
-    fmt = mapping.format or {".csv": "csv", ".parquet": "parquet", ".mat": "mat"}.get(
-        path.suffix.lower()
-    )
+    by_suffix = {".csv": "csv", ".parquet": "parquet", ".mat": "mat"}
+    fmt = mapping.format or by_suffix.get(path.suffix.lower())
     if fmt is None:
         raise DriveError(
             f"{path}: cannot tell the format from the suffix; set [drive] format "
             f"({', '.join(FORMATS)}) in {mapping.source}"
         )
-    sig = mapping.signals
-    raw = _read_table(path, fmt, sorted({s.column for s in sig.values()}))
-    v = {k: raw[s.column] * s.factor for k, s in sig.items()}
+    raw = _read_table(path, fmt, sorted({s.column for s in mapping.signals.values()}))
+    v = {k: raw[s.column] * s.factor for k, s in mapping.signals.items()}
     src = str(path)
     rows = int(v["time"].size)
     if rows < MIN_ROWS:
         raise DriveError(
             f"{src}: {rows} row(s); a drive needs at least {MIN_ROWS} samples (a second at 10 Hz)"
         )
-    t = v["time"] - v["time"][0]  # from the first sample (GPS time in ms is ~1e12)
+    return src, v
+
+
+def _check_signals(
+    src: str, sig: dict[str, Signal], v: dict[str, FloatArray], t: FloatArray, rate: float,
+    tell: Callable[[str], None],
+) -> None:  # fmt: skip
+    """Checks each signal alone (missing values, clock, ranges); reads standstill noise as 0."""
+    rows = int(v["time"].size)
     for k in ("time", "speed", "yaw_rate", *(("latitude", "longitude") if "latitude" in v else ())):
         bad = np.flatnonzero(~np.isfinite(v[k]))
         if bad.size:
@@ -429,8 +363,7 @@ def import_drive(
         raise DriveError(
             f"{src}: column {sig['time'].column!r} (time) does not increase at row {back[0] + 1}"
         )
-    tell = say or (lambda _: None)
-    _check_clock(src, sig["time"].column, t, mapping.rate, tell)
+    _check_clock(src, sig["time"].column, t, rate, tell)
     _check_range(src, "speed", sig["speed"].column, v["speed"], 70.0, "check the unit: m/s?")
     backwards = np.flatnonzero(v["speed"] < -STANDSTILL_NOISE)
     if backwards.size:
@@ -458,33 +391,34 @@ def import_drive(
     if "latitude" in v:
         _check_range(src, "latitude", sig["latitude"].column, v["latitude"], 90.0, "metres?")
         _check_range(src, "longitude", sig["longitude"].column, v["longitude"], 180.0, "metres?")
-        a, b = v["latitude"], v["longitude"]
-    else:
-        a, b = v["x"], v["y"]
+
+
+def _positions(
+    src: str, sig: dict[str, Signal], v: dict[str, FloatArray], t: FloatArray, dt: float,
+    net: str | Path | None,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, str | None]:  # fmt: skip
+    """The output clock, the fixes on it (lat/lon or x/y), x, y in the map's frame, its name."""
+    a, b = (v["latitude"], v["longitude"]) if "latitude" in v else (v["x"], v["y"])
     fix = _fixes(t, a, b)
     if fix.sum() < 2:
         raise DriveError(f"{src}: fewer than two distinct positions")
     _jump_check(src, sig, t[fix], a[fix], b[fix], v["speed"][fix], "latitude" in v)
     # the output clock and every signal on it
-    dt = 1.0 / mapping.rate
     out_t = np.arange(0.0, t[-1] + 1e-9, dt)
     pa, pb = np.interp(out_t, t[fix], a[fix]), np.interp(out_t, t[fix], b[fix])
     if "latitude" in v:
         x, y, frame = _project(pa, pb, net)
-    else:
-        x, y, frame = pa, pb, None
+        return out_t, pa, pb, x, y, frame
+    return out_t, pa, pb, pa, pb, None
+
+
+def _lane_valid(src: str, sig: dict[str, Signal], v: dict[str, FloatArray]) -> NDArray[np.bool_]:
+    """The samples where the lane camera sees a plausible lane (checked: its sides, some)."""
     left, right = v["lane_left"], v["lane_right"]
     width = left - right
-    valid = (
-        np.isfinite(left)
-        & np.isfinite(right)
-        & np.isfinite(v["lane_heading"])
-        & np.isfinite(v["lane_curvature"])
-        & (left > 0.0)
-        & (right < 0.0)
-        & (width >= MIN_WIDTH)
-        & (width <= MAX_WIDTH)
-    )
+    seen = np.isfinite(left) & np.isfinite(right) & np.isfinite(v["lane_heading"])
+    seen = seen & np.isfinite(v["lane_curvature"]) & (left > 0.0) & (right < 0.0)
+    valid = seen & (width >= MIN_WIDTH) & (width <= MAX_WIDTH)
     for k, side, wrong in (("lane_left", "left", v["lane_left"] < 0.0),
                            ("lane_right", "right", v["lane_right"] > 0.0)):  # fmt: skip
         if np.mean(wrong) > 0.5:
@@ -504,6 +438,14 @@ def import_drive(
                 f"(declared {sig['lane_left'].unit!r})"
             )
         raise DriveError(f"{src}: the lane camera never sees a lane (every sample masked)")
+    return valid
+
+
+def _resample(
+    v: dict[str, FloatArray], t: FloatArray, out_t: FloatArray, x: FloatArray, y: FloatArray,
+    pa: FloatArray, pb: FloatArray, valid: NDArray[np.bool_],
+) -> tuple[dict[str, Any], NDArray[np.bool_]]:  # fmt: skip
+    """Every signal on the output clock (lane signals NaN where masked) and the lane's mask."""
     # a sample on the output clock is valid where every source sample around it is
     near = np.interp(out_t, t, valid.astype(float)) > 1.0 - 1e-9
     cols: dict[str, Any] = {"t": out_t, "x": x, "y": y}
@@ -514,7 +456,14 @@ def import_drive(
         cols[k] = np.where(near, np.interp(out_t, t[valid], good[valid]), np.nan)
     if "latitude" in v:
         cols["lat"], cols["lon"] = pa, pb
-    # the signs the camera's signals must have against the car's own motion
+    return cols, near
+
+
+def _check_motion(
+    src: str, sig: dict[str, Signal], cols: dict[str, Any], out_t: FloatArray, x: FloatArray,
+    y: FloatArray, dt: float,
+) -> None:  # fmt: skip
+    """Checks the camera's signs and the units against the car's own motion."""
     kappa_v = cols["lane_curvature"] * cols["speed"]
     against = _correlation(kappa_v, cols["yaw_rate"])
     track = _track_turning(out_t, x, y, cols["yaw_rate"])
@@ -527,14 +476,18 @@ def import_drive(
         )
     _sign_check(src, sig["lane_curvature"], kappa_v, cols["yaw_rate"], "the yaw rate")
     mid = 0.5 * (cols["lane_left"] + cols["lane_right"])
-    _sign_check(
-        src,
-        sig["lane_heading"],
-        np.gradient(mid, dt),
-        cols["speed"] * cols["lane_heading"],
-        "the lateral motion in the lane",
-    )
+    lateral, v_psi = np.gradient(mid, dt), cols["speed"] * cols["lane_heading"]
+    _sign_check(src, sig["lane_heading"], lateral, v_psi, "the lateral motion in the lane")
     _scale_checks(src, sig, out_t, x, y, cols)
+
+
+def _write_drive(
+    src: str, mapping: Mapping, cols: dict[str, Any], near: NDArray[np.bool_],
+    output: str | Path, net: str | Path | None, frame: str | None, driver: str | None,
+) -> Path:  # fmt: skip
+    """Masks the lost-lane samples (0, ``lane_valid``), checks the columns and writes them."""
+    from sim.config import drive_file
+
     if not near.any():
         raise DriveError(f"{src}: the lane camera never sees a lane (every resampled sample)")
     cols["lane_valid"] = near

@@ -30,11 +30,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from pydantic import Field
 
 from sim.config import drive_file as drive_io
 from sim.config import map_meta
 from sim.config.errors import DriveError
 from sim.config.tomlio import dumps_toml, read_toml
+from sim.config.validate import FileModel, validate
 from sim.study.human import FAMILIES, DriverTraits, human_path
 from sim.world.geo import LocalFrame
 from sim.world.road import Road
@@ -181,10 +183,31 @@ def read_population(folder: str | Path) -> tuple[Path, list[dict[str, Any]]]:
     """The net and the driver records of a ``drivers.toml``."""
     p = Path(folder) / "drivers.toml"
     data = read_toml(p, DriveError, "not found; run `ldmsim drivers generate` first")
-    drivers = data.get("driver", [])
-    if not drivers:
-        raise DriveError(f"{p}: no [[driver]] entries")
-    return (p.parent / str(data["net"])).resolve(), drivers
+    f = validate(DriversFile, data, p, DriveError)
+    return (p.parent / f.net).resolve(), [dict(r) for r in data["driver"]]
+
+
+def _record_model() -> type[FileModel]:
+    """A ``[[driver]]`` record: its traits (:class:`DriverTraits`) and its two drives."""
+    from pydantic import create_model
+
+    fields: dict[str, Any] = {k: (Any, None) for k in DriverTraits.__dataclass_fields__}
+    fields["name"] = (str, Field(min_length=1))
+    for d in DIRECTIONS:
+        fields[d] = (str, Field(min_length=1, description=f"its {d} drive, a file"))
+    return create_model("DriverRecord", __base__=FileModel, **fields)
+
+
+DriverRecord = _record_model()
+
+
+class DriversFile(FileModel):
+    """A ``drivers.toml``: the net the drives were made on and a record per driver."""
+
+    net: str = Field(min_length=1, description="the net, relative to this file")
+    driver: list[DriverRecord] = Field(  # type: ignore[valid-type]
+        min_length=1, description="[[driver]] records"
+    )
 
 
 def traits_of(record: dict[str, Any]) -> DriverTraits:

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from planner.calibration import CURVE_THRESHOLD, fit_eldm, fit_ldm
+from planner.calibration import CURVE_THRESHOLD, ELDMFit, LDMFit, fit_eldm, fit_ldm
 from planner.clothoid import FitFailure, G1Fitter, sample_chain
 from planner.errors import CalibrationError
 from planner.ldm import lane_geometry
@@ -46,7 +46,7 @@ from sim.config.world import SensorParams
 from sim.run.metrics import corridor, summarize
 from sim.run.pool import open_pool
 from sim.run.runner import run_scenario, strict_json
-from sim.study.calibrate import camera_offsets, planning_samples
+from sim.study.calibrate import PlanningSamples, camera_offsets, planning_samples
 from sim.study.drivers import read_population
 from sim.study.scores import MODEL_ORDER, SUMMARY, TABLES, ModelScore, table
 from sim.world.road import Road
@@ -356,41 +356,9 @@ def _score(
     drive's rate. Without it (synthetic drives, exact x, y, the loop's own clock): x, y.
     """
     recorded = drive is not None
-    samples = planning_samples(road, ref, DEFAULT_NODES, curvature_source=src, offsets=offsets)
-    # the paper's fit (Eq. 10): no intercept, curve samples, on the drive it is scored on
-    try:
-        ldm = fit_ldm(samples.U, samples.D, curves_only=True)
-    except CalibrationError as exc:  # say which drive
-        raise CalibrationError(f"{ref.source}: {exc}") from None
-    fits = {"ldm": ldm, "ldm_smooth": ldm}
-    if held is not None:
-        fits["ldm_heldout"] = fit_ldm(held.U, held.D, curves_only=True)  # the way back
-    try:
-        eldm = fit_eldm(samples.U, samples.D)
-    except CalibrationError:
-        eldm = None
-    s_h, d_h = _human_reference(road, ref, samples.offsets if recorded else "position")
-    d_index = None  # the human's offset per sample, where positions cannot align by index
-    if recorded and samples.offsets == "camera":
-        _, d_index, _ = camera_offsets(ref, road.to_frenet(ref.x, ref.y)[0])
-    t_ref = ref.columns.get("t") if recorded else None
-    k_h = ref.columns["yaw_rate"] / np.maximum(ref.columns["speed"], 0.1)
-    s_k, _ = road.to_frenet(ref.x, ref.y)
-    k_order = np.argsort(s_k, kind="stable")
-    out: dict[str, Any] = {
-        **meta,
-        "curvature_source": src,
-        "offsets": samples.offsets,
-        "lane_width_m": road.lane_width,
-        "P": ldm.P.tolist(),
-        "P_std_error": ldm.quality.std_error.tolist(),
-        "P_heldout": fits["ldm_heldout"].P.tolist() if held is not None else None,
-        "r2": np.nan_to_num(ldm.quality.r2).tolist(),
-        "condition": ldm.quality.condition,
-        "fig10": {"kappa_on": samples.U[0].tolist(), "delta_near": samples.D[0].tolist()},
-        "models": {},  # model -> ModelScore
-        "cases": {},  # model -> the case study's series (Figs. 8, 9)
-    }
+    samples, fits, eldm = _calibrate(road, ref, src, offsets, held)
+    human = _human(road, ref, samples, recorded)
+    out = _driver_record(meta, src, samples, road, fits, held)
     for model in models:
         if model == "eldm" and eldm is None:
             continue
@@ -404,49 +372,131 @@ def _score(
             run = run_scenario(sc, metrics=False, road=road, timeout=timeout)
         except RunTimeoutError as exc:  # say whose run, on which drive
             raise RunTimeoutError(f"{ref.source}: model {model}: {exc}") from None
-        result, planner = run.result, run.planner
+        result = run.result
         cor = corridor(result, road)
-        d_ref = np.interp(result.s, s_h, d_h)
+        d_ref = np.interp(result.s, human.s, human.d)
         sel, out["scored_on"] = _score_mask(road, result.s)
-        planned = np.abs(result.path_d - d_ref)[sel]
-        # the authors' alignment: the planned point and the human's at the same sample,
-        # counted from each curve's entry
-        by_index, drift = _same_sample(result, ref, road, sel, d_index, t_ref)
-        driven = np.abs(result.d - d_ref)[sel]
-        m = summarize(result, cor, sel)  # safety and comfort: the run metrics' definitions
-        score = ModelScore(
-            avg_distance_m=float(planned.mean()),
-            avg_distance_index_m=float(by_index.mean()),
-            avg_drift_m=float(drift.mean()),
-            max_distance_m=float(planned.max()),
-            avg_driven_distance_m=float(driven.mean()),
-            max_driven_distance_m=float(driven.max()),
-            side_correctness=side_correctness(result.path_d[sel], d_ref[sel]),
-            border_violation_ratio=m["border_violation_ratio"],
-            min_border_distance_m=m["min_border_distance_m"],
-            lateral_only_violation_ratio=m["lateral_only_violation_ratio"],
-            lateral_only_min_border_distance_m=m["lateral_only_min_border_distance_m"],
-            planned_border_violation_ratio=m["planned_border_violation_ratio"],
-            planned_min_border_distance_m=m["planned_min_border_distance_m"],
-            max_lateral_accel_mps2=m["max_lateral_accel_mps2"],
-            max_lateral_jerk_0p5s_mps3=m["max_lateral_jerk_0p5s_mps3"],
-            comfort_violation_ratio=m["comfort_violation_ratio"],
-            replans=int(getattr(planner, "replans", 0)),
-            planner_fallbacks=int(getattr(planner, "fallbacks", 0)),
-        )
-        c_lo, c_hi = _case_window(road, result.s)
-        win = (result.s >= c_lo) & (result.s <= c_hi)
-        out["cases"][model] = {
-            "s": result.s[win].tolist(),
-            "planned": result.path_d[win].tolist(),
-            "driven": result.d[win].tolist(),
-            "reference": d_ref[win].tolist(),
-            "kappa_driven": (result.yaw_rate / np.maximum(result.v, 0.1))[win].tolist(),
-            "kappa_reference": np.interp(result.s[win], s_k[k_order], k_h[k_order]).tolist(),
-            "kappa_road": road.curvature_at(result.s[win]).tolist(),
-        }
+        score = _model_score(result, run.planner, ref, road, cor, sel, d_ref, human)
+        out["cases"][model] = _case_series(result, road, d_ref, human)
         out["models"][model] = score
     return out
+
+
+@dataclass(frozen=True)
+class _Human:
+    """The human's drive as the models are scored against it."""
+
+    s: FloatArray  # the stations of the offsets ``d`` (sorted; lost-lane samples out)
+    d: FloatArray
+    d_index: FloatArray | None  # the offset per sample, where positions cannot align by index
+    t: Any  # the drive's clock (a recorded drive), else None
+    kappa: FloatArray  # the curvature it drove (yaw rate / speed) per sample
+    s_kappa: FloatArray  # the samples' stations
+    kappa_order: NDArray[np.int64]  # the samples by station
+
+
+def _calibrate(
+    road: Road, ref: Any, src: str, offsets: str, held: Any
+) -> tuple[PlanningSamples, dict[str, LDMFit], ELDMFit | None]:
+    """The planning samples of ``ref``, the LDM fits by model and the ELDM (None: no fit)."""
+    samples = planning_samples(road, ref, DEFAULT_NODES, curvature_source=src, offsets=offsets)
+    # the paper's fit (Eq. 10): no intercept, curve samples, on the drive it is scored on
+    try:
+        ldm = fit_ldm(samples.U, samples.D, curves_only=True)
+    except CalibrationError as exc:  # say which drive
+        raise CalibrationError(f"{ref.source}: {exc}") from None
+    fits = {"ldm": ldm, "ldm_smooth": ldm}
+    if held is not None:
+        fits["ldm_heldout"] = fit_ldm(held.U, held.D, curves_only=True)  # the way back
+    try:
+        eldm = fit_eldm(samples.U, samples.D)
+    except CalibrationError:
+        eldm = None
+    return samples, fits, eldm
+
+
+def _human(road: Road, ref: Any, samples: PlanningSamples, recorded: bool) -> _Human:
+    """The human's offsets, clock and curvature on ``road``, as the scores compare them."""
+    s_h, d_h = _human_reference(road, ref, samples.offsets if recorded else "position")
+    d_index = None  # the human's offset per sample, where positions cannot align by index
+    if recorded and samples.offsets == "camera":
+        _, d_index, _ = camera_offsets(ref, road.to_frenet(ref.x, ref.y)[0])
+    t_ref = ref.columns.get("t") if recorded else None
+    k_h = ref.columns["yaw_rate"] / np.maximum(ref.columns["speed"], 0.1)
+    s_k, _ = road.to_frenet(ref.x, ref.y)
+    k_order = np.argsort(s_k, kind="stable")
+    return _Human(s_h, d_h, d_index, t_ref, k_h, s_k, k_order)
+
+
+def _driver_record(
+    meta: dict[str, str], src: str, samples: PlanningSamples, road: Road,
+    fits: dict[str, LDMFit], held: Any,
+) -> dict[str, Any]:  # fmt: skip
+    """The driver's result before its models run: who, the fitted P and its quality."""
+    ldm = fits["ldm"]
+    return {
+        **meta,
+        "curvature_source": src,
+        "offsets": samples.offsets,
+        "lane_width_m": road.lane_width,
+        "P": ldm.P.tolist(),
+        "P_std_error": ldm.quality.std_error.tolist(),
+        "P_heldout": fits["ldm_heldout"].P.tolist() if held is not None else None,
+        "r2": np.nan_to_num(ldm.quality.r2).tolist(),
+        "condition": ldm.quality.condition,
+        "fig10": {"kappa_on": samples.U[0].tolist(), "delta_near": samples.D[0].tolist()},
+        "models": {},  # model -> ModelScore
+        "cases": {},  # model -> the case study's series (Figs. 8, 9)
+    }
+
+
+def _model_score(
+    result: Any, planner: Any, ref: Any, road: Road, cor: Any, sel: NDArray[np.bool_],
+    d_ref: FloatArray, human: _Human,
+) -> ModelScore:  # fmt: skip
+    """One model's run scored against the human on the scored stations ``sel``."""
+    planned = np.abs(result.path_d - d_ref)[sel]
+    # the authors' alignment: the planned point and the human's at the same sample,
+    # counted from each curve's entry
+    by_index, drift = _same_sample(result, ref, road, sel, human.d_index, human.t)
+    driven = np.abs(result.d - d_ref)[sel]
+    m = summarize(result, cor, sel)  # safety and comfort: the run metrics' definitions
+    return ModelScore(
+        avg_distance_m=float(planned.mean()),
+        avg_distance_index_m=float(by_index.mean()),
+        avg_drift_m=float(drift.mean()),
+        max_distance_m=float(planned.max()),
+        avg_driven_distance_m=float(driven.mean()),
+        max_driven_distance_m=float(driven.max()),
+        side_correctness=side_correctness(result.path_d[sel], d_ref[sel]),
+        border_violation_ratio=m["border_violation_ratio"],
+        min_border_distance_m=m["min_border_distance_m"],
+        lateral_only_violation_ratio=m["lateral_only_violation_ratio"],
+        lateral_only_min_border_distance_m=m["lateral_only_min_border_distance_m"],
+        planned_border_violation_ratio=m["planned_border_violation_ratio"],
+        planned_min_border_distance_m=m["planned_min_border_distance_m"],
+        max_lateral_accel_mps2=m["max_lateral_accel_mps2"],
+        max_lateral_jerk_0p5s_mps3=m["max_lateral_jerk_0p5s_mps3"],
+        comfort_violation_ratio=m["comfort_violation_ratio"],
+        replans=int(getattr(planner, "replans", 0)),
+        planner_fallbacks=int(getattr(planner, "fallbacks", 0)),
+    )
+
+
+def _case_series(result: Any, road: Road, d_ref: FloatArray, human: _Human) -> dict[str, Any]:
+    """The case study's series of one model's run (Figs. 8, 9): offsets and curvatures."""
+    c_lo, c_hi = _case_window(road, result.s)
+    win = (result.s >= c_lo) & (result.s <= c_hi)
+    s_k, k_order = human.s_kappa, human.kappa_order
+    return {
+        "s": result.s[win].tolist(),
+        "planned": result.path_d[win].tolist(),
+        "driven": result.d[win].tolist(),
+        "reference": d_ref[win].tolist(),
+        "kappa_driven": (result.yaw_rate / np.maximum(result.v, 0.1))[win].tolist(),
+        "kappa_reference": np.interp(result.s[win], s_k[k_order], human.kappa[k_order]).tolist(),
+        "kappa_road": road.curvature_at(result.s[win]).tolist(),
+    }
 
 
 REPEATS = 5  # timings of each planning step in Fig. 5

@@ -33,10 +33,13 @@ from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from pydantic import Field
 
 from planner import clothoid
 from sim.config.errors import AlignmentError
 from sim.config.tomlio import read_toml
+from sim.config.validate import FileModel
+from sim.config.validate import validate as validate_file
 from sim.world.polyline import Polyline, resample
 
 FloatArray = NDArray[np.float64]
@@ -251,7 +254,7 @@ def _element_from_table(table: dict[str, Any], i: int, source: str) -> Element:
         "arc": common | {"curvature"},
         "spiral": common | {"curv_start", "curv_end"},
     }
-    if kind not in allowed:
+    if not isinstance(kind, str) or kind not in allowed:
         raise AlignmentError(f"{where}: key 'type' must be one of line, arc, spiral, got {kind!r}")
     unknown = set(table) - allowed[kind]
     missing = allowed[kind] - set(table)
@@ -276,15 +279,26 @@ def load(path: str | Path) -> Alignment:
     """Read and validate an alignment TOML file."""
     p = Path(path)
     data = read_toml(p, AlignmentError, "alignment file not found")
-    head = data.get("alignment")
-    if not isinstance(head, dict) or "name" not in head or "projection" not in head:
-        raise AlignmentError(f"{p}: needs an [alignment] table with 'name' and 'projection'")
-    tables = data.get("element")
-    if not isinstance(tables, list) or not tables:
-        raise AlignmentError(f"{p}: needs one or more [[element]] tables")
-    elements = tuple(_element_from_table(t, i, str(p)) for i, t in enumerate(tables))
-    limit = float(head.get("max_abs_curvature", DEFAULT_MAX_ABS_CURVATURE))
-    return Alignment(str(head["name"]), str(head["projection"]), elements, limit, str(p))
+    f = validate_file(AlignmentFile, data, p, AlignmentError)
+    elements = tuple(_element_from_table(t, i, str(p)) for i, t in enumerate(f.element))
+    head = f.alignment
+    return Alignment(head.name, head.projection, elements, head.max_abs_curvature, str(p))
+
+
+class AlignmentHead(FileModel):
+    """``[alignment]``: the reference line's name, its frame and its curvature limit."""
+
+    name: str = Field(min_length=1, description="the map's name")
+    projection: str = Field(min_length=1, description="the plane's PROJ string")
+    max_abs_curvature: float = Field(DEFAULT_MAX_ABS_CURVATURE, gt=0.0, le=1.0)  # [1/m]
+
+
+class AlignmentFile(FileModel):
+    """An ``alignment.toml``: the head and its ``[[element]]`` tables (each checked by its
+    type: line, arc or spiral)."""
+
+    alignment: AlignmentHead = Field(description="an [alignment] table with name, projection")
+    element: list[dict[str, Any]] = Field(min_length=1, description="[[element]] tables")
 
 
 def dumps(alignment: Alignment, header: str = "") -> str:

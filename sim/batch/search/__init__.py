@@ -51,7 +51,7 @@ May import: ``sim.batch.sweep`` (a trial is a sweep's run) and what ``sim.batch`
 from __future__ import annotations
 
 from sim.batch.search.engine import SearchOutcome, run_search
-from sim.batch.search.read import bound_of, node_search, read_search
+from sim.batch.search.read import bound_of, check_initial, node_search, read_search
 from sim.batch.search.samplers import make_sampler, window
 from sim.batch.search.spec import (
     MAX_GRID,
@@ -87,6 +87,7 @@ __all__ = [
     "best_trial",
     "bound_of",
     "breaks",
+    "check_initial",
     "expectation",
     "importances",
     "make_sampler",

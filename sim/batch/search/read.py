@@ -10,17 +10,15 @@ from typing import Any
 
 from sim.batch.search.spec import (
     DIRECTIONS,
-    HEAD_KEYS,
     MAX_GRID,
-    MAX_TRIALS,
-    NODE_KEYS,
     NODE_METRIC,
     RESUMABLE,
-    SAMPLERS,
+    NodeSearchFile,
     NodeTask,
     Objective,
     Param,
     SearchError,
+    SearchFile,
     SearchSpec,
 )
 from sim.batch.sweep import known_key, read_base, road_table
@@ -28,6 +26,8 @@ from sim.config.bounds import Bound, parse_bounds
 from sim.config.catalog import unknown_metric
 from sim.config.errors import SweepError
 from sim.config.tomlio import read_toml
+from sim.config.validate import validate
+from sim.config.world import VIEW_RANGE
 
 
 def _number(v: Any) -> bool:
@@ -145,69 +145,27 @@ def _bound(p: Path, key: str, text: str) -> Bound:
         raise SearchError(f"{p}: [search] {key} = {text!r}: {exc}"[:500]) from None
 
 
-def _integer(p: Path, head: dict[str, Any], key: str, default: int, lo: int, hi: int) -> int:
-    v = head.get(key, default)
-    if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
-        raise SearchError(f"{p}: [search] {key} = {v!r}: allowed an integer in [{lo}, {hi}]")
-    return v
-
-
 def read_search(path: str | Path) -> SearchSpec:
-    """Read and check a search file (see the module docstring)."""
+    """Read and check a search file (see the package docstring)."""
     p = Path(path)
     data = read_toml(p, SearchError, "search file not found")
-    unknown = set(data) - {"search", "space", "road"}
-    if unknown:
-        raise SearchError(f"{p}: unknown table(s) {sorted(unknown)}; allowed: search, space, road")
     head = data.get("search")
-    if not isinstance(head, dict):
-        raise SearchError(f"{p}: needs a [search] table (base, objective, trials, ...)")
-    kind = head.get("kind", "scenario")
-    if kind not in ("scenario", "nodes"):
-        raise SearchError(f"{p}: [search] kind = {kind!r}; allowed: ['scenario', 'nodes']")
+    kind = head.get("kind", "scenario") if isinstance(head, dict) else "scenario"
     if kind == "nodes":
-        return _read_node_search(p, data, head)
-    bad = set(head) - set(HEAD_KEYS)
-    if bad:
-        raise SearchError(f"{p}: [search] unknown key(s) {sorted(bad)}; allowed: {list(HEAD_KEYS)}")
-    if not isinstance(head.get("base"), str) or not head["base"]:
-        raise SearchError(f"{p}: [search] needs 'base', the scenario file to vary (a path)")
-    name = head.get("name", p.stem)
-    if not isinstance(name, str) or not name.strip():
-        raise SearchError(f"{p}: [search] name must be a non-empty string, got {name!r}")
-    if "objective" not in head:
-        raise SearchError(
-            f"{p}: [search] needs 'objective', e.g. "
-            '{ metric = "min_border_distance_m", direction = "minimize" }'
-        )
-    objective = _objective(p, head["objective"])
-    sampler = head.get("sampler", "tpe")
-    if sampler not in SAMPLERS:
-        raise SearchError(f"{p}: [search] sampler = {sampler!r}; allowed: {list(SAMPLERS)}")
-    timeout = head.get("timeout", 600.0)
-    if not _number(timeout) or not 0.0 < timeout <= 86400.0:
-        raise SearchError(f"{p}: [search] timeout = {timeout!r}: allowed (0, 86400] s")
-    stop = head.get("stop_at_first", False)
-    if not isinstance(stop, bool):
-        raise SearchError(f"{p}: [search] stop_at_first must be true or false, got {stop!r}")
-    if stop and objective.violate is None:
+        return _read_node_search(p, data)
+    if kind != "scenario":
+        raise SearchError(f"{p}: [search] kind = {kind!r}; allowed: ['scenario', 'nodes']")
+    f = validate(SearchFile, data, p, SearchError)
+    spec = f.search
+    objective = _objective(p, spec.objective)
+    if spec.stop_at_first and objective.violate is None:
         raise SearchError(
             f'{p}: [search] stop_at_first needs objective = {{ violate = "..." }} '
             "(the first counter-example of a bound)"
         )
-    bound = head.get("bound")
-    if bound is not None and not isinstance(bound, str):
-        raise SearchError(f'{p}: [search] bound = "metric OP number", got {bound!r}')
-    drawn = _bound(p, "bound", bound) if bound is not None else objective.violate
-    raw_space = data.get("space")
-    if not isinstance(raw_space, dict) or not raw_space:
-        raise SearchError(f"{p}: [space] must be a table of at least one parameter")
-    for k in raw_space:
-        why = known_key(k)
-        if why is not None:
-            raise SearchError(f"{p}: [space] '{k}': {why}"[:500])
-    space = tuple(_param(p, k, v) for k, v in raw_space.items())
-    if sampler == "grid":
+    drawn = _bound(p, "bound", spec.bound) if spec.bound is not None else objective.violate
+    space = _space(p, f.space)
+    if spec.sampler == "grid":
         for prm in space:
             if not prm.choices and prm.step is None:
                 raise SearchError(
@@ -216,130 +174,122 @@ def read_search(path: str | Path) -> SearchSpec:
         size = math.prod(len(prm.grid()) for prm in space)
         if size > MAX_GRID:
             raise SearchError(f"{p}: the grid has {size} points; at most {MAX_GRID}")
-    road = road_table(p, data.get("road"))
+    road = road_table(p, f.road)
     try:
-        base_path, base = read_base(p, "search", head["base"])
+        base_path, base = read_base(p, "search", spec.base)
     except SweepError as exc:
         raise SearchError(str(exc)) from None
-    fingerprint = {  # what makes the trials: a resume refuses a change of it
-        "search": {k: v for k, v in head.items() if k not in RESUMABLE},
-        "space": raw_space,
+    fingerprint = {  # what makes the trials: a resume refuses a change of it (the file's
+        # keys as written: a default that moves does not orphan a study)
+        "search": {k: v for k, v in data["search"].items() if k not in RESUMABLE},
+        "space": data["space"],
         "road": road,
         "base": base,
     }
     return SearchSpec(
-        name=name,
+        name=spec.name or p.stem,
         path=p,
         base_path=base_path,
         base=base,
         objective=objective,
         space=space,
-        trials=_integer(p, head, "trials", 100, 1, MAX_TRIALS),
-        seed=_integer(p, head, "seed", 0, 0, 2**32 - 1),
-        sampler=sampler,
-        timeout=float(timeout),
-        worst=_integer(p, head, "worst", 5, 0, 1000),
-        stop_at_first=stop,
+        trials=spec.trials,
+        seed=spec.seed,
+        sampler=spec.sampler,
+        timeout=spec.timeout,
+        worst=spec.worst,
+        stop_at_first=spec.stop_at_first,
         bound=drawn,
         road=road,
         fingerprint=json.loads(json.dumps(fingerprint, sort_keys=True, default=str)),
     )
 
 
-def _read_node_search(p: Path, data: dict[str, Any], head: dict[str, Any]) -> SearchSpec:
+def _space(p: Path, raw: dict[str, Any]) -> tuple[Param, ...]:
+    """The ``[space]`` of a scenario search: each key a scenario's or a road's."""
+    for k in raw:
+        why = known_key(k)
+        if why is not None:
+            raise SearchError(f"{p}: [space] '{k}': {why}"[:500])
+    return tuple(_param(p, k, v) for k, v in raw.items())
+
+
+def _read_node_search(p: Path, data: dict[str, Any]) -> SearchSpec:
     """A ``kind = "nodes"`` search file: the paper's node-distance optimisation (its ref.
     [25]) on a drive, the mean cost over its windows minimised by the search engine."""
     from planner.defaults import OPTIMIZE_INITIAL
-    from planner.errors import PlannerConfigError
-    from planner.params import check_node_distances
 
-    bad = set(head) - set(NODE_KEYS)
-    if bad:
-        raise SearchError(
-            f"{p}: [search] unknown key(s) {sorted(bad)} for kind = 'nodes'; allowed: "
-            f"{list(NODE_KEYS)}"
-        )
-    if set(data) - {"search", "space"}:
-        raise SearchError(f"{p}: a node search has [search] and [space] only")
-    if not isinstance(head.get("drive"), str) or not head["drive"]:
-        raise SearchError(f"{p}: [search] needs 'drive', the recorded drive (a path)")
-    drive = str((p.parent / head["drive"]).resolve())
-    net = head.get("map")
-    if net is not None and not isinstance(net, str):
-        raise SearchError(f"{p}: [search] map must be a path to a net, got {net!r}")
-    direction = head.get("direction")
-    if direction not in (None, "forward", "backward"):
-        raise SearchError(f"{p}: [search] direction = {direction!r}; allowed: forward, backward")
-    cost = head.get("cost", "paper")
-    if cost not in ("paper", "authors"):
-        raise SearchError(f"{p}: [search] cost = {cost!r}; allowed: paper, authors")
-    objective = head.get("objective", {"metric": NODE_METRIC})
-    if objective != {"metric": NODE_METRIC} and objective != {
-        "metric": NODE_METRIC,
-        "direction": "minimize",
-    }:
+    f = validate(NodeSearchFile, data, p, SearchError)
+    spec = f.search
+    drive = str((p.parent / spec.drive).resolve())
+    if spec.objective not in (
+        {"metric": NODE_METRIC},
+        {"metric": NODE_METRIC, "direction": "minimize"},
+    ):
         raise SearchError(
             f'{p}: [search] objective: a node search minimises {{ metric = "{NODE_METRIC}" }}'
         )
-    initial = head.get("initial", list(OPTIMIZE_INITIAL))
-    if not isinstance(initial, list) or not all(_number(v) for v in initial):
-        raise SearchError(f"{p}: [search] initial must be a list of node distances [m]")
+    initial = list(OPTIMIZE_INITIAL) if spec.initial is None else spec.initial
     try:
-        check_node_distances(initial, 150.0)
-    except PlannerConfigError as exc:
+        check_initial(initial)
+    except ValueError as exc:
         raise SearchError(f"{p}: [search] initial: {exc}") from None
-    sampler = head.get("sampler", "cmaes")
-    if sampler not in SAMPLERS:
-        raise SearchError(f"{p}: [search] sampler = {sampler!r}; allowed: {list(SAMPLERS)}")
-    raw_space = data.get("space")
-    if not isinstance(raw_space, dict) or not raw_space:
-        raise SearchError(f"{p}: [space] must be a table of at least one node distance")
     keys = [f"planner.node_distances.{i}" for i in range(len(initial))]
-    for k in raw_space:
+    for k in f.space:
         if k not in keys:
             raise SearchError(f"{p}: [space] '{k}': a node search varies {keys}")
-    space = tuple(_param(p, k, v) for k, v in raw_space.items())
+    space = tuple(_param(p, k, v) for k, v in f.space.items())
     for prm in space:
         x = initial[int(prm.key.rsplit(".", 1)[1])]
         if not prm.choices and not prm.low <= x <= prm.high:
             raise SearchError(
-                f"{p}: [space] '{prm.key}': the start {x} (initial) is outside "
+                f"{p}: [space] '{prm.key}': the start {x:g} (initial) is outside "
                 f"[{prm.low:g}, {prm.high:g}]"
             )
-    bound = head.get("bound")
-    if bound is not None and not isinstance(bound, str):
-        raise SearchError(f'{p}: [search] bound = "metric OP number", got {bound!r}')
     task = NodeTask(
         drive=drive,
-        map=None if net is None else str((p.parent / net).resolve()),
-        direction=direction,
-        window=_integer(p, head, "window", 400, 10, 10**6),
-        step=_integer(p, head, "step", 400, 1, 10**6),
-        cost=cost,
-        max_windows=None
-        if "max_windows" not in head
-        else _integer(p, head, "max_windows", 1, 1, 10**6),
+        map=None if spec.map is None else str((p.parent / spec.map).resolve()),
+        direction=spec.direction,
+        window=spec.window,
+        step=spec.step,
+        cost=spec.cost,
+        max_windows=spec.max_windows,
         initial=tuple(float(v) for v in initial),
     )
     fingerprint = {
-        "search": {k: v for k, v in head.items() if k not in RESUMABLE},
-        "space": raw_space,
+        "search": {k: v for k, v in data["search"].items() if k not in RESUMABLE},
+        "space": data["space"],
     }
     return SearchSpec(
-        name=str(head.get("name", p.stem)),
+        name=spec.name or p.stem,
         path=p,
         base_path=Path(drive),
         base={},
         objective=Objective(NODE_METRIC),
         space=space,
-        trials=_integer(p, head, "trials", 200, 1, MAX_TRIALS),
-        seed=_integer(p, head, "seed", 0, 0, 2**32 - 1),
-        sampler=sampler,
+        trials=spec.trials,
+        seed=spec.seed,
+        sampler=spec.sampler,
         worst=0,
-        bound=None if bound is None else _bound(p, "bound", bound),
+        bound=None if spec.bound is None else _bound(p, "bound", spec.bound),
         fingerprint=json.loads(json.dumps(fingerprint, sort_keys=True, default=str)),
         nodes=task,
     )
+
+
+def check_initial(initial: list[float]) -> None:
+    """Where a node search starts: node distances the planner takes, within the camera's
+    view range (a ValueError says why not). ``optimize-nodes --initial`` and a node
+    search's ``initial`` share it."""
+    from planner.errors import PlannerConfigError
+    from planner.params import check_node_distances
+
+    try:
+        if not all(math.isfinite(v) for v in initial):
+            raise PlannerConfigError("node distances are finite numbers [m]")
+        check_node_distances(initial, VIEW_RANGE)
+    except PlannerConfigError as exc:
+        raise ValueError(str(exc)) from None
 
 
 def node_search(
@@ -348,9 +298,7 @@ def node_search(
     """The search ``ldmsim optimize-nodes`` runs: every node distance of ``task.initial``
     searched between 1 m (plus one per node before it) and the view range; with
     ``pinned_last`` the last one (the preview) stays where ``task.initial`` puts it."""
-    from sim.config.world import SensorParams
-
-    view = SensorParams().view_range
+    view = VIEW_RANGE
     n = len(task.initial) - (1 if pinned_last else 0)
     top = task.initial[-1] - 1.0 if pinned_last else view
     space = tuple(Param(f"planner.node_distances.{i}", 1.0 + i, top) for i in range(n))

@@ -3,30 +3,82 @@ a file (:class:`SearchSpec`) and a node search's drive (:class:`NodeTask`)."""
 
 from __future__ import annotations
 
+import typing
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, Literal
+
+from pydantic import Field
 
 from sim.config.bounds import Bound, metric_value
 from sim.config.errors import SweepError
+from sim.config.validate import FileModel, RunTimeout
 
-SAMPLERS = ("tpe", "cmaes", "random", "grid")
 DIRECTIONS = ("minimize", "maximize")
-HEAD_KEYS = (
-    "name", "base", "objective", "trials", "seed", "sampler", "timeout", "worst",
-    "stop_at_first", "bound", "kind",
-)  # fmt: skip
-#: the keys of a node-distance search (``kind = "nodes"``): a drive instead of a scenario
-NODE_KEYS = (
-    "name", "kind", "drive", "map", "direction", "window", "step", "cost", "max_windows",
-    "initial", "objective", "trials", "seed", "sampler", "bound",
-)  # fmt: skip
 NODE_METRIC = "node_fit_cost_m"  # the mean fitted-path-to-human distance over the windows
 #: keys a resume may change: they do not change what the trials draw
 RESUMABLE = ("trials", "worst", "bound", "timeout", "name")
 MAX_TRIALS = 100_000
 MAX_GRID = 100_000
 STUDY = "study.db"
+Sampler = Literal["tpe", "cmaes", "random", "grid"]
+SAMPLERS: tuple[str, ...] = typing.get_args(Sampler)
+Name = Annotated[str, Field(min_length=1, max_length=200, pattern=r"\S")]
+Seed = Annotated[int, Field(ge=0, le=2**32 - 1)]
+Trials = Annotated[int, Field(ge=1, le=MAX_TRIALS)]
+
+
+class SearchHead(FileModel):
+    """``[search]`` of a scenario search (``kind = "scenario"``, the default)."""
+
+    kind: Literal["scenario"] = "scenario"
+    name: Name | None = None  # the file's stem
+    base: str = Field(min_length=1, description="the scenario file to vary, a path")
+    objective: dict[str, Any] = Field(
+        description='e.g. { metric = "min_border_distance_m", direction = "minimize" }'
+    )
+    trials: Trials = 100
+    seed: Seed = 0
+    sampler: Sampler = "tpe"
+    timeout: RunTimeout = 600.0  # [s] per trial
+    worst: int = Field(5, ge=0, le=1000)  # trials kept in worst/
+    stop_at_first: bool = False
+    bound: str | None = None  # "metric OP number", drawn on the report's map
+
+
+class NodeSearchHead(FileModel):
+    """``[search]`` of a node-distance search (``kind = "nodes"``): a drive, not a scenario."""
+
+    kind: Literal["nodes"]
+    name: Name | None = None
+    drive: str = Field(min_length=1, description="the recorded drive, a path")
+    map: str | None = None  # its net (None: the drive's own)
+    direction: Literal["forward", "backward"] | None = None
+    window: int = Field(400, ge=10, le=10**6)  # [samples] per window
+    step: int = Field(400, ge=1, le=10**6)  # [samples] between windows
+    cost: Literal["paper", "authors"] = "paper"
+    max_windows: int | None = Field(None, ge=1, le=10**6)
+    initial: list[float] | None = None  # [m] the start (None: optimize-nodes' default)
+    objective: dict[str, Any] = Field(default_factory=lambda: {"metric": NODE_METRIC})
+    trials: Trials = 200
+    seed: Seed = 0
+    sampler: Sampler = "cmaes"
+    bound: str | None = None
+
+
+class SearchFile(FileModel):
+    """A scenario search's file."""
+
+    search: SearchHead = Field(description="a [search] table: base, objective, trials, ...")
+    space: dict[str, Any] = Field(min_length=1, description="a [space] table of parameters")
+    road: dict[str, Any] | None = None  # fixed options of the generated road
+
+
+class NodeSearchFile(FileModel):
+    """A node search's file: ``[search]`` and ``[space]`` only."""
+
+    search: NodeSearchHead
+    space: dict[str, Any] = Field(min_length=1, description="a [space] of node distances")
 
 
 class SearchError(SweepError):

@@ -11,13 +11,15 @@ import math
 from collections.abc import Iterable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
+from pydantic import Field
 
 from sim.config import scenario as scenario_io
 from sim.config.errors import SweepError, UserError
 from sim.config.tomlio import read_toml
+from sim.config.validate import FileModel, RunTimeout, validate
 
 
 @dataclass(frozen=True)
@@ -45,6 +47,23 @@ class Expansion:
 
 
 MAX_RUNS = 100_000  # a sweep expands to at most this many runs
+
+
+class SweepHead(FileModel):
+    """``[sweep]`` of a sweep file."""
+
+    name: str | None = Field(None, min_length=1, max_length=200)  # the file's stem
+    base: str = Field(min_length=1, description="the scenario file to vary, a path")
+    mode: Literal["product", "zip"] = "product"  # every combination, or the axes in step
+    timeout: RunTimeout = 600.0  # [s] per run
+
+
+class SweepFile(FileModel):
+    """A sweep file: ``[sweep]``, ``[axes]`` and the generated road's fixed ``[road]``."""
+
+    sweep: SweepHead = Field(description="a [sweep] table with the base scenario")
+    axes: dict[str, Any] = Field(min_length=1, description="an [axes] table of at least one axis")
+    road: dict[str, Any] | None = None
 
 
 def _finite_numbers(values: Any, n: int) -> bool:
@@ -102,7 +121,8 @@ def known_key(dotted: str) -> str | None:
     does). A list's element is ``key.N`` (``planner.node_distances.1``)."""
     from pydantic import BaseModel
 
-    from sim.config.scenario import Scenario, _members
+    from sim.config.scenario import Scenario
+    from sim.config.validate import members as union_members
     from sim.mapbuild import generated
 
     if dotted.startswith(generated.PREFIX):
@@ -120,7 +140,7 @@ def known_key(dotted: str) -> str | None:
         if i == len(parts) - 1:
             return None
         ann = fields[part].annotation
-        members = _members(ann)
+        members = union_members(ann)
         if members:  # a planner or controller: any member's key
             merged: dict[str, Any] = {}
             for m in members.values():
@@ -278,41 +298,14 @@ def expand(path: str | Path) -> Expansion:
     """Expand a sweep file into validated runs and rejected combinations."""
     p = Path(path)
     data = read_toml(p, SweepError, "sweep file not found")
-    unknown = set(data) - {"sweep", "axes", "road"}
-    if unknown:
-        raise SweepError(f"{p}: unknown table(s) {sorted(unknown)}; allowed: sweep, axes, road")
-    fixed_road = road_table(p, data.get("road"))
-    head = data.get("sweep", {})
-    if not isinstance(head, dict):
-        raise SweepError(f"{p}: [sweep] must be a table")
-    bad = set(head) - {"name", "base", "mode", "timeout"}
-    if bad:
-        raise SweepError(
-            f"{p}: [sweep] unknown key(s) {sorted(bad)}; allowed: name, base, mode, timeout"
-        )
-    if not isinstance(head.get("base"), str) or not head["base"]:
-        raise SweepError(f"{p}: [sweep] needs 'base', the scenario file to vary (a path)")
-    if "name" in head and not isinstance(head["name"], str):
-        raise SweepError(f"{p}: [sweep] name must be a string, got {head['name']!r}")
-    mode = head.get("mode", "product")
-    if mode not in ("product", "zip"):
-        raise SweepError(f"{p}: [sweep] mode must be 'product' or 'zip', got {mode!r}")
-    timeout = head.get("timeout", 600.0)
-    if (
-        isinstance(timeout, bool)
-        or not isinstance(timeout, (int, float))
-        or not 0.0 < timeout <= 86400.0
-    ):
-        raise SweepError(f"{p}: [sweep] timeout = {timeout!r}: allowed (0, 86400] s")
-    timeout = float(timeout)
-    raw_axes = data.get("axes", {})
-    if not isinstance(raw_axes, dict) or not raw_axes:
-        raise SweepError(f"{p}: [axes] must be a table of at least one axis")
+    f = validate(SweepFile, data, p, SweepError)
+    fixed_road = road_table(p, f.road)
+    head, mode, timeout, raw_axes = f.sweep, f.sweep.mode, f.sweep.timeout, f.axes
     for k in raw_axes:
         why = known_key(k)
         if why is not None:
             raise SweepError(f"{p}: axis '{k}': {why}"[:400])
-    base_path, base = read_base(p, "sweep", head["base"])
+    base_path, base = read_base(p, "sweep", head.base)
     axes = {k: _axis_values(p, k, v) for k, v in raw_axes.items()}
     names = list(axes)
     total = (
@@ -342,4 +335,4 @@ def expand(path: str | Path) -> Expansion:
             continue
         seen.add(run.key)
         runs.append(run)
-    return Expansion(str(head.get("name", p.stem)), runs, invalid, timeout, str(p), names)
+    return Expansion(head.name or p.stem, runs, invalid, timeout, str(p), names)

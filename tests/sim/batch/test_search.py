@@ -133,7 +133,7 @@ def _trials(out: Path) -> list[tuple[int, str, dict[str, object], float | None]]
             None,
             SPACE,
             'sampler = "bayes"',
-            r"sampler = 'bayes'; allowed: \['tpe', 'cmaes', 'random', 'grid'\]",
+            r"key 'search.sampler' = 'bayes': Input should be 'tpe', 'cmaes', 'random' or 'grid'",
         ),
         (
             None,
@@ -142,9 +142,12 @@ def _trials(out: Path) -> list[tuple[int, str, dict[str, object], float | None]]
             "the grid sampler needs a step or choices",
         ),
         (None, SPACE, "stop_at_first = true", "stop_at_first needs objective = { violate"),
-        (None, SPACE, "trials = 0", r"trials = 0: allowed an integer in \[1, 100000\]"),
-        (None, SPACE, "timeout = -1", r"timeout = -1: allowed \(0, 86400\] s"),
-        (None, SPACE, "budget = 3", r"\[search\] unknown key\(s\) \['budget'\]"),
+        (None, SPACE, "trials = 0", r"'search.trials' = 0: .*allowed range \[1, 100000\]"),
+        (None, SPACE, "trials = 2.5", r"'search.trials' = 2.5: Input should be a valid integer"),
+        (None, SPACE, 'timeout = "600"', r"'search.timeout' = '600': Input should be a valid num"),
+        (None, SPACE, "timeout = -1", r"'search.timeout' = -1: .*allowed range \(0.0, 86400.0\]"),
+        (None, SPACE, "budget = 3", r"unknown key 'search.budget'; allowed keys: \['base', "),
+        (None, SPACE, 'name = " "', r"key 'search.name' = ' ': String should match"),
     ],
 )
 def test_a_bad_search_file_is_one_line_naming_the_file_and_key(

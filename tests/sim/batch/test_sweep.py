@@ -57,8 +57,16 @@ def test_shipped_sweeps_expand(name: str, runs: int) -> None:
 def test_bad_sweep_files(tmp_path: Path) -> None:
     with pytest.raises(SweepError, match="zip' needs axes of one length"):
         expand(_sweep(tmp_path, 'seed = [1, 2]\n"planner.period" = [10]', 'mode = "zip"'))
-    with pytest.raises(SweepError, match=r"unknown key\(s\) \['workers'\]"):
+    with pytest.raises(SweepError, match=r"unknown key 'sweep.workers'; allowed keys: \['base'"):
         expand(_sweep(tmp_path, "seed = [1]", "workers = 3"))
+    with pytest.raises(SweepError, match=r"'sweep.mode' = 'grid': Input should be 'product' or"):
+        expand(_sweep(tmp_path, "seed = [1]", 'mode = "grid"'))
+    with pytest.raises(SweepError, match=r"'sweep.timeout' = 0: .*allowed range \(0.0, 86400.0\]"):
+        expand(_sweep(tmp_path, "seed = [1]", "timeout = 0"))
+    f = tmp_path / "headless.toml"
+    f.write_text("[axes]\nseed = [1]\n")
+    with pytest.raises(SweepError, match=r"missing key 'sweep' \(a \[sweep\] table with the base"):
+        expand(f)
     with pytest.raises(SweepError, match="axis 'seed' must be a list"):
         expand(_sweep(tmp_path, "seed = 3"))
 

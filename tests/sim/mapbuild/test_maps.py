@@ -163,12 +163,23 @@ def test_map_config_errors_name_the_file_and_key(tmp_path: Path) -> None:
     folder = tmp_path / "m"
     folder.mkdir()
     (folder / "map.toml").write_text('[map]\nname = "m"\nlane_widht = 3.5\n')
-    with pytest.raises(MapError, match=r"map.toml: \[map\] unknown key\(s\) \['lane_widht'\]"):
+    with pytest.raises(
+        MapError, match=r"map.toml: unknown key 'map.lane_widht'; allowed keys: \['curve_res"
+    ):
         read_config(folder)
     (folder / "map.toml").write_text('[map]\nname = "m"\nlane_width = 30\n')
     with pytest.raises(
-        MapError, match=r"map.toml: \[map\] lane_width = 30 is outside \[2.5, 5.0\]"
+        MapError, match=r"map.toml: key 'map.lane_width' = 30: .*; allowed range \[2.5, 5.0\]"
     ):
+        read_config(folder)
+    (folder / "map.toml").write_text('[map]\nname = "m"\nlane_pattern = "2+2"\n')
+    with pytest.raises(MapError, match=r"'map.lane_pattern' = '2\+2': Input should be 'none'"):
+        read_config(folder)
+    (folder / "map.toml").write_text('[map]\nlane_width = 3.5\n')
+    with pytest.raises(MapError, match=r"missing key 'map.name' \(the map's name"):
+        read_config(folder)
+    (folder / "map.toml").write_text('[map]\nname = "m"\nlanes_per_direction = "2"\n')
+    with pytest.raises(MapError, match=r"'map.lanes_per_direction' = '2': Input should be a valid"):
         read_config(folder)
     (folder / "map.toml").write_text('[map]\nname = "m"\n')
     with pytest.raises(MapError, match=r"alignment\.toml: alignment file not found"):

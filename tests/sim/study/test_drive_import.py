@@ -18,8 +18,9 @@ from sim.config import scenario as scenario_io
 from sim.config.errors import DriveError
 from sim.run.runner import run_scenario
 from sim.study.calibrate import planning_samples
-from sim.study.drive_import import import_drive, read_mapping
+from sim.study.drive_import import import_drive
 from sim.study.drivers import draw_population, drive_columns
+from sim.study.mapping import read_mapping
 from sim.world.road import Road
 from tests.conftest import ROOT, S_CURVE_NET
 
@@ -147,15 +148,24 @@ def test_round_trip_import_calibrate_and_rebuild(original: Path, tmp_path: Path)
     ("edit", "message"),
     [
         ({'"VelocityX"': '"Speed"'}, r"foreign.csv: no column 'Speed'"),
-        ({'unit = "ms"': 'unit = "fortnight"'}, r"mapping.toml: \[drive\] time.unit = 'fortnight'"),
-        ({'format = "csv"': 'format = "xlsx"'}, r"\[drive\] format = 'xlsx'; allowed"),
+        (
+            {'unit = "ms"': 'unit = "fortnight"'},
+            r"mapping.toml: key 'drive.time.unit' = 'fortnight': Input should be 's', 'ms' or",
+        ),
+        (
+            {'format = "csv"': 'format = "xlsx"'},
+            r"key 'drive.format' = 'xlsx': Input should be 'csv', 'parquet' or 'mat'",
+        ),
+        ({", sign = -1 }": ", sign = 2 }"}, r"key 'drive.lane_heading.sign' = 2: Input should be"),
+        ({"rate = 20.0": "rate = 0.5"}, r"'drive.rate' = 0.5: .*allowed range \[1.0, 1000.0\]"),
         ({'format = "csv"': 'format = "mat"'}, r"foreign.csv: not a readable mat file"),
         ({'unit = "1/m"': 'unit = "1/m", sign = -1'}, r"'LaneCurvature' has the wrong sign"),
         ({", sign = -1 }": " }"}, r"'LaneOrientation' has the wrong sign"),
         ({'unit = "m/s"': 'unit = "km/h"'}, None),
         ({'"YawRate", unit = "rad/s"': '"YawRate", unit = "deg/s"'}, None),
         ({'"LatPos_abs"': '"Nope"'}, r"no column 'Nope'"),
-        ({"[drive]": "[drive]\nbogus = 1"}, r"\[drive\] bogus: unknown signal"),
+        ({"[drive]": "[drive]\nbogus = 1"}, r"unknown key 'drive.bogus'; allowed keys: \['format"),
+        ({"[drive]": "[drives]"}, r"mapping.toml: unknown key 'drives'; allowed keys: \['drive'\]"),
     ],
 )
 def test_bad_mappings_and_recordings(
@@ -402,7 +412,7 @@ def test_every_unit_conversion_has_its_known_answer(original: Path, tmp_path: Pa
     """Each column written in each unit the mapping accepts (its value divided by the
     unit's definition) imports to the same drive as in the SI unit, to 1e-9. A factor
     changed in the importer's table (km/h as 1/3.5) fails here."""
-    from sim.study.drive_import import UNITS
+    from sim.study.mapping import UNITS
 
     # Parquet, not CSV: the factors are under test here, and pandas writes 13 CSVs slowly
     frame = _foreign(original, tmp_path / "si.csv", np.random.default_rng(6))

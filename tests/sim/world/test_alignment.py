@@ -67,6 +67,15 @@ def test_toml_round_trip_and_bad_files(tmp_path: Path) -> None:
     f.write_text(alignment_io.dumps(a).replace('type = "spiral"', 'type = "spirl"'))
     with pytest.raises(AlignmentError, match=r"alignment.toml: element 1: key 'type'"):
         alignment_io.load(f)
+    f.write_text(alignment_io.dumps(a).replace('type = "spiral"', "type = []"))
+    with pytest.raises(AlignmentError, match=r"element 1: key 'type' must be one of .* got \[\]"):
+        alignment_io.load(f)  # a list is no type (it was a TypeError: unhashable)
+    f.write_text(alignment_io.dumps(a).replace('name = "t"', 'name = "t"\nnorth = 1'))
+    with pytest.raises(AlignmentError, match=r"unknown key 'alignment.north'; allowed keys"):
+        alignment_io.load(f)
+    f.write_text(alignment_io.dumps(a).replace("curvature = 0.005", "curvature = -1"))
+    with pytest.raises(AlignmentError, match=r"'alignment.max_abs_curvature' = -1: .*\(0.0, 1.0\]"):
+        alignment_io.load(f)
     f.write_text(alignment_io.dumps(a).replace("curv_end = 0.004", "curv_end = 0.04"))
     with pytest.raises(AlignmentError, match=r"alignment.toml: element 1 .*beyond the limit"):
         alignment_io.load(f)
