@@ -270,8 +270,9 @@ def _element_from_table(table: dict[str, Any], i: int, source: str) -> Element:
         values[key] = float(v)
     k0 = values.get("curvature", values.get("curv_start", 0.0))
     k1 = values.get("curvature", values.get("curv_end", 0.0))
+    shape: ElementKind = kind  # type: ignore[assignment]  # one of allowed's keys
     return Element(
-        kind, values["s"], values["x"], values["y"], values["hdg"], values["length"], k0, k1
+        shape, values["s"], values["x"], values["y"], values["hdg"], values["length"], k0, k1
     )
 
 
