@@ -48,7 +48,7 @@ class ScenarioResult:
     error: str = ""  # the scenario could not be run
     seconds: float = 0.0
     ended: str = ""  # how the run ended (sim.run.metrics.end_line)
-    end_reason: str = ""  # completed, left_road, beyond_grip, out_of_steps, timeout, planner_error
+    end_reason: str = ""  # completed, left_lane, left_road, ..., timeout, planner_error
 
 
 @dataclass

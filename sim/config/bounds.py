@@ -71,12 +71,25 @@ def metric_value(metrics: dict[str, Any], key: str) -> float:
         for c in metrics.get("curves") or []:
             if str(c.get("number")) == number:
                 if name not in c:
-                    raise KeyError(f"curve {number} has no metric '{name}'")
+                    raise KeyError(_absent(metrics, key, f"curve {number} has no metric '{name}'"))
                 return _number(c[name], key)
         raise KeyError(f"the run has no curve {number}")
     if key not in metrics:
-        raise KeyError(f"no metric '{key}'")
+        raise KeyError(_absent(metrics, key, f"no metric '{key}'"))
     return _number(metrics[key], key)
+
+
+def _absent(metrics: dict[str, Any], key: str, otherwise: str) -> str:
+    """Why a run has no ``key``: it could not be computed (the run's ``unmeasured`` says
+    why), it does not apply to this run (a catalog metric), or there is no such metric."""
+    from sim.config.catalog import unknown_metric
+
+    why = (metrics.get("unmeasured") or {}).get(key)
+    if why:
+        return f"'{key}' was not measured in this run: {why}"
+    if unknown_metric(key) is None:
+        return f"'{key}' does not apply to this run (it is not measured: none)"
+    return otherwise
 
 
 def _number(value: Any, key: str) -> float:

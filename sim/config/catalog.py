@@ -9,7 +9,11 @@ traffic_metrics`. Search objectives, ``[expect]`` bounds, the printed summary, t
 and search reports and ``evaluate``'s columns select from here, so a new metric is one
 entry, and a test (``tests/sim/run/test_catalog.py``) holds the runs to it.
 
-Ratios are shares of steps in [0, 1] (unit ``-``), printed as percentages.
+Ratios are shares of steps in [0, 1] (unit ``-``), printed as percentages. Every number a
+run reports is finite or absent, never null: one that does not apply to the run (the
+curve it ended in, off every curve) is left out; one that could not be computed is left
+out and named, with why, in the run's ``unmeasured`` record (``curves.N.<key>`` for a
+curve's).
 """
 
 from __future__ import annotations
@@ -104,13 +108,14 @@ CATALOG: tuple[Metric, ...] = (
     Metric("seed", "seed", "count", "{}", "run"),
     Metric("end_station_m", "end station", "m", "{:.0f}", "ending"),
     Metric("end_time_s", "end time", "s", "{:.1f}", "ending"),
-    Metric("end_curve", "curve it ended in", "count", "{}", "ending"),
+    Metric("end_curve", "curve it ended in", "count", "{}", "ending", optional=True),
     Metric("end_border_distance_m", "border distance at the end, body", "m", "{:.3f}",
            "ending"),
     Metric("end_friction_use", "friction use at the end (beyond grip)", "-", "{:.2f}",
-           "ending"),
+           "ending", optional=True),
     Metric("left_road", "left the road", "count", "{}", "ending"),
-    Metric("worst_curve", "curve of the least border distance", "count", "{}", "safety"),
+    Metric("worst_curve", "curve of the least border distance", "count", "{}", "safety",
+           optional=True),
     Metric("lane_transitions", "lane changes where the lane ended", "count", "{}", "run"),
     Metric("replans", "replans", "count", "{}", "planner"),
     Metric("planner_fallbacks", "planner fallbacks", "count", "{}", "planner"),
@@ -163,7 +168,7 @@ CURVE_KEYS: tuple[str, ...] = tuple(m.key for m in CATALOG if m.scope == "curve"
 #: the figures of the whole run only (its ending, counters, traffic)
 RUN_KEYS: tuple[str, ...] = tuple(m.key for m in CATALOG if m.scope == "run")
 #: the run's non-numeric fields beside the catalog's numbers
-RECORDS = ("scenario", "end_reason", "curves", "lane_changes")
+RECORDS = ("scenario", "end_reason", "curves", "lane_changes", "unmeasured")
 
 
 def metric(key: str) -> Metric:

@@ -32,8 +32,8 @@ more of the tyres than the road gives for half a second (it slides: ``beyond_gri
 :mod:`sim.run.step`); truncation at the end of the route. ``reset(seed=...)`` draws the
 start station from the environment's generator, so the same seed gives the same
 episode. ``info`` carries the station and, at the end of an episode, ``reason``
-(``off_road``, ``beyond_grip``, ``route_end`` or ``time_limit``) and ``episode`` (the
-run metrics of the episode).
+(``off_road``, ``wrong_way``, ``beyond_grip``, ``route_end`` or ``time_limit``) and
+``episode`` (the run metrics of the episode).
 """
 
 from __future__ import annotations
@@ -54,6 +54,7 @@ from sim.config.data import shipped_map
 from sim.config.world import RouteConfig
 from sim.run.assemble import setup
 from sim.run.loop import Simulation
+from sim.run.step import OFF_ENDINGS
 from sim.study.human import DriverTraits, human_path
 
 MAPS = {"M62": "m62", "SCurve": "s_curve"}
@@ -208,8 +209,8 @@ class LDMEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             self.parts.planner.replan_now()
             self.sim.advance(PERIOD)
         rewards, terminated = self._rewards(k0)
-        ended = self.sim.end  # the loop's own end: the stop, left_road or beyond_grip
-        terminated = terminated or ended in ("left_road", "beyond_grip")
+        ended = self.sim.end  # the loop's own end: the stop, off its lane or beyond grip
+        terminated = terminated or ended in (*OFF_ENDINGS, "beyond_grip")
         obs = self._observe()
         self._steps += 1
         at_end = self.sim.done or self._s >= self._stop
@@ -217,7 +218,7 @@ class LDMEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         truncated = (not terminated) and (at_end or out_of_time)
         info: dict[str, Any] = {"station": self._s}
         if terminated or truncated:
-            reason = "beyond_grip" if ended == "beyond_grip" else "off_road"
+            reason = ended if ended in ("beyond_grip", "wrong_way") else "off_road"
             info["reason"] = reason if terminated else "route_end" if at_end else "time_limit"
             info["episode"] = self._episode_metrics()
         return obs, float(np.mean(rewards)), terminated, truncated, info

@@ -51,6 +51,7 @@ from sim.run.step import (
     Record,
     grip_steps,
     interp,
+    lane_at,
     road_check,
     sliding,
 )
@@ -93,7 +94,8 @@ def advance_held(
     ds: float,
     dt: float,
     stop: float,
-    off_road: float,
+    lane: FloatArray,
+    check: FloatArray,
     check_every: int,
     slide_steps: int,
     s_est: float,
@@ -111,7 +113,10 @@ def advance_held(
     path's locate memo (:meth:`planner.types.PlannedPath.locate`), read and written.
     ``model, veh`` and ``law, ctl``: the model's and the controller's ``KernelSpec``.
     ``speed = (gain, max_accel, set-point or NaN for the envelope s_grid, v_grid)``.
-    ``centre`` rows ``x, y, nx, ny`` of the road's centre line at spacing ``ds``.
+    ``centre`` rows ``x, y, nx, ny`` of the road's centre line at spacing ``ds``; ``lane``
+    its rows of :meth:`sim.world.road.Road.lane_rows`; ``check = (body half width, left
+    border is the road's edge, farthest station found)``, the last written at each road
+    check (:func:`sim.run.step.road_check`).
     """
     px, py, ph, pk = rows[1], rows[2], rows[3], rows[4]
     cx, cy, nx, ny = centre[0], centre[1], centre[2], centre[3]
@@ -145,7 +150,7 @@ def advance_held(
             code = BEYOND_GRIP
             break
         if (k - 1) % check_every == 0:
-            code, s_est = _check_road(state, s_est, cx, cy, nx, ny, ds, stop, off_road)
+            code, s_est = _check_road(state, s_est, cx, cy, nx, ny, ds, stop, lane, check)
             if code != RUNNING:
                 break
     hints[0], hints[1], hints[2] = loop_hint, ctrl_hint, slide
@@ -186,13 +191,26 @@ def _step_model(
 @_jit
 def _check_road(
     state: FloatArray, s_est: float, cx: FloatArray, cy: FloatArray, nx: FloatArray,
-    ny: FloatArray, ds: float, stop: float, off_road: float,
+    ny: FloatArray, ds: float, stop: float, lane: FloatArray, check: FloatArray,
 ) -> tuple[int, float]:  # fmt: skip
-    """Checks the car against the road's centre line; returns the end code and station."""
+    """Checks the car against its lane (:func:`check_lane`); returns the end code and the
+    station."""
     s_new, d_new, found = locate_near_py(cx, cy, nx, ny, ds, state[0], state[1], s_est)
     if not found:
         return FAR, s_est
-    return road_check(s_new, d_new, stop, off_road), s_new
+    return check_lane(s_new, d_new, stop, ds, lane, check), s_new
+
+
+@_jit
+def check_lane(
+    s: float, d: float, stop: float, ds: float, lane: FloatArray, check: FloatArray
+) -> int:
+    """:func:`sim.run.step.road_check` of the car at ``(s, d)`` against its lane at ``s``;
+    the farthest station found (``check[2]``) moves on to ``s``."""
+    half, right_edge = lane_at(s, ds, lane)
+    code = road_check(s, d, stop, half, check[0], check[1] > 0.5, right_edge, check[2])
+    check[2] = max(check[2], s)
+    return code
 
 
 def kernels_cached() -> bool:
@@ -239,7 +257,9 @@ class FastPath:
         speed_grid: tuple[FloatArray, FloatArray] | None,
         dt: float,
         stop: float,
-        off_road: float,
+        lane: FloatArray,
+        body: float,
+        left_edge: bool,
         check_every: int,
         check_deadline: Callable[[int], None],
     ) -> None:
@@ -254,7 +274,8 @@ class FastPath:
         )
         grid = speed_grid or (np.zeros(1), np.zeros(1))
         self.s_grid, self.v_grid = grid
-        self.dt, self.stop, self.off_road, self.check_every = dt, stop, off_road, check_every
+        self.dt, self.stop, self.lane, self.check_every = dt, stop, lane, check_every
+        self.body, self.left_edge = body, left_edge
         self.slide_steps = grip_steps(dt)
         self.check_deadline = check_deadline
 
@@ -286,6 +307,7 @@ class FastPath:
         st = np.array(at.state, dtype=float)
         hints = np.zeros(3, dtype=np.int64)
         hints[2] = at.slide
+        check = np.array([self.body, float(self.left_edge), at.s_prev])
         path_no = len(paths) - 1
         end = ""
         while k < last:
@@ -309,16 +331,16 @@ class FastPath:
                 record.path_no, record.new, record.grip, path_no, path.rows, path.spacing, hints,
                 path.memo, path.memo_segment, self.model, self.veh, self.law, self.ctl,
                 self.speed, self.s_grid, self.v_grid, self.centre, self.ds, self.dt,
-                self.stop, self.off_road, self.check_every, self.slide_steps, s_est,
+                self.stop, self.lane, check, self.check_every, self.slide_steps, s_est,
             )  # fmt: skip
             hint, controller.hint = int(hints[0]), int(hints[1])  # type: ignore[attr-defined]
             if code == FAR:  # the car is far from where it was: the road's tree search
                 s_est, d_est = self.line.locate_near(float(st[0]), float(st[1]), s_est)
-                code = road_check(s_est, d_est, self.stop, self.off_road)
+                code = check_lane(s_est, d_est, self.stop, self.ds, self.lane, check)
             if code != RUNNING:
                 end = END_REASONS[code]
                 break
             self.check_deadline(k - 1)
         at.k, at.state, at.path, at.hint, at.s_est = k, tuple(st.tolist()), path, hint, s_est
-        at.slide = int(hints[2])
+        at.slide, at.s_prev = int(hints[2]), float(check[2])
         return end

@@ -12,8 +12,11 @@ a slower car; without one ahead it cruises at the set-point.
 
 A :class:`Simulation` can be advanced a few steps at a time (the gymnasium environment
 does) or run to its end; :func:`run` does the latter. The run ends at the route's stop
-station, after its duration, when the car has left the road (``OFF_ROAD`` lane widths
-from the lane centre) or after ``max_steps``; :attr:`SimResult.end` says which.
+station, after its duration, when its body has wholly left its lane (onto another lane:
+``left_lane``; over the road's edge: ``left_road``), when it drives back along its route
+(``wrong_way``), beyond grip, or after ``max_steps``; :attr:`SimResult.end` says which
+(:func:`sim.run.step.road_check`, checked every ``STOP_CHECK_EVERY`` steps; the record is
+cut at the first step the ending held).
 
 Everything recorded per step is a plain float; the Frenet coordinates of the car and of
 the planned path are computed for all steps at once after the run, so the per-step loop
@@ -41,13 +44,15 @@ from sim.run.fast import FastPath
 from sim.run.plugins import PluginFailure
 from sim.run.result import SimResult
 from sim.run.step import (
+    BACK_TOLERANCE,
     BEYOND_GRIP,
     END_REASONS,
-    OFF_ROAD,
+    OFF_ENDINGS,
     STOP_CHECK_EVERY,
     Cursor,
     Record,
     grip_steps,
+    lane_at,
     road_check,
     sliding,
 )
@@ -193,7 +198,11 @@ class Simulation:
                 f"range ({sensor.params.view_range:g} m) short of its end, or at route.stop"
             )
         self.max_steps = max_steps(route, speed, dt, self.stop)
-        self.off_road = OFF_ROAD * road.lane_width  # [m] from the centre: off the road
+        # the lane's real bounds along the route, the body's half width, whether the left
+        # border is the road's edge (a one-way road): the road checks' limits
+        self.lane = road.lane_rows()
+        self.body = 0.5 * vehicle.width
+        self.left_edge = road.left_kind == "none"
         start = route.start
         x0, y0 = road.to_xy(start, 0.0)
         yaw0 = float(road.heading_at(start))
@@ -210,7 +219,7 @@ class Simulation:
         sensor.reset(start)
         sensor.speed_forecast = self.speed_forecast
         self.end = ""  # set when the run is over
-        self.cursor = Cursor(k=0, state=state, path=None, hint=0, s_est=start)
+        self.cursor = Cursor(k=0, state=state, path=None, hint=0, s_est=start, s_prev=start)
         self.record = Record(len(model.fields), min(self.max_steps, 4096))
         self.paths: list[PlannedPath] = []  # the paths followed, in order (record.path_no)
         self.read = model.reader(vehicle)
@@ -222,7 +231,8 @@ class Simulation:
             self.fast = FastPath.build(
                 planner, controller, model, vehicle, read=self.read, measure=self.measure,
                 centre=road.centre, speed=speed, speed_grid=self.speed_grid, dt=dt,
-                stop=self.stop, off_road=self.off_road, check_every=STOP_CHECK_EVERY,
+                stop=self.stop, lane=self.lane, body=self.body, left_edge=self.left_edge,
+                check_every=STOP_CHECK_EVERY,
                 check_deadline=self.check_deadline,
             )  # fmt: skip
 
@@ -329,9 +339,10 @@ class Simulation:
         varying = bool(self.speed.profile) or self.speed.curve_lateral_accel is not None
         constant_speed = None if varying else self.speed.value
         target_speed = self._target_speed
-        off_road, grip, slide_steps = self.off_road, self.grip, grip_steps(dt)
+        grip, slide_steps = self.grip, grip_steps(dt)
+        lane, body, left_edge, ds = self.lane, self.body, self.left_edge, road.centre.ds
         state, path, hint, s_est = cursor.state, cursor.path, cursor.hint, cursor.s_est
-        slide = cursor.slide
+        slide, s_prev = cursor.slide, cursor.s_prev
         path_no = len(paths) - 1
         cap = 0
         end = ""
@@ -381,7 +392,10 @@ class Simulation:
                 break
             if k % STOP_CHECK_EVERY == 0:
                 s_est, d_est = road.centre.locate_near(state[0], state[1], s_est)
-                end = END_REASONS.get(road_check(s_est, d_est, stop, off_road), "")
+                half, right_edge = lane_at(s_est, ds, lane)
+                code = road_check(s_est, d_est, stop, half, body, left_edge, right_edge, s_prev)
+                s_prev = max(s_prev, s_est)
+                end = END_REASONS.get(code, "")
                 if end:
                     break
                 self.check_deadline(k)
@@ -389,13 +403,29 @@ class Simulation:
         cursor.k, cursor.state, cursor.path, cursor.hint, cursor.s_est = (
             k, state, path, hint, s_est
         )  # fmt: skip
-        cursor.slide = slide
+        cursor.slide, cursor.s_prev = slide, s_prev
         return end
 
     def run(self) -> SimResult:
         """Advance to the end and return the record."""
         self.advance()
         return self.result()
+
+    def _first_off(self, s: FloatArray, d: FloatArray) -> int:
+        """The steps up to the first one of the last check interval where the run's ending
+        (:data:`sim.run.step.OFF_ENDINGS`) held, by the record's own stations and offsets:
+        the record ends where the car left its lane or turned back, not up to 20 steps
+        later where the check saw it."""
+        k = s.size
+        lo = max(0, k - STOP_CHECK_EVERY - 1)
+        if self.end == "wrong_way":
+            ahead = np.maximum.accumulate(s)
+            held = s < ahead - BACK_TOLERANCE
+        else:
+            half = np.interp(s, self.road.s, self.lane[0])
+            held = np.abs(d) > half + self.body
+        hits = np.flatnonzero(held[lo:])
+        return lo + int(hits[0]) + 1 if hits.size else k
 
     def result(self) -> SimResult:
         """The record of the steps so far."""
@@ -411,6 +441,8 @@ class Simulation:
         s, d = self.road.to_frenet_track(sig["x"], sig["y"])
         _, path_d = self.road.to_frenet_track(pxs, pys)
         n = int(np.argmax(s >= self.stop)) if np.any(s >= self.stop) else s.size
+        if self.end in OFF_ENDINGS:  # the check found it within its last interval: cut there
+            n = min(n, self._first_off(s, d))
         n = max(n, 1)
         counters = {
             "steps": n,

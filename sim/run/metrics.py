@@ -189,7 +189,9 @@ def summarize(result: SimResult, cor: Corridor, sel: NDArray[np.bool_]) -> dict[
 END_REASON = {
     "stop": "completed",  # reached the route's stop station
     "duration": "completed",  # drove the route's duration
-    "left_road": "left_road",
+    "left_road": "left_road",  # the body wholly over the road's edge
+    "left_lane": "left_lane",  # the body wholly in another lane (oncoming or alongside)
+    "wrong_way": "wrong_way",  # drove back along its route (turned round, looped)
     "beyond_grip": "beyond_grip",  # asked more of the tyres than the road gives: it slides
     "max_steps": "out_of_steps",  # the step budget ran out before the stop (too slow)
     "running": "running",  # an agent's episode, cut where it stands
@@ -197,6 +199,8 @@ END_REASON = {
 END_TEXT = {
     "completed": "completed",
     "left_road": "left the road",
+    "left_lane": "left its lane",
+    "wrong_way": "drove back along its route",
     "beyond_grip": "beyond grip",
     "out_of_steps": "ran out of steps before the stop (twice the time it should take)",
     "running": "still running",
@@ -206,7 +210,8 @@ END_TEXT = {
 
 
 def how_it_ended(result: SimResult, cor: Corridor, road: Road) -> dict[str, Any]:
-    """``end_reason`` (completed, left_road, beyond_grip, out_of_steps, running), where and when
+    """``end_reason`` (completed: the stop or the duration reached on the road; left_road,
+    left_lane, wrong_way, beyond_grip, out_of_steps, running), where and when
     (``end_station_m``, ``end_time_s``), the evaluation curve it was in (``end_curve``)
     and the body's distance to the nearer border there (``end_border_distance_m``,
     negative: beyond it)."""
@@ -235,7 +240,7 @@ def end_line(metrics: dict[str, Any]) -> str:
         return f"completed at {where}"
     text = f"stopped at {where}: {END_TEXT.get(reason, reason)}"
     border = metrics.get("end_border_distance_m")
-    if reason == "left_road" and border is not None and border < 0.0:
+    if reason in ("left_road", "left_lane") and border is not None and border < 0.0:
         text += f", body {-border:.1f} m beyond the border"
     if reason == "beyond_grip" and metrics.get("end_friction_use") is not None:
         text += f" ({metrics['end_friction_use']:.1f} x the road's grip)"
@@ -270,6 +275,29 @@ def evaluate(result: SimResult, road: Road) -> dict[str, Any]:
     ]
     out["lane_transitions"] = len(driven)
     out["lane_changes"] = [dict(c.__dict__) for c in driven]
+    return finite_or_absent(out)
+
+
+def _unmeasurable(table: dict[str, Any], prefix: str, why: dict[str, str]) -> None:
+    """Drops ``table``'s numbers that are None (they do not apply) or not finite (they
+    could not be computed: named in ``why``)."""
+    for key, value in list(table.items()):
+        if value is None:
+            del table[key]
+        elif isinstance(value, float) and not math.isfinite(value):
+            del table[key]
+            why[prefix + key] = f"{value} over the steps it covers: not a number to report"
+
+
+def finite_or_absent(out: dict[str, Any]) -> dict[str, Any]:
+    """A run's metrics with every number finite or absent, never null: what does not apply
+    is left out, what could not be computed is left out and said in ``unmeasured``."""
+    why: dict[str, str] = {}
+    _unmeasurable(out, "", why)
+    for c in out.get("curves", []):
+        _unmeasurable(c, f"curves.{c['number']}.", why)
+    if why:
+        out["unmeasured"] = why
     return out
 
 

@@ -63,7 +63,7 @@ class SimResult:
     dt: float
     vehicle: VehicleParams
     counters: dict[str, int] = field(default_factory=dict)
-    end: str = ""  # why the run ended: stop, left_road, beyond_grip, duration, max_steps
+    end: str = ""  # why: stop, duration, left_lane, left_road, wrong_way, beyond_grip, max_steps
     #: what each step asked of the road's grip (sim.world.vehicle.grip_demand; above 1:
     #: more than it gives); None: ``|a| / (mu g)`` from the speed and yaw rate
     grip: FloatArray | None = None

@@ -22,28 +22,62 @@ from planner.types import PlannedPath
 FloatArray = NDArray[np.float64]
 
 STOP_CHECK_EVERY = 20  # [steps] between checks of the station against the road
-OFF_ROAD = 3.0  # [lane widths] from the lane centre: the car has left the road, stop
+#: [m] a station this far behind the last check's: the car drives back along its route
+#: (it turned round, or loops in a junction), ``wrong_way``
+BACK_TOLERANCE = 1.0
 #: [s] beyond the road's grip this long without a break (the model's own measure,
 #: :func:`sim.world.vehicle.grip_demand` above 1): the car slides, stop. A shorter excess
 #: is counted (``beyond_grip_ratio``), not ended on: a tyre that slips for a moment
 #: recovers.
 GRIP_LOSS_TIME = 0.5
 # the end codes of a step check (FAR: the fast path's road search needs Python: the tree)
-RUNNING, STOP, LEFT_ROAD, FAR, BEYOND_GRIP = 0, 1, 2, 3, 4
+RUNNING, STOP, LEFT_ROAD, FAR, BEYOND_GRIP, LEFT_LANE, WRONG_WAY = 0, 1, 2, 3, 4, 5, 6
 #: as SimResult.end says them
-END_REASONS = {STOP: "stop", LEFT_ROAD: "left_road", BEYOND_GRIP: "beyond_grip"}
+END_REASONS = {
+    STOP: "stop",
+    LEFT_ROAD: "left_road",
+    BEYOND_GRIP: "beyond_grip",
+    LEFT_LANE: "left_lane",
+    WRONG_WAY: "wrong_way",
+}
+#: the endings a check finds on the road (the record is cut at the first step it holds)
+OFF_ENDINGS = ("left_lane", "left_road", "wrong_way")
 
 
 @register_jitable
-def road_check(s: float, d: float, stop: float, off_road: float) -> int:
-    """The end code of a car at station ``s`` [m] and offset ``d`` [m] from the centre line:
-    :data:`STOP` at or past the stop station, :data:`LEFT_ROAD` beyond ``off_road``, else
-    :data:`RUNNING`."""
+def road_check(
+    s: float, d: float, stop: float, half: float, body: float, left_edge: bool,
+    right_edge: bool, s_prev: float,
+) -> int:  # fmt: skip
+    """The end code of a car whose rear axle is at station ``s`` [m] and offset ``d`` [m]
+    from the lane's centre line, where the lane is ``2 half`` wide and the body ``2 body``:
+
+    - :data:`STOP` at or past the stop station;
+    - :data:`WRONG_WAY` ``BACK_TOLERANCE`` behind ``s_prev``, the last check's station;
+    - the body wholly beyond a border of its lane (``|d| > half + body``): onto the road's
+      other lane (:data:`LEFT_LANE`), or where that border is the road's edge
+      (``left_edge``, ``right_edge``) off the road (:data:`LEFT_ROAD`);
+    - else :data:`RUNNING`."""
     if s >= stop:
         return STOP
-    if abs(d) > off_road:
-        return LEFT_ROAD
+    if s < s_prev - BACK_TOLERANCE:
+        return WRONG_WAY
+    if abs(d) > half + body:
+        edge = left_edge if d > 0.0 else right_edge
+        return LEFT_ROAD if edge else LEFT_LANE
     return RUNNING
+
+
+@register_jitable
+def lane_at(s: float, ds: float, lane: FloatArray) -> tuple[float, bool]:
+    """The lane's half width [m] at station ``s`` and whether its right border is the
+    road's edge: rows ``lane[0]``, ``lane[1]`` sampled every ``ds`` from station 0 (the
+    road's centre-line stations; beyond its ends, the end's)."""
+    n = lane.shape[1]
+    j = int(s / ds + 0.5) if s > 0.0 else 0
+    if j > n - 1:
+        j = n - 1
+    return lane[0, j], lane[1, j] > 0.5
 
 
 @register_jitable
@@ -93,8 +127,8 @@ def grip_steps(dt: float) -> int:
 @dataclass
 class Cursor:
     """Where a run stands: the next step ``k``, the model's state at it, the path held,
-    the loop's search hint on it, the dead-reckoned station [m] and the steps it has been
-    beyond grip (:func:`sliding`)."""
+    the loop's search hint on it, the dead-reckoned station [m], the steps it has been
+    beyond grip (:func:`sliding`) and the farthest station the road checks found."""
 
     k: int
     state: tuple[float, ...]
@@ -102,6 +136,7 @@ class Cursor:
     hint: int
     s_est: float
     slide: int = 0
+    s_prev: float = -math.inf  # the farthest station a check has found (wrong_way)
 
 
 class Record:

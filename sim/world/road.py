@@ -134,6 +134,20 @@ class Road:
         assert self.half_width is not None
         return self.half_width
 
+    def lane_rows(self) -> FloatArray:
+        """Per centre-line station: half the lane's width [m] and whether its right border
+        is the road's edge (1: the ego lane is the edge's rightmost, SUMO index 0; 0: a lane
+        of the same direction lies beyond it), rows of ``(2, n)``. Where the ego changes
+        edges is placed by the edges' lengths, scaled to the route's (junction-internal
+        lanes between them are short)."""
+        edge = np.ones(self.s.size)
+        if self.lanes and any(self.lanes) and len(self.edge_lengths) == len(self.lanes):
+            ends = np.cumsum(self.edge_lengths)
+            ends = ends * (self.length / ends[-1]) if ends[-1] > 0.0 else ends
+            on = np.minimum(np.searchsorted(ends, self.s, side="right"), len(self.lanes) - 1)
+            edge = (np.asarray(self.lanes)[on] == 0).astype(float)
+        return np.stack([self.halves, edge])
+
     def half_width_at(self, s: ArrayLike) -> FloatArray:
         """Half the lane width at stations ``s`` [m]."""
         return np.asarray(np.interp(np.asarray(s, dtype=float), self.s, self.halves), float)

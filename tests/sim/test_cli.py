@@ -247,7 +247,7 @@ def test_junit_goes_to_a_file_or_into_a_folder_never_over_a_scenario(
         ("curves.2", "names no metric: write curves.<number>.<metric>"),
         ("curves", "names no metric"),
         ("scenario", "is not a number (it is str)"),
-        ("end_curve", "is not a number (it is none)"),
+        ("end_curve", "'end_curve' does not apply to this run"),
         ("curves.2.nope", "the run has no curve 2"),  # 3 s: not as far as curve 2
     ],
 )

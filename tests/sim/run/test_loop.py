@@ -137,14 +137,19 @@ def _steered(command: float, **vehicle: Any) -> tuple[Any, Any]:
 
 
 def test_a_car_that_steers_off_stops_the_run_and_says_so() -> None:
-    # 0.01 rad: a circle of R = 269 m, 2.3 m/s^2 at 25 m/s, well within the grip
-    r, s = _steered(0.01)
-    assert r.end == "left_road"
-    assert r.counters["left_road"] == 1
-    assert r.grip is not None and r.grip.max() < 0.3
-    # checked every 20 steps: stopped within 20 steps of passing 3 lane widths
-    assert 3.0 * s.road.lane_width < abs(r.d[-1]) + 20 * 0.05 * 25.0
-    assert r.t[-1] < 30.0
+    # 0.01 rad: a circle of R = 269 m, 2.3 m/s^2 at 25 m/s, well within the grip; to the
+    # left it crosses into the oncoming lane, to the right over the road's edge
+    for command, ending in ((0.01, "left_lane"), (-0.01, "left_road")):
+        r, s = _steered(command)
+        assert r.end == ending
+        assert r.counters["left_road"] == int(ending == "left_road")
+        assert r.grip is not None and r.grip.max() < 0.3
+        # the record ends at the first step the body was wholly out of its lane (the check,
+        # every 20 steps, saw it up to 20 steps later)
+        out = np.abs(r.d) > s.road.half_width_at(r.s) + 0.5 * s.vehicle.width
+        assert out[-1] and not out[:-1].any()
+        assert np.sign(r.d[-1]) == np.sign(command)
+        assert r.t[-1] < 30.0
 
 
 @pytest.mark.parametrize("model", ["kinematic", "dynamic"])
@@ -166,7 +171,7 @@ def test_a_car_beyond_its_grip_stops_the_run_and_says_so(model: str) -> None:
     assert ": beyond grip (" in end_line(m)
     # on a road of half the grip the same gentle 0.01 rad (2.3 m/s^2) still holds
     gentle, _ = _steered(0.01, model=model, friction=0.5)
-    assert gentle.end == "left_road"
+    assert gentle.end == "left_lane"
     # on ice (mu = 0.2, 1.96 m/s^2) the kinematic car asks for more than the road gives;
     # the dynamic car's front tyres (full slide at 3 mu Fz / C = 0.047 rad > 0.01) grip:
     # it understeers on a wider circle, within mu g, and leaves the road that way
@@ -174,7 +179,7 @@ def test_a_car_beyond_its_grip_stops_the_run_and_says_so(model: str) -> None:
     if model == "kinematic":
         assert ice.end == "beyond_grip"
     else:
-        assert ice.end == "left_road"
+        assert ice.end == "left_lane"
         assert np.abs(ice.v * ice.yaw_rate).max() <= 0.2 * 9.81 * 1.01
 
 
@@ -190,9 +195,9 @@ def test_every_run_says_how_it_ended_where_and_in_which_curve(tmp_path: Path) ->
     from sim.run.metrics import end_line, evaluate
     from tests.sim.run.test_plugins import _scenario
 
-    r, s = _steered(0.01)
+    r, s = _steered(-0.01)
     m = evaluate(r, s.road)
-    assert m["end_reason"] == "left_road" and m["end_border_distance_m"] < -1.0
+    assert m["end_reason"] == "left_road" and m["end_border_distance_m"] < -0.0
     assert m["end_station_m"] == pytest.approx(float(r.s[-1]))
     line = end_line(m)
     assert line.startswith(f"stopped at s = {r.s[-1]:.0f} m (t = {r.t[-1]:.1f} s)")

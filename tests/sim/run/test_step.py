@@ -7,22 +7,58 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from sim.run.step import LEFT_ROAD, RUNNING, STOP, Record, road_check
+from sim.run.step import (
+    BACK_TOLERANCE,
+    LEFT_LANE,
+    LEFT_ROAD,
+    RUNNING,
+    STOP,
+    WRONG_WAY,
+    Record,
+    lane_at,
+    road_check,
+)
+
+HALF, BODY = 1.75, 0.9  # [m] a 3.5 m lane, a 1.8 m body: wholly out beyond 2.65 m
+
+
+def check(s: float, d: float, left_edge: bool = False, right_edge: bool = True) -> int:
+    return road_check(s, d, 500.0, HALF, BODY, left_edge, right_edge, 100.0)
 
 
 def test_road_check_known_answers() -> None:
-    # a 3.5 m lane: the car has left the road 3 lane widths (10.5 m) from the centre
-    assert road_check(100.0, 0.0, 500.0, 10.5) == RUNNING
-    assert road_check(100.0, 10.5, 500.0, 10.5) == RUNNING  # on the limit: still on
-    assert road_check(100.0, -10.6, 500.0, 10.5) == LEFT_ROAD
-    assert road_check(500.0, 0.0, 500.0, 10.5) == STOP  # at the stop station
-    assert road_check(600.0, 20.0, 500.0, 10.5) == STOP  # the stop wins
+    assert check(100.0, 0.0) == RUNNING
+    assert check(100.0, 2.65) == RUNNING  # the body's side on the centre line: still in
+    assert check(100.0, 2.66) == LEFT_LANE  # wholly in the oncoming lane
+    assert check(100.0, 2.66, left_edge=True) == LEFT_ROAD  # a one-way road: off it
+    assert check(100.0, -2.66) == LEFT_ROAD  # wholly beyond the road's edge
+    assert check(100.0, -2.66, right_edge=False) == LEFT_LANE  # in the lane on its right
+    assert check(100.0 - BACK_TOLERANCE, 0.0) == RUNNING  # a check 1 m back: jitter
+    assert check(98.9, 0.0) == WRONG_WAY  # it drives back along its route
+    assert check(500.0, 0.0) == STOP  # at the stop station
+    assert check(600.0, 20.0) == STOP  # the stop wins
 
 
-@given(s=st.floats(-1e4, 1e5), d=st.floats(-100.0, 100.0))
-def test_road_check_is_the_stop_then_the_border(s: float, d: float) -> None:
-    code = road_check(s, d, 1000.0, 10.0)
-    assert code == (STOP if s >= 1000.0 else LEFT_ROAD if abs(d) > 10.0 else RUNNING)
+@given(s=st.floats(-1e4, 1e5), d=st.floats(-100.0, 100.0), prev=st.floats(-1e4, 1e5))
+def test_road_check_is_the_stop_then_the_way_then_the_lane(s: float, d: float, prev: float) -> None:
+    code = road_check(s, d, 1000.0, HALF, BODY, False, True, prev)
+    out = abs(d) > HALF + BODY
+    expected = (
+        STOP if s >= 1000.0
+        else WRONG_WAY if s < prev - BACK_TOLERANCE
+        else (LEFT_LANE if d > 0 else LEFT_ROAD) if out
+        else RUNNING
+    )  # fmt: skip
+    assert code == expected
+
+
+def test_the_lane_is_looked_up_at_the_nearest_station() -> None:
+    lane = np.array([[1.5, 1.6, 2.0, 3.0], [1.0, 1.0, 0.0, 0.0]])
+    assert lane_at(0.0, 1.0, lane) == (1.5, True)
+    assert lane_at(-5.0, 1.0, lane) == (1.5, True)  # before the start: the first station's
+    assert lane_at(1.4, 1.0, lane) == (1.6, True)
+    assert lane_at(1.6, 1.0, lane) == (2.0, False)  # a lane beyond the right border
+    assert lane_at(99.0, 1.0, lane) == (3.0, False)  # past the end: the last station's
 
 
 def test_record_grows_by_doubling_and_keeps_its_rows() -> None:
