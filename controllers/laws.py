@@ -125,9 +125,12 @@ def steer_law(
 
 
 @register_jitable(inline="always")
-def speed_law(v: float, v_set: float, gain: float, max_accel: float) -> float:
-    """The longitudinal controller: ``gain (v_set - v)`` [m/s^2] within ``+-max_accel``."""
-    accel = gain * (v_set - v)
+def speed_law(v: float, v_set: float, feed: float, gain: float, max_accel: float) -> float:
+    """The longitudinal controller: the set-point's own acceleration ``feed`` (its rate
+    along the route, ``v dv_set/ds``: 0 for a constant set-point) plus ``gain (v_set - v)``
+    [m/s^2], within ``+-max_accel``. The feed-forward brakes with the speed envelope when
+    it brakes, so the P term's lag (``1 / gain``, 2 s at 0.5/s) does not delay it."""
+    accel = feed + gain * (v_set - v)
     return max_accel if accel > max_accel else -max_accel if accel < -max_accel else accel
 
 

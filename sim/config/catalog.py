@@ -125,6 +125,8 @@ CATALOG: tuple[Metric, ...] = (
            optional=True),
     Metric("planner_accel_limited", "replans with the a_y limit acting", "count", "{}",
            "planner", optional=True),
+    Metric("speed_curve_unmet", "steps over the speed envelope's a_y limit", "count", "{}",
+           "comfort", optional=True),
     Metric("planner_accel_unmet", "replans whose a_y limit was not met", "count", "{}",
            "planner", optional=True),
     Metric("planner_margin_kept", "replans scaled back to the lane margin", "count", "{}",

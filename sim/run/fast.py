@@ -90,6 +90,7 @@ def advance_held(
     speed: FloatArray,
     s_grid: FloatArray,
     v_grid: FloatArray,
+    a_grid: FloatArray,
     centre: FloatArray,
     ds: float,
     dt: float,
@@ -112,7 +113,8 @@ def advance_held(
     with ``BEYOND_GRIP``); ``memo``, ``mi``: the
     path's locate memo (:meth:`planner.types.PlannedPath.locate`), read and written.
     ``model, veh`` and ``law, ctl``: the model's and the controller's ``KernelSpec``.
-    ``speed = (gain, max_accel, set-point or NaN for the envelope s_grid, v_grid)``.
+    ``speed = (gain, max_accel, set-point or NaN for the envelope s_grid, v_grid)``, the
+    envelope's feed-forward acceleration ``a_grid`` (:func:`controllers.laws.speed_law`).
     ``centre`` rows ``x, y, nx, ny`` of the road's centre line at spacing ``ds``; ``lane``
     its rows of :meth:`sim.world.road.Road.lane_rows`; ``check = (body half width, left
     border is the road's edge, farthest station found)``, the last written at each road
@@ -138,8 +140,11 @@ def advance_held(
         command, ctrl_hint = steer_law(
             law, ctl, x, y, yaw, v, vy, r, steer, px, py, ph, pk, spacing, h0, memo, mi
         )
-        v_set = interp(s_est, s_grid, v_grid) if varying else v_const
-        accel = speed_law(v, v_set, gain, a_max)
+        if varying:
+            v_set, feed = interp(s_est, s_grid, v_grid), interp(s_est, s_grid, a_grid)
+        else:
+            v_set, feed = v_const, 0.0
+        accel = speed_law(v, v_set, feed, gain, a_max)
         demand = grip_demand(model, state, accel, veh)
         grip[k] = demand
         slide = sliding(demand, slide)
@@ -254,7 +259,7 @@ class FastPath:
         measure: Callable[[], LaneModel],
         centre: Polyline,
         speed: SpeedConfig,
-        speed_grid: tuple[FloatArray, FloatArray] | None,
+        speed_grid: tuple[FloatArray, ...] | None,
         dt: float,
         stop: float,
         lane: FloatArray,
@@ -272,8 +277,8 @@ class FastPath:
         self.speed = np.array(
             [speed.gain, speed.max_accel, math.nan if speed_grid else speed.value]
         )
-        grid = speed_grid or (np.zeros(1), np.zeros(1))
-        self.s_grid, self.v_grid = grid
+        grid = speed_grid or (np.zeros(1), np.zeros(1), np.zeros(1))
+        self.s_grid, self.v_grid, self.a_grid = grid
         self.dt, self.stop, self.lane, self.check_every = dt, stop, lane, check_every
         self.body, self.left_edge = body, left_edge
         self.slide_steps = grip_steps(dt)
@@ -330,7 +335,7 @@ class FastPath:
                 k, k_end, step.replanned, st, record.X, record.seg, record.frac, record.err,
                 record.path_no, record.new, record.grip, path_no, path.rows, path.spacing, hints,
                 path.memo, path.memo_segment, self.model, self.veh, self.law, self.ctl,
-                self.speed, self.s_grid, self.v_grid, self.centre, self.ds, self.dt,
+                self.speed, self.s_grid, self.v_grid, self.a_grid, self.centre, self.ds, self.dt,
                 self.stop, self.lane, check, self.check_every, self.slide_steps, s_est,
             )  # fmt: skip
             hint, controller.hint = int(hints[0]), int(hints[1])  # type: ignore[attr-defined]

@@ -62,6 +62,10 @@ from sim.world.vehicle import State, VehicleModel, friction_use, grip_demand, mo
 
 FloatArray = NDArray[np.float64]
 FORECAST_STEP = 1.0  # [m] of the speed forecast (Simulation.speed_forecast)
+#: a step whose ``v^2 |kappa|`` on the lane is beyond ``speed.curve_lateral_accel`` by more
+#: than this share did not meet the envelope (``speed_curve_unmet``): the route left no room
+#: to brake at ``max_decel`` (a start too near a curve)
+SPEED_LIMIT_TOLERANCE = 0.05
 FORECAST_BEYOND = 30.0  # [m] it reaches past the camera's view range (paths run past it)
 
 
@@ -87,15 +91,35 @@ def speed_envelope(road: Road, speed: SpeedConfig) -> FloatArray:
     return np.asarray(v, dtype=float)
 
 
+def envelope_accel(s: FloatArray, v: FloatArray) -> FloatArray:
+    """The acceleration [m/s^2] of a car that follows the speed ``v`` at stations ``s``:
+    ``v dv/ds = d(v^2 / 2)/ds``, each station's to the next (-max_decel where the envelope
+    brakes for a curve; 0 at the end)."""
+    a = np.zeros(s.size)
+    if s.size > 1:
+        a[:-1] = np.diff(v * v) / (2.0 * np.diff(s))
+    return a
+
+
 def _speed_target(
     speed: SpeedConfig, road: Road
-) -> tuple[Callable[[float], float], tuple[FloatArray, FloatArray] | None]:
-    """The set-point at a station, and the envelope's grid (None: a constant set-point)."""
+) -> tuple[Callable[[float], tuple[float, float]], tuple[FloatArray, ...] | None]:
+    """The set-point and its feed-forward acceleration at a station, and the envelope's
+    grid ``(s, v, a)`` (None: a constant set-point). A profile alone has no feed-forward
+    (its speeds are set-points to reach); the curve envelope's is its braking."""
     if not speed.profile and speed.curve_lateral_accel is None:
         v = speed.value
-        return (lambda s: v), None
+        return (lambda s: (v, 0.0)), None
     s_grid, v_grid = road.s, speed_envelope(road, speed)
-    return (lambda s: float(np.interp(s, s_grid, v_grid))), (s_grid, v_grid)
+    if speed.curve_lateral_accel is None:
+        a_grid = np.zeros(s_grid.size)
+    else:
+        a_grid = envelope_accel(s_grid, v_grid)
+
+    def target(s: float) -> tuple[float, float]:
+        return float(np.interp(s, s_grid, v_grid)), float(np.interp(s, s_grid, a_grid))
+
+    return target, (s_grid, v_grid, a_grid)
 
 
 def _points_on_paths(
@@ -210,7 +234,7 @@ class Simulation:
         self._target_speed, self.speed_grid = _speed_target(speed, road)
         try:
             state = model.initial_state(
-                float(x0), float(y0), yaw0, self._target_speed(start), steer0
+                float(x0), float(y0), yaw0, self._target_speed(start)[0], steer0
             )
             planner.reset()
             controller.reset()
@@ -255,14 +279,16 @@ class Simulation:
         horizon = self.sensor.params.view_range + FORECAST_BEYOND
         d = np.arange(0.0, horizon + FORECAST_STEP, FORECAST_STEP)
         if self.speed_grid is None:
-            v_set = np.full(d.size, self.speed.value)
+            v_set, a_set = np.full(d.size, self.speed.value), np.zeros(d.size)
         else:
-            v_set = np.interp(s0 + d, *self.speed_grid)
+            s_grid, v_grid, a_grid = self.speed_grid
+            v_set, a_set = np.interp(s0 + d, s_grid, v_grid), np.interp(s0 + d, s_grid, a_grid)
         gain, a_max = self.speed.gain, self.speed.max_accel
         v = np.empty(d.size)
         cur = v[0] = v0
-        for i, target in enumerate(v_set[:-1].tolist(), 1):  # dv = a dt, dt = ds / v
-            accel = speed_law(cur, target, gain, a_max)
+        steps = zip(v_set[:-1].tolist(), a_set[:-1].tolist(), strict=True)
+        for i, (target, feed) in enumerate(steps, 1):  # dv = a dt, dt = ds / v
+            accel = speed_law(cur, target, feed, gain, a_max)
             cur = max(cur + accel * FORECAST_STEP / max(cur, 0.5), 0.0)
             v[i] = cur
         return d, v
@@ -375,8 +401,11 @@ class Simulation:
                 step.replanned,
             )
             command = controller.steer(vs, path, step.replanned)
-            v_set = constant_speed if constant_speed is not None else target_speed(s_est)
-            accel = speed_law(v, v_set, gain, a_max)
+            if constant_speed is not None:
+                v_set, feed = constant_speed, 0.0
+            else:
+                v_set, feed = target_speed(s_est)
+            accel = speed_law(v, v_set, feed, gain, a_max)
             if traffic is not None:  # follow the vehicle ahead, never ram it
                 lead = traffic.leader_at(k, v, dt)
                 if lead is not None:
@@ -449,6 +478,11 @@ class Simulation:
             "replans": int(np.sum(replans[:n])),
             "left_road": int(self.end == "left_road"),
         }
+        if self.speed.curve_lateral_accel is not None:  # the envelope's limit, where unmet
+            kappa = np.interp(s[:n], self.road.s, np.abs(self.road.curvature))
+            v = sig["v"][:n]
+            over = v * v * kappa > (1.0 + SPEED_LIMIT_TOLERANCE) * self.speed.curve_lateral_accel
+            counters["speed_curve_unmet"] = int(np.sum(over))
         for name in ("measurements", "dropouts", "short_fits"):
             counters[f"sensor_{name}"] = int(getattr(sensor, name))
         for name in (
@@ -485,4 +519,5 @@ class Simulation:
             counters=counters,
             end=self.end or "running",
             grip=rec.grip[:n].copy(),
+            lateral_accel=self.model.lateral_accel(rec.X[:n], self.dt),
         )

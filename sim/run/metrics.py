@@ -17,8 +17,10 @@ abreast the car (at the path point nearest the rear axle, with the path's headin
 plan is safe, apart from how well it is tracked.
 
 Quality. Tracking error is the car's (rear-axle) lateral offset from the planned path;
-lateral acceleration is ``v * yaw_rate``, its jerk and the steering rate are finite
-differences over the step.
+lateral acceleration is the body's, normal to its velocity (``v * yaw_rate`` for the
+kinematic bicycle, where it is exact; ``V (beta' + r)`` at the dynamic model's centre of
+gravity: :meth:`sim.run.result.SimResult.a_lat`), its jerk and the steering rate are
+finite differences over the step.
 
 Comfort. ``max_lateral_jerk_0p5s_mps3`` is the largest 0.5 s moving average of the lateral
 jerk, ``(a_y(t) - a_y(t - 0.5 s)) / 0.5 s`` (the moving average of the step differences);
@@ -27,7 +29,7 @@ jerk beyond 5 m/s^3, the limits of UN Regulation 79 for lane keeping;
 ``planned_max_lateral_accel_mps2`` the largest ``v^2 kappa`` of the planned path where
 the car is (what the plan asks of the car, tracked perfectly).
 
-Grip. ``max_friction_use`` is the largest ``|a| / (mu g)``, the lateral ``v * yaw_rate`` and
+Grip. ``max_friction_use`` is the largest ``|a| / (mu g)``, that lateral acceleration and
 the longitudinal rate of the speed against the road's friction ``vehicle.friction``;
 ``beyond_grip_ratio`` the share of steps that asked more of the road than it gives (the
 model's own measure, :func:`sim.world.vehicle.grip_demand`: for the dynamic model an
@@ -146,7 +148,7 @@ def summarize(result: SimResult, cor: Corridor, sel: NDArray[np.bool_]) -> dict[
     if n == 0:
         raise ValueError("no steps in the selected range")
     dt = result.dt
-    a_lat = result.v * result.yaw_rate
+    a_lat = result.a_lat()
     jerk = np.gradient(a_lat, dt) if a_lat.size > 1 else np.zeros_like(a_lat)
     steer_rate = np.gradient(result.steer, dt) if a_lat.size > 1 else np.zeros_like(a_lat)
     e = result.tracking_error[sel]

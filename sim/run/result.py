@@ -33,6 +33,7 @@ SERIES = (
     "tracking_error",
     "replanned",
     "grip",
+    "lateral_accel",
 )
 
 
@@ -67,15 +68,25 @@ class SimResult:
     #: what each step asked of the road's grip (sim.world.vehicle.grip_demand; above 1:
     #: more than it gives); None: ``|a| / (mu g)`` from the speed and yaw rate
     grip: FloatArray | None = None
+    #: [m/s^2] the body's acceleration normal to its velocity, where it is not ``v r``
+    #: (:meth:`sim.world.vehicle.VehicleModel.lateral_accel`: the dynamic model's)
+    lateral_accel: FloatArray | None = None
+
+    def a_lat(self) -> FloatArray:
+        """The lateral acceleration [m/s^2] of every step: :attr:`lateral_accel`, or ``v r``
+        (exact for the kinematic bicycle and a model of one's own that does not slip)."""
+        if self.lateral_accel is not None:
+            return self.lateral_accel
+        return np.asarray(self.v * self.yaw_rate, dtype=float)
 
     def grip_demand(self) -> FloatArray:
         """:attr:`grip`, or where a run did not record it, ``|a| / (mu g)`` of the lateral
-        ``v r`` and the speed's rate."""
+        acceleration (:meth:`a_lat`) and the speed's rate."""
         if self.grip is not None:
             return self.grip
         accel = np.gradient(self.v, self.dt) if self.v.size > 1 else np.zeros_like(self.v)
         g = 9.81 * self.vehicle.friction
-        return np.asarray(np.hypot(self.v * self.yaw_rate, accel) / g, dtype=float)
+        return np.asarray(np.hypot(self.a_lat(), accel) / g, dtype=float)
 
     def to_table(self) -> pa.Table:
         """The per-step arrays as a pyarrow Table (one row per step)."""

@@ -309,6 +309,12 @@ def findings(metrics: dict[str, Any]) -> list[str]:
             "(the lane is narrower than the body and twice the margin, or the car was too "
             "near a border to reach it)"
         )
+    unmet_speed = metrics.get("speed_curve_unmet") or 0
+    if unmet_speed:
+        out.append(
+            f"speed: the curve speed limit (speed.curve_lateral_accel) not met on {unmet_speed} "
+            "steps: the route left no room to brake for it at speed.max_decel"
+        )
     changes = metrics.get("lane_changes") or []
     if changes:
         where = "; ".join(

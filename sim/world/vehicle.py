@@ -316,6 +316,22 @@ class VehicleModel:
         inv_l, rate = 1.0 / p.wheelbase, kinematic_yaw_rate
         return lambda x: VehicleState(x[0], x[1], x[2], x[3], x[-1], 0.0, rate(x[3], x[-1], inv_l))
 
+    def lateral_accel(self, states: NDArray[np.float64], dt: float) -> NDArray[np.float64] | None:
+        """The body's acceleration [m/s^2] normal to its velocity, per recorded state; None
+        where ``v r`` is that already (the kinematic bicycle's rear axle never slips).
+
+        The dynamic model's centre of gravity moves at ``V = |(vx, vy)|`` with side slip
+        ``beta = atan2(vy, vx)``: its normal acceleration is ``V (beta' + r)`` (``beta'`` by
+        central differences over the steps). In a slide the yaw rate is not ``V / R``, and
+        ``v r`` is no acceleration of anything (``tests/sim/world/test_vehicle.py`` holds
+        this against the track's own curvature)."""
+        if self.kind != DYNAMIC_KIND:
+            return None
+        vx, vy, r = states[:, 3], states[:, 4], states[:, 5]
+        beta = np.unwrap(np.arctan2(vy, vx))
+        rate = np.gradient(beta, dt) if beta.size > 1 else np.zeros_like(beta)
+        return np.asarray(np.hypot(vx, vy) * (rate + r), dtype=float)
+
     def series(
         self, states: NDArray[np.float64], p: VehicleParams
     ) -> dict[str, NDArray[np.float64]]:

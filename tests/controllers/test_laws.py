@@ -135,14 +135,18 @@ def test_lqr_dynamic_uses_the_centre_of_gravity_errors() -> None:
 def test_speed_law_is_proportional_and_saturates(
     v: float, v_set: float, gain: float, a_max: float
 ) -> None:
-    a = laws.speed_law(v, v_set, gain, a_max)
+    a = laws.speed_law(v, v_set, 0.0, gain, a_max)
     assert abs(a) <= a_max
     if abs(gain * (v_set - v)) <= a_max:
         assert a == pytest.approx(gain * (v_set - v), rel=1e-15, abs=1e-15)
     else:
         assert a == math.copysign(a_max, v_set - v)
-    assert laws.speed_law(20.0, 25.0, 0.5, 2.0) == 2.0  # 2.5 m/s^2 asked, 2 allowed
-    assert laws.speed_law(24.0, 25.0, 0.5, 2.0) == 0.5
+    assert laws.speed_law(20.0, 25.0, 0.0, 0.5, 2.0) == 2.0  # 2.5 m/s^2 asked, 2 allowed
+    assert laws.speed_law(24.0, 25.0, 0.0, 0.5, 2.0) == 0.5
+    # the feed-forward adds the set-point's own rate: on a braking ramp at the set-point
+    assert laws.speed_law(25.0, 25.0, -1.5, 0.5, 2.0) == -1.5
+    assert laws.speed_law(24.0, 25.0, -1.5, 0.5, 2.0) == -1.0
+    assert laws.speed_law(30.0, 25.0, -1.5, 0.5, 2.0) == -2.0  # within +-max_accel
 
 
 def test_wrap_is_the_one_angle_rule() -> None:

@@ -80,6 +80,9 @@ VARIANTS: dict[str, dict[str, Any]] = {
 def _same(a: Any, b: Any) -> None:
     for name in SERIES:
         xa, xb = getattr(a, name), getattr(b, name)
+        if xa is None or xb is None:  # a series this model does not have (lateral_accel)
+            assert xa is None and xb is None, name
+            continue
         assert xa.shape == xb.shape, name
         np.testing.assert_array_equal(xa, xb, err_msg=name)  # bit for bit (NaN = NaN)
     assert a.end == b.end and a.counters == b.counters

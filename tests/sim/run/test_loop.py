@@ -77,7 +77,7 @@ def test_time_is_an_integer_clock_and_speed_holds() -> None:
     # 10 s at 25 m/s: 250 m along the lane
     assert r.s[-1] - r.s[0] == pytest.approx(250.0, abs=0.5)
     frame = r.to_frame()
-    assert list(frame.columns) == list(SERIES)
+    assert list(frame.columns) == [n for n in SERIES if n != "lateral_accel"]  # kinematic: v r
     assert len(frame) == 201
 
 

@@ -223,3 +223,57 @@ def test_friction_outside_its_range_is_refused() -> None:
     for bad in (0.0, -0.1, 2.5):
         with pytest.raises(ValidationError, match="friction"):
             VehicleParams(friction=bad)
+
+
+def _cg_track_accel(states: np.ndarray, dt: float, p: VehicleParams = P) -> np.ndarray:
+    """The centre of gravity's acceleration normal to its velocity from its track alone:
+    the CG is ``lr`` ahead of the rear axle; its velocity and acceleration by central
+    differences of the positions."""
+    x = states[:, 0] + p.lr * np.cos(states[:, 2])
+    y = states[:, 1] + p.lr * np.sin(states[:, 2])
+    vx, vy = np.gradient(x, dt), np.gradient(y, dt)
+    ax, ay = np.gradient(vx, dt), np.gradient(vy, dt)
+    return (vx * ay - vy * ax) / np.hypot(vx, vy)
+
+
+def test_the_body_lateral_acceleration_on_a_steady_circle_is_v_squared_over_r() -> None:
+    dt = 0.01
+    states = _drive(DYNAMIC, (0.0, 0.0, 0.0, 20.0, 0.0, 0.0, 0.0), 0.03, 30.0, dt=dt)
+    a = DYNAMIC.lateral_accel(states, dt)
+    assert a is not None
+    late = states[-500:]  # the last 5 s: steady
+    v = np.hypot(late[:, 3], late[:, 4])
+    x = late[:, 0] + P.lr * np.cos(late[:, 2])
+    y = late[:, 1] + P.lr * np.sin(late[:, 2])
+    # the circle through the CG's track: its radius from three far-apart points
+    (x1, y1), (x2, y2), (x3, y3) = (x[0], y[0]), (x[200], y[200]), (x[400], y[400])
+    d = 2.0 * (x1 * (y2 - y3) + x2 * (y3 - y1) + x3 * (y1 - y2))
+    q1, q2, q3 = x1**2 + y1**2, x2**2 + y2**2, x3**2 + y3**2
+    ux = (q1 * (y2 - y3) + q2 * (y3 - y1) + q3 * (y1 - y2)) / d
+    uy = (q1 * (x3 - x2) + q2 * (x1 - x3) + q3 * (x2 - x1)) / d
+    radius = math.hypot(x1 - ux, y1 - uy)
+    np.testing.assert_allclose(a[-500:], v * v / radius, rtol=1e-3)
+    # ... and it is the track's own normal acceleration, in the turn and in between
+    np.testing.assert_allclose(a[2:-2], _cg_track_accel(states, dt)[2:-2], atol=5e-3)
+
+
+def test_in_a_slide_the_body_lateral_acceleration_stays_within_the_grip() -> None:
+    """0.3 rad at 25 m/s with Fiala tyres at mu = 1: the car slides; ``v r`` reports far
+    more than any tyre gives, the body's own acceleration is the tyres' (within mu g) and
+    the longitudinal part the model holds its ``vx`` with (``vx' - vy r``: it has no
+    longitudinal tyre force, ``vx`` follows the speed law)."""
+    dt = 0.01
+    states = _drive(DYNAMIC, (0.0, 0.0, 0.0, 25.0, 0.0, 0.0, 0.0), 0.3, 4.0, dt=dt)
+    a = DYNAMIC.lateral_accel(states, dt)
+    assert a is not None
+    vx, vy, r = states[:, 3], states[:, 4], states[:, 5]
+    along = np.gradient(vx, dt) - vy * r  # the body's longitudinal acceleration
+    assert np.all(np.abs(a) <= GRAVITY * 1.02 + np.abs(along))  # 2 %: differences of beta
+    vr = states[:, 3] * states[:, 5]
+    assert np.abs(vr).max() > 1.2 * GRAVITY  # the yaw rate is no longer v / R
+    np.testing.assert_allclose(a[2:-2], _cg_track_accel(states, dt)[2:-2], atol=0.05)
+
+
+def test_on_the_kinematic_model_v_r_is_the_lateral_acceleration() -> None:
+    states = _drive(KINEMATIC, (0.0, 0.0, 0.0, 20.0, 0.0), 0.03, 10.0)
+    assert KINEMATIC.lateral_accel(states, 0.05) is None  # v r, exact at the rear axle
