@@ -1132,6 +1132,8 @@ XODR_ATTRS = ("s", "x", "y", "hdg", "length", "a", "b", "sOffset", "id", "curvat
 ATTR_VALUES = st.one_of(
     st.sampled_from(["nan", "inf", "-inf", "1e10", "-1", "0", "", "x", "1e308", "3.5"]),
     st.floats(allow_nan=True, allow_infinity=True).map(repr),
+    # lane widths around zero (a survey's rounding: within 1 cm of it is zero)
+    st.sampled_from(["-0.0018", "-0.0099", "-0.0101", "0.0099", "-1e-7"]),
 )
 OSM_EDITS = st.sampled_from(
     ["lat_nan", "lon_big", "lanes_text", "lanes_0", "no_highway", "dup_node", "dangling_ref",
@@ -1429,4 +1431,54 @@ def test_mutated_validated_files(tmp_path: Path, kind: str, data: Any) -> None:
         OUTCOMES[f"{kind}: clean rejection"] += 1
     else:
         OUTCOMES[f"{kind}: read"] += 1
+    shutil.rmtree(folder, ignore_errors=True)
+
+
+@settings(max_examples=examples(40), **SETTINGS)
+@given(
+    st.floats(20.0, 400.0),  # [m] the route's length
+    st.floats(0.0, 0.9),  # the start, as a share of it
+    st.floats(-2.5, 2.5),  # [m] the start off the lane's centre
+    st.floats(-0.5, 0.5),  # [rad] its heading off the lane's
+    st.one_of(st.none(), st.floats(0.0, 1.2)),  # the goal, a share past the start (None: end)
+    st.sampled_from(["0", "1", "2", "15", "2000"]),  # the goal's last time step
+    st.sampled_from(["2020a", "2018b", "2018a", "2017a", ""]),  # the format version declared
+    st.floats(1.0, 30.0),  # [m/s] the initial velocity
+)
+def test_generated_commonroad_problems_import_to_scenarios_that_run(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], length: float, start: float,
+    across: float, turn: float, goal: float | None, last: str, version: str, speed: float,
+) -> None:  # fmt: skip
+    """Routes shorter than the view range, starts off the lane and turned, goals near the
+    start, short goal times and every format version: the import exits 0 with a scenario
+    that runs as written and its notes in the folder, or one line naming the file."""
+    from sim.config.scenario import load
+    from sim.ecosystem.commonroad.to_sumo import NOTES
+    from sim.run.runner import run_scenario
+    from tests.sim.ecosystem.test_commonroad import centre_line, write_commonroad
+
+    folder = tmp_path / os.urandom(4).hex()
+    folder.mkdir()
+    src = folder / "scenario.xml"
+    at = start * length
+    goal_at = None if goal is None else min(at + goal * (length - at), length - 0.5)
+    write_commonroad(
+        src, centre_line([(length, 0.0)]), per_lanelet=60, start=at, goal=goal_at,
+        speed=speed, across=across,
+    )  # fmt: skip
+    text = src.read_text()
+    text = re.sub(r'commonRoadVersion="[^"]*"', f'commonRoadVersion="{version}"', text)
+    text = re.sub(r"<intervalEnd>2000</intervalEnd>", f"<intervalEnd>{last}</intervalEnd>", text)
+    text = re.sub(
+        r"(<orientation>\s*<exact>)([^<]*)(</exact>)",
+        lambda m: f"{m[1]}{float(m[2]) + turn!r}{m[3]}", text, count=1,
+    )  # fmt: skip
+    src.write_text(text)
+    out = folder / "m"
+    argv = ["map", "import", str(src), "-o", str(out)]
+    if judge("commonroad problem", argv, str(src), capsys) == 0:
+        assert (out / NOTES).is_file()
+        run_scenario(load(out / "scenario.toml"))  # as written: no refusal
+    else:
+        assert not out.exists()
     shutil.rmtree(folder, ignore_errors=True)

@@ -10,6 +10,9 @@ from typing import Any
 
 from sim.config.errors import MapError
 
+#: [m] a lane width this little below zero is zero (a surveyed road's rounding: -1.8 mm);
+#: netconvert takes the lane as it is
+WIDTH_TOLERANCE = 0.01
 MAX_ROAD_LENGTH = 1e6  # [m] one OpenDRIVE road (or geometry) longer than 1000 km is a typo
 MAX_COORDINATE = 2e7  # [m] farther than half the Earth's circumference from the origin
 
@@ -93,10 +96,11 @@ def _check_xodr_widths(src: Path, rid: str, road: Any, length: float) -> None:
                 span = max(min(end, sec_len) - offs[j], 0.0)
                 us = (span * k / 49 for k in range(50))
                 least = min(a + u * (b + u * (c + u * d)) for u in us)
-                if least < -1e-6:  # [m] rounding of a lane that opens from 0 m
+                if least < -WIDTH_TOLERANCE:  # a lane opening from 0 m, a survey's rounding
                     raise MapError(
                         f"{src}: road {rid!r} lane {lane.get('id', '?')} width "
-                        f"{dict(w.attrib)} goes negative ({least:.2f} m) within its section "
+                        f"{dict(w.attrib)} goes negative ({least:.4g} m; allowed down to "
+                        f"-{WIDTH_TOLERANCE:g} m, read as 0) within its section "
                         f"at s = {starts[i] + offs[j]:g}-{starts[i] + offs[j] + span:g} m"
                     )
 

@@ -79,9 +79,12 @@ class Problem:
     id: int
     position: tuple[float, float]
     velocity: float  # [m/s]
+    orientation: float  # [rad] the initial heading (NaN: the file gives none)
     goal_lanelets: frozenset[int]
     goal_position: tuple[float, float] | None
     goal_time: float | None  # [time steps] the goal's latest time step
+    #: the file gives a goal position that was not read (its format's, say): why, or ""
+    goal_unread: str = ""
 
 
 def _on_lanelets(lanelets: dict[int, RawLanelet], x: float, y: float) -> list[int]:
@@ -154,6 +157,27 @@ def route_lanelets(
     return route
 
 
+def read_versions() -> tuple[str, ...]:
+    """The CommonRoad format versions commonroad-io's reader reads."""
+    from commonroad import SUPPORTED_COMMONROAD_VERSIONS
+
+    return tuple(sorted(SUPPORTED_COMMONROAD_VERSIONS))
+
+
+def version_hint(root: Any) -> str:
+    """What the file's format version has to do with it: the version it declares and the
+    versions read (empty for a file of one of those versions)."""
+    version = str(root.get("commonRoadVersion") or "").strip()
+    versions = read_versions()
+    if version in versions:
+        return ""
+    declared = f"declares format version {version!r}" if version else "declares no version"
+    return (
+        f"; the file {declared}, and commonroad-io reads {', '.join(versions)} (convert it "
+        "with commonroad-scenario-designer)"
+    )
+
+
 def read_problem(path: Path, root: Any, lanelets: dict[int, RawLanelet]) -> Problem | None:
     """The first planning problem of the file, read by commonroad-io's own factory from the
     tree already parsed (with the lanelets its goals name: it needs their outlines)."""
@@ -179,7 +203,7 @@ def read_problem(path: Path, root: Any, lanelets: dict[int, RawLanelet]) -> Prob
         first = (str(exc).splitlines() or [""])[0][:200]
         raise MapError(
             f"{path}: commonroad-io cannot read its planning problem "
-            f"({type(exc).__name__}: {first})"
+            f"({type(exc).__name__}: {first}){version_hint(root)}"
         ) from None
     items = sorted(problems.planning_problem_dict.items())
     if not items:
@@ -188,6 +212,8 @@ def read_problem(path: Path, root: Any, lanelets: dict[int, RawLanelet]) -> Prob
     state = pp.initial_state
     pos = np.asarray(getattr(state, "position", (math.nan, math.nan)), dtype=float).ravel()
     velocity = float(getattr(state, "velocity", 0.0) or 0.0)
+    heading = getattr(state, "orientation", None)
+    orientation = float(heading) if isinstance(heading, (int, float)) else math.nan
     if pos.size != 2 or not np.all(np.isfinite(pos)) or not math.isfinite(velocity):
         raise MapError(f"{path}: planning problem {pid}: its initial state has no finite position")
     goal_ids: set[int] = set()
@@ -206,6 +232,12 @@ def read_problem(path: Path, root: Any, lanelets: dict[int, RawLanelet]) -> Prob
         end = getattr(steps, "end", steps)
         if isinstance(end, (int, float)) and math.isfinite(end) and end > 0:
             latest = float(end) if latest is None else max(latest, float(end))
+    unread = ""
+    node = next((n for n in root.iterfind("planningProblem") if n.get("id") == str(pid)), None)
+    given = node is not None and node.find("goalState/position") is not None
+    if given and goal_pos is None and not goal_ids:
+        unread = "its goal region was not read" + (version_hint(root) or " (no shape ldmsim reads)")
     return Problem(
-        int(pid), (float(pos[0]), float(pos[1])), velocity, frozenset(goal_ids), goal_pos, latest
-    )
+        int(pid), (float(pos[0]), float(pos[1])), velocity, orientation, frozenset(goal_ids),
+        goal_pos, latest, unread,
+    )  # fmt: skip

@@ -13,9 +13,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from planner.kernels import wrap
 from sim.config.errors import MapError
 from sim.config.map_meta import SUFFIX as MAP_SUFFIX
 from sim.config.map_meta import MapMeta
+from sim.config.scenario import MIN_STEPS, Scenario
+from sim.config.world import SensorParams
 from sim.ecosystem.commonroad.lanelets import (
     DEFAULT_SPEED,
     MAX_JOIN_GAP,
@@ -30,6 +33,17 @@ from sim.ecosystem.commonroad.lanelets import (
 )
 from sim.ecosystem.commonroad.route import Problem, read_problem, route_lanelets
 from sim.world.geo import LOCAL_PROJECTION
+
+#: [m/s^2] the imported scenario's curve speed (``speed.curve_lateral_accel``): what a driver
+#: accepts in a junction's turn or a bend (people take curves at 1-4 m/s^2), so the baseline
+#: slows for them as written
+IMPORT_CURVE_ACCEL = 2.5
+DT: float = Scenario.model_fields["dt"].default  # [s] the imported scenario's step
+MIN_VIEW_RANGE: float = next(
+    m.ge for m in SensorParams.model_fields["view_range"].metadata if getattr(m, "ge", None)
+)  # [m] the camera's shortest view range
+START_MOVE = 0.1  # [m] a start this far off the lane's centre line is noted when moved onto it
+START_TURN = 1.0  # [deg] ... a start heading this far off the lane's
 
 FloatArray = NDArray[np.float64]
 
@@ -149,7 +163,7 @@ def import_commonroad(
     stem = _stem(src)
     if target.exists() and not target.is_dir():
         raise MapError(f"{target}: is a file; -o names the folder for the net")
-    mine = [target / n for n in (f"{stem}.net.xml", f"{stem}{MAP_SUFFIX}", "scenario.toml")]
+    mine = [target / n for n in (f"{stem}.net.xml", f"{stem}{MAP_SUFFIX}", "scenario.toml", NOTES)]
     there = [p for p in mine if p.exists()]
     if there and not force:
         raise MapError(f"{there[0]}: exists; give --force to replace the import's files")
@@ -168,7 +182,37 @@ def import_commonroad(
         ).write(stage)
         lane = groups[0].index(route[0])
         scenario = _write_scenario(src, stage, stem, lanes, route, lane, problem, root, notes)
+        _runs_as_written(src, scenario)
+        (stage / NOTES).write_text(
+            "".join(f"note: {n}\n" for n in notes) or "no notes: nothing was left out\n",
+            encoding="utf-8",
+        )
     return Imported(target / net.name, target / scenario.name, tuple(route), opposite, tuple(notes))
+
+
+#: the import's notes, beside its net (what it printed: what it moved, fitted or left out)
+NOTES = "import_notes.txt"
+
+
+def _runs_as_written(src: Path, scenario: Path) -> None:
+    """The written scenario loads and sets up as ``ldmsim run`` would (its road, camera and
+    stop), or the import fails saying why: an import never writes a scenario that cannot
+    be driven."""
+    from sim.config import scenario as scenario_io
+    from sim.config.errors import UserError
+    from sim.run.loop import stop_station
+    from sim.world.road import scenario_road
+    from sim.world.sensor import LaneSensor
+
+    try:
+        sc = scenario_io.load(scenario)
+        road = scenario_road(sc.map_path(), sc.route)
+        LaneSensor(road, sc.sensor, np.random.default_rng(0))
+        stop = stop_station(road, sc.route, sc.sensor.view_range)
+        if not sc.route.start < stop:
+            raise UserError(f"its start, {sc.route.start:g} m, is not before its stop, {stop:.1f}")
+    except UserError as exc:
+        raise MapError(f"{src}: the imported scenario would not run as written: {exc}") from None
 
 
 def _stem(src: Path) -> str:
@@ -297,70 +341,164 @@ def _write_scenario(
     if lane:  # the route lanelet is not the rightmost of its edge
         route_table["lane"] = lane
     speed = 25.0
-    half = 0.5 * float(np.median([lanes[i].width for i in route])) + ON_ROUTE
     if problem is not None:
-        start, off = station(centre, *problem.position)
-        if off > half:
-            notes.append(
-                f"the initial position is {off:.1f} m from the route's centre line (its lane "
-                f"is {2 * (half - ON_ROUTE):.1f} m wide): the scenario starts at the route's start"
-            )
-            start = 0.0
-        elif start > 1.0:
-            route_table["start"] = round(start, 3)
-        if 0.0 < problem.velocity <= 60.0:
-            speed = round(problem.velocity, 3)
-        else:
-            notes.append(
-                f"the initial velocity {problem.velocity:g} m/s is no set-point (0, 60]: "
-                "the scenario drives at 25 m/s"
-            )
-        stop: float | None = None
-        if problem.goal_position is not None:
-            stop, off = station(centre, *problem.goal_position)
-            if off > half:
-                stop = None
-        else:  # a goal lanelet on the route: its middle
-            at = 0.0
-            for lid in route:
-                if lid in problem.goal_lanelets:
-                    stop = at + 0.5 * lanes[lid].length
-                    break
-                at += lanes[lid].length
-        if stop is not None and start + 1.0 < stop < length - 1.0:
-            route_table["stop"] = round(stop, 3)
-        else:
-            has_goal = problem.goal_position is not None or bool(problem.goal_lanelets)
-            if start >= length - VIEW_RANGE:  # ldmsim stops a view range short of the end
-                route_table["stop"] = round(length - 1.0, 3)
-            end = (
-                "the scenario drives to the route's end"
-                if "stop" in route_table
-                else f"the run stops the camera's view range ({VIEW_RANGE:g} m) short of the "
-                "route's end"
-            )
-            if has_goal:
-                notes.append(f"the goal is not on the route ahead of the start: {end}")
-        if problem.goal_time is not None:
-            try:
-                dt = float(root.get("timeStepSize", "nan"))
-            except ValueError:
-                dt = math.nan
-            if math.isfinite(dt) and dt > 0.0 and problem.goal_time * dt <= 86400.0:
-                route_table["duration"] = round(problem.goal_time * dt, 3)
-    scenario = {
+        speed = _from_problem(src, centre, length, lanes, route, problem, root, route_table, notes)
+    start = float(route_table.get("start", 0.0))
+    sensor = _fit_view(src, length, start, speed, route_table, notes)
+    scenario: dict[str, Any] = {
         "name": f"{stem}_midlane",
         "seed": 0,
         "route": route_table,
-        "speed": {"value": speed},
+        # a driver slows for a junction's turn: the envelope caps the speed at
+        # sqrt(IMPORT_CURVE_ACCEL / |kappa|) ahead
+        "speed": {"value": speed, "curve_lateral_accel": IMPORT_CURVE_ACCEL},
         "planner": {"kind": "midlane"},
         "controller": {"kind": "pure_pursuit"},
     }
+    if sensor is not None:
+        scenario["sensor"] = sensor
     note = (
         f"The mid-lane baseline on the route of the CommonRoad scenario {src.name}\n"
         f"(lanelets {route[0]} .. {route[-1]}, {length:.0f} m), imported by "
-        "`ldmsim map import` (sim/ecosystem/commonroad.py)."
+        "`ldmsim map import` (sim/ecosystem/commonroad/)."
     )
     path = stage / "scenario.toml"
     path.write_text(dumps_toml(scenario, note), encoding="utf-8")
     return path
+
+
+def _from_problem(
+    src: Path, centre: FloatArray, length: float, lanes: dict[int, RawLanelet],
+    route: list[int], problem: Problem, root: Any, route_table: dict[str, Any],
+    notes: list[str],
+) -> float:  # fmt: skip
+    """The start, the set-point, the stop and the duration of a planning problem on the
+    route (into ``route_table``); returns the set-point [m/s]. What it moves, it notes."""
+    half = 0.5 * float(np.median([lanes[i].width for i in route])) + ON_ROUTE
+    start, off = station(centre, *problem.position)
+    if off > half:
+        notes.append(
+            f"the initial position is {off:.1f} m from the route's centre line (its lane "
+            f"is {2 * (half - ON_ROUTE):.1f} m wide): the scenario starts at the route's start"
+        )
+        start = 0.0
+    else:
+        _moved_onto_the_lane(centre, start, off, problem.orientation, notes)
+        if start > 1.0:
+            route_table["start"] = round(start, 3)
+        else:
+            start = 0.0
+    speed = 25.0
+    if 0.0 < problem.velocity <= 60.0:
+        speed = round(problem.velocity, 3)
+    else:
+        notes.append(
+            f"the initial velocity {problem.velocity:g} m/s is no set-point (0, 60]: "
+            "the scenario drives at 25 m/s"
+        )
+    if problem.goal_unread:
+        notes.append(f"{problem.goal_unread}: the scenario drives on to the route's end")
+    _stop(centre, length, lanes, route, problem, start, speed, half, route_table, notes)
+    if problem.goal_time is not None:
+        try:
+            dt = float(root.get("timeStepSize", "nan"))
+        except ValueError:
+            dt = math.nan
+        if math.isfinite(dt) and dt > 0.0 and problem.goal_time * dt <= 86400.0:
+            duration = problem.goal_time * dt
+            shortest = MIN_STEPS * DT
+            if duration < shortest:
+                notes.append(
+                    f"the goal's last time step is {duration:g} s after the start, fewer than "
+                    f"a run's {MIN_STEPS} steps: the scenario drives {shortest:g} s"
+                )
+                duration = shortest
+            route_table["duration"] = round(duration, 3)
+    return speed
+
+
+def _moved_onto_the_lane(
+    centre: FloatArray, start: float, off: float, heading: float, notes: list[str]
+) -> None:
+    """Notes how far the start is moved: ldmsim starts a run on the lane's centre line,
+    along the lane."""
+    s0 = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(centre, axis=0).T))))
+    i = min(int(np.searchsorted(s0, start, side="right")) - 1, len(centre) - 2)
+    lane = math.atan2(*(centre[i + 1] - centre[i])[::-1])
+    turn = abs(math.degrees(wrap(heading - lane))) if math.isfinite(heading) else 0.0
+    if off > START_MOVE or turn > START_TURN:
+        notes.append(
+            f"the initial position is {off:.2f} m off the lane's centre line and its heading "
+            f"{turn:.1f} deg off the lane's: the scenario starts on the centre line, along the "
+            "lane (ldmsim's runs start there)"
+        )
+
+
+def _stop(
+    centre: FloatArray, length: float, lanes: dict[int, RawLanelet], route: list[int],
+    problem: Problem, start: float, speed: float, half: float, route_table: dict[str, Any],
+    notes: list[str],
+) -> None:  # fmt: skip
+    """The goal's station as the run's stop, at least a run's shortest drive past the
+    start; or a note where the goal is not on the route ahead."""
+    stop: float | None = None
+    if problem.goal_position is not None:
+        stop, off = station(centre, *problem.goal_position)
+        if off > half:
+            stop = None
+    else:  # a goal lanelet on the route: its middle
+        at = 0.0
+        for lid in route:
+            if lid in problem.goal_lanelets:
+                stop = at + 0.5 * lanes[lid].length
+                break
+            at += lanes[lid].length
+    shortest = MIN_STEPS * DT * speed + 1.0  # [m] a run of MIN_STEPS steps, and a metre
+    if stop is not None and start < stop < start + shortest <= length - 1.0:
+        notes.append(
+            f"the goal is {stop - start:.1f} m past the start, fewer than a run's {MIN_STEPS} "
+            f"steps at {speed:g} m/s: the stop is {shortest:.1f} m past the start"
+        )
+        stop = start + shortest
+    if stop is not None and start + 1.0 < stop < length - 1.0:
+        route_table["stop"] = round(stop, 3)
+        return
+    has_goal = problem.goal_position is not None or bool(problem.goal_lanelets)
+    if start >= length - VIEW_RANGE:  # ldmsim stops a view range short of the end
+        route_table["stop"] = round(length - 1.0, 3)
+    end = (
+        "the scenario drives to the route's end"
+        if "stop" in route_table
+        else f"the run stops the camera's view range ({VIEW_RANGE:g} m) short of the route's end"
+    )
+    if has_goal:
+        notes.append(f"the goal is not on the route ahead of the start: {end}")
+
+
+def _fit_view(
+    src: Path, length: float, start: float, speed: float, route_table: dict[str, Any],
+    notes: list[str],
+) -> dict[str, float] | None:  # fmt: skip
+    """The camera's view range fitted to a route shorter than it needs (the ``[sensor]``
+    table, None: the default fits); a route too short for the shortest view range and a
+    run's shortest drive is refused, naming its length."""
+    need = 2.0 * SensorParams().spacing + 1.0  # [m] the camera's road beyond its range
+    drive = MIN_STEPS * DT * speed + 1.0  # [m] a run's shortest drive
+    room = length - need
+    if "stop" not in route_table:  # the run stops a view range short of the end
+        room = min(room, length - start - drive)
+    if room >= VIEW_RANGE:
+        return None
+    view = math.floor(room)
+    if view < MIN_VIEW_RANGE:
+        raise MapError(
+            f"{src}: the route is {length:.0f} m long from its start at {start:.0f} m: too "
+            f"short for the camera's shortest view range ({MIN_VIEW_RANGE:g} m) and a run's "
+            f"{MIN_STEPS} steps at {speed:g} m/s"
+        )
+    notes.append(
+        f"the route is {length:.0f} m long, too short for the camera's {VIEW_RANGE:g} m view "
+        f"range: the scenario's sensor.view_range is {view:g} m"
+    )
+    return {"view_range": float(view)}
+

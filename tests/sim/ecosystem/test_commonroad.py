@@ -10,6 +10,7 @@ import itertools
 import json
 import math
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -582,3 +583,56 @@ def test_an_exported_run_that_ended_early_says_so(
     assert "ended early: beyond_grip" in capsys.readouterr().err
     (xosc,) = (tmp_path / "x").glob("*.xosc")
     assert 'name="ldmsim_run_ended" value="beyond_grip"' in xosc.read_text()
+
+
+def test_an_import_writes_a_scenario_that_runs_as_written_and_says_what_it_fitted(
+    tmp_path: Path,
+) -> None:
+    """A route shorter than the camera's view range, a goal 4 m past the start, a goal
+    time shorter than a run and a start 0.9 m off the centre line, turned 9.5 deg: the
+    scenario fits them (view range, stop, duration), runs as written, and the import
+    says each in its notes and in the folder's notes file."""
+    from sim.ecosystem.commonroad.to_sumo import IMPORT_CURVE_ACCEL, NOTES
+
+    src = tmp_path / "short.xml"
+    write_commonroad(src, centre_line([(90.0, 0.0)]), start=10.0, goal=14.0, speed=5.6,
+                     across=0.9)  # fmt: skip
+    text = src.read_text().replace("<intervalEnd>2000<", "<intervalEnd>2<")
+    text = re.sub(
+        r"(<orientation>\s*<exact>)([^<]*)(</exact>)",
+        lambda m: f"{m[1]}{float(m[2]) + math.radians(9.5)!r}{m[3]}", text, count=1,
+    )  # fmt: skip
+    src.write_text(text)
+    done = import_commonroad(src, tmp_path / "out")
+    said = " | ".join(done.notes)
+    assert "too short for the camera's 150 m view range: the scenario's sensor.view_range" in said
+    assert "the goal is 4.0 m past the start, fewer than a run's 20 steps at 5.6 m/s" in said
+    assert "the goal's last time step is 0.2 s after the start" in said
+    assert "0.90 m off the lane's centre line and its heading 9.5 deg off the lane's" in said
+    written = (tmp_path / "out" / NOTES).read_text().splitlines()
+    assert written == [f"note: {n}" for n in done.notes]
+    sc = load(done.scenario)
+    assert sc.speed.curve_lateral_accel == IMPORT_CURVE_ACCEL
+    assert sc.sensor.view_range < 90.0 and sc.route.duration == pytest.approx(1.0)
+    assert run_scenario(sc).metrics["end_reason"] == "completed"  # as written
+
+
+def test_a_route_too_short_to_drive_is_refused_with_its_length(tmp_path: Path) -> None:
+    src = tmp_path / "tiny.xml"
+    write_commonroad(src, centre_line([(24.0, 0.0)]), start=2.0, goal=None, speed=10.0)
+    with pytest.raises(MapError, match=r"tiny.xml: the route is 24 m long from its start at 2 m"):
+        import_commonroad(src, tmp_path / "out")
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_planning_problem_commonroad_io_cannot_read_names_the_format_version(
+    tmp_path: Path,
+) -> None:
+    src = tmp_path / "old.xml"
+    write_commonroad(src, centre_line([(300.0, 0.0)]))
+    text = re.sub(r'commonRoadVersion="[^"]*"', 'commonRoadVersion="2018a"', src.read_text())
+    text = re.sub(r"<velocity>\s*<exact>[^<]*</exact>", "<velocity><exact>2.4.1</exact>", text)
+    src.write_text(text)
+    said = r"planning problem .*the file declares format version '2018a', and commonroad-io reads"
+    with pytest.raises(MapError, match=said + " 2018b, 2020a"):
+        import_commonroad(src, tmp_path / "out")

@@ -364,5 +364,32 @@ def test_a_lane_width_counts_only_within_its_lane_section() -> None:
         bad.write_text(road(False))
         check_xodr(good)
         with pytest.raises(MapError, match=r"road '7' lane -1 width .* goes negative \(-\d"
-                           r".* m\) within its section at s = 0-300 m"):  # fmt: skip
+                           r".* m; allowed down to -0.01 m, read as 0\) within its section at "
+                           r"s = 0-300 m"):  # fmt: skip
             check_xodr(bad)
+
+
+@pytest.mark.parametrize(("a", "ok"), [(-0.0018, True), (-0.0099, True), (-0.0101, False)])
+def test_a_lane_width_within_a_centimetre_of_zero_is_zero(a: float, ok: bool) -> None:
+    """A surveyed road's lane width record of -1.8 mm (rounding) was refused as "-0.00 m":
+    within WIDTH_TOLERANCE it is zero; beyond, the message shows the value's digits."""
+    import tempfile
+
+    from sim.mapbuild.opendrive_checks import WIDTH_TOLERANCE, check_xodr
+
+    assert WIDTH_TOLERANCE == 0.01
+    text = (
+        '<?xml version="1.0"?><OpenDRIVE><header revMajor="1" revMinor="4"/>'
+        '<road id="3" length="100" junction="-1"><planView><geometry s="0" x="0" y="0" '
+        'hdg="0" length="100"><line/></geometry></planView><lanes><laneSection s="0">'
+        f'<right><lane id="-1" type="driving"><width sOffset="0" a="{a!r}" b="0" c="0" d="0"/>'
+        "</lane></right></laneSection></lanes></road></OpenDRIVE>"
+    )
+    with tempfile.TemporaryDirectory() as tmp:
+        f = Path(tmp) / "survey.xodr"
+        f.write_text(text)
+        if ok:
+            check_xodr(f)
+        else:
+            with pytest.raises(MapError, match=r"goes negative \(-0\.0101 m; allowed down to "):
+                check_xodr(f)
