@@ -1444,14 +1444,18 @@ def test_mutated_validated_files(tmp_path: Path, kind: str, data: Any) -> None:
     st.sampled_from(["0", "1", "2", "15", "2000"]),  # the goal's last time step
     st.sampled_from(["2020a", "2018b", "2018a", "2017a", ""]),  # the format version declared
     st.floats(1.0, 30.0),  # [m/s] the initial velocity
+    st.one_of(st.none(), st.floats(1.0, 40.0)),  # [m] a 90 deg turn's radius (None: straight)
 )
 def test_generated_commonroad_problems_import_to_scenarios_that_run(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], length: float, start: float,
     across: float, turn: float, goal: float | None, last: str, version: str, speed: float,
+    radius: float | None,
 ) -> None:  # fmt: skip
     """Routes shorter than the view range, starts off the lane and turned, goals near the
-    start, short goal times and every format version: the import exits 0 with a scenario
-    that runs as written and its notes in the folder, or one line naming the file."""
+    start, short goal times, every format version and turns down to R = 1 m (bounds that
+    cross): the import exits 0 with a scenario that runs as written and its notes in the
+    folder, or one line naming the file; what it imports exports to lanelets whose
+    outlines are simple polygons."""
     from sim.config.scenario import load
     from sim.ecosystem.commonroad.to_sumo import NOTES
     from sim.run.runner import run_scenario
@@ -1462,9 +1466,12 @@ def test_generated_commonroad_problems_import_to_scenarios_that_run(
     src = folder / "scenario.xml"
     at = start * length
     goal_at = None if goal is None else min(at + goal * (length - at), length - 0.5)
+    pieces = [(length, 0.0)]
+    if radius is not None:  # the turn in the route's middle
+        pieces = [(0.5 * length, 0.0), (0.5 * math.pi * radius, 1.0 / radius), (0.5 * length, 0.0)]
     write_commonroad(
-        src, centre_line([(length, 0.0)]), per_lanelet=60, start=at, goal=goal_at,
-        speed=speed, across=across,
+        src, centre_line(pieces), per_lanelet=60, start=at, goal=goal_at, speed=speed,
+        across=across,
     )  # fmt: skip
     text = src.read_text()
     text = re.sub(r'commonRoadVersion="[^"]*"', f'commonRoadVersion="{version}"', text)
@@ -1479,6 +1486,15 @@ def test_generated_commonroad_problems_import_to_scenarios_that_run(
     if judge("commonroad problem", argv, str(src), capsys) == 0:
         assert (out / NOTES).is_file()
         run_scenario(load(out / "scenario.toml"))  # as written: no refusal
+        from sim.ecosystem.commonroad import export_commonroad
+        from sim.ecosystem.commonroad.lanelets import crossing
+        from tests.sim.ecosystem.test_commonroad import _read
+
+        back = folder / "back.xml"
+        export_commonroad(out / "scenario.toml", back)  # checked against the schema inside
+        scenario, _ = _read(back)
+        for lanelet in scenario.lanelet_network.lanelets:
+            assert crossing(lanelet.left_vertices, lanelet.right_vertices) == ""
     else:
         assert not out.exists()
     shutil.rmtree(folder, ignore_errors=True)

@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 from planner.kernels import wrap
 from sim.config.errors import UserError
 from sim.config.map_meta import projection_of
+from sim.ecosystem.commonroad.lanelets import crossing
 from sim.world.geo import LOCAL_PROJECTION
 
 FloatArray = NDArray[np.float64]
@@ -100,8 +101,7 @@ def lanelet_network(src: Any, neighbours: bool = True) -> tuple[Any, list[int], 
     country = {LaneletType.COUNTRY}
     for k, (a, b, kind, width) in enumerate(fixed):
         sl = slice(a, b + 1)
-        left = np.column_stack((lx[sl], ly[sl]))
-        right = np.column_stack((rx[sl], ry[sl]))
+        left, right = simple(np.column_stack((lx[sl], ly[sl])), np.column_stack((rx[sl], ry[sl])))
         centre = np.column_stack((cx[sl], cy[sl]))
         nid = 100000 + k
         adj: dict[str, Any] = {}
@@ -119,7 +119,7 @@ def lanelet_network(src: Any, neighbours: bool = True) -> tuple[Any, list[int], 
             continue
         hw = road.half_width_at(s[sl])
         ox, oy = road.to_xy(s[sl], hw + width)
-        outer = np.column_stack((ox, oy))
+        outer, _ = simple(np.column_stack((ox, oy)), left)
         mid = 0.5 * (outer + left)
         prev = fixed[k - 1][2] if k > 0 else None
         nxt = fixed[k + 1][2] if k + 1 < len(fixed) else None
@@ -145,6 +145,43 @@ def lanelet_network(src: Any, neighbours: bool = True) -> tuple[Any, list[int], 
             )  # fmt: skip
     kind_text = "+".join(kinds) if kinds else "none"
     return LaneletNetwork.create_from_lanelet_list(lanelets), ego_ids, kind_text
+
+
+def simple(left: FloatArray, right: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Bounds whose outline is a simple polygon: as they are, or with their loops cut out
+    (:func:`without_loops`); one that still crosses itself is a bug of ours."""
+    if not crossing(left, right):
+        return left, right
+    left, right = without_loops(left), without_loops(right)
+    where = crossing(left, right)
+    if where:
+        raise RuntimeError(f"an exported lanelet's outline crosses itself ({where})")
+    return left, right
+
+
+def without_loops(bound: FloatArray) -> FloatArray:
+    """A bound (``(n, 2)``, in driving order) with its loops cut out: where the lane turns
+    tighter than the bound's offset (a junction's inner bound) the offset runs back past
+    the turn's centre and crosses itself; the vertices between a segment and the later one
+    it crosses are moved onto their crossing point (the count stays: a lanelet's bounds
+    pair up vertex by vertex). A bound that does not cross itself comes back as it is."""
+    b = np.array(bound, dtype=float)
+    n = len(b)
+    i = 0
+    while i < n - 3:
+        p, r = b[i], b[i + 1] - b[i]
+        q, t = b[i + 2 : n - 1], b[i + 3 : n] - b[i + 2 : n - 1]  # the segments after the next
+        den = r[0] * t[:, 1] - r[1] * t[:, 0]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = ((q[:, 0] - p[0]) * t[:, 1] - (q[:, 1] - p[1]) * t[:, 0]) / den
+            w = ((q[:, 0] - p[0]) * r[1] - (q[:, 1] - p[1]) * r[0]) / den
+        hit = np.flatnonzero((den != 0.0) & (u > 0.0) & (u < 1.0) & (w > 0.0) & (w < 1.0))
+        if hit.size:
+            j = i + 2 + int(hit[-1])  # the last segment it crosses: the whole loop goes
+            b[i + 1 : j + 1] = p + u[hit[-1]] * r
+            i = j
+        i += 1
+    return b
 
 
 def _map_name(name: str) -> str:

@@ -188,6 +188,23 @@ def check_bounds(path: Path, lane: RawLanelet) -> None:
             else "its bounds cross (the left bound is right of the right one)"
         )
         raise MapError(f"{path}: lanelet {lane.id} at vertex {i}: {what}")
+    where = crossing(lane.left, lane.right)
+    if where:
+        raise MapError(f"{path}: lanelet {lane.id}: its outline crosses itself ({where})")
+
+
+def crossing(left: FloatArray, right: FloatArray) -> str:
+    """Where the outline of bounds ``left`` and ``right`` (each in driving order) crosses
+    itself, as shapely says it (``"Self-intersection[x y]"``); empty for a simple polygon."""
+    from shapely import Polygon
+    from shapely.validation import explain_validity
+
+    ring = np.vstack((left, right[::-1]))
+    ring = ring[np.concatenate(([True], np.any(np.diff(ring, axis=0) != 0.0, axis=1)))]
+    if len(ring) < 3:
+        return ""
+    poly = Polygon(ring)
+    return "" if poly.is_valid else explain_validity(poly)
 
 
 def check_adjacency(path: Path, lanelets: dict[int, RawLanelet], lid: int) -> None:

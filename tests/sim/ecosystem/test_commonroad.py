@@ -636,3 +636,33 @@ def test_a_planning_problem_commonroad_io_cannot_read_names_the_format_version(
     said = r"planning problem .*the file declares format version '2018a', and commonroad-io reads"
     with pytest.raises(MapError, match=said + " 2018b, 2020a"):
         import_commonroad(src, tmp_path / "out")
+
+
+def test_a_bound_offset_past_a_tight_turns_centre_has_its_loop_cut_out() -> None:
+    """A lane 3.5 m wide with its neighbour beside it (the outer bound 5.25 m off the centre
+    line) through a 90 deg turn of R = 4 m: the offset runs back past the turn's centre and
+    crosses itself (the export of two imported junctions had such a lanelet); with the
+    loop cut out the outline is a simple polygon, the bound keeps its vertex count, and a
+    bound without a loop comes back as it is."""
+    from sim.ecosystem.commonroad.export import simple, without_loops
+    from sim.ecosystem.commonroad.lanelets import crossing
+
+    c = centre_line([(20.0, 0.0), (2.0 * math.pi, 1 / 4.0), (20.0, 0.0)], spacing=0.5)
+    n = _normals(c)
+    inner, outer = c + 5.25 * n, c - 1.75 * n  # a left turn: its inside is on the left
+    assert crossing(inner, outer)  # the raw offset crosses itself
+    cut = without_loops(inner)
+    assert cut.shape == inner.shape and crossing(cut, outer) == ""
+    np.testing.assert_array_equal(without_loops(outer), outer)
+    assert (cut[:30] == inner[:30]).all()  # far before the turn: untouched
+    left, right = simple(inner, outer)
+    np.testing.assert_array_equal(left, cut)
+    np.testing.assert_array_equal(right, outer)
+
+
+def test_a_lanelet_whose_outline_crosses_itself_is_refused_naming_it(tmp_path: Path) -> None:
+    src = tmp_path / "fold.xml"
+    write_commonroad(src, centre_line([(60.0, 0.0), (3.0, 1 / 1.2), (200.0, 0.0)]), start=5.0)
+    with pytest.raises(MapError, match=r"fold.xml: lanelet \d+( at vertex \d+: its bounds cross"
+                       r"|: its outline crosses itself \(Self-intersection)"):  # fmt: skip
+        import_commonroad(src, tmp_path / "out")
