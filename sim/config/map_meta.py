@@ -16,8 +16,13 @@ import, the synthetic drivers, the exports and a sweep's standalone folders read
       "reference_line": "...",                # optional: what the stations measure
       "source": "...",                        # optional: where an import came from
       "routes": {"forward": [edge ids], "backward": [edge ids]},
-      "curves": [{"number": 1, "name": ..., "s_start": ..., "s_end": ...}]
-    }
+      "curves": [{"number": 1, "name": ..., "s_start": ..., "s_end": ...}],
+      "lane_widths": {"forward": [[x, y, width], ...]}   # optional: the ego lane's real
+    }                                                    # width along each route
+
+``lane_widths`` is for lanes whose width varies within a SUMO lane (a SUMO lane has one
+width: a CommonRoad lanelet 3.4-20.6 m wide became a lane of its 11.9 m mean): the road
+takes its lane's half width from these points instead (:class:`sim.world.road.Road`).
 
 The path rule: the net's name less ``.net.xml`` (any other name: less its last suffix),
 then ``.map.json``. Readers take the file as a JSON object and check the keys they use
@@ -77,6 +82,7 @@ class MapMeta:
     alignment: str | None = None
     reference_line: str | None = None
     source: str | None = None
+    lane_widths: dict[str, list[list[float]]] | None = None  # [[x, y, width [m]], ...]
 
     def as_json(self) -> dict[str, Any]:
         """The file's object (optional keys only where set)."""
@@ -93,6 +99,8 @@ class MapMeta:
                 out[key] = getattr(self, key)
         out["routes"] = self.routes
         out["curves"] = self.curves
+        if self.lane_widths is not None:
+            out["lane_widths"] = self.lane_widths
         return out
 
     def write(self, folder: str | Path) -> Path:

@@ -50,7 +50,8 @@ MAX_ROUTE_LENGTH = 1_000_000.0  # [m] a route longer than 1000 km is a typo (8 b
 _SAVGOL_WINDOW = 21  # [samples] of STATION_SPACING
 # v6: the centre line's clearance; v7: 0 in tight turns; v8: lanes followed through merges;
 # v9, v10: lane changes on a quintic smoothstep, their bend in the curvature
-_CACHE_VERSION = "road-v10"
+# v11: the lane's real width along a route from map.json's lane_widths
+_CACHE_VERSION = "road-v11"
 
 
 @dataclass(frozen=True)
@@ -327,6 +328,9 @@ class Road:
             raise RoadError(f"{path}: the route is {ds * (x.size - 1):.1f} m long: too short")
         centre = Polyline(x, y, ds)
         half = 0.5 * _along(lane.x, lane.y, lane.width, x.size)
+        widths = (meta or {}).get("lane_widths")
+        if isinstance(widths, dict) and spec.edges is None and spec.from_edge is None:
+            half = _real_halves(widths.get(spec.direction), centre, half, path)
         heading = centre.heading()
         turn = np.abs(np.diff(heading))
         if turn.size and turn.max() > 1.0:  # [rad] per metre: the shape doubles back
@@ -567,3 +571,23 @@ def scenario_road(net: str | Path, route: Any) -> Road:
     direction, edges, from_edge, to_edge, lane = route.spec()
     spec = RouteSpec(direction, edges, from_edge, to_edge, lane)
     return Road.from_net(net, direction, route=spec)
+
+
+def _real_halves(points: Any, centre: Polyline, half: FloatArray, path: Path) -> FloatArray:
+    """Half the lane's width at the centre line's stations from map.json's ``lane_widths``
+    points ``[[x, y, width], ...]`` along the route (each projected onto the centre line;
+    ``half``, the net's own, where there are none)."""
+    if points is None:
+        return half
+    try:
+        pts = np.asarray(points, dtype=float)
+    except (TypeError, ValueError):
+        pts = np.empty((0, 0))
+    if pts.ndim != 2 or pts.shape[1] != 3 or pts.shape[0] < 2 or not np.all(np.isfinite(pts)):
+        raise RoadError(f"{path}: map.json lane_widths must be [[x, y, width], ...] of numbers")
+    if pts[:, 2].min() <= 0.5:
+        raise RoadError(f"{path}: map.json lane_widths holds a width of {pts[:, 2].min():g} m")
+    s_p, _ = centre.to_frenet(pts[:, 0], pts[:, 1])
+    order = np.argsort(s_p, kind="stable")
+    return np.asarray(0.5 * np.interp(centre.s, s_p[order], pts[order, 2]), dtype=float)
+

@@ -179,6 +179,7 @@ def import_commonroad(
             length_m=round(sum(lanes[i].length for i in route), 3),
             source=f"CommonRoad {src.name}, lanelets {route[0]} .. {route[-1]}",
             routes=routes,
+            lane_widths=_lane_widths(lanes, route, oncoming if opposite else None),
         ).write(stage)
         lane = groups[0].index(route[0])
         scenario = _write_scenario(src, stage, stem, lanes, route, lane, problem, root, notes)
@@ -188,6 +189,28 @@ def import_commonroad(
             encoding="utf-8",
         )
     return Imported(target / net.name, target / scenario.name, tuple(route), opposite, tuple(notes))
+
+
+def _lane_widths(
+    lanes: dict[int, RawLanelet], route: list[int], oncoming: list[list[int] | None] | None
+) -> dict[str, list[list[float]]]:
+    """The real width of each direction's lane along its route, ``[x, y, width]`` at its
+    lanelets' centre vertices (map.json's ``lane_widths``: the road's limits follow the
+    lanelets' bounds, not the SUMO lane's one width)."""
+
+    def along(ids: list[int]) -> list[list[float]]:
+        out = []
+        for lid in ids:
+            lane = lanes[lid]
+            width = np.hypot(*(lane.left - lane.right).T)
+            out += [[round(float(x), 3), round(float(y), 3), round(float(w), 3)]
+                    for (x, y), w in zip(lane.centre, width, strict=True)]  # fmt: skip
+        return out
+
+    out = {"forward": along(route)}
+    if oncoming is not None:  # the other way: each group's rightmost in its own direction
+        out["backward"] = along([o[0] for o in reversed(oncoming) if o])
+    return out
 
 
 #: the import's notes, beside its net (what it printed: what it moved, fitted or left out)

@@ -63,6 +63,7 @@ def write_commonroad(
     speed: float = 20.0,
     across: float = 0.0,
     goal_lanelet: int | None = None,
+    width_at: Any = None,
 ) -> dict[str, list[int]]:
     """A CommonRoad file of one lane (lanelets of ``per_lanelet`` points) with an optional
     left neighbour ("same" direction or "oncoming"), and a planning problem from station
@@ -79,7 +80,9 @@ def write_commonroad(
     TYPE = {LaneletType.COUNTRY}
     n = len(centre)
     nrm = _normals(centre)
-    left, right = centre + 0.5 * WIDTH * nrm, centre - 0.5 * WIDTH * nrm
+    s_c = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(centre, axis=0).T))))
+    w = np.full(n, WIDTH) if width_at is None else np.asarray(width_at(s_c), dtype=float)
+    left, right = centre + 0.5 * w[:, None] * nrm, centre - 0.5 * w[:, None] * nrm
     outer = centre + 1.5 * WIDTH * nrm
     cuts = sorted({*range(0, n - 1, per_lanelet - 1), n - 1})
     ego = [10 + k for k in range(len(cuts) - 1)]
@@ -666,3 +669,24 @@ def test_a_lanelet_whose_outline_crosses_itself_is_refused_naming_it(tmp_path: P
     with pytest.raises(MapError, match=r"fold.xml: lanelet \d+( at vertex \d+: its bounds cross"
                        r"|: its outline crosses itself \(Self-intersection)"):  # fmt: skip
         import_commonroad(src, tmp_path / "out")
+
+
+def test_a_lanelet_that_widens_keeps_its_real_width_in_the_road(tmp_path: Path) -> None:
+    """A lane 3.5 m wide that widens to 12 m (a junction's mouth): the SUMO lane has one
+    width (its mean), and map.json's lane_widths give the road the real one at every
+    station, so the corridor and the endings are judged against the lanelet's bounds."""
+    src = tmp_path / "mouth.xml"
+
+    def width(s: np.ndarray) -> np.ndarray:
+        return np.interp(s, [0.0, 150.0, 250.0, 400.0], [3.5, 3.5, 12.0, 12.0])
+
+    write_commonroad(src, centre_line([(400.0, 0.0)]), per_lanelet=400, width_at=width)
+    done = import_commonroad(src, tmp_path / "out")
+    road = Road.from_net(done.net, cache=False)
+    s = np.array([50.0, 140.0, 200.0, 300.0, 380.0])
+    np.testing.assert_allclose(road.half_width_at(s), 0.5 * width(s), atol=0.02)
+    assert road.lane_width == pytest.approx(np.mean(width(np.arange(400.0))), abs=0.6)
+    meta = json.loads(next((tmp_path / "out").glob("*.map.json")).read_text())
+    assert len(meta["lane_widths"]["forward"]) >= 400  # every lanelet vertex
+    assert "vary in width" in " | ".join(done.notes)  # the SUMO lane's one width is said
+
