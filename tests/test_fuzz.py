@@ -241,7 +241,8 @@ ENTRIES = st.one_of(
         [
             f"{CASES}:Midlane", f"{CASES}:RaisesAt", f"{CASES}:Bad", f"{CASES}:Mutates",
             f"{CASES}:NoPlan", f"{CASES}:PointMass", f"{CASES}:BadFields", f"{CASES}:Nope",
-            f"{CASES}:SteersNaN", f"{CASES}:Eager", f"{CASES}", "os.path:join",
+            f"{CASES}:SteersNaN", f"{CASES}:Eager", f"{CASES}:Exits", f"{CASES}",
+            "os.path:join",
             "zz_no_such_module:X", ":X", "a:", f"{CASES}:Midlane.Options", "",
         ]
     ),
@@ -251,7 +252,7 @@ KINDS = st.sampled_from(["python", "midlane", "ldm", "pure_pursuit", "kinematic"
                          "preview_quintic", "PYTHON", "", "mpc"])  # fmt: skip
 RUNTIME = {  # plugins that load, and some of which break while they run
     "planner": st.sampled_from([f"{CASES}:{n}" for n in ("Midlane", "Eager", "RaisesAt", "Bad",
-                                                        "Mutates")]),
+                                                        "Mutates", "Exits")]),
     "controller": st.sampled_from([f"{CASES}:SteersNaN"]),
 }  # fmt: skip
 OPTION_NAMES = st.sampled_from(["period", "perod", "at", "how", "nan_at", "wheelbase", ""])
@@ -290,7 +291,9 @@ def test_mutated_plugin_scenarios(
     f.parent.mkdir()
     f.write_text(toml(data))
     out = f.parent / "run"
+    cwd = os.getcwd()
     code = main(["run", str(f), "-o", str(out), "--timeout", "30"])
+    assert os.getcwd() == cwd  # no plugin moves ldmsim's working folder
     err = capsys.readouterr().err.strip().splitlines()
     if code == 2:
         assert err and err[-1].startswith("ldmsim: error: ") and str(f) in err[-1], err

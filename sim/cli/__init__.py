@@ -51,8 +51,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     during a run (its message and its own traceback frames), 130 interrupted.
     """
     try:
-        args = build_parser().parse_args(argv)
-        return int(args.func(args))
+        args = build_parser().parse_args(argv)  # argparse's own exits (--help, usage) pass
+        from sim.config.errors import watch_interrupts
+
+        watch_interrupts()
+        try:
+            return int(args.func(args))
+        except SystemExit as stop:  # none of ldmsim's commands exits: a plugin's, or a library's
+            raise PluginRunError(
+                f"error: sys.exit({stop.code!r}) was called during `ldmsim {args.command}` (by a "
+                "plugin or a library it uses): ldmsim ends its own process"
+            ) from None
     except PluginRunError as exc:  # someone else's code: theirs to fix, not ours
         print(f"ldmsim: {_one_line(exc)}", file=sys.stderr)
         if exc.frames:

@@ -78,3 +78,42 @@ def failed_end_reason(exc: BaseException) -> str:
     if isinstance(exc, RunTimeoutError):
         return "timeout"
     return "planner_error" if isinstance(exc, PluginRunError) else "error"
+
+
+# -- whose exit it is: a Ctrl-C is the user's, every other way out of a plugin its error ----
+
+_WATCH = {"on": False, "pressed": False}
+
+
+def watch_interrupts() -> None:
+    """Tell the user's Ctrl-C apart from a ``KeyboardInterrupt`` some code raises: the
+    command line installs a SIGINT handler that notes the key was pressed, then interrupts
+    as Python's own does. Without it (ldmsim as a library) every KeyboardInterrupt is
+    taken for the user's."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return
+
+    def pressed(signum: int, frame: object) -> None:
+        _WATCH["pressed"] = True
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, pressed)
+    _WATCH["on"], _WATCH["pressed"] = True, False
+
+
+def user_interrupt(exc: BaseException) -> bool:
+    """Whether ``exc`` is the user's Ctrl-C (to pass through a plugin's guard), not a
+    ``KeyboardInterrupt`` the plugin raised itself."""
+    if not isinstance(exc, KeyboardInterrupt):
+        return False
+    return not _WATCH["on"] or _WATCH["pressed"]
+
+
+def plugins_exit(exc: BaseException) -> bool:
+    """Whether ``exc``, raised by a plugin's code, is the plugin's failure: any exception,
+    and ``SystemExit``, ``GeneratorExit`` or a ``KeyboardInterrupt`` it raised itself (a
+    plugin never ends ldmsim's process); not the user's Ctrl-C."""
+    return not user_interrupt(exc)

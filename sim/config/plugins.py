@@ -39,7 +39,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-from sim.config.errors import PluginError
+from sim.config.errors import PluginError, plugins_exit
 
 #: the entry-point group of each role
 GROUPS = {
@@ -170,7 +170,9 @@ def _import(entry: str, where: str) -> Any:
         raise PluginError(f"{where}: entry = {entry!r} is not 'module:attribute'")
     try:
         module = importlib.import_module(module_name)
-    except Exception as exc:  # the plugin's own import error, whatever it is
+    except BaseException as exc:  # its own import error, whatever it is, its sys.exit too
+        if not plugins_exit(exc):
+            raise
         raise PluginError(
             f"{where}: entry = {entry!r}: cannot import {module_name!r} "
             f"({type(exc).__name__}: {exc}); is it installed, or on sys.path/PYTHONPATH?"
@@ -256,7 +258,9 @@ def build(plugin: Plugin, options: dict[str, Any], context: PluginContext, key: 
             f"{context.source}: key '{key}': {plugin.entry} cannot be built with options "
             f"{sorted(options)} ({exc})"
         ) from None
-    except Exception as exc:
+    except BaseException as exc:  # its sys.exit too
+        if not plugins_exit(exc):
+            raise
         raise PluginError(
             f"{context.source}: key '{key}': building {plugin.entry} raised "
             f"{type(exc).__name__}: {exc}"

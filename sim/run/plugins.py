@@ -36,7 +36,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planner.types import LaneModel, PlannedPath, PlanStep, VehicleState
-from sim.config.errors import PluginRunError, RunTimeoutError
+from sim.config.errors import PluginRunError, RunTimeoutError, plugins_exit
 from sim.config.plugins import Plugin
 from sim.config.world import VehicleParams
 from sim.run.fast import defines_together
@@ -71,11 +71,16 @@ def _plugin_frames(exc: BaseException | None) -> str:
     return "".join(traceback.format_list(frames)).rstrip()
 
 
-def _raised(plugin: Plugin, exc: BaseException) -> Exception:
-    """The plugin's exception as a failure of the plugin; the run's own timeout (raised
-    where the plugin was stuck) stays what it is."""
-    if isinstance(exc, RunTimeoutError | PluginFailure):
+def _raised(plugin: Plugin, exc: BaseException) -> BaseException:
+    """The plugin's exception as a failure of the plugin, and so its ``sys.exit``, its
+    ``GeneratorExit`` or a ``KeyboardInterrupt`` it raised (a plugin never ends ldmsim's
+    process); the run's own timeout (raised where the plugin was stuck) and the user's
+    Ctrl-C stay what they are."""
+    if isinstance(exc, RunTimeoutError | PluginFailure) or not plugins_exit(exc):
         return exc
+    if isinstance(exc, SystemExit):
+        what = f"called sys.exit({exc.code!r}): a plugin does not end the run"
+        return PluginFailure(plugin, what, exc)
     return PluginFailure(plugin, f"{type(exc).__name__}: {exc}", exc)
 
 
@@ -115,33 +120,31 @@ class GuardedPlanner:
 
     def __init__(self, inner: Any, plugin: Plugin) -> None:
         self.inner, self.plugin = inner, plugin
-        self._checked: PlannedPath | None = None
 
     def __getattr__(self, name: str) -> Any:  # its counters (replans, fallbacks, ...)
         return getattr(self.inner, name)
 
     def reset(self) -> None:
         """The plugin's reset."""
-        self._checked = None
         try:
             self.inner.reset()
-        except Exception as exc:
+        except BaseException as exc:  # its exit too: the plugin's, not ours
             raise _raised(self.plugin, exc) from None
 
     def replan_now(self) -> None:
         """The plugin's replan_now."""
         try:
             self.inner.replan_now()
-        except Exception as exc:
+        except BaseException as exc:  # its exit too: the plugin's, not ours
             raise _raised(self.plugin, exc) from None
 
     def plan(self, k: int, state: VehicleState, measure: Callable[[], LaneModel]) -> PlanStep:
-        """The plugin's plan, its answer checked when the path is new."""
+        """The plugin's plan, its answer checked (every time: by value, not identity)."""
         try:
             step = self.inner.plan(k, state, measure)
         except PluginFailure:
             raise
-        except Exception as exc:
+        except BaseException as exc:  # its exit too: the plugin's, not ours
             raise _raised(self.plugin, exc) from None
         try:
             path, replanned = step
@@ -149,9 +152,7 @@ class GuardedPlanner:
             raise PluginFailure(
                 self.plugin, f"returned {type(step).__name__}, not a PlanStep(path, replanned)"
             ) from None
-        if path is not self._checked:
-            check_path(self.plugin, path)
-            self._checked = path
+        check_path(self.plugin, path)  # by value, each time: a path may change in place
         return step if isinstance(step, PlanStep) else PlanStep(path, bool(replanned))
 
 
@@ -166,7 +167,7 @@ class HoldingPlanner(GuardedPlanner):
         """The plugin's held_until, checked to be a whole step."""
         try:
             until = self.inner.held_until(k)
-        except Exception as exc:
+        except BaseException as exc:  # its exit too: the plugin's, not ours
             raise _raised(self.plugin, exc) from None
         if isinstance(until, bool) or not isinstance(until, (int, np.integer)):
             raise PluginFailure(self.plugin, f"held_until({k}) returned {until!r}, not a step")
@@ -189,14 +190,14 @@ class GuardedController:
         """The plugin's reset."""
         try:
             self.inner.reset()
-        except Exception as exc:
+        except BaseException as exc:  # its exit too: the plugin's, not ours
             raise _raised(self.plugin, exc) from None
 
     def steer(self, state: VehicleState, path: PlannedPath, replanned: bool) -> float:
         """The plugin's steering command [rad], checked."""
         try:
             command = self.inner.steer(state, path, replanned)
-        except Exception as exc:
+        except BaseException as exc:  # its exit too: the plugin's, not ours
             raise _raised(self.plugin, exc) from None
         try:
             value = float(command)
@@ -239,7 +240,7 @@ class PluginModel(VehicleModel):
         """The plugin's initial state, checked."""
         try:
             state = tuple(float(a) for a in self.impl.initial_state(x, y, yaw, v, steer))
-        except Exception as exc:
+        except BaseException as exc:  # its exit too: the plugin's, not ours
             raise _raised(self._plugin, exc) from None
         self._check(state, "initial_state")
         return state
@@ -265,7 +266,7 @@ class PluginModel(VehicleModel):
         def step(x: State, u: tuple[float, float], dt: float) -> State:
             try:
                 out = tuple(float(a) for a in impl.step(x, u[0], u[1], dt))
-            except Exception as exc:
+            except BaseException as exc:  # its exit too: the plugin's, not ours
                 raise _raised(self._plugin, exc) from None
             check(out, "step")
             return out
@@ -281,7 +282,7 @@ class PluginModel(VehicleModel):
             def guarded(x: State) -> VehicleState:
                 try:
                     vs = read(x)
-                except Exception as exc:
+                except BaseException as exc:  # its exit too: the plugin's, not ours
                     raise _raised(plugin, exc) from None
                 if not isinstance(vs, VehicleState):
                     raise PluginFailure(plugin, f"read returned {type(vs).__name__}")

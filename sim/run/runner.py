@@ -81,17 +81,37 @@ def run_scenario(
         runs every step in Python (the same record: a test compares the two).
     """
     deadline = None if timeout is None else time.monotonic() + timeout
-    staging = _staging(Path(output), force) if output is not None else None
+    target = Path(output).absolute() if output is not None else None  # before any plugin runs
+    staging = _staging(target, force) if target is not None else None
+    cwd = os.getcwd()
     try:
         with _watchdog(timeout):
             run = _run(sc, deadline, metrics, road, fast)
-        if staging is not None:
+        _same_folder(sc, cwd)
+        if staging is not None and target is not None:
             write_outputs(staging, sc, run)
-            _replace(staging, Path(output))  # type: ignore[arg-type]
+            _replace(staging, target)
     finally:
+        if os.getcwd() != cwd:
+            os.chdir(cwd)
         if staging is not None and staging.exists():
             shutil.rmtree(staging, ignore_errors=True)
     return run
+
+
+def _same_folder(sc: Scenario, cwd: str) -> None:
+    """A run's plugins left the working folder where it was: one that changed it is the
+    plugin's error (ldmsim's relative paths would land elsewhere)."""
+    now = os.getcwd()
+    if now != cwd:
+        from sim.config.errors import PluginRunError
+        from sim.config.scenario import plugins_of
+
+        who = ", ".join(f"{role} {p.entry}" for role, p in plugins_of(sc).items()) or "a part"
+        raise PluginRunError(
+            f"error in {who}: the run changed the working folder from {cwd} to {now} "
+            "(a plugin must not chdir)"
+        )
 
 
 @contextlib.contextmanager
@@ -225,6 +245,10 @@ def from_interrupt(exc: BaseException) -> bool:
     """Whether ``exc`` was raised because of a Ctrl-C: its cause or context chain holds a
     ``KeyboardInterrupt`` (numba hands one back as a ``SystemError`` when the signal
     arrives inside compiled code). Handlers that record errors and go on re-raise these."""
+    from sim.config.errors import PluginRunError
+
+    if isinstance(exc, PluginRunError):  # a plugin's own KeyboardInterrupt is its error
+        return False
     seen: BaseException | None = exc
     for _ in range(8):
         if isinstance(seen, KeyboardInterrupt):

@@ -159,3 +159,30 @@ class Calibrated(MidlanePlanner):
         columns = int(samples.U.shape[1])  # type: ignore[attr-defined]
         cls.seen.append(columns)
         return {"period": 15}
+
+
+class Exits(Eager):
+    """At step 30 leaves the way ``how`` says: ``exit0`` / ``exit3`` (sys.exit), ``keyboard``
+    (raises KeyboardInterrupt itself), ``generator`` (GeneratorExit), ``chdir`` (changes the
+    working folder and goes on)."""
+
+    def __init__(self, how: str = "exit0") -> None:
+        super().__init__()
+        self.how = how
+
+    def plan(self, k: int, state: VehicleState, measure: Callable[[], LaneModel]) -> PlanStep:
+        if k == 30:
+            import os
+            import sys
+
+            if self.how == "exit0":
+                sys.exit(0)
+            if self.how == "exit3":
+                sys.exit(3)
+            if self.how == "keyboard":
+                raise KeyboardInterrupt
+            if self.how == "generator":
+                raise GeneratorExit
+            if self.how == "chdir":
+                os.chdir("/")
+        return super().plan(k, state, measure)

@@ -5,6 +5,8 @@ reported as the plugin's, naming it."""
 from __future__ import annotations
 
 import json
+import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -312,3 +314,47 @@ def test_a_plugin_sweep_on_dask_workers_imports_it_there_or_says_it_cannot(
 
     pd.testing.assert_frame_equal(rows("dask"), rows("local"), check_like=True)
     assert sorted(rows("dask")["status"]) == ["failed", "ok"]
+
+
+def _plugin_file(tmp_path: Path, planner: str) -> Path:
+    text = (ROOT / "scenarios" / "smoke" / "s_curve_midlane_pure_pursuit.toml").read_text()
+    text = text.replace("../../maps", str(ROOT / "maps"))
+    text = re.sub(r"\[planner\][^\[]*", f"[planner]\n{planner}\n", text)
+    f = tmp_path / "s.toml"
+    f.write_text(text)
+    return f
+
+
+@pytest.mark.parametrize("how", ["exit0", "exit3", "keyboard", "generator", "chdir"])
+def test_a_plugin_never_ends_ldmsims_process_nor_turns_a_gate_green(
+    how: str, tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """sys.exit(0) in a planner turned `check` green without a JUnit file and `run` exit 0
+    without metrics; its own KeyboardInterrupt was the user's Ctrl-C (130), GeneratorExit a
+    traceback, os.chdir put the run's files in another folder. Each is the plugin's error
+    now: run exits 4 naming it and the step, and check exits 1 with its JUnit file."""
+    from sim.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    table = f'kind = "python"\nentry = "{CASES}:Exits"\noptions = {{ how = "{how}" }}'
+    f = _plugin_file(tmp_path, table)
+    assert main(["run", str(f), "-o", "out"]) == 4
+    err = capsys.readouterr().err
+    assert f"planner {CASES}:Exits" in err and "internal error" not in err
+    assert os.getcwd() == str(tmp_path)  # the folder the command started in
+    assert not (tmp_path / "out").exists() and not Path("/metrics.json").exists()
+    assert main(["check", str(f), "--junit", "j.xml"]) == 1
+    assert (tmp_path / "j.xml").is_file()
+    assert 'name="end_reason" value="planner_error"' in (tmp_path / "j.xml").read_text()
+
+
+def test_a_plugin_module_that_exits_on_import_is_named(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from sim.cli import main
+
+    (tmp_path / "leaves.py").write_text("import sys\nsys.exit(0)\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    f = _plugin_file(tmp_path, 'kind = "python"\nentry = "leaves:Planner"')
+    assert main(["run", str(f), "-o", str(tmp_path / "out")]) == 2
+    assert "cannot import 'leaves' (SystemExit: 0)" in capsys.readouterr().err
