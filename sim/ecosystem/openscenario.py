@@ -233,14 +233,19 @@ def export_openscenario(
 ) -> ExportedScenario:
     """``ldmsim export openscenario``: the folder ``output`` with the ``.xosc`` and the
     ``.xodr`` of a scenario file or a run folder (the module docstring)."""
-    from sim.ecosystem.output import check_target, staged_folder
+    from sim.ecosystem.output import MARKER, check_target, refuse_inputs, staged_folder
     from sim.ecosystem.source import read_source
 
     out = Path(output)
     check_target(out, force, Path(source), _ours)
     src = read_source(source)
+    refuse_inputs(out, src.inputs())
     name = _file_name(src.name)
     with staged_folder(out, force, Path(source), _ours) as stage:
+        (stage / MARKER).write_text(
+            "written by `ldmsim export openscenario`: --force may replace this folder\n",
+            encoding="utf-8",
+        )
         xodr, origin = _xodr(src, stage)
         scenario, waypoints, vertices, note = build_scenario(src, xodr.name)
         file = stage / f"{name}.xosc"

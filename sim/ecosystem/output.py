@@ -15,7 +15,7 @@ from __future__ import annotations
 import os
 import shutil
 import tempfile
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -30,14 +30,39 @@ def _within(a: Path, b: Path) -> bool:
     return a == b or b in a.parents
 
 
+MARKER = ".ldmsim-export"  # in a folder an export wrote: --force may replace it whole
+
+
+def written_by(target: Path, mark: str) -> bool:
+    """Whether the file ``target`` carries ``mark`` in its first 4 kB (the exports' own:
+    CommonRoad's ``source="ldmsim export commonroad ...``)."""
+    try:
+        with target.open("rb") as f:
+            return mark.encode() in f.read(4096)
+    except OSError:
+        return False
+
+
+def refuse_inputs(target: Path, inputs: Sequence[Path]) -> None:
+    """Refuse ``target`` where it is, holds or lies in one of the source's own files (its
+    net, its map files, the scenario): ``--force`` never replaces what the export reads.
+    Paths are compared resolved (a symlinked folder is the folder it names)."""
+    for p in inputs:
+        if p.exists() and (_within(p, target) or _within(target, p)):
+            raise UserError(
+                f"{target}: -o is, holds or lies in {p}, a file the source uses; write elsewhere"
+            )
+
+
 def check_target(
-    target: Path, force: bool, source: Path | None = None, ours: Ours | None = None
-) -> None:
-    """Refuse ``target`` before any work is done (the module docstring)."""
+    target: Path, force: bool, source: Path | None = None, ours: Ours | None = None,
+    mark: str | None = None,
+) -> None:  # fmt: skip
+    """Refuse ``target`` before any work is done (the module docstring). ``mark``: what an
+    earlier export of this kind wrote into its file (--force replaces only such a file);
+    ``ours``: for a folder, the files it may hold (and the folder must hold ``MARKER``)."""
     if source is not None and (_within(source, target) or _within(target, source)):
-        raise UserError(
-            f"{target}: -o is, holds or lies in the source {source}; write elsewhere"
-        )
+        raise UserError(f"{target}: -o is, holds or lies in the source {source}; write elsewhere")
     if _within(Path.cwd(), target):
         raise UserError(f"{target}: -o is the current folder (or holds it); write elsewhere")
     if not target.exists():
@@ -45,12 +70,24 @@ def check_target(
     kind = "folder" if target.is_dir() else "file"
     if not force:
         raise UserError(f"{target}: the {kind} exists (-o); give --force to replace it")
+    if not target.is_dir() and (
+        ours is not None or (mark is not None and not written_by(target, mark))
+    ):
+        what = "a folder an earlier export wrote" if ours is not None else "an earlier export"
+        raise UserError(
+            f"{target}: --force replaces {what}, and this file is not one; write elsewhere"
+        )
     if target.is_dir() and ours is not None:
-        other = sorted(p.name for p in target.iterdir() if not ours(p))
+        other = sorted(p.name for p in target.iterdir() if not ours(p) and p.name != MARKER)
         if other:
             raise UserError(
                 f"{target}: --force replaces an earlier export, but the folder also holds "
                 f"{', '.join(other[:3])}{' ...' if len(other) > 3 else ''}; write elsewhere"
+            )
+        if any(target.iterdir()) and not (target / MARKER).is_file():
+            raise UserError(
+                f"{target}: --force replaces a folder an earlier export wrote (it holds "
+                f"{MARKER}), and this one is not; write elsewhere"
             )
 
 

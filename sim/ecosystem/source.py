@@ -45,6 +45,15 @@ class Source:
     driven: Driven | None
     planner: str  # the scenario's planner kind (a plugin's name included)
 
+    def inputs(self) -> list[Path]:
+        """The files this source reads: the scenario (or run folder), its net and the
+        map's files beside it (an export's ``-o`` never replaces one of them)."""
+        from sim.config import map_meta
+
+        out = [self.path, self.net, map_meta.meta_path(self.net)]
+        alignment = self.net.parent / "alignment.toml"
+        return [*out, alignment] if alignment.exists() else out
+
     @property
     def dt(self) -> float:
         return float(self.scenario.dt)

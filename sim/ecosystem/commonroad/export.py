@@ -25,6 +25,8 @@ FloatArray = NDArray[np.float64]
 #: a 2 m chord sits 5 mm inside an R 100 m arc)
 EXPORT_SPACING = 2.0
 EXPORT_BEHIND = 10.0  # [m] of the route exported behind the start (the body's overhang)
+#: the file's ``source`` begins so: ``--force`` replaces only a file that says it
+EXPORT_MARK = "ldmsim export commonroad"
 COUNTRY = "ZAM"  # CommonRoad's code for a made-up country (the road is not a real place's)
 
 
@@ -318,19 +320,20 @@ def export_commonroad(
 
     from commonroad.common.file_writer import CommonRoadFileWriter, OverwriteExistingFile
 
-    from sim.ecosystem.output import check_target, schema_errors, staged_file
+    from sim.ecosystem.output import check_target, refuse_inputs, schema_errors, staged_file
     from sim.ecosystem.source import read_source
 
     out = Path(output)
     if out.is_dir():
         raise UserError(f"{out}: is a folder; -o names the CommonRoad .xml file to write")
-    check_target(out, force, Path(source))
+    check_target(out, force, Path(source), mark=EXPORT_MARK)
     src = read_source(source)
+    refuse_inputs(out, src.inputs())
     scenario, problems, done = commonroad_scenario(src, neighbours)
     with staged_file(out, force, Path(source)) as file:
         writer = CommonRoadFileWriter(
             scenario, problems, author="ldmsim", affiliation="",
-            source=f"ldmsim export commonroad {Path(source).name}"
+            source=f"{EXPORT_MARK} {Path(source).name}"
             + (f" (the run ended: {done.ended})" if done.ended else ""),
             tags=sorted(scenario.tags, key=lambda t: t.value),  # a set: one order every time
             location=scenario.location,

@@ -178,3 +178,56 @@ def test_a_plugins_scenario_exports_without_its_plugin(tmp_path: Path) -> None:
     root = ET.parse(done.xosc).getroot()
     props = {p.get("name"): p.get("value") for p in root.iter("Property")}
     assert props["ldmsim_planner"] == "not_installed_planner"
+
+
+def test_force_replaces_only_an_earlier_export_never_an_input_or_a_foreign_file(
+    tmp_path: Path,
+) -> None:
+    """``--force`` replaced the scenario's own net (also through a symlinked folder), a
+    foreign .xml, and a foreign file with a folder. It replaces only what an earlier
+    export wrote: a CommonRoad file whose source says ldmsim, a folder with the marker."""
+    import shutil
+
+    from sim.config.errors import UserError
+    from sim.ecosystem.commonroad import export_commonroad
+    from sim.ecosystem.output import MARKER
+
+    maps = tmp_path / "maps"
+    shutil.copytree(ROOT / "maps" / "s_curve", maps / "s_curve")
+    scen = tmp_path / "s.toml"
+    scen.write_text((SMOKE / "s_curve_midlane_pure_pursuit.toml").read_text().replace(
+        "../../maps", str(maps)))  # fmt: skip
+    net = maps / "s_curve" / "s_curve.net.xml"
+    before = net.read_bytes()
+    (tmp_path / "link").symlink_to(maps / "s_curve")
+    inputs = (net, tmp_path / "link" / "s_curve.net.xml", maps / "s_curve" / "s_curve.map.json")
+    for target in inputs:  # not an earlier export, and a file the source uses: refused
+        with pytest.raises(UserError, match=r"a file the source uses|this file is not one"):
+            export_commonroad(scen, target, force=True)
+    assert net.read_bytes() == before
+    from sim.ecosystem.output import refuse_inputs
+
+    for target in (net, tmp_path / "link", tmp_path / "link" / "s_curve.net.xml"):
+        with pytest.raises(UserError, match="a file the source uses; write elsewhere"):
+            refuse_inputs(target, [net])  # resolved: the symlinked folder holds the net
+    export_commonroad(scen, maps / "s_curve" / "new.xml")  # a new file beside them is fine
+    foreign = tmp_path / "theirs.xml"
+    foreign.write_text("<notes>mine</notes>\n")
+    with pytest.raises(UserError, match=r"--force replaces an earlier export, and this file"):
+        export_commonroad(scen, foreign, force=True)
+    assert foreign.read_text() == "<notes>mine</notes>\n"
+    mine = tmp_path / "mine.xml"
+    export_commonroad(scen, mine)
+    export_commonroad(scen, mine, force=True)  # its own earlier export: replaced
+    # OpenSCENARIO writes a folder: never over a file, nor a folder it did not write
+    with pytest.raises(UserError, match="--force replaces a folder an earlier export wrote"):
+        export_openscenario(scen, foreign, force=True)
+    theirs = tmp_path / "theirs_dir"
+    theirs.mkdir()
+    (theirs / "a.xosc").write_text("<OpenSCENARIO/>")
+    with pytest.raises(UserError, match=rf"this one is not.*|holds {MARKER}"):
+        export_openscenario(scen, theirs, force=True)
+    done = export_openscenario(scen, tmp_path / "x")
+    assert (tmp_path / "x" / MARKER).is_file()
+    export_openscenario(scen, tmp_path / "x", force=True)  # its own: replaced
+    assert done.xosc.is_file()
