@@ -52,8 +52,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     try:
         args = build_parser().parse_args(argv)  # argparse's own exits (--help, usage) pass
-        from sim.config.errors import watch_interrupts
+        from sim.config.errors import UserError, watch_interrupts
 
+        out = getattr(args, "output", None)
+        if isinstance(out, str) and not out.strip():  # '' would be the current folder
+            raise UserError(f"-o {out!r}: give the folder or file to write")
         watch_interrupts()
         try:
             return int(args.func(args))

@@ -68,6 +68,9 @@ class Source:
         return np.column_stack((x + ahead * np.cos(yaw), y + ahead * np.sin(yaw)))
 
 
+MIN_EXPORT_STEPS = 2  # a run's steps an export's trajectory needs
+
+
 def read_source(path: str | Path) -> Source:
     """A scenario file (``.toml``) or a run folder of ``ldmsim run``."""
     from sim.config.scenario import from_dict
@@ -97,9 +100,20 @@ def read_source(path: str | Path) -> Source:
             f["t"].to_numpy(float) if "t" in f.columns else np.arange(len(f)) * float(sc.dt),
             dtype=np.float64,
         )
+        ended = run.metrics.get("end_reason", "unknown")
+        if not isinstance(ended, str) or not ended.isidentifier():  # "nan", null, a number
+            raise UserError(
+                f"{p / 'metrics.json'}: end_reason = {ended!r} is no ending of a run "
+                "(completed, left_lane, ...)"
+            )
+        if len(f) < MIN_EXPORT_STEPS:
+            raise UserError(
+                f"{p / 'timeseries.parquet'}: the run has {len(f)} step(s); an export needs at "
+                f"least {MIN_EXPORT_STEPS} (a trajectory, not a point)"
+            )
         driven = Driven(
             t, f["x"].to_numpy(float), f["y"].to_numpy(float), f["yaw"].to_numpy(float),
-            f["v"].to_numpy(float), steer, str(run.metrics.get("end_reason", "unknown")),
+            f["v"].to_numpy(float), steer, ended,
         )  # fmt: skip
         for name in ("t", "x", "y", "yaw", "v"):
             if not np.all(np.isfinite(getattr(driven, name))):

@@ -21,7 +21,7 @@ from sim.batch.search.spec import (
     SearchFile,
     SearchSpec,
 )
-from sim.batch.sweep import known_key, read_base, road_table
+from sim.batch.sweep import check_keys, known_key, read_base, road_table
 from sim.config.bounds import Bound, parse_bounds
 from sim.config.catalog import unknown_metric
 from sim.config.errors import SweepError
@@ -52,6 +52,12 @@ def _param(p: Path, key: str, spec: Any) -> Param:
         ) != len(ch):
             raise SearchError(
                 f"{where}: choices are distinct numbers, strings or booleans; got {ch!r}"[:400]
+            )
+        kinds = {"bool" if isinstance(c, bool) else "str" if isinstance(c, str) else "number"
+                 for c in ch}  # fmt: skip
+        if len(kinds) > 1:
+            raise SearchError(
+                f"{where}: choices are all numbers, all strings or all booleans; got {ch!r}"[:400]
             )
         return Param(key, choices=tuple(ch))
     unknown = set(spec) - {"low", "high", "step", "log"}
@@ -177,8 +183,10 @@ def read_search(path: str | Path) -> SearchSpec:
     road = road_table(p, f.road)
     try:
         base_path, base = read_base(p, "search", spec.base)
+        first = {q.key: q.choices[0] if q.choices else q.low for q in space}
+        check_keys(base, first)  # a list element out of range, a table: before any trial
     except SweepError as exc:
-        raise SearchError(str(exc)) from None
+        raise SearchError(f"{p}: [space] {str(exc).removeprefix(str(p) + ': ')}") from None
     fingerprint = {  # what makes the trials: a resume refuses a change of it (the file's
         # keys as written: a default that moves does not orphan a study)
         "search": {k: v for k, v in data["search"].items() if k not in RESUMABLE},

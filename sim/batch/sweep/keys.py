@@ -8,6 +8,7 @@ import hashlib
 import itertools
 import json
 import math
+import typing
 from collections.abc import Iterable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -152,8 +153,11 @@ def known_key(dotted: str) -> str | None:
             model = _Any
         elif isinstance(ann, type) and issubclass(ann, BaseModel):
             model = ann
-        else:
+        elif typing.get_origin(ann) is dict or ann is dict:
             return None  # a table of free keys (expect)
+        else:
+            where = ".".join(parts[: i + 1])
+            return f"'{where}' is a value, not a table: '{'.'.join(parts[i + 1 :])}' names nothing"
     return None
 
 
@@ -214,6 +218,18 @@ def split_road(values: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
     road = {k[len(PREFIX) :]: v for k, v in values.items() if k.startswith(PREFIX)}
     rest = {k: v for k, v in values.items() if not k.startswith(PREFIX)}
     return road, rest
+
+
+def check_keys(base: dict[str, Any], values: dict[str, Any]) -> None:
+    """The dotted scenario keys of ``values`` can be set on ``base`` (a list element in
+    range, a table where a table is): a SweepError naming the key otherwise, before any
+    run (a search's every trial failed on such a key)."""
+    _, keys = split_road(values)
+    d = copy.deepcopy(base)
+    for k in keys:
+        _with_list(d, k)
+    for k, v in keys.items():
+        _set(d, k, v)
 
 
 def build_run(

@@ -67,7 +67,17 @@ def _journal_rows(journal: Path) -> list[dict[str, Any]]:
     if not journal.is_file():
         return []
     rows = []
-    for line in journal.read_text(encoding="utf-8").splitlines():
+    lines = journal.read_bytes().splitlines()
+    for i, raw in enumerate(lines, 1):
+        try:
+            line = raw.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            if i == len(lines):  # the last line, cut by a kill inside a character
+                continue
+            raise SweepError(
+                f"{journal}: line {i} is not UTF-8 text (byte {exc.start}); this is no "
+                "journal ldmsim wrote: move it aside"
+            ) from None
         try:
             row = json.loads(line)
         except ValueError:

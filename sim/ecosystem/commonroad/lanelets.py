@@ -161,6 +161,8 @@ def read_lanelets(path: Path) -> tuple[Any, dict[int, RawLanelet]]:
                 raise MapError(
                     f"{path}: lanelet {lane.id} links to lanelet {other}, not in the file"
                 )
+        if lane.id in lane.successors or lane.id in lane.predecessors:
+            raise MapError(f"{path}: lanelet {lane.id} is its own successor or predecessor")
     return root, lanelets
 
 

@@ -423,11 +423,8 @@ def _from_problem(
         notes.append(f"{problem.goal_unread}: the scenario drives on to the route's end")
     _stop(centre, length, lanes, route, problem, start, speed, half, route_table, notes)
     if problem.goal_time is not None:
-        try:
-            dt = float(root.get("timeStepSize", "nan"))
-        except ValueError:
-            dt = math.nan
-        if math.isfinite(dt) and dt > 0.0 and problem.goal_time * dt <= 86400.0:
+        dt = _time_step(src, root)
+        if dt is not None and problem.goal_time * dt <= 86400.0:
             duration = problem.goal_time * dt
             shortest = MIN_STEPS * DT
             if duration < shortest:
@@ -440,6 +437,21 @@ def _from_problem(
     return speed
 
 
+def _time_step(src: Path, root: Any) -> float | None:
+    """The file's ``timeStepSize`` [s] (None: it gives none); one that is no positive
+    finite number is refused, as a scenario's ``dt`` would be."""
+    text = root.get("timeStepSize")
+    if text is None:
+        return None
+    try:
+        dt = float(text)
+    except ValueError:
+        dt = math.nan
+    if not (math.isfinite(dt) and 0.0 < dt <= 60.0):
+        raise MapError(f"{src}: timeStepSize = {text!r}: allowed a number of seconds in (0, 60]")
+    return dt
+
+
 def _moved_onto_the_lane(
     centre: FloatArray, start: float, off: float, heading: float, notes: list[str]
 ) -> None:
@@ -448,6 +460,10 @@ def _moved_onto_the_lane(
     s0 = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(centre, axis=0).T))))
     i = min(int(np.searchsorted(s0, start, side="right")) - 1, len(centre) - 2)
     lane = math.atan2(*(centre[i + 1] - centre[i])[::-1])
+    if not math.isfinite(heading):
+        notes.append(
+            "the initial state gives no finite orientation: the scenario starts along the lane"
+        )
     turn = abs(math.degrees(wrap(heading - lane))) if math.isfinite(heading) else 0.0
     if off > START_MOVE or turn > START_TURN:
         notes.append(

@@ -26,6 +26,11 @@ class DaskPool:
                 raise PoolError(
                     f"--scheduler {scheduler}: no dask scheduler answers there ({exc})"[:300]
                 ) from None
+            except (ValueError, TypeError) as exc:  # distributed's own parse of the address
+                raise PoolError(
+                    f"--scheduler {scheduler!r}: not a scheduler address, e.g. "
+                    f"tcp://host:8786 ({exc})"[:300]
+                ) from None
         else:
             self._cluster = LocalCluster(
                 n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None

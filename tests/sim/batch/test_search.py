@@ -595,3 +595,26 @@ def test_a_new_search_refuses_a_folder_with_rows_and_a_failed_start_leaves_no_st
     with pytest.raises(Exception, match="no dask scheduler answers"):
         run_search(spec, empty, executor="dask", scheduler="tcp://127.0.0.1:9")
     assert not (empty / "study.db").exists()  # a retry needs no --resume
+
+
+@pytest.mark.parametrize(
+    ("space", "match"),
+    [
+        ('"planner.node_distances.7" = { low = 20.0, high = 60.0 }',
+         r"\[space\] axis 'planner.node_distances.7': the base scenario's list has 3 elements"),
+        ('"speed.value.x" = { low = 1.0, high = 2.0 }',
+         r"'speed.value' is a value, not a table: 'x' names nothing"),
+        ('"controller.kind" = { choices = [15.0, "a"] }',
+         r"choices are all numbers, all strings or all booleans"),
+    ],
+)  # fmt: skip
+def test_a_space_key_every_trial_would_fail_on_is_named_before_the_first(
+    tmp_path: Path, space: str, match: str
+) -> None:
+    """A [space] key naming a list element out of range, or into a value that is no
+    table, failed every trial and the search exited 1 with "every trial failed"; mixed
+    choices were taken. Each is one line naming the file and the key, before any trial."""
+    f = _file(tmp_path, space, name="bad.toml")
+    with pytest.raises(SearchError, match=match) as err:
+        read_search(f)
+    assert str(err.value).startswith(str(f)) and "\n" not in str(err.value)

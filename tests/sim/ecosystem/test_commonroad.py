@@ -690,3 +690,34 @@ def test_a_lanelet_that_widens_keeps_its_real_width_in_the_road(tmp_path: Path) 
     assert len(meta["lane_widths"]["forward"]) >= 400  # every lanelet vertex
     assert "vary in width" in " | ".join(done.notes)  # the SUMO lane's one width is said
 
+
+
+@pytest.mark.parametrize(
+    ("edit", "match"),
+    [
+        (('timeStepSize="0.1"', 'timeStepSize="0"'), r"timeStepSize = '0': allowed a number"),
+        (('timeStepSize="0.1"', 'timeStepSize="nan"'), r"timeStepSize = 'nan'"),
+        (('timeStepSize="0.1"', 'timeStepSize="-0.1"'), r"timeStepSize = '-0.1'"),
+        (("<successor ref=\"11\"/>", "<successor ref=\"10\"/>"), r"lanelet 10 is its own succ"),
+    ],
+)
+def test_an_import_checks_its_timing_and_links_as_run_checks_a_scenario(
+    tmp_path: Path, edit: tuple[str, str], match: str
+) -> None:
+    src = tmp_path / "bad.xml"
+    write_commonroad(src, centre_line([(300.0, 0.0)]))
+    text = src.read_text()
+    assert edit[0] in text, edit[0]
+    src.write_text(text.replace(*edit, 1))
+    with pytest.raises(MapError, match=match):
+        import_commonroad(src, tmp_path / "out")
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_nan_initial_orientation_is_said(tmp_path: Path) -> None:
+    src = tmp_path / "o.xml"
+    write_commonroad(src, centre_line([(300.0, 0.0)]))
+    src.write_text(re.sub(r"(<orientation>\s*<exact>)[^<]*(</exact>)", r"\1nan\2",
+                          src.read_text(), count=1))  # fmt: skip
+    done = import_commonroad(src, tmp_path / "out")
+    assert "no finite orientation: the scenario starts along the lane" in " | ".join(done.notes)

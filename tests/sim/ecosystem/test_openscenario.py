@@ -231,3 +231,32 @@ def test_force_replaces_only_an_earlier_export_never_an_input_or_a_foreign_file(
     assert (tmp_path / "x" / MARKER).is_file()
     export_openscenario(scen, tmp_path / "x", force=True)  # its own: replaced
     assert done.xosc.is_file()
+
+
+def test_an_export_refuses_a_run_it_cannot_use_naming_it(tmp_path: Path) -> None:
+    """A run of one step gave exit 3 in both exports; a NaN end_reason was written into
+    the .xosc as value="nan"."""
+    import json
+    import shutil
+
+    import pandas as pd
+
+    from sim.config.errors import UserError
+    from sim.ecosystem.commonroad import export_commonroad
+    from sim.run.runner import run_scenario
+
+    run = tmp_path / "run"
+    run_scenario(load(SMOKE / "s_curve_midlane_pure_pursuit.toml"), output=run)
+    one = tmp_path / "one"
+    shutil.copytree(run, one)
+    pd.read_parquet(one / "timeseries.parquet").iloc[:1].to_parquet(one / "timeseries.parquet")
+    for export in (export_commonroad, export_openscenario):
+        with pytest.raises(UserError, match=r"the run has 1 step\(s\); an export needs at least 2"):
+            export(one, tmp_path / "x.xml" if export is export_commonroad else tmp_path / "x")
+    nan = tmp_path / "nan"
+    shutil.copytree(run, nan)
+    m = json.loads((nan / "metrics.json").read_text())
+    m["end_reason"] = float("nan")
+    (nan / "metrics.json").write_text(json.dumps(m))
+    with pytest.raises(UserError, match=r"metrics.json: end_reason = nan is no ending of a run"):
+        export_openscenario(nan, tmp_path / "y")
