@@ -241,7 +241,8 @@ ENTRIES = st.one_of(
         [
             f"{CASES}:Midlane", f"{CASES}:RaisesAt", f"{CASES}:Bad", f"{CASES}:Mutates",
             f"{CASES}:NoPlan", f"{CASES}:PointMass", f"{CASES}:BadFields", f"{CASES}:Nope",
-            f"{CASES}:SteersNaN", f"{CASES}:Eager", f"{CASES}:Exits", f"{CASES}",
+            f"{CASES}:SteersNaN", f"{CASES}:Eager", f"{CASES}:Exits", f"{CASES}:ReadsBad",
+            f"{CASES}",
             "os.path:join",
             "zz_no_such_module:X", ":X", "a:", f"{CASES}:Midlane.Options", "",
         ]

@@ -210,6 +210,34 @@ class GuardedController:
         return value
 
 
+#: what a car's read-out can be (|value| at most): beyond, a model of one's own is broken
+#: (a unit slip, an overflow) and ldmsim's planners and metrics would be fed garbage
+READ_LIMITS: dict[str, float] = {
+    "x": 2e7, "y": 2e7,  # [m] half the Earth's circumference
+    "yaw": 1e4,  # [rad] unwrapped: some thousand turns
+    "v": 150.0,  # [m/s] 540 km/h
+    "steer": 1.6,  # [rad] past a right angle
+    "vy": 150.0,  # [m/s]
+    "yaw_rate": 20.0,  # [rad/s] three turns a second
+}  # fmt: skip
+
+
+def check_read(plugin: Plugin, vs: VehicleState) -> None:
+    """A model's read-out as ldmsim uses it: real finite numbers within ``READ_LIMITS``."""
+    for name, limit in READ_LIMITS.items():
+        value = getattr(vs, name)
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)):
+            raise PluginFailure(
+                plugin, f"read returned {name} = {value!r}, not a real number"[:200]
+            )
+        number = float(value)
+        if not math.isfinite(number) or abs(number) > limit:
+            raise PluginFailure(
+                plugin, f"read returned {name} = {value!r}: allowed a finite number within "
+                f"+-{limit:g}"
+            )  # fmt: skip
+
+
 @dataclass(frozen=True)
 class PluginModel(VehicleModel):
     """A vehicle-model plugin behind the interface of :class:`sim.world.vehicle.VehicleModel`
@@ -286,6 +314,7 @@ class PluginModel(VehicleModel):
                     raise _raised(plugin, exc) from None
                 if not isinstance(vs, VehicleState):
                     raise PluginFailure(plugin, f"read returned {type(vs).__name__}")
+                check_read(plugin, vs)
                 return vs
 
             return guarded

@@ -186,3 +186,25 @@ class Exits(Eager):
             if self.how == "chdir":
                 os.chdir("/")
         return super().plan(k, state, measure)
+
+
+class ReadsBad(PointMass):
+    """A model whose read-out goes wrong after 2 s of driving: ``how`` = ``nan`` (a NaN yaw
+    rate), ``huge`` (a speed of 1e12 m/s), ``text`` (a string yaw rate)."""
+
+    def __init__(self, how: str = "nan") -> None:
+        super().__init__()
+        self.how, self.reads = how, 0
+
+    def read(self, s: tuple[float, ...]) -> VehicleState:
+        self.reads += 1
+        x, y, yaw, v, st = s
+        rate = v * math.tan(st) / self.wheelbase
+        if self.reads > 40:
+            if self.how == "nan":
+                rate = math.nan
+            elif self.how == "huge":
+                v = 1e12
+            elif self.how == "text":
+                rate = "fast"  # type: ignore[assignment]
+        return VehicleState(x, y, yaw, v, st, 0.0, rate)

@@ -358,3 +358,18 @@ def test_a_plugin_module_that_exits_on_import_is_named(
     f = _plugin_file(tmp_path, 'kind = "python"\nentry = "leaves:Planner"')
     assert main(["run", str(f), "-o", str(tmp_path / "out")]) == 2
     assert "cannot import 'leaves' (SystemExit: 0)" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("how", "said"), [
+    ("nan", "read returned yaw_rate = nan: allowed a finite number within +-20"),
+    ("huge", "read returned v = 1000000000000.0: allowed a finite number within +-150"),
+    ("text", "read returned yaw_rate = 'fast', not a real number"),
+])  # fmt: skip
+def test_a_vehicle_models_read_out_is_checked_every_time(how: str, said: str) -> None:
+    """A NaN or 1e12 read-out became "no path can be planned even on the mid-lane" (exit
+    3), a string a UFuncTypeError: each is the model's error now, naming it and the step."""
+    sc = _scenario(vehicle={"model": "python", "entry": f"{CASES}:ReadsBad",
+                            "options": {"how": how}})  # fmt: skip
+    who = rf"error in vehicle {CASES}:ReadsBad at step \d+ "
+    with pytest.raises(PluginRunError, match=who + rf".*{re.escape(said)}"):
+        run_scenario(sc)
