@@ -146,18 +146,28 @@ class FMUController:
             if (m := PREVIEW.match(s))
         ]
         folder = extract(str(path))
-        self._fmu = FMU2Slave(
-            guid=md.guid,
-            unzipDirectory=folder,
-            modelIdentifier=md.coSimulation.modelIdentifier,
-            instanceName="ldmsim",
-        )
-        self._fmu.instantiate()
+        try:
+            self._fmu = FMU2Slave(
+                guid=md.guid,
+                unzipDirectory=folder,
+                modelIdentifier=md.coSimulation.modelIdentifier,
+                instanceName="ldmsim",
+            )
+            self._fmu.instantiate()
+        except BaseException:  # a broken FMU leaves no extracted copy in TMPDIR
+            shutil.rmtree(folder, ignore_errors=True)
+            raise
         self._started = False
-        weakref.finalize(self, _free, self._fmu, folder)
+        # freed when the run ends (close), not at the interpreter's exit: fmpy's library
+        # and the FMU's own runtime go in their order while both are still whole
+        self._free = weakref.finalize(self, _free, self._fmu, folder)
         self._k = 0
         self._hint = 0
         self._command = 0.0
+
+    def close(self) -> None:
+        """Terminate and free the FMU instance and remove its extracted files (once)."""
+        self._free()
 
     def reset(self) -> None:
         """A fresh start of the FMU and of the step count."""

@@ -85,7 +85,7 @@ def run_scenario(
     staging = _staging(target, force) if target is not None else None
     cwd = os.getcwd()
     try:
-        with _watchdog(timeout):
+        with _watchdog(timeout, sc.source or sc.name):
             run = _run(sc, deadline, metrics, road, fast)
         _same_folder(sc, cwd)
         if staging is not None and target is not None:
@@ -115,7 +115,7 @@ def _same_folder(sc: Scenario, cwd: str) -> None:
 
 
 @contextlib.contextmanager
-def _watchdog(timeout: float | None) -> Iterator[None]:
+def _watchdog(timeout: float | None, name: str = "the run") -> Iterator[None]:
     """The run's deadline for code that never returns to the loop's checks (a plugin that
     hangs in Python): SIGALRM raises :class:`RunTimeoutError` where it is stuck. Only in
     the main thread of a POSIX process (a dask worker's thread keeps the loop's checks)."""
@@ -130,7 +130,9 @@ def _watchdog(timeout: float | None) -> Iterator[None]:
     assert timeout is not None
 
     def fire(signum: int, frame: Any) -> None:
-        raise RunTimeoutError(f"run abandoned after {timeout:g} s: timeout (still running)")
+        raise RunTimeoutError(
+            f"{name}: run abandoned after {timeout:g} s: timeout (still running{_where(frame)})"
+        )
 
     previous = signal.signal(signal.SIGALRM, fire)
     signal.setitimer(signal.ITIMER_REAL, timeout + 1.0)  # the loop's own check comes first
@@ -139,6 +141,27 @@ def _watchdog(timeout: float | None) -> Iterator[None]:
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0.0)
         signal.signal(signal.SIGALRM, previous)
+
+
+_OURS = tuple(
+    str(Path(__file__).resolve().parents[2] / p) for p in ("sim", "planner", "controllers")
+)
+
+
+def _where(frame: Any) -> str:
+    """Where code that is not ldmsim's was stuck when the deadline fired: the outermost
+    frame of it that ldmsim called (a plugin's method, its file and line), or nothing."""
+    outer = None
+    while frame is not None:
+        if str(frame.f_code.co_filename).startswith(_OURS):
+            if outer is not None:
+                break
+        else:
+            outer = frame
+        frame = frame.f_back
+    if outer is None:
+        return ""
+    return f" in {outer.f_code.co_name} at {outer.f_code.co_filename}:{outer.f_lineno}"
 
 
 RUN_FILES = ("metrics.json", "timeseries.parquet", "scenario.json")
@@ -177,12 +200,25 @@ def _replace(staging: Path, out: Path) -> None:
         shutil.rmtree(old, ignore_errors=True)
 
 
+def _close(parts: Any) -> None:
+    """The run's parts that hold outside resources (an FMU: its instance, its library, its
+    extracted files) let go of them as the run ends."""
+    from sim.run.fmu import FMUController
+
+    inner = getattr(parts.controller, "inner", parts.controller)  # a guarded one's own
+    if isinstance(inner, FMUController):
+        inner.close()
+
+
 def _run(
     sc: Scenario, deadline: float | None, metrics: bool, road: Road | None, fast: bool = True
 ) -> RunOutput:
     if not sc.traffic.enabled:
         s = setup(sc, road=road)
-        result = _simulate(s, deadline, fast=fast)
+        try:
+            result = _simulate(s, deadline, fast=fast)
+        finally:
+            _close(s)
         out = evaluate(result, s.road) if metrics else {}
     else:
         from sim.world.traffic import SumoTraffic
@@ -202,7 +238,10 @@ def _run(
             road.lanes[0] if road.lanes else 0,
         ) as tr:
             s = setup(sc, oncoming=lambda: tr.oncoming_near, road=road)
-            result = _simulate(s, deadline, traffic=tr)
+            try:
+                result = _simulate(s, deadline, traffic=tr)
+            finally:
+                _close(s)
             log = tr.log
         out = evaluate(result, s.road) if metrics else {}
         if metrics:

@@ -86,3 +86,31 @@ def test_a_broken_fmu_table_names_the_key(
     table = {"kind": "fmu", "fmu": str(fmus / "PLateral.fmu"), **edit}
     with pytest.raises(PluginError, match=match):
         run_scenario(_scenario(tmp_path, table))
+
+
+def test_an_fmu_is_freed_when_its_run_ends_and_a_broken_one_leaves_no_files(
+    fmus: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The instance, its library and fmpy's extracted copy go when the run ends (they
+    went at the interpreter's exit, in no order: glibc aborted 1 run in 6 there); an FMU
+    whose instance cannot be made leaves no extracted copy in TMPDIR."""
+    import tempfile
+    import zipfile
+
+    scratch = tmp_path / "tmp"
+    scratch.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(scratch))
+    fmu = {
+        "kind": "fmu", "fmu": str(fmus / "PLateral.fmu"), "fmu_inputs": {"e": "heading_error"},
+        "parameters": {"k_lateral": 0.05, "k_heading": 0.8, "wheelbase": 2.686},
+    }  # fmt: skip
+    run_scenario(_scenario(tmp_path, fmu, stop=600.0))
+    assert list(scratch.iterdir()) == []  # freed and removed with the run, not at exit
+    broken = tmp_path / "Broken.fmu"
+    with zipfile.ZipFile(fmus / "PLateral.fmu") as src, zipfile.ZipFile(broken, "w") as dst:
+        for item in src.infolist():
+            if "binaries" not in item.filename:  # no shared library to instantiate
+                dst.writestr(item, src.read(item.filename))
+    with pytest.raises(Exception):  # noqa: B017  (how it is refused is the FMU tests' own)
+        run_scenario(_scenario(tmp_path, {**fmu, "fmu": str(broken)}))
+    assert list(scratch.iterdir()) == []

@@ -127,7 +127,9 @@ def test_the_run_records_which_plugin_ran(tmp_path: Path) -> None:
 
 
 def test_a_hanging_plugin_is_stopped_by_the_timeout() -> None:
-    with pytest.raises(RunTimeoutError, match="run abandoned after 2 s"):
+    # the message names the scenario and where the plugin was stuck
+    said = r"x.toml: run abandoned after 2 s: timeout \(still running in plan at .*plugin_cases.py"
+    with pytest.raises(RunTimeoutError, match=said):
         run_scenario(_scenario(_py("Hangs")), timeout=2.0)
 
 
