@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import json
 import math
+import shutil
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -61,11 +62,35 @@ def run_search(
     out_dir = Path(out)
     if out_dir.exists() and not out_dir.is_dir():
         raise SearchError(f"{out_dir}: exists and is a file; -o names the search's folder")
+    if not resume and out_dir.is_dir() and not (out_dir / STUDY).exists():
+        other = sorted(p.name for p in out_dir.iterdir() if p.name not in SEARCH_FILES)
+        if other:
+            raise SearchError(
+                f"{out_dir}: holds {', '.join(other[:3])}{' ...' if len(other) > 3 else ''}, "
+                "not a search's files; use another -o"
+            )
+    check_pool(spec, workers, executor)
+    made = not out_dir.exists()
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise SearchError(f"{out_dir}: cannot write here ({exc.strerror or exc})") from None
-    check_pool(spec, workers, executor)
+    try:
+        return _run_search(spec, out_dir, trials, workers, executor, scheduler, resume, progress)
+    except BaseException:
+        if made and not done_keys(out_dir):  # it failed before a trial ended: nothing kept
+            shutil.rmtree(out_dir, ignore_errors=True)
+        raise
+
+
+#: what a search folder holds (a new search takes a folder of nothing else)
+SEARCH_FILES = (STUDY, "runs", "worst", "search.json", ".sweep.lock", "report")
+
+
+def _run_search(
+    spec: SearchSpec, out_dir: Path, trials: int | None, workers: int, executor: str,
+    scheduler: str | None, resume: bool, progress: Progress | None,
+) -> SearchOutcome:  # fmt: skip
     budget = spec.trials if trials is None else trials
     if not 1 <= budget <= MAX_TRIALS:
         raise SearchError(f"--trials {budget}: allowed 1 to {MAX_TRIALS}")

@@ -52,6 +52,29 @@ class Stored:
         )
 
 
+def check_study_file(db: Path) -> None:
+    """``db`` is a study database ldmsim wrote (SQLite, optuna's tables, the ``ldmsim``
+    study), looked at read-only: a zero-byte or foreign file is refused naming it, and left
+    as it was."""
+    import sqlite3
+
+    try:
+        with sqlite3.connect(f"file:{db.resolve()}?mode=ro", uri=True, timeout=DB_TIMEOUT) as con:
+            tables = {r[0] for r in con.execute("select name from sqlite_master")}
+            names = (
+                {r[0] for r in con.execute("select study_name from studies")}
+                if "studies" in tables
+                else set()
+            )
+    except sqlite3.Error as exc:
+        if "locked" in str(exc):
+            raise SearchError(f"{db}: the study database is locked by another process") from None
+        raise SearchError(f"{db}: not a study database of ldmsim ({exc}); move it aside") from None
+    if STUDY_NAME not in names:
+        what = "an empty file" if not tables else f"no '{STUDY_NAME}' study in it"
+        raise SearchError(f"{db}: not a study database of ldmsim ({what}); move it aside")
+
+
 def open_study(db: Path, spec: SearchSpec | None, workers: int, create: bool) -> Any:
     """The study in ``db`` (created when ``create``); a locked or corrupt database is a
     SearchError naming it."""
@@ -72,6 +95,8 @@ def _open(db: Path, spec: SearchSpec | None, workers: int, create: bool, directi
     import sqlalchemy.exc
 
     sampler = make_sampler(spec, workers) if spec is not None else None
+    if not create:
+        check_study_file(db)  # read-only first: optuna writes its schema into what it opens
     try:
         storage = optuna.storages.RDBStorage(
             f"sqlite:///{db.resolve()}", engine_kwargs={"connect_args": {"timeout": DB_TIMEOUT}}

@@ -618,3 +618,40 @@ def test_a_space_key_every_trial_would_fail_on_is_named_before_the_first(
     with pytest.raises(SearchError, match=match) as err:
         read_search(f)
     assert str(err.value).startswith(str(f)) and "\n" not in str(err.value)
+
+
+def test_a_foreign_or_empty_study_file_is_refused_and_left_as_it_was(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """report and --resume on a zero-byte or foreign SQLite study.db wrote optuna's schema
+    into it before they refused; a new search took a folder of other files; a search that
+    failed before a trial left its new folder behind."""
+    from sim.report.search import search_report
+
+    spec = read_search(_file(tmp_path))
+    def foreign(p: Path) -> None:
+        with sqlite3.connect(p) as con:
+            con.execute("create table t (a)")
+
+    for name, make in (("empty", lambda p: p.write_bytes(b"")), ("foreign", foreign)):
+        out = tmp_path / name
+        out.mkdir()
+        db = out / "study.db"
+        make(db)
+        before = db.read_bytes()
+        with pytest.raises(SearchError, match=r"study.db: not a study database of ldmsim"):
+            run_search(spec, out, trials=1, resume=True)
+        (out / "search.json").write_text(json.dumps({"name": "x"}))
+        with pytest.raises(SearchError, match=r"not a study database of ldmsim|search.json"):
+            search_report(out)
+        assert db.read_bytes() == before
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "notes.txt").write_text("mine")
+    with pytest.raises(SearchError, match=r"other: holds notes.txt, not a search's files"):
+        run_search(spec, other, trials=1)
+    fresh = tmp_path / "fresh"
+    monkeypatch.setattr(pool_base, "DASK_CONNECT_TIMEOUT", 0.5)
+    with pytest.raises(Exception, match="no dask scheduler answers"):
+        run_search(spec, fresh, executor="dask", scheduler="tcp://127.0.0.1:9")
+    assert not fresh.exists()  # it failed before a trial: the folder it made is gone
