@@ -33,6 +33,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -162,7 +163,7 @@ def rebuild(
     idx = np.arange(t.size)
     centre = 0.5 * (c["lane_left"] + c["lane_right"])
     y_mid = np.interp(idx, idx[valid], centre[valid])
-    width = float(np.median((c["lane_left"] - c["lane_right"])[valid]))
+    width = _lane_width(drive.source, c, valid)
     mx, my = px - np.sin(heading) * y_mid, py + np.cos(heading) * y_mid
     # resample the mid-lane by distance, smooth, move half a width left: the centre line
     seg = np.hypot(np.diff(mx), np.diff(my))
@@ -257,3 +258,22 @@ def _write_scenario(root: Path, net: Path) -> Path:
     }
     path.write_text(dumps_toml(scenario, note), encoding="utf-8")
     return path
+
+
+def _lane_width(source: str, c: Any, valid: Any) -> float:
+    """The drive's lane width [m]: the median of ``lane_left - lane_right`` where the camera
+    sees the lane, within the widths a map takes (map.toml's ``[map] lane_width``: the
+    drive is named, not a map.toml the user never wrote)."""
+    from sim.mapbuild.build import MapConfig
+
+    width = float(np.median((c["lane_left"] - c["lane_right"])[valid]))
+    meta = MapConfig.model_fields["lane_width"].metadata
+    lo = next(m.ge for m in meta if getattr(m, "ge", None) is not None)
+    hi = next(m.le for m in meta if getattr(m, "le", None) is not None)
+    if not lo <= width <= hi:
+        raise MapError(
+            f"{source}: its lane is {width:.2f} m wide (the median of lane_left - lane_right "
+            f"where the camera sees it); a map's lane is {lo:g}-{hi:g} m"
+        )
+    return width
+

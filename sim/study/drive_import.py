@@ -320,7 +320,7 @@ def import_drive(
     _check_signals(src, sig, v, t, mapping.rate, say or (lambda _: None))
     dt = 1.0 / mapping.rate
     out_t, pa, pb, x, y, frame = _positions(src, sig, v, t, dt, net)
-    valid = _lane_valid(src, sig, v)
+    valid = _lane_valid(src, sig, v, say or (lambda _: None))
     cols, near = _resample(v, t, out_t, x, y, pa, pb, valid)
     _check_motion(src, sig, cols, out_t, x, y, dt)
     return _write_drive(src, mapping, cols, near, output, net, frame, driver)
@@ -381,6 +381,14 @@ def _check_signals(
         )
         v["speed"] = np.maximum(v["speed"], 0.0)
     _check_range(src, "yaw rate", sig["yaw_rate"].column, v["yaw_rate"], 2.0, "deg/s as rad/s?")
+    curving = np.abs(np.nan_to_num(v["lane_curvature"])) > 2e-3  # [1/m] a bend of R < 500 m
+    moving = v["speed"] > 5.0
+    if np.all(v["yaw_rate"] == 0.0) and np.mean(curving & moving) > 0.05:
+        tell(
+            f"{src}: column {sig['yaw_rate'].column!r} (yaw rate) is 0 throughout while the "
+            f"lane curves ({100 * np.mean(curving & moving):.0f} % of the rows beyond 2e-3 1/m "
+            "at speed): a signal not recorded? The calibration reads the car's turning from it"
+        )
     for k in ("lane_left", "lane_right"):
         finite = np.where(np.isfinite(v[k]), v[k], 0.0)
         _check_range(src, k, sig[k].column, finite, 10.0, "mm or cm as m?")
@@ -412,8 +420,11 @@ def _positions(
     return out_t, pa, pb, pa, pb, None
 
 
-def _lane_valid(src: str, sig: dict[str, Signal], v: dict[str, FloatArray]) -> NDArray[np.bool_]:
-    """The samples where the lane camera sees a plausible lane (checked: its sides, some)."""
+def _lane_valid(
+    src: str, sig: dict[str, Signal], v: dict[str, FloatArray], tell: Callable[[str], None]
+) -> NDArray[np.bool_]:
+    """The samples where the lane camera sees a plausible lane (checked: its sides, some;
+    a lane mostly too narrow or too wide to be one is said: a unit, most likely)."""
     left, right = v["lane_left"], v["lane_right"]
     width = left - right
     seen = np.isfinite(left) & np.isfinite(right) & np.isfinite(v["lane_heading"])
@@ -438,6 +449,16 @@ def _lane_valid(src: str, sig: dict[str, Signal], v: dict[str, FloatArray]) -> N
                 f"(declared {sig['lane_left'].unit!r})"
             )
         raise DriveError(f"{src}: the lane camera never sees a lane (every sample masked)")
+    sides = np.isfinite(width) & (left > 0.0) & (right < 0.0)
+    if valid.sum() < 0.5 * sides.sum():
+        w = float(np.median(width[sides]))
+        tell(
+            f"{src}: the lane between columns {sig['lane_left'].column!r} and "
+            f"{sig['lane_right'].column!r} is {w:.3g} m wide (median of the samples with both "
+            f"edges; allowed {MIN_WIDTH:g}-{MAX_WIDTH:g} m): a lane in only "
+            f"{100 * valid.sum() / sides.sum():.0f} % of them; check their unit "
+            f"(declared {sig['lane_left'].unit!r})"
+        )
     return valid
 
 

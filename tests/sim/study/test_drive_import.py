@@ -554,3 +554,44 @@ def test_a_drive_file_names_itself_for_its_direction_its_lane_and_its_curves(
     assert main(["calibrate", str(straight), "-o", str(tmp_path / "p.toml")]) == 2
     err = capsys.readouterr().err.strip().splitlines()[-1]
     assert err.startswith(f"ldmsim: error: {straight}: LDM: 0 samples cannot determine"), err
+
+
+def test_a_lane_mostly_too_wide_and_a_yaw_rate_never_recorded_are_said(
+    original: Path, tmp_path: Path
+) -> None:
+    """Lane edges in the wrong unit for most samples imported as "lane seen in 11 %" with
+    no word, and a yaw rate of 0 throughout without a word while the lane curved: each is
+    a note now (the drive still imports: the rest of it is usable)."""
+    csv = tmp_path / "foreign.csv"
+    frame = _foreign(original, csv, np.random.default_rng(2))
+    wide = (np.arange(len(frame)) // 500) % 5 != 0  # 80 % of the rows (in 5 s blocks): 8 m
+    frame.loc[wide, "LaneEdgePositionLeft"] = 4.0
+    frame.loc[wide, "LaneEdgePositionRight"] = -4.0
+    frame["YawRate"] = 0.0
+    frame.to_csv(csv, index=False)
+    notes: list[str] = []
+    import_drive(csv, read_mapping(_mapping(tmp_path)), tmp_path / "d.parquet", S_CURVE_NET,
+                 say=notes.append)  # fmt: skip
+    said = " | ".join(notes)
+    assert "is 8 m wide (median of the samples with both edges; allowed 2-6 m)" in said
+    assert "check their unit (declared 'm')" in said
+    assert "column 'YawRate' (yaw rate) is 0 throughout while the lane curves" in said
+
+
+def test_a_drive_with_a_lane_no_map_takes_is_named_by_from_drive(
+    original: Path, tmp_path: Path
+) -> None:
+    """map from-drive of a drive with 6 m lanes failed on map.toml, a file the user never
+    wrote; it names the drive and the width now, and writes nothing."""
+    from sim.config.errors import MapError
+    from sim.mapbuild.from_drive import rebuild
+
+    d = drive_file.load_checked(original)
+    cols = dict(d.columns)
+    cols["lane_left"] = cols["lane_left"] + 1.2
+    cols["lane_right"] = cols["lane_right"] - 1.2  # 3.7 + 2.4 m
+    meta = {"map": str(d.map), "direction": str(d.direction)}
+    wide = drive_file.write(tmp_path / "wide.parquet", cols, meta)
+    with pytest.raises(MapError, match=r"wide.parquet: its lane is 6.\d\d m wide .*; a map's lane"):
+        rebuild(wide, tmp_path / "map")
+    assert not (tmp_path / "map").exists()
