@@ -101,6 +101,7 @@ def check_paths(
     """Run the scenarios of files and folders against their bounds (see the module doc)."""
     from sim.config import scenario as scenario_io
     from sim.config.errors import failed_end_reason
+    from sim.run.isolate import run_isolated
     from sim.run.metrics import end_line
     from sim.run.runner import from_interrupt, run_scenario
 
@@ -115,7 +116,10 @@ def check_paths(
             bounds = parse_bounds(sc.expect)
             if not bounds:
                 out(f"{label(f)}: no [expect] bounds; run only")
-            metrics = run_scenario(sc, timeout=timeout).metrics
+            if scenario_io.plugins_of(sc):  # someone else's code: a process of its own
+                metrics = run_isolated(sc, timeout=timeout).metrics
+            else:
+                metrics = run_scenario(sc, timeout=timeout).metrics
         except Exception as exc:  # a broken scenario is reported, the batch goes on
             if from_interrupt(exc):  # a Ctrl-C inside compiled code: the batch stops
                 raise KeyboardInterrupt from exc

@@ -40,17 +40,23 @@ def register(sub: Group) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     from sim.config import scenario as scenario_io
+    from sim.config.scenario import plugins_of
+    from sim.run.isolate import run_isolated
     from sim.run.metrics import end_line
     from sim.run.runner import run_scenario, summary_table
 
     sc = scenario_io.load(args.scenario)
     compile_notice(args)
     out = Path(args.output)
-    run = run_scenario(sc, output=out, timeout=args.timeout, force=args.force)
-    result = run.result
-    print(f"{sc.name}: {result.t[-1]:.1f} s simulated, {result.s[-1] - result.s[0]:.0f} m; "
-          f"{end_line(run.metrics)}")  # fmt: skip
-    print(summary_table(run.metrics))
+    if plugins_of(sc):  # someone else's code: in a process of its own (sim.run.isolate)
+        done = run_isolated(sc, output=out, timeout=args.timeout, force=args.force)
+        metrics, seconds, metres = done.metrics, done.seconds, done.metres
+    else:
+        run = run_scenario(sc, output=out, timeout=args.timeout, force=args.force)
+        metrics, seconds = run.metrics, float(run.result.t[-1])
+        metres = float(run.result.s[-1] - run.result.s[0])
+    print(f"{sc.name}: {seconds:.1f} s simulated, {metres:.0f} m; {end_line(metrics)}")
+    print(summary_table(metrics))
     print(f"wrote {out / 'metrics.json'}, {out / 'timeseries.parquet'}")
     return 0
 

@@ -164,7 +164,8 @@ class Calibrated(MidlanePlanner):
 class Exits(Eager):
     """At step 30 leaves the way ``how`` says: ``exit0`` / ``exit3`` (sys.exit), ``keyboard``
     (raises KeyboardInterrupt itself), ``generator`` (GeneratorExit), ``chdir`` (changes the
-    working folder and goes on)."""
+    working folder and goes on), ``os_exit0`` (ends the process), ``deaf`` (ignores
+    SIGALRM and hangs)."""
 
     def __init__(self, how: str = "exit0") -> None:
         super().__init__()
@@ -185,6 +186,16 @@ class Exits(Eager):
                 raise GeneratorExit
             if self.how == "chdir":
                 os.chdir("/")
+            if self.how == "os_exit0":
+                os._exit(0)
+            if self.how == "deaf":  # deaf to SIGALRM, and busy (stops by itself after 60 s)
+                import signal
+                import time
+
+                signal.signal(signal.SIGALRM, signal.SIG_IGN)
+                t0 = time.monotonic()
+                while time.monotonic() - t0 < 60.0:
+                    pass
         return super().plan(k, state, measure)
 
 

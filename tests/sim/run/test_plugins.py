@@ -327,7 +327,7 @@ def _plugin_file(tmp_path: Path, planner: str) -> Path:
     return f
 
 
-@pytest.mark.parametrize("how", ["exit0", "exit3", "keyboard", "generator", "chdir"])
+@pytest.mark.parametrize("how", ["exit0", "exit3", "keyboard", "generator", "chdir", "os_exit0"])
 def test_a_plugin_never_ends_ldmsims_process_nor_turns_a_gate_green(
     how: str, tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -375,3 +375,25 @@ def test_a_vehicle_models_read_out_is_checked_every_time(how: str, said: str) ->
     who = rf"error in vehicle {CASES}:ReadsBad at step \d+ "
     with pytest.raises(PluginRunError, match=who + rf".*{re.escape(said)}"):
         run_scenario(sc)
+
+
+@pytest.mark.slow
+def test_a_plugin_deaf_to_the_timeout_is_killed_and_named(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A plugin that ignores SIGALRM and hangs ran past --timeout 5 for over 60 s and left
+    its staging folder: its process is killed --timeout + 5 s in, the scenario and the
+    plugin are named, and nothing is left behind."""
+    import time
+
+    from sim.cli import main
+    from sim.run.isolate import TIMEOUT_GRACE
+
+    table = f'kind = "python"\nentry = "{CASES}:Exits"\noptions = {{ how = "deaf" }}'
+    f = _plugin_file(tmp_path, table)
+    t0 = time.monotonic()
+    assert main(["run", str(f), "-o", str(tmp_path / "out"), "--timeout", "1"]) == 2
+    assert time.monotonic() - t0 < 1.0 + TIMEOUT_GRACE + 10.0
+    err = capsys.readouterr().err
+    assert "s.toml: run abandoned after 1 s: timeout" in err and f"planner {CASES}:Exits" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]

@@ -1,0 +1,145 @@
+"""A run with someone else's code in a process of its own: whatever the plugin does, the
+exit is ldmsim's.
+
+The guards (:mod:`sim.run.plugins`) catch every exception a plugin raises, ``sys.exit``
+included; what no guard in the process can catch is a plugin that ends the process itself
+(``os._exit(0)``, a native crash) or that hangs with the signals ignored. ``ldmsim run``
+and ``check`` therefore drive a scenario with plugins in a forked child (the parent keeps
+nothing but a pipe): the child runs it as :func:`sim.run.runner.run_scenario` does and
+sends back its metrics, or the error it raised; the parent
+
+- takes a child that ends without a word as the plugin's error (exit 4, naming it and
+  the exit code or signal);
+- kills a child that passes ``--timeout`` by ``TIMEOUT_GRACE`` (its own deadline comes
+  first) and says which scenario and plugins it was;
+- on Ctrl-C, stops the child and is interrupted itself.
+
+A fork costs a few milliseconds (``bench/plugins.py``); runs of built-in parts stay in
+the process.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from sim.config.errors import PluginRunError, RunTimeoutError, UserError
+
+TIMEOUT_GRACE = 5.0  # [s] past --timeout before the child is killed (its own check first)
+
+
+@dataclass(frozen=True)
+class Isolated:
+    """What an isolated run sends back: its metrics and how far it went."""
+
+    metrics: dict[str, Any]
+    seconds: float  # [s] simulated
+    metres: float  # [m] driven along the route
+
+
+def _who(sc: Any) -> str:
+    from sim.config.scenario import plugins_of
+
+    found = plugins_of(sc)
+    return ", ".join(f"{role} {p.entry}" for role, p in found.items()) or "a part"
+
+
+def _child(conn: Any, sc: Any, timeout: float | None, output: Path | None, force: bool) -> None:
+    from sim.run.runner import run_scenario, strict_json
+
+    code = 0
+    try:
+        run = run_scenario(sc, timeout=timeout, output=output, force=force)
+        r = run.result
+        seconds, metres = float(r.t[-1]), float(r.s[-1] - r.s[0])
+        conn.send(("ok", strict_json(run.metrics), seconds, metres))
+    except BaseException as exc:  # every way out is said to the parent
+        frames = getattr(exc, "frames", "")
+        kind = type(exc) if isinstance(exc, (UserError, PluginRunError)) else None
+        try:
+            conn.send(("error", kind, str(exc), frames, type(exc).__name__))
+        except Exception:  # an error that does not pickle: its words still go
+            conn.send(("error", None, str(exc), frames, type(exc).__name__))
+        code = 1
+    finally:
+        conn.close()
+        os._exit(code)  # the child's own end: no atexit, no finalizer of the parent's
+
+
+def run_isolated(
+    sc: Any, *, timeout: float | None = None, output: str | Path | None = None,
+    force: bool = False,
+) -> Isolated:  # fmt: skip
+    """``run_scenario`` of ``sc`` in a forked child (the module docstring)."""
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("fork")
+    target = Path(output).absolute() if output is not None else None
+    before = _stages(target)
+    recv, send = ctx.Pipe(duplex=False)
+    child = ctx.Process(target=_child, args=(send, sc, timeout, target, force), daemon=True)
+    child.start()
+    send.close()
+    message: Any = None
+    try:
+        wait = None if timeout is None else timeout + TIMEOUT_GRACE
+        message = recv.recv() if recv.poll(wait) else "late"
+    except EOFError:  # it ended without a word
+        message = None
+    except BaseException:  # Ctrl-C: the child goes too
+        _stop(child)
+        raise
+    finally:
+        recv.close()
+    if message is None or message == "late" or message[0] != "ok":
+        _remove_stages(target, before)  # a child that died leaves its staging folder
+    if message == "late":
+        _stop(child)
+        raise RunTimeoutError(
+            f"{sc.source or sc.name}: run abandoned after {timeout:g} s: timeout (the "
+            f"{_who(sc)} did not return; its process was killed)"
+        )
+    child.join()
+    if message is None:
+        code = child.exitcode
+        how = f"signal {-code}" if code is not None and code < 0 else f"exit code {code}"
+        raise PluginRunError(
+            f"error in {_who(sc)}: the run's process ended ({how}) before the run did: a "
+            "plugin must not end the process"
+        )
+    if message[0] == "ok":
+        return Isolated(message[1], message[2], message[3])
+    _, kind, text, frames, name = message
+    if name == "KeyboardInterrupt":  # the user's Ctrl-C reached the child first
+        raise KeyboardInterrupt
+    if kind is PluginRunError:
+        raise PluginRunError(text, frames)
+    if kind is not None:
+        raise kind(text)
+    raise RuntimeError(f"{name}: {text}")  # an ldmsim bug in the child: exit 3, as in-process
+
+
+def _stop(child: Any) -> None:
+    if child.is_alive():
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(child.pid, signal.SIGKILL)
+    child.join(1.0)
+
+
+def _stages(target: Path | None) -> set[Path]:
+    """The staging folders of a run into ``target`` there are now (``.<name>.*``)."""
+    if target is None or not target.parent.is_dir():
+        return set()
+    return set(target.parent.glob(f".{target.name}.*"))
+
+
+def _remove_stages(target: Path | None, before: set[Path]) -> None:
+    import shutil
+
+    for stage in _stages(target) - before:
+        shutil.rmtree(stage, ignore_errors=True)
+
