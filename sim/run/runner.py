@@ -387,6 +387,14 @@ def findings(metrics: dict[str, Any]) -> list[str]:
         )
         more = f" and {len(changes) - 3} more" if len(changes) > 3 else ""
         out.append(f"lanes: {len(changes)} change(s) where the lane ended ({where}{more})")
+    short = [c for c in changes if c.get("needed", 0.0) > c["s_end"] - c["s_start"] + 1.0]
+    if short:
+        c = short[0]
+        out.append(
+            f"lanes: the change on edge {c['edge']} is {c['s_end'] - c['s_start']:.0f} m of the "
+            f"{c['needed']:.0f} m it asks at the lane's speed (its lane ends sooner"
+            f"{'; and ' + str(len(short) - 1) + ' more' if len(short) > 1 else ''})"
+        )
     beyond = metrics.get("beyond_grip_ratio") or 0.0
     if beyond > 0.0:
         out.append(

@@ -21,7 +21,8 @@ the one whose shape continues it, nearest its end), so a lane that begins beside
 climbing lane, the extra lane of a 2+1 road) leaves it where it is. Where the lane ends
 (no connection onward: a merge, a lane drop), the route changes into the nearest lane of
 the same edge that goes on (the left one first), blending from one lane's centre to the
-other's over the last ``MERGE_LENGTH`` of the edge, as a driver changes lanes; each such
+other's over as long as a driver takes it at the lane's speed (:func:`change_length`), at
+most ``MERGE_SHARE`` of the edge; each such
 change is a :class:`LaneChange`. A lane that ends with no lane to merge into is an error
 naming the edge: the route stops there. The lane's shape is the chain of its lane shapes
 and of the junction-internal lanes that connect them (SUMO's ``via`` lanes), with the
@@ -36,6 +37,7 @@ oncoming lane of a two-way road), else nothing.
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -47,7 +49,12 @@ from sim.config.errors import RoadError
 
 FloatArray = NDArray[np.float64]
 DIRECTIONS = ("forward", "backward")
-MERGE_LENGTH = 120.0  # [m] a lane change where the ego's lane ends (5 s at 25 m/s)
+#: a lane change where the ego's lane ends is as long as a driver takes it at the lane's
+#: speed limit: the quintic's peak lateral acceleration (10 sqrt(3) / 3 w / T^2) at most
+#: LANE_CHANGE_ACCEL and its peak jerk (60 w / T^3) at most LANE_CHANGE_JERK, for the offset
+#: w between the two lanes' centres (118 m for 3.5 m at 25 m/s; it was 120 m at any speed)
+LANE_CHANGE_ACCEL = 1.0  # [m/s^2]
+LANE_CHANGE_JERK = 2.0  # [m/s^3]
 MERGE_SHARE = 0.8  # ... at most this share of the edge it happens on
 
 
@@ -61,6 +68,22 @@ class LaneChange:
     edge: str
     from_lane: int
     to_lane: int
+    needed: float = 0.0  # [m] as long as it should be at the lane's speed (0: not known)
+
+
+def change_length(offset: float, speed: float) -> float:
+    """The length [m] of a lane change across ``offset`` [m] at ``speed`` [m/s] within
+    ``LANE_CHANGE_ACCEL`` and ``LANE_CHANGE_JERK`` (the quintic smoothstep of :func:`_blend`).
+
+    >>> round(change_length(3.5, 25.0))
+    118
+    """
+    w = abs(offset)
+    seconds = max(
+        math.sqrt(10.0 * math.sqrt(3.0) / 3.0 * w / LANE_CHANGE_ACCEL),
+        (60.0 * w / LANE_CHANGE_JERK) ** (1.0 / 3.0),
+    )
+    return speed * seconds
 
 
 @dataclass(frozen=True)
@@ -331,6 +354,7 @@ def lane_shape(
     pts: list[tuple[float, float]] = []
     widths: list[float] = []
     spans: list[tuple[int, int, int]] = []  # (first point, last point, edge index) of merges
+    need: dict[int, float] = {}  # edge index -> [m] the length its lane change asks
 
     def add(shape: list[tuple[float, float]], width: float | list[float]) -> None:
         ws = width if isinstance(width, list) else [width] * len(shape)
@@ -345,7 +369,9 @@ def lane_shape(
         if i in merged:
             out = merged[i]
             other = e.getLanes()[out]
-            length = min(MERGE_LENGTH, MERGE_SHARE * float(e.getLength()))
+            end_a, end_b = np.asarray(ln.getShape()[-1]), np.asarray(other.getShape()[-1])
+            needed = change_length(float(np.hypot(*(end_b - end_a))), float(ln.getSpeed()))
+            length = min(needed, MERGE_SHARE * float(e.getLength()))
             shape, ws = _blend(
                 ln.getShape(), other.getShape(), ln.getWidth(), other.getWidth(), length
             )
@@ -353,6 +379,7 @@ def lane_shape(
             add(shape, ws)
             n_blend = round(length)
             spans.append((max(first, len(pts) - 1 - n_blend), len(pts) - 1, i))
+            need[i] = needed
         else:
             add(ln.getShape(), float(ln.getWidth()))
         if i + 1 < len(edges):
@@ -373,6 +400,7 @@ def lane_shape(
             edges[i].getID(),
             lanes[i],
             merged[i],
+            round(need[i], 3),
         )
         for a, b, i in spans
     )

@@ -50,8 +50,9 @@ MAX_ROUTE_LENGTH = 1_000_000.0  # [m] a route longer than 1000 km is a typo (8 b
 _SAVGOL_WINDOW = 21  # [samples] of STATION_SPACING
 # v6: the centre line's clearance; v7: 0 in tight turns; v8: lanes followed through merges;
 # v9, v10: lane changes on a quintic smoothstep, their bend in the curvature
-# v11: the lane's real width along a route from map.json's lane_widths
-_CACHE_VERSION = "road-v11"
+# v11: the lane's real width along a route from map.json's lane_widths; v12: lane changes
+# sized by the lane's speed
+_CACHE_VERSION = "road-v12"
 
 
 @dataclass(frozen=True)
@@ -449,7 +450,9 @@ def _on_centre(lane: Any, centre: Polyline) -> tuple[LaneChange, ...]:
     total = float(np.sum(np.hypot(np.diff(lane.x), np.diff(lane.y))))
     scale = float(centre.s[-1]) / total if total > 0.0 else 1.0
     return tuple(
-        LaneChange(c.s_start * scale, c.s_end * scale, c.edge, c.from_lane, c.to_lane)
+        LaneChange(
+            c.s_start * scale, c.s_end * scale, c.edge, c.from_lane, c.to_lane, c.needed
+        )
         for c in lane.changes
     )
 

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import sumolib
 
 from sim.cli import main
 from sim.config.errors import RoadError
@@ -211,7 +212,14 @@ def test_the_lane_is_followed_where_lanes_begin_and_end(name: str, changes: int)
     if changes:
         c = road.lane_changes[0]
         assert (c.from_lane, c.to_lane) == (0, 1)
-        assert c.s_end - c.s_start == pytest.approx(120.0, abs=3.0)
+        # as long as a driver takes it at the lane's speed (the road's 90 km/h, 3 m lanes:
+        # 1 m/s^2 and 2 m/s^3 at most), on an edge long enough for it
+        from sim.world.netroute import change_length
+
+        sumo = sumolib.net.readNet(str(net))
+        lane = sumo.getEdge(c.edge).getLanes()[c.from_lane]
+        assert c.needed == pytest.approx(change_length(lane.getWidth(), lane.getSpeed()), rel=0.1)
+        assert c.s_end - c.s_start == pytest.approx(c.needed, abs=3.0)
         # before the change the lane is the outer one (a lane width further right)
         before = road.to_xy(c.s_start - 50.0, 0.0)
         after = road.to_xy(c.s_end + 50.0, 0.0)
@@ -311,3 +319,44 @@ def test_plot_and_render_draw_a_run_on_a_one_way_road(winding: Path, tmp_path: P
     assert main(["plot", str(run)]) == 0
     assert main(["render", str(run), "-o", str(tmp_path / "one.gif")]) == 0
     assert (tmp_path / "one.gif").stat().st_size > 0
+
+
+@pytest.mark.parametrize(("a_length", "speed", "short"), [(400.0, 25.0, False), (60.0, 25.0, True),
+                                                          (400.0, 10.0, False)])  # fmt: skip
+def test_a_lane_change_is_as_long_as_the_speed_asks_or_says_it_is_short(
+    tmp_path: Path, a_length: float, speed: float, short: bool
+) -> None:
+    """Where the lane ends (plain netconvert: edge a of 2 lanes, only its left one goes on)
+    the change is as long as a driver takes it at the lane's speed (118 m at 25 m/s, 47 m
+    at 10 m/s); on a 60 m edge it is as long as the edge allows, and the run says so."""
+    from sim.run.runner import findings
+    from sim.world.netroute import MERGE_SHARE, change_length
+
+    (tmp_path / "n.nod.xml").write_text(
+        f'<nodes><node id="A" x="0" y="0"/><node id="B" x="{a_length:g}" y="0"/>'
+        f'<node id="C" x="{a_length + 400:g}" y="0"/></nodes>'
+    )
+    (tmp_path / "n.edg.xml").write_text(
+        f'<edges><edge id="a" from="A" to="B" numLanes="2" speed="{speed:g}"/>'
+        f'<edge id="b" from="B" to="C" numLanes="1" speed="{speed:g}"/></edges>'
+    )
+    (tmp_path / "n.con.xml").write_text(
+        '<connections><connection from="a" to="b" fromLane="1" toLane="0"/></connections>'
+    )
+    net = tmp_path / "n.net.xml"
+    subprocess.run(
+        [netconvert_binary(), "-n", str(tmp_path / "n.nod.xml"), "-e", str(tmp_path / "n.edg.xml"),
+         "-x", str(tmp_path / "n.con.xml"), "-o", str(net), "--no-turnarounds"],
+        check=True, capture_output=True,
+    )  # fmt: skip
+    road = Road.from_net(net, route=RouteSpec(edges=("a", "b"), lane=0), cache=False)
+    (c,) = road.lane_changes
+    assert c.needed == pytest.approx(change_length(3.2, speed), rel=1e-3)  # SUMO's 3.2 m lanes
+    length = c.s_end - c.s_start
+    if short:
+        assert length == pytest.approx(MERGE_SHARE * a_length, abs=3.0)
+        assert length < c.needed
+    else:
+        assert length == pytest.approx(c.needed, abs=3.0)
+    said = findings({"lane_changes": [dict(c.__dict__)]})
+    assert any("m it asks at the lane's speed (its lane ends sooner" in s for s in said) == short
