@@ -106,12 +106,16 @@ def check_paths(
     from sim.run.runner import from_interrupt, run_scenario
 
     report = CheckReport()
-    for f in scenario_files(paths):
+    files = scenario_files(paths)
+    # every gate file read before any run: a mistake in one is the input's (exit 2), not a
+    # broken bound (exit 1), and no run is spent before it is said
+    loaded = {f: scenario_io.load(f) for f in files}
+    for f in files:
         t0 = time.monotonic()
         result = ScenarioResult(f, f.stem)
         report.scenarios.append(result)
         try:
-            sc = scenario_io.load(f)
+            sc = loaded[f]
             result.name = sc.name
             bounds = parse_bounds(sc.expect)
             if not bounds:

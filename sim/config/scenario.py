@@ -232,7 +232,30 @@ def from_dict(data: dict[str, Any], path: str | Path = "<scenario>") -> Scenario
         parse_bounds(sc.expect)
     except ValueError as exc:
         raise ScenarioError(f"{p}: [expect] {exc}") from None
+    for key in sc.expect:  # a gate on a metric no run has is the file's mistake (exit 2)
+        why = gate_key(key)
+        if why:
+            raise ScenarioError(f"{p}: [expect] '{key}': {why}")
     return sc
+
+
+def gate_key(key: str) -> str:
+    """Why ``key`` cannot be an ``[expect]`` bound (empty: it can): it must name a number
+    of the metric catalog, or ``curves.<number>.<metric>`` for an evaluation curve's."""
+    import difflib
+
+    from sim.config.catalog import BY_KEY, CURVE_KEYS, unknown_metric
+
+    if unknown_metric(key) is None:
+        return ""
+    parts = key.split(".")
+    if parts[0] == "curves" and len(parts) == 3 and parts[1].isdigit():
+        pool, prefix, name = list(CURVE_KEYS), f"curves.{parts[1]}.", parts[2]
+    else:
+        pool, prefix, name = list(BY_KEY), "", key
+    close = [prefix + c for c in difflib.get_close_matches(name, pool, n=3, cutoff=0.5)]
+    hint = f"closest: {close}" if close else "see the metric catalog (sim/config/catalog.py)"
+    return f"names no metric of a run ({hint}; a curve's is curves.<number>.<metric>)"
 
 
 MIN_STEPS = 20  # a run has at least this many steps (1 s at 20 Hz)

@@ -244,14 +244,11 @@ def test_junit_goes_to_a_file_or_into_a_folder_never_over_a_scenario(
 @pytest.mark.parametrize(
     ("key", "why"),
     [
-        ("curves.2", "names no metric: write curves.<number>.<metric>"),
-        ("curves", "names no metric"),
-        ("scenario", "is not a number (it is str)"),
         ("end_curve", "'end_curve' does not apply to this run"),
-        ("curves.2.nope", "the run has no curve 2"),  # 3 s: not as far as curve 2
+        ("curves.2.min_border_distance_m", "the run has no curve 2"),  # 3 s: not as far
     ],
 )
-def test_expect_keys_that_name_no_number_fail_their_bound_and_say_why(
+def test_expect_keys_the_run_has_no_number_for_fail_their_bound_and_say_why(
     key: str, why: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     import re
@@ -264,6 +261,35 @@ def test_expect_keys_that_name_no_number_fail_their_bound_and_say_why(
     assert main(["check", str(scenario)]) == 1
     err = capsys.readouterr().err
     assert f"{key}: " in err and why in err and "internal error" not in err
+
+
+@pytest.mark.parametrize(
+    ("key", "said"),
+    [
+        ("curves.2", "[expect] 'curves.2': names no metric of a run"),
+        ("curves", "[expect] 'curves': names no metric of a run"),
+        ("scenario", "[expect] 'scenario': names no metric of a run"),
+        ("curves.2.nope", "[expect] 'curves.2.nope': names no metric of a run"),
+        ("min_border_distanse_m", "closest: ['min_border_distance_m'"),
+    ],
+)
+def test_a_wrong_gate_key_is_exit_2_in_one_line_before_any_run(
+    key: str, said: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A misspelt [expect] metric was found after the run, check exiting 1 as if a planner
+    had broken a bound: now one line naming the file, the key and the closest names, exit 2,
+    and nothing runs."""
+    import re
+
+    text = SMOKE_MIDLANE.read_text().replace("../../maps", str(ROOT / "maps"))
+    text = re.sub(r"\[expect\][^\[]*", f'[expect]\n"{key}" = ">= 0"\n', text)
+    scenario = tmp_path / "s.toml"
+    scenario.write_text(text)
+    assert main(["check", str(scenario)]) == 2
+    captured = capsys.readouterr()
+    err = captured.err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"ldmsim: error: {scenario}: ") and said in err[0]
+    assert "completed" not in captured.out  # no run
 
 
 def test_render_takes_whole_steps_and_writes_a_gif(

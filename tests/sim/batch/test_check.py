@@ -23,26 +23,51 @@ kind = "pure_pursuit"
 [expect]
 border_violation_ratio = 0
 rms_tracking_error_m = "<= 1e-9"
-no_such_metric = "< 1"
+end_friction_use = "< 1"
 """
 
 
 def test_a_gate_reports_each_bound_and_junit_says_so(tmp_path: Path) -> None:
     f = tmp_path / "gate.toml"
     f.write_text(SCENARIO)
-    broken = tmp_path / "broken.toml"
-    broken.write_text("name = 3\n")
     lines: list[str] = []
-    report = check_paths([f, broken], out=lines.append)
-    gate, bad = report.scenarios
+    report = check_paths([f], out=lines.append)
+    (gate,) = report.scenarios
     ok = {b.key: b.ok for b in gate.bounds}
+    # end_friction_use: a catalog metric that does not apply to this run (no slide)
     assert ok == {"border_violation_ratio": True, "rms_tracking_error_m": False,
-                  "no_such_metric": False}  # fmt: skip
-    assert bad.error and "ScenarioError" in bad.error
-    assert len(report.failures()) == 3 and report.count() == 3
+                  "end_friction_use": False}  # fmt: skip
+    assert len(report.failures()) == 2 and report.count() == 3
     xml = write_junit(report, tmp_path / "check.xml").read_text()
-    assert xml.count("<failure") == 2 and xml.count("<error") == 1
+    assert xml.count("<failure") == 2
     assert "breaks &lt;= 1e-09" in xml or "breaks <= 1e-09" in xml
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        ("name = 3\n", r"broken.toml: key 'name' = 3"),
+        (SCENARIO.replace("end_friction_use", "no_such_metric"),
+         r"broken.toml: \[expect\] 'no_such_metric': names no metric of a run"),
+        (SCENARIO.replace("end_friction_use", "min_border_distanse_m"),
+         r"closest: \['min_border_distance_m'"),
+        (SCENARIO.replace('"< 1"', '"<== 3"'), r"broken.toml: \[expect\] 'end_friction_use'"),
+    ],
+)  # fmt: skip
+def test_a_wrong_gate_file_is_the_inputs_error_before_any_run(
+    tmp_path: Path, text: str, match: str
+) -> None:
+    """A misspelt [expect] metric or a malformed bound was found after the run and check
+    exited 1, the code of a broken bound: every file is read first now, and a wrong one is
+    a ScenarioError (exit 2) naming the file and the key, before any scenario runs."""
+    good = tmp_path / "a_good.toml"
+    good.write_text(SCENARIO)
+    broken = tmp_path / "broken.toml"
+    broken.write_text(text)
+    lines: list[str] = []
+    with pytest.raises(ScenarioError, match=match):
+        check_paths([good, broken], out=lines.append)
+    assert lines == []  # nothing ran
 
 
 def test_folders_give_their_scenarios_sorted_and_an_empty_one_is_an_error(tmp_path: Path) -> None:
