@@ -58,14 +58,23 @@ def check_study_file(db: Path) -> None:
     as it was."""
     import sqlite3
 
-    try:
-        with sqlite3.connect(f"file:{db.resolve()}?mode=ro", uri=True, timeout=DB_TIMEOUT) as con:
+    def look(mode: str) -> tuple[set[str], set[str]]:
+        uri = f"file:{db.resolve()}?mode={mode}"
+        with sqlite3.connect(uri, uri=True, timeout=DB_TIMEOUT) as con:
             tables = {r[0] for r in con.execute("select name from sqlite_master")}
-            names = (
-                {r[0] for r in con.execute("select study_name from studies")}
-                if "studies" in tables
-                else set()
-            )
+            if "studies" not in tables:
+                return tables, set()
+            return tables, {r[0] for r in con.execute("select study_name from studies")}
+
+    try:
+        try:
+            tables, names = look("ro")
+        except sqlite3.OperationalError as exc:
+            if "readonly" not in str(exc):
+                raise
+            # a killed search left a hot journal: SQLite rolls it back on a read-write open
+            # (its own recovery; nothing of optuna's is written)
+            tables, names = look("rw")
     except sqlite3.Error as exc:
         if "locked" in str(exc):
             raise SearchError(f"{db}: the study database is locked by another process") from None
