@@ -1502,3 +1502,51 @@ def test_generated_commonroad_problems_import_to_scenarios_that_run(
     else:
         assert not out.exists()
     shutil.rmtree(folder, ignore_errors=True)
+
+
+MISBEHAVING = st.sampled_from(
+    [("planner", "Exits", h) for h in ("exit0", "exit3", "keyboard", "generator", "chdir",
+                                        "os_exit0")]
+    + [("planner", "Bad", h) for h in ("nan", "short", "ints", "complex", "lengths",
+                                        "repeated", "huge", "text")]
+    + [("vehicle", "ReadsBad", h) for h in ("nan", "huge", "text")]
+)  # fmt: skip
+
+
+@settings(max_examples=examples(40), **SETTINGS)
+@given(MISBEHAVING, st.sampled_from(["run", "check"]))
+def test_misbehaving_plugins_are_their_own_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], case: tuple[str, str, str], cmd: str
+) -> None:
+    """Plugins that exit (sys.exit, os._exit), raise BaseExceptions, change the working
+    folder, return paths ldmsim cannot follow or read-outs no car has: `run` exits 4 naming
+    the plugin and writes nothing, `check` exits 1 with its JUnit file; the working folder
+    stays where it was."""
+    from tests.sim.run.test_plugins import CASES
+
+    role, name, how = case
+    table = dict(PLUGIN_SCENARIO)
+    table = json.loads(json.dumps(table))
+    table["planner"] = {"kind": "python", "entry": f"{CASES}:Midlane", "options": {}}
+    table["vehicle"] = {"model": "kinematic"}
+    if role == "planner":
+        table["planner"] = {"kind": "python", "entry": f"{CASES}:{name}", "options": {"how": how}}
+    else:
+        table["vehicle"] = {"model": "python", "entry": f"{CASES}:{name}", "options": {"how": how}}
+    folder = tmp_path / os.urandom(4).hex()
+    folder.mkdir()
+    f = folder / "s.toml"
+    f.write_text(toml(table))
+    cwd = os.getcwd()
+    if cmd == "run":
+        code = main(["run", str(f), "-o", str(folder / "out"), "--timeout", "30"])
+        assert code == 4, (code, capsys.readouterr().err[-400:])
+        assert not (folder / "out").exists()
+    else:
+        code = main(["check", str(f), "--junit", str(folder / "j.xml")])
+        assert code == 1 and (folder / "j.xml").is_file()
+    assert os.getcwd() == cwd
+    err = capsys.readouterr().err
+    assert f"{CASES}:{name}" in err and "internal error" not in err
+    OUTCOMES[f"misbehaving plugin ({cmd}): the plugin's error"] += 1
+    shutil.rmtree(folder, ignore_errors=True)

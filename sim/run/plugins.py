@@ -90,29 +90,55 @@ def check_path(plugin: Plugin, path: Any) -> None:
         raise PluginFailure(
             plugin, f"returned {type(path).__name__} as the path, not a PlannedPath"
         )
-    rows = path.rows
+    try:
+        rows = np.asarray(path.rows)
+    except Exception as exc:  # arrays of different lengths, a None field, a rows that raises
+        raise PluginFailure(
+            plugin, f"returned a path whose arrays do not make rows ({type(exc).__name__}: "
+            f"{exc})"[:300],
+        ) from None  # fmt: skip
+    if rows.dtype.kind != "f":
+        raise PluginFailure(
+            plugin, f"returned a path of {rows.dtype} values; its arrays are real floats"
+        )
     if rows.ndim != 2 or rows.shape[0] != 5 or rows.shape[1] < 2:
         raise PluginFailure(plugin, f"returned a path of {rows.shape[-1]} point(s); at least 2")
-    bad = _bad_point(np.ascontiguousarray(rows, dtype=np.float64))
+    bad = _bad_point(np.ascontiguousarray(rows, dtype=np.float64), MAX_PATH_COORDINATE)
     if bad >= 0:
         raise PluginFailure(plugin, f"returned a path with a NaN or infinite value at point {bad}")
     if bad == -2:
-        raise PluginFailure(plugin, "returned a path whose arc length does not increase")
+        raise PluginFailure(
+            plugin, "returned a path whose arc length does not strictly increase (a point "
+            "repeated, or going back)"
+        )  # fmt: skip
+    if bad == -3:
+        raise PluginFailure(
+            plugin, f"returned a path beyond {MAX_PATH_COORDINATE:g} m from the origin (its "
+            "x, y or s: a unit, or an overflow)"
+        )  # fmt: skip
+
+
+MAX_PATH_COORDINATE = 2e7  # [m] half the Earth's circumference: a path's x, y and s
 
 
 @numba.njit(cache=True)
-def _bad_point(rows: NDArray[np.float64]) -> int:
+def _bad_point(rows: NDArray[np.float64], limit: float) -> int:
     """The first point of a path's rows with a non-finite value; -2 where the arc length
-    decreases or never grows; -1 where it is fine (one pass: a replan's check is ~1 us)."""
+    does not strictly increase; -3 where x, y or s is beyond ``limit``; -1 where it is fine
+    (one pass: a replan's check is ~1 us)."""
     n = rows.shape[1]
     for j in range(n):
         for i in range(5):
             if not math.isfinite(rows[i, j]):
                 return j
     for j in range(1, n):
-        if rows[0, j] < rows[0, j - 1]:
+        if rows[0, j] <= rows[0, j - 1]:
             return -2
-    return -2 if rows[0, n - 1] <= rows[0, 0] else -1
+    for j in range(n):
+        for i in range(3):
+            if abs(rows[i, j]) > limit:
+                return -3
+    return -1
 
 
 class GuardedPlanner:

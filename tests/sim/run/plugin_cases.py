@@ -70,7 +70,28 @@ class Bad(Eager):
             return PlanStep(
                 PlannedPath(p.s[:1], p.x[:1], p.y[:1], p.heading[:1], p.curvature[:1]), True
             )
+        if self.how in ("ints", "complex", "lengths", "repeated", "huge"):
+            return PlanStep(_broken(p, self.how), True)
         return "a path"  # type: ignore[return-value]
+
+
+def _broken(p: PlannedPath, how: str) -> PlannedPath:
+    """``p`` broken the way ``how`` says (PlannedPath takes what it is given; its rows
+    would not be rows ldmsim can follow)."""
+    import numpy as np
+
+    if how == "ints":
+        return PlannedPath(*(np.round(a).astype(np.int64) for a in (p.s, p.x, p.y, p.heading,
+                                                                    p.curvature)))  # fmt: skip
+    if how == "complex":
+        return PlannedPath(p.s, p.x + 0j, p.y, p.heading, p.curvature)
+    if how == "lengths":
+        return PlannedPath(p.s, p.x[:-3], p.y, p.heading, p.curvature)
+    if how == "repeated":
+        s = p.s.copy()
+        s[5] = s[4]
+        return PlannedPath(s, p.x, p.y, p.heading, p.curvature)
+    return PlannedPath(p.s, p.x * 1e150, p.y, p.heading, p.curvature)
 
 
 class Mutates(Eager):

@@ -397,3 +397,19 @@ def test_a_plugin_deaf_to_the_timeout_is_killed_and_named(
     err = capsys.readouterr().err
     assert "s.toml: run abandoned after 1 s: timeout" in err and f"planner {CASES}:Exits" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
+
+
+@pytest.mark.parametrize(("how", "said"), [
+    ("ints", "returned a path of int64 values; its arrays are real floats"),
+    ("complex", "returned a path of complex128 values"),
+    ("lengths", "returned a path whose arrays do not make rows"),
+    ("repeated", "whose arc length does not strictly increase"),
+    ("huge", "returned a path beyond 2e+07 m from the origin"),
+])  # fmt: skip
+def test_a_path_ldmsim_cannot_follow_is_the_planners_error(how: str, said: str) -> None:
+    """Integer, complex or ragged arrays, a repeated point and coordinates of 1e150 passed
+    the guard and broke ldmsim (exit 3, or numpy's overflow warnings and a null metric):
+    each is the planner's error now, with its step (exit 4)."""
+    who = rf"planner {CASES}:Bad at step 40 "
+    with pytest.raises(PluginRunError, match=who + rf".*{re.escape(said)}"):
+        run_scenario(_scenario(_py("Bad", how=how)))
