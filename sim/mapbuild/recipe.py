@@ -50,6 +50,8 @@ class Recipe:
             lo, hi = rules[f.name]
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not lo <= v <= hi:
                 raise MapError(f"{where}: {f.name} = {v!r} is outside [{lo:g}, {hi:g}]")
+            if f.name in ("seed", "lanes_per_direction") and float(v) != int(v):
+                raise MapError(f"{where}: {f.name} = {v!r}: allowed a whole number")
         if self.radius_min > self.radius_max:
             raise MapError(f"{where}: radius_min {self.radius_min} > radius_max {self.radius_max}")
         if self.lane_width_min > self.lane_width_max:

@@ -219,7 +219,31 @@ def _space(p: Path, raw: dict[str, Any]) -> tuple[Param, ...]:
         why = known_key(k)
         if why is not None:
             raise SearchError(f"{p}: [space] '{k}': {why}"[:500])
-    return tuple(_param(p, k, v) for k, v in raw.items())
+    space = tuple(_param(p, k, v) for k, v in raw.items())
+    for q in space:  # a generated road's option: its range is the recipe's
+        _road_range(p, q)
+    return space
+
+
+def _road_range(p: Path, q: Param) -> None:
+    """A ``road.*`` dimension whose ends a generated road takes (a range from 0 for
+    ``radius_min`` failed every trial below 30 m): a SearchError naming the key."""
+    from sim.config.errors import MapError
+    from sim.mapbuild import generated
+
+    if not q.key.startswith(generated.PREFIX):
+        return
+    option = q.key[len(generated.PREFIX) :]
+    ends = q.choices if q.choices else (q.low, q.high)
+    for value in ends:
+        v = int(value) if q.integer and isinstance(value, float) else value
+        try:
+            generated.recipe_of({option: v}, "road")
+        except MapError as exc:
+            why = str(exc).removeprefix("road: ")
+            if " > " in why:  # against another option's default: the space may set it too
+                continue
+            raise SearchError(f"{p}: [space] '{q.key}': {why} (such trials would fail)") from None
 
 
 def _read_node_search(p: Path, data: dict[str, Any]) -> SearchSpec:

@@ -606,6 +606,10 @@ def test_a_new_search_refuses_a_folder_with_rows_and_a_failed_start_leaves_no_st
          r"'speed.value' is a value, not a table: 'x' names nothing"),
         ('"controller.kind" = { choices = [15.0, "a"] }',
          r"choices are all numbers, all strings or all booleans"),
+        ('"road.radius_min" = { low = 0.0, high = 400.0 }',
+         r"'road.radius_min': radius_min = 0.0 is outside \[30, 20000\] \(such trials would"),
+        ('"road.lanes_per_direction" = { low = 1.0, high = 2.5 }',
+         r"lanes_per_direction = 2.5: allowed a whole number"),
     ],
 )  # fmt: skip
 def test_a_space_key_every_trial_would_fail_on_is_named_before_the_first(
