@@ -238,7 +238,7 @@ class LDMEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             "max_lateral_jerk_0p5s_mps3",
             "comfort_violation_ratio",
         )
-        return {k.key: m[k.key] for k in keys}
+        return {k.key: m.get(k.key) for k in keys}  # absent: not measured (m["unmeasured"])
 
 
 def register_envs() -> None:

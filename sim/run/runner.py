@@ -414,7 +414,7 @@ def summary_table(metrics: dict[str, Any]) -> str:
     rows = [head]
 
     def row(name: str, rec: dict[str, Any]) -> str:
-        return f"{name:>9} " + " ".join(f"{m.format(rec[m.key]):>14}" for m in SUMMARY_COLUMNS)
+        return f"{name:>9} " + " ".join(f"{m.format(rec.get(m.key)):>14}" for m in SUMMARY_COLUMNS)
 
     rows.append(row("route", metrics))
     rows += [row(f"curve {c['number']}", c) for c in metrics["curves"]]
@@ -425,6 +425,8 @@ def summary_table(metrics: dict[str, Any]) -> str:
     shown += [k for k in when_any if metrics.get(k)]  # the limits' counters where they acted
     rows.append(", ".join(f"{k} {metrics[k]}" for k in shown))
     rows += findings(metrics)
+    for key, why in (metrics.get("unmeasured") or {}).items():  # n/a in the table: why
+        rows.append(f"not measured: {key} ({why})")
     traffic = [
         f"{m.heading} {m.format(metrics[m.key])}" for m in TRAFFIC_COLUMNS if m.key in metrics
     ]

@@ -200,3 +200,11 @@ def test_every_metric_is_finite_or_absent(nets: dict[str, Path]) -> None:
     assert said == {"a": 1.0, "curves": [{"number": 2, "y": 0.5}], "unmeasured": {
         "b": said["unmeasured"]["b"], "curves.2.x": said["unmeasured"]["curves.2.x"]}}  # fmt: skip
     assert said["unmeasured"]["b"] == "nan over the steps it covers: not a number to report"
+
+
+def test_the_summary_says_what_was_not_measured_and_prints_n_a() -> None:
+    from sim.run.runner import summary_table
+
+    m = {"curves": [], "steps": 3, "unmeasured": {"min_border_distance_m": "nan: why"}}
+    text = summary_table(m)
+    assert "n/a" in text and "not measured: min_border_distance_m (nan: why)" in text
