@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -354,21 +355,25 @@ def test_a_killed_search_resumes_into_the_same_trials(tmp_path: Path) -> None:
               head='sampler = "tpe"', extra="[road]\nlength = 800.0\n")  # fmt: skip
     whole = tmp_path / "whole"
     run_search(read_search(f), whole, trials=6, workers=2)
-    out = tmp_path / "killed"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "sim.cli", "-q", "search", str(f), "-o", str(out),
-         "--workers", "2", "--trials", "6"],
-        env=env, start_new_session=True,
-    )  # fmt: skip
-    journal = out / "runs" / "rows.jsonl"
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and proc.poll() is None:
-        if journal.is_file() and len(journal.read_text().splitlines()) >= 2:
+    for attempt in range(5):  # a trial takes milliseconds: the kill may come too late
+        out = tmp_path / f"killed{attempt}"
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "sim.cli", "-q", "search", str(f), "-o", str(out),
+             "--workers", "2", "--trials", "6"],
+            env=env, start_new_session=True,
+        )  # fmt: skip
+        journal = out / "runs" / "rows.jsonl"
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and proc.poll() is None:
+            if journal.is_file() and len(journal.read_text().splitlines()) >= 2:
+                break
+            time.sleep(0.002)
+        with contextlib.suppress(ProcessLookupError):  # it may have finished: a new try
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+        if 2 <= len(journal.read_text().splitlines()) < 6:
             break
-        time.sleep(0.05)
-    os.killpg(proc.pid, signal.SIGKILL)
-    proc.wait()
     assert 2 <= len(journal.read_text().splitlines()) < 6
     run_search(read_search(f), out, trials=6, workers=2, resume=True)
     assert _trials(out) == _trials(whole)
