@@ -23,6 +23,7 @@ from __future__ import annotations
 import contextlib
 import os
 import signal
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -58,6 +59,11 @@ def _child(conn: Any, sc: Any, timeout: float | None, output: Path | None, force
         seconds, metres = float(r.t[-1]), float(r.s[-1] - r.s[0])
         conn.send(("ok", strict_json(run.metrics), seconds, metres))
     except BaseException as exc:  # every way out is said to the parent
+        if isinstance(exc, SystemExit):  # as main() says it in the process: the plugin's
+            exc = PluginRunError(
+                f"error: sys.exit({exc.code!r}) was called during the run (by a plugin or a "
+                "library it uses): ldmsim ends its own process"
+            )
         frames = getattr(exc, "frames", "")
         kind = type(exc) if isinstance(exc, (UserError, PluginRunError)) else None
         try:
@@ -67,6 +73,9 @@ def _child(conn: Any, sc: Any, timeout: float | None, output: Path | None, force
         code = 1
     finally:
         conn.close()
+        for stream in (sys.stdout, sys.stderr):  # what the plugin printed, then the end
+            with contextlib.suppress(Exception):
+                stream.flush()
         os._exit(code)  # the child's own end: no atexit, no finalizer of the parent's
 
 
@@ -90,20 +99,22 @@ def run_isolated(
         message = recv.recv() if recv.poll(wait) else "late"
     except EOFError:  # it ended without a word
         message = None
-    except BaseException:  # Ctrl-C: the child goes too
+    except BaseException:  # Ctrl-C: the child goes too, and what it left
         _stop(child)
+        _remove_stages(target, before)
         raise
     finally:
         recv.close()
+    if message == "late":
+        _stop(child)  # first: a child still running may be moving the run into place
+    child.join()
     if message is None or message == "late" or message[0] != "ok":
         _remove_stages(target, before)  # a child that died leaves its staging folder
     if message == "late":
-        _stop(child)
         raise RunTimeoutError(
             f"{sc.source or sc.name}: run abandoned after {timeout:g} s: timeout (the "
             f"{_who(sc)} did not return; its process was killed)"
         )
-    child.join()
     if message is None:
         code = child.exitcode
         how = f"signal {-code}" if code is not None and code < 0 else f"exit code {code}"
@@ -138,8 +149,14 @@ def _stages(target: Path | None) -> set[Path]:
 
 
 def _remove_stages(target: Path | None, before: set[Path]) -> None:
+    """Removes the staging folders a dead child left; an earlier run it had moved aside
+    (``.<name>.old-<pid>``, :func:`sim.run.runner._replace`) is put back where the new one
+    did not arrive."""
     import shutil
 
-    for stage in _stages(target) - before:
-        shutil.rmtree(stage, ignore_errors=True)
+    for stage in sorted(_stages(target) - before):
+        if ".old-" in stage.name and target is not None and not target.exists():
+            os.replace(stage, target)
+        else:
+            shutil.rmtree(stage, ignore_errors=True)
 

@@ -451,8 +451,9 @@ class Simulation:
             ahead = np.maximum.accumulate(s)
             held = s < ahead - BACK_TOLERANCE
         else:
-            half = np.interp(s, self.road.s, self.lane[0])
-            held = np.abs(d) > half + self.body
+            # the lane as the check looks it up (lane_at: the nearest station's)
+            j = np.clip(np.rint(s / self.road.centre.ds), 0, self.lane.shape[1] - 1)
+            held = np.abs(d) > self.lane[0][j.astype(np.int64)] + self.body
         hits = np.flatnonzero(held[lo:])
         return lo + int(hits[0]) + 1 if hits.size else k
 

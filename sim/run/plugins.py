@@ -90,8 +90,9 @@ def check_path(plugin: Plugin, path: Any) -> None:
         raise PluginFailure(
             plugin, f"returned {type(path).__name__} as the path, not a PlannedPath"
         )
-    try:
-        rows = np.asarray(path.rows)
+    try:  # the arrays as they are now (rows is cached the first time it is read)
+        rows = np.stack([np.asarray(a) for a in (path.s, path.x, path.y, path.heading,
+                                                  path.curvature)])  # fmt: skip
     except Exception as exc:  # arrays of different lengths, a None field, a rows that raises
         raise PluginFailure(
             plugin, f"returned a path whose arrays do not make rows ({type(exc).__name__}: "
@@ -179,7 +180,11 @@ class GuardedPlanner:
                 self.plugin, f"returned {type(step).__name__}, not a PlanStep(path, replanned)"
             ) from None
         check_path(self.plugin, path)  # by value, each time: a path may change in place
-        return step if isinstance(step, PlanStep) else PlanStep(path, bool(replanned))
+        if isinstance(replanned, (bool, np.bool_)):
+            return step if isinstance(step, PlanStep) else PlanStep(path, bool(replanned))
+        raise PluginFailure(
+            self.plugin, f"returned replanned = {replanned!r}"[:120] + ", not True or False"
+        )
 
 
 class HoldingPlanner(GuardedPlanner):
@@ -227,7 +232,7 @@ class GuardedController:
             raise _raised(self.plugin, exc) from None
         try:
             value = float(command)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise PluginFailure(
                 self.plugin, f"returned {type(command).__name__} as the steering angle"
             ) from None
@@ -252,11 +257,16 @@ def check_read(plugin: Plugin, vs: VehicleState) -> None:
     """A model's read-out as ldmsim uses it: real finite numbers within ``READ_LIMITS``."""
     for name, limit in READ_LIMITS.items():
         value = getattr(vs, name)
-        if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)):
+        if isinstance(value, (bool, np.bool_)) or not isinstance(
+            value, (int, float, np.floating, np.integer)
+        ):
             raise PluginFailure(
                 plugin, f"read returned {name} = {value!r}, not a real number"[:200]
             )
-        number = float(value)
+        try:
+            number = float(value)
+        except OverflowError:  # an int beyond any float
+            number = math.inf
         if not math.isfinite(number) or abs(number) > limit:
             raise PluginFailure(
                 plugin, f"read returned {name} = {value!r}: allowed a finite number within "
@@ -310,7 +320,7 @@ class PluginModel(VehicleModel):
                 self._plugin,
                 f"{what} returned {len(state)} values for fields {list(self.fields)}",
             )
-        if not math.isfinite(math.fsum(state)):
+        if not all(math.isfinite(a) for a in state):
             raise PluginFailure(self._plugin, f"{what} returned a NaN or infinite state {state}")
 
     def stepper(self, p: VehicleParams) -> Callable[[State, tuple[float, float], float], State]:

@@ -70,17 +70,15 @@ def run_search(
                 "not a search's files; use another -o"
             )
     check_pool(spec, workers, executor)
-    made = not out_dir.exists()
+    budget = _budget(spec, trials)
+    made = True
     try:
-        out_dir.mkdir(parents=True, exist_ok=True)
+        out_dir.mkdir(parents=True)  # made here, by this process (atomic: two searches race)
+    except FileExistsError:
+        made = False
     except OSError as exc:
         raise SearchError(f"{out_dir}: cannot write here ({exc.strerror or exc})") from None
-    try:
-        return _run_search(spec, out_dir, trials, workers, executor, scheduler, resume, progress)
-    except BaseException:
-        if made and not done_keys(out_dir):  # it failed before a trial ended: nothing kept
-            shutil.rmtree(out_dir, ignore_errors=True)
-        raise
+    return _run_search(spec, out_dir, budget, workers, executor, scheduler, resume, progress, made)
 
 
 #: what a search folder holds (a new search takes a folder of nothing else)
@@ -88,27 +86,45 @@ SEARCH_FILES = (STUDY, "runs", "worst", "search.json", ".sweep.lock", "report")
 
 
 def _run_search(
-    spec: SearchSpec, out_dir: Path, trials: int | None, workers: int, executor: str,
-    scheduler: str | None, resume: bool, progress: Progress | None,
+    spec: SearchSpec, out_dir: Path, budget: int, workers: int, executor: str,
+    scheduler: str | None, resume: bool, progress: Progress | None, made: bool = False,
 ) -> SearchOutcome:  # fmt: skip
+    workers = max(1, workers)
+    with folder_lock(out_dir, "search"), quiet_optuna():  # the folder is this search's now
+        try:
+            return _in_folder(spec, out_dir, workers, executor, scheduler, resume, progress, budget)
+        except BaseException:
+            if made and not done_keys(out_dir):  # it failed before a trial ended: it goes
+                shutil.rmtree(out_dir, ignore_errors=True)
+            raise
+
+
+def _budget(spec: SearchSpec, trials: int | None) -> int:
+    """The trials to run: ``--trials`` or the file's, the grid's size at most."""
     budget = spec.trials if trials is None else trials
     if not 1 <= budget <= MAX_TRIALS:
         raise SearchError(f"--trials {budget}: allowed 1 to {MAX_TRIALS}")
     if spec.sampler == "grid":
         budget = min(budget, math.prod(len(p.grid()) for p in spec.space))
-    workers = max(1, workers)
-    with folder_lock(out_dir, "search"), quiet_optuna():
-        db, created, notes = _open_folder(spec, out_dir, workers, resume)
-        try:
-            kind = trial_kind(spec, workers, executor, scheduler)
-            pool = kind.pool()
-        except BaseException:  # no workers (a scheduler that does not answer): no study either
-            if created:
-                (out_dir / STUDY).unlink(missing_ok=True)
-            raise
-        with pool:
-            engine = Engine(spec, out_dir, db, kind, pool, workers, budget, resume, notes)
-            return engine.run(progress)
+    return budget
+
+
+def _in_folder(
+    spec: SearchSpec, out_dir: Path, workers: int, executor: str, scheduler: str | None,
+    resume: bool, progress: Progress | None, budget: int,
+) -> SearchOutcome:  # fmt: skip
+    """The search in its locked folder: the study opened, the pool started, the trials."""
+    db, created, notes = _open_folder(spec, out_dir, workers, resume)
+    try:
+        kind = trial_kind(spec, workers, executor, scheduler)
+        pool = kind.pool()
+    except BaseException:  # no workers (a scheduler that does not answer): no study either
+        if created:
+            (out_dir / STUDY).unlink(missing_ok=True)
+        raise
+    with pool:
+        engine = Engine(spec, out_dir, db, kind, pool, workers, budget, resume, notes)
+        return engine.run(progress)
 
 
 def _open_folder(

@@ -59,7 +59,7 @@ def check_study_file(db: Path) -> None:
     import sqlite3
 
     def look(mode: str) -> tuple[set[str], set[str]]:
-        uri = f"file:{db.resolve()}?mode={mode}"
+        uri = f"{db.resolve().as_uri()}?mode={mode}"  # percent-encoded: a '#' or '?' in it
         with sqlite3.connect(uri, uri=True, timeout=DB_TIMEOUT) as con:
             tables = {r[0] for r in con.execute("select name from sqlite_master")}
             if "studies" not in tables:

@@ -181,7 +181,8 @@ def without_loops(bound: FloatArray) -> FloatArray:
         if hit.size:
             j = i + 2 + int(hit[-1])  # the last segment it crosses: the whole loop goes
             b[i + 1 : j + 1] = p + u[hit[-1]] * r
-            i = j
+            i = j  # the rest of segment j (from the crossing on) is checked next
+            continue
         i += 1
     return b
 

@@ -72,6 +72,13 @@ class Bad(Eager):
             )
         if self.how in ("ints", "complex", "lengths", "repeated", "huge"):
             return PlanStep(_broken(p, self.how), True)
+        if self.how == "inplace":  # the path it returned before, NaN'd where it lies
+            p.y[3] = math.nan
+            return step
+        if self.how == "replanned":
+            import numpy as np
+
+            return PlanStep(p, np.array([True, False]))  # type: ignore[arg-type]
         return "a path"  # type: ignore[return-value]
 
 

@@ -405,6 +405,8 @@ def test_a_plugin_deaf_to_the_timeout_is_killed_and_named(
     ("lengths", "returned a path whose arrays do not make rows"),
     ("repeated", "whose arc length does not strictly increase"),
     ("huge", "returned a path beyond 2e+07 m from the origin"),
+    ("inplace", "returned a path with a NaN or infinite value at point 3"),
+    ("replanned", "returned replanned = array([ True, False]), not True or False"),
 ])  # fmt: skip
 def test_a_path_ldmsim_cannot_follow_is_the_planners_error(how: str, said: str) -> None:
     """Integer, complex or ragged arrays, a repeated point and coordinates of 1e150 passed
