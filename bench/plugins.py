@@ -127,6 +127,35 @@ def resolution(repeat: int) -> dict[str, float]:
     return out
 
 
+def isolation(repeat: int) -> dict[str, float]:
+    """What a run with a plugin costs in a process of its own (``sim.run.isolate``: ``run``
+    and ``check`` drive plugin scenarios so) against the same run in the process: the
+    plugin mid-lane on 600 m of the S-curve, the fork and the pipe included."""
+    from sim.config import scenario as scenario_io
+    from sim.run.isolate import run_isolated
+    from sim.run.runner import run_scenario
+
+    net = ROOT / "maps" / "s_curve" / "s_curve.net.xml"
+    sc = scenario_io.from_dict(
+        {"name": "iso", "route": {"map": str(net), "start": 300.0, "stop": 900.0},
+         "planner": {"kind": "python", "entry": MIDLANE}, "controller": {"kind": "pure_pursuit"}},
+        ROOT / "iso.toml",
+    )  # fmt: skip
+    run_scenario(sc)
+    run_isolated(sc)  # compiled and warm in both
+    times: dict[str, list[float]] = {"in_process_s": [], "isolated_s": []}
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        run_scenario(sc)
+        times["in_process_s"].append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        run_isolated(sc)
+        times["isolated_s"].append(time.perf_counter() - t0)
+    out = {name: statistics.median(v) for name, v in times.items()}
+    out["added_per_run_s"] = out["isolated_s"] - out["in_process_s"]
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("-o", "--output", default="results/bench_plugins.json")
@@ -137,6 +166,7 @@ def main() -> None:
         "machine": machine(),
         "loops": loops(args.repeat),
         "resolution_s": resolution(args.repeat),
+        "isolation": isolation(args.repeat),
         "targets": {"plugin_midlane_vs_builtin": 1.15, "resolution_added_s": 0.05},
     }
     write_json(args.output, result)
