@@ -1550,3 +1550,22 @@ def test_misbehaving_plugins_are_their_own_error(
     assert f"{CASES}:{name}" in err and "internal error" not in err
     OUTCOMES[f"misbehaving plugin ({cmd}): the plugin's error"] += 1
     shutil.rmtree(folder, ignore_errors=True)
+
+
+@settings(max_examples=examples(400), **SETTINGS)
+@given(st.one_of(
+    st.text(max_size=30),
+    st.lists(st.sampled_from(["ldm", "not", "and", "or", "(", ")", "midlane", "x", "()", "'"]),
+             max_size=8).map(" ".join),
+))  # fmt: skip
+def test_fuzzed_check_k_expressions(expr: str) -> None:
+    """``check -k EXPR``: a selection, or one UserError naming -k, never anything else."""
+    from sim.batch.check import selects
+    from sim.config.errors import UserError
+
+    try:
+        assert selects(expr, ("s_curve_ldm_pure_pursuit", "smoke")) in (True, False)
+        OUTCOMES["check -k: selected or not"] += 1
+    except UserError as exc:
+        assert str(exc).startswith("-k ")
+        OUTCOMES["check -k: clean rejection"] += 1

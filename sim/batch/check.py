@@ -50,6 +50,11 @@ class ScenarioResult:
     ended: str = ""  # how the run ended (sim.run.metrics.end_line)
     end_reason: str = ""  # completed, left_lane, left_road, ..., timeout, planner_error
 
+    @property
+    def passed(self) -> bool:
+        """It ran and every bound held."""
+        return not self.error and all(b.ok for b in self.bounds)
+
 
 @dataclass
 class CheckReport:
@@ -69,6 +74,14 @@ class CheckReport:
     def count(self) -> int:
         """Bounds checked."""
         return sum(len(s.bounds) for s in self.scenarios)
+
+    def tally(self) -> str:
+        """``3 passed, 1 failed, 0 errored in 12.3 s``, as pytest sums up."""
+        errored = sum(bool(s.error) for s in self.scenarios)
+        failed = sum(not s.error and not s.passed for s in self.scenarios)
+        passed = len(self.scenarios) - errored - failed
+        seconds = sum(s.seconds for s in self.scenarios)
+        return f"{passed} passed, {failed} failed, {errored} errored in {seconds:.1f} s"
 
 
 def label(f: Path) -> str:
@@ -93,12 +106,46 @@ def scenario_files(paths: Iterable[str | Path]) -> list[Path]:
     return files
 
 
+def selects(expr: str, names: Iterable[str]) -> bool:
+    """Whether ``-k expr`` selects a scenario of ``names`` (its file's stem, its name), as
+    pytest's ``-k`` does: words matched as case-insensitive substrings, with ``and``,
+    ``or``, ``not`` and parentheses. A UserError says what a broken expression is."""
+    import re
+
+    from sim.config.errors import UserError
+
+    text = " ".join(names).lower()
+    tokens = re.findall(r"\(|\)|[^\s()]+", expr)
+    if not tokens:
+        raise UserError(f"-k {expr!r}: give a word of a scenario's name (and, or, not, ())")
+    code = []
+    for tok in tokens:
+        if tok in ("and", "or", "not", "(", ")"):
+            code.append(tok)
+        else:
+            code.append(repr(tok.lower() in text))
+    import warnings
+
+    try:  # only True, False, and, or, not and parentheses reach eval
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # "True (False)": a SyntaxWarning, then a call
+            return bool(eval(" ".join(code), {"__builtins__": {}}, {}))
+    except Exception:  # a syntax error, or "True (False)" calling a bool
+        raise UserError(
+            f"-k {expr!r}: not an expression of words with and, or, not and parentheses"
+        ) from None
+
+
 def check_paths(
     paths: Iterable[str | Path],
     out: Callable[[str], None] = print,
     timeout: float | None = None,
+    select: str | None = None,
+    first_failure: bool = False,
 ) -> CheckReport:
-    """Run the scenarios of files and folders against their bounds (see the module doc)."""
+    """Run the scenarios of files and folders against their bounds (see the module doc);
+    ``select``: only those ``-k`` selects (:func:`selects`); ``first_failure``: stop after
+    the first scenario that fails or errs (``-x``)."""
     from sim.config import scenario as scenario_io
     from sim.config.errors import failed_end_reason
     from sim.run.isolate import run_isolated
@@ -110,7 +157,15 @@ def check_paths(
     # every gate file read before any run: a mistake in one is the input's (exit 2), not a
     # broken bound (exit 1), and no run is spent before it is said
     loaded = {f: scenario_io.load(f) for f in files}
+    if select is not None:
+        files = [f for f in files if selects(select, (f.stem, loaded[f].name, label(f)))]
+        if not files:
+            from sim.config.errors import UserError
+
+            raise UserError(f"-k {select!r} selects none of the {len(loaded)} scenario(s)")
     for f in files:
+        if first_failure and report.scenarios and not report.scenarios[-1].passed:
+            break
         t0 = time.monotonic()
         result = ScenarioResult(f, f.stem)
         report.scenarios.append(result)

@@ -59,6 +59,11 @@ def register(sub: Group) -> None:
         default=None,
         help=f"also write the results as JUnit XML to this file (a folder: {JUNIT_NAME} in it)",
     )
+    p.add_argument("-k", dest="select", default=None, metavar="EXPR",
+                   help="only the scenarios whose file or name matches, as pytest's -k: "
+                   "words, and, or, not, ()")  # fmt: skip
+    p.add_argument("-x", "--exitfirst", action="store_true",
+                   help="stop after the first scenario that fails or errs")  # fmt: skip
     timeout_option(p)
     p.set_defaults(func=_check)
 
@@ -238,7 +243,9 @@ def _check(args: argparse.Namespace) -> int:
 
     target = junit_target(args.junit, args.paths)
     compile_notice(args)
-    report = check_paths(args.paths, timeout=args.timeout)
+    report = check_paths(
+        args.paths, timeout=args.timeout, select=args.select, first_failure=args.exitfirst
+    )
     if target is not None:
         target.parent.mkdir(parents=True, exist_ok=True)
         print(f"wrote {write_junit(report, target)}")
@@ -247,6 +254,8 @@ def _check(args: argparse.Namespace) -> int:
         print(f"{len(failures)} check(s) failed:", file=sys.stderr)
         for f in failures:
             print(f"  {f}", file=sys.stderr)
+        print(report.tally(), file=sys.stderr)
         return 1
     print(f"all checks passed ({report.count()} bounds in {len(report.scenarios)} scenarios)")
+    print(report.tally())
     return 0

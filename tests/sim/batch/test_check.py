@@ -9,7 +9,7 @@ import pytest
 
 from sim.batch.check import check_paths, scenario_files, write_junit
 from sim.config.errors import ScenarioError
-from tests.conftest import S_CURVE_NET
+from tests.conftest import ROOT, S_CURVE_NET
 
 SCENARIO = f"""name = "gate"
 [route]
@@ -79,3 +79,49 @@ def test_folders_give_their_scenarios_sorted_and_an_empty_one_is_an_error(tmp_pa
         scenario_files([tmp_path / "empty"])
     with pytest.raises(ScenarioError, match="x: no such scenario file or folder"):
         scenario_files([tmp_path / "x"])
+
+
+@pytest.mark.parametrize(
+    ("expr", "picked"),
+    [
+        ("ldm", ["s_curve_eldm_pure_pursuit", "s_curve_ldm_15mps_curve_start",
+                 "s_curve_ldm_pure_pursuit", "s_curve_ldm_smooth_pure_pursuit",
+                 "s_curve_ldm_traffic"]),
+        ("midlane and not lqr", ["s_curve_midlane_pure_pursuit", "s_curve_midlane_stanley"]),
+        ("(lqr or stanley)", ["s_curve_midlane_lqr", "s_curve_midlane_stanley"]),
+        ("STANLEY", ["s_curve_midlane_stanley"]),
+    ],
+)  # fmt: skip
+def test_k_selects_scenarios_as_pytest_does(expr: str, picked: list[str]) -> None:
+    from sim.batch.check import selects
+
+    smoke = sorted((ROOT / "scenarios" / "smoke").glob("*.toml"))
+    assert [f.stem for f in smoke if selects(expr, (f.stem,))] == picked
+
+
+@pytest.mark.parametrize("expr", ["", "and", "a b", "(a", "a (b)", "not"])
+def test_a_broken_k_expression_is_named(expr: str) -> None:
+    from sim.batch.check import selects
+    from sim.config.errors import UserError
+
+    with pytest.raises(UserError, match=r"-k "):
+        selects(expr, ("s_curve_ldm",))
+
+
+def test_check_x_stops_at_the_first_failure_and_says_the_tally(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from sim.cli import main
+
+    bad = tmp_path / "a_bad.toml"
+    bad.write_text(SCENARIO)  # rms_tracking_error_m <= 1e-9 breaks
+    good = tmp_path / "b_good.toml"
+    good.write_text(SCENARIO.split("rms_tracking_error_m")[0])  # border_violation_ratio = 0
+    assert main(["check", str(tmp_path), "-x"]) == 1
+    captured = capsys.readouterr()
+    assert "b_good.toml" not in captured.out  # stopped after the first
+    assert "0 passed, 1 failed, 0 errored in " in captured.err
+    assert main(["check", str(tmp_path), "-k", "good"]) == 0
+    assert "1 passed, 0 failed, 0 errored in " in capsys.readouterr().out
+    assert main(["check", str(tmp_path), "-k", "nothing"]) == 2
+    assert "-k 'nothing' selects none of the 2 scenario(s)" in capsys.readouterr().err
