@@ -185,6 +185,11 @@ class Scenario(Params):
 BUILTIN_MODELS = BUILTINS["vehicle"]
 
 
+def plugin_names(sc: Scenario) -> str:
+    """The scenario's plugins as an error names them: ``planner mod:Cls, vehicle ...``."""
+    return ", ".join(f"{role} {p.entry}" for role, p in plugins_of(sc).items()) or "a part"
+
+
 def plugins_of(sc: Scenario) -> dict[str, Any]:
     """The scenario's plugins by role (``planner``, ``controller``, ``vehicle``), resolved
     (imported once per process) and their options checked; errors name the file."""

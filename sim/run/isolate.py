@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from sim.config.errors import PluginRunError, RunTimeoutError, UserError
+from sim.config.scenario import plugin_names
 
 TIMEOUT_GRACE = 5.0  # [s] past --timeout before the child is killed (its own check first)
 
@@ -40,13 +41,6 @@ class Isolated:
     metrics: dict[str, Any]
     seconds: float  # [s] simulated
     metres: float  # [m] driven along the route
-
-
-def _who(sc: Any) -> str:
-    from sim.config.scenario import plugins_of
-
-    found = plugins_of(sc)
-    return ", ".join(f"{role} {p.entry}" for role, p in found.items()) or "a part"
 
 
 def _child(conn: Any, sc: Any, timeout: float | None, output: Path | None, force: bool) -> None:
@@ -113,13 +107,13 @@ def run_isolated(
     if message == "late":
         raise RunTimeoutError(
             f"{sc.source or sc.name}: run abandoned after {timeout:g} s: timeout (the "
-            f"{_who(sc)} did not return; its process was killed)"
+            f"{plugin_names(sc)} did not return; its process was killed)"
         )
     if message is None:
         code = child.exitcode
         how = f"signal {-code}" if code is not None and code < 0 else f"exit code {code}"
         raise PluginRunError(
-            f"error in {_who(sc)}: the run's process ended ({how}) before the run did: a "
+            f"error in {plugin_names(sc)}: the run's process ended ({how}) before the run did: a "
             "plugin must not end the process"
         )
     if message[0] == "ok":

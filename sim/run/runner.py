@@ -105,9 +105,9 @@ def _same_folder(sc: Scenario, cwd: str) -> None:
     now = os.getcwd()
     if now != cwd:
         from sim.config.errors import PluginRunError
-        from sim.config.scenario import plugins_of
+        from sim.config.scenario import plugin_names
 
-        who = ", ".join(f"{role} {p.entry}" for role, p in plugins_of(sc).items()) or "a part"
+        who = plugin_names(sc)
         raise PluginRunError(
             f"error in {who}: the run changed the working folder from {cwd} to {now} "
             "(a plugin must not chdir)"

@@ -4,7 +4,7 @@ is in :mod:`sim.run.pool`)."""
 from __future__ import annotations
 
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Sized
 from typing import Any, Protocol, Self
 
 from sim.config.errors import SweepError, UserError
@@ -75,3 +75,27 @@ def ignore_interrupts() -> None:
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+class PoolBase:
+    """What every backend shares: the ``with`` block (leaving it on an error aborts the
+    calls still going) and ``in_flight``, the calls out (``_pending``: a backend's
+    container of them, one entry per call)."""
+
+    _pending: Sized
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, kind: object, *exc: object) -> None:
+        self.close(abort=kind is not None)
+
+    @property
+    def in_flight(self) -> int:
+        """Calls submitted and not yet given back by ``done``."""
+        return len(self._pending)
+
+    def close(self, abort: bool = False) -> None:
+        """Let the workers go (``abort``: kill the calls still going)."""
+        raise NotImplementedError
+

@@ -4,13 +4,13 @@ address (a SLURM cluster's, say). Dask moves the work of a worker it loses to an
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any, Self
+from typing import Any
 
 import sim.run.pool.base as base
-from sim.run.pool.base import PoolError
+from sim.run.pool.base import PoolBase, PoolError
 
 
-class DaskPool:
+class DaskPool(PoolBase):
     """:class:`sim.run.pool.WorkerPool` on a dask cluster."""
 
     def __init__(self, workers: int, scheduler: str | None = None) -> None:
@@ -36,16 +36,6 @@ class DaskPool:
                 n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
             )
             self._client = Client(self._cluster)
-
-    def __enter__(self) -> Self:
-        return self
-
-    def __exit__(self, kind: object, *exc: object) -> None:
-        self.close(abort=kind is not None)
-
-    @property
-    def in_flight(self) -> int:
-        return len(self._pending)
 
     def submit(self, tag: Any, fn: Callable[..., Any], *args: Any) -> None:
         assert self._client is not None, "the pool is closed"

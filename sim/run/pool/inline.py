@@ -5,34 +5,26 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Callable
-from typing import Any, Self
+from typing import Any
+
+from sim.run.pool.base import PoolBase
 
 
-class InlinePool:
+class InlinePool(PoolBase):
     """:class:`sim.run.pool.WorkerPool` in this process."""
 
     def __init__(self) -> None:
         self.workers = 1
-        self._queue: deque[tuple[Any, Callable[..., Any], tuple[Any, ...]]] = deque()
-
-    def __enter__(self) -> Self:
-        return self
-
-    def __exit__(self, kind: object, *exc: object) -> None:
-        self.close(abort=kind is not None)
-
-    @property
-    def in_flight(self) -> int:
-        return len(self._queue)
+        self._pending: deque[tuple[Any, Callable[..., Any], tuple[Any, ...]]] = deque()
 
     def submit(self, tag: Any, fn: Callable[..., Any], *args: Any) -> None:
-        self._queue.append((tag, fn, args))
+        self._pending.append((tag, fn, args))
 
     def done(self) -> list[tuple[Any, Any]]:
-        if not self._queue:
+        if not self._pending:
             return []
-        tag, fn, args = self._queue.popleft()
+        tag, fn, args = self._pending.popleft()
         return [(tag, fn(*args))]
 
     def close(self, abort: bool = False) -> None:
-        self._queue.clear()
+        self._pending.clear()

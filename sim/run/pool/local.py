@@ -6,12 +6,12 @@ import os
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
-from typing import Any, Self
+from typing import Any
 
-from sim.run.pool.base import WorkerLostError, ignore_interrupts
+from sim.run.pool.base import PoolBase, WorkerLostError, ignore_interrupts
 
 
-class ProcessPool:
+class ProcessPool(PoolBase):
     """:class:`sim.run.pool.WorkerPool` on ``workers`` local processes."""
 
     def __init__(self, workers: int) -> None:
@@ -23,16 +23,6 @@ class ProcessPool:
         # fork every worker now, before the caller starts threads of its own (a search's
         # database writer): a child forked while a thread holds a lock waits forever
         self._pool.submit(os.getpid).result()
-
-    def __enter__(self) -> Self:
-        return self
-
-    def __exit__(self, kind: object, *exc: object) -> None:
-        self.close(abort=kind is not None)
-
-    @property
-    def in_flight(self) -> int:
-        return len(self._pending)
 
     def submit(self, tag: Any, fn: Callable[..., Any], *args: Any) -> None:
         assert self._pool is not None, "the pool is closed"
