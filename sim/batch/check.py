@@ -51,9 +51,14 @@ class ScenarioResult:
     end_reason: str = ""  # completed, left_lane, left_road, ..., timeout, planner_error
 
     @property
+    def completed(self) -> bool:
+        """The run reached its stop on its road (``end_reason`` completed)."""
+        return self.end_reason == "completed"
+
+    @property
     def passed(self) -> bool:
-        """It ran and every bound held."""
-        return not self.error and all(b.ok for b in self.bounds)
+        """It ran, it completed, and every bound held."""
+        return not self.error and self.completed and all(b.ok for b in self.bounds)
 
 
 @dataclass
@@ -68,6 +73,8 @@ class CheckReport:
         for s in self.scenarios:
             if s.error:
                 out.append(f"{label(s.file)}: {s.error}")
+            elif not s.completed:  # a run that left its lane or slid does not pass
+                out.append(f"{label(s.file)}: the run did not complete: {s.ended}")
             out += [f"{label(s.file)}: {b.message}" for b in s.bounds if not b.ok]
         return out
 
@@ -222,17 +229,18 @@ def check_folder(folder: str | Path, out: Callable[[str], None] = print) -> list
 def write_junit(report: CheckReport, path: str | Path) -> Path:
     """The report as JUnit XML: a test suite per scenario, a test case per bound.
 
-    A broken bound is a ``<failure>`` with the measured value and the bound; a scenario
-    that could not run is one ``<error>`` test case. GitHub Actions, GitLab and Jenkins
-    read this format.
+    A broken bound is a ``<failure>`` with the measured value and the bound; each scenario
+    has a ``run`` test case, a ``<failure>`` where the run did not complete (it left its
+    lane, slid, ran out of steps); a scenario that could not run is one ``<error>`` test
+    case. GitHub Actions, GitLab and Jenkins read this format.
     """
     from xml.etree import ElementTree as ET
 
     root = ET.Element("testsuites", name="ldmsim check")
     totals = {"tests": 0, "failures": 0, "errors": 0}
     for s in report.scenarios:
-        cases = len(s.bounds) or 1
-        failures = sum(not b.ok for b in s.bounds)
+        cases = len(s.bounds) + 1  # the run itself: it ran and completed, or not
+        failures = sum(not b.ok for b in s.bounds) + int(not s.error and not s.completed)
         errors = 1 if s.error else 0
         suite = ET.SubElement(
             root,
@@ -256,8 +264,13 @@ def write_junit(report: CheckReport, path: str | Path) -> Path:
             case = ET.SubElement(suite, "testcase", classname=s.name, name="run", time="0")
             ET.SubElement(case, "error", message=s.error, type="ScenarioError").text = s.error
             continue
-        if not s.bounds:
-            ET.SubElement(suite, "testcase", classname=s.name, name="run", time=f"{s.seconds:.3f}")
+        run = ET.SubElement(
+            suite, "testcase", classname=s.name, name="run", time=f"{s.seconds:.3f}"
+        )
+        if not s.completed:
+            ET.SubElement(
+                run, "failure", message=f"the run did not complete: {s.ended}", type="NotCompleted"
+            ).text = f"end_reason = {s.end_reason}"
         for b in s.bounds:
             case = ET.SubElement(
                 suite, "testcase", classname=s.name, name=f"{b.key} {b.op} {b.bound:g}", time="0"

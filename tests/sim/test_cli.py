@@ -75,12 +75,13 @@ def test_check_takes_files_and_writes_junit_that_ci_tools_read(
     assert len(list(xml)) == 3  # a suite per scenario file
     assert all(s.name == "s_curve_midlane_lqr" for s in xml)
     cases = [(s.name, c.name, c.result) for s in xml for c in s]
-    assert len(cases) == 4 + 4 + 1  # four bounds each, and the run that raised
+    # four bounds and the run each (completed: passed), and the run that raised
+    assert len(cases) == 5 + 5 + 1
     broken = [(n, r[0]) for _, n, r in cases if r and isinstance(r[0], Failure)]
     assert [n for n, _ in broken] == ["rms_tracking_error_m <= 1e-09"]
     assert "breaks <= 1e-09" in broken[0][1].message
     assert sum(1 for _, _, r in cases if r and isinstance(r[0], Error)) == 1
-    assert xml.tests == 9 and xml.failures == 1 and xml.errors == 1
+    assert xml.tests == 11 and xml.failures == 1 and xml.errors == 1
     assert main(["check", str(tmp_path / "nope.toml")]) == 2
     assert "no such scenario file or folder" in capsys.readouterr().err
 

@@ -3,6 +3,7 @@ JUnit file a CI server reads."""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
@@ -125,3 +126,31 @@ def test_check_x_stops_at_the_first_failure_and_says_the_tally(
     assert "1 passed, 0 failed, 0 errored in " in capsys.readouterr().out
     assert main(["check", str(tmp_path), "-k", "nothing"]) == 2
     assert "-k 'nothing' selects none of the 2 scenario(s)" in capsys.readouterr().err
+
+
+def test_a_run_that_does_not_complete_never_passes_its_gate(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The paper preset's LDM on a generated road of R 60-140 m slides (beyond_grip)
+    with every bound of its gate holding (a counter): check exited 0. The run is a test
+    case of its own now, failed where it did not complete, and check exits 1."""
+    from junitparser import Failure, JUnitXml
+
+    from sim.cli import main
+    from sim.mapbuild.build import generate
+    from sim.mapbuild.recipe import Recipe
+
+    net = generate(tmp_path / "tight", Recipe(seed=4, length=2500.0, radius_min=60.0,
+                                              radius_max=140.0), "tight")  # fmt: skip
+    text = (ROOT / "scenarios" / "m62_ldm_pure_pursuit.toml").read_text()
+    text = re.sub(r'^map = .*$', f'map = "{net}"', text, flags=re.M)
+    text = re.sub(r"\[expect\][^\[]*", "", text) + '\n[expect]\nreplans = ">= 1"\n'
+    f = tmp_path / "slides.toml"
+    f.write_text(text)
+    assert main(["check", str(f), "--junit", str(tmp_path / "j.xml")]) == 1
+    err = capsys.readouterr().err
+    assert "slides.toml: the run did not complete: stopped at s = " in err
+    assert "0 passed, 1 failed, 0 errored" in err
+    (suite,) = JUnitXml.fromfile(str(tmp_path / "j.xml"))
+    results = {c.name: c.result for c in suite}
+    assert isinstance(results["run"][0], Failure) and results["replans >= 1"] == []
