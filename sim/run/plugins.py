@@ -90,21 +90,20 @@ def check_path(plugin: Plugin, path: Any) -> None:
         raise PluginFailure(
             plugin, f"returned {type(path).__name__} as the path, not a PlannedPath"
         )
-    try:  # the arrays as they are now (rows is cached the first time it is read)
-        rows = np.stack([np.asarray(a) for a in (path.s, path.x, path.y, path.heading,
-                                                  path.curvature)])  # fmt: skip
-    except Exception as exc:  # arrays of different lengths, a None field, a rows that raises
-        raise PluginFailure(
-            plugin, f"returned a path whose arrays do not make rows ({type(exc).__name__}: "
-            f"{exc})"[:300],
-        ) from None  # fmt: skip
-    if rows.dtype.kind != "f":
-        raise PluginFailure(
-            plugin, f"returned a path of {rows.dtype} values; its arrays are real floats"
-        )
-    if rows.ndim != 2 or rows.shape[0] != 5 or rows.shape[1] < 2:
-        raise PluginFailure(plugin, f"returned a path of {rows.shape[-1]} point(s); at least 2")
-    bad = _bad_point(np.ascontiguousarray(rows, dtype=np.float64), MAX_PATH_COORDINATE)
+    # the arrays as they are now (rows is cached the first time it is read); each step a
+    # plugin without held_until returns its path: the usual one (five float64 arrays of
+    # one length) goes straight to the compiled check, without a copy
+    arrays = (path.s, path.x, path.y, path.heading, path.curvature)
+    n = arrays[0].size if isinstance(arrays[0], np.ndarray) else -1
+    usual = n >= 2 and all(
+        isinstance(a, np.ndarray) and a.dtype == np.float64 and a.ndim == 1 and a.size == n
+        for a in arrays
+    )
+    if usual:
+        bad = _bad_point(*arrays, MAX_PATH_COORDINATE)
+    else:
+        rs, rx, ry, rh, rk = _real_rows(plugin, arrays)
+        bad = _bad_point(rs, rx, ry, rh, rk, MAX_PATH_COORDINATE)
     if bad >= 0:
         raise PluginFailure(plugin, f"returned a path with a NaN or infinite value at point {bad}")
     if bad == -2:
@@ -122,23 +121,48 @@ def check_path(plugin: Plugin, path: Any) -> None:
 MAX_PATH_COORDINATE = 2e7  # [m] half the Earth's circumference: a path's x, y and s
 
 
+def _real_rows(plugin: Plugin, arrays: tuple[Any, ...]) -> tuple[
+    NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64],
+    NDArray[np.float64],
+]:  # fmt: skip
+    """A path's five arrays that are not the usual float64 ones, as float64 rows, or the
+    plugin's error saying why they cannot be."""
+    try:
+        rows = np.stack([np.asarray(a) for a in arrays])
+    except Exception as exc:  # arrays of different lengths, a None field
+        raise PluginFailure(
+            plugin, f"returned a path whose arrays do not make rows ({type(exc).__name__}: "
+            f"{exc})"[:300],
+        ) from None  # fmt: skip
+    if rows.dtype.kind != "f":
+        raise PluginFailure(
+            plugin, f"returned a path of {rows.dtype} values; its arrays are real floats"
+        )
+    if rows.ndim != 2 or rows.shape[0] != 5 or rows.shape[1] < 2:
+        raise PluginFailure(plugin, f"returned a path of {rows.shape[-1]} point(s); at least 2")
+    real = np.ascontiguousarray(rows, dtype=np.float64)
+    return real[0], real[1], real[2], real[3], real[4]
+
+
 @numba.njit(cache=True)
-def _bad_point(rows: NDArray[np.float64], limit: float) -> int:
-    """The first point of a path's rows with a non-finite value; -2 where the arc length
-    does not strictly increase; -3 where x, y or s is beyond ``limit``; -1 where it is fine
-    (one pass: a replan's check is ~1 us)."""
-    n = rows.shape[1]
+def _bad_point(
+    s: NDArray[np.float64], x: NDArray[np.float64], y: NDArray[np.float64],
+    h: NDArray[np.float64], k: NDArray[np.float64], limit: float,
+) -> int:  # fmt: skip
+    """The first point of a path with a non-finite value; -2 where the arc length does not
+    strictly increase; -3 where x, y or s is beyond ``limit``; -1 where it is fine (one
+    pass, no copy: well under a microsecond for a path of a few hundred points)."""
+    n = s.size
     for j in range(n):
-        for i in range(5):
-            if not math.isfinite(rows[i, j]):
-                return j
+        if not (math.isfinite(s[j]) and math.isfinite(x[j]) and math.isfinite(y[j])
+                and math.isfinite(h[j]) and math.isfinite(k[j])):  # fmt: skip
+            return j
     for j in range(1, n):
-        if rows[0, j] <= rows[0, j - 1]:
+        if s[j] <= s[j - 1]:
             return -2
     for j in range(n):
-        for i in range(3):
-            if abs(rows[i, j]) > limit:
-                return -3
+        if abs(s[j]) > limit or abs(x[j]) > limit or abs(y[j]) > limit:
+            return -3
     return -1
 
 
