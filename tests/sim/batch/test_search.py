@@ -257,8 +257,11 @@ def test_the_worst_trials_reproduce_their_objective_bit_for_bit_and_gate(tmp_pat
         metrics = run_scenario(sc).metrics
         assert metrics["min_border_distance_m"] == rows.loc[number, "objective"]  # bit for bit
     report = check_paths([tmp_path / "s" / "worst"], out=lambda _: None)
-    assert len(report.scenarios) == 2 and len(report.failures()) == 2
-    assert all("breaks >" in f for f in report.failures())
+    # each worst trial fails its gate on its bound (and one that slid, on its ending too)
+    assert len(report.scenarios) == 2 and not any(sc.passed for sc in report.scenarios)
+    broken = [f for f in report.failures() if "breaks >" in f]
+    assert len(broken) == 2
+    assert all("breaks >" in f or "the run did not complete" in f for f in report.failures())
 
 
 @pytest.mark.slow
