@@ -22,7 +22,9 @@ climbing lane, the extra lane of a 2+1 road) leaves it where it is. Where the la
 (no connection onward: a merge, a lane drop), the route changes into the nearest lane of
 the same edge that goes on (the left one first), blending from one lane's centre to the
 other's over as long as a driver takes it at the lane's speed (:func:`change_length`), at
-most ``MERGE_SHARE`` of the edge; each such
+most ``MERGE_SHARE`` of the edge, or, where that edge is too short (netconvert cuts an
+OpenDRIVE road at every lane section, so a taper is an edge of its own), begun on the edges
+before it for as far back as the lane it merges into runs beside it; each such
 change is a :class:`LaneChange`. A lane that ends with no lane to merge into is an error
 naming the edge: the route stops there. The lane's shape is the chain of its lane shapes
 and of the junction-internal lanes that connect them (SUMO's ``via`` lanes), with the
@@ -328,14 +330,11 @@ def _blend(
     return [(float(x), float(y)) for x, y in pts], ((1.0 - w) * wa + w * wb).tolist()
 
 
-def lane_shape(
-    net: Any, ids: list[str], opposite: list[str] | None, lane: int | None, path: Path
-) -> LaneShape:
-    """The ego lane's points and widths along the route (followed through splits and
-    merges, the module docstring), its lane changes and its left neighbour."""
-    edges = [net.getEdge(e) for e in ids]
-    lanes = [_start_lane(edges[0], lane, path)]
-    merged: dict[int, int] = {}  # edge index -> the lane it merges into at its end
+def _follow(edges: list[Any], first: int, path: Path) -> tuple[list[int], dict[int, int]]:
+    """The route's lane on each edge from lane ``first`` of the first, and where it ends
+    (edge index -> the lane of that edge it merges into)."""
+    lanes = [first]
+    merged: dict[int, int] = {}
     for i in range(len(edges) - 1):
         a, b, la = edges[i], edges[i + 1], lanes[i]
         onward = _onward(a, la, b)
@@ -351,6 +350,16 @@ def lane_shape(
             onward = _onward(a, into, b)
             assert onward is not None
         lanes.append(onward)
+    return lanes, merged
+
+
+def lane_shape(
+    net: Any, ids: list[str], opposite: list[str] | None, lane: int | None, path: Path
+) -> LaneShape:
+    """The ego lane's points and widths along the route (followed through splits and
+    merges, the module docstring), its lane changes and its left neighbour."""
+    edges = [net.getEdge(e) for e in ids]
+    lanes, merged = _follow(edges, _start_lane(edges[0], lane, path), path)
     pts: list[tuple[float, float]] = []
     widths: list[float] = []
     spans: list[tuple[int, int, int]] = []  # (first point, last point, edge index) of merges
@@ -363,7 +372,9 @@ def lane_shape(
                 pts.append((float(p[0]), float(p[1])))
                 widths.append(float(w))
 
+    mark: list[int] = []  # the first point of each edge's lane in pts
     for i, (e, li) in enumerate(zip(edges, lanes, strict=True)):
+        mark.append(len(pts))
         ln = e.getLanes()[li]
         out = li
         if i in merged:
@@ -371,15 +382,24 @@ def lane_shape(
             other = e.getLanes()[out]
             end_a, end_b = np.asarray(ln.getShape()[-1]), np.asarray(other.getShape()[-1])
             needed = change_length(float(np.hypot(*(end_b - end_a))), float(ln.getSpeed()))
-            length = min(needed, MERGE_SHARE * float(e.getLength()))
-            shape, ws = _blend(
-                ln.getShape(), other.getShape(), ln.getWidth(), other.getWidth(), length
-            )
-            first = len(pts)
-            add(shape, ws)
-            n_blend = round(length)
-            spans.append((max(first, len(pts) - 1 - n_blend), len(pts) - 1, i))
             need[i] = needed
+            beside = _alongside(edges, lanes, merged, i, needed)
+            if len(beside) > 1:  # the edge is short: the change begins on the ones before
+                add(ln.getShape(), float(ln.getWidth()))
+                target, target_w = _chain(net, edges, beside)
+                start, need[i] = _blend_tail(
+                    pts, widths, mark[beside[0][0]], target, target_w, float(ln.getSpeed())
+                )
+                spans.append((start, len(pts) - 1, i))
+            else:
+                length = min(needed, MERGE_SHARE * float(e.getLength()))
+                shape, ws = _blend(
+                    ln.getShape(), other.getShape(), ln.getWidth(), other.getWidth(), length
+                )
+                first = len(pts)
+                add(shape, ws)
+                n_blend = round(length)
+                spans.append((max(first, len(pts) - 1 - n_blend), len(pts) - 1, i))
         else:
             add(ln.getShape(), float(ln.getWidth()))
         if i + 1 < len(edges):
@@ -419,6 +439,102 @@ def lane_shape(
         kind,
         changes,
     )
+
+
+def _alongside(
+    edges: list[Any], lanes: list[int], merged: dict[int, int], i: int, needed: float
+) -> list[tuple[int, int]]:
+    """The lane the route merges into at the end of edge ``i``, followed back over the
+    route's edges while it runs beside the route's own lane and the edges so far are too
+    short for the change (``MERGE_SHARE`` of them under ``needed`` [m]): ``(edge index,
+    lane index)`` pairs in driving order, ending with edge ``i``'s."""
+    found = [(i, merged[i])]
+    length = float(edges[i].getLength())
+    j = i
+    while MERGE_SHARE * length < needed and j > 0 and (j - 1) not in merged:
+        a, b, t = edges[j - 1], edges[j], found[0][1]
+        feeders = {
+            c.getFromLane().getIndex()
+            for c in a.getConnections(b)
+            if c.getToLane().getIndex() == t and c.getFromLane().getIndex() != lanes[j - 1]
+        }
+        if not feeders:
+            break
+        start = np.asarray(b.getLanes()[t].getShape()[0], dtype=float)
+        nearest = min(
+            sorted(feeders),
+            key=lambda k: float(np.hypot(*(np.asarray(a.getLanes()[k].getShape()[-1]) - start))),
+        )
+        j -= 1
+        found.insert(0, (j, int(nearest)))
+        length += float(a.getLength())
+    return found
+
+
+def _chain(
+    net: Any, edges: list[Any], lanes: list[tuple[int, int]]
+) -> tuple[FloatArray, FloatArray]:
+    """The points and widths of a lane followed over ``(edge index, lane index)`` pairs,
+    with the junction-internal lanes between them."""
+    pts: list[tuple[float, float]] = []
+    ws: list[float] = []
+    for k, (j, t) in enumerate(lanes):
+        lane = edges[j].getLanes()[t]
+        shapes = [(lane.getShape(), float(lane.getWidth()))]
+        if k + 1 < len(lanes):
+            via = _via(net, edges[j], t, edges[lanes[k + 1][0]], lanes[k + 1][1])
+            if via is not None:
+                shapes.append((via.getShape(), float(via.getWidth())))
+        for shape, w in shapes:
+            for p in shape:
+                if not pts or math.hypot(p[0] - pts[-1][0], p[1] - pts[-1][1]) > 1e-3:
+                    pts.append((float(p[0]), float(p[1])))
+                    ws.append(w)
+    return np.asarray(pts, dtype=float), np.asarray(ws, dtype=float)
+
+
+def _blend_tail(
+    pts: list[tuple[float, float]],
+    widths: list[float],
+    first: int,
+    target: FloatArray,
+    target_w: FloatArray,
+    speed: float,
+) -> tuple[int, float]:
+    """The route's line from point ``first`` on turning into ``target``'s, in place, as
+    :func:`_blend` does on one edge but over several: resampled every metre, and over the
+    last metres that :func:`change_length` asks for the offset where the change begins (at
+    most ``MERGE_SHARE`` of the line), the offset from ``target`` taken off with the quintic
+    smoothstep. Within the change the line is ``target``'s shifted by that offset, so the
+    jogs netconvert leaves in a narrowing lane (its centre moves as it narrows) do not bend
+    it. Returns the point where the change begins and the length it asks [m]."""
+    from sim.world.polyline import Polyline, resample
+
+    own = np.asarray(pts[first:], dtype=float)
+    own_w = np.asarray(widths[first:], dtype=float)
+    s = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(own, axis=0).T))))
+    grid = np.linspace(0.0, s[-1], max(int(s[-1]), 2) + 1)
+    x, y, w = (np.interp(grid, s, v) for v in (own[:, 0], own[:, 1], own_w))
+    line = Polyline(*resample(target[:, 0], target[:, 1], 0.5))
+    st, d = line.to_frenet(x, y)
+    cap = MERGE_SHARE * float(s[-1])
+    needed = change_length(float(d[-1]), speed)
+    for _ in range(2):  # the offset where the change begins, and the length it asks
+        begin = int(np.searchsorted(grid, s[-1] - min(needed, cap)))
+        needed = change_length(float(d[begin]), speed)
+    length = min(needed, cap)
+    u = np.clip(1.0 - (s[-1] - grid) / max(length, 1e-9), 0.0, 1.0)
+    blend = u * u * u * (10.0 + u * (-15.0 + 6.0 * u))
+    begin = int(np.searchsorted(grid, s[-1] - length))
+    tx, ty = line.to_xy(st, (1.0 - blend) * d[begin])
+    inside = blend > 0.0
+    x, y = np.where(inside, tx, x), np.where(inside, ty, y)
+    ts = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(target, axis=0).T))))
+    tw = np.interp(st * ts[-1] / max(line.length, 1e-9), ts, target_w)
+    del pts[first:], widths[first:]
+    pts.extend(zip(x.tolist(), y.tolist(), strict=True))
+    widths.extend(((1.0 - blend) * w + blend * tw).tolist())
+    return first + max(begin, 0), needed
 
 
 def _no_folds(pts: list[tuple[float, float]]) -> NDArray[np.bool_]:

@@ -52,7 +52,7 @@ _SAVGOL_WINDOW = 21  # [samples] of STATION_SPACING
 # v9, v10: lane changes on a quintic smoothstep, their bend in the curvature
 # v11: the lane's real width along a route from map.json's lane_widths; v12: lane changes
 # sized by the lane's speed
-_CACHE_VERSION = "road-v12"
+_CACHE_VERSION = "road-v13"
 
 
 @dataclass(frozen=True)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import re
 import subprocess
 from collections.abc import Callable
@@ -360,3 +361,65 @@ def test_a_lane_change_is_as_long_as_the_speed_asks_or_says_it_is_short(
         assert length == pytest.approx(c.needed, abs=3.0)
     said = findings({"lane_changes": [dict(c.__dict__)]})
     assert any("m it asks at the lane's speed (its lane ends sooner" in s for s in said) == short
+
+
+def _lane_section(s: float, right: list[tuple[float, float, float]]) -> str:
+    """An OpenDRIVE lane section with one oncoming lane and right lanes of widths
+    ``(a, c, d)`` (the cubic's terms; b = 0)."""
+    lanes = "".join(
+        f'<lane id="{-k - 1}" type="driving" level="false">'
+        f'<width sOffset="0" a="{a!r}" b="0" c="{c!r}" d="{d!r}"/></lane>'
+        for k, (a, c, d) in enumerate(right)
+    )
+    return (
+        f'<laneSection s="{s:g}"><left><lane id="1" type="driving" level="false">'
+        '<width sOffset="0" a="3.5" b="0" c="0" d="0"/></lane></left>'
+        f'<center><lane id="0" type="none" level="false"/></center><right>{lanes}</right>'
+        "</laneSection>"
+    )
+
+
+@pytest.mark.parametrize("taper", [40.0, 15.0])
+def test_a_lane_change_begins_on_the_edges_before_a_short_taper(
+    tmp_path: Path, taper: float
+) -> None:
+    """A 2+1 road's extra lane ending in a cubic taper, converted by plain netconvert:
+    netconvert cuts the taper into edges of 10-20 m (the lane at its narrow end allowed to
+    emergency vehicles only). The change into the lane that goes on began 13 m before the
+    lane's end (curvature 0.021 1/m: 4.1 m/s^2 at the lane's 13.9 m/s); it now begins on
+    the edges before and is as long as the lane's speed asks, within the driver's limit."""
+    from sim.world.netroute import LANE_CHANGE_ACCEL, change_length
+
+    w = 3.5
+    sections = (
+        _lane_section(0.0, [(w, 0.0, 0.0), (w, 0.0, 0.0)])
+        + _lane_section(300.0, [(w, 0.0, 0.0), (w, -3 * w / taper**2, 2 * w / taper**3)])
+        + _lane_section(300.0 + taper, [(w, 0.0, 0.0)])
+    )
+    (tmp_path / "t.xodr").write_text(
+        '<?xml version="1.0"?><OpenDRIVE><header revMajor="1" revMinor="4" name="t"/>'
+        '<road name="r" length="700" id="1" junction="-1"><planView>'
+        '<geometry s="0" x="0" y="0" hdg="0" length="700"><line/></geometry></planView>'
+        f"<lanes>{sections}</lanes></road></OpenDRIVE>"
+    )
+    net = _plain(tmp_path / "t.xodr", tmp_path / "t.net.xml")
+    ends = sumolib.net.readNet(str(net)).getEdge("-1#1").getLength()
+    assert ends < 0.8 * change_length(w, 13.89), "netconvert no longer cuts the taper short"
+    road = Road.from_net(net, cache=False)
+    (c,) = road.lane_changes
+    # the whole offset between the two lanes' centres, where the change begins
+    assert c.needed == pytest.approx(change_length(w, 13.89), rel=1e-3)
+    assert c.s_end - c.s_start == pytest.approx(c.needed, abs=3.0)
+    assert c.s_start < 300.0 - 5.0  # begun on the edge before the taper
+    speed = 13.89  # netconvert's default speed for a driving lane
+    assert float(np.max(np.abs(road.curvature))) * speed**2 <= 1.05 * LANE_CHANGE_ACCEL
+    scenario = tmp_path / "s.toml"
+    scenario.write_text(
+        f'name = "taper"\n[route]\nmap = "{net}"\nstart = 100.0\nduration = 25.0\n'
+        f'[speed]\nvalue = {speed}\n[planner]\nkind = "midlane"\n'
+        '[controller]\nkind = "pure_pursuit"\n'
+    )
+    assert main(["run", str(scenario), "-o", str(tmp_path / "run")]) == 0
+    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert metrics["end_reason"] == "completed"
+    assert metrics["min_border_distance_m"] > 0.3
