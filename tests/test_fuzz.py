@@ -364,6 +364,67 @@ def test_mutated_fmu_tables(
     shutil.rmtree(f.parent, ignore_errors=True)
 
 
+FMU_EDITS = st.sampled_from(["drop", "empty", "garbage", "truncate", "keep"])
+FMU_XML_EDITS = st.sampled_from([
+    (rb'guid="[^"]*"', b'guid="{00000000-0000-0000-0000-000000000000}"'),
+    (rb'modelIdentifier="[^"]*"', b'modelIdentifier="Other"'),
+    (rb'modelIdentifier="[^"]*"', b'modelIdentifier=""'),
+    (rb'fmiVersion="2.0"', b'fmiVersion="3.0"'),
+    (rb"<CoSimulation", b"<ModelExchange"),
+    (rb'causality="output"', b'causality="local"'),
+])  # fmt: skip
+
+
+@settings(max_examples=examples(60), **SETTINGS)
+@given(st.data())
+def test_mutated_fmu_archives(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], fmu_file: Path, data: Any
+) -> None:
+    """An FMU archive broken: entries dropped, emptied, garbled or cut short (the library,
+    the resources, the model description), or the model description's guid, identifier,
+    version, kind or outputs changed. A clean rejection naming the file, the FMU's own
+    error, or a run; never a crash of ldmsim's process."""
+    import re
+    import zipfile
+
+    with zipfile.ZipFile(fmu_file) as zin:
+        items = [(item, zin.read(item.filename)) for item in zin.infolist()]
+    groups = ["binaries/linux64/", "resources/", "modelDescription.xml"]
+    edits = {g: data.draw(FMU_EDITS, label=g) for g in groups}
+    xml_edit = data.draw(st.none() | FMU_XML_EDITS, label="xml")
+    dst = tmp_path / os.urandom(4).hex() / "Broken.fmu"
+    dst.parent.mkdir()
+    with zipfile.ZipFile(dst, "w") as zout:
+        for item, body in items:
+            how = next((edits[g] for g in groups if item.filename.startswith(g)), "keep")
+            if how == "drop":
+                continue
+            if item.filename == "modelDescription.xml" and xml_edit is not None:
+                body = re.sub(xml_edit[0], xml_edit[1], body)
+            body = {"empty": b"", "garbage": os.urandom(64), "truncate": body[: len(body) // 3],
+                    "keep": body}[how]  # fmt: skip
+            zout.writestr(item, body)
+    scenario = {**PLUGIN_SCENARIO, "vehicle": {"model": "kinematic"},
+                "controller": {"kind": "fmu", "fmu": str(dst),
+                               "fmu_inputs": {"e": "heading_error"}},
+                "planner": {"kind": "midlane"}}  # fmt: skip
+    f = dst.parent / "s.toml"
+    f.write_text(toml(scenario))
+    code = main(["run", str(f), "-o", str(f.parent / "run"), "--timeout", "30"])
+    err = capsys.readouterr().err.strip().splitlines()
+    if code == 2:
+        assert err[-1].startswith("ldmsim: error: ") and str(f) in err[-1], err
+        assert "Broken.fmu" in err[-1], err
+        OUTCOMES["fmu archive: clean rejection"] += 1
+    elif code == 4:
+        assert err[0].startswith("ldmsim: error in controller fmu:"), err
+        OUTCOMES["fmu archive: the FMU's error"] += 1
+    else:
+        assert code == 0, (code, err[-3:])
+        OUTCOMES["fmu archive: ran"] += 1
+    shutil.rmtree(f.parent, ignore_errors=True)
+
+
 # -- sweep files ---------------------------------------------------------------------------
 
 

@@ -147,13 +147,20 @@ class FMUController:
         ]
         folder = extract(str(path))
         try:
-            self._fmu = FMU2Slave(
-                guid=md.guid,
-                unzipDirectory=folder,
-                modelIdentifier=md.coSimulation.modelIdentifier,
-                instanceName="ldmsim",
-            )
-            self._fmu.instantiate()
+            _check_unpacked(Path(folder), md, f"{where}: key 'controller.fmu' = {path.name!r}")
+            try:
+                self._fmu = FMU2Slave(
+                    guid=md.guid,
+                    unzipDirectory=folder,
+                    modelIdentifier=md.coSimulation.modelIdentifier,
+                    instanceName="ldmsim",
+                )
+                self._fmu.instantiate()
+            except Exception as exc:
+                raise PluginError(
+                    f"{where}: key 'controller.fmu' = {path.name!r}: the FMU cannot be "
+                    f"instantiated ({type(exc).__name__}: {exc})"
+                ) from None
         except BaseException:  # a broken FMU leaves no extracted copy in TMPDIR
             shutil.rmtree(folder, ignore_errors=True)
             raise
@@ -227,6 +234,53 @@ class FMUController:
             self._command = value if role == "steer" else state.steer + value * self.dt
         self._k = k + 1
         return self._command
+
+
+GUID = re.compile(rb"[0-9a-fA-F]{8}-(?:[0-9a-fA-F]{4}-){3}[0-9a-fA-F]{12}")
+
+
+def _check_unpacked(folder: Path, md: Any, what: str) -> None:
+    """What an FMU needs before fmpy loads its library (a library that is missing, is not
+    one, or belongs to another FMU crashes or fails inside fmpy without saying which):
+
+    - ``binaries/<platform>/<modelIdentifier>.<ext>`` exists and is a shared library of
+      this platform (fmpy's ``platform``: ``linux64`` here);
+    - the GUID in ``modelDescription.xml`` is one the library was built with, where the
+      library holds GUIDs at all (a C FMU compiles its GUID in as a string and checks it
+      in ``fmi2Instantiate``, as FMI 2.0 asks, or fails there; a PythonFMU library is
+      generic and holds none: its GUID cannot be checked);
+    - a PythonFMU FMU has its ``resources/`` (its Python code: without it the library
+      dereferences nothing and the process ends on a segfault).
+    """
+    from fmpy import platform, sharedLibraryExtension
+
+    ident = md.coSimulation.modelIdentifier
+    library = folder / "binaries" / platform / f"{ident}{sharedLibraryExtension}"
+    if not library.is_file():
+        found = sorted(
+            str(p.relative_to(folder)) for p in (folder / "binaries").rglob("*") if p.is_file()
+        ) if (folder / "binaries").is_dir() else []
+        raise PluginError(
+            f"{what}: no library for this platform: it needs "
+            f"binaries/{platform}/{ident}{sharedLibraryExtension} (modelIdentifier "
+            f"{ident!r}); the FMU has {found or 'no binaries/ folder'}"
+        )
+    data = library.read_bytes()
+    if sharedLibraryExtension == ".so" and not data.startswith(b"\x7fELF"):
+        raise PluginError(f"{what}: binaries/{platform}/{library.name} is not a shared library")
+    held = {g.decode().lower() for g in GUID.findall(data)}
+    guid = str(md.guid).strip("{}").lower()
+    if held and guid not in held:
+        raise PluginError(
+            f"{what}: modelDescription.xml's guid {md.guid!r} is not the one its library "
+            f"was built with ({', '.join(sorted(held)[:3])}): the FMU was changed after it "
+            "was built"
+        )
+    tool = str(md.generationTool or "")
+    if tool.startswith("PythonFMU") and not (folder / "resources" / "slavemodule.txt").is_file():
+        raise PluginError(
+            f"{what}: a {tool} FMU without its resources/ (its Python code): rebuild it"
+        )
 
 
 def _interp(s: float, grid: Any, values: Any) -> float:
