@@ -226,11 +226,16 @@ def validate_options(plugin: Plugin, options: dict[str, Any], where: str, key: s
     one); an error names ``where``, the key ``key.<option>`` and the plugin."""
     from pydantic import ValidationError
 
+    import json
+
     model = options_model(plugin)
     if model is None:
         return dict(options)
     try:
-        return model.model_validate(options)
+        # strict, as a file's values are read: no bool for an int (pydantic's lax mode took
+        # ``period = true`` as 1), no "1.5" for a float; TOML's arrays still make tuples and
+        # its strings paths (JSON's strict mode), a TOML date its text
+        return model.model_validate_json(json.dumps(options, default=str), strict=True)
     except ValidationError as exc:
         lines = []
         for e in exc.errors():

@@ -67,6 +67,10 @@ def test_a_plugin_planner_runs_like_the_built_in_one_and_keeps_the_fast_path() -
         ({"kind": "midlan"}, r"'midlan' is not one of the built-in planners \['midlane'"),
         (_py("Midlane", period=0), r"key 'planner.options.period' = 0: .*plugin tests"),
         (_py("Midlane", perod=3), r"key 'planner.options.perod' = 3: unknown option"),
+        # strict as a file is read: pydantic's lax mode took true for 1 and "20" for 20
+        (_py("Midlane", period=True), r"key 'planner.options.period' = True: .*valid integer"),
+        (_py("Midlane", period="20"), r"key 'planner.options.period' = '20': .*valid integer"),
+        (_py("Midlane", period=20.0), r"key 'planner.options.period' = 20.0: .*valid integer"),
     ],
 )
 def test_a_broken_plugin_is_one_line_naming_the_file_and_the_entry(

@@ -139,3 +139,25 @@ def test_the_same_sample_is_counted_from_each_curves_entry() -> None:
         np.testing.assert_allclose(dist, expected, atol=2e-3)  # the same line: all drift
         if speed == 25.0:
             assert whole.min() > 4.9  # the route's index: 5 m apart throughout
+
+
+def test_a_fit_no_scenario_takes_is_named_with_the_drive_and_its_columns() -> None:
+    """evaluate --drive with a mislabelled camera edge failed on an internal scenario
+    (`<scenario>: key 'planner.P' has an entry of 1.51e+05`); the fitted matrix is now
+    checked where it is fitted, naming the drive and the columns its offsets came from."""
+    from types import SimpleNamespace
+
+    from planner.errors import CalibrationError
+    from sim.study.evaluate import _check_gains
+
+    ref = SimpleNamespace(source="drive.parquet")
+    fine = np.array([[2751.0, -2949.0, 327.0], [-40.0, 460.0, -297.0], [0.0, 1.0, 2.0]])
+    _check_gains({"ldm": fine}, ref, "camera")
+    big = fine.copy()
+    big[1, 2] = -1.51e5
+    with pytest.raises(CalibrationError, match=r"^drive\.parquet: the ldm_x matrix fitted on "
+                       r"this drive has an entry of 1\.51e\+05 m per 1/m .* from the lane "
+                       r"camera's columns 'lane_left' and 'lane_right'"):  # fmt: skip
+        _check_gains({"ldm": fine, "eldm_left": fine, "ldm_x": big}, ref, "camera")
+    with pytest.raises(CalibrationError, match=r"from the columns 'x' and 'y'"):
+        _check_gains({"ldm": np.array([[np.nan]])}, ref, "position")
