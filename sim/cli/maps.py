@@ -159,7 +159,11 @@ def _import(args: argparse.Namespace) -> int:
         return 0
     if args.lanelets is not None:
         raise MapError(f"{src}: --lanelets is for CommonRoad files (.xml), not {src.suffix}")
-    return _wrote(import_net(args.file, args.output))
+    notes: list[str] = []
+    net = import_net(args.file, args.output, notes)
+    for note in notes:
+        print(f"note: {note}", file=sys.stderr)
+    return _wrote(net)
 
 
 def _from_drive(args: argparse.Namespace) -> int:

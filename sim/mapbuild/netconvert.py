@@ -95,9 +95,11 @@ IMPORT_OPTIONS = {
 }
 
 
-def import_net(source: str | Path, folder: str | Path) -> Path:
+def import_net(source: str | Path, folder: str | Path, notes: list[str] | None = None) -> Path:
     """Convert an OpenDRIVE (``.xodr``) or OpenStreetMap (``.osm``) file to a SUMO net in
-    ``folder`` with netconvert; returns the net. No metadata is needed to drive it."""
+    ``folder`` with netconvert; returns the net. No metadata is needed to drive it. What
+    the conversion will leave out that the user may expect (a driving lane too narrow for
+    a car) is appended to ``notes``."""
     src = Path(source)
     if not src.is_file():
         raise MapError(f"{src}: file not found")
@@ -105,7 +107,9 @@ def import_net(source: str | Path, folder: str | Path) -> Path:
     if kind not in IMPORT_OPTIONS:
         raise MapError(f"{src}: not an .xodr or .osm file (the suffix says {kind or 'nothing'})")
     if kind == ".xodr":
-        check_xodr(src)
+        said = check_xodr(src)
+        if notes is not None:
+            notes += said
     root = Path(folder)
     root.mkdir(parents=True, exist_ok=True)
     net = root / f"{src.stem}.net.xml"

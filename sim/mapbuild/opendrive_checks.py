@@ -13,22 +13,28 @@ from sim.config.errors import MapError
 #: [m] a lane width this little below zero is zero (a surveyed road's rounding: -1.8 mm);
 #: netconvert takes the lane as it is
 WIDTH_TOLERANCE = 0.01
+#: [m] netconvert's ``--opendrive.min-width``: a driving lane narrower than this all along
+#: its section is opened to emergency vehicles only (no car drives it)
+NETCONVERT_MIN_WIDTH = 1.8
 MAX_ROAD_LENGTH = 1e6  # [m] one OpenDRIVE road (or geometry) longer than 1000 km is a typo
 MAX_COORDINATE = 2e7  # [m] farther than half the Earth's circumference from the origin
 
 
-def check_xodr(src: Path) -> None:
+def check_xodr(src: Path) -> list[str]:
     """An OpenDRIVE file's geometry before netconvert reads it (it drops what it cannot
     use without a word: a NaN ``s`` lost an arc and a straight road was reported): every
     planView geometry's ``s``, ``x``, ``y``, ``hdg`` and ``length`` finite, the length
     positive and the heading within a few turns; every lane width polynomial finite and
-    not negative over its road. A ``MapError`` names the road, the element and the value."""
+    not negative over its road. A ``MapError`` names the road, the element and the value.
+    Returns notes: driving lanes netconvert will not give to cars (narrower than
+    ``NETCONVERT_MIN_WIDTH`` all along a section), with their road, lane and width."""
     import xml.etree.ElementTree as ET
 
     try:
         root = ET.parse(src).getroot()
     except ET.ParseError as exc:
         raise MapError(f"{src}: not XML ({exc})") from None
+    notes: list[str] = []
     for road in root.iter("road"):
         rid = road.get("id", "?")
         try:
@@ -65,7 +71,8 @@ def check_xodr(src: Path) -> None:
                         "(a heading in degrees, or a typo?)"
                     )
             _check_xodr_extent(src, rid, g, length)
-        _check_xodr_widths(src, rid, road, length)
+        notes += _check_xodr_widths(src, rid, road, length)
+    return notes
 
 
 def _floats(src: Path, rid: str, el: Any, keys: tuple[str, ...], what: str) -> list[float]:
@@ -78,11 +85,14 @@ def _floats(src: Path, rid: str, el: Any, keys: tuple[str, ...], what: str) -> l
     return values
 
 
-def _check_xodr_widths(src: Path, rid: str, road: Any, length: float) -> None:
+def _check_xodr_widths(src: Path, rid: str, road: Any, length: float) -> list[str]:
     """Every lane width polynomial finite and not negative where it applies: from its
     ``sOffset`` to the next width record of its lane, within its lane section (to the next
     section's ``s``, or the road's end). A lane opening from 0 m (a merge or an exit) is a
-    cubic that turns down after its section ends; beyond there it does not apply."""
+    cubic that turns down after its section ends; beyond there it does not apply. Returns
+    a note for each driving lane narrower than ``NETCONVERT_MIN_WIDTH`` all along its
+    section (not one of 0 m: a placeholder)."""
+    notes: list[str] = []
     sections = list(road.iter("laneSection"))
     starts = [_floats(src, rid, sec, ("s",), "laneSection")[0] for sec in sections]
     for i, sec in enumerate(sections):
@@ -90,12 +100,15 @@ def _check_xodr_widths(src: Path, rid: str, road: Any, length: float) -> None:
         for lane in sec.iter("lane"):
             widths = list(lane.findall("width"))
             offs = [_floats(src, rid, w, ("sOffset",), "lane width")[0] for w in widths]
+            most = 0.0
             for j, w in enumerate(widths):
                 a, b, c, d = _floats(src, rid, w, ("a", "b", "c", "d"), "lane width")
                 end = offs[j + 1] if j + 1 < len(widths) else sec_len
                 span = max(min(end, sec_len) - offs[j], 0.0)
                 us = (span * k / 49 for k in range(50))
-                least = min(a + u * (b + u * (c + u * d)) for u in us)
+                values = [a + u * (b + u * (c + u * d)) for u in us]
+                least = min(values)
+                most = max(most, *values)
                 if least < -WIDTH_TOLERANCE:  # a lane opening from 0 m, a survey's rounding
                     raise MapError(
                         f"{src}: road {rid!r} lane {lane.get('id', '?')} width "
@@ -103,6 +116,14 @@ def _check_xodr_widths(src: Path, rid: str, road: Any, length: float) -> None:
                         f"-{WIDTH_TOLERANCE:g} m, read as 0) within its section "
                         f"at s = {starts[i] + offs[j]:g}-{starts[i] + offs[j] + span:g} m"
                     )
+            if lane.get("type") == "driving" and WIDTH_TOLERANCE < most < NETCONVERT_MIN_WIDTH:
+                notes.append(
+                    f"{src}: road {rid!r} lane {lane.get('id', '?')} (driving) is at most "
+                    f"{most:.3g} m wide at s = {starts[i]:g}-{starts[i] + sec_len:g} m: "
+                    f"netconvert gives a lane under {NETCONVERT_MIN_WIDTH:g} m "
+                    "(--opendrive.min-width) to emergency vehicles only, so no car drives it"
+                )
+    return notes
 
 
 MAX_XODR_CURVATURE = 1.0  # [1/m] a radius under 1 m is no road (a car turns on 4-6 m)

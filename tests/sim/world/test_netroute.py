@@ -423,3 +423,29 @@ def test_a_lane_change_begins_on_the_edges_before_a_short_taper(
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
     assert metrics["end_reason"] == "completed"
     assert metrics["min_border_distance_m"] > 0.3
+
+
+def test_a_driving_lane_too_narrow_for_a_car_is_named_with_its_width(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A 0.3 m driving lane imported with exit 0 and only "edge '-1' has no lane that
+    allows passenger cars": netconvert opens a lane under 1.8 m to emergency vehicles.
+    The import now names the road, the lane and its width; a taper that narrows to 0 m
+    within its section (its widest 3.5 m) is no such lane."""
+    sections = _lane_section(0.0, [(0.3, 0.0, 0.0)]) + _lane_section(
+        400.0, [(3.5, -3 * 3.5 / 40.0**2, 2 * 3.5 / 40.0**3)]
+    ) + _lane_section(440.0, [(3.5, 0.0, 0.0)])  # fmt: skip
+    (tmp_path / "n.xodr").write_text(
+        '<?xml version="1.0"?><OpenDRIVE><header revMajor="1" revMinor="4" name="n"/>'
+        '<road name="r" length="700" id="7" junction="-1"><planView>'
+        '<geometry s="0" x="0" y="0" hdg="0" length="700"><line/></geometry></planView>'
+        f"<lanes>{sections}</lanes></road></OpenDRIVE>"
+    )
+    assert main(["map", "import", str(tmp_path / "n.xodr"), "-o", str(tmp_path / "m")]) == 0
+    err = capsys.readouterr().err.splitlines()
+    narrow = [e for e in err if "(driving) is at most" in e]
+    assert narrow == [
+        f"note: {tmp_path / 'n.xodr'}: road '7' lane -1 (driving) is at most 0.3 m wide at "
+        "s = 0-400 m: netconvert gives a lane under 1.8 m (--opendrive.min-width) to "
+        "emergency vehicles only, so no car drives it"
+    ]
