@@ -224,9 +224,9 @@ def options_model(plugin: Plugin) -> Any | None:
 def validate_options(plugin: Plugin, options: dict[str, Any], where: str, key: str) -> Any:
     """The options checked by the plugin's ``Options`` model (the dict as it is without
     one); an error names ``where``, the key ``key.<option>`` and the plugin."""
-    from pydantic import ValidationError
-
     import json
+
+    from pydantic import ValidationError
 
     model = options_model(plugin)
     if model is None:

@@ -190,6 +190,26 @@ def plugin_names(sc: Scenario) -> str:
     return ", ".join(f"{role} {p.entry}" for role, p in plugins_of(sc).items()) or "a part"
 
 
+def runs_foreign_code(table: dict[str, Any]) -> bool:
+    """Whether a scenario table (as a file or a resolved sweep run has it) runs code that
+    is not ldmsim's: a plugin planner, controller or vehicle model, or an FMU (the test
+    :func:`plugins_of` makes, without importing anything)."""
+
+    def kind(role: str, key: str = "kind") -> Any:
+        part = table.get(role)
+        return part.get(key) if isinstance(part, dict) else None
+
+    planner = kind("planner") or "ldm"
+    controller = kind("controller") or "pure_pursuit"
+    model = kind("vehicle", "model") or "kinematic"
+    return bool(
+        planner not in BUILTIN_PLANNERS
+        or controller not in BUILTIN_CONTROLLERS
+        or controller == "fmu"
+        or model not in BUILTIN_MODELS
+    )
+
+
 def plugins_of(sc: Scenario) -> dict[str, Any]:
     """The scenario's plugins by role (``planner``, ``controller``, ``vehicle``), resolved
     (imported once per process) and their options checked; errors name the file."""

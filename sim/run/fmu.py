@@ -77,8 +77,7 @@ class FMUController:
         parameters: dict[str, float],
         where: str,
     ) -> None:
-        from fmpy import extract, read_model_description
-        from fmpy.fmi2 import FMU2Slave
+        from fmpy import read_model_description
 
         if not path.is_file():
             raise PluginError(f"{where}: key 'controller.fmu' = {str(path)!r}: no such file")
@@ -145,25 +144,7 @@ class FMUController:
             for i, (_, s) in enumerate(self._in)
             if (m := PREVIEW.match(s))
         ]
-        folder = extract(str(path))
-        try:
-            _check_unpacked(Path(folder), md, f"{where}: key 'controller.fmu' = {path.name!r}")
-            try:
-                self._fmu = FMU2Slave(
-                    guid=md.guid,
-                    unzipDirectory=folder,
-                    modelIdentifier=md.coSimulation.modelIdentifier,
-                    instanceName="ldmsim",
-                )
-                self._fmu.instantiate()
-            except Exception as exc:
-                raise PluginError(
-                    f"{where}: key 'controller.fmu' = {path.name!r}: the FMU cannot be "
-                    f"instantiated ({type(exc).__name__}: {exc})"
-                ) from None
-        except BaseException:  # a broken FMU leaves no extracted copy in TMPDIR
-            shutil.rmtree(folder, ignore_errors=True)
-            raise
+        self._fmu, folder = _instantiate(path, md, f"{where}: key 'controller.fmu' = {path.name!r}")
         self._started = False
         # freed when the run ends (close), not at the interpreter's exit: fmpy's library
         # and the FMU's own runtime go in their order while both are still whole
@@ -239,6 +220,33 @@ class FMUController:
 GUID = re.compile(rb"[0-9a-fA-F]{8}-(?:[0-9a-fA-F]{4}-){3}[0-9a-fA-F]{12}")
 
 
+def _instantiate(path: Path, md: Any, what: str) -> tuple[Any, str]:
+    """The FMU extracted, checked (:func:`_check_unpacked`) and instantiated: the slave
+    and its folder. A broken FMU leaves no extracted copy in TMPDIR."""
+    from fmpy import extract
+    from fmpy.fmi2 import FMU2Slave
+
+    folder = extract(str(path))
+    try:
+        _check_unpacked(Path(folder), md, what)
+        try:
+            fmu = FMU2Slave(
+                guid=md.guid,
+                unzipDirectory=folder,
+                modelIdentifier=md.coSimulation.modelIdentifier,
+                instanceName="ldmsim",
+            )
+            fmu.instantiate()
+        except Exception as exc:
+            raise PluginError(
+                f"{what}: the FMU cannot be instantiated ({type(exc).__name__}: {exc})"
+            ) from None
+    except BaseException:
+        shutil.rmtree(folder, ignore_errors=True)
+        raise
+    return fmu, folder
+
+
 def _check_unpacked(folder: Path, md: Any, what: str) -> None:
     """What an FMU needs before fmpy loads its library (a library that is missing, is not
     one, or belongs to another FMU crashes or fails inside fmpy without saying which):
@@ -257,9 +265,13 @@ def _check_unpacked(folder: Path, md: Any, what: str) -> None:
     ident = md.coSimulation.modelIdentifier
     library = folder / "binaries" / platform / f"{ident}{sharedLibraryExtension}"
     if not library.is_file():
-        found = sorted(
-            str(p.relative_to(folder)) for p in (folder / "binaries").rglob("*") if p.is_file()
-        ) if (folder / "binaries").is_dir() else []
+        found = (
+            sorted(
+                str(p.relative_to(folder)) for p in (folder / "binaries").rglob("*") if p.is_file()
+            )
+            if (folder / "binaries").is_dir()
+            else []
+        )
         raise PluginError(
             f"{what}: no library for this platform: it needs "
             f"binaries/{platform}/{ident}{sharedLibraryExtension} (modelIdentifier "

@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -31,7 +31,7 @@ from scipy.optimize import minimize
 
 from planner.clothoid import FitFailure, G1Fitter, sample_chain
 from planner.defaults import OPTIMIZE_INITIAL, OPTIMIZE_STEP, OPTIMIZE_WINDOW
-from planner.errors import PlannerConfigError
+from planner.errors import CalibrationError, PlannerConfigError
 from planner.ldm import lane_geometry
 from planner.params import check_node_distances
 from planner.types import PlannedPath, VehicleState, to_world
@@ -353,3 +353,28 @@ def optimize_nodes(
         cost_optimal=nc.mean(best)[0],
         per_window=per_window,
     )
+
+
+def check_gains(fits: dict[str, Any], eldm: Any, ref: Any, offsets: str) -> None:
+    """A matrix fitted (``fits`` by model, the ELDM's ``eldm``) that no scenario takes
+    (an entry beyond ``MAX_GAIN``) is the drive's: its offsets do not follow the road's
+    curvature (a mislabelled or mis-scaled camera edge, say). It is named with the drive
+    and the columns the offsets came from, not with the scenario that would refuse it."""
+    from sim.config.scenario import MAX_GAIN
+
+    matrices = {name: fit.P for name, fit in fits.items()}
+    if eldm is not None:
+        matrices.update(eldm_left=eldm.P_left, eldm_right=eldm.P_right)
+    for name, m in matrices.items():
+        big = float(np.max(np.abs(m))) if np.size(m) else 0.0
+        if not big <= MAX_GAIN:
+            columns = (
+                "the lane camera's columns 'lane_left' and 'lane_right'"
+                if offsets == "camera" else "the columns 'x' and 'y'"
+            )  # fmt: skip
+            raise CalibrationError(
+                f"{ref.source}: the {name} matrix fitted on this drive has an entry of "
+                f"{big:.3g} m per 1/m (a driver's are within {MAX_GAIN:g}): its offsets "
+                f"from the lane, from {columns}, do not follow the road's curvature; check "
+                "their sign, unit and which edge each names"
+            )

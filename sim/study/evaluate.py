@@ -60,6 +60,7 @@ SMOOTH = {"path": "g2", "offset_bound": "lane", "margin": 0.3}
 DEAD_ZONE = 0.05  # [m] side correctness
 S_CURVE = (2, 3)
 
+
 def side_correctness(a: FloatArray, b: FloatArray, dead_zone: float = DEAD_ZONE) -> float:
     """Share of samples where ``a`` and ``b`` are on the same side (dead zone counts as 0)."""
     side_a = np.where(np.abs(a) < dead_zone, 0, np.sign(a))
@@ -412,33 +413,10 @@ def _calibrate(
         eldm = fit_eldm(samples.U, samples.D)
     except CalibrationError:
         eldm = None
-    matrices = {name: fit.P for name, fit in fits.items()}
-    if eldm is not None:
-        matrices.update(eldm_left=eldm.P_left, eldm_right=eldm.P_right)
-    _check_gains(matrices, ref, samples.offsets)
+    from sim.study.calibrate import check_gains
+
+    check_gains(fits, eldm, ref, samples.offsets)
     return samples, fits, eldm
-
-
-def _check_gains(matrices: dict[str, FloatArray], ref: Any, offsets: str) -> None:
-    """A fitted matrix no scenario takes (an entry beyond ``MAX_GAIN``) is the drive's: its
-    offsets do not follow the road's curvature (a mislabelled or mis-scaled camera edge,
-    say), named with the drive and the columns they came from, not with the scenario
-    that would have refused it."""
-    from sim.config.scenario import MAX_GAIN
-
-    for name, m in matrices.items():
-        big = float(np.max(np.abs(m))) if np.size(m) else 0.0
-        if not big <= MAX_GAIN:
-            columns = (
-                "the lane camera's columns 'lane_left' and 'lane_right'"
-                if offsets == "camera" else "the columns 'x' and 'y'"
-            )  # fmt: skip
-            raise CalibrationError(
-                f"{ref.source}: the {name} matrix fitted on this drive has an entry of "
-                f"{big:.3g} m per 1/m (a driver's are within {MAX_GAIN:g}): its offsets "
-                f"from the lane, from {columns}, do not follow the road's curvature; check "
-                "their sign, unit and which edge each names"
-            )
 
 
 def _human(road: Road, ref: Any, samples: PlanningSamples, recorded: bool) -> _Human:

@@ -51,15 +51,19 @@ class ScenarioTrials:
     varies_with_workers = True
 
     def __init__(self, spec: SearchSpec, workers: int, executor: str, scheduler: str | None):
+        from sim.config.scenario import runs_foreign_code
+
         self.spec = spec
         self.workers, self.executor, self.scheduler = workers, executor, scheduler
+        # one local worker is this process: a plugin's trial goes in a child of its own
+        self.alone = executor == "local" and workers == 1 and runs_foreign_code(spec.base)
 
     def pool(self) -> WorkerPool:
         return open_pool(self.workers, self.executor, self.scheduler)
 
     def call(self, params: dict[str, Any]) -> tuple[Callable[..., Any], tuple[Any, ...]]:
         run = build_run(self.spec.base, self.spec.base_path, params, self.spec.road)
-        return execute, (run, self.spec.timeout)
+        return execute, (run, self.spec.timeout, self.alone)
 
     def start(self) -> dict[str, Any] | None:
         return None

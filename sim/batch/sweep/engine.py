@@ -22,8 +22,10 @@ from sim.run.pool import WorkerLostError, open_pool
 from sim.run.runner import from_interrupt, strict_json
 
 
-def execute(run: Run, timeout: float) -> dict[str, Any]:
-    """Run one expanded run; always returns a row (failed runs carry their error)."""
+def execute(run: Run, timeout: float, isolate: bool = False) -> dict[str, Any]:
+    """Run one expanded run; always returns a row (failed runs carry their error).
+    ``isolate``: a run with a plugin goes in a forked child (:mod:`sim.run.isolate`)."""
+    from sim.run.isolate import run_isolated
     from sim.run.runner import run_scenario
 
     t0 = time.monotonic()
@@ -35,7 +37,10 @@ def execute(run: Run, timeout: float) -> dict[str, Any]:
         sc = scenario_io.from_dict(materialise(run.scenario, run.road), run.source)
         found = scenario_io.plugins_of(sc)
         row["plugins"] = json.dumps({r: p.provenance() for r, p in found.items()}, sort_keys=True)
-        metrics = dict(run_scenario(sc, timeout=timeout).metrics)
+        if isolate and found:
+            metrics = dict(run_isolated(sc, timeout=timeout).metrics)
+        else:
+            metrics = dict(run_scenario(sc, timeout=timeout).metrics)
         curves = metrics.pop("curves")
         row.update({k: v for k, v in metrics.items() if isinstance(v, (int, float))})
         row["end_reason"] = str(metrics.get("end_reason", ""))
@@ -174,9 +179,31 @@ def _run_sweep(
     return counts
 
 
-def lost(exc: WorkerLostError) -> SweepError:
-    """A lost worker, as a batch says it: its finished rows are on disk."""
-    return SweepError(f"{exc}; the rows finished so far are kept: --resume goes on from them")
+def lost(exc: WorkerLostError, foreign: bool = False) -> SweepError:
+    """A lost worker, as a batch says it: its finished rows are on disk. ``foreign``: the
+    runs had plugins, which may end their process themselves."""
+    why = (
+        " (or a plugin in it ended its process: os._exit, a crash; --workers 1 runs each "
+        "plugin run in a process of its own and makes it that run's error)"
+        if foreign else ""
+    )  # fmt: skip
+    return SweepError(f"{exc}{why}; the rows finished so far are kept: --resume goes on from them")
+
+
+def _runs_foreign_code(todo: list[Run]) -> bool:
+    """Whether any run has a plugin or an FMU (each distinct planner, controller and
+    vehicle table looked at once)."""
+    from sim.config.scenario import runs_foreign_code
+
+    seen: set[str] = set()
+    for r in todo:
+        parts = {k: r.scenario.get(k) for k in ("planner", "controller", "vehicle")}
+        key = json.dumps(parts, sort_keys=True, default=str)
+        if key not in seen:
+            seen.add(key)
+            if runs_foreign_code(parts):
+                return True
+    return False
 
 
 def _execute_all(
@@ -190,17 +217,22 @@ def _execute_all(
     # locally a few runs in flight per worker, each row let go once taken: the parent's
     # memory does not grow with the sweep; dask gets them all (its scheduler spreads them
     # over however many workers the cluster has)
+    foreign = _runs_foreign_code(todo)
     with open_pool(workers, executor, scheduler) as pool:
+        # in this process (one local worker), a plugin's run goes in a child of its own: a
+        # plugin that ends its process (os._exit, a crash) is its row's error, not the end
+        # of the sweep's process; in a worker process it is a lost worker, said as such
+        alone = foreign and executor == "local" and workers == 1
         queue = iter(todo)
         depth = len(todo) if executor == "dask" else 4 * pool.workers
         for r in itertools.islice(queue, depth):
-            pool.submit(r.key, execute, r, exp.timeout)
+            pool.submit(r.key, execute, r, exp.timeout, alone)
         while pool.in_flight:
             try:
                 finished = pool.done()
             except WorkerLostError as exc:
-                raise lost(exc) from None
+                raise lost(exc, foreign) from None
             for _, row in finished:
                 take(row)
             for r in itertools.islice(queue, len(finished)):
-                pool.submit(r.key, execute, r, exp.timeout)
+                pool.submit(r.key, execute, r, exp.timeout, alone)

@@ -134,8 +134,11 @@ def _copy_fmu(src: Path, dst: Path, keep: Any = None, edit: Any = None) -> Path:
     ("change", "match"),
     [
         ("no_resources", r"'NoResources.fmu': a PythonFMU .* FMU without its resources/"),
-        ("identifier", r"needs binaries/linux64/Nope.so \(modelIdentifier 'Nope'\); the FMU has "
-                       r"\['binaries/linux64/PLateral.so'"),  # fmt: skip
+        (
+            "identifier",
+            r"needs binaries/linux64/Nope.so \(modelIdentifier 'Nope'\); the FMU has "
+            r"\['binaries/linux64/PLateral.so'",
+        ),
         ("not_a_library", r"binaries/linux64/PLateral.so is not a shared library"),
     ],
 )
@@ -185,9 +188,11 @@ def test_a_guid_the_library_was_not_built_with_is_refused(tmp_path: Path) -> Non
 
     _check_unpacked(tmp_path, md(built), "c.fmu")  # its own GUID, braces or not
     _check_unpacked(tmp_path, md(built.strip("{}").upper()), "c.fmu")
-    with pytest.raises(PluginError, match=r"c.fmu: modelDescription.xml's guid "
-                       r"'\{00000000-0000-0000-0000-000000000000\}' is not the one its "
-                       r"library was built with \(8c4e810f-3df3-4a00-8276-176fa3c9f000\)"):  # fmt: skip
+    said = (
+        r"c.fmu: modelDescription.xml's guid '\{00000000-0000-0000-0000-000000000000\}' is "
+        r"not the one its library was built with \(8c4e810f-3df3-4a00-8276-176fa3c9f000\)"
+    )
+    with pytest.raises(PluginError, match=said):
         _check_unpacked(tmp_path, md("{00000000-0000-0000-0000-000000000000}"), "c.fmu")
     lib.write_bytes(b"\x7fELF\x02\x01\x01" + b"\0" * 64)  # a generic library: no GUID held
     (tmp_path / "resources").mkdir()

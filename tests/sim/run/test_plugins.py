@@ -419,3 +419,51 @@ def test_a_path_ldmsim_cannot_follow_is_the_planners_error(how: str, said: str) 
     who = rf"planner {CASES}:Bad at step 40 "
     with pytest.raises(PluginRunError, match=who + rf".*{re.escape(said)}"):
         run_scenario(_scenario(_py("Bad", how=how)))
+
+
+def test_a_one_worker_sweep_or_search_outlives_a_plugin_that_ends_its_process(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A sweep or search of one worker ran its trials in ldmsim's own process: a plugin's
+    ``os._exit(0)`` ended the whole batch with exit 0 and no rows. Trials with someone
+    else's code now run in a worker process even alone: the trial that ended its process
+    is a failed row, the others ran, and the batch says so."""
+    from sim.batch.sweep import load_rows
+    from sim.cli import main
+
+    base = tmp_path / "base.toml"
+    base.write_text(
+        f'name = "p"\n[route]\nmap = "{S_CURVE_NET}"\nstart = 300.0\nstop = 700.0\n'
+        f'[planner]\nkind = "python"\nentry = "{CASES}:Exits"\n[planner.options]\n'
+        'how = "os_exit0"\n[controller]\nkind = "pure_pursuit"\n'
+    )
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text(
+        f'[sweep]\nname = "x"\nbase = "{base}"\n[axes]\n"planner.options.how" = '
+        '["none", "os_exit0", "none2"]\n'
+    )
+    code = main(["sweep", str(sweep), "-o", str(tmp_path / "out"), "--workers", "1"])
+    assert code == 0  # a sweep that ran to its end; its failed rows say which
+    assert "ok 2, failed 1" in capsys.readouterr().out
+    rows = load_rows(tmp_path / "out").set_index("axis.planner.options.how")
+    assert rows.loc['"os_exit0"', "status"] == "failed"
+    assert "the run's process ended (exit code 0)" in rows.loc['"os_exit0"', "error"]
+    assert set(rows.loc[['"none"', '"none2"'], "status"]) == {"ok"}
+    search = tmp_path / "search.toml"
+    search.write_text(
+        f'[search]\nname = "x"\nbase = "{base}"\ntrials = 3\n'
+        'objective = { metric = "min_border_distance_m", direction = "minimize" }\n'
+        'sampler = "random"\nseed = 1\n[space]\n"planner.options.how" = { choices = '
+        '["none", "os_exit0"] }\n'
+    )
+    code = main(["search", str(search), "-o", str(tmp_path / "s"), "--workers", "1"])
+    err = capsys.readouterr().err
+    assert code in (0, 1), err  # the search ran to its end (1: a trial failed its gate)
+    import pandas as pd
+
+    trials = pd.concat(pd.read_parquet(f) for f in (tmp_path / "s" / "runs").glob("*.parquet"))
+    assert len(trials) == 3  # every trial ran, the search's process lived on
+    how = trials["axis.planner.options.how"]
+    assert set(trials.loc[how == '"os_exit0"', "status"]) <= {"failed"}
+    assert all("the run's process ended" in e for e in trials.loc[how == '"os_exit0"', "error"])
+    assert set(trials.loc[how == '"none"', "status"]) <= {"ok"}

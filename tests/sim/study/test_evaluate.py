@@ -85,9 +85,7 @@ def test_a_plugin_planner_is_scored_beside_the_papers_models(tmp_path) -> None: 
     drivers = tmp_path / "drivers"
     generate(S_CURVE_NET, 1, 0, drivers)
     mine = tmp_path / "mine.toml"
-    mine.write_text(
-        '[planner]\nkind = "python"\nentry = "tests.sim.run.plugin_cases:Calibrated"\n'
-    )
+    mine.write_text('[planner]\nkind = "python"\nentry = "tests.sim.run.plugin_cases:Calibrated"\n')
     out = tmp_path / "out"
     argv = ["-q", "evaluate", "--drivers", str(drivers), "-o", str(out), "--workers", "1"]
     assert main([*argv, "--planner", str(mine)]) == 0
@@ -148,16 +146,17 @@ def test_a_fit_no_scenario_takes_is_named_with_the_drive_and_its_columns() -> No
     from types import SimpleNamespace
 
     from planner.errors import CalibrationError
-    from sim.study.evaluate import _check_gains
+    from sim.study.calibrate import check_gains
 
     ref = SimpleNamespace(source="drive.parquet")
     fine = np.array([[2751.0, -2949.0, 327.0], [-40.0, 460.0, -297.0], [0.0, 1.0, 2.0]])
-    _check_gains({"ldm": fine}, ref, "camera")
+    fit = SimpleNamespace  # a fit: its matrix P
+    check_gains({"ldm": fit(P=fine)}, None, ref, "camera")
     big = fine.copy()
     big[1, 2] = -1.51e5
     with pytest.raises(CalibrationError, match=r"^drive\.parquet: the ldm_x matrix fitted on "
                        r"this drive has an entry of 1\.51e\+05 m per 1/m .* from the lane "
                        r"camera's columns 'lane_left' and 'lane_right'"):  # fmt: skip
-        _check_gains({"ldm": fine, "eldm_left": fine, "ldm_x": big}, ref, "camera")
+        check_gains({"ldm": fit(P=fine), "ldm_x": fit(P=big)}, None, ref, "camera")
     with pytest.raises(CalibrationError, match=r"from the columns 'x' and 'y'"):
-        _check_gains({"ldm": np.array([[np.nan]])}, ref, "position")
+        check_gains({"ldm": fit(P=fine)}, fit(P_left=fine, P_right=[[np.nan]]), ref, "position")
