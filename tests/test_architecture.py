@@ -25,6 +25,8 @@ LAYERS = {
     "sim.report": 5,
     "sim.ecosystem": 6,
     "sim.ecosystem.commonroad": 6.5,  # on the ecosystem's own output and source modules
+    "sim.ecosystem.sbft": 6.5,
+    "sim.ecosystem.sbft.code_pipeline": 6.6,  # the API a generator imports, on sbft's parts
     "sim.cli": 7,
     "sim": 7,
 }

@@ -1630,3 +1630,66 @@ def test_fuzzed_check_k_expressions(expr: str) -> None:
     except UserError as exc:
         assert str(exc).startswith("-k ")
         OUTCOMES["check -k: clean rejection"] += 1
+
+
+# -- SBFT competition tests ------------------------------------------------------------
+
+SBFT_VALUES = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True), st.integers(-10**12, 10**12),
+    st.text(max_size=3), st.none(), st.booleans(),
+)  # fmt: skip
+SBFT_POINTS = st.one_of(
+    st.lists(st.tuples(st.floats(0, 200), st.floats(0, 200)), max_size=12),
+    st.lists(st.lists(SBFT_VALUES, max_size=4), max_size=8),
+    SBFT_VALUES,
+    st.dictionaries(st.text(max_size=2), SBFT_VALUES, max_size=2),
+)
+
+
+@settings(max_examples=examples(200), **SETTINGS)
+@given(SBFT_POINTS, st.sampled_from([200.0, 50.0, 1000.0]))
+def test_sbft_road_points(points: Any, map_size: float) -> None:
+    """Whatever a generator passes as road points is a valid or an INVALID test with a
+    message, never an exception."""
+    from sim.ecosystem.sbft import road as sbft_road
+    from sim.ecosystem.sbft.tests import RoadTestFactory
+
+    test = RoadTestFactory.create_road_test(points)
+    json.loads(test.to_json())
+    checked = sbft_road.check(points, map_size)
+    if checked.valid:
+        OUTCOMES["sbft road points: valid"] += 1
+        assert checked.nodes.shape[0] >= 21 and np.all(np.isfinite(checked.nodes))
+    else:
+        OUTCOMES["sbft road points: invalid"] += 1
+        assert checked.message
+
+
+@settings(max_examples=examples(40), **SETTINGS)
+@given(
+    st.sampled_from(["--time-budget", "--test-budget"]),
+    st.one_of(st.sampled_from(["0", "-1", "nan", "inf", "1e12", "x", "2"]), st.just("1")),
+    st.sampled_from(["--map-size", "--oob-tolerance", "--speed-limit", "--seed"]),
+    st.sampled_from(["0", "-5", "nan", "1.5", "301", "200", "x", "1e308"]),
+)
+def test_sbft_generate_options(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], budget: str, amount: str, key: str,
+    value: str,
+) -> None:  # fmt: skip
+    here = Path(__file__).resolve().parent / "sim" / "ecosystem" / "sbft_generators"
+    out = tmp_path / os.urandom(4).hex()
+    try:
+        code = main(["-q", "sbft", "generate", "--module-path", str(here), "--module-name",
+                     "misbehaving", "--class-name", "Arcs", budget, amount, key, value,
+                     "-o", str(out)])  # fmt: skip
+    except SystemExit as exc:  # argparse's own refusal of a value that is not a number
+        code = int(exc.code or 0)
+    err = capsys.readouterr().err.strip().splitlines()
+    if code == 2:
+        assert err and err[-1].startswith(("ldmsim: error:", "ldmsim sbft generate: error:")), err
+        OUTCOMES["sbft options: clean rejection"] += 1
+    else:
+        assert code == 0, (code, err[-3:])
+        assert (out / "generation_stats.csv").is_file()
+        OUTCOMES["sbft options: ran"] += 1
+    shutil.rmtree(out, ignore_errors=True)

@@ -16,7 +16,7 @@ from collections.abc import Sequence
 from typing import NoReturn
 
 from planner.errors import PlannerError
-from sim.cli import batch, exchange, maps, plugins, runs, study
+from sim.cli import batch, exchange, maps, plugins, runs, sbft, study
 from sim.cli.common import FORMATTER, Version
 from sim.config.errors import PLUGIN_EXIT, PluginRunError, UserError
 
@@ -40,6 +40,7 @@ def build_parser() -> argparse.ArgumentParser:
     batch.register(sub)
     plugins.register(sub)
     exchange.register(sub)
+    sbft.register(sub)
     return parser
 
 

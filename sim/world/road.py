@@ -340,14 +340,7 @@ class Road:
                 f"{path}: the route's lane shape turns back on itself at station {at:.0f} m"
             )
         source = "vertices"
-        from scipy.signal import savgol_filter  # heavy: only when a road is built
-
-        window = min(_SAVGOL_WINDOW, x.size - (1 - x.size % 2))
-        curvature = (
-            savgol_filter(heading, window, 2, deriv=1, delta=ds, mode="interp")
-            if window > 2
-            else np.gradient(heading, ds)
-        )
+        curvature = _vertex_curvature(heading, ds)
         curves: tuple[CurveRange, ...] = ()
         if align_path is not None:
             try:
@@ -385,6 +378,30 @@ class Road:
             lane.opposite_lengths,
             _on_centre(lane, centre),
         )
+
+    @classmethod
+    def from_centre(
+        cls,
+        x: ArrayLike,
+        y: ArrayLike,
+        lane_width: float,
+        opposite: tuple[FloatArray, FloatArray],
+        source: str,
+    ) -> Road:
+        """A one-lane-each-way road straight from the ego lane's centre line (no net, no
+        netconvert): resampled every ``STATION_SPACING`` metres, its heading and its
+        curvature from the vertices as :meth:`from_net` takes them; ``opposite`` the
+        oncoming lane's centre line, ordered along this lane."""
+        xs, ys, ds = resample(x, y, STATION_SPACING)
+        if xs.size < 3:
+            raise RoadError(f"{source}: the lane is {ds * (xs.size - 1):.1f} m long: too short")
+        centre = Polyline(xs, ys, ds)
+        heading = centre.heading()
+        return cls(
+            "forward", float(lane_width), centre, heading, _vertex_curvature(heading, ds),
+            np.asarray(opposite[0], float), np.asarray(opposite[1], float), (), "vertices",
+            source,
+        )  # fmt: skip
 
     def _save_npz(self, file: Path) -> None:
         file.parent.mkdir(parents=True, exist_ok=True)
@@ -442,6 +459,18 @@ class Road:
                 tuple(opposite_lengths),
                 tuple(LaneChange(**c) for c in json.loads(str(z["lane_changes"]))),
             )
+
+
+def _vertex_curvature(heading: FloatArray, ds: float) -> FloatArray:
+    """The curvature [1/m] of a centre line from its stations' headings: their derivative
+    through a Savitzky-Golay filter (the vertices of a net's shape are noisy)."""
+    from scipy.signal import savgol_filter  # heavy: only when a road is built
+
+    n = heading.size
+    window = min(_SAVGOL_WINDOW, n - (1 - n % 2))
+    if window > 2:
+        return np.asarray(savgol_filter(heading, window, 2, deriv=1, delta=ds, mode="interp"))
+    return np.asarray(np.gradient(heading, ds))
 
 
 def _on_centre(lane: Any, centre: Polyline) -> tuple[LaneChange, ...]:

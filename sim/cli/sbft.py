@@ -1,0 +1,119 @@
+"""``ldmsim sbft``: the SBFT CPS tool competition's test generators and tests
+(:mod:`sim.ecosystem.sbft`)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from sim.cli.common import Group, add
+
+
+def register(sub: Group) -> None:
+    """``sbft generate``, ``sbft run``."""
+    sbft = add(sub, "sbft", "the SBFT tool competition's test generators, run here")
+    group = sbft.add_subparsers(dest="sbft_command", required=True, metavar="COMMAND")
+    p = add(group, "generate", "run a competition test generator, unmodified, against ldmsim")
+    p.add_argument("--module-name", required=True, help="the generator's module")
+    p.add_argument("--module-path", default=None, help="the folder it is in (first on sys.path)")
+    p.add_argument("--class-name", required=True, help="the generator's class")
+    budget = p.add_mutually_exclusive_group(required=True)
+    budget.add_argument("--time-budget", type=float, help="wall-clock seconds [s]")
+    budget.add_argument("--test-budget", type=int, help="executed (valid) tests")
+    _common(p)
+    p.add_argument("--api", choices=("2021", "2022"), default=None,
+                   help="the API edition (default: read from the constructor)")  # fmt: skip
+    p.add_argument("--seed", type=int, default=None,
+                   help="seeds Python's random and numpy's global generator first")  # fmt: skip
+    p.add_argument("-o", "--output", required=True, help="the folder to write (new or empty)")
+    p.set_defaults(func=_generate)
+    p = add(group, "run", "replay one competition test (test.NNNN.json, or a points list)")
+    p.add_argument("test", help="a test's .json")
+    _common(p)
+    p.add_argument("-o", "--output", required=True, help="the test .json to write")
+    p.set_defaults(func=_run)
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--map-size", type=float, default=200.0, help="the square map's side [m]")
+    p.add_argument(
+        "--oob-tolerance", type=float, default=0.95,
+        help="the share of the car's box outside its lane that fails a test",
+    )  # fmt: skip
+    p.add_argument("--speed-limit", type=float, default=70.0, help="the set-point [km/h]")
+    p.add_argument("--scenario", default=None,
+                   help="the system under test: a scenario (its route is replaced)")  # fmt: skip
+
+
+def _options(args: argparse.Namespace) -> Any:
+    from sim.ecosystem.sbft.generate import Options
+
+    return Options(
+        time_budget=getattr(args, "time_budget", None),
+        test_budget=getattr(args, "test_budget", None) if hasattr(args, "test_budget") else 1,
+        map_size=args.map_size, oob_tolerance=args.oob_tolerance,
+        speed_limit=args.speed_limit, scenario=args.scenario, seed=getattr(args, "seed", None),
+    )  # fmt: skip
+
+
+def _generate(args: argparse.Namespace) -> int:
+    from sim.ecosystem.sbft.generate import generate
+
+    quiet = getattr(args, "quiet", False)
+
+    def progress(st: Any) -> None:
+        if not quiet:
+            line = (
+                f"\rtests {st.generated}: valid {st.valid}, passed {st.passed}, "
+                f"failed {st.failed}, errors {st.errors}"
+            )
+            print(line, end="", file=sys.stderr, flush=True)
+
+    ex = generate(args.module_name, args.class_name, args.output, _options(args),
+                  args.module_path, args.api, progress)  # fmt: skip
+    st = ex.stats
+    if not quiet and st.generated:
+        print(file=sys.stderr)
+    mean = 1000.0 * sum(st.execution_real_s) / max(len(st.execution_real_s), 1)
+    print(
+        f"{args.class_name} ({ex.edition} API, stopped: {ex.stopped or 'returned'}): "
+        f"{st.generated} tests, valid {st.valid}, invalid {st.invalid}, passed {st.passed}, "
+        f"failed {st.failed}, errors {st.errors}; mean execution {mean:.1f} ms per valid test"
+    )
+    print(f"wrote {Path(args.output) / 'generation_stats.csv'} and {st.generated} test files")
+    return 0
+
+
+def _run(args: argparse.Namespace) -> int:
+    from sim.config.errors import UserError
+    from sim.ecosystem.sbft.generate import Executor
+    from sim.ecosystem.sbft.tests import RoadTest
+
+    src = Path(args.test)
+    try:
+        data = json.loads(src.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise UserError(f"{src}: not JSON ({exc})") from None
+    points = data.get("road_points") if isinstance(data, dict) else data
+    if points is None:
+        raise UserError(f"{src}: no key 'road_points' (a test .json, or a list of points)")
+    out = Path(args.output)
+    opts = _options(args)
+    opts.check()
+    scratch = out.parent / f".{out.name}.sbft"
+    scratch.mkdir(parents=True, exist_ok=True)
+    try:
+        ex = Executor(scratch, opts, "2022")
+        test = RoadTest(points)
+        outcome, description, _ = ex._execute(test)
+        (scratch / f"test.{test.id:04d}.json").replace(out)
+    finally:
+        import shutil
+
+        shutil.rmtree(scratch, ignore_errors=True)
+    print(f"{src.name}: {outcome}: {description}")
+    print(f"wrote {out}")
+    return 0

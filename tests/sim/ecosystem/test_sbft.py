@@ -1,0 +1,212 @@
+"""The SBFT CPS tool competition's generators and tests run here (sim/ecosystem/sbft):
+the road as the competition builds and checks it, its oracle, its budgets and outputs,
+and generators that misbehave."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sim.cli import main
+from sim.ecosystem.sbft import road as sbft_road
+
+GENERATORS = Path(__file__).resolve().parent / "sbft_generators"
+
+
+def _arc(radius: float, turn: float, n: int = 8, at: tuple[float, float] = (20.0, 20.0)) -> list:
+    a = np.linspace(0.0, turn, n)
+    return [(at[0] + radius * math.sin(t), at[1] + radius * (1 - math.cos(t))) for t in a]
+
+
+def test_the_road_is_interpolated_every_metre_with_at_least_20_nodes_to_3_decimals() -> None:
+    nodes = sbft_road.interpolate([(10.0, 10.0), (10.0, 110.0)])  # degree 1: a straight
+    assert nodes.shape == (101, 2)
+    np.testing.assert_allclose(nodes[:, 0], 10.0, atol=1e-12)
+    np.testing.assert_allclose(np.diff(nodes[:, 1]), 1.0, atol=1e-9)
+    short = sbft_road.interpolate([(0.0, 0.0), (5.0, 0.0), (10.0, 0.3)])  # 10 m: 20 nodes
+    assert short.shape == (21, 2)
+    assert np.all(np.round(short, 3) == short)
+    # a cubic through four points on a circle of 100 m keeps to it within a few cm
+    arc = sbft_road.interpolate(_arc(100.0, 1.0, 4))
+    r = np.hypot(arc[:, 0] - 20.0, arc[:, 1] - 120.0)
+    assert np.abs(r - 100.0).max() < 0.3
+
+
+@pytest.mark.parametrize(("radius", "ok"), [(60.0, True), (100.0, True), (40.0, False)])
+def test_the_tightest_turn_is_the_circle_through_three_nodes(radius: float, ok: bool) -> None:
+    """Nodes 1 m apart rounded to 1 mm: the circle through three reads a 50 m arc as 47 m
+    (the competition's definition, kept: its validator reads the same)."""
+    nodes = sbft_road.interpolate(_arc(radius, 1.2, 10))
+    assert sbft_road.min_radius(nodes) == pytest.approx(radius, rel=0.12)
+    assert sbft_road.check(_arc(radius, 1.2, 10), 200.0).valid == ok
+
+
+@pytest.mark.parametrize(
+    ("points", "said"),
+    [
+        ([(1.0, 2.0)], "The road has 1 points: 2 to 500"),
+        ([(10.0 + 0.1 * k, 10.0 + 0.3 * k) for k in range(501)], "The road has 501 points"),
+        ([(10.0, 10.0), (10.0, 25.0)], "The road is 15.0 m long: it must be longer than 20 m"),
+        ([(10.0, 10.0), (10.0, 250.0)], "The road is not inside the 200 m map"),
+        ([(2.0, 10.0), (2.0, 150.0)], "The road is not inside the 200 m map"),  # its edge
+        (_arc(30.0, 1.0), "The road is too sharp: a turn of 28.6 m radius (at least 47 m)"),
+        ([(40, 40), (160, 160), (160, 40), (40, 160)], "The road self-intersects"),
+        (
+            [(10.0, float("nan")), (10.0, 100.0)],
+            "road point 0 = (10.0, nan): x and y must be finite",
+        ),
+        ([(1e9, 0.0), (0.0, 0.0)], "beyond 1e+06 m"),
+        ([("a", "b"), (1.0, 2.0)], "road point 0 = ('a', 'b'): x and y must be numbers"),
+        ("abc", "road points must be a list of (x, y) pairs, got str"),
+        ([(10.0, 10.0), (10.0, 10.0), (10.0, 100.0)], "Two consecutive road points"),
+    ],
+)
+def test_an_invalid_road_is_said_as_the_competition_says_it(points: list, said: str) -> None:
+    checked = sbft_road.check(points, 200.0)
+    assert not checked.valid
+    assert said in checked.message
+
+
+def _generate(tmp_path: Path, cls: str, *extra: str, module: str = "misbehaving") -> int:
+    return main(["-q", "sbft", "generate", "--module-path", str(GENERATORS), "--module-name",
+                 module, "--class-name", cls, *extra, "-o", str(tmp_path)])  # fmt: skip
+
+
+def test_a_seeded_generation_with_a_test_budget_repeats_exactly(tmp_path: Path) -> None:
+    """Counted in tests, not seconds (se2p/tool-competition-av#92): the same seed, the same
+    tests, outcomes and records, byte for byte."""
+    for k in (1, 2):
+        assert _generate(tmp_path / f"g{k}", "Arcs", "--test-budget", "12", "--seed", "7") == 0
+    one, two = (
+        sorted((tmp_path / "g1").glob("test.*.json")),
+        sorted((tmp_path / "g2").glob("test.*.json")),
+    )
+    assert len(one) == len(two) >= 12
+    assert all(a.read_bytes() == b.read_bytes() for a, b in zip(one, two, strict=True))
+    stats = json.loads((tmp_path / "g1" / "generation_stats.json").read_text())
+    assert stats["test_valid"] == 12 and stats["stopped"] == "budget"
+    assert (
+        stats["test_valid"] == stats["test_passed"] + stats["test_failed"] + stats["test_in_error"]
+    )
+    csv = (tmp_path / "g1" / "generation_stats.csv").read_text().splitlines()
+    assert csv[0] == ("test_generated,test_valid,test_invalid,test_passed,test_failed,"
+                      "test_in_error,total_execution_time")  # fmt: skip
+    test = json.loads(one[0].read_text())
+    assert set(test) >= {"id", "is_valid", "validation_message", "road_points",
+                         "interpolated_points", "test_outcome", "description",
+                         "execution_data", "ldmsim"}  # fmt: skip
+    rec = test["execution_data"]
+    assert len(rec[0]) == 17  # the competition's fields, in its order
+    assert rec[1][0] - rec[0][0] == pytest.approx(0.1)  # 10 records a second
+    assert test["ldmsim"]["end_reason"] in ("completed", "left_lane", "beyond_grip")
+
+
+def test_the_oracle_passes_a_kept_lane_and_fails_a_car_that_leaves_it(tmp_path: Path) -> None:
+    """A gentle road at 70 km/h is kept (PASS, the box always in its lane); a 60 m turn at
+    150 km/h with no curve speed is not (FAIL, saying how)."""
+    from sim.ecosystem.sbft.execute import execute, sut_table
+
+    sut, source = sut_table(None, 70.0)
+    gentle = sbft_road.check(_arc(150.0, 0.8), 200.0)
+    done = execute(gentle.nodes, sut, source, 0.95)
+    assert done.outcome == "PASS", done.description
+    assert max(r[16] for r in done.records) < 0.05
+    assert all(r[15] > 0.5 for r in done.records)  # oob_distance: 2 m minus the offset
+    fast = tmp_path / "fast.toml"
+    fast.write_text('name = "fast"\n[route]\nmap = "x.net.xml"\n[planner]\nkind = "midlane"\n'
+                    '[controller]\nkind = "pure_pursuit"\n')  # fmt: skip
+    sut, source = sut_table(fast, 150.0)
+    sharp = sbft_road.check(_arc(60.0, 1.5, 10), 200.0)
+    assert sharp.valid
+    done = execute(sharp.nodes, sut, source, 0.95)
+    assert done.outcome == "FAIL", done.description
+    assert "Car drove out of the lane" in done.description or "did not reach" in done.description
+
+
+def test_both_api_editions_run_and_a_time_budget_ends_them(tmp_path: Path) -> None:
+    assert _generate(tmp_path / "old", "Old2021", "--time-budget", "1.5") == 0
+    stats = json.loads((tmp_path / "old" / "generation_stats.json").read_text())
+    assert stats["edition"] == "2021" and stats["test_valid"] >= 1
+    assert stats["wall_s"] < 10.0
+
+
+@pytest.mark.parametrize("cls", ["Busy", "SwallowsEverything"])
+def test_a_generator_that_never_stops_is_stopped_by_its_budget(tmp_path: Path, cls: str) -> None:
+    assert _generate(tmp_path, cls, "--time-budget", "1") == 0
+    stats = json.loads((tmp_path / "generation_stats.json").read_text())
+    assert stats["stopped"] == "budget" and stats["wall_s"] < 10.0
+
+
+def test_garbage_roads_are_invalid_tests_not_errors(tmp_path: Path) -> None:
+    assert _generate(tmp_path, "Garbage", "--test-budget", "5") == 0
+    stats = json.loads((tmp_path / "generation_stats.json").read_text())
+    assert stats["test_invalid"] == 5 and stats["test_valid"] == 1
+    first = json.loads((tmp_path / "test.0001.json").read_text())
+    assert first["test_outcome"] == "INVALID" and "1 points" in first["validation_message"]
+
+
+@pytest.mark.parametrize(
+    ("args", "code", "said"),
+    [
+        (["--module-name", "nope_mod", "--class-name", "X"], 2, "--module-name nope_mod: cannot"),
+        (["--module-name", "misbehaving", "--class-name", "Nope"], 2, "has no class 'Nope'"),
+        (["--module-name", "further", "--class-name", "Further"], 2,
+         "it imports code_pipeline.visualization, which ldmsim's code_pipeline does not"),
+        (["--module-name", "misbehaving", "--class-name", "RaisesInInit"], 4,
+         "error in the test generator while constructing it: RuntimeError: the generator's"),
+        (["--module-name", "misbehaving", "--class-name", "RaisesInStart"], 4,
+         "while running start(): ValueError: broke after one test"),
+    ],
+)  # fmt: skip
+def test_a_broken_generator_is_one_line_and_its_statistics_are_kept(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], args: list, code: int, said: str
+) -> None:
+    out = tmp_path / "o"
+    got = main(["-q", "sbft", "generate", "--module-path", str(GENERATORS), *args,
+                "--test-budget", "3", "-o", str(out)])  # fmt: skip
+    err = capsys.readouterr().err
+    assert got == code, err
+    assert said in err
+    if "RaisesInStart" in args:
+        stats = json.loads((out / "generation_stats.json").read_text())
+        assert stats["test_valid"] == 1  # what ran before it broke
+
+
+@pytest.mark.parametrize(
+    ("option", "said"),
+    [
+        (["--test-budget", "0"], "--test-budget 0: allowed 1 to"),
+        (["--time-budget", "-1"], "--time-budget -1: allowed 0 < seconds"),
+        (["--test-budget", "2", "--map-size", "0"], "--map-size 0: allowed 10 to"),
+        (["--test-budget", "2", "--oob-tolerance", "1.5"], "--oob-tolerance 1.5: allowed 0 to 1"),
+        (["--test-budget", "2", "--speed-limit", "0"], "--speed-limit 0 km/h"),
+        (["--test-budget", "2", "--speed-limit", "301"], "--speed-limit 301 km/h"),
+    ],
+)
+def test_bad_options_are_one_line_before_anything_runs(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], option: list, said: str
+) -> None:
+    assert _generate(tmp_path / "o", "Arcs", *option) == 2
+    assert said in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_test_replays_to_the_same_outcome_and_records(tmp_path: Path) -> None:
+    assert _generate(tmp_path / "g", "Arcs", "--test-budget", "3", "--seed", "3") == 0
+    test = tmp_path / "g" / "test.0001.json"
+    assert main(["-q", "sbft", "run", str(test), "-o", str(tmp_path / "again.json")]) == 0
+    before, after = json.loads(test.read_text()), json.loads((tmp_path / "again.json").read_text())
+    assert after["test_outcome"] == before["test_outcome"]
+    assert after["execution_data"] == before["execution_data"]
+
+
+def test_code_pipeline_is_only_importable_while_a_generator_runs(tmp_path: Path) -> None:
+    import importlib.util
+
+    assert importlib.util.find_spec("code_pipeline") is None
+    assert _generate(tmp_path, "Arcs", "--test-budget", "1") == 0
+    assert importlib.util.find_spec("code_pipeline") is None
