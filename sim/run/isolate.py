@@ -41,17 +41,22 @@ class Isolated:
     metrics: dict[str, Any]
     seconds: float  # [s] simulated
     metres: float  # [m] driven along the route
+    extra: Any = None  # what ``then`` made of the run in the child
 
 
-def _child(conn: Any, sc: Any, timeout: float | None, output: Path | None, force: bool) -> None:
+def _child(
+    conn: Any, sc: Any, timeout: float | None, output: Path | None, force: bool,
+    road: Any = None, then: Any = None,
+) -> None:  # fmt: skip
     from sim.run.runner import run_scenario, strict_json
 
     code = 0
     try:
-        run = run_scenario(sc, timeout=timeout, output=output, force=force)
+        run = run_scenario(sc, timeout=timeout, output=output, force=force, road=road)
         r = run.result
         seconds, metres = float(r.t[-1]), float(r.s[-1] - r.s[0])
-        conn.send(("ok", strict_json(run.metrics), seconds, metres))
+        extra = then(run) if then is not None else None
+        conn.send(("ok", strict_json(run.metrics), seconds, metres, extra))
     except BaseException as exc:  # every way out is said to the parent
         if isinstance(exc, SystemExit):  # as main() says it in the process: the plugin's
             exc = PluginRunError(
@@ -75,16 +80,20 @@ def _child(conn: Any, sc: Any, timeout: float | None, output: Path | None, force
 
 def run_isolated(
     sc: Any, *, timeout: float | None = None, output: str | Path | None = None,
-    force: bool = False,
+    force: bool = False, road: Any = None, then: Any = None,
 ) -> Isolated:  # fmt: skip
-    """``run_scenario`` of ``sc`` in a forked child (the module docstring)."""
+    """``run_scenario`` of ``sc`` in a forked child (the module docstring); ``road`` its
+    road, already built; ``then(run)``, called in the child, makes :attr:`Isolated.extra`
+    (something that pickles: what the caller needs of the record)."""
     import multiprocessing
 
     ctx = multiprocessing.get_context("fork")
     target = Path(output).absolute() if output is not None else None
     before = _stages(target)
     recv, send = ctx.Pipe(duplex=False)
-    child = ctx.Process(target=_child, args=(send, sc, timeout, target, force), daemon=True)
+    child = ctx.Process(
+        target=_child, args=(send, sc, timeout, target, force, road, then), daemon=True
+    )
     child.start()
     send.close()
     message: Any = None
@@ -117,7 +126,7 @@ def run_isolated(
             "plugin must not end the process"
         )
     if message[0] == "ok":
-        return Isolated(message[1], message[2], message[3])
+        return Isolated(message[1], message[2], message[3], message[4])
     _, kind, text, frames, name = message
     if name == "KeyboardInterrupt":  # the user's Ctrl-C reached the child first
         raise KeyboardInterrupt
@@ -153,4 +162,3 @@ def _remove_stages(target: Path | None, before: set[Path]) -> None:
             os.replace(stage, target)
         else:
             shutil.rmtree(stage, ignore_errors=True)
-

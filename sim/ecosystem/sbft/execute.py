@@ -117,14 +117,24 @@ def execute(
     table["route"] = {"map": "<sbft test>", "start": start, "stop": end, "duration": duration}
     try:
         sc = scenario_io.from_dict(table, source)
-        run = run_scenario(sc, road=road, timeout=timeout)
+        limits = (sc.speed.max_accel, sc.speed.max_decel)
+
+        def then(run: Any) -> tuple[list[list[Any]], float, float]:
+            records, worst = _records(run.result, nodes, road, oob_tolerance, limits)
+            return records, worst, float(run.result.t[-1])
+
+        if scenario_io.plugins_of(sc):  # someone else's code: in a process of its own
+            from sim.run.isolate import run_isolated
+
+            done = run_isolated(sc, road=road, timeout=timeout, then=then)
+            metrics, (records, worst, seconds) = dict(done.metrics), done.extra
+        else:
+            run = run_scenario(sc, road=road, timeout=timeout)
+            metrics, (records, worst, seconds) = dict(run.metrics), then(run)
     except (PluginRunError, RunTimeoutError, UserError) as exc:
         return Executed(ERROR, f"ldmsim could not run the test: {exc}",
                         real_s=time.perf_counter() - t0)  # fmt: skip
-    limits = (sc.speed.max_accel, sc.speed.max_decel)
-    records, worst = _records(run.result, nodes, road, oob_tolerance, limits)
-    metrics = dict(run.metrics)
-    ending = str(metrics.get("end_reason", run.result.end))
+    ending = str(metrics.get("end_reason", ""))
     outcome, description = PASS, "Successful test"
     if worst > oob_tolerance:
         outcome = FAIL
@@ -138,10 +148,7 @@ def execute(
         from sim.run.metrics import end_line
 
         outcome, description = FAIL, f"Car did not reach the end of the road: {end_line(metrics)}"
-    return Executed(
-        outcome, description, records, metrics, float(run.result.t[-1]),
-        time.perf_counter() - t0,
-    )  # fmt: skip
+    return Executed(outcome, description, records, metrics, seconds, time.perf_counter() - t0)
 
 
 def _records(

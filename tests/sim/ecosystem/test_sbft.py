@@ -210,3 +210,26 @@ def test_code_pipeline_is_only_importable_while_a_generator_runs(tmp_path: Path)
     assert importlib.util.find_spec("code_pipeline") is None
     assert _generate(tmp_path, "Arcs", "--test-budget", "1") == 0
     assert importlib.util.find_spec("code_pipeline") is None
+
+
+@pytest.mark.parametrize(("how", "said"), [("os_exit0", "the run's process ended (exit code 0)"),
+                                           ("exit0", "called sys.exit(0)")])  # fmt: skip
+def test_a_plugin_under_test_that_ends_its_process_is_an_error_not_the_end(
+    tmp_path: Path, how: str, said: str
+) -> None:
+    """A system under test with a plugin runs each test in a process of its own: a planner
+    that calls os._exit(0) is that test's ERROR (saying why) and the generation goes on."""
+    sut = tmp_path / "sut.toml"
+    sut.write_text(
+        'name = "sut"\n[route]\nmap = "x.net.xml"\n[planner]\nkind = "python"\n'
+        'entry = "tests.sim.run.plugin_cases:Exits"\n[planner.options]\n'
+        f'how = "{how}"\n[controller]\nkind = "pure_pursuit"\n'
+    )
+    assert _generate(tmp_path / "g", "Arcs", "--test-budget", "3", "--seed", "1",
+                     "--scenario", str(sut)) == 0  # fmt: skip
+    stats = json.loads((tmp_path / "g" / "generation_stats.json").read_text())
+    assert stats["test_valid"] == 3 and stats["test_in_error"] == 3
+    test = json.loads((tmp_path / "g" / "test.0001.json").read_text())
+    assert test["test_outcome"] == "ERROR"
+    assert test["description"].startswith("ldmsim could not run the test: error in planner")
+    assert said in test["description"]
