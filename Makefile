@@ -75,6 +75,7 @@ bench: $(STAMP)
 	$(BIN)/python -m bench.rejections -o $(OUT)/bench_rejections.json
 	$(BIN)/python -m bench.search -o $(OUT)/bench_search.json
 	$(BIN)/python -m bench.exchange -o $(OUT)/bench_exchange.json
+	$(BIN)/python -m bench.sbft -o $(OUT)/bench_sbft.json
 
 maps: $(STAMP)
 	$(BIN)/ldmsim map design maps/m62 && $(BIN)/ldmsim map build maps/m62
