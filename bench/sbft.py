@@ -61,7 +61,7 @@ def roads(n: int, seed: int) -> list[list[tuple[float, float]]]:
     from sim.ecosystem.sbft import road as sbft_road
 
     rng = np.random.default_rng(seed)
-    bands = [[] for _ in range(5)]  # 100-200, ..., 500-600 m
+    bands: list[list[list[tuple[float, float]]]] = [[] for _ in range(5)]  # 100-200 .. 500-600 m
     per = math.ceil(n / len(bands))
     tries = 0
     while sum(min(len(b), per) for b in bands) < n and tries < 200_000:
@@ -105,7 +105,9 @@ def main() -> None:
     if len(pool) < 2:
         raise SystemExit("no valid road was drawn")
     sut, source = sut_table(None, 70.0)
-    times, lengths, outcomes = [], [], {}
+    times: list[float] = []
+    lengths: list[float] = []
+    outcomes: dict[str, int] = {}
     first = 0.0
     for k, points in enumerate(pool):
         t0 = time.perf_counter()

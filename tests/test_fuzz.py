@@ -1693,3 +1693,40 @@ def test_sbft_generate_options(
         assert (out / "generation_stats.csv").is_file()
         OUTCOMES["sbft options: ran"] += 1
     shutil.rmtree(out, ignore_errors=True)
+
+
+@settings(max_examples=examples(60), **SETTINGS)
+@given(
+    st.one_of(
+        SBFT_POINTS.map(lambda p: {"road_points": p}),
+        SBFT_POINTS,
+        st.dictionaries(st.text(max_size=4), SBFT_VALUES, max_size=3),
+        st.binary(max_size=20),
+    ),
+    st.sampled_from(["run", "import"]),
+)
+def test_sbft_test_files(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], content: Any, command: str
+) -> None:
+    """A test file as someone else wrote it, replayed or imported: an outcome (INVALID
+    included) or one line naming the file, never a traceback."""
+    folder = tmp_path / os.urandom(4).hex()
+    folder.mkdir()
+    f = folder / "t.json"
+    if isinstance(content, bytes):
+        f.write_bytes(content)
+    else:
+        f.write_text(json.dumps(content, default=str))
+    out = folder / ("r.json" if command == "run" else "imp")
+    code = main(["-q", "sbft", command, str(f), "-o", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    if code == 2:
+        assert err and err[-1].startswith("ldmsim: error: ") and str(f) in err[-1], err
+        OUTCOMES[f"sbft {command}: clean rejection"] += 1
+    else:
+        assert code == 0, (code, err[-3:])
+        if command == "run":
+            outcome = json.loads(out.read_text())["test_outcome"]
+            assert outcome in ("PASS", "FAIL", "ERROR", "INVALID")
+        OUTCOMES[f"sbft {command}: ran"] += 1
+    shutil.rmtree(folder, ignore_errors=True)

@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 from typing import Any
@@ -35,6 +34,11 @@ def register(sub: Group) -> None:
     _common(p)
     p.add_argument("-o", "--output", required=True, help="the test .json to write")
     p.set_defaults(func=_run)
+    p = add(group, "import", "a competition test -> a map folder and a scenario to run or check")
+    p.add_argument("test", help="a test's .json (or a list of road points)")
+    _common(p)
+    p.add_argument("-o", "--output", required=True, help="the folder to write (new or empty)")
+    p.set_defaults(func=_import)
 
 
 def _common(p: argparse.ArgumentParser) -> None:
@@ -88,18 +92,12 @@ def _generate(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from sim.config.errors import UserError
     from sim.ecosystem.sbft.generate import Executor
+    from sim.ecosystem.sbft.importer import read_test
     from sim.ecosystem.sbft.tests import RoadTest
 
     src = Path(args.test)
-    try:
-        data = json.loads(src.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise UserError(f"{src}: not JSON ({exc})") from None
-    points = data.get("road_points") if isinstance(data, dict) else data
-    if points is None:
-        raise UserError(f"{src}: no key 'road_points' (a test .json, or a list of points)")
+    points, _ = read_test(src)
     out = Path(args.output)
     opts = _options(args)
     opts.check()
@@ -116,4 +114,15 @@ def _run(args: argparse.Namespace) -> int:
         shutil.rmtree(scratch, ignore_errors=True)
     print(f"{src.name}: {outcome}: {description}")
     print(f"wrote {out}")
+    return 0
+
+
+def _import(args: argparse.Namespace) -> int:
+    from sim.ecosystem.sbft.importer import import_test
+
+    opts = _options(args)
+    opts.check()
+    done = import_test(args.test, args.output, args.scenario, args.speed_limit,
+                       args.oob_tolerance, args.map_size)  # fmt: skip
+    print(f"wrote {done.net} ({done.length:.0f} m) and {done.scenario}")
     return 0

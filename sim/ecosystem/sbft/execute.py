@@ -88,10 +88,19 @@ def sut_table(scenario: str | Path | None, speed_limit_kmh: float) -> tuple[dict
         source = "<sbft default>"
     else:
         sc = scenario_io.load(scenario)
-        table = sc.model_dump(mode="json", exclude={"route", "source", "expect", "traffic"})
+        table = _given(sc.model_dump(mode="json", exclude={"route", "source", "expect", "traffic"}))
         source = str(Path(scenario).resolve())
     table.setdefault("speed", {})["value"] = speed_limit_kmh / 3.6
     return table, source
+
+
+def _given(value: Any) -> Any:
+    """A table without its unset (None) values, as a file would give it."""
+    if isinstance(value, dict):
+        return {k: _given(v) for k, v in value.items() if v is not None}
+    if isinstance(value, list):
+        return [_given(v) for v in value]
+    return value
 
 
 def execute(

@@ -233,3 +233,44 @@ def test_a_plugin_under_test_that_ends_its_process_is_an_error_not_the_end(
     assert test["test_outcome"] == "ERROR"
     assert test["description"].startswith("ldmsim could not run the test: error in planner")
     assert said in test["description"]
+
+
+def test_an_imported_test_runs_checks_and_exports_with_the_tests_verdict(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """sbft import: a map folder and scenario that run, check (failing where the test
+    failed, passing where it passed), and export to CommonRoad and OpenSCENARIO."""
+    test = tmp_path / "t.json"
+    test.write_text(json.dumps({"id": 7, "road_points": _arc(60.0, 1.5, 10)}))
+    fast = tmp_path / "fast.toml"
+    fast.write_text('name = "fast"\n[route]\nmap = "x.net.xml"\n[planner]\nkind = "midlane"\n'
+                    '[controller]\nkind = "pure_pursuit"\n')  # fmt: skip
+    for name, extra, verdict, gate in (
+        ("slow", [], "PASS", 0),
+        ("fast", ["--scenario", str(fast), "--speed-limit", "150"], "FAIL", 1),
+    ):
+        replay = tmp_path / f"{name}.json"
+        assert main(["-q", "sbft", "run", str(test), *extra, "-o", str(replay)]) == 0
+        assert json.loads(replay.read_text())["test_outcome"] == verdict
+        folder = tmp_path / f"imp_{name}"
+        assert main(["-q", "sbft", "import", str(test), *extra, "-o", str(folder)]) == 0
+        assert main(["check", str(folder / "scenario.toml")]) == gate
+        assert (
+            main(["run", str(folder / "scenario.toml"), "-o", str(tmp_path / f"run_{name}")]) == 0
+        )
+    capsys.readouterr()
+    folder = tmp_path / "imp_slow"
+    assert main(["export", "commonroad", str(folder / "scenario.toml"), "-o",
+                 str(tmp_path / "cr.xml")]) == 0  # fmt: skip
+    assert main(["export", "openscenario", str(folder / "scenario.toml"), "-o",
+                 str(tmp_path / "xosc")]) == 0  # fmt: skip
+    # the imported road is the test's: its lane 2 m right of the interpolated centre line
+    from sim.world.netroute import RouteSpec
+    from sim.world.road import Road
+
+    road = Road.from_net(folder / "test.net.xml", route=RouteSpec(edges=("forward",)), cache=False)
+    nodes = sbft_road.interpolate(_arc(60.0, 1.5, 10))
+    _, d = road.to_frenet(nodes[5:-5, 0], nodes[5:-5, 1])
+    np.testing.assert_allclose(d, 2.0, atol=0.05)
+    assert main(["sbft", "import", str(test), "-o", str(folder)]) == 2  # not empty
+    assert "exists and is not an empty folder" in capsys.readouterr().err
