@@ -21,6 +21,7 @@ import traceback
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from sim.config.bounds import metric_value, parse_bounds
 from sim.config.errors import ScenarioError
@@ -38,6 +39,29 @@ class BoundResult:
     message: str
 
 
+@dataclass(frozen=True)
+class RequirementResult:
+    """One requirement of one scenario: its robustness and whether it held."""
+
+    name: str
+    formula: str
+    robustness: float | None  # None: vacuous (every window past the run's end)
+    satisfied: bool
+    first_violation_s: float | None
+
+    @property
+    def message(self) -> str:
+        value = "vacuous" if self.robustness is None else f"{self.robustness:.6g}"
+        if self.satisfied:
+            return f"requirement {self.name}: robustness {value}, held"
+        at = (
+            ""
+            if self.first_violation_s is None
+            else f", first at t = {self.first_violation_s:.2f} s"
+        )
+        return f"requirement {self.name}: robustness {value}, violated{at} ({self.formula})"
+
+
 @dataclass
 class ScenarioResult:
     """The bounds of one scenario file, or the error that stopped it."""
@@ -49,6 +73,7 @@ class ScenarioResult:
     seconds: float = 0.0
     ended: str = ""  # how the run ended (sim.run.metrics.end_line)
     end_reason: str = ""  # completed, left_lane, left_road, ..., timeout, planner_error
+    requirements: list[RequirementResult] = field(default_factory=list)
 
     @property
     def completed(self) -> bool:
@@ -57,8 +82,13 @@ class ScenarioResult:
 
     @property
     def passed(self) -> bool:
-        """It ran, it completed, and every bound held."""
-        return not self.error and self.completed and all(b.ok for b in self.bounds)
+        """It ran, it completed, every bound and every requirement held."""
+        return (
+            not self.error
+            and self.completed
+            and all(b.ok for b in self.bounds)
+            and all(r.satisfied for r in self.requirements)
+        )
 
 
 @dataclass
@@ -76,6 +106,7 @@ class CheckReport:
             elif not s.completed:  # a run that left its lane or slid does not pass
                 out.append(f"{label(s.file)}: the run did not complete: {s.ended}")
             out += [f"{label(s.file)}: {b.message}" for b in s.bounds if not b.ok]
+            out += [f"{label(s.file)}: {r.message}" for r in s.requirements if not r.satisfied]
         return out
 
     def count(self) -> int:
@@ -180,7 +211,7 @@ def check_paths(
             sc = loaded[f]
             result.name = sc.name
             bounds = parse_bounds(sc.expect)
-            if not bounds:
+            if not bounds and not sc.requirements:
                 out(f"{label(f)}: no [expect] bounds; run only")
             if scenario_io.plugins_of(sc):  # someone else's code: a process of its own
                 metrics = run_isolated(sc, timeout=timeout).metrics
@@ -218,7 +249,23 @@ def check_paths(
                 r = BoundResult(b.key, b.op, b.value, v, ok, message)
                 out(f"{label(f)}: {b.key} = {x} {b.op} {bound}  {'ok' if ok else 'FAIL'}")
             result.bounds.append(r)
+        result.requirements = _requirements(sc.requirements, metrics)
+        for q in result.requirements:
+            out(f"{label(f)}: {q.message}  {'ok' if q.satisfied else 'FAIL'}")
     return report
+
+
+def _requirements(formulas: dict[str, str], metrics: dict[str, Any]) -> list[RequirementResult]:
+    """The scenario's requirements as the run's metrics give them."""
+    got = metrics.get("requirements") or {}
+    out = []
+    for name, text in formulas.items():
+        r = got.get(name, {})
+        out.append(RequirementResult(
+            name, text, r.get("robustness"), bool(r.get("satisfied", False)),
+            r.get("first_violation_s"),
+        ))  # fmt: skip
+    return out
 
 
 def check_folder(folder: str | Path, out: Callable[[str], None] = print) -> list[str]:
@@ -239,8 +286,9 @@ def write_junit(report: CheckReport, path: str | Path) -> Path:
     root = ET.Element("testsuites", name="ldmsim check")
     totals = {"tests": 0, "failures": 0, "errors": 0}
     for s in report.scenarios:
-        cases = len(s.bounds) + 1  # the run itself: it ran and completed, or not
+        cases = len(s.bounds) + len(s.requirements) + 1  # + the run itself
         failures = sum(not b.ok for b in s.bounds) + int(not s.error and not s.completed)
+        failures += sum(not r.satisfied for r in s.requirements)
         errors = 1 if s.error else 0
         suite = ET.SubElement(
             root,
@@ -280,9 +328,30 @@ def write_junit(report: CheckReport, path: str | Path) -> Path:
                 ET.SubElement(
                     case, "failure", message=b.message, type="BoundBroken"
                 ).text = f"measured {measured}; bound {b.op} {b.bound:g}"
+        for q in s.requirements:
+            _requirement_case(suite, s.name, q)
     for k, v in totals.items():
         root.set(k, str(v))
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     ET.ElementTree(root).write(out, encoding="utf-8", xml_declaration=True)
     return out
+
+
+def _requirement_case(suite: Any, classname: str, q: RequirementResult) -> None:
+    """A requirement as a JUnit test case: its robustness and first violation in its
+    properties, a failure where it is violated."""
+    from xml.etree import ElementTree as ET
+
+    case = ET.SubElement(suite, "testcase", classname=classname, name=f"requirement {q.name}",
+                         time="0")  # fmt: skip
+    props = ET.SubElement(case, "properties")
+    ET.SubElement(props, "property", name="formula", value=q.formula)
+    value = "vacuous" if q.robustness is None else repr(q.robustness)
+    ET.SubElement(props, "property", name="robustness", value=value)
+    if q.first_violation_s is not None:
+        ET.SubElement(props, "property", name="first_violation_s", value=repr(q.first_violation_s))
+    if not q.satisfied:
+        ET.SubElement(
+            case, "failure", message=q.message, type="RequirementViolated"
+        ).text = q.formula

@@ -256,6 +256,8 @@ def _check(args: argparse.Namespace) -> int:
             print(f"  {f}", file=sys.stderr)
         print(report.tally(), file=sys.stderr)
         return 1
-    print(f"all checks passed ({report.count()} bounds in {len(report.scenarios)} scenarios)")
+    reqs = sum(len(s.requirements) for s in report.scenarios)
+    also = f" and {reqs} requirements" if reqs else ""
+    print(f"all checks passed ({report.count()} bounds{also} in {len(report.scenarios)} scenarios)")
     print(report.tally())
     return 0

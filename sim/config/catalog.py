@@ -218,3 +218,44 @@ def _close(a: str, b: str) -> bool:
     import difflib
 
     return difflib.SequenceMatcher(None, a, b).ratio() >= 0.9
+
+
+@dataclass(frozen=True)
+class Signal:
+    """One per-step series of a run that a requirement may name (``[requirements]``,
+    :mod:`sim.config.stl`); each is a column of ``timeseries.parquet`` under its name
+    when a requirement names it, so that anyone can recompute the robustness."""
+
+    name: str
+    unit: str
+    what: str  # its meaning and sign
+
+
+#: the signals a requirement's formula may name: the per-step series behind the metrics
+#: (computed in :func:`sim.run.requirements.signal`), at every step of the run
+SIGNALS: dict[str, Signal] = {
+    s.name: s
+    for s in (
+        Signal("t", "s", "the loop's time, k dt"),
+        Signal("lateral_offset", "m", "the rear axle's offset from the lane centre, + left"),
+        Signal("border_distance", "m", "the body's least distance to its lane's borders, "
+               "negative outside (min_border_distance_m is its minimum)"),
+        Signal("road_edge_distance", "m", "the body's distance to the road's edge, negative "
+               "over it (min_road_edge_distance_m)"),
+        Signal("centre_line_distance", "m", "the body's distance to the lane's left border "
+               "(the centre line of a two-way road), negative over it"),
+        Signal("lateral_accel", "m/s²", "the body's acceleration normal to its velocity, + "
+               "left (max_lateral_accel_mps2 is the largest magnitude)"),
+        Signal("lateral_jerk", "m/s³", "its rate of change (max_lateral_jerk_mps3)"),
+        Signal("speed", "m/s", "the car's speed"),
+        Signal("steer", "rad", "the road-wheel angle, + left"),
+        Signal("steer_rate", "rad/s", "its rate of change"),
+        Signal("yaw_rate", "rad/s", "the car's yaw rate, + counter-clockwise"),
+        Signal("curvature", "1/m", "the road's curvature at the car's station, + left"),
+        Signal("planned_border_distance", "m", "the body on the planned path abreast the car: "
+               "its least distance to the lane's borders, negative outside"),
+        Signal("grip", "-", "the friction use, what the tyres are asked over what the road "
+               "gives (above 1: beyond grip)"),
+        Signal("tracking_error", "m", "the car's offset from the planned path, + left"),
+    )
+}  # fmt: skip

@@ -170,6 +170,8 @@ class Scenario(Params):
     traffic: TrafficConfig = TrafficConfig()
     # CI gates: metric = bound (see sim.config.bounds)
     expect: dict[str, float | str] = Field(default_factory=dict)
+    # requirements as signal temporal logic: name = formula (see sim.config.stl)
+    requirements: dict[str, str] = Field(default_factory=dict)
     source: str = Field("", exclude=True)  # the file it came from
 
     def map_path(self) -> Path:
@@ -261,7 +263,26 @@ def from_dict(data: dict[str, Any], path: str | Path = "<scenario>") -> Scenario
         why = gate_key(key)
         if why:
             raise ScenarioError(f"{p}: [expect] '{key}': {why}")
+    requirements_of(sc)  # parsed and checked before anything runs
     return sc
+
+
+def requirements_of(sc: Scenario) -> dict[str, Any]:
+    """The scenario's requirements, parsed (:mod:`sim.config.stl`); a mistake names the
+    file, the requirement and what was expected."""
+    from sim.config.catalog import SIGNALS
+    from sim.config.stl import FormulaError, check
+
+    out: dict[str, Any] = {}
+    for name, text in sc.requirements.items():
+        try:
+            out[name] = check(name, text, sc.dt, SIGNALS)
+        except FormulaError as exc:
+            shown = text if len(text) <= 80 else text[:77] + "..."
+            raise ScenarioError(
+                f"{sc.source or '<scenario>'}: [requirements] {name} = {shown!r}: {exc}"
+            ) from None
+    return out
 
 
 def gate_key(key: str) -> str:

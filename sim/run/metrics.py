@@ -249,9 +249,16 @@ def end_line(metrics: dict[str, Any]) -> str:
     return text
 
 
-def evaluate(result: SimResult, road: Road) -> dict[str, Any]:
+def evaluate(
+    result: SimResult,
+    road: Road,
+    requirements: dict[str, Any] | None = None,
+    signals: dict[str, Any] | None = None,
+) -> dict[str, Any]:
     """All metrics: for the whole run and for each evaluation curve it drives through, and
-    how it ended (:func:`how_it_ended`)."""
+    how it ended (:func:`how_it_ended`); with parsed ``requirements`` (name -> formula),
+    each one's robustness under ``requirements`` (:mod:`sim.run.requirements`), the
+    signals they named put into ``signals``."""
     cor = corridor(result, road)
     everything = np.ones(result.t.size, dtype=bool)
     out = summarize(result, cor, everything)
@@ -277,6 +284,12 @@ def evaluate(result: SimResult, road: Road) -> dict[str, Any]:
     ]
     out["lane_transitions"] = len(driven)
     out["lane_changes"] = [dict(c.__dict__) for c in driven]
+    if requirements:
+        from sim.run.requirements import evaluate as robustness
+
+        out["requirements"], named = robustness(requirements, result, road, cor)
+        if signals is not None:
+            signals.update(named)
     return finite_or_absent(out)
 
 

@@ -17,7 +17,7 @@ import tempfile
 import threading
 import time
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -40,6 +40,8 @@ class RunOutput:
     metrics: dict[str, Any]
     road: Road
     planner: Planner
+    #: the per-step signals the scenario's requirements named (timeseries.parquet's too)
+    signals: dict[str, Any] = field(default_factory=dict)
 
 
 def traffic_horizon(sc: Scenario, road: Road) -> float:
@@ -213,13 +215,17 @@ def _close(parts: Any) -> None:
 def _run(
     sc: Scenario, deadline: float | None, metrics: bool, road: Road | None, fast: bool = True
 ) -> RunOutput:
+    from sim.config.scenario import requirements_of
+
+    formulas = requirements_of(sc)
+    signals: dict[str, Any] = {}
     if not sc.traffic.enabled:
         s = setup(sc, road=road)
         try:
             result = _simulate(s, deadline, fast=fast)
         finally:
             _close(s)
-        out = evaluate(result, s.road) if metrics else {}
+        out = evaluate(result, s.road, formulas, signals) if metrics else {}
     else:
         from sim.world.traffic import SumoTraffic
 
@@ -243,7 +249,7 @@ def _run(
             finally:
                 _close(s)
             log = tr.log
-        out = evaluate(result, s.road) if metrics else {}
+        out = evaluate(result, s.road, formulas, signals) if metrics else {}
         if metrics:
             out.update(
                 traffic_metrics(
@@ -256,7 +262,7 @@ def _run(
                 )
             )
     out = {"scenario": sc.name, "seed": sc.seed, **out}
-    return RunOutput(result, out, s.road, s.planner)
+    return RunOutput(result, out, s.road, s.planner, signals)
 
 
 def _simulate(
@@ -319,11 +325,16 @@ def _atomic_write(path: Path, text: str) -> None:
 
 def write_outputs(out: Path, sc: Scenario, run: RunOutput) -> None:
     """``metrics.json``, ``timeseries.parquet`` and the resolved ``scenario.json``."""
+    import pyarrow as pa
     import pyarrow.parquet as pq
 
     out.mkdir(parents=True, exist_ok=True)
     tmp = out / f".timeseries.{os.getpid()}.tmp.parquet"
-    pq.write_table(run.result.to_table(), tmp)
+    table = run.result.to_table()
+    for name, values in sorted(run.signals.items()):  # a requirement's signals, by name
+        if name not in table.column_names:
+            table = table.append_column(name, pa.array(values, type=pa.float64()))
+    pq.write_table(table, tmp)
     os.replace(tmp, out / "timeseries.parquet")
     scenario = sc.model_dump(mode="json")
     scenario["map"] = str(sc.map_path().resolve())
@@ -432,4 +443,21 @@ def summary_table(metrics: dict[str, Any]) -> str:
     ]
     if traffic:
         rows.append("traffic: " + ", ".join(traffic))
+    rows += requirement_lines(metrics)
     return "\n".join(rows)
+
+
+def requirement_lines(metrics: dict[str, Any]) -> list[str]:
+    """The requirements' table: name, robustness, held or violated and where first."""
+    reqs = metrics.get("requirements") or {}
+    if not reqs:
+        return []
+    width = max(len(n) for n in reqs)
+    rows = [f"requirements{'':>{max(width - 12, 0)}}    robustness  verdict"]
+    for name, r in reqs.items():
+        value = f"{r['robustness']:12.4g}" if "robustness" in r else f"{'vacuous':>12}"
+        verdict = "held" if r["satisfied"] else "violated"
+        if "first_violation_s" in r:
+            verdict += f" first at t = {r['first_violation_s']:.2f} s"
+        rows.append(f"{name:<{max(width, 12)}}  {value}  {verdict}")
+    return rows
