@@ -76,6 +76,8 @@ bench: $(STAMP)
 	$(BIN)/python -m bench.search -o $(OUT)/bench_search.json
 	$(BIN)/python -m bench.exchange -o $(OUT)/bench_exchange.json
 	$(BIN)/python -m bench.sbft -o $(OUT)/bench_sbft.json
+	$(BIN)/python -m bench.requirements -o $(OUT)/bench_requirements.json
+	$(BIN)/python -m bench.falsification -o $(OUT)/bench_falsification.json
 
 maps: $(STAMP)
 	$(BIN)/ldmsim map design maps/m62 && $(BIN)/ldmsim map build maps/m62

@@ -1730,3 +1730,89 @@ def test_sbft_test_files(
             assert outcome in ("PASS", "FAIL", "ERROR", "INVALID")
         OUTCOMES[f"sbft {command}: ran"] += 1
     shutil.rmtree(folder, ignore_errors=True)
+
+
+# -- requirements (signal temporal logic) --------------------------------------------------
+
+STL_TOKENS = st.sampled_from([
+    "always", "eventually", "historically", "once", "until", "since", "not", "and", "or",
+    "implies", "->", "abs", "(", ")", "[", "]", ":", "0", "0.5", "-1", "1e3", "2.25", "nan",
+    "border_distance", "speed", "lateral_accel", "t", "curvature", "x", "<", "<=", ">", ">=",
+    "==", "+", "-", "*", " ", "≥", "'", "__import__", "inf", ";",
+])  # fmt: skip
+
+
+STL_BOUND = st.one_of(
+    st.just(""),
+    st.builds(lambda a, b: f"[{a:g}:{b:g}]", st.floats(0, 5, allow_nan=False),
+              st.floats(0, 5, allow_nan=False)),
+    st.builds(lambda a, k: f"[{a * 0.05:g}:{(a + k) * 0.05:g}]", st.integers(0, 60),
+              st.integers(0, 60)),
+)  # fmt: skip
+STL_ATOM = st.builds(
+    lambda e, op, c: f"{e} {op} {c}",
+    st.sampled_from(["border_distance", "abs(lateral_accel)", "speed - 20", "2 * curvature",
+                     "steer_rate * t", "grip", "tracking_error + lateral_offset", "nope"]),
+    st.sampled_from(["<", "<=", ">", ">=", "=="]),
+    st.sampled_from(["0", "0.2", "-1.5", "3", "1e-3"]),
+)  # fmt: skip
+STL_STRUCTURED = st.recursive(
+    STL_ATOM,
+    lambda kids: st.one_of(
+        st.builds(lambda op, b, f: f"{op}{b} ({f})", st.sampled_from(
+            ["always", "eventually", "historically", "once"]), STL_BOUND, kids),
+        st.builds(lambda f: f"not ({f})", kids),
+        st.builds(lambda f, op, b, g: f"({f}) {op}{b if op in ('until', 'since') else ''} ({g})",
+                  kids, st.sampled_from(["and", "or", "->", "implies", "until", "since"]),
+                  STL_BOUND, kids),
+    ),
+    max_leaves=6,
+)  # fmt: skip
+
+
+@settings(max_examples=examples(400), **SETTINGS)
+@given(
+    st.one_of(st.lists(STL_TOKENS, max_size=30).map(" ".join), STL_STRUCTURED),
+    st.sampled_from([0.05, 0.1, 0.02]),
+)
+def test_requirement_formulas(text: str, dt: float) -> None:
+    """A formula from the language's tokens in any order: a formula whose signals and
+    bounds are checked, or one FormulaError line; evaluated, one finite-or-infinite value
+    per sample, never NaN from a finite trace."""
+    from sim.config.catalog import SIGNALS
+    from sim.config.stl import FormulaError, check
+    from sim.run.requirements import robustness
+
+    try:
+        f = check("r", text, dt, SIGNALS)
+    except FormulaError as exc:
+        assert "\n" not in str(exc) and str(exc)
+        OUTCOMES["requirement formula: refused"] += 1
+        return
+    n = 17
+    rng = np.random.default_rng(len(text))
+    sig = {name: rng.normal(size=n) for name in SIGNALS}
+    values = robustness(f, sig, dt, n)
+    assert values.shape == (n,) and not np.any(np.isnan(values))
+    OUTCOMES["requirement formula: evaluated"] += 1
+
+
+@settings(max_examples=examples(60), **SETTINGS)
+@given(
+    st.dictionaries(st.text(min_size=0, max_size=8), st.one_of(st.text(max_size=60), SCALARS),
+                    max_size=3),
+)  # fmt: skip
+def test_requirements_tables(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], table: Any
+) -> None:
+    """A [requirements] table of any names and values: the scenario runs with them, or it
+    is one line naming the file (and the requirement), exit 2."""
+    sc = dict(SCENARIO, requirements=table)
+    f = tmp_path / os.urandom(4).hex() / "s.toml"
+    f.parent.mkdir()
+    try:
+        f.write_text(toml(sc))
+    except Exception:  # a name or value TOML cannot write: not a file anyone has
+        return
+    judge("requirements", ["run", str(f), "-o", str(f.parent / "run")], str(f), capsys)
+    shutil.rmtree(f.parent, ignore_errors=True)

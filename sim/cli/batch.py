@@ -6,6 +6,7 @@ import argparse
 import os
 import sys
 from pathlib import Path
+from typing import Any
 
 from sim.cli.common import Group, Progress, add, compile_notice, timeout_option
 
@@ -40,6 +41,10 @@ def register(sub: Group) -> None:
         "--worst", type=int, default=None, help="worst trials kept in worst/ (None: the file's)"
     )
     p.add_argument("--no-progress", action="store_true", help="no progress output (= -q)")
+    p.add_argument(
+        "--repeat", type=positive_int, default=None,
+        help="K independent searches, seeds seed..seed+K-1, and their falsification table",
+    )  # fmt: skip
     p.set_defaults(func=_search)
 
     p = add(sub, "report", "tables, figures and an HTML page of a sweep or search folder")
@@ -131,6 +136,8 @@ def _search(args: argparse.Namespace) -> int:
         f"{spec.name}: {spec.objective.text()} over {[p.key for p in spec.space]}, "
         f"{budget} trials ({spec.sampler}, seed {spec.seed}, {args.workers} at once)"
     )
+    if args.repeat is not None:
+        return _repeat(args, spec)
     outcome = run_search(
         spec,
         args.output,
@@ -168,12 +175,57 @@ def _search(args: argparse.Namespace) -> int:
     elif bound:
         stopped = " (stopped there: stop_at_first)" if outcome.stopped_early else ""
         print(f"counter-example: trial {outcome.counter_example} breaks {bound}{stopped}")
+        print(counter_example_line(spec, outcome))
     folders = write_worst(spec, args.output, args.worst)
     if folders:
         print(
             f"wrote {len(folders)} worst trials to {folders[0].parent} (`ldmsim check` runs them)"
         )
     return 0
+
+
+def _repeat(args: argparse.Namespace, spec: Any) -> int:
+    from sim.batch.search import run_search
+    from sim.batch.search.repeat import repeat_search, summary
+    from sim.config.errors import UserError
+
+    if args.resume:
+        raise UserError("--repeat starts its searches afresh: it does not take --resume")
+    if spec.objective.violate is None:
+        raise UserError(
+            f"{spec.path}: --repeat counts falsifications: the objective must be a "
+            'requirement or a bound to break ({ requirement = "..." } or { violate = "..." })'
+        )
+
+    def one(seeded: Any, folder: Path) -> Any:
+        return run_search(seeded, folder, args.trials, args.workers, args.executor,
+                          args.scheduler)  # fmt: skip
+
+    def said(r: Any) -> None:
+        best = "n/a" if r.best is None else f"{r.best:.4g}"
+        found = f"falsified after {r.simulations}" if r.falsified else f"held in {r.simulations}"
+        print(f"  seed {r.seed}: {found} simulations, best robustness {best}, {r.wall_s:.1f} s")
+
+    reps = repeat_search(spec, args.output, args.repeat, one, said)
+    print(summary(reps))
+    print(f"wrote {Path(args.output) / 'falsification.csv'} and falsification.md")
+    return 0
+
+
+def counter_example_line(spec: Any, outcome: Any) -> str:
+    """The counter-example's parameters, and for a requirement where it was first violated."""
+    import json
+
+    row = outcome.counter_row or {}
+    params = {k[5:]: json.loads(v) for k, v in row.items() if k.startswith("axis.")}
+    text = ", ".join(f"{k} = {v:.6g}" if isinstance(v, float) else f"{k} = {v}"
+                     for k, v in params.items())  # fmt: skip
+    line = f"  its parameters: {text or '(resumed: see the rows)'}"
+    name = spec.objective.requirement
+    first = row.get(f"requirements.{name}.first_violation_s") if name else None
+    if first is not None and first == first:
+        line += f"; {name} first violated at t = {first:.2f} s"
+    return line
 
 
 def _report(args: argparse.Namespace) -> int:

@@ -190,7 +190,15 @@ def _bound(node: Any) -> tuple[float, float]:
 
 
 def parse(text: str) -> Formula:
-    """The formula of ``text`` (a :class:`FormulaError` says what is wrong, and where)."""
+    """The formula of ``text`` (a :class:`FormulaError` says what is wrong, and where);
+    parsed once per text in a process (a sweep's runs share their scenario's)."""
+    if not isinstance(text, str):
+        raise FormulaError("empty: a formula is needed, e.g. 'always (border_distance >= 0)'")
+    return _parse(text)
+
+
+@lru_cache(maxsize=512)
+def _parse(text: str) -> Formula:
     from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput
 
     if not isinstance(text, str) or not text.strip():

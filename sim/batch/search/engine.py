@@ -42,6 +42,8 @@ class SearchOutcome:
     counts: dict[str, int]
     best: dict[str, Any] | None = None  # trial, value, params
     counter_example: int | None = None  # the first trial that broke the bound
+    counter_row: dict[str, Any] | None = None  # its row (this run's; not one resumed from)
+    told: int = 0  # trials told in this run
     stopped_early: bool = False
     #: [s] the search's own work in this process: sampling, the study database, the rows
     bookkeeping_s: float = 0.0
@@ -342,8 +344,10 @@ class Engine:
         b = self.spec.objective.violate
         v = row.get("objective")
         first = self.outcome.counter_example is None
+        self.outcome.told = self.told
         if b is not None and v is not None and breaks(b, v) and first:
             self.outcome.counter_example = number
+            self.outcome.counter_row = row
             if self.spec.stop_at_first:
                 self.outcome.stopped_early = True
 

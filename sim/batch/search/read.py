@@ -102,9 +102,18 @@ def _objective(p: Path, spec: Any) -> Objective:
     where = f"{p}: [search] objective"
     if not isinstance(spec, dict):
         raise SearchError(
-            f'{where}: give {{ metric = "...", direction = "minimize" }} or '
-            f'{{ violate = "metric >= bound" }}; got {spec!r}'[:400]
+            f'{where}: give {{ metric = "...", direction = "minimize" }}, '
+            f'{{ violate = "metric >= bound" }} or {{ requirement = "name" }}; got {spec!r}'[:400]
         )
+    if "requirement" in spec:  # falsification: the requirement's robustness below 0
+        name = spec["requirement"]
+        if set(spec) != {"requirement"} or not isinstance(name, str) or not name:
+            raise SearchError(
+                f'{where}: requirement = "name" stands alone (a requirement of the base '
+                f"scenario); got {spec!r}"[:400]
+            )
+        key = f"requirements.{name}.robustness"
+        return Objective(key, "minimize", Bound(key, ">=", 0.0), requirement=name)
     if "violate" in spec:
         if set(spec) != {"violate"}:
             raise SearchError(f"{where}: violate stands alone (no metric or direction)")
@@ -116,7 +125,8 @@ def _objective(p: Path, spec: Any) -> Objective:
     unknown = set(spec) - {"metric", "direction"}
     if unknown:
         raise SearchError(
-            f"{where}: unknown key(s) {sorted(unknown)}; allowed: metric, direction, violate"
+            f"{where}: unknown key(s) {sorted(unknown)}; allowed: metric, direction, violate, "
+            "requirement"
         )
     metric, direction = spec.get("metric"), spec.get("direction", "minimize")
     if not isinstance(metric, str) or not metric:
@@ -187,6 +197,13 @@ def read_search(path: str | Path) -> SearchSpec:
         check_keys(base, first)  # a list element out of range, a table: before any trial
     except SweepError as exc:
         raise SearchError(f"{p}: [space] {str(exc).removeprefix(str(p) + ': ')}") from None
+    if objective.requirement is not None:
+        have = sorted(base.get("requirements") or {})
+        if objective.requirement not in have:
+            raise SearchError(
+                f"{p}: [search] objective: requirement {objective.requirement!r} is not one "
+                f"of the base scenario's [requirements] {have}"
+            )
     fingerprint = {  # what makes the trials: a resume refuses a change of it (the file's
         # keys as written: a default that moves does not orphan a study)
         "search": {k: v for k, v in data["search"].items() if k not in RESUMABLE},

@@ -128,6 +128,7 @@ class Objective:
     metric: str
     direction: str = "minimize"
     violate: Bound | None = None
+    requirement: str | None = None  # falsify this requirement: its robustness below 0
 
     def value(self, metrics: dict[str, Any]) -> float:
         """The trial's objective (KeyError when the metric is not a number of the run)."""
@@ -136,6 +137,8 @@ class Objective:
 
     def text(self) -> str:
         """``minimize min_border_distance_m`` or ``violate min_border_distance_m >= 0.2``."""
+        if self.requirement is not None:
+            return f"falsify requirement {self.requirement}"
         if self.violate is not None:
             return f"violate {self.bound_text()}"
         return f"{self.direction} {self.metric}"

@@ -43,6 +43,10 @@ def execute(run: Run, timeout: float, isolate: bool = False) -> dict[str, Any]:
             metrics = dict(run_scenario(sc, timeout=timeout).metrics)
         curves = metrics.pop("curves")
         row.update({k: v for k, v in metrics.items() if isinstance(v, (int, float))})
+        for name, r in (metrics.get("requirements") or {}).items():  # a column each
+            for part in ("robustness", "satisfied", "first_violation_s"):
+                if part in r:
+                    row[f"requirements.{name}.{part}"] = float(r[part])
         row["end_reason"] = str(metrics.get("end_reason", ""))
         row["curves"] = json.dumps(curves)
         row["status"] = "ok"

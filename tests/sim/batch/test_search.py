@@ -528,11 +528,16 @@ def test_a_bad_node_search_file_is_named(tmp_path: Path) -> None:
         read_search(f)
 
 
-@pytest.mark.parametrize(
-    "name", sorted(p.name for p in (ROOT / "scenarios" / "searches").glob("*.toml"))
-)
+SHIPPED_SEARCHES = sorted(
+    str(p.relative_to(ROOT / "scenarios"))
+    for p in [*(ROOT / "scenarios" / "searches").glob("*.toml"),
+              *(ROOT / "scenarios" / "benchmarks").glob("*/*.toml")]
+)  # fmt: skip
+
+
+@pytest.mark.parametrize("name", SHIPPED_SEARCHES)
 def test_the_shipped_search_files_read(name: str) -> None:
-    spec = read_search(ROOT / "scenarios" / "searches" / name)
+    spec = read_search(ROOT / "scenarios" / name)
     assert spec.space and spec.trials >= 27
     if spec.nodes is None:  # every trial's scenario validates at the space's corners
         for corner in (0, 1):

@@ -17,6 +17,7 @@ SHIPPED = sorted(
     p
     for p in ROOT.glob("scenarios/**/*.toml")
     if p.parent.name not in ("sweeps", "mappings", "searches")
+    and "[search]" not in p.read_text()  # the benchmarks' search files
 )
 GOOD = """
 name = "t"

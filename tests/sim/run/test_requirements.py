@@ -238,3 +238,66 @@ def test_a_broken_requirement_is_refused_at_load_naming_it(tmp_path: Path) -> No
     table["requirements"] = {"a b": "always (speed >= 0)"}
     with pytest.raises(ScenarioError, match="is no bare key"):
         scenario_io.from_dict(table, tmp_path / "s.toml")
+
+
+def _falsify(tmp_path: Path, objective: str, extra: str = "") -> Path:
+    from tests.conftest import ROOT
+
+    text = (ROOT / "scenarios" / "smoke" / "s_curve_midlane_pure_pursuit.toml").read_text()
+    text = text.replace("../../maps", str(ROOT / "maps")).split("[expect]")[0]
+    text += '\n[requirements]\nsnug = "always (abs(lateral_accel) <= 1.2)"\n'
+    (tmp_path / "base.toml").write_text(text)
+    f = tmp_path / "falsify.toml"
+    f.write_text(
+        f'[search]\nname = "snug"\nbase = "base.toml"\nobjective = {objective}\ntrials = 6\n'
+        f'seed = 0\nsampler = "random"\n{extra}\n[space]\n'
+        '"speed.value" = { low = 10.0, high = 35.0 }\n'
+        '"sensor.latency_steps" = { low = 0, high = 8, step = 1 }\n'
+    )
+    return f
+
+
+def test_a_search_falsifies_a_requirement_and_names_the_counter_example(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """objective = { requirement = "snug" } minimises its robustness; the first trial
+    below 0 is the counter-example, with its parameters and first violation time; sweeps'
+    and searches' rows carry each requirement's robustness."""
+    import pandas as pd
+
+    from sim.cli import main
+
+    f = _falsify(tmp_path, '{ requirement = "snug" }', "stop_at_first = true")
+    assert main(["search", str(f), "-o", str(tmp_path / "s")]) == 0
+    out = capsys.readouterr().out
+    assert "falsify requirement snug" in out
+    assert "counter-example: trial" in out and "snug first violated at t = " in out
+    rows = pd.concat(pd.read_parquet(p) for p in (tmp_path / "s" / "runs").glob("*.parquet"))
+    assert "requirements.snug.robustness" in rows.columns
+    np.testing.assert_allclose(rows["objective"], rows["requirements.snug.robustness"])
+    assert (rows["objective"] < 0).sum() == 1  # stopped at the first
+    (tmp_path / "b").mkdir()
+    bad = _falsify(tmp_path / "b", '{ requirement = "nope" }')
+    assert main(["search", str(bad), "-o", str(tmp_path / "s2")]) == 2
+    assert "requirement 'nope' is not one of the base scenario's [requirements] ['snug']" in (
+        capsys.readouterr().err
+    )
+
+
+def test_repeated_searches_give_a_falsification_table(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from sim.cli import main
+
+    f = _falsify(tmp_path, '{ requirement = "snug" }', "stop_at_first = true")
+    assert main(["-q", "search", str(f), "-o", str(tmp_path / "r"), "--repeat", "3"]) == 0
+    out = capsys.readouterr().out
+    assert "falsified " in out and " of 3 (" in out
+    table = (tmp_path / "r" / "falsification.csv").read_text().splitlines()
+    assert table[0] == "requirement,instance,falsified,simulations,best robustness,wall s"
+    assert [row.split(",")[1] for row in table[1:]] == ["0", "1", "2"]
+    assert all((tmp_path / "r" / f"seed-{k}" / "study.db").is_file() for k in range(3))
+    (tmp_path / "p").mkdir()
+    plain = _falsify(tmp_path / "p", '{ metric = "min_border_distance_m" }')
+    assert main(["search", str(plain), "-o", str(tmp_path / "q"), "--repeat", "2"]) == 2
+    assert "--repeat counts falsifications" in capsys.readouterr().err
