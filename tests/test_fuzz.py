@@ -1816,3 +1816,41 @@ def test_requirements_tables(
         return
     judge("requirements", ["run", str(f), "-o", str(f.parent / "run")], str(f), capsys)
     shutil.rmtree(f.parent, ignore_errors=True)
+
+
+# -- --set KEY=VALUE and show ------------------------------------------------------------
+
+SET_KEYS = st.sampled_from([
+    "speed.value", "speed", "planner.P.0.1", "planner.P.9.0", "planner.kind", "route.stop",
+    "sensor.latency_steps", "nope.key", "expect.min_border_distance_m", "requirements.r",
+    "vehicle.wheelbase", "dt", "name", "planner.node_distances", "a..b", "", "controller.x",
+])  # fmt: skip
+SET_VALUES = st.sampled_from([
+    "22.5", "-1", "0", "1e9", "nan", "inf", "true", '"g2"', "g2", "[10, 39, 137]", "[]", "{}",
+    '"always (speed >= 0)"', '">= 0.1"', "'x'", "", "= 3", "1979-05-27",
+])  # fmt: skip
+
+
+@settings(max_examples=examples(120), **SETTINGS)
+@given(st.lists(st.tuples(SET_KEYS, SET_VALUES, st.booleans()), min_size=1, max_size=3))
+def test_set_options(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], sets: list[tuple[str, str, bool]]
+) -> None:
+    """``show --set`` with any keys and values: the resolved scenario, or one line naming
+    the option (or the file), never a traceback."""
+    f = tmp_path / os.urandom(4).hex() / "s.toml"
+    f.parent.mkdir()
+    f.write_text(toml(SCENARIO))
+    argv = ["show", str(f)]
+    for key, value, eq in sets:
+        argv += ["--set", f"{key}={value}" if eq else f"{key}{value}"]
+    code = main(argv)
+    err = capsys.readouterr().err.strip().splitlines()
+    if code == 2:
+        assert len(err) == 1 and err[0].startswith("ldmsim: error: "), err
+        assert "--set" in err[0] or str(f) in err[0], err
+        OUTCOMES["--set: clean rejection"] += 1
+    else:
+        assert code == 0, (code, err[-3:])
+        OUTCOMES["--set: shown"] += 1
+    shutil.rmtree(f.parent, ignore_errors=True)

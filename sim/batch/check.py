@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import time
 import traceback
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -180,10 +180,12 @@ def check_paths(
     timeout: float | None = None,
     select: str | None = None,
     first_failure: bool = False,
+    sets: Sequence[str] = (),
 ) -> CheckReport:
     """Run the scenarios of files and folders against their bounds (see the module doc);
     ``select``: only those ``-k`` selects (:func:`selects`); ``first_failure``: stop after
-    the first scenario that fails or errs (``-x``)."""
+    the first scenario that fails or errs (``-x``); ``sets``: ``--set`` options for every
+    scenario."""
     from sim.config import scenario as scenario_io
     from sim.config.errors import failed_end_reason
     from sim.run.isolate import run_isolated
@@ -194,13 +196,15 @@ def check_paths(
     files = scenario_files(paths)
     # every gate file read before any run: a mistake in one is the input's (exit 2), not a
     # broken bound (exit 1), and no run is spent before it is said
-    loaded = {f: scenario_io.load(f) for f in files}
+    loaded = {f: scenario_io.load(f, sets) for f in files}
     if select is not None:
         files = [f for f in files if selects(select, (f.stem, loaded[f].name, label(f)))]
         if not files:
-            from sim.config.errors import UserError
+            from sim.config.errors import NothingSelectedError
 
-            raise UserError(f"-k {select!r} selects none of the {len(loaded)} scenario(s)")
+            raise NothingSelectedError(
+                f"-k {select!r} selects none of the {len(loaded)} scenario(s)"
+            )
     for f in files:
         if first_failure and report.scenarios and not report.scenarios[-1].passed:
             break

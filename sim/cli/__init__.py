@@ -18,7 +18,7 @@ from typing import NoReturn
 from planner.errors import PlannerError
 from sim.cli import batch, exchange, maps, plugins, runs, sbft, study
 from sim.cli.common import FORMATTER, Version
-from sim.config.errors import PLUGIN_EXIT, PluginRunError, UserError
+from sim.config.errors import PLUGIN_EXIT, NothingSelectedError, PluginRunError, UserError
 
 USER_ERRORS = (UserError, PlannerError)
 
@@ -49,7 +49,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     Exit codes: 0 done, 1 a CI gate broke (``check``), 2 the input cannot be used (one line
     naming the file), 3 an internal error (a bug: please report it), 4 a plugin broke
-    during a run (its message and its own traceback frames), 130 interrupted.
+    during a run (its message and its own traceback frames), 5 a selection (``check -k``)
+    that matches nothing (as pytest), 130 interrupted.
     """
     try:
         args = build_parser().parse_args(argv)  # argparse's own exits (--help, usage) pass
@@ -71,6 +72,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         if exc.frames:
             print(exc.frames, file=sys.stderr)
         return PLUGIN_EXIT
+    except NothingSelectedError as exc:  # as pytest's: no test was selected
+        print(f"ldmsim: {_one_line(exc)}", file=sys.stderr)
+        return 5
     except USER_ERRORS as exc:
         print(f"ldmsim: error: {_one_line(exc)}", file=sys.stderr)
         return 2

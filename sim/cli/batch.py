@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from sim.cli.common import Group, Progress, add, compile_notice, timeout_option
+from sim.cli.common import Group, Progress, add, compile_notice, set_option, timeout_option
 
 
 def register(sub: Group) -> None:
@@ -21,6 +21,7 @@ def register(sub: Group) -> None:
     p.add_argument("--scheduler", default=None, help="dask scheduler address (tcp://host:port)")
     p.add_argument("--resume", action="store_true", help="skip runs that have a row")
     p.add_argument("--no-progress", action="store_true", help="no progress output (= -q)")
+    set_option(p, "the base scenario")
     p.set_defaults(func=_sweep)
 
     p = add(sub, "search", "find where a planner fails: an adaptive search (optuna)")
@@ -45,6 +46,7 @@ def register(sub: Group) -> None:
         "--repeat", type=positive_int, default=None,
         help="K independent searches, seeds seed..seed+K-1, and their falsification table",
     )  # fmt: skip
+    set_option(p, "the base scenario")
     p.set_defaults(func=_search)
 
     p = add(sub, "report", "tables, figures and an HTML page of a sweep or search folder")
@@ -69,6 +71,7 @@ def register(sub: Group) -> None:
                    "words, and, or, not, ()")  # fmt: skip
     p.add_argument("-x", "--exitfirst", action="store_true",
                    help="stop after the first scenario that fails or errs")  # fmt: skip
+    set_option(p, "every scenario checked")
     timeout_option(p)
     p.set_defaults(func=_check)
 
@@ -77,7 +80,7 @@ def _sweep(args: argparse.Namespace) -> int:
     from sim.batch.sweep import expand, run_sweep
 
     scheduler_needs_dask(args)
-    exp = expand(args.sweep)
+    exp = expand(args.sweep, args.sets)
     compile_notice(args)
     print(f"{exp.name}: {len(exp.runs)} runs over {exp.axes}")
     for values, reason in exp.invalid:
@@ -125,7 +128,7 @@ def _search(args: argparse.Namespace) -> int:
     from sim.batch.search import read_search, run_search, write_worst
 
     scheduler_needs_dask(args)
-    spec = read_search(args.search)
+    spec = read_search(args.search, args.sets)
     if args.worst is not None and not 0 <= args.worst <= 1000:
         from sim.config.errors import UserError
 
@@ -296,8 +299,9 @@ def _check(args: argparse.Namespace) -> int:
     target = junit_target(args.junit, args.paths)
     compile_notice(args)
     report = check_paths(
-        args.paths, timeout=args.timeout, select=args.select, first_failure=args.exitfirst
-    )
+        args.paths, timeout=args.timeout, select=args.select, first_failure=args.exitfirst,
+        sets=args.sets,
+    )  # fmt: skip
     if target is not None:
         target.parent.mkdir(parents=True, exist_ok=True)
         print(f"wrote {write_junit(report, target)}")

@@ -52,6 +52,15 @@ def seconds(text: str) -> float:
     return value
 
 
+def set_option(p: argparse.ArgumentParser, whose: str = "the scenario") -> None:
+    """``--set KEY=VALUE`` (repeatable): a key of ``whose`` as if written in its file."""
+    p.add_argument(
+        "--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+        help=f"set a key of {whose} (a TOML value: --set speed.value=22.5 "
+        "--set 'planner.path=\"g2\"'); repeatable",
+    )  # fmt: skip
+
+
 def timeout_option(p: argparse.ArgumentParser, what: str = "a run") -> None:
     """``--timeout`` [s]: wall time after which ``what`` is abandoned."""
     p.add_argument(

@@ -7,7 +7,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from sim.cli.common import Group, add
+from sim.cli.common import Group, add, set_option
 
 
 def register(sub: Group) -> None:
@@ -24,6 +24,7 @@ def register(sub: Group) -> None:
         help="the ego lane with its left neighbour lanelets, or the ego lane alone",
     )
     p.add_argument("--force", action="store_true", help="replace an existing file")
+    set_option(p, "the scenario file")
     p.set_defaults(func=_commonroad)
     p = add(group, "openscenario", "a scenario or run -> OpenSCENARIO .xosc + OpenDRIVE .xodr")
     p.add_argument("source", help="a scenario .toml, or a run folder of `ldmsim run`")
@@ -31,13 +32,16 @@ def register(sub: Group) -> None:
     p.add_argument(
         "--force", action="store_true", help="replace an earlier export (.xosc and .xodr only)"
     )
+    set_option(p, "the scenario file")
     p.set_defaults(func=_openscenario)
 
 
 def _commonroad(args: argparse.Namespace) -> int:
     from sim.ecosystem.commonroad import export_commonroad
 
-    done = export_commonroad(args.source, args.output, args.force, args.lanes == "neighbours")
+    done = export_commonroad(
+        args.source, args.output, args.force, args.lanes == "neighbours", args.sets
+    )
     what = f"{done.lanelets} lanelets (left neighbours: {done.neighbours})"
     if done.trajectory_steps:
         what += f", the driven run as the ego's obstacle ({done.trajectory_steps} steps)"
@@ -49,7 +53,7 @@ def _commonroad(args: argparse.Namespace) -> int:
 def _openscenario(args: argparse.Namespace) -> int:
     from sim.ecosystem.openscenario import export_openscenario
 
-    done = export_openscenario(args.source, args.output, args.force)
+    done = export_openscenario(args.source, args.output, args.force, args.sets)
     what = f"{done.waypoints} route waypoints"
     if done.trajectory_vertices:
         what += f", the driven trajectory ({done.trajectory_vertices} vertices)"

@@ -5,8 +5,9 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
-from sim.cli.common import Group, add, compile_notice, timeout_option
+from sim.cli.common import Group, add, compile_notice, set_option, timeout_option
 
 
 def register(sub: Group) -> None:
@@ -15,8 +16,14 @@ def register(sub: Group) -> None:
     p.add_argument("scenario", help="a scenario .toml")
     p.add_argument("-o", "--output", required=True, help="output folder (a new run folder)")
     p.add_argument("--force", action="store_true", help="replace an existing run folder whole")
+    set_option(p)
     timeout_option(p, "the run")
     p.set_defaults(func=_run)
+
+    p = add(sub, "show", "a scenario resolved, its defaults filled in, as TOML (no run)")
+    p.add_argument("scenario", help="a scenario .toml")
+    set_option(p)
+    p.set_defaults(func=_show)
 
     p = add(sub, "plot", "figures of a run folder (offsets, curvature)")
     p.add_argument("run_dir", help="a folder written by `ldmsim run`")
@@ -38,6 +45,27 @@ def register(sub: Group) -> None:
     p.set_defaults(func=_render)
 
 
+def _show(args: argparse.Namespace) -> int:
+    """The scenario as ``run`` would drive it: every key, defaults filled in (unset ones
+    left out), with the ``--set`` options applied; the validate-only mode (exit 0 or 2)."""
+    from sim.config import scenario as scenario_io
+    from sim.config.tomlio import dumps_toml
+
+    sc = scenario_io.load(args.scenario, args.sets)
+
+    def given(value: Any) -> Any:
+        if isinstance(value, dict):
+            return {k: given(v) for k, v in value.items() if v is not None}
+        if isinstance(value, list):
+            return [given(v) for v in value]
+        return value
+
+    table = given(sc.model_dump(mode="json"))
+    sets = f" with {' '.join('--set ' + s for s in sc.overrides)}" if sc.overrides else ""
+    print(dumps_toml(table, f"{args.scenario}{sets}, resolved by `ldmsim show`").rstrip())
+    return 0
+
+
 def _run(args: argparse.Namespace) -> int:
     from sim.config import scenario as scenario_io
     from sim.config.scenario import plugins_of
@@ -45,7 +73,7 @@ def _run(args: argparse.Namespace) -> int:
     from sim.run.metrics import end_line
     from sim.run.runner import run_scenario, summary_table
 
-    sc = scenario_io.load(args.scenario)
+    sc = scenario_io.load(args.scenario, args.sets)
     compile_notice(args)
     out = Path(args.output)
     if plugins_of(sc):  # someone else's code: in a process of its own (sim.run.isolate)

@@ -12,6 +12,10 @@ class UserError(ValueError):
     """Input that cannot be used; the message names the file and what is wrong."""
 
 
+class NothingSelectedError(UserError):
+    """A selection (``check -k``) that matches no scenario: exit 5, as pytest's."""
+
+
 class ScenarioError(UserError):
     """A scenario file that cannot be run; the message names the file and the key."""
 

@@ -34,6 +34,7 @@ rejected with the file, the key and the allowed range. Example
 from __future__ import annotations
 
 import itertools
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -173,6 +174,7 @@ class Scenario(Params):
     # requirements as signal temporal logic: name = formula (see sim.config.stl)
     requirements: dict[str, str] = Field(default_factory=dict)
     source: str = Field("", exclude=True)  # the file it came from
+    overrides: tuple[str, ...] = Field((), exclude=True)  # its --set KEY=VALUE options
 
     def map_path(self) -> Path:
         """The map's net, resolved relative to the scenario file."""
@@ -241,17 +243,46 @@ def plugins_of(sc: Scenario) -> dict[str, Any]:
     return out
 
 
-def load(path: str | Path) -> Scenario:
-    """Read and validate a scenario file."""
+def load(path: str | Path, sets: Sequence[str] = ()) -> Scenario:
+    """Read and validate a scenario file, with ``--set KEY=VALUE`` options applied
+    (:mod:`sim.config.overrides`): a mistake of the file names the file, one of an
+    option names the option."""
     p = Path(path)
-    return from_dict(read_toml(p, ScenarioError, "scenario file not found"), p)
+    data = read_toml(p, ScenarioError, "scenario file not found")
+    if not sets:
+        return from_dict(data, p)
+    return with_sets(data, p, sets)
+
+
+def with_sets(data: dict[str, Any], p: Path, sets: Sequence[str]) -> Scenario:
+    """A scenario table validated with its ``--set`` options, each named where it breaks
+    it (the file alone is validated first; a file that needs the options to be whole is
+    validated with all of them)."""
+    from sim.config.overrides import apply_set, apply_sets
+
+    if "overrides" in data:
+        raise ScenarioError(f"{p}: unknown key 'overrides'")
+    try:
+        from_dict(data, p)
+    except ScenarioError:
+        sc = from_dict(apply_sets(data, sets), p)  # the file's own error if still broken
+        return sc.model_copy(update={"overrides": tuple(sets)})
+    applied = data
+    for text in sets:
+        applied = apply_set(applied, text)
+        try:
+            sc = from_dict(applied, p)
+        except ScenarioError as exc:
+            raise ScenarioError(f"--set {text}: {str(exc).removeprefix(f'{p}: ')}") from None
+    return sc.model_copy(update={"overrides": tuple(sets)})
 
 
 def from_dict(data: dict[str, Any], path: str | Path = "<scenario>") -> Scenario:
     """Validate a scenario given as a dict (as read from TOML)."""
     p = Path(path)
-    if "source" in data:
-        raise ScenarioError(f"{p}: unknown key 'source'")
+    for hidden in ("source", "overrides"):
+        if hidden in data:
+            raise ScenarioError(f"{p}: unknown key {hidden!r}")
     sc = validate(Scenario, {**data, "source": str(p)}, p, ScenarioError)
     _check_planner(sc, p)
     plugins_of(sc)  # imported, their protocols and options checked: before anything runs

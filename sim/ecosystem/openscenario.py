@@ -25,6 +25,7 @@ from __future__ import annotations
 import datetime
 import math
 import shutil
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -229,7 +230,7 @@ def _xodr(src: Any, stage: Path) -> tuple[Path, str]:
 
 
 def export_openscenario(
-    source: str | Path, output: str | Path, force: bool = False
+    source: str | Path, output: str | Path, force: bool = False, sets: Sequence[str] = ()
 ) -> ExportedScenario:
     """``ldmsim export openscenario``: the folder ``output`` with the ``.xosc`` and the
     ``.xodr`` of a scenario file or a run folder (the module docstring)."""
@@ -238,7 +239,7 @@ def export_openscenario(
 
     out = Path(output)
     check_target(out, force, Path(source), _ours)
-    src = read_source(source)
+    src = read_source(source, sets)
     refuse_inputs(out, src.inputs())
     name = _file_name(src.name)
     with staged_folder(out, force, Path(source), _ours) as stage:

@@ -4,6 +4,7 @@ car, where and how fast it starts, where it stops, and (a run) what it drove."""
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -71,14 +72,17 @@ class Source:
 MIN_EXPORT_STEPS = 2  # a run's steps an export's trajectory needs
 
 
-def read_source(path: str | Path) -> Source:
-    """A scenario file (``.toml``) or a run folder of ``ldmsim run``."""
+def read_source(path: str | Path, sets: Sequence[str] = ()) -> Source:
+    """A scenario file (``.toml``) or a run folder of ``ldmsim run``; ``sets``: the
+    scenario file's ``--set`` options (a run folder is what it ran: it takes none)."""
     from sim.config.scenario import from_dict
     from sim.run.loop import max_steps, speed_envelope, stop_station
     from sim.world.road import scenario_road
 
     p = Path(path)
     driven = None
+    if p.is_dir() and sets:
+        raise UserError(f"{p}: --set changes a scenario file; a run folder is what it ran")
     if p.is_dir():
         from pydantic import ValidationError
 
@@ -87,6 +91,7 @@ def read_source(path: str | Path) -> Source:
         run = read_run(p)
         data = dict(run.scenario)
         data.pop("plugins", None)  # the run's record of whose code drove it
+        data.pop("overrides", None)  # ... and of its --set options (already in its keys)
         net = Path(str(data.pop("map")))
         data["route"] = {**data["route"], "map": str(net)}
         planner = _kind(data, "planner")
@@ -124,7 +129,12 @@ def read_source(path: str | Path) -> Source:
 
         data = read_toml(p, ScenarioError, "scenario file not found")
         planner = _kind(data, "planner")
-        sc = from_dict(_without_plugins(data), p)
+        if sets:
+            from sim.config.scenario import with_sets
+
+            sc = with_sets(_without_plugins(data), p, sets)
+        else:
+            sc = from_dict(_without_plugins(data), p)
         net = sc.map_path()
     else:
         raise UserError(f"{p}: neither a scenario file nor a run folder (no such path)")

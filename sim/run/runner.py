@@ -338,6 +338,8 @@ def write_outputs(out: Path, sc: Scenario, run: RunOutput) -> None:
     os.replace(tmp, out / "timeseries.parquet")
     scenario = sc.model_dump(mode="json")
     scenario["map"] = str(sc.map_path().resolve())
+    if sc.overrides:  # the --set options it ran with (already in the keys above)
+        scenario["overrides"] = list(sc.overrides)
     found = plugins_of(sc)
     if found:  # what ran: the plugin's entry, its distribution's version, its module's hash
         scenario["plugins"] = {role: p.provenance() for role, p in found.items()}

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -161,13 +162,16 @@ def _bound(p: Path, key: str, text: str) -> Bound:
         raise SearchError(f"{p}: [search] {key} = {text!r}: {exc}"[:500]) from None
 
 
-def read_search(path: str | Path) -> SearchSpec:
-    """Read and check a search file (see the package docstring)."""
+def read_search(path: str | Path, sets: Sequence[str] = ()) -> SearchSpec:
+    """Read and check a search file (see the package docstring); ``sets``: the command
+    line's ``--set`` options for its base scenario (a node search has none)."""
     p = Path(path)
     data = read_toml(p, SearchError, "search file not found")
     head = data.get("search")
     kind = head.get("kind", "scenario") if isinstance(head, dict) else "scenario"
     if kind == "nodes":
+        if sets:
+            raise SearchError(f"{p}: a node search has no base scenario for --set")
         return _read_node_search(p, data)
     if kind != "scenario":
         raise SearchError(f"{p}: [search] kind = {kind!r}; allowed: ['scenario', 'nodes']")
@@ -192,7 +196,7 @@ def read_search(path: str | Path) -> SearchSpec:
             raise SearchError(f"{p}: the grid has {size} points; at most {MAX_GRID}")
     road = road_table(p, f.road)
     try:
-        base_path, base = read_base(p, "search", spec.base)
+        base_path, base = read_base(p, "search", spec.base, sets)
         first = {q.key: q.choices[0] if q.choices else q.low for q in space}
         check_keys(base, first)  # a list element out of range, a table: before any trial
     except SweepError as exc:

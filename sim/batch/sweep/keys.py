@@ -9,7 +9,7 @@ import itertools
 import json
 import math
 import typing
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -268,15 +268,25 @@ def _absolutise(data: dict[str, Any], base_dir: Path) -> dict[str, Any]:
     return d
 
 
-def read_base(path: Path, table: str, name: str) -> tuple[Path, dict[str, Any]]:
-    """The base scenario a sweep or search file names (its paths made absolute); one that
-    is not there is an error naming the file and the key."""
+def read_base(
+    path: Path, table: str, name: str, sets: Sequence[str] = ()
+) -> tuple[Path, dict[str, Any]]:
+    """The base scenario a sweep or search file names (its paths made absolute), with the
+    command line's ``--set`` options applied (and checked: a mistake names the option);
+    one that is not there is an error naming the file and the key."""
     base_path = (path.parent / name).resolve()
     if not base_path.is_file():
         raise SweepError(
             f"{path}: [{table}] base = {name!r}: no scenario file at {base_path}"[:400]
         )
-    return base_path, _absolutise(read_toml(base_path, SweepError), base_path.parent)
+    base = _absolutise(read_toml(base_path, SweepError), base_path.parent)
+    if sets:
+        from sim.config.overrides import apply_sets
+        from sim.config.scenario import with_sets
+
+        with_sets(base, base_path, sets)  # each option named where it breaks the base
+        base = apply_sets(base, sets)
+    return base_path, base
 
 
 def road_table(path: Path, table: Any) -> dict[str, Any] | None:
@@ -310,8 +320,9 @@ def run_key(resolved: dict[str, Any]) -> str:
     return hashlib.sha256(json.dumps(resolved, sort_keys=True).encode()).hexdigest()[:16]
 
 
-def expand(path: str | Path) -> Expansion:
-    """Expand a sweep file into validated runs and rejected combinations."""
+def expand(path: str | Path, sets: Sequence[str] = ()) -> Expansion:
+    """Expand a sweep file into validated runs and rejected combinations; ``sets``: the
+    command line's ``--set`` options for its base scenario."""
     p = Path(path)
     data = read_toml(p, SweepError, "sweep file not found")
     f = validate(SweepFile, data, p, SweepError)
@@ -321,7 +332,7 @@ def expand(path: str | Path) -> Expansion:
         why = known_key(k)
         if why is not None:
             raise SweepError(f"{p}: axis '{k}': {why}"[:400])
-    base_path, base = read_base(p, "sweep", head.base)
+    base_path, base = read_base(p, "sweep", head.base, sets)
     axes = {k: _axis_values(p, k, v) for k, v in raw_axes.items()}
     names = list(axes)
     total = (

@@ -5,6 +5,7 @@ against commonroad-io's schema before it is moved into place."""
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -311,8 +312,9 @@ def commonroad_xsd() -> Path:
 
 
 def export_commonroad(
-    source: str | Path, output: str | Path, force: bool = False, neighbours: bool = True
-) -> Exported:
+    source: str | Path, output: str | Path, force: bool = False, neighbours: bool = True,
+    sets: Sequence[str] = (),
+) -> Exported:  # fmt: skip
     """``ldmsim export commonroad``: a scenario file or a run folder as a CommonRoad
     scenario file (XML, validated against CommonRoad's schema before it is moved into
     place)."""
@@ -328,7 +330,7 @@ def export_commonroad(
     if out.is_dir():
         raise UserError(f"{out}: is a folder; -o names the CommonRoad .xml file to write")
     check_target(out, force, Path(source), mark=EXPORT_MARK)
-    src = read_source(source)
+    src = read_source(source, sets)
     refuse_inputs(out, src.inputs())
     scenario, problems, done = commonroad_scenario(src, neighbours)
     with staged_file(out, force, Path(source)) as file:

@@ -124,7 +124,7 @@ def test_check_x_stops_at_the_first_failure_and_says_the_tally(
     assert "0 passed, 1 failed, 0 errored in " in captured.err
     assert main(["check", str(tmp_path), "-k", "good"]) == 0
     assert "1 passed, 0 failed, 0 errored in " in capsys.readouterr().out
-    assert main(["check", str(tmp_path), "-k", "nothing"]) == 2
+    assert main(["check", str(tmp_path), "-k", "nothing"]) == 5  # as pytest: none selected
     assert "-k 'nothing' selects none of the 2 scenario(s)" in capsys.readouterr().err
 
 
