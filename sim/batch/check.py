@@ -16,9 +16,10 @@ reported and the others still run.
 
 from __future__ import annotations
 
+import itertools
 import time
 import traceback
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -37,6 +38,11 @@ class BoundResult:
     value: float | None  # None: the metric is missing
     ok: bool
     message: str
+    shown: str = ""  # the line the check prints (the message where empty)
+
+    @property
+    def said(self) -> str:
+        return self.shown or self.message
 
 
 @dataclass(frozen=True)
@@ -125,7 +131,8 @@ class CheckReport:
 def label(f: Path) -> str:
     """How a scenario file is named in the output: its name, with its folder for a
     ``scenario.toml`` (one of a search's ``worst/`` folders)."""
-    return f"{f.parent.name}/{f.name}" if f.name == "scenario.toml" else f.name
+    parent = f.resolve().parent.name  # run inside the folder: its name, not "/"
+    return f"{parent}/{f.name}" if f.name == "scenario.toml" and parent else f.name
 
 
 def scenario_files(paths: Iterable[str | Path]) -> list[Path]:
@@ -181,16 +188,14 @@ def check_paths(
     select: str | None = None,
     first_failure: bool = False,
     sets: Sequence[str] = (),
+    workers: int = 1,
 ) -> CheckReport:
     """Run the scenarios of files and folders against their bounds (see the module doc);
     ``select``: only those ``-k`` selects (:func:`selects`); ``first_failure``: stop after
     the first scenario that fails or errs (``-x``); ``sets``: ``--set`` options for every
-    scenario."""
+    scenario; ``workers``: scenarios run at once (local processes), their results said and
+    judged in file order, as one worker would."""
     from sim.config import scenario as scenario_io
-    from sim.config.errors import failed_end_reason
-    from sim.run.isolate import run_isolated
-    from sim.run.metrics import end_line
-    from sim.run.runner import from_interrupt, run_scenario
 
     report = CheckReport()
     files = scenario_files(paths)
@@ -205,58 +210,102 @@ def check_paths(
             raise NothingSelectedError(
                 f"-k {select!r} selects none of the {len(loaded)} scenario(s)"
             )
-    for f in files:
+    for f, outcome in _outcomes(files, loaded, timeout, workers):
         if first_failure and report.scenarios and not report.scenarios[-1].passed:
             break
-        t0 = time.monotonic()
-        result = ScenarioResult(f, f.stem)
-        report.scenarios.append(result)
-        try:
-            sc = loaded[f]
-            result.name = sc.name
-            bounds = parse_bounds(sc.expect)
-            if not bounds and not sc.requirements:
-                out(f"{label(f)}: no [expect] bounds; run only")
-            if scenario_io.plugins_of(sc):  # someone else's code: a process of its own
-                metrics = run_isolated(sc, timeout=timeout).metrics
-            else:
-                metrics = run_scenario(sc, timeout=timeout).metrics
-        except Exception as exc:  # a broken scenario is reported, the batch goes on
-            if from_interrupt(exc):  # a Ctrl-C inside compiled code: the batch stops
-                raise KeyboardInterrupt from exc
-            result.error = f"raised {type(exc).__name__}: {exc}"
-            result.end_reason = failed_end_reason(exc)
-            result.seconds = time.monotonic() - t0
-            out(f"{label(f)}: {result.error}")
-            out("".join(traceback.format_exception_only(exc)).rstrip())
-            continue
-        result.seconds = time.monotonic() - t0
-        result.ended, result.end_reason = end_line(metrics), str(metrics["end_reason"])
-        out(f"{label(f)}: {result.ended}")
-        for b in bounds:
-            try:
-                v: float | None = metric_value(metrics, b.key)
-            except KeyError as exc:
-                v = None
-                why = str(exc.args[0]) if exc.args else str(exc)
-                r = BoundResult(b.key, b.op, b.value, None, False, f"{b.key}: {why}")
-                out(f"{label(f)}: {b.key}: {why}  FAIL")
-            else:
-                assert v is not None
-                ok = b.holds(v)
-                x, bound = f"{v:.6g}", f"{b.value:g}"
-                if x == bound and v != b.value:  # alike to six digits: show where they part
-                    x, bound = repr(v), repr(b.value)
-                message = f"{b.key} = {x} " + (
-                    f"{b.op} {bound}" if ok else f"breaks {b.op} {bound}"
-                )
-                r = BoundResult(b.key, b.op, b.value, v, ok, message)
-                out(f"{label(f)}: {b.key} = {x} {b.op} {bound}  {'ok' if ok else 'FAIL'}")
-            result.bounds.append(r)
-        result.requirements = _requirements(sc.requirements, metrics)
-        for q in result.requirements:
-            out(f"{label(f)}: {q.message}  {'ok' if q.satisfied else 'FAIL'}")
+        report.scenarios.append(_judge(f, loaded[f], outcome, out))
     return report
+
+
+def run_gate(sc: Any, timeout: float | None) -> dict[str, Any]:
+    """One scenario's run for its gate: its metrics, or its error (what the parent says),
+    and its wall time. Picklable both ways: a pool's worker runs it."""
+    from sim.config import scenario as scenario_io
+    from sim.config.errors import failed_end_reason
+    from sim.run.isolate import run_isolated
+    from sim.run.runner import from_interrupt, run_scenario
+
+    t0 = time.monotonic()
+    try:
+        if scenario_io.plugins_of(sc):  # someone else's code: a process of its own
+            metrics = run_isolated(sc, timeout=timeout).metrics
+        else:
+            metrics = run_scenario(sc, timeout=timeout).metrics
+    except Exception as exc:  # a broken scenario is reported, the batch goes on
+        if from_interrupt(exc):  # a Ctrl-C inside compiled code: the batch stops
+            raise KeyboardInterrupt from exc
+        return {
+            "error": f"raised {type(exc).__name__}: {exc}",
+            "detail": "".join(traceback.format_exception_only(exc)).rstrip(),
+            "end_reason": failed_end_reason(exc),
+            "seconds": time.monotonic() - t0,
+        }
+    return {"metrics": metrics, "seconds": time.monotonic() - t0}
+
+
+def _outcomes(
+    files: list[Path], loaded: dict[Path, Any], timeout: float | None, workers: int
+) -> Iterator[tuple[Path, dict[str, Any]]]:
+    """Each file's :func:`run_gate`, in file order (``workers`` of them at once)."""
+    if workers <= 1:
+        for f in files:
+            yield f, run_gate(loaded[f], timeout)
+        return
+    from sim.run.pool import open_pool
+
+    done: dict[int, dict[str, Any]] = {}
+    with open_pool(workers) as pool:
+        queue = iter(enumerate(files))
+        for k, f in itertools.islice(queue, 2 * workers):
+            pool.submit(k, run_gate, loaded[f], timeout)
+        for k, f in enumerate(files):
+            while k not in done:
+                for tag, outcome in pool.done():
+                    done[tag] = outcome
+                    for j, g in itertools.islice(queue, 1):
+                        pool.submit(j, run_gate, loaded[g], timeout)
+            yield f, done.pop(k)
+
+
+def _judge(f: Path, sc: Any, outcome: dict[str, Any], out: Callable[[str], None]) -> ScenarioResult:
+    """A scenario's result from its run: its ending, every bound and requirement, said."""
+    from sim.run.metrics import end_line
+
+    result = ScenarioResult(f, sc.name, seconds=outcome["seconds"])
+    bounds = parse_bounds(sc.expect)
+    if not bounds and not sc.requirements:
+        out(f"{label(f)}: no [expect] bounds; run only")
+    if "error" in outcome:
+        result.error, result.end_reason = outcome["error"], outcome["end_reason"]
+        out(f"{label(f)}: {result.error}")
+        out(outcome["detail"])
+        return result
+    metrics = outcome["metrics"]
+    result.ended, result.end_reason = end_line(metrics), str(metrics["end_reason"])
+    out(f"{label(f)}: {result.ended}")
+    for b in bounds:
+        r = _bound(b, metrics)
+        result.bounds.append(r)
+        out(f"{label(f)}: {r.said}  {'ok' if r.ok else 'FAIL'}")
+    result.requirements = _requirements(sc.requirements, metrics)
+    for q in result.requirements:
+        out(f"{label(f)}: {q.message}  {'ok' if q.satisfied else 'FAIL'}")
+    return result
+
+
+def _bound(b: Any, metrics: dict[str, Any]) -> BoundResult:
+    """One bound against the run's metrics."""
+    try:
+        v = metric_value(metrics, b.key)
+    except KeyError as exc:
+        why = str(exc.args[0]) if exc.args else str(exc)
+        return BoundResult(b.key, b.op, b.value, None, False, f"{b.key}: {why}")
+    ok = b.holds(v)
+    x, bound = f"{v:.6g}", f"{b.value:g}"
+    if x == bound and v != b.value:  # alike to six digits: show where they part
+        x, bound = repr(v), repr(b.value)
+    message = f"{b.key} = {x} " + (f"{b.op} {bound}" if ok else f"breaks {b.op} {bound}")
+    return BoundResult(b.key, b.op, b.value, v, ok, message, f"{b.key} = {x} {b.op} {bound}")
 
 
 def _requirements(formulas: dict[str, str], metrics: dict[str, Any]) -> list[RequirementResult]:

@@ -28,7 +28,7 @@ def register(sub: Group) -> None:
     p.add_argument("search", help="a search .toml ([search], [space], [road])")
     p.add_argument("-o", "--output", required=True, help="search folder (study.db, runs/, worst/)")
     p.add_argument(
-        "--trials", type=positive_int, default=None, help="trial budget (None: the file's)"
+        "--trials", type=positive_int, default=None, help="trial budget (default: the file's)"
     )
     p.add_argument(
         "--workers", type=positive_int, default=1, help="processes (local) or dask workers"
@@ -39,7 +39,7 @@ def register(sub: Group) -> None:
     p.add_argument("--scheduler", default=None, help="dask scheduler address (tcp://host:port)")
     p.add_argument("--resume", action="store_true", help="continue the study in -o")
     p.add_argument(
-        "--worst", type=int, default=None, help="worst trials kept in worst/ (None: the file's)"
+        "--worst", type=int, default=None, help="worst trials kept in worst/ (default: the file's)"
     )
     p.add_argument("--no-progress", action="store_true", help="no progress output (= -q)")
     p.add_argument(
@@ -55,7 +55,7 @@ def register(sub: Group) -> None:
         "--bound",
         default=None,
         help="a search's boundary to draw, e.g. 'min_border_distance_m >= 0.2' "
-        "(None: the search file's)",
+        "(default: the search file's)",
     )
     p.set_defaults(func=_report)
 
@@ -71,6 +71,10 @@ def register(sub: Group) -> None:
                    "words, and, or, not, ()")  # fmt: skip
     p.add_argument("-x", "--exitfirst", action="store_true",
                    help="stop after the first scenario that fails or errs")  # fmt: skip
+    p.add_argument(
+        "--workers", type=positive_int, default=1,
+        help="scenarios run at once (local processes); the same output, order and exit codes",
+    )  # fmt: skip
     set_option(p, "every scenario checked")
     timeout_option(p)
     p.set_defaults(func=_check)
@@ -300,7 +304,7 @@ def _check(args: argparse.Namespace) -> int:
     compile_notice(args)
     report = check_paths(
         args.paths, timeout=args.timeout, select=args.select, first_failure=args.exitfirst,
-        sets=args.sets,
+        sets=args.sets, workers=args.workers,
     )  # fmt: skip
     if target is not None:
         target.parent.mkdir(parents=True, exist_ok=True)

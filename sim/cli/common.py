@@ -37,8 +37,22 @@ Group = Any  # argparse's _SubParsersAction (private in typeshed)
 
 
 def add(group: Group, name: str, text: str) -> argparse.ArgumentParser:
-    """A subcommand ``name`` of ``group`` whose help and description are ``text``."""
-    return group.add_parser(name, help=text, description=text, formatter_class=FORMATTER)  # type: ignore[no-any-return]
+    """A subcommand ``name`` of ``group`` whose help and description are ``text``; it takes
+    ``-q`` too (``ldmsim run -q ...`` as ``ldmsim -q run ...``), and its help ends with the
+    exit codes."""
+    p: argparse.ArgumentParser = group.add_parser(
+        name, help=text, description=text, formatter_class=FORMATTER, epilog=EXIT_CODES
+    )
+    p.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS,
+                   help="no progress output")  # fmt: skip
+    return p
+
+
+EXIT_CODES = (
+    "exit codes: 0 done; 1 a CI gate broke (a bound or requirement, or a run that did not "
+    "complete); 2 the input cannot be used (one line naming it); 3 an ldmsim bug; 4 a "
+    "plugin broke; 5 check -k selected nothing; 130 interrupted"
+)
 
 
 def seconds(text: str) -> float:
@@ -84,7 +98,7 @@ def direction_option(p: argparse.ArgumentParser, default: str | None) -> None:
         "--direction",
         default=default,
         choices=["forward", "backward"],
-        help="driving direction of the map" + ("" if default else " (None: the drive's own)"),
+        help="driving direction of the map" + ("" if default else " (default: the drive's own)"),
     )
 
 
@@ -102,7 +116,7 @@ def offsets_option(p: argparse.ArgumentParser, when: str = "") -> None:
 def drive_arguments(p: argparse.ArgumentParser) -> None:
     """A drive, its map and its direction (``calibrate``, ``optimize-nodes``)."""
     p.add_argument("drive", help="a drive: Parquet/CSV with x, y, or a run folder")
-    p.add_argument("--map", default=None, help="the net (None: the one the drive names)")
+    p.add_argument("--map", default=None, help="the net (default: the one the drive names)")
     direction_option(p, None)
 
 
@@ -175,11 +189,36 @@ class Version(argparse.Action):
         super().__init__(option_strings, dest, nargs=0, help="print the version and exit")
 
     def __call__(self, parser: argparse.ArgumentParser, *args: Any, **kwargs: Any) -> None:
-        from importlib.metadata import PackageNotFoundError, version
-
-        try:
-            v = version("ldmsim")
-        except PackageNotFoundError:
-            v = "unknown (not installed)"
-        print(f"ldmsim {v}")
+        print(versions())
         parser.exit()
+
+
+#: the distributions whose versions ``--version`` lists (an install may mix SUMO's parts)
+PARTS = ("ldmsim", "eclipse-sumo", "libsumo", "sumolib", "numba", "numpy", "scipy", "pyclothoids")
+
+
+def versions() -> str:
+    """ldmsim's version, then Python's, netconvert's own and the installed parts'."""
+    import platform
+    import subprocess
+    from importlib.metadata import PackageNotFoundError, version
+
+    def of(name: str) -> str:
+        try:
+            return version(name)
+        except PackageNotFoundError:
+            return "not installed"
+
+    lines = [f"ldmsim {of('ldmsim')}", f"  python {platform.python_version()}"]
+    try:
+        from sim.mapbuild.netconvert import netconvert_binary
+
+        out = subprocess.run([netconvert_binary(), "--version"], capture_output=True,
+                             text=True, timeout=10).stdout  # fmt: skip
+        first = next((ln for ln in out.splitlines() if ln.strip()), "?")
+        number = first.split("Version")[-1].strip().removeprefix("Eclipse SUMO netconvert ")
+        lines.append(f"  netconvert {number}")
+    except Exception as exc:  # no netconvert: say so, the rest still shows
+        lines.append(f"  netconvert not found ({type(exc).__name__})")
+    lines += [f"  {name} {of(name)}" for name in PARTS[1:]]
+    return "\n".join(lines)

@@ -28,7 +28,7 @@ def register(sub: Group) -> None:
     p = add(sub, "plot", "figures of a run folder (offsets, curvature)")
     p.add_argument("run_dir", help="a folder written by `ldmsim run`")
     p.add_argument("--curve", type=int, default=None, help="also draw this evaluation curve")
-    p.add_argument("-o", "--output", default=None, help="folder for the PNGs (None: run_dir)")
+    p.add_argument("-o", "--output", default=None, help="folder for the PNGs (default: run_dir)")
     p.set_defaults(func=_plot)
 
     p = add(sub, "render", "a GIF of a run, drawn by highway-env (headless)")
@@ -37,7 +37,7 @@ def register(sub: Group) -> None:
         "-o", "--output", default="run.gif", help="GIF to write (a folder: RUN.gif in it)"
     )
     p.add_argument(
-        "--curve", type=int, default=None, help="draw this evaluation curve (None: the worst)"
+        "--curve", type=int, default=None, help="draw this evaluation curve (default: the worst)"
     )
     p.add_argument("--from", dest="start", type=float, default=None, help="from station [m]")
     p.add_argument("--to", dest="stop", type=float, default=None, help="to station [m]")

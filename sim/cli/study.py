@@ -100,7 +100,7 @@ def _calibrate_commands(sub: Group) -> None:
         "paths: a free last node drifts toward the car; None: the last node is searched too)",
     )
     p.add_argument(
-        "-o", "--output", default=None, help="keep the search's folder here (None: not kept)"
+        "-o", "--output", default=None, help="keep the search's folder here (default: not kept)"
     )
     p.set_defaults(func=_optimize_nodes)
 
@@ -128,7 +128,7 @@ def _drive_commands(sub: Group) -> None:
         default="optimal_control",
         help="the model of a human that drives (mixed: the three in turn)",
     )
-    p.add_argument("--map", default=None, help="the net to drive (None: Main Road 62)")
+    p.add_argument("--map", default=None, help="the net to drive (default: Main Road 62)")
     p.add_argument("-o", "--output", required=True, help="folder for the drives")
     p.set_defaults(func=_drivers_generate)
 
@@ -141,11 +141,11 @@ def _evaluate_command(sub: Group) -> None:
     which.add_argument(
         "--drive", help="one recorded drive (ldmsim drives import), scored on its road"
     )
-    p.add_argument("--map", default=None, help="--drive: its net (None: the one it names)")
+    p.add_argument("--map", default=None, help="--drive: its net (default: the one it names)")
     direction_option(p, None)
     offsets_option(p, "--drive: ")
     p.add_argument("-o", "--output", required=True, help="folder for tables, figures, report")
-    p.add_argument("--workers", type=int, default=None, help="processes (None: the cores)")
+    p.add_argument("--workers", type=int, default=None, help="processes (default: the cores)")
     timeout_option(p)
     curvature_source_option(p, "the LDM's")
     p.add_argument(

@@ -180,6 +180,19 @@ class Scenario(Params):
         """The map's net, resolved relative to the scenario file."""
         return self.resolve(self.route.map)
 
+    def net(self) -> Path:
+        """The map's net, which must be there: one that is not names the scenario file and
+        its ``route.map``."""
+        path = self.map_path()
+        if not path.is_file():
+            where = self.source or "<scenario>"
+            what = "is a folder, not a net" if path.is_dir() else "no such file"
+            raise ScenarioError(
+                f"{where}: key 'route.map' = {self.route.map!r}: {what} ({path}; a path is "
+                "relative to the scenario file)"
+            )
+        return path
+
     def resolve(self, name: str) -> Path:
         """A path named in the scenario, relative to the scenario file."""
         p = Path(name)
@@ -249,9 +262,34 @@ def load(path: str | Path, sets: Sequence[str] = ()) -> Scenario:
     option names the option."""
     p = Path(path)
     data = read_toml(p, ScenarioError, "scenario file not found")
+    other_kind(data, p)
     if not sets:
         return from_dict(data, p)
     return with_sets(data, p, sets)
+
+
+#: a file of another kind, by its top-level table, and the command that takes it
+OTHER_KINDS = {
+    "sweep": ("a sweep file ([sweep])", "ldmsim sweep FILE -o DIR"),
+    "search": ("a search file ([search])", "ldmsim search FILE -o DIR"),
+    "drive": ("a drive mapping ([drive])", "ldmsim drives import --mapping FILE"),
+    "map": ("a map design (map.toml)", "ldmsim map design/build FOLDER"),
+    "alignment": ("a road alignment (alignment.toml)", "ldmsim map build FOLDER"),
+    "road": ("a road suite (suite.toml)", "ldmsim map generate --suite FILE -o DIR"),
+    "driver": ("a drivers file (drivers.toml)", "ldmsim evaluate --drivers FOLDER"),
+    "ldm": ("an LDM parameter file", "a scenario's planner.params = FILE"),
+    "eldm": ("an ELDM parameter file", "a scenario's planner.params = FILE"),
+}
+
+
+def other_kind(data: dict[str, Any], p: Path) -> None:
+    """A file that is no scenario but another kind of ldmsim file: which one, and which
+    command takes it (``missing key 'name' (and 5 more)`` said neither)."""
+    if "route" in data or "planner" in data:
+        return
+    for key, (what, use) in OTHER_KINDS.items():
+        if key in data:
+            raise ScenarioError(f"{p}: this is {what}, not a scenario; use {use}")
 
 
 def with_sets(data: dict[str, Any], p: Path, sets: Sequence[str]) -> Scenario:

@@ -135,7 +135,7 @@ def read_source(path: str | Path, sets: Sequence[str] = ()) -> Source:
             sc = with_sets(_without_plugins(data), p, sets)
         else:
             sc = from_dict(_without_plugins(data), p)
-        net = sc.map_path()
+        net = sc.net()
     else:
         raise UserError(f"{p}: neither a scenario file nor a run folder (no such path)")
     road = scenario_road(net, sc.route)

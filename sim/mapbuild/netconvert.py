@@ -105,7 +105,15 @@ def import_net(source: str | Path, folder: str | Path, notes: list[str] | None =
         raise MapError(f"{src}: file not found")
     kind = src.suffix.lower()
     if kind not in IMPORT_OPTIONS:
-        raise MapError(f"{src}: not an .xodr or .osm file (the suffix says {kind or 'nothing'})")
+        raise MapError(
+            f"{src}: map import reads OpenDRIVE (.xodr), OpenStreetMap (.osm) and CommonRoad "
+            f"scenarios (.xml whose root is <commonRoad>); the suffix says {kind or 'nothing'}"
+            + (
+                " (a SUMO net needs no import: name it in route.map)"
+                if src.name.endswith(".net.xml")
+                else ""
+            )
+        )
     if kind == ".xodr":
         said = check_xodr(src)
         if notes is not None:

@@ -195,7 +195,7 @@ def setup(
     model for an LDM planner and ``controller`` a controller in place of the scenario's
     (agents); ``road`` an already loaded road of the scenario's map and direction.
     """
-    road = road or scenario_road(sc.map_path(), sc.route)
+    road = road or scenario_road(sc.net(), sc.route)
     vehicle = vehicle_params(sc)
     rng = np.random.default_rng(sc.seed)
     source = getattr(sc.planner, "curvature_source", "cubic")

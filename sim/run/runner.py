@@ -229,7 +229,7 @@ def _run(
     else:
         from sim.world.traffic import SumoTraffic
 
-        road = road or scenario_road(sc.map_path(), sc.route)
+        road = road or scenario_road(sc.net(), sc.route)
         vehicle = sc.vehicle
         with SumoTraffic(
             sc.map_path(),

@@ -42,7 +42,12 @@ def test_version_and_a_help_line_for_every_option(capsys: pytest.CaptureFixture[
     with pytest.raises(SystemExit) as stop:
         main(["--version"])
     assert stop.value.code == 0
-    assert capsys.readouterr().out.strip() == f"ldmsim {version('ldmsim')}"
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert lines[0] == f"ldmsim {version('ldmsim')}"  # then its parts': SUMO's may mix
+    parts = dict(line.split(None, 1) for line in lines[1:])
+    assert parts["python"].count(".") == 2
+    assert parts["libsumo"] == version("libsumo") and parts["sumolib"] == version("sumolib")
+    assert parts["netconvert"][0].isdigit() and parts["numpy"] == version("numpy")
     from sim.cli import build_parser
 
     def walk(parser: argparse.ArgumentParser, where: str) -> None:
@@ -256,7 +261,7 @@ def test_expect_keys_the_run_has_no_number_for_fail_their_bound_and_say_why(
 
     text = SMOKE_MIDLANE.read_text().replace("../../maps", str(ROOT / "maps"))
     text = re.sub(r"\[expect\][^\[]*", f'[expect]\n"{key}" = ">= 0"\n', text)
-    text = text.replace('[route]', '[route]\nduration = 3.0', 1)
+    text = text.replace("[route]", "[route]\nduration = 3.0", 1)
     scenario = tmp_path / "s.toml"
     scenario.write_text(text)
     assert main(["check", str(scenario)]) == 1
@@ -320,3 +325,50 @@ def test_render_takes_whole_steps_and_writes_a_gif(
     folder.mkdir()
     assert main(["render", str(run), "-o", str(folder), "--from", "1000", "--to", "1100"]) == 0
     assert (folder / "run.gif").stat().st_size > 0
+
+
+def test_a_file_of_another_kind_names_the_command_that_takes_it(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A sweep file given to run said `missing key 'name' (and 5 more...)`; a missing map
+    named the path only; report on runs said `no runs`; map import of a net named only
+    .xodr and .osm."""
+    from tests.conftest import ROOT
+
+    assert main(["run", str(ROOT / "scenarios" / "sweeps" / "retrigger.toml"), "-o",
+                 str(tmp_path / "r")]) == 2  # fmt: skip
+    assert "this is a sweep file ([sweep]), not a scenario; use ldmsim sweep" in (
+        capsys.readouterr().err
+    )
+    f = tmp_path / "s.toml"
+    f.write_text('name = "s"\n[route]\nmap = "gone.net.xml"\n[planner]\nkind = "midlane"\n'
+                 '[controller]\nkind = "pure_pursuit"\n')  # fmt: skip
+    assert main(["run", str(f), "-o", str(tmp_path / "r")]) == 2
+    assert f"{f}: key 'route.map' = 'gone.net.xml': no such file" in capsys.readouterr().err
+    smoke = ROOT / "scenarios" / "smoke" / "s_curve_midlane_pure_pursuit.toml"
+    g = tmp_path / "g.toml"
+    g.write_text(smoke.read_text().replace("../../maps", str(ROOT / "maps")))
+    assert main(["run", "-q", str(g), "-o", str(tmp_path / "runs" / "a")]) == 0  # -q after
+    assert main(["report", str(tmp_path / "runs")]) == 2
+    assert "a folder of 1 run folder(s) (a, ...); expected a sweep's or a search's" in (
+        capsys.readouterr().err
+    )
+    assert main(["map", "import", str(ROOT / "maps" / "s_curve" / "s_curve.net.xml"), "-o",
+                 str(tmp_path / "m")]) == 2  # fmt: skip
+    assert "a SUMO net needs no import: name it in route.map" in capsys.readouterr().err
+
+
+def test_check_inside_the_scenarios_folder_labels_it_by_its_folder(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from tests.conftest import ROOT
+
+    smoke = ROOT / "scenarios" / "smoke" / "s_curve_midlane_pure_pursuit.toml"
+    folder = tmp_path / "worst_1"
+    folder.mkdir()
+    text = smoke.read_text().replace("../../maps", str(ROOT / "maps"))
+    (folder / "scenario.toml").write_text(text)
+    monkeypatch.chdir(folder)
+    assert main(["check", "scenario.toml"]) == 0
+    out = capsys.readouterr().out
+    assert "worst_1/scenario.toml: completed" in out and "\n/scenario.toml" not in out

@@ -141,6 +141,20 @@ def load_rows(out: str | Path) -> Any:
     if journal:
         frames.append(pd.DataFrame(journal))
     if not frames:
-        raise SweepError(f"{out}: no runs")
+        raise SweepError(f"{out}: {_what_is_there(Path(out))}")
     rows = pd.concat(frames, ignore_index=True).drop_duplicates("key", keep="last")
     return rows.sort_values("key", kind="stable").reset_index(drop=True)
+
+
+def _what_is_there(folder: Path) -> str:
+    """Why a folder has no rows: what kind of folder was expected, and what it holds."""
+    expected = "a sweep's or a search's folder (runs/ with rows.jsonl or part-*.parquet)"
+    if not folder.is_dir():
+        return f"no such folder; expected {expected}"
+    if (folder / "metrics.json").is_file():
+        return f"this is a run folder (metrics.json); expected {expected}"
+    runs = [p.name for p in folder.iterdir() if (p / "metrics.json").is_file()]
+    if runs:
+        return f"a folder of {len(runs)} run folder(s) ({runs[0]}, ...); expected {expected}"
+    held = sorted(p.name for p in folder.iterdir())[:4]
+    return f"no rows; expected {expected}, found {held or 'an empty folder'}"

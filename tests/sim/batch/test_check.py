@@ -143,7 +143,7 @@ def test_a_run_that_does_not_complete_never_passes_its_gate(
     net = generate(tmp_path / "tight", Recipe(seed=4, length=2500.0, radius_min=60.0,
                                               radius_max=140.0), "tight")  # fmt: skip
     text = (ROOT / "scenarios" / "m62_ldm_pure_pursuit.toml").read_text()
-    text = re.sub(r'^map = .*$', f'map = "{net}"', text, flags=re.M)
+    text = re.sub(r"^map = .*$", f'map = "{net}"', text, flags=re.M)
     text = re.sub(r"\[expect\][^\[]*", "", text) + '\n[expect]\nreplans = ">= 1"\n'
     f = tmp_path / "slides.toml"
     f.write_text(text)
@@ -154,3 +154,31 @@ def test_a_run_that_does_not_complete_never_passes_its_gate(
     (suite,) = JUnitXml.fromfile(str(tmp_path / "j.xml"))
     results = {c.name: c.result for c in suite}
     assert isinstance(results["run"][0], Failure) and results["replans >= 1"] == []
+
+
+def test_check_workers_says_and_judges_in_file_order_with_the_same_codes(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """--workers 2: the scenarios run at once, and the lines, the JUnit file (but for
+    times) and the exit code are those of one worker; a scenario that errs in a worker is
+    its error, the others still run."""
+    from sim.cli import main
+
+    (tmp_path / "a_bad.toml").write_text(SCENARIO)
+    (tmp_path / "b_good.toml").write_text(SCENARIO.split("rms_tracking_error_m")[0])
+    (tmp_path / "c_errs.toml").write_text(  # a plugin that raises at step 40
+        SCENARIO.replace('kind = "midlane"', 'kind = "python"\n'
+                         'entry = "tests.sim.run.plugin_cases:RaisesAt"\noptions = { at = 40 }')
+    )  # fmt: skip
+    (tmp_path / "d_good.toml").write_text(SCENARIO.split("rms_tracking_error_m")[0])
+    said = {}
+    for workers in ("1", "2"):
+        junit = tmp_path / f"j{workers}.xml"
+        code = main(["check", str(tmp_path), "--workers", workers, "--junit", str(junit)])
+        captured = capsys.readouterr()
+        said[workers] = (code, re.sub(r"in [0-9.]+ s", "", captured.out + captured.err),
+                         re.sub(r'time="[0-9.]+"', "", junit.read_text()))  # fmt: skip
+    assert said["1"][0] == said["2"][0] == 1
+    assert said["1"][1].replace("j1.xml", "jX") == said["2"][1].replace("j2.xml", "jX")
+    assert said["1"][2] == said["2"][2]
+    assert "2 passed, 1 failed, 1 errored" in said["2"][1]

@@ -169,7 +169,8 @@ def test_import_rejects_what_it_cannot_read(tmp_path: Path) -> None:
     from sim.config.errors import MapError
 
     (tmp_path / "x.txt").write_text("hello")
-    with pytest.raises(MapError, match=r"not an .xodr or .osm file"):
+    said = r"map import reads OpenDRIVE \(.xodr\), OpenStreetMap \(.osm\) and CommonRoad"
+    with pytest.raises(MapError, match=said):
         import_net(tmp_path / "x.txt", tmp_path / "o")
     (tmp_path / "bad.osm").write_text("<osm>")
     with pytest.raises(MapError, match="netconvert could not read"):
