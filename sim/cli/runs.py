@@ -20,6 +20,13 @@ def register(sub: Group) -> None:
     timeout_option(p, "the run")
     p.set_defaults(func=_run)
 
+    p = add(sub, "compile", "compile the simulation kernels now (for CI images and caches)")
+    p.add_argument(
+        "scenarios", nargs="*", default=None,
+        help="scenarios whose kernels to compile (default: the shipped smoke scenarios)",
+    )  # fmt: skip
+    p.set_defaults(func=_compile)
+
     p = add(sub, "show", "a scenario resolved, its defaults filled in, as TOML (no run)")
     p.add_argument("scenario", help="a scenario .toml")
     set_option(p)
@@ -43,6 +50,34 @@ def register(sub: Group) -> None:
     p.add_argument("--to", dest="stop", type=float, default=None, help="to station [m]")
     p.add_argument("--every", type=int, default=10, help="steps per frame")
     p.set_defaults(func=_render)
+
+
+def _compile(args: argparse.Namespace) -> int:
+    """Each scenario driven for 2 s: every kernel its planner, controller, vehicle model and
+    camera use is compiled into numba's cache (planner/numba_cache.py), which a CI job can
+    keep between runs."""
+    import os
+    import time
+
+    from sim.batch.check import scenario_files
+    from sim.config import scenario as scenario_io
+    from sim.run.runner import run_scenario
+
+    shipped = Path(__file__).resolve().parents[2] / "scenarios" / "smoke"
+    files = scenario_files(args.scenarios or [shipped])
+    t0 = time.perf_counter()
+    for f in files:
+        sc = scenario_io.load(f, ["route.duration=2.0"])
+        if sc.traffic.enabled:  # SUMO's traffic compiles nothing of ours
+            sc = sc.model_copy(update={"traffic": sc.traffic.model_copy(update={"enabled": False})})
+        t = time.perf_counter()
+        run_scenario(sc, metrics=True)
+        if not getattr(args, "quiet", False):
+            print(f"  {f.name}: {time.perf_counter() - t:.1f} s", file=sys.stderr)
+    folder = Path(os.environ.get("NUMBA_CACHE_DIR", "?"))
+    print(f"compiled the kernels of {len(files)} scenario(s) in {time.perf_counter() - t0:.1f} s "
+          f"into {folder} (key {folder.name})")  # fmt: skip
+    return 0
 
 
 def _show(args: argparse.Namespace) -> int:
