@@ -142,6 +142,9 @@ def drive_and_road(args: argparse.Namespace, drive: Any = None) -> tuple[Any, An
     return drive, Road.from_net(net, args.direction or drive.direction or "forward")
 
 
+COMPILE_TICK = 5.0  # [s] at most this long without a line while the kernels compile
+
+
 def compile_notice(args: argparse.Namespace) -> None:
     """Say so when this run will compile the kernels first (an empty numba cache)."""
     from sim.run.fast import kernels_cached
@@ -151,6 +154,43 @@ def compile_notice(args: argparse.Namespace) -> None:
             "ldmsim: compiling the simulation kernels for this machine (once, about 10 s)",
             file=sys.stderr,
         )
+        tick_while_compiling()
+
+
+def tick_while_compiling(every: float = COMPILE_TICK) -> None:
+    """While numba compiles, a line every ``every`` seconds saying what and how long (its
+    compile events, numba.core.event): no stretch of a first run stays silent."""
+    import threading
+    import time
+
+    from numba.core import event
+
+    state: dict[str, Any] = {"depth": 0, "name": "", "t0": time.monotonic()}
+
+    class Ticks(event.Listener):
+        def on_start(self, ev: Any) -> None:
+            if state["depth"] == 0:
+                state["name"] = getattr(ev.data.get("dispatcher"), "__name__", "a kernel")
+            state["depth"] += 1
+
+        def on_end(self, ev: Any) -> None:
+            state["depth"] = max(state["depth"] - 1, 0)
+
+    event.register("numba:compile", Ticks())  # type: ignore[no-untyped-call]
+
+    def tick() -> None:
+        last = time.monotonic()
+        while True:
+            time.sleep(0.5)
+            now = time.monotonic()
+            if state["depth"] > 0 and now - last >= every:
+                print(f"ldmsim: compiling {state['name']} ({now - state['t0']:.0f} s so far)",
+                      file=sys.stderr, flush=True)  # fmt: skip
+                last = now
+            elif state["depth"] == 0:
+                last = max(last, now - every + 1.0)  # a compile after a pause: 1 s first
+
+    threading.Thread(target=tick, name="ldmsim-compile-ticks", daemon=True).start()
 
 
 class Progress:

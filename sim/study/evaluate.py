@@ -635,7 +635,8 @@ def evaluate_population(
     folder = str(Path(drivers_dir).resolve())
     t0 = time.perf_counter()
     n_workers = workers or min(len(records), os.cpu_count() or 1)
-    models = (*MODELS, "plugin") if plugin is not None else MODELS
+    paper = tuple(m for m in MODELS if m != "plugin")  # the plugin's only where one is given
+    models = (*paper, "plugin") if plugin is not None else paper
     tasks = [(i, m) for i in range(len(records)) for m in models]  # a driver and a model
     parts: dict[tuple[int, str], dict[str, Any]] = {}
 

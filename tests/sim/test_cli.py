@@ -372,3 +372,27 @@ def test_check_inside_the_scenarios_folder_labels_it_by_its_folder(
     assert main(["check", "scenario.toml"]) == 0
     out = capsys.readouterr().out
     assert "worst_1/scenario.toml: completed" in out and "\n/scenario.toml" not in out
+
+
+def test_a_long_compile_says_what_it_compiles_every_few_seconds(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """The first run was silent for 25 s after its notice: while numba compiles, a line
+    comes every COMPILE_TICK seconds naming what (numba's compile events), none while it
+    does not."""
+    import time
+
+    from numba.core import event
+
+    from sim.cli.common import tick_while_compiling
+
+    def advance_held() -> None: ...
+
+    tick_while_compiling(every=0.6)
+    event.start_event("numba:compile", data={"dispatcher": advance_held})
+    time.sleep(1.5)
+    event.end_event("numba:compile", data={"dispatcher": advance_held})
+    said = capsys.readouterr().err
+    assert "ldmsim: compiling advance_held (" in said and " s so far)" in said
+    time.sleep(1.2)
+    assert capsys.readouterr().err == ""  # nothing compiles: nothing said

@@ -160,3 +160,20 @@ def test_a_fit_no_scenario_takes_is_named_with_the_drive_and_its_columns() -> No
         check_gains({"ldm": fit(P=fine), "ldm_x": fit(P=big)}, None, ref, "camera")
     with pytest.raises(CalibrationError, match=r"from the columns 'x' and 'y'"):
         check_gains({"ldm": fit(P=fine)}, fit(P_left=fine, P_right=[[np.nan]]), ref, "position")
+
+
+def test_evaluate_counts_only_the_tasks_it_runs(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """Without --planner the plugin's task was counted and named for every driver and did
+    nothing (90 tasks for 15 drivers, 15 of them empty); now a driver has the paper's
+    five."""
+    from sim.study.drivers import generate
+    from sim.study.evaluate import evaluate_population
+
+    drivers = tmp_path / "drivers"
+    generate(S_CURVE_NET, 2, 0, drivers)
+    seen: list[tuple[int, int, str]] = []
+    evaluate_population(
+        drivers, tmp_path / "out", workers=1, progress=lambda d, t, w: seen.append((d, t, w))
+    )
+    assert {t for _, t, _ in seen} == {2 * 5}
+    assert not any(w.endswith("plugin") for _, _, w in seen)
