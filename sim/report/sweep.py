@@ -115,6 +115,7 @@ def sweep_report(folder: Path) -> Path:
 
     matplotlib.use("Agg")
     rows, names, ok = _read_sweep(folder)
+    title = _sweep_name(folder)
     cols = [
         "key",
         "status",
@@ -125,17 +126,20 @@ def sweep_report(folder: Path) -> Path:
     ]
     best, best_cols = _write_tables(folder, rows, ok, cols)
     varying, numeric, derived_from = _x_axes(ok, names)
-    figs = [_axis_figure(folder, ok, axis, varying, derived_from) for axis in numeric]
+    figs = [_axis_figure(folder, ok, axis, varying, derived_from, title) for axis in numeric]
     figs += _node_heatmaps(folder, ok, names)
     failed = rows[rows["status"] != "ok"]
     per_value = _per_value_tables(ok, [n for n in varying if n not in numeric], folder)
     page = folder / "report.html"
-    table = best.head(10)[best_cols].to_html(index=False, float_format=lambda v: f"{v:.4g}")
+    shown = best.head(10)[best_cols].rename(columns=_headings)
+    table = shown.to_html(index=False, float_format=lambda v: f"{v:.4g}")
     fails = failed[["key", *names, "error"]].to_html(index=False) if len(failed) else ""
     page.write_text(
         render(
             "sweep.html.j2",
-            name=folder.name,
+            name=title,
+            best_by=BEST_BY,
+            captions={name: _caption(name) for name, _ in figs},
             n_runs=len(rows),
             n_ok=len(ok),
             n_failed=len(failed),
@@ -189,9 +193,54 @@ def _x_axes(ok: Any, names: list[str]) -> tuple[list[str], list[str], dict[str, 
     return varying, numeric, derived_from
 
 
+BEST_BY = (
+    "the fewest steps with the body over a border (border_violation_ratio), then the "
+    "smallest RMS tracking error, then the largest least border distance"
+)
+
+
+def _sweep_name(folder: Path) -> str:
+    """The sweep's own name (its sweep.json), else the folder's."""
+    try:
+        name = json.loads((folder / "sweep.json").read_text()).get("name")
+    except (OSError, ValueError, AttributeError):
+        name = None
+    return str(name) if name else folder.name
+
+
+def _headings(column: str) -> str:
+    """A column's heading: a catalog metric's label and unit, else the key."""
+    m = BY_KEY.get(column)
+    return m.stored_heading if m is not None else column
+
+
+def _caption(name: str) -> str:
+    """A figure's caption from its file name."""
+    if name.startswith("vs_"):
+        return (f"Each metric of the sweep's runs against {name[3:-4].replace('_', '.')}, a "
+                "line for each value of the other axes (its legend).")  # fmt: skip
+    if name.startswith("heatmap_"):
+        metric = name[8:-4]
+        what = BY_KEY[metric].stored_heading if metric in BY_KEY else metric
+        return f"{what} over each pair of the three node distances."
+    return name
+
+
+def _legend(others: list[str], label: Any) -> str:
+    """A legend entry: the other axes' values, named (not the tuple pandas gives)."""
+    values = label if isinstance(label, tuple) else (label,)
+
+    def shown(v: str) -> str:
+        value = json.loads(v)
+        return value if isinstance(value, str) and not value.endswith(".net.xml") else _label(value)
+
+    return ", ".join(f"{o} = {shown(v)}" for o, v in zip(others, values, strict=False))
+
+
 def _axis_figure(
-    folder: Path, ok: Any, axis: str, varying: list[str], derived_from: dict[str, str]
-) -> tuple[str, str]:
+    folder: Path, ok: Any, axis: str, varying: list[str], derived_from: dict[str, str],
+    title: str = "",
+) -> tuple[str, str]:  # fmt: skip
     """Draws and saves the metrics against ``axis``, a line per other axes' value; (name, PNG)."""
     import matplotlib.pyplot as plt
     from matplotlib.ticker import MaxNLocator
@@ -205,7 +254,8 @@ def _axis_figure(
         groups = ok.groupby([ok[o].map(json.dumps) for o in others]) if others else [("all", ok)]
         for label, g in groups:
             g = g.sort_values(axis)
-            ax.plot(g[axis], g[metric], "o-", ms=3, label=str(label))
+            ax.plot(g[axis], g[metric], "o-", ms=3, label=_legend(others, label) if others
+                    else "all runs")  # fmt: skip
         ax.set_xlabel(axis)
         if axis == NODE_COUNT:
             ax.xaxis.set_major_locator(MaxNLocator(integer=True))
@@ -213,7 +263,7 @@ def _axis_figure(
         ax.grid(alpha=0.3)
     if others and len(ok.groupby([ok[o].map(json.dumps) for o in others])) <= 12:
         axs[0, 0].legend(fontsize=6)
-    fig.suptitle(f"{folder.name}: metrics vs {axis}")
+    fig.suptitle(f"{title or folder.name}: metrics vs {axis}")
     fig.tight_layout()
     name = f"vs_{axis.replace('.', '_').replace(' ', '_')}.png"
     fig.savefig(folder / name, dpi=90)

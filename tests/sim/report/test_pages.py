@@ -35,3 +35,29 @@ def test_the_map_figure_is_a_png(tmp_path: Path) -> None:
 
     out = map_figure(Road.from_net(S_CURVE_NET), tmp_path / "m.png")
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 10_000
+
+
+def test_a_sweep_report_names_the_sweep_says_best_by_what_and_labels_its_legends(
+    tmp_path: Path,
+) -> None:
+    """The report's title was the output folder's name, its legends read ('0.5',), its
+    "Best configurations" did not say by what, and its captions were file names."""
+    from sim.cli import main
+    from sim.report.sweep import _legend
+    from tests.conftest import ROOT
+
+    base = ROOT / "scenarios" / "smoke" / "s_curve_midlane_pure_pursuit.toml"
+    sweep = tmp_path / "sw.toml"
+    sweep.write_text(f'[sweep]\nname = "my_sweep"\nbase = "{base}"\n[axes]\n'
+                     '"planner.period" = [20, 30]\n"speed.value" = [15.0, 25.0]\n')  # fmt: skip
+    out = tmp_path / "folder_of_another_name"
+    assert main(["-q", "sweep", str(sweep), "--set", "route.stop=800", "-o", str(out)]) == 0
+    assert main(["report", str(out)]) == 0
+    page = (out / "report.html").read_text()
+    assert "<h1>Sweep my_sweep</h1>" in page
+    assert "<p>By the fewest steps with the body over a border" in page
+    assert "<figcaption>Each metric of the sweep" in page and "<figcaption>vs_" not in page
+    assert '<div class="wide"><table' in page  # a wide table scrolls in its box, not the page
+    assert "min border distance, body [m]" in page  # the catalog's heading, not the key
+    assert _legend(["speed.value"], ("15.0",)) == "speed.value = 15.0"
+    assert _legend(["a", "b"], ("1", '"x"')) == "a = 1, b = x"
