@@ -272,6 +272,60 @@ def _calibration(results: list[dict[str, Any]]) -> tuple[list[str], list[list[An
     return header, rows
 
 
+MODEL_LABELS = {
+    "ldm_heldout": "LDM, held out", "ldm_smooth": "smooth LDM", "ldm": "LDM", "eldm": "ELDM",
+    "midlane": "mid-lane", "plugin": "your planner", "paper": "the paper (its drivers)",
+}  # fmt: skip
+STUDY_LABELS = {  # the study's own columns (sim/study/scores.py), not a run's metrics
+    "avg_distance_m": "avg distance to the human [m]",
+    "max_distance_m": "max distance to the human [m]",
+    "avg_driven_distance_m": "avg distance, driven [m]",
+    "max_driven_distance_m": "max distance, driven [m]",
+    "side_correctness_pct": "side correctness [%]",
+}
+
+
+def column_label(metric: str) -> str:
+    """A paper table's column heading: the catalog's label and unit (``*_pct`` is its
+    ``*_ratio`` in %), else the study's own label, else the key."""
+    from sim.config.catalog import BY_KEY
+
+    if metric.endswith("_pct") and f"{metric[:-4]}_ratio" in BY_KEY:
+        return f"{BY_KEY[metric[:-4] + '_ratio'].label} [%]"
+    if metric in BY_KEY:
+        return BY_KEY[metric].stored_heading
+    return STUDY_LABELS.get(metric, metric)
+
+
+def grouped(header: list[str], rows: list[list[Any]]) -> dict[str, Any]:
+    """A paper table (columns ``<model>_<metric>``) as a two-row header: the models, each
+    over its metrics' labels (the CSV keeps its keys)."""
+    groups: list[list[Any]] = []
+    labels: list[str] = []
+    for key in header[1:]:
+        model = next((m for m in MODEL_LABELS if key.startswith(m + "_")), "")
+        metric = key[len(model) + 1 :] if model else key
+        if not groups or groups[-1][0] != MODEL_LABELS.get(model, model):
+            groups.append([MODEL_LABELS.get(model, model), 0])
+        groups[-1][1] += 1
+        labels.append(column_label(metric))
+    return {"first": header[0], "groups": groups, "labels": labels, "rows": rows}
+
+
+def _r2_note(results: list[dict[str, Any]]) -> str:
+    """Why an R² is negative, where one is."""
+    below = [r for r in results if any(v < 0.0 for v in r.get("r2", []))]
+    if not below:
+        return ""
+    return (
+        f"R² is below 0 for {len(below)} of {len(results)} drivers: the paper's fit has no "
+        "intercept (Eq. 10), and R² compares its residuals with the offsets' spread about "
+        "their mean. A driver who keeps a steady bias to one side of the mid-lane, whatever "
+        "the curvature, is fitted worse than that mean: R² < 0 says the offsets are mostly "
+        "the bias, not the curvature's (the standard errors say how well P is pinned)."
+    )
+
+
 def _study_page(
     results: list[dict[str, Any]], tables: dict[str, Any], figs: dict[str, str], elapsed: float
 ) -> str:
@@ -296,7 +350,8 @@ def _study_page(
         compact=_compact(results, True),
         per_family=per_family,
         calibration=_calibration(results),
-        tables=tables,
+        r2_note=_r2_note(results),
+        tables={k: grouped(*v) for k, v in tables.items()},
         figs=list(figs.items()),
         captions=CAPTIONS,
     )
@@ -317,7 +372,8 @@ def _drive_page(
         elapsed=elapsed,
         compact=_compact([r], False),
         calibration=_calibration([r]),
-        tables=tables,
+        r2_note=_r2_note([r]),
+        tables={k: grouped(*v) for k, v in tables.items()},
         figs=list(figs.items()),
         captions=DRIVE_CAPTIONS,
     )
