@@ -197,7 +197,28 @@ def _search_page(
         else "",
         worst_text=worst_text,
         figs=figs,
+        captions=_captions(figs, metric, params),
     )
+
+
+def _captions(figs: list[tuple[str, str]], metric: str, params: list[str]) -> dict[str, str]:
+    """Each figure's caption in words (they were their file names)."""
+    out = {
+        "history.png": "The objective of each trial in the order they ran (dots) and the "
+        "best so far (line).",
+        "importances.png": "How much of the objective's variation each parameter explains "
+        "(optuna's fANOVA importances).",
+        "boundary.png": f"{metric} of every trial over {' and '.join(params[:2])}: the colour "
+        "is the metric, the red line the bound, the star the worst trial, crosses failed "
+        "trials.",
+        "run.png": "The worst trial run again along its whole route: the planned and the "
+        "driven offset from the mid-lane with the lane's borders (solid) and where the body's "
+        "edge reaches them (dashed), and the road's, planned and driven curvature.",
+    }
+    for name, _ in figs:
+        if name.startswith("curve") and name.endswith(".png"):
+            out[name] = f"The same through evaluation curve {name[5:-4]}, the worst trial's worst."
+    return out
 
 
 def _ranked(rows: Any, meta: dict[str, Any]) -> Any:
