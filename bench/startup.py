@@ -26,11 +26,11 @@ from bench import machine, write_json
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _timed(args: list[str], repeat: int) -> dict[str, float]:
+def _timed(args: list[str], repeat: int, env: dict[str, str] | None = None) -> dict[str, float]:
     times, peaks = [], []
     for _ in range(repeat):
         t0 = time.perf_counter()
-        proc = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.DEVNULL)
+        proc = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.DEVNULL, env=env)
         _, status, usage = os.wait4(proc.pid, 0)
         times.append(time.perf_counter() - t0)
         proc.returncode = os.waitstatus_to_exitcode(status)
@@ -75,17 +75,12 @@ def main() -> None:
             [*cli, "run", str(ldm), "-o", str(out_dir / "l"), "--force"], args.repeat
         ),
     }
-    caches = [
-        p
-        for pkg in ("planner", "sim", "controllers")
-        for p in (ROOT / pkg).rglob("__pycache__")
-        if any(p.glob("*.nbi"))
-    ]
-    for c in caches:
-        for f in [*c.glob("*.nbi"), *c.glob("*.nbc")]:
-            f.unlink()
+    # an empty kernel cache (planner/numba_cache.py: its folder under NUMBA_CACHE_DIR)
+    cold = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR",
+            "LDMSIM_NUMBA_BASE")}  # fmt: skip
+    cold["NUMBA_CACHE_DIR"] = str(out_dir / "numba")
     result["run_ldm_cold_numba_s"] = _timed(
-        [*cli, "run", str(ldm), "-o", str(out_dir / "c"), "--force"], 1
+        [*cli, "run", str(ldm), "-o", str(out_dir / "c"), "--force"], 1, cold
     )
     try:
         import highway_env  # noqa: F401
