@@ -12,7 +12,7 @@ from sim.cli.common import Group, add
 
 
 def register(sub: Group) -> None:
-    """``sbft generate``, ``sbft run``."""
+    """``sbft generate``, ``run``, ``import`` and ``export``."""
     sbft = add(sub, "sbft", "the SBFT tool competition's test generators, run here")
     group = sbft.add_subparsers(dest="sbft_command", required=True, metavar="COMMAND")
     p = add(group, "generate", "run a competition test generator, unmodified, against ldmsim")
@@ -39,6 +39,11 @@ def register(sub: Group) -> None:
     _common(p)
     p.add_argument("-o", "--output", required=True, help="the folder to write (new or empty)")
     p.set_defaults(func=_import)
+    p = add(group, "export", "a scenario's road (or a run's) as a competition test .json")
+    p.add_argument("source", help="a scenario .toml, or a run folder of `ldmsim run`")
+    p.add_argument("-o", "--output", required=True, help="the test .json to write")
+    p.add_argument("--force", action="store_true", help="replace an existing file")
+    p.set_defaults(func=_export)
 
 
 def _common(p: argparse.ArgumentParser) -> None:
@@ -125,4 +130,13 @@ def _import(args: argparse.Namespace) -> int:
     done = import_test(args.test, args.output, args.scenario, args.speed_limit,
                        args.oob_tolerance, args.map_size)  # fmt: skip
     print(f"wrote {done.net} ({done.length:.0f} m) and {done.scenario}")
+    return 0
+
+
+def _export(args: argparse.Namespace) -> int:
+    from sim.ecosystem.sbft.exporter import export_test
+
+    done = export_test(args.source, args.output, args.force)
+    print(f"wrote {done.path}: {done.points} road points, {done.length:.0f} m; it needs "
+          f"--map-size {done.map_size:g}")  # fmt: skip
     return 0

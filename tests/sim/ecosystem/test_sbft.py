@@ -274,3 +274,29 @@ def test_an_imported_test_runs_checks_and_exports_with_the_tests_verdict(
     np.testing.assert_allclose(d, 2.0, atol=0.05)
     assert main(["sbft", "import", str(test), "-o", str(folder)]) == 2  # not empty
     assert "exists and is not an empty folder" in capsys.readouterr().err
+
+
+def test_a_suite_road_exports_as_a_competition_test_that_runs_on_its_map(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """sbft export: the road's centre line from the scenario's start to its stop, 10 m
+    points inside a map it says the size of; sbft run on that map drives it (the S-curve
+    keeps its radii: valid), and a road longer than 500 points is sampled wider."""
+    from tests.conftest import ROOT
+
+    out = tmp_path / "t.json"
+    smoke = ROOT / "scenarios" / "smoke" / "s_curve_midlane_pure_pursuit.toml"
+    assert main(["-q", "sbft", "export", str(smoke), "-o", str(out)]) == 0
+    test = json.loads(out.read_text())
+    pts = np.asarray(test["road_points"])
+    assert 2 <= len(pts) <= 500
+    steps = np.hypot(*np.diff(pts, axis=0).T)
+    np.testing.assert_allclose(steps[:-1], 10.0, atol=0.2)  # 10 m along the lane's centre
+    assert 5.0 - 0.2 <= steps[-1] <= 15.0 + 0.2  # the last, to the stop itself
+    size = test["ldmsim"]["map_size"]
+    assert pts.min() >= 9.999 and pts.max() <= size
+    assert main(["-q", "sbft", "run", str(out), "--map-size", str(size), "-o",
+                 str(tmp_path / "r.json")]) == 0  # fmt: skip
+    assert json.loads((tmp_path / "r.json").read_text())["test_outcome"] == "PASS"
+    assert main(["sbft", "export", str(smoke), "-o", str(out)]) == 2  # exists: --force
+    assert "exists; give --force" in capsys.readouterr().err
