@@ -1854,3 +1854,35 @@ def test_set_options(
         assert code == 0, (code, err[-3:])
         OUTCOMES["--set: shown"] += 1
     shutil.rmtree(f.parent, ignore_errors=True)
+
+
+@settings(max_examples=examples(30), **SETTINGS)
+@given(st.floats(0, 3000, allow_nan=False), st.floats(0, 3000, allow_nan=False),
+       st.booleans())  # fmt: skip
+def test_sbft_export(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], start: float, stop: float, folder: bool
+) -> None:
+    """A scenario's road as a competition test, with any start and stop (or -o a folder):
+    a test whose points are finite and inside the map it names, or one line."""
+    f = tmp_path / os.urandom(4).hex() / "s.toml"
+    f.parent.mkdir()
+    route = {"map": str(S_CURVE_NET), "start": start}
+    if stop > 0.0:
+        route["stop"] = stop
+    f.write_text(toml({**SCENARIO, "route": route}))
+    out = f.parent / ("t" if folder else "t.json")
+    if folder:
+        out.mkdir()
+    code = main(["-q", "sbft", "export", str(f), "-o", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    if code == 2:
+        assert len(err) == 1 and err[0].startswith("ldmsim: error: "), err
+        OUTCOMES["sbft export: clean rejection"] += 1
+    else:
+        assert code == 0, (code, err[-3:])
+        test = json.loads(out.read_text())
+        pts = np.asarray(test["road_points"], dtype=float)
+        assert np.all(np.isfinite(pts)) and 2 <= len(pts) <= 500
+        assert pts.min() >= 0.0 and pts.max() <= test["ldmsim"]["map_size"]
+        OUTCOMES["sbft export: written"] += 1
+    shutil.rmtree(f.parent, ignore_errors=True)
