@@ -9,7 +9,7 @@ the old kernel running until ``fast.py`` changed. Here the folder is
 of the sources of ``planner``, ``controllers`` and ``sim``'s ``config``, ``world`` and
 ``run`` packages (every module a kernel reads a function or a constant from): an edit
 of any of them is a new folder, compiled afresh. It is set by the first of ldmsim's
-packages imported, before numba is (too late after: numba then keeps its own). A CI job
+packages imported (in numba's config too, where numba was imported first). A CI job
 that caches this folder between runs (key: the hash, ``ldmsim compile`` prints it)
 starts with its kernels compiled.
 """
@@ -37,20 +37,26 @@ def source_hash() -> str:
 
 def kernel_folder() -> Path:
     """The folder of this source's compiled kernels."""
-    base = os.environ.get("LDMSIM_NUMBA_BASE")  # set here: the user's own NUMBA_CACHE_DIR
-    if base is None:
-        base = os.environ.get("NUMBA_CACHE_DIR") or str(
-            Path(os.environ.get("LDMSIM_CACHE", Path.home() / ".cache" / "ldmsim")) / "numba"
-        )
+    base = (
+        os.environ.get("LDMSIM_NUMBA_BASE")
+        or os.environ.get("NUMBA_CACHE_DIR")
+        or str(Path(os.environ.get("LDMSIM_CACHE", Path.home() / ".cache" / "ldmsim")) / "numba")
+    )
     return Path(base) / source_hash()
 
 
 def steer() -> None:
-    """Point numba's cache at :func:`kernel_folder` (once, before numba is imported)."""
-    if "numba" in sys.modules or "LDMSIM_NUMBA_BASE" in os.environ:
-        return
-    base = os.environ.get("NUMBA_CACHE_DIR") or str(
-        Path(os.environ.get("LDMSIM_CACHE", Path.home() / ".cache" / "ldmsim")) / "numba"
+    """Point numba's cache at :func:`kernel_folder`: its base kept for child processes
+    (``LDMSIM_NUMBA_BASE``), the key recomputed in each (a child may run other source);
+    where numba is imported already, its config is set too (before ldmsim's kernels are
+    defined, which read it)."""
+    base = (
+        os.environ.get("LDMSIM_NUMBA_BASE")
+        or os.environ.get("NUMBA_CACHE_DIR")
+        or str(Path(os.environ.get("LDMSIM_CACHE", Path.home() / ".cache" / "ldmsim")) / "numba")
     )
-    os.environ["LDMSIM_NUMBA_BASE"] = base  # children (pools, forks) keep the same folder
-    os.environ["NUMBA_CACHE_DIR"] = str(Path(base) / source_hash())
+    os.environ["LDMSIM_NUMBA_BASE"] = base
+    folder = str(Path(base) / source_hash())
+    os.environ["NUMBA_CACHE_DIR"] = folder
+    if "numba" in sys.modules:
+        sys.modules["numba"].config.CACHE_DIR = folder

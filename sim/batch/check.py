@@ -211,9 +211,9 @@ def check_paths(
                 f"-k {select!r} selects none of the {len(loaded)} scenario(s)"
             )
     for f, outcome in _outcomes(files, loaded, timeout, workers):
-        if first_failure and report.scenarios and not report.scenarios[-1].passed:
-            break
         report.scenarios.append(_judge(f, loaded[f], outcome, out))
+        if first_failure and not report.scenarios[-1].passed:
+            break  # before the next scenario runs
     return report
 
 

@@ -19,9 +19,8 @@ def register(sub: Group) -> None:
     p.add_argument("--module-name", required=True, help="the generator's module")
     p.add_argument("--module-path", default=None, help="the folder it is in (first on sys.path)")
     p.add_argument("--class-name", required=True, help="the generator's class")
-    budget = p.add_mutually_exclusive_group(required=True)
-    budget.add_argument("--time-budget", type=float, help="wall-clock seconds [s]")
-    budget.add_argument("--test-budget", type=int, help="executed (valid) tests")
+    p.add_argument("--time-budget", type=float, help="wall-clock seconds [s]")
+    p.add_argument("--test-budget", type=int, help="executed (valid) tests")
     _common(p)
     p.add_argument("--api", choices=("2021", "2022"), default=None,
                    help="the API edition (default: read from the constructor)")  # fmt: skip
@@ -33,6 +32,7 @@ def register(sub: Group) -> None:
     p.add_argument("test", help="a test's .json")
     _common(p)
     p.add_argument("-o", "--output", required=True, help="the test .json to write")
+    p.add_argument("--force", action="store_true", help="replace an existing file")
     p.set_defaults(func=_run)
     p = add(group, "import", "a competition test -> a map folder and a scenario to run or check")
     p.add_argument("test", help="a test's .json (or a list of road points)")
@@ -106,6 +106,14 @@ def _run(args: argparse.Namespace) -> int:
     out = Path(args.output)
     opts = _options(args)
     opts.check()
+    from sim.config.errors import UserError
+
+    if out.is_dir():
+        raise UserError(f"-o {out}: is a folder; -o names the test .json to write")
+    if out.exists() and not args.force:
+        raise UserError(f"-o {out}: exists; give --force to replace it")
+    if out.exists() and out.resolve() == src.resolve():
+        raise UserError(f"-o {out}: that is the test being run; write the replay elsewhere")
     scratch = out.parent / f".{out.name}.sbft"
     scratch.mkdir(parents=True, exist_ok=True)
     try:

@@ -42,7 +42,10 @@ def parse_set(text: str) -> tuple[list[str], Any]:
             "joined by '.')"
         )
     try:
-        parsed = tomllib.loads(f"v = {value.strip()}")["v"]
+        table = tomllib.loads(f"v = {value.strip()}")
+        if set(table) != {"v"}:
+            raise tomllib.TOMLDecodeError("more than one value")
+        parsed = table["v"]
     except tomllib.TOMLDecodeError as exc:
         raise OverrideError(
             f"--set {shown!r}: {value.strip()!r} is not a TOML value ({exc}); a string needs "

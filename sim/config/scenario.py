@@ -305,13 +305,18 @@ def with_sets(data: dict[str, Any], p: Path, sets: Sequence[str]) -> Scenario:
     except ScenarioError:
         sc = from_dict(apply_sets(data, sets), p)  # the file's own error if still broken
         return sc.model_copy(update={"overrides": tuple(sets)})
-    applied = data
-    for text in sets:
-        applied = apply_set(applied, text)
-        try:
-            sc = from_dict(applied, p)
-        except ScenarioError as exc:
-            raise ScenarioError(f"--set {text}: {str(exc).removeprefix(f'{p}: ')}") from None
+    try:  # all of them together (two that only hold together: start and stop)
+        sc = from_dict(apply_sets(data, sets), p)
+    except ScenarioError as whole:
+        applied = data
+        for text in sets:  # the first that breaks it, named
+            applied = apply_set(applied, text)
+            try:
+                from_dict(applied, p)
+            except ScenarioError as exc:
+                raise ScenarioError(f"--set {text}: {str(exc).removeprefix(f'{p}: ')}") from None
+        said = str(whole).removeprefix(f"{p}: ")
+        raise ScenarioError(f"--set {' '.join(sets)}: {said}") from None
     return sc.model_copy(update={"overrides": tuple(sets)})
 
 

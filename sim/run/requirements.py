@@ -194,6 +194,8 @@ def robustness(f: Formula, sig: dict[str, FloatArray], dt: float, n: int) -> Flo
         return np.maximum(-a[0], a[1])
     assert isinstance(f, Temporal)
     lo, hi = (0, None) if f.bound is None else (round(f.bound[0] / dt), round(f.bound[1] / dt))
+    lo = min(lo, n)  # a window past the trace is cut to it (no array of the bound's size)
+    hi = None if hi is None else min(hi, max(n - 1, lo))
     a = [robustness(x, sig, dt, n) for x in f.args]
     if f.op in ("always", "eventually"):
         return _future(a[0], lo, hi, f.op == "always")

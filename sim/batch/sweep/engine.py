@@ -21,6 +21,10 @@ from sim.config.errors import PluginError, SweepError, UserError, failed_end_rea
 from sim.run.pool import WorkerLostError, open_pool
 from sim.run.runner import from_interrupt, strict_json
 
+#: a row's robustness of a requirement that is infinite (vacuous: every window it looks at
+#: lies past the run's end): violated is a counter-example a search can rank, and finite
+VACUOUS = 1e300
+
 
 def execute(run: Run, timeout: float, isolate: bool = False) -> dict[str, Any]:
     """Run one expanded run; always returns a row (failed runs carry their error).
@@ -47,6 +51,8 @@ def execute(run: Run, timeout: float, isolate: bool = False) -> dict[str, Any]:
             for part in ("robustness", "satisfied", "first_violation_s"):
                 if part in r:
                     row[f"requirements.{name}.{part}"] = float(r[part])
+            if r.get("vacuous"):  # +-inf: every window past the run's end (finite in rows)
+                row[f"requirements.{name}.robustness"] = VACUOUS if r["satisfied"] else -VACUOUS
         row["end_reason"] = str(metrics.get("end_reason", ""))
         row["curves"] = json.dumps(curves)
         row["status"] = "ok"

@@ -90,6 +90,10 @@ def sut_table(scenario: str | Path | None, speed_limit_kmh: float) -> tuple[dict
         sc = scenario_io.load(scenario)
         table = _given(sc.model_dump(mode="json", exclude={"route", "source", "expect", "traffic"}))
         source = str(Path(scenario).resolve())
+        for part, key in (("planner", "params"), ("planner", "reference"), ("controller", "fmu")):
+            value = table.get(part, {}).get(key)
+            if isinstance(value, str):  # the files it names, wherever the test is written
+                table[part][key] = str(sc.resolve(value).resolve())
     table.setdefault("speed", {})["value"] = speed_limit_kmh / 3.6
     return table, source
 

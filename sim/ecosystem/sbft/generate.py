@@ -14,8 +14,13 @@ The edition is read from the constructor (a ``time_budget`` parameter: 2021) unl
 is spent the generator is stopped: ``execute_test`` raises :class:`BudgetSpent` (a
 ``BaseException``: a generator's ``except Exception`` does not swallow it), and a
 generator that spends its time elsewhere is interrupted (``SIGUSR1``) once it is not in
-a test. A generator that executes no test for ``IDLE_LIMIT`` seconds is stopped too. The
-statistics are written and the exit is 0.
+a test, again every 0.5 s until it stops; one that still goes on ``GRACE`` seconds later
+(a bare ``except:``) is ended with its statistics written, exit 4. With a test budget
+alone, a generator that executes no test for ``IDLE_LIMIT`` seconds is stopped, and so is
+one that makes ``MAX_INVALID_IN_A_ROW`` invalid tests in a row (invalid tests are not
+executed, so they never spend a test budget). Both budgets may be given: the first spent
+ends it. A test runs at most ``TEST_TIMEOUT`` seconds (or what is left of the time budget).
+The statistics are written and the exit is 0.
 
 **Outputs** in ``-o``: ``test.NNNN.json`` per test (the competition's keys, ldmsim's
 metrics under ``ldmsim``), ``generation_stats.csv`` (the competition's columns) and
@@ -25,10 +30,12 @@ simulated times of each test).
 
 from __future__ import annotations
 
+import collections
 import csv
 import importlib
 import inspect
 import json
+import os
 import random
 import signal
 import sys
@@ -41,14 +48,22 @@ from typing import Any
 
 import numpy as np
 
-from sim.config.errors import PluginRunError, UserError
+from sim.config.errors import PLUGIN_EXIT, PluginRunError, UserError
 from sim.ecosystem.sbft import road as sbft_road
-from sim.ecosystem.sbft.execute import ERROR, FAIL, INVALID, PASS, execute, sut_table
+from sim.ecosystem.sbft.execute import ERROR, FAIL, FIELDS, INVALID, PASS, execute, sut_table
 from sim.ecosystem.sbft.tests import RoadTest
 
-IDLE_LIMIT = 120.0  # [s] a generator that executes no test this long is stopped
+IDLE_LIMIT = 600.0  # [s] with a test budget alone: a generator that executes no test
+MAX_INVALID_IN_A_ROW = 10_000  # invalid tests in a row that end a generation
+GRACE = 10.0  # [s] a generator stopped that goes on anyway (a bare except) is ended after
+TEST_TIMEOUT = 300.0  # [s] wall time of one test (a system under test that hangs)
 STATS = ("test_generated", "test_valid", "test_invalid", "test_passed", "test_failed",
          "test_in_error", "total_execution_time")  # fmt: skip
+
+
+#: a record as the competition's generators read it: by field (``state.oob_percentage``)
+#: or as a tuple, in the competition's field order (the JSON file holds plain lists)
+SimulationDataRecord = collections.namedtuple("SimulationDataRecord", FIELDS)  # type: ignore[misc]
 
 
 class BudgetSpent(BaseException):
@@ -112,6 +127,7 @@ class Executor:
         self.last = self.start  # the end of the last test (or the start)
         self.in_test = False
         self.stopped = ""  # why the generator was stopped ("" : it returned)
+        self.invalid_in_a_row = 0
 
     def _time_left(self) -> float:
         if self.opts.time_budget is None:
@@ -119,19 +135,26 @@ class Executor:
         return self.opts.time_budget - (time.monotonic() - self.start)
 
     def is_over(self) -> bool:
-        """Whether the budget is spent."""
+        """Whether the budget is spent (or the generator makes nothing but invalid tests)."""
         tests = self.opts.test_budget
         over = self._time_left() <= 0.0 or (tests is not None and self.stats.valid >= tests)
         if over:
             self.stopped = self.stopped or "budget"
+        elif self.invalid_in_a_row >= MAX_INVALID_IN_A_ROW:
+            self.stopped, over = self.stopped or "invalid", True
         return over
+
+    def idle(self) -> bool:
+        """A generator with a test budget alone that has executed no test for IDLE_LIMIT."""
+        alone = self.opts.time_budget is None
+        return alone and time.monotonic() - self.last > IDLE_LIMIT
 
     def get_remaining_time(self) -> Any:
         """The seconds left (2021), or ``{"time-budget": seconds}`` (2022 and later)."""
         left = max(self._time_left(), 0.0)
         return left if self.edition == "2021" else {"time-budget": left}
 
-    def execute_test(self, test: Any) -> tuple[str, str, list[list[Any]]]:
+    def execute_test(self, test: Any) -> tuple[str, str, list[Any]]:
         """Check and drive a test; its outcome, description and records."""
         if self.is_over():
             self.stopped = self.stopped or "budget"
@@ -145,7 +168,7 @@ class Executor:
             self.in_test = False
             self.last = time.monotonic()
 
-    def _execute(self, test: RoadTest) -> tuple[str, str, list[list[Any]]]:
+    def _execute(self, test: RoadTest) -> tuple[str, str, list[Any]]:
         st = self.stats
         st.generated += 1
         test.id = st.generated
@@ -153,10 +176,15 @@ class Executor:
         test.set_validity(checked.valid, checked.message)
         if not checked.valid:
             st.invalid += 1
+            self.invalid_in_a_row += 1
             test.test_outcome, test.description = INVALID, checked.message
         else:
             st.valid += 1
-            done = execute(checked.nodes, self.sut, self.source, self.opts.oob_tolerance)
+            self.invalid_in_a_row = 0
+            left = self._time_left()
+            timeout = TEST_TIMEOUT if left == float("inf") else max(min(TEST_TIMEOUT, left), 1.0)
+            done = execute(checked.nodes, self.sut, self.source, self.opts.oob_tolerance,
+                           timeout)  # fmt: skip
             st.execution_real_s.append(done.real_s)
             st.simulated_s.append(done.simulated_s)
             st.passed += done.outcome == PASS
@@ -166,7 +194,8 @@ class Executor:
             test.execution_data = done.records
             test.ldmsim = {k: v for k, v in done.metrics.items() if k != "curves"}
         (self.out / f"test.{test.id:04d}.json").write_text(test.to_json())
-        return str(test.test_outcome), str(test.description), test.execution_data
+        records = [SimulationDataRecord(*r) for r in test.execution_data]
+        return str(test.test_outcome), str(test.description), records
 
     def write_stats(self) -> None:
         st = self.stats
@@ -267,12 +296,23 @@ def _budget_watch(ex: Executor) -> Any:
         raise BudgetSpent
 
     def watch() -> None:
-        while not done.wait(0.05):
-            idle = time.monotonic() - ex.last > IDLE_LIMIT
-            if not ex.in_test and (ex.is_over() or idle):
-                ex.stopped = ex.stopped or ("idle" if idle and not ex.is_over() else "budget")
-                signal.pthread_kill(main.ident or 0, signal.SIGUSR1)
-                return
+        first = None  # when the generator was first told to stop
+        while not done.wait(0.05 if first is None else 0.5):
+            if ex.in_test:
+                continue
+            if first is None:
+                idle = ex.idle()
+                if not (ex.is_over() or idle):
+                    continue
+                ex.stopped = ex.stopped or ("idle" if idle else "budget")
+                first = time.monotonic()
+            elif time.monotonic() - first > GRACE:  # it swallows the stop: end it here
+                ex.write_stats()
+                print(f"ldmsim: error in the test generator: it went on {GRACE:g} s after its "
+                      "budget's end (it catches BaseException); its statistics are written",
+                      file=sys.stderr, flush=True)  # fmt: skip
+                os._exit(PLUGIN_EXIT)
+            signal.pthread_kill(main.ident or 0, signal.SIGUSR1)  # again, until it stops
 
     previous = signal.signal(signal.SIGUSR1, fire)
     thread = threading.Thread(target=watch, daemon=True)
@@ -305,7 +345,7 @@ def generate(
         if progress is not None:
             ex_execute = ex._execute
 
-            def counted(test: RoadTest) -> tuple[str, str, list[list[Any]]]:
+            def counted(test: RoadTest) -> tuple[str, str, list[Any]]:
                 result = ex_execute(test)
                 progress(ex.stats)
                 return result

@@ -107,3 +107,22 @@ def test_sweep_search_and_export_take_sets_for_their_scenario(
     assert main(["export", "commonroad", str(tmp_path / "r"), "--set", "speed.value=2",
                  "-o", str(tmp_path / "c.xml")]) == 2  # fmt: skip
     assert "--set changes a scenario file; a run folder is what it ran" in capsys.readouterr().err
+
+
+def test_sets_that_only_hold_together_are_taken_in_any_order(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    f = _scenario(tmp_path)
+    f.write_text(
+        f.read_text().replace('direction = "forward"', 'direction = "forward"\nstop = 140.0')
+    )
+    for sets in (["route.start=145", "route.stop=300"], ["route.stop=300", "route.start=145"]):
+        argv = ["show", str(f)]
+        for s in sets:
+            argv += ["--set", s]
+        assert main(argv) == 0, capsys.readouterr().err
+    assert main(["show", str(f), "--set", "route.start=145"]) == 2
+    assert "--set route.start=145: key 'route.stop' = 140.0 must be beyond" in (
+        capsys.readouterr().err
+    )
+    assert main(["show", str(f), "--set", 'seed=1\nname="zzz"']) == 2  # one value only

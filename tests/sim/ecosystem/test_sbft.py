@@ -300,3 +300,55 @@ def test_a_suite_road_exports_as_a_competition_test_that_runs_on_its_map(
     assert json.loads((tmp_path / "r.json").read_text())["test_outcome"] == "PASS"
     assert main(["sbft", "export", str(smoke), "-o", str(out)]) == 2  # exists: --force
     assert "exists; give --force" in capsys.readouterr().err
+
+
+def test_records_read_by_field_and_generators_that_never_stop_are_ended(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Generators read their records by field (state.oob_percentage); one that makes only
+    invalid tests ends after MAX_INVALID_IN_A_ROW of them (they spend no test budget: it
+    wrote a million files); one that swallows the stop is ended GRACE seconds after its
+    budget, exit 4, its statistics written."""
+    import subprocess
+    import sys
+
+    from sim.ecosystem.sbft import generate as gen
+
+    assert _generate(tmp_path / "a", "ReadsByName", "--test-budget", "2") == 0
+    monkeypatch.setattr(gen, "MAX_INVALID_IN_A_ROW", 30)
+    assert _generate(tmp_path / "b", "AlwaysInvalid", "--test-budget", "2") == 0
+    stats = json.loads((tmp_path / "b" / "generation_stats.json").read_text())
+    assert stats["stopped"] == "invalid" and stats["test_invalid"] == 30
+    code = (
+        "import sys; import sim.ecosystem.sbft.generate as g; g.GRACE = 1.0\n"
+        "from sim.cli import main\n"
+        f"sys.exit(main(['-q', 'sbft', 'generate', '--module-path', {str(GENERATORS)!r}, "
+        f"'--module-name', 'misbehaving', '--class-name', 'SwallowsTheStop', "
+        f"'--time-budget', '1', '-o', {str(tmp_path / 'c')!r}]))"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=120)  # fmt: skip
+    assert done.returncode == 4, done.stderr[-500:]
+    assert "it went on 1 s after its budget's end" in done.stderr
+    assert (tmp_path / "c" / "generation_stats.csv").is_file()
+
+
+def test_an_imported_tests_scenario_names_its_files_wherever_it_is_written(
+    tmp_path: Path,
+) -> None:
+    """A system under test whose planner.params is relative to its own file: the imported
+    scenario, in another folder, still finds it."""
+    (tmp_path / "sut").mkdir()
+    ldm = tmp_path / "sut" / "params.toml"
+    ldm.write_text('[ldm]\nnode_distances = [10.0, 39.0, 137.0]\ncurvature_unit = "1/m"\n'
+                   'P = [[2751.0, -2949.0, 327.0], [-40.0, 460.0, -297.0], '
+                   '[-1177.0, 1340.0, -23.0]]\n')  # fmt: skip
+    sut = tmp_path / "sut" / "s.toml"
+    sut.write_text('name = "sut"\n[route]\nmap = "x.net.xml"\n[planner]\nkind = "ldm"\n'
+                   'params = "params.toml"\n[controller]\nkind = "pure_pursuit"\n')  # fmt: skip
+    test = tmp_path / "t.json"
+    test.write_text(json.dumps({"road_points": _arc(150.0, 0.8)}))
+    assert main(["-q", "sbft", "import", str(test), "--scenario", str(sut), "-o",
+                 str(tmp_path / "elsewhere" / "imp")]) == 0  # fmt: skip
+    imported = tmp_path / "elsewhere" / "imp" / "scenario.toml"
+    assert main(["run", str(imported), "-o", str(tmp_path / "run")]) == 0  # its params found

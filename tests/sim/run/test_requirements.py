@@ -301,3 +301,26 @@ def test_repeated_searches_give_a_falsification_table(
     plain = _falsify(tmp_path / "p", '{ metric = "min_border_distance_m" }')
     assert main(["search", str(plain), "-o", str(tmp_path / "q"), "--repeat", "2"]) == 2
     assert "--repeat counts falsifications" in capsys.readouterr().err
+
+
+def test_a_bound_longer_than_the_run_is_cut_to_it_and_a_vacuous_one_ranks_in_a_search(
+    tmp_path: Path,
+) -> None:
+    """eventually[0:1e9] allocated an array of the bound's size (149 GiB: exit 3); a
+    requirement violated over windows past the run's end (-inf) had no robustness, so a
+    search could not count it a counter-example."""
+    from sim.batch.sweep import load_rows
+    from sim.cli import main
+
+    x = np.array([1.0, -2.0, 3.0])
+    assert _rob("eventually[0:1e9] (x >= 0)", x=x, y=x) == [3.0, 3.0, 3.0]
+    assert _rob("always[0:1e9] (x >= 0)", x=x, y=x) == [-2.0, -2.0, 3.0]
+    f = _falsify(tmp_path, '{ requirement = "snug" }')
+    text = (tmp_path / "base.toml").read_text()
+    text = text.replace('snug = "always (abs(lateral_accel) <= 1.2)"',
+                        'snug = "eventually[2000:3000] (speed >= 0)"')  # fmt: skip
+    (tmp_path / "base.toml").write_text(text)
+    assert main(["-q", "search", str(f), "-o", str(tmp_path / "s"), "--trials", "2"]) == 0
+    rows = load_rows(tmp_path / "s")
+    assert (rows["requirements.snug.robustness"] == -1e300).all()
+    assert (rows["objective"] == -1e300).all()  # counter-examples, ranked

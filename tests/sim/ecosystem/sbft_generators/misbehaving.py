@@ -91,3 +91,46 @@ class Garbage:
             [(10, 10), (10, 150)],
         ):
             self.executor.execute_test(RoadTestFactory.create_road_test(points))
+
+
+class ReadsByName:
+    """Reads its records by field, as the competition's sample generators do."""
+
+    def __init__(self, executor=None, map_size=None):
+        self.executor = executor
+        self.seen = []
+
+    def start(self):
+        while not self.executor.is_over():
+            _, _, data = self.executor.execute_test(
+                RoadTestFactory.create_road_test([(10, 10), (10, 150)])
+            )
+            self.seen.append(max(state.oob_percentage for state in data))
+
+
+class AlwaysInvalid:
+    """Roads too sharp, forever: a test budget alone never ends it."""
+
+    def __init__(self, executor=None, map_size=None):
+        self.executor = executor
+
+    def start(self):
+        while not self.executor.is_over():
+            self.executor.execute_test(
+                RoadTestFactory.create_road_test([(50, 50), (70, 50), (70, 70), (50, 70)])
+            )
+
+
+class SwallowsTheStop:
+    """Catches everything, BaseException too, and goes on."""
+
+    def __init__(self, executor=None, map_size=None):
+        self.executor = executor
+
+    def start(self):
+        while True:
+            try:
+                self.executor.execute_test(RoadTestFactory.create_road_test([(10, 10), (10, 150)]))
+                time.sleep(0.01)
+            except BaseException:
+                pass
