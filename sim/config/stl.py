@@ -19,7 +19,8 @@ semantics are the reference; :mod:`sim.run.requirements` evaluates them):
 
 Precedence, tightest first: ``abs``/``*``, ``+ -``, comparisons; ``not`` and the unary
 temporal operators (they take what follows: ``always x >= 0`` is ``always (x >= 0)``);
-``until``/``since``; ``and``; ``or``; ``implies``/``->`` (right-associative).
+``until``/``since``; ``and``; ``or``; ``implies``/``->`` (left-associative, as rtamt's:
+``a -> b -> c`` is ``(a -> b) -> c``).
 Parentheses group.
 
 **Signals** are the run's per-step series of :data:`sim.config.catalog.SIGNALS` (names,
@@ -46,7 +47,7 @@ ALLOWED = re.compile(r"^[A-Za-z0-9_ \t\n().,:\[\]<>=+\-*]*$")
 GRAMMAR = r"""
 ?start: imp
 ?imp: disj
-    | disj IMPLIES imp -> implies
+    | imp IMPLIES disj -> implies
 ?disj: conj
     | disj "or" conj -> or_
 ?conj: temp

@@ -324,3 +324,30 @@ def test_a_bound_longer_than_the_run_is_cut_to_it_and_a_vacuous_one_ranks_in_a_s
     rows = load_rows(tmp_path / "s")
     assert (rows["requirements.snug.robustness"] == -1e300).all()
     assert (rows["objective"] == -1e300).all()  # counter-examples, ranked
+
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "x >= 0 -> y >= 0 -> x >= 1",  # left-associative: it grouped to the right
+        "not x >= 0 and y >= 0",
+        "x >= 0 or y >= 0 and x >= 1",
+        "always x >= 0 and y >= 0",
+        "x >= 0 until y >= 1 and x >= 2",
+        "not always x >= 0",
+        "always x >= 0 -> y >= 0",
+        "x >= 0 implies y >= 0 or x >= 1",
+    ],
+)
+def test_unparenthesised_formulas_bind_as_rtamts(text: str) -> None:
+    """Precedence and associativity without parentheses, against rtamt's own parse."""
+    x, y = [3.0, 1.0, 2.0, -1.0, 4.0], [0.5, -2.0, 1.0, 0.0, 3.0]
+    spec = rtamt.StlDiscreteTimeOfflineSpecification()
+    spec.declare_var("x", "float")
+    spec.declare_var("y", "float")
+    spec.set_sampling_period(1.0, "s", 0.1)
+    spec.spec = text
+    spec.parse()
+    theirs = [v for _, v in spec.evaluate({"time": list(range(5)), "x": x, "y": y})]
+    assert _rob(text, x=np.array(x), y=np.array(y)) == theirs
