@@ -13,7 +13,12 @@ from sim.cli.common import Group, Progress, add, compile_notice, set_option, tim
 
 def register(sub: Group) -> None:
     """``sweep``, ``search``, ``report`` and ``check``."""
-    p = add(sub, "sweep", "run a sweep file (resumable, local or dask)")
+    p = add(
+        sub,
+        "sweep",
+        "run a sweep file (resumable, local or dask)",
+        "ldmsim sweep scenarios/sweeps/retrigger.toml -o sweeps/retrigger --workers 2",
+    )
     p.add_argument("sweep", help="a sweep .toml")
     p.add_argument("-o", "--output", required=True, help="sweep folder (rows in runs/)")
     p.add_argument("--workers", type=int, default=1, help="processes (local) or dask workers")
@@ -24,7 +29,12 @@ def register(sub: Group) -> None:
     set_option(p, "the base scenario")
     p.set_defaults(func=_sweep)
 
-    p = add(sub, "search", "find where a planner fails: an adaptive search (optuna)")
+    p = add(
+        sub,
+        "search",
+        "find where a planner fails: an adaptive search (optuna)",
+        "ldmsim search scenarios/benchmarks/ldm/margin.toml -o falsify/ --repeat 10",
+    )
     p.add_argument("search", help="a search .toml ([search], [space], [road])")
     p.add_argument("-o", "--output", required=True, help="search folder (study.db, runs/, worst/)")
     p.add_argument(
@@ -59,7 +69,12 @@ def register(sub: Group) -> None:
     )
     p.set_defaults(func=_report)
 
-    p = add(sub, "check", "run scenarios against their [expect] bounds (CI gate)")
+    p = add(
+        sub,
+        "check",
+        "run scenarios against their [expect] bounds (CI gate)",
+        "ldmsim check scenarios/smoke/ -k 'ldm and not traffic' --junit check.xml",
+    )
     p.add_argument("paths", nargs="+", help="scenario files and folders, e.g. scenarios/smoke/")
     p.add_argument(
         "--junit",

@@ -13,7 +13,7 @@ from typing import Any
 DEFAULT_TIMEOUT = 3600.0  # [s] of wall time for one run (a 40 km run takes about one)
 
 
-class Formatter(argparse.ArgumentDefaultsHelpFormatter):
+class Formatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
     """Help lines with each option's default, except where it says nothing: a required
     option, a flag (``--force``, ``--version``), no default at all (``None``: one of a
     required pair such as ``--drivers | --drive``, or an option that is simply absent),
@@ -36,23 +36,27 @@ FORMATTER = Formatter
 Group = Any  # argparse's _SubParsersAction (private in typeshed)
 
 
-def add(group: Group, name: str, text: str) -> argparse.ArgumentParser:
+def add(group: Group, name: str, text: str, example: str = "") -> argparse.ArgumentParser:
     """A subcommand ``name`` of ``group`` whose help and description are ``text``; it takes
-    ``-q`` too (``ldmsim run -q ...`` as ``ldmsim -q run ...``), and its help ends with the
-    exit codes."""
+    ``-q`` too (``ldmsim run -q ...`` as ``ldmsim -q run ...``), and its help ends with an
+    example (where given) and the exit codes."""
+    epilog = f"example:\n  {example}\n\n{EXIT_CODES}" if example else EXIT_CODES
     p: argparse.ArgumentParser = group.add_parser(
-        name, help=text, description=text, formatter_class=FORMATTER, epilog=EXIT_CODES
+        name, help=text, description=text, formatter_class=FORMATTER, epilog=epilog
     )
     p.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS,
                    help="no progress output")  # fmt: skip
     return p
 
 
-EXIT_CODES = (
-    "exit codes: 0 done; 1 a CI gate broke (a bound or requirement, or a run that did not "
-    "complete); 2 the input cannot be used (one line naming it); 3 an ldmsim bug; 4 a "
-    "plugin broke; 5 check -k selected nothing; 130 interrupted"
-)
+EXIT_CODES = """exit codes:
+  0    done
+  1    a CI gate broke: a bound or requirement, or a run that did not complete
+  2    the input cannot be used (one line naming it)
+  3    an internal error (an ldmsim bug)
+  4    a plugin (or FMU, or test generator) broke
+  5    check -k selected no scenario
+  130  interrupted"""
 
 
 def seconds(text: str) -> float:

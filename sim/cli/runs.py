@@ -12,7 +12,12 @@ from sim.cli.common import Group, add, compile_notice, set_option, timeout_optio
 
 def register(sub: Group) -> None:
     """``run``, ``plot`` and ``render``."""
-    p = add(sub, "run", "run one scenario and write its metrics and time series")
+    p = add(
+        sub,
+        "run",
+        "run one scenario and write its metrics and time series",
+        "ldmsim run scenarios/m62_ldm_pure_pursuit.toml --set speed.value=22 -o runs/ldm",
+    )
     p.add_argument("scenario", help="a scenario .toml")
     p.add_argument("-o", "--output", required=True, help="output folder (a new run folder)")
     p.add_argument("--force", action="store_true", help="replace an existing run folder whole")
@@ -27,7 +32,12 @@ def register(sub: Group) -> None:
     )  # fmt: skip
     p.set_defaults(func=_compile)
 
-    p = add(sub, "show", "a scenario resolved, its defaults filled in, as TOML (no run)")
+    p = add(
+        sub,
+        "show",
+        "a scenario resolved, its defaults filled in, as TOML (no run)",
+        "ldmsim show scenarios/m62_ldm_pure_pursuit.toml --set 'planner.path=\"g2\"'",
+    )
     p.add_argument("scenario", help="a scenario .toml")
     set_option(p)
     p.set_defaults(func=_show)

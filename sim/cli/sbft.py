@@ -15,7 +15,13 @@ def register(sub: Group) -> None:
     """``sbft generate``, ``run``, ``import`` and ``export``."""
     sbft = add(sub, "sbft", "the SBFT tool competition's test generators, run here")
     group = sbft.add_subparsers(dest="sbft_command", required=True, metavar="COMMAND")
-    p = add(group, "generate", "run a competition test generator, unmodified, against ldmsim")
+    p = add(
+        group,
+        "generate",
+        "run a competition test generator, unmodified, against ldmsim",
+        "ldmsim sbft generate --module-path examples --module-name sbft_random_generator "
+        "--class-name RandomWalkGenerator --test-budget 50 --seed 1 -o out/sbft",
+    )
     p.add_argument("--module-name", required=True, help="the generator's module")
     p.add_argument("--module-path", default=None, help="the folder it is in (first on sys.path)")
     p.add_argument("--class-name", required=True, help="the generator's class")

@@ -396,3 +396,15 @@ def test_a_long_compile_says_what_it_compiles_every_few_seconds(
     assert "ldmsim: compiling advance_held (" in said and " s so far)" in said
     time.sleep(1.2)
     assert capsys.readouterr().err == ""  # nothing compiles: nothing said
+
+
+def test_a_commands_help_ends_with_an_example_and_the_exit_codes(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    for command in (["check"], ["run"], ["sbft", "generate"]):
+        with pytest.raises(SystemExit):
+            main([*command, "--help"])
+        text = capsys.readouterr().out
+        assert "exit codes:\n  0    done\n  1    a CI gate broke" in text
+        assert "  5    check -k selected no scenario" in text
+        assert "example:\n  ldmsim " in text and "(None:" not in text
