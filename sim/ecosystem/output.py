@@ -70,6 +70,9 @@ def check_target(
     kind = "folder" if target.is_dir() else "file"
     if not force:
         raise UserError(f"{target}: the {kind} exists (-o); give --force to replace it")
+    if ours is None and mark is None:  # nothing to know an earlier export by: keep it
+        raise UserError(f"{target}: the {kind} exists, and --force replaces only an earlier "
+                        "export it can tell; write elsewhere")  # fmt: skip
     if not target.is_dir() and (
         ours is not None or (mark is not None and not written_by(target, mark))
     ):
@@ -145,12 +148,15 @@ def staged_folder(
 
 
 @contextmanager
-def staged_file(target: Path, force: bool, source: Path | None = None) -> Iterator[Path]:
+def staged_file(
+    target: Path, force: bool, source: Path | None = None, mark: str | None = None
+) -> Iterator[Path]:
     """A path to write one file to (in a hidden folder beside ``target``); on success the
-    file becomes ``target``."""
+    file becomes ``target``; ``mark``: what an earlier export of it holds (``--force``
+    replaces only such a file)."""
     if target.is_dir():
         raise UserError(f"{target}: is a folder; -o names the file to write here")
-    check_target(target, force, source)
+    check_target(target, force, source, mark=mark)
     made = _make_parents(target.parent)
     stage = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
     try:

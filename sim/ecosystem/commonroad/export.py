@@ -333,7 +333,7 @@ def export_commonroad(
     src = read_source(source, sets)
     refuse_inputs(out, src.inputs())
     scenario, problems, done = commonroad_scenario(src, neighbours)
-    with staged_file(out, force, Path(source)) as file:
+    with staged_file(out, force, Path(source), EXPORT_MARK) as file:
         writer = CommonRoadFileWriter(
             scenario, problems, author="ldmsim", affiliation="",
             source=f"{EXPORT_MARK} {Path(source).name}"

@@ -165,3 +165,18 @@ def test_the_environment_module_registers_its_ids_and_steps_the_loop() -> None:
     assert env.observation_space.contains(obs) and np.isfinite(reward)
     with pytest.raises(ValueError, match="map_name"):
         LDMEnv("Nowhere")
+
+
+def test_force_without_a_way_to_tell_an_earlier_export_replaces_nothing(
+    tmp_path: Path,
+) -> None:
+    """check_target trusted a caller that passed neither a marker nor ``ours``: --force then
+    replaced any file. It now keeps it (no caller does so today; the rule stands alone)."""
+    from sim.config.errors import UserError
+    from sim.ecosystem.output import check_target
+
+    f = tmp_path / "someone_elses.xml"
+    f.write_text("<mine/>")
+    with pytest.raises(UserError, match="--force replaces only an earlier export it can tell"):
+        check_target(f, True)
+    assert f.read_text() == "<mine/>"
