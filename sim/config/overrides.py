@@ -1,7 +1,8 @@
 """``--set KEY=VALUE``: a scenario key set from the command line, as if written in the file.
 
 ``KEY`` is a dotted key of the scenario (``speed.value``, ``planner.path``,
-``planner.P.0.1`` for a list's element, counted from 0); ``VALUE`` is a TOML value
+``planner.P.0.1`` for a list's element, counted from 0, ``expect."curves.2.rms_tracking_error_m"``
+for a key that holds dots, quoted as TOML quotes it); ``VALUE`` is a TOML value
 (``22.5``, ``true``, ``"g2"``: a string needs its quotes, ``[10, 39, 137]``). Each is
 applied in order to the file's tables and the whole is validated as the file is; a
 mistake is one line naming the option. ``run``, ``check``, ``sweep``, ``search``,
@@ -36,10 +37,11 @@ def parse_set(text: str) -> tuple[list[str], Any]:
     key = key.strip()
     if not sep:
         raise OverrideError(f"--set {shown!r}: give KEY=VALUE, e.g. --set speed.value=22.5")
-    if not KEY.match(key):
+    parts = _key_parts(key)
+    if parts is None:
         raise OverrideError(
             f"--set {shown!r}: {key!r} is no dotted key (letters, digits, '_' and '-', "
-            "joined by '.')"
+            "joined by '.'; a key with a dot in quotes: expect.\"curves.2.max_tracking_error_m\")"
         )
     try:
         table = tomllib.loads(f"v = {value.strip()}")
@@ -51,7 +53,24 @@ def parse_set(text: str) -> tuple[list[str], Any]:
             f"--set {shown!r}: {value.strip()!r} is not a TOML value ({exc}); a string needs "
             "its quotes: --set 'planner.path=\"g2\"'"
         ) from None
-    return key.split("."), parsed
+    return parts, parsed
+
+
+def _key_parts(key: str) -> list[str] | None:
+    """A TOML dotted key's parts (quoted parts may hold dots), or None where it is none."""
+    if KEY.match(key):
+        return key.split(".")
+    if not key or "\n" in key or "=" in key:
+        return None
+    try:
+        node: Any = tomllib.loads(f"{key} = 0")
+    except tomllib.TOMLDecodeError:
+        return None
+    parts: list[str] = []
+    while isinstance(node, dict) and len(node) == 1:
+        ((name, node),) = node.items()
+        parts.append(name)
+    return parts if node == 0 and parts else None
 
 
 def apply_set(data: dict[str, Any], text: str) -> dict[str, Any]:

@@ -126,3 +126,11 @@ def test_sets_that_only_hold_together_are_taken_in_any_order(
         capsys.readouterr().err
     )
     assert main(["show", str(f), "--set", 'seed=1\nname="zzz"']) == 2  # one value only
+
+
+def test_a_quoted_key_part_may_hold_dots() -> None:
+    """A curve's gate, expect."curves.2.<metric>", could not be set."""
+    parts, value = parse_set('expect."curves.2.rms_tracking_error_m"="<= 0.01"')
+    assert parts == ["expect", "curves.2.rms_tracking_error_m"] and value == "<= 0.01"
+    with pytest.raises(OverrideError, match="is no dotted key"):
+        parse_set('expect."unclosed=1')
