@@ -11,6 +11,7 @@ the mean wall time of a repetition. Run as ``python -m bench.falsification``; wr
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import statistics
 import tempfile
@@ -29,6 +30,7 @@ def main() -> None:
     ap.add_argument("-o", "--output", default="results/bench_falsification.json")
     ap.add_argument("--repeat", type=int, default=10)
     ap.add_argument("--planners", nargs="*", default=list(PLANNERS))
+    ap.add_argument("--sampler", default=None, help="in place of the files' (random: the baseline)")
     args = ap.parse_args()
     from sim.batch.search import read_search, run_search
     from sim.batch.search.repeat import repeat_search
@@ -37,13 +39,15 @@ def main() -> None:
     for planner in args.planners:
         for req in REQUIREMENTS:
             spec = read_search(ROOT / "scenarios" / "benchmarks" / planner / f"{req}.toml")
+            if args.sampler is not None:
+                spec = dataclasses.replace(spec, sampler=args.sampler)
             with tempfile.TemporaryDirectory() as tmp:
                 reps = repeat_search(spec, Path(tmp), args.repeat,
                                      lambda s, folder: run_search(s, folder))  # fmt: skip
             found = [r.simulations for r in reps if r.falsified]
             bests = [r.best for r in reps if r.best is not None]
             row = {
-                "planner": planner, "requirement": req,
+                "planner": planner, "requirement": req, "sampler": spec.sampler,
                 "falsified": len(found), "repetitions": len(reps),
                 "median_simulations": statistics.median(found) if found else None,
                 "mean_simulations": statistics.fmean(found) if found else None,

@@ -293,7 +293,8 @@ def _budget_watch(ex: Executor) -> Any:
     done = threading.Event()
 
     def fire(signum: int, frame: Any) -> None:
-        raise BudgetSpent
+        if not done.is_set():  # once the generator is left, a late signal does nothing
+            raise BudgetSpent
 
     def watch() -> None:
         first = None  # when the generator was first told to stop
@@ -320,7 +321,7 @@ def _budget_watch(ex: Executor) -> Any:
     try:
         yield
     finally:
-        done.set()
+        done.set()  # first: the handler stops raising, the watcher stops sending
         thread.join()
         signal.signal(signal.SIGUSR1, previous)
 
@@ -374,5 +375,10 @@ def generate(
         except BudgetSpent:
             pass
         finally:
-            ex.write_stats()
+            for _ in range(3):  # a stop signal in flight as the generator was left
+                try:
+                    ex.write_stats()
+                    break
+                except BudgetSpent:
+                    continue
     return ex
