@@ -1886,3 +1886,28 @@ def test_sbft_export(
         assert pts.min() >= 0.0 and pts.max() <= test["ldmsim"]["map_size"]
         OUTCOMES["sbft export: written"] += 1
     shutil.rmtree(f.parent, ignore_errors=True)
+
+
+@settings(max_examples=examples(12), **SETTINGS)
+@given(st.sampled_from(["1", "2", "3", "0", "-1", "x", "1.5", "99999999999999999999"]),
+       st.booleans())  # fmt: skip
+def test_check_workers(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], workers: str, exitfirst: bool
+) -> None:
+    """``check --workers N`` with any N: the same verdict as one worker, or one line."""
+    f = tmp_path / os.urandom(4).hex() / "s.toml"
+    f.parent.mkdir()
+    f.write_text(toml({**SCENARIO, "expect": {"border_violation_ratio": 0}}))
+    argv = ["check", str(f), "--workers", workers] + (["-x"] if exitfirst else [])
+    try:
+        code = main(argv)
+    except SystemExit as exc:  # argparse's own refusal of a value that is no count
+        code = int(exc.code or 0)
+    err = capsys.readouterr().err.strip().splitlines()
+    if code == 2:
+        assert err and ("--workers" in err[-1] or "argument --workers" in err[-1]), err
+        OUTCOMES["check --workers: clean rejection"] += 1
+    else:
+        assert code == 0, (code, err[-3:])
+        OUTCOMES["check --workers: ran"] += 1
+    shutil.rmtree(f.parent, ignore_errors=True)
