@@ -61,3 +61,20 @@ def test_other_readme_commands_run_as_written(line: str) -> None:
     done = subprocess.run(line, shell=True, cwd=ROOT, env=env, capture_output=True, text=True,
                           timeout=300)  # fmt: skip
     assert done.returncode == 0, (line, done.stdout[-800:], done.stderr[-800:])
+
+
+@pytest.mark.slow
+def test_the_sbft_commands_run_as_written(tmp_path: Path) -> None:
+    """The README's SBFT block, line by line, from a folder holding the examples (the
+    generated test 2 is valid: with --seed 1 the run repeats)."""
+    (tmp_path / "examples").symlink_to(ROOT / "examples")
+    env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}"}
+    env["PYTHONPATH"] = str(ROOT)  # examples/frenetic_ldmsim.py imports sim from the checkout
+    text = blocks()["sbft-commands"].replace("\\\n", " ")
+    for line in text.strip().splitlines():
+        done = subprocess.run(line.split("#")[0], shell=True, cwd=tmp_path, env=env,
+                              capture_output=True, text=True, timeout=600)  # fmt: skip
+        assert done.returncode == 0, (line, done.stdout[-800:], done.stderr[-800:])
+    replay = (tmp_path / "replay.json").read_text()
+    assert '"test_outcome": "PASS"' in replay
+    assert (tmp_path / "out" / "frenetic" / "history.csv").is_file()
