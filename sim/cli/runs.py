@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import Any
 
 from sim.cli.common import Group, add, compile_notice, set_option, timeout_option
 
@@ -94,18 +93,10 @@ def _show(args: argparse.Namespace) -> int:
     """The scenario as ``run`` would drive it: every key, defaults filled in (unset ones
     left out), with the ``--set`` options applied; the validate-only mode (exit 0 or 2)."""
     from sim.config import scenario as scenario_io
-    from sim.config.tomlio import dumps_toml
+    from sim.config.tomlio import dumps_toml, without_none
 
     sc = scenario_io.load(args.scenario, args.sets)
-
-    def given(value: Any) -> Any:
-        if isinstance(value, dict):
-            return {k: given(v) for k, v in value.items() if v is not None}
-        if isinstance(value, list):
-            return [given(v) for v in value]
-        return value
-
-    table = given(sc.model_dump(mode="json"))
+    table = without_none(sc.model_dump(mode="json"))
     sets = f" with {' '.join('--set ' + s for s in sc.overrides)}" if sc.overrides else ""
     print(dumps_toml(table, f"{args.scenario}{sets}, resolved by `ldmsim show`").rstrip())
     return 0

@@ -33,6 +33,15 @@ def read_toml(
         raise error(f"{p}: not a valid TOML file (nested too deep)") from None
 
 
+def without_none(value: Any) -> Any:
+    """A table without its unset (None) values, as a file gives it (TOML has no null)."""
+    if isinstance(value, dict):
+        return {k: without_none(v) for k, v in value.items() if v is not None}
+    if isinstance(value, list):
+        return [without_none(v) for v in value]
+    return value
+
+
 def dumps_toml(data: dict[str, Any], header: str = "") -> str:
     """``data`` as TOML text (tomli-w; floats in full precision), after ``header`` as
     comment lines."""

@@ -50,7 +50,7 @@ def write_worst(spec: SearchSpec, out: str | Path, k: int | None = None) -> list
     """``out/worst/``: the ``k`` worst trials as standalone scenario folders (the road's
     files copied in, an ``[expect]`` table that fails on exactly that trial)."""
     from sim.batch.sweep import materialise
-    from sim.config.tomlio import dumps_toml
+    from sim.config.tomlio import dumps_toml, without_none
     from sim.mapbuild.generated import map_files
 
     out_dir = Path(out)
@@ -102,17 +102,9 @@ def write_worst(spec: SearchSpec, out: str | Path, k: int | None = None) -> list
             "stays red until the planner moves it (`ldmsim check` on this folder)."
         )
         (folder / "scenario.toml").write_text(
-            dumps_toml(_drop_none(scenario), note), encoding="utf-8"
+            dumps_toml(without_none(scenario), note), encoding="utf-8"
         )
         folders.append(worst_dir / name)
     shutil.rmtree(worst_dir, ignore_errors=True)
     tmp.rename(worst_dir)
     return folders
-
-
-def _drop_none(d: Any) -> Any:
-    if isinstance(d, dict):
-        return {k: _drop_none(v) for k, v in d.items() if v is not None}
-    if isinstance(d, list):
-        return [_drop_none(v) for v in d]
-    return d

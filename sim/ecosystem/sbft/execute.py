@@ -82,13 +82,16 @@ class Executed:
 def sut_table(scenario: str | Path | None, speed_limit_kmh: float) -> tuple[dict[str, Any], str]:
     """The system under test as a scenario table (its route left out) and its source."""
     from sim.config import scenario as scenario_io
+    from sim.config.tomlio import without_none
 
     if scenario is None:
         table = {k: (dict(v) if isinstance(v, dict) else v) for k, v in DEFAULT_SUT.items()}
         source = "<sbft default>"
     else:
         sc = scenario_io.load(scenario)
-        table = _given(sc.model_dump(mode="json", exclude={"route", "source", "expect", "traffic"}))
+        table = without_none(
+            sc.model_dump(mode="json", exclude={"route", "source", "expect", "traffic"})
+        )
         source = str(Path(scenario).resolve())
         for part, key in (("planner", "params"), ("planner", "reference"), ("controller", "fmu")):
             value = table.get(part, {}).get(key)
@@ -96,15 +99,6 @@ def sut_table(scenario: str | Path | None, speed_limit_kmh: float) -> tuple[dict
                 table[part][key] = str(sc.resolve(value).resolve())
     table.setdefault("speed", {})["value"] = speed_limit_kmh / 3.6
     return table, source
-
-
-def _given(value: Any) -> Any:
-    """A table without its unset (None) values, as a file would give it."""
-    if isinstance(value, dict):
-        return {k: _given(v) for k, v in value.items() if v is not None}
-    if isinstance(value, list):
-        return [_given(v) for v in value]
-    return value
 
 
 def execute(
