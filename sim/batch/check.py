@@ -56,10 +56,21 @@ class RequirementResult:
     first_violation_s: float | None
 
     @property
+    def passed(self) -> bool:
+        """It held, and over something: a requirement whose every window lies past the
+        run's end is true of nothing (rtamt's +inf) and passes no gate."""
+        return self.satisfied and self.robustness is not None
+
+    @property
     def message(self) -> str:
         value = "vacuous" if self.robustness is None else f"{self.robustness:.6g}"
-        if self.satisfied:
+        if self.passed:
             return f"requirement {self.name}: robustness {value}, held"
+        if self.satisfied:
+            return (
+                f"requirement {self.name}: vacuous: every window it looks at lies past the "
+                f"run's end, so it measured nothing ({self.formula})"
+            )
         at = (
             ""
             if self.first_violation_s is None
@@ -93,7 +104,7 @@ class ScenarioResult:
             not self.error
             and self.completed
             and all(b.ok for b in self.bounds)
-            and all(r.satisfied for r in self.requirements)
+            and all(r.passed for r in self.requirements)
         )
 
 
@@ -112,7 +123,7 @@ class CheckReport:
             elif not s.completed:  # a run that left its lane or slid does not pass
                 out.append(f"{label(s.file)}: the run did not complete: {s.ended}")
             out += [f"{label(s.file)}: {b.message}" for b in s.bounds if not b.ok]
-            out += [f"{label(s.file)}: {r.message}" for r in s.requirements if not r.satisfied]
+            out += [f"{label(s.file)}: {r.message}" for r in s.requirements if not r.passed]
         return out
 
     def count(self) -> int:
@@ -289,7 +300,7 @@ def _judge(f: Path, sc: Any, outcome: dict[str, Any], out: Callable[[str], None]
         out(f"{label(f)}: {r.said}  {'ok' if r.ok else 'FAIL'}")
     result.requirements = _requirements(sc.requirements, metrics)
     for q in result.requirements:
-        out(f"{label(f)}: {q.message}  {'ok' if q.satisfied else 'FAIL'}")
+        out(f"{label(f)}: {q.message}  {'ok' if q.passed else 'FAIL'}")
     return result
 
 
@@ -341,7 +352,7 @@ def write_junit(report: CheckReport, path: str | Path) -> Path:
     for s in report.scenarios:
         cases = len(s.bounds) + len(s.requirements) + 1  # + the run itself
         failures = sum(not b.ok for b in s.bounds) + int(not s.error and not s.completed)
-        failures += sum(not r.satisfied for r in s.requirements)
+        failures += sum(not r.passed for r in s.requirements)
         errors = 1 if s.error else 0
         suite = ET.SubElement(
             root,
@@ -404,7 +415,7 @@ def _requirement_case(suite: Any, classname: str, q: RequirementResult) -> None:
     ET.SubElement(props, "property", name="robustness", value=value)
     if q.first_violation_s is not None:
         ET.SubElement(props, "property", name="first_violation_s", value=repr(q.first_violation_s))
-    if not q.satisfied:
+    if not q.passed:
         ET.SubElement(
             case, "failure", message=q.message, type="RequirementViolated"
         ).text = q.formula

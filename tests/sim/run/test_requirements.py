@@ -326,7 +326,6 @@ def test_a_bound_longer_than_the_run_is_cut_to_it_and_a_vacuous_one_ranks_in_a_s
     assert (rows["objective"] == -1e300).all()  # counter-examples, ranked
 
 
-
 @pytest.mark.parametrize(
     "text",
     [
@@ -351,3 +350,22 @@ def test_unparenthesised_formulas_bind_as_rtamts(text: str) -> None:
     spec.parse()
     theirs = [v for _, v in spec.evaluate({"time": list(range(5)), "x": x, "y": y})]
     assert _rob(text, x=np.array(x), y=np.array(y)) == theirs
+
+
+def test_a_vacuous_requirement_passes_no_gate(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """always[1000:2000] over a 12 s run is true of nothing (rtamt's +inf): `check` passed
+    it, and with it a body 5 m inside a 3.5 m lane. A gate that measured nothing fails."""
+    from sim.cli import main
+    from tests.conftest import S_CURVE_NET
+
+    f = tmp_path / "vac.toml"
+    f.write_text(
+        f'name = "vac"\n[route]\nmap = "{S_CURVE_NET}"\nstart = 300.0\nstop = 600.0\n'
+        '[planner]\nkind = "midlane"\n[controller]\nkind = "pure_pursuit"\n'
+        '[requirements]\nlater = "always[1000:2000] (border_distance >= 5.0)"\n'
+    )
+    assert main(["check", str(f)]) == 1
+    said = capsys.readouterr()
+    assert "so it measured nothing" in said.out and "0 passed, 1 failed" in said.err
