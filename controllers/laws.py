@@ -22,11 +22,11 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 from numba.extending import register_jitable
 from numpy.typing import NDArray
 
+from planner.jit import kernel
 from planner.kernels import locate_py, point_at_distance_py, wrap
 
 FloatArray = NDArray[np.float64]
@@ -35,7 +35,7 @@ FloatArray = NDArray[np.float64]
 PURE_PURSUIT, STANLEY, LQR = 0, 1, 2
 
 
-@register_jitable(inline="always")
+@register_jitable
 def pure_pursuit_law(
     ctl: FloatArray, x: float, y: float, yaw: float, v: float, vy: float, yaw_rate: float,
     steer: float, px: FloatArray, py: FloatArray, ph: FloatArray, pk: FloatArray, spacing: float,
@@ -56,7 +56,7 @@ def pure_pursuit_law(
     return math.atan(2.0 * wheelbase * math.sin(alpha) / ld), i
 
 
-@register_jitable(inline="always")
+@register_jitable
 def stanley_law(
     ctl: FloatArray, x: float, y: float, yaw: float, v: float, vy: float, yaw_rate: float,
     steer: float, px: FloatArray, py: FloatArray, ph: FloatArray, pk: FloatArray, spacing: float,
@@ -76,7 +76,7 @@ def stanley_law(
     return wrap(heading - yaw) + math.atan2(-gain * d, softening + v), i
 
 
-@register_jitable(inline="always")
+@register_jitable
 def lqr_law(
     ctl: FloatArray, x: float, y: float, yaw: float, v: float, vy: float, yaw_rate: float,
     steer: float, px: FloatArray, py: FloatArray, ph: FloatArray, pk: FloatArray, spacing: float,
@@ -105,7 +105,7 @@ def lqr_law(
     return g_ff * kappa - fb, i
 
 
-@register_jitable(inline="always")
+@register_jitable
 def steer_law(
     law: int, ctl: FloatArray, x: float, y: float, yaw: float, v: float, vy: float,
     yaw_rate: float, steer: float, px: FloatArray, py: FloatArray, ph: FloatArray,
@@ -124,7 +124,7 @@ def steer_law(
     return lqr_law(ctl, x, y, yaw, v, vy, yaw_rate, steer, px, py, ph, pk, spacing, hint, memo, mi)
 
 
-@register_jitable(inline="always")
+@register_jitable
 def speed_law(v: float, v_set: float, feed: float, gain: float, max_accel: float) -> float:
     """The longitudinal controller: the set-point's own acceleration ``feed`` (its rate
     along the route, ``v dv_set/ds``: 0 for a constant set-point) plus ``gain (v_set - v)``
@@ -134,7 +134,7 @@ def speed_law(v: float, v_set: float, feed: float, gain: float, max_accel: float
     return max_accel if accel > max_accel else -max_accel if accel < -max_accel else accel
 
 
-@numba.njit(cache=True)
+@kernel
 def steer_command(
     law: int, ctl: FloatArray, x: float, y: float, yaw: float, v: float, vy: float,
     yaw_rate: float, steer: float, rows: FloatArray, spacing: float, hint: int,

@@ -14,3 +14,7 @@ class PlannerConfigError(PlannerError):
 
 class CalibrationError(PlannerError):
     """The data cannot determine the model; the message says why."""
+
+
+class JitModeError(PlannerError):
+    """``LDMSIM_JIT`` names no tier of the kernels (:mod:`planner.jit`)."""

@@ -10,18 +10,39 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Any, cast
 
-import numba
 import numpy as np
-from numba.extending import register_jitable
+from numba.extending import overload, register_jitable
 from numpy.typing import NDArray
+
+from planner.jit import kernel
 
 FloatArray = NDArray[np.float64]
 
 # three-point Gauss-Legendre on [0, 1]: exact to 1e-10 m per metre for |kappa| <= 0.2 1/m
 _U = np.array([0.5 - 0.5 * math.sqrt(0.6), 0.5, 0.5 + 0.5 * math.sqrt(0.6)])
 _W = np.array([5.0 / 18.0, 8.0 / 18.0, 5.0 / 18.0])
+
+
+def hypot(a: float, b: float) -> float:
+    """``sqrt(a^2 + b^2)`` as the C library rounds it: numba's ``math.hypot`` is the C
+    library's, CPython's own ``math.hypot`` rounds differently (in the last bit, about one
+    call in 200), so the kernels call this and their two tiers agree (:mod:`planner.jit`)."""
+    return float(np.hypot(a, b))
+
+
+@overload(hypot)
+def _hypot_compiled(a: float, b: float) -> Callable[[float, float], float]:
+    def impl(a: float, b: float) -> float:  # numba's math.hypot: the C library's
+        return math.hypot(a, b)
+
+    return impl
+
+
+@register_jitable
+def square(a: float) -> float:
+    """``a ** 2`` as numba computes it (``a * a``; Python's ``**`` calls ``pow``)."""
+    return a * a
 
 
 @register_jitable
@@ -113,7 +134,7 @@ def lane_nodes_py(c: FloatArray, ox: float, oy: float, distances: FloatArray) ->
         for _ in range(30):
             y = c[0] + x * (c[1] + x * (c[2] + x * c[3]))
             dy = c[1] + x * (2.0 * c[2] + 3.0 * c[3] * x)
-            f = (x - ox) ** 2 + (y - oy) ** 2 - d * d
+            f = (x - ox) * (x - ox) + (y - oy) * (y - oy) - d * d
             df = 2.0 * (x - ox) + 2.0 * (y - oy) * dy
             step = f / df
             x -= step
@@ -144,7 +165,7 @@ def _arc_lengths(rows: FloatArray) -> None:
     """Row 0 of a path's rows: the arc length along the chords of rows 1, 2 (x, y)."""
     rows[0, 0] = 0.0
     for i in range(1, rows.shape[1]):
-        step = math.hypot(rows[1, i] - rows[1, i - 1], rows[2, i] - rows[2, i - 1])
+        step = hypot(rows[1, i] - rows[1, i - 1], rows[2, i] - rows[2, i - 1])
         rows[0, i] = rows[0, i - 1] + step
 
 
@@ -394,9 +415,9 @@ def point_at_distance_py(
     r2 = dist * dist
     # jump close to the answer (points are about `spacing` apart), then walk
     j = min(max(start, 0) + max(int(dist / spacing) - 1, 1), n)
-    while j > start + 1 and (px[j - 1] - x) ** 2 + (py[j - 1] - y) ** 2 >= r2:
+    while j > start + 1 and square(px[j - 1] - x) + square(py[j - 1] - y) >= r2:
         j -= 1
-    while j < n and (px[j] - x) ** 2 + (py[j] - y) ** 2 < r2:
+    while j < n and square(px[j] - x) + square(py[j] - y) < r2:
         j += 1
     # intersect segment (j-1, j) with the circle around (x, y)
     ax, ay = px[j - 1] - x, py[j - 1] - y
@@ -440,7 +461,7 @@ def body_clearance_py(
     return best
 
 
-_jit: Callable[[Any], Any] = numba.njit(cache=True)
+_jit = kernel  # planner.jit: compiled, or interpreted on a machine not compiled yet
 #: compiled :func:`body_clearance_py`
 body_clearance_kernel: Callable[..., float] = _jit(body_clearance_py)
 #: compiled :func:`locate_py`
@@ -460,10 +481,10 @@ _lane_nodes = _jit(lane_nodes_py)
 
 
 def sample_chain(par: FloatArray, spacing: float) -> FloatArray:
-    """Compiled :func:`sample_chain_py`."""
-    return cast(FloatArray, _sample_chain(par, spacing))
+    """:func:`sample_chain_py` (compiled, or interpreted: :mod:`planner.jit`)."""
+    return _sample_chain(par, spacing)
 
 
 def lane_nodes(c: FloatArray, ox: float, oy: float, distances: FloatArray) -> FloatArray:
-    """Compiled :func:`lane_nodes_py`."""
-    return cast(FloatArray, _lane_nodes(c, float(ox), float(oy), distances))
+    """:func:`lane_nodes_py` (compiled, or interpreted: :mod:`planner.jit`)."""
+    return _lane_nodes(c, float(ox), float(oy), distances)

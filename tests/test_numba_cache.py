@@ -22,6 +22,8 @@ sc = scenario.load({str(ROOT / "scenarios" / "smoke" / "s_curve_midlane_pure_pur
                    ["route.stop=900.0"])
 m = run_scenario(sc).metrics
 import os
+from planner import jit
+assert jit.tier() == "compiled"
 print(json.dumps([m["max_tracking_error_m"], os.environ["NUMBA_CACHE_DIR"]]))
 """
 
@@ -31,7 +33,8 @@ def _run(src: Path, cache: Path) -> tuple[float, str]:
 
     env = {k: v for k, v in os.environ.items()
            if k not in ("NUMBA_CACHE_DIR", "LDMSIM_NUMBA_BASE", "PYTHONPATH")}  # fmt: skip
-    env.update(PYTHONPATH=str(src), LDMSIM_CACHE=str(cache))
+    # compiled: an interpreted run (planner.jit) would run the edit whatever the cache held
+    env.update(PYTHONPATH=str(src), LDMSIM_CACHE=str(cache), LDMSIM_JIT="compiled")
     done = subprocess.run([sys.executable, "-c", RUN], cwd=src, env=env, capture_output=True,
                           text=True, timeout=600)  # fmt: skip
     assert done.returncode == 0, done.stderr[-2000:]

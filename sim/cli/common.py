@@ -150,12 +150,26 @@ COMPILE_TICK = 5.0  # [s] at most this long without a line while the kernels com
 
 
 def compile_notice(args: argparse.Namespace) -> None:
-    """Say so when this run will compile the kernels first (an empty numba cache)."""
+    """Decide the kernels' tier now (:func:`planner.jit.refresh`: a background compile, if
+    one is needed, starts while the run loads) and say what a first run does: run
+    interpreted while they compile, or compile in the foreground."""
+    from planner import jit
     from sim.run.fast import kernels_cached
 
-    if not args.quiet and not kernels_cached():
+    which = jit.refresh()
+    if args.quiet:
+        return
+    log = jit.background_started()
+    if which == "interpreted" and log is not None:
         print(
-            "ldmsim: compiling the simulation kernels for this machine (once, about 10 s)",
+            "ldmsim: this machine has not compiled ldmsim's kernels yet: this run is "
+            "interpreted (the same numbers, slower per step) while they compile in the "
+            f"background (about 30 s, log {log}); `ldmsim compile` waits for them",
+            file=sys.stderr,
+        )
+    elif which == "compiled" and not kernels_cached():
+        print(
+            "ldmsim: compiling the simulation kernels for this machine (once, seconds)",
             file=sys.stderr,
         )
         tick_while_compiling()

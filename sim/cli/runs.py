@@ -27,7 +27,8 @@ def register(sub: Group) -> None:
     p = add(sub, "compile", "compile the simulation kernels now (for CI images and caches)")
     p.add_argument(
         "scenarios", nargs="*", default=None,
-        help="scenarios whose kernels to compile (default: the shipped smoke scenarios)",
+        help="scenarios whose kernels to compile too (always: the shipped smoke scenarios, "
+        "and the mid-lane ones on the dynamic model)",
     )  # fmt: skip
     p.set_defaults(func=_compile)
 
@@ -62,30 +63,20 @@ def register(sub: Group) -> None:
 
 
 def _compile(args: argparse.Namespace) -> int:
-    """Each scenario driven for 2 s: every kernel its planner, controller, vehicle model and
-    camera use is compiled into numba's cache (planner/numba_cache.py), which a CI job can
-    keep between runs."""
+    """Every kernel the shipped scenarios (and those named) use, compiled into numba's
+    cache (planner/numba_cache.py) in the foreground (sim.run.warmup), which a CI job can
+    keep between runs; a background compile that runs is waited for."""
     import os
-    import time
 
     from sim.batch.check import scenario_files
-    from sim.config import scenario as scenario_io
-    from sim.run.runner import run_scenario
+    from sim.run.warmup import compile_kernels, compile_set
 
-    shipped = Path(__file__).resolve().parents[2] / "scenarios" / "smoke"
-    files = scenario_files(args.scenarios or [shipped])
-    t0 = time.perf_counter()
-    for f in files:
-        sc = scenario_io.load(f, ["route.duration=2.0"])
-        if sc.traffic.enabled:  # SUMO's traffic compiles nothing of ours
-            sc = sc.model_copy(update={"traffic": sc.traffic.model_copy(update={"enabled": False})})
-        t = time.perf_counter()
-        run_scenario(sc, metrics=True)
-        if not getattr(args, "quiet", False):
-            print(f"  {f.name}: {time.perf_counter() - t:.1f} s", file=sys.stderr)
+    files = scenario_files(args.scenarios) if args.scenarios else []
+    say = None if getattr(args, "quiet", False) else lambda line: print(line, file=sys.stderr)
+    seconds = compile_kernels(files, say)
     folder = Path(os.environ.get("NUMBA_CACHE_DIR", "?"))
-    print(f"compiled the kernels of {len(files)} scenario(s) in {time.perf_counter() - t0:.1f} s "
-          f"into {folder} (key {folder.name})")  # fmt: skip
+    print(f"compiled the kernels of {len(compile_set(files))} scenario run(s) in "
+          f"{seconds:.1f} s into {folder} (key {folder.name})")  # fmt: skip
     return 0
 
 

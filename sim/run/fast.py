@@ -2,19 +2,21 @@
 
 Between two replans a planner holds its path; following it with a controller and a
 vehicle model that have compiled steps is then a pure function of the state.
-:func:`advance_held` does those steps compiled (numba). It restates no rule: each step
+:func:`held_kernel` does those steps in one kernel call (compiled by numba, or interpreted
+while it compiles: :mod:`planner.jit`). It restates no rule: each step
 calls the functions the per-step Python path calls (:meth:`sim.run.loop.Simulation.advance`),
 in the same order, so the two give the same record bit for bit (a test runs every shipped
 scenario both ways):
 
 1. record the state; locate the rear axle on the path (:func:`planner.kernels.locate_py`,
    through the path's one-query memo);
-2. the controller's law (:func:`controllers.laws.steer_law`, the law number and
-   parameters from the controller's :class:`planner.types.KernelSpec`) and the speed law
+2. the controller's law (:data:`LAWS`, the law's number and parameters from the
+   controller's :class:`planner.types.KernelSpec`) and the speed law
    (:func:`controllers.laws.speed_law`);
-3. the grip the step asks of the road (:func:`sim.world.vehicle.grip_demand`,
-   :func:`sim.run.step.sliding`), the model's step (:func:`sim.world.vehicle.kinematic_step`
-   or ``dynamic_step``, from the model's ``KernelSpec``), the dead-reckoned station and, every
+3. the grip the step asks of the road (:func:`sim.world.vehicle.kinematic_grip` or
+   ``dynamic_grip``, :func:`sim.run.step.sliding`), the model's step
+   (:func:`sim.world.vehicle.kinematic_step` or ``dynamic_step``: :data:`MODELS`, by the
+   model's ``KernelSpec``), the dead-reckoned station and, every
    ``STOP_CHECK_EVERY`` steps, the station against the road's centre line
    (:func:`sim.world.polyline.locate_near_py`, :func:`sim.run.step.road_check`).
 
@@ -24,21 +26,55 @@ tuple); a planner's ``held_until(k)`` says how long it holds its path. A part wi
 these (a user's controller or model, a planner that cannot say), or SUMO traffic, keeps
 the per-step Python path. :class:`FastPath` calls the planner in Python on the steps it
 must and answers a road search the kernel gives up on (``FAR``: the tree) between calls.
+
+The held kernel (:func:`held_kernel` of a law and a model) is
+``advance_held(k0, k_end, replanned, state, X, seg, frac, err, path_no, new, grip,
+number, rows, spacing, hints, memo, mi, veh, ctl, speed, s_grid, v_grid, a_grid, centre,
+ds, dt, stop, lane, check, check_every, slide_steps, s_est) -> (k, code, s_est)``:
+steps ``k0 .. k_end - 1`` along the held path (``rows``: ``s, x, y, heading,
+curvature``); returns the next step, an end code and the dead-reckoned station.
+
+``state`` (the model's state vector) is advanced in place; ``X[k]``, ``seg[k]``,
+``frac[k]``, ``err[k]``, ``path_no[k]`` (= ``number``, the path's), ``new[k]`` and
+``grip[k]`` are written for each step (:class:`sim.run.step.Record`).
+``replanned``: the path is new at ``k0`` (the controller's search restarts).
+``hints = (loop, controller, slide)``: the two searches' last segments and the steps
+beyond grip so far (:func:`sim.run.step.sliding`; ``slide_steps`` of them end the run
+with ``BEYOND_GRIP``); ``memo``, ``mi``: the path's locate memo
+(:meth:`planner.types.PlannedPath.locate`), read and written. ``veh`` and ``ctl``: the
+model's and the controller's ``KernelSpec`` parameters. ``speed = (gain, max_accel,
+set-point or NaN for the envelope s_grid, v_grid)``, the envelope's feed-forward
+acceleration ``a_grid`` (:func:`controllers.laws.speed_law`). ``centre`` rows ``x, y,
+nx, ny`` of the road's centre line at spacing ``ds``; ``lane`` its rows of
+:meth:`sim.world.road.Road.lane_rows`; ``check = (body half width, left border is the
+road's edge, farthest station found)``, the last written at each road check
+(:func:`sim.run.step.road_check`).
 """
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
-import numba
 import numpy as np
+from numba.extending import register_jitable
 from numpy.typing import NDArray
 
 from controllers.base import Controller
-from controllers.laws import speed_law, steer_law
+from controllers.laws import (
+    LQR,
+    PURE_PURSUIT,
+    STANLEY,
+    lqr_law,
+    pure_pursuit_law,
+    speed_law,
+    stanley_law,
+)
+from planner.jit import kernel, refresh, tier
 from planner.kernels import locate_py
 from planner.types import KernelSpec, LaneModel, PlannedPath, Planner, VehicleState
 from sim.config.world import SpeedConfig, VehicleParams
@@ -56,144 +92,163 @@ from sim.run.step import (
     sliding,
 )
 from sim.world.polyline import Polyline, locate_near_py
-from sim.world.vehicle import DYNAMIC_KIND, VehicleModel, dynamic_step, grip_demand, kinematic_step
+from sim.world.vehicle import (
+    DYNAMIC_KIND,
+    KINEMATIC_KIND,
+    VehicleModel,
+    dynamic_grip,
+    dynamic_step,
+    kinematic_grip,
+    kinematic_step,
+)
 from sim.world.vehicle import kinematic_yaw_rate as _yaw_rate
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
-_jit: Callable[[Any], Any] = numba.njit(cache=True)
 
 
-@_jit
-def advance_held(
-    k0: int,
-    k_end: int,
-    replanned: bool,
-    state: FloatArray,
-    X: FloatArray,
-    seg: IntArray,
-    frac: FloatArray,
-    err: FloatArray,
-    path_no: IntArray,
-    new: NDArray[np.bool_],
-    grip: FloatArray,
-    number: int,
-    rows: FloatArray,
-    spacing: float,
-    hints: IntArray,
-    memo: FloatArray,
-    mi: IntArray,
-    model: int,
-    veh: FloatArray,
-    law: int,
-    ctl: FloatArray,
-    speed: FloatArray,
-    s_grid: FloatArray,
-    v_grid: FloatArray,
-    a_grid: FloatArray,
-    centre: FloatArray,
-    ds: float,
-    dt: float,
-    stop: float,
-    lane: FloatArray,
-    check: FloatArray,
-    check_every: int,
-    slide_steps: int,
-    s_est: float,
-) -> tuple[int, int, float]:
-    """Steps ``k0 .. k_end - 1`` along the held path (``rows``: ``s, x, y, heading,
-    curvature``); returns the next step, an end code and the dead-reckoned station.
-
-    ``state`` (the model's state vector) is advanced in place; ``X[k]``, ``seg[k]``,
-    ``frac[k]``, ``err[k]``, ``path_no[k]`` (= ``number``, the path's), ``new[k]`` and
-    ``grip[k]`` are written for each step (:class:`sim.run.step.Record`).
-    ``replanned``: the path is new at ``k0`` (the controller's search restarts).
-    ``hints = (loop, controller, slide)``: the two searches' last segments and the steps
-    beyond grip so far (:func:`sim.run.step.sliding`; ``slide_steps`` of them end the run
-    with ``BEYOND_GRIP``); ``memo``, ``mi``: the
-    path's locate memo (:meth:`planner.types.PlannedPath.locate`), read and written.
-    ``model, veh`` and ``law, ctl``: the model's and the controller's ``KernelSpec``.
-    ``speed = (gain, max_accel, set-point or NaN for the envelope s_grid, v_grid)``, the
-    envelope's feed-forward acceleration ``a_grid`` (:func:`controllers.laws.speed_law`).
-    ``centre`` rows ``x, y, nx, ny`` of the road's centre line at spacing ``ds``; ``lane``
-    its rows of :meth:`sim.world.road.Road.lane_rows`; ``check = (body half width, left
-    border is the road's edge, farthest station found)``, the last written at each road
-    check (:func:`sim.run.step.road_check`).
-    """
-    px, py, ph, pk = rows[1], rows[2], rows[3], rows[4]
-    cx, cy, nx, ny = centre[0], centre[1], centre[2], centre[3]
-    gain, a_max, v_const = speed[0], speed[1], speed[2]
-    varying = math.isnan(v_const)
-    dyn = model == DYNAMIC_KIND
-    inv_l, lr = veh[0], veh[5]
-    loop_hint, ctrl_hint, slide = hints[0], hints[1], hints[2]
-    k = k0
-    code = RUNNING
-    while k < k_end:
-        x, y, yaw, v, steer, vy, r = _record_state(k, state, X, dyn, lr, inv_l)
-        i, t, e = locate_py(px, py, x, y, loop_hint, memo, mi)
-        loop_hint = i
-        seg[k], frac[k], err[k] = i, t, e
-        first = replanned and k == k0
-        path_no[k], new[k] = number, first
-        h0 = 0 if first else ctrl_hint
-        command, ctrl_hint = steer_law(
-            law, ctl, x, y, yaw, v, vy, r, steer, px, py, ph, pk, spacing, h0, memo, mi
-        )
-        if varying:
-            v_set, feed = interp(s_est, s_grid, v_grid), interp(s_est, s_grid, a_grid)
-        else:
-            v_set, feed = v_const, 0.0
-        accel = speed_law(v, v_set, feed, gain, a_max)
-        demand = grip_demand(model, state, accel, veh)
-        grip[k] = demand
-        slide = sliding(demand, slide)
-        _step_model(dyn, state, command, accel, veh, dt)
-        s_est += v * dt
-        k += 1
-        if slide >= slide_steps:
-            code = BEYOND_GRIP
-            break
-        if (k - 1) % check_every == 0:
-            code, s_est = _check_road(state, s_est, cx, cy, nx, ny, ds, stop, lane, check)
-            if code != RUNNING:
-                break
-    hints[0], hints[1], hints[2] = loop_hint, ctrl_hint, slide
-    return k, code, s_est
-
-
-@_jit
-def _record_state(
-    k: int, state: FloatArray, X: FloatArray, dyn: bool, lr: float, inv_l: float
+def _record_kinematic(
+    k: int, state: FloatArray, X: FloatArray, veh: FloatArray
 ) -> tuple[float, float, float, float, float, float, float]:
-    """Records ``state`` in ``X[k]``; returns x, y, yaw, v, steer and the reader's vy, r."""
-    n = state.size
-    for j in range(n):
+    """Records the kinematic model's ``state`` in ``X[k]``; returns x, y, yaw, v, steer
+    and the reader's vy, r (:meth:`sim.world.vehicle.VehicleModel.reader`)."""
+    for j in range(5):
         X[k, j] = state[j]
-    x, y, yaw, v, steer = state[0], state[1], state[2], state[3], state[n - 1]
-    if dyn:  # the reader's (sim.world.vehicle.VehicleModel.reader)
-        vy, r = state[4] - lr * state[5], state[5]
-    else:
-        vy, r = 0.0, _yaw_rate(v, steer, inv_l)
-    return x, y, yaw, v, steer, vy, r
+    x, y, yaw, v, steer = state[0], state[1], state[2], state[3], state[4]
+    return x, y, yaw, v, steer, 0.0, _yaw_rate(v, steer, veh[0])
 
 
-@_jit
-def _step_model(
-    dyn: bool, state: FloatArray, command: float, accel: float, veh: FloatArray, dt: float
+def _record_dynamic(
+    k: int, state: FloatArray, X: FloatArray, veh: FloatArray
+) -> tuple[float, float, float, float, float, float, float]:
+    """:func:`_record_kinematic` of the dynamic model's state."""
+    for j in range(7):
+        X[k, j] = state[j]
+    return state[0], state[1], state[2], state[3], state[6], state[4] - veh[5] * state[5], state[5]
+
+
+def _step_kinematic(
+    state: FloatArray, command: float, accel: float, veh: FloatArray, dt: float
 ) -> None:
-    """Advances ``state`` in place by one step of the dynamic or the kinematic model."""
-    if dyn:
-        state[0], state[1], state[2], state[3], state[4], state[5], state[6] = dynamic_step(
-            state, command, accel, veh, dt
-        )
-    else:
-        state[0], state[1], state[2], state[3], state[4] = kinematic_step(
-            state, command, accel, veh, dt
-        )
+    """Advances the kinematic model's ``state`` in place by one step."""
+    state[0], state[1], state[2], state[3], state[4] = kinematic_step(
+        state, command, accel, veh, dt
+    )
 
 
-@_jit
+def _step_dynamic(
+    state: FloatArray, command: float, accel: float, veh: FloatArray, dt: float
+) -> None:
+    """Advances the dynamic model's ``state`` in place by one step."""
+    state[0], state[1], state[2], state[3], state[4], state[5], state[6] = dynamic_step(
+        state, command, accel, veh, dt
+    )
+
+
+#: an interpreted run checks every this many kernel calls whether the compiled kernels
+#: are ready (planner.jit.refresh: one file check; the two tiers give the same numbers)
+RECHECK_EVERY = 64
+#: each steering law's function, by its number (controllers.laws)
+LAWS: dict[int, Callable[..., tuple[float, int]]] = {
+    PURE_PURSUIT: pure_pursuit_law, STANLEY: stanley_law, LQR: lqr_law
+}  # fmt: skip
+#: each built-in model's record, grip demand and step, by its number (sim.world.vehicle)
+MODELS: dict[int, tuple[Callable[..., Any], ...]] = {
+    KINEMATIC_KIND: (register_jitable(_record_kinematic), kinematic_grip,
+                     register_jitable(_step_kinematic)),
+    DYNAMIC_KIND: (register_jitable(_record_dynamic), dynamic_grip,
+                   register_jitable(_step_dynamic)),
+}  # fmt: skip
+
+
+@functools.cache
+def held_kernel(law: int, model: int) -> Callable[..., tuple[int, int, float]]:
+    """The held-path loop of one steering law and one model (:data:`LAWS`,
+    :data:`MODELS`), a kernel compiled on first use and cached: a run compiles only the law
+    and the model it drives (one kernel of every law and model inlined took 7 s).
+
+    Its arguments are in this module's docstring.
+    """
+    steer_law = LAWS[law]
+    record, grip_of, step_model = MODELS[model]
+
+    def advance_held(
+        k0: int,
+        k_end: int,
+        replanned: bool,
+        state: FloatArray,
+        X: FloatArray,
+        seg: IntArray,
+        frac: FloatArray,
+        err: FloatArray,
+        path_no: IntArray,
+        new: NDArray[np.bool_],
+        grip: FloatArray,
+        number: int,
+        rows: FloatArray,
+        spacing: float,
+        hints: IntArray,
+        memo: FloatArray,
+        mi: IntArray,
+        veh: FloatArray,
+        ctl: FloatArray,
+        speed: FloatArray,
+        s_grid: FloatArray,
+        v_grid: FloatArray,
+        a_grid: FloatArray,
+        centre: FloatArray,
+        ds: float,
+        dt: float,
+        stop: float,
+        lane: FloatArray,
+        check: FloatArray,
+        check_every: int,
+        slide_steps: int,
+        s_est: float,
+    ) -> tuple[int, int, float]:
+        px, py, ph, pk = rows[1], rows[2], rows[3], rows[4]
+        cx, cy, nx, ny = centre[0], centre[1], centre[2], centre[3]
+        gain, a_max, v_const = speed[0], speed[1], speed[2]
+        varying = math.isnan(v_const)
+        loop_hint, ctrl_hint, slide = hints[0], hints[1], hints[2]
+        k = k0
+        code = RUNNING
+        while k < k_end:
+            x, y, yaw, v, steer, vy, r = record(k, state, X, veh)
+            i, t, e = locate_py(px, py, x, y, loop_hint, memo, mi)
+            loop_hint = i
+            seg[k], frac[k], err[k] = i, t, e
+            first = replanned and k == k0
+            path_no[k], new[k] = number, first
+            h0 = 0 if first else ctrl_hint
+            command, ctrl_hint = steer_law(
+                ctl, x, y, yaw, v, vy, r, steer, px, py, ph, pk, spacing, h0, memo, mi
+            )
+            if varying:
+                v_set, feed = interp(s_est, s_grid, v_grid), interp(s_est, s_grid, a_grid)
+            else:
+                v_set, feed = v_const, 0.0
+            accel = speed_law(v, v_set, feed, gain, a_max)
+            demand = grip_of(state, accel, veh)
+            grip[k] = demand
+            slide = sliding(demand, slide)
+            step_model(state, command, accel, veh, dt)
+            s_est += v * dt
+            k += 1
+            if slide >= slide_steps:
+                code = BEYOND_GRIP
+                break
+            if (k - 1) % check_every == 0:
+                code, s_est = _check_road(state, s_est, cx, cy, nx, ny, ds, stop, lane, check)
+                if code != RUNNING:
+                    break
+        hints[0], hints[1], hints[2] = loop_hint, ctrl_hint, slide
+        return k, code, s_est
+
+    return kernel(advance_held)
+
+
+@register_jitable
 def _check_road(
     state: FloatArray, s_est: float, cx: FloatArray, cy: FloatArray, nx: FloatArray,
     ny: FloatArray, ds: float, stop: float, lane: FloatArray, check: FloatArray,
@@ -206,7 +261,7 @@ def _check_road(
     return check_lane(s_new, d_new, stop, ds, lane, check), s_new
 
 
-@_jit
+@register_jitable
 def check_lane(
     s: float, d: float, stop: float, ds: float, lane: FloatArray, check: FloatArray
 ) -> int:
@@ -219,12 +274,13 @@ def check_lane(
 
 
 def kernels_cached() -> bool:
-    """Whether this machine has the fast path's compiled code cached; if not, the first run
-    compiles it (about 10 s, once). Reads numba's cache index (a numba without it: True)."""
-    try:
-        return os.path.exists(advance_held._cache._cache_file._index_path)
-    except AttributeError:
+    """Whether this machine has compiled kernels of this source cached (numba's cache
+    folder, :func:`planner.numba_cache.kernel_folder`, holds an index); if not, the first
+    run compiles those it uses (seconds, once)."""
+    folder = os.environ.get("NUMBA_CACHE_DIR")
+    if not folder:
         return True
+    return any(Path(folder).rglob("*.nbi"))
 
 
 def defines_together(part: object, method: str, companion: str) -> bool:
@@ -269,8 +325,8 @@ class FastPath:
         check_deadline: Callable[[int], None],
     ) -> None:
         self.planner, self.controller = planner, controller
-        self.law, self.ctl = law.kind, law.array
-        self.model, self.veh = model.kind, model.array
+        self.kernel = held_kernel(law.kind, model.kind)
+        self.ctl, self.veh = law.array, model.array
         self.read, self.measure, self.line = read, measure, centre
         self.centre = np.stack([centre.x, centre.y, centre.nx, centre.ny])
         self.ds = float(centre.ds)
@@ -300,6 +356,8 @@ class FastPath:
         spec = model.kernel(vehicle)
         if law is None or spec is None or not defines_together(planner, "plan", "held_until"):
             return None
+        if law.kind not in LAWS or spec.kind not in MODELS:
+            return None
         return cls(planner, controller, law, spec, **parts)
 
     def advance(self, at: Cursor, record: Record, paths: list[PlannedPath], last: int) -> str:
@@ -315,7 +373,11 @@ class FastPath:
         check = np.array([self.body, float(self.left_edge), at.s_prev])
         path_no = len(paths) - 1
         end = ""
+        calls = 0
         while k < last:
+            calls += 1
+            if calls % RECHECK_EVERY == 0 and tier() == "interpreted":
+                refresh()  # compiled from here on if the background compile is done
             if k >= record.size:
                 record.reserve(k + 1)
             record.X[k] = st
@@ -331,10 +393,10 @@ class FastPath:
             if k_end > record.size:
                 record.reserve(k_end)
             hints[0], hints[1] = hint, controller.hint  # type: ignore[attr-defined]
-            k, code, s_est = advance_held(
+            k, code, s_est = self.kernel(
                 k, k_end, step.replanned, st, record.X, record.seg, record.frac, record.err,
                 record.path_no, record.new, record.grip, path_no, path.rows, path.spacing, hints,
-                path.memo, path.memo_segment, self.model, self.veh, self.law, self.ctl,
+                path.memo, path.memo_segment, self.veh, self.ctl,
                 self.speed, self.s_grid, self.v_grid, self.a_grid, self.centre, self.ds, self.dt,
                 self.stop, self.lane, check, self.check_every, self.slide_steps, s_est,
             )  # fmt: skip

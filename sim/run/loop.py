@@ -30,12 +30,12 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-import numba
 import numpy as np
 from numpy.typing import NDArray
 
 from controllers.base import Controller
 from controllers.laws import speed_law
+from planner.jit import kernel, refresh
 from planner.kernels import wrap
 from planner.types import LaneModel, PlannedPath, Planner, VehicleState
 from sim.config.errors import RunTimeoutError, ScenarioError
@@ -135,7 +135,7 @@ def _points_on_paths(
     return _points(rows, start, which.astype(np.int64), seg.astype(np.int64), frac)
 
 
-@numba.njit(cache=True)
+@kernel
 def _points(
     rows: FloatArray, start: NDArray[np.int64], which: NDArray[np.int64],
     seg: NDArray[np.int64], frac: FloatArray,
@@ -210,6 +210,7 @@ class Simulation:
         deadline: float | None = None,
         fast: bool = True,
     ) -> None:
+        refresh()  # the kernels compiled, or interpreted while they compile (planner.jit)
         self.road, self.planner, self.controller = road, planner, controller
         self.model, self.vehicle, self.sensor = model, vehicle, sensor
         self.dt, self.route, self.speed = dt, route, speed

@@ -31,10 +31,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from planner.jit import kernel
 from planner.types import LaneModel, PlannedPath, PlanStep, VehicleState
 from sim.config.errors import PluginRunError, RunTimeoutError, plugins_exit
 from sim.config.plugins import Plugin
@@ -144,7 +144,7 @@ def _real_rows(plugin: Plugin, arrays: tuple[Any, ...]) -> tuple[
     return real[0], real[1], real[2], real[3], real[4]
 
 
-@numba.njit(cache=True)
+@kernel
 def _bad_point(
     s: NDArray[np.float64], x: NDArray[np.float64], y: NDArray[np.float64],
     h: NDArray[np.float64], k: NDArray[np.float64], limit: float,

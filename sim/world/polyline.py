@@ -12,10 +12,12 @@ import math
 from dataclasses import InitVar, dataclass, field
 from typing import Any
 
-import numba
 import numpy as np
 from numba.extending import register_jitable
 from numpy.typing import ArrayLike, NDArray
+
+from planner.jit import kernel
+from planner.kernels import hypot, square
 
 FloatArray = NDArray[np.float64]
 
@@ -210,7 +212,7 @@ class Polyline:
         return np.unwrap(np.arctan2(-self.nx, self.ny))
 
 
-@numba.njit(cache=True)
+@kernel
 def _track(
     px: FloatArray,
     py: FloatArray,
@@ -227,13 +229,13 @@ def _track(
     s_out, d_out, ok = np.empty(n), np.empty(n), np.ones(n, dtype=np.bool_)
     for p in range(n):
         x, y = px[p], py[p]
-        dj = (cx[j] - x) ** 2 + (cy[j] - y) ** 2
-        while j < last_v and (cx[j + 1] - x) ** 2 + (cy[j + 1] - y) ** 2 < dj:
+        dj = square(cx[j] - x) + square(cy[j] - y)
+        while j < last_v and square(cx[j + 1] - x) + square(cy[j + 1] - y) < dj:
             j += 1
-            dj = (cx[j] - x) ** 2 + (cy[j] - y) ** 2
-        while j > 0 and (cx[j - 1] - x) ** 2 + (cy[j - 1] - y) ** 2 < dj:
+            dj = square(cx[j] - x) + square(cy[j] - y)
+        while j > 0 and square(cx[j - 1] - x) + square(cy[j - 1] - y) < dj:
             j -= 1
-            dj = (cx[j] - x) ** 2 + (cy[j] - y) ** 2
+            dj = square(cx[j] - x) + square(cy[j] - y)
         if not 2.0 * math.sqrt(dj) < clearance[j]:
             ok[p] = False
             s_out[p], d_out[p] = math.nan, math.nan
@@ -255,7 +257,7 @@ def _track(
             r2 = c / q if q != 0.0 else lin
             t = r1 if abs(r1 - lin) < abs(r2 - lin) else r2
             ux, uy = n0x + t * mx, n0y + t * my
-            d = ((qx - t * ex) * ux + (qy - t * ey) * uy) / math.hypot(ux, uy)
+            d = ((qx - t * ex) * ux + (qy - t * ey) * uy) / hypot(ux, uy)
             inside = t >= -1e-9 and t <= 1.0 + 1e-9
             at_end = (i == 0 and t < 0.0) or (i == last and t > 1.0)
             if (inside or at_end) and abs(d) < abs(best_d):
@@ -289,7 +291,7 @@ def _solve_one(
                 best = r1
         t = best
     ux, uy = n0x + t * mx, n0y + t * my
-    return t, ((qx - t * ex) * ux + (qy - t * ey) * uy) / math.hypot(ux, uy)
+    return t, ((qx - t * ex) * ux + (qy - t * ey) * uy) / hypot(ux, uy)
 
 
 @register_jitable  # also called from the loop's compiled fast path (sim.run.fast)
@@ -318,15 +320,15 @@ def locate_near_py(
     return 0.0, 0.0, False
 
 
-_locate_near = numba.njit(cache=True)(locate_near_py)
+_locate_near = kernel(locate_near_py)
 
 
-@numba.njit(cache=True)
+@kernel
 def _nearest_vertex(cx: FloatArray, cy: FloatArray, x: float, y: float) -> int:
     # the first vertex of least squared distance to (x, y), as the tree's query gives it
     best, j = math.inf, 0
     for i in range(cx.size):
-        d = (cx[i] - x) ** 2 + (cy[i] - y) ** 2
+        d = square(cx[i] - x) + square(cy[i] - y)
         if d < best:
             best, j = d, i
     return j

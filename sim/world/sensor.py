@@ -24,9 +24,10 @@ import math
 from collections.abc import Callable
 from functools import partial
 
-import numba
 import numpy as np
+from numba.extending import register_jitable
 
+from planner.jit import kernel
 from planner.types import LaneModel, SpeedAhead, VehicleState
 from sim.config.errors import RoadError
 from sim.config.world import SensorParams
@@ -217,11 +218,11 @@ def fit_cubics(
     w = np.ascontiguousarray(weights, dtype=float).reshape(-1, x.shape[-1])
     xa = np.ascontiguousarray(x, dtype=float)
     ya = np.ascontiguousarray(y, dtype=float)
-    coef, rms, worst = _fit_cubics(xa, ya, w, float(scale))
+    coef, rms, worst = _fit_cubics_kernel(xa, ya, w, float(scale))
     return coef, rms, float(worst)
 
 
-@numba.njit(cache=True)
+@kernel
 def _camera(
     lx: np.ndarray,
     ly: np.ndarray,
@@ -250,7 +251,7 @@ def _camera(
     return True, s0, xv, yv, coef, rms, worst
 
 
-@numba.njit(cache=True)
+@register_jitable
 def _view(
     lx: np.ndarray,
     ly: np.ndarray,
@@ -281,7 +282,7 @@ def _view(
     return xv, yv
 
 
-@numba.njit(cache=True)
+@register_jitable
 def solve4(A: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``a`` (4,) of ``A a = b[:, 0]``, a 4 x 4 system: Gaussian elimination with partial
     pivoting, on copies (a singular ``A`` gives inf or NaN, as the fit's callers check).
@@ -313,7 +314,7 @@ def solve4(A: np.ndarray, b: np.ndarray) -> np.ndarray:
     return a
 
 
-@numba.njit(cache=True)
+@register_jitable
 def _fit_cubics(
     x: np.ndarray, y: np.ndarray, w: np.ndarray, scale: float
 ) -> tuple[np.ndarray, np.ndarray, float]:
@@ -349,8 +350,11 @@ def _fit_cubics(
             worst = max(worst, abs(res))
         rms[r] = math.sqrt(ss / n)
         coef[r, 0], coef[r, 1] = a[0], a[1] / scale
-        coef[r, 2], coef[r, 3] = a[2] / scale**2, a[3] / scale**3
+        coef[r, 2], coef[r, 3] = a[2] / (scale * scale), a[3] / (scale * scale * scale)
     return coef, rms, worst
+
+
+_fit_cubics_kernel = kernel(_fit_cubics)
 
 
 AUTHORS_SMOOTHING = 125.0  # [m] the authors' 100-sample moving mean at 20 Hz and 25 m/s

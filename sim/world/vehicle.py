@@ -182,25 +182,35 @@ def dynamic_rates(x: Vector, command: float, accel: float, veh: Vector) -> State
 
 
 @register_jitable
-def grip_demand(model: int, x: Vector, accel: float, veh: Vector) -> float:
-    """What a state asks of the road's grip (above 1: more than it gives, the car slides).
+def kinematic_grip(x: Vector, accel: float, veh: Vector) -> float:
+    """The kinematic model's :func:`grip_demand` (and any model's whose state starts ``x,
+    y, yaw, v, steer``): ``|a| / (mu g)`` of its lateral ``v^2 tan(steer) / L`` and
+    longitudinal ``accel``."""
+    v, steer, inv_l, mu = x[3], x[4], veh[0], veh[10]
+    a_lat = v * kinematic_yaw_rate(v, steer, inv_l)
+    return math.sqrt(a_lat * a_lat + accel * accel) / (mu * GRAVITY)
 
-    The kinematic model (and any other but the dynamic one, whose state starts ``x, y,
-    yaw, v, steer``): ``|a| / (mu g)`` of its lateral ``v^2 tan(steer) / L`` and
-    longitudinal ``accel``. The dynamic model: the larger axle's slide measure, Fiala's
+
+@register_jitable
+def dynamic_grip(x: Vector, accel: float, veh: Vector) -> float:
+    """The dynamic model's :func:`grip_demand`: the larger axle's slide measure, Fiala's
     ``theta = C |alpha| / (3 F_max)`` (``C |alpha| / F_max`` for linear tyres), at or below
-    1 while the tyre grips.
-    """
-    if model != DYNAMIC_KIND:
-        v, steer, inv_l, mu = x[3], x[4], veh[0], veh[10]
-        a_lat = v * kinematic_yaw_rate(v, steer, inv_l)
-        return math.sqrt(a_lat * a_lat + accel * accel) / (mu * GRAVITY)
+    1 while the tyre grips."""
     alpha_f, alpha_r = slip_angles(x, veh)
     cap_f, cap_r = axle_capacity(accel, veh)
     scale = 3.0 if veh[11] > 0.5 else 1.0
     front = veh[6] * abs(alpha_f) / (scale * cap_f) if cap_f > 0.0 else math.inf
     rear = veh[7] * abs(alpha_r) / (scale * cap_r) if cap_r > 0.0 else math.inf
     return max(front, rear)
+
+
+@register_jitable
+def grip_demand(model: int, x: Vector, accel: float, veh: Vector) -> float:
+    """What a state asks of the road's grip (above 1: more than it gives, the car slides):
+    :func:`dynamic_grip` of the dynamic model, :func:`kinematic_grip` of any other."""
+    if model != DYNAMIC_KIND:
+        return kinematic_grip(x, accel, veh)
+    return dynamic_grip(x, accel, veh)
 
 
 @register_jitable

@@ -152,14 +152,19 @@ def test_a_road_search_the_kernel_cannot_finish_goes_to_the_tree_and_the_run_goe
     import sim.run.fast as fast
     from sim.run.step import FAR, RUNNING, STOP
 
-    kernel, calls = fast.advance_held, []
+    held, calls = fast.held_kernel, []
 
-    def far_every_time(*args: Any) -> tuple[int, int, float]:
-        k, code, s_est = kernel(*args)
-        calls.append(code)
-        return (k, FAR, s_est) if code == RUNNING else (k, code, s_est)
+    def far_every_time(law: int, model: int) -> Any:
+        kernel = held(law, model)
 
-    monkeypatch.setattr(fast, "advance_held", far_every_time)
+        def far(*args: Any) -> tuple[int, int, float]:
+            k, code, s_est = kernel(*args)
+            calls.append(code)
+            return (k, FAR, s_est) if code == RUNNING else (k, code, s_est)
+
+        return far
+
+    monkeypatch.setattr(fast, "held_kernel", far_every_time)
     sc = scenario_io.load(ROOT / "scenarios" / "smoke" / "s_curve_ldm_pure_pursuit.toml")
     fast_run = run_scenario(sc)
     assert len(calls) > 50 and calls[-1] == STOP

@@ -1,0 +1,174 @@
+"""ldmsim's kernels in two tiers: compiled by numba, or their Python source run as it is.
+
+Every kernel is a plain Python function numba can compile (the functions other kernels
+call are ``register_jitable``, the ones Python calls are wrapped by :func:`kernel`).
+Compiling them is what a machine's first run pays (seconds per kernel, about 10 s for a
+run of the paper's LDM); run as Python, the same functions give the same numbers to the
+bit (``tests/test_jit.py`` runs every shipped smoke scenario in both tiers and compares
+every recorded value), slower per step but with nothing to compile.
+
+The tier (``LDMSIM_JIT``):
+
+- ``auto`` (the default): compiled where this source's kernels are compiled on this
+  machine (:func:`planner.numba_cache.kernel_folder` holds :data:`READY`). Where they are
+  not, the run is interpreted, and a process in the background compiles them into that
+  folder (``python -m sim.run.warmup``, its log ``compile.log`` beside them; one at a
+  time, under ``compiling.lock``); each later run, in this process too (a batch), checks
+  again, so a batch goes compiled the moment they are ready. A background compile that
+  failed (:data:`FAILED`) leaves the runs to compile in the foreground, as numba does.
+- ``compiled``: always compiled; what is not cached compiles in the foreground on first
+  use (``ldmsim compile`` and the benchmarks run so).
+- ``interpreted``: never compiled.
+
+A short run gains most: the smoke S-curve, 1,960 steps, runs interpreted in the time a
+compiled one takes to load its cached kernels. A 40 km run interpreted takes some 6 s
+against 1 s compiled; the background compile is ready long before a batch is done.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import functools
+import os
+import subprocess
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, TypeVar, cast
+
+import numba
+
+from planner.errors import JitModeError
+from planner.numba_cache import kernel_folder
+
+F = TypeVar("F", bound=Callable[..., Any])
+MODES = ("auto", "compiled", "interpreted")
+READY = "READY"  # written by the compile of the kernels the shipped scenarios use
+FAILED = "FAILED"  # written by a background compile that failed (its traceback)
+LOCK = "compiling.lock"
+LOG = "compile.log"
+#: the background compile (a module of ``sim``: this package starts it, never imports it)
+WARMUP = ("-m", "sim.run.warmup")
+
+
+class Kernel:
+    """A kernel callable from Python: ``fn`` compiled (``compiled``, numba's dispatcher,
+    cached on disk) or ``fn`` itself (``py_func``), as the tier says (:func:`use`)."""
+
+    def __init__(self, fn: Callable[..., Any]) -> None:
+        self.py_func = fn
+        self.compiled = numba.njit(cache=True)(fn)
+        decided = _state["tier"]
+        self.call: Callable[..., Any] = (
+            self._first if decided is None else self.compiled if decided == "compiled" else fn
+        )
+        functools.update_wrapper(self, fn)
+        _KERNELS.append(self)
+
+    def _first(self, *args: Any) -> Any:
+        refresh()  # the first call of any kernel decides the tier
+        if self.call == self._first:  # decided before this kernel was made
+            self.call = self.compiled if tier() == "compiled" else self.py_func
+        return self.call(*args)
+
+    def __call__(self, *args: Any) -> Any:
+        return self.call(*args)
+
+
+_KERNELS: list[Kernel] = []
+_state: dict[str, Any] = {"tier": None, "spawned": False, "started": None}
+
+
+def kernel(fn: F) -> F:
+    """``fn`` as a kernel of two tiers (a :class:`Kernel`, typed as ``fn`` is)."""
+    return cast(F, Kernel(fn))
+
+
+def tier() -> str | None:
+    """The tier the kernels run in now (None: not decided yet)."""
+    return _state["tier"]  # type: ignore[no-any-return]
+
+
+def use(which: str) -> None:
+    """Run every kernel ``compiled`` or ``interpreted`` from now on."""
+    compiled = which == "compiled"
+    for k in _KERNELS:
+        k.call = k.compiled if compiled else k.py_func
+    _state["tier"] = which
+
+
+def mode() -> str:
+    """``LDMSIM_JIT``, checked (:class:`JitModeError` names what is allowed)."""
+    value = os.environ.get("LDMSIM_JIT", "auto").strip() or "auto"
+    if value not in MODES:
+        raise JitModeError(
+            f"LDMSIM_JIT={value!r}: expected one of {', '.join(MODES)} (default auto)"
+        )
+    return value
+
+
+def refresh() -> str:
+    """Decide the tier and run the kernels in it (at each run's start; see the module's
+    docstring). Returns it."""
+    want = mode()
+    if want == "auto":
+        want = _auto()
+    if tier() != want:
+        use(want)
+    return want
+
+
+def _auto() -> str:
+    if tier() == "compiled":
+        return "compiled"
+    folder = kernel_folder()
+    if (folder / READY).exists() or (folder / FAILED).exists() or not _writable(folder):
+        return "compiled"
+    if not _state["spawned"]:
+        _state["spawned"] = True
+        _state["started"] = start_background(folder)
+    return "interpreted"
+
+
+def background_started() -> Path | None:
+    """The log of the background compile this process started, or None."""
+    return _state["started"]  # type: ignore[no-any-return]
+
+
+def _writable(folder: Path) -> bool:
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return False
+    return os.access(folder, os.W_OK)
+
+
+def compiling(folder: Path) -> bool:
+    """Whether a compile holds ``folder``'s lock now."""
+    try:
+        with open(folder / LOCK, "a") as f:
+            try:
+                fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                return True
+            fcntl.flock(f, fcntl.LOCK_UN)
+    except OSError:
+        return False
+    return False
+
+
+def start_background(folder: Path) -> Path | None:
+    """Start the background compile into ``folder`` unless one runs; its log, or None."""
+    if compiling(folder):
+        return None
+    log = folder / LOG
+    root = str(Path(__file__).resolve().parents[1])  # the package, installed or not
+    path = os.pathsep.join(filter(None, (root, os.environ.get("PYTHONPATH"))))
+    env = {**os.environ, "LDMSIM_JIT": "compiled", "PYTHONPATH": path}
+    with open(log, "ab") as out:
+        subprocess.Popen(
+            [sys.executable, *WARMUP, "--background"],
+            stdin=subprocess.DEVNULL, stdout=out, stderr=out, env=env,
+            start_new_session=True, close_fds=True,
+        )  # fmt: skip
+    return log

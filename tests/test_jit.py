@@ -1,0 +1,145 @@
+"""The kernels' two tiers (planner/jit.py): interpreted and compiled give the same numbers
+to the bit, on every shipped smoke scenario and every law on both models; the tier is
+chosen as the docstring says; a first run on an empty kernel cache is interpreted while a
+background process compiles, and ``ldmsim compile`` waits for it."""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import numba
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from planner import jit
+from planner.kernels import hypot, square
+from sim.config import scenario as scenario_io
+from sim.run.runner import run_scenario
+from sim.run.warmup import compile_set
+
+ROOT = Path(__file__).resolve().parents[1]
+SMOKE = sorted((ROOT / "scenarios" / "smoke").glob("*.toml"))
+
+
+def _in_tier(monkeypatch: pytest.MonkeyPatch, which: str, sc: Any) -> Any:
+    monkeypatch.setenv("LDMSIM_JIT", which)
+    run = run_scenario(sc)
+    assert jit.tier() == which
+    return run
+
+
+def _arrays(result: Any) -> dict[str, np.ndarray]:
+    return {k: v for k, v in vars(result).items() if isinstance(v, np.ndarray)}
+
+
+@pytest.mark.parametrize(
+    ("path", "sets"),
+    [(f, s) for f, s in compile_set() if not f.stem.endswith("traffic")],
+    ids=lambda v: v.stem if isinstance(v, Path) else "+".join(v) or "as shipped",
+)
+def test_both_tiers_give_the_same_run_to_the_bit(
+    monkeypatch: pytest.MonkeyPatch, path: Path, sets: list[str]
+) -> None:
+    sc = scenario_io.load(path, sets)
+    compiled = _in_tier(monkeypatch, "compiled", sc)
+    interpreted = _in_tier(monkeypatch, "interpreted", sc)
+    a, b = _arrays(compiled.result), _arrays(interpreted.result)
+    assert a.keys() == b.keys() and len(a) > 10
+    for name in a:
+        assert a[name].shape == b[name].shape, name
+        assert np.array_equal(a[name], b[name], equal_nan=True), name
+    assert repr(compiled.metrics) == repr(interpreted.metrics)
+    monkeypatch.delenv("LDMSIM_JIT")
+
+
+@numba.njit(cache=False)
+def _compiled_helpers(a: float, b: float) -> tuple[float, float]:
+    return hypot(a, b), square(a)
+
+
+finite = st.floats(allow_nan=False, allow_infinity=False, min_value=-1e150, max_value=1e150)
+
+
+@settings(max_examples=300, deadline=None)
+@given(finite, finite)
+def test_the_kernels_arithmetic_helpers_round_as_numba_does(a: float, b: float) -> None:
+    """hypot: the C library's, as numba's math.hypot (CPython's own rounds otherwise);
+    square: a * a, as numba's ``a ** 2`` (Python's calls pow)."""
+    h, q = _compiled_helpers(a, b)
+    assert hypot(a, b) == h and square(a) == q == a * a
+    assert math.isclose(h, math.hypot(a, b), rel_tol=4e-16, abs_tol=0.0)
+
+
+def test_the_tier_follows_ldmsim_jit_and_the_ready_marker(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    started: list[Path] = []
+    monkeypatch.setattr(jit, "kernel_folder", lambda: tmp_path)
+    monkeypatch.setattr(jit, "start_background", lambda folder: started.append(folder))
+    monkeypatch.setitem(jit._state, "spawned", False)
+    monkeypatch.setenv("LDMSIM_JIT", "auto")
+    jit.use("interpreted")
+    assert jit.refresh() == "interpreted" and started == [tmp_path]
+    assert jit.refresh() == "interpreted" and started == [tmp_path]  # one spawn a process
+    (tmp_path / jit.READY).write_text("")
+    assert jit.refresh() == "compiled"  # the next run (of a batch, too) goes compiled
+    (tmp_path / jit.READY).unlink()
+    assert jit.refresh() == "compiled"  # and stays so
+    monkeypatch.setenv("LDMSIM_JIT", "interpreted")
+    assert jit.refresh() == "interpreted"
+    jit.use("interpreted")
+    monkeypatch.setenv("LDMSIM_JIT", "auto")
+    (tmp_path / jit.FAILED).write_text("Traceback ...")
+    assert jit.refresh() == "compiled"  # a failed background compile: compile here
+    monkeypatch.setenv("LDMSIM_JIT", "fast")
+    with pytest.raises(ValueError, match=r"LDMSIM_JIT='fast': expected one of auto, compiled"):
+        jit.refresh()
+
+
+def _cli(args: list[str], env: dict[str, str]) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "sim.cli", *args], cwd=ROOT, env=env,
+                          capture_output=True, text=True, timeout=900)  # fmt: skip
+
+
+def test_a_bad_ldmsim_jit_is_one_line_and_exit_2(tmp_path: Path) -> None:
+    env = {**os.environ, "LDMSIM_JIT": "turbo"}
+    smoke = str(ROOT / "scenarios" / "smoke" / "s_curve_midlane_pure_pursuit.toml")
+    done = _cli(["run", smoke, "-o", str(tmp_path / "r")], env)
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.strip().splitlines() == [
+        "ldmsim: error: LDMSIM_JIT='turbo': expected one of auto, compiled, interpreted "
+        "(default auto)"
+    ]
+
+
+@pytest.mark.slow
+def test_a_first_run_is_interpreted_while_the_kernels_compile_behind_it(tmp_path: Path) -> None:
+    """An empty kernel cache: the run says so, is interpreted, and finishes while the
+    background compile goes on; ``ldmsim compile`` waits for it; the next run is compiled
+    and gives the same metrics."""
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("NUMBA_CACHE_DIR", "LDMSIM_NUMBA_BASE", "LDMSIM_JIT")}  # fmt: skip
+    env["NUMBA_CACHE_DIR"] = str(tmp_path / "numba")
+    smoke = str(ROOT / "scenarios" / "smoke" / "s_curve_ldm_pure_pursuit.toml")
+    first = _cli(["run", smoke, "-o", str(tmp_path / "first")], env)
+    assert first.returncode == 0, first.stderr
+    assert "this run is interpreted" in first.stderr and "in the background" in first.stderr
+    folders = list((tmp_path / "numba").iterdir())
+    assert len(folders) == 1 and not (folders[0] / jit.READY).exists()
+    done = _cli(["compile"], env)
+    assert done.returncode == 0, done.stderr
+    assert (folders[0] / jit.READY).exists() and not (folders[0] / jit.FAILED).exists()
+    assert "compiling (pid" in (folders[0] / jit.LOG).read_text()
+    again = _cli(["run", smoke, "-o", str(tmp_path / "again")], env)
+    assert again.returncode == 0 and "compil" not in again.stderr, again.stderr
+    first_m = (tmp_path / "first" / "metrics.json").read_text()
+    again_m = (tmp_path / "again" / "metrics.json").read_text()
+    strip = [line for line in first_m.splitlines() if "seconds" not in line]
+    assert strip == [line for line in again_m.splitlines() if "seconds" not in line]
