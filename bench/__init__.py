@@ -8,6 +8,10 @@ import platform
 from pathlib import Path
 from typing import Any
 
+# the benchmarks time compiled kernels (planner.jit's auto tier would interpret them on a
+# machine that has not compiled them yet); bench.startup times the first runs themselves
+os.environ.setdefault("LDMSIM_JIT", "compiled")
+
 
 def machine() -> dict[str, Any]:
     """What ran the benchmark."""

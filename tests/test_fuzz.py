@@ -1911,3 +1911,39 @@ def test_check_workers(
         assert code == 0, (code, err[-3:])
         OUTCOMES["check --workers: ran"] += 1
     shutil.rmtree(f.parent, ignore_errors=True)
+
+
+# -- LDMSIM_JIT, the kernels' tier (planner/jit.py) -----------------------------------------
+
+JIT_VALUES = st.one_of(
+    st.sampled_from(["auto", "compiled", "interpreted", " auto", "compiled ", "", "AUTO",
+                     "jit", "none", "0", "1", "interpreted,compiled"]),
+    st.text(st.characters(blacklist_categories=["Cs"], blacklist_characters="\x00"),
+            max_size=12),
+)  # fmt: skip
+
+
+@settings(max_examples=examples(40), **SETTINGS)
+@given(value=JIT_VALUES)
+def test_fuzzed_jit_tiers(
+    value: str, tmp_path: Path, capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:  # fmt: skip
+    """Any ``LDMSIM_JIT``: a run in the tier it names (the same metrics in each), or one
+    line naming the variable and the tiers allowed."""
+    f = tmp_path / os.urandom(4).hex() / "s.toml"
+    f.parent.mkdir()
+    f.write_text(toml(SCENARIO))
+    monkeypatch.setenv("LDMSIM_JIT", value)
+    code = main(["-q", "run", str(f), "-o", str(f.parent / "run")])
+    err = capsys.readouterr().err.strip().splitlines()
+    if code == 2:
+        assert len(err) == 1 and "LDMSIM_JIT=" in err[0] and "auto, compiled, interpreted" in err[0]
+        OUTCOMES["LDMSIM_JIT: clean rejection"] += 1
+    else:
+        assert code == 0, (code, err[-3:])
+        assert (value.strip() or "auto") in ("auto", "compiled", "interpreted"), value
+        metrics = json.loads((f.parent / "run" / "metrics.json").read_text())
+        assert metrics["end_reason"] == "completed"
+        OUTCOMES["LDMSIM_JIT: ran"] += 1
+    shutil.rmtree(f.parent, ignore_errors=True)

@@ -10,6 +10,7 @@ At start it imports only argparse, the error classes and light modules of defaul
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 from collections.abc import Sequence
@@ -51,7 +52,35 @@ def main(argv: Sequence[str] | None = None) -> int:
     naming the file), 3 an internal error (a bug: please report it), 4 a plugin broke
     during a run (its message and its own traceback frames), 5 a selection (``check -k``)
     that matches nothing (as pytest), 130 interrupted.
+
+    From a shell (``argv`` None) the process ends here, as :func:`leave` ends it.
     """
+    code = _main(argv)
+    if argv is None:
+        leave(code)
+    return code
+
+
+def leave(code: int) -> NoReturn:
+    """End the process with ``code`` once the command is done: the streams flushed and the
+    exit handlers run (temporary folders, pools, logging), then without the interpreter's
+    teardown of its modules and compiled code, which took 0.2 s of a 1 s ``ldmsim run``
+    (everything the command wrote is closed by then)."""
+    import atexit
+
+    _flush()
+    atexit._run_exitfuncs()
+    _flush()
+    os._exit(code)
+
+
+def _flush() -> None:
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(OSError, ValueError):  # a closed pipe (``| head``)
+            stream.flush()
+
+
+def _main(argv: Sequence[str] | None) -> int:
     try:
         args = build_parser().parse_args(argv)  # argparse's own exits (--help, usage) pass
         from sim.config.errors import UserError, watch_interrupts
