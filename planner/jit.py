@@ -53,25 +53,45 @@ WARMUP = ("-m", "sim.run.warmup")
 
 class Kernel:
     """A kernel callable from Python: ``fn`` compiled (``compiled``, numba's dispatcher,
-    cached on disk) or ``fn`` itself (``py_func``), as the tier says (:func:`use`)."""
+    cached on disk) or ``fn`` itself (``py_func``), as the tier says (:func:`use`).
+
+    Each kernel is an instance of a class of its own whose ``__call__`` is the tier's
+    function itself (:meth:`call_with`): a call costs no Python frame of ours (a wrapper
+    method's cost 0.3 us a call of the loop's kernel, 32 arguments)."""
+
+    py_func: Callable[..., Any]
+    compiled: Callable[..., Any]
+
+    def __new__(cls, fn: Callable[..., Any]) -> Kernel:
+        own = type(f"Kernel_{fn.__name__}", (cls,), {"__call__": staticmethod(fn)})
+        return object.__new__(own)
 
     def __init__(self, fn: Callable[..., Any]) -> None:
         self.py_func = fn
         self.compiled = numba.njit(cache=True)(fn)
+        functools.update_wrapper(self, fn)
         decided = _state["tier"]
-        self.call: Callable[..., Any] = (
+        self.call_with(
             self._first if decided is None else self.compiled if decided == "compiled" else fn
         )
-        functools.update_wrapper(self, fn)
         _KERNELS.append(self)
+
+    def call_with(self, f: Callable[..., Any]) -> None:
+        """Calls of this kernel go to ``f`` from now on."""
+        type(self).__call__ = staticmethod(f)  # type: ignore[method-assign]
+
+    @property
+    def call(self) -> Callable[..., Any]:
+        """The function a call of this kernel goes to."""
+        return type(self).__dict__["__call__"].__func__  # type: ignore[no-any-return]
 
     def _first(self, *args: Any) -> Any:
         refresh()  # the first call of any kernel decides the tier
         if self.call == self._first:  # decided before this kernel was made
-            self.call = self.compiled if tier() == "compiled" else self.py_func
+            self.call_with(self.compiled if tier() == "compiled" else self.py_func)
         return self.call(*args)
 
-    def __call__(self, *args: Any) -> Any:
+    def __call__(self, *args: Any) -> Any:  # replaced in each kernel's own class
         return self.call(*args)
 
 
@@ -93,7 +113,7 @@ def use(which: str) -> None:
     """Run every kernel ``compiled`` or ``interpreted`` from now on."""
     compiled = which == "compiled"
     for k in _KERNELS:
-        k.call = k.compiled if compiled else k.py_func
+        k.call_with(k.compiled if compiled else k.py_func)
     _state["tier"] = which
 
 
