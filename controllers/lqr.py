@@ -19,6 +19,12 @@ lateral error's steady state zero on a circle (solved from the continuous closed
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
+import json
+import os
+from collections.abc import Callable
+from pathlib import Path
 from typing import Literal, Protocol
 
 import numpy as np
@@ -84,13 +90,16 @@ def error_model(
 
 
 _DESIGNS: dict[tuple[float, ...], tuple[np.ndarray, float]] = {}  # a sweep's repeats
+#: the libraries a design's numbers come from (a new release: a new key on disk)
+_DESIGN_LIBRARIES = ("control", "numpy", "scipy")
 
 
 def lqr_design(
     p: LQRParams, car: LateralVehicle, model: ErrorModel, speed: float, dt: float
 ) -> tuple[np.ndarray, float]:
     """The gain ``K`` (1 x n) and the feed-forward gain ``g_ff`` [rad per 1/m] (kept per
-    process for the same inputs: the design is a pure function of them)."""
+    process for the same inputs, and on disk: the design is a pure function of them and of
+    the libraries' versions, and importing python-control costs a run 1 s)."""
     key = (
         p.max_lateral_error, p.max_heading_error, p.max_steer_effort, car.wheelbase, car.lf,
         car.mass, car.yaw_inertia, car.cornering_stiffness_front, car.cornering_stiffness_rear,
@@ -98,8 +107,34 @@ def lqr_design(
     )  # fmt: skip
     known = _DESIGNS.get(key)
     if known is None:
-        known = _DESIGNS[key] = _design(p, car, model, speed, dt)
+        known = _DESIGNS[key] = _on_disk(key, lambda: _design(p, car, model, speed, dt))
     return known[0].copy(), known[1]
+
+
+def _on_disk(
+    key: tuple[float, ...], design: Callable[[], tuple[np.ndarray, float]]
+) -> tuple[np.ndarray, float]:
+    """``design()``, kept in ``$LDMSIM_CACHE/lqr`` (default ``~/.cache/ldmsim``) by a hash
+    of ``key`` and the libraries' versions: JSON floats, which read back to the bit. A
+    cache that cannot be read or written is passed by."""
+    from importlib.metadata import version
+
+    versions = tuple(version(name) for name in _DESIGN_LIBRARIES)
+    digest = hashlib.sha256(repr((key, versions)).encode()).hexdigest()[:24]
+    root = Path(os.environ.get("LDMSIM_CACHE") or Path.home() / ".cache" / "ldmsim")
+    path = root / "lqr" / f"{digest}.json"
+    try:
+        kept = json.loads(path.read_text())
+        return np.array(kept["K"], dtype=float), float(kept["g_ff"])
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    K, g_ff = design()
+    with contextlib.suppress(OSError):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(json.dumps({"K": K.tolist(), "g_ff": g_ff, "libraries": versions}))
+        os.replace(tmp, path)
+    return K, g_ff
 
 
 def _design(

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import json
 import math
+import os
+from pathlib import Path
 
 import control
 import numpy as np
@@ -97,3 +100,36 @@ def test_lqr_feed_forward_leaves_no_steady_error_on_a_circle(
     ahead = 0.0 if model is KINEMATIC else P.lr
     d = _follow(lqr, _circle(radius), model, state, 30.0, ahead, p)
     assert np.abs(d[-100:]).max() < tolerance
+
+
+def test_an_lqr_design_kept_on_disk_reads_back_to_the_bit_without_python_control(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The second process to design the same LQR reads its gains from $LDMSIM_CACHE/lqr:
+    the same K and g_ff to the bit, and python-control is never imported; a corrupt file
+    is designed afresh."""
+    import subprocess
+    import sys
+
+    import controllers.lqr as lqr
+
+    monkeypatch.setenv("LDMSIM_CACHE", str(tmp_path))
+    monkeypatch.setattr(lqr, "_DESIGNS", {})
+    K, g_ff = lqr_design(LQRParams(), VehicleParams(), "dynamic", 22.0, DT)
+    (kept,) = (tmp_path / "lqr").glob("*.json")
+    code = (
+        "import sys; from controllers.lqr import LQRParams, lqr_design;"
+        "from sim.config.world import VehicleParams;"
+        f"K, g = lqr_design(LQRParams(), VehicleParams(), 'dynamic', 22.0, {DT!r});"
+        "print(repr(K.tolist()), repr(g), 'control' in sys.modules)"
+    )
+    env = {**os.environ, "LDMSIM_CACHE": str(tmp_path)}
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          check=True, env=env)  # fmt: skip
+    assert done.stdout.split()[-1] == "False"
+    assert done.stdout.strip() == f"{K.tolist()!r} {g_ff!r} False"
+    kept.write_text("{not json")
+    monkeypatch.setattr(lqr, "_DESIGNS", {})
+    again, g_again = lqr_design(LQRParams(), VehicleParams(), "dynamic", 22.0, DT)
+    assert np.array_equal(again, K) and g_again == g_ff
+    assert json.loads(kept.read_text())["K"] == K.tolist()
