@@ -96,7 +96,7 @@ class Kernel:
 
 
 _KERNELS: list[Kernel] = []
-_state: dict[str, Any] = {"tier": None, "spawned": False, "started": None}
+_state: dict[str, Any] = {"tier": None, "spawned": False}
 
 
 def kernel(fn: F) -> F:
@@ -146,13 +146,8 @@ def _auto() -> str:
         return "compiled"
     if not _state["spawned"]:
         _state["spawned"] = True
-        _state["started"] = start_background(folder)
+        start_background(folder)
     return "interpreted"
-
-
-def background_started() -> Path | None:
-    """The log of the background compile this process started, or None."""
-    return _state["started"]  # type: ignore[no-any-return]
 
 
 def _writable(folder: Path) -> bool:
@@ -175,6 +170,11 @@ def compiling(folder: Path) -> bool:
     except OSError:
         return False
     return False
+
+
+def log_path() -> Path:
+    """The background compile's log (in this source's kernel folder)."""
+    return kernel_folder() / LOG
 
 
 def start_background(folder: Path) -> Path | None:

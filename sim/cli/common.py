@@ -159,12 +159,12 @@ def compile_notice(args: argparse.Namespace) -> None:
     which = jit.refresh()
     if args.quiet:
         return
-    log = jit.background_started()
-    if which == "interpreted" and log is not None:
+    if which == "interpreted" and jit.mode() == "auto":
         print(
             "ldmsim: this machine has not compiled ldmsim's kernels yet: this run is "
             "interpreted (the same numbers, slower per step) while they compile in the "
-            f"background (about 30 s, log {log}); `ldmsim compile` waits for them",
+            f"background (about 30 s, log {jit.log_path()}); `ldmsim compile` "
+            "waits for them",
             file=sys.stderr,
         )
     elif which == "compiled" and not kernels_cached():

@@ -142,14 +142,26 @@ def test_a_run_that_must_compile_the_kernels_first_says_so_unless_quiet(
     monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], tmp_path: Path
 ) -> None:
     import sim.run.fast as fast
+    from planner import jit
     from sim.cli import main
 
     monkeypatch.setattr(fast, "kernels_cached", lambda: False)
+    monkeypatch.setenv("LDMSIM_JIT", "compiled")  # the foreground compile's notice
     smoke = ROOT / "scenarios" / "smoke" / "s_curve_midlane_pure_pursuit.toml"
     assert main(["run", str(smoke), "-o", str(tmp_path / "a")]) == 0
     assert "compiling the simulation kernels" in capsys.readouterr().err
     assert main(["-q", "run", str(smoke), "-o", str(tmp_path / "b")]) == 0
     assert "compiling" not in capsys.readouterr().err
+    # the auto tier on a machine without them: interpreted, and the log of the compile
+    monkeypatch.setenv("LDMSIM_JIT", "auto")
+    monkeypatch.setattr(jit, "kernel_folder", lambda: tmp_path / "kernels")
+    monkeypatch.setattr(jit, "start_background", lambda folder: None)
+    jit.use("interpreted")
+    assert main(["run", str(smoke), "-o", str(tmp_path / "c")]) == 0
+    said = capsys.readouterr().err
+    assert "this run is interpreted" in said and str(tmp_path / "kernels" / jit.LOG) in said
+    assert main(["-q", "run", str(smoke), "-o", str(tmp_path / "d")]) == 0
+    assert "interpreted" not in capsys.readouterr().err
 
 
 def test_progress_is_plain_lines_off_a_terminal_and_nothing_when_quiet(
