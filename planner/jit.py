@@ -5,7 +5,12 @@ call are ``register_jitable``, the ones Python calls are wrapped by :func:`kerne
 Compiling them is what a machine's first run pays (seconds per kernel, about 10 s for a
 run of the paper's LDM); run as Python, the same functions give the same numbers to the
 bit (``tests/test_jit.py`` runs every shipped smoke scenario in both tiers and compares
-every recorded value), slower per step but with nothing to compile.
+every recorded value), slower per step but with nothing to compile. Two roundings differ
+between CPython and numba, and kernels avoid both (a test reads their source):
+``math.hypot`` (:func:`planner.kernels.hypot`) and ``**`` with an integer exponent
+(:func:`planner.kernels.square`). The tiers agree on values that stay finite; a kernel
+that divides by zero or makes an int of NaN raises compiled (``ZeroDivisionError``, or an
+index of no meaning) where interpreted carries inf or NaN on (numpy's scalars).
 
 The tier (``LDMSIM_JIT``):
 
@@ -32,6 +37,7 @@ import functools
 import os
 import subprocess
 import sys
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar, cast
@@ -39,7 +45,9 @@ from typing import Any, TypeVar, cast
 import numba
 
 from planner.errors import JitModeError
-from planner.numba_cache import kernel_folder
+from planner.numba_cache import kernel_folder, steer
+
+steer()  # numba's cache keyed by the kernels' sources, before any kernel is made
 
 F = TypeVar("F", bound=Callable[..., Any])
 MODES = ("auto", "compiled", "interpreted")
@@ -94,6 +102,32 @@ class Kernel:
     def __call__(self, *args: Any) -> Any:  # replaced in each kernel's own class
         return self.call(*args)
 
+    #: how a copy is made in another process: this kernel again from its function (set
+    #: otherwise where the function is not importable by name: sim.run.fast.held_kernel)
+    rebuild: tuple[Callable[..., Any], tuple[Any, ...]] | None = None
+
+    def __reduce__(self) -> tuple[Callable[..., Any], tuple[Any, ...]]:
+        if self.rebuild is not None:
+            return self.rebuild
+        module = sys.modules.get(self.py_func.__module__)
+        name = next((n for n, v in vars(module).items() if v is self), None) if module else None
+        if name is None:  # not a module's attribute: a new kernel of the same function
+            return kernel, (self.py_func,)
+        return _attribute, (self.py_func.__module__, name)
+
+    def __copy__(self) -> Kernel:
+        return self  # a function: nothing of it to copy
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> Kernel:
+        return self
+
+
+def _attribute(module: str, name: str) -> Any:
+    """``module.name``: a kernel where another process unpickles it."""
+    import importlib
+
+    return getattr(importlib.import_module(module), name)
+
 
 _KERNELS: list[Kernel] = []
 _state: dict[str, Any] = {"tier": None, "spawned": False}
@@ -138,7 +172,16 @@ def refresh() -> str:
     return want
 
 
+#: background compiles started for a kernel folder without READY or FAILED after which
+#: runs compile in the foreground (a child that died without a word: killed, or no Python)
+MAX_ATTEMPTS = 3
+ATTEMPTS = "attempts"
+
+
 def _auto() -> str:
+    child = _state.get("child")
+    if child is not None and child.poll() is not None:  # done: reaped
+        _state["child"] = None
     if tier() == "compiled":
         return "compiled"
     folder = kernel_folder()
@@ -146,8 +189,18 @@ def _auto() -> str:
         return "compiled"
     if not _state["spawned"]:
         _state["spawned"] = True
-        start_background(folder)
+        if _attempts(folder) >= MAX_ATTEMPTS and not compiling(folder):
+            return "compiled"
+        if start_background(folder) is None and not compiling(folder):
+            return "compiled"  # it could not be started
     return "interpreted"
+
+
+def _attempts(folder: Path) -> int:
+    try:
+        return len((folder / ATTEMPTS).read_text().splitlines())
+    except OSError:
+        return 0
 
 
 def _writable(folder: Path) -> bool:
@@ -178,17 +231,24 @@ def log_path() -> Path:
 
 
 def start_background(folder: Path) -> Path | None:
-    """Start the background compile into ``folder`` unless one runs; its log, or None."""
+    """Start the background compile into ``folder`` unless one runs; its log, or None
+    (one runs, or it cannot be started: the caller compiles in the foreground)."""
     if compiling(folder):
         return None
-    log = folder / LOG
     root = str(Path(__file__).resolve().parents[1])  # the package, installed or not
     path = os.pathsep.join(filter(None, (root, os.environ.get("PYTHONPATH"))))
     env = {**os.environ, "LDMSIM_JIT": "compiled", "PYTHONPATH": path}
-    with open(log, "ab") as out:
-        subprocess.Popen(
-            [sys.executable, *WARMUP, "--background"],
-            stdin=subprocess.DEVNULL, stdout=out, stderr=out, env=env,
-            start_new_session=True, close_fds=True,
-        )  # fmt: skip
+    log = folder / LOG
+    try:
+        with open(folder / ATTEMPTS, "a") as attempts:
+            attempts.write(f"{time.strftime('%Y-%m-%d %H:%M:%S')} pid {os.getpid()}\n")
+        with open(log, "ab") as out:
+            child = subprocess.Popen(
+                [sys.executable, *WARMUP, "--background"], cwd=root,
+                stdin=subprocess.DEVNULL, stdout=out, stderr=out, env=env,
+                start_new_session=True, close_fds=True,
+            )  # fmt: skip
+    except OSError:
+        return None
+    _state["child"] = child  # kept: polled (reaped) at exit by subprocess's own hook
     return log

@@ -7,31 +7,41 @@ in ``sim/run/fast.py`` inlines the laws of ``controllers/laws.py``, the models o
 the old kernel running until ``fast.py`` changed. Here the folder is
 ``<NUMBA_CACHE_DIR or $LDMSIM_CACHE/numba or ~/.cache/ldmsim/numba>/<hash>``, the hash
 of the sources of ``planner``, ``controllers`` and ``sim``'s ``config``, ``world`` and
-``run`` packages (every module a kernel reads a function or a constant from): an edit
-of any of them is a new folder, compiled afresh. It is set by the first of ldmsim's
-packages imported (in numba's config too, where numba was imported first). A CI job
+``run`` packages (every module a kernel reads a function or a constant from), numba's
+version and the CPU: an edit of any of them, a numba upgrade or a cache restored on
+another CPU is a new folder, compiled afresh. It is set when :mod:`planner.jit`, which
+makes every kernel, is imported (in numba's config too, where numba was imported first). A CI job
 that caches this folder between runs (key: the hash, ``ldmsim compile`` prints it)
 starts with its kernels compiled.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import sys
+from importlib.metadata import version
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 SOURCES = ("planner", "controllers", "sim/config", "sim/world", "sim/run")
 
 
+@functools.cache
 def source_hash() -> str:
-    """The hash of every source a kernel is compiled from (16 hex digits)."""
+    """The key of this source's kernels on this machine (16 hex digits): the hash of every
+    source a kernel is compiled from, numba's version and the CPU numba compiles for (its
+    name and features: a cache restored on another CPU is another folder). Once a process."""
+    import llvmlite.binding as llvm  # type: ignore[import-untyped]
+
     h = hashlib.sha256()
     for folder in SOURCES:
         for f in sorted((ROOT / folder).rglob("*.py")):
             h.update(str(f.relative_to(ROOT)).encode())
             h.update(f.read_bytes())
+    cpu = (version("numba"), llvm.get_host_cpu_name(), llvm.get_host_cpu_features().flatten())
+    h.update(repr(cpu).encode())
     return h.hexdigest()[:16]
 
 

@@ -15,7 +15,3 @@ Sub-packages, lowest first (a package imports only its own modules and lower lay
 
 ``tests/test_architecture.py`` checks these arrows, lazy imports included.
 """
-
-from planner.numba_cache import steer as _steer
-
-_steer()  # numba's cache keyed by the kernels' sources (planner/numba_cache.py)

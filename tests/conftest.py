@@ -3,11 +3,17 @@
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
 import pytest
+
+# The suite runs its kernels compiled, as it did before the tiers (planner/jit.py): no
+# background compile outlives it, and no test's tier depends on how far one has got.
+# tests/test_jit.py runs both tiers and the auto tier's first run on purpose.
+os.environ.setdefault("LDMSIM_JIT", "compiled")
 
 from sim.mapbuild.build import build
 from sim.world import alignment as alignment_io

@@ -25,6 +25,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from planner import jit
 from sim.cli import main
 from tests.conftest import S_CURVE_NET
 from tests.sim.world.test_netroute import OSM
@@ -1915,6 +1916,7 @@ def test_check_workers(
 
 # -- LDMSIM_JIT, the kernels' tier (planner/jit.py) -----------------------------------------
 
+_JIT_FIRST: dict[str, str] = {}  # the first run's metrics.json, which every tier's matches
 JIT_VALUES = st.one_of(
     st.sampled_from(["auto", "compiled", "interpreted", " auto", "compiled ", "", "AUTO",
                      "jit", "none", "0", "1", "interpreted,compiled"]),
@@ -1929,8 +1931,9 @@ def test_fuzzed_jit_tiers(
     value: str, tmp_path: Path, capsys: pytest.CaptureFixture[str],
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:  # fmt: skip
-    """Any ``LDMSIM_JIT``: a run in the tier it names (the same metrics in each), or one
-    line naming the variable and the tiers allowed."""
+    """Any ``LDMSIM_JIT``: a run in the tier it names, with the same metrics.json in each
+    (compared with the first run's), or one line naming the variable and the tiers
+    allowed."""
     f = tmp_path / os.urandom(4).hex() / "s.toml"
     f.parent.mkdir()
     f.write_text(toml(SCENARIO))
@@ -1943,7 +1946,8 @@ def test_fuzzed_jit_tiers(
     else:
         assert code == 0, (code, err[-3:])
         assert (value.strip() or "auto") in ("auto", "compiled", "interpreted"), value
-        metrics = json.loads((f.parent / "run" / "metrics.json").read_text())
-        assert metrics["end_reason"] == "completed"
-        OUTCOMES["LDMSIM_JIT: ran"] += 1
+        metrics = (f.parent / "run" / "metrics.json").read_text()
+        assert json.loads(metrics)["end_reason"] == "completed"
+        assert _JIT_FIRST.setdefault("metrics", metrics) == metrics, value
+        OUTCOMES[f"LDMSIM_JIT: ran {jit.tier()}"] += 1
     shutil.rmtree(f.parent, ignore_errors=True)

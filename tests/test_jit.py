@@ -60,8 +60,9 @@ def test_both_tiers_give_the_same_run_to_the_bit(
 
 
 @numba.njit(cache=False)
-def _compiled_helpers(a: float, b: float) -> tuple[float, float]:
-    return hypot(a, b), square(a)
+def _numba_rounds(a: float, b: float) -> tuple[float, float, float]:
+    """numba's own ``math.hypot`` and ``a ** 2``, and the helper as numba compiles it."""
+    return math.hypot(a, b), a**2, hypot(a, b)
 
 
 finite = st.floats(allow_nan=False, allow_infinity=False, min_value=-1e150, max_value=1e150)
@@ -70,11 +71,45 @@ finite = st.floats(allow_nan=False, allow_infinity=False, min_value=-1e150, max_
 @settings(max_examples=300, deadline=None)
 @given(finite, finite)
 def test_the_kernels_arithmetic_helpers_round_as_numba_does(a: float, b: float) -> None:
-    """hypot: the C library's, as numba's math.hypot (CPython's own rounds otherwise);
-    square: a * a, as numba's ``a ** 2`` (Python's calls pow)."""
-    h, q = _compiled_helpers(a, b)
-    assert hypot(a, b) == h and square(a) == q == a * a
+    """Interpreted, ``hypot`` and ``square`` give what numba's ``math.hypot`` and ``a ** 2``
+    give compiled (CPython's own ``math.hypot`` and ``**`` round otherwise, in the last
+    bit); compiled, ``hypot`` is numba's ``math.hypot``."""
+    h, q, compiled_h = _numba_rounds(a, b)
+    assert hypot(a, b) == h == compiled_h and square(a) == q
     assert math.isclose(h, math.hypot(a, b), rel_tol=4e-16, abs_tol=0.0)
+
+
+def test_no_kernel_rounds_as_only_python_does() -> None:
+    """No kernel's source holds ``math.hypot`` or ``**`` with an integer exponent (each
+    rounds otherwise interpreted than compiled: planner.kernels.hypot, square)."""
+    import ast
+
+    files = ["planner/kernels.py", "sim/world/polyline.py", "sim/world/sensor.py",
+             "sim/world/vehicle.py", "sim/run/fast.py", "sim/run/step.py",
+             "sim/run/loop.py", "sim/run/plugins.py", "controllers/laws.py"]  # fmt: skip
+    bad = []
+    for name in files:
+        tree = ast.parse((ROOT / name).read_text())
+        kernels = {c.args[0].id for c in ast.walk(tree) if isinstance(c, ast.Call)
+                   and getattr(c.func, "id", "") in ("kernel", "_jit", "register_jitable")
+                   and c.args and isinstance(c.args[0], ast.Name)}  # fmt: skip
+        for fn in ast.walk(tree):
+            if not isinstance(fn, ast.FunctionDef):
+                continue
+            marks = {getattr(d, "id", getattr(getattr(d, "func", None), "id", ""))
+                     for d in fn.decorator_list}  # fmt: skip
+            if not (marks & {"kernel", "register_jitable"} or fn.name in kernels
+                    or fn.name == "advance_held"):  # fmt: skip
+                continue
+            for node in ast.walk(fn):
+                pow_int = (isinstance(node, ast.BinOp) and isinstance(node.op, ast.Pow)
+                           and isinstance(node.right, ast.Constant)
+                           and isinstance(node.right.value, int))  # fmt: skip
+                hyp = isinstance(node, ast.Attribute) and node.attr == "hypot" and (
+                    getattr(node.value, "id", "") == "math")
+                if pow_int or hyp:
+                    bad.append(f"{name}:{node.lineno} in {fn.name}")
+    assert kernels is not None and not bad, bad
 
 
 def test_the_tier_follows_ldmsim_jit_and_the_ready_marker(
@@ -82,7 +117,8 @@ def test_the_tier_follows_ldmsim_jit_and_the_ready_marker(
 ) -> None:
     started: list[Path] = []
     monkeypatch.setattr(jit, "kernel_folder", lambda: tmp_path)
-    monkeypatch.setattr(jit, "start_background", lambda folder: started.append(folder))
+    monkeypatch.setattr(jit, "start_background",
+                        lambda folder: started.append(folder) or folder / jit.LOG)  # fmt: skip
     monkeypatch.setitem(jit._state, "spawned", False)
     monkeypatch.setenv("LDMSIM_JIT", "auto")
     jit.use("interpreted")
@@ -98,6 +134,15 @@ def test_the_tier_follows_ldmsim_jit_and_the_ready_marker(
     monkeypatch.setenv("LDMSIM_JIT", "auto")
     (tmp_path / jit.FAILED).write_text("Traceback ...")
     assert jit.refresh() == "compiled"  # a failed background compile: compile here
+    (tmp_path / jit.FAILED).unlink()
+    jit.use("interpreted")
+    monkeypatch.setitem(jit._state, "spawned", False)
+    monkeypatch.setattr(jit, "start_background", lambda folder: None)
+    assert jit.refresh() == "compiled"  # a compile that cannot be started: compile here
+    jit.use("interpreted")
+    monkeypatch.setitem(jit._state, "spawned", False)
+    (tmp_path / jit.ATTEMPTS).write_text("1\n2\n3\n")
+    assert jit.refresh() == "compiled"  # three that died without a word: compile here
     monkeypatch.setenv("LDMSIM_JIT", "fast")
     with pytest.raises(ValueError, match=r"LDMSIM_JIT='fast': expected one of auto, compiled"):
         jit.refresh()

@@ -10,7 +10,6 @@ At start it imports only argparse, the error classes and light modules of defaul
 from __future__ import annotations
 
 import argparse
-import contextlib
 import os
 import sys
 from collections.abc import Sequence
@@ -53,31 +52,49 @@ def main(argv: Sequence[str] | None = None) -> int:
     during a run (its message and its own traceback frames), 5 a selection (``check -k``)
     that matches nothing (as pytest), 130 interrupted.
 
-    From a shell (``argv`` None) the process ends here, as :func:`leave` ends it.
+    The ``ldmsim`` command itself is :func:`run`, which ends the process as :func:`leave`
+    does.
     """
-    code = _main(argv)
-    if argv is None:
-        leave(code)
-    return code
+    return _main(argv)
+
+
+def run() -> NoReturn:
+    """The ``ldmsim`` console script (and ``python -m sim.cli``): :func:`main` of the
+    command line, then :func:`leave`."""
+    leave(main())
 
 
 def leave(code: int) -> NoReturn:
     """End the process with ``code`` once the command is done: the streams flushed and the
     exit handlers run (temporary folders, pools, logging), then without the interpreter's
-    teardown of its modules and compiled code, which took 0.2 s of a 1 s ``ldmsim run``
-    (everything the command wrote is closed by then)."""
+    teardown of its modules and compiled code, which took 0.3 s of a 1 s ``ldmsim run``
+    (everything the command wrote is closed by then). Where a thread of someone else's
+    still runs, or a profiler or debugger watches, the interpreter's own exit."""
     import atexit
+    import threading
 
-    _flush()
+    others = [t for t in threading.enumerate()
+              if t is not threading.main_thread() and not t.daemon and t.is_alive()]  # fmt: skip
+    if others or sys.getprofile() is not None or sys.gettrace() is not None:
+        sys.exit(code)
+    code = code if _flush() else 120  # as the interpreter's exit when it cannot flush
     atexit._run_exitfuncs()
-    _flush()
+    code = code if _flush() else 120
     os._exit(code)
 
 
-def _flush() -> None:
+def _flush() -> bool:
+    """Flush stdout and stderr; False where one cannot be written (a full disk). A reader
+    that went away (``| head``) is no failure of ours."""
+    ok = True
     for stream in (sys.stdout, sys.stderr):
-        with contextlib.suppress(OSError, ValueError):  # a closed pipe (``| head``)
+        try:
             stream.flush()
+        except BrokenPipeError:
+            pass
+        except (OSError, ValueError):
+            ok = False
+    return ok
 
 
 def _main(argv: Sequence[str] | None) -> int:

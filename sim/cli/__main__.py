@@ -4,11 +4,10 @@ import os
 import sys
 
 try:
-    from sim.cli import main
+    from sim.cli import run
 
-    code = main()
+    run()
 except KeyboardInterrupt:  # Ctrl-C before main's own handling starts (while importing)
     print("ldmsim: interrupted", file=sys.stderr)
     sys.stderr.flush()
     os._exit(130)  # handled: as sim.cli.exit_interrupted, not through the interpreter's exit
-sys.exit(code)

@@ -245,7 +245,14 @@ def held_kernel(law: int, model: int) -> Callable[..., tuple[int, int, float]]:
         hints[0], hints[1], hints[2] = loop_hint, ctrl_hint, slide
         return k, code, s_est
 
-    return kernel(advance_held)
+    # a name of its own: numba keeps each function's compiled code under its name (one
+    # index of six closures, compiled by two processes at once, could mix them up)
+    name = f"advance_held_{law}_{model}"
+    advance_held.__name__ = name
+    advance_held.__qualname__ = f"held_kernel.<locals>.{name}"
+    held = kernel(advance_held)
+    held.rebuild = (held_kernel, (law, model))  # type: ignore[attr-defined]
+    return held
 
 
 @register_jitable

@@ -24,8 +24,6 @@ from pathlib import Path
 from planner import jit
 from planner.numba_cache import kernel_folder
 
-ROOT = Path(__file__).resolve().parents[2]
-SMOKE = ROOT / "scenarios" / "smoke"
 #: the smoke scenarios also driven on the dynamic model (every steering law)
 DYNAMIC = ("s_curve_midlane_pure_pursuit", "s_curve_midlane_stanley", "s_curve_midlane_lqr")
 
@@ -33,24 +31,37 @@ DYNAMIC = ("s_curve_midlane_pure_pursuit", "s_curve_midlane_stanley", "s_curve_m
 def compile_set(files: Sequence[Path] = ()) -> list[tuple[Path, list[str]]]:
     """The scenarios (and their ``--set`` options) whose kernels :func:`compile_kernels`
     compiles: the shipped set, then ``files``."""
-    shipped = sorted(SMOKE.glob("*.toml"))
-    out: list[tuple[Path, list[str]]] = [(f, []) for f in shipped]
-    out += [(SMOKE / f"{name}.toml", ['vehicle.model="dynamic"']) for name in DYNAMIC]
+    from sim.config.data import data_root
+
+    smoke = data_root() / "scenarios" / "smoke"  # a checkout's, or the installed data's
+    out: list[tuple[Path, list[str]]] = [(f, []) for f in sorted(smoke.glob("*.toml"))]
+    out += [(smoke / f"{name}.toml", ['vehicle.model="dynamic"']) for name in DYNAMIC]
     return out + [(Path(f), []) for f in files]
 
 
-def compile_kernels(files: Sequence[Path] = (), say: Callable[[str], None] | None = None) -> float:
+def compile_kernels(
+    files: Sequence[Path] = (), say: Callable[[str], None] | None = None
+) -> float:
     """Compile every kernel :func:`compile_set` uses (waiting for a compile that holds the
     lock), then write :data:`planner.jit.READY`. Returns the seconds it took."""
+    folder = kernel_folder()
+    folder.mkdir(parents=True, exist_ok=True)
+    with open(folder / jit.LOCK, "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        return _compile_locked(folder, files, say)
+
+
+def _compile_locked(
+    folder: Path, files: Sequence[Path], say: Callable[[str], None] | None
+) -> float:
     from sim.config import scenario as scenario_io
     from sim.run.runner import run_scenario
 
-    jit.use("compiled")
-    folder = kernel_folder()
-    folder.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    with open(folder / jit.LOCK, "a") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
+    before = os.environ.get("LDMSIM_JIT")
+    os.environ["LDMSIM_JIT"] = "compiled"  # each run's refresh() keeps to it
+    try:
+        jit.refresh()
         for f, sets in compile_set(files):
             sc = scenario_io.load(f, [*sets, "route.duration=2.0"])
             if sc.traffic.enabled:  # SUMO's traffic compiles nothing of ours
@@ -61,28 +72,39 @@ def compile_kernels(files: Sequence[Path] = (), say: Callable[[str], None] | Non
             if say:
                 with_sets = "".join(f" --set {s}" for s in sets)
                 say(f"  {f.name}{with_sets}: {time.perf_counter() - t:.1f} s")
-        (folder / jit.FAILED).unlink(missing_ok=True)
-        (folder / jit.READY).write_text(f"compiled in {time.perf_counter() - t0:.1f} s\n")
+    finally:
+        if before is None:
+            os.environ.pop("LDMSIM_JIT", None)
+        else:
+            os.environ["LDMSIM_JIT"] = before
+    (folder / jit.FAILED).unlink(missing_ok=True)
+    (folder / jit.READY).write_text(f"compiled in {time.perf_counter() - t0:.1f} s\n")
     return time.perf_counter() - t0
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """The background compile: one at a time (another holding the lock: nothing to do);
-    a failure is written to :data:`planner.jit.FAILED` (runs then compile in the
-    foreground)."""
+    """The background compile: one at a time (another holding the lock, or the kernels
+    ready once it is held: nothing to do); a failure is written to
+    :data:`planner.jit.FAILED` (runs then compile in the foreground)."""
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--background", action="store_true", help="started by a first run")
     parser.parse_args(argv)
     folder = kernel_folder()
-    if jit.compiling(folder) or (folder / jit.READY).exists():
-        return 0
-    print(f"{time.strftime('%Y-%m-%d %H:%M:%S')} compiling (pid {os.getpid()})", flush=True)
-    try:
-        seconds = compile_kernels(say=lambda line: print(line, flush=True))
-    except BaseException:
-        (folder / jit.FAILED).write_text(traceback.format_exc())
-        traceback.print_exc()
-        return 1
+    folder.mkdir(parents=True, exist_ok=True)
+    with open(folder / jit.LOCK, "a") as lock:
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:  # another compile holds it
+            return 0
+        if (folder / jit.READY).exists():
+            return 0
+        print(f"{time.strftime('%Y-%m-%d %H:%M:%S')} compiling (pid {os.getpid()})", flush=True)
+        try:
+            seconds = _compile_locked(folder, (), lambda line: print(line, flush=True))
+        except BaseException:
+            (folder / jit.FAILED).write_text(traceback.format_exc())
+            traceback.print_exc()
+            return 1
     print(f"compiled in {seconds:.1f} s", flush=True)
     return 0
 

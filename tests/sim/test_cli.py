@@ -155,7 +155,7 @@ def test_a_run_that_must_compile_the_kernels_first_says_so_unless_quiet(
     # the auto tier on a machine without them: interpreted, and the log of the compile
     monkeypatch.setenv("LDMSIM_JIT", "auto")
     monkeypatch.setattr(jit, "kernel_folder", lambda: tmp_path / "kernels")
-    monkeypatch.setattr(jit, "start_background", lambda folder: None)
+    monkeypatch.setattr(jit, "start_background", lambda folder: folder / jit.LOG)
     jit.use("interpreted")
     assert main(["run", str(smoke), "-o", str(tmp_path / "c")]) == 0
     said = capsys.readouterr().err
