@@ -68,6 +68,7 @@ bench: $(STAMP)
 	$(BIN)/python -m bench.startup -o $(OUT)/bench_startup.json
 	$(BIN)/python -m bench.road -o $(OUT)/bench_road.json
 	$(BIN)/python -m bench.closed_loop -o $(OUT)/bench_closed_loop.json
+	$(BIN)/python -m bench.step_parts -o $(OUT)/bench_step_parts.json
 	$(BIN)/python -m bench.planner -o $(OUT)/bench_planner.json
 	$(BIN)/python -m bench.sweep -o $(OUT)/bench_sweep.json
 	$(BIN)/python -m bench.traffic -o $(OUT)/bench_traffic.json
