@@ -4,7 +4,9 @@ planner, on the compiled fast path and on the per-step Python path, against high
 
 Per scenario: the loop alone (the road loaded, no metrics), one whole run (loop and
 metrics, as ``ldmsim run`` does it), the metrics alone and the writing of the run's files
-(Parquet and JSON). Run as ``python -m bench.closed_loop``; writes JSON (``-o``). Not a
+(Parquet and JSON). The ratios: medians against highway-env's whole run, and, on a shared
+machine whose speed comes and goes, ldmsim's best run against highway-env's best stretch
+(``*_best_of_both``). Run as ``python -m bench.closed_loop``; writes JSON (``-o``). Not a
 test: nothing here asserts a time.
 """
 
@@ -30,7 +32,10 @@ SCENARIOS = (
     "m62_ldm_pure_pursuit",  # the paper's: g1
     "m62_ldm_smooth_pure_pursuit",  # g2, lane bound
 )
-TARGETS = {"m62_midlane_pure_pursuit": 80.0, "m62_ldm_pure_pursuit": 55.0}
+TARGETS = {"m62_midlane_pure_pursuit": 100.0, "m62_ldm_pure_pursuit": 80.0}
+#: highway-env's run is timed in this many stretches: on a shared machine the least
+#: disturbed one gives its best rate, set beside ldmsim's best of ``--repeat`` runs
+CHUNKS = 8
 
 
 def _median(f: Any, repeat: int) -> dict[str, float]:
@@ -93,20 +98,27 @@ def time_highway_env(simulated: float, max_steps: int | None) -> dict[str, Any] 
     steps = int(simulated * 20)
     if max_steps is not None:
         steps = min(steps, max_steps)
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        _, _, terminated, truncated, _ = env.step(action)
-        if terminated or truncated:
-            env.reset(seed=0)
-    elapsed = time.perf_counter() - t0
+    chunk = max(steps // CHUNKS, 1)
+    chunks = []
+    for first in range(0, steps, chunk):
+        n = min(chunk, steps - first)
+        t0 = time.perf_counter()
+        for _ in range(n):
+            _, _, terminated, truncated, _ = env.step(action)
+            if terminated or truncated:
+                env.reset(seed=0)
+        chunks.append((time.perf_counter() - t0, n))
     env.close()
+    elapsed = sum(t for t, _ in chunks)
     per_second = elapsed / (steps / 20.0)
+    best = min(t / n for t, n in chunks)  # [s a step] its least-disturbed stretch
     return {
         "steps_timed": steps,
         "elapsed_s": elapsed,
         "per_step_ms": 1e3 * elapsed / steps,
         "per_simulated_second_ms": 1e3 * per_second,
         "same_simulated_time_s": per_second * simulated,
+        "best_same_simulated_time_s": best * 20.0 * simulated,
     }
 
 
@@ -129,10 +141,13 @@ def main() -> None:
     out["highway_env_lane_keeping_v0"] = hw
     if hw is not None:
         ref = hw["same_simulated_time_s"]
+        best = hw["best_same_simulated_time_s"]
         out["speedup_vs_highway_env"] = {
             name: {
                 "loop": ref / r["loop_s"]["median"],
                 "run_with_metrics": ref / r["run_s"]["median"],
+                "loop_best_of_both": best / r["loop_s"]["min"],
+                "run_with_metrics_best_of_both": best / r["run_s"]["min"],
             }
             for name, r in out["scenarios"].items()
         }
