@@ -59,6 +59,7 @@ for _ in range({steps}):
         env.reset(seed=0)
 """
 STEPS = 31879  # the 40 km mid-lane run's steps (1,594 simulated seconds at 20 Hz)
+ROUNDS = 3  # whole processes of each, in turns
 
 
 #: the law-model pairs of the shipped scenarios: a smoke scenario of each, and its --set
@@ -147,6 +148,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("-o", "--output", default="results/bench_startup.json")
     parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--first-runs", action=argparse.BooleanOptionalAction, default=True,
+                        help="the first runs on an empty kernel cache (8 minutes)")  # fmt: skip
     args = parser.parse_args()
     cli = [sys.executable, "-m", "sim.cli"]
     out_dir = Path(tempfile.mkdtemp(prefix="ldmsim-bench-"))
@@ -166,21 +169,30 @@ def main() -> None:
             [*cli, "run", str(ldm), "-o", str(out_dir / "l"), "--force"], args.repeat
         ),
     }
-    result["first_runs"] = {
-        pair: first_runs(cli, name, sets, out_dir / pair.replace("/", "_"))
-        for pair, (name, sets) in PAIRS.items()
-    }
-    result["kernel_compile_s"] = kernel_compile_times(out_dir / "events")
+    if args.first_runs:
+        result["first_runs"] = {
+            pair: first_runs(cli, name, sets, out_dir / pair.replace("/", "_"))
+            for pair, (name, sets) in PAIRS.items()
+        }
+        result["kernel_compile_s"] = kernel_compile_times(out_dir / "events")
     try:
         import highway_env  # noqa: F401
     except ImportError:
         result["highway_env_process_s"] = None
-    else:
-        hw = _timed([sys.executable, "-c", HIGHWAY.format(steps=STEPS)], 1)
-        result["highway_env_process_s"] = hw
-        result["speedup_run_midlane_vs_highway_env_process"] = (
-            hw["median"] / result["run_midlane_s"]["median"]
-        )
+    else:  # in turns with ldmsim's (a shared machine's speed comes and goes)
+        ours, theirs = [], []
+        for _ in range(ROUNDS):
+            ours.append(_timed(
+                [*cli, "run", str(midlane), "-o", str(out_dir / "m"), "--force"], 1)["median"])
+            theirs.append(
+                _timed([sys.executable, "-c", HIGHWAY.format(steps=STEPS)], 1)["median"])
+        result["highway_env_process_s"] = {"median": statistics.median(theirs),
+                                           "min": min(theirs), "rounds": theirs}
+        result["run_midlane_in_turns_s"] = {"median": statistics.median(ours),
+                                            "min": min(ours), "rounds": ours}
+        result["speedup_run_midlane_vs_highway_env_process"] = statistics.median(
+            t / o for t, o in zip(theirs, ours, strict=True))
+        result["speedup_best_of_both"] = min(theirs) / min(ours)  # fmt: skip
     result["targets"] = {
         "help_s": 0.3,
         "speedup_run_midlane_vs_highway_env_process": 5.0,
