@@ -163,7 +163,7 @@ def compile_notice(args: argparse.Namespace) -> None:
         print(
             "ldmsim: this machine has not compiled ldmsim's kernels yet: this run is "
             "interpreted (the same numbers, slower per step) while they compile in the "
-            f"background (about 30 s, log {jit.log_path()}); `ldmsim compile` "
+            f"background (15-30 s, log {jit.log_path()}); `ldmsim compile` "
             "waits for them",
             file=sys.stderr,
         )

@@ -73,10 +73,11 @@ def _compile(args: argparse.Namespace) -> int:
 
     files = scenario_files(args.scenarios) if args.scenarios else []
     say = None if getattr(args, "quiet", False) else lambda line: print(line, file=sys.stderr)
-    seconds = compile_kernels(files, say)
+    waited, seconds = compile_kernels(files, say)
     folder = Path(os.environ.get("NUMBA_CACHE_DIR", "?"))
-    print(f"compiled the kernels of {len(compile_set(files))} scenario run(s) in "
-          f"{seconds:.1f} s into {folder} (key {folder.name})")  # fmt: skip
+    behind = f"after {waited:.1f} s waiting for the background compile, " if waited > 0.5 else ""
+    print(f"the kernels of {len(compile_set(files))} scenario run(s) are compiled ({behind}"
+          f"{seconds:.1f} s here) in {folder} (key {folder.name})")  # fmt: skip
     return 0
 
 

@@ -41,14 +41,22 @@ def compile_set(files: Sequence[Path] = ()) -> list[tuple[Path, list[str]]]:
 
 def compile_kernels(
     files: Sequence[Path] = (), say: Callable[[str], None] | None = None
-) -> float:
+) -> tuple[float, float]:
     """Compile every kernel :func:`compile_set` uses (waiting for a compile that holds the
-    lock), then write :data:`planner.jit.READY`. Returns the seconds it took."""
+    lock), then write :data:`planner.jit.READY`. Returns the seconds waited for the lock
+    and the seconds the set took after it."""
     folder = kernel_folder()
     folder.mkdir(parents=True, exist_ok=True)
     with open(folder / jit.LOCK, "a") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        return _compile_locked(folder, files, say)
+        t0 = time.perf_counter()
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:  # a background compile holds it
+            if say:
+                say(f"waiting for the background compile (log {folder / jit.LOG})")
+            fcntl.flock(lock, fcntl.LOCK_EX)
+        waited = time.perf_counter() - t0
+        return waited, _compile_locked(folder, files, say)
 
 
 def _compile_locked(
