@@ -20,14 +20,16 @@ The tier (``LDMSIM_JIT``):
   folder (``python -m sim.run.warmup``, its log ``compile.log`` beside them; one at a
   time, under ``compiling.lock``); each later run, in this process too (a batch), checks
   again, so a batch goes compiled the moment they are ready. A background compile that
-  failed (:data:`FAILED`) leaves the runs to compile in the foreground, as numba does.
+  failed (:data:`FAILED`), one that cannot be started, or :data:`MAX_ATTEMPTS` that died
+  without a word leave the runs to compile in the foreground, as numba does.
 - ``compiled``: always compiled; what is not cached compiles in the foreground on first
   use (``ldmsim compile`` and the benchmarks run so).
 - ``interpreted``: never compiled.
 
 A short run gains most: the smoke S-curve, 1,960 steps, runs interpreted in the time a
-compiled one takes to load its cached kernels. A 40 km run interpreted takes some 6 s
-against 1 s compiled; the background compile is ready long before a batch is done.
+compiled one takes to load its cached kernels (``bench/startup.py``: a first run 0.1-0.3 s
+beyond a warm one). A 40 km run interpreted takes some 6 s against 0.64 s compiled (the
+whole process); the background compile (15-30 s) is ready long before a batch is done.
 """
 
 from __future__ import annotations
