@@ -23,7 +23,8 @@ The tier (``LDMSIM_JIT``):
   failed (:data:`FAILED`), one that cannot be started, or :data:`MAX_ATTEMPTS` that died
   without a word leave the runs to compile in the foreground, as numba does.
 - ``compiled``: always compiled; what is not cached compiles in the foreground on first
-  use (``ldmsim compile`` and the benchmarks run so).
+  use (``ldmsim compile``, the benchmarks and the tests run so, and a sweep, a search
+  and ``evaluate`` where ``LDMSIM_JIT`` is unset: ``sim.cli.common.compile_notice``).
 - ``interpreted``: never compiled.
 
 A short run gains most: the smoke S-curve, 1,960 steps, runs interpreted in the time a

@@ -100,7 +100,7 @@ def _sweep(args: argparse.Namespace) -> int:
 
     scheduler_needs_dask(args)
     exp = expand(args.sweep, args.sets)
-    compile_notice(args)
+    compile_notice(args, batch=True)
     print(f"{exp.name}: {len(exp.runs)} runs over {exp.axes}")
     for values, reason in exp.invalid:
         print(f"  invalid, skipped: {values}: {reason}")
@@ -152,7 +152,7 @@ def _search(args: argparse.Namespace) -> int:
         from sim.config.errors import UserError
 
         raise UserError(f"--worst {args.worst}: allowed 0 to 1000")
-    compile_notice(args)
+    compile_notice(args, batch=True)
     budget = args.trials or spec.trials
     print(
         f"{spec.name}: {spec.objective.text()} over {[p.key for p in spec.space]}, "

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -149,13 +150,18 @@ def drive_and_road(args: argparse.Namespace, drive: Any = None) -> tuple[Any, An
 COMPILE_TICK = 5.0  # [s] at most this long without a line while the kernels compile
 
 
-def compile_notice(args: argparse.Namespace) -> None:
+def compile_notice(args: argparse.Namespace, batch: bool = False) -> None:
     """Decide the kernels' tier now (:func:`planner.jit.refresh`: a background compile, if
     one is needed, starts while the run loads) and say what a first run does: run
-    interpreted while they compile, or compile in the foreground."""
+    interpreted while they compile, or compile in the foreground. A ``batch`` (a sweep, a
+    search, the evaluation: many runs, most of them long) compiles in the foreground
+    where ``LDMSIM_JIT`` is unset: its interpreted runs would cost more than compiling
+    (its pool's processes inherit the choice)."""
     from planner import jit
     from sim.run.fast import kernels_cached
 
+    if batch and not os.environ.get("LDMSIM_JIT", "").strip():
+        os.environ["LDMSIM_JIT"] = "compiled"
     which = jit.refresh()
     if args.quiet:
         return

@@ -343,7 +343,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     from sim.study.evaluate import PluginPlanner, evaluate_population, evaluate_recorded
     from sim.study.scores import PRINTED, means, paper_means
 
-    compile_notice(args)
+    compile_notice(args, batch=True)
     plugin = PluginPlanner.read(args.planner) if args.planner else None
     if args.drive is not None:
         evaluation = evaluate_recorded(

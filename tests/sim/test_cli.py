@@ -420,3 +420,28 @@ def test_a_commands_help_ends_with_an_example_and_the_exit_codes(
         assert "exit codes:\n  0    done\n  1    a CI gate broke" in text
         assert "  5    check -k selected no scenario" in text
         assert "example:\n  ldmsim " in text and "(None:" not in text
+
+
+def test_a_batch_compiles_in_the_foreground_unless_ldmsim_jit_says_otherwise(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A sweep, a search and evaluate: many long runs, compiled first (their pools inherit
+    the tier); a run and check keep the auto tier; LDMSIM_JIT set is kept."""
+    import argparse
+    import os
+
+    from planner import jit
+    from sim.cli.common import compile_notice
+
+    quiet = argparse.Namespace(quiet=True)
+    monkeypatch.delenv("LDMSIM_JIT")
+    monkeypatch.setattr(jit, "kernel_folder", lambda: Path("/nonexistent/kernels"))
+    compile_notice(quiet)
+    assert "LDMSIM_JIT" not in os.environ
+    compile_notice(quiet, batch=True)
+    assert os.environ["LDMSIM_JIT"] == "compiled" and jit.tier() == "compiled"
+    monkeypatch.setenv("LDMSIM_JIT", "interpreted")
+    compile_notice(quiet, batch=True)
+    assert os.environ["LDMSIM_JIT"] == "interpreted" and jit.tier() == "interpreted"
+    monkeypatch.setenv("LDMSIM_JIT", "compiled")
+    jit.refresh()
