@@ -63,7 +63,7 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
-from typing import Literal, NamedTuple, Protocol
+from typing import ClassVar, Literal, NamedTuple, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -159,8 +159,17 @@ def to_internal(matrix: Sequence[Sequence[float]] | FloatArray, unit: str) -> Fl
 # -- offset models ------------------------------------------------------------------------
 
 
+#: the node positions given to an offset model that does not read them (``uses_positions``)
+NO_NODES: FloatArray = np.empty(0)
+NO_NODES.flags.writeable = False
+
+
 class OffsetModel(Protocol):
-    """Node offsets from the curvature inputs (and, for estimation, the node positions)."""
+    """Node offsets from the curvature inputs (and, for estimation, the node positions).
+
+    A model whose class says ``uses_positions = False`` is given no positions (empty
+    arrays) where the path does not need them either; one that does not say is given
+    them always."""
 
     def offsets(self, kappa: FloatArray, x: FloatArray, y: FloatArray) -> FloatArray:
         """Offsets [m, left +] at the nodes; ``x``, ``y``: the nodes on the mid-lane (world)."""
@@ -172,6 +181,7 @@ class LinearOffsets:
     """LDM, Eq. 7: ``delta = P kappa``; ``P`` in metres per (1/m)."""
 
     P: FloatArray
+    uses_positions: ClassVar[bool] = False
 
     def offsets(self, kappa: FloatArray, x: FloatArray, y: FloatArray) -> FloatArray:
         """``P @ kappa``."""
@@ -185,6 +195,7 @@ class ExtendedOffsets:
     P_left: FloatArray  # [m per 1/m]
     P_right: FloatArray  # [m per 1/m]
     straight: FloatArray  # [m]
+    uses_positions: ClassVar[bool] = False
 
     def offsets(self, kappa: FloatArray, x: FloatArray, y: FloatArray) -> FloatArray:
         """Left and right curvature through their own matrices, plus the constant."""
@@ -205,6 +216,7 @@ class ReferenceOffsets:
     """
 
     lookup: Callable[[FloatArray, FloatArray], FloatArray]
+    uses_positions: ClassVar[bool] = True
 
     def offsets(self, kappa: FloatArray, x: FloatArray, y: FloatArray) -> FloatArray:
         """The reference's offsets at the nodes."""
@@ -476,16 +488,22 @@ class LDMPlanner:
                 f"the last node at x = {geo.x[-1]:.1f} m is beyond the lane model's "
                 f"{lane.view_range:.1f} m"
             )
-        # nodes in the world frame, on the mid-lane
-        wx, wy = to_world(state.x, state.y, state.yaw, geo.x, geo.y)
+        # the first plan of a run has no path to continue: it continues the car's motion
+        # (its curvature) and reaches the offsets over the transition, as g2 does
+        first = previous is None and not zero_offsets
+        g2 = self.params.path == "g2" or first
+        build = self._g2 if g2 else self._g1
+        # the nodes in the world frame, on the mid-lane: for the g1 path, the record and
+        # an offset model that reads them (not made otherwise: 3 us of a 30 us replan)
+        reads = not zero_offsets and getattr(self.offset_model, "uses_positions", True)
+        if not g2 or self.record or reads:
+            wx, wy = to_world(state.x, state.y, state.yaw, geo.x, geo.y)
+        else:
+            wx = wy = NO_NODES
         if zero_offsets:
             delta = np.zeros_like(geo.x)
         else:
             delta = self._bounded(self.offset_model.offsets(geo.kappa, wx, wy), lane, geo)
-        # the first plan of a run has no path to continue: it continues the car's motion
-        # (its curvature) and reaches the offsets over the transition, as g2 does
-        first = previous is None and not zero_offsets
-        build = self._g2 if self.params.path == "g2" or first else self._g1
         planned = build(state, lane, geo, origin, delta, (wx, wy))
         if (
             self.params.offset_bound == "lane"

@@ -27,6 +27,8 @@ from planner.types import LaneModel, PlannedPath, PlanStep, VehicleState
 class ZeroOffsets:
     """The offset model of a planner that keeps to the mid-lane."""
 
+    uses_positions = False  # planner.ldm.OffsetModel
+
     def offsets(self, kappa: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """No offset at any node."""
         return np.zeros(np.shape(kappa))
