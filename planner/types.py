@@ -103,6 +103,15 @@ class VehicleState(NamedTuple):
     yaw_rate: float = 0.0  # [rad/s]
 
 
+def _search_fields(s: FloatArray) -> dict[str, Any]:
+    """A new path's search memo (empty) and mean sample spacing [m] of stations ``s``."""
+    return {
+        "memo": np.zeros(5),
+        "memo_segment": np.zeros(1, dtype=np.int64),
+        "spacing": max(float(s[-1]) / max(s.size - 1, 1), 1e-9),
+    }
+
+
 @dataclass(frozen=True)
 class PlannedPath:
     """A path in the world frame, sampled along its arc length."""
@@ -121,15 +130,18 @@ class PlannedPath:
     _rows: FloatArray | None = field(init=False, repr=False, compare=False, default=None)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "memo", np.zeros(5))
-        object.__setattr__(self, "memo_segment", np.zeros(1, dtype=np.int64))
-        object.__setattr__(self, "spacing", max(self.length / max(self.s.size - 1, 1), 1e-9))
+        self.__dict__.update(_search_fields(self.s))
 
     @classmethod
     def from_rows(cls, rows: FloatArray) -> PlannedPath:
-        """A path from one ``(5, n)`` array of rows ``s, x, y, heading, curvature``."""
-        path = cls(rows[0], rows[1], rows[2], rows[3], rows[4])
-        object.__setattr__(path, "_rows", rows)
+        """A path from one ``(5, n)`` array of rows ``s, x, y, heading, curvature`` (its
+        fields set at once, not through the frozen class's ``__init__``: a path a
+        replan)."""
+        path = object.__new__(cls)
+        path.__dict__.update(
+            s=rows[0], x=rows[1], y=rows[2], heading=rows[3], curvature=rows[4], _rows=rows,
+            **_search_fields(rows[0]),
+        )  # fmt: skip
         return path
 
     @property
