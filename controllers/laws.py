@@ -105,6 +105,11 @@ def lqr_law(
     return g_ff * kappa - fb, i
 
 
+#: each steering law's function, by its number (the loop's kernel of a law calls it:
+#: sim.run.fast.held_kernel)
+LAWS = {PURE_PURSUIT: pure_pursuit_law, STANLEY: stanley_law, LQR: lqr_law}
+
+
 @register_jitable
 def steer_law(
     law: int, ctl: FloatArray, x: float, y: float, yaw: float, v: float, vy: float,

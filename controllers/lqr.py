@@ -24,7 +24,6 @@ import hashlib
 import json
 import os
 from collections.abc import Callable
-from pathlib import Path
 from typing import Literal, Protocol
 
 import numpy as np
@@ -32,6 +31,7 @@ import numpy as np
 from controllers.base import PathTracker
 from controllers.laws import LQR as LQR_LAW
 from controllers.params import LQRParams
+from planner.defaults import cache_root
 from planner.types import KernelSpec
 
 ErrorModel = Literal["kinematic", "dynamic"]
@@ -121,8 +121,7 @@ def _on_disk(
 
     versions = tuple(version(name) for name in _DESIGN_LIBRARIES)
     digest = hashlib.sha256(repr((key, versions)).encode()).hexdigest()[:24]
-    root = Path(os.environ.get("LDMSIM_CACHE") or Path.home() / ".cache" / "ldmsim")
-    path = root / "lqr" / f"{digest}.json"
+    path = cache_root() / "lqr" / f"{digest}.json"
     try:
         kept = json.loads(path.read_text())
         return np.array(kept["K"], dtype=float), float(kept["g_ff"])

@@ -97,9 +97,7 @@ class Kernel:
         return type(self).__dict__["__call__"].__func__  # type: ignore[no-any-return]
 
     def _first(self, *args: Any) -> Any:
-        refresh()  # the first call of any kernel decides the tier
-        if self.call == self._first:  # decided before this kernel was made
-            self.call_with(self.compiled if tier() == "compiled" else self.py_func)
+        refresh()  # the first call of any kernel decides the tier, and sets every kernel's
         return self.call(*args)
 
     def __call__(self, *args: Any) -> Any:  # replaced in each kernel's own class
@@ -192,10 +190,10 @@ def _auto() -> str:
         return "compiled"
     if not _state["spawned"]:
         _state["spawned"] = True
-        if _attempts(folder) >= MAX_ATTEMPTS and not compiling(folder):
-            return "compiled"
-        if start_background(folder) is None and not compiling(folder):
-            return "compiled"  # it could not be started
+        if compiling(folder):  # another process's compile: interpreted until it is done
+            return "interpreted"
+        if _attempts(folder) >= MAX_ATTEMPTS or start_background(folder) is None:
+            return "compiled"  # the ones before died without a word, or it cannot start
     return "interpreted"
 
 
@@ -228,16 +226,20 @@ def compiling(folder: Path) -> bool:
     return False
 
 
+def kernels_cached() -> bool:
+    """Whether this source's kernel folder holds compiled kernels (a numba cache index);
+    if not, a compiled run compiles those it uses first (seconds, once)."""
+    return any(kernel_folder().rglob("*.nbi"))
+
+
 def log_path() -> Path:
     """The background compile's log (in this source's kernel folder)."""
     return kernel_folder() / LOG
 
 
 def start_background(folder: Path) -> Path | None:
-    """Start the background compile into ``folder`` unless one runs; its log, or None
-    (one runs, or it cannot be started: the caller compiles in the foreground)."""
-    if compiling(folder):
-        return None
+    """Start the background compile into ``folder``; its log, or None where it cannot be
+    started (the caller compiles in the foreground)."""
     root = str(Path(__file__).resolve().parents[1])  # the package, installed or not
     path = os.pathsep.join(filter(None, (root, os.environ.get("PYTHONPATH"))))
     env = {**os.environ, "LDMSIM_JIT": "compiled", "PYTHONPATH": path}

@@ -24,6 +24,8 @@ import sys
 from importlib.metadata import version
 from pathlib import Path
 
+from planner.defaults import cache_root
+
 ROOT = Path(__file__).resolve().parents[1]
 SOURCES = ("planner", "controllers", "sim/config", "sim/world", "sim/run")
 
@@ -45,14 +47,18 @@ def source_hash() -> str:
     return h.hexdigest()[:16]
 
 
-def kernel_folder() -> Path:
-    """The folder of this source's compiled kernels."""
-    base = (
+def _base() -> str:
+    """The folder the kernel folders are kept in (a child process inherits it)."""
+    return (
         os.environ.get("LDMSIM_NUMBA_BASE")
         or os.environ.get("NUMBA_CACHE_DIR")
-        or str(Path(os.environ.get("LDMSIM_CACHE", Path.home() / ".cache" / "ldmsim")) / "numba")
+        or str(cache_root() / "numba")
     )
-    return Path(base) / source_hash()
+
+
+def kernel_folder() -> Path:
+    """The folder of this source's compiled kernels."""
+    return Path(_base()) / source_hash()
 
 
 def steer() -> None:
@@ -60,11 +66,7 @@ def steer() -> None:
     (``LDMSIM_NUMBA_BASE``), the key recomputed in each (a child may run other source);
     where numba is imported already, its config is set too (before ldmsim's kernels are
     defined, which read it)."""
-    base = (
-        os.environ.get("LDMSIM_NUMBA_BASE")
-        or os.environ.get("NUMBA_CACHE_DIR")
-        or str(Path(os.environ.get("LDMSIM_CACHE", Path.home() / ".cache" / "ldmsim")) / "numba")
-    )
+    base = _base()
     os.environ["LDMSIM_NUMBA_BASE"] = base
     folder = str(Path(base) / source_hash())
     os.environ["NUMBA_CACHE_DIR"] = folder

@@ -87,7 +87,7 @@ def test_no_kernel_rounds_as_only_python_does() -> None:
     files = ["planner/kernels.py", "sim/world/polyline.py", "sim/world/sensor.py",
              "sim/world/vehicle.py", "sim/run/fast.py", "sim/run/step.py",
              "sim/run/loop.py", "sim/run/plugins.py", "controllers/laws.py"]  # fmt: skip
-    bad = []
+    bad, read = [], 0
     for name in files:
         tree = ast.parse((ROOT / name).read_text())
         kernels = {c.args[0].id for c in ast.walk(tree) if isinstance(c, ast.Call)
@@ -101,6 +101,7 @@ def test_no_kernel_rounds_as_only_python_does() -> None:
             if not (marks & {"kernel", "register_jitable"} or fn.name in kernels
                     or fn.name == "advance_held"):  # fmt: skip
                 continue
+            read += 1
             for node in ast.walk(fn):
                 pow_int = (isinstance(node, ast.BinOp) and isinstance(node.op, ast.Pow)
                            and isinstance(node.right, ast.Constant)
@@ -109,7 +110,7 @@ def test_no_kernel_rounds_as_only_python_does() -> None:
                     getattr(node.value, "id", "") == "math")
                 if pow_int or hyp:
                     bad.append(f"{name}:{node.lineno} in {fn.name}")
-    assert kernels is not None and not bad, bad
+    assert read >= 45 and not bad, (read, bad)  # the 52 kernel functions read, none rounds so
 
 
 def test_the_tier_follows_ldmsim_jit_and_the_ready_marker(

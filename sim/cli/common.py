@@ -158,7 +158,6 @@ def compile_notice(args: argparse.Namespace, batch: bool = False) -> None:
     where ``LDMSIM_JIT`` is unset: its interpreted runs would cost more than compiling
     (its pool's processes inherit the choice)."""
     from planner import jit
-    from sim.run.fast import kernels_cached
 
     if batch and not os.environ.get("LDMSIM_JIT", "").strip():
         os.environ["LDMSIM_JIT"] = "compiled"
@@ -173,7 +172,7 @@ def compile_notice(args: argparse.Namespace, batch: bool = False) -> None:
             "waits for them",
             file=sys.stderr,
         )
-    elif which == "compiled" and not kernels_cached():
+    elif which == "compiled" and not jit.kernels_cached():
         print(
             "ldmsim: compiling the simulation kernels for this machine (once, seconds)",
             file=sys.stderr,

@@ -28,6 +28,7 @@ from dataclasses import asdict, fields
 from pathlib import Path
 from typing import Any
 
+from planner import defaults
 from sim.config import map_meta
 from sim.mapbuild.recipe import Recipe
 
@@ -75,8 +76,7 @@ def on_generated_road(scenario: dict[str, Any], recipe: Recipe) -> dict[str, Any
 
 def cache_root() -> Path:
     """Where generated roads are kept (one folder per recipe key)."""
-    base = Path(os.environ.get("LDMSIM_CACHE", Path.home() / ".cache" / "ldmsim"))
-    return base / "roads"
+    return defaults.cache_root() / "roads"
 
 
 def cached_road(recipe: Recipe) -> Path:

@@ -10,7 +10,7 @@ scenario both ways):
 
 1. record the state; locate the rear axle on the path (:func:`planner.kernels.locate_py`,
    through the path's one-query memo);
-2. the controller's law (:data:`LAWS`, the law's number and parameters from the
+2. the controller's law (:data:`controllers.laws.LAWS`, the law's number and parameters from the
    controller's :class:`planner.types.KernelSpec`) and the speed law
    (:func:`controllers.laws.speed_law`);
 3. the grip the step asks of the road (:func:`sim.world.vehicle.kinematic_grip` or
@@ -55,9 +55,7 @@ from __future__ import annotations
 
 import functools
 import math
-import os
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -65,15 +63,7 @@ from numba.extending import register_jitable
 from numpy.typing import NDArray
 
 from controllers.base import Controller
-from controllers.laws import (
-    LQR,
-    PURE_PURSUIT,
-    STANLEY,
-    lqr_law,
-    pure_pursuit_law,
-    speed_law,
-    stanley_law,
-)
+from controllers.laws import LAWS, speed_law
 from planner.jit import kernel, refresh, tier
 from planner.kernels import locate_py
 from planner.types import KernelSpec, LaneModel, PlannedPath, Planner, VehicleState
@@ -148,10 +138,6 @@ def _step_dynamic(
 #: an interpreted run checks every this many kernel calls whether the compiled kernels
 #: are ready (planner.jit.refresh: one file check; the two tiers give the same numbers)
 RECHECK_EVERY = 64
-#: each steering law's function, by its number (controllers.laws)
-LAWS: dict[int, Callable[..., tuple[float, int]]] = {
-    PURE_PURSUIT: pure_pursuit_law, STANLEY: stanley_law, LQR: lqr_law
-}  # fmt: skip
 #: each built-in model's record, grip demand and step, by its number (sim.world.vehicle)
 MODELS: dict[int, tuple[Callable[..., Any], ...]] = {
     KINEMATIC_KIND: (register_jitable(_record_kinematic), kinematic_grip,
@@ -163,7 +149,7 @@ MODELS: dict[int, tuple[Callable[..., Any], ...]] = {
 
 @functools.cache
 def held_kernel(law: int, model: int) -> Callable[..., tuple[int, int, float]]:
-    """The held-path loop of one steering law and one model (:data:`LAWS`,
+    """The held-path loop of one steering law and one model (:data:`controllers.laws.LAWS`,
     :data:`MODELS`), a kernel compiled on first use and cached: a run compiles only the law
     and the model it drives (one kernel of every law and model inlined took 7 s).
 
@@ -278,16 +264,6 @@ def check_lane(
     code = road_check(s, d, stop, half, check[0], check[1] > 0.5, right_edge, check[2])
     check[2] = max(check[2], s)
     return code
-
-
-def kernels_cached() -> bool:
-    """Whether this machine has compiled kernels of this source cached (numba's cache
-    folder, :func:`planner.numba_cache.kernel_folder`, holds an index); if not, the first
-    run compiles those it uses (seconds, once)."""
-    folder = os.environ.get("NUMBA_CACHE_DIR")
-    if not folder:
-        return True
-    return any(Path(folder).rglob("*.nbi"))
 
 
 def defines_together(part: object, method: str, companion: str) -> bool:

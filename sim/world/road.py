@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from planner.defaults import cache_root
 from sim.config import map_meta
 from sim.config.drive_file import Drive
 from sim.config.errors import AlignmentError, DriveError, RoadError
@@ -96,10 +97,6 @@ def _freeze(obj: Any) -> None:
             value.flags.writeable = False
         elif hasattr(value, "__dataclass_fields__"):
             _freeze(value)
-
-
-def _cache_dir() -> Path:
-    return Path(os.environ.get("LDMSIM_CACHE", Path.home() / ".cache" / "ldmsim"))
 
 
 @dataclass(frozen=True)
@@ -281,7 +278,7 @@ class Road:
             if align_path is not None:
                 digest.update(align_path.read_bytes())
         key = digest.hexdigest()[:24]
-        cache_file = _cache_dir() / f"{key}.npz"
+        cache_file = cache_root() / f"{key}.npz"
         if cache and cache_file.is_file():
             try:
                 return cls._from_npz(cache_file, direction, str(path))

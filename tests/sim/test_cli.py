@@ -141,11 +141,10 @@ def test_ctrl_c_inside_compiled_code_is_an_interrupt_and_other_system_errors_are
 def test_a_run_that_must_compile_the_kernels_first_says_so_unless_quiet(
     monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], tmp_path: Path
 ) -> None:
-    import sim.run.fast as fast
     from planner import jit
     from sim.cli import main
 
-    monkeypatch.setattr(fast, "kernels_cached", lambda: False)
+    monkeypatch.setattr(jit, "kernels_cached", lambda: False)
     monkeypatch.setenv("LDMSIM_JIT", "compiled")  # the foreground compile's notice
     smoke = ROOT / "scenarios" / "smoke" / "s_curve_midlane_pure_pursuit.toml"
     assert main(["run", str(smoke), "-o", str(tmp_path / "a")]) == 0
