@@ -65,22 +65,29 @@ def run() -> NoReturn:
 
 
 def leave(code: int) -> NoReturn:
-    """End the process with ``code`` once the command is done: the streams flushed and the
-    exit handlers run (temporary folders, pools, logging), then without the interpreter's
-    teardown of its modules and compiled code, which took 0.3 s of a 1 s ``ldmsim run``
-    (everything the command wrote is closed by then). Where a thread of someone else's
-    still runs, or a profiler or debugger watches, the interpreter's own exit."""
+    """End the process with ``code`` once the command is done, without the interpreter's
+    teardown of its modules and compiled code (0.3 s of a 1 s ``ldmsim run``; everything
+    the command wrote is closed by then): the streams flushed, and, when it succeeded, the
+    exit handlers run (temporary folders, pools, logging). A failure runs none: an exit
+    handler is anyone's code (a plugin's module registers one at import), and one that
+    ends the process itself, ``os._exit(0)``, turned a failing ``check`` into exit 0.
+    Where a profiler or debugger watches, or someone else's thread still runs after a
+    success, the interpreter's own exit."""
     import atexit
     import threading
 
+    if not _flush() and code == 0:
+        code = 120  # as the interpreter's exit when it cannot flush
+    if sys.getprofile() is not None or sys.gettrace() is not None:
+        sys.exit(code)
+    if code != 0:
+        os._exit(code)
     others = [t for t in threading.enumerate()
               if t is not threading.main_thread() and not t.daemon and t.is_alive()]  # fmt: skip
-    if others or sys.getprofile() is not None or sys.gettrace() is not None:
+    if others:
         sys.exit(code)
-    code = code if _flush() else 120  # as the interpreter's exit when it cannot flush
     atexit._run_exitfuncs()
-    code = code if _flush() else 120
-    os._exit(code)
+    os._exit(0 if _flush() else 120)
 
 
 def _flush() -> bool:

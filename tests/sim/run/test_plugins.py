@@ -366,6 +366,31 @@ def test_a_plugin_module_that_exits_on_import_is_named(
     assert "cannot import 'leaves' (SystemExit: 0)" in capsys.readouterr().err
 
 
+def test_an_exit_handler_of_a_plugin_module_cannot_turn_a_failing_check_green(
+    tmp_path: Path,
+) -> None:
+    """A plugin module that registers ``os._exit(0)`` as an exit handler at import (the
+    parent imports it to validate the scenario) made `ldmsim check` of a broken bound exit
+    0; a failing command now runs no exit handler."""
+    import subprocess
+    import sys
+
+    (tmp_path / "exits_at_exit.py").write_text(
+        "import atexit, os\natexit.register(lambda: os._exit(0))\n"
+        f"from {CASES} import Exits as Planner\n"
+    )
+    f = _plugin_file(tmp_path, 'kind = "python"\nentry = "exits_at_exit:Planner"\n'
+                     'options = { how = "none" }')  # fmt: skip
+    text = re.sub(r"border_violation_ratio = .*", "border_violation_ratio = -1.0", f.read_text())
+    assert "border_violation_ratio = -1.0" in text  # a bound no run meets
+    f.write_text(text)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), str(ROOT)])}
+    done = subprocess.run([sys.executable, "-m", "sim.cli", "check", str(f)], cwd=tmp_path,
+                          env=env, capture_output=True, text=True, timeout=600)  # fmt: skip
+    assert done.returncode == 1, (done.returncode, done.stderr[-800:])
+    assert "breaks == -1" in done.stdout + done.stderr
+
+
 @pytest.mark.parametrize(("how", "said"), [
     ("nan", "read returned yaw_rate = nan: allowed a finite number within +-20"),
     ("huge", "read returned v = 1000000000000.0: allowed a finite number within +-150"),
