@@ -28,19 +28,14 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from bench import machine, write_json
+from bench import least, machine, write_json
 
 ROOT = Path(__file__).resolve().parents[1]
 M62 = ROOT / "scenarios" / "m62_midlane_pure_pursuit.toml"
 
 
-def least(f: Callable[[], Any], repeat: int) -> float:
-    best = float("inf")
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        f()
-        best = min(best, time.perf_counter() - t0)
-    return best
+def least_s(f: Callable[[], Any], repeat: int) -> float:
+    return least(f, repeat)[0]
 
 
 def cli(*argv: str) -> float:
@@ -65,23 +60,23 @@ def main() -> None:
         assert ldmsim(["-q", "run", str(M62), "-o", str(run)]) == 0
         xml = t / "m62.xml"
         out: dict[str, Any] = {"machine": machine(), "road_km": 40.0}
-        out["commonroad_export_scenario_s"] = least(
+        out["commonroad_export_scenario_s"] = least_s(
             lambda: export_commonroad(M62, xml, force=True), args.repeat
         )
         nets: list[Path] = []
-        out["commonroad_import_s"] = least(
+        out["commonroad_import_s"] = least_s(
             lambda: nets.append(import_commonroad(xml, t / "back", force=True).net), args.repeat
         )
         t0 = time.perf_counter()
         Road.from_net(nets[-1], cache=False)
         out["first_road_read_s"] = time.perf_counter() - t0
-        out["commonroad_export_run_s"] = least(
+        out["commonroad_export_run_s"] = least_s(
             lambda: export_commonroad(run, t / "run.xml", force=True), args.repeat
         )
-        out["openscenario_export_scenario_s"] = least(
+        out["openscenario_export_scenario_s"] = least_s(
             lambda: export_openscenario(M62, t / "xosc", force=True), args.repeat
         )
-        out["openscenario_export_run_s"] = least(
+        out["openscenario_export_run_s"] = least_s(
             lambda: export_openscenario(run, t / "xosc_run", force=True), args.repeat
         )
         out["cli_export_commonroad_s"] = cli(

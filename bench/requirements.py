@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from bench import machine, write_json
+from bench import least, machine, write_json
 
 ROOT = Path(__file__).resolve().parents[1]
 M62 = ROOT / "scenarios" / "m62_midlane_pure_pursuit.toml"
@@ -34,15 +34,6 @@ FIVE = {
     "corridor": "always (planned_border_distance >= 0)",
     "calm": "always ((abs(lateral_accel) <= 2.5) or (abs(curvature) > 0.004))",
 }
-
-
-def least(f: Any, repeat: int) -> tuple[float, Any]:
-    best, out = float("inf"), None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = f()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
 
 
 def main() -> None:
@@ -76,9 +67,9 @@ def main() -> None:
         rtamt = None
     if rtamt is not None:
         dt = run.result.dt
+        names = sorted(set(signals))
+        sig = {k: np.asarray(v[:n], dtype=float) for k, v in signals.items()}
         for name, text in FIVE.items():
-            names = sorted(set(signals))
-            sig = {k: np.asarray(v[:n], dtype=float) for k, v in signals.items()}
             t_ours, ours = least(
                 lambda f=formulas[name], sig=sig: robustness(f, sig, dt, n), args.repeat
             )

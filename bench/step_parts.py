@@ -22,7 +22,7 @@ from typing import Any
 import numba
 import numpy as np
 
-from bench import machine, write_json
+from bench import least, machine, write_json
 from controllers.laws import pure_pursuit_law, speed_law
 from planner.kernels import locate_py
 from sim.config import scenario as scenario_io
@@ -86,15 +86,6 @@ def _replay(
     return acc
 
 
-def _best(f: Any, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        f()
-        times.append(time.perf_counter() - t0)
-    return min(times)
-
-
 def main() -> None:
     """Run the benchmark and write its JSON."""
     parser = argparse.ArgumentParser(description=__doc__)
@@ -148,9 +139,9 @@ def main() -> None:
               fp.a_grid, fp.centre, fp.ds, fp.lane, out)  # fmt: skip
     for part in range(-1, len(PARTS)):
         _replay(part, *inputs)  # compiled once
-    empty = _best(lambda: _replay(-1, *inputs), args.repeat)
-    parts = {name: max(_best(lambda i=i: _replay(i, *inputs), args.repeat) - empty, 0.0) * 1e9 / n
-             for i, name in enumerate(PARTS)}  # fmt: skip
+    empty = least(lambda: _replay(-1, *inputs), args.repeat)[0]
+    parts = {name: max(least(lambda i=i: _replay(i, *inputs), args.repeat)[0] - empty, 0.0)
+             * 1e9 / n for i, name in enumerate(PARTS)}  # fmt: skip
     replans = int(np.sum(rec.new[:n]))
     loop_s, kernel_total = statistics.median(loops), statistics.median(kernels)
     write_json(args.output, {

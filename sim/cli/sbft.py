@@ -68,7 +68,7 @@ def _options(args: argparse.Namespace) -> Any:
 
     return Options(
         time_budget=getattr(args, "time_budget", None),
-        test_budget=getattr(args, "test_budget", None) if hasattr(args, "test_budget") else 1,
+        test_budget=getattr(args, "test_budget", 1),
         map_size=args.map_size, oob_tolerance=args.oob_tolerance,
         speed_limit=args.speed_limit, scenario=args.scenario, seed=getattr(args, "seed", None),
     )  # fmt: skip

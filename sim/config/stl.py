@@ -202,7 +202,7 @@ def parse(text: str) -> Formula:
 def _parse(text: str) -> Formula:
     from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput
 
-    if not isinstance(text, str) or not text.strip():
+    if not text.strip():  # parse() let only strings through
         raise FormulaError("empty: a formula is needed, e.g. 'always (border_distance >= 0)'")
     if len(text) > MAX_LENGTH:
         raise FormulaError(f"{len(text)} characters: at most {MAX_LENGTH}")

@@ -221,8 +221,7 @@ def _caption(name: str) -> str:
                 "line for each value of the other axes (its legend).")  # fmt: skip
     if name.startswith("heatmap_"):
         metric = name[8:-4]
-        what = BY_KEY[metric].stored_heading if metric in BY_KEY else metric
-        return f"{what} over each pair of the three node distances."
+        return f"{_headings(metric)} over each pair of the three node distances."
     return name
 
 

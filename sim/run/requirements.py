@@ -91,26 +91,9 @@ def _future(v: FloatArray, lo: int, hi: int | None, least: bool) -> FloatArray:
 
 
 def _past(v: FloatArray, lo: int, hi: int | None, least: bool) -> FloatArray:
-    """min (``least``) or max of ``v`` over ``[t-hi, t-lo]`` cut to the trace."""
-    n = v.size
-    empty = math.inf if least else -math.inf
-    pick = np.minimum if least else np.maximum
-    if hi is None:  # from the start
-        prefix = pick.accumulate(v)
-        out = np.full(n, empty)
-        if lo < n:
-            out[lo:] = prefix[: n - lo]
-        return out
-    from scipy.ndimage import maximum_filter1d, minimum_filter1d
-
-    w = hi - lo + 1
-    pad = np.concatenate([np.full(w, empty), v])
-    filt = minimum_filter1d if least else maximum_filter1d
-    g = filt(pad, size=w, origin=(w - 1) // 2, mode="constant", cval=empty)[w:]  # (i-w, i]
-    out = np.full(n, empty)
-    if lo < n:
-        out[lo:] = g[: n - lo]
-    return out
+    """min (``least``) or max of ``v`` over ``[t-hi, t-lo]`` cut to the trace: the future's
+    window on the reversed trace."""
+    return _future(v[::-1], lo, hi, least)[::-1]
 
 
 def _until(f: FloatArray, g: FloatArray, lo: int, hi: int | None) -> FloatArray:
@@ -138,27 +121,8 @@ def _until(f: FloatArray, g: FloatArray, lo: int, hi: int | None) -> FloatArray:
 
 
 def _since(f: FloatArray, g: FloatArray, lo: int, hi: int | None) -> FloatArray:
-    n = f.size
-    if hi is None and lo == 0:  # out[t] = max(g[t], min(f[t], out[t-1]))
-        out = np.empty(n)
-        prev = -math.inf
-        for t in range(n):
-            prev = max(g[t], min(f[t], prev))
-            out[t] = prev
-        return out
-    last = n - 1 if hi is None else hi
-    best = np.full(n, -math.inf)
-    run = np.full(n, math.inf)  # min f over (t-k, t]
-    for k in range(0, min(last, n - 1) + 1):
-        if k > 0:
-            shifted = np.full(n, math.inf)
-            shifted[k - 1 :] = f[: n - k + 1]
-            run = np.minimum(run, shifted)
-        if k >= lo:
-            cand = np.full(n, -math.inf)
-            cand[k:] = np.minimum(g[: n - k], run[k:])
-            best = np.maximum(best, cand)
-    return best
+    """``f since[lo, hi] g``: ``until`` on the reversed traces."""
+    return _until(f[::-1], g[::-1], lo, hi)[::-1]
 
 
 def robustness(f: Formula, sig: dict[str, FloatArray], dt: float, n: int) -> FloatArray:
