@@ -210,7 +210,7 @@ class G1Fitter:
         except RuntimeError as exc:
             return FitFailure(f"no G1 clothoid: {str(exc).splitlines()[-1].strip()}")
         k0, dk, length = c.KappaStart(), c.dk(), c.length()
-        if not (length > 0.0 and abs(k0) < math.inf and abs(dk) < math.inf):
+        if not (length > 0.0 and -math.inf < k0 < math.inf and -math.inf < dk < math.inf):
             return FitFailure("no finite G1 clothoid")
         if length > self.max_stretch * chord:
             return FitFailure(

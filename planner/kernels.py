@@ -405,6 +405,26 @@ def locate_py(
 
 
 @register_jitable
+def origin_on_path_py(
+    rows: FloatArray, x: float, y: float, yaw: float, hint: int, memo: FloatArray,
+    mi: NDArray[np.int64],
+) -> tuple[float, float, float, float, float, float]:  # fmt: skip
+    """The point of a path (``rows``: ``s, x, y, heading, curvature``) abreast ``(x, y)``
+    (:func:`locate_py` from segment ``hint``) in the frame of the car at ``(x, y, yaw)``
+    (:func:`planner.types.to_frame`'s arithmetic), and its curvature, with the headings
+    of its segment's ends and the fraction along it: ``(ox, oy, h0, h1, t, kappa)`` (the
+    heading between them is the caller's: ``math.remainder`` has no compiled form)."""
+    px, py, ph, pk = rows[1], rows[2], rows[3], rows[4]
+    i, t, _ = locate_py(px, py, x, y, hint, memo, mi)
+    qx = px[i] + t * (px[i + 1] - px[i])
+    qy = py[i] + t * (py[i + 1] - py[i])
+    kappa = pk[i] + t * (pk[i + 1] - pk[i])
+    c, s = math.cos(yaw), math.sin(yaw)
+    dx, dy = qx - x, qy - y
+    return c * dx + s * dy, c * dy - s * dx, ph[i], ph[i + 1], t, kappa
+
+
+@register_jitable
 def point_at_distance_py(
     px: FloatArray, py: FloatArray, spacing: float, x: float, y: float, start: int, dist: float
 ) -> tuple[float, float]:
@@ -466,6 +486,8 @@ _jit = kernel  # planner.jit: compiled, or interpreted on a machine not compiled
 body_clearance_kernel: Callable[..., float] = _jit(body_clearance_py)
 #: compiled :func:`locate_py`
 locate: Callable[..., tuple[int, float, float]] = _jit(locate_py)
+#: compiled :func:`origin_on_path_py`
+origin_on_path: Callable[..., tuple[float, ...]] = _jit(origin_on_path_py)
 #: compiled :func:`point_at_distance_py`
 point_at_distance: Callable[..., tuple[float, float]] = _jit(point_at_distance_py)
 #: compiled :func:`lane_bound_py`

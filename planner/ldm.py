@@ -70,7 +70,13 @@ from numpy.typing import NDArray
 
 from planner.clothoid import FitFailure, G1Fitter
 from planner.errors import PlannerConfigError
-from planner.kernels import body_clearance_kernel, g2_rows, lane_bound, lane_nodes
+from planner.kernels import (
+    body_clearance_kernel,
+    g2_rows,
+    lane_bound,
+    lane_nodes,
+    origin_on_path,
+)
 from planner.kernels import sample_chain as sample_rows
 from planner.params import MIN_NODE_GAP, LDMParams
 from planner.types import (
@@ -79,7 +85,6 @@ from planner.types import (
     PlanStep,
     VehicleState,
     poly_eval,
-    to_frame,
     to_world,
 )
 
@@ -169,7 +174,8 @@ class OffsetModel(Protocol):
 
     A model whose class says ``uses_positions = False`` is given no positions (empty
     arrays) where the path does not need them either; one that does not say is given
-    them always."""
+    them always. One that says ``no_offsets = True`` (the mid-lane's) is not asked: its
+    offsets are zero, within any bound."""
 
     def offsets(self, kappa: FloatArray, x: FloatArray, y: FloatArray) -> FloatArray:
         """Offsets [m, left +] at the nodes; ``x``, ``y``: the nodes on the mid-lane (world)."""
@@ -438,13 +444,11 @@ class LDMPlanner:
         car, or the car itself (curvature from its yaw rate) when there is no path."""
         if path is None:
             return 0.0, 0.0, 0.0, state.yaw_rate / max(state.v, 0.1)
-        i, t, _ = path.locate(state.x, state.y, self._hint if path is self._path else 0)
-        px = float(path.x[i]) + t * float(path.x[i + 1] - path.x[i])
-        py = float(path.y[i]) + t * float(path.y[i + 1] - path.y[i])
-        h0, h1 = float(path.heading[i]), float(path.heading[i + 1])
+        hint = self._hint if path is self._path else 0
+        ox, oy, h0, h1, t, kappa = origin_on_path(
+            path.rows, state.x, state.y, state.yaw, hint, path.memo, path.memo_segment
+        )
         heading = h0 + t * math.remainder(h1 - h0, 2.0 * math.pi)
-        kappa = float(path.curvature[i]) + t * float(path.curvature[i + 1] - path.curvature[i])
-        ox, oy = to_frame(state.x, state.y, state.yaw, px, py)
         return ox, oy, math.remainder(heading - state.yaw, 2 * math.pi), kappa
 
     def _bounded(self, raw: FloatArray, lane: LaneModel, geo: LaneGeometry) -> FloatArray:
@@ -493,14 +497,14 @@ class LDMPlanner:
         first = previous is None and not zero_offsets
         g2 = self.params.path == "g2" or first
         build = self._g2 if g2 else self._g1
-        # the nodes in the world frame, on the mid-lane: for the g1 path, the record and
-        # an offset model that reads them (not made otherwise: 3 us of a 30 us replan)
+        # the nodes in the world frame, on the mid-lane: for the record and an offset model
+        # that reads them (not made otherwise: 3 us of a 30 us replan; g1 places its own)
         reads = not zero_offsets and getattr(self.offset_model, "uses_positions", True)
-        if not g2 or self.record or reads:
+        if self.record or reads:
             wx, wy = to_world(state.x, state.y, state.yaw, geo.x, geo.y)
         else:
             wx = wy = NO_NODES
-        if zero_offsets:
+        if zero_offsets or getattr(self.offset_model, "no_offsets", False):
             delta = np.zeros_like(geo.x)
         else:
             delta = self._bounded(self.offset_model.offsets(geo.kappa, wx, wy), lane, geo)
@@ -617,18 +621,20 @@ class LDMPlanner:
         delta: FloatArray,
         world: tuple[FloatArray, FloatArray],
     ) -> PlannedPath | FitFailure:
-        """The paper's path: a chain of G1 clothoids through the offset nodes (``world``:
-        the nodes on the mid-lane in the world frame)."""
+        """The paper's path: a chain of G1 clothoids through the offset nodes."""
         ox, oy, oth, _ = origin
-        wx, wy = world
-        # fitted directly in the world frame (plain floats: N is small and each numpy call
-        # would cost more than the arithmetic)
-        x0, y0 = to_world(state.x, state.y, state.yaw, ox, oy)
-        headings = [state.yaw + h for h in geo.heading.tolist()]
+        # fitted directly in the world frame, the nodes placed there as to_world places
+        # them (plain floats: N is small and each numpy call would cost more than the
+        # arithmetic; ``world`` is not read: it may be NO_NODES)
+        yaw = state.yaw
+        x0, y0 = to_world(state.x, state.y, yaw, ox, oy)
+        c, s = math.cos(yaw), math.sin(yaw)
+        headings = [yaw + h for h in geo.heading.tolist()]
         xs, ys = [], []
-        for xi, yi, h, di in zip(wx.tolist(), wy.tolist(), headings, delta.tolist(), strict=True):
-            xs.append(xi - math.sin(h) * di)
-            ys.append(yi + math.cos(h) * di)
+        nodes = zip(geo.x.tolist(), geo.y.tolist(), headings, delta.tolist(), strict=True)
+        for xv, yv, h, di in nodes:
+            xs.append(state.x + c * xv - s * yv - math.sin(h) * di)
+            ys.append(state.y + s * xv + c * yv + math.cos(h) * di)
         segments = self._fitter.fit_chain(x0, y0, state.yaw + oth, xs, ys, headings)
         if isinstance(segments, FitFailure):
             return segments

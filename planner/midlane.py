@@ -28,6 +28,7 @@ class ZeroOffsets:
     """The offset model of a planner that keeps to the mid-lane."""
 
     uses_positions = False  # planner.ldm.OffsetModel
+    no_offsets = True  # planner.ldm.OffsetModel: zero whatever the bound
 
     def offsets(self, kappa: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """No offset at any node."""

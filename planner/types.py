@@ -82,6 +82,21 @@ class LaneModel:
     # the speed the car will have ahead (its longitudinal controller's); None: unknown
     speed_ahead: SpeedAhead | None = None
 
+    @classmethod
+    def measured(
+        cls, mid: FloatArray, left: FloatArray, right: FloatArray, view_range: float,
+        residual: FloatArray, k: int, preview: FloatArray | None,
+        speed_ahead: SpeedAhead | None,
+    ) -> LaneModel:  # fmt: skip
+        """A fresh measurement (not held, no oncoming vehicle), its fields set at once (not
+        through the frozen class's ``__init__``: the camera makes one every replan)."""
+        model = object.__new__(cls)
+        model.__dict__.update(
+            mid=mid, left=left, right=right, view_range=view_range, residual=residual, k=k,
+            held=False, oncoming=False, preview=preview, speed_ahead=speed_ahead,
+        )  # fmt: skip
+        return model
+
     @property
     def width(self) -> float:
         """Lane width at the rear axle [m]."""
@@ -103,13 +118,10 @@ class VehicleState(NamedTuple):
     yaw_rate: float = 0.0  # [rad/s]
 
 
-def _search_fields(s: FloatArray) -> dict[str, Any]:
-    """A new path's search memo (empty) and mean sample spacing [m] of stations ``s``."""
-    return {
-        "memo": np.zeros(5),
-        "memo_segment": np.zeros(1, dtype=np.int64),
-        "spacing": max(float(s[-1]) / max(s.size - 1, 1), 1e-9),
-    }
+def _spacing(s: FloatArray) -> float:
+    """The mean sample spacing [m] of a path's stations ``s``."""
+    n = s.size
+    return max(float(s[n - 1]) / max(n - 1, 1), 1e-9)
 
 
 @dataclass(frozen=True)
@@ -130,7 +142,9 @@ class PlannedPath:
     _rows: FloatArray | None = field(init=False, repr=False, compare=False, default=None)
 
     def __post_init__(self) -> None:
-        self.__dict__.update(_search_fields(self.s))
+        self.__dict__.update(
+            memo=np.zeros(5), memo_segment=np.zeros(1, dtype=np.int64), spacing=_spacing(self.s)
+        )
 
     @classmethod
     def from_rows(cls, rows: FloatArray) -> PlannedPath:
@@ -138,9 +152,10 @@ class PlannedPath:
         fields set at once, not through the frozen class's ``__init__``: a path a
         replan)."""
         path = object.__new__(cls)
+        s = rows[0]
         path.__dict__.update(
-            s=rows[0], x=rows[1], y=rows[2], heading=rows[3], curvature=rows[4], _rows=rows,
-            **_search_fields(rows[0]),
+            s=s, x=rows[1], y=rows[2], heading=rows[3], curvature=rows[4], _rows=rows,
+            memo=np.zeros(5), memo_segment=np.zeros(1, dtype=np.int64), spacing=_spacing(s),
         )  # fmt: skip
         return path
 

@@ -135,19 +135,16 @@ class LaneSensor:
 
         # where the car is on the road, the mid, left and right line points (3, n) in the
         # vehicle frame and their cubics, in one compiled call
-        def camera(
-            hint: float,
-        ) -> tuple[bool, float, np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
-            return _camera(
+        found, s0, xv, yv, coef, rms, worst = _camera(
+            line.x, line.y, line.nx, line.ny, line.ds, self._halves, self._s_hint, self._count,
+            self._stride, state.x, state.y, state.yaw, self._weights_row, view,
+        )  # fmt: skip
+        if not found:  # far from the hint: the road's tree search, then again from there
+            hint = line.locate_near(state.x, state.y, self._s_hint)[0]
+            found, s0, xv, yv, coef, rms, worst = _camera(
                 line.x, line.y, line.nx, line.ny, line.ds, self._halves, hint, self._count,
                 self._stride, state.x, state.y, state.yaw, self._weights_row, view,
             )  # fmt: skip
-
-        found, s0, xv, yv, coef, rms, worst = camera(self._s_hint)
-        if not found:  # far from the hint: the road's tree search, then again from there
-            found, s0, xv, yv, coef, rms, worst = camera(
-                line.locate_near(state.x, state.y, self._s_hint)[0]
-            )
         self._s_hint = s0
         n = xv.shape[1]
         weights = self._weights[:n]
@@ -169,9 +166,7 @@ class LaneSensor:
         ahead = None
         if self.speed_forecast is not None:
             ahead = SpeedAhead(partial(self.speed_forecast, s0, state.v))
-        return LaneModel(
-            coef[0], coef[1], coef[2], view, rms, k, preview=preview, speed_ahead=ahead
-        )
+        return LaneModel.measured(coef[0], coef[1], coef[2], view, rms, k, preview, ahead)
 
     def _shortened(
         self, xv: np.ndarray, yv: np.ndarray, weights: np.ndarray
@@ -318,33 +313,48 @@ def solve4(A: np.ndarray, b: np.ndarray) -> np.ndarray:
 def _fit_cubics(
     x: np.ndarray, y: np.ndarray, w: np.ndarray, scale: float
 ) -> tuple[np.ndarray, np.ndarray, float]:
-    # the 4 x 4 normal equations per row (solve4)
+    # the 4 x 4 normal equations per row (solve4), their ten moments and four right-hand
+    # sides summed in one pass over the points: each sum runs over the points in order, as
+    # one loop a sum would (the same numbers to the bit), and the fourteen sums, which do
+    # not wait on each other, overlap (fourteen passes cost the camera 2 us of its 4)
     m, n = x.shape
     inv = 1.0 / scale
     coef, rms, worst = np.empty((m, 4)), np.empty(m), 0.0
-    V = np.empty((n, 4))
     A, b = np.empty((4, 4)), np.empty((4, 1))
     for r in range(m):
         wr = w[r if w.shape[0] > 1 else 0]
+        a00 = a01 = a02 = a03 = a11 = a12 = a13 = a22 = a23 = a33 = 0.0
+        b0 = b1 = b2 = b3 = 0.0
         for j in range(n):
             u = x[r, j] * inv
-            V[j, 0], V[j, 1], V[j, 2] = 1.0, u, u * u
-            V[j, 3] = V[j, 2] * u
-        for p in range(4):
-            for q in range(p, 4):
-                acc = 0.0
-                for j in range(n):
-                    acc += wr[j] * V[j, p] * V[j, q]
-                A[p, q] = acc
-                A[q, p] = acc
-            acc = 0.0
-            for j in range(n):
-                acc += wr[j] * V[j, p] * y[r, j]
-            b[p, 0] = acc
+            u2 = u * u
+            u3 = u2 * u
+            wj, yj = wr[j], y[r, j]
+            a00 += wj * 1.0 * 1.0
+            a01 += wj * 1.0 * u
+            a02 += wj * 1.0 * u2
+            a03 += wj * 1.0 * u3
+            a11 += wj * u * u
+            a12 += wj * u * u2
+            a13 += wj * u * u3
+            a22 += wj * u2 * u2
+            a23 += wj * u2 * u3
+            a33 += wj * u3 * u3
+            b0 += wj * 1.0 * yj
+            b1 += wj * u * yj
+            b2 += wj * u2 * yj
+            b3 += wj * u3 * yj
+        A[0, 0], A[0, 1], A[0, 2], A[0, 3] = a00, a01, a02, a03
+        A[1, 0], A[1, 1], A[1, 2], A[1, 3] = a01, a11, a12, a13
+        A[2, 0], A[2, 1], A[2, 2], A[2, 3] = a02, a12, a22, a23
+        A[3, 0], A[3, 1], A[3, 2], A[3, 3] = a03, a13, a23, a33
+        b[0, 0], b[1, 0], b[2, 0], b[3, 0] = b0, b1, b2, b3
         a = solve4(A, b)
         ss = 0.0
         for j in range(n):
-            res = V[j, 0] * a[0] + V[j, 1] * a[1] + V[j, 2] * a[2] + V[j, 3] * a[3]
+            u = x[r, j] * inv
+            u2 = u * u
+            res = 1.0 * a[0] + u * a[1] + u2 * a[2] + (u2 * u) * a[3]
             res -= y[r, j]
             ss += res * res
             worst = max(worst, abs(res))

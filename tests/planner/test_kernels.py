@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -192,3 +193,32 @@ def test_point_at_distance_compiled_equals_python(n, amp, seed, qx, qy, dist) ->
     reached = math.hypot(slow[0] - qx, slow[1] - qy)
     if reached < dist - 1e-6:  # short only past the end, where the line is extended
         assert slow[0] >= px[-1] - 1e-9 or math.isclose(reached, dist, rel_tol=1e-9)
+
+
+@settings(max_examples=60, deadline=None, derandomize=True)
+@given(
+    st.integers(20, 400),
+    st.floats(0.0, 3.0),
+    st.integers(0, 9),
+    st.floats(0.0, 150.0),
+    st.floats(-2.0, 2.0),
+    st.floats(-math.pi, math.pi),
+)
+def test_origin_on_path_is_the_point_abreast_in_the_car_frame(n, amp, seed, qx, qy, yaw) -> None:  # type: ignore[no-untyped-def]
+    """The planner's origin: the path point the search finds, interpolated on its segment,
+    in the car's frame (to_frame of it), the same compiled and interpreted."""
+    from planner.kernels import locate_py, origin_on_path, origin_on_path_py
+    from planner.types import PlannedPath, to_frame
+
+    px, py = _wiggly(n, amp, seed)
+    path = PlannedPath.from_points(px, py, np.zeros(n), np.linspace(-0.01, 0.01, n))
+    i, t, _ = locate_py(px, py, qx, qy, 0, np.zeros(5), np.zeros(1, dtype=np.int64))
+    want_x = px[i] + t * (px[i + 1] - px[i])
+    want_y = py[i] + t * (py[i + 1] - py[i])
+    slow = origin_on_path_py(path.rows, qx, qy, yaw, 0, np.zeros(5), np.zeros(1, dtype=np.int64))
+    fast = origin_on_path(path.rows, qx, qy, yaw, 0, np.zeros(5), np.zeros(1, dtype=np.int64))
+    assert fast == slow
+    assert slow[:2] == to_frame(qx, qy, yaw, want_x, want_y)
+    assert slow[4] == t
+    kappa = path.curvature[i] + t * (path.curvature[i + 1] - path.curvature[i])
+    assert slow[5] == pytest.approx(kappa, rel=1e-12, abs=1e-15)

@@ -101,3 +101,44 @@ def test_solve4_solves_what_lapack_solves(seed: int) -> None:
     scale = np.linalg.cond(A) * np.abs(want).max()
     assert np.abs(got - want).max() <= 1e-13 * scale
     assert np.abs(A @ got - b).max() <= 1e-10 * (np.abs(A).max() * np.abs(got).max() + 1.0)
+
+
+@given(st.integers(0, 2**32 - 1), st.integers(8, 120), st.booleans())
+def test_the_fit_is_weighted_least_squares(seed: int, n: int, shared: bool) -> None:
+    """The camera's fit (its normal equations summed in one pass) gives what numpy's
+    least squares gives for the weighted cubics, within the normal equations' condition
+    number, and its RMS and worst residuals are the residuals of its own coefficients."""
+    rng = np.random.default_rng(seed)
+    reach = rng.uniform(20.0, 150.0)
+    x = np.linspace(0.0, reach, n) + rng.uniform(-0.2, 0.2, (3, n)) * reach / n
+    y = rng.normal(0.0, 2.0, (3, n)) + 1e-4 * x**2
+    w = rng.uniform(0.05, 1.0, (1 if shared else 3, n))
+    coef, rms, worst = fit_cubics(x, y, w, 150.0)
+    largest = 0.0
+    for r in range(3):
+        wr = w[0 if shared else r]
+        V = np.vander(x[r], 4, increasing=True)
+        sw = np.sqrt(wr)[:, None]
+        want = np.linalg.lstsq(V * sw, y[r] * sw[:, 0], rcond=None)[0]
+        Vs = np.vander(x[r] / 150.0, 4, increasing=True)  # the fit's scaled unknowns
+        cond = np.linalg.cond(Vs.T @ (Vs * wr[:, None]))
+        fitted = V @ coef[r]
+        tol = 1e-14 * cond * (1.0 + np.abs(y).max())
+        np.testing.assert_allclose(fitted, V @ want, rtol=0, atol=tol)
+        res = fitted - y[r]
+        assert rms[r] == pytest.approx(np.sqrt(np.mean(res**2)), rel=1e-9, abs=1e-12)
+        largest = max(largest, float(np.abs(res).max()))
+    assert worst == pytest.approx(largest, rel=1e-9, abs=1e-12)
+
+
+def test_a_measurement_made_at_once_is_the_lane_model_its_class_makes() -> None:
+    from dataclasses import fields
+
+    from planner.types import LaneModel
+
+    c, rms = np.arange(4.0), np.ones(3)
+    fast = LaneModel.measured(c, c + 1.0, c - 1.0, 120.0, rms, 7, None, None)
+    slow = LaneModel(c, c + 1.0, c - 1.0, 120.0, rms, 7)
+    for f in fields(LaneModel):
+        np.testing.assert_array_equal(getattr(fast, f.name), getattr(slow, f.name))
+    assert vars(fast).keys() == vars(slow).keys()
