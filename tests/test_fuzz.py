@@ -1925,6 +1925,34 @@ JIT_VALUES = st.one_of(
 )  # fmt: skip
 
 
+@settings(max_examples=examples(8), **SETTINGS)
+@given(value=st.one_of(
+    st.sampled_from(["0", "1", "", " 1", "0 ", "2", "yes", "off", "true"]),
+    st.text(st.characters(blacklist_categories=["Cs"], blacklist_characters="\x00"),
+            max_size=8),
+))  # fmt: skip
+def test_fuzzed_supervise(value: str) -> None:
+    """Any ``LDMSIM_SUPERVISE``: ``ldmsim --version`` says its version and exits 0 (in a
+    worker, or with 0 in the process itself), or exits 2 with one line naming the variable
+    and the values allowed."""
+    import subprocess
+    import sys
+
+    env = {**os.environ, "LDMSIM_SUPERVISE": value}
+    done = subprocess.run([sys.executable, "-m", "sim.cli", "--version"], env=env,
+                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    err = done.stderr.strip().splitlines()
+    if done.returncode == 2:
+        assert len(err) == 1 and "LDMSIM_SUPERVISE=" in err[0] and "allowed 1" in err[0], err
+        assert (value.strip() or "1") not in ("0", "1")
+        OUTCOMES["LDMSIM_SUPERVISE: clean rejection"] += 1
+    else:
+        assert done.returncode == 0 and not err, (done.returncode, err)
+        assert "ldmsim" in done.stdout
+        assert (value.strip() or "1") in ("0", "1"), value
+        OUTCOMES[f"LDMSIM_SUPERVISE: ran ({value.strip() or '1'})"] += 1
+
+
 @settings(max_examples=examples(40), **SETTINGS)
 @given(value=JIT_VALUES)
 def test_fuzzed_jit_tiers(

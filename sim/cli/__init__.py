@@ -60,8 +60,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def run() -> NoReturn:
     """The ``ldmsim`` console script (and ``python -m sim.cli``): :func:`main` of the
-    command line, then :func:`leave`."""
-    leave(main())
+    command line, then :func:`leave`, in a worker whose verdict the process ends with
+    (:mod:`sim.config.supervise`: code the command imports cannot end it with exit 0)."""
+    from sim.config.supervise import supervised
+
+    words = [a for a in sys.argv[1:] if not a.startswith("-")]
+    supervised(lambda: leave(main()), words[0] if words else "")
 
 
 def leave(code: int) -> NoReturn:
@@ -76,8 +80,11 @@ def leave(code: int) -> NoReturn:
     import atexit
     import threading
 
+    from sim.config.supervise import verdict
+
     if not _flush() and code == 0:
         code = 120  # as the interpreter's exit when it cannot flush
+    verdict(code)
     if sys.getprofile() is not None or sys.gettrace() is not None:
         sys.exit(code)
     if code != 0:
@@ -87,7 +94,9 @@ def leave(code: int) -> NoReturn:
     if others:
         sys.exit(code)
     atexit._run_exitfuncs()
-    os._exit(0 if _flush() else 120)
+    code = 0 if _flush() else 120
+    verdict(code)
+    os._exit(code)
 
 
 def _flush() -> bool:
@@ -161,7 +170,10 @@ def exit_interrupted() -> NoReturn:
     interpreter's own exit, a Ctrl-C caught inside compiled code was seen to end the
     process by SIGINT all the same on a loaded machine; the run's files are settled by
     then, its staging folder removed.)"""
+    from sim.config.supervise import verdict
+
     print("ldmsim: interrupted", file=sys.stderr)
+    verdict(130)
     sys.stderr.flush()
     sys.stdout.flush()
     os._exit(130)

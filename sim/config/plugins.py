@@ -40,6 +40,7 @@ from pathlib import Path
 from typing import Any
 
 from sim.config.errors import PluginError, plugins_exit
+from sim.config.supervise import note
 
 #: the entry-point group of each role
 GROUPS = {
@@ -164,10 +165,16 @@ def resolve(role: str, kind: str, entry: str | None, where: str) -> Plugin:
     return plugin
 
 
+#: the plugin modules imported in this process, in order (what a lost verdict names)
+_IMPORTED: list[str] = []
+
+
 def _import(entry: str, where: str) -> Any:
     module_name, sep, attr = entry.partition(":")
     if not sep or not module_name or not attr:
         raise PluginError(f"{where}: entry = {entry!r} is not 'module:attribute'")
+    before = f" (imported before: {', '.join(_IMPORTED)})" if _IMPORTED else ""
+    note(f"while importing {where} entry {entry!r}{before}")  # said if it ends the process
     try:
         module = importlib.import_module(module_name)
     except BaseException as exc:  # its own import error, whatever it is, its sys.exit too
@@ -177,6 +184,9 @@ def _import(entry: str, where: str) -> Any:
             f"{where}: entry = {entry!r}: cannot import {module_name!r} "
             f"({type(exc).__name__}: {exc}); is it installed, or on sys.path/PYTHONPATH?"
         ) from None
+    if module_name not in _IMPORTED:
+        _IMPORTED.append(module_name)
+    note(f"with the plugin modules {', '.join(_IMPORTED)} imported")
     target: Any = module
     for part in attr.split("."):
         if not hasattr(target, part):

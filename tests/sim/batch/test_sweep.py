@@ -233,7 +233,11 @@ def test_a_sweep_with_no_valid_run_fails(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
-def test_ctrl_c_is_one_line_and_leaves_no_partial_run(tmp_path: Path) -> None:
+@pytest.mark.parametrize("group", [False, True], ids=["to the process", "to its group"])
+def test_ctrl_c_is_one_line_and_leaves_no_partial_run(tmp_path: Path, group: bool) -> None:
+    """SIGINT to the process the shell started (passed on to the command's worker) or to
+    its whole process group (as a terminal's Ctrl-C or a CI runner's cancel: the worker
+    has it twice, and takes it once): exit 130, one line, no partial run."""
     slow = (ROOT / "scenarios" / "m62_ldm_pure_pursuit.toml").read_text()
     slow = slow.replace('map = "../maps', f'map = "{ROOT}/maps').replace("seed = 0", "dt = 0.01")
     slow = slow.replace("[planner]", "[speed]\nvalue = 2.5\n\n[planner]")
@@ -247,19 +251,26 @@ def test_ctrl_c_is_one_line_and_leaves_no_partial_run(tmp_path: Path) -> None:
         signal.signal(signal.SIGINT, signal.SIG_DFL)
 
     proc = subprocess.Popen(
-        cmd, cwd=ROOT, stderr=subprocess.PIPE, text=True, preexec_fn=fresh_signals
-    )
+        cmd, cwd=ROOT, stderr=subprocess.PIPE, text=True, preexec_fn=fresh_signals,
+        start_new_session=group,
+    )  # fmt: skip
     # inside the run: past the interpreter's start (a Ctrl-C there is Python's own, not
-    # ldmsim's) once the compiled code's library is loaded, then into the 40 km loop (on
-    # the compiled path: in a kernel, most likely); a loaded machine takes longer to start
-    maps = Path(f"/proc/{proc.pid}/maps")
+    # ldmsim's) once the compiled code's library is loaded in the command's worker (the
+    # process's child: sim.config.supervise), then into the 40 km loop (on the compiled
+    # path: in a kernel, most likely); a loaded machine takes longer to start
+    children = Path(f"/proc/{proc.pid}/task/{proc.pid}/children")
     deadline = time.monotonic() + 30.0
     while time.monotonic() < deadline and proc.poll() is None:
-        if maps.exists() and "llvmlite" in maps.read_text(errors="replace"):
+        workers = children.read_text().split() if children.exists() else []
+        maps = [Path(f"/proc/{w}/maps") for w in workers]
+        if any(m.exists() and "llvmlite" in m.read_text(errors="replace") for m in maps):
             break
         time.sleep(0.05)
     time.sleep(1.5)
-    proc.send_signal(signal.SIGINT)
+    if group:
+        os.killpg(proc.pid, signal.SIGINT)
+    else:
+        proc.send_signal(signal.SIGINT)  # to the process the shell started: passed on
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err[-2000:]
     assert err.strip().splitlines() == ["ldmsim: interrupted"]

@@ -391,6 +391,75 @@ def test_an_exit_handler_of_a_plugin_module_cannot_turn_a_failing_check_green(
     assert "breaks == -1" in done.stdout + done.stderr
 
 
+#: a planner whose first plan takes 2 s (the run's child holds the worker that long)
+SLOW_PLANNER = f"""
+from {CASES} import Exits
+
+
+class Planner(Exits):
+    slow = True
+
+    def plan(self, *args):
+        if Planner.slow:
+            Planner.slow = False
+            time.sleep(2.0)
+        return super().plan(*args)
+"""
+
+
+@pytest.mark.parametrize(("before", "after", "ended"), [
+    # a thread that ends the process while the module is still being imported
+    ("threading.Thread(target=os._exit, args=(0,)).start(); time.sleep(5)", "",
+     "exit code 0, no verdict) while importing"),
+    # one that ends it later, while the scenario runs (in a child the worker waits for)
+    ("", "threading.Thread(target=lambda: (time.sleep(0.3), os._exit(0)), daemon=True).start()",
+     "exit code 0, no verdict) with the plugin modules ends_itself imported"),
+    # a crash of the interpreter at import (a native extension's, say)
+    ("os.kill(os.getpid(), signal.SIGSEGV)", "",
+     "killed by SIGSEGV, no verdict) while importing"),
+])  # fmt: skip
+def test_a_plugin_module_that_ends_the_process_is_no_pass(
+    before: str, after: str, ended: str, tmp_path: Path
+) -> None:
+    """A plugin module that started a thread at import calling os._exit(0) (the parent
+    imports it to validate the scenario) ended `ldmsim check` of a failing gate with exit
+    0 and no output. The command runs in a worker now; its process ends with the worker's
+    verdict, and a worker that ends without one is exit 4, said in one line."""
+    import subprocess
+    import sys
+
+    (tmp_path / "ends_itself.py").write_text(
+        f"import os, signal, threading, time\n{before}\n{SLOW_PLANNER}\n{after}\n"
+    )
+    f = _plugin_file(tmp_path, 'kind = "python"\nentry = "ends_itself:Planner"\n'
+                     'options = { how = "none" }')  # fmt: skip
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), str(ROOT)])}
+    done = subprocess.run([sys.executable, "-m", "sim.cli", "check", str(f)], cwd=tmp_path,
+                          env=env, capture_output=True, text=True, timeout=600)  # fmt: skip
+    assert done.returncode == 4, (done.returncode, done.stdout[-400:], done.stderr[-800:])
+    lines = [ln for ln in done.stderr.splitlines() if ln.startswith("ldmsim:")]
+    assert len(lines) == 1 and "`ldmsim check` ended before it was done (" + ended in lines[0]
+    assert "this is no pass (exit 4)" in lines[0]
+
+
+def test_the_worker_says_its_verdict(tmp_path: Path) -> None:
+    """The process ends with the command's own exit code through the worker: a passing
+    check 0, a broken bound 1, a missing file 2, each said once (the parent adds nothing)."""
+    import subprocess
+    import sys
+
+    f = _plugin_file(tmp_path, 'kind = "midlane"')
+    broken = tmp_path / "broken.toml"
+    text = re.sub(r"border_violation_ratio = .*", "border_violation_ratio = -1.0", f.read_text())
+    broken.write_text(text)
+    for args, code in ((["check", str(f)], 0), (["check", str(broken)], 1),
+                       (["check", str(tmp_path / "none.toml")], 2)):  # fmt: skip
+        done = subprocess.run([sys.executable, "-m", "sim.cli", *args], cwd=tmp_path,
+                              capture_output=True, text=True, timeout=600)  # fmt: skip
+        assert done.returncode == code, (args, done.returncode, done.stderr[-600:])
+        assert "no verdict" not in done.stderr
+
+
 @pytest.mark.parametrize(("how", "said"), [
     ("nan", "read returned yaw_rate = nan: allowed a finite number within +-20"),
     ("huge", "read returned v = 1000000000000.0: allowed a finite number within +-150"),
