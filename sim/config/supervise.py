@@ -20,7 +20,9 @@ timeout) on to the worker, and ends with the worker's verdict (130 after a Ctrl-
 the signal ended it, 128 + the signal's number. A terminal's Ctrl-C reaches the worker
 itself (the whole foreground group has it) and is not passed on a second time (where the
 platform gives no signal's sender, Ctrl-C is taken for the terminal's). A SIGINT a process
-sends the whole group reaches the worker twice, which ends as after one.
+sends the whole group reaches the worker twice, which ends as after one. A SIGKILL of the
+parent, which cannot be passed on, ends the worker with it (Linux's parent-death signal;
+elsewhere the worker runs on).
 
 Where the platform has no ``fork``, or a debugger or profiler watches, or
 ``LDMSIM_SUPERVISE=0``, the command runs in the process itself (``1``, the default, or
@@ -53,6 +55,7 @@ _WATCHED = {signal.SIGCHLD, *_PASSED}
 #: ``si_code`` of a signal the kernel sent (a terminal's Ctrl-C, to its whole foreground
 #: process group: the worker has it already); a process's ``kill`` is SI_USER (0)
 _SI_KERNEL = 0x80
+_PR_SET_PDEATHSIG = 1  # prctl(2): the signal a process gets when its parent ends
 
 
 def verdict(code: int) -> None:
@@ -106,9 +109,11 @@ def supervised(work: Callable[[], NoReturn], command: str) -> NoReturn:
         stream.flush()
     # the signals the parent waits for, held from before the fork: none is lost
     mask = signal.pthread_sigmask(signal.SIG_BLOCK, _WATCHED)
+    parent = os.getpid()
     pid = os.fork()
     if pid == 0:
         signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+        _die_with(parent)
         _BOARD.update(page=page, pid=os.getpid())
         try:
             work()
@@ -122,6 +127,21 @@ def supervised(work: Callable[[], NoReturn], command: str) -> NoReturn:
             _end(3)
         _end(3)
     _wait(pid, page, command)
+
+
+def _die_with(parent: int) -> None:
+    """End the worker when the parent ends first (a ``kill -9`` of the process the shell
+    started: nothing can be passed on then). Linux's parent-death signal; elsewhere the
+    worker runs on to its end."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        try:
+            ctypes.CDLL(None).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):
+            return
+        if os.getppid() != parent:  # it ended before the signal was asked for
+            os._exit(128 + signal.SIGKILL)
 
 
 def _exit_code(stop: SystemExit) -> int:

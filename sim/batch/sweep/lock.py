@@ -29,7 +29,7 @@ def folder_lock(out_dir: Path, what: str = "sweep") -> Iterator[None]:
             except (OSError, ValueError):
                 holder = {}
             pid, host = holder.get("pid"), holder.get("host")
-            alive = host == me["host"] and isinstance(pid, int) and _alive(pid)
+            alive = host == me["host"] and isinstance(pid, int) and _alive(pid, PATIENCE)
             if alive or (host and host != me["host"]):
                 since = time.strftime("%H:%M:%S", time.localtime(holder.get("since", 0)))
                 raise SweepError(
@@ -47,11 +47,32 @@ def folder_lock(out_dir: Path, what: str = "sweep") -> Iterator[None]:
         lock.unlink(missing_ok=True)
 
 
-def _alive(pid: int) -> bool:
+#: [s] how long a lock's process may take to end (one killed a moment ago) before the
+#: folder is taken for someone else's: a ``kill -9`` of an ldmsim command ends its worker
+#: (sim.config.supervise) a little after the process the shell waited for
+PATIENCE = 2.0
+
+
+def _alive(pid: int, patience: float = 0.0) -> bool:
+    """Whether process ``pid`` still runs (a zombie, ended but not yet reaped, does not),
+    asked again for up to ``patience`` seconds while it does."""
+    deadline = time.monotonic() + patience
+    while _running(pid):
+        if time.monotonic() >= deadline:
+            return True
+        time.sleep(0.05)
+    return False
+
+
+def _running(pid: int) -> bool:
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
     except PermissionError:
         return True
-    return True
+    try:  # Linux: the state after the command's name; Z (zombie) or X (dead) ended
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return True
+    return stat.rpartition(")")[2].split()[:1] not in (["Z"], ["X"])

@@ -225,6 +225,24 @@ def test_a_second_sweep_into_the_same_folder_is_told_who_holds_it(tmp_path: Path
     (out / ".sweep.lock").write_text(json_.dumps(holder))
     assert run_sweep(expand(f), out)["ok"] == 1
     assert not (out / ".sweep.lock").exists()
+    # so is one whose process has ended and is not yet reaped (a zombie: a killed
+    # command's worker whose new parent has not waited for it yet)
+    child = os_.fork()
+    if child == 0:
+        os_._exit(0)
+    try:
+        deadline = time.monotonic() + 10.0
+        while time.monotonic() < deadline:  # until it is a zombie
+            state = Path(f"/proc/{child}/stat").read_text().rpartition(")")[2].split()[0]
+            if state == "Z":
+                break
+            time.sleep(0.01)
+        assert state == "Z"
+        holder["pid"] = child
+        (out / ".sweep.lock").write_text(json_.dumps(holder))
+        assert run_sweep(expand(f), out, resume=True)["skipped"] == 1  # taken over
+    finally:
+        os_.waitpid(child, 0)
 
 
 def test_a_sweep_with_no_valid_run_fails(tmp_path: Path) -> None:
