@@ -103,6 +103,7 @@ def sample_chain_py(par: FloatArray, spacing: float) -> FloatArray:
     return out
 
 
+@register_jitable  # also called from the compiled midlane_plan
 def lane_nodes_py(c: FloatArray, ox: float, oy: float, distances: FloatArray) -> FloatArray:
     """Points on the cubic ``y = c0 + c1 x + c2 x^2 + c3 x^3`` at straight-line distances.
 
@@ -255,6 +256,7 @@ def _knot(x: float, y: float, heading: float, curvature: float, out: FloatArray)
     out[3] = curvature * (1.0 + slope * slope) ** 1.5
 
 
+@register_jitable  # also called from the compiled midlane_plan
 def g2_rows_py(
     gx: FloatArray,
     gy: FloatArray,
@@ -338,6 +340,77 @@ def g2_rows_py(
     if not worst < 0.5:
         return 2, np.empty((5, 0))
     return 0, rows
+
+
+@register_jitable
+def remainder(x: float, y: float) -> float:
+    """``math.remainder(x, y)`` (IEEE 754's: ``x - n y``, ``n`` the integer nearest ``x /
+    y``, ties to even), exact as CPython's, where numba has no ``math.remainder``: the same
+    steps (``fmod`` of the magnitudes, the half-way case by a second ``fmod``)."""
+    if not math.isfinite(x) or math.isnan(y) or y == 0.0:
+        return math.nan
+    if math.isinf(y):
+        return x
+    absx, absy = abs(x), abs(y)
+    m = np.fmod(absx, absy)
+    c = absy - m
+    if m < c:
+        r = m
+    elif m > c:
+        r = -c
+    else:  # half way: the even multiple
+        r = m - 2.0 * np.fmod(0.5 * (absx - m), absy)
+    return float(math.copysign(1.0, x) * r)
+
+
+TWO_PI = 2.0 * math.pi
+#: the plan's failures by their codes (midlane_plan_py's, g2_rows_py's)
+PLAN_FAILURES = {
+    1: "g2: offset nodes do not advance along the lane",
+    2: "g2: no finite path of curvature below 0.5 1/m",
+    3: "the lane model gives no finite curvature at the nodes",
+    4: "the last node at x = {x:.1f} m is beyond the lane model's {view:.1f} m",
+}
+#: the rows, search memo and memo segment midlane_plan is given where there is no path
+NO_PATH = (np.zeros((5, 2)), np.zeros(5), np.zeros(1, dtype=np.int64))
+
+
+def midlane_plan_py(
+    rows: FloatArray, has_path: bool, x: float, y: float, yaw: float, v: float,
+    yaw_rate: float, hint: int, memo: FloatArray, mi: NDArray[np.int64], mid: FloatArray,
+    view: float, distances: FloatArray, reach: float, spacing: float,
+) -> tuple[int, FloatArray, FloatArray, float]:  # fmt: skip
+    """The LDM's g2 path with zero offsets in one call (:meth:`planner.ldm.LDMPlanner.
+    plan_path`'s steps for an offset model that says ``no_offsets``, a cubic curvature
+    source and a fixed bound, in its order, through the same functions): the origin on
+    the path being followed (``rows``; ``has_path`` False: the car's own motion), the nodes
+    at ``distances`` on the mid-lane ``mid``, the path from the origin reaching the plan
+    ``reach`` metres of x ahead of it (:func:`g2_rows_py`).
+
+    Returns ``(code, rows, kappa, last)``: the path's rows, or a code of plan_path's
+    failures with empty rows (1 and 2: :func:`g2_rows_py`'s; 3 no finite curvature at the
+    nodes; 4 the last node beyond the lane model's ``view`` [m]), the subsection
+    curvatures and the last node's x."""
+    if has_path:
+        ox, oy, h0, h1, t, okappa = origin_on_path_py(rows, x, y, yaw, hint, memo, mi)
+        heading = h0 + t * remainder(h1 - h0, TWO_PI)
+        oth = remainder(heading - yaw, TWO_PI)
+    else:
+        ox, oy, oth, okappa = 0.0, 0.0, 0.0, yaw_rate / max(v, 0.1)
+    g = lane_nodes_py(mid, ox, oy, distances)
+    kappa = g[4].copy()
+    n = kappa.size
+    last = g[0, n - 1]
+    for i in range(n):
+        if not math.isfinite(kappa[i]):
+            return 3, np.empty((5, 0)), kappa, last
+    if not last <= view + 1.0:
+        return 4, np.empty((5, 0)), kappa, last
+    origin = np.empty(4)
+    origin[0], origin[1], origin[2], origin[3] = ox, oy, oth, okappa
+    code, out = g2_rows_py(g[0], g[1], g[2], np.zeros(n), mid, origin, ox + reach, spacing,
+                           x, y, yaw)  # fmt: skip
+    return code, out, kappa, last
 
 
 def lane_bound_py(
@@ -496,6 +569,8 @@ lane_bound: Callable[..., FloatArray] = _jit(lane_bound_py)
 quintic_rows: Callable[..., FloatArray] = _jit(quintic_rows_py)
 #: compiled :func:`g2_rows_py`
 g2_rows: Callable[..., tuple[int, FloatArray]] = _jit(g2_rows_py)
+#: compiled :func:`midlane_plan_py`
+midlane_plan: Callable[..., tuple[int, FloatArray, FloatArray, float]] = _jit(midlane_plan_py)
 #: compiled :func:`midlane_rows_py`
 midlane_rows: Callable[..., FloatArray] = _jit(midlane_rows_py)
 _sample_chain = _jit(sample_chain_py)

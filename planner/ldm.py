@@ -71,10 +71,13 @@ from numpy.typing import NDArray
 from planner.clothoid import FitFailure, G1Fitter
 from planner.errors import PlannerConfigError
 from planner.kernels import (
+    NO_PATH,
+    PLAN_FAILURES,
     body_clearance_kernel,
     g2_rows,
     lane_bound,
     lane_nodes,
+    midlane_plan,
     origin_on_path,
 )
 from planner.kernels import sample_chain as sample_rows
@@ -478,6 +481,16 @@ class LDMPlanner:
         (or zero) within their bound, the path through the offset nodes (``g1`` or
         ``g2``), and, with ``max_lateral_accel``, the offsets' change scaled back.
         """
+        p = self.params
+        if (
+            p.path == "g2"
+            and (zero_offsets or getattr(self.offset_model, "no_offsets", False))
+            and p.curvature_source == "cubic"
+            and p.max_lateral_accel is None
+            and (zero_offsets or p.offset_bound == "fixed")
+            and not self.record
+        ):
+            return self._zero_g2(state, lane, previous)
         t0 = time.perf_counter()
         origin = self._origin(state, previous)
         distances = self._distances
@@ -486,12 +499,9 @@ class LDMPlanner:
             self.short_preview += 1
         geo = lane_geometry(lane, origin[0], origin[1], distances, self.params.curvature_source)
         if not all(map(math.isfinite, geo.kappa.tolist())):
-            return FitFailure("the lane model gives no finite curvature at the nodes")
+            return FitFailure(PLAN_FAILURES[3])
         if not geo.x[-1] <= lane.view_range + 1.0:
-            return FitFailure(
-                f"the last node at x = {geo.x[-1]:.1f} m is beyond the lane model's "
-                f"{lane.view_range:.1f} m"
-            )
+            return FitFailure(PLAN_FAILURES[4].format(x=geo.x[-1], view=lane.view_range))
         # the first plan of a run has no path to continue: it continues the car's motion
         # (its curvature) and reaches the offsets over the transition, as g2 does
         first = previous is None and not zero_offsets
@@ -532,6 +542,31 @@ class LDMPlanner:
             nodes = np.array([wx - np.sin(h) * delta, wy + np.cos(h) * delta])
             self.log.append(PlanRecord(k, geo.kappa, delta, nodes, elapsed))
         return planned
+
+    def _zero_g2(
+        self, state: VehicleState, lane: LaneModel, previous: PlannedPath | None
+    ) -> PlannedPath | FitFailure:
+        """:meth:`plan_path` of the g2 path with zero offsets (the mid-lane's) in one
+        compiled call (:func:`planner.kernels.midlane_plan`: its steps, in its order)."""
+        distances = self._distances
+        if distances[-1] > lane.view_range - 1.0:  # the camera sees less: pull the nodes in
+            distances = pulled_in(distances, lane.view_range)
+            self.short_preview += 1
+        p = self.params
+        period = p.transition or p.period * self.dt
+        if previous is None:
+            (rows, memo, mi), hint = NO_PATH, 0
+        else:
+            rows, memo, mi = previous.rows, previous.memo, previous.memo_segment
+            hint = self._hint if previous is self._path else 0
+        code, out, kappa, last = midlane_plan(
+            rows, previous is not None, state.x, state.y, state.yaw, state.v, state.yaw_rate,
+            hint, memo, mi, lane.mid, lane.view_range, distances, state.v * period, p.spacing,
+        )  # fmt: skip
+        if code != 0:
+            return FitFailure(PLAN_FAILURES[code].format(x=last, view=lane.view_range))
+        self._last_kappa = kappa
+        return PlannedPath.from_rows(out)
 
     def _limited(
         self,
@@ -658,8 +693,6 @@ class LDMPlanner:
             np.array(origin, dtype=float), origin[0] + state.v * period, self.params.spacing,
             state.x, state.y, state.yaw,
         )  # fmt: skip
-        if code == 1:
-            return FitFailure("g2: offset nodes do not advance along the lane")
-        if code == 2:
-            return FitFailure("g2: no finite path of curvature below 0.5 1/m")
+        if code != 0:
+            return FitFailure(PLAN_FAILURES[code])
         return PlannedPath.from_rows(rows)

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import functools
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -222,3 +224,31 @@ def test_origin_on_path_is_the_point_abreast_in_the_car_frame(n, amp, seed, qx, 
     assert slow[4] == t
     kappa = path.curvature[i] + t * (path.curvature[i + 1] - path.curvature[i])
     assert slow[5] == pytest.approx(kappa, rel=1e-12, abs=1e-15)
+
+
+@functools.cache
+def _compiled_remainder() -> Any:
+    import numba
+
+    from planner.kernels import remainder
+
+    return numba.njit(cache=False)(remainder)
+
+
+@settings(max_examples=300, deadline=None, derandomize=True)
+@given(
+    st.one_of(
+        st.floats(allow_nan=False, allow_infinity=False),
+        st.floats(-50.0, 50.0),
+        st.integers(-40, 40).map(lambda n: n * math.pi),  # half-way cases of 2 pi and near
+    ),
+    st.sampled_from([2.0 * math.pi, 1.0, 0.75, 3.0]),
+)
+def test_remainder_is_pythons(x: float, y: float) -> None:
+    """The compiled kernels' remainder is math.remainder to the bit, sign of zero included,
+    compiled and interpreted."""
+    from planner.kernels import remainder
+
+    want = math.remainder(x, y)
+    for got in (remainder(x, y), _compiled_remainder()(x, y)):
+        assert got == want and math.copysign(1.0, got) == math.copysign(1.0, want), (x, y)

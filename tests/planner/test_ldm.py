@@ -8,6 +8,8 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 from pydantic import ValidationError
 
 from planner.clothoid import FitFailure, G1Fitter
@@ -24,6 +26,7 @@ from planner.ldm import (
     lateral_demand,
     to_internal,
 )
+from planner.midlane import ZeroOffsets
 from planner.params import check_node_distances
 from planner.types import LaneModel, SpeedAhead, VehicleState, poly_eval
 from sim.config.world import SensorParams
@@ -439,3 +442,46 @@ def test_body_clearance_known_answers() -> None:
     near[:10] = 1.0
     early = PlannedPath.from_points(x, near, np.zeros_like(x), np.zeros_like(x))
     assert body_clearance(early, state, lane, body) == pytest.approx(1.75 - 0.907 - 0.3, abs=1e-12)
+
+
+@settings(max_examples=80, deadline=None, derandomize=True)
+@given(
+    st.tuples(st.floats(-1.0, 1.0), st.floats(-0.05, 0.05), st.floats(-3e-3, 3e-3),
+              st.floats(-1e-5, 1e-5)),
+    st.floats(30.0, 150.0),  # the camera's range
+    st.floats(-0.8, 0.8),  # the car's offset from the first path [m]
+    st.floats(-0.05, 0.05),  # its heading error [rad]
+    st.floats(-math.pi, math.pi),  # its yaw
+    st.booleans(),  # a path to continue
+)  # fmt: skip
+def test_the_compiled_zero_offset_plan_is_plan_paths(c, view, dy, dyaw, yaw, continues) -> None:  # type: ignore[no-untyped-def]
+    """The mid-lane's plan in one compiled call (zero offsets, g2) gives plan_path's general
+    steps' path to the bit (or its failure, word for word), from the car or from a path it
+    follows: the general steps run for a linear model whose P is zero."""
+    mid = np.array(c)
+    half = np.array([1.75, 0.0, 0.0, 0.0])
+    lane = LaneModel(mid, mid + half, mid - half, view, np.zeros(3), 0)
+    params = LDMParams(path="g2", node_distances=(10.0, 39.0, 137.0))
+    fused = LDMPlanner(params, ZeroOffsets(), 150.0)
+    general = LDMPlanner(params, LinearOffsets(np.zeros((3, 3))), 150.0)
+    car = VehicleState(3.0, -2.0, yaw, 24.0, 0.01, 0.0, 0.05)
+    previous = None
+    if continues:
+        first = general.plan_path(0, car, lane, None)
+        assume(not isinstance(first, FitFailure))
+        previous = first
+        c_, s_ = math.cos(yaw), math.sin(yaw)
+        car = car._replace(x=car.x + 6.0 * c_ - dy * s_, y=car.y + 6.0 * s_ + dy * c_,
+                           yaw=yaw + dyaw)  # fmt: skip
+    for planner in (fused, general):
+        planner._path = previous
+        planner.short_preview = 0
+    a = fused.plan_path(30, car, lane, previous)
+    b = general.plan_path(30, car, lane, previous)
+    if isinstance(b, FitFailure):
+        assert a == b
+        return
+    assert not isinstance(a, FitFailure)
+    np.testing.assert_array_equal(a.rows, b.rows)
+    np.testing.assert_array_equal(fused._last_kappa, general._last_kappa)
+    assert fused.short_preview == general.short_preview
