@@ -6,8 +6,11 @@ Per scenario: the loop alone (the road loaded, no metrics), one whole run (loop 
 metrics, as ``ldmsim run`` does it), the metrics alone and the writing of the run's files
 (Parquet and JSON). The ratios: medians against highway-env's whole run, and, on a shared
 machine whose speed comes and goes, ldmsim's best run against highway-env's best stretch
-(``*_best_of_both``). Run as ``python -m bench.closed_loop``; writes JSON (``-o``). Not a
-test: nothing here asserts a time.
+(``*_best_of_both``), and *paired*: each loop timed right beside a stretch of highway-env
+(``PAIRED_STEPS`` steps, its rate scaled to the same simulated time), the ratio of each
+pair and their median (``loop_paired``: both sides on the machine as it was then).
+Run as ``python -m bench.closed_loop``; writes JSON (``-o``). Not a test: nothing here
+asserts a time.
 """
 
 from __future__ import annotations
@@ -33,6 +36,8 @@ SCENARIOS = (
     "m62_ldm_smooth_pure_pursuit",  # g2, lane bound
 )
 TARGETS = {"m62_midlane_pure_pursuit": 100.0, "m62_ldm_pure_pursuit": 80.0}
+#: highway-env's steps timed beside each ldmsim loop (about as long as the loop)
+PAIRED_STEPS = 400
 #: highway-env's run is timed in this many stretches: on a shared machine the least
 #: disturbed one gives its best rate, set beside ldmsim's best of ``--repeat`` runs
 CHUNKS = 8
@@ -45,6 +50,54 @@ def _median(f: Any, repeat: int) -> dict[str, float]:
         f()
         times.append(time.perf_counter() - t0)
     return {"median": statistics.median(times), "min": min(times)}
+
+
+def _lane_keeping() -> Any:
+    """highway-env's lane-keeping-v0 at 20 Hz, reset and warm, with the action it is
+    stepped with (None: not installed)."""
+    try:
+        import gymnasium as gym
+        import highway_env  # noqa: F401  (registers the environments)
+    except ImportError:
+        return None
+    env = gym.make(
+        "lane-keeping-v0",
+        config={"simulation_frequency": 20, "policy_frequency": 20},
+    )
+    env.reset(seed=0)
+    action = env.action_space.sample() * 0.0
+    for _ in range(50):  # warm-up
+        env.step(action)
+    return env, action
+
+
+def _stretch(lane_keeping: Any, steps: int) -> float:
+    """Wall time [s] of ``steps`` steps of highway-env (reset where an episode ends)."""
+    env, action = lane_keeping
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        _, _, terminated, truncated, _ = env.step(action)
+        if terminated or truncated:
+            env.reset(seed=0)
+    return time.perf_counter() - t0
+
+
+def paired(name: str, repeat: int, env: Any) -> dict[str, Any] | None:
+    """Each of ``repeat`` loops of scenario ``name`` beside a stretch of highway-env: the
+    ratio of highway-env's time for the same simulated time to the loop's, per pair."""
+    if env is None:
+        return None
+    sc = scenario_io.load(ROOT / "scenarios" / f"{name}.toml")
+    first = run_scenario(sc)
+    road, steps = first.road, int(first.result.t.size)
+    ratios = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        run_scenario(sc, metrics=False, road=road)
+        loop = time.perf_counter() - t0
+        same = _stretch(env, PAIRED_STEPS) * steps / PAIRED_STEPS
+        ratios.append(same / loop)
+    return {"ratios": ratios, "median": statistics.median(ratios), "best": max(ratios)}
 
 
 def time_scenario(name: str, repeat: int) -> dict[str, Any]:
@@ -82,19 +135,9 @@ def time_scenario(name: str, repeat: int) -> dict[str, Any]:
 def time_highway_env(simulated: float, max_steps: int | None) -> dict[str, Any] | None:
     """Wall time of lane-keeping-v0 at 20 Hz (policy and simulation) for ``simulated``
     seconds, in one run (``max_steps`` caps it and extrapolates)."""
-    try:
-        import gymnasium as gym
-        import highway_env  # noqa: F401  (registers the environments)
-    except ImportError:
+    env = _lane_keeping()
+    if env is None:
         return None
-    env = gym.make(
-        "lane-keeping-v0",
-        config={"simulation_frequency": 20, "policy_frequency": 20},
-    )
-    env.reset(seed=0)
-    action = env.action_space.sample() * 0.0
-    for _ in range(50):  # warm-up
-        env.step(action)
     steps = int(simulated * 20)
     if max_steps is not None:
         steps = min(steps, max_steps)
@@ -102,13 +145,8 @@ def time_highway_env(simulated: float, max_steps: int | None) -> dict[str, Any] 
     chunks = []
     for first in range(0, steps, chunk):
         n = min(chunk, steps - first)
-        t0 = time.perf_counter()
-        for _ in range(n):
-            _, _, terminated, truncated, _ = env.step(action)
-            if terminated or truncated:
-                env.reset(seed=0)
-        chunks.append((time.perf_counter() - t0, n))
-    env.close()
+        chunks.append((_stretch(env, n), n))
+    env[0].close()
     elapsed = sum(t for t, _ in chunks)
     per_second = elapsed / (steps / 20.0)
     best = min(t / n for t, n in chunks)  # [s a step] its least-disturbed stretch
@@ -139,6 +177,10 @@ def main() -> None:
     simulated = out["scenarios"]["m62_midlane_pure_pursuit"]["simulated_s"]
     hw = time_highway_env(simulated, args.highway_steps)
     out["highway_env_lane_keeping_v0"] = hw
+    env = _lane_keeping()
+    pairs = {n: paired(n, args.repeat, env) for n in SCENARIOS}
+    if env is not None:
+        env[0].close()
     if hw is not None:
         ref = hw["same_simulated_time_s"]
         best = hw["best_same_simulated_time_s"]
@@ -148,6 +190,8 @@ def main() -> None:
                 "run_with_metrics": ref / r["run_s"]["median"],
                 "loop_best_of_both": best / r["loop_s"]["min"],
                 "run_with_metrics_best_of_both": best / r["run_s"]["min"],
+                "loop_paired": (pairs[name] or {}).get("median"),
+                "loop_paired_best": (pairs[name] or {}).get("best"),
             }
             for name, r in out["scenarios"].items()
         }
