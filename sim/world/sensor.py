@@ -133,22 +133,28 @@ class LaneSensor:
         line = self.road.centre
         view = p.view_range
 
-        # where the car is on the road, the mid, left and right line points (3, n) in the
-        # vehicle frame and their cubics, in one compiled call
-        found, s0, xv, yv, coef, rms, worst = _camera(
+        # where the car is on the road and the cubics of the mid, left and right line points
+        # in the vehicle frame, in one compiled call
+        found, s0, i0, coef, rms, worst = _camera(
             line.x, line.y, line.nx, line.ny, line.ds, self._halves, self._s_hint, self._count,
             self._stride, state.x, state.y, state.yaw, self._weights_row, view,
         )  # fmt: skip
         if not found:  # far from the hint: the road's tree search, then again from there
             hint = line.locate_near(state.x, state.y, self._s_hint)[0]
-            found, s0, xv, yv, coef, rms, worst = _camera(
+            found, s0, i0, coef, rms, worst = _camera(
                 line.x, line.y, line.nx, line.ny, line.ds, self._halves, hint, self._count,
                 self._stride, state.x, state.y, state.yaw, self._weights_row, view,
             )  # fmt: skip
         self._s_hint = s0
-        n = xv.shape[1]
-        weights = self._weights[:n]
-        if p.max_fit_error is not None and worst > p.max_fit_error:
+        shorten = p.max_fit_error is not None and worst > p.max_fit_error
+        if shorten or self._noisy:  # the points themselves (the fit had them, not kept)
+            xv, yv = _view_kernel(
+                line.x, line.y, line.nx, line.ny, self._halves, i0, self._count, self._stride,
+                state.x, state.y, state.yaw,
+            )  # fmt: skip
+            n = xv.shape[1]
+            weights = self._weights[:n]
+        if shorten:
             n, view, coef, rms = self._shortened(xv, yv, weights)
             self.short_fits += 1
         if self._noisy:  # the same draws whatever the range: runs stay comparable
@@ -233,17 +239,17 @@ def _camera(
     yaw: float,
     weights: np.ndarray,
     view: float,
-) -> tuple[bool, float, np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
+) -> tuple[bool, float, int, np.ndarray, np.ndarray, float]:
     # LaneSensor.fit's near search, view and fit in one call (found False: the search from
-    # the hint did not converge, nothing else done)
+    # the hint did not converge, nothing else done); the view's first road point i0 is
+    # returned, not its points (boxing them cost a replan 0.6 us; _view_kernel remakes them)
     s0, _, found = locate_near_py(lx, ly, nx, ny, ds, x0, y0, s_hint)
     if not found:
-        empty = np.empty((3, 0))
-        return False, s0, empty, empty, np.empty((3, 4)), np.empty(3), 0.0
+        return False, s0, 0, np.empty((3, 4)), np.empty(3), 0.0
     i0 = min(math.ceil(s0 / ds), lx.size - 4 * stride)
     xv, yv = _view(lx, ly, nx, ny, halves, i0, count, stride, x0, y0, yaw)
     coef, rms, worst = _fit_cubics(xv, yv, weights[:, : xv.shape[1]], view)
-    return True, s0, xv, yv, coef, rms, worst
+    return True, s0, i0, coef, rms, worst
 
 
 @register_jitable
@@ -365,6 +371,7 @@ def _fit_cubics(
 
 
 _fit_cubics_kernel = kernel(_fit_cubics)
+_view_kernel = kernel(_view)
 
 
 AUTHORS_SMOOTHING = 125.0  # [m] the authors' 100-sample moving mean at 20 Hz and 25 m/s
