@@ -201,26 +201,35 @@ class G1Fitter:
         self, x0: float, y0: float, theta0: float, x1: float, y1: float, theta1: float
     ) -> Segment | FitFailure:
         """The clothoid from ``(x0, y0, theta0)`` to ``(x1, y1, theta1)``."""
+        out = self._solve(x0, y0, theta0, x1, y1, theta1)
+        if isinstance(out, str):
+            return FitFailure(out)
+        return Segment(x0, y0, theta0, *out)
+
+    def _solve(
+        self, x0: float, y0: float, theta0: float, x1: float, y1: float, theta1: float
+    ) -> tuple[float, float, float] | str:
+        """``(kappa0, dkappa, length)`` of the guarded G1 fit, or why there is none."""
         chord = math.hypot(x1 - x0, y1 - y0)
         if not chord > 1e-6:
-            return FitFailure(f"coincident points ({chord:.2e} m apart)")
+            return f"coincident points ({chord:.2e} m apart)"
         c = self._curve
         try:
             c.build_G1(x0, y0, theta0, x1, y1, theta1, _G1_TOLERANCE)
         except RuntimeError as exc:
-            return FitFailure(f"no G1 clothoid: {str(exc).splitlines()[-1].strip()}")
+            return f"no G1 clothoid: {str(exc).splitlines()[-1].strip()}"
         k0, dk, length = c.KappaStart(), c.dk(), c.length()
         if not (length > 0.0 and -math.inf < k0 < math.inf and -math.inf < dk < math.inf):
-            return FitFailure("no finite G1 clothoid")
+            return "no finite G1 clothoid"
         if length > self.max_stretch * chord:
-            return FitFailure(
+            return (
                 f"headings impossible for a road path: clothoid {length:.1f} m for a "
                 f"{chord:.1f} m chord"
             )
         k_max = max(abs(k0), abs(k0 + dk * length))
         if k_max > self.max_curvature:
-            return FitFailure(f"|curvature| {k_max:.3f} 1/m beyond {self.max_curvature} 1/m")
-        return Segment(x0, y0, theta0, k0, dk, length)
+            return f"|curvature| {k_max:.3f} 1/m beyond {self.max_curvature} 1/m"
+        return k0, dk, length
 
     def fit_chain(
         self,
@@ -236,14 +245,30 @@ class G1Fitter:
         The first segment that cannot be fitted ends the chain: its failure comes back,
         naming the segment (1 = start to first pose).
         """
-        segments: list[Segment] = []
+        rows = self.chain_rows(x0, y0, theta0, xs, ys, headings)
+        if isinstance(rows, FitFailure):
+            return rows
+        return [Segment(*row) for row in rows.tolist()]
+
+    def chain_rows(
+        self,
+        x0: float,
+        y0: float,
+        theta0: float,
+        xs: Sequence[float],
+        ys: Sequence[float],
+        headings: Sequence[float],
+    ) -> np.ndarray | FitFailure:
+        """:meth:`fit_chain` as one ``(n, 6)`` array of its segments' fields (the sampler's
+        input, :func:`sample_chain`; no segment objects made: a replan makes three)."""
+        flat: list[float] = []
         for i, (x1, y1, h1) in enumerate(zip(xs, ys, headings, strict=True)):
-            seg = self.fit(x0, y0, theta0, x1, y1, h1)
-            if isinstance(seg, FitFailure):
-                return FitFailure(f"segment {i + 1}: {seg.reason}")
-            segments.append(seg)
+            out = self._solve(x0, y0, theta0, x1, y1, h1)
+            if isinstance(out, str):
+                return FitFailure(f"segment {i + 1}: {out}")
+            flat += (x0, y0, theta0, *out)
             x0, y0, theta0 = x1, y1, h1
-        return segments
+        return np.array(flat, dtype=float).reshape(-1, 6)
 
 
 def sample_chain(segments: list[Segment], spacing: float) -> ClothoidSamples:

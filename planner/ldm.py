@@ -661,20 +661,19 @@ class LDMPlanner:
         # fitted directly in the world frame, the nodes placed there as to_world places
         # them (plain floats: N is small and each numpy call would cost more than the
         # arithmetic; ``world`` is not read: it may be NO_NODES)
-        yaw = state.yaw
-        x0, y0 = to_world(state.x, state.y, yaw, ox, oy)
+        yaw, sx, sy = state.yaw, state.x, state.y
+        x0, y0 = to_world(sx, sy, yaw, ox, oy)
         c, s = math.cos(yaw), math.sin(yaw)
         headings = [yaw + h for h in geo.heading.tolist()]
         xs, ys = [], []
         nodes = zip(geo.x.tolist(), geo.y.tolist(), headings, delta.tolist(), strict=True)
         for xv, yv, h, di in nodes:
-            xs.append(state.x + c * xv - s * yv - math.sin(h) * di)
-            ys.append(state.y + s * xv + c * yv + math.cos(h) * di)
-        segments = self._fitter.fit_chain(x0, y0, state.yaw + oth, xs, ys, headings)
-        if isinstance(segments, FitFailure):
-            return segments
-        rows = sample_rows(np.array(segments, dtype=float), self.params.spacing)
-        return PlannedPath.from_rows(rows)  # s, x, y, theta, kappa
+            xs.append(sx + c * xv - s * yv - math.sin(h) * di)
+            ys.append(sy + s * xv + c * yv + math.cos(h) * di)
+        par = self._fitter.chain_rows(x0, y0, yaw + oth, xs, ys, headings)
+        if isinstance(par, FitFailure):
+            return par
+        return PlannedPath.from_rows(sample_rows(par, self.params.spacing))
 
     def _g2(
         self,
