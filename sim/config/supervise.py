@@ -11,8 +11,8 @@ The worker says its verdict (the exit code the command chose: :func:`verdict`, c
 :func:`sim.cli.leave` and on Ctrl-C) on a page of memory it shares with the waiting
 parent, and notes what it is doing when it runs code not its own (:func:`note`: a plugin
 module it imports). When the worker ends without a verdict, the parent says so on one
-line, with the exit code or signal and the last note, and exits with ``PLUGIN_EXIT``; a
-``check`` is never green then.
+line, with the exit code or signal and the last note, and exits with ``PLUGIN_EXIT`` (or,
+killed by a signal, 128 + its number, as a shell would); a ``check`` is never green then.
 
 The parent imports nothing of the command and keeps no file of it open. It passes
 SIGINT, SIGTERM, SIGHUP and SIGQUIT that a process sends it (``kill``, a CI job's cancel or
@@ -37,6 +37,7 @@ import os
 import signal
 import struct
 import sys
+import traceback
 from collections.abc import Callable
 from typing import NoReturn
 
@@ -49,9 +50,11 @@ _MAGIC = 0x4C444D53  # "LDMS"
 _SIZE = 4096
 _NOTE_MAX = _SIZE - _HEAD.size
 _BOARD: dict[str, object] = {}  # "page" and "pid" (the worker's) in the worker only
-#: what the parent passes on to the worker (a CI job's cancel or timeout, a ``kill``)
-_PASSED = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT)
-_WATCHED = {signal.SIGCHLD, *_PASSED}
+#: what the parent passes on to the worker (a CI job's cancel or timeout, a ``kill``;
+#: the platform's, of these)
+_PASSED = tuple(getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP", "SIGQUIT")
+                if hasattr(signal, n))  # fmt: skip
+_WATCHED = {getattr(signal, "SIGCHLD", signal.SIGINT), *_PASSED}
 #: ``si_code`` of a signal the kernel sent (a terminal's Ctrl-C, to its whole foreground
 #: process group: the worker has it already); a process's ``kill`` is SI_USER (0)
 _SI_KERNEL = 0x80
@@ -100,33 +103,58 @@ def supervised(work: Callable[[], NoReturn], command: str) -> NoReturn:
     if (
         wanted == "0"
         or not hasattr(os, "fork")
+        or not hasattr(signal, "pthread_sigmask")
         or sys.gettrace() is not None
         or sys.getprofile() is not None
     ):
         work()
-    page = mmap.mmap(-1, _SIZE)
     for stream in (sys.stdout, sys.stderr):
-        stream.flush()
+        with contextlib.suppress(OSError, ValueError):
+            stream.flush()
+    # a SIGCHLD the parent's parent ignored (inherited through exec) reaps the worker
+    # unseen: the parent waits for it by that signal
+    signal.signal(signal.SIGCHLD, signal.SIG_DFL)
     # the signals the parent waits for, held from before the fork: none is lost
     mask = signal.pthread_sigmask(signal.SIG_BLOCK, _WATCHED)
     parent = os.getpid()
-    pid = os.fork()
-    if pid == 0:
+    try:
+        page = mmap.mmap(-1, _SIZE)
+        pid = os.fork()
+    except OSError:  # no page or no process to be had (a process limit): run it here
         signal.pthread_sigmask(signal.SIG_SETMASK, mask)
-        _die_with(parent)
-        _BOARD.update(page=page, pid=os.getpid())
-        try:
-            work()
-        except SystemExit as stop:  # argparse's own (--help, --version, a usage error)
-            _end(_exit_code(stop))
-        except KeyboardInterrupt:  # Ctrl-C before the command's own handling
-            print("ldmsim: interrupted", file=sys.stderr)
-            _end(130)
-        except BaseException as exc:  # work ends the process itself: not here, but never on
-            print(f"ldmsim: internal error: {type(exc).__name__}: {exc}", file=sys.stderr)
-            _end(3)
-        _end(3)
+        work()
+    if pid == 0:
+        _worker(work, page, parent, mask)
     _wait(pid, page, command)
+
+
+def _worker(
+    work: Callable[[], NoReturn], page: mmap.mmap, parent: int, mask: set[int | signal.Signals]
+) -> NoReturn:
+    """The forked worker: ``work``, and an exit with a verdict whatever happens."""
+    _BOARD.update(page=page, pid=os.getpid())
+    try:
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)  # a Ctrl-C held till now: here
+        _die_with(parent)
+        work()
+    except SystemExit as stop:
+        if _said(page):  # leave()'s own, to wait for someone else's threads: the
+            raise  # interpreter's exit joins them and runs the exit handlers
+        _end(_exit_code(stop))  # argparse's (--help, --version, a usage error)
+    except KeyboardInterrupt:  # Ctrl-C before the command's own handling
+        print("ldmsim: interrupted", file=sys.stderr)
+        _end(130)
+    except BaseException as exc:  # work ends the process itself: not here, but never on
+        if os.environ.get("LDMSIM_DEBUG"):  # sim.cli's internal error, raised to be seen
+            traceback.print_exc()
+            _end(1)
+        print(f"ldmsim: internal error: {type(exc).__name__}: {exc}", file=sys.stderr)
+        _end(3)
+    _end(3)
+
+
+def _said(page: mmap.mmap) -> bool:
+    return bool(_HEAD.unpack_from(page, 0)[0] == _MAGIC)
 
 
 def _die_with(parent: int) -> None:
@@ -155,10 +183,16 @@ def _exit_code(stop: SystemExit) -> int:
 
 
 def _end(code: int) -> NoReturn:
-    verdict(code)
+    """Flush, say the verdict (120 for a success whose output could not be written, as the
+    interpreter's own exit; a reader that went away is no failure) and end."""
     for stream in (sys.stdout, sys.stderr):
-        with contextlib.suppress(OSError, ValueError):
+        try:
             stream.flush()
+        except BrokenPipeError:
+            pass
+        except (OSError, ValueError):
+            code = code or 120
+    verdict(code)
     os._exit(code)
 
 
@@ -187,9 +221,10 @@ def _wait(pid: int, page: mmap.mmap, command: str) -> NoReturn:
         os._exit(code)
     if passed:
         os._exit(128 + passed[-1])
-    sys.stderr.write(_lost(status, command, page[_HEAD.size : _HEAD.size + length]) + "\n")
+    line, code = _lost(status, command, page[_HEAD.size : _HEAD.size + length])
+    sys.stderr.write(line + "\n")
     sys.stderr.flush()
-    os._exit(PLUGIN_EXIT)
+    os._exit(code)
 
 
 def _pass_on(pid: int, signum: int, passed: list[int]) -> None:
@@ -198,21 +233,23 @@ def _pass_on(pid: int, signum: int, passed: list[int]) -> None:
         os.kill(pid, signum)
 
 
-def _lost(status: int, command: str, last: bytes) -> str:
-    """The line that says the worker ended without its verdict."""
+def _lost(status: int, command: str, last: bytes) -> tuple[str, int]:
+    """The line that says the worker ended without its verdict, and the exit code: a
+    signal's 128 + its number (a crash, or a kill from outside: an out-of-memory kill is
+    137), else ``PLUGIN_EXIT`` (code it ran ended the process: ``os._exit``)."""
     if os.WIFSIGNALED(status):
         sig = os.WTERMSIG(status)
         try:
             name = signal.Signals(sig).name
         except ValueError:
             name = str(sig)
-        how = f"killed by {name}"
+        how, why, code = f"killed by {name}", "a crash, or a kill from outside", 128 + sig
     else:
         how = f"exit code {os.waitstatus_to_exitcode(status)}"
+        why, code = "code it ran ended the process (os._exit)", PLUGIN_EXIT
     doing = last.decode("utf-8", "replace")
     at = f" {doing}" if doing else ""
     return (
         f"ldmsim: error: `ldmsim {command}` ended before it was done ({how}, no verdict){at}: "
-        "code it ran ended the process (os._exit, a crash); this is no pass (exit "
-        f"{PLUGIN_EXIT})"
-    )
+        f"{why}; this is no pass (exit {code})"
+    ), code

@@ -3,6 +3,7 @@ process sends are passed on, a kill -9 ends both, and the verdict is the exit co
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
@@ -77,3 +78,55 @@ def test_a_sigterm_is_passed_on_and_said_in_the_exit_code(tmp_path: Path) -> Non
     assert "no verdict" not in err
     assert _gone(worker, within=10.0)
     assert not (tmp_path / "run").exists()
+
+
+def _ldmsim(*args: str, **kw: object) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "sim.cli", *args], cwd=ROOT, text=True,
+                          capture_output=True, timeout=300, **kw)  # type: ignore[call-overload]
+
+
+def test_a_launcher_that_ignores_sigchld_still_gets_the_verdict() -> None:
+    """SIGCHLD ignored by whoever started ldmsim (it survives exec) let the kernel reap the
+    worker unseen, and the waiting process hung; it waits for its worker as before now."""
+
+    def ignoring() -> None:
+        signal.signal(signal.SIGCHLD, signal.SIG_IGN)
+
+    done = _ldmsim("--version", preexec_fn=ignoring)
+    assert done.returncode == 0 and "ldmsim" in done.stdout, done.stderr
+
+
+def test_output_that_cannot_be_written_is_exit_120() -> None:
+    """`ldmsim --help > /dev/full`: the interpreter's exit code for output it could not
+    write (buffered output, the default), through the worker too."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}
+    with open("/dev/full", "w") as full:
+        done = subprocess.run([sys.executable, "-m", "sim.cli", "--help"], cwd=ROOT, env=env,
+                              stdout=full, stderr=subprocess.PIPE, text=True,
+                              timeout=120)  # fmt: skip
+    assert done.returncode == 120, done.stderr[-400:]
+
+
+def test_someone_elses_thread_and_exit_handlers_end_as_they_would(tmp_path: Path) -> None:
+    """A plugin module's non-daemon thread still running when a run succeeds, and its exit
+    handler: the interpreter's exit waits for the thread and runs the handler, in the
+    worker as in a process of its own (the worker had ended at once, losing both)."""
+    (tmp_path / "lingers.py").write_text(
+        "import atexit, threading, time\n"
+        f"from pathlib import Path\nout = Path({str(tmp_path)!r})\n"
+        "atexit.register(lambda: (out / 'handler_ran').write_text('yes'))\n"
+        "def late():\n    time.sleep(3.0)\n    (out / 'thread_ended').write_text('yes')\n"
+        "threading.Thread(target=late).start()\n"
+        "from tests.sim.run.plugin_cases import Exits as Planner\n"
+    )
+    scen = (ROOT / "scenarios" / "smoke" / "s_curve_midlane_pure_pursuit.toml").read_text()
+    scen = scen.replace("../../maps", str(ROOT / "maps")).replace("period = 30\n", "")
+    scen = scen.replace('kind = "midlane"', 'kind = "python"\nentry = "lingers:Planner"\n'
+                        'options = { how = "none" }')  # fmt: skip
+    f = tmp_path / "s.toml"
+    f.write_text(scen)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), str(ROOT)]),
+           "LDMSIM_SUPERVISE": "1"}  # fmt: skip
+    done = _ldmsim("-q", "run", str(f), "-o", str(tmp_path / "run"), env=env)
+    assert done.returncode == 0, done.stderr[-800:]
+    assert (tmp_path / "thread_ended").exists() and (tmp_path / "handler_ran").exists()

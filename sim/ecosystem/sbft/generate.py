@@ -49,6 +49,7 @@ from typing import Any
 import numpy as np
 
 from sim.config.errors import PLUGIN_EXIT, PluginRunError, UserError
+from sim.config.supervise import verdict
 from sim.ecosystem.sbft import road as sbft_road
 from sim.ecosystem.sbft.execute import ERROR, FAIL, FIELDS, INVALID, PASS, execute, sut_table
 from sim.ecosystem.sbft.tests import RoadTest
@@ -312,6 +313,7 @@ def _budget_watch(ex: Executor) -> Any:
                 print(f"ldmsim: error in the test generator: it went on {GRACE:g} s after its "
                       "budget's end (it catches BaseException); its statistics are written",
                       file=sys.stderr, flush=True)  # fmt: skip
+                verdict(PLUGIN_EXIT)  # the process's exit code (sim.config.supervise)
                 os._exit(PLUGIN_EXIT)
             signal.pthread_kill(main.ident or 0, signal.SIGUSR1)  # again, until it stops
 

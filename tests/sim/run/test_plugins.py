@@ -424,7 +424,9 @@ def test_a_plugin_module_that_ends_the_process_is_no_pass(
     """A plugin module that started a thread at import calling os._exit(0) (the parent
     imports it to validate the scenario) ended `ldmsim check` of a failing gate with exit
     0 and no output. The command runs in a worker now; its process ends with the worker's
-    verdict, and a worker that ends without one is exit 4, said in one line."""
+    verdict, and a worker that ends without one is exit 4 (128 + the signal's number where
+    one killed it), said in one line."""
+    import signal
     import subprocess
     import sys
 
@@ -436,10 +438,11 @@ def test_a_plugin_module_that_ends_the_process_is_no_pass(
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), str(ROOT)])}
     done = subprocess.run([sys.executable, "-m", "sim.cli", "check", str(f)], cwd=tmp_path,
                           env=env, capture_output=True, text=True, timeout=600)  # fmt: skip
-    assert done.returncode == 4, (done.returncode, done.stdout[-400:], done.stderr[-800:])
+    code = 128 + signal.SIGSEGV if "SIGSEGV" in ended else 4  # a crash: as a shell says it
+    assert done.returncode == code, (done.returncode, done.stdout[-400:], done.stderr[-800:])
     lines = [ln for ln in done.stderr.splitlines() if ln.startswith("ldmsim:")]
     assert len(lines) == 1 and "`ldmsim check` ended before it was done (" + ended in lines[0]
-    assert "this is no pass (exit 4)" in lines[0]
+    assert f"this is no pass (exit {code})" in lines[0]
 
 
 def test_the_worker_says_its_verdict(tmp_path: Path) -> None:
