@@ -346,7 +346,8 @@ def g2_rows_py(
 def remainder(x: float, y: float) -> float:
     """``math.remainder(x, y)`` (IEEE 754's: ``x - n y``, ``n`` the integer nearest ``x /
     y``, ties to even), exact as CPython's, where numba has no ``math.remainder``: the same
-    steps (``fmod`` of the magnitudes, the half-way case by a second ``fmod``)."""
+    steps (``fmod`` of the magnitudes, the half-way case by a second ``fmod``). An infinite
+    ``x`` gives NaN, where ``math.remainder`` raises."""
     if not math.isfinite(x) or math.isnan(y) or y == 0.0:
         return math.nan
     if math.isinf(y):
