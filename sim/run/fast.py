@@ -349,11 +349,17 @@ class FastPath:
         running)."""
         planner, controller, read, measure = self.planner, self.controller, self.read, self.measure
         holds: Callable[[int], int] = planner.held_until  # type: ignore[attr-defined]
+        plan, kernel = planner.plan, self.kernel
         k, path, hint, s_est = at.k, at.path, at.hint, at.s_est
         st = np.array(at.state, dtype=float)
         hints = np.zeros(3, dtype=np.int64)
         hints[2] = at.slide
         check = np.array([self.body, float(self.left_edge), at.s_prev])
+        # the kernel's arguments that stay the same through this call
+        tail = (self.veh, self.ctl, self.speed, self.s_grid, self.v_grid, self.a_grid,
+                self.centre, self.ds, self.dt, self.stop, self.lane, check, self.check_every,
+                self.slide_steps)  # fmt: skip
+        rec = record.arrays()
         path_no = len(paths) - 1
         end = ""
         calls = 0
@@ -361,29 +367,28 @@ class FastPath:
             calls += 1
             if calls % RECHECK_EVERY == 0 and tier() == "interpreted":
                 refresh()  # compiled from here on if the background compile is done
-            if k >= record.size:
+            if k >= rec[0].shape[0]:
                 record.reserve(k + 1)
-            record.X[k] = st
+                rec = record.arrays()
+            rec[0][k] = st
             at.k = k  # the step the camera measures at
-            state = tuple(st.tolist())
-            step = planner.plan(k, read(state), measure)
+            step = plan(k, read(tuple(st.tolist())), measure)
             if step.path is not path:
                 path, hint = step.path, 0
                 paths.append(path)
                 path_no += 1
             assert path is not None
-            k_end = min(max(holds(k + 1), k + 1), last)
-            if k_end > record.size:
+            k_end = holds(k + 1)
+            k_end = last if k_end > last else k + 1 if k_end <= k else k_end
+            if k_end > rec[0].shape[0]:
                 record.reserve(k_end)
+                rec = record.arrays()
             hints[0], hints[1] = hint, controller.hint  # type: ignore[attr-defined]
-            k, code, s_est = self.kernel(
-                k, k_end, step.replanned, st, record.X, record.seg, record.frac, record.err,
-                record.path_no, record.new, record.grip, path_no, path.rows, path.spacing, hints,
-                path.memo, path.memo_segment, self.veh, self.ctl,
-                self.speed, self.s_grid, self.v_grid, self.a_grid, self.centre, self.ds, self.dt,
-                self.stop, self.lane, check, self.check_every, self.slide_steps, s_est,
+            k, code, s_est = kernel(
+                k, k_end, step.replanned, st, *rec, path_no, path.rows, path.spacing, hints,
+                path.memo, path.memo_segment, *tail, s_est,
             )  # fmt: skip
-            hint, controller.hint = int(hints[0]), int(hints[1])  # type: ignore[attr-defined]
+            hint, controller.hint, _ = hints.tolist()  # type: ignore[attr-defined]
             if code == FAR:  # the car is far from where it was: the road's tree search
                 s_est, d_est = self.line.locate_near(float(st[0]), float(st[1]), s_est)
                 code = check_lane(s_est, d_est, self.stop, self.ds, self.lane, check)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numba.extending import register_jitable
@@ -162,6 +163,11 @@ class Record:
     def size(self) -> int:
         """Rows allocated."""
         return int(self.seg.size)
+
+    def arrays(self) -> tuple[Any, ...]:
+        """``X, seg, frac, err, path_no, new, grip``: the order the fast path's kernel takes
+        them in (:func:`sim.run.fast.held_kernel`); new arrays after each :meth:`reserve`."""
+        return self.X, self.seg, self.frac, self.err, self.path_no, self.new, self.grip
 
     def reserve(self, n: int) -> None:
         """Room for ``n`` steps."""
