@@ -1859,23 +1859,32 @@ def test_set_options(
 
 @settings(max_examples=examples(30), **SETTINGS)
 @given(st.floats(0, 3000, allow_nan=False), st.floats(0, 3000, allow_nan=False),
-       st.booleans())  # fmt: skip
+       st.sampled_from(["new", "folder", "foreign", "the source", "a test"]))  # fmt: skip
 def test_sbft_export(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str], start: float, stop: float, folder: bool
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], start: float, stop: float, target: str
 ) -> None:
-    """A scenario's road as a competition test, with any start and stop (or -o a folder):
-    a test whose points are finite and inside the map it names, or one line."""
+    """A scenario's road as a competition test, with any start and stop, to a new file, a
+    folder, or with --force over someone's file, the scenario itself or a JSON that merely
+    looks like a test: a test whose points are finite and inside the map it names, or one
+    line, and nothing of the user's replaced."""
     f = tmp_path / os.urandom(4).hex() / "s.toml"
     f.parent.mkdir()
     route = {"map": str(S_CURVE_NET), "start": start}
     if stop > 0.0:
         route["stop"] = stop
     f.write_text(toml({**SCENARIO, "route": route}))
-    out = f.parent / ("t" if folder else "t.json")
-    if folder:
+    out = {"folder": f.parent / "t", "the source": f}.get(target, f.parent / "t.json")
+    if target == "folder":
         out.mkdir()
-    code = main(["-q", "sbft", "export", str(f), "-o", str(out)])
+    elif target == "foreign":
+        out.write_text("someone's notes")
+    elif target == "a test":  # the competition's keys, not ldmsim's
+        out.write_text(json.dumps({"road_points": [[10, 10], [20, 20]], "ldmsim": "x"}))
+    before = out.read_text() if out.is_file() else None
+    code = main(["-q", "sbft", "export", str(f), "-o", str(out), "--force"])
     err = capsys.readouterr().err.strip().splitlines()
+    if target in ("foreign", "the source", "a test"):
+        assert code == 2 and out.read_text() == before, (code, err)
     if code == 2:
         assert len(err) == 1 and err[0].startswith("ldmsim: error: "), err
         OUTCOMES["sbft export: clean rejection"] += 1

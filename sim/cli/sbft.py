@@ -113,13 +113,14 @@ def _run(args: argparse.Namespace) -> int:
     opts = _options(args)
     opts.check()
     from sim.config.errors import UserError
+    from sim.ecosystem.output import check_target
+    from sim.ecosystem.sbft.importer import written_test
 
     if out.is_dir():
         raise UserError(f"-o {out}: is a folder; -o names the test .json to write")
-    if out.exists() and not args.force:
-        raise UserError(f"-o {out}: exists; give --force to replace it")
     if out.exists() and out.resolve() == src.resolve():
         raise UserError(f"-o {out}: that is the test being run; write the replay elsewhere")
+    check_target(out, args.force, None, mark=written_test)  # --force: only a test ldmsim wrote
     scratch = out.parent / f".{out.name}.sbft"
     scratch.mkdir(parents=True, exist_ok=True)
     try:

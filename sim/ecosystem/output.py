@@ -43,6 +43,10 @@ def written_by(target: Path, mark: str) -> bool:
         return False
 
 
+def _marked(target: Path, mark: str | Ours) -> bool:
+    return written_by(target, mark) if isinstance(mark, str) else mark(target)
+
+
 def refuse_inputs(target: Path, inputs: Sequence[Path]) -> None:
     """Refuse ``target`` where it is, holds or lies in one of the source's own files (its
     net, its map files, the scenario): ``--force`` never replaces what the export reads.
@@ -56,11 +60,12 @@ def refuse_inputs(target: Path, inputs: Sequence[Path]) -> None:
 
 def check_target(
     target: Path, force: bool, source: Path | None = None, ours: Ours | None = None,
-    mark: str | None = None,
+    mark: str | Ours | None = None,
 ) -> None:  # fmt: skip
     """Refuse ``target`` before any work is done (the module docstring). ``mark``: what an
-    earlier export of this kind wrote into its file (--force replaces only such a file);
-    ``ours``: for a folder, the files it may hold (and the folder must hold ``MARKER``)."""
+    earlier export of this kind wrote into its file, or a test of such a file (--force
+    replaces only such a file); ``ours``: for a folder, the files it may hold (and the
+    folder must hold ``MARKER``)."""
     if source is not None and (_within(source, target) or _within(target, source)):
         raise UserError(f"{target}: -o is, holds or lies in the source {source}; write elsewhere")
     if _within(Path.cwd(), target):
@@ -73,9 +78,8 @@ def check_target(
     if ours is None and mark is None:  # nothing to know an earlier export by: keep it
         raise UserError(f"{target}: the {kind} exists, and --force replaces only an earlier "
                         "export it can tell; write elsewhere")  # fmt: skip
-    if not target.is_dir() and (
-        ours is not None or (mark is not None and not written_by(target, mark))
-    ):
+    foreign = mark is not None and not _marked(target, mark)
+    if not target.is_dir() and (ours is not None or foreign):
         what = "a folder an earlier export wrote" if ours is not None else "an earlier export"
         raise UserError(
             f"{target}: --force replaces {what}, and this file is not one; write elsewhere"
@@ -149,7 +153,7 @@ def staged_folder(
 
 @contextmanager
 def staged_file(
-    target: Path, force: bool, source: Path | None = None, mark: str | None = None
+    target: Path, force: bool, source: Path | None = None, mark: str | Ours | None = None
 ) -> Iterator[Path]:
     """A path to write one file to (in a hidden folder beside ``target``); on success the
     file becomes ``target``; ``mark``: what an earlier export of it holds (``--force``

@@ -39,14 +39,17 @@ class ExportedTest:
 
 def export_test(source: str | Path, out: str | Path, force: bool = False) -> ExportedTest:
     """Write ``out`` (a test .json) from a scenario file or a run folder."""
+    from sim.ecosystem.output import check_target, refuse_inputs, staged_file
+    from sim.ecosystem.sbft.importer import written_test
     from sim.ecosystem.source import read_source
 
     target = Path(out)
-    if target.exists() and not force:
-        raise UserError(f"-o {target}: exists; give --force to replace it")
     if target.is_dir():
         raise UserError(f"-o {target}: is a folder; -o names the test .json to write")
+    # --force replaces only a test ldmsim wrote; never the source nor a file it reads
+    check_target(target, force, Path(source), mark=written_test)
     src = read_source(source)
+    refuse_inputs(target, src.inputs())
     road = src.road
     s = np.arange(src.start, src.stop, SPACING)
     if s.size > sbft_road.MAX_POINTS - 1:
@@ -74,8 +77,6 @@ def export_test(source: str | Path, out: str | Path, force: bool = False) -> Exp
             "route": [round(float(src.start), 3), round(float(src.stop), 3)],
         },
     }
-    target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = target.with_name(f".{target.name}.tmp")
-    tmp.write_text(json.dumps(record), encoding="utf-8")
-    tmp.replace(target)
+    with staged_file(target, force, Path(source), written_test) as file:
+        file.write_text(json.dumps(record), encoding="utf-8")
     return ExportedTest(target, len(points), float(src.stop - src.start), size)

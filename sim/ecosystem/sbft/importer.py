@@ -41,6 +41,16 @@ class ImportedTest:
     length: float  # [m] of the test's road
 
 
+def written_test(path: Path) -> bool:
+    """Whether ``path`` is a test file ldmsim wrote (``sbft export``'s, or a run's record:
+    a JSON object with ldmsim's own key), the only file ``--force`` replaces."""
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    return isinstance(data, dict) and isinstance(data.get("ldmsim"), dict)
+
+
 def read_test(src: Path) -> tuple[Any, dict[str, Any]]:
     """A test file's road points and its record (a test .json, or a list of points)."""
     try:

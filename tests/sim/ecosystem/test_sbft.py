@@ -299,7 +299,22 @@ def test_a_suite_road_exports_as_a_competition_test_that_runs_on_its_map(
                  str(tmp_path / "r.json")]) == 0  # fmt: skip
     assert json.loads((tmp_path / "r.json").read_text())["test_outcome"] == "PASS"
     assert main(["sbft", "export", str(smoke), "-o", str(out)]) == 2  # exists: --force
-    assert "exists; give --force" in capsys.readouterr().err
+    assert "give --force to replace it" in capsys.readouterr().err
+    assert main(["-q", "sbft", "export", str(smoke), "-o", str(out), "--force"]) == 0  # its own
+    # --force replaced any file, the scenario it read too: now only a test ldmsim wrote
+    notes = tmp_path / "notes.txt"
+    notes.write_text("precious")
+    mine = tmp_path / "s.toml"
+    mine.write_text(smoke.read_text().replace("../../maps", str(ROOT / "maps")))
+    for target, said in ((notes, "this file is not one"), (mine, "the source")):
+        before = target.read_text()
+        assert main(["sbft", "export", str(mine), "-o", str(target), "--force"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and said in err[0] and str(target) in err[0], err
+        assert target.read_text() == before
+    replay = ["sbft", "run", str(out), "--map-size", str(size), "-o", str(notes), "--force"]
+    assert main(replay) == 2 and notes.read_text() == "precious"
+    assert "this file is not one" in capsys.readouterr().err
 
 
 def test_records_read_by_field_and_generators_that_never_stop_are_ended(
