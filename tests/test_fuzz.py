@@ -27,6 +27,7 @@ from hypothesis import strategies as st
 
 from planner import jit
 from sim.cli import main
+from sim.run.runner import RUN_FILES
 from tests.conftest import S_CURVE_NET
 from tests.sim.world.test_netroute import OSM
 
@@ -1190,6 +1191,51 @@ def test_mutated_run_folders(
     names = (edit[0], str(run)) if edit[0] != "none" else (str(run),)
     judge(f"run folder ({command})", argv, names, capsys)
     shutil.rmtree(run, ignore_errors=True)
+
+
+@settings(max_examples=examples(24), **SETTINGS)
+@given(st.sampled_from(["new", "a run", "a run and its scenario", "a run and notes",
+                        "a run, the current folder", "notes", "a file"]),
+       st.booleans())  # fmt: skip
+def test_fuzzed_run_targets(
+    short_run: tuple[Path, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch, target: str, force: bool,
+) -> None:  # fmt: skip
+    """``run -o`` (with and without --force) into a new folder, a run folder (replaced
+    whole), one that also holds the scenario being run (it replaced the scenario), the
+    current folder, or someone's folder or file: a run, or one line naming -o, and the
+    user's files as they were."""
+    scenario, run = short_run
+    base = tmp_path / os.urandom(3).hex()
+    base.mkdir()
+    out = base / ("t" if target != "a file" else "t.txt")
+    src = scenario
+    if target.startswith("a run"):
+        shutil.copytree(run, out)
+    if target == "a run and its scenario":
+        src = out / "s.toml"
+        shutil.copy(scenario, src)
+    if target in ("a run and notes", "notes"):
+        out.mkdir(exist_ok=True)
+        (out / "notes.txt").write_text("keep me")
+    if target == "a file":
+        out.write_text("keep me")
+    if target == "a run, the current folder":
+        monkeypatch.chdir(out)
+    mine = {p: p.read_bytes() for p in [src, *out.rglob("*.txt")] if p.is_file()}
+    code = main(["-q", "run", str(src), "-o", str(out), *(["--force"] if force else [])])
+    err = capsys.readouterr().err.strip().splitlines()
+    if code == 2:
+        assert len(err) == 1 and err[0].startswith("ldmsim: error: ") and str(out) in err[0], err
+        assert all(p.read_bytes() == b for p, b in mine.items())
+        OUTCOMES[f"run -o {target}: refused"] += 1
+    else:
+        assert code == 0 and target in ("new", "a run", "a run and notes"), (target, code, err)
+        assert target == "new" or force
+        assert sorted(p.name for p in out.iterdir()) == sorted(RUN_FILES)
+        OUTCOMES[f"run -o {target}: written"] += 1
+    monkeypatch.chdir(tmp_path)
+    shutil.rmtree(base, ignore_errors=True)
 
 
 # -- OpenDRIVE and OSM files through map import ----------------------------------------------

@@ -19,7 +19,10 @@ def register(sub: Group) -> None:
     )
     p.add_argument("scenario", help="a scenario .toml")
     p.add_argument("-o", "--output", required=True, help="output folder (a new run folder)")
-    p.add_argument("--force", action="store_true", help="replace an existing run folder whole")
+    p.add_argument(
+        "--force", action="store_true",
+        help="replace an existing run folder whole (not one that holds the scenario or its map)",
+    )
     set_option(p)
     timeout_option(p, "the run")
     p.set_defaults(func=_run)

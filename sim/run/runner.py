@@ -16,7 +16,7 @@ import signal
 import tempfile
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -84,7 +84,7 @@ def run_scenario(
     """
     deadline = None if timeout is None else time.monotonic() + timeout
     target = Path(output).absolute() if output is not None else None  # before any plugin runs
-    staging = _staging(target, force) if target is not None else None
+    staging = _staging(target, force, _inputs(sc)) if target is not None else None
     cwd = os.getcwd()
     try:
         with _watchdog(timeout, sc.source or sc.name):
@@ -169,8 +169,18 @@ def _where(frame: Any) -> str:
 RUN_FILES = ("metrics.json", "timeseries.parquet", "scenario.json")
 
 
-def _staging(out: Path, force: bool) -> Path:
-    """A fresh folder beside ``out`` to write the run into (checked before any work)."""
+def _inputs(sc: Scenario) -> list[Path]:
+    """The files a run reads that a run folder could hold: its scenario file and its map."""
+    found = [Path(sc.source)] if sc.source else []
+    with contextlib.suppress(ScenarioError):  # a missing map is the run's own error
+        found.append(sc.map_path())
+    return found
+
+
+def _staging(out: Path, force: bool, inputs: Sequence[Path] = ()) -> Path:
+    """A fresh folder beside ``out`` to write the run into (checked before any work).
+    ``--force`` replaces a run folder whole, but never one that holds a file the run reads
+    (``inputs``: its scenario, its map) nor the current folder."""
     if out.exists() and not out.is_dir():
         raise ScenarioError(f"{out}: exists and is a file; -o names the folder of a run")
     if out.is_dir() and any(out.iterdir()):
@@ -180,6 +190,14 @@ def _staging(out: Path, force: bool) -> Path:
             )
         if not force:
             raise ScenarioError(f"{out}: holds a run already; use --force to replace it")
+        folder, here = out.resolve(), Path.cwd()
+        for p in (here, *inputs):
+            if p.exists() and (p.resolve() == folder or folder in p.resolve().parents):
+                what = "is the current folder" if p == here else f"holds {p}, which the run reads"
+                raise ScenarioError(
+                    f"{out}: --force replaces a run folder whole, and this one {what}; write "
+                    "the run elsewhere"
+                )
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))

@@ -114,6 +114,12 @@ def test_run_folders_are_refused_or_replaced_whole(
     assert main(["run", str(scen), "-o", str(other), "--force"]) == 2
     assert (other / "notes.txt").read_text() == "keep me"
     assert not list(tmp_path.glob(".run.*")) and not list(tmp_path.glob(".mine.*"))
+    # a run folder that holds the scenario being run: --force deleted the scenario with it
+    inside = out / "s.toml"
+    inside.write_text(scen.read_text().replace("../../maps", str(ROOT / "maps")))
+    capsys.readouterr()
+    assert main(["run", str(inside), "-o", str(out), "--force"]) == 2
+    assert "holds" in capsys.readouterr().err and inside.is_file()
 
 
 def test_ctrl_c_inside_compiled_code_is_an_interrupt_and_other_system_errors_are_bugs(
