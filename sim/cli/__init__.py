@@ -143,6 +143,8 @@ def _main(argv: Sequence[str] | None) -> int:
     except KeyboardInterrupt:
         return _interrupted(argv)
     except OSError as exc:  # a file the user named cannot be read or written
+        if isinstance(exc, BrokenPipeError) and exc.filename is None and _reader_gone():
+            return STDOUT_GONE  # `ldmsim check ... | head`: as a SIGPIPE would end it
         where = f"{exc.filename}: " if exc.filename else ""
         print(f"ldmsim: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 2
@@ -155,6 +157,26 @@ def _main(argv: Sequence[str] | None) -> int:
         return _interrupted(argv)
     except Exception as exc:  # a bug of ours, not the user's input
         return _internal_error(exc)
+
+
+#: the exit code when standard output's reader went away (128 + SIGPIPE, as ``git log |
+#: head`` ends): the command did not finish, and said nothing more
+STDOUT_GONE = 141
+
+
+def _reader_gone() -> bool:
+    """Whether standard output is a pipe no one reads any more (poll's POLLERR on it)."""
+    import select
+
+    if not hasattr(select, "poll"):
+        return False
+    try:
+        poller = select.poll()
+        poller.register(sys.stdout.fileno(), select.POLLOUT)
+        events = poller.poll(0)
+    except (OSError, ValueError):
+        return False
+    return any(mask & select.POLLERR for _, mask in events)
 
 
 def _interrupted(argv: Sequence[str] | None) -> int:

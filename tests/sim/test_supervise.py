@@ -130,3 +130,19 @@ def test_someone_elses_thread_and_exit_handlers_end_as_they_would(tmp_path: Path
     done = _ldmsim("-q", "run", str(f), "-o", str(tmp_path / "run"), env=env)
     assert done.returncode == 0, done.stderr[-800:]
     assert (tmp_path / "thread_ended").exists() and (tmp_path / "handler_ran").exists()
+
+
+def test_a_reader_that_goes_away_ends_the_command_quietly() -> None:
+    """`ldmsim check ... | head -1`: the reader gone was "ldmsim: error: Broken pipe", exit
+    2 (a user's error); it is the command's end without a word, 141 (128 + SIGPIPE, as
+    `git log | head` ends), and never a pass."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "sim.cli", "check", str(ROOT / "scenarios" / "smoke")],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    assert proc.stdout is not None and proc.stderr is not None
+    assert proc.stdout.readline()  # the first scenario's line, then no reader
+    proc.stdout.close()
+    err = proc.stderr.read()
+    assert proc.wait(timeout=300) == 141, err[-600:]
+    assert "error" not in err
