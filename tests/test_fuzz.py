@@ -1238,6 +1238,63 @@ def test_fuzzed_run_targets(
     shutil.rmtree(base, ignore_errors=True)
 
 
+@pytest.fixture(scope="module")
+def one_drive(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    folder = tmp_path_factory.mktemp("fuzz_drive")
+    assert main(["-q", "drivers", "generate", "--count", "1", "--seed", "0", "-o",
+                 str(folder)]) == 0  # fmt: skip
+    return folder / "driver01_forward.parquet"
+
+
+@settings(max_examples=examples(24), **SETTINGS)
+@given(st.sampled_from(["calibrate", "map show"]),
+       st.sampled_from(["new", "the input", "the map", "someone's file", "a folder",
+                        "an earlier output", "another kind"]))  # fmt: skip
+def test_fuzzed_single_file_outputs(
+    one_drive: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str], command: str,
+    target: str,
+) -> None:  # fmt: skip
+    """``calibrate -o`` and ``map show -o`` at a new name, the command's own input, the map,
+    someone's file, a folder, an earlier output of theirs or a file of another kind
+    (``calibrate -o d.parquet`` wrote the parameters over the drive, ``map show -o
+    x.xml`` was an internal error): an output, or one line naming -o, and the user's files
+    as they were."""
+    base = tmp_path / os.urandom(3).hex()
+    base.mkdir()
+    drive = base / "d.parquet"
+    shutil.copy(one_drive, drive)
+    net = base / "s_curve.net.xml"
+    shutil.copy(S_CURVE_NET, net)
+    name = "p.toml" if command == "calibrate" else "m.png"
+    out = {"the input": drive if command == "calibrate" else net, "the map": net,
+           "a folder": base, "another kind": base / "m.xml"}.get(target, base / name)  # fmt: skip
+    if target == "someone's file":
+        out.write_text("someone's notes")
+    if target == "an earlier output":
+        first = ["-q", "calibrate", str(drive), "-o", str(out)] if command == "calibrate" else [
+            "map", "show", str(net), "-o", str(out)]  # fmt: skip
+        assert main(first) == 0
+        capsys.readouterr()
+    kept = {p: p.read_bytes() for p in base.iterdir() if p.is_file() and p != out}
+    if target in ("the input", "the map", "someone's file"):
+        kept[out] = out.read_bytes()
+    argv = (["-q", "calibrate", str(drive), "-o", str(out)] if command == "calibrate"
+            else ["map", "show", str(net), "-o", str(out)])  # fmt: skip
+    code = main(argv)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert all(p.read_bytes() == b for p, b in kept.items()), (command, target)
+    if code == 2:
+        assert len(err) == 1 and err[0].startswith("ldmsim: error: "), err
+        OUTCOMES[f"{command} -o {target}: refused"] += 1
+    else:
+        assert code == 0, (command, target, code, err[-3:])
+        assert target in ("new", "an earlier output") or (
+            command == "calibrate" and target == "another kind"  # a new file
+        ), (command, target)
+        OUTCOMES[f"{command} -o {target}: written"] += 1
+    shutil.rmtree(base, ignore_errors=True)
+
+
 # -- OpenDRIVE and OSM files through map import ----------------------------------------------
 
 XODR_ATTRS = ("s", "x", "y", "hdg", "length", "a", "b", "sOffset", "id", "curvature")

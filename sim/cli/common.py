@@ -8,7 +8,8 @@ import math
 import os
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
 
 DEFAULT_TIMEOUT = 3600.0  # [s] of wall time for one run (a 40 km run takes about one)
@@ -116,6 +117,33 @@ def offsets_option(p: argparse.ArgumentParser, when: str = "") -> None:
         help=f"{when}the human's offsets: from the drive's lane camera, from its x, y "
         "against the road, or the camera when the drive has lane edges",
     )
+
+
+def output_file(
+    path: str | Path, what: str, *, reads: Sequence[str | Path | None] = (),
+    suffixes: Sequence[str] = (), earlier: Callable[[Path], bool] | None = None,
+) -> Path:  # fmt: skip
+    """``-o`` of a command that writes one file, checked before any work: not a folder,
+    not a file the command reads (``reads``), a name ending in one of ``suffixes`` (when
+    given), and, where the file exists and ``earlier`` is given, an earlier output of this
+    kind (``earlier(path)``): a command never writes over its own input or someone's file."""
+    from sim.config.errors import UserError
+
+    out = Path(path)
+    if out.is_dir():
+        raise UserError(f"-o {out}: is a folder; -o names the {what} to write")
+    if suffixes and out.suffix.lower() not in suffixes:
+        raise UserError(
+            f"-o {out}: the {what} is written as {', '.join(suffixes)}; name such a file"
+        )
+    for p in reads:
+        if p is not None and Path(p).exists() and Path(p).resolve() == out.resolve():
+            raise UserError(f"-o {out}: that is a file this command reads; write elsewhere")
+    if out.exists() and earlier is not None and not earlier(out):
+        raise UserError(
+            f"-o {out}: exists and is not an earlier {what}; write elsewhere (it is kept)"
+        )
+    return out
 
 
 def drive_arguments(p: argparse.ArgumentParser) -> None:

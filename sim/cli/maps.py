@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from sim.cli.common import Group, Progress, add, direction_option
+from sim.cli.common import Group, Progress, add, direction_option, output_file
 from sim.config.errors import MapError
 from sim.mapbuild.recipe import Recipe
 
@@ -207,10 +207,30 @@ def _generate(args: argparse.Namespace) -> int:
     return 0
 
 
+#: how the image files a figure is written as begin (PNG, PDF, PostScript, SVG, JPEG, GIF,
+#: TIFF, WebP and AVIF's boxes)
+IMAGE_STARTS = (b"\x89PNG", b"%PDF", b"%!PS", b"<?xml", b"<svg", b"\xff\xd8", b"GIF8",
+                b"II*", b"MM\x00*", b"RIFF", b"\x00\x00\x00")  # fmt: skip
+
+
+def _figure(path: Path) -> bool:
+    """Whether ``path`` is an image file (an earlier figure), not someone's other file."""
+    try:
+        with path.open("rb") as f:
+            head = f.read(8)
+    except OSError:
+        return False
+    return head.startswith(IMAGE_STARTS) or path.suffix.lower() in (".raw", ".rgba", ".svgz")
+
+
 def _show(args: argparse.Namespace) -> int:
+    from matplotlib.backend_bases import FigureCanvasBase
+
     from sim.report.plots import map_figure
     from sim.world.road import Road
 
+    kinds = sorted(f".{k}" for k in FigureCanvasBase.get_supported_filetypes())
+    output_file(args.output, "figure", reads=[args.net], suffixes=kinds, earlier=_figure)
     road = Road.from_net(args.net, args.direction)
     out = map_figure(road, args.output)
     print(f"wrote {out}")

@@ -20,6 +20,7 @@ from sim.cli.common import (
     drive_arguments,
     drive_first,
     offsets_option,
+    output_file,
     timeout_option,
 )
 
@@ -164,6 +165,8 @@ def _drives_import(args: argparse.Namespace) -> int:
     from sim.study.drive_import import import_drive
     from sim.study.mapping import read_mapping
 
+    output_file(args.output, "drive", reads=[args.file, args.mapping, args.map],
+                earlier=_drive_file)  # fmt: skip
     out = import_drive(
         args.file, read_mapping(args.mapping), args.output, args.map, args.driver,
         say=lambda m: print(f"note: {m}", file=sys.stderr),
@@ -175,8 +178,36 @@ def _drives_import(args: argparse.Namespace) -> int:
     return 0
 
 
+def _params_file(path: Path) -> bool:
+    """Whether ``path`` is a parameter file (an earlier ``calibrate``'s)."""
+    from sim.config import params_file as params_io
+    from sim.config.errors import UserError
+
+    try:
+        params_io.load(path, "ldm")
+    except UserError:
+        return False
+    return True
+
+
+def _drive_file(path: Path) -> bool:
+    """Whether ``path`` is an ``ldmsim-drive/1`` file (an earlier import's)."""
+    from sim.config import drive_file
+    from sim.config.errors import UserError
+
+    try:
+        drive_file.load_checked(path)
+    except UserError:
+        return False
+    return True
+
+
 def _calibrate(args: argparse.Namespace) -> int:
+    # the parameter file's place first: never the drive, its map or someone's file
+    output_file(args.output, "parameter file", reads=[args.drive, args.map],
+                earlier=_params_file)  # fmt: skip
     checked = drive_first(args)  # before the fitting modules load
+    output_file(args.output, "parameter file", reads=[checked.map])
     from planner.calibration import fit_eldm, fit_ldm
     from planner.errors import CalibrationError
     from sim.config import params_file as params_io

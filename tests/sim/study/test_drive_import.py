@@ -595,3 +595,27 @@ def test_a_drive_with_a_lane_no_map_takes_is_named_by_from_drive(
     with pytest.raises(MapError, match=r"wide.parquet: its lane is 6.\d\d m wide .*; a map's lane"):
         rebuild(wide, tmp_path / "map")
     assert not (tmp_path / "map").exists()
+
+
+def test_an_import_never_writes_over_its_recording_or_someones_file(
+    original: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """`drives import rec.csv -o rec.csv` wrote the drive over the recording, and any -o
+    was replaced: the recording, its mapping and someone's file are refused in one line
+    and kept; an earlier import is replaced."""
+    csv = tmp_path / "foreign.csv"
+    _foreign(original, csv, np.random.default_rng(1))
+    mapping = _mapping(tmp_path)
+    notes = tmp_path / "notes.parquet"
+    notes.write_text("someone's notes")
+    for out in (csv, mapping, notes):
+        before = out.read_bytes()
+        assert main(["drives", "import", str(csv), "--mapping", str(mapping), "--map",
+                     str(S_CURVE_NET), "-o", str(out)]) == 2  # fmt: skip
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and f"-o {out}" in err[0], err
+        assert out.read_bytes() == before
+    mine = tmp_path / "d.parquet"
+    for _ in range(2):  # new, then an earlier import of its own
+        assert main(["-q", "drives", "import", str(csv), "--mapping", str(mapping), "--map",
+                     str(S_CURVE_NET), "-o", str(mine)]) == 0  # fmt: skip
