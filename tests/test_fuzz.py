@@ -1020,6 +1020,39 @@ def test_generated_lane_patterns(
     shutil.rmtree(out, ignore_errors=True)
 
 
+@settings(max_examples=examples(10), **SETTINGS)
+@given(st.sampled_from(["new", "an earlier road", "a map's folder", "a reference line only",
+                        "someone's folder", "a file"]))  # fmt: skip
+def test_generate_targets(tmp_path: Path, capsys: pytest.CaptureFixture[str], target: str) -> None:
+    """``map generate -o`` into a new folder, an earlier generated road (made again), a
+    map's own folder or its reference line (it wrote its recipe over theirs), someone's
+    folder or a file: a road, or one line naming -o, and the map's files as they were."""
+    from tests.conftest import ROOT
+
+    out = tmp_path / os.urandom(3).hex()
+    argv = ["-q", "map", "generate", "--seed", "7", "--length", "1200", "-o", str(out)]
+    if target == "an earlier road":
+        assert main(argv) == 0
+    elif target == "a map's folder":
+        shutil.copytree(ROOT / "maps" / "s_curve", out)
+    elif target == "a reference line only":
+        out.mkdir()
+        shutil.copy(ROOT / "maps" / "s_curve" / "alignment.toml", out)
+    elif target == "someone's folder":
+        out.mkdir()
+        (out / "notes.txt").write_text("keep me")
+    elif target == "a file":
+        out.write_text("keep me")
+    before = {p: p.read_bytes() for p in ([out] if out.is_file() else out.glob("*")) if p.is_file()}
+    code = judge(f"map generate -o {target}", argv, str(out), capsys)
+    if target in ("a map's folder", "a reference line only", "a file"):
+        assert code == 2
+    if code == 2 or target == "someone's folder":
+        assert all(p.read_bytes() == b for p, b in before.items() if p.name == "notes.txt"
+                   or code == 2)  # fmt: skip
+    shutil.rmtree(out, ignore_errors=True) if out.is_dir() else out.unlink(missing_ok=True)
+
+
 # -- command-line values: --timeout, --junit, render's --every and -o -------------------------
 
 TIMEOUTS = st.one_of(

@@ -302,6 +302,24 @@ def build(folder: str | Path) -> Path:
     return net
 
 
+#: what a generated road's map.toml says of itself (an earlier ``map generate`` may be
+#: written over; a map's own recipe never is)
+GENERATED = "made by `ldmsim map generate"
+
+
+def _refuse_others_map(root: Path) -> None:
+    """Refuse a folder whose recipe or reference line ``map generate`` did not write (it
+    wrote its own over a map's hand-made map.toml and alignment.toml)."""
+    recipe, line = root / "map.toml", root / "alignment.toml"
+    ours = recipe.is_file() and GENERATED in recipe.read_text(errors="replace")[:400]
+    if (recipe.exists() or line.exists()) and not ours:
+        which = recipe.name if recipe.exists() else line.name
+        raise MapError(
+            f"{root}: holds a {which} that `map generate` did not write (a map's own); "
+            "write the road elsewhere (-o)"
+        )
+
+
 def generate(folder: str | Path, recipe: Recipe, name: str | None = None) -> Path:
     """Write the map folder of a random road (:mod:`sim.mapbuild.generate`) and build its
     net; returns the net."""
@@ -309,9 +327,10 @@ def generate(folder: str | Path, recipe: Recipe, name: str | None = None) -> Pat
     root = Path(folder)
     name = name or root.name.replace("-", "_")
     recipe.check(str(root))  # before the folder is made: a bad recipe leaves nothing
+    _refuse_others_map(root)
     _, width = random_alignment(recipe, name)
     note = (
-        f"A random rural road made by `ldmsim map generate` (sim/mapbuild/generate.py),\n"
+        f"A random rural road {GENERATED}` (sim/mapbuild/generate.py),\n"
         f"seed {recipe.seed}: `ldmsim map design` and `map build` make it again."
     )
     new = not root.exists()
