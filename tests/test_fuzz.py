@@ -1381,8 +1381,12 @@ def test_mutated_opendrive_files(
 
 
 @settings(max_examples=examples(30), **SETTINGS)
-@given(OSM_EDITS)
-def test_mutated_osm_files(tmp_path: Path, capsys: pytest.CaptureFixture[str], edit: str) -> None:
+@given(OSM_EDITS, st.sampled_from(["new", "someone's net", "someone's net, --force"]))
+def test_mutated_osm_files(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], edit: str, there: str
+) -> None:
+    """A broken OSM file imported into a new folder or one that holds a net of its name
+    (replaced only with --force, and only by a whole net): a net, or one line."""
     text = OSM_ROAD
     text = {
         "lat_nan": text.replace('lat="47.0030"', 'lat="nan"'),
@@ -1400,8 +1404,17 @@ def test_mutated_osm_files(tmp_path: Path, capsys: pytest.CaptureFixture[str], e
     folder.mkdir()
     src = folder / "road.osm"
     src.write_text(text)
-    if judge("osm", ["map", "import", str(src), "-o", str(folder / "m")], str(src), capsys) == 0:
-        _imported_road_is_sane(folder / "m" / "road.net.xml")
+    net = folder / "m" / "road.net.xml"
+    if there != "new":
+        net.parent.mkdir()
+        net.write_text("someone's net")
+    argv = ["map", "import", str(src), "-o", str(folder / "m")]
+    argv += ["--force"] if there.endswith("--force") else []
+    if judge("osm", argv, (str(src), str(folder / "m")), capsys) == 0:
+        _imported_road_is_sane(net)
+    elif there != "new":
+        assert net.read_text() == "someone's net"  # refused, or the conversion failed
+    assert there == "new" or there.endswith("--force") or net.read_text() == "someone's net"
     shutil.rmtree(folder, ignore_errors=True)
 
 

@@ -64,7 +64,8 @@ def register(sub: Group) -> None:
     p.add_argument(
         "--force",
         action="store_true",
-        help="CommonRoad: replace the net, map.json and scenario.toml of an earlier import",
+        help="replace the net of an earlier import (CommonRoad: and its map.json and "
+        "scenario.toml)",
     )
     p.set_defaults(func=_import)
 
@@ -160,7 +161,7 @@ def _import(args: argparse.Namespace) -> int:
     if args.lanelets is not None:
         raise MapError(f"{src}: --lanelets is for CommonRoad files (.xml), not {src.suffix}")
     notes: list[str] = []
-    net = import_net(args.file, args.output, notes)
+    net = import_net(args.file, args.output, notes, args.force)
     for note in notes:
         print(f"note: {note}", file=sys.stderr)
     return _wrote(net)

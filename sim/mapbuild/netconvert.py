@@ -95,11 +95,14 @@ IMPORT_OPTIONS = {
 }
 
 
-def import_net(source: str | Path, folder: str | Path, notes: list[str] | None = None) -> Path:
+def import_net(
+    source: str | Path, folder: str | Path, notes: list[str] | None = None, force: bool = False
+) -> Path:
     """Convert an OpenDRIVE (``.xodr``) or OpenStreetMap (``.osm``) file to a SUMO net in
     ``folder`` with netconvert; returns the net. No metadata is needed to drive it. What
     the conversion will leave out that the user may expect (a driving lane too narrow for
-    a car) is appended to ``notes``."""
+    a car) is appended to ``notes``. A net of that name in ``folder`` is replaced only with
+    ``force``, and only by a whole one (netconvert writes beside it, then it is moved)."""
     src = Path(source)
     if not src.is_file():
         raise MapError(f"{src}: file not found")
@@ -119,12 +122,21 @@ def import_net(source: str | Path, folder: str | Path, notes: list[str] | None =
         if notes is not None:
             notes += said
     root = Path(folder)
-    root.mkdir(parents=True, exist_ok=True)
+    if root.exists() and not root.is_dir():
+        raise MapError(f"-o {root}: is a file; -o names the folder for the net")
     net = root / f"{src.stem}.net.xml"
+    if net.exists() and not force:
+        raise MapError(f"-o {root}: already holds {net.name}; give --force to replace it")
+    root.mkdir(parents=True, exist_ok=True)
+    part = root / f".{net.name}.{os.getpid()}.part"
     flag = "--opendrive-files" if kind == ".xodr" else "--osm-files"
-    cmd = [netconvert_binary(), flag, str(src), "--output-file", str(net), *IMPORT_OPTIONS[kind]]
+    cmd = [netconvert_binary(), flag, str(src), "--output-file", str(part), *IMPORT_OPTIONS[kind]]
     cmd += ["--no-turnarounds", "true", "--precision", "6"]
-    proc = run_netconvert(cmd, src)
-    if proc.returncode != 0 or not net.is_file():
-        raise MapError(f"netconvert could not read {src}: {netconvert_error(proc)}")
+    try:
+        proc = run_netconvert(cmd, src)
+        if proc.returncode != 0 or not part.is_file():
+            raise MapError(f"netconvert could not read {src}: {netconvert_error(proc)}")
+        os.replace(part, net)
+    finally:
+        part.unlink(missing_ok=True)
     return net

@@ -61,6 +61,30 @@ def test_a_plain_netconvert_net_with_turnarounds_is_one_road_both_ways(
         assert np.abs(d).max() < 0.05  # the same lane
 
 
+def test_an_import_into_a_folder_with_that_net_needs_force(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """`map import road.osm -o FOLDER` replaced FOLDER/road.net.xml, someone's net or a
+    map's own, without a word: it needs --force now, and a failed conversion leaves the net
+    there as it was (netconvert writes beside it)."""
+    (tmp_path / "road.osm").write_text(OSM)
+    folder = tmp_path / "m"
+    folder.mkdir()
+    net = folder / "road.net.xml"
+    net.write_text("<net>someone's</net>")
+    argv = ["map", "import", str(tmp_path / "road.osm"), "-o", str(folder)]
+    assert main(argv) == 2
+    assert "give --force to replace it" in capsys.readouterr().err
+    assert net.read_text() == "<net>someone's</net>"
+    (tmp_path / "bad.osm").write_text("<osm>not a road")
+    (folder / "bad.net.xml").write_text("kept")
+    assert main(["map", "import", str(tmp_path / "bad.osm"), "-o", str(folder), "--force"]) == 2
+    assert (folder / "bad.net.xml").read_text() == "kept"
+    assert not list(folder.glob(".*.part"))
+    assert main([*argv, "--force"]) == 0
+    assert Road.from_net(net, "forward", cache=False).length > 2800.0
+
+
 def test_an_osm_road_imports_and_drives_both_ways(tmp_path: Path) -> None:
     (tmp_path / "road.osm").write_text(OSM)
     assert main(["map", "import", str(tmp_path / "road.osm"), "-o", str(tmp_path / "m")]) == 0
