@@ -307,15 +307,16 @@ def build(folder: str | Path) -> Path:
 GENERATED = "made by `ldmsim map generate"
 
 
-def _refuse_others_map(root: Path) -> None:
-    """Refuse a folder whose recipe or reference line ``map generate`` did not write (it
-    wrote its own over a map's hand-made map.toml and alignment.toml)."""
+def refuse_others_map(root: Path, mark: str = GENERATED, command: str = "map generate") -> None:
+    """Refuse a folder whose recipe or reference line ``command`` did not write (its
+    map.toml says ``mark`` in its first lines): ``map generate`` and ``map from-drive``
+    wrote their own over a map's hand-made map.toml and alignment.toml."""
     recipe, line = root / "map.toml", root / "alignment.toml"
-    ours = recipe.is_file() and GENERATED in recipe.read_text(errors="replace")[:400]
+    ours = recipe.is_file() and mark in recipe.read_text(errors="replace")[:400]
     if (recipe.exists() or line.exists()) and not ours:
         which = recipe.name if recipe.exists() else line.name
         raise MapError(
-            f"{root}: holds a {which} that `map generate` did not write (a map's own); "
+            f"{root}: holds a {which} that `{command}` did not write (a map's own); "
             "write the road elsewhere (-o)"
         )
 
@@ -327,7 +328,7 @@ def generate(folder: str | Path, recipe: Recipe, name: str | None = None) -> Pat
     root = Path(folder)
     name = name or root.name.replace("-", "_")
     recipe.check(str(root))  # before the folder is made: a bad recipe leaves nothing
-    _refuse_others_map(root)
+    refuse_others_map(root)
     _, width = random_alignment(recipe, name)
     note = (
         f"A random rural road {GENERATED}` (sim/mapbuild/generate.py),\n"

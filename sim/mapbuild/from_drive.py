@@ -130,6 +130,10 @@ def _extended(v: FloatArray, pad: int) -> FloatArray:
     return np.concatenate((head, v, tail))
 
 
+#: what a rebuilt road's map.toml says of itself (build.refuse_others_map)
+REBUILT = "rebuilt by `ldmsim map from-drive"
+
+
 def rebuild(
     drive_path: str | Path,
     folder: str | Path,
@@ -142,13 +146,14 @@ def rebuild(
     from scipy.ndimage import gaussian_filter1d
 
     from sim.config import drive_file
-    from sim.mapbuild.build import build
+    from sim.mapbuild.build import build, refuse_others_map
     from sim.world import alignment as alignment_io
     from sim.world.alignment import Alignment, Element
 
     drive = drive_file.load_checked(drive_path)
     c = drive.columns
     root = Path(folder)
+    refuse_others_map(root, REBUILT, "map from-drive")
     name = name or root.name.replace("-", "_") or "drive"
     t, speed, yaw_rate = c["t"], c["speed"], c["yaw_rate"]
     if float(np.median(speed)) < 1.0:
@@ -209,7 +214,7 @@ def rebuild(
     align = Alignment(name, projection, tuple(elements), max_abs_curvature=max(0.005, 1.2 * peak))
     root.mkdir(parents=True, exist_ok=True)
     note = (
-        f"The road of the drive {Path(drive.source).name}, rebuilt by `ldmsim map from-drive`\n"
+        f"The road of the drive {Path(drive.source).name}, {REBUILT}`\n"
         "(sim/mapbuild/from_drive.py): mid-lane from pose + the lane camera, one lane width."
     )
     table = {"name": name, "lane_width": round(width, 3), "edge_length": 500.0}

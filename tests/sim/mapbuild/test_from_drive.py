@@ -94,3 +94,23 @@ def test_a_mirrored_drive_is_named(tmp_path) -> None:  # type: ignore[no-untyped
     drive = _drive_file(tmp_path / "mirror.parquet", t, x, y, v, -r)
     with pytest.raises(MapError, match=r"mirror\.parquet: the dead-reckoned path is a mirror"):
         rebuild(drive, tmp_path / "m")
+
+
+def test_a_rebuild_never_writes_over_a_maps_own_recipe(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """`map from-drive -o` a map's folder wrote its recipe and reference line over the
+    map's own: refused, the map kept; an earlier rebuild's folder is rebuilt."""
+    import shutil
+
+    from sim.cli import main
+    from tests.conftest import ROOT
+
+    t, x, y, v, r = _arc()
+    drive = _drive_file(tmp_path / "arc.parquet", t, x, y, v, r)
+    theirs = tmp_path / "s_curve"
+    shutil.copytree(ROOT / "maps" / "s_curve", theirs)
+    before = {p.name: p.read_bytes() for p in theirs.iterdir()}
+    assert main(["-q", "map", "from-drive", str(drive), "-o", str(theirs)]) == 2
+    assert {p.name: p.read_bytes() for p in theirs.iterdir()} == before
+    mine = tmp_path / "mine"
+    for _ in range(2):
+        assert main(["-q", "map", "from-drive", str(drive), "-o", str(mine)]) == 0
