@@ -80,9 +80,9 @@ def leave(code: int) -> NoReturn:
     import atexit
     import threading
 
-    from sim.config.supervise import verdict
+    from sim.config.supervise import flushed, verdict
 
-    if not _flush() and code == 0:
+    if not flushed() and code == 0:
         code = 120  # as the interpreter's exit when it cannot flush
     verdict(code)
     if sys.getprofile() is not None or sys.gettrace() is not None:
@@ -94,23 +94,9 @@ def leave(code: int) -> NoReturn:
     if others:
         sys.exit(code)
     atexit._run_exitfuncs()
-    code = 0 if _flush() else 120
+    code = 0 if flushed() else 120
     verdict(code)
     os._exit(code)
-
-
-def _flush() -> bool:
-    """Flush stdout and stderr; False where one cannot be written (a full disk). A reader
-    that went away (``| head``) is no failure of ours."""
-    ok = True
-    for stream in (sys.stdout, sys.stderr):
-        try:
-            stream.flush()
-        except BrokenPipeError:
-            pass
-        except (OSError, ValueError):
-            ok = False
-    return ok
 
 
 def _main(argv: Sequence[str] | None) -> int:

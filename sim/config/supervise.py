@@ -108,9 +108,7 @@ def supervised(work: Callable[[], NoReturn], command: str) -> NoReturn:
         or sys.getprofile() is not None
     ):
         work()
-    for stream in (sys.stdout, sys.stderr):
-        with contextlib.suppress(OSError, ValueError):
-            stream.flush()
+    flushed()  # nothing buffered is written twice, by both processes
     # a SIGCHLD the parent's parent ignored (inherited through exec) reaps the worker
     # unseen: the parent waits for it by that signal
     signal.signal(signal.SIGCHLD, signal.SIG_DFL)
@@ -182,16 +180,25 @@ def _exit_code(stop: SystemExit) -> int:
     return 1
 
 
-def _end(code: int) -> NoReturn:
-    """Flush, say the verdict (120 for a success whose output could not be written, as the
-    interpreter's own exit; a reader that went away is no failure) and end."""
+def flushed() -> bool:
+    """Flush stdout and stderr; False where one cannot be written (a full disk). A reader
+    that went away (``| head``) is no failure of ours."""
+    ok = True
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()
         except BrokenPipeError:
             pass
         except (OSError, ValueError):
-            code = code or 120
+            ok = False
+    return ok
+
+
+def _end(code: int) -> NoReturn:
+    """Flush, say the verdict (120 for a success whose output could not be written, as the
+    interpreter's own exit) and end."""
+    if not flushed():
+        code = code or 120
     verdict(code)
     os._exit(code)
 
