@@ -73,17 +73,21 @@ class Kernel:
     py_func: Callable[..., Any]
     compiled: Callable[..., Any]
 
-    def __new__(cls, fn: Callable[..., Any]) -> Kernel:
+    def __new__(cls, fn: Callable[..., Any], py_func: Callable[..., Any] | None = None) -> Kernel:
         own = type(f"Kernel_{fn.__name__}", (cls,), {"__call__": staticmethod(fn)})
         return object.__new__(own)
 
-    def __init__(self, fn: Callable[..., Any]) -> None:
-        self.py_func = fn
+    def __init__(self, fn: Callable[..., Any], py_func: Callable[..., Any] | None = None) -> None:
+        """``py_func``: the interpreted tier's function, where it is not ``fn`` (a kernel
+        whose calls differ: :func:`sim.run.fast.replan_kernel`)."""
+        self.py_func = fn if py_func is None else py_func
         self.compiled = numba.njit(cache=True)(fn)
         functools.update_wrapper(self, fn)
         decided = _state["tier"]
         self.call_with(
-            self._first if decided is None else self.compiled if decided == "compiled" else fn
+            self._first
+            if decided is None
+            else self.compiled if decided == "compiled" else self.py_func
         )
         _KERNELS.append(self)
 

@@ -53,8 +53,8 @@ call (an agent choosing the offsets, a test).
 nodes and the wall time of the replan).
 
 The paper's two simulation modes are offset models too: *validation* uses ``P``
-(:class:`LinearOffsets`, :class:`ExtendedOffsets`), *estimation* reads the node offsets
-from a reference (human) path (:class:`ReferenceOffsets`).
+(:class:`planner.offsets.LinearOffsets`, ``ExtendedOffsets``), *estimation* reads the
+node offsets from a reference (human) path (``ReferenceOffsets``).
 """
 
 from __future__ import annotations
@@ -63,7 +63,7 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
-from typing import ClassVar, Literal, NamedTuple, Protocol
+from typing import Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -81,6 +81,7 @@ from planner.kernels import (
     origin_on_path,
 )
 from planner.kernels import sample_chain as sample_rows
+from planner.offsets import NO_NODES, OffsetModel
 from planner.params import MIN_NODE_GAP, LDMParams
 from planner.types import (
     LaneModel,
@@ -109,6 +110,18 @@ class Body(NamedTuple):
     width: float
     front: float
     back: float
+
+
+class ReplanSpec(NamedTuple):
+    """How a kernel replans as :meth:`LDMPlanner.plan` does (:meth:`LDMPlanner.
+    compiled_replan`): the node distances [m] (pulled into the camera's range: ``pulled``),
+    the period [steps], the g2 transition [s] and the path's sample spacing [m]."""
+
+    distances: FloatArray
+    period: int
+    transition: float
+    spacing: float
+    pulled: bool
 
 
 def body_clearance(path: PlannedPath, state: VehicleState, lane: LaneModel, body: Body) -> float:
@@ -162,74 +175,6 @@ def to_internal(matrix: Sequence[Sequence[float]] | FloatArray, unit: str) -> Fl
         raise PlannerConfigError(f"curvature_unit {unit!r} is not one of {list(CURVATURE_UNITS)}")
     out: FloatArray = np.asarray(matrix, dtype=float) / CURVATURE_UNITS[unit]
     return out
-
-
-# -- offset models ------------------------------------------------------------------------
-
-
-#: the node positions given to an offset model that does not read them (``uses_positions``)
-NO_NODES: FloatArray = np.empty(0)
-NO_NODES.flags.writeable = False
-
-
-class OffsetModel(Protocol):
-    """Node offsets from the curvature inputs (and, for estimation, the node positions).
-
-    A model whose class says ``uses_positions = False`` is given no positions (empty
-    arrays) where the path does not need them either; one that does not say is given
-    them always. One that says ``no_offsets = True`` (the mid-lane's) is not asked: its
-    offsets are zero, within any bound."""
-
-    def offsets(self, kappa: FloatArray, x: FloatArray, y: FloatArray) -> FloatArray:
-        """Offsets [m, left +] at the nodes; ``x``, ``y``: the nodes on the mid-lane (world)."""
-        ...
-
-
-@dataclass(frozen=True)
-class LinearOffsets:
-    """LDM, Eq. 7: ``delta = P kappa``; ``P`` in metres per (1/m)."""
-
-    P: FloatArray
-    uses_positions: ClassVar[bool] = False
-
-    def offsets(self, kappa: FloatArray, x: FloatArray, y: FloatArray) -> FloatArray:
-        """``P @ kappa``."""
-        return np.asarray(self.P @ kappa, dtype=float)
-
-
-@dataclass(frozen=True)
-class ExtendedOffsets:
-    """ELDM: ``P_left max(kappa, 0) + P_right min(kappa, 0) + straight``."""
-
-    P_left: FloatArray  # [m per 1/m]
-    P_right: FloatArray  # [m per 1/m]
-    straight: FloatArray  # [m]
-    uses_positions: ClassVar[bool] = False
-
-    def offsets(self, kappa: FloatArray, x: FloatArray, y: FloatArray) -> FloatArray:
-        """Left and right curvature through their own matrices, plus the constant."""
-        return np.asarray(
-            self.P_left @ np.maximum(kappa, 0.0)
-            + self.P_right @ np.minimum(kappa, 0.0)
-            + self.straight,
-            dtype=float,
-        )
-
-
-@dataclass(frozen=True)
-class ReferenceOffsets:
-    """Model estimation: the offsets a reference path has at the nodes.
-
-    ``lookup(x, y)`` gives the reference path's lateral offset from the mid-lane at world
-    points on the mid-lane (the caller builds it from the road and the human path).
-    """
-
-    lookup: Callable[[FloatArray, FloatArray], FloatArray]
-    uses_positions: ClassVar[bool] = True
-
-    def offsets(self, kappa: FloatArray, x: FloatArray, y: FloatArray) -> FloatArray:
-        """The reference's offsets at the nodes."""
-        return np.asarray(self.lookup(x, y), dtype=float)
 
 
 # -- planner --------------------------------------------------------------------------------
@@ -440,6 +385,46 @@ class LDMPlanner:
         self.replans += 1
         return PlanStep(planned, True)
 
+    def compiled_replan(self, view_range: float) -> ReplanSpec | None:
+        """What a kernel needs to replan as :meth:`plan` does on its cycle, from the path
+        being followed, for a camera of ``view_range`` [m] (the loop's compiled replans,
+        :mod:`sim.run.fast`): the g2 path with zero offsets (:meth:`_zero_g2`), no
+        triggers, no record. None otherwise."""
+        p = self.params
+        zero = getattr(self.offset_model, "no_offsets", False)
+        if (
+            self._events
+            or self.record
+            or not (p.path == "g2" and zero and p.curvature_source == "cubic")
+            or p.max_lateral_accel is not None
+            or p.offset_bound != "fixed"
+            or any(
+                getattr(type(self), name) is not getattr(LDMPlanner, name)
+                for name in ("plan", "held_until", "plan_path", "_zero_g2")
+            )
+            or (self._path is not None and not self._path.rows.flags.c_contiguous)
+        ):
+            return None
+        distances, pulled = self._distances, self._distances[-1] > view_range - 1.0
+        if pulled:
+            distances = pulled_in(distances, view_range)
+        return ReplanSpec(
+            distances, p.period, p.transition or p.period * self.dt, p.spacing, bool(pulled)
+        )
+
+    def adopt(self, path: PlannedPath, kappa: FloatArray, count: int, pulled: bool) -> None:
+        """Take over ``count`` replans a kernel made as :meth:`plan` would
+        (:meth:`compiled_replan`), the last of them ``path`` (its nodes' curvatures
+        ``kappa``)."""
+        self._path = path
+        self._hold = PlanStep(path, False)
+        self._hint = 0
+        self._due = False
+        self._last_kappa = kappa
+        self.replans += count
+        if pulled:
+            self.short_preview += count
+
     def _origin(
         self, state: VehicleState, path: PlannedPath | None
     ) -> tuple[float, float, float, float]:
@@ -559,9 +544,12 @@ class LDMPlanner:
         else:
             rows, memo, mi = previous.rows, previous.memo, previous.memo_segment
             hint = self._hint if previous is self._path else 0
+        # the mid-lane writable, as the loop's compiled replans have it (sim.run.fast): one
+        # compile of the kernel for both
         code, out, kappa, last = midlane_plan(
             rows, previous is not None, state.x, state.y, state.yaw, state.v, state.yaw_rate,
-            hint, memo, mi, lane.mid, lane.view_range, distances, state.v * period, p.spacing,
+            hint, memo, mi, lane.mid.copy(), lane.view_range, distances, state.v * period,
+            p.spacing,
         )  # fmt: skip
         if code != 0:
             return FitFailure(PLAN_FAILURES[code].format(x=last, view=lane.view_range))

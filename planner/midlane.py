@@ -15,6 +15,7 @@ Two paths (``MidlaneParams.path``):
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -23,12 +24,15 @@ from planner.kernels import midlane_rows
 from planner.params import LDMParams, MidlaneParams
 from planner.types import LaneModel, PlannedPath, PlanStep, VehicleState
 
+if TYPE_CHECKING:
+    from planner.ldm import ReplanSpec
+
 
 class ZeroOffsets:
     """The offset model of a planner that keeps to the mid-lane."""
 
-    uses_positions = False  # planner.ldm.OffsetModel
-    no_offsets = True  # planner.ldm.OffsetModel: zero whatever the bound
+    uses_positions = False  # planner.offsets.OffsetModel
+    no_offsets = True  # planner.offsets.OffsetModel: zero whatever the bound
 
     def offsets(self, kappa: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """No offset at any node."""
@@ -89,6 +93,25 @@ class MidlanePlanner:
             return k
         period = self.params.period
         return -(-k // period) * period
+
+    def compiled_replan(self, view_range: float) -> ReplanSpec | None:
+        """The ``g2`` path's :meth:`planner.ldm.LDMPlanner.compiled_replan` (None for the
+        ``cubic`` one, and for a class that plans its own way)."""
+        own = all(
+            getattr(type(self), name) is getattr(MidlanePlanner, name)
+            for name in ("plan", "held_until", "adopt")
+        )
+        if self._smooth is None or not own:
+            return None
+        return self._smooth.compiled_replan(view_range)
+
+    def adopt(self, path: PlannedPath, kappa: np.ndarray, count: int, pulled: bool) -> None:
+        """Take over ``count`` replans a kernel made as :meth:`plan` would."""
+        smooth = self._smooth
+        assert smooth is not None
+        smooth.adopt(path, kappa, count, pulled)
+        self.replans, self.stale_skips = smooth.replans, smooth.stale_skips
+        self._path = smooth.path
 
     def plan(self, k: int, state: VehicleState, measure: Callable[[], LaneModel]) -> PlanStep:
         """Replan on the cycle, else keep following the previous path in the world frame."""

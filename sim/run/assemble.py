@@ -98,14 +98,8 @@ def make_planner(sc: Scenario, road: Road, offsets: Any | None = None) -> Planne
         from planner.midlane import MidlanePlanner
 
         return MidlanePlanner(p, sc.sensor.view_range, sc.dt)
-    from planner.ldm import (
-        ExtendedOffsets,
-        LDMPlanner,
-        LinearOffsets,
-        OffsetModel,
-        ReferenceOffsets,
-        to_internal,
-    )
+    from planner.ldm import LDMPlanner, to_internal
+    from planner.offsets import ExtendedOffsets, LinearOffsets, OffsetModel, ReferenceOffsets
 
     nodes: list[float] = list(p.node_distances)
     unit: str = p.curvature_unit

@@ -27,6 +27,17 @@ these (a user's controller or model, a planner that cannot say), or SUMO traffic
 the per-step Python path. :class:`FastPath` calls the planner in Python on the steps it
 must and answers a road search the kernel gives up on (``FAR``: the tree) between calls.
 
+Where the replans themselves can run compiled, they do (:func:`replan_kernel`): a planner
+whose ``compiled_replan(view_range)`` gives a :class:`planner.ldm.ReplanSpec` (the
+mid-lane's g2 plan, no triggers) and a camera whose ``compiled_camera()`` gives a
+:class:`sim.world.sensor.CameraSpec` (no noise, dropouts, preview or oncoming check).
+One call then makes up to :data:`REPLAN_CHUNK` cycles: the camera's fit, the plan and the
+held steps, through the functions Python calls (the same record, bit for bit; a 40 km
+mid-lane run spent a third of its time in the Python between them). The planner and the
+camera take over what it made (their ``adopt``). A cycle the kernel cannot make the
+way Python would (the camera lost its place or must shorten its fit, the plan failed) is
+left to Python, the next one is the kernel's again.
+
 The held kernel (:func:`held_kernel` of a law and a model) is
 ``advance_held(k0, k_end, replanned, state, X, seg, frac, err, path_no, new, grip,
 number, rows, spacing, hints, memo, mi, veh, ctl, speed, s_grid, v_grid, a_grid, centre,
@@ -55,8 +66,10 @@ from __future__ import annotations
 
 import functools
 import math
+import types
 from collections.abc import Callable
-from typing import Any
+from itertools import pairwise
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 from numba.extending import register_jitable
@@ -64,8 +77,8 @@ from numpy.typing import NDArray
 
 from controllers.base import Controller
 from controllers.laws import LAWS, speed_law
-from planner.jit import kernel, refresh, tier
-from planner.kernels import locate_py
+from planner.jit import Kernel, kernel, refresh, tier
+from planner.kernels import NO_PATH, locate_py, midlane_plan, midlane_plan_py
 from planner.types import KernelSpec, LaneModel, PlannedPath, Planner, VehicleState
 from sim.config.world import SpeedConfig, VehicleParams
 from sim.run.step import (
@@ -82,6 +95,7 @@ from sim.run.step import (
     sliding,
 )
 from sim.world.polyline import Polyline, locate_near_py
+from sim.world.sensor import CameraSpec, LaneSensor, _camera, camera_py
 from sim.world.vehicle import (
     DYNAMIC_KIND,
     KINEMATIC_KIND,
@@ -92,6 +106,9 @@ from sim.world.vehicle import (
     kinematic_step,
 )
 from sim.world.vehicle import kinematic_yaw_rate as _yaw_rate
+
+if TYPE_CHECKING:
+    from planner.ldm import ReplanSpec
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -135,6 +152,13 @@ def _step_dynamic(
     )
 
 
+#: the code of a cycle's step the compiled replans leave to Python (replan_kernel)
+IN_PYTHON = -1
+#: replans in one call of the compiled replans (the run's deadline is checked between)
+REPLAN_CHUNK = 64
+#: the columns of a run's first path, about (the first call of the compiled replans),
+#: and the columns more than the last path's a path may have (a longer one is Python's)
+FIRST_WIDTH, STORE_SLACK = 256, 16
 #: an interpreted run checks every this many kernel calls whether the compiled kernels
 #: are ready (planner.jit.refresh: one file check; the two tiers give the same numbers)
 RECHECK_EVERY = 64
@@ -241,6 +265,133 @@ def held_kernel(law: int, model: int) -> Callable[..., tuple[int, int, float]]:
     return held
 
 
+@functools.cache
+def replan_kernel(law: int, model: int) -> Callable[..., tuple[Any, ...]]:
+    """:func:`held_kernel`'s loop with the replans in it, for a planner and a camera that
+    say how (:meth:`planner.ldm.LDMPlanner.compiled_replan`,
+    :meth:`sim.world.sensor.LaneSensor.compiled_camera`): at each cycle's step the
+    camera's fit (:func:`sim.world.sensor.camera_py`) and the mid-lane's g2 plan
+    (:func:`planner.kernels.midlane_plan_py`), the calls :meth:`LaneSensor.measure` and
+    :meth:`LDMPlanner.plan` make, in their order, then the held steps; up to ``chunk``
+    replans a call (:meth:`FastPath._replans` hands the parts what they made).
+
+    ``advance_replanning(k, last, chunk, state, X .. grip, number, rows, hints, memo, mi,
+    has_path, hint, veh .. s_est, <a CameraSpec>, s_hint, distances, period,
+    transition, spacing, store, ends, kappas) -> (k, code, s_est, n, s_hint, k_plan,
+    rows, memo, mi, coef, rms)`` (the held kernel's arguments as in this module's
+    docstring): ``k`` a cycle's step, ``rows, memo, mi`` the path being followed
+    (``has_path`` False: none yet, the car's motion). Each new path's rows go to
+    ``store`` (columns ``ends[i] .. ends[i + 1]``), its nodes' curvatures to ``kappas[i]``.
+    Returns the ``n`` paths made (the last one's ``rows, memo, mi``, planned at
+    ``k_plan``), the camera's last station and cubics, and ``code``: the held steps'
+    end code, or :data:`IN_PYTHON` at cycle step ``k`` where the step needs Python (the
+    camera lost its place or its fit is to be shortened, the plan failed, ``store`` is
+    full): nothing of that step is taken over, and Python makes it as it would.
+    """
+    held = held_kernel(law, model)
+    name = f"advance_replanning_{law}_{model}"  # a name of its own (held_kernel's note)
+    calls = {"_RECORD": MODELS[model][0]}
+    compiled = _with_calls(name, {
+        **calls, "_HELD": _tier(held, "compiled"), "_CAMERA": _tier(_camera, "compiled"),
+        "_PLAN": _tier(midlane_plan, "compiled"),
+    })  # fmt: skip
+    interpreted = _with_calls(name, {
+        **calls, "_HELD": _tier(held, "py_func"), "_CAMERA": camera_py, "_PLAN": midlane_plan_py,
+    })  # fmt: skip
+    fused = Kernel(compiled, py_func=interpreted)
+    fused.rebuild = (replan_kernel, (law, model))
+    return cast(Callable[..., tuple[Any, ...]], fused)
+
+
+def _tier(k: object, which: str) -> Callable[..., Any]:
+    """A kernel's function of one tier (:class:`planner.jit.Kernel`: ``compiled`` or
+    ``py_func``)."""
+    return cast(Callable[..., Any], getattr(k, which))
+
+
+def _with_calls(name: str, calls: dict[str, Any]) -> Callable[..., tuple[Any, ...]]:
+    """:func:`_advance_replanning` of its own name, calling the functions ``calls`` names.
+
+    They are its globals, not a closure's: numba compiles a call of a compiled kernel as
+    a call (not that kernel's source again: a compile of seconds less), and keys its
+    disk cache by the code and what a closure holds (a compiled kernel pickles with a
+    name new in each process: never found again)."""
+    fn = types.FunctionType(_advance_replanning.__code__, {**globals(), **calls}, name)
+    fn.__qualname__ = f"replan_kernel.<locals>.{name}"
+    fn.__doc__ = _advance_replanning.__doc__
+    return fn
+
+
+def _unset(*args: Any) -> Any:
+    """The calls of :func:`_advance_replanning` itself: set in each of its copies
+    (:func:`_with_calls`), the only ones that run."""
+    raise RuntimeError("_advance_replanning runs only as a copy of replan_kernel's")
+
+
+_RECORD = _CAMERA = _PLAN = _HELD = _unset
+
+
+def _advance_replanning(
+    k: int, last: int, chunk: int, state: FloatArray, X: FloatArray, seg: IntArray,
+    frac: FloatArray, err: FloatArray, path_no: IntArray, new: NDArray[np.bool_],
+    grip: FloatArray, number: int, rows: FloatArray, hints: IntArray, memo: FloatArray,
+    mi: IntArray, has_path: bool, hint: int, veh: FloatArray, ctl: FloatArray,
+    speed: FloatArray, s_grid: FloatArray, v_grid: FloatArray, a_grid: FloatArray,
+    centre: FloatArray, ds: float, dt: float, stop: float, lane: FloatArray,
+    check: FloatArray, check_every: int, slide_steps: int, s_est: float, lx: FloatArray,
+    ly: FloatArray, lnx: FloatArray, lny: FloatArray, lds: float, halves: FloatArray,
+    count: int, stride: int, weights: FloatArray, view: float, max_fit_error: float,
+    latency: int, s_hint: float, distances: FloatArray, period: int, transition: float,
+    spacing: float, store: FloatArray, ends: IntArray, kappas: FloatArray,
+) -> tuple[Any, ...]:  # fmt: skip
+    n, used, k_plan, code = 0, ends[0], k, RUNNING
+    coef, rms = np.zeros((3, 4)), np.zeros(3)
+    while k < last and n < chunk:
+        # LaneSensor.measure: the pose `latency` steps ago (the record's), its fit
+        x, y, yaw, v, _, _, r = _RECORD(k, state, X, veh)
+        j = max(k - latency, 0)
+        found, s0, _, c, rm, worst = _CAMERA(
+            lx, ly, lnx, lny, lds, halves, s_hint, count, stride, X[j, 0], X[j, 1],
+            X[j, 2], weights, view,
+        )  # fmt: skip
+        if not found or worst > max_fit_error:  # the tree search, a shortened fit
+            code = IN_PYTHON
+            break
+        # LDMPlanner._zero_g2 from the path being followed (or the car's motion); the
+        # arguments of a value numba would take as a constant are variables: one
+        # compile of each call, shared with Python's
+        failed, out, kappa, _ = _PLAN(
+            rows, has_path, x, y, yaw, v, r, hint, memo, mi, c[0], view, distances,
+            v * transition, spacing,
+        )  # fmt: skip
+        m = out.shape[1]
+        if failed != 0 or used + m > store.shape[1]:  # a failure's fallback: Python's
+            code = IN_PYTHON
+            break
+        for i in range(5):  # loops: numba's slice assignment takes seconds to compile
+            for col in range(m):
+                store[i, used + col] = out[i, col]
+        for i in range(kappa.size):
+            kappas[n, i] = kappa[i]
+        used += m
+        ends[n + 1] = used
+        n, k_plan, s_hint, coef, rms = n + 1, k, s0, c, rm
+        rows, memo, mi, has_path = out, np.zeros(5), np.zeros(1, dtype=np.int64), True
+        number += 1
+        k_end = -(-(k + 1) // period) * period  # held_until(k + 1)
+        k_end = last if k_end > last else k_end
+        hints[0] = 0  # a new path: the loop's search from its start
+        k, code, s_est = _HELD(
+            k, k_end, has_path, state, X, seg, frac, err, path_no, new, grip, number, rows,
+            max(out[0, m - 1] / max(m - 1, 1), 1e-9), hints, memo, mi, veh, ctl, speed,
+            s_grid, v_grid, a_grid, centre, ds, dt, stop, lane, check, check_every,
+            slide_steps, s_est,
+        )  # fmt: skip
+        if code != RUNNING:
+            break
+    return k, code, s_est, n, s_hint, k_plan, rows, memo, mi, coef, rms
+
+
 @register_jitable
 def _check_road(
     state: FloatArray, s_est: float, cx: FloatArray, cy: FloatArray, nx: FloatArray,
@@ -306,9 +457,16 @@ class FastPath:
         left_edge: bool,
         check_every: int,
         check_deadline: Callable[[int], None],
+        sensor: LaneSensor | None = None,
     ) -> None:
         self.planner, self.controller = planner, controller
         self.kernel = held_kernel(law.kind, model.kind)
+        # the replans in the kernel too, where the planner and the camera can say how
+        self.camera: CameraSpec | None = None
+        if sensor is not None and defines_together(planner, "plan", "compiled_replan"):
+            self.camera = sensor.compiled_camera()
+        self.sensor = sensor
+        self.fused = replan_kernel(law.kind, model.kind) if self.camera is not None else None
         self.ctl, self.veh = law.array, model.array
         self.read, self.measure, self.line = read, measure, centre
         self.centre = np.stack([centre.x, centre.y, centre.nx, centre.ny])
@@ -363,10 +521,29 @@ class FastPath:
         path_no = len(paths) - 1
         end = ""
         calls = 0
+        fused, period = self.fused is not None, 0
         while k < last:
             calls += 1
             if calls % RECHECK_EVERY == 0 and tier() == "interpreted":
                 refresh()  # compiled from here on if the background compile is done
+            if fused and (period == 0 or k % period == 0):
+                spec = planner.compiled_replan(self.camera.view)  # type: ignore[attr-defined,union-attr]
+                fused, period = spec is not None, spec.period if spec is not None else 0
+                if spec is not None and k % period == 0:
+                    hints[0], hints[1] = hint, controller.hint  # type: ignore[attr-defined]
+                    k, code, s_est, path, path_no = self._replans(
+                        spec, k, last, st, record, paths, path, path_no, hints, check, s_est,
+                        tail,
+                    )  # fmt: skip
+                    rec = record.arrays()
+                    hint, controller.hint, _ = hints.tolist()  # type: ignore[attr-defined]
+                    if code != IN_PYTHON:  # else this step is Python's, as below
+                        code, s_est = self._far(code, st, s_est, check)
+                        if code != RUNNING:
+                            end = END_REASONS[code]
+                            break
+                        self.check_deadline(k - 1)
+                        continue
             if k >= rec[0].shape[0]:
                 record.reserve(k + 1)
                 rec = record.arrays()
@@ -389,9 +566,7 @@ class FastPath:
                 path.memo, path.memo_segment, *tail, s_est,
             )  # fmt: skip
             hint, controller.hint, _ = hints.tolist()  # type: ignore[attr-defined]
-            if code == FAR:  # the car is far from where it was: the road's tree search
-                s_est, d_est = self.line.locate_near(float(st[0]), float(st[1]), s_est)
-                code = check_lane(s_est, d_est, self.stop, self.ds, self.lane, check)
+            code, s_est = self._far(code, st, s_est, check)
             if code != RUNNING:
                 end = END_REASONS[code]
                 break
@@ -399,3 +574,60 @@ class FastPath:
         at.k, at.state, at.path, at.hint, at.s_est = k, tuple(st.tolist()), path, hint, s_est
         at.slide, at.s_prev = int(hints[2]), float(check[2])
         return end
+
+    def _far(
+        self, code: int, st: FloatArray, s_est: float, check: FloatArray
+    ) -> tuple[int, float]:
+        """A kernel's end ``code`` and station, the road's tree search answering ``FAR``
+        (the car is far from where it was)."""
+        if code != FAR:
+            return code, s_est
+        s_est, d_est = self.line.locate_near(float(st[0]), float(st[1]), s_est)
+        return check_lane(s_est, d_est, self.stop, self.ds, self.lane, check), s_est
+
+    def _replans(
+        self,
+        spec: ReplanSpec,
+        k: int,
+        last: int,
+        st: FloatArray,
+        record: Record,
+        paths: list[PlannedPath],
+        path: PlannedPath | None,
+        path_no: int,
+        hints: IntArray,
+        check: FloatArray,
+        s_est: float,
+        tail: tuple[Any, ...],
+    ) -> tuple[int, int, float, PlannedPath | None, int]:
+        """The compiled replans (:func:`replan_kernel`) from cycle step ``k``, their paths
+        appended to ``paths`` and taken over by the planner and the camera. Returns the
+        next step, the end code, the station, the path followed and its number."""
+        camera, sensor = self.camera, self.sensor
+        assert camera is not None and sensor is not None
+        chunk = min(REPLAN_CHUNK, -(-(last - k) // spec.period))
+        reach = min(last, k + chunk * spec.period)
+        if reach > record.size:
+            record.reserve(reach)
+        rows, memo, mi = NO_PATH if path is None else (path.rows, path.memo, path.memo_segment)
+        # a path's columns, about (a longer one is Python's; the first plan's: a guess)
+        width = (rows.shape[1] if path is not None else FIRST_WIDTH) + STORE_SLACK
+        store = np.empty((5, chunk * width))
+        ends = np.zeros(chunk + 1, dtype=np.int64)
+        kappas = np.empty((chunk, spec.distances.size))
+        k, code, s_est, n, s_hint, k_plan, rows, memo, mi, coef, rms = self.fused(  # type: ignore[misc]
+            k, last, chunk, st, *record.arrays(), path_no, rows, hints, memo, mi,
+            path is not None, 0, *tail, s_est, *camera, sensor.station_hint, spec.distances,
+            spec.period, spec.transition, spec.spacing, store, ends, kappas,
+        )  # fmt: skip
+        if n == 0:
+            return k, code, s_est, path, path_no
+        bounds = ends.tolist()
+        paths.extend(PlannedPath.from_rows(store[:, a:b]) for a, b in pairwise(bounds[:n]))
+        path = PlannedPath.from_rows(rows)
+        path.memo[:], path.memo_segment[:] = memo, mi
+        paths.append(path)
+        self.planner.adopt(path, kappas[n - 1].copy(), n, spec.pulled)  # type: ignore[attr-defined]
+        seen = record.X[max(k_plan - camera.latency, 0)]
+        sensor.adopt(n, s_hint, coef, rms, k_plan, float(seen[3]))
+        return k, code, s_est, path, path_no + n

@@ -258,7 +258,7 @@ class Simulation:
                 centre=road.centre, speed=speed, speed_grid=self.speed_grid, dt=dt,
                 stop=self.stop, lane=self.lane, body=self.body, left_edge=self.left_edge,
                 check_every=STOP_CHECK_EVERY,
-                check_deadline=self.check_deadline,
+                check_deadline=self.check_deadline, sensor=sensor,
             )  # fmt: skip
 
     @property

@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from functools import partial
+from typing import NamedTuple
 
 import numpy as np
 from numba.extending import register_jitable
@@ -35,6 +36,25 @@ from sim.world.polyline import locate_near_py
 from sim.world.road import Road
 
 MIN_FIT_RANGE = 20.0  # [m] the shortest range a lane model is fitted over
+
+
+class CameraSpec(NamedTuple):
+    """:func:`camera_py`'s fixed arguments for one sensor (:meth:`LaneSensor.
+    compiled_camera`): the road's centre line, the view's stations and weights, the range
+    and the latency [steps]."""
+
+    x: np.ndarray
+    y: np.ndarray
+    nx: np.ndarray
+    ny: np.ndarray
+    ds: float
+    halves: np.ndarray
+    points: int
+    stride: int
+    weights: np.ndarray
+    view: float
+    max_fit_error: float  # [m] a worse fit is shortened (Python's); inf: none
+    latency: int
 
 
 class LaneSensor:
@@ -87,6 +107,11 @@ class LaneSensor:
         self.measurements = 0
         self.dropouts = 0
         self.short_fits = 0
+
+    @property
+    def station_hint(self) -> float:
+        """The station [m] the next measurement's search starts from (the last one's)."""
+        return self._s_hint
 
     def measure(self, k: int, state_at: Callable[[int], VehicleState]) -> LaneModel:
         """The lane model delivered at step ``k``; ``state_at(j)`` is the pose at step j."""
@@ -174,6 +199,45 @@ class LaneSensor:
             ahead = SpeedAhead(partial(self.speed_forecast, s0, state.v))
         return LaneModel.measured(coef[0], coef[1], coef[2], view, rms, k, preview, ahead)
 
+    def compiled_camera(self) -> CameraSpec | None:
+        """What :func:`camera_py` needs to measure in a kernel as :meth:`measure` does
+        (the loop's compiled replans, :mod:`sim.run.fast`), or None where a measurement
+        needs Python: noise, dropouts, an oncoming check, a preview, a sensor class of
+        one's own (a fit to be shortened is Python's too, one at a time)."""
+        p = self.params
+        own = type(self).measure is LaneSensor.measure and type(self).fit is LaneSensor.fit
+        if (
+            not own
+            or self._noisy
+            or p.dropout_probability > 0.0
+            or self.oncoming is not None
+            or self.curvature_map is not None
+        ):
+            return None
+        line = self.road.centre
+        return CameraSpec(
+            line.x, line.y, line.nx, line.ny, float(line.ds), self._halves, self._count,
+            self._stride, self._weights_row, float(p.view_range),
+            math.inf if p.max_fit_error is None else float(p.max_fit_error),
+            int(p.latency_steps),
+        )  # fmt: skip
+
+    def adopt(
+        self, count: int, s_hint: float, coef: np.ndarray, rms: np.ndarray, k: int, v: float
+    ) -> None:
+        """Take over ``count`` measurements a kernel made as :meth:`measure` would (the
+        last at step ``k`` from a pose of speed ``v``, station ``s_hint``, cubics
+        ``coef``)."""
+        self._s_hint = s_hint
+        self.measurements += count
+        coef.flags.writeable = False
+        rms.flags.writeable = False
+        ahead = None
+        if self.speed_forecast is not None:
+            ahead = SpeedAhead(partial(self.speed_forecast, s_hint, v))
+        view = self.params.view_range
+        self._last = LaneModel.measured(coef[0], coef[1], coef[2], view, rms, k, None, ahead)
+
     def _shortened(
         self, xv: np.ndarray, yv: np.ndarray, weights: np.ndarray
     ) -> tuple[int, float, np.ndarray, np.ndarray]:
@@ -223,8 +287,8 @@ def fit_cubics(
     return coef, rms, float(worst)
 
 
-@kernel
-def _camera(
+@register_jitable  # also called from the loop's compiled replans (sim.run.fast)
+def camera_py(
     lx: np.ndarray,
     ly: np.ndarray,
     nx: np.ndarray,
@@ -250,6 +314,10 @@ def _camera(
     xv, yv = _view(lx, ly, nx, ny, halves, i0, count, stride, x0, y0, yaw)
     coef, rms, worst = _fit_cubics(xv, yv, weights[:, : xv.shape[1]], view)
     return True, s0, i0, coef, rms, worst
+
+
+#: compiled :func:`camera_py`
+_camera = kernel(camera_py)
 
 
 @register_jitable

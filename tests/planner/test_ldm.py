@@ -16,10 +16,8 @@ from planner.clothoid import FitFailure, G1Fitter
 from planner.ldm import (
     DRIVER8_P,
     MARGIN_TOLERANCE,
-    ExtendedOffsets,
     LDMParams,
     LDMPlanner,
-    LinearOffsets,
     PlannerConfigError,
     body_clearance,
     lane_geometry,
@@ -27,6 +25,7 @@ from planner.ldm import (
     to_internal,
 )
 from planner.midlane import ZeroOffsets
+from planner.offsets import ExtendedOffsets, LinearOffsets
 from planner.params import check_node_distances
 from planner.types import LaneModel, SpeedAhead, VehicleState, poly_eval
 from sim.config.world import SensorParams

@@ -10,9 +10,12 @@ from typing import Any
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from sim.config import scenario as scenario_io
 from sim.run.assemble import setup
+from sim.run.fast import IN_PYTHON
 from sim.run.loop import Simulation
 from sim.run.result import SERIES
 from sim.run.runner import run_scenario
@@ -169,3 +172,159 @@ def test_a_road_search_the_kernel_cannot_finish_goes_to_the_tree_and_the_run_goe
     fast_run = run_scenario(sc)
     assert len(calls) > 50 and calls[-1] == STOP
     _same(fast_run.result, run_scenario(sc, fast=False).result)
+
+
+def _midlane(**sections: dict[str, Any]) -> Any:
+    """A mid-lane run on the S-curve (the compiled replans' planner), ``sections`` over
+    the defaults."""
+    base: dict[str, Any] = {
+        "name": "fused",
+        "seed": 3,
+        "route": {"map": str(S_CURVE_NET), "start": 300.0},
+        "speed": {"value": 25.0},
+        "planner": {"kind": "midlane"},
+        "controller": {"kind": "pure_pursuit"},
+    }
+    for name, values in sections.items():
+        base[name] = {**base.get(name, {}), **values}
+    return scenario_io.from_dict(base)
+
+
+def _counted(monkeypatch: pytest.MonkeyPatch) -> list[int]:
+    """The end code of every call of the compiled replans from now on."""
+    import sim.run.fast as fast
+
+    calls: list[int] = []
+    replans = fast.FastPath._replans
+
+    def counted(self: Any, *args: Any) -> Any:
+        out = replans(self, *args)
+        calls.append(out[1])
+        return out
+
+    monkeypatch.setattr(fast.FastPath, "_replans", counted)
+    return calls
+
+
+def _pair(sc: Any, piece: int | None = None) -> tuple[Simulation, Simulation]:
+    """The scenario run compiled, ``piece`` steps at a time, and on the per-step Python
+    path, each from its own parts."""
+    runs = []
+    for fast in (True, False):
+        s = setup(sc)
+        sim = Simulation(
+            s.road, s.planner, s.controller, s.model, s.vehicle, s.sensor, dt=sc.dt,
+            route=sc.route, speed=sc.speed, fast=fast,
+        )  # fmt: skip
+        while not sim.advance(piece if fast else None):
+            pass
+        runs.append(sim)
+    return runs[0], runs[1]
+
+
+def _same_state(a: Simulation, b: Simulation) -> None:
+    """The planner's and the camera's state after the two runs: the same."""
+    _same(a.result(), b.result())
+    pa, pb = a.planner._path, b.planner._path  # type: ignore[attr-defined]
+    assert pa is a.paths[-1] and pa is a.planner._smooth.path  # type: ignore[attr-defined]
+    np.testing.assert_array_equal(pa.rows, pb.rows)
+    np.testing.assert_array_equal(pa.memo, pb.memo)
+    assert a.planner.replans == b.planner.replans  # type: ignore[attr-defined]
+    assert a.sensor.station_hint == b.sensor.station_hint
+    la, lb = a.sensor._last, b.sensor._last
+    assert la is not None and lb is not None and la.k == lb.k
+    np.testing.assert_array_equal(np.stack([la.mid, la.left, la.right]),
+                                  np.stack([lb.mid, lb.left, lb.right]))  # fmt: skip
+    assert la.speed_ahead is not None and lb.speed_ahead is not None
+    np.testing.assert_array_equal(la.speed_ahead.table()[1], lb.speed_ahead.table()[1])
+    ka, kb = a.planner._smooth._last_kappa, b.planner._smooth._last_kappa  # type: ignore[attr-defined]
+    np.testing.assert_array_equal(ka, kb)
+    assert a.planner._smooth.short_preview == b.planner._smooth.short_preview  # type: ignore[attr-defined]
+    assert len(a.paths) == len(b.paths)
+    for pa, pb in zip(a.paths, b.paths, strict=True):
+        np.testing.assert_array_equal(pa.rows, pb.rows)
+
+
+def test_the_compiled_replans_are_taken_and_leave_the_parts_as_python_does(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The mid-lane's replans run in the kernel (from the run's first step), and the
+    planner, the camera and the record end as the per-step Python path leaves them."""
+    calls = _counted(monkeypatch)
+    fused, python = _pair(_midlane())
+    assert calls and fused.result().counters["replans"] > 50
+    _same_state(fused, python)
+
+
+@pytest.mark.parametrize(
+    "why, sections",
+    [
+        # fits that misfit the camera's tightest bound: shortened, in Python
+        ("shortened fits", {"sensor": {"max_fit_error": 0.01}}),
+        # a late camera: the pose three steps back, from the record
+        ("latency", {"sensor": {"latency_steps": 3}}),
+        # a camera of 80 m: the nodes pulled in
+        ("short view", {"sensor": {"view_range": 80.0}}),
+        # no compiled replans at all: a noisy camera is Python's
+        ("noise", {"sensor": {"noise_std": 0.02}}),
+    ],
+)
+def test_each_way_out_of_the_compiled_replans_keeps_the_record(
+    why: str, sections: dict[str, Any], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    calls = _counted(monkeypatch)
+    fused, python = _pair(_midlane(**sections))
+    _same_state(fused, python)
+    counters = fused.result().counters
+    if why == "noise":
+        assert not calls
+    elif why == "shortened fits":
+        assert counters["sensor_short_fits"] > 5 and IN_PYTHON in calls
+    elif why == "short view":
+        assert calls and fused.sensor.params.view_range == 80.0
+    else:
+        assert calls
+
+
+def test_a_full_store_leaves_the_replan_to_python_and_the_kernel_goes_on(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A path longer than the kernel's store has room for is made in Python; the next
+    cycle's replans are the kernel's again (four replans a call, a store one column short
+    of each path's: the fourth is Python's; none for the first path)."""
+    import sim.run.fast as fast
+
+    monkeypatch.setattr(fast, "REPLAN_CHUNK", 4)
+    monkeypatch.setattr(fast, "STORE_SLACK", -1)
+    monkeypatch.setattr(fast, "FIRST_WIDTH", 1)
+    calls = _counted(monkeypatch)
+    fused, python = _pair(_midlane())
+    _same_state(fused, python)
+    assert calls[0] == IN_PYTHON and calls.count(IN_PYTHON) > 10
+    assert fused.result().counters["replans"] > 2 * calls.count(IN_PYTHON)
+
+
+@settings(max_examples=6, deadline=None)
+@given(
+    period=st.integers(1, 45),
+    latency=st.integers(0, 4),
+    speed=st.floats(8.0, 35.0),
+    piece=st.one_of(st.none(), st.integers(1, 200)),
+    controller=st.sampled_from(["pure_pursuit", "stanley", "lqr"]),
+    model=st.sampled_from(["kinematic", "dynamic"]),
+)
+def test_the_compiled_replans_make_the_per_step_record(
+    period: int, latency: int, speed: float, piece: int | None, controller: str, model: str
+) -> None:
+    """Any cycle, camera latency, speed, controller, model, and a run stepped in pieces
+    of any size: the compiled replans give the per-step Python path's record and state."""
+    sc = _midlane(
+        planner={"period": period}, sensor={"latency_steps": latency},
+        speed={"value": speed}, controller={"kind": controller}, vehicle={"model": model},
+        route={"duration": 40.0},
+    )  # fmt: skip
+    with pytest.MonkeyPatch.context() as patch:
+        calls = _counted(patch)
+        fused, python = _pair(sc, piece)
+    assert calls
+    _same_state(fused, python)
