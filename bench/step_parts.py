@@ -5,10 +5,11 @@ followed) through the functions the loop's kernel calls, one part at a time, com
 the record (the state and where on the path), the loop's path search, the steering law,
 the speed law (with the envelope's two look-ups), the grip demand, the model's step and,
 every ``STOP_CHECK_EVERY`` steps, the road check; the empty replay is subtracted. Beside
-them: the loop's kernel per step as the run calls it, and the Python work per replan
-(the planner, the camera's and the path's kernels, and the calls): the run's loop less
-its held-path kernel. Run as ``python -m bench.step_parts``; writes JSON (``-o``). Not a
-test: nothing here asserts a time.
+them: the loop's kernels per step as the run calls them (the held-path kernel, and the
+compiled replans: camera, plan and held steps, :mod:`sim.run.replans`), and the Python
+work per replan left around them: the run's loop less its kernels. Run as
+``python -m bench.step_parts``; writes JSON (``-o``). Not a test: nothing here asserts a
+time.
 """
 
 from __future__ import annotations
@@ -26,9 +27,9 @@ from bench import least, machine, write_json
 from controllers.laws import pure_pursuit_law, speed_law
 from planner.kernels import locate_py
 from sim.config import scenario as scenario_io
-from sim.run import fast
+from sim.run import fast, replans
 from sim.run.assemble import setup
-from sim.run.fast import check_lane
+from sim.run.held import check_lane
 from sim.run.loop import Simulation
 from sim.run.step import STOP_CHECK_EVERY, interp
 from sim.world.polyline import locate_near_py
@@ -95,10 +96,12 @@ def main() -> None:
     sc = scenario_io.load(ROOT / "scenarios" / "m62_midlane_pure_pursuit.toml")
     s = setup(sc)
     kernel_s: list[float] = []
-    held = fast.held_kernel
+    held, fused = fast.held_kernel, replans.replan_kernel
 
-    def timed_kernel(law: int, model: int) -> Any:
-        k = held(law, model)
+    def timed(make: Any) -> Any:
+        return lambda law, model: timed_kernel(make(law, model))
+
+    def timed_kernel(k: Any) -> Any:
 
         def call(*a: Any) -> Any:
             t0 = time.perf_counter()
@@ -116,7 +119,7 @@ def main() -> None:
 
     sim = loop()  # warm
     loops, kernels = [], []
-    fast.held_kernel = timed_kernel  # type: ignore[assignment]
+    fast.held_kernel, replans.replan_kernel = timed(held), timed(fused)
     try:
         for _ in range(args.repeat):
             kernel_s.clear()
@@ -125,7 +128,7 @@ def main() -> None:
             loops.append(time.perf_counter() - t0)
             kernels.append(sum(kernel_s))
     finally:
-        fast.held_kernel = held
+        fast.held_kernel, replans.replan_kernel = held, fused
     rec, fp = sim.record, sim.fast
     assert fp is not None
     n = sim.k
@@ -142,21 +145,21 @@ def main() -> None:
     empty = least(lambda: _replay(-1, *inputs), args.repeat)[0]
     parts = {name: max(least(lambda i=i: _replay(i, *inputs), args.repeat)[0] - empty, 0.0)
              * 1e9 / n for i, name in enumerate(PARTS)}  # fmt: skip
-    replans = int(np.sum(rec.new[:n]))
+    n_replans = int(np.sum(rec.new[:n]))
     loop_s, kernel_total = statistics.median(loops), statistics.median(kernels)
     write_json(args.output, {
         "benchmark": "step_parts",
         "machine": machine(),
         "scenario": "m62_midlane_pure_pursuit",
         "steps": n,
-        "replans": replans,
+        "replans": n_replans,
         "part_ns_per_step": parts,
         "parts_sum_ns_per_step": sum(parts.values()),
         "replay_overhead_ns_per_step": empty * 1e9 / n,
         "loop_s": loop_s,
-        "held_kernel_s": kernel_total,
-        "held_kernel_ns_per_step": kernel_total * 1e9 / n,
-        "per_replan_outside_kernel_us": (loop_s - kernel_total) * 1e6 / replans,
+        "kernels_s": kernel_total,
+        "kernels_ns_per_step": kernel_total * 1e9 / n,
+        "per_replan_outside_kernels_us": (loop_s - kernel_total) * 1e6 / n_replans,
         "road_check_every_steps": STOP_CHECK_EVERY,
     })  # fmt: skip
 

@@ -106,7 +106,7 @@ def lqr_law(
 
 
 #: each steering law's function, by its number (the loop's kernel of a law calls it:
-#: sim.run.fast.held_kernel)
+#: sim.run.held.held_kernel)
 LAWS = {PURE_PURSUIT: pure_pursuit_law, STANLEY: stanley_law, LQR: lqr_law}
 
 

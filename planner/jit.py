@@ -79,7 +79,7 @@ class Kernel:
 
     def __init__(self, fn: Callable[..., Any], py_func: Callable[..., Any] | None = None) -> None:
         """``py_func``: the interpreted tier's function, where it is not ``fn`` (a kernel
-        whose calls differ: :func:`sim.run.fast.replan_kernel`)."""
+        whose calls differ: :func:`sim.run.replans.replan_kernel`)."""
         self.py_func = fn if py_func is None else py_func
         self.compiled = numba.njit(cache=True)(fn)
         functools.update_wrapper(self, fn)
@@ -108,7 +108,7 @@ class Kernel:
         return self.call(*args)
 
     #: how a copy is made in another process: this kernel again from its function (set
-    #: otherwise where the function is not importable by name: sim.run.fast.held_kernel)
+    #: otherwise where the function is not importable by name: sim.run.held.held_kernel)
     rebuild: tuple[Callable[..., Any], tuple[Any, ...]] | None = None
 
     def __reduce__(self) -> tuple[Callable[..., Any], tuple[Any, ...]]:

@@ -376,7 +376,7 @@ PLAN_FAILURES = {
 NO_PATH = (np.zeros((5, 2)), np.zeros(5), np.zeros(1, dtype=np.int64))
 
 
-@register_jitable  # also called from the loop's compiled replans (sim.run.fast)
+@register_jitable  # also called from the loop's compiled replans (sim.run.replans)
 def midlane_plan_py(
     rows: FloatArray, has_path: bool, x: float, y: float, yaw: float, v: float,
     yaw_rate: float, hint: int, memo: FloatArray, mi: NDArray[np.int64], mid: FloatArray,

@@ -70,13 +70,13 @@ from numpy.typing import NDArray
 
 from planner.clothoid import FitFailure, G1Fitter
 from planner.errors import PlannerConfigError
+from planner.geometry import LaneGeometry, lane_geometry
 from planner.kernels import (
     NO_PATH,
     PLAN_FAILURES,
     body_clearance_kernel,
     g2_rows,
     lane_bound,
-    lane_nodes,
     midlane_plan,
     origin_on_path,
 )
@@ -114,9 +114,12 @@ class Body(NamedTuple):
 
 class ReplanSpec(NamedTuple):
     """How a kernel replans as :meth:`LDMPlanner.plan` does (:meth:`LDMPlanner.
-    compiled_replan`): the node distances [m] (pulled into the camera's range: ``pulled``),
-    the period [steps], the g2 transition [s] and the path's sample spacing [m]."""
+    compiled_replan`): the path (``"g2"``: the mid-lane's, all in the kernel; ``"g1"``:
+    the offsets and the G1 fits in Python, :meth:`LDMPlanner.g1_chain`), the node
+    distances [m] (pulled into the camera's range: ``pulled``), the period [steps], the g2
+    transition [s] and the path's sample spacing [m]."""
 
+    path: str
     distances: FloatArray
     period: int
     transition: float
@@ -191,50 +194,6 @@ class PlanRecord:
     elapsed_s: float  # [s] wall time of the replan (inputs, offsets, fits, sampling)
 
 
-@dataclass(frozen=True)
-class LaneGeometry:
-    """Node points on the mid-lane in the vehicle frame, and the subsection curvatures."""
-
-    x: FloatArray  # [m]
-    y: FloatArray  # [m]
-    heading: FloatArray  # [rad] mid-lane heading at the nodes
-    kappa: FloatArray  # [1/m] mean curvature of each subsection
-
-
-def lane_geometry(
-    lane: LaneModel, ox: float, oy: float, distances: FloatArray, source: str = "cubic"
-) -> LaneGeometry:
-    """Nodes at straight-line ``distances`` from ``(ox, oy)`` and the curvature inputs.
-
-    The first subsection starts on the mid-lane abreast of the origin (``x = ox``). With
-    ``source`` "corridor" or "road" the inputs are the means of the lane model's curvature
-    preview over each subsection's arc (the nodes still come from the cubic).
-    """
-    g = lane_nodes(lane.mid, ox, oy, distances)
-    kappa = g[4]
-    if source != "cubic":
-        if lane.preview is None:
-            raise PlannerConfigError(
-                f"curvature_source {source!r} needs a curvature preview from the lane sensor"
-            )
-        kappa = preview_means(lane.preview, np.concatenate(([0.0], g[3])))
-    return LaneGeometry(g[0], g[1], g[2], kappa)
-
-
-def preview_means(preview: FloatArray, arcs: FloatArray) -> FloatArray:
-    """Means of a curvature preview (one value per metre ahead) between consecutive ``arcs``
-    [m] (trapezoids; past the preview's end its last value holds).
-
-    >>> preview_means(np.array([0.0, 1.0, 2.0, 3.0]), np.array([0.0, 1.0, 3.0])).tolist()
-    [0.5, 2.0]
-    """
-    cum = np.concatenate(([0.0], np.cumsum(0.5 * (preview[1:] + preview[:-1]))))
-    stations = np.arange(preview.size, dtype=float)
-    end = stations[-1]
-    at = np.interp(np.minimum(arcs, end), stations, cum) + np.maximum(arcs - end, 0.0) * preview[-1]
-    return np.asarray(np.diff(at) / np.maximum(np.diff(arcs), 1e-9), dtype=float)
-
-
 Attempt = tuple[PlannedPath | FitFailure, FloatArray, float]  # (path, offsets, its figure)
 
 
@@ -252,6 +211,12 @@ def _largest_scale(
         else:
             hi = mid
     return best
+
+
+#: the methods a kernel's replans stand for (LDMPlanner.compiled_replan: a subclass that
+#: defines one of its own plans in Python)
+OWN = ("plan", "held_until", "plan_path", "_zero_g2", "_g1", "g1_chain", "_g1_fits", "_clipped",
+       "_origin")  # fmt: skip
 
 
 class LDMPlanner:
@@ -386,31 +351,30 @@ class LDMPlanner:
         return PlanStep(planned, True)
 
     def compiled_replan(self, view_range: float) -> ReplanSpec | None:
-        """What a kernel needs to replan as :meth:`plan` does on its cycle, from the path
-        being followed, for a camera of ``view_range`` [m] (the loop's compiled replans,
-        :mod:`sim.run.fast`): the g2 path with zero offsets (:meth:`_zero_g2`), no
-        triggers, no record. None otherwise."""
+        """What a kernel needs to replan as :meth:`plan` does on its cycle, for a camera
+        of ``view_range`` [m] (the loop's compiled replans, :mod:`sim.run.replans`): the g2
+        path with zero offsets (:meth:`_zero_g2`), or the paper's g1 path; a cubic
+        curvature source, a fixed bound, no acceleration limit, no triggers, no record
+        (the first plan, from no path, is Python's). None otherwise."""
         p = self.params
         zero = getattr(self.offset_model, "no_offsets", False)
+        path = "g2" if p.path == "g2" and zero else "g1" if p.path == "g1" else ""
         if (
-            self._events
+            not path
+            or self._events
             or self.record
-            or not (p.path == "g2" and zero and p.curvature_source == "cubic")
+            or p.curvature_source != "cubic"
             or p.max_lateral_accel is not None
             or p.offset_bound != "fixed"
-            or any(
-                getattr(type(self), name) is not getattr(LDMPlanner, name)
-                for name in ("plan", "held_until", "plan_path", "_zero_g2")
-            )
+            or any(getattr(type(self), name) is not getattr(LDMPlanner, name) for name in OWN)
             or (self._path is not None and not self._path.rows.flags.c_contiguous)
         ):
             return None
         distances, pulled = self._distances, self._distances[-1] > view_range - 1.0
         if pulled:
             distances = pulled_in(distances, view_range)
-        return ReplanSpec(
-            distances, p.period, p.transition or p.period * self.dt, p.spacing, bool(pulled)
-        )
+        period = p.transition or p.period * self.dt
+        return ReplanSpec(path, distances, p.period, period, p.spacing, bool(pulled))
 
     def adopt(self, path: PlannedPath, kappa: FloatArray, count: int, pulled: bool) -> None:
         """Take over ``count`` replans a kernel made as :meth:`plan` would
@@ -442,8 +406,8 @@ class LDMPlanner:
     def _bounded(self, raw: FloatArray, lane: LaneModel, geo: LaneGeometry) -> FloatArray:
         """Offsets within the bound (fixed or the camera's lane), traffic-aware."""
         p = self.params
-        if p.offset_bound == "fixed":  # np.clip's arithmetic, without its overhead
-            delta = np.minimum(np.maximum(raw, -p.offset_limit), p.offset_limit)
+        if p.offset_bound == "fixed":
+            delta = self._clipped(raw)
         else:  # the body inside the lane the camera sees, `margin` from its borders
             room = self.body_width / 2.0 + p.margin
             raw = np.asarray(raw, dtype=float)
@@ -451,6 +415,11 @@ class LDMPlanner:
         if lane.oncoming and p.oncoming_factor != 1.0:
             delta = np.where(delta > 0.0, delta * p.oncoming_factor, delta)
         return np.asarray(delta, dtype=float)
+
+    def _clipped(self, raw: FloatArray) -> FloatArray:
+        """Offsets within the fixed bound (np.clip's arithmetic, without its overhead)."""
+        limit = self.params.offset_limit
+        return np.minimum(np.maximum(raw, -limit), limit)
 
     def plan_path(
         self,
@@ -544,7 +513,7 @@ class LDMPlanner:
         else:
             rows, memo, mi = previous.rows, previous.memo, previous.memo_segment
             hint = self._hint if previous is self._path else 0
-        # the mid-lane writable, as the loop's compiled replans have it (sim.run.fast): one
+        # the mid-lane writable, as the loop's compiled replans have it (sim.run.replans): one
         # compile of the kernel for both
         code, out, kappa, last = midlane_plan(
             rows, previous is not None, state.x, state.y, state.yaw, state.v, state.yaw_rate,
@@ -644,12 +613,43 @@ class LDMPlanner:
         delta: FloatArray,
         world: tuple[FloatArray, FloatArray],
     ) -> PlannedPath | FitFailure:
-        """The paper's path: a chain of G1 clothoids through the offset nodes."""
+        """The paper's path: a chain of G1 clothoids through the offset nodes
+        (:meth:`_g1_fits`), sampled (``world`` is not read: it may be NO_NODES)."""
+        par = self._g1_fits(state.x, state.y, state.yaw, geo, origin, delta)
+        if isinstance(par, FitFailure):
+            return par
+        return PlannedPath.from_rows(sample_rows(par, self.params.spacing))
+
+    def g1_chain(
+        self, x: float, y: float, yaw: float, nodes: FloatArray,
+        origin: tuple[float, float, float, float],
+    ) -> FloatArray | FitFailure:  # fmt: skip
+        """:meth:`plan_path`'s steps from the nodes (:func:`planner.kernels.lane_nodes_py`'s
+        rows) to the G1 fits, for the loop's compiled replans (:meth:`compiled_replan`'s
+        ``"g1"``; the car at ``x, y, yaw``): the offsets from the offset model within the
+        fixed bound, the fits' fields (:meth:`planner.clothoid.G1Fitter.chain_rows`; the
+        kernel samples them)."""
+        geo = LaneGeometry(nodes[0], nodes[1], nodes[2], nodes[4])
+        if getattr(self.offset_model, "no_offsets", False):
+            delta = np.zeros_like(geo.x)
+        else:
+            wx, wy = NO_NODES, NO_NODES
+            if getattr(self.offset_model, "uses_positions", True):
+                wx, wy = to_world(x, y, yaw, geo.x, geo.y)
+            raw = self.offset_model.offsets(geo.kappa, wx, wy)
+            delta = np.asarray(self._clipped(raw), dtype=float)
+        return self._g1_fits(x, y, yaw, geo, origin, delta)
+
+    def _g1_fits(
+        self, sx: float, sy: float, yaw: float, geo: LaneGeometry,
+        origin: tuple[float, float, float, float], delta: FloatArray,
+    ) -> FloatArray | FitFailure:  # fmt: skip
+        """The G1 clothoids' fields (:meth:`planner.clothoid.G1Fitter.chain_rows`) from the
+        origin through the offset nodes of the car at ``sx, sy, yaw``."""
         ox, oy, oth, _ = origin
         # fitted directly in the world frame, the nodes placed there as to_world places
         # them (plain floats: N is small and each numpy call would cost more than the
-        # arithmetic; ``world`` is not read: it may be NO_NODES)
-        yaw, sx, sy = state.yaw, state.x, state.y
+        # arithmetic)
         x0, y0 = to_world(sx, sy, yaw, ox, oy)
         c, s = math.cos(yaw), math.sin(yaw)
         headings = [yaw + h for h in geo.heading.tolist()]
@@ -658,10 +658,7 @@ class LDMPlanner:
         for xv, yv, h, di in nodes:
             xs.append(sx + c * xv - s * yv - math.sin(h) * di)
             ys.append(sy + s * xv + c * yv + math.cos(h) * di)
-        par = self._fitter.chain_rows(x0, y0, yaw + oth, xs, ys, headings)
-        if isinstance(par, FitFailure):
-            return par
-        return PlannedPath.from_rows(sample_rows(par, self.params.spacing))
+        return self._fitter.chain_rows(x0, y0, yaw + oth, xs, ys, headings)
 
     def _g2(
         self,

@@ -2,9 +2,9 @@
 module a kernel is compiled from, so a cached kernel can never be stale.
 
 numba's own cache is keyed by the file of the function it compiles: ``advance_held``
-in ``sim/run/fast.py`` inlines the laws of ``controllers/laws.py``, the models of
+in ``sim/run/held.py`` inlines the laws of ``controllers/laws.py``, the models of
 ``sim/world/vehicle.py`` and the steps of ``sim/run/step.py``, and an edit of those kept
-the old kernel running until ``fast.py`` changed. Here the folder is
+the old kernel running until its own file changed. Here the folder is
 ``<NUMBA_CACHE_DIR or $LDMSIM_CACHE/numba or ~/.cache/ldmsim/numba>/<hash>``, the hash
 of the sources of ``planner``, ``controllers`` and ``sim``'s ``config``, ``world`` and
 ``run`` packages (every module a kernel reads a function or a constant from), numba's

@@ -45,7 +45,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
-from planner.ldm import lane_geometry
+from planner.geometry import lane_geometry
 from planner.params import DEFAULT_NODES
 from planner.types import PlannedPath, VehicleState
 from sim.config import scenario as scenario_io

@@ -166,7 +166,7 @@ class Record:
 
     def arrays(self) -> tuple[Any, ...]:
         """``X, seg, frac, err, path_no, new, grip``: the order the fast path's kernel takes
-        them in (:func:`sim.run.fast.held_kernel`); new arrays after each :meth:`reserve`."""
+        them in (:func:`sim.run.held.held_kernel`); new arrays after each :meth:`reserve`."""
         return self.X, self.seg, self.frac, self.err, self.path_no, self.new, self.grip
 
     def reserve(self, n: int) -> None:

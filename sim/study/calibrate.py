@@ -4,7 +4,7 @@
 drive's own sample rate from its time column) the planner
 is placed where the human is (the rear axle at the drive's point, heading along the
 drive), the lane camera is read there (no noise), and the planner's own inputs are
-computed: the node points and subsection curvatures (:func:`planner.ldm.lane_geometry`).
+computed: the node points and subsection curvatures (:func:`planner.geometry.lane_geometry`).
 ``U`` collects the curvatures, ``D`` the human's offsets at the nodes, measured across
 the lane from the (perceived) mid-lane node to the human path. Then
 :mod:`planner.calibration` fits the matrices.
@@ -32,7 +32,7 @@ from scipy.optimize import minimize
 from planner.clothoid import FitFailure, G1Fitter, sample_chain
 from planner.defaults import OPTIMIZE_INITIAL, OPTIMIZE_STEP, OPTIMIZE_WINDOW
 from planner.errors import CalibrationError, PlannerConfigError
-from planner.ldm import lane_geometry
+from planner.geometry import lane_geometry
 from planner.params import check_node_distances
 from planner.types import PlannedPath, VehicleState, to_world
 from sim.config.drive_file import Drive

@@ -35,7 +35,7 @@ from numpy.typing import NDArray
 from planner.calibration import CURVE_THRESHOLD, ELDMFit, LDMFit, fit_eldm, fit_ldm
 from planner.clothoid import FitFailure, G1Fitter, sample_chain
 from planner.errors import CalibrationError
-from planner.ldm import lane_geometry
+from planner.geometry import lane_geometry
 from planner.params import DEFAULT_NODES
 from planner.types import VehicleState, poly_eval
 from sim.config import drive_file as drive_io

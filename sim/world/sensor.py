@@ -201,7 +201,7 @@ class LaneSensor:
 
     def compiled_camera(self) -> CameraSpec | None:
         """What :func:`camera_py` needs to measure in a kernel as :meth:`measure` does
-        (the loop's compiled replans, :mod:`sim.run.fast`), or None where a measurement
+        (the loop's compiled replans, :mod:`sim.run.replans`), or None where a measurement
         needs Python: noise, dropouts, an oncoming check, a preview, a sensor class of
         one's own (a fit to be shortened is Python's too, one at a time)."""
         p = self.params
@@ -287,7 +287,7 @@ def fit_cubics(
     return coef, rms, float(worst)
 
 
-@register_jitable  # also called from the loop's compiled replans (sim.run.fast)
+@register_jitable  # also called from the loop's compiled replans (sim.run.replans)
 def camera_py(
     lx: np.ndarray,
     ly: np.ndarray,

@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 from pydantic import ValidationError
 
 from planner.clothoid import FitFailure, G1Fitter
+from planner.geometry import lane_geometry
 from planner.ldm import (
     DRIVER8_P,
     MARGIN_TOLERANCE,
@@ -20,7 +21,6 @@ from planner.ldm import (
     LDMPlanner,
     PlannerConfigError,
     body_clearance,
-    lane_geometry,
     lateral_demand,
     to_internal,
 )

@@ -13,10 +13,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from planner.params import LDMParams
 from sim.config import scenario as scenario_io
 from sim.run.assemble import setup
-from sim.run.fast import IN_PYTHON
 from sim.run.loop import Simulation
+from sim.run.replans import IN_PYTHON
 from sim.run.result import SERIES
 from sim.run.runner import run_scenario
 from tests.conftest import ROOT, S_CURVE_NET
@@ -168,6 +169,8 @@ def test_a_road_search_the_kernel_cannot_finish_goes_to_the_tree_and_the_run_goe
         return far
 
     monkeypatch.setattr(fast, "held_kernel", far_every_time)
+    # the held kernel called from Python: no compiled replans (their held steps are theirs)
+    monkeypatch.setattr(fast.LaneSensor, "compiled_camera", lambda self: None)
     sc = scenario_io.load(ROOT / "scenarios" / "smoke" / "s_curve_ldm_pure_pursuit.toml")
     fast_run = run_scenario(sc)
     assert len(calls) > 50 and calls[-1] == STOP
@@ -190,19 +193,20 @@ def _midlane(**sections: dict[str, Any]) -> Any:
     return scenario_io.from_dict(base)
 
 
-def _counted(monkeypatch: pytest.MonkeyPatch) -> list[int]:
-    """The end code of every call of the compiled replans from now on."""
-    import sim.run.fast as fast
+def _counted(monkeypatch: pytest.MonkeyPatch, which: str = "g2_replans") -> list[int]:
+    """The end code of every call of the compiled replans (``g1_replans``: the g1
+    path's) from now on."""
+    import sim.run.replans as replans
 
     calls: list[int] = []
-    replans = fast.FastPath._replans
+    made = getattr(replans, which)
 
-    def counted(self: Any, *args: Any) -> Any:
-        out = replans(self, *args)
+    def counted(*args: Any) -> Any:
+        out = made(*args)
         calls.append(out[1])
         return out
 
-    monkeypatch.setattr(fast.FastPath, "_replans", counted)
+    monkeypatch.setattr(replans, which, counted)
     return calls
 
 
@@ -226,7 +230,8 @@ def _same_state(a: Simulation, b: Simulation) -> None:
     """The planner's and the camera's state after the two runs: the same."""
     _same(a.result(), b.result())
     pa, pb = a.planner._path, b.planner._path  # type: ignore[attr-defined]
-    assert pa is a.paths[-1] and pa is a.planner._smooth.path  # type: ignore[attr-defined]
+    ldm_a, ldm_b = (getattr(sim.planner, "_smooth", None) or sim.planner for sim in (a, b))
+    assert pa is a.paths[-1] and pa is ldm_a.path
     np.testing.assert_array_equal(pa.rows, pb.rows)
     np.testing.assert_array_equal(pa.memo, pb.memo)
     assert a.planner.replans == b.planner.replans  # type: ignore[attr-defined]
@@ -237,9 +242,9 @@ def _same_state(a: Simulation, b: Simulation) -> None:
                                   np.stack([lb.mid, lb.left, lb.right]))  # fmt: skip
     assert la.speed_ahead is not None and lb.speed_ahead is not None
     np.testing.assert_array_equal(la.speed_ahead.table()[1], lb.speed_ahead.table()[1])
-    ka, kb = a.planner._smooth._last_kappa, b.planner._smooth._last_kappa  # type: ignore[attr-defined]
-    np.testing.assert_array_equal(ka, kb)
-    assert a.planner._smooth.short_preview == b.planner._smooth.short_preview  # type: ignore[attr-defined]
+    np.testing.assert_array_equal(ldm_a._last_kappa, ldm_b._last_kappa)
+    for name in ("short_preview", "replans", "fallbacks", "failures", "_hint", "_due"):
+        assert getattr(ldm_a, name) == getattr(ldm_b, name), name
     assert len(a.paths) == len(b.paths)
     for pa, pb in zip(a.paths, b.paths, strict=True):
         np.testing.assert_array_equal(pa.rows, pb.rows)
@@ -292,11 +297,11 @@ def test_a_full_store_leaves_the_replan_to_python_and_the_kernel_goes_on(
     """A path longer than the kernel's store has room for is made in Python; the next
     cycle's replans are the kernel's again (four replans a call, a store one column short
     of each path's: the fourth is Python's; none for the first path)."""
-    import sim.run.fast as fast
+    import sim.run.replans as replans
 
-    monkeypatch.setattr(fast, "REPLAN_CHUNK", 4)
-    monkeypatch.setattr(fast, "STORE_SLACK", -1)
-    monkeypatch.setattr(fast, "FIRST_WIDTH", 1)
+    monkeypatch.setattr(replans, "REPLAN_CHUNK", 4)
+    monkeypatch.setattr(replans, "STORE_SLACK", -1)
+    monkeypatch.setattr(replans, "FIRST_WIDTH", 1)
     calls = _counted(monkeypatch)
     fused, python = _pair(_midlane())
     _same_state(fused, python)
@@ -328,3 +333,95 @@ def test_the_compiled_replans_make_the_per_step_record(
         fused, python = _pair(sc, piece)
     assert calls
     _same_state(fused, python)
+
+
+def test_the_paper_ldm_replans_in_the_kernel_but_its_g1_fits_and_offsets() -> None:
+    """The g1 path: each cycle one kernel call (held steps, camera, origin, nodes), the
+    offsets and the G1 fits in Python; the first plan (no path yet) is Python's. Every
+    shipped g1 planner (the LDM and the ELDM) leaves the record and the parts as the
+    per-step Python path does."""
+    for name in ("s_curve_ldm_pure_pursuit.toml",):
+        with pytest.MonkeyPatch.context() as patch:
+            calls = _counted(patch, "g1_replans")
+            fused, python = _pair(scenario_io.load(ROOT / "scenarios" / "smoke" / name))
+        assert calls[0] == IN_PYTHON and len(calls) == 2, calls
+        _same_state(fused, python)
+    eldm = _midlane(planner={
+        "kind": "eldm", "curvature_unit": "1e-3/m", "P_left": LDM["P"],
+        "P_right": [[0.6 * v for v in row] for row in LDM["P"]], "straight": [-0.1] * 3,
+    })  # fmt: skip
+    with pytest.MonkeyPatch.context() as patch:
+        calls = _counted(patch, "g1_replans")
+        fused, python = _pair(eldm)
+    assert calls
+    _same_state(fused, python)
+
+
+def test_a_g1_fit_that_fails_is_pythons_and_the_kernel_goes_on() -> None:
+    """A replan whose G1 fits fail (nodes 5 m apart, 3 m either side of the mid-lane: no
+    clothoid of a road path joins them) falls back as Python does (the failure kept, the
+    old path held); the next cycle is the kernel's again, up to the run's end (the car
+    leaves the road)."""
+    wild = [[100.0, 0.0, 0.0], [-100.0, 0.0, 0.0], [100.0, 0.0, 0.0]]
+    sc = _midlane(
+        planner={**LDM, "P": wild, "offset_limit": 3.0, "node_distances": [5.0, 10.0, 137.0]},
+        route={"duration": 60.0},
+    )  # fmt: skip
+    with pytest.MonkeyPatch.context() as patch:
+        calls = _counted(patch, "g1_replans")
+        fused, python = _pair(sc)
+    ldm = fused.planner
+    assert len(ldm.failures) > 3 and calls.count(IN_PYTHON) > 3  # type: ignore[attr-defined]
+    assert fused.result().end == "left_road"
+    _same_state(fused, python)
+
+
+@settings(max_examples=6, deadline=None)
+@given(
+    scale=st.floats(0.0, 3.0),
+    limit=st.floats(0.2, 2.5),
+    period=st.integers(1, 45),
+    latency=st.integers(0, 4),
+    speed=st.floats(8.0, 35.0),
+    piece=st.one_of(st.none(), st.integers(1, 200)),
+    model=st.sampled_from(["kinematic", "dynamic"]),
+)
+def test_the_g1_replans_make_the_per_step_record(
+    scale: float, limit: float, period: int, latency: int, speed: float, piece: int | None,
+    model: str,
+) -> None:
+    """Any driver (a scaled P), bound, cycle, camera latency, speed, model, and a run
+    stepped in pieces: the g1 path's compiled replans give the per-step record."""
+    sc = _midlane(
+        planner={**LDM, "P": [[scale * v for v in row] for row in LDM["P"]],
+                 "offset_limit": limit, "period": period},
+        sensor={"latency_steps": latency}, speed={"value": speed},
+        vehicle={"model": model}, route={"duration": 40.0},
+    )  # fmt: skip
+    with pytest.MonkeyPatch.context() as patch:
+        calls = _counted(patch, "g1_replans")
+        fused, python = _pair(sc, piece)
+    assert calls
+    _same_state(fused, python)
+
+
+def test_a_planner_that_plans_its_own_way_gets_no_compiled_replans() -> None:
+    """A subclass that defines any step the kernel stands for (its own fits, offsets
+    clipped its own way, its own origin) keeps its replans in Python."""
+    from planner.ldm import OWN, LDMPlanner
+    from planner.offsets import LinearOffsets
+
+    base = LDMPlanner(LDMParams(), LinearOffsets(np.zeros((3, 3))), 150.0)
+    assert base.compiled_replan(150.0) is not None
+    for name in OWN:
+
+        def own(self: Any, *args: Any, _name: str = name) -> Any:  # the base's, anew
+            return getattr(LDMPlanner, _name)(self, *args)
+
+        mine = type("Mine", (LDMPlanner,), {name: own})
+        planner = mine(LDMParams(), LinearOffsets(np.zeros((3, 3))), 150.0)
+        assert planner.compiled_replan(150.0) is None, name
+    for change in ({"path": "g2"}, {"offset_bound": "lane"}, {"max_lateral_accel": 2.0},
+                   {"curvature_source": "corridor"}, {"max_deviation": 0.3}):  # fmt: skip
+        planner = LDMPlanner(LDMParams(**change), LinearOffsets(np.zeros((3, 3))), 150.0)
+        assert planner.compiled_replan(150.0) is None, change
