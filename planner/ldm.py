@@ -615,7 +615,7 @@ class LDMPlanner:
     ) -> PlannedPath | FitFailure:
         """The paper's path: a chain of G1 clothoids through the offset nodes
         (:meth:`_g1_fits`), sampled (``world`` is not read: it may be NO_NODES)."""
-        par = self._g1_fits(state.x, state.y, state.yaw, geo, origin, delta)
+        par = self._g1_fits(state.x, state.y, state.yaw, geo.x, geo.y, geo.heading, origin, delta)
         if isinstance(par, FitFailure):
             return par
         return PlannedPath.from_rows(sample_rows(par, self.params.spacing))
@@ -629,32 +629,33 @@ class LDMPlanner:
         ``"g1"``; the car at ``x, y, yaw``): the offsets from the offset model within the
         fixed bound, the fits' fields (:meth:`planner.clothoid.G1Fitter.chain_rows`; the
         kernel samples them)."""
-        geo = LaneGeometry(nodes[0], nodes[1], nodes[2], nodes[4])
+        gx, gy = nodes[0], nodes[1]
         if getattr(self.offset_model, "no_offsets", False):
-            delta = np.zeros_like(geo.x)
+            delta = np.zeros_like(gx)
         else:
             wx, wy = NO_NODES, NO_NODES
             if getattr(self.offset_model, "uses_positions", True):
-                wx, wy = to_world(x, y, yaw, geo.x, geo.y)
-            raw = self.offset_model.offsets(geo.kappa, wx, wy)
+                wx, wy = to_world(x, y, yaw, gx, gy)
+            raw = self.offset_model.offsets(nodes[4], wx, wy)
             delta = np.asarray(self._clipped(raw), dtype=float)
-        return self._g1_fits(x, y, yaw, geo, origin, delta)
+        return self._g1_fits(x, y, yaw, gx, gy, nodes[2], origin, delta)
 
     def _g1_fits(
-        self, sx: float, sy: float, yaw: float, geo: LaneGeometry,
-        origin: tuple[float, float, float, float], delta: FloatArray,
+        self, sx: float, sy: float, yaw: float, gx: FloatArray, gy: FloatArray,
+        gh: FloatArray, origin: tuple[float, float, float, float], delta: FloatArray,
     ) -> FloatArray | FitFailure:  # fmt: skip
         """The G1 clothoids' fields (:meth:`planner.clothoid.G1Fitter.chain_rows`) from the
-        origin through the offset nodes of the car at ``sx, sy, yaw``."""
+        origin through the offset nodes (the nodes ``gx, gy`` and the mid-lane's heading
+        ``gh`` there, in the frame of the car at ``sx, sy, yaw``)."""
         ox, oy, oth, _ = origin
         # fitted directly in the world frame, the nodes placed there as to_world places
         # them (plain floats: N is small and each numpy call would cost more than the
         # arithmetic)
         x0, y0 = to_world(sx, sy, yaw, ox, oy)
         c, s = math.cos(yaw), math.sin(yaw)
-        headings = [yaw + h for h in geo.heading.tolist()]
+        headings = [yaw + h for h in gh.tolist()]
         xs, ys = [], []
-        nodes = zip(geo.x.tolist(), geo.y.tolist(), headings, delta.tolist(), strict=True)
+        nodes = zip(gx.tolist(), gy.tolist(), headings, delta.tolist(), strict=True)
         for xv, yv, h, di in nodes:
             xs.append(sx + c * xv - s * yv - math.sin(h) * di)
             ys.append(sy + s * xv + c * yv + math.cos(h) * di)

@@ -18,7 +18,7 @@ record bit for bit:
    (:func:`sim.world.polyline.locate_near_py`, :func:`sim.run.step.road_check`).
 
 The held kernel (:func:`held_kernel` of a law and a model) is
-``advance_held(k0, k_end, replanned, state, X, seg, frac, err, path_no, new, grip,
+``advance_held(k0, k_end, replanned, state, X, seg, frac, err, path_no, new, grip, at,
 number, rows, spacing, hints, memo, mi, veh, ctl, speed, s_grid, v_grid, a_grid, centre,
 ds, dt, stop, lane, check, check_every, slide_steps, s_est) -> (k, code, s_est)``:
 steps ``k0 .. k_end - 1`` along the held path (``rows``: ``s, x, y, heading,
@@ -56,12 +56,13 @@ from controllers.laws import LAWS, speed_law
 from planner.jit import kernel
 from planner.kernels import (
     locate_py,
+    wrap,
 )
 from sim.run.step import (
     BEYOND_GRIP,
     FAR,
     RUNNING,
-    interp,
+    interp_pair,
     lane_at,
     road_check,
     sliding,
@@ -157,6 +158,7 @@ def held_kernel(law: int, model: int) -> Callable[..., tuple[int, int, float]]:
         path_no: IntArray,
         new: NDArray[np.bool_],
         grip: FloatArray,
+        at: FloatArray,
         number: int,
         rows: FloatArray,
         spacing: float,
@@ -191,6 +193,10 @@ def held_kernel(law: int, model: int) -> Callable[..., tuple[int, int, float]]:
             i, t, e = locate_py(px, py, x, y, loop_hint, memo, mi)
             loop_hint = i
             seg[k], frac[k], err[k] = i, t, e
+            at[k, 0] = px[i] + t * (px[i + 1] - px[i])  # the path's point there
+            at[k, 1] = py[i] + t * (py[i + 1] - py[i])
+            at[k, 2] = ph[i] + t * wrap(ph[i + 1] - ph[i])
+            at[k, 3] = pk[i] + t * (pk[i + 1] - pk[i])
             first = replanned and k == k0
             path_no[k], new[k] = number, first
             h0 = 0 if first else ctrl_hint
@@ -198,7 +204,7 @@ def held_kernel(law: int, model: int) -> Callable[..., tuple[int, int, float]]:
                 ctl, x, y, yaw, v, vy, r, steer, px, py, ph, pk, spacing, h0, memo, mi
             )
             if varying:
-                v_set, feed = interp(s_est, s_grid, v_grid), interp(s_est, s_grid, a_grid)
+                v_set, feed = interp_pair(s_est, s_grid, v_grid, a_grid)
             else:
                 v_set, feed = v_const, 0.0
             accel = speed_law(v, v_set, feed, gain, a_max)

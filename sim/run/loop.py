@@ -466,9 +466,12 @@ class Simulation:
         k = self.k
         sig = self.model.series(rec.X[:k], self.vehicle)
         replans = rec.new[:k]
-        pxs, pys, pheading, pkappa = _points_on_paths(
-            self.paths, rec.path_no[:k], rec.seg[:k], rec.frac[:k]
-        )
+        if self.fast is not None:  # the compiled steps wrote them
+            pxs, pys, pheading, pkappa = (np.ascontiguousarray(rec.at[:k, j]) for j in range(4))
+        else:
+            pxs, pys, pheading, pkappa = _points_on_paths(
+                self.paths, rec.path_no[:k], rec.seg[:k], rec.frac[:k]
+            )
         s, d = self.road.to_frenet_track(sig["x"], sig["y"])
         _, path_d = self.road.to_frenet_track(pxs, pys)
         n = int(np.argmax(s >= self.stop)) if np.any(s >= self.stop) else s.size

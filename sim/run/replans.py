@@ -90,7 +90,7 @@ def replan_kernel(law: int, model: int) -> Callable[..., tuple[Any, ...]]:
     :meth:`LDMPlanner.plan` make, in their order, then the held steps; up to ``chunk``
     replans a call (:meth:`FastPath._replans` hands the parts what they made).
 
-    ``advance_replanning(k, last, chunk, state, X .. grip, number, rows, hints, memo, mi,
+    ``advance_replanning(k, last, chunk, state, X .. grip, at, number, rows, hints, memo, mi,
     has_path, hint, veh .. s_est, <a CameraSpec>, s_hint, distances, period,
     transition, spacing, store, ends, kappas) -> (k, code, s_est, n, s_hint, k_plan,
     rows, memo, mi, coef, rms)`` (the held kernel's arguments as in this module's
@@ -187,8 +187,8 @@ _RECORD = _CAMERA = _PLAN = _HELD = _ORIGIN = _NODES = _SAMPLE = _unset
 def _advance_replanning(
     k: int, last: int, chunk: int, state: FloatArray, X: FloatArray, seg: IntArray,
     frac: FloatArray, err: FloatArray, path_no: IntArray, new: NDArray[np.bool_],
-    grip: FloatArray, number: int, rows: FloatArray, hints: IntArray, memo: FloatArray,
-    mi: IntArray, has_path: bool, hint: int, veh: FloatArray, ctl: FloatArray,
+    grip: FloatArray, at: FloatArray, number: int, rows: FloatArray, hints: IntArray,
+    memo: FloatArray, mi: IntArray, has_path: bool, hint: int, veh: FloatArray, ctl: FloatArray,
     speed: FloatArray, s_grid: FloatArray, v_grid: FloatArray, a_grid: FloatArray,
     centre: FloatArray, ds: float, dt: float, stop: float, lane: FloatArray,
     check: FloatArray, check_every: int, slide_steps: int, s_est: float, lx: FloatArray,
@@ -235,7 +235,7 @@ def _advance_replanning(
         k_end = last if k_end > last else k_end
         hints[0] = 0  # a new path: the loop's search from its start
         k, code, s_est = _HELD(
-            k, k_end, has_path, state, X, seg, frac, err, path_no, new, grip, number, rows,
+            k, k_end, has_path, state, X, seg, frac, err, path_no, new, grip, at, number, rows,
             max(out[0, m - 1] / max(m - 1, 1), 1e-9), hints, memo, mi, veh, ctl, speed,
             s_grid, v_grid, a_grid, centre, ds, dt, stop, lane, check, check_every,
             slide_steps, s_est,
@@ -248,7 +248,7 @@ def _advance_replanning(
 def _advance_g1(
     k: int, last: int, has_par: bool, par: FloatArray, state: FloatArray, X: FloatArray,
     seg: IntArray, frac: FloatArray, err: FloatArray, path_no: IntArray,
-    new: NDArray[np.bool_], grip: FloatArray, number: int, rows: FloatArray,
+    new: NDArray[np.bool_], grip: FloatArray, at: FloatArray, number: int, rows: FloatArray,
     hints: IntArray, memo: FloatArray, mi: IntArray, has_path: bool, hint: int,
     veh: FloatArray, ctl: FloatArray, speed: FloatArray, s_grid: FloatArray,
     v_grid: FloatArray, a_grid: FloatArray, centre: FloatArray, ds: float, dt: float,
@@ -267,7 +267,7 @@ def _advance_g1(
         k_end = last if k_end > last else k_end
         hints[0] = 0  # a new path: the loop's search from its start
         k, code, s_est = _HELD(
-            k, k_end, has_par, state, X, seg, frac, err, path_no, new, grip, number + 1,
+            k, k_end, has_par, state, X, seg, frac, err, path_no, new, grip, at, number + 1,
             rows, max(rows[0, m - 1] / max(m - 1, 1), 1e-9), hints, memo, mi, veh, ctl,
             speed, s_grid, v_grid, a_grid, centre, ds, dt, stop, lane, check, check_every,
             slide_steps, s_est,
@@ -373,16 +373,18 @@ def g1_replans(
     rows, memo, mi = NO_PATH if path is None else (path.rows, path.memo, path.memo_segment)
     par, has_par, s_hint, n, calls = NO_FITS, False, sensor.station_hint, 0, 0
     taken: tuple[Any, ...] = ()
+    rec = record.arrays()
     while True:
         calls += 1
         if calls % RECHECK_EVERY == 0 and tier() == "interpreted":
             refresh()
         if k + spec.period >= record.size:
             record.reserve(min(last, k + spec.period) + 1)
-        k, code, s_est, rows, memo, mi, g, *origin, x, y, yaw, _, s0, coef, rms = kernel(
-            k, last, has_par, par, st, *record.arrays(), path_no, rows, hints, memo, mi,
-            path is not None, 0, *tail, s_est, *camera, s_hint, spec.distances,
-            spec.period, spec.spacing,
+            rec = record.arrays()
+        k, code, s_est, rows, memo, mi, g, ox, oy, oth, okappa, x, y, yaw, _, s0, coef, rms = (
+            kernel(k, last, has_par, par, st, *rec, path_no, rows, hints, memo, mi,
+                   path is not None, 0, *tail, s_est, *camera, s_hint, spec.distances,
+                   spec.period, spec.spacing)
         )  # fmt: skip
         if has_par:  # the path of the last fits, followed up to this cycle
             path = PlannedPath.from_rows(rows, memo, mi)
@@ -391,7 +393,7 @@ def g1_replans(
         if code != RUNNING or k >= last:
             break
         fast.check_deadline(k - 1)
-        par = chain(x, y, yaw, g, tuple(origin))
+        par = chain(x, y, yaw, g, (ox, oy, oth, okappa))
         if isinstance(par, FitFailure):  # the failure's fallback: Python's
             code = IN_PYTHON
             break

@@ -86,15 +86,30 @@ def interp(x: float, xp: FloatArray, fp: FloatArray) -> float:
     """``np.interp(x, xp, fp)`` of one ``x`` (ascending ``xp``), numpy's formula and edge
     rules to the bit: ``fp[0]`` left of ``xp``, ``fp[-1]`` at and right of its end. The
     compiled path's own: numba's ``np.interp`` cost the first run 2.6 s of compiling."""
+    return interp_at(bracket(x, xp), x, xp, fp)
+
+
+@register_jitable
+def interp_pair(x: float, xp: FloatArray, fa: FloatArray, fb: FloatArray) -> tuple[float, float]:
+    """:func:`interp` of two tables on one grid, the grid searched once."""
+    j = bracket(x, xp)
+    return interp_at(j, x, xp, fa), interp_at(j, x, xp, fb)
+
+
+@register_jitable
+def bracket(x: float, xp: FloatArray) -> int:
+    """Where :func:`interp` takes ``x`` from: ``-1`` NaN (left as it is), ``-2`` the first
+    value (left of ``xp``, or a grid of one), ``-3`` the last (at and right of its end),
+    else ``lo`` with ``xp[lo] <= x < xp[lo + 1]``."""
     n = xp.size
     if n == 1:
-        return float(fp[0])
+        return -2
     if math.isnan(x):
-        return x
+        return -1
     if x < xp[0]:
-        return float(fp[0])
+        return -2
     if x >= xp[n - 1]:
-        return float(fp[n - 1])
+        return -3
     lo, hi = 0, n - 1  # xp[lo] <= x < xp[hi]
     while hi - lo > 1:
         mid = (lo + hi) >> 1
@@ -102,6 +117,18 @@ def interp(x: float, xp: FloatArray, fp: FloatArray) -> float:
             lo = mid
         else:
             hi = mid
+    return lo
+
+
+@register_jitable
+def interp_at(lo: int, x: float, xp: FloatArray, fp: FloatArray) -> float:
+    """:func:`interp`'s value at ``x`` of :func:`bracket` ``lo``."""
+    if lo == -1:
+        return x
+    if lo == -2:
+        return float(fp[0])
+    if lo == -3:
+        return float(fp[xp.size - 1])
     if xp[lo] == x:
         return float(fp[lo])
     slope = (fp[lo + 1] - fp[lo]) / (xp[lo + 1] - xp[lo])
@@ -157,6 +184,9 @@ class Record:
         self.err: FloatArray = np.empty(0)
         self.new = np.empty(0, dtype=bool)
         self.grip: FloatArray = np.empty(0)
+        # the point of the path followed where the step's search found the car (x, y,
+        # heading, curvature): written by the compiled steps (sim.run.held) only
+        self.at: FloatArray = np.empty((0, 4))
         self.reserve(n)
 
     @property
@@ -165,9 +195,10 @@ class Record:
         return int(self.seg.size)
 
     def arrays(self) -> tuple[Any, ...]:
-        """``X, seg, frac, err, path_no, new, grip``: the order the fast path's kernel takes
-        them in (:func:`sim.run.held.held_kernel`); new arrays after each :meth:`reserve`."""
-        return self.X, self.seg, self.frac, self.err, self.path_no, self.new, self.grip
+        """``X, seg, frac, err, path_no, new, grip, at``: the order the fast path's kernel
+        takes them in (:func:`sim.run.held.held_kernel`); new arrays after each
+        :meth:`reserve`."""
+        return self.X, self.seg, self.frac, self.err, self.path_no, self.new, self.grip, self.at
 
     def reserve(self, n: int) -> None:
         """Room for ``n`` steps."""
@@ -175,7 +206,7 @@ class Record:
         if n <= have:
             return
         size = max(n, 2 * have)
-        for name in ("X", "path_no", "seg", "frac", "err", "new", "grip"):
+        for name in ("X", "path_no", "seg", "frac", "err", "new", "grip", "at"):
             old = getattr(self, name)
             grown = np.empty((size, *old.shape[1:]), dtype=old.dtype)
             grown[:have] = old

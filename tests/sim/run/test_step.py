@@ -112,3 +112,25 @@ def test_interp_compiled_is_numpys_to_the_bit() -> None:
     fp = rng.uniform(5.0, 30.0, 500)
     for x in np.concatenate([rng.uniform(-10.0, xp[-1] + 10.0, 2000), xp[::7]]):
         assert compiled(x, xp, fp) == np.interp(x, xp, fp)
+
+
+@given(
+    xp=st.lists(st.floats(-1e4, 1e4), min_size=1, max_size=30, unique=True).map(sorted),
+    fa=st.lists(st.floats(-1e3, 1e3), min_size=30, max_size=30),
+    fb=st.lists(st.floats(-1e3, 1e3), min_size=30, max_size=30),
+    x=st.one_of(st.floats(-2e4, 2e4), st.just(float("nan"))),
+    at_node=st.booleans(),
+)
+def test_interp_pair_is_two_interps_to_the_bit(
+    xp: list[float], fa: list[float], fb: list[float], x: float, at_node: bool
+) -> None:
+    """The held kernel's speed envelope: one search of the grid for both tables, each
+    value numpy's (interpreted here, compiled in every fast run of an envelope)."""
+    from sim.run.step import interp_pair
+
+    a, n = np.array(xp), len(xp)
+    if at_node:
+        x = xp[n // 2]
+    got = interp_pair(x, a, np.array(fa[:n]), np.array(fb[:n]))
+    want = (float(np.interp(x, a, np.array(fa[:n]))), float(np.interp(x, a, np.array(fb[:n]))))
+    assert all(g == w or (np.isnan(g) and np.isnan(w)) for g, w in zip(got, want, strict=True))
