@@ -69,6 +69,7 @@ class FastPath(Protocol):
 
     def check_deadline(self, k: int) -> None: ...
 
+
 #: the code of a cycle's step the compiled replans leave to Python (replan_kernel)
 IN_PYTHON = -1
 #: replans in one call of the compiled replans (the run's deadline is checked between)
@@ -88,14 +89,14 @@ def replan_kernel(law: int, model: int) -> Callable[..., tuple[Any, ...]]:
     camera's fit (:func:`sim.world.sensor.camera_py`) and the mid-lane's g2 plan
     (:func:`planner.kernels.midlane_plan_py`), the calls :meth:`LaneSensor.measure` and
     :meth:`LDMPlanner.plan` make, in their order, then the held steps; up to ``chunk``
-    replans a call (:meth:`FastPath._replans` hands the parts what they made).
+    replans a call (:func:`g2_replans` hands the parts what they made).
 
-    ``advance_replanning(k, last, chunk, state, X .. grip, at, number, rows, hints, memo, mi,
-    has_path, hint, veh .. s_est, <a CameraSpec>, s_hint, distances, period,
+    ``advance_replanning(k, last, chunk, state, X .. grip, at, number, rows, hints, memo,
+    mi, has_path, hint, veh .. s_est, <a CameraSpec>, s_hint, distances, period,
     transition, spacing, store, ends, kappas) -> (k, code, s_est, n, s_hint, k_plan,
-    rows, memo, mi, coef, rms)`` (the held kernel's arguments as in this module's
-    docstring): ``k`` a cycle's step, ``rows, memo, mi`` the path being followed
-    (``has_path`` False: none yet, the car's motion). Each new path's rows go to
+    rows, memo, mi, coef, rms)`` (the held kernel's arguments as in :mod:`sim.run.held`):
+    ``k`` a cycle's step, ``rows, memo, mi`` the path being followed (``has_path`` False:
+    none yet, the car's motion). Each new path's rows go to
     ``store`` (columns ``ends[i] .. ends[i + 1]``), its nodes' curvatures to ``kappas[i]``.
     Returns the ``n`` paths made (the last one's ``rows, memo, mi``, planned at
     ``k_plan``), the camera's last station and cubics, and ``code``: the held steps'
@@ -121,7 +122,7 @@ def replan_kernel(law: int, model: int) -> Callable[..., tuple[Any, ...]]:
 @functools.cache
 def g1_kernel(law: int, model: int) -> Callable[..., tuple[Any, ...]]:
     """:func:`replan_kernel` for the paper's g1 path, whose G1 fits are Python's
-    (pyclothoids): one call per cycle, ``_advance_g1`` (:meth:`FastPath._g1_replans`).
+    (pyclothoids): one call per cycle, ``_advance_g1`` (:func:`g1_replans`).
 
     ``advance_g1(k, last, has_par, par, <the arguments of replan_kernel from state to
     s_hint>, distances, period, spacing) -> (k, code, s_est, rows, memo, mi, g, ox, oy,
@@ -178,7 +179,7 @@ def _with_calls(
 def _unset(*args: Any) -> Any:
     """The calls of :func:`_advance_replanning` and :func:`_advance_g1` themselves: set
     in each of their copies (:func:`_with_calls`), the only ones that run."""
-    raise RuntimeError("a kernel template runs only as a copy (sim.run.fast._with_calls)")
+    raise RuntimeError("a kernel template runs only as a copy (sim.run.replans._with_calls)")
 
 
 _RECORD = _CAMERA = _PLAN = _HELD = _ORIGIN = _NODES = _SAMPLE = _unset
@@ -317,9 +318,9 @@ def g2_replans(
     tail: tuple[Any, ...],
 ) -> tuple[int, int, float, PlannedPath | None, int]:
     """The compiled replans of the g2 path (:func:`replan_kernel`) of ``fast``'s run from
-    cycle step ``k``, their paths
-    appended to ``paths`` and taken over by the planner and the camera. Returns the
-    next step, the end code, the station, the path followed and its number."""
+    cycle step ``k``, their paths appended to ``paths`` and taken over by the planner and
+    the camera. Returns the next step, the end code, the station, the path followed and
+    its number."""
     camera, sensor = fast.camera, fast.sensor
     assert camera is not None and sensor is not None
     chunk = min(REPLAN_CHUNK, -(-(last - k) // spec.period))
