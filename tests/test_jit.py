@@ -79,14 +79,19 @@ def test_the_kernels_arithmetic_helpers_round_as_numba_does(a: float, b: float) 
     assert math.isclose(h, math.hypot(a, b), rel_tol=4e-16, abs_tol=0.0)
 
 
+#: kernels made from a function, not marked where defined (sim.run.held, sim.run.replans)
+TEMPLATES = ("advance_held", "_advance_replanning", "_advance_g1")
+
+
 def test_no_kernel_rounds_as_only_python_does() -> None:
     """No kernel's source holds ``math.hypot`` or ``**`` with an integer exponent (each
     rounds otherwise interpreted than compiled: planner.kernels.hypot, square)."""
     import ast
 
     files = ["planner/kernels.py", "sim/world/polyline.py", "sim/world/sensor.py",
-             "sim/world/vehicle.py", "sim/run/fast.py", "sim/run/step.py",
-             "sim/run/loop.py", "sim/run/plugins.py", "controllers/laws.py"]  # fmt: skip
+             "sim/world/vehicle.py", "sim/run/held.py", "sim/run/replans.py",
+             "sim/run/step.py", "sim/run/loop.py", "sim/run/plugins.py",
+             "controllers/laws.py"]  # fmt: skip
     bad, read = [], 0
     for name in files:
         tree = ast.parse((ROOT / name).read_text())
@@ -99,7 +104,7 @@ def test_no_kernel_rounds_as_only_python_does() -> None:
             marks = {getattr(d, "id", getattr(getattr(d, "func", None), "id", ""))
                      for d in fn.decorator_list}  # fmt: skip
             if not (marks & {"kernel", "register_jitable"} or fn.name in kernels
-                    or fn.name == "advance_held"):  # fmt: skip
+                    or fn.name in TEMPLATES):  # fmt: skip
                 continue
             read += 1
             for node in ast.walk(fn):

@@ -1,7 +1,7 @@
-"""A compiled kernel can never be stale (planner/numba_cache.py): the fast path's kernel
-in sim/run/fast.py inlines controllers/laws.py; an edit of the law in a copy of the
-package is compiled afresh (numba's own cache, keyed by fast.py alone, kept running the
-old kernel)."""
+"""A compiled kernel can never be stale (planner/numba_cache.py): the fast path's kernels
+in sim/run/held.py and sim/run/replans.py inline controllers/laws.py; an edit of the law
+in a copy of the package is compiled afresh (numba's own cache, keyed by the kernel's
+file alone, kept running the old kernel)."""
 
 from __future__ import annotations
 
