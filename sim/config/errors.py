@@ -86,22 +86,31 @@ def failed_end_reason(exc: BaseException) -> str:
 
 # -- whose exit it is: a Ctrl-C is the user's, every other way out of a plugin its error ----
 
-_WATCH = {"on": False, "pressed": False}
+_WATCH: dict[str, float] = {"on": False, "pressed": False, "at": 0.0}
+#: [s] a SIGINT this soon after the one that interrupted is the same Ctrl-C again: a CI
+#: runner's cancel (a signal to the whole process group) reaches the command's worker
+#: directly and passed on by its parent (sim.config.supervise); a second interrupt would
+#: cut short the first one's clean-up (a run's staging folder left behind)
+SAME_INTERRUPT = 1.0
 
 
 def watch_interrupts() -> None:
     """Tell the user's Ctrl-C apart from a ``KeyboardInterrupt`` some code raises: the
     command line installs a SIGINT handler that notes the key was pressed, then interrupts
-    as Python's own does. Without it (ldmsim as a library) every KeyboardInterrupt is
-    taken for the user's."""
+    as Python's own does, once per Ctrl-C (:data:`SAME_INTERRUPT`). Without it (ldmsim as
+    a library) every KeyboardInterrupt is taken for the user's."""
     import signal
     import threading
+    import time
 
     if threading.current_thread() is not threading.main_thread():
         return
 
     def pressed(signum: int, frame: object) -> None:
-        _WATCH["pressed"] = True
+        now = time.monotonic()
+        if _WATCH["pressed"] and now - _WATCH["at"] < SAME_INTERRUPT:
+            return  # the interrupt under way: its clean-up goes on
+        _WATCH["pressed"], _WATCH["at"] = True, now
         raise KeyboardInterrupt
 
     signal.signal(signal.SIGINT, pressed)
@@ -113,7 +122,7 @@ def user_interrupt(exc: BaseException) -> bool:
     ``KeyboardInterrupt`` the plugin raised itself."""
     if not isinstance(exc, KeyboardInterrupt):
         return False
-    return not _WATCH["on"] or _WATCH["pressed"]
+    return not _WATCH["on"] or bool(_WATCH["pressed"])
 
 
 def plugins_exit(exc: BaseException) -> bool:

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -35,22 +35,10 @@ from sim.config.world import SpeedConfig, VehicleParams
 from sim.run import replans
 from sim.run.held import MODELS, RECHECK_EVERY, check_lane
 from sim.run.held import held_kernel as held_kernel  # bench.step_parts times it here
-from sim.run.step import (
-    END_REASONS,
-    FAR,
-    RUNNING,
-    Cursor,
-    Record,
-    grip_steps,
-)
+from sim.run.step import END_REASONS, FAR, RUNNING, Cursor, Record, grip_steps
 from sim.world.polyline import Polyline
 from sim.world.sensor import CameraSpec, LaneSensor
-from sim.world.vehicle import (
-    VehicleModel,
-)
-
-if TYPE_CHECKING:
-    pass
+from sim.world.vehicle import VehicleModel
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]

@@ -146,3 +146,49 @@ def test_a_reader_that_goes_away_ends_the_command_quietly() -> None:
     err = proc.stderr.read()
     assert proc.wait(timeout=300) == 141, err[-600:]
     assert "error" not in err
+
+
+CLEAN_UP = """
+import os, signal, sys, time
+from sim.config.errors import watch_interrupts
+watch_interrupts()
+try:
+    try:
+        os.kill(os.getpid(), signal.SIGINT)  # a group's SIGINT: the worker's own
+        time.sleep(5.0)
+    finally:
+        # ... and the one its parent passes on, a moment later: in the clean-up
+        os.kill(os.getpid(), signal.SIGINT)
+        for _ in range(100):  # the run's clean-up (its staging folder removed)
+            time.sleep(0.001)
+        print("cleaned up", flush=True)
+except KeyboardInterrupt:
+    print("interrupted", flush=True)
+"""
+
+
+def test_one_ctrl_c_delivered_twice_interrupts_once_and_its_clean_up_finishes() -> None:
+    """A CI runner's cancel signals the whole process group: the command's worker has the
+    SIGINT twice (its own, and its parent's passed on). The second, straight after the
+    first, would interrupt the first one's clean-up (a run's staging folder was left
+    behind, found in CI): it is the same Ctrl-C, taken once."""
+    out = subprocess.run(
+        [sys.executable, "-c", CLEAN_UP], cwd=ROOT, capture_output=True, text=True, timeout=60
+    )
+    assert out.stdout.split() == ["cleaned", "up", "interrupted"], out.stderr[-2000:]
+
+
+def test_a_second_ctrl_c_later_still_interrupts() -> None:
+    """A Ctrl-C pressed again a moment later (a clean-up that hangs) interrupts again."""
+    from sim.config.errors import SAME_INTERRUPT
+
+    script = CLEAN_UP.replace(
+        "        os.kill(os.getpid(), signal.SIGINT)\n        for",
+        f"        time.sleep({SAME_INTERRUPT} + 0.2)\n        os.kill(os.getpid(), signal.SIGINT)\n"
+        "        for",
+    )
+    assert script != CLEAN_UP
+    out = subprocess.run(
+        [sys.executable, "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=60
+    )
+    assert out.stdout.split() == ["interrupted"], out.stderr[-2000:]
