@@ -216,7 +216,7 @@ def _largest_scale(
 #: the methods a kernel's replans stand for (LDMPlanner.compiled_replan: a subclass that
 #: defines one of its own plans in Python)
 OWN = ("plan", "held_until", "plan_path", "_zero_g2", "_g1", "g1_chain", "_g1_fits", "_clipped",
-       "_origin")  # fmt: skip
+       "_origin", "_follow")  # fmt: skip
 
 
 class LDMPlanner:
@@ -343,12 +343,16 @@ class LDMPlanner:
                 raise RuntimeError(
                     f"step {k}: no path can be planned even on the mid-lane ({planned.reason})"
                 )
-        self._path = planned
-        self._hold = PlanStep(planned, False)
+        self._follow(planned, 1)
+        return PlanStep(planned, True)
+
+    def _follow(self, path: PlannedPath, replans: int) -> None:
+        """Follow ``path``, the last of ``replans`` new ones, from the next step."""
+        self._path = path
+        self._hold = PlanStep(path, False)
         self._hint = 0
         self._due = False
-        self.replans += 1
-        return PlanStep(planned, True)
+        self.replans += replans
 
     def compiled_replan(self, view_range: float) -> ReplanSpec | None:
         """What a kernel needs to replan as :meth:`plan` does on its cycle, for a camera
@@ -380,12 +384,8 @@ class LDMPlanner:
         """Take over ``count`` replans a kernel made as :meth:`plan` would
         (:meth:`compiled_replan`), the last of them ``path`` (its nodes' curvatures
         ``kappa``)."""
-        self._path = path
-        self._hold = PlanStep(path, False)
-        self._hint = 0
-        self._due = False
+        self._follow(path, count)
         self._last_kappa = kappa
-        self.replans += count
         if pulled:
             self.short_preview += count
 

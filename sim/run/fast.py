@@ -162,8 +162,8 @@ class FastPath:
                     hints[0], hints[1] = hint, controller.hint  # type: ignore[attr-defined]
                     made = replans.g1_replans if spec.path == "g1" else replans.g2_replans
                     k, code, s_est, path, path_no = made(
-                        self, spec, k, last, st, record, paths, path, path_no, hints, check,
-                        s_est, tail,
+                        self, spec, k, last, st, record, paths, path, path_no, hints, s_est,
+                        tail,
                     )  # fmt: skip
                     rec = record.arrays()
                     hint, controller.hint, _ = hints.tolist()  # type: ignore[attr-defined]

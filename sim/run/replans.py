@@ -313,7 +313,6 @@ def g2_replans(
     path: PlannedPath | None,
     path_no: int,
     hints: IntArray,
-    check: FloatArray,
     s_est: float,
     tail: tuple[Any, ...],
 ) -> tuple[int, int, float, PlannedPath | None, int]:
@@ -344,10 +343,22 @@ def g2_replans(
     paths.extend(PlannedPath.from_rows(store[:, a:b]) for a, b in pairwise(bounds[:n]))
     path = PlannedPath.from_rows(rows, memo, mi)
     paths.append(path)
-    fast.planner.adopt(path, kappas[n - 1].copy(), n, spec.pulled)
-    seen = record.X[max(k_plan - camera.latency, 0)]
-    sensor.adopt(n, s_hint, coef, rms, k_plan, float(seen[3]))
+    _adopt(fast, record, spec, path, kappas[n - 1].copy(), n, (s_hint, coef, rms, k_plan))
     return k, code, s_est, path, path_no + n
+
+
+def _adopt(
+    fast: FastPath, record: Record, spec: ReplanSpec, path: PlannedPath, kappa: FloatArray,
+    n: int, measured: tuple[float, FloatArray, FloatArray, int],
+) -> None:  # fmt: skip
+    """The planner and the camera take over ``n`` replans the kernels made: the last
+    ``path`` (its nodes' curvatures ``kappa``) and the last measurement (its station,
+    cubics, residuals and step), from the pose ``latency`` steps before it."""
+    assert fast.camera is not None and fast.sensor is not None
+    s0, coef, rms, k_plan = measured
+    fast.planner.adopt(path, kappa, n, spec.pulled)
+    seen = record.X[max(k_plan - fast.camera.latency, 0)]
+    fast.sensor.adopt(n, s0, coef, rms, k_plan, float(seen[3]))
 
 
 def g1_replans(
@@ -361,7 +372,6 @@ def g1_replans(
     path: PlannedPath | None,
     path_no: int,
     hints: IntArray,
-    check: FloatArray,
     s_est: float,
     tail: tuple[Any, ...],
 ) -> tuple[int, int, float, PlannedPath | None, int]:
@@ -400,8 +410,6 @@ def g1_replans(
             break
         taken, has_par, s_hint = (g[4], s0, coef, rms, k), True, s0
     if n:
-        kappa, s0, coef, rms, k_plan = taken
-        planner.adopt(path, kappa, n, spec.pulled)
-        seen = record.X[max(k_plan - camera.latency, 0)]
-        sensor.adopt(n, s0, coef, rms, k_plan, float(seen[3]))
+        assert path is not None
+        _adopt(fast, record, spec, path, taken[0], n, taken[1:])
     return k, code, s_est, path, path_no

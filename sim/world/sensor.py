@@ -36,6 +36,8 @@ from sim.world.polyline import locate_near_py
 from sim.world.road import Road
 
 MIN_FIT_RANGE = 20.0  # [m] the shortest range a lane model is fitted over
+#: the methods a kernel's measurement stands for (LaneSensor.compiled_camera)
+OWN = ("measure", "fit", "_delivered")
 
 
 class CameraSpec(NamedTuple):
@@ -191,12 +193,20 @@ class LaneSensor:
             j = min(round(s0 / line.ds), self.curvature_map.size - 2)
             preview = self.curvature_map[j : j + self._preview_count]
             preview.flags.writeable = False
-        # read-only: a planner (anyone's) cannot change the measurement under the run
+        return self._delivered(coef, rms, view, k, preview, s0, state.v)
+
+    def _delivered(
+        self, coef: np.ndarray, rms: np.ndarray, view: float, k: int,
+        preview: np.ndarray | None, s0: float, v: float,
+    ) -> LaneModel:  # fmt: skip
+        """The lane model of the cubics ``coef`` (fitted over ``view`` metres at step ``k``,
+        from a pose at station ``s0`` and speed ``v``), read-only: a planner (anyone's)
+        cannot change the measurement under the run."""
         coef.flags.writeable = False
         rms.flags.writeable = False
         ahead = None
         if self.speed_forecast is not None:
-            ahead = SpeedAhead(partial(self.speed_forecast, s0, state.v))
+            ahead = SpeedAhead(partial(self.speed_forecast, s0, v))
         return LaneModel.measured(coef[0], coef[1], coef[2], view, rms, k, preview, ahead)
 
     def compiled_camera(self) -> CameraSpec | None:
@@ -205,7 +215,7 @@ class LaneSensor:
         needs Python: noise, dropouts, an oncoming check, a preview, a sensor class of
         one's own (a fit to be shortened is Python's too, one at a time)."""
         p = self.params
-        own = type(self).measure is LaneSensor.measure and type(self).fit is LaneSensor.fit
+        own = all(getattr(type(self), n) is getattr(LaneSensor, n) for n in OWN)
         if (
             not own
             or self._noisy
@@ -230,13 +240,7 @@ class LaneSensor:
         ``coef``)."""
         self._s_hint = s_hint
         self.measurements += count
-        coef.flags.writeable = False
-        rms.flags.writeable = False
-        ahead = None
-        if self.speed_forecast is not None:
-            ahead = SpeedAhead(partial(self.speed_forecast, s_hint, v))
-        view = self.params.view_range
-        self._last = LaneModel.measured(coef[0], coef[1], coef[2], view, rms, k, None, ahead)
+        self._last = self._delivered(coef, rms, self.params.view_range, k, None, s_hint, v)
 
     def _shortened(
         self, xv: np.ndarray, yv: np.ndarray, weights: np.ndarray
