@@ -37,9 +37,12 @@ from __future__ import annotations
 
 import fcntl
 import functools
+import importlib.abc
+import importlib.util
 import os
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -151,6 +154,8 @@ def tier() -> str | None:
 def use(which: str) -> None:
     """Run every kernel ``compiled`` or ``interpreted`` from now on."""
     compiled = which == "compiled"
+    if compiled:
+        load_target()
     for k in _KERNELS:
         k.call_with(k.compiled if compiled else k.py_func)
     _state["tier"] = which
@@ -175,6 +180,48 @@ def refresh() -> str:
     if tier() != want:
         use(want)
     return want
+
+
+#: what numba imports to learn whether BLAS is there (numba.np.arraymath._check_blas)
+BLAS = ("scipy.linalg", "scipy.linalg.cython_blas")
+
+
+class _DeferBlas(importlib.abc.MetaPathFinder):
+    """An import finder that fails :data:`BLAS` in the thread that made it (other threads
+    import them as ever)."""
+
+    def __init__(self) -> None:
+        self.thread = threading.get_ident()
+
+    def find_spec(self, name: str, path: Any = None, target: Any = None) -> None:
+        if name in BLAS and threading.get_ident() == self.thread:
+            raise ModuleNotFoundError(f"{name}: deferred by planner.jit", name=name)
+        return None
+
+
+def load_target() -> None:
+    """Load numba's CPU target, as the first compiled kernel's load does (0.2-0.3 s), but
+    with scipy.linalg left unimported (0.13 s and 14 MB of a run's process).
+
+    numba imports scipy.linalg there only to learn whether BLAS is there
+    (``numba.np.arraymath._HAVE_BLAS``, which picks np.correlate's inner product), and
+    no ldmsim kernel calls BLAS. The answer is then set as numba finds it (scipy.linalg
+    can be imported), and a kernel that calls BLAS (np.dot) imports scipy.linalg when it
+    compiles, as numba does. Nothing is done where numba's target is loaded already or
+    scipy.linalg is imported."""
+    if "numba.np.arraymath" in sys.modules or BLAS[0] in sys.modules:
+        return
+    from numba.core.registry import cpu_target
+
+    defer = _DeferBlas()
+    sys.meta_path.insert(0, defer)
+    try:
+        cpu_target.target_context.refresh()
+    finally:
+        sys.meta_path.remove(defer)
+    from numba.np import arraymath
+
+    arraymath._HAVE_BLAS = importlib.util.find_spec(BLAS[0]) is not None
 
 
 #: background compiles started for a kernel folder without READY or FAILED after which

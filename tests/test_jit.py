@@ -194,3 +194,59 @@ def test_a_first_run_is_interpreted_while_the_kernels_compile_behind_it(tmp_path
     again_m = (tmp_path / "again" / "metrics.json").read_text()
     strip = [line for line in first_m.splitlines() if "seconds" not in line]
     assert strip == [line for line in again_m.splitlines() if "seconds" not in line]
+
+
+RUN = """
+import sys
+from sim.config import scenario
+from sim.run.runner import run_scenario
+run_scenario(scenario.load(sys.argv[1], []))
+"""
+LOAD_TARGET = """
+import sys, numba, numpy as np
+from planner import jit
+from sim.config import scenario
+from sim.run.runner import run_scenario
+run = run_scenario(scenario.load(sys.argv[1], []))
+assert jit.tier() == "compiled" and run.metrics["end_reason"] == "completed", run.metrics
+assert "scipy.linalg" not in sys.modules, "scipy.linalg imported for a run"
+from numba.np import arraymath
+assert arraymath._HAVE_BLAS is True  # as numba finds it where scipy is installed
+a = np.random.default_rng(3).normal(size=40)
+dot = numba.njit(lambda x, y: np.dot(x, y))  # BLAS: imports scipy.linalg when compiled
+corr = numba.njit(lambda x, y: np.correlate(x, y))  # its inner product: BLAS's np.dot
+assert dot(a, a[::-1].copy()) == np.dot(a, a[::-1].copy())
+assert np.allclose(corr(a, a[:6].copy()), np.correlate(a, a[:6]), rtol=1e-14, atol=0)
+assert "scipy.linalg" in sys.modules
+print("ok")
+"""
+
+
+def test_a_compiled_run_loads_numbas_target_without_scipy_linalg(tmp_path: Path) -> None:
+    """:func:`planner.jit.load_target`: a compiled run of a fresh process leaves
+    scipy.linalg unimported, numba's BLAS flag is set as numba's own check sets it, and
+    kernels that call BLAS still compile (importing scipy.linalg then) and agree with
+    numpy."""
+    env = {**os.environ, "LDMSIM_JIT": "compiled", "LDMSIM_CACHE": str(tmp_path)}
+    for script in (RUN, LOAD_TARGET):  # the first builds the road (scipy.signal: a build's)
+        done = subprocess.run(
+            [sys.executable, "-c", script, str(SMOKE[0])], cwd=ROOT, env=env,
+            capture_output=True, text=True, timeout=600,
+        )  # fmt: skip
+        assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.strip().endswith("ok"), done.stdout
+
+
+def test_the_blas_deferral_holds_only_in_its_own_thread() -> None:
+    """Another thread imports scipy.linalg as ever while the deferral is in place."""
+    import threading
+
+    defer = jit._DeferBlas()
+    with pytest.raises(ModuleNotFoundError, match=r"scipy\.linalg: deferred"):
+        defer.find_spec("scipy.linalg")
+    assert defer.find_spec("scipy.signal") is None and defer.find_spec("numpy") is None
+    seen: list[Any] = []
+    other = threading.Thread(target=lambda: seen.append(defer.find_spec("scipy.linalg")))
+    other.start()
+    other.join()
+    assert seen == [None]
