@@ -18,6 +18,10 @@ $(STAMP): pyproject.toml $(LOCK)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade $(CONSTRAINTS) pip
 	$(BIN)/python -m pip install $(CONSTRAINTS) -e '.[dev]'
+	@# the package's bytecode, as pip writes it for an install that is not editable: a
+	@# process that may not write it (PYTHONDONTWRITEBYTECODE, as Docker images often set)
+	@# would compile the source on each start (0.1 s); a stale file is recompiled in memory
+	$(BIN)/python -m compileall -q sim planner controllers
 	touch $(STAMP)
 
 # The lock: the newest releases pyproject.toml's ranges admit (runtime and dev), resolved

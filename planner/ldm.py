@@ -615,7 +615,10 @@ class LDMPlanner:
     ) -> PlannedPath | FitFailure:
         """The paper's path: a chain of G1 clothoids through the offset nodes
         (:meth:`_g1_fits`), sampled (``world`` is not read: it may be NO_NODES)."""
-        par = self._g1_fits(state.x, state.y, state.yaw, geo.x, geo.y, geo.heading, origin, delta)
+        par = self._g1_fits(
+            state.x, state.y, state.yaw, geo.x.tolist(), geo.y.tolist(), geo.heading.tolist(),
+            origin, np.asarray(delta, dtype=float).tolist(),
+        )  # fmt: skip
         if isinstance(par, FitFailure):
             return par
         return PlannedPath.from_rows(sample_rows(par, self.params.spacing))
@@ -628,35 +631,36 @@ class LDMPlanner:
         rows) to the G1 fits, for the loop's compiled replans (:meth:`compiled_replan`'s
         ``"g1"``; the car at ``x, y, yaw``): the offsets from the offset model within the
         fixed bound, the fits' fields (:meth:`planner.clothoid.G1Fitter.chain_rows`; the
-        kernel samples them)."""
-        gx, gy = nodes[0], nodes[1]
+        kernel samples them). In plain floats where numpy's calls would cost more than
+        their arithmetic (three nodes): :meth:`_clipped`'s bound as ``min(max(...))``,
+        the same numbers (the bound is positive; NaN stays NaN)."""
+        gx, gy, gh, _, _ = nodes.tolist()
         if getattr(self.offset_model, "no_offsets", False):
-            delta = np.zeros_like(gx)
+            delta = [0.0] * len(gx)
         else:
             wx, wy = NO_NODES, NO_NODES
             if getattr(self.offset_model, "uses_positions", True):
-                wx, wy = to_world(x, y, yaw, gx, gy)
+                wx, wy = to_world(x, y, yaw, nodes[0], nodes[1])
             raw = self.offset_model.offsets(nodes[4], wx, wy)
-            delta = np.asarray(self._clipped(raw), dtype=float)
-        return self._g1_fits(x, y, yaw, gx, gy, nodes[2], origin, delta)
+            limit = self.params.offset_limit
+            delta = [min(max(r, -limit), limit) for r in np.asarray(raw, dtype=float).tolist()]
+        return self._g1_fits(x, y, yaw, gx, gy, gh, origin, delta)
 
     def _g1_fits(
-        self, sx: float, sy: float, yaw: float, gx: FloatArray, gy: FloatArray,
-        gh: FloatArray, origin: tuple[float, float, float, float], delta: FloatArray,
+        self, sx: float, sy: float, yaw: float, gx: list[float], gy: list[float],
+        gh: list[float], origin: tuple[float, float, float, float], delta: list[float],
     ) -> FloatArray | FitFailure:  # fmt: skip
         """The G1 clothoids' fields (:meth:`planner.clothoid.G1Fitter.chain_rows`) from the
         origin through the offset nodes (the nodes ``gx, gy`` and the mid-lane's heading
-        ``gh`` there, in the frame of the car at ``sx, sy, yaw``)."""
+        ``gh`` there, in the frame of the car at ``sx, sy, yaw``), placed in the world
+        frame as :func:`planner.types.to_world` places them (plain floats)."""
         ox, oy, oth, _ = origin
-        # fitted directly in the world frame, the nodes placed there as to_world places
-        # them (plain floats: N is small and each numpy call would cost more than the
-        # arithmetic)
-        x0, y0 = to_world(sx, sy, yaw, ox, oy)
         c, s = math.cos(yaw), math.sin(yaw)
-        headings = [yaw + h for h in gh.tolist()]
-        xs, ys = [], []
-        nodes = zip(gx.tolist(), gy.tolist(), headings, delta.tolist(), strict=True)
-        for xv, yv, h, di in nodes:
+        x0, y0 = sx + c * ox - s * oy, sy + s * ox + c * oy
+        xs, ys, headings = [], [], []
+        for xv, yv, hv, di in zip(gx, gy, gh, delta, strict=True):
+            h = yaw + hv
+            headings.append(h)
             xs.append(sx + c * xv - s * yv - math.sin(h) * di)
             ys.append(sy + s * xv + c * yv + math.cos(h) * di)
         return self._fitter.chain_rows(x0, y0, yaw + oth, xs, ys, headings)
