@@ -93,24 +93,33 @@ def footprint_corners(
 
     Order: front-left, front-right, rear-right, rear-left.
     """
+    cx, cy = _corners(x, y, yaw, p)
+    return cx.T, cy.T
+
+
+def _corners(
+    x: FloatArray, y: FloatArray, yaw: FloatArray, p: VehicleParams
+) -> tuple[FloatArray, FloatArray]:
+    """:func:`footprint_corners` corner by corner, shape ``(4, n)``: each corner's track
+    one contiguous row (the same numbers)."""
     front = p.length - p.rear_overhang
     back = -p.rear_overhang
     half = 0.5 * p.width
-    lon = np.array([front, front, back, back])
-    lat = np.array([half, -half, -half, half])
-    c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
-    return x[:, None] + c * lon - s * lat, y[:, None] + s * lon + c * lat
+    lon = np.array([[front], [front], [back], [back]])
+    lat = np.array([[half], [-half], [-half], [half]])
+    c, s = np.cos(yaw), np.sin(yaw)
+    return x + c * lon - s * lat, y + s * lon + c * lat
 
 
 def _margins(
     x: FloatArray, y: FloatArray, yaw: FloatArray, p: VehicleParams, road: Road
 ) -> tuple[FloatArray, FloatArray]:
     """Left and right margins [m] of the body at rear-axle poses (negative: over)."""
-    cx, cy = footprint_corners(x, y, yaw, p)
-    s, d = road.to_frenet_track(cx.T.ravel(), cy.T.ravel())  # each corner's track in turn
-    d = d.reshape(cx.T.shape).T
-    half = road.half_width_at(s).reshape(cx.T.shape).T  # the lane's own width at each corner
-    return (half - d).min(axis=1), (d + half).min(axis=1)
+    cx, cy = _corners(x, y, yaw, p)
+    s, d = road.to_frenet_track(cx.ravel(), cy.ravel())  # each corner's track in turn
+    d = d.reshape(cx.shape)
+    half = road.half_width_at(s).reshape(cx.shape)  # the lane's own width at each corner
+    return (half - d).min(axis=0), (d + half).min(axis=0)
 
 
 def corridor(result: SimResult, road: Road, half_width: float = AUTHORS_HALF_WIDTH) -> Corridor:

@@ -256,11 +256,13 @@ def _track(
             r1 = q / a if abs(a) > 1e-14 * abs(b) else lin
             r2 = c / q if q != 0.0 else lin
             t = r1 if abs(r1 - lin) < abs(r2 - lin) else r2
-            ux, uy = n0x + t * mx, n0y + t * my
-            d = ((qx - t * ex) * ux + (qy - t * ey) * uy) / hypot(ux, uy)
             inside = t >= -1e-9 and t <= 1.0 + 1e-9
             at_end = (i == 0 and t < 0.0) or (i == last and t > 1.0)
-            if (inside or at_end) and abs(d) < abs(best_d):
+            if not (inside or at_end):  # not this segment's point: its d is not needed
+                continue
+            ux, uy = n0x + t * mx, n0y + t * my
+            d = ((qx - t * ex) * ux + (qy - t * ey) * uy) / hypot(ux, uy)
+            if abs(d) < abs(best_d):
                 best_s, best_d = (i + t) * ds, d
         s_out[p], d_out[p] = best_s, best_d
     return s_out, d_out, ok
