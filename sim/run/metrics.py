@@ -150,32 +150,52 @@ def averaged_jerk(a_lat: FloatArray, dt: float, window: float = JERK_WINDOW) -> 
     return out
 
 
-def summarize(result: SimResult, cor: Corridor, sel: NDArray[np.bool_]) -> dict[str, Any]:
+def run_series(result: SimResult, cor: Corridor) -> dict[str, NDArray[Any]]:
+    """The whole run's per-step series :func:`summarize` selects from (made once for a
+    run's summaries: the whole run's and each curve's)."""
+    dt = result.dt
+    a_lat = result.a_lat()
+    many = a_lat.size > 1
+    jerk_avg = np.abs(averaged_jerk(a_lat, dt))
+    accel = np.gradient(result.v, dt) if many else np.zeros_like(a_lat)
+    return {
+        "a_lat": a_lat,
+        "jerk": np.gradient(a_lat, dt) if many else np.zeros_like(a_lat),
+        "steer_rate": np.gradient(result.steer, dt) if many else np.zeros_like(a_lat),
+        "jerk_avg": jerk_avg,
+        "finite_jerk_avg": np.isfinite(jerk_avg),
+        "uncomfortable": (np.abs(a_lat) > COMFORT_LATERAL_ACCEL)
+        | (np.nan_to_num(jerk_avg) > COMFORT_LATERAL_JERK),
+        "planned_accel": result.v * result.v * np.abs(result.path_curvature),
+        "friction": np.hypot(a_lat, accel) / (GRAVITY * result.vehicle.friction),
+        "grip": result.grip_demand(),
+        "border": cor.border_distance,
+    }
+
+
+def summarize(
+    result: SimResult, cor: Corridor, sel: NDArray[np.bool_],
+    series: dict[str, NDArray[Any]] | None = None,
+) -> dict[str, Any]:  # fmt: skip
     """Every safety, quality and comfort figure of a run over the steps ``sel`` (the whole
-    run, an evaluation curve, the study's scored stations): the one definition of each."""
+    run, an evaluation curve, the study's scored stations): the one definition of each.
+    ``series``: the run's :func:`run_series`, where it is made already."""
     n = int(sel.sum())
     if n == 0:
         raise ValueError("no steps in the selected range")
-    dt = result.dt
-    a_lat = result.a_lat()
-    jerk = np.gradient(a_lat, dt) if a_lat.size > 1 else np.zeros_like(a_lat)
-    steer_rate = np.gradient(result.steer, dt) if a_lat.size > 1 else np.zeros_like(a_lat)
+    f = run_series(result, cor) if series is None else series
+    a_lat, jerk, steer_rate, jerk_avg = f["a_lat"], f["jerk"], f["steer_rate"], f["jerk_avg"]
+    uncomfortable, planned_accel, friction = f["uncomfortable"], f["planned_accel"], f["friction"]
     e = result.tracking_error[sel]
-    jerk_avg = np.abs(averaged_jerk(a_lat, dt))
-    valid = sel & np.isfinite(jerk_avg)
-    uncomfortable = (np.abs(a_lat) > COMFORT_LATERAL_ACCEL) | (
-        np.nan_to_num(jerk_avg) > COMFORT_LATERAL_JERK
-    )
-    planned_accel = result.v * result.v * np.abs(result.path_curvature)
-    accel = np.gradient(result.v, dt) if a_lat.size > 1 else np.zeros_like(a_lat)
-    friction = np.hypot(a_lat, accel) / (GRAVITY * result.vehicle.friction)
+    valid = sel & f["finite_jerk_avg"]
+    border = f["border"]
     return {
         "steps": n,
-        "border_violation_ratio": float(np.mean(cor.border_distance[sel] < 0.0)),
+        "border_violation_ratio": float(np.mean(border[sel] < 0.0)),
         "centre_line_violation_ratio": float(np.mean(cor.left_margin[sel] < 0.0)),
         "road_edge_violation_ratio": float(np.mean(cor.right_margin[sel] < 0.0)),
         "lateral_only_violation_ratio": float(np.mean(cor.lateral_only_margin[sel] < 0.0)),
-        "min_border_distance_m": float(cor.border_distance[sel].min()),
+        "min_border_distance_m": float(border[sel].min()),
         "min_centre_line_distance_m": float(cor.left_margin[sel].min()),
         "min_road_edge_distance_m": float(cor.right_margin[sel].min()),
         "lateral_only_min_border_distance_m": float(cor.lateral_only_margin[sel].min()),
@@ -192,7 +212,7 @@ def summarize(result: SimResult, cor: Corridor, sel: NDArray[np.bool_]) -> dict[
         "max_abs_offset_m": float(np.abs(result.d[sel]).max()),
         "max_abs_planned_offset_m": float(np.abs(result.path_d[sel]).max()),
         "max_friction_use": float(friction[sel].max()),
-        "beyond_grip_ratio": float(np.mean(result.grip_demand()[sel] > 1.0)),
+        "beyond_grip_ratio": float(np.mean(f["grip"][sel] > 1.0)),
     }
 
 
@@ -270,7 +290,8 @@ def evaluate(
     signals they named put into ``signals``."""
     cor = corridor(result, road)
     everything = np.ones(result.t.size, dtype=bool)
-    out = summarize(result, cor, everything)
+    series = run_series(result, cor)
+    out = summarize(result, cor, everything, series)
     out.update(how_it_ended(result, cor, road))
     out.update({f"{k}": int(v) for k, v in result.counters.items() if k != "steps"})
     out.setdefault("planner_fallbacks", 0)
@@ -280,7 +301,7 @@ def evaluate(
         sel = (result.s >= c.s_start) & (result.s <= c.s_end)
         if not sel.any():
             continue
-        summary = summarize(result, cor, sel)
+        summary = summarize(result, cor, sel, series)
         curves.append(
             {"number": c.number, "name": c.name, "s_start": c.s_start, "s_end": c.s_end, **summary}
         )
