@@ -2,7 +2,8 @@
 
 ``ldmsim --help``; ``ldmsim run`` of the 40 km mid-lane and LDM scenarios as fresh
 processes (imports, road from the on-disk cache, the loop, metrics, files) with their peak
-resident memory; highway-env's ``lane-keeping-v0`` as a whole process (imports, the
+resident memory, and where the mid-lane run's imports go (``imports_run_midlane``, per
+package); highway-env's ``lane-keeping-v0`` as a whole process (imports, the
 environment, as many 20 Hz steps as the mid-lane run simulates).
 
 First runs (``first_runs``), per law-model pair a shipped scenario uses, on the smoke
@@ -143,6 +144,34 @@ def kernel_compile_times(work: Path) -> dict[str, dict[str, float]]:
     return out
 
 
+#: packages whose modules are ldmsim's own (one line of the import breakdown)
+OWN = ("sim", "planner", "controllers")
+
+
+def import_breakdown(run: list[str]) -> dict[str, Any]:
+    """Seconds an ``ldmsim run`` process spends importing (``python -X importtime``, in
+    the process: LDMSIM_SUPERVISE=0), per top-level package: each module's own time
+    summed, so nothing counts twice. numba's includes the registries its target loads
+    with the first compiled kernel; ``ldmsim`` is sim, planner and controllers."""
+    env = {**os.environ, "LDMSIM_SUPERVISE": "0"}
+    done = subprocess.run([sys.executable, "-X", "importtime", *run[1:]], cwd=ROOT, env=env,
+                          capture_output=True, text=True, check=True)  # fmt: skip
+    per: dict[str, float] = {}
+    for line in done.stderr.splitlines():
+        fields = line.removeprefix("import time:").split("|")
+        if not line.startswith("import time:") or not fields[0].strip().isdigit():
+            continue
+        top = fields[2].strip().split(".")[0]
+        top = "ldmsim" if top in OWN else top
+        per[top] = per.get(top, 0.0) + int(fields[0]) / 1e6
+    ranked = sorted(per.items(), key=lambda kv: -kv[1])
+    return {
+        "total_s": sum(per.values()),
+        "by_package_s": dict(ranked[:12]),
+        "other_s": sum(v for _, v in ranked[12:]),
+    }
+
+
 def main() -> None:
     """Run the benchmark and write its JSON."""
     parser = argparse.ArgumentParser(description=__doc__)
@@ -167,6 +196,9 @@ def main() -> None:
         ),
         "run_ldm_s": _timed(
             [*cli, "run", str(ldm), "-o", str(out_dir / "l"), "--force"], args.repeat
+        ),
+        "imports_run_midlane": import_breakdown(
+            [*cli, "run", str(midlane), "-o", str(out_dir / "m"), "--force"]
         ),
     }
     if args.first_runs:
