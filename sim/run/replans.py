@@ -125,14 +125,16 @@ def g1_kernel(law: int, model: int) -> Callable[..., tuple[Any, ...]]:
     (pyclothoids): one call per cycle, ``_advance_g1`` (:func:`g1_replans`).
 
     ``advance_g1(k, last, has_par, par, <the arguments of replan_kernel from state to
-    s_hint>, distances, period, spacing) -> (k, code, s_est, rows, memo, mi, g, ox, oy,
-    oth, okappa, x, y, yaw, v, s0, coef, rms)``: with ``has_par``, the path of the fits
+    s_hint>, distances, period, spacing, g, coef, rms) -> (k, code, s_est, rows, memo,
+    mi, ox, oy, oth, okappa, x, y, yaw, v, s0)``: with ``has_par``, the path of the fits
     ``par`` (:func:`planner.kernels.sample_chain_py`, as :meth:`planner.ldm.LDMPlanner.
     _g1` samples them) followed from cycle step ``k`` up to the next one; then, at that
     step, what :meth:`planner.ldm.LDMPlanner.plan` has before its offsets: the camera's
     fit (the station ``s0``, cubics ``coef, rms``), the origin on the path
     (``ox, oy, oth, okappa``: :meth:`planner.ldm.LDMPlanner._origin`) and the nodes ``g``
-    (:func:`planner.kernels.lane_nodes_py`), for the car at ``x, y, yaw, v``. ``code``:
+    (:func:`planner.kernels.lane_nodes_py`), for the car at ``x, y, yaw, v``; ``g``,
+    ``coef`` and ``rms`` are written into the arrays given (a new array returned cost a
+    call 0.4-0.7 us to box). ``code``:
     RUNNING with those made, the held steps' end code, or :data:`IN_PYTHON` where that
     step needs Python (no path yet, the camera lost or its fit to be shortened, no
     finite curvature, a node beyond the view: nothing of it taken over).
@@ -257,7 +259,8 @@ def _advance_g1(
     s_est: float, lx: FloatArray, ly: FloatArray, lnx: FloatArray, lny: FloatArray,
     lds: float, halves: FloatArray, count: int, stride: int, weights: FloatArray,
     view: float, max_fit_error: float, latency: int, s_hint: float,
-    distances: FloatArray, period: int, spacing: float,
+    distances: FloatArray, period: int, spacing: float, g: FloatArray, c: FloatArray,
+    rm: FloatArray,
 ) -> tuple[Any, ...]:  # fmt: skip
     code = RUNNING
     if has_par:  # LDMPlanner._g1's sampling of the fits, then the held steps
@@ -273,7 +276,6 @@ def _advance_g1(
             speed, s_grid, v_grid, a_grid, centre, ds, dt, stop, lane, check, check_every,
             slide_steps, s_est,
         )  # fmt: skip
-    g, c, rm = np.zeros((5, distances.size)), np.zeros((3, 4)), np.zeros(3)
     x = y = yaw = v = s0 = ox = oy = oth = okappa = 0.0
     if code == RUNNING and k < last and not has_path:  # the first plan: g2, Python's
         code = IN_PYTHON
@@ -282,15 +284,17 @@ def _advance_g1(
         # to its offsets: the origin on the path (LDMPlanner._origin), the nodes
         x, y, yaw, v, _, _, _ = _RECORD(k, state, X, veh)
         j = max(k - latency, 0)
-        found, s0, _, c, rm, worst = _CAMERA(
+        found, s0, _, coef, rms, worst = _CAMERA(
             lx, ly, lnx, lny, lds, halves, s_hint, count, stride, X[j, 0], X[j, 1],
             X[j, 2], weights, view,
         )  # fmt: skip
+        c[:, :] = coef
+        rm[:] = rms
         if found and not worst > max_fit_error:
             ox, oy, h0, h1, t, okappa = _ORIGIN(rows, x, y, yaw, hint, memo, mi)
             heading = h0 + t * remainder(h1 - h0, TWO_PI)
             oth = remainder(heading - yaw, TWO_PI)
-            g = _NODES(c[0], ox, oy, distances)
+            g[:, :] = _NODES(c[0], ox, oy, distances)
             n = distances.size
             for i in range(n):
                 if not math.isfinite(g[4, i]):
@@ -299,7 +303,7 @@ def _advance_g1(
                 found = False
         if not found or worst > max_fit_error:  # the tree search, a shortened fit, a
             code = IN_PYTHON  # failure: Python's
-    return k, code, s_est, rows, memo, mi, g, ox, oy, oth, okappa, x, y, yaw, v, s0, c, rm
+    return k, code, s_est, rows, memo, mi, ox, oy, oth, okappa, x, y, yaw, v, s0
 
 
 def g2_replans(
@@ -385,17 +389,20 @@ def g1_replans(
     par, has_par, s_hint, n, calls = NO_FITS, False, sensor.station_hint, 0, 0
     taken: tuple[Any, ...] = ()
     rec = record.arrays()
+    # the kernel's nodes, cubics and residuals, in turns: the other set is the one taken
+    sets = [(np.zeros((5, spec.distances.size)), np.zeros((3, 4)), np.zeros(3)) for _ in "ab"]
     while True:
+        g, coef, rms = sets[calls % 2]
         calls += 1
         if calls % RECHECK_EVERY == 0 and tier() == "interpreted":
             refresh()
         if k + spec.period >= record.size:
             record.reserve(min(last, k + spec.period) + 1)
             rec = record.arrays()
-        k, code, s_est, rows, memo, mi, g, ox, oy, oth, okappa, x, y, yaw, _, s0, coef, rms = (
-            kernel(k, last, has_par, par, st, *rec, path_no, rows, hints, memo, mi,
-                   path is not None, 0, *tail, s_est, *camera, s_hint, spec.distances,
-                   spec.period, spec.spacing)
+        k, code, s_est, rows, memo, mi, ox, oy, oth, okappa, x, y, yaw, _, s0 = kernel(
+            k, last, has_par, par, st, *rec, path_no, rows, hints, memo, mi, path is not None,
+            0, *tail, s_est, *camera, s_hint, spec.distances, spec.period, spec.spacing, g,
+            coef, rms,
         )  # fmt: skip
         if has_par:  # the path of the last fits, followed up to this cycle
             path = PlannedPath.from_rows(rows, memo, mi)
