@@ -149,18 +149,20 @@ class PlannedPath:
     @classmethod
     def from_rows(
         cls, rows: FloatArray, memo: FloatArray | None = None,
-        memo_segment: NDArray[np.int64] | None = None,
+        memo_segment: NDArray[np.int64] | None = None, spacing: float | None = None,
     ) -> PlannedPath:  # fmt: skip
         """A path from one ``(5, n)`` array of rows ``s, x, y, heading, curvature`` (its
         fields set at once, not through the frozen class's ``__init__``: a path a
-        replan); its search memo a new one, or the one a kernel kept for it."""
+        replan); its search memo a new one, or the one a kernel kept for it; its mean
+        spacing (:func:`_spacing`) where a kernel worked it out already."""
         path = object.__new__(cls)
         s = rows[0]
         if memo is None or memo_segment is None:
             memo, memo_segment = np.zeros(5), np.zeros(1, dtype=np.int64)
         path.__dict__.update(
             s=s, x=rows[1], y=rows[2], heading=rows[3], curvature=rows[4], _rows=rows,
-            memo=memo, memo_segment=memo_segment, spacing=_spacing(s),
+            memo=memo, memo_segment=memo_segment,
+            spacing=_spacing(s) if spacing is None else spacing,
         )  # fmt: skip
         return path
 

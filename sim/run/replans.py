@@ -125,10 +125,11 @@ def g1_kernel(law: int, model: int) -> Callable[..., tuple[Any, ...]]:
     (pyclothoids): one call per cycle, ``_advance_g1`` (:func:`g1_replans`).
 
     ``advance_g1(k, last, has_par, par, <the arguments of replan_kernel from state to
-    s_hint>, distances, period, spacing, g, coef, rms) -> (k, code, s_est, rows, memo,
-    mi, ox, oy, oth, okappa, x, y, yaw, v, s0)``: with ``has_par``, the path of the fits
+    s_hint>, distances, period, spacing, g, coef, rms) -> (k, code, s_est, rows, step, ox,
+    oy, oth, okappa, x, y, yaw, v, s0)``: with ``has_par``, the path ``rows`` of the fits
     ``par`` (:func:`planner.kernels.sample_chain_py`, as :meth:`planner.ldm.LDMPlanner.
-    _g1` samples them) followed from cycle step ``k`` up to the next one; then, at that
+    _g1` samples them; its mean spacing ``step``, its search memo ``memo, mi`` as given:
+    a new one's zeros) followed from cycle step ``k`` up to the next one; then, at that
     step, what :meth:`planner.ldm.LDMPlanner.plan` has before its offsets: the camera's
     fit (the station ``s0``, cubics ``coef, rms``), the origin on the path
     (``ox, oy, oth, okappa``: :meth:`planner.ldm.LDMPlanner._origin`) and the nodes ``g``
@@ -262,19 +263,19 @@ def _advance_g1(
     distances: FloatArray, period: int, spacing: float, g: FloatArray, c: FloatArray,
     rm: FloatArray,
 ) -> tuple[Any, ...]:  # fmt: skip
-    code = RUNNING
+    code, step = RUNNING, 0.0
     if has_par:  # LDMPlanner._g1's sampling of the fits, then the held steps
         rows = _SAMPLE(par, spacing)
-        memo, mi, has_path = np.zeros(5), np.zeros(1, dtype=np.int64), has_par
+        has_path = has_par
         m = rows.shape[1]
+        step = max(rows[0, m - 1] / max(m - 1, 1), 1e-9)  # planner.types._spacing
         k_end = -(-(k + 1) // period) * period  # held_until(k + 1)
         k_end = last if k_end > last else k_end
         hints[0] = 0  # a new path: the loop's search from its start
         k, code, s_est = _HELD(
             k, k_end, has_par, state, X, seg, frac, err, path_no, new, grip, at, number + 1,
-            rows, max(rows[0, m - 1] / max(m - 1, 1), 1e-9), hints, memo, mi, veh, ctl,
-            speed, s_grid, v_grid, a_grid, centre, ds, dt, stop, lane, check, check_every,
-            slide_steps, s_est,
+            rows, step, hints, memo, mi, veh, ctl, speed, s_grid, v_grid, a_grid, centre, ds,
+            dt, stop, lane, check, check_every, slide_steps, s_est,
         )  # fmt: skip
     x = y = yaw = v = s0 = ox = oy = oth = okappa = 0.0
     if code == RUNNING and k < last and not has_path:  # the first plan: g2, Python's
@@ -303,7 +304,7 @@ def _advance_g1(
                 found = False
         if not found or worst > max_fit_error:  # the tree search, a shortened fit, a
             code = IN_PYTHON  # failure: Python's
-    return k, code, s_est, rows, memo, mi, ox, oy, oth, okappa, x, y, yaw, v, s0
+    return k, code, s_est, rows, step, ox, oy, oth, okappa, x, y, yaw, v, s0
 
 
 def g2_replans(
@@ -391,6 +392,9 @@ def g1_replans(
     rec = record.arrays()
     # the kernel's nodes, cubics and residuals, in turns: the other set is the one taken
     sets = [(np.zeros((5, spec.distances.size)), np.zeros((3, 4)), np.zeros(3)) for _ in "ab"]
+    # the new paths' search memos (zeros), one row each: a path a cycle boundary at most
+    cycles = (last - k) // spec.period + 2
+    memos, segments = np.zeros((cycles, 5)), np.zeros((cycles, 1), dtype=np.int64)
     while True:
         g, coef, rms = sets[calls % 2]
         calls += 1
@@ -399,13 +403,15 @@ def g1_replans(
         if k + spec.period >= record.size:
             record.reserve(min(last, k + spec.period) + 1)
             rec = record.arrays()
-        k, code, s_est, rows, memo, mi, ox, oy, oth, okappa, x, y, yaw, _, s0 = kernel(
+        if has_par:  # the new path's memo
+            memo, mi = memos[n], segments[n]
+        k, code, s_est, rows, step, ox, oy, oth, okappa, x, y, yaw, _, s0 = kernel(
             k, last, has_par, par, st, *rec, path_no, rows, hints, memo, mi, path is not None,
             0, *tail, s_est, *camera, s_hint, spec.distances, spec.period, spec.spacing, g,
             coef, rms,
         )  # fmt: skip
         if has_par:  # the path of the last fits, followed up to this cycle
-            path = PlannedPath.from_rows(rows, memo, mi)
+            path = PlannedPath.from_rows(rows, memo, mi, step)
             paths.append(path)
             path_no, n = path_no + 1, n + 1
         if code != RUNNING or k >= last:
