@@ -176,7 +176,13 @@ def _records(
     )  # fmt: skip
     boxes = shapely.polygons(corners)
     lane = sbft_road.right_lane(nodes)
-    outside = shapely.area(shapely.difference(boxes, lane)) / (veh.length * veh.width)
+    shapely.prepare(lane)
+    # a box wholly inside the lane has none of its area outside: the difference (with
+    # the whole lane's polygon, the test's cost) only for the others, the same numbers
+    inside = shapely.contains_properly(lane, boxes)
+    area = np.zeros(boxes.size)
+    area[~inside] = shapely.area(shapely.difference(boxes[~inside], lane))
+    outside = area / (veh.length * veh.width)
     outside = np.clip(np.where(np.isfinite(outside), outside, 1.0), 0.0, 1.0)
     _, d = road.to_frenet(cx, cy)
     oob_distance = 0.25 * sbft_road.ROAD_WIDTH - np.abs(d)
