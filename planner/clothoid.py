@@ -179,7 +179,6 @@ class FitFailure:
 
 
 _G1_TOLERANCE = 1e-10
-_isfinite = math.isfinite
 
 
 class G1Fitter:
@@ -220,7 +219,7 @@ class G1Fitter:
         except RuntimeError as exc:
             return f"no G1 clothoid: {str(exc).splitlines()[-1].strip()}"
         k0, dk, length = c.KappaStart(), c.dk(), c.length()
-        if not (length > 0.0 and _isfinite(k0) and _isfinite(dk)):
+        if not (length > 0.0 and math.isfinite(k0) and math.isfinite(dk)):
             return "no finite G1 clothoid"
         if length > self.max_stretch * chord:
             return (
